@@ -1,0 +1,14 @@
+# app/: thin main()s wiring devices into the engine.
+add_executable(tofgate-cli
+  cli/main.cpp cli/cli_args.cpp cli/cmd_simulate.cpp cli/cmd_info.cpp
+  cli/cmd_planes.cpp cli/cmd_signals.cpp)
+target_link_libraries(tofgate-cli PRIVATE tofgate_devices tofgate_core)
+target_compile_options(tofgate-cli PRIVATE ${TOFGATE_WARNINGS})
+install(TARGETS tofgate-cli RUNTIME DESTINATION bin)
+
+if(TOFGATE_BUILD_GUI)
+  add_executable(tofgate gui_main.cpp)
+  target_link_libraries(tofgate PRIVATE tofgate_ui tofgate_devices tofgate_core)
+  target_compile_options(tofgate PRIVATE ${TOFGATE_WARNINGS})
+  install(TARGETS tofgate RUNTIME DESTINATION bin)
+endif()

@@ -1,0 +1,62 @@
+#include "cli_args.h"
+
+#include <cmath>
+#include <cstdlib>
+
+namespace tofgate::cli {
+
+Args::Args(int argc, char** argv, int first, const std::set<std::string>& value_options,
+           const std::set<std::string>& flag_options) {
+  for (int i = first; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a.size() > 2 && a.compare(0, 2, "--") == 0) {
+      std::string k = a.substr(2), v;
+      auto eq = k.find('=');
+      bool inline_value = eq != std::string::npos;
+      if (inline_value) {
+        v = k.substr(eq + 1);
+        k = k.substr(0, eq);
+      }
+      if (value_options.count(k)) {
+        if (!inline_value) {
+          if (i + 1 >= argc) throw UsageError("option --" + k + " needs a value");
+          v = argv[++i];
+        }
+        opts_[k] = v;
+      } else if (flag_options.count(k) && !inline_value) {
+        flags_.insert(k);
+      } else {
+        throw UsageError("unknown option --" + k);
+      }
+    } else {
+      pos_.push_back(a);
+    }
+  }
+}
+
+std::string Args::get(const std::string& k, const std::string& def) const {
+  auto it = opts_.find(k);
+  return it == opts_.end() ? def : it->second;
+}
+
+double Args::getDouble(const std::string& k, double def) const {
+  auto it = opts_.find(k);
+  if (it == opts_.end()) return def;
+  char* end = nullptr;
+  double v = std::strtod(it->second.c_str(), &end);
+  if (it->second.empty() || *end != '\0' || !std::isfinite(v))
+    throw UsageError("--" + k + " needs a number, got '" + it->second + "'");
+  return v;
+}
+
+long long Args::getInt(const std::string& k, long long def) const {
+  auto it = opts_.find(k);
+  if (it == opts_.end()) return def;
+  char* end = nullptr;
+  long long v = std::strtoll(it->second.c_str(), &end, 10);
+  if (it->second.empty() || *end != '\0')
+    throw UsageError("--" + k + " needs an integer, got '" + it->second + "'");
+  return v;
+}
+
+}  // namespace tofgate::cli

@@ -1,0 +1,34 @@
+#pragma once
+// Tiny argument parser for tofgate-cli: positionals, --key value options and --flags.
+#include <map>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace tofgate::cli {
+
+/// Thrown for a usage error (exit code 2).
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class Args {
+ public:
+  /// value_options take a value; flag_options do not. Anything else starting with -- is an error.
+  Args(int argc, char** argv, int first, const std::set<std::string>& value_options,
+       const std::set<std::string>& flag_options);
+  const std::vector<std::string>& positional() const { return pos_; }
+  bool has(const std::string& k) const { return opts_.count(k) > 0 || flags_.count(k) > 0; }
+  std::string get(const std::string& k, const std::string& def = "") const;
+  double getDouble(const std::string& k, double def) const;
+  long long getInt(const std::string& k, long long def) const;
+
+ private:
+  std::vector<std::string> pos_;
+  std::map<std::string, std::string> opts_;
+  std::set<std::string> flags_;
+};
+
+}  // namespace tofgate::cli

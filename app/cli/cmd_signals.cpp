@@ -1,0 +1,111 @@
+#include <algorithm>
+#include <cstdio>
+#include <sstream>
+
+#include "cli_args.h"
+#include "commands.h"
+#include "tofgate/engine/pipeline.h"
+#include "tofgate/fs_util.h"
+#include "tofgate/json.h"
+#include "tofgate/recording.h"
+
+namespace tofgate::cli {
+
+namespace {
+double percentileOf(std::vector<double> v, double p) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  return v[static_cast<size_t>(std::min<double>(v.size() - 1, std::ceil(p * v.size()) - 1))];
+}
+}  // namespace
+
+int cmdSignals(int argc, char** argv) {
+  Args a(argc, argv, 2, {"out", "table", "head", "rois", "fps"}, {});
+  if (a.positional().size() != 1) throw UsageError("signals needs exactly one RECORDING");
+  if (!a.has("out")) throw UsageError("signals needs --out SIGNALS.csv");
+  const double fps = a.getDouble("fps", 20.0);
+  PipelineConfig cfg;
+  if (a.has("head") && !parseHeadDirection(a.get("head"), &cfg.head))
+    throw UsageError("--head must be up, down, left or right");
+  if (a.has("table")) {
+    RecordingReader empty(a.get("table"), fps);
+    std::vector<FramePtr> frames;
+    const size_t n = std::min<size_t>(empty.size(), 30);
+    for (size_t k = 0; k < n; ++k) frames.push_back(std::make_shared<Frame>(empty.read(k)));
+    cfg.table_calibration = calibrateTable(frames, cfg);
+    std::fprintf(stderr, "signals: table calibrated from %zu frames: n=(%.4f %.4f %.4f) d=%.4f m\n", n,
+                 cfg.table_calibration->normal.x(), cfg.table_calibration->normal.y(),
+                 cfg.table_calibration->normal.z(), cfg.table_calibration->distance_m);
+  }
+  SignalPipeline pipe(cfg);
+  std::vector<std::string> names = {"thorax", "abdomen"};
+  if (a.has("rois")) {
+    auto rois = loadRoisFile(a.get("rois"));
+    if (rois.empty()) throw UsageError("--rois file has no ROIs");
+    names.clear();
+    bool th = false, ab = false;
+    for (auto& r : rois) {
+      th |= r.name == "thorax";
+      ab |= r.name == "abdomen";
+    }
+    // The contract's first two columns are always thorax_mm and abdomen_mm (empty if absent).
+    names = {"thorax", "abdomen"};
+    for (auto& r : rois)
+      if (r.name != "thorax" && r.name != "abdomen") names.push_back(r.name);
+    (void)th;
+    (void)ab;
+    pipe.setRois(rois);
+  }
+  RecordingReader rec(a.positional()[0], fps);
+  std::ostringstream csv;
+  csv << "t";
+  for (auto& n : names) csv << ',' << n << "_mm";
+  csv << '\n';
+  std::vector<double> ms;
+  size_t valid_rows = 0;
+  double ratio = NAN;
+  std::string last_state;
+  for (size_t k = 0; k < rec.size(); ++k) {
+    auto f = std::make_shared<const Frame>(rec.read(k));
+    auto r = pipe.process(f);
+    ms.push_back(r->timings.total_ms);
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.6f", r->t_s);
+    csv << buf;
+    bool any = false;
+    for (auto& n : names) {
+      const RoiSample* s = r->sample(n);
+      csv << ',';
+      if (s && s->m.valid) {
+        std::snprintf(buf, sizeof buf, "%.4f", s->m.height_mm);
+        csv << buf;
+        any = true;
+      }
+    }
+    csv << '\n';
+    valid_rows += any;
+    if (std::isfinite(r->abdominal_ratio)) ratio = r->abdominal_ratio;
+    last_state = toString(r->state);
+    if (k % 200 == 0) std::fprintf(stderr, "signals: frame %zu/%zu (%s)\n", k, rec.size(), last_state.c_str());
+  }
+  std::string err;
+  if (!writeFileAtomic(a.get("out"), csv.str(), &err)) throw std::runtime_error(a.get("out") + ": " + err);
+  Json j = Json::object();
+  j.set("command", "signals");
+  j.set("recording", a.positional()[0]);
+  j.set("out", a.get("out"));
+  j.set("frames", static_cast<unsigned long>(rec.size()));
+  j.set("valid_frames", static_cast<unsigned long>(valid_rows));
+  j.set("median_ms", percentileOf(ms, 0.5));
+  j.set("p99_ms", percentileOf(ms, 0.99));
+  j.set("abdominal_ratio", std::isfinite(ratio) ? Json(ratio) : Json());
+  j.set("table_calibrated", a.has("table"));
+  j.set("last_state", last_state);
+  Json cols = Json::array();
+  for (auto& n : names) cols.push(n + "_mm");
+  j.set("columns", cols);
+  std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
+}  // namespace tofgate::cli

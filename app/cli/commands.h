@@ -1,0 +1,9 @@
+#pragma once
+// tofgate-cli commands. Each prints progress on stderr and, as its last stdout line, one JSON
+// object summarising the run; returns the process exit code.
+namespace tofgate::cli {
+int cmdSimulate(int argc, char** argv);
+int cmdInfo(int argc, char** argv);
+int cmdPlanes(int argc, char** argv);
+int cmdSignals(int argc, char** argv);
+}  // namespace tofgate::cli

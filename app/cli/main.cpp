@@ -1,0 +1,46 @@
+// tofgate-cli: headless front end of the engine (DESIGN.md "Everything the GUI shows, the CLI
+// can compute headless"). Errors: one line on stderr, exit 2 for usage, 1 for bad input.
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <string>
+
+#include "cli_args.h"
+#include "commands.h"
+
+namespace {
+void usage(FILE* out) {
+  std::fprintf(out,
+               "usage: tofgate-cli COMMAND [ARGS]\n"
+               "  simulate OUT [--seconds S] [--fps F] [--seed N] [--pattern abdominal|thoracic|mixed|switch]\n"
+               "           [--noise-mm SIGMA] [--tilt-deg A] [--height-m H] [--trace FILE] [--markers]\n"
+               "           [--static] [--empty-table]\n"
+               "  info PATH                      recording directory or one PCD\n"
+               "  planes CLOUD.pcd               detected planes, the table marked\n"
+               "  signals RECORDING --out SIGNALS.csv [--table EMPTY_TABLE_RECORDING]\n"
+               "           [--head up|down|left|right] [--rois ROIS.json] [--fps F]\n");
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
+    usage(argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  std::string cmd = argv[1];
+  try {
+    if (cmd == "simulate") return tofgate::cli::cmdSimulate(argc, argv);
+    if (cmd == "info") return tofgate::cli::cmdInfo(argc, argv);
+    if (cmd == "planes") return tofgate::cli::cmdPlanes(argc, argv);
+    if (cmd == "signals") return tofgate::cli::cmdSignals(argc, argv);
+    std::fprintf(stderr, "tofgate-cli: unknown command '%s'\n", cmd.c_str());
+    usage(stderr);
+    return 2;
+  } catch (const tofgate::cli::UsageError& e) {
+    std::fprintf(stderr, "tofgate-cli %s: %s\n", cmd.c_str(), e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tofgate-cli %s: error: %s\n", cmd.c_str(), e.what());
+    return 1;
+  }
+}

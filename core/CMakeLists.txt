@@ -1,0 +1,19 @@
+# tofgate_core: no Qt, no device SDK. Frames, files, surface analysis, signals, the engine.
+file(GLOB_RECURSE TOFGATE_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+
+function(tofgate_add_core name)
+  add_library(${name} STATIC ${TOFGATE_CORE_SOURCES})
+  target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_link_libraries(${name} PUBLIC Eigen3::Eigen Threads::Threads)
+  target_compile_options(${name} PRIVATE ${TOFGATE_WARNINGS})
+endfunction()
+
+tofgate_add_core(tofgate_core)
+target_compile_definitions(tofgate_core PUBLIC TOFGATE_VERSION="${PROJECT_VERSION}")
+
+if(TOFGATE_BUILD_TESTS AND TOFGATE_SANITIZE_TESTS)
+  tofgate_add_core(tofgate_core_asan)
+  target_compile_definitions(tofgate_core_asan PUBLIC TOFGATE_VERSION="${PROJECT_VERSION}")
+  target_compile_options(tofgate_core_asan PUBLIC ${TOFGATE_SANITIZER_FLAGS})
+  target_link_options(tofgate_core_asan PUBLIC ${TOFGATE_SANITIZER_FLAGS})
+endif()

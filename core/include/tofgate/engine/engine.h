@@ -1,0 +1,83 @@
+#pragma once
+// Engine: the session pipeline on its own thread (DESIGN.md "Data flow and threads").
+//   DepthSource thread -> DropOldestRing (capacity 4) -> engine thread: SignalPipeline ->
+//   immutable ResultPtr, published as latest() (the GUI polls it on a timer, coalescing) and
+//   passed to the result listener (recorder, gating output) on the engine thread.
+// The engine never blocks on the source: a source that stops delivering shows as
+// status().source_state == Lost and as results that stop arriving; the GUI shows it.
+// ROI changes (setRois) apply from the next frame.
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "tofgate/depth_source.h"
+#include "tofgate/engine/pipeline.h"
+#include "tofgate/engine/ring_buffer.h"
+#include "tofgate/recording.h"
+
+namespace tofgate {
+
+struct EngineStatus {
+  SourceStatus source;
+  std::uint64_t frames_processed = 0;
+  std::uint64_t frames_dropped = 0;
+  double processing_ms_last = NAN;
+  double latency_ms_last = NAN;
+  double fps_measured = 0;
+  bool recording = false;
+  std::string recording_dir;
+  std::uint64_t recorded_frames = 0;
+  std::string recording_error;
+};
+
+class Engine {
+ public:
+  explicit Engine(PipelineConfig cfg = {}, size_t ring_capacity = 4);
+  ~Engine();
+  Engine(const Engine&) = delete;
+  Engine& operator=(const Engine&) = delete;
+
+  /// Attaches a source (the engine does not own it) and starts both threads.
+  bool start(DepthSource* source);
+  /// Stops the source and the engine thread (joins). Safe to call twice.
+  void stop();
+  bool running() const { return running_; }
+
+  ResultPtr latest() const;
+  EngineStatus status() const;
+  void setRois(std::vector<Roi> rois);
+  void setTableCalibration(std::optional<Plane> table);
+  /// Called on the engine thread with every result; keep it short.
+  void setResultListener(std::function<void(const ResultPtr&)> fn);
+
+  /// Starts writing every processed frame to a new recording directory (DESIGN.md layout) on
+  /// a writer thread. Returns false with *error on failure (e.g. directory not empty).
+  bool startRecording(const std::string& dir, std::string* error);
+  void stopRecording();
+
+ private:
+  void run();
+  void recorderLoop();
+  PipelineConfig cfg_;
+  std::unique_ptr<SignalPipeline> pipeline_;
+  DropOldestRing<FramePtr> ring_;
+  DepthSource* source_ = nullptr;
+  std::thread thread_;
+  std::atomic<bool> running_{false};
+  mutable std::mutex mu_;
+  ResultPtr latest_;
+  EngineStatus stats_;
+  std::function<void(const ResultPtr&)> listener_;
+  std::optional<std::vector<Roi>> pending_rois_;
+  bool pending_table_set_ = false;
+  std::optional<Plane> pending_table_;
+  // Recorder.
+  std::unique_ptr<RecordingWriter> writer_;
+  std::unique_ptr<DropOldestRing<FramePtr>> rec_ring_;
+  std::thread rec_thread_;
+  std::atomic<bool> rec_running_{false};
+};
+
+}  // namespace tofgate

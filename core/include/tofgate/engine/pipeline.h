@@ -1,0 +1,107 @@
+#pragma once
+// SignalPipeline: the per-frame analysis of the engine, synchronous and deterministic
+// (the engine thread runs it; the CLI runs it directly on every frame of a recording).
+//   frame -> planes (normals, histogram, flood fill) -> table (calibrated or detected and
+//   locked after the settle frames) -> patient segmentation -> ROI planes -> signals (mm) ->
+//   breathing-type ratio.
+// ROIs: empty = automatic (the paper's two halves, fixed once the patient is first seen).
+#include <chrono>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "tofgate/frame.h"
+#include "tofgate/signal/breathing_ratio.h"
+#include "tofgate/signal/roi.h"
+#include "tofgate/signal/roi_signal.h"
+#include "tofgate/surface/plane_detection.h"
+#include "tofgate/surface/table.h"
+
+namespace tofgate {
+
+struct PipelineConfig {
+  PlaneDetectionParams planes;
+  TableDetectionParams table;
+  PatientSegmentationParams patient;
+  RoiSignalParams roi_signal;
+  HeadDirection head = HeadDirection::Up;
+  std::optional<Plane> table_calibration;  ///< from an empty-table capture
+  int table_settle_frames = 10;            ///< detections averaged before the table locks
+  double ratio_window_s = 20.0;
+  bool detect_planes_every_frame = true;   ///< false: only until the table locks (cheaper)
+};
+
+enum class PipelineState { NoData, Settling, NoTable, NoPatient, Tracking };
+const char* toString(PipelineState s);
+
+struct RoiSample {
+  std::string name;
+  std::uint32_t color_rgb = 0;
+  RoiMeasurement m;
+};
+
+struct StageTimings {
+  double planes_ms = 0, table_ms = 0, patient_ms = 0, signals_ms = 0, total_ms = 0;
+};
+
+/// One immutable engine result per frame.
+struct EngineResult {
+  FramePtr frame;
+  std::int64_t frame_index = 0;
+  double t_s = 0;
+  PipelineState state = PipelineState::NoData;
+  std::string state_message;
+  std::vector<DetectedPlane> planes;   ///< without pixel lists (dropped to keep results light)
+  std::optional<Plane> table;
+  std::shared_ptr<const std::vector<std::uint8_t>> patient_mask;
+  size_t patient_points = 0;
+  std::vector<Roi> rois;               ///< the ROI set used for this frame
+  std::uint64_t roi_version = 0;
+  std::vector<RoiSample> samples;      ///< one per ROI, same order
+  double abdominal_ratio = NAN;        ///< 0..1 over the last 20 s
+  double valid_fraction = 0;
+  StageTimings timings;
+  double latency_ms = NAN;             ///< capture (device) to result, when known
+  std::uint64_t dropped_frames = 0;    ///< by the engine's ring buffer so far
+  const RoiSample* sample(const std::string& name) const {
+    for (auto& s : samples)
+      if (s.name == name) return &s;
+    return nullptr;
+  }
+};
+using ResultPtr = std::shared_ptr<const EngineResult>;
+
+class SignalPipeline {
+ public:
+  explicit SignalPipeline(PipelineConfig cfg = {});
+  std::shared_ptr<EngineResult> process(const FramePtr& frame);
+  /// Replaces the ROI set (empty: automatic). Applies from the next frame.
+  void setRois(std::vector<Roi> rois);
+  std::vector<Roi> rois() const { return rois_; }
+  std::uint64_t roiVersion() const { return roi_version_; }
+  void setTableCalibration(std::optional<Plane> table);
+  std::optional<Plane> table() const;
+  const PipelineConfig& config() const { return cfg_; }
+  void reset();
+
+ private:
+  PipelineConfig cfg_;
+  PlaneDetector detector_;
+  TableEstimator table_est_;
+  std::optional<Plane> locked_table_;
+  std::vector<Roi> rois_;
+  bool auto_rois_ = true;
+  std::uint64_t roi_version_ = 0;
+  std::vector<std::vector<std::uint8_t>> roi_masks_;
+  int mask_w_ = 0, mask_h_ = 0;
+  std::vector<RoiSignal> signals_;
+  ReferenceSurface reference_;
+  BreathingRatio ratio_;
+};
+
+/// Table plane from an empty-table recording: the table detected in every frame, averaged.
+/// Throws std::runtime_error if no table is found.
+Plane calibrateTable(const std::vector<FramePtr>& frames, const PipelineConfig& cfg = {});
+
+}  // namespace tofgate

@@ -1,0 +1,38 @@
+#pragma once
+// A 1-D respiratory trace (time in s, displacement in mm, anterior positive) loaded from the
+// real recordings in ../shared/data/real: the extmarker CSVs ("Frame";"Timestamp";"x";"y";"z",
+// ms and mm with decimal commas, ~10 Hz) or a Varian RPM .vxp (amplitude in cm).
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace tofgate {
+
+class TraceError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct RespiratoryTrace {
+  std::vector<double> t_s;
+  std::vector<double> value_mm;
+  std::string source;
+  size_t rejected_rows = 0;  ///< unparsable or glitch rows that were dropped
+  double durationS() const { return t_s.empty() ? 0 : t_s.back() - t_s.front(); }
+  /// Linear interpolation; t outside the trace wraps around (periodic replay).
+  double valueAt(double t) const;
+};
+
+/// Extmarker CSV: takes the axis with the largest variance, oriented so inhale is positive
+/// (exhale dwells longer, so the median sits nearer the exhale end), relative to its 5th
+/// percentile. Glitch rows (jumps > 30 mm from the running median) are dropped and counted.
+RespiratoryTrace loadExtmarkerTrace(const std::string& path);
+
+/// RPM .vxp: amplitude (cm) * 10 -> mm, timestamp ms -> s from the first row. Invalid rows
+/// (validflag < 0) dropped.
+RespiratoryTrace loadVxpTrace(const std::string& path);
+
+/// By extension: .vxp -> RPM, otherwise extmarker CSV.
+RespiratoryTrace loadTrace(const std::string& path);
+
+}  // namespace tofgate

@@ -1,0 +1,173 @@
+#include "tofgate/engine/engine.h"
+
+namespace tofgate {
+
+using namespace std::chrono_literals;
+
+Engine::Engine(PipelineConfig cfg, size_t ring_capacity)
+    : cfg_(std::move(cfg)), pipeline_(std::make_unique<SignalPipeline>(cfg_)), ring_(ring_capacity) {}
+
+Engine::~Engine() { stop(); }
+
+bool Engine::start(DepthSource* source) {
+  if (running_) return true;
+  source_ = source;
+  ring_.reopen();
+  pipeline_->reset();
+  running_ = true;
+  thread_ = std::thread([this] { run(); });
+  if (!source_->start([this](FramePtr f) { ring_.push(std::move(f)); })) {
+    running_ = false;
+    ring_.close();
+    thread_.join();
+    std::lock_guard<std::mutex> lk(mu_);
+    stats_.source = source_->status();
+    return false;
+  }
+  return true;
+}
+
+void Engine::stop() {
+  if (source_) source_->stop();
+  running_ = false;
+  ring_.close();
+  if (thread_.joinable()) thread_.join();
+  stopRecording();
+}
+
+ResultPtr Engine::latest() const {
+  std::lock_guard<std::mutex> lk(mu_);
+  return latest_;
+}
+
+EngineStatus Engine::status() const {
+  std::lock_guard<std::mutex> lk(mu_);
+  EngineStatus s = stats_;
+  if (source_) s.source = source_->status();
+  s.frames_dropped = ring_.dropped();
+  return s;
+}
+
+void Engine::setRois(std::vector<Roi> rois) {
+  std::lock_guard<std::mutex> lk(mu_);
+  pending_rois_ = std::move(rois);
+}
+
+void Engine::setTableCalibration(std::optional<Plane> table) {
+  std::lock_guard<std::mutex> lk(mu_);
+  pending_table_set_ = true;
+  pending_table_ = table;
+}
+
+void Engine::setResultListener(std::function<void(const ResultPtr&)> fn) {
+  std::lock_guard<std::mutex> lk(mu_);
+  listener_ = std::move(fn);
+}
+
+void Engine::run() {
+  double last_t = NAN;
+  double fps_ema = 0;
+  while (running_) {
+    auto f = ring_.pop(100ms);
+    if (!f) continue;
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      if (pending_rois_) {
+        pipeline_->setRois(std::move(*pending_rois_));
+        pending_rois_.reset();
+      }
+      if (pending_table_set_) {
+        pipeline_->setTableCalibration(pending_table_);
+        pending_table_set_ = false;
+      }
+    }
+    auto r = pipeline_->process(*f);
+    r->dropped_frames = ring_.dropped();
+    if (std::isfinite((*f)->capture_steady_s)) r->latency_ms = (steadyNowS() - (*f)->capture_steady_s) * 1e3;
+    if (std::isfinite(last_t) && r->t_s > last_t) {
+      const double inst = 1.0 / (r->t_s - last_t);
+      fps_ema = fps_ema > 0 ? 0.9 * fps_ema + 0.1 * inst : inst;
+    }
+    last_t = r->t_s;
+    if (rec_running_ && rec_ring_) rec_ring_->push(*f);
+    ResultPtr cr = r;
+    std::function<void(const ResultPtr&)> listener;
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      latest_ = cr;
+      ++stats_.frames_processed;
+      stats_.processing_ms_last = r->timings.total_ms;
+      stats_.latency_ms_last = r->latency_ms;
+      stats_.fps_measured = fps_ema;
+      listener = listener_;
+    }
+    if (listener) listener(cr);
+  }
+}
+
+bool Engine::startRecording(const std::string& dir, std::string* error) {
+  if (rec_running_) {
+    if (error) *error = "already recording";
+    return false;
+  }
+  RecordingWriterOptions o;
+  o.source = source_ ? source_->name() : "unknown";
+  o.fps = source_ ? source_->nominalFps() : 20.0;
+  auto l = latest();
+  if (l && l->frame) o.intrinsics = l->frame->intrinsics;
+  try {
+    writer_ = std::make_unique<RecordingWriter>(dir, o);
+  } catch (const RecordingError& e) {
+    if (error) *error = e.what();
+    return false;
+  }
+  // Generous queue (about 20 s at 25 fps): a slow disk delays writing, it does not lose frames
+  // unless it stalls for longer, and then the drop count is shown.
+  rec_ring_ = std::make_unique<DropOldestRing<FramePtr>>(512);
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    stats_.recording = true;
+    stats_.recording_dir = dir;
+    stats_.recorded_frames = 0;
+    stats_.recording_error.clear();
+  }
+  rec_running_ = true;
+  rec_thread_ = std::thread([this] { recorderLoop(); });
+  return true;
+}
+
+void Engine::recorderLoop() {
+  double first_t = NAN;
+  while (true) {
+    auto f = rec_ring_->pop(100ms);
+    if (!f) {
+      if (!rec_running_) break;  // drained after stopRecording()
+      continue;
+    }
+    try {
+      Frame copy = **f;
+      if (!std::isfinite(first_t)) first_t = copy.timestamp_s;
+      copy.timestamp_s -= first_t;  // seconds from the recording's start
+      copy.index = static_cast<std::int64_t>(writer_->framesWritten());
+      writer_->append(copy);
+      std::lock_guard<std::mutex> lk(mu_);
+      stats_.recorded_frames = writer_->framesWritten();
+    } catch (const std::exception& e) {
+      std::lock_guard<std::mutex> lk(mu_);
+      stats_.recording_error = e.what();
+    }
+  }
+}
+
+void Engine::stopRecording() {
+  if (!rec_running_) return;
+  rec_running_ = false;
+  rec_ring_->close();  // pop() still returns queued frames before reporting closed
+  if (rec_thread_.joinable()) rec_thread_.join();
+  writer_->close();
+  writer_.reset();
+  std::lock_guard<std::mutex> lk(mu_);
+  stats_.recording = false;
+}
+
+}  // namespace tofgate

@@ -1,0 +1,174 @@
+#include "tofgate/engine/pipeline.h"
+
+#include <stdexcept>
+
+namespace tofgate {
+
+namespace {
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+const char* toString(PipelineState s) {
+  switch (s) {
+    case PipelineState::NoData: return "no data";
+    case PipelineState::Settling: return "settling";
+    case PipelineState::NoTable: return "no table";
+    case PipelineState::NoPatient: return "no patient";
+    case PipelineState::Tracking: return "tracking";
+  }
+  return "?";
+}
+
+SignalPipeline::SignalPipeline(PipelineConfig cfg) : cfg_(std::move(cfg)), detector_(cfg_.planes), ratio_(cfg_.ratio_window_s) {
+  if (cfg_.table_calibration) locked_table_ = cfg_.table_calibration;
+}
+
+void SignalPipeline::reset() {
+  table_est_.reset();
+  locked_table_ = cfg_.table_calibration;
+  if (auto_rois_) rois_.clear();
+  roi_masks_.clear();
+  signals_.clear();
+  reference_.reset();
+  ratio_.reset();
+}
+
+void SignalPipeline::setRois(std::vector<Roi> rois) {
+  auto_rois_ = rois.empty();
+  rois_ = std::move(rois);
+  roi_masks_.clear();
+  signals_.clear();
+  ratio_.reset();
+  ++roi_version_;
+}
+
+void SignalPipeline::setTableCalibration(std::optional<Plane> table) {
+  cfg_.table_calibration = table;
+  table_est_.reset();
+  locked_table_ = table;
+  signals_.clear();
+  reference_.reset();
+  roi_masks_.clear();
+}
+
+std::optional<Plane> SignalPipeline::table() const { return locked_table_; }
+
+std::shared_ptr<EngineResult> SignalPipeline::process(const FramePtr& frame) {
+  using clock = std::chrono::steady_clock;
+  const auto t_start = clock::now();
+  auto r = std::make_shared<EngineResult>();
+  r->frame = frame;
+  r->frame_index = frame->index;
+  r->t_s = frame->timestamp_s;
+  const size_t valid = frame->validCount();
+  r->valid_fraction = frame->size() ? double(valid) / frame->size() : 0.0;
+  r->rois = rois_;
+  r->roi_version = roi_version_;
+  auto invalidSamples = [&] {
+    r->samples.clear();
+    for (auto& roi : rois_) r->samples.push_back(RoiSample{roi.name, roi.color_rgb, {}});
+  };
+  if (valid < 100) {
+    r->state = PipelineState::NoData;
+    r->state_message = "frame has " + std::to_string(valid) + " valid pixels";
+    invalidSamples();
+    r->timings.total_ms = msSince(t_start);
+    return r;
+  }
+  // Planes (eq. 3-5 + flood fill + fit).
+  auto t0 = clock::now();
+  if (cfg_.detect_planes_every_frame || !locked_table_) {
+    r->planes = detector_.detect(*frame);
+  }
+  r->timings.planes_ms = msSince(t0);
+  // Table.
+  t0 = clock::now();
+  const int ti = r->planes.empty() ? -1 : chooseTable(r->planes, valid, cfg_.table);
+  if (!locked_table_) {
+    if (ti >= 0) table_est_.add(r->planes[ti].plane);
+    if (static_cast<int>(table_est_.count()) >= cfg_.table_settle_frames) locked_table_ = table_est_.mean();
+  } else if (!r->planes.empty()) {
+    // Mark the plane that is the locked table (display), whichever the detector ranked first.
+    for (auto& p : r->planes) p.is_table = false;
+    for (auto& p : r->planes)
+      if (p.plane.normal.dot(locked_table_->normal) > std::cos(5 * M_PI / 180) &&
+          std::fabs(p.plane.distance_m - locked_table_->distance_m) < 0.03) {
+        p.is_table = true;
+        break;
+      }
+  }
+  for (auto& p : r->planes) {
+    p.pixels.clear();
+    p.pixels.shrink_to_fit();
+  }
+  r->table = locked_table_;
+  r->timings.table_ms = msSince(t0);
+  if (!locked_table_) {
+    r->state = table_est_.count() > 0 ? PipelineState::Settling : PipelineState::NoTable;
+    r->state_message = table_est_.count() > 0
+                           ? "locking the table plane (" + std::to_string(table_est_.count()) + "/" +
+                                 std::to_string(cfg_.table_settle_frames) + " frames)"
+                           : "no table plane found";
+    invalidSamples();
+    r->timings.total_ms = msSince(t_start);
+    return r;
+  }
+  // Patient.
+  t0 = clock::now();
+  PatientMask pm = segmentPatient(*frame, *locked_table_, cfg_.patient);
+  r->patient_points = pm.count;
+  r->timings.patient_ms = msSince(t0);
+  if (auto_rois_ && rois_.empty() && !pm.empty()) {
+    rois_ = initialRois(pm, cfg_.head);
+    ++roi_version_;
+    r->rois = rois_;
+    r->roi_version = roi_version_;
+  }
+  // ROI signals.
+  t0 = clock::now();
+  if (roi_masks_.size() != rois_.size() || mask_w_ != frame->width || mask_h_ != frame->height) {
+    roi_masks_.clear();
+    for (auto& roi : rois_) roi_masks_.push_back(roi.rasterize(frame->width, frame->height));
+    mask_w_ = frame->width;
+    mask_h_ = frame->height;
+    signals_.assign(rois_.size(), RoiSignal(cfg_.roi_signal));
+  }
+  reference_.update(*frame, pm.mask, *locked_table_, frame->timestamp_s);
+  for (size_t k = 0; k < rois_.size(); ++k) {
+    RoiSample s{rois_[k].name, rois_[k].color_rgb, {}};
+    s.m = signals_[k].update(*frame, *locked_table_, roi_masks_[k], pm.mask, frame->timestamp_s,
+                             reference_.kappa().empty() ? nullptr : &reference_.kappa());
+    r->samples.push_back(s);
+  }
+  const RoiSample* th = r->sample("thorax");
+  const RoiSample* ab = r->sample("abdomen");
+  if (th && ab && th->m.valid && ab->m.valid) ratio_.add(frame->timestamp_s, th->m.height_mm, ab->m.height_mm);
+  r->abdominal_ratio = ratio_.ratio();
+  r->timings.signals_ms = msSince(t0);
+  r->patient_mask = std::make_shared<const std::vector<std::uint8_t>>(std::move(pm.mask));
+  if (pm.count == 0) {
+    r->state = PipelineState::NoPatient;
+    r->state_message = "no patient above the table";
+  } else {
+    r->state = PipelineState::Tracking;
+  }
+  r->timings.total_ms = msSince(t_start);
+  return r;
+}
+
+Plane calibrateTable(const std::vector<FramePtr>& frames, const PipelineConfig& cfg) {
+  PlaneDetector det(cfg.planes);
+  TableEstimator est;
+  for (auto& f : frames) {
+    auto planes = det.detect(*f);
+    int ti = chooseTable(planes, f->validCount(), cfg.table);
+    if (ti >= 0) est.add(planes[ti].plane);
+  }
+  auto m = est.mean();
+  if (!m) throw std::runtime_error("no table plane found in the empty-table capture");
+  return *m;
+}
+
+}  // namespace tofgate

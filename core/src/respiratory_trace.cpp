@@ -1,0 +1,147 @@
+#include "tofgate/respiratory_trace.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "tofgate/vxp.h"
+
+namespace tofgate {
+
+double RespiratoryTrace::valueAt(double t) const {
+  if (t_s.empty()) return 0.0;
+  if (t_s.size() == 1) return value_mm[0];
+  double t0 = t_s.front(), d = t_s.back() - t0;
+  double tt = std::fmod(t - t0, d);
+  if (tt < 0) tt += d;
+  tt += t0;
+  auto it = std::upper_bound(t_s.begin(), t_s.end(), tt);
+  size_t i = static_cast<size_t>(std::max<std::ptrdiff_t>(1, it - t_s.begin()));
+  if (i >= t_s.size()) i = t_s.size() - 1;
+  double a = (tt - t_s[i - 1]) / (t_s[i] - t_s[i - 1]);
+  return value_mm[i - 1] + a * (value_mm[i] - value_mm[i - 1]);
+}
+
+namespace {
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return NAN;
+  size_t k = static_cast<size_t>(std::clamp(p, 0.0, 1.0) * (v.size() - 1));
+  std::nth_element(v.begin(), v.begin() + k, v.end());
+  return v[k];
+}
+
+double parseDecimalComma(std::string s, bool* ok) {
+  s.erase(std::remove(s.begin(), s.end(), '"'), s.end());
+  std::replace(s.begin(), s.end(), ',', '.');
+  char* end = nullptr;
+  double v = std::strtod(s.c_str(), &end);
+  *ok = !s.empty() && end == s.c_str() + s.size() && std::isfinite(v);
+  return v;
+}
+
+void orientAndShift(RespiratoryTrace& tr) {
+  double p5 = percentile(tr.value_mm, 0.05), p50 = percentile(tr.value_mm, 0.5),
+         p95 = percentile(tr.value_mm, 0.95);
+  double sign = (p50 - p5) <= (p95 - p50) ? 1.0 : -1.0;
+  double base = sign > 0 ? p5 : -p95;
+  for (auto& v : tr.value_mm) v = sign * v - base;
+}
+}  // namespace
+
+RespiratoryTrace loadExtmarkerTrace(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw TraceError(path + ": cannot open");
+  std::string line;
+  std::vector<double> t, x[3];
+  RespiratoryTrace tr;
+  tr.source = path;
+  bool first = true;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty()) continue;
+    if (first) {
+      first = false;
+      if (line.find("Frame") != std::string::npos) continue;
+    }
+    std::vector<std::string> c;
+    std::string cell;
+    std::istringstream ls(line);
+    while (std::getline(ls, cell, ';')) c.push_back(cell);
+    bool ok = c.size() >= 5;
+    double v[4] = {0, 0, 0, 0};
+    for (int k = 0; ok && k < 4; ++k) v[k] = parseDecimalComma(c[k + 1], &ok);
+    if (!ok || (!t.empty() && !(v[0] / 1000.0 > t.back()))) {
+      ++tr.rejected_rows;
+      continue;
+    }
+    t.push_back(v[0] / 1000.0);
+    for (int k = 0; k < 3; ++k) x[k].push_back(v[k + 1]);
+  }
+  if (t.size() < 20) throw TraceError(path + ": fewer than 20 valid rows (not an extmarker CSV?)");
+  // Drop glitch rows: far from the median of their neighbourhood on any axis.
+  std::vector<bool> keep(t.size(), true);
+  const int half = 5;
+  for (size_t i = 0; i < t.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      std::vector<double> w;
+      for (long j = static_cast<long>(i) - half; j <= static_cast<long>(i) + half; ++j)
+        if (j >= 0 && j < static_cast<long>(t.size())) w.push_back(x[k][j]);
+      if (std::fabs(x[k][i] - percentile(w, 0.5)) > 30.0) keep[i] = false;
+    }
+  }
+  std::vector<double> tt, xx[3];
+  for (size_t i = 0; i < t.size(); ++i) {
+    if (!keep[i]) {
+      ++tr.rejected_rows;
+      continue;
+    }
+    tt.push_back(t[i]);
+    for (int k = 0; k < 3; ++k) xx[k].push_back(x[k][i]);
+  }
+  int best = 0;
+  double best_var = -1;
+  for (int k = 0; k < 3; ++k) {
+    double m = 0, v = 0;
+    for (double a : xx[k]) m += a;
+    m /= xx[k].size();
+    for (double a : xx[k]) v += (a - m) * (a - m);
+    if (v > best_var) { best_var = v; best = k; }
+  }
+  double t0 = tt.front();
+  for (auto& a : tt) a -= t0;
+  tr.t_s = tt;
+  tr.value_mm = xx[best];
+  orientAndShift(tr);
+  return tr;
+}
+
+RespiratoryTrace loadVxpTrace(const std::string& path) {
+  VxpFile f;
+  try {
+    f = readVxp(path);
+  } catch (const VxpError& e) {
+    throw TraceError(e.what());
+  }
+  RespiratoryTrace tr;
+  tr.source = path;
+  for (auto& s : f.samples) {
+    if (s.validflag < 0) { ++tr.rejected_rows; continue; }
+    double ts = s.timestamp_ms / 1000.0;
+    if (!tr.t_s.empty() && !(ts > tr.t_s.back())) { ++tr.rejected_rows; continue; }
+    tr.t_s.push_back(ts);
+    tr.value_mm.push_back(s.amplitude_cm * 10.0);
+  }
+  if (tr.t_s.size() < 20) throw TraceError(path + ": fewer than 20 valid samples");
+  double t0 = tr.t_s.front();
+  for (auto& a : tr.t_s) a -= t0;
+  orientAndShift(tr);
+  return tr;
+}
+
+RespiratoryTrace loadTrace(const std::string& path) {
+  if (path.size() > 4 && path.substr(path.size() - 4) == ".vxp") return loadVxpTrace(path);
+  return loadExtmarkerTrace(path);
+}
+
+}  // namespace tofgate

@@ -1,0 +1,363 @@
+#include "tofgate/surface/plane_detection.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace tofgate {
+
+namespace {
+inline Eigen::Vector3f vec(const Point3f& p) { return {p.x, p.y, p.z}; }
+inline double deg2rad(double d) { return d * M_PI / 180.0; }
+
+float weightOf(const Frame& f, size_t i) {
+  if (f.amplitude_kind != AmplitudeKind::Tof) return 1.0f;
+  float a = f.amplitude[i];
+  return a > 0 ? a * a : 0.0f;
+}
+
+/// Decimates the frame to about `target` points (nearest sample, no averaging across edges).
+int decimate(const Frame& f, int target, Frame& out) {
+  int s = 1;
+  while (static_cast<long>(f.width / (s + 1)) * (f.height / (s + 1)) >= target / 1.5 &&
+         static_cast<long>(f.width / s) * (f.height / s) > target)
+    ++s;
+  if (s == 1) {
+    out = f;
+    return 1;
+  }
+  const int w = f.width / s, h = f.height / s;
+  out.resize(w, h);
+  out.amplitude_kind = f.amplitude_kind;
+  out.intrinsics = f.intrinsics;
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) {
+      size_t src = static_cast<size_t>(v * s + s / 2) * f.width + (u * s + s / 2);
+      out.points[static_cast<size_t>(v) * w + u] = f.points[src];
+      out.amplitude[static_cast<size_t>(v) * w + u] = f.amplitude[src];
+    }
+  return s;
+}
+}  // namespace
+
+void computeNormals(const Frame& f, int step, double max_jump_mm, NormalMap& out) {
+  out.width = f.width;
+  out.height = f.height;
+  const Eigen::Vector3f nan3(NAN, NAN, NAN);
+  out.normals.assign(f.size(), nan3);
+  const float jump2 = static_cast<float>(max_jump_mm * 1e-3 * max_jump_mm * 1e-3) * step * step;
+  const int W = f.width;
+  for (int v = step; v < f.height - step; ++v) {
+    for (int u = step; u < W - step; ++u) {
+      const size_t i = static_cast<size_t>(v) * W + u;
+      const Point3f& c = f.points[i];
+      if (!c.valid()) continue;
+      const Point3f &l = f.points[i - step], &r = f.points[i + step];
+      const Point3f &up = f.points[i - static_cast<size_t>(step) * W],
+                    &dn = f.points[i + static_cast<size_t>(step) * W];
+      if (!l.valid() || !r.valid() || !up.valid() || !dn.valid()) continue;
+      const Eigen::Vector3f pc = vec(c);
+      const Eigen::Vector3f pl = vec(l), pr = vec(r), pu = vec(up), pd = vec(dn);
+      if ((pr - pc).squaredNorm() > jump2 || (pc - pl).squaredNorm() > jump2 ||
+          (pd - pc).squaredNorm() > jump2 || (pc - pu).squaredNorm() > jump2)
+        continue;  // depth edge or flying pixel
+      Eigen::Vector3f h = pr - pl, vv = pd - pu;  // eq. 3
+      Eigen::Vector3f n = h.cross(vv);
+      const float len = n.norm();
+      if (!(len > 0)) continue;
+      n /= len;
+      if (n.dot(pc) > 0) n = -n;  // towards the camera
+      out.normals[i] = n;
+    }
+  }
+}
+
+bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels,
+              const std::vector<float>* weights, Plane* out, Eigen::Vector3d* centroid_out) {
+  double sw = 0;
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    const Point3f& p = f.points[pixels[k]];
+    if (!p.valid()) continue;
+    double w = weights ? (*weights)[k] : 1.0;
+    sw += w;
+    c += w * Eigen::Vector3d(p.x, p.y, p.z);
+  }
+  if (!(sw > 0) || pixels.size() < 3) return false;
+  c /= sw;
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    const Point3f& p = f.points[pixels[k]];
+    if (!p.valid()) continue;
+    double w = weights ? (*weights)[k] : 1.0;
+    Eigen::Vector3d d(p.x - c.x(), p.y - c.y(), p.z - c.z());
+    cov.noalias() += w * d * d.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(cov);
+  if (es.info() != Eigen::Success) return false;
+  Eigen::Vector3d n = es.eigenvectors().col(0);
+  if (!(es.eigenvalues()(1) > 1e-12)) return false;  // collinear
+  if (n.dot(c) > 0) n = -n;
+  out->normal = n.normalized();
+  out->distance_m = -out->normal.dot(c);
+  if (centroid_out) *centroid_out = c;
+  return true;
+}
+
+void computePlaneExtent(const Frame& f, DetectedPlane& dp) {
+  const Eigen::Vector3d n = dp.plane.normal;
+  Eigen::Vector3d ax = Eigen::Vector3d::UnitX() - n.x() * n;
+  if (ax.norm() < 1e-6) ax = Eigen::Vector3d::UnitY() - n.y() * n;
+  ax.normalize();
+  const Eigen::Vector3d ay = n.cross(ax);
+  double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
+  for (auto i : dp.pixels) {
+    const Point3f& p = f.points[i];
+    Eigen::Vector3d q(p.x, p.y, p.z);
+    q -= dp.plane.heightOf(q) * n;  // projection onto the plane
+    double a = q.dot(ax), b = q.dot(ay);
+    lo[0] = std::min(lo[0], a);
+    hi[0] = std::max(hi[0], a);
+    lo[1] = std::min(lo[1], b);
+    hi[1] = std::max(hi[1], b);
+  }
+  if (dp.pixels.empty()) return;
+  const Eigen::Vector3d o = -dp.plane.distance_m * n;  // plane point nearest the origin
+  dp.bbox_corners[0] = o + lo[0] * ax + lo[1] * ay;
+  dp.bbox_corners[1] = o + hi[0] * ax + lo[1] * ay;
+  dp.bbox_corners[2] = o + hi[0] * ax + hi[1] * ay;
+  dp.bbox_corners[3] = o + lo[0] * ax + hi[1] * ay;
+  dp.bbox_size_m[0] = hi[0] - lo[0];
+  dp.bbox_size_m[1] = hi[1] - lo[1];
+}
+
+std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
+  std::vector<DetectedPlane> result;
+  if (f.size() == 0) return result;
+  const int s = decimate(f, p_.target_analysis_points, grid_);
+  const Frame& g = grid_;
+  const int W = g.width, H = g.height;
+  const size_t N = g.size();
+  computeNormals(g, p_.normal_step_px, p_.max_depth_jump_mm * s, normals_);
+
+  // --- 2-D histogram of the normal angles, weighted by amplitude (the Hough-like step) ---
+  const int nb = static_cast<int>(std::ceil(180.0 / p_.bin_deg));
+  std::vector<float> edges(nb - 1);  // bin edges in tan space: tan(-90 + k * bin)
+  for (int k = 1; k < nb; ++k) edges[k - 1] = static_cast<float>(std::tan(deg2rad(-90.0 + k * p_.bin_deg)));
+  auto binOf = [&](float t) {
+    return static_cast<int>(std::upper_bound(edges.begin(), edges.end(), t) - edges.begin());
+  };
+  std::vector<double> hist(static_cast<size_t>(nb) * nb, 0.0);
+  bin_of_.assign(N, -1);
+  double total = 0;
+  for (size_t i = 0; i < N; ++i) {
+    const Eigen::Vector3f& n = normals_.normals[i];
+    if (!(n.z() < -1e-3f)) continue;  // no normal, or grazing
+    const float inv = -1.0f / n.z();
+    const int bx = binOf(n.x() * inv), by = binOf(n.y() * inv);
+    const int b = by * nb + bx;
+    bin_of_[i] = b;
+    const double w = weightOf(g, i);
+    hist[b] += w;
+    total += w;
+  }
+  if (!(total > 0)) return result;
+
+  // --- peaks above delta_H ---
+  std::vector<int> peaks;
+  for (int by = 0; by < nb; ++by)
+    for (int bx = 0; bx < nb; ++bx) {
+      const double v = hist[by * nb + bx];
+      if (v < p_.peak_fraction * total) continue;
+      bool is_max = true;
+      for (int dy = -1; dy <= 1 && is_max; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          int x = bx + dx, y = by + dy;
+          if ((dx || dy) && x >= 0 && y >= 0 && x < nb && y < nb) {
+            double o = hist[y * nb + x];
+            if (o > v || (o == v && (y * nb + x) < (by * nb + bx))) { is_max = false; break; }
+          }
+        }
+      if (is_max) peaks.push_back(by * nb + bx);
+    }
+  std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return hist[a] > hist[b]; });
+
+  label_.assign(N, -1);  // plane id on the analysis grid
+  const float jump2 = static_cast<float>(std::pow(p_.max_depth_jump_mm * 1e-3 * s, 2));
+  const float cos_fill = static_cast<float>(std::cos(deg2rad(p_.fill_normal_deg)));
+  struct GridPlane {
+    Plane plane;
+    std::vector<std::uint32_t> px;
+    double rms = 0;
+  };
+  std::vector<GridPlane> gplanes;
+  std::vector<std::uint8_t> tried(N, 0);
+
+  // Flood fill from seed; accept(i, from) decides membership.
+  auto fill = [&](std::uint32_t seed, auto&& accept, std::vector<std::uint32_t>& out_px, int mark) {
+    out_px.clear();
+    queue_.clear();
+    queue_.push_back(seed);
+    label_[seed] = mark;
+    size_t head = 0;
+    while (head < queue_.size()) {
+      const std::uint32_t i = queue_[head++];
+      out_px.push_back(i);
+      const int u = static_cast<int>(i % W), v = static_cast<int>(i / W);
+      const std::uint32_t nbrs[4] = {i - 1, i + 1, i - static_cast<std::uint32_t>(W), i + static_cast<std::uint32_t>(W)};
+      const bool ok[4] = {u > 0, u + 1 < W, v > 0, v + 1 < H};
+      for (int k = 0; k < 4; ++k) {
+        if (!ok[k]) continue;
+        const std::uint32_t j = nbrs[k];
+        if (label_[j] != -1 || !g.points[j].valid()) continue;
+        if ((vec(g.points[j]) - vec(g.points[i])).squaredNorm() > jump2) continue;
+        if (!accept(j)) continue;
+        label_[j] = mark;
+        queue_.push_back(j);
+      }
+    }
+  };
+  auto unlabel = [&](const std::vector<std::uint32_t>& px) {
+    for (auto i : px) label_[i] = -1;
+  };
+
+  std::vector<std::uint32_t> members, filled;
+  std::vector<float> wts;
+  for (int peak : peaks) {
+    if (static_cast<int>(gplanes.size()) >= p_.max_planes) break;
+    const int px0 = peak % nb, py0 = peak / nb;
+    auto inPeak = [&](int b) {
+      if (b < 0) return false;
+      return std::abs(b % nb - px0) <= 1 && std::abs(b / nb - py0) <= 1;
+    };
+    while (static_cast<int>(gplanes.size()) < p_.max_planes) {
+      members.clear();
+      for (size_t i = 0; i < N; ++i)
+        if (label_[i] == -1 && !tried[i] && inPeak(bin_of_[i])) members.push_back(static_cast<std::uint32_t>(i));
+      if (static_cast<int>(members.size()) < p_.min_points) break;
+      // eq. 5: the mean point of the peak; seed = the peak point nearest to it.
+      Eigen::Vector3f mean = Eigen::Vector3f::Zero(), nref = Eigen::Vector3f::Zero();
+      for (auto i : members) {
+        mean += vec(g.points[i]);
+        nref += normals_.normals[i];
+      }
+      mean /= static_cast<float>(members.size());
+      nref.normalize();
+      std::uint32_t seed = members[0];
+      float best = INFINITY;
+      for (auto i : members) {
+        float d = (vec(g.points[i]) - mean).squaredNorm();
+        if (d < best) { best = d; seed = i; }
+      }
+      const Eigen::Vector3f ps = vec(g.points[seed]);
+      const int mark = static_cast<int>(gplanes.size());
+      // Fill 1: similar normals, near the seed plane.
+      const float loose = static_cast<float>(p_.fill_loose_mm * 1e-3);
+      fill(seed, [&](std::uint32_t j) {
+        const Eigen::Vector3f& n = normals_.normals[j];
+        return n.allFinite() && n.dot(nref) >= cos_fill && std::fabs(nref.dot(vec(g.points[j]) - ps)) <= loose;
+      }, filled, mark);
+      if (static_cast<int>(filled.size()) < p_.min_points) {
+        unlabel(filled);
+        for (auto i : filled) tried[i] = 1;
+        tried[seed] = 1;
+        continue;
+      }
+      Plane pl;
+      wts.resize(filled.size());
+      for (size_t k = 0; k < filled.size(); ++k) wts[k] = weightOf(g, filled[k]);
+      if (!fitPlane(g, filled, &wts, &pl)) {
+        unlabel(filled);
+        for (auto i : filled) tried[i] = 1;
+        continue;
+      }
+      double ss = 0;
+      for (auto i : filled) {
+        const Point3f& p = g.points[i];
+        ss += std::pow(pl.heightOf(Eigen::Vector3d(p.x, p.y, p.z)), 2);
+      }
+      double rms = std::sqrt(ss / filled.size());
+      unlabel(filled);
+      // Fill 2, refined against the fitted plane; pixels without a normal join if on the plane.
+      const double tight = std::max(p_.fill_tight_sigma * rms, p_.fill_tight_min_mm * 1e-3);
+      const Eigen::Vector3f nf = pl.normal.cast<float>();
+      const float cos_loose = static_cast<float>(std::cos(deg2rad(std::min(60.0, 1.5 * p_.fill_normal_deg))));
+      fill(seed, [&](std::uint32_t j) {
+        const Point3f& p = g.points[j];
+        if (std::fabs(pl.heightOf(Eigen::Vector3d(p.x, p.y, p.z))) > tight) return false;
+        const Eigen::Vector3f& n = normals_.normals[j];
+        return !n.allFinite() || n.dot(nf) >= cos_loose;
+      }, filled, mark);
+      if (static_cast<int>(filled.size()) < p_.min_points) {
+        unlabel(filled);
+        for (auto i : filled) tried[i] = 1;
+        tried[seed] = 1;
+        continue;
+      }
+      wts.resize(filled.size());
+      for (size_t k = 0; k < filled.size(); ++k) wts[k] = weightOf(g, filled[k]);
+      fitPlane(g, filled, &wts, &pl);
+      gplanes.push_back(GridPlane{pl, filled, rms});
+    }
+  }
+
+  // --- merge coplanar patches ---
+  const double cos_merge = std::cos(deg2rad(p_.merge_deg));
+  for (size_t a = 0; a < gplanes.size(); ++a) {
+    for (size_t b = a + 1; b < gplanes.size();) {
+      const Plane &pa = gplanes[a].plane, &pb = gplanes[b].plane;
+      if (pa.normal.dot(pb.normal) >= cos_merge &&
+          std::fabs(pa.distance_m - pb.distance_m) <= p_.merge_mm * 1e-3) {
+        gplanes[a].px.insert(gplanes[a].px.end(), gplanes[b].px.begin(), gplanes[b].px.end());
+        wts.resize(gplanes[a].px.size());
+        for (size_t k = 0; k < wts.size(); ++k) wts[k] = weightOf(g, gplanes[a].px[k]);
+        fitPlane(g, gplanes[a].px, &wts, &gplanes[a].plane);
+        gplanes.erase(gplanes.begin() + static_cast<long>(b));
+      } else {
+        ++b;
+      }
+    }
+  }
+
+  // --- full-resolution inliers, final fit, extent ---
+  for (size_t k = 0; k < gplanes.size(); ++k) {
+    DetectedPlane dp;
+    dp.plane = gplanes[k].plane;
+    if (s == 1) {
+      dp.pixels = gplanes[k].px;
+    } else {
+      for (auto& i : gplanes[k].px) label_[i] = static_cast<int>(k) + 1000;
+      const double tight = std::max(p_.fill_tight_sigma * gplanes[k].rms, p_.fill_tight_min_mm * 1e-3);
+      for (int v = 0; v < f.height; ++v) {
+        const int gv = std::min(v / s, H - 1);
+        for (int u = 0; u < f.width; ++u) {
+          const int gu = std::min(u / s, W - 1);
+          if (label_[static_cast<size_t>(gv) * W + gu] != static_cast<int>(k) + 1000) continue;
+          const size_t i = static_cast<size_t>(v) * f.width + u;
+          const Point3f& p = f.points[i];
+          if (p.valid() && std::fabs(dp.plane.heightOf(Eigen::Vector3d(p.x, p.y, p.z))) <= tight)
+            dp.pixels.push_back(static_cast<std::uint32_t>(i));
+        }
+      }
+    }
+    wts.resize(dp.pixels.size());
+    for (size_t m = 0; m < dp.pixels.size(); ++m) wts[m] = weightOf(f, dp.pixels[m]);
+    if (!fitPlane(f, dp.pixels, &wts, &dp.plane, &dp.centroid)) continue;
+    double ss = 0;
+    for (auto i : dp.pixels) {
+      const Point3f& p = f.points[i];
+      ss += std::pow(dp.plane.heightOf(Eigen::Vector3d(p.x, p.y, p.z)), 2);
+    }
+    dp.inliers = dp.pixels.size();
+    dp.rms_mm = 1e3 * std::sqrt(ss / std::max<size_t>(1, dp.inliers));
+    computePlaneExtent(f, dp);
+    result.push_back(std::move(dp));
+  }
+  std::sort(result.begin(), result.end(),
+            [](const DetectedPlane& a, const DetectedPlane& b) { return a.inliers > b.inliers; });
+  return result;
+}
+
+}  // namespace tofgate

@@ -1,0 +1,114 @@
+#include "tofgate/vxp.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <sstream>
+
+#include "tofgate/fs_util.h"
+
+namespace tofgate {
+
+std::string VxpFile::headerValue(const std::string& key) const {
+  for (auto& kv : header)
+    if (kv.first == key) return kv.second;
+  return {};
+}
+
+void VxpFile::setHeader(const std::string& key, const std::string& value) {
+  for (auto& kv : header)
+    if (kv.first == key) {
+      kv.second = value;
+      return;
+    }
+  header.emplace_back(key, value);
+}
+
+std::string shortestDecimal(double v) {
+  char buf[40];
+  for (int prec = 1; prec <= 17; ++prec) {
+    std::snprintf(buf, sizeof buf, "%.*g", prec, v);
+    if (std::strtod(buf, nullptr) == v) break;
+  }
+  std::string s(buf);
+  // Keep RPM's plain decimal style (no exponent) where %g chose one for small values.
+  if (s.find('e') != std::string::npos) {
+    std::snprintf(buf, sizeof buf, "%.10f", v);
+    s = buf;
+    while (!s.empty() && s.back() == '0') s.pop_back();
+    if (!s.empty() && s.back() == '.') s.pop_back();
+  }
+  return s;
+}
+
+VxpFile parseVxp(const std::string& text, const std::string& name) {
+  VxpFile f;
+  std::istringstream is(text);
+  std::string line;
+  enum { None, Header, Data } section = None;
+  size_t lineno = 0;
+  while (std::getline(is, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty()) continue;
+    if (line == "[Header]") { section = Header; continue; }
+    if (line == "[Data]") { section = Data; continue; }
+    auto where = [&] { return name + ": line " + std::to_string(lineno) + ": "; };
+    if (section == Header) {
+      auto eq = line.find('=');
+      if (eq == std::string::npos) throw VxpError(where() + "header line without '='");
+      f.header.emplace_back(line.substr(0, eq), line.substr(eq + 1));
+    } else if (section == Data) {
+      std::vector<std::string> c;
+      std::string cell;
+      std::istringstream ls(line);
+      while (std::getline(ls, cell, ',')) c.push_back(cell);
+      if (line.back() == ',') c.push_back("");
+      if (c.size() != 7) throw VxpError(where() + "expected 7 columns, got " + std::to_string(c.size()));
+      auto num = [&](const std::string& s, const char* col) {
+        char* end = nullptr;
+        double v = std::strtod(s.c_str(), &end);
+        if (s.empty() || end != s.c_str() + s.size()) throw VxpError(where() + "bad " + col + " '" + s + "'");
+        return v;
+      };
+      VxpSample smp;
+      smp.amplitude_cm = num(c[0], "amplitude");
+      smp.phase_rad = num(c[1], "phase");
+      smp.timestamp_ms = num(c[2], "timestamp");
+      smp.validflag = static_cast<int>(num(c[3], "validflag"));
+      smp.ttlin = static_cast<int>(num(c[4], "ttlin"));
+      smp.mark = c[5];
+      smp.ttlout = static_cast<int>(num(c[6], "ttlout"));
+      f.samples.push_back(smp);
+    } else {
+      throw VxpError(name + ": line " + std::to_string(lineno) + ": data before [Header] (not a .vxp file?)");
+    }
+  }
+  if (section != Data) throw VxpError(name + ": no [Data] section (not a .vxp file, or truncated)");
+  return f;
+}
+
+VxpFile readVxp(const std::string& path) {
+  std::string text, err;
+  if (!readWholeFile(path, text, &err)) throw VxpError(path + ": " + err);
+  return parseVxp(text, path);
+}
+
+std::string serializeVxp(const VxpFile& f) {
+  std::string out = "[Header]\n";
+  for (auto& kv : f.header) out += kv.first + "=" + kv.second + "\n";
+  out += "[Data]\n";
+  for (auto& s : f.samples) {
+    out += shortestDecimal(s.amplitude_cm) + "," + shortestDecimal(s.phase_rad) + "," +
+           shortestDecimal(s.timestamp_ms) + "," + std::to_string(s.validflag) + "," +
+           std::to_string(s.ttlin) + "," + s.mark + "," + std::to_string(s.ttlout) + "\n";
+  }
+  return out;
+}
+
+void writeVxp(const std::string& path, const VxpFile& f) {
+  std::string err;
+  if (!writeFileAtomic(path, serializeVxp(f), &err)) throw VxpError(path + ": " + err);
+}
+
+}  // namespace tofgate

@@ -1,0 +1,57 @@
+#pragma once
+// Ground-truth breathing for the simulated patient: thoracic and abdominal anterior
+// displacement (mm, anterior positive) as deterministic functions of time for a given seed.
+//
+// Each breath cycle k has its own period (base 4 s, +-15 % random walk) and amplitude scale
+// (+-12 %); the waveform is Lujan's sin^(2n)(pi*phase) with n = 1.5 (longer dwell at
+// end-exhale). Irregularity: slow baseline drift (~1 mm/min), an occasional cough (0.4 s,
+// +5 mm) and breath-hold at end-inhale (6-10 s). A real trace may replace the waveform.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tofgate/respiratory_trace.h"
+
+namespace tofgate {
+
+enum class BreathingPattern { Abdominal, Thoracic, Mixed, Switch };
+bool parseBreathingPattern(const std::string& s, BreathingPattern* out);
+const char* toString(BreathingPattern p);
+
+struct BreathingConfig {
+  BreathingPattern pattern = BreathingPattern::Mixed;
+  std::uint64_t seed = 1;
+  bool irregular = true;      ///< period/amplitude variation, drift, coughs, breath-holds
+  bool breathing = true;      ///< false: static patient (no motion at all)
+  double period_s = 4.0;
+  double switch_time_s = -1;  ///< Switch pattern: time of the change (default: 30 s)
+  std::shared_ptr<const RespiratoryTrace> trace;  ///< drives the waveform when set
+};
+
+struct BreathingSample {
+  double thorax_mm = 0;
+  double abdomen_mm = 0;
+  double phase = 0;  ///< cycle phase in [0,1), 0 = end-exhale
+};
+
+class BreathingModel {
+ public:
+  explicit BreathingModel(BreathingConfig cfg);
+  BreathingSample at(double t_s) const;
+  /// Thoracic and abdominal amplitude (mm, peak) of the pattern at time t.
+  void patternAmplitudes(double t_s, double* thorax_mm, double* abdomen_mm) const;
+  const BreathingConfig& config() const { return cfg_; }
+
+ private:
+  struct Cycle {
+    double start_s, period_s, scale, hold_s;
+    bool cough;
+  };
+  BreathingConfig cfg_;
+  std::vector<Cycle> cycles_;
+  double trace_p95_ = 1.0;
+  double drift_phase_ = 0;
+};
+
+}  // namespace tofgate

@@ -1,0 +1,55 @@
+#pragma once
+// RecordingPlayer: replays a recording directory (DESIGN.md contract) as a DepthSource,
+// either paced by its timestamps (real time x speed) or as fast as possible. Supports pause,
+// seek and looping; a frame that fails to load is reported (status message) and skipped.
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <mutex>
+
+#include "tofgate/depth_source.h"
+#include "tofgate/recording.h"
+
+namespace tofgate {
+
+struct RecordingPlayerOptions {
+  bool realtime = true;
+  double speed = 1.0;
+  bool loop = false;
+  double default_fps = 20.0;
+};
+
+class RecordingPlayer : public DepthSource {
+ public:
+  /// Throws RecordingError when the directory is not a valid recording.
+  explicit RecordingPlayer(const std::string& directory, RecordingPlayerOptions opt = {});
+  ~RecordingPlayer() override;
+  std::string name() const override;
+  int width() const override { return reader_.info().width; }
+  int height() const override { return reader_.info().height; }
+  double nominalFps() const override { return reader_.info().fps; }
+  const RecordingInfo& info() const { return reader_.info(); }
+
+  void setPaused(bool p);
+  bool paused() const { return paused_; }
+  void seek(size_t frame);
+  size_t position() const { return pos_; }
+  void setSpeed(double s);
+
+ protected:
+  bool doOpen(std::string* error) override;
+  GrabResult doGrab(Frame& out, std::string* error) override;
+  void doClose() override {}
+
+ private:
+  RecordingReader reader_;
+  RecordingPlayerOptions opt_;
+  std::atomic<size_t> pos_{0};
+  std::atomic<bool> paused_{false};
+  std::atomic<bool> reanchor_{true};
+  std::chrono::steady_clock::time_point anchor_wall_;
+  double anchor_t_ = 0;
+  double loop_offset_s_ = 0;
+};
+
+}  // namespace tofgate

@@ -1,0 +1,287 @@
+#include "tofgate/devices/simulated_patient_camera.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <thread>
+
+namespace tofgate {
+
+namespace {
+constexpr double kSpeedOfLight = 299792458.0;
+constexpr double kSkinAlbedo = 0.5, kTableAlbedo = 0.4, kFloorAlbedo = 0.3, kMarkerAlbedo = 2.5;
+constexpr double kAmplitudeScale = 10000.0;  // output counts per unit of albedo*cos/r^2
+constexpr double kRefAmplitude = kSkinAlbedo;  // skin at 1 m, normal incidence
+constexpr double kMinAmplitudeFraction = 0.06;
+constexpr double kTableHalfWidth = 0.25, kFloorDepth = 0.8, kTorsoHalfLength = 1.0;
+constexpr double kTorsoTopBound = 0.27;  // no surface point is higher than this (m)
+constexpr double kMarkerRadius = 0.0075;
+
+double torsoHalfWidth(double Y) { return 0.17 + 0.012 * std::tanh(Y / 0.15); }
+double torsoThickness(double Y) { return 0.19 + 0.012 * std::tanh(Y / 0.10); }
+
+std::uint64_t mix(std::uint64_t a, std::uint64_t b) {
+  std::uint64_t z = a * 0x9E3779B97F4A7C15ull ^ (b + 0x632BE59BD9B4E019ull + (a << 6) + (a >> 2));
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+}  // namespace
+
+SimulatedPatientCamera::SimulatedPatientCamera(SimulatedPatientConfig cfg)
+    : cfg_(std::move(cfg)), breathing_(cfg_.breathing) {
+  const double hf = cfg_.hfov_deg * M_PI / 180.0, vf = cfg_.vfov_deg * M_PI / 180.0;
+  intr_.fx = (cfg_.width / 2.0) / std::tan(hf / 2);
+  intr_.fy = (cfg_.height / 2.0) / std::tan(vf / 2);
+  intr_.cx = (cfg_.width - 1) / 2.0;
+  intr_.cy = (cfg_.height - 1) / 2.0;
+  const double t = cfg_.tilt_deg * M_PI / 180.0, H = cfg_.camera_height_m;
+  // Columns of R: camera x, y, z axes expressed in the world frame.
+  const double xc[3] = {1, 0, 0}, yc[3] = {0, -std::cos(t), -std::sin(t)},
+               zc[3] = {0, std::sin(t), -std::cos(t)};
+  for (int i = 0; i < 3; ++i) {
+    R_[i][0] = xc[i];
+    R_[i][1] = yc[i];
+    R_[i][2] = zc[i];
+  }
+  C_[0] = 0;
+  C_[1] = -H * std::tan(t);
+  C_[2] = H;
+  y_boundary_ = -torsoThickness(0) * std::tan(t);
+  if (cfg_.markers) {
+    for (double Y : {y_boundary_ + 0.12, y_boundary_ - 0.12})
+      for (double X : {-0.06, 0.0, 0.06}) marker_xy_.emplace_back(X, Y);
+  }
+  ray_dirs_.resize(static_cast<size_t>(cfg_.width) * cfg_.height * 3);
+  for (int v = 0; v < cfg_.height; ++v)
+    for (int u = 0; u < cfg_.width; ++u) {
+      double d[3] = {(u - intr_.cx) / intr_.fx, (v - intr_.cy) / intr_.fy, 1.0};
+      double n = std::sqrt(d[0] * d[0] + d[1] * d[1] + 1.0);
+      size_t i = (static_cast<size_t>(v) * cfg_.width + u) * 3;
+      for (int k = 0; k < 3; ++k) ray_dirs_[i + k] = d[k] / n;
+    }
+}
+
+SimulatedPatientCamera::~SimulatedPatientCamera() { stop(); }
+
+double SimulatedPatientCamera::surfaceZ(double X, double Y, const BreathingSample& b) const {
+  if (cfg_.empty_table || std::fabs(Y) > kTorsoHalfLength) return NAN;
+  const double a = torsoHalfWidth(Y);
+  const double ax = std::fabs(X);
+  if (ax >= a) return NAN;
+  const double q = X / a;
+  const double base = torsoThickness(Y) * std::sqrt(1.0 - q * q);
+  const double ramp = std::min(1.0, (a - ax) / 0.01);
+  const double wt = 0.5 * (1.0 + std::tanh((Y - y_boundary_) / 0.01));
+  const double lift_mm = wt * b.thorax_mm + (1.0 - wt) * b.abdomen_mm;
+  return base + ramp * lift_mm * 1e-3;
+}
+
+double SimulatedPatientCamera::torsoHeightM(double X, double Y, double t_s) const {
+  return surfaceZ(X, Y, breathing_.at(t_s));
+}
+
+bool SimulatedPatientCamera::onMarker(double X, double Y) const {
+  for (auto& m : marker_xy_)
+    if ((X - m.first) * (X - m.first) + (Y - m.second) * (Y - m.second) < kMarkerRadius * kMarkerRadius)
+      return true;
+  return false;
+}
+
+SimulatedPatientCamera::Hit SimulatedPatientCamera::castRay(const double d[3], double t_s,
+                                                            const BreathingSample& b) const {
+  Hit hit;
+  if (d[2] >= -1e-6) return hit;  // looking up: nothing
+  const double H = C_[2];
+  auto X = [&](double s) { return C_[0] + s * d[0]; };
+  auto Y = [&](double s) { return C_[1] + s * d[1]; };
+  auto g = [&](double s) {
+    double z = surfaceZ(X(s), Y(s), b);
+    return std::isnan(z) ? 1.0 : (H + s * d[2]) - z;  // > 0: above the surface
+  };
+  // Torso: march down from the bounding height to the table in 8 mm steps, then bisect.
+  const double s_top = (H - kTorsoTopBound) / -d[2], s_table = H / -d[2];
+  bool torso_possible = !cfg_.empty_table &&
+                        std::min(std::fabs(X(s_top)), std::fabs(X(s_table))) < 0.2 + 1e-3;
+  if (torso_possible) {
+    const double ds = 0.008 / -d[2];
+    double s_prev = s_top, s = s_top;
+    bool found = false;
+    while (s < s_table) {
+      s = std::min(s + ds, s_table);
+      if (g(s) <= 0) {
+        found = true;
+        break;
+      }
+      s_prev = s;
+    }
+    if (found) {
+      double lo = s_prev, hi = s;
+      for (int it = 0; it < 22; ++it) {
+        double mid = 0.5 * (lo + hi);
+        (g(mid) > 0 ? lo : hi) = mid;
+      }
+      const double sh = 0.5 * (lo + hi);
+      const double hx = X(sh), hy = Y(sh);
+      const double e = 5e-4;
+      double zx1 = surfaceZ(hx + e, hy, b), zx0 = surfaceZ(hx - e, hy, b);
+      double zy1 = surfaceZ(hx, hy + e, b), zy0 = surfaceZ(hx, hy - e, b);
+      double z0 = surfaceZ(hx, hy, b);
+      if (std::isnan(z0)) z0 = 0;
+      double fx = (std::isnan(zx1) || std::isnan(zx0))
+                      ? (std::isnan(zx1) ? (z0 - zx0) / e : (zx1 - z0) / e) : (zx1 - zx0) / (2 * e);
+      double fy = (std::isnan(zy1) || std::isnan(zy0)) ? 0.0 : (zy1 - zy0) / (2 * e);
+      if (!std::isfinite(fx)) fx = 50;
+      double nn = std::sqrt(fx * fx + fy * fy + 1.0);
+      double n[3] = {-fx / nn, -fy / nn, 1.0 / nn};
+      hit.r = sh;
+      hit.cos_inc = std::max(0.0, -(d[0] * n[0] + d[1] * n[1] + d[2] * n[2]));
+      hit.albedo = onMarker(hx, hy) ? kMarkerAlbedo : kSkinAlbedo;
+      return hit;
+    }
+  }
+  if (std::fabs(X(s_table)) < kTableHalfWidth) {
+    hit.r = s_table;
+    hit.cos_inc = -d[2];
+    hit.albedo = kTableAlbedo;
+    return hit;
+  }
+  hit.r = (H + kFloorDepth) / -d[2];
+  hit.cos_inc = -d[2];
+  hit.albedo = kFloorAlbedo;
+  return hit;
+}
+
+Frame SimulatedPatientCamera::render(std::int64_t k, bool noise) const {
+  const double t_s = k / cfg_.fps;
+  const BreathingSample b = breathing_.at(t_s);
+  const int W = cfg_.width, Hh = cfg_.height;
+  const size_t N = static_cast<size_t>(W) * Hh;
+  std::vector<double> range(N), amp(N);
+  for (size_t i = 0; i < N; ++i) {
+    const double* dc = &ray_dirs_[i * 3];
+    double dw[3];
+    for (int r = 0; r < 3; ++r) dw[r] = R_[r][0] * dc[0] + R_[r][1] * dc[1] + R_[r][2] * dc[2];
+    Hit h = castRay(dw, t_s, b);
+    range[i] = h.r;
+    amp[i] = std::isfinite(h.r) ? h.albedo * h.cos_inc / (h.r * h.r) : 0.0;
+  }
+  std::mt19937_64 rng(mix(cfg_.breathing.seed, static_cast<std::uint64_t>(k)));
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  if (cfg_.flying_pixels) {
+    // A pixel straddling a depth edge integrates both surfaces: its range is a mixture.
+    std::vector<double> r0 = range, a0 = amp;
+    for (int v = 0; v + 1 < Hh; ++v)
+      for (int u = 0; u + 1 < W; ++u) {
+        size_t i = static_cast<size_t>(v) * W + u;
+        for (size_t j : {i + 1, i + static_cast<size_t>(W)}) {
+          if (std::isfinite(r0[i]) && std::isfinite(r0[j]) && std::fabs(r0[i] - r0[j]) > 0.10 &&
+              uni(rng) < 0.5) {
+            double a = uni(rng);
+            range[i] = a * r0[i] + (1 - a) * r0[j];
+            amp[i] = a * a0[i] + (1 - a) * a0[j];
+          }
+        }
+      }
+  }
+  const double ambiguity = kSpeedOfLight / (2.0 * cfg_.modulation_mhz * 1e6);
+  Frame f(W, Hh);
+  f.index = k;
+  f.timestamp_s = t_s;
+  f.intrinsics = intr_;
+  f.amplitude_kind = AmplitudeKind::Tof;
+  for (size_t i = 0; i < N; ++i) {
+    f.amplitude[i] = static_cast<float>(amp[i] * kAmplitudeScale);
+    if (!std::isfinite(range[i]) || amp[i] < kMinAmplitudeFraction * kRefAmplitude) {
+      if (noise) (void)gauss(rng);
+      continue;
+    }
+    double sigma = std::min(0.2, cfg_.noise_mm * 1e-3 * kRefAmplitude / amp[i]);
+    double r = range[i] + (noise ? sigma * gauss(rng) : 0.0);
+    r = std::fmod(r, ambiguity);  // phase wrap past c/2f
+    if (r < 0) r += ambiguity;
+    const double* dc = &ray_dirs_[i * 3];
+    f.points[i] = Point3f{static_cast<float>(r * dc[0]), static_cast<float>(r * dc[1]),
+                          static_cast<float>(r * dc[2])};
+  }
+  return f;
+}
+
+std::vector<double> SimulatedPatientCamera::noiseSigmaM(const Frame& f) const {
+  std::vector<double> s(f.size(), NAN);
+  for (size_t i = 0; i < f.size(); ++i) {
+    if (!f.points[i].valid() || f.amplitude[i] <= 0) continue;
+    double a = f.amplitude[i] / kAmplitudeScale;
+    s[i] = std::min(0.2, cfg_.noise_mm * 1e-3 * kRefAmplitude / a);
+  }
+  return s;
+}
+
+SimTruth SimulatedPatientCamera::truth(std::int64_t k) const {
+  SimTruth t;
+  t.frame = k;
+  t.t_s = k / cfg_.fps;
+  BreathingSample b = breathing_.at(t.t_s);
+  if (!cfg_.empty_table) {
+    t.thorax_mm = b.thorax_mm;
+    t.abdomen_mm = b.abdomen_mm;
+  }
+  int id = 1;
+  for (auto& m : marker_xy_) {
+    double w[3] = {m.first, m.second, surfaceZ(m.first, m.second, b)};
+    double q[3] = {w[0] - C_[0], w[1] - C_[1], w[2] - C_[2]};
+    SimMarkerTruth mt{id++, 0, 0, 0};
+    mt.x = R_[0][0] * q[0] + R_[1][0] * q[1] + R_[2][0] * q[2];
+    mt.y = R_[0][1] * q[0] + R_[1][1] * q[1] + R_[2][1] * q[2];
+    mt.z = R_[0][2] * q[0] + R_[1][2] * q[1] + R_[2][2] * q[2];
+    t.markers.push_back(mt);
+  }
+  return t;
+}
+
+void SimulatedPatientCamera::cameraToWorld(const Point3f& p, double w[3]) const {
+  for (int r = 0; r < 3; ++r) w[r] = C_[r] + R_[r][0] * p.x + R_[r][1] * p.y + R_[r][2] * p.z;
+}
+
+void SimulatedPatientCamera::tablePlane(double n[3], double* c) const {
+  for (int k = 0; k < 3; ++k) n[k] = R_[2][k];
+  *c = C_[2];
+}
+
+bool SimulatedPatientCamera::doOpen(std::string*) {
+  next_index_ = 0;
+  started_ = false;
+  return true;
+}
+
+DepthSource::GrabResult SimulatedPatientCamera::doGrab(Frame& out, std::string* error) {
+  if (cfg_.realtime) {
+    if (!started_) {
+      t0_ = std::chrono::steady_clock::now();
+      started_ = true;
+    }
+    // After a stall (unplugged, slow consumer) skip to the present: frames are live.
+    double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+    auto now_index = static_cast<std::int64_t>(std::floor(elapsed * cfg_.fps));
+    if (now_index > next_index_ + 1) next_index_ = now_index;
+  }
+  const std::int64_t k = next_index_;
+  const double t_s = k / cfg_.fps;
+  if (cfg_.duration_s > 0 && t_s >= cfg_.duration_s) return GrabResult::End;
+  if (cfg_.realtime) {
+    std::this_thread::sleep_until(t0_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                            std::chrono::duration<double>(t_s)));
+  }
+  ++next_index_;
+  if (unplugged_) {
+    if (error) *error = "simulated camera unplugged";
+    return GrabResult::Lost;
+  }
+  out = render(k, true);
+  return GrabResult::Frame;
+}
+
+void SimulatedPatientCamera::doClose() {}
+
+}  // namespace tofgate

@@ -1,0 +1,150 @@
+// Accuracy of the respiratory signals against the simulator's ground truth (issue 3 §5).
+#include <memory>
+
+#include "test_util.h"
+#include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/engine/pipeline.h"
+
+namespace tofgate {
+namespace {
+
+struct SimRun {
+  std::vector<double> t, th, ab, th_true, ab_true, ratio, ratio_true;
+  std::vector<double> th_limit_mm;  // statistical limit per frame
+};
+
+/// Statistical limit sigma/sqrt(N) in its weighted form: 1 / sqrt(sum 1/sigma_h^2) over the
+/// ROI's patient pixels, with sigma_h the simulator's per-pixel noise projected on the table
+/// normal (noise is along the ray).
+double statisticalLimitMm(const SimulatedPatientCamera& cam, const Frame& f, const Plane& table,
+                          const std::vector<std::uint8_t>& roi, const std::vector<std::uint8_t>& patient) {
+  auto sig = cam.noiseSigmaM(f);
+  double s = 0;
+  for (size_t i = 0; i < f.size(); ++i) {
+    if (!roi[i] || !patient[i] || !std::isfinite(sig[i])) continue;
+    const Point3f& p = f.points[i];
+    Eigen::Vector3d q(p.x, p.y, p.z);
+    const double c = std::fabs(q.normalized().dot(table.normal));
+    const double sh = sig[i] * c;
+    s += 1.0 / (sh * sh);
+  }
+  return s > 0 ? 1e3 / std::sqrt(s) : NAN;
+}
+
+SimRun runSim(SimulatedPatientConfig cfg, double seconds, bool calibrate_table, bool limits = false) {
+  cfg.realtime = false;
+  SimulatedPatientCamera cam(cfg);
+  PipelineConfig pc;
+  if (calibrate_table) {
+    SimulatedPatientConfig empty = cfg;
+    empty.empty_table = true;
+    SimulatedPatientCamera ecam(empty);
+    std::vector<FramePtr> frames;
+    for (int k = 0; k < 10; ++k) frames.push_back(std::make_shared<Frame>(ecam.render(k)));
+    pc.table_calibration = calibrateTable(frames, pc);
+  }
+  SignalPipeline pipe(pc);
+  BreathingRatio truth_ratio(pc.ratio_window_s);
+  SimRun r;
+  const int n = static_cast<int>(seconds * cfg.fps);
+  for (int k = 0; k < n; ++k) {
+    auto f = std::make_shared<const Frame>(cam.render(k));
+    auto res = pipe.process(f);
+    SimTruth t = cam.truth(k);
+    const RoiSample* th = res->sample("thorax");
+    const RoiSample* ab = res->sample("abdomen");
+    r.t.push_back(t.t_s);
+    r.th.push_back(th && th->m.valid ? th->m.height_mm : NAN);
+    r.ab.push_back(ab && ab->m.valid ? ab->m.height_mm : NAN);
+    r.th_true.push_back(t.thorax_mm);
+    r.ab_true.push_back(t.abdomen_mm);
+    truth_ratio.add(t.t_s, t.thorax_mm, t.abdomen_mm);
+    r.ratio.push_back(res->abdominal_ratio);
+    r.ratio_true.push_back(truth_ratio.ratio());
+    if (limits && res->table && res->patient_mask && !res->rois.empty()) {
+      auto mask = res->rois[0].rasterize(f->width, f->height);
+      r.th_limit_mm.push_back(statisticalLimitMm(cam, *f, *res->table, mask, *res->patient_mask));
+    }
+  }
+  return r;
+}
+
+struct Case {
+  BreathingPattern pattern;
+  std::uint64_t seed;
+  double tilt_deg;
+  bool table;
+};
+
+class SignalAccuracy : public ::testing::TestWithParam<Case> {};
+
+TEST_P(SignalAccuracy, CorrelationAndGainAgainstTruth) {
+  const Case c = GetParam();
+  SimulatedPatientConfig cfg;
+  cfg.breathing.pattern = c.pattern;
+  cfg.breathing.seed = c.seed;
+  cfg.tilt_deg = c.tilt_deg;
+  SimRun r = runSim(cfg, test::quick() ? 12.0 : 30.0, c.table);
+  for (int roi = 0; roi < 2; ++roi) {
+    const auto& y = roi == 0 ? r.th : r.ab;
+    const auto& x = roi == 0 ? r.th_true : r.ab_true;
+    test::Fit fit = test::linearFit(x, y);
+    SCOPED_TRACE(roi == 0 ? "thorax" : "abdomen");
+    EXPECT_GT(fit.n, x.size() * 0.9) << "too few valid samples";
+    EXPECT_GE(fit.r, 0.99);
+    EXPECT_GE(fit.slope, 0.95);
+    EXPECT_LE(fit.slope, 1.05);
+    std::printf("[ accuracy ] %s seed %llu tilt %.0f table %d %s: r=%.5f gain=%.4f n=%zu\n",
+                toString(c.pattern), (unsigned long long)c.seed, c.tilt_deg, c.table,
+                roi == 0 ? "thorax" : "abdomen", fit.r, fit.slope, fit.n);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    PatternsSeedsTilts, SignalAccuracy,
+    ::testing::Values(Case{BreathingPattern::Mixed, 1, 0.0, false}, Case{BreathingPattern::Abdominal, 2, 0.0, true},
+                      Case{BreathingPattern::Thoracic, 3, 10.0, false}, Case{BreathingPattern::Mixed, 4, -8.0, true},
+                      Case{BreathingPattern::Switch, 5, 5.0, false}));
+
+TEST(SignalNoise, StaticPhantomReachesStatisticalLimit) {
+  SimulatedPatientConfig cfg;
+  cfg.breathing.breathing = false;
+  cfg.breathing.seed = 11;
+  SimRun r = runSim(cfg, test::quick() ? 6.0 : 12.0, false, true);
+  // Skip the settling frames.
+  std::vector<double> th(r.th.begin() + 20, r.th.end()), lim(r.th_limit_mm.begin() + 10, r.th_limit_mm.end());
+  const double measured = test::rms(th);
+  double limit = 0;
+  for (double l : lim) limit += l;
+  limit /= lim.size();
+  std::printf("[ noise ] static thorax RMS %.4f mm, statistical limit %.4f mm, ratio %.2f\n", measured, limit,
+              measured / limit);
+  EXPECT_LT(limit, 0.08);  // an SR4000-like camera at 1.2 m: a few hundredths of a mm
+  EXPECT_LE(measured, 1.5 * limit);
+  EXPECT_GT(measured, 0.5 * limit);  // not smoothed away (the estimator has no temporal filter)
+}
+
+TEST(SignalRatio, BreathingTypeRatioWithinFivePoints) {
+  for (auto pattern : {BreathingPattern::Abdominal, BreathingPattern::Thoracic, BreathingPattern::Switch}) {
+    SimulatedPatientConfig cfg;
+    cfg.breathing.pattern = pattern;
+    cfg.breathing.seed = 21;
+    const double seconds = pattern == BreathingPattern::Switch ? 60.0 : 25.0;
+    cfg.breathing.switch_time_s = 30.0;
+    if (test::quick() && pattern == BreathingPattern::Switch) continue;
+    SimRun r = runSim(cfg, seconds, false);
+    double worst = 0;
+    size_t n = 0;
+    for (size_t i = 0; i < r.ratio.size(); ++i) {
+      if (!std::isfinite(r.ratio[i]) || !std::isfinite(r.ratio_true[i]) || r.t[i] < 20.0) continue;
+      worst = std::max(worst, std::fabs(r.ratio[i] - r.ratio_true[i]));
+      ++n;
+    }
+    std::printf("[ ratio ] %s: worst |ratio - truth| = %.2f pp over %zu frames\n", toString(pattern), 100 * worst, n);
+    EXPECT_GT(n, 50u);
+    EXPECT_LE(worst, 0.05) << toString(pattern);
+  }
+}
+
+}  // namespace
+}  // namespace tofgate

@@ -1,0 +1,70 @@
+#pragma once
+// Shared helpers for the tests: temporary directories, statistics, CLI runs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace tofgate::test {
+
+/// A fresh, empty directory below $TOFGATE_TEST_TMP (or /tmp), unique per test.
+inline std::string freshDir(const std::string& leaf) {
+  const char* base = std::getenv("TOFGATE_TEST_TMP");
+  std::filesystem::path p = base ? base : "/tmp/tofgate_tests";
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  p /= std::string(info ? info->test_suite_name() : "x") + "." + (info ? info->name() : "y");
+  p /= leaf;
+  std::filesystem::remove_all(p);
+  std::filesystem::create_directories(p);
+  return p.string();
+}
+
+inline std::string dataDir() {
+#ifdef TOFGATE_TEST_DATA
+  return TOFGATE_TEST_DATA;
+#else
+  return "../shared/data/real";
+#endif
+}
+
+/// Quick mode (sanitizer builds): fewer seeds / shorter runs, same assertions.
+inline bool quick() { return std::getenv("TOFGATE_TEST_QUICK") != nullptr; }
+
+struct Fit {
+  double r = NAN, slope = NAN, intercept = NAN;
+  size_t n = 0;
+};
+
+/// Pearson r and least-squares slope of y on x, skipping pairs with a NaN.
+inline Fit linearFit(const std::vector<double>& x, const std::vector<double>& y) {
+  double sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0;
+  size_t n = 0;
+  for (size_t i = 0; i < x.size() && i < y.size(); ++i) {
+    if (!std::isfinite(x[i]) || !std::isfinite(y[i])) continue;
+    ++n;
+    sx += x[i]; sy += y[i]; sxx += x[i] * x[i]; syy += y[i] * y[i]; sxy += x[i] * y[i];
+  }
+  Fit f;
+  f.n = n;
+  if (n < 3) return f;
+  const double cxx = sxx - sx * sx / n, cyy = syy - sy * sy / n, cxy = sxy - sx * sy / n;
+  f.r = cxy / std::sqrt(cxx * cyy);
+  f.slope = cxy / cxx;
+  f.intercept = (sy - f.slope * sx) / n;
+  return f;
+}
+
+inline double rms(const std::vector<double>& v) {
+  double m = 0, s = 0;
+  size_t n = 0;
+  for (double a : v) if (std::isfinite(a)) { m += a; ++n; }
+  if (n < 2) return NAN;
+  m /= n;
+  for (double a : v) if (std::isfinite(a)) s += (a - m) * (a - m);
+  return std::sqrt(s / (n - 1));
+}
+
+}  // namespace tofgate::test
