@@ -1,1 +1,122 @@
+// The threaded engine (issue 3 §3): results per frame, ring-buffer drops counted, ROI changes
+// from the next frame, a lost source, recording through the engine.
+#include <chrono>
+#include <thread>
+
 #include "test_util.h"
+#include "tofgate/devices/recording_player.h"
+#include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/engine/engine.h"
+#include "tofgate/engine/ring_buffer.h"
+
+namespace tofgate {
+namespace {
+
+template <typename Pred>
+bool waitFor(Pred p, double seconds) {
+  auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (p()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return p();
+}
+
+TEST(RingBuffer, DropsOldestAndCounts) {
+  DropOldestRing<int> r(3);
+  for (int i = 0; i < 5; ++i) r.push(i);
+  EXPECT_EQ(r.dropped(), 2u);
+  EXPECT_EQ(*r.pop(std::chrono::milliseconds(1)), 2);
+  EXPECT_EQ(*r.pop(std::chrono::milliseconds(1)), 3);
+  EXPECT_EQ(*r.pop(std::chrono::milliseconds(1)), 4);
+  EXPECT_FALSE(r.pop(std::chrono::milliseconds(1)).has_value());
+}
+
+TEST(Engine, LiveSimulatedPatientProducesSignals) {
+  SimulatedPatientConfig cfg;
+  cfg.realtime = true;
+  SimulatedPatientCamera cam(cfg);
+  Engine engine;
+  std::atomic<int> results{0};
+  engine.setResultListener([&](const ResultPtr&) { ++results; });
+  ASSERT_TRUE(engine.start(&cam));
+  ASSERT_TRUE(waitFor([&] {
+    auto r = engine.latest();
+    return r && r->state == PipelineState::Tracking && results > 30;
+  }, 60));
+  auto r = engine.latest();
+  ASSERT_EQ(r->samples.size(), 2u);
+  EXPECT_TRUE(r->samples[0].m.valid);
+  EXPECT_GT(r->samples[0].m.height_mm, 150);  // the chest is ~20 cm above the table
+  EXPECT_LT(r->samples[0].m.height_mm, 260);
+  EXPECT_TRUE(std::isfinite(r->latency_ms));
+  EXPECT_GT(r->latency_ms, 0);
+  EXPECT_GT(r->timings.total_ms, 0);
+  // ROI change applies from the next frame.
+  const auto v0 = r->roi_version;
+  engine.setRois({Roi::rect("left", 10, 10, 60, 120), Roi::rect("right", 100, 10, 60, 120)});
+  ASSERT_TRUE(waitFor([&] { auto l = engine.latest(); return l && l->roi_version > v0; }, 10));
+  auto l = engine.latest();
+  ASSERT_EQ(l->rois.size(), 2u);
+  EXPECT_EQ(l->rois[0].name, "left");
+  EXPECT_EQ(l->samples[1].name, "right");
+  // Unplug: the source is lost, results stop, then recover.
+  cam.setUnplugged(true);
+  ASSERT_TRUE(waitFor([&] { return engine.status().source.state == SourceState::Lost; }, 5));
+  const auto frames_at_loss = engine.status().frames_processed;
+  cam.setUnplugged(false);
+  ASSERT_TRUE(waitFor([&] { return engine.status().frames_processed > frames_at_loss + 5; }, 10));
+  EXPECT_EQ(engine.status().source.state, SourceState::Streaming);
+  engine.stop();
+}
+
+TEST(Engine, SlowConsumerDropsOldestCounted) {
+  SimulatedPatientConfig cfg;
+  cfg.realtime = false;  // as fast as the simulator renders: faster than listener below
+  cfg.duration_s = 4;
+  SimulatedPatientCamera cam(cfg);
+  Engine engine({}, 2);
+  engine.setResultListener([&](const ResultPtr&) { std::this_thread::sleep_for(std::chrono::milliseconds(40)); });
+  ASSERT_TRUE(engine.start(&cam));
+  ASSERT_TRUE(waitFor([&] { return cam.status().state == SourceState::Finished; }, 60));
+  // Every frame is either processed or counted as dropped: none vanishes.
+  ASSERT_TRUE(waitFor([&] {
+    const auto s = engine.status();
+    return s.frames_processed + s.frames_dropped == 100u;
+  }, 30));
+  EXPECT_GT(engine.status().frames_dropped, 0u);
+  engine.stop();
+}
+
+TEST(Engine, RecordsWhatItProcesses) {
+  SimulatedPatientConfig cfg;
+  cfg.realtime = true;
+  cfg.fps = 25;
+  SimulatedPatientCamera cam(cfg);
+  Engine engine;
+  ASSERT_TRUE(engine.start(&cam));
+  ASSERT_TRUE(waitFor([&] { return engine.status().frames_processed > 3; }, 30));
+  const std::string dir = test::freshDir("rec") + "/session";
+  std::string err;
+  ASSERT_TRUE(engine.startRecording(dir, &err)) << err;
+  EXPECT_FALSE(engine.startRecording(dir, &err));  // already recording
+  ASSERT_TRUE(waitFor([&] { return engine.status().recorded_frames >= 20; }, 30));
+  engine.stopRecording();
+  const auto written = engine.status().recorded_frames;
+  engine.stop();
+  RecordingReader r(dir);
+  EXPECT_EQ(r.size(), written);
+  EXPECT_NEAR(r.info().timestamps_s[0], 0.0, 1e-9);  // seconds from the recording's start
+  // Replaying it gives the same kind of signals.
+  RecordingPlayerOptions po;
+  po.realtime = false;
+  RecordingPlayer player(dir, po);
+  SignalPipeline pipe;
+  int tracking = 0;
+  while (auto f = player.grabNow()) tracking += pipe.process(f)->state == PipelineState::Tracking;
+  EXPECT_GT(tracking, static_cast<int>(written) - 12);
+  EXPECT_EQ(player.status().state, SourceState::Finished);
+}
+
+}  // namespace
+}  // namespace tofgate

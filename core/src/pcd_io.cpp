@@ -349,10 +349,19 @@ PcdInfo readPcdInfo(const std::string& path) {
 Frame parsePcd(const std::string& bytes, const std::string& name) {
   Header h = parseHeader(bytes, name);
   Layout l = layoutOf(h, name);
-  Frame f(h.width, h.height);
   const auto* data = reinterpret_cast<const std::uint8_t*>(bytes.data()) + h.data_offset;
   size_t avail = bytes.size() - h.data_offset;
   size_t need = h.points * h.record_size;
+  // Check the data can be there before allocating the frame (a corrupt header must not make
+  // us allocate gigabytes). ascii needs at least two bytes per value, compressed data at least
+  // one byte per 264 of output (LZF's longest back reference).
+  size_t values = 0;
+  for (auto& fl : h.fields) values += static_cast<size_t>(fl.count);
+  const size_t min_bytes = h.encoding == PcdEncoding::Ascii ? h.points * values * 2
+                           : h.encoding == PcdEncoding::Binary ? need : need / 264;
+  if (avail < min_bytes || h.points > (size_t(1) << 27))
+    fail(name, "data section too short for " + std::to_string(h.points) + " points (truncated or corrupt)");
+  Frame f(h.width, h.height);
   switch (h.encoding) {
     case PcdEncoding::Ascii:
       decodeAscii(f, h, l, bytes, name);

@@ -43,6 +43,7 @@ std::string shortestDecimal(double v) {
 
 VxpFile parseVxp(const std::string& text, const std::string& name) {
   VxpFile f;
+  f.crlf = text.find("\r\n") != std::string::npos;
   std::istringstream is(text);
   std::string line;
   enum { None, Header, Data } section = None;
@@ -95,13 +96,14 @@ VxpFile readVxp(const std::string& path) {
 }
 
 std::string serializeVxp(const VxpFile& f) {
-  std::string out = "[Header]\n";
-  for (auto& kv : f.header) out += kv.first + "=" + kv.second + "\n";
-  out += "[Data]\n";
+  const char* eol = f.crlf ? "\r\n" : "\n";
+  std::string out = std::string("[Header]") + eol;
+  for (auto& kv : f.header) out += kv.first + "=" + kv.second + eol;
+  out += std::string("[Data]") + eol;
   for (auto& s : f.samples) {
     out += shortestDecimal(s.amplitude_cm) + "," + shortestDecimal(s.phase_rad) + "," +
            shortestDecimal(s.timestamp_ms) + "," + std::to_string(s.validflag) + "," +
-           std::to_string(s.ttlin) + "," + s.mark + "," + std::to_string(s.ttlout) + "\n";
+           std::to_string(s.ttlin) + "," + s.mark + "," + std::to_string(s.ttlout) + eol;
   }
   return out;
 }

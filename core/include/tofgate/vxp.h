@@ -31,6 +31,7 @@ struct VxpSample {
 struct VxpFile {
   std::vector<std::pair<std::string, std::string>> header;  ///< in file order
   std::vector<VxpSample> samples;
+  bool crlf = true;  ///< line endings (RPM writes CRLF); kept on a round trip
   std::string headerValue(const std::string& key) const;
   void setHeader(const std::string& key, const std::string& value);
 };

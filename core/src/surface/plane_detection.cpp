@@ -46,22 +46,35 @@ void computeNormals(const Frame& f, int step, double max_jump_mm, NormalMap& out
   out.height = f.height;
   const Eigen::Vector3f nan3(NAN, NAN, NAN);
   out.normals.assign(f.size(), nan3);
-  const float jump2 = static_cast<float>(max_jump_mm * 1e-3 * max_jump_mm * 1e-3) * step * step;
-  const int W = f.width;
-  for (int v = step; v < f.height - step; ++v) {
-    for (int u = step; u < W - step; ++u) {
+  const float jump = static_cast<float>(max_jump_mm * 1e-3);
+  const int W = f.width, H = f.height;
+  // Neighbour at offset +-k (k = step first, then nearer, then one farther) along a direction:
+  // holes of real sensors (dropouts) do not leave a pixel without a normal.
+  auto pick = [&](int u, int v, int du, int dv, const Eigen::Vector3f& pc, Eigen::Vector3f* q) {
+    const int order[] = {step, step - 1, step + 1, step - 2, 1};
+    for (int k : order) {
+      if (k < 1) continue;
+      const int uu = u + du * k, vv = v + dv * k;
+      if (uu < 0 || vv < 0 || uu >= W || vv >= H) continue;
+      const Point3f& p = f.points[static_cast<size_t>(vv) * W + uu];
+      if (!p.valid()) continue;
+      const Eigen::Vector3f e = vec(p);
+      if ((e - pc).norm() > jump * k) continue;  // depth edge or flying pixel
+      *q = e;
+      return true;
+    }
+    return false;
+  };
+  for (int v = 1; v < H - 1; ++v) {
+    for (int u = 1; u < W - 1; ++u) {
       const size_t i = static_cast<size_t>(v) * W + u;
       const Point3f& c = f.points[i];
       if (!c.valid()) continue;
-      const Point3f &l = f.points[i - step], &r = f.points[i + step];
-      const Point3f &up = f.points[i - static_cast<size_t>(step) * W],
-                    &dn = f.points[i + static_cast<size_t>(step) * W];
-      if (!l.valid() || !r.valid() || !up.valid() || !dn.valid()) continue;
       const Eigen::Vector3f pc = vec(c);
-      const Eigen::Vector3f pl = vec(l), pr = vec(r), pu = vec(up), pd = vec(dn);
-      if ((pr - pc).squaredNorm() > jump2 || (pc - pl).squaredNorm() > jump2 ||
-          (pd - pc).squaredNorm() > jump2 || (pc - pu).squaredNorm() > jump2)
-        continue;  // depth edge or flying pixel
+      Eigen::Vector3f pl, pr, pu, pd;
+      if (!pick(u, v, -1, 0, pc, &pl) || !pick(u, v, 1, 0, pc, &pr) || !pick(u, v, 0, -1, pc, &pu) ||
+          !pick(u, v, 0, 1, pc, &pd))
+        continue;
       Eigen::Vector3f h = pr - pl, vv = pd - pu;  // eq. 3
       Eigen::Vector3f n = h.cross(vv);
       const float len = n.norm();
@@ -255,9 +268,13 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
       const int mark = static_cast<int>(gplanes.size());
       // Fill 1: similar normals, near the seed plane.
       const float loose = static_cast<float>(p_.fill_loose_mm * 1e-3);
+      // Pixels without a normal (next to holes) may join if close to the seed plane.
+      const float no_normal_tol = static_cast<float>(p_.fill_tight_min_mm * 1e-3);
       fill(seed, [&](std::uint32_t j) {
         const Eigen::Vector3f& n = normals_.normals[j];
-        return n.allFinite() && n.dot(nref) >= cos_fill && std::fabs(nref.dot(vec(g.points[j]) - ps)) <= loose;
+        const float dist = std::fabs(nref.dot(vec(g.points[j]) - ps));
+        if (!n.allFinite()) return dist <= no_normal_tol;
+        return n.dot(nref) >= cos_fill && dist <= loose;
       }, filled, mark);
       if (static_cast<int>(filled.size()) < p_.min_points) {
         unlabel(filled);
@@ -303,18 +320,41 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
     }
   }
 
-  // --- merge coplanar patches ---
+  // --- merge coplanar patches (the table strips left and right of a patient) ---
+  // Narrow noisy strips have poorly determined normals, so the test is on the points: two
+  // patches merge when a single plane fits their union about as well as each fits alone.
   const double cos_merge = std::cos(deg2rad(p_.merge_deg));
+  auto rmsOf = [&](const std::vector<std::uint32_t>& px, const Plane& pl) {
+    double ss = 0;
+    for (auto i : px) {
+      const Point3f& q = g.points[i];
+      ss += std::pow(pl.heightOf(Eigen::Vector3d(q.x, q.y, q.z)), 2);
+    }
+    return std::sqrt(ss / std::max<size_t>(1, px.size()));
+  };
   for (size_t a = 0; a < gplanes.size(); ++a) {
     for (size_t b = a + 1; b < gplanes.size();) {
       const Plane &pa = gplanes[a].plane, &pb = gplanes[b].plane;
+      bool merge = false;
+      std::vector<std::uint32_t> uni;
+      Plane pu;
       if (pa.normal.dot(pb.normal) >= cos_merge &&
-          std::fabs(pa.distance_m - pb.distance_m) <= p_.merge_mm * 1e-3) {
-        gplanes[a].px.insert(gplanes[a].px.end(), gplanes[b].px.begin(), gplanes[b].px.end());
-        wts.resize(gplanes[a].px.size());
-        for (size_t k = 0; k < wts.size(); ++k) wts[k] = weightOf(g, gplanes[a].px[k]);
-        fitPlane(g, gplanes[a].px, &wts, &gplanes[a].plane);
+          std::fabs(pa.distance_m - pb.distance_m) <= 2 * p_.merge_mm * 1e-3) {
+        uni = gplanes[a].px;
+        uni.insert(uni.end(), gplanes[b].px.begin(), gplanes[b].px.end());
+        wts.resize(uni.size());
+        for (size_t k = 0; k < wts.size(); ++k) wts[k] = weightOf(g, uni[k]);
+        if (fitPlane(g, uni, &wts, &pu)) {
+          const double ra = rmsOf(gplanes[a].px, pa), rb = rmsOf(gplanes[b].px, pb);
+          merge = rmsOf(uni, pu) <= 1.2 * std::max(ra, rb) + 1e-3;
+        }
+      }
+      if (merge) {
+        gplanes[a].px = std::move(uni);
+        gplanes[a].plane = pu;
+        gplanes[a].rms = std::max(gplanes[a].rms, gplanes[b].rms);
         gplanes.erase(gplanes.begin() + static_cast<long>(b));
+        b = a + 1;  // the merged plane may now absorb an earlier-rejected patch
       } else {
         ++b;
       }

@@ -4,6 +4,7 @@
 // ratio = A_abdomen / (A_abdomen + A_thorax), A = 95th - 5th percentile of the ROI signal in
 // the window (robust to noise and single outliers). NaN until the window holds 1/4 of its span.
 #include <deque>
+#include <vector>
 
 namespace tofgate {
 

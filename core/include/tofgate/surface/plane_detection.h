@@ -34,8 +34,8 @@ struct PlaneDetectionParams {
   double fill_loose_mm = 40.0;     ///< first fill: max distance to the seed plane
   double fill_tight_sigma = 4.0;   ///< refined fill: max distance in units of the fit's RMS ...
   double fill_tight_min_mm = 12.0; ///< ... but at least this
-  double merge_deg = 3.0;          ///< coplanar patches: normals within this ...
-  double merge_mm = 25.0;          ///< ... and offsets within this are merged
+  double merge_deg = 10.0;         ///< merge candidates: normals within this, offsets within
+  double merge_mm = 25.0;          ///< 2x this, and the union's fit RMS <= 1.2x the worse patch's
   int min_points = 150;            ///< smallest plane (analysis-grid points)
   int max_planes = 10;
   int target_analysis_points = 32000;  ///< larger frames are decimated to about this many

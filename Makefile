@@ -1,0 +1,45 @@
+# tofgate - top-level entry points. `make run` and `make test` do the whole set-up on a fresh
+# Debian 12 machine (as root): packages (scripts/deps.sh), configure, build.
+BUILD_DIR ?= build
+CMAKE_BUILD_TYPE ?= RelWithDebInfo
+CMAKE_FLAGS ?=
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+XVFB := xvfb-run -a -s "-screen 0 1600x1000x24"
+
+.PHONY: all deps configure build run test bench package clean
+
+all: build
+
+deps:
+	@bash scripts/deps.sh
+
+$(BUILD_DIR)/build.ninja:
+	@bash scripts/deps.sh
+	cmake -S . -B $(BUILD_DIR) -G Ninja -DCMAKE_BUILD_TYPE=$(CMAKE_BUILD_TYPE) $(CMAKE_FLAGS)
+
+configure: deps $(BUILD_DIR)/build.ninja
+
+build: configure
+	cmake --build $(BUILD_DIR) -j $(JOBS)
+
+run: build
+	@if [ -z "$$DISPLAY" ] && [ -z "$$WAYLAND_DISPLAY" ]; then \
+	  echo "tofgate: no display (DISPLAY is not set), so the workstation window cannot open."; \
+	  echo "Run it headless instead:"; \
+	  echo "  $(XVFB) $(BUILD_DIR)/app/tofgate --source sim --screenshot tofgate.png --quit-after 5"; \
+	  echo "  $(BUILD_DIR)/app/tofgate-cli simulate rec --seconds 20 && $(BUILD_DIR)/app/tofgate-cli signals rec --out signals.csv"; \
+	else \
+	  $(BUILD_DIR)/app/tofgate --source sim; \
+	fi
+
+test: build
+	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) --timeout 1500
+
+bench: build
+	$(BUILD_DIR)/bench/tofgate_bench --benchmark_min_time=0.5
+
+package: build
+	cd $(BUILD_DIR) && cpack -G DEB
+
+clean:
+	rm -rf $(BUILD_DIR)
