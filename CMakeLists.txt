@@ -29,6 +29,10 @@ set(TOFGATE_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data/real" CACHE PATH
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 
+# PCL: only the interop tests and the benchmark baseline use it (core does not).
+find_package(PCL 1.10 QUIET COMPONENTS common)
+set(TOFGATE_PCL_VERSION "${PCL_VERSION}")
+
 include(CTest)
 enable_testing()
 

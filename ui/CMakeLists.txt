@@ -1,1 +1,16 @@
+# tofgate_ui: Qt 5 widgets, VTK 9 views, Qt Charts plots. Links core only (never devices).
+set(CMAKE_AUTOMOC ON)
+find_package(Qt5 5.12 REQUIRED COMPONENTS Widgets Charts Svg Test)
+find_package(VTK REQUIRED COMPONENTS
+  CommonCore CommonDataModel CommonColor FiltersSources FiltersCore
+  GUISupportQt InteractionStyle RenderingCore RenderingOpenGL2 RenderingAnnotation RenderingFreeType)
 
+add_library(tofgate_ui STATIC
+  src/surface_view.cpp src/signal_plots.cpp src/amplitude_view.cpp src/main_window.cpp
+  include/tofgate/ui/surface_view.h include/tofgate/ui/signal_plots.h
+  include/tofgate/ui/amplitude_view.h include/tofgate/ui/main_window.h)
+target_include_directories(tofgate_ui PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(tofgate_ui PUBLIC tofgate_core Qt5::Widgets Qt5::Charts Qt5::Svg PRIVATE ${VTK_LIBRARIES})
+target_compile_options(tofgate_ui PRIVATE ${TOFGATE_WARNINGS})
+target_compile_definitions(tofgate_ui PRIVATE TOFGATE_PCL_VERSION="${TOFGATE_PCL_VERSION}")
+vtk_module_autoinit(TARGETS tofgate_ui MODULES ${VTK_LIBRARIES})

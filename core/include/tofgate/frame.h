@@ -28,6 +28,7 @@ enum class AmplitudeKind : std::uint8_t {
   Luminance,  ///< derived from RGB: display only, not a noise weight
 };
 
+/// Invalid points have NaN in all three coordinates (readers and sources guarantee it).
 struct Point3f {
   float x = NAN, y = NAN, z = NAN;
   bool valid() const { return std::isfinite(x) && std::isfinite(y) && std::isfinite(z); }

@@ -11,7 +11,10 @@ Engine::~Engine() { stop(); }
 
 bool Engine::start(DepthSource* source) {
   if (running_) return true;
-  source_ = source;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    source_ = source;
+  }
   ring_.reopen();
   pipeline_->reset();
   running_ = true;
@@ -33,6 +36,9 @@ void Engine::stop() {
   ring_.close();
   if (thread_.joinable()) thread_.join();
   stopRecording();
+  std::lock_guard<std::mutex> lk(mu_);
+  if (source_) stats_.source = source_->status();
+  source_ = nullptr;  // the engine never owned it; it may be destroyed now
 }
 
 ResultPtr Engine::latest() const {
@@ -43,7 +49,7 @@ ResultPtr Engine::latest() const {
 EngineStatus Engine::status() const {
   std::lock_guard<std::mutex> lk(mu_);
   EngineStatus s = stats_;
-  if (source_) s.source = source_->status();
+  if (source_) s.source = source_->status();  // source_ is only changed under mu_
   s.frames_dropped = ring_.dropped();
   return s;
 }

@@ -65,15 +65,32 @@ void computeNormals(const Frame& f, int step, double max_jump_mm, NormalMap& out
     }
     return false;
   };
+  const float jump2 = jump * jump * step * step;
+  const size_t sW = static_cast<size_t>(step) * W;
+  auto d2 = [](const Point3f& a, const Point3f& b) {
+    const float dx = a.x - b.x, dy = a.y - b.y, dz = a.z - b.z;
+    return dx * dx + dy * dy + dz * dz;  // NaN (comparison false) if either is invalid
+  };
   for (int v = 1; v < H - 1; ++v) {
+    const bool inner_v = v >= step && v < H - step;
     for (int u = 1; u < W - 1; ++u) {
       const size_t i = static_cast<size_t>(v) * W + u;
       const Point3f& c = f.points[i];
-      if (!c.valid()) continue;
-      const Eigen::Vector3f pc = vec(c);
+      if (!(c.z == c.z)) continue;  // invalid pixels are NaN in all coordinates
       Eigen::Vector3f pl, pr, pu, pd;
-      if (!pick(u, v, -1, 0, pc, &pl) || !pick(u, v, 1, 0, pc, &pr) || !pick(u, v, 0, -1, pc, &pu) ||
-          !pick(u, v, 0, 1, pc, &pd))
+      const Eigen::Vector3f pc = vec(c);
+      bool fast = false;
+      if (inner_v && u >= step && u < W - step) {
+        // Common case: all four neighbours at +-step are valid and continuous (a NaN
+        // neighbour fails the comparison).
+        const Point3f &a = f.points[i - step], &b = f.points[i + step], &cu = f.points[i - sW], &cd = f.points[i + sW];
+        fast = d2(a, c) <= jump2 && d2(b, c) <= jump2 && d2(cu, c) <= jump2 && d2(cd, c) <= jump2;
+        if (fast) {
+          pl = vec(a); pr = vec(b); pu = vec(cu); pd = vec(cd);
+        }
+      }
+      if (!fast && (!pick(u, v, -1, 0, pc, &pl) || !pick(u, v, 1, 0, pc, &pr) ||
+                    !pick(u, v, 0, -1, pc, &pu) || !pick(u, v, 0, 1, pc, &pd)))
         continue;
       Eigen::Vector3f h = pr - pl, vv = pd - pu;  // eq. 3
       Eigen::Vector3f n = h.cross(vv);
@@ -88,25 +105,29 @@ void computeNormals(const Frame& f, int step, double max_jump_mm, NormalMap& out
 
 bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels,
               const std::vector<float>* weights, Plane* out, Eigen::Vector3d* centroid_out) {
-  double sw = 0;
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  if (pixels.size() < 3) return false;
+  // One pass: weighted sums about a reference point (the first point) keep the second moments
+  // well conditioned in double precision.
+  const Point3f& p0 = f.points[pixels[0]];
+  const double ox = p0.x, oy = p0.y, oz = p0.z;
+  double sw = 0, sx = 0, sy = 0, sz = 0, sxx = 0, sxy = 0, sxz = 0, syy = 0, syz = 0, szz = 0;
   for (size_t k = 0; k < pixels.size(); ++k) {
     const Point3f& p = f.points[pixels[k]];
     if (!p.valid()) continue;
-    double w = weights ? (*weights)[k] : 1.0;
+    const double w = weights ? (*weights)[k] : 1.0;
+    const double x = p.x - ox, y = p.y - oy, z = p.z - oz;
     sw += w;
-    c += w * Eigen::Vector3d(p.x, p.y, p.z);
+    sx += w * x; sy += w * y; sz += w * z;
+    sxx += w * x * x; sxy += w * x * y; sxz += w * x * z;
+    syy += w * y * y; syz += w * y * z; szz += w * z * z;
   }
-  if (!(sw > 0) || pixels.size() < 3) return false;
-  c /= sw;
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (size_t k = 0; k < pixels.size(); ++k) {
-    const Point3f& p = f.points[pixels[k]];
-    if (!p.valid()) continue;
-    double w = weights ? (*weights)[k] : 1.0;
-    Eigen::Vector3d d(p.x - c.x(), p.y - c.y(), p.z - c.z());
-    cov.noalias() += w * d * d.transpose();
-  }
+  if (!(sw > 0)) return false;
+  const double mx = sx / sw, my = sy / sw, mz = sz / sw;
+  Eigen::Matrix3d cov;
+  cov << sxx / sw - mx * mx, sxy / sw - mx * my, sxz / sw - mx * mz,
+         sxy / sw - mx * my, syy / sw - my * my, syz / sw - my * mz,
+         sxz / sw - mx * mz, syz / sw - my * mz, szz / sw - mz * mz;
+  const Eigen::Vector3d c(mx + ox, my + oy, mz + oz);
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
   es.computeDirect(cov);
   if (es.info() != Eigen::Success) return false;
@@ -153,16 +174,30 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
   const Frame& g = grid_;
   const int W = g.width, H = g.height;
   const size_t N = g.size();
-  computeNormals(g, p_.normal_step_px, p_.max_depth_jump_mm * s, normals_);
+  // The normal baseline is normal_step_px full-resolution pixels, whatever the decimation.
+  const int gstep = std::max(1, static_cast<int>(std::lround(double(p_.normal_step_px) / s)));
+  computeNormals(g, gstep, p_.max_depth_jump_mm * s, normals_);
 
   // --- 2-D histogram of the normal angles, weighted by amplitude (the Hough-like step) ---
   const int nb = static_cast<int>(std::ceil(180.0 / p_.bin_deg));
-  std::vector<float> edges(nb - 1);  // bin edges in tan space: tan(-90 + k * bin)
-  for (int k = 1; k < nb; ++k) edges[k - 1] = static_cast<float>(std::tan(deg2rad(-90.0 + k * p_.bin_deg)));
+  // Angle bin of a tangent t = n_x / -n_z without atan: t is compressed to q = t / (1 + |t|)
+  // in (-1, 1) and looked up in a table (bin edges exact to ~0.01 degree).
+  constexpr int kLut = 8192;
+  if (lut_bin_deg_ != p_.bin_deg) {
+    lut_.resize(kLut);
+    for (int k = 0; k < kLut; ++k) {
+      const double q = -1.0 + (k + 0.5) * 2.0 / kLut;
+      const double t = q / (1.0 - std::fabs(q));
+      lut_[k] = static_cast<std::int16_t>(std::clamp(static_cast<int>((std::atan(t) * 180 / M_PI + 90.0) / p_.bin_deg), 0, nb - 1));
+    }
+    lut_bin_deg_ = p_.bin_deg;
+  }
   auto binOf = [&](float t) {
-    return static_cast<int>(std::upper_bound(edges.begin(), edges.end(), t) - edges.begin());
+    const float q = t / (1.0f + std::fabs(t));
+    return static_cast<int>(lut_[std::min(kLut - 1, static_cast<int>((q + 1.0f) * (kLut / 2)))]);
   };
-  std::vector<double> hist(static_cast<size_t>(nb) * nb, 0.0);
+  const size_t NB = static_cast<size_t>(nb) * nb;
+  std::vector<double> hist(NB, 0.0);
   bin_of_.assign(N, -1);
   double total = 0;
   for (size_t i = 0; i < N; ++i) {
@@ -177,6 +212,18 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
     total += w;
   }
   if (!(total > 0)) return result;
+  // Pixels bucketed by bin (counting sort) so that a peak's points are gathered without
+  // scanning the frame.
+  std::vector<std::uint32_t> bin_start(NB + 1, 0), bin_px;
+  for (size_t i = 0; i < N; ++i)
+    if (bin_of_[i] >= 0) ++bin_start[bin_of_[i] + 1];
+  for (size_t b = 0; b < NB; ++b) bin_start[b + 1] += bin_start[b];
+  bin_px.resize(bin_start[NB]);
+  {
+    std::vector<std::uint32_t> fillpos(bin_start.begin(), bin_start.end() - 1);
+    for (size_t i = 0; i < N; ++i)
+      if (bin_of_[i] >= 0) bin_px[fillpos[bin_of_[i]]++] = static_cast<std::uint32_t>(i);
+  }
 
   // --- peaks above delta_H ---
   std::vector<int> peaks;
@@ -238,18 +285,23 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
 
   std::vector<std::uint32_t> members, filled;
   std::vector<float> wts;
+  int attempts = 0;
+  const int max_attempts = 2 * p_.max_planes;
   for (int peak : peaks) {
-    if (static_cast<int>(gplanes.size()) >= p_.max_planes) break;
+    if (static_cast<int>(gplanes.size()) >= p_.max_planes || attempts >= max_attempts) break;
     const int px0 = peak % nb, py0 = peak / nb;
-    auto inPeak = [&](int b) {
-      if (b < 0) return false;
-      return std::abs(b % nb - px0) <= 1 && std::abs(b / nb - py0) <= 1;
-    };
-    while (static_cast<int>(gplanes.size()) < p_.max_planes) {
+    while (static_cast<int>(gplanes.size()) < p_.max_planes && attempts < max_attempts) {
       members.clear();
-      for (size_t i = 0; i < N; ++i)
-        if (label_[i] == -1 && !tried[i] && inPeak(bin_of_[i])) members.push_back(static_cast<std::uint32_t>(i));
+      for (int by = std::max(0, py0 - 1); by <= std::min(nb - 1, py0 + 1); ++by)
+        for (int bx = std::max(0, px0 - 1); bx <= std::min(nb - 1, px0 + 1); ++bx) {
+          const size_t b = static_cast<size_t>(by) * nb + bx;
+          for (std::uint32_t k = bin_start[b]; k < bin_start[b + 1]; ++k) {
+            const std::uint32_t i = bin_px[k];
+            if (label_[i] == -1 && !tried[i]) members.push_back(i);
+          }
+        }
       if (static_cast<int>(members.size()) < p_.min_points) break;
+      ++attempts;
       // eq. 5: the mean point of the peak; seed = the peak point nearest to it.
       Eigen::Vector3f mean = Eigen::Vector3f::Zero(), nref = Eigen::Vector3f::Zero();
       for (auto i : members) {
@@ -361,38 +413,65 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
     }
   }
 
-  // --- full-resolution inliers, final fit, extent ---
-  for (size_t k = 0; k < gplanes.size(); ++k) {
-    DetectedPlane dp;
-    dp.plane = gplanes[k].plane;
-    if (s == 1) {
-      dp.pixels = gplanes[k].px;
-    } else {
-      for (auto& i : gplanes[k].px) label_[i] = static_cast<int>(k) + 1000;
-      const double tight = std::max(p_.fill_tight_sigma * gplanes[k].rms, p_.fill_tight_min_mm * 1e-3);
-      for (int v = 0; v < f.height; ++v) {
-        const int gv = std::min(v / s, H - 1);
-        for (int u = 0; u < f.width; ++u) {
-          const int gu = std::min(u / s, W - 1);
-          if (label_[static_cast<size_t>(gv) * W + gu] != static_cast<int>(k) + 1000) continue;
-          const size_t i = static_cast<size_t>(v) * f.width + u;
-          const Point3f& p = f.points[i];
-          if (p.valid() && std::fabs(dp.plane.heightOf(Eigen::Vector3d(p.x, p.y, p.z))) <= tight)
-            dp.pixels.push_back(static_cast<std::uint32_t>(i));
-        }
-      }
-    }
-    wts.resize(dp.pixels.size());
-    for (size_t m = 0; m < dp.pixels.size(); ++m) wts[m] = weightOf(f, dp.pixels[m]);
-    if (!fitPlane(f, dp.pixels, &wts, &dp.plane, &dp.centroid)) continue;
-    double ss = 0;
-    for (auto i : dp.pixels) {
+  // --- full resolution: one fused pass counts each plane's inliers, their RMS and the
+  // bounding box of their projections (the planes themselves are fitted on the analysis grid,
+  // which at <= 7000 points is accurate to a small fraction of a degree) ---
+  const size_t P = gplanes.size();
+  std::vector<DetectedPlane> dps(P);
+  struct Acc {
+    double tight, ss = 0, lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
+    Eigen::Vector3d c = Eigen::Vector3d::Zero(), ax, ay;
+    size_t n = 0;
+  };
+  std::vector<Acc> acc(P);
+  for (size_t k = 0; k < P; ++k) {
+    dps[k].plane = gplanes[k].plane;
+    acc[k].tight = std::max(p_.fill_tight_sigma * gplanes[k].rms, p_.fill_tight_min_mm * 1e-3);
+    const Eigen::Vector3d n = dps[k].plane.normal;
+    Eigen::Vector3d ax = Eigen::Vector3d::UnitX() - n.x() * n;
+    if (ax.norm() < 1e-6) ax = Eigen::Vector3d::UnitY() - n.y() * n;
+    acc[k].ax = ax.normalized();
+    acc[k].ay = n.cross(acc[k].ax);
+  }
+  label_.assign(N, -1);
+  for (size_t k = 0; k < P; ++k)
+    for (auto i : gplanes[k].px) label_[i] = static_cast<int>(k);
+  for (int v = 0; v < f.height; ++v) {
+    const int gv = std::min(v / s, H - 1);
+    const int* lrow = &label_[static_cast<size_t>(gv) * W];
+    for (int u = 0; u < f.width; ++u) {
+      const int k = lrow[std::min(u / s, W - 1)];
+      if (k < 0) continue;
+      const size_t i = static_cast<size_t>(v) * f.width + u;
       const Point3f& p = f.points[i];
-      ss += std::pow(dp.plane.heightOf(Eigen::Vector3d(p.x, p.y, p.z)), 2);
+      if (!p.valid()) continue;
+      const Eigen::Vector3d q(p.x, p.y, p.z);
+      const double h = dps[k].plane.heightOf(q);
+      Acc& a = acc[k];
+      if (std::fabs(h) > a.tight) continue;
+      ++a.n;
+      a.ss += h * h;
+      a.c += q;
+      const double x = q.dot(a.ax), y = q.dot(a.ay);  // projection onto the plane keeps these
+      a.lo[0] = std::min(a.lo[0], x); a.hi[0] = std::max(a.hi[0], x);
+      a.lo[1] = std::min(a.lo[1], y); a.hi[1] = std::max(a.hi[1], y);
+      if (p_.keep_pixels) dps[k].pixels.push_back(static_cast<std::uint32_t>(i));
     }
-    dp.inliers = dp.pixels.size();
-    dp.rms_mm = 1e3 * std::sqrt(ss / std::max<size_t>(1, dp.inliers));
-    computePlaneExtent(f, dp);
+  }
+  for (size_t k = 0; k < P; ++k) {
+    Acc& a = acc[k];
+    DetectedPlane& dp = dps[k];
+    if (a.n < 3) continue;
+    dp.inliers = a.n;
+    dp.rms_mm = 1e3 * std::sqrt(a.ss / a.n);
+    dp.centroid = a.c / static_cast<double>(a.n);
+    const Eigen::Vector3d o = -dp.plane.distance_m * dp.plane.normal;
+    dp.bbox_corners[0] = o + a.lo[0] * a.ax + a.lo[1] * a.ay;
+    dp.bbox_corners[1] = o + a.hi[0] * a.ax + a.lo[1] * a.ay;
+    dp.bbox_corners[2] = o + a.hi[0] * a.ax + a.hi[1] * a.ay;
+    dp.bbox_corners[3] = o + a.lo[0] * a.ax + a.hi[1] * a.ay;
+    dp.bbox_size_m[0] = a.hi[0] - a.lo[0];
+    dp.bbox_size_m[1] = a.hi[1] - a.lo[1];
     result.push_back(std::move(dp));
   }
   std::sort(result.begin(), result.end(),

@@ -54,57 +54,63 @@ std::optional<Plane> TableEstimator::mean() const {
 }
 
 PatientMask segmentPatient(const Frame& f, const Plane& table, const PatientSegmentationParams& p) {
+  // Two-pass connected components with union-find over the candidate pixels (above the table
+  // by more than min_height, below max_height), 4-connected and depth-continuous.
   PatientMask pm;
   const size_t N = f.size();
   const int W = f.width, H = f.height;
-  std::vector<std::int32_t> comp(N, -1);
-  std::vector<std::uint8_t> cand(N, 0);
-  const double lo = p.min_height_mm * 1e-3, hi = p.max_height_mm * 1e-3;
-  for (size_t i = 0; i < N; ++i) {
-    const Point3f& q = f.points[i];
-    if (!q.valid()) continue;
-    const double h = table.heightOf(Eigen::Vector3d(q.x, q.y, q.z));
-    cand[i] = h > lo && h < hi;
-  }
-  const float jump2 = static_cast<float>(std::pow(p.max_depth_jump_mm * 1e-3, 2));
-  std::vector<std::uint32_t> queue;
-  std::vector<size_t> sizes;
-  for (size_t s = 0; s < N; ++s) {
-    if (!cand[s] || comp[s] >= 0) continue;
-    const int id = static_cast<int>(sizes.size());
-    queue.clear();
-    queue.push_back(static_cast<std::uint32_t>(s));
-    comp[s] = id;
-    for (size_t head = 0; head < queue.size(); ++head) {
-      const std::uint32_t i = queue[head];
-      const int u = static_cast<int>(i % W), v = static_cast<int>(i / W);
-      const Point3f& a = f.points[i];
-      auto visit = [&](std::uint32_t j) {
-        if (!cand[j] || comp[j] >= 0) return;
-        const Point3f& b = f.points[j];
-        const float dx = a.x - b.x, dy = a.y - b.y, dz = a.z - b.z;
-        if (dx * dx + dy * dy + dz * dz > jump2) return;
-        comp[j] = id;
-        queue.push_back(j);
-      };
-      if (u > 0) visit(i - 1);
-      if (u + 1 < W) visit(i + 1);
-      if (v > 0) visit(i - W);
-      if (v + 1 < H) visit(i + W);
-    }
-    sizes.push_back(queue.size());
-  }
-  if (sizes.empty()) {
-    pm.mask.assign(N, 0);
-    return pm;
-  }
-  const int best = static_cast<int>(std::max_element(sizes.begin(), sizes.end()) - sizes.begin());
   pm.mask.assign(N, 0);
-  if (static_cast<int>(sizes[best]) < p.min_points) return pm;
+  if (N == 0) return pm;
+  const float nx = static_cast<float>(table.normal.x()), ny = static_cast<float>(table.normal.y()),
+              nz = static_cast<float>(table.normal.z()), d = static_cast<float>(table.distance_m);
+  const float lo = static_cast<float>(p.min_height_mm * 1e-3), hi = static_cast<float>(p.max_height_mm * 1e-3);
+  const float jump2 = static_cast<float>(std::pow(p.max_depth_jump_mm * 1e-3, 2));
+  std::vector<std::int32_t> parent(N, -1);  // -1: not a candidate
+  auto find = [&](std::int32_t x) {
+    while (parent[x] != x) {
+      parent[x] = parent[parent[x]];
+      x = parent[x];
+    }
+    return x;
+  };
+  auto unite = [&](std::int32_t a, std::int32_t b) {
+    a = find(a);
+    b = find(b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+  };
+  auto near = [&](const Point3f& a, const Point3f& b) {
+    const float dx = a.x - b.x, dy = a.y - b.y, dz = a.z - b.z;
+    return dx * dx + dy * dy + dz * dz <= jump2;
+  };
+  for (int v = 0; v < H; ++v) {
+    for (int u = 0; u < W; ++u) {
+      const size_t i = static_cast<size_t>(v) * W + u;
+      const Point3f& q = f.points[i];
+      if (!q.valid()) continue;
+      const float h = nx * q.x + ny * q.y + nz * q.z + d;
+      if (!(h > lo && h < hi)) continue;
+      parent[i] = static_cast<std::int32_t>(i);
+      if (u > 0 && parent[i - 1] >= 0 && near(q, f.points[i - 1])) unite(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i - 1));
+      if (v > 0 && parent[i - W] >= 0 && near(q, f.points[i - W])) unite(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i - W));
+    }
+  }
+  std::vector<std::uint32_t> size(N, 0);
+  std::int32_t best = -1;
+  std::uint32_t best_n = 0;
+  for (size_t i = 0; i < N; ++i) {
+    if (parent[i] < 0) continue;
+    const std::int32_t r = find(static_cast<std::int32_t>(i));
+    parent[i] = r;
+    if (++size[r] > best_n) {
+      best_n = size[r];
+      best = r;
+    }
+  }
+  if (best < 0 || static_cast<int>(best_n) < p.min_points) return pm;
   pm.row_min = H;
   pm.col_min = W;
   for (size_t i = 0; i < N; ++i) {
-    if (comp[i] != best) continue;
+    if (parent[i] != best) continue;
     pm.mask[i] = 1;
     ++pm.count;
     const int u = static_cast<int>(i % W), v = static_cast<int>(i / W);

@@ -26,7 +26,7 @@
 namespace tofgate {
 
 struct PlaneDetectionParams {
-  int normal_step_px = 3;          ///< half-baseline of the central differences (analysis grid)
+  int normal_step_px = 4;          ///< half-baseline of the central differences (full-res px)
   double max_depth_jump_mm = 50;   ///< neighbours farther apart than this: no normal / no fill
   double bin_deg = 5.0;            ///< delta_B, histogram bin size
   double peak_fraction = 0.01;     ///< delta_H as a fraction of the histogram's total weight
@@ -36,9 +36,10 @@ struct PlaneDetectionParams {
   double fill_tight_min_mm = 12.0; ///< ... but at least this
   double merge_deg = 10.0;         ///< merge candidates: normals within this, offsets within
   double merge_mm = 25.0;          ///< 2x this, and the union's fit RMS <= 1.2x the worse patch's
-  int min_points = 150;            ///< smallest plane (analysis-grid points)
-  int max_planes = 10;
-  int target_analysis_points = 32000;  ///< larger frames are decimated to about this many
+  int min_points = 60;             ///< smallest plane (analysis-grid points)
+  int max_planes = 6;
+  bool keep_pixels = false;        ///< fill DetectedPlane::pixels (full resolution)
+  int target_analysis_points = 7000;  ///< frames are decimated to about this many for the search
 };
 
 /// A plane in Hessian normal form: normal . p = -distance_m for points p on it, with the unit
@@ -58,7 +59,7 @@ struct DetectedPlane {
   Eigen::Vector3d bbox_corners[4];  ///< projected points' bounding box in the plane (camera frame)
   double bbox_size_m[2] = {0, 0};   ///< extent along the box's two in-plane axes
   bool is_table = false;
-  std::vector<std::uint32_t> pixels;  ///< full-resolution pixel indices of the inliers
+  std::vector<std::uint32_t> pixels;  ///< full-resolution inlier pixels (if params.keep_pixels)
 };
 
 struct NormalMap {
@@ -88,6 +89,8 @@ class PlaneDetector {
   std::vector<int> bin_of_;
   std::vector<std::int32_t> label_;
   std::vector<std::uint32_t> queue_;
+  std::vector<std::int16_t> lut_;
+  double lut_bin_deg_ = -1;
 };
 
 /// Fills corners/extent of a detected plane from its pixels (projection onto the plane, eq. 6

@@ -1,0 +1,136 @@
+#pragma once
+// MainWindow: the operator workstation. Wires an Engine to the views; the GUI thread never
+// waits on a device, the engine or a long job: results are pulled on a 30 Hz QTimer (the
+// latest for the views, all of them queued by the engine thread's listener for the curves),
+// long jobs run on worker threads with progress and cancel.
+// ui/ links core only: sources are made by a SourceFactory that app/ fills with devices/.
+#include <QMainWindow>
+#include <QSettings>
+#include <QTimer>
+#include <atomic>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "tofgate/depth_source.h"
+#include "tofgate/engine/engine.h"
+
+class QLabel;
+class QAction;
+class QComboBox;
+class QDoubleSpinBox;
+class QProgressBar;
+class QPushButton;
+class QSlider;
+
+namespace tofgate::ui {
+
+class SurfaceView;
+class SignalPlots;
+class AmplitudeView;
+
+struct SimSettings {
+  std::string pattern = "mixed";  ///< abdominal | thoracic | mixed | switch
+  double noise_mm = 3.0;
+  bool markers = true;
+  std::uint64_t seed = 1;
+};
+
+/// A source plus the controls its kind offers (empty functions: not offered).
+struct SourceHandle {
+  std::unique_ptr<DepthSource> source;
+  std::string kind;                          ///< "sim" or "recording"
+  std::function<void(bool)> set_unplugged;   ///< simulated cable pull
+  std::function<void(bool)> set_paused;      ///< players
+  std::function<void(double)> seek_fraction;
+  std::function<double()> position_fraction;
+  std::function<void(double)> set_speed;
+  std::function<std::vector<Eigen::Vector3d>()> markers;  ///< detected / simulated markers (m)
+};
+
+struct SourceFactory {
+  std::function<SourceHandle(const SimSettings&, std::string* error)> simulated;
+  std::function<SourceHandle(const std::string& dir, std::string* error)> recording;
+};
+
+class MainWindow : public QMainWindow {
+  Q_OBJECT
+ public:
+  explicit MainWindow(SourceFactory factory, QWidget* parent = nullptr);
+  ~MainWindow() override;
+
+  bool connectSimulated(const SimSettings& s);
+  bool connectRecording(const QString& dir);
+  void disconnectSource();
+  bool startRecording(const QString& dir);
+  void stopRecording();
+  /// Offline analysis of a recording on a worker thread (progress bar, cancel).
+  void startAnalysis(const QString& recording_dir, const QString& out_csv);
+  void cancelAnalysis();
+  bool analysisRunning() const { return analysis_running_; }
+  void setUnplugged(bool u);
+
+  Engine& engine() { return *engine_; }
+  SignalPlots* plots() const { return plots_; }
+  SurfaceView* surface() const { return surface_; }
+  AmplitudeView* amplitudeView() const { return amp_; }
+  QString sourceStateText() const;
+  bool exportPlots(const QString& path, QSize size, QString* error);
+  bool export3d(const QString& path, QSize size, QString* error);
+
+ signals:
+  void analysisFinished(bool ok, const QString& message);
+
+ protected:
+  void closeEvent(QCloseEvent*) override;
+
+ private:
+  void buildUi();
+  void buildMenus();
+  void poll();
+  void updateStatus(const EngineStatus& st, const ResultPtr& r);
+  void onRoisEdited(const std::vector<Roi>& rois);
+  void saveSettings();
+  void exportPlotsDialog();
+  void export3dDialog();
+  void exportCsvDialog();
+  void toggleRecording();
+  void about();
+
+  SourceFactory factory_;
+  std::unique_ptr<Engine> engine_;
+  SourceHandle source_;
+  QSettings settings_;
+  QTimer timer_;
+  std::mutex queue_mu_;
+  std::deque<ResultPtr> queue_;
+  std::int64_t shown_index_ = -1;
+  double last_result_wall_ = 0;
+
+  SurfaceView* surface_ = nullptr;
+  SignalPlots* plots_ = nullptr;
+  AmplitudeView* amp_ = nullptr;
+  QLabel* state_label_ = nullptr;
+  QLabel* stats_label_ = nullptr;
+  QLabel* rec_label_ = nullptr;
+  QLabel* ratio_label_ = nullptr;
+  QAction* record_action_ = nullptr;
+  QAction* unplug_action_ = nullptr;
+  QAction* register_action_ = nullptr;
+  QAction* pause_action_ = nullptr;
+  QComboBox* pattern_box_ = nullptr;
+  QDoubleSpinBox* noise_box_ = nullptr;
+  QSlider* seek_slider_ = nullptr;
+  QProgressBar* progress_ = nullptr;
+  QPushButton* cancel_button_ = nullptr;
+  double rec_started_wall_ = 0;
+
+  std::thread analysis_thread_;
+  std::atomic<bool> analysis_running_{false};
+  std::atomic<bool> analysis_cancel_{false};
+  std::atomic<int> analysis_progress_{0};
+};
+
+}  // namespace tofgate::ui

@@ -1,0 +1,69 @@
+#pragma once
+// SignalPlots: one live, scrolling breathing curve per ROI (Qt Charts), in the ROI's colour,
+// with the current value, breathing rate and amplitude; a window of 30 s by default
+// (adjustable); pause and scroll back through the whole session. Also exports the plots to
+// PNG, SVG and PDF and the session's signals to CSV.
+#include <QWidget>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "tofgate/engine/pipeline.h"
+
+class QVBoxLayout;
+class QScrollBar;
+class QLabel;
+namespace QtCharts {
+class QChartView;
+class QLineSeries;
+class QValueAxis;
+}  // namespace QtCharts
+
+namespace tofgate::ui {
+
+class SignalPlots : public QWidget {
+  Q_OBJECT
+ public:
+  explicit SignalPlots(QWidget* parent = nullptr);
+  /// Appends the result's samples (one per ROI); a new ROI set starts new curves.
+  void addResult(const EngineResult& r);
+  /// Redraws the visible window (called on the GUI timer, coalesced).
+  void refresh();
+  void setWindowSeconds(double s);
+  double windowSeconds() const { return window_s_; }
+  void setPaused(bool p);
+  bool paused() const { return paused_; }
+  void clear();
+  int curveCount() const { return static_cast<int>(curves_.size()); }
+  /// Samples received by curve k (valid ones).
+  size_t sampleCount(int k) const;
+  std::vector<std::string> curveNames() const;
+
+  bool exportImage(const QString& path, QSize size, QString* error);  ///< .png .svg .pdf
+  bool exportCsv(const QString& path, QString* error) const;
+
+ private:
+  struct Curve {
+    std::string name;
+    std::uint32_t rgb;
+    std::vector<double> t, v;
+    QtCharts::QChartView* view = nullptr;
+    QtCharts::QLineSeries* series = nullptr;
+    QtCharts::QValueAxis* ax = nullptr;
+    QtCharts::QValueAxis* ay = nullptr;
+    QLabel* info = nullptr;
+  };
+  void rebuild(const EngineResult& r);
+  void renderTo(QPainter& p, const QRect& target);
+  std::vector<Curve> curves_;
+  std::vector<double> t_all_;
+  std::uint64_t roi_version_ = ~0ull;
+  double window_s_ = 30.0;
+  bool paused_ = false;
+  double view_end_s_ = 0;
+  QVBoxLayout* layout_ = nullptr;
+  QScrollBar* scroll_ = nullptr;
+  bool dirty_ = false;
+};
+
+}  // namespace tofgate::ui

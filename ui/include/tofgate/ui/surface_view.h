@@ -1,0 +1,41 @@
+#pragma once
+// SurfaceView: the live 3-D surface (VTK, QVTKOpenGLNativeWidget). The organized cloud becomes
+// a triangle mesh (two triangles per 2x2 pixel block whose four corners are valid and depth
+// continuous), coloured by amplitude or by height above the table, with a colour bar; the
+// table plane; each ROI plane as a semi-transparent quad within its bounding box in the ROI's
+// colour; markers as sphere glyphs. Camera presets: from the sensor, the side, the feet.
+// Display only: geometry comes from the engine's immutable result (GUI thread).
+#include <QWidget>
+#include <memory>
+
+#include "tofgate/engine/pipeline.h"
+
+class QVTKOpenGLNativeWidget;
+
+namespace tofgate::ui {
+
+enum class SurfaceColoring { Amplitude, Height };
+
+class SurfaceView : public QWidget {
+  Q_OBJECT
+ public:
+  explicit SurfaceView(QWidget* parent = nullptr);
+  ~SurfaceView() override;
+  void showResult(const EngineResult& r);
+  void setColoring(SurfaceColoring c);
+  SurfaceColoring coloring() const { return coloring_; }
+  void setMarkers(const std::vector<Eigen::Vector3d>& markers_m);
+  enum class Preset { Sensor, Side, Feet };
+  void setCameraPreset(Preset p);
+  QImage snapshot(int width = 0, int height = 0);
+  QVTKOpenGLNativeWidget* vtkWidget() const { return vtk_; }
+
+ private:
+  struct Pipeline;
+  std::unique_ptr<Pipeline> p_;
+  QVTKOpenGLNativeWidget* vtk_ = nullptr;
+  SurfaceColoring coloring_ = SurfaceColoring::Amplitude;
+  bool camera_set_ = false;
+};
+
+}  // namespace tofgate::ui

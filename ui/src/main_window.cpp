@@ -1,0 +1,593 @@
+#include "tofgate/ui/main_window.h"
+
+#include <QApplication>
+#include <QCloseEvent>
+#include <QComboBox>
+#include <QDateTime>
+#include <QDir>
+#include <QDockWidget>
+#include <QDoubleSpinBox>
+#include <QFileDialog>
+#include <QFormLayout>
+#include <QGroupBox>
+#include <QHBoxLayout>
+#include <QInputDialog>
+#include <QLabel>
+#include <QMenuBar>
+#include <QMessageBox>
+#include <QProgressBar>
+#include <QPushButton>
+#include <QSlider>
+#include <QSplitter>
+#include <QStatusBar>
+#include <QToolBar>
+#include <QVBoxLayout>
+#include <Eigen/Core>
+#include <cstdio>
+#include <fstream>
+#include <vtkVersion.h>
+
+#include "tofgate/recording.h"
+#include "tofgate/ui/amplitude_view.h"
+#include "tofgate/ui/signal_plots.h"
+#include "tofgate/ui/surface_view.h"
+
+#ifndef TOFGATE_PCL_VERSION
+#define TOFGATE_PCL_VERSION "not found at build time"
+#endif
+
+namespace tofgate::ui {
+
+namespace {
+double wallS() { return steadyNowS(); }
+}  // namespace
+
+MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
+    : QMainWindow(parent), factory_(std::move(factory)), engine_(std::make_unique<Engine>()),
+      settings_("tofgate", "tofgate") {
+  setObjectName("mainWindow");
+  setWindowTitle("tofgate - respiratory surface monitoring");
+  buildUi();
+  buildMenus();
+  engine_->setResultListener([this](const ResultPtr& r) {
+    std::lock_guard<std::mutex> lk(queue_mu_);
+    queue_.push_back(r);
+    while (queue_.size() > 2000) queue_.pop_front();  // GUI stalled for over a minute
+  });
+  connect(&timer_, &QTimer::timeout, this, &MainWindow::poll);
+  timer_.start(33);
+  restoreGeometry(settings_.value("window/geometry").toByteArray());
+  restoreState(settings_.value("window/state").toByteArray());
+  resize(settings_.contains("window/geometry") ? size() : QSize(1500, 950));
+  connect(this, &MainWindow::analysisFinished, this, [this](bool ok, const QString& msg) {
+    progress_->setVisible(false);
+    cancel_button_->setVisible(false);
+    statusBar()->showMessage(msg, 10000);
+    (void)ok;
+  });
+}
+
+MainWindow::~MainWindow() {
+  cancelAnalysis();
+  disconnectSource();
+}
+
+void MainWindow::buildUi() {
+  surface_ = new SurfaceView(this);
+  surface_->setObjectName("surfaceView");
+  amp_ = new AmplitudeView(this);
+  plots_ = new SignalPlots(this);
+  plots_->setObjectName("signalPlots");
+  connect(amp_, &AmplitudeView::roisEdited, this, &MainWindow::onRoisEdited);
+
+  auto* right = new QWidget(this);
+  auto* rl = new QVBoxLayout(right);
+  rl->setContentsMargins(2, 2, 2, 2);
+  state_label_ = new QLabel("NO SOURCE", right);
+  state_label_->setObjectName("sourceState");
+  state_label_->setAlignment(Qt::AlignCenter);
+  state_label_->setMinimumHeight(44);
+  state_label_->setStyleSheet("font-size: 18px; font-weight: bold; color: white; background: #555; border-radius: 4px;");
+  rl->addWidget(state_label_);
+  rl->addWidget(amp_, 1);
+  stats_label_ = new QLabel(right);
+  stats_label_->setObjectName("sourceStats");
+  stats_label_->setStyleSheet("font-family: monospace;");
+  rl->addWidget(stats_label_);
+  ratio_label_ = new QLabel(right);
+  ratio_label_->setObjectName("breathingRatio");
+  rl->addWidget(ratio_label_);
+  rec_label_ = new QLabel(right);
+  rec_label_->setObjectName("recordingIndicator");
+  rl->addWidget(rec_label_);
+
+  // Source panel.
+  auto* src = new QGroupBox("Source", right);
+  auto* sf = new QFormLayout(src);
+  pattern_box_ = new QComboBox(src);
+  pattern_box_->setObjectName("simPattern");
+  pattern_box_->addItems({"mixed", "abdominal", "thoracic", "switch"});
+  pattern_box_->setCurrentText(settings_.value("sim/pattern", "mixed").toString());
+  noise_box_ = new QDoubleSpinBox(src);
+  noise_box_->setObjectName("simNoise");
+  noise_box_->setRange(0.0, 20.0);
+  noise_box_->setSingleStep(0.5);
+  noise_box_->setSuffix(" mm");
+  noise_box_->setValue(settings_.value("sim/noise_mm", 3.0).toDouble());
+  noise_box_->setToolTip("Depth noise sigma along the ray, skin at 1 m");
+  sf->addRow("Simulated pattern", pattern_box_);
+  sf->addRow("Simulated noise", noise_box_);
+  auto* buttons = new QHBoxLayout;
+  auto* sim_btn = new QPushButton("Simulated patient", src);
+  sim_btn->setObjectName("connectSim");
+  auto* rec_btn = new QPushButton("Open recording...", src);
+  rec_btn->setObjectName("openRecording");
+  auto* disc_btn = new QPushButton("Disconnect", src);
+  disc_btn->setObjectName("disconnectSource");
+  buttons->addWidget(sim_btn);
+  buttons->addWidget(rec_btn);
+  buttons->addWidget(disc_btn);
+  sf->addRow(buttons);
+  seek_slider_ = new QSlider(Qt::Horizontal, src);
+  seek_slider_->setObjectName("seekSlider");
+  seek_slider_->setRange(0, 1000);
+  seek_slider_->setEnabled(false);
+  seek_slider_->setToolTip("Seek in the recording");
+  sf->addRow("Position", seek_slider_);
+  auto* speed = new QComboBox(src);
+  speed->setObjectName("playSpeed");
+  speed->addItems({"0.5x", "1x", "2x", "4x"});
+  speed->setCurrentIndex(1);
+  sf->addRow("Speed", speed);
+  rl->addWidget(src);
+  connect(sim_btn, &QPushButton::clicked, this, [this] {
+    SimSettings s;
+    s.pattern = pattern_box_->currentText().toStdString();
+    s.noise_mm = noise_box_->value();
+    connectSimulated(s);
+  });
+  connect(rec_btn, &QPushButton::clicked, this, [this] {
+    const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.value("source/dir").toString());
+    if (!dir.isEmpty()) connectRecording(dir);
+  });
+  connect(disc_btn, &QPushButton::clicked, this, [this] { disconnectSource(); });
+  connect(seek_slider_, &QSlider::sliderReleased, this, [this] {
+    if (source_.seek_fraction) source_.seek_fraction(seek_slider_->value() / 1000.0);
+  });
+  connect(speed, &QComboBox::currentTextChanged, this, [this](const QString& t) {
+    if (source_.set_speed) source_.set_speed(t.left(t.size() - 1).toDouble());
+  });
+
+  progress_ = new QProgressBar(right);
+  progress_->setObjectName("jobProgress");
+  progress_->setVisible(false);
+  cancel_button_ = new QPushButton("Cancel", right);
+  cancel_button_->setObjectName("jobCancel");
+  cancel_button_->setVisible(false);
+  connect(cancel_button_, &QPushButton::clicked, this, [this] { cancelAnalysis(); });
+  auto* job = new QHBoxLayout;
+  job->addWidget(progress_, 1);
+  job->addWidget(cancel_button_);
+  rl->addLayout(job);
+
+  auto* top = new QSplitter(Qt::Horizontal, this);
+  top->addWidget(surface_);
+  top->addWidget(right);
+  top->setStretchFactor(0, 3);
+  top->setStretchFactor(1, 2);
+  auto* main = new QSplitter(Qt::Vertical, this);
+  main->setObjectName("mainSplitter");
+  main->addWidget(top);
+  main->addWidget(plots_);
+  main->setStretchFactor(0, 3);
+  main->setStretchFactor(1, 2);
+  setCentralWidget(main);
+  statusBar()->showMessage("Ready");
+}
+
+void MainWindow::buildMenus() {
+  auto* tb = addToolBar("Main");
+  tb->setObjectName("mainToolbar");
+  auto* file = menuBar()->addMenu("&File");
+  auto* open = file->addAction("&Open recording...", this, [this] {
+    const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.value("source/dir").toString());
+    if (!dir.isEmpty()) connectRecording(dir);
+  });
+  open->setShortcut(QKeySequence::Open);
+  auto* sim = file->addAction("&Simulated patient", this, [this] {
+    SimSettings s;
+    s.pattern = pattern_box_->currentText().toStdString();
+    s.noise_mm = noise_box_->value();
+    connectSimulated(s);
+  });
+  sim->setShortcut(QKeySequence("Ctrl+Shift+S"));
+  file->addAction("&Disconnect", this, [this] { disconnectSource(); });
+  file->addSeparator();
+  auto* exp_plots = file->addAction("Export &plots (PNG, SVG, PDF)...", this, [this] { exportPlotsDialog(); });
+  exp_plots->setShortcut(QKeySequence("Ctrl+E"));
+  exp_plots->setObjectName("exportPlots");
+  auto* exp3d = file->addAction("Export &3-D view (PNG)...", this, [this] { export3dDialog(); });
+  exp3d->setShortcut(QKeySequence("Ctrl+Shift+E"));
+  file->addAction("Export &signals (CSV)...", this, [this] { exportCsvDialog(); });
+  file->addSeparator();
+  file->addAction("&Analyse a recording (CSV)...", this, [this] {
+    const QString dir = QFileDialog::getExistingDirectory(this, "Recording to analyse");
+    if (dir.isEmpty()) return;
+    const QString out = QFileDialog::getSaveFileName(this, "Signals CSV", dir + "/signals.csv", "CSV (*.csv)");
+    if (!out.isEmpty()) startAnalysis(dir, out);
+  });
+  file->addSeparator();
+  auto* quit = file->addAction("&Quit", this, [this] { close(); });
+  quit->setShortcut(QKeySequence::Quit);
+
+  auto* acq = menuBar()->addMenu("&Acquisition");
+  record_action_ = acq->addAction("&Record", this, [this] { toggleRecording(); });
+  record_action_->setObjectName("recordAction");
+  record_action_->setCheckable(true);
+  record_action_->setShortcut(QKeySequence("Ctrl+R"));
+  record_action_->setToolTip("Start/stop recording the stream (DESIGN.md recording layout)");
+  unplug_action_ = acq->addAction("Simulate cable &unplug", this, [this](bool on) { setUnplugged(on); });
+  unplug_action_->setObjectName("unplugAction");
+  unplug_action_->setCheckable(true);
+  unplug_action_->setToolTip("Stop the simulated camera's stream to see the lost state (fail-safe check)");
+  pause_action_ = acq->addAction("&Pause curves", this, [this](bool on) { plots_->setPaused(on); });
+  pause_action_->setCheckable(true);
+  pause_action_->setShortcut(QKeySequence("Space"));
+
+  auto* roi = menuBar()->addMenu("&ROIs");
+  auto mode = [this](AmplitudeView::Mode m) { return [this, m] { amp_->setMode(m); }; };
+  auto* a_sel = roi->addAction("&Select / move", this, mode(AmplitudeView::Mode::Select));
+  a_sel->setShortcut(QKeySequence("S"));
+  auto* a_rect = roi->addAction("Draw &rectangle", this, mode(AmplitudeView::Mode::DrawRect));
+  a_rect->setShortcut(QKeySequence("R"));
+  auto* a_poly = roi->addAction("Draw &polygon", this, mode(AmplitudeView::Mode::DrawPolygon));
+  a_poly->setShortcut(QKeySequence("P"));
+  auto* a_mark = roi->addAction("Place &markers", this, mode(AmplitudeView::Mode::PlaceMarker));
+  a_mark->setShortcut(QKeySequence("M"));
+  roi->addSeparator();
+  roi->addAction("&Automatic thorax / abdomen", this, [this] { onRoisEdited({}); });
+  roi->addAction("Save ROIs...", this, [this] {
+    const QString path = QFileDialog::getSaveFileName(this, "Save ROIs", "rois.json", "JSON (*.json)");
+    if (path.isEmpty()) return;
+    std::ofstream(path.toStdString()) << roisToJson(amp_->rois()).dump(2) << "\n";
+  });
+  roi->addAction("Load ROIs...", this, [this] {
+    const QString path = QFileDialog::getOpenFileName(this, "Load ROIs", QString(), "JSON (*.json)");
+    if (path.isEmpty()) return;
+    try {
+      onRoisEdited(loadRoisFile(path.toStdString()));
+    } catch (const std::exception& e) {
+      QMessageBox::warning(this, "ROIs", e.what());
+    }
+  });
+
+  auto* view = menuBar()->addMenu("&View");
+  view->addAction("Colour by &amplitude", this, [this] { surface_->setColoring(SurfaceColoring::Amplitude); settings_.setValue("view/coloring", 0); });
+  view->addAction("Colour by &height above table", this, [this] { surface_->setColoring(SurfaceColoring::Height); settings_.setValue("view/coloring", 1); });
+  view->addSeparator();
+  view->addAction("From the &sensor", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Sensor); })->setShortcut(QKeySequence("1"));
+  view->addAction("From the s&ide", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Side); })->setShortcut(QKeySequence("2"));
+  view->addAction("From the &feet", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Feet); })->setShortcut(QKeySequence("3"));
+  view->addSeparator();
+  view->addAction("Curve &window...", this, [this] {
+    bool ok = false;
+    const double s = QInputDialog::getDouble(this, "Curve window", "Seconds shown", plots_->windowSeconds(), 5, 600, 0, &ok);
+    if (ok) {
+      plots_->setWindowSeconds(s);
+      settings_.setValue("plots/window_s", s);
+    }
+  });
+  surface_->setColoring(settings_.value("view/coloring", 0).toInt() == 1 ? SurfaceColoring::Height : SurfaceColoring::Amplitude);
+  plots_->setWindowSeconds(settings_.value("plots/window_s", 30.0).toDouble());
+
+  auto* reg = menuBar()->addMenu("Re&gistration");
+  register_action_ = reg->addAction("&Non-rigid registration of two frames...");
+  register_action_->setObjectName("registerAction");
+  register_action_->setEnabled(false);
+  register_action_->setToolTip("Not available in this build: the non-rigid registration engine (issue 5) has not landed.");
+  reg->setToolTipsVisible(true);
+
+  auto* help = menuBar()->addMenu("&Help");
+  help->addAction("&About tofgate", this, [this] { about(); });
+
+  tb->addAction(sim);
+  tb->addAction(open);
+  tb->addAction(record_action_);
+  tb->addAction(pause_action_);
+  tb->addSeparator();
+  tb->addAction(a_sel);
+  tb->addAction(a_rect);
+  tb->addAction(a_poly);
+  tb->addAction(a_mark);
+  tb->addSeparator();
+  tb->addAction(exp_plots);
+  tb->addAction(exp3d);
+  tb->addAction(unplug_action_);
+  tb->addAction(register_action_);
+}
+
+void MainWindow::about() {
+  QMessageBox::about(this, "About tofgate",
+                     QString("<b>tofgate %1</b><br>Markerless multi-ROI respiratory signals from a ToF surface "
+                             "(Schaller et al. 2008), gating and non-rigid surface registration.<br><br>"
+                             "Qt %2<br>VTK %3<br>PCL %4<br>Eigen %5.%6.%7")
+                         .arg(TOFGATE_VERSION)
+                         .arg(qVersion())
+                         .arg(vtkVersion::GetVTKVersion())
+                         .arg(TOFGATE_PCL_VERSION)
+                         .arg(EIGEN_WORLD_VERSION)
+                         .arg(EIGEN_MAJOR_VERSION)
+                         .arg(EIGEN_MINOR_VERSION));
+}
+
+bool MainWindow::connectSimulated(const SimSettings& s) {
+  disconnectSource();
+  std::string err;
+  SourceHandle h = factory_.simulated ? factory_.simulated(s, &err) : SourceHandle{};
+  if (!h.source) {
+    QMessageBox::warning(this, "Simulated patient", QString::fromStdString(err.empty() ? "not available" : err));
+    return false;
+  }
+  source_ = std::move(h);
+  settings_.setValue("source/kind", "sim");
+  settings_.setValue("sim/pattern", QString::fromStdString(s.pattern));
+  settings_.setValue("sim/noise_mm", s.noise_mm);
+  plots_->clear();
+  const QString rois = settings_.value("rois/json").toString();
+  if (!rois.isEmpty()) {
+    try {
+      engine_->setRois(roisFromJson(Json::parse(rois.toStdString())));
+    } catch (const std::exception&) {
+    }
+  }
+  if (!engine_->start(source_.source.get())) {
+    statusBar()->showMessage(QString::fromStdString("Cannot start: " + source_.source->status().message));
+    return false;
+  }
+  unplug_action_->setEnabled(static_cast<bool>(source_.set_unplugged));
+  seek_slider_->setEnabled(false);
+  last_result_wall_ = wallS();
+  statusBar()->showMessage("Simulated patient connected", 5000);
+  return true;
+}
+
+bool MainWindow::connectRecording(const QString& dir) {
+  disconnectSource();
+  std::string err;
+  SourceHandle h = factory_.recording ? factory_.recording(dir.toStdString(), &err) : SourceHandle{};
+  if (!h.source) {
+    QMessageBox::warning(this, "Open recording", QString::fromStdString(err));
+    return false;
+  }
+  source_ = std::move(h);
+  settings_.setValue("source/kind", "recording");
+  settings_.setValue("source/dir", dir);
+  plots_->clear();
+  if (!engine_->start(source_.source.get())) return false;
+  unplug_action_->setEnabled(false);
+  seek_slider_->setEnabled(static_cast<bool>(source_.seek_fraction));
+  last_result_wall_ = wallS();
+  statusBar()->showMessage("Playing " + dir, 5000);
+  return true;
+}
+
+void MainWindow::disconnectSource() {
+  stopRecording();
+  engine_->stop();
+  source_ = SourceHandle{};
+  std::lock_guard<std::mutex> lk(queue_mu_);
+  queue_.clear();
+}
+
+void MainWindow::setUnplugged(bool u) {
+  if (source_.set_unplugged) source_.set_unplugged(u);
+  if (unplug_action_->isChecked() != u) unplug_action_->setChecked(u);
+}
+
+bool MainWindow::startRecording(const QString& dir) {
+  std::string err;
+  if (!engine_->startRecording(dir.toStdString(), &err)) {
+    statusBar()->showMessage(QString::fromStdString("Recording failed: " + err), 10000);
+    record_action_->setChecked(false);
+    return false;
+  }
+  rec_started_wall_ = wallS();
+  record_action_->setChecked(true);
+  return true;
+}
+
+void MainWindow::stopRecording() {
+  if (!engine_->status().recording) return;
+  engine_->stopRecording();
+  record_action_->setChecked(false);
+  const auto st = engine_->status();
+  statusBar()->showMessage(QString("Recording saved: %1 frames in %2").arg(st.recorded_frames).arg(QString::fromStdString(st.recording_dir)), 10000);
+}
+
+void MainWindow::toggleRecording() {
+  if (engine_->status().recording) {
+    stopRecording();
+    return;
+  }
+  const QString base = settings_.value("recording/dir", QDir::homePath() + "/tofgate-recordings").toString();
+  QDir().mkpath(base);
+  startRecording(base + "/" + QDateTime::currentDateTime().toString("yyyyMMdd-HHmmss"));
+}
+
+void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
+  engine_->setRois(rois);
+  settings_.setValue("rois/json", rois.empty() ? QString() : QString::fromStdString(roisToJson(rois).dump()));
+  statusBar()->showMessage(rois.empty() ? "Automatic ROIs (thorax / abdomen halves)"
+                                        : QString("%1 ROIs, applied from the next frame").arg(rois.size()), 4000);
+}
+
+QString MainWindow::sourceStateText() const { return state_label_->text(); }
+
+void MainWindow::poll() {
+  std::deque<ResultPtr> batch;
+  {
+    std::lock_guard<std::mutex> lk(queue_mu_);
+    batch.swap(queue_);
+  }
+  for (auto& r : batch) plots_->addResult(*r);
+  plots_->refresh();
+  const ResultPtr r = engine_->latest();
+  const EngineStatus st = engine_->status();
+  if (r && r->frame_index != shown_index_ && engine_->running()) {
+    shown_index_ = r->frame_index;
+    last_result_wall_ = wallS();
+    surface_->showResult(*r);
+    if (source_.markers) surface_->setMarkers(source_.markers());
+    amp_->setFrame(*r->frame);
+    amp_->setRois(r->rois);
+    if (source_.position_fraction && !seek_slider_->isSliderDown())
+      seek_slider_->setValue(static_cast<int>(1000 * source_.position_fraction()));
+  }
+  updateStatus(st, r);
+  if (analysis_running_) progress_->setValue(analysis_progress_);
+}
+
+void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
+  QString text, color;
+  const double stale_s = wallS() - last_result_wall_;
+  if (!engine_->running() || !source_.source) {
+    text = "NO SOURCE";
+    color = "#555";
+  } else if (st.source.state == SourceState::Lost || (st.source.state == SourceState::Streaming && stale_s > 1.0)) {
+    text = QString("SOURCE LOST - no frames for %1 s").arg(stale_s, 0, 'f', 1);
+    color = "#c62828";
+  } else if (st.source.state == SourceState::Finished) {
+    text = "END OF RECORDING";
+    color = "#6d4c41";
+  } else if (st.source.state == SourceState::Error) {
+    text = "SOURCE ERROR: " + QString::fromStdString(st.source.message);
+    color = "#c62828";
+  } else if (r && r->state != PipelineState::Tracking) {
+    text = QString("SETTLING - %1").arg(QString::fromStdString(r->state_message.empty() ? toString(r->state) : r->state_message));
+    color = "#ef6c00";
+  } else {
+    text = "TRACKING";
+    color = "#2e7d32";
+  }
+  state_label_->setText(text);
+  state_label_->setStyleSheet(QString("font-size: 18px; font-weight: bold; color: white; background: %1; border-radius: 4px;").arg(color));
+  stats_label_->setText(QString("fps %1   dropped %2   processing %3 ms   latency %4 ms   valid %5 %")
+                            .arg(st.fps_measured, 0, 'f', 1)
+                            .arg(st.frames_dropped)
+                            .arg(st.processing_ms_last, 0, 'f', 2)
+                            .arg(st.latency_ms_last, 0, 'f', 1)
+                            .arg(r ? 100.0 * r->valid_fraction : 0.0, 0, 'f', 1));
+  ratio_label_->setText(r && std::isfinite(r->abdominal_ratio)
+                            ? QString("Breathing type: %1 % abdominal (last 20 s)").arg(100 * r->abdominal_ratio, 0, 'f', 0)
+                            : QString("Breathing type: --"));
+  if (st.recording) {
+    const double el = wallS() - rec_started_wall_;
+    rec_label_->setText(QString("<span style='color:#d32f2f; font-weight:bold;'>&#9679; REC %1:%2  %3 frames%4</span>")
+                            .arg(static_cast<int>(el) / 60, 2, 10, QChar('0'))
+                            .arg(static_cast<int>(el) % 60, 2, 10, QChar('0'))
+                            .arg(st.recorded_frames)
+                            .arg(st.recording_error.empty() ? QString() : " - ERROR: " + QString::fromStdString(st.recording_error)));
+  } else {
+    rec_label_->setText("not recording");
+  }
+}
+
+bool MainWindow::exportPlots(const QString& path, QSize size, QString* error) { return plots_->exportImage(path, size, error); }
+
+bool MainWindow::export3d(const QString& path, QSize size, QString* error) {
+  QImage img = surface_->snapshot(size.width(), size.height());
+  if (img.isNull() || !img.save(path)) {
+    if (error) *error = "cannot write " + path;
+    return false;
+  }
+  return true;
+}
+
+void MainWindow::exportPlotsDialog() {
+  const QString path = QFileDialog::getSaveFileName(this, "Export plots", "signals.png", "PNG (*.png);;SVG (*.svg);;PDF (*.pdf)");
+  if (path.isEmpty()) return;
+  bool ok = false;
+  const int w = QInputDialog::getInt(this, "Export plots", "Width (px)", 1600, 200, 10000, 100, &ok);
+  if (!ok) return;
+  QString err;
+  if (!exportPlots(path, QSize(w, w * 3 / 8 * std::max(1, plots_->curveCount())), &err)) QMessageBox::warning(this, "Export", err);
+}
+
+void MainWindow::export3dDialog() {
+  const QString path = QFileDialog::getSaveFileName(this, "Export 3-D view", "surface.png", "PNG (*.png)");
+  if (path.isEmpty()) return;
+  QString err;
+  if (!export3d(path, QSize(), &err)) QMessageBox::warning(this, "Export", err);
+}
+
+void MainWindow::exportCsvDialog() {
+  const QString path = QFileDialog::getSaveFileName(this, "Export signals", "signals.csv", "CSV (*.csv)");
+  if (path.isEmpty()) return;
+  QString err;
+  if (!plots_->exportCsv(path, &err)) QMessageBox::warning(this, "Export", err);
+}
+
+void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_csv) {
+  if (analysis_running_) return;
+  if (analysis_thread_.joinable()) analysis_thread_.join();
+  analysis_cancel_ = false;
+  analysis_progress_ = 0;
+  analysis_running_ = true;
+  progress_->setRange(0, 100);
+  progress_->setValue(0);
+  progress_->setVisible(true);
+  cancel_button_->setVisible(true);
+  const std::string dir = recording_dir.toStdString(), out = out_csv.toStdString();
+  analysis_thread_ = std::thread([this, dir, out] {
+    bool ok = false;
+    QString msg;
+    try {
+      RecordingReader rec(dir);
+      SignalPipeline pipe;
+      std::string csv = "t,thorax_mm,abdomen_mm\n";
+      for (size_t k = 0; k < rec.size() && !analysis_cancel_; ++k) {
+        auto r = pipe.process(std::make_shared<const Frame>(rec.read(k)));
+        char buf[96];
+        const RoiSample* th = r->sample("thorax");
+        const RoiSample* ab = r->sample("abdomen");
+        std::snprintf(buf, sizeof buf, "%.6f,", r->t_s);
+        csv += buf;
+        if (th && th->m.valid) csv += std::to_string(th->m.height_mm);
+        csv += ",";
+        if (ab && ab->m.valid) csv += std::to_string(ab->m.height_mm);
+        csv += "\n";
+        analysis_progress_ = static_cast<int>(100 * (k + 1) / rec.size());
+      }
+      if (analysis_cancel_) {
+        msg = "Analysis cancelled";
+      } else {
+        std::ofstream(out) << csv;
+        ok = true;
+        msg = "Analysis written to " + QString::fromStdString(out);
+      }
+    } catch (const std::exception& e) {
+      msg = QString("Analysis failed: ") + e.what();
+    }
+    analysis_running_ = false;
+    emit analysisFinished(ok, msg);
+  });
+}
+
+void MainWindow::cancelAnalysis() {
+  analysis_cancel_ = true;
+  if (analysis_thread_.joinable()) analysis_thread_.join();
+  analysis_running_ = false;
+}
+
+void MainWindow::saveSettings() {
+  settings_.setValue("window/geometry", saveGeometry());
+  settings_.setValue("window/state", saveState());
+}
+
+void MainWindow::closeEvent(QCloseEvent* e) {
+  saveSettings();
+  disconnectSource();
+  e->accept();
+}
+
+}  // namespace tofgate::ui

@@ -1,0 +1,273 @@
+#include "tofgate/ui/signal_plots.h"
+
+#include <QFile>
+#include <QHBoxLayout>
+#include <QLabel>
+#include <QPainter>
+#include <QPdfWriter>
+#include <QScrollBar>
+#include <QSvgGenerator>
+#include <QTextStream>
+#include <QVBoxLayout>
+#include <QtCharts/QChart>
+#include <QtCharts/QChartView>
+#include <QtCharts/QLineSeries>
+#include <QtCharts/QValueAxis>
+#include <algorithm>
+#include <cmath>
+
+#include "tofgate/signal/breathing_stats.h"
+
+using namespace QtCharts;
+
+namespace tofgate::ui {
+
+SignalPlots::SignalPlots(QWidget* parent) : QWidget(parent) {
+  auto* outer = new QVBoxLayout(this);
+  outer->setContentsMargins(2, 2, 2, 2);
+  layout_ = new QVBoxLayout;
+  outer->addLayout(layout_, 1);
+  scroll_ = new QScrollBar(Qt::Horizontal, this);
+  scroll_->setObjectName("signalScroll");
+  scroll_->setToolTip("Scroll back through the session (pause first)");
+  scroll_->setEnabled(false);
+  outer->addWidget(scroll_);
+  connect(scroll_, &QScrollBar::valueChanged, this, [this](int v) {
+    if (paused_) {
+      view_end_s_ = v / 10.0;
+      dirty_ = true;
+      refresh();
+    }
+  });
+  setMinimumHeight(200);
+}
+
+void SignalPlots::clear() {
+  for (auto& c : curves_) delete c.view->parentWidget();
+  curves_.clear();
+  t_all_.clear();
+  roi_version_ = ~0ull;
+}
+
+void SignalPlots::rebuild(const EngineResult& r) {
+  // A new ROI set: keep curves whose name survives, add new ones.
+  std::vector<Curve> old;
+  old.swap(curves_);
+  for (auto& s : r.samples) {
+    auto it = std::find_if(old.begin(), old.end(), [&](const Curve& c) { return c.name == s.name && c.view; });
+    if (it != old.end()) {
+      it->rgb = s.color_rgb;
+      curves_.push_back(*it);
+      it->view = nullptr;
+      continue;
+    }
+    Curve c;
+    c.name = s.name;
+    c.rgb = s.color_rgb;
+    auto* row = new QWidget(this);
+    auto* hl = new QHBoxLayout(row);
+    hl->setContentsMargins(0, 0, 0, 0);
+    auto* chart = new QChart;
+    chart->legend()->hide();
+    chart->setMargins(QMargins(4, 4, 4, 4));
+    chart->setBackgroundRoundness(0);
+    c.series = new QLineSeries;
+    c.series->setUseOpenGL(false);
+    QPen pen(QColor::fromRgb(s.color_rgb));
+    pen.setWidthF(2.0);
+    c.series->setPen(pen);
+    chart->addSeries(c.series);
+    c.ax = new QValueAxis;
+    c.ax->setTitleText("t (s)");
+    c.ax->setLabelFormat("%.0f");
+    c.ay = new QValueAxis;
+    c.ay->setTitleText(QString::fromStdString(s.name + " (mm)"));
+    c.ay->setLabelFormat("%.1f");
+    chart->addAxis(c.ax, Qt::AlignBottom);
+    chart->addAxis(c.ay, Qt::AlignLeft);
+    c.series->attachAxis(c.ax);
+    c.series->attachAxis(c.ay);
+    c.view = new QChartView(chart, row);
+    c.view->setObjectName(QString::fromStdString("curve_" + s.name));
+    c.view->setRenderHint(QPainter::Antialiasing);
+    c.view->setMinimumHeight(110);
+    c.info = new QLabel(row);
+    c.info->setObjectName(QString::fromStdString("curveInfo_" + s.name));
+    c.info->setMinimumWidth(150);
+    c.info->setStyleSheet(QString("color: %1; font-weight: bold;").arg(QColor::fromRgb(s.color_rgb).name()));
+    hl->addWidget(c.view, 1);
+    hl->addWidget(c.info);
+    layout_->addWidget(row);
+    curves_.push_back(c);
+  }
+  for (auto& c : old)
+    if (c.view) delete c.view->parentWidget();
+  roi_version_ = r.roi_version;
+}
+
+void SignalPlots::addResult(const EngineResult& r) {
+  if (r.roi_version != roi_version_ || curves_.size() != r.samples.size()) rebuild(r);
+  t_all_.push_back(r.t_s);
+  for (size_t k = 0; k < curves_.size() && k < r.samples.size(); ++k) {
+    curves_[k].t.push_back(r.t_s);
+    curves_[k].v.push_back(r.samples[k].m.valid ? r.samples[k].m.height_mm : NAN);
+  }
+  if (!paused_) view_end_s_ = r.t_s;
+  dirty_ = true;
+}
+
+size_t SignalPlots::sampleCount(int k) const {
+  if (k < 0 || k >= curveCount()) return 0;
+  size_t n = 0;
+  for (double v : curves_[k].v) n += std::isfinite(v);
+  return n;
+}
+
+std::vector<std::string> SignalPlots::curveNames() const {
+  std::vector<std::string> n;
+  for (auto& c : curves_) n.push_back(c.name);
+  return n;
+}
+
+void SignalPlots::setWindowSeconds(double s) {
+  window_s_ = std::clamp(s, 5.0, 600.0);
+  dirty_ = true;
+  refresh();
+}
+
+void SignalPlots::setPaused(bool p) {
+  paused_ = p;
+  scroll_->setEnabled(p);
+  if (p && !t_all_.empty()) {
+    const double t0 = t_all_.front(), t1 = t_all_.back();
+    scroll_->setRange(static_cast<int>(10 * std::min(t1, t0 + window_s_)), static_cast<int>(10 * t1));
+    scroll_->setValue(static_cast<int>(10 * view_end_s_));
+  }
+  dirty_ = true;
+  refresh();
+}
+
+void SignalPlots::refresh() {
+  if (!dirty_) return;
+  dirty_ = false;
+  const double t1 = view_end_s_, t0 = t1 - window_s_;
+  for (auto& c : curves_) {
+    QVector<QPointF> pts;
+    auto lo = std::lower_bound(c.t.begin(), c.t.end(), t0);
+    size_t i0 = static_cast<size_t>(lo - c.t.begin());
+    std::vector<double> wt, wv;
+    double vmin = INFINITY, vmax = -INFINITY;
+    for (size_t i = i0; i < c.t.size() && c.t[i] <= t1; ++i) {
+      if (!std::isfinite(c.v[i])) continue;  // a gap in the signal
+      pts.append(QPointF(c.t[i], c.v[i]));
+      wt.push_back(c.t[i]);
+      wv.push_back(c.v[i]);
+      vmin = std::min(vmin, c.v[i]);
+      vmax = std::max(vmax, c.v[i]);
+    }
+    c.series->replace(pts);
+    c.ax->setRange(t0, t1);
+    if (std::isfinite(vmin)) {
+      const double pad = std::max(0.5, 0.1 * (vmax - vmin));
+      c.ay->setRange(vmin - pad, vmax + pad);
+    }
+    const BreathingStats st = breathingStats(wt, wv);
+    const double cur = c.v.empty() ? NAN : c.v.back();
+    c.info->setText(QString("%1\n%2 mm\nrate %3 /min\namplitude %4 mm")
+                        .arg(QString::fromStdString(c.name))
+                        .arg(std::isfinite(cur) ? QString::number(cur, 'f', 1) : QString("--"))
+                        .arg(std::isfinite(st.rate_bpm) ? QString::number(st.rate_bpm, 'f', 1) : QString("--"))
+                        .arg(std::isfinite(st.amplitude_mm) ? QString::number(st.amplitude_mm, 'f', 1) : QString("--")));
+  }
+}
+
+void SignalPlots::renderTo(QPainter& p, const QRect& target) {
+  if (curves_.empty()) return;
+  const int h = target.height() / static_cast<int>(curves_.size());
+  for (size_t k = 0; k < curves_.size(); ++k) {
+    QRect r(target.left(), target.top() + static_cast<int>(k) * h, target.width(), h);
+    curves_[k].view->render(&p, QRectF(r), curves_[k].view->rect());
+  }
+}
+
+bool SignalPlots::exportImage(const QString& path, QSize size, QString* error) {
+  dirty_ = true;
+  refresh();
+  if (curves_.empty()) {
+    if (error) *error = "no curves to export yet";
+    return false;
+  }
+  if (size.isEmpty()) size = QSize(1200, 300 * static_cast<int>(curves_.size()));
+  const QString lower = path.toLower();
+  if (lower.endsWith(".svg")) {
+    QSvgGenerator gen;
+    gen.setFileName(path);
+    gen.setSize(size);
+    gen.setViewBox(QRect(QPoint(0, 0), size));
+    gen.setTitle("tofgate respiratory signals");
+    QPainter p;
+    if (!p.begin(&gen)) {
+      if (error) *error = "cannot write " + path;
+      return false;
+    }
+    renderTo(p, QRect(QPoint(0, 0), size));
+    p.end();
+  } else if (lower.endsWith(".pdf")) {
+    QPdfWriter pdf(path);
+    pdf.setPageSize(QPageSize(QSizeF(size.width() * 0.75, size.height() * 0.75), QPageSize::Point));
+    pdf.setResolution(96);
+    pdf.setTitle("tofgate respiratory signals");
+    QPainter p;
+    if (!p.begin(&pdf)) {
+      if (error) *error = "cannot write " + path;
+      return false;
+    }
+    renderTo(p, QRect(QPoint(0, 0), size));
+    p.end();
+  } else {
+    QImage img(size, QImage::Format_ARGB32);
+    img.fill(Qt::white);
+    QPainter p(&img);
+    renderTo(p, img.rect());
+    p.end();
+    if (!img.save(path)) {
+      if (error) *error = "cannot write " + path;
+      return false;
+    }
+  }
+  return true;
+}
+
+bool SignalPlots::exportCsv(const QString& path, QString* error) const {
+  QFile f(path);
+  if (!f.open(QIODevice::WriteOnly | QIODevice::Truncate | QIODevice::Text)) {
+    if (error) *error = "cannot write " + path;
+    return false;
+  }
+  QTextStream out(&f);
+  // Contract: t,thorax_mm,abdomen_mm[,<roi>_mm...]
+  std::vector<int> order;
+  for (const char* n : {"thorax", "abdomen"}) {
+    int idx = -1;
+    for (size_t k = 0; k < curves_.size(); ++k)
+      if (curves_[k].name == n) idx = static_cast<int>(k);
+    order.push_back(idx);
+  }
+  for (size_t k = 0; k < curves_.size(); ++k)
+    if (curves_[k].name != "thorax" && curves_[k].name != "abdomen") order.push_back(static_cast<int>(k));
+  out << "t,thorax_mm,abdomen_mm";
+  for (size_t j = 2; j < order.size(); ++j) out << "," << QString::fromStdString(curves_[order[j]].name) << "_mm";
+  out << "\n";
+  const size_t n = curves_.empty() ? 0 : curves_[0].t.size();
+  for (size_t i = 0; i < n; ++i) {
+    out << QString::number(curves_[0].t[i], 'f', 6);
+    for (int k : order) {
+      out << ",";
+      if (k >= 0 && i < curves_[k].v.size() && std::isfinite(curves_[k].v[i])) out << QString::number(curves_[k].v[i], 'f', 4);
+    }
+    out << "\n";
+  }
+  return true;
+}
+
+}  // namespace tofgate::ui
