@@ -76,6 +76,27 @@ INSTANTIATE_TEST_SUITE_P(TiltsAndHeights, TableDetection,
                                            std::make_tuple(12.0, false, 1.0), std::make_tuple(-10.0, true, 1.5),
                                            std::make_tuple(5.0, false, 1.4)));
 
+TEST(TableEstimator, AWrongEarlyEstimateDoesNotLockOutTheTable) {
+  Plane table, chest;
+  table.normal = Eigen::Vector3d(0, 0, -1);
+  table.distance_m = 1.2;
+  chest.normal = Eigen::Vector3d(0.24, 0.05, -0.97).normalized();  // a flat chest patch won once
+  chest.distance_m = 0.975;
+  TableEstimator est;
+  est.add(table);
+  est.add(chest);
+  est.add(table);
+  for (int k = 0; k < 10; ++k) {
+    Plane t = table;
+    t.distance_m += 0.001 * (k % 3 - 1);
+    est.add(t);
+  }
+  EXPECT_EQ(est.count(), 12u);
+  EXPECT_EQ(est.total(), 13u);
+  EXPECT_NEAR(est.mean()->distance_m, 1.2, 0.001);
+  EXPECT_GT(est.mean()->normal.dot(table.normal), std::cos(0.1 * M_PI / 180));
+}
+
 TEST(PatientSegmentation, SegmentsTheTorsoOnly) {
   SimulatedPatientConfig cfg;
   cfg.flying_pixels = true;

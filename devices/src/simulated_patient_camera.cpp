@@ -16,6 +16,7 @@ constexpr double kMinAmplitudeFraction = 0.06;
 constexpr double kTableHalfWidth = 0.25, kFloorDepth = 0.8, kTorsoHalfLength = 1.0;
 constexpr double kTorsoTopBound = 0.27;  // no surface point is higher than this (m)
 constexpr double kMarkerRadius = 0.0075;
+constexpr double kShapeStep = 0.00025;  // m, body-shape table spacing along Y
 
 double torsoHalfWidth(double Y) { return 0.17 + 0.012 * std::tanh(Y / 0.15); }
 double torsoThickness(double Y) { return 0.19 + 0.012 * std::tanh(Y / 0.10); }
@@ -52,6 +53,12 @@ SimulatedPatientCamera::SimulatedPatientCamera(SimulatedPatientConfig cfg)
     for (double Y : {y_boundary_ + 0.12, y_boundary_ - 0.12})
       for (double X : {-0.06, 0.0, 0.06}) marker_xy_.emplace_back(X, Y);
   }
+  const size_t rows = static_cast<size_t>(2 * kTorsoHalfLength / kShapeStep) + 2;
+  shape_.resize(rows);
+  for (size_t j = 0; j < rows; ++j) {
+    const double Y = -kTorsoHalfLength + j * kShapeStep;
+    shape_[j] = ShapeRow{torsoHalfWidth(Y), torsoThickness(Y), 0.5 * (1.0 + std::tanh((Y - y_boundary_) / 0.01))};
+  }
   ray_dirs_.resize(static_cast<size_t>(cfg_.width) * cfg_.height * 3);
   for (int v = 0; v < cfg_.height; ++v)
     for (int u = 0; u < cfg_.width; ++u) {
@@ -66,13 +73,20 @@ SimulatedPatientCamera::~SimulatedPatientCamera() { stop(); }
 
 double SimulatedPatientCamera::surfaceZ(double X, double Y, const BreathingSample& b) const {
   if (cfg_.empty_table || std::fabs(Y) > kTorsoHalfLength) return NAN;
-  const double a = torsoHalfWidth(Y);
+  // Body shape along Y from tables (0.25 mm spacing, linear interpolation): the exact
+  // functions (tanh) made rendering 5x slower. Truth and rendering use this same function.
+  const double fy = (Y + kTorsoHalfLength) / kShapeStep;
+  const size_t j = std::min(shape_.size() - 2, static_cast<size_t>(fy));
+  const double t = fy - j;
+  const ShapeRow& s0 = shape_[j];
+  const ShapeRow& s1 = shape_[j + 1];
+  const double a = s0.a + t * (s1.a - s0.a);
   const double ax = std::fabs(X);
   if (ax >= a) return NAN;
   const double q = X / a;
-  const double base = torsoThickness(Y) * std::sqrt(1.0 - q * q);
+  const double base = (s0.b + t * (s1.b - s0.b)) * std::sqrt(1.0 - q * q);
   const double ramp = std::min(1.0, (a - ax) / 0.01);
-  const double wt = 0.5 * (1.0 + std::tanh((Y - y_boundary_) / 0.01));
+  const double wt = s0.wt + t * (s1.wt - s0.wt);
   const double lift_mm = wt * b.thorax_mm + (1.0 - wt) * b.abdomen_mm;
   return base + ramp * lift_mm * 1e-3;
 }

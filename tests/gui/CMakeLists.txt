@@ -1,1 +1,11 @@
-
+set(CMAKE_AUTOMOC ON)
+# GUI tests (QTest) under xvfb-run; widgets are found by objectName.
+find_package(Qt5 REQUIRED COMPONENTS Test)
+find_package(VTK REQUIRED COMPONENTS GUISupportQt)
+add_executable(gui_tests test_gui.cpp)
+target_link_libraries(gui_tests PRIVATE tofgate_app_support Qt5::Test ${VTK_LIBRARIES})
+target_compile_definitions(gui_tests PRIVATE TOFGATE_GUI_BIN="$<TARGET_FILE:tofgate>")
+find_program(XVFB_RUN xvfb-run REQUIRED)
+add_test(NAME gui_tests COMMAND ${XVFB_RUN} -a -s "-screen 0 1600x1000x24" $<TARGET_FILE:gui_tests>)
+set_tests_properties(gui_tests PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE
+  ENVIRONMENT "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_gui;XDG_RUNTIME_DIR=${CMAKE_CURRENT_BINARY_DIR}/xdg;XDG_CONFIG_HOME=${CMAKE_CURRENT_BINARY_DIR}/config")

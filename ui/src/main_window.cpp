@@ -3,7 +3,12 @@
 #include <QApplication>
 #include <QCloseEvent>
 #include <QComboBox>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <QDateTime>
+#include <QElapsedTimer>
 #include <QDir>
 #include <QDockWidget>
 #include <QDoubleSpinBox>
@@ -30,6 +35,7 @@
 #include "tofgate/recording.h"
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/signal_plots.h"
+#include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
 
 #ifndef TOFGATE_PCL_VERSION
@@ -44,7 +50,7 @@ double wallS() { return steadyNowS(); }
 
 MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
     : QMainWindow(parent), factory_(std::move(factory)), engine_(std::make_unique<Engine>()),
-      settings_("tofgate", "tofgate") {
+      settings_() {  // organisation and application names from QApplication
   setObjectName("mainWindow");
   setWindowTitle("tofgate - respiratory surface monitoring");
   buildUi();
@@ -55,7 +61,7 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
     while (queue_.size() > 2000) queue_.pop_front();  // GUI stalled for over a minute
   });
   connect(&timer_, &QTimer::timeout, this, &MainWindow::poll);
-  timer_.start(33);
+  timer_.start(11);  // views refresh in turns: each one about every 33 ms when the loop keeps up
   restoreGeometry(settings_.value("window/geometry").toByteArray());
   restoreState(settings_.value("window/state").toByteArray());
   resize(settings_.contains("window/geometry") ? size() : QSize(1500, 950));
@@ -90,16 +96,20 @@ void MainWindow::buildUi() {
   state_label_->setStyleSheet("font-size: 18px; font-weight: bold; color: white; background: #555; border-radius: 4px;");
   rl->addWidget(state_label_);
   rl->addWidget(amp_, 1);
-  stats_label_ = new QLabel(right);
+  // Values that change every refresh are paint-only StatusText widgets: a new value must not
+  // re-layout the window (which would resize and redraw the 3-D view).
+  stats_label_ = new StatusText(1, right);
   stats_label_->setObjectName("sourceStats");
-  stats_label_->setStyleSheet("font-family: monospace;");
+  stats_label_->setFont(QFont("monospace"));
   rl->addWidget(stats_label_);
-  ratio_label_ = new QLabel(right);
+  ratio_label_ = new StatusText(1, right);
   ratio_label_->setObjectName("breathingRatio");
   rl->addWidget(ratio_label_);
-  rec_label_ = new QLabel(right);
+  rec_label_ = new StatusText(1, right);
   rec_label_->setObjectName("recordingIndicator");
+  rec_label_->setBold(true);
   rl->addWidget(rec_label_);
+  state_label_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Fixed);
 
   // Source panel.
   auto* src = new QGroupBox("Source", right);
@@ -161,6 +171,7 @@ void MainWindow::buildUi() {
   progress_ = new QProgressBar(right);
   progress_->setObjectName("jobProgress");
   progress_->setVisible(false);
+  progress_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Fixed);
   cancel_button_ = new QPushButton("Cancel", right);
   cancel_button_->setObjectName("jobCancel");
   cancel_button_->setVisible(false);
@@ -424,30 +435,56 @@ void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
 QString MainWindow::sourceStateText() const { return state_label_->text(); }
 
 void MainWindow::poll() {
+  // Data: every queued result goes into the curves (cheap).
   std::deque<ResultPtr> batch;
   {
     std::lock_guard<std::mutex> lk(queue_mu_);
     batch.swap(queue_);
   }
   for (auto& r : batch) plots_->addResult(*r);
-  plots_->refresh();
+  if (!batch.empty()) last_result_wall_ = wallS();  // for the lost-source indicator
+  // Visuals: a governor keeps the event loop responsive on any hardware. If this timer fires
+  // late, the views refresh less often (down to 4 Hz); when it fires on time, up to 30 Hz.
+  // With software OpenGL a 3-D redraw plus the window composite costs ~50 ms; with a GPU a few.
+  const double now = wallS();
+  const double lag = last_poll_wall_ > 0 ? now - last_poll_wall_ - 0.011 : 0.0;
+  last_poll_wall_ = now;
+  if (lag > 0.012) refresh_interval_s_ = std::min(0.3, refresh_interval_s_ * 1.3);
+  else if (lag < 0.004) refresh_interval_s_ = std::max(0.1, refresh_interval_s_ * 0.95);
+  // The views refresh in turns - curves, then the image and status, then the 3-D view - one
+  // per timer tick, so their costs (chart relayout, repaint, GL render) never chain into one
+  // long stall of the event loop.
+  if (now - last_refresh_wall_ < refresh_interval_s_ / 3) return;
+  last_refresh_wall_ = now;
+  const int phase = refresh_phase_;
+  refresh_phase_ = (refresh_phase_ + 1) % 3;
   const ResultPtr r = engine_->latest();
-  const EngineStatus st = engine_->status();
-  if (r && r->frame_index != shown_index_ && engine_->running()) {
-    shown_index_ = r->frame_index;
-    last_result_wall_ = wallS();
-    surface_->showResult(*r);
-    if (source_.markers) surface_->setMarkers(source_.markers());
-    amp_->setFrame(*r->frame);
-    amp_->setRois(r->rois);
+  const bool fresh = r && engine_->running();
+  if (phase == 0) {
+    plots_->refresh();
+  } else if (phase == 1) {
+    if (fresh && r->frame_index != shown_index_) {
+      amp_->setFrame(*r->frame);
+      amp_->setRois(r->rois);
+    }
+    updateStatus(engine_->status(), r);
     if (source_.position_fraction && !seek_slider_->isSliderDown())
       seek_slider_->setValue(static_cast<int>(1000 * source_.position_fraction()));
+    if (analysis_running_ && analysis_progress_ / 5 != progress_->value() / 5) progress_->setValue(analysis_progress_);
+  } else if (fresh && r->frame_index != shown_index_ &&
+             now - last_surface_wall_ >= std::max(0.033, 6.0 * surface_render_s_)) {
+    // The 3-D redraw is the costliest (software GL: 25-70 ms): at most every 6x its duration.
+    shown_index_ = r->frame_index;
+    last_surface_wall_ = now;
+    if (source_.markers) surface_->setMarkers(source_.markers());
+    const double t0 = wallS();
+    surface_->showResult(*r);
+    surface_render_s_ = 0.7 * surface_render_s_ + 0.3 * (wallS() - t0);
   }
-  updateStatus(st, r);
-  if (analysis_running_) progress_->setValue(analysis_progress_);
 }
 
 void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
+  auto setText = [](StatusText* l, const QString& t) { l->setText(t); };
   QString text, color;
   const double stale_s = wallS() - last_result_wall_;
   if (!engine_->running() || !source_.source) {
@@ -469,26 +506,32 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
     text = "TRACKING";
     color = "#2e7d32";
   }
-  state_label_->setText(text);
-  state_label_->setStyleSheet(QString("font-size: 18px; font-weight: bold; color: white; background: %1; border-radius: 4px;").arg(color));
-  stats_label_->setText(QString("fps %1   dropped %2   processing %3 ms   latency %4 ms   valid %5 %")
+  // Style sheets re-polish the widget: only touch them when the state changes.
+  if (state_label_->text() != text) state_label_->setText(text);
+  if (color != state_color_) {
+    state_color_ = color;
+    state_label_->setStyleSheet(QString("font-size: 18px; font-weight: bold; color: white; background: %1; border-radius: 4px;").arg(color));
+  }
+  setText(stats_label_, QString("fps %1   dropped %2   processing %3 ms   latency %4 ms   valid %5 %")
                             .arg(st.fps_measured, 0, 'f', 1)
                             .arg(st.frames_dropped)
                             .arg(st.processing_ms_last, 0, 'f', 2)
                             .arg(st.latency_ms_last, 0, 'f', 1)
                             .arg(r ? 100.0 * r->valid_fraction : 0.0, 0, 'f', 1));
-  ratio_label_->setText(r && std::isfinite(r->abdominal_ratio)
+  setText(ratio_label_, r && std::isfinite(r->abdominal_ratio)
                             ? QString("Breathing type: %1 % abdominal (last 20 s)").arg(100 * r->abdominal_ratio, 0, 'f', 0)
                             : QString("Breathing type: --"));
   if (st.recording) {
     const double el = wallS() - rec_started_wall_;
-    rec_label_->setText(QString("<span style='color:#d32f2f; font-weight:bold;'>&#9679; REC %1:%2  %3 frames%4</span>")
+    rec_label_->setColor(QColor("#d32f2f"));
+    setText(rec_label_, QString::fromUtf8("\u25cf REC %1:%2  %3 frames%4")
                             .arg(static_cast<int>(el) / 60, 2, 10, QChar('0'))
                             .arg(static_cast<int>(el) % 60, 2, 10, QChar('0'))
                             .arg(st.recorded_frames)
                             .arg(st.recording_error.empty() ? QString() : " - ERROR: " + QString::fromStdString(st.recording_error)));
   } else {
-    rec_label_->setText("not recording");
+    rec_label_->setColor(QColor());
+    setText(rec_label_, "not recording");
   }
 }
 
@@ -539,6 +582,8 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
   cancel_button_->setVisible(true);
   const std::string dir = recording_dir.toStdString(), out = out_csv.toStdString();
   analysis_thread_ = std::thread([this, dir, out] {
+    // A background job yields to the engine and the GUI (Linux: per-thread nice value).
+    setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
     bool ok = false;
     QString msg;
     try {

@@ -17,6 +17,7 @@
 #include <cmath>
 
 #include "tofgate/signal/breathing_stats.h"
+#include "tofgate/ui/status_text.h"
 
 using namespace QtCharts;
 
@@ -91,10 +92,11 @@ void SignalPlots::rebuild(const EngineResult& r) {
     c.view->setObjectName(QString::fromStdString("curve_" + s.name));
     c.view->setRenderHint(QPainter::Antialiasing);
     c.view->setMinimumHeight(110);
-    c.info = new QLabel(row);
+    c.info = new StatusText(4, row);  // paint-only: a new value does not re-layout the window
     c.info->setObjectName(QString::fromStdString("curveInfo_" + s.name));
-    c.info->setMinimumWidth(150);
-    c.info->setStyleSheet(QString("color: %1; font-weight: bold;").arg(QColor::fromRgb(s.color_rgb).name()));
+    c.info->setFixedWidth(170);
+    c.info->setColor(QColor::fromRgb(s.color_rgb));
+    c.info->setBold(true);
     hl->addWidget(c.view, 1);
     hl->addWidget(c.info);
     layout_->addWidget(row);
@@ -159,17 +161,39 @@ void SignalPlots::refresh() {
     double vmin = INFINITY, vmax = -INFINITY;
     for (size_t i = i0; i < c.t.size() && c.t[i] <= t1; ++i) {
       if (!std::isfinite(c.v[i])) continue;  // a gap in the signal
-      pts.append(QPointF(c.t[i], c.v[i]));
       wt.push_back(c.t[i]);
       wv.push_back(c.v[i]);
       vmin = std::min(vmin, c.v[i]);
       vmax = std::max(vmax, c.v[i]);
     }
+    // At most ~400 drawn points per curve (min/max pairs per bucket keep every peak), so a long
+    // window costs the chart no more than a short one.
+    const size_t kMaxPts = 400;
+    if (wt.size() <= kMaxPts) {
+      for (size_t i = 0; i < wt.size(); ++i) pts.append(QPointF(wt[i], wv[i]));
+    } else {
+      const size_t buckets = kMaxPts / 2;
+      for (size_t b = 0; b < buckets; ++b) {
+        const size_t a = b * wt.size() / buckets, e = (b + 1) * wt.size() / buckets;
+        size_t imin = a, imax = a;
+        for (size_t i = a; i < e; ++i) {
+          if (wv[i] < wv[imin]) imin = i;
+          if (wv[i] > wv[imax]) imax = i;
+        }
+        pts.append(QPointF(wt[std::min(imin, imax)], wv[std::min(imin, imax)]));
+        if (imin != imax) pts.append(QPointF(wt[std::max(imin, imax)], wv[std::max(imin, imax)]));
+      }
+    }
     c.series->replace(pts);
     c.ax->setRange(t0, t1);
     if (std::isfinite(vmin)) {
+      // Vertical range with hysteresis: grows at once, shrinks only when far too wide (axis
+      // relayouts are the chart's most expensive operation).
       const double pad = std::max(0.5, 0.1 * (vmax - vmin));
-      c.ay->setRange(vmin - pad, vmax + pad);
+      const double lo_y = c.ay->min(), hi_y = c.ay->max();
+      const bool outside = vmin < lo_y || vmax > hi_y;
+      const bool too_wide = (hi_y - lo_y) > 2.0 * (vmax - vmin + 2 * pad);
+      if (outside || too_wide) c.ay->setRange(vmin - pad, vmax + pad);
     }
     const BreathingStats st = breathingStats(wt, wv);
     const double cur = c.v.empty() ? NAN : c.v.back();

@@ -22,6 +22,7 @@
 #include <vtkTextProperty.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 
 namespace tofgate::ui {
@@ -69,6 +70,7 @@ SurfaceView::SurfaceView(QWidget* parent) : QWidget(parent), p_(std::make_unique
   vtk_->setRenderWindow(p_->window);
   lay->addWidget(vtk_);
   p_->window->AddRenderer(p_->renderer);
+  p_->window->SetMultiSamples(0);  // no MSAA: 4-8x the fill cost in software GL
   p_->renderer->SetBackground(0.08, 0.09, 0.11);
   p_->mesh_mapper->SetInputData(p_->mesh);
   p_->mesh_mapper->SetLookupTable(p_->lut);
@@ -108,8 +110,7 @@ void SurfaceView::setMarkers(const std::vector<Eigen::Vector3d>& m) {
   vtkNew<vtkPoints> pts;
   for (auto& q : m) pts->InsertNextPoint(q.x(), q.y(), q.z());
   p_->marker_points->SetPoints(pts);
-  p_->marker_points->Modified();
-  p_->window->Render();
+  p_->marker_points->Modified();  // drawn with the next showResult()
 }
 
 void SurfaceView::showResult(const EngineResult& r) {
@@ -132,14 +133,15 @@ void SurfaceView::showResult(const EngineResult& r) {
     scal->SetValue(static_cast<vtkIdType>(i), v);
     if (p.valid()) vals.push_back(v);
   }
+  // Triangles over blocks of st x st pixels (st = 2 for frames above 20k pixels: the display
+  // needs no more, and software GL draws it in a fraction of the time), skipping invalid
+  // corners and depth edges (> 5 cm).
   vtkNew<vtkCellArray> tris;
-  auto ok = [&](size_t a, size_t b) {
-    const Point3f &p = f.points[a], &q = f.points[b];
-    return std::fabs(p.z - q.z) < 0.05f;
-  };
-  for (int v = 0; v + 1 < H; ++v)
-    for (int u = 0; u + 1 < W; ++u) {
-      const size_t a = static_cast<size_t>(v) * W + u, b = a + 1, c = a + W, d = c + 1;
+  const int st = f.size() > 20000 ? 2 : 1;
+  auto ok = [&](size_t a, size_t b) { return std::fabs(f.points[a].z - f.points[b].z) < 0.05f; };
+  for (int v = 0; v + st < H; v += st)
+    for (int u = 0; u + st < W; u += st) {
+      const size_t a = static_cast<size_t>(v) * W + u, b = a + st, c = a + static_cast<size_t>(st) * W, d = c + st;
       if (!f.points[a].valid() || !f.points[b].valid() || !f.points[c].valid() || !f.points[d].valid()) continue;
       if (!ok(a, b) || !ok(a, c) || !ok(b, d) || !ok(c, d)) continue;
       vtkIdType t1[3] = {static_cast<vtkIdType>(a), static_cast<vtkIdType>(c), static_cast<vtkIdType>(b)};
@@ -161,7 +163,7 @@ void SurfaceView::showResult(const EngineResult& r) {
   for (auto& dp : r.planes)
     if (dp.is_table) p_->plane_actors.push_back(quadActor(dp.bbox_corners, 0x9e9e9e, 0.25));
   for (auto& s : r.samples)
-    if (s.m.valid) p_->plane_actors.push_back(quadActor(s.m.corners, s.color_rgb, 0.55));
+    if (s.m.valid && show_roi_planes_) p_->plane_actors.push_back(quadActor(s.m.corners, s.color_rgb, 0.55));
   for (auto& a : p_->plane_actors) p_->renderer->AddActor(a);
   if (!camera_set_) {
     setCameraPreset(Preset::Sensor);

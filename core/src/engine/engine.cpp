@@ -14,6 +14,10 @@ bool Engine::start(DepthSource* source) {
   {
     std::lock_guard<std::mutex> lk(mu_);
     source_ = source;
+    const bool recording = stats_.recording;
+    stats_ = EngineStatus{};  // counters are per session (per source)
+    stats_.recording = recording;
+    latest_.reset();
   }
   ring_.reopen();
   pipeline_->reset();

@@ -35,22 +35,47 @@ int chooseTable(std::vector<DetectedPlane>& planes, size_t valid_pixels, const T
 }
 
 void TableEstimator::add(const Plane& p) {
-  if (n_ >= 3) {
-    Plane m = *mean();
-    if (m.normal.dot(p.normal) < std::cos(3.0 * M_PI / 180.0) || std::fabs(m.distance_m - p.distance_m) > 0.03)
-      return;  // an outlier estimate (a frame where something else won)
-  }
-  sum_n_ += p.normal;
-  sum_d_ += p.distance_m;
-  ++n_;
+  if (est_.size() < 200) est_.push_back(p);
 }
 
+size_t TableEstimator::bestCluster(std::vector<size_t>* members) const {
+  const double cos3 = std::cos(3.0 * M_PI / 180.0);
+  auto agree = [&](const Plane& a, const Plane& b) {
+    return a.normal.dot(b.normal) >= cos3 && std::fabs(a.distance_m - b.distance_m) <= 0.03;
+  };
+  size_t best = 0, best_n = 0;
+  for (size_t i = 0; i < est_.size(); ++i) {
+    size_t n = 0;
+    for (const auto& e : est_) n += agree(est_[i], e);
+    if (n > best_n) {
+      best_n = n;
+      best = i;
+    }
+  }
+  if (members) {
+    members->clear();
+    for (size_t j = 0; j < est_.size(); ++j)
+      if (agree(est_[best], est_[j])) members->push_back(j);
+  }
+  return best_n;
+}
+
+size_t TableEstimator::count() const { return est_.empty() ? 0 : bestCluster(nullptr); }
+
 std::optional<Plane> TableEstimator::mean() const {
-  if (n_ == 0) return std::nullopt;
-  Plane m;
-  m.normal = sum_n_.normalized();
-  m.distance_m = sum_d_ / n_;
-  return m;
+  if (est_.empty()) return std::nullopt;
+  std::vector<size_t> m;
+  bestCluster(&m);
+  Eigen::Vector3d n = Eigen::Vector3d::Zero();
+  double d = 0;
+  for (size_t j : m) {
+    n += est_[j].normal;
+    d += est_[j].distance_m;
+  }
+  Plane out;
+  out.normal = n.normalized();
+  out.distance_m = d / m.size();
+  return out;
 }
 
 PatientMask segmentPatient(const Frame& f, const Plane& table, const PatientSegmentationParams& p) {

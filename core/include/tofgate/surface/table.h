@@ -29,18 +29,21 @@ int chooseTable(std::vector<DetectedPlane>& planes, size_t valid_pixels,
                 const TableDetectionParams& p = {});
 
 /// Averages per-frame table estimates into one locked plane (calibration from an empty-table
-/// recording, or the first frames of a session). Rejects estimates far from the running mean.
+/// recording, or the first frames of a session). Robust to frames where something else won
+/// (a flat chest patch when the table strips were missed): the result is the mean of the
+/// largest set of estimates that agree with each other (normals within 3 degrees, offsets within
+/// 3 cm), and count() is the size of that set.
 class TableEstimator {
  public:
   void add(const Plane& p);
-  size_t count() const { return n_; }
+  size_t count() const;
+  size_t total() const { return est_.size(); }
   std::optional<Plane> mean() const;
-  void reset() { n_ = 0; sum_n_.setZero(); sum_d_ = 0; }
+  void reset() { est_.clear(); }
 
  private:
-  size_t n_ = 0;
-  Eigen::Vector3d sum_n_ = Eigen::Vector3d::Zero();
-  double sum_d_ = 0;
+  size_t bestCluster(std::vector<size_t>* members) const;
+  std::vector<Plane> est_;  ///< at most 200 kept
 };
 
 struct PatientSegmentationParams {

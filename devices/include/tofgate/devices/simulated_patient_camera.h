@@ -114,6 +114,10 @@ class SimulatedPatientCamera : public DepthSource {
   double y_boundary_ = 0;
   std::vector<std::pair<double, double>> marker_xy_;
   std::vector<double> ray_dirs_;  // per pixel, camera frame, unit
+  struct ShapeRow {
+    double a, b, wt;  // half-width, thickness, thoracic weight at one Y
+  };
+  std::vector<ShapeRow> shape_;
   std::atomic<bool> unplugged_{false};
   std::int64_t next_index_ = 0;
   std::chrono::steady_clock::time_point t0_;

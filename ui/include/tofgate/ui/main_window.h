@@ -113,9 +113,9 @@ class MainWindow : public QMainWindow {
   SignalPlots* plots_ = nullptr;
   AmplitudeView* amp_ = nullptr;
   QLabel* state_label_ = nullptr;
-  QLabel* stats_label_ = nullptr;
-  QLabel* rec_label_ = nullptr;
-  QLabel* ratio_label_ = nullptr;
+  class StatusText* stats_label_ = nullptr;
+  class StatusText* rec_label_ = nullptr;
+  class StatusText* ratio_label_ = nullptr;
   QAction* record_action_ = nullptr;
   QAction* unplug_action_ = nullptr;
   QAction* register_action_ = nullptr;
@@ -126,6 +126,13 @@ class MainWindow : public QMainWindow {
   QProgressBar* progress_ = nullptr;
   QPushButton* cancel_button_ = nullptr;
   double rec_started_wall_ = 0;
+  double last_poll_wall_ = 0;
+  double last_refresh_wall_ = 0;
+  double refresh_interval_s_ = 0.1;  ///< a full round of the three views
+  int refresh_phase_ = 0;
+  double last_surface_wall_ = 0;
+  double surface_render_s_ = 0.01;
+  QString state_color_;
 
   std::thread analysis_thread_;
   std::atomic<bool> analysis_running_{false};

@@ -51,7 +51,7 @@ class SignalPlots : public QWidget {
     QtCharts::QLineSeries* series = nullptr;
     QtCharts::QValueAxis* ax = nullptr;
     QtCharts::QValueAxis* ay = nullptr;
-    QLabel* info = nullptr;
+    class StatusText* info = nullptr;
   };
   void rebuild(const EngineResult& r);
   void renderTo(QPainter& p, const QRect& target);

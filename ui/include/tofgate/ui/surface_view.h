@@ -27,6 +27,7 @@ class SurfaceView : public QWidget {
   void setMarkers(const std::vector<Eigen::Vector3d>& markers_m);
   enum class Preset { Sensor, Side, Feet };
   void setCameraPreset(Preset p);
+  void setShowRoiPlanes(bool show) { show_roi_planes_ = show; }
   QImage snapshot(int width = 0, int height = 0);
   QVTKOpenGLNativeWidget* vtkWidget() const { return vtk_; }
 
@@ -36,6 +37,7 @@ class SurfaceView : public QWidget {
   QVTKOpenGLNativeWidget* vtk_ = nullptr;
   SurfaceColoring coloring_ = SurfaceColoring::Amplitude;
   bool camera_set_ = false;
+  bool show_roi_planes_ = true;
 };
 
 }  // namespace tofgate::ui

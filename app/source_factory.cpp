@@ -1,0 +1,58 @@
+// The devices behind the workstation's source panel (app/ wires devices/ into ui/).
+#include "source_factory.h"
+
+#include "tofgate/devices/recording_player.h"
+#include "tofgate/devices/simulated_patient_camera.h"
+
+namespace tofgate::app {
+
+tofgate::ui::SourceFactory makeSourceFactory() {
+  using namespace tofgate;
+  ui::SourceFactory f;
+  f.simulated = [](const ui::SimSettings& s, std::string* error) {
+    ui::SourceHandle h;
+    SimulatedPatientConfig cfg;
+    cfg.realtime = true;
+    cfg.noise_mm = s.noise_mm;
+    cfg.markers = s.markers;
+    cfg.breathing.seed = s.seed;
+    if (!parseBreathingPattern(s.pattern, &cfg.breathing.pattern)) {
+      if (error) *error = "unknown breathing pattern " + s.pattern;
+      return h;
+    }
+    auto cam = std::make_unique<SimulatedPatientCamera>(cfg);
+    SimulatedPatientCamera* raw = cam.get();
+    h.kind = "sim";
+    h.set_unplugged = [raw](bool u) { raw->setUnplugged(u); };
+    h.markers = [raw] {
+      std::vector<Eigen::Vector3d> m;
+      const auto st = raw->status();
+      for (auto& t : raw->truth(static_cast<std::int64_t>(st.frames_delivered)).markers) m.emplace_back(t.x, t.y, t.z);
+      return m;
+    };
+    h.source = std::move(cam);
+    return h;
+  };
+  f.recording = [](const std::string& dir, std::string* error) {
+    ui::SourceHandle h;
+    try {
+      RecordingPlayerOptions o;
+      o.loop = true;
+      auto p = std::make_unique<RecordingPlayer>(dir, o);
+      RecordingPlayer* raw = p.get();
+      h.kind = "recording";
+      h.set_paused = [raw](bool v) { raw->setPaused(v); };
+      h.seek_fraction = [raw](double x) { raw->seek(static_cast<size_t>(x * (raw->info().files.size() - 1))); };
+      h.position_fraction = [raw] { return raw->info().files.size() > 1 ? double(raw->position()) / (raw->info().files.size() - 1) : 0.0; };
+      h.set_speed = [raw](double s) { raw->setSpeed(s); };
+      h.source = std::move(p);
+    } catch (const std::exception& e) {
+      if (error) *error = e.what();
+    }
+    return h;
+  };
+  return f;
+}
+
+
+}  // namespace tofgate::app

@@ -1,0 +1,297 @@
+// Workstation GUI tests (issue 2 §5, issue 4 §3), QTest under xvfb-run. Widgets are found by
+// objectName; waits are conditions with a timeout (QTRY_*), never fixed sleeps.
+#include <QAction>
+#include <QApplication>
+#include <algorithm>
+#include <QDir>
+#include <QElapsedTimer>
+#include <QFile>
+#include <QLabel>
+#include <QProcess>
+#include <QSet>
+#include <QSettings>
+#include <QSurfaceFormat>
+#include <QTimer>
+#include <QVTKOpenGLNativeWidget.h>
+#include <QtCharts/QChartView>
+#include <QtTest/QtTest>
+
+#include "source_factory.h"
+#include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/recording.h"
+#include "tofgate/ui/amplitude_view.h"
+#include "tofgate/ui/signal_plots.h"
+#include "tofgate/ui/status_text.h"
+#include "tofgate/ui/surface_view.h"
+
+using namespace tofgate;
+
+namespace {
+QString tmpDir(const QString& leaf) {
+  const QString base = qEnvironmentVariable("TOFGATE_TEST_TMP", QDir::tempPath() + "/tofgate_gui");
+  QDir d(base + "/" + leaf);
+  d.removeRecursively();
+  QDir().mkpath(d.path());
+  return d.path();
+}
+
+int distinctColours(const QImage& img) {
+  QSet<QRgb> s;
+  for (int y = 0; y < img.height(); y += 3)
+    for (int x = 0; x < img.width(); x += 3) s.insert(img.pixel(x, y) & 0xf0f0f0);
+  return s.size();
+}
+}  // namespace
+
+class GuiTest : public QObject {
+  Q_OBJECT
+ private:
+  std::unique_ptr<ui::MainWindow> w_;
+
+  void startSim() {
+    ui::SimSettings s;
+    s.pattern = "mixed";
+    QVERIFY(w_->connectSimulated(s));
+    QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 60000);
+  }
+
+ private slots:
+  void init() {
+    QSettings().clear();  // every test starts from default settings
+    w_ = std::make_unique<ui::MainWindow>(app::makeSourceFactory());
+    w_->resize(1500, 950);
+    w_->show();
+    QVERIFY(QTest::qWaitForWindowExposed(w_.get()));
+  }
+  void cleanup() { w_.reset(); }
+
+  void startsOnSimulatedPatientAndEveryCurveFills() {
+    startSim();
+    auto* plots = w_->findChild<ui::SignalPlots*>("signalPlots");
+    QVERIFY(plots);
+    QTRY_VERIFY_WITH_TIMEOUT(plots->curveCount() == 2 && plots->sampleCount(0) > 40 && plots->sampleCount(1) > 40, 30000);
+    QVERIFY(w_->findChild<QtCharts::QChartView*>("curve_thorax"));
+    QVERIFY(w_->findChild<QtCharts::QChartView*>("curve_abdomen"));
+    auto* info = w_->findChild<ui::StatusText*>("curveInfo_thorax");
+    QVERIFY(info);
+    QTRY_VERIFY_WITH_TIMEOUT(info->text().contains(" mm"), 5000);
+    auto* reg = w_->findChild<QAction*>("registerAction");
+    QVERIFY(reg && !reg->isEnabled() && !reg->toolTip().isEmpty());  // visibly disabled, not fake
+  }
+
+  void drawingAnRoiChangesTheEngineRoiSet() {
+    startSim();
+    auto* amp = w_->findChild<ui::AmplitudeView*>("amplitudeView");
+    QVERIFY(amp);
+    QTRY_VERIFY_WITH_TIMEOUT(amp->rois().size() == 2, 10000);
+    amp->setMode(ui::AmplitudeView::Mode::DrawRect);
+    const QPoint a = amp->toWidget(QPointF(30, 30)).toPoint(), b = amp->toWidget(QPointF(80, 70)).toPoint();
+    QTest::mousePress(amp, Qt::LeftButton, Qt::NoModifier, a);
+    QTest::mouseMove(amp, (a + b) / 2);
+    QTest::mouseMove(amp, b);
+    QTest::mouseRelease(amp, Qt::LeftButton, Qt::NoModifier, b);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && w_->engine().latest()->rois.size() == 3, 10000);
+    auto r = w_->engine().latest();
+    QCOMPARE(QString::fromStdString(r->rois[2].name), QString("roi1"));
+    QVERIFY(std::fabs(r->rois[2].polygon[0].x() - 30) < 1.5);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->samples.size() == 3 && w_->engine().latest()->samples[2].m.valid, 10000);
+    // Select and delete it: back to two.
+    amp->setMode(ui::AmplitudeView::Mode::Select);
+    QTest::mouseClick(amp, Qt::LeftButton, Qt::NoModifier, (a + b) / 2);
+    QTest::keyClick(amp, Qt::Key_Delete);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->rois.size() == 2, 10000);
+  }
+
+  void exportsWriteValidPngSvgPdf() {
+    startSim();
+    QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->sampleCount(0) > 30, 30000);
+    const QString d = tmpDir("export");
+    QString err;
+    QVERIFY2(w_->exportPlots(d + "/p.png", QSize(1200, 600), &err), qPrintable(err));
+    QVERIFY2(w_->exportPlots(d + "/p.svg", QSize(1200, 600), &err), qPrintable(err));
+    QVERIFY2(w_->exportPlots(d + "/p.pdf", QSize(1200, 600), &err), qPrintable(err));
+    QImage png(d + "/p.png");
+    QCOMPARE(png.size(), QSize(1200, 600));
+    QVERIFY(distinctColours(png) > 8);
+    // The thorax curve's orange is in the image.
+    bool orange = false;
+    for (int y = 0; y < png.height() && !orange; ++y)
+      for (int x = 0; x < png.width() && !orange; ++x) {
+        const QColor c = png.pixelColor(x, y);
+        orange = c.red() > 200 && c.green() > 90 && c.green() < 160 && c.blue() < 60;
+      }
+    QVERIFY(orange);
+    QFile svg(d + "/p.svg");
+    QVERIFY(svg.open(QIODevice::ReadOnly));
+    const QByteArray s = svg.readAll();
+    QVERIFY(s.startsWith("<?xml") && s.contains("<svg") && s.contains("</svg>"));
+    QVERIFY(s.contains("#ff7f0e"));  // the thorax colour
+    QFile pdf(d + "/p.pdf");
+    QVERIFY(pdf.open(QIODevice::ReadOnly));
+    const QByteArray p = pdf.readAll();
+    QVERIFY(p.startsWith("%PDF-"));
+    QVERIFY(p.trimmed().endsWith("%%EOF"));
+    QVERIFY(p.size() > 2000);
+    QVERIFY(w_->plots()->exportCsv(d + "/s.csv", &err));
+    QFile csv(d + "/s.csv");
+    QVERIFY(csv.open(QIODevice::ReadOnly));
+    QCOMPARE(csv.readLine().trimmed(), QByteArray("t,thorax_mm,abdomen_mm"));
+  }
+
+  void surfaceViewIsNotBlankAndShowsRoiColours() {
+    startSim();
+    auto* sv = w_->findChild<ui::SurfaceView*>("surfaceView");
+    QVERIFY(sv);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && w_->engine().latest()->samples.size() == 2 &&
+                                 w_->engine().latest()->samples[0].m.valid, 20000);
+    const QString d = tmpDir("surface");
+    // With the ROI planes and without them (same frame): the planes tint thorax orange and
+    // abdomen blue.
+    w_->engine().stop();  // freeze the last result
+    auto r = w_->engine().latest();
+    sv->setShowRoiPlanes(true);
+    sv->showResult(*r);
+    QImage with = sv->snapshot();
+    sv->setShowRoiPlanes(false);
+    sv->showResult(*r);
+    QImage without = sv->snapshot();
+    QVERIFY(!with.isNull());
+    with.save(d + "/with_planes.png");
+    without.save(d + "/without_planes.png");
+    QVERIFY2(distinctColours(with) > 50, "3-D view looks blank");
+    QCOMPARE(with.size(), without.size());
+    double dr_top = 0, db_top = 0, dr_bot = 0, db_bot = 0;
+    int n_top = 0, n_bot = 0;
+    for (int y = 0; y < with.height(); ++y)
+      for (int x = 0; x < with.width(); ++x) {
+        const QColor a = with.pixelColor(x, y), b = without.pixelColor(x, y);
+        if (a == b) continue;
+        const double dr = a.red() - b.red(), db = a.blue() - b.blue();
+        if (y < with.height() / 2) { dr_top += dr; db_top += db; ++n_top; }
+        else { dr_bot += dr; db_bot += db; ++n_bot; }
+      }
+    QVERIFY(n_top > 500 && n_bot > 500);
+    QVERIFY2(dr_top / n_top - db_top / n_top > 20, "thorax plane not orange");   // head at the top
+    QVERIFY2(db_bot / n_bot - dr_bot / n_bot > 20, "abdomen plane not blue");
+  }
+
+  void staysResponsiveWhileALongJobRuns() {
+    // A recording to analyse on the worker.
+    const QString d = tmpDir("job");
+    {
+      SimulatedPatientConfig cfg;
+      cfg.realtime = false;
+      SimulatedPatientCamera cam(cfg);
+      RecordingWriter wr((d + "/rec").toStdString(), {});
+      for (int k = 0; k < 1200; ++k) wr.append(cam.render(k));
+    }
+    // Live source: the recording played back in real time. A real camera costs the host little
+    // CPU; the simulator's ray caster (~30 % of a core here) would measure the test bed instead.
+    QVERIFY(w_->connectRecording(d + "/rec"));
+    QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+    w_->startAnalysis(d + "/rec", d + "/signals.csv");
+    QVERIFY(w_->analysisRunning());
+    // Event-loop latency: how late a 5 ms timer fires, every time, while the job runs and the
+    // live views keep updating.
+    QElapsedTimer clock;
+    clock.start();
+    qint64 last = clock.elapsed();
+    std::vector<qint64> gaps;
+    QTimer tick;
+    connect(&tick, &QTimer::timeout, [&] {
+      const qint64 now = clock.elapsed();
+      gaps.push_back(now - last);
+      last = now;
+    });
+    tick.start(5);
+    // A real event loop (QTRY/qWait sleep 10 ms between event batches and would add to the
+    // measured latency), quit by the job's own finished signal.
+    QEventLoop loop;
+    connect(w_.get(), &ui::MainWindow::analysisFinished, &loop, &QEventLoop::quit);
+    QTimer::singleShot(120000, &loop, &QEventLoop::quit);
+    if (w_->analysisRunning()) loop.exec();
+    tick.stop();
+    QVERIFY(!w_->analysisRunning());
+    QVERIFY(gaps.size() > 20);
+    std::sort(gaps.begin(), gaps.end());
+    const qint64 p95 = gaps[gaps.size() * 95 / 100], worst = gaps.back();
+    qInfo("event loop during the job: median %lld ms, p95 %lld ms, worst %lld ms over %lld ms (%zu ticks)",
+          gaps[gaps.size() / 2], p95, worst, clock.elapsed(), gaps.size());
+    QVERIFY2(p95 < 50, qPrintable(QString("event loop p95 latency %1 ms").arg(p95)));
+    QVERIFY2(worst < 150, qPrintable(QString("event loop stalled %1 ms").arg(worst)));
+    QFile out(d + "/signals.csv");
+    QVERIFY(out.open(QIODevice::ReadOnly));
+    QCOMPARE(out.readAll().count(QByteArray("\n")), 1201);
+  }
+
+  void unpluggingShowsLostAndRecovers() {
+    startSim();
+    auto* state = w_->findChild<QLabel*>("sourceState");
+    QVERIFY(state);
+    w_->setUnplugged(true);
+    QTRY_VERIFY_WITH_TIMEOUT(state->text().contains("LOST"), 5000);
+    QVERIFY(state->styleSheet().contains("#c62828"));
+    w_->setUnplugged(false);
+    QTRY_VERIFY_WITH_TIMEOUT(state->text() == "TRACKING", 10000);
+  }
+
+  void recordsTheSession() {
+    startSim();
+    const QString d = tmpDir("record") + "/session";
+    QVERIFY(w_->startRecording(d));
+    auto* ind = w_->findChild<ui::StatusText*>("recordingIndicator");
+    QTRY_VERIFY_WITH_TIMEOUT(ind->text().contains("REC"), 5000);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().recorded_frames >= 25, 20000);
+    w_->stopRecording();
+    QTRY_VERIFY_WITH_TIMEOUT(!ind->text().contains("REC"), 5000);
+    RecordingReader rec(d.toStdString());
+    QVERIFY(rec.size() >= 25);
+    // And it plays back in the workstation.
+    QVERIFY(w_->connectRecording(d));
+    QTRY_VERIFY2_WITH_TIMEOUT(w_->plots()->sampleCount(0) > 5,
+                              qPrintable(QString("state '%1', frames processed %2, curves %3")
+                                             .arg(w_->sourceStateText())
+                                             .arg(w_->engine().status().frames_processed)
+                                             .arg(w_->plots()->curveCount())),
+                              30000);
+  }
+
+  void headlessScreenshotIsNotBlank() {
+    const QString d = tmpDir("shot");
+    QProcess p;
+    p.start(TOFGATE_GUI_BIN, {"--source", "sim", "--screenshot", d + "/main.png", "--quit-after", "6"});
+    QVERIFY(p.waitForFinished(60000));
+    QCOMPARE(p.exitCode(), 0);
+    QImage img(d + "/main.png");
+    QVERIFY(!img.isNull());
+    QVERIFY(img.width() >= 800);
+    QVERIFY2(distinctColours(img) > 100, "screenshot looks blank");
+  }
+};
+
+// Reports events that keep the GUI thread busy for long (TOFGATE_DEBUG_EVENTS=1).
+class TimingApp : public QApplication {
+ public:
+  using QApplication::QApplication;
+  bool notify(QObject* o, QEvent* e) override {
+    static const bool on = qEnvironmentVariableIsSet("TOFGATE_DEBUG_EVENTS");
+    if (!on) return QApplication::notify(o, e);
+    QElapsedTimer t;
+    t.start();
+    const int type = e->type();
+    const bool r = QApplication::notify(o, e);
+    if (t.elapsed() > 12)
+      qInfo("slow event %d to %s '%s': %lld ms", type, o->metaObject()->className(), qPrintable(o->objectName()), t.elapsed());
+    return r;
+  }
+};
+
+int main(int argc, char** argv) {
+  QSurfaceFormat::setDefaultFormat(QVTKOpenGLNativeWidget::defaultFormat());
+  TimingApp app(argc, argv);
+  QApplication::setOrganizationName("tofgate-tests");
+  GuiTest t;
+  return QTest::qExec(&t, argc, argv);
+}
+
+#include "test_gui.moc"
