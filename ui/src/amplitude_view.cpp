@@ -10,7 +10,7 @@ namespace tofgate::ui {
 
 AmplitudeView::AmplitudeView(QWidget* parent) : QWidget(parent) {
   setObjectName("amplitudeView");
-  setMinimumSize(352, 288);
+  setMinimumSize(264, 216);
   setFocusPolicy(Qt::StrongFocus);
   setMouseTracking(false);
   setToolTip("Amplitude image. Draw ROIs (rectangle: drag; polygon: click vertices, double-click to close), "

@@ -96,6 +96,7 @@ void MainWindow::buildUi() {
   state_label_->setStyleSheet("font-size: 18px; font-weight: bold; color: white; background: #555; border-radius: 4px;");
   rl->addWidget(state_label_);
   rl->addWidget(amp_, 1);
+  amp_->setMinimumSize(264, 216);
   // Values that change every refresh are paint-only StatusText widgets: a new value must not
   // re-layout the window (which would resize and redraw the 3-D view).
   stats_label_ = new StatusText(1, right);
@@ -190,8 +191,10 @@ void MainWindow::buildUi() {
   main->setObjectName("mainSplitter");
   main->addWidget(top);
   main->addWidget(plots_);
-  main->setStretchFactor(0, 3);
-  main->setStretchFactor(1, 2);
+  main->setStretchFactor(0, 1);
+  main->setStretchFactor(1, 1);
+  top->setSizes({880, 620});
+  main->setSizes({480, 470});
   setCentralWidget(main);
   statusBar()->showMessage("Ready");
 }

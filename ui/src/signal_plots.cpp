@@ -91,7 +91,13 @@ void SignalPlots::rebuild(const EngineResult& r) {
     c.view = new QChartView(chart, row);
     c.view->setObjectName(QString::fromStdString("curve_" + s.name));
     c.view->setRenderHint(QPainter::Antialiasing);
-    c.view->setMinimumHeight(110);
+    c.view->setMinimumHeight(170);
+    QFont small;
+    small.setPointSizeF(7.5);
+    c.ax->setLabelsFont(small);
+    c.ay->setLabelsFont(small);
+    c.ax->setTitleFont(small);
+    c.ay->setTitleFont(small);
     c.info = new StatusText(4, row);  // paint-only: a new value does not re-layout the window
     c.info->setObjectName(QString::fromStdString("curveInfo_" + s.name));
     c.info->setFixedWidth(170);
