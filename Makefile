@@ -26,7 +26,7 @@ run: build
 	@if [ -z "$$DISPLAY" ] && [ -z "$$WAYLAND_DISPLAY" ]; then \
 	  echo "tofgate: no display (DISPLAY is not set), so the workstation window cannot open."; \
 	  echo "Run it headless instead:"; \
-	  echo "  $(XVFB) $(BUILD_DIR)/app/tofgate --source sim --screenshot tofgate.png --quit-after 5"; \
+	  echo "  xvfb-run -a -s '-screen 0 1600x1000x24' $(BUILD_DIR)/app/tofgate --source sim --screenshot tofgate.png --quit-after 5"; \
 	  echo "  $(BUILD_DIR)/app/tofgate-cli simulate rec --seconds 20 && $(BUILD_DIR)/app/tofgate-cli signals rec --out signals.csv"; \
 	else \
 	  $(BUILD_DIR)/app/tofgate --source sim; \

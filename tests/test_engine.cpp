@@ -12,16 +12,6 @@
 namespace tofgate {
 namespace {
 
-template <typename Pred>
-bool waitFor(Pred p, double seconds) {
-  auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (p()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  return p();
-}
-
 TEST(RingBuffer, DropsOldestAndCounts) {
   DropOldestRing<int> r(3);
   for (int i = 0; i < 5; ++i) r.push(i);
@@ -40,7 +30,7 @@ TEST(Engine, LiveSimulatedPatientProducesSignals) {
   std::atomic<int> results{0};
   engine.setResultListener([&](const ResultPtr&) { ++results; });
   ASSERT_TRUE(engine.start(&cam));
-  ASSERT_TRUE(waitFor([&] {
+  ASSERT_TRUE(test::waitFor([&] {
     auto r = engine.latest();
     return r && r->state == PipelineState::Tracking && results > 30;
   }, 60));
@@ -55,17 +45,17 @@ TEST(Engine, LiveSimulatedPatientProducesSignals) {
   // ROI change applies from the next frame.
   const auto v0 = r->roi_version;
   engine.setRois({Roi::rect("left", 10, 10, 60, 120), Roi::rect("right", 100, 10, 60, 120)});
-  ASSERT_TRUE(waitFor([&] { auto l = engine.latest(); return l && l->roi_version > v0; }, 10));
+  ASSERT_TRUE(test::waitFor([&] { auto l = engine.latest(); return l && l->roi_version > v0; }, 10));
   auto l = engine.latest();
   ASSERT_EQ(l->rois.size(), 2u);
   EXPECT_EQ(l->rois[0].name, "left");
   EXPECT_EQ(l->samples[1].name, "right");
   // Unplug: the source is lost, results stop, then recover.
   cam.setUnplugged(true);
-  ASSERT_TRUE(waitFor([&] { return engine.status().source.state == SourceState::Lost; }, 5));
+  ASSERT_TRUE(test::waitFor([&] { return engine.status().source.state == SourceState::Lost; }, 5));
   const auto frames_at_loss = engine.status().frames_processed;
   cam.setUnplugged(false);
-  ASSERT_TRUE(waitFor([&] { return engine.status().frames_processed > frames_at_loss + 5; }, 10));
+  ASSERT_TRUE(test::waitFor([&] { return engine.status().frames_processed > frames_at_loss + 5; }, 10));
   EXPECT_EQ(engine.status().source.state, SourceState::Streaming);
   engine.stop();
 }
@@ -78,9 +68,9 @@ TEST(Engine, SlowConsumerDropsOldestCounted) {
   Engine engine({}, 2);
   engine.setResultListener([&](const ResultPtr&) { std::this_thread::sleep_for(std::chrono::milliseconds(40)); });
   ASSERT_TRUE(engine.start(&cam));
-  ASSERT_TRUE(waitFor([&] { return cam.status().state == SourceState::Finished; }, 60));
+  ASSERT_TRUE(test::waitFor([&] { return cam.status().state == SourceState::Finished; }, 60));
   // Every frame is either processed or counted as dropped: none vanishes.
-  ASSERT_TRUE(waitFor([&] {
+  ASSERT_TRUE(test::waitFor([&] {
     const auto s = engine.status();
     return s.frames_processed + s.frames_dropped == 100u;
   }, 30));
@@ -95,12 +85,12 @@ TEST(Engine, RecordsWhatItProcesses) {
   SimulatedPatientCamera cam(cfg);
   Engine engine;
   ASSERT_TRUE(engine.start(&cam));
-  ASSERT_TRUE(waitFor([&] { return engine.status().frames_processed > 3; }, 30));
+  ASSERT_TRUE(test::waitFor([&] { return engine.status().frames_processed > 3; }, 30));
   const std::string dir = test::freshDir("rec") + "/session";
   std::string err;
   ASSERT_TRUE(engine.startRecording(dir, &err)) << err;
   EXPECT_FALSE(engine.startRecording(dir, &err));  // already recording
-  ASSERT_TRUE(waitFor([&] { return engine.status().recorded_frames >= 20; }, 30));
+  ASSERT_TRUE(test::waitFor([&] { return engine.status().recorded_frames >= 20; }, 30));
   engine.stopRecording();
   const auto written = engine.status().recorded_frames;
   engine.stop();

@@ -9,16 +9,6 @@
 namespace tofgate {
 namespace {
 
-template <typename Pred>
-bool waitFor(Pred p, double seconds) {
-  auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (p()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  return p();
-}
-
 double range(const Point3f& p) { return std::sqrt(double(p.x) * p.x + double(p.y) * p.y + double(p.z) * p.z); }
 
 TEST(Simulator, GeometryIsSr4000Like) {
@@ -220,13 +210,13 @@ TEST(Simulator, UnplugShowsLostAndReplugRecovers) {
   SimulatedPatientCamera cam(cfg);
   std::atomic<int> frames{0};
   ASSERT_TRUE(cam.start([&](FramePtr) { ++frames; }));
-  ASSERT_TRUE(waitFor([&] { return frames >= 5; }, 10));
+  ASSERT_TRUE(test::waitFor([&] { return frames >= 5; }, 10));
   cam.setUnplugged(true);
-  ASSERT_TRUE(waitFor([&] { return cam.status().state == SourceState::Lost; }, 5));
+  ASSERT_TRUE(test::waitFor([&] { return cam.status().state == SourceState::Lost; }, 5));
   EXPECT_FALSE(cam.status().message.empty());
   const int at_loss = frames;
   cam.setUnplugged(false);
-  ASSERT_TRUE(waitFor([&] { return cam.status().state == SourceState::Streaming && frames > at_loss + 3; }, 10));
+  ASSERT_TRUE(test::waitFor([&] { return cam.status().state == SourceState::Streaming && frames > at_loss + 3; }, 10));
   EXPECT_GE(cam.status().reconnects, 1u);
   cam.stop();
   EXPECT_EQ(cam.status().state, SourceState::Closed);

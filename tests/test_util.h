@@ -2,7 +2,9 @@
 // Shared helpers for the tests: temporary directories, statistics, CLI runs.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <thread>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -55,6 +57,17 @@ inline Fit linearFit(const std::vector<double>& x, const std::vector<double>& y)
   f.slope = cxy / cxx;
   f.intercept = (sy - f.slope * sx) / n;
   return f;
+}
+
+/// Waits (polling every 5 ms) until p() holds or the timeout passes; returns p().
+template <typename Pred>
+bool waitFor(Pred p, double seconds) {
+  auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (p()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return p();
 }
 
 inline double rms(const std::vector<double>& v) {

@@ -42,18 +42,9 @@ int cmdSignals(int argc, char** argv) {
   if (a.has("rois")) {
     auto rois = loadRoisFile(a.get("rois"));
     if (rois.empty()) throw UsageError("--rois file has no ROIs");
-    names.clear();
-    bool th = false, ab = false;
-    for (auto& r : rois) {
-      th |= r.name == "thorax";
-      ab |= r.name == "abdomen";
-    }
     // The contract's first two columns are always thorax_mm and abdomen_mm (empty if absent).
-    names = {"thorax", "abdomen"};
     for (auto& r : rois)
       if (r.name != "thorax" && r.name != "abdomen") names.push_back(r.name);
-    (void)th;
-    (void)ab;
     pipe.setRois(rois);
   }
   RecordingReader rec(a.positional()[0], fps);
