@@ -102,6 +102,37 @@ class GuiTest : public QObject {
     QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->rois.size() == 2, 10000);
   }
 
+  void markersPlacedInTheImageAndPickedOnTheSurface() {
+    // A recording without simulated markers, so every marker seen is the operator's.
+    const QString d = tmpDir("markers");
+    {
+      SimulatedPatientConfig cfg;
+      cfg.realtime = false;
+      SimulatedPatientCamera cam(cfg);
+      RecordingWriter wr((d + "/rec").toStdString(), {});
+      for (int k = 0; k < 100; ++k) wr.append(cam.render(k));
+    }
+    QVERIFY(w_->connectRecording(d + "/rec"));
+    QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+    auto* amp = w_->findChild<ui::AmplitudeView*>("amplitudeView");
+    auto* sv = w_->findChild<ui::SurfaceView*>("surfaceView");
+    QTRY_VERIFY_WITH_TIMEOUT(sv->markerCount() == 0, 5000);
+    amp->setMode(ui::AmplitudeView::Mode::PlaceMarker);
+    QTest::mouseClick(amp, Qt::LeftButton, Qt::NoModifier, amp->toWidget(QPointF(88, 40)).toPoint());
+    QCOMPARE(amp->markersPx().size(), size_t(1));
+    QTRY_VERIFY_WITH_TIMEOUT(sv->markerCount() == 1, 10000);  // shown in 3-D on the surface
+    // Pick on the 3-D surface at the view centre (the sensor preset looks at the chest).
+    sv->setPickMode(true);
+    auto* vtk = sv->findChild<QVTKOpenGLNativeWidget*>("surfaceVtk");
+    QVERIFY(vtk);
+    Eigen::Vector3d picked;
+    QVERIFY(sv->pickAt(vtk->rect().center(), &picked));
+    QVERIFY(picked.z() > 0.8 && picked.z() < 1.3);  // on the patient, metres from the sensor
+    QTest::mouseClick(vtk, Qt::LeftButton, Qt::NoModifier, vtk->rect().center());
+    QTRY_VERIFY_WITH_TIMEOUT(amp->markersPx().size() == 2, 5000);
+    QTRY_VERIFY_WITH_TIMEOUT(sv->markerCount() == 2, 10000);
+  }
+
   void exportsWriteValidPngSvgPdf() {
     startSim();
     QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->sampleCount(0) > 30, 30000);

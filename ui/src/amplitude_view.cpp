@@ -89,6 +89,12 @@ int AmplitudeView::hitCorner(QPointF img) const {
 
 void AmplitudeView::commit() { emit roisEdited(rois_); }
 
+void AmplitudeView::addMarker(QPointF image_px) {
+  markers_.push_back(image_px);
+  emit markersEdited(markers_);
+  update();
+}
+
 void AmplitudeView::paintEvent(QPaintEvent*) {
   QPainter p(this);
   p.fillRect(rect(), QColor(20, 22, 26));

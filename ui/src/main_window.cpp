@@ -85,6 +85,26 @@ void MainWindow::buildUi() {
   plots_ = new SignalPlots(this);
   plots_->setObjectName("signalPlots");
   connect(amp_, &AmplitudeView::roisEdited, this, &MainWindow::onRoisEdited);
+  connect(amp_, &AmplitudeView::markersEdited, this, [this](const std::vector<QPointF>& m) {
+    operator_markers_px_ = m;
+    shown_index_ = -1;  // redraw the 3-D view with them
+    last_surface_wall_ = 0;
+  });
+  connect(surface_, &SurfaceView::surfacePicked, this, [this](const Eigen::Vector3d& q) {
+    // The picked 3-D point becomes a marker at the nearest pixel of the current frame.
+    const ResultPtr r = engine_->latest();
+    if (!r || !r->frame) return;
+    const Frame& f = *r->frame;
+    double best = 1e300;
+    size_t bi = 0;
+    for (size_t i = 0; i < f.size(); ++i) {
+      const Point3f& p = f.points[i];
+      if (!p.valid()) continue;
+      const double d = (Eigen::Vector3d(p.x, p.y, p.z) - q).squaredNorm();
+      if (d < best) { best = d; bi = i; }
+    }
+    if (best < 0.02 * 0.02) amp_->addMarker(QPointF(bi % f.width + 0.5, bi / f.width + 0.5));
+  });
 
   auto* right = new QWidget(this);
   auto* rl = new QVBoxLayout(right);
@@ -257,6 +277,10 @@ void MainWindow::buildMenus() {
   auto* a_poly = roi->addAction("Draw &polygon", this, mode(AmplitudeView::Mode::DrawPolygon));
   a_poly->setShortcut(QKeySequence("P"));
   auto* a_mark = roi->addAction("Place &markers", this, mode(AmplitudeView::Mode::PlaceMarker));
+  for (QAction* a : {a_sel, a_rect, a_poly})
+    connect(a, &QAction::triggered, this, [this] { surface_->setPickMode(false); });
+  connect(a_mark, &QAction::triggered, this, [this] { surface_->setPickMode(true); });
+  a_mark->setToolTip("Click in the amplitude image or on the 3-D surface to place a marker; drag to move it");
   a_mark->setShortcut(QKeySequence("M"));
   roi->addSeparator();
   roi->addAction("&Automatic thorax / abdomen", this, [this] { onRoisEdited({}); });
@@ -435,6 +459,25 @@ void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
                                         : QString("%1 ROIs, applied from the next frame").arg(rois.size()), 4000);
 }
 
+std::vector<Eigen::Vector3d> MainWindow::operatorMarkers3d(const Frame& f) const {
+  std::vector<Eigen::Vector3d> out;
+  for (const QPointF& m : operator_markers_px_) {
+    // The valid pixel nearest the marker (within 3 px): markers sit on bright, valid skin.
+    const int u0 = static_cast<int>(m.x()), v0 = static_cast<int>(m.y());
+    double best = 1e9;
+    const Point3f* bp = nullptr;
+    for (int dv = -3; dv <= 3; ++dv)
+      for (int du = -3; du <= 3; ++du) {
+        const int u = u0 + du, v = v0 + dv;
+        if (u < 0 || v < 0 || u >= f.width || v >= f.height) continue;
+        const Point3f& p = f.at(u, v);
+        if (p.valid() && du * du + dv * dv < best) { best = du * du + dv * dv; bp = &p; }
+      }
+    if (bp) out.emplace_back(bp->x, bp->y, bp->z);
+  }
+  return out;
+}
+
 QString MainWindow::sourceStateText() const { return state_label_->text(); }
 
 void MainWindow::poll() {
@@ -479,7 +522,9 @@ void MainWindow::poll() {
     // The 3-D redraw is the costliest (software GL: 25-70 ms): at most every 6x its duration.
     shown_index_ = r->frame_index;
     last_surface_wall_ = now;
-    if (source_.markers) surface_->setMarkers(source_.markers());
+    std::vector<Eigen::Vector3d> markers = source_.markers ? source_.markers() : std::vector<Eigen::Vector3d>{};
+    for (auto& m : operatorMarkers3d(*r->frame)) markers.push_back(m);
+    surface_->setMarkers(markers);
     const double t0 = wallS();
     surface_->showResult(*r);
     surface_render_s_ = 0.7 * surface_render_s_ + 0.3 * (wallS() - t0);

@@ -3,7 +3,9 @@
 #include <QVBoxLayout>
 #include <QVTKOpenGLNativeWidget.h>
 #include <vtkActor.h>
+#include <QMouseEvent>
 #include <vtkCamera.h>
+#include <vtkCellPicker.h>
 #include <vtkCellArray.h>
 #include <vtkFloatArray.h>
 #include <vtkGenericOpenGLRenderWindow.h>
@@ -69,6 +71,7 @@ SurfaceView::SurfaceView(QWidget* parent) : QWidget(parent), p_(std::make_unique
   vtk_->setObjectName("surfaceVtk");
   vtk_->setRenderWindow(p_->window);
   lay->addWidget(vtk_);
+  vtk_->installEventFilter(this);
   p_->window->AddRenderer(p_->renderer);
   p_->window->SetMultiSamples(0);  // no MSAA: 4-8x the fill cost in software GL
   p_->renderer->SetBackground(0.08, 0.09, 0.11);
@@ -194,6 +197,37 @@ void SurfaceView::setCameraPreset(Preset preset) {
   cam->SetViewAngle(40);
   p_->renderer->ResetCameraClippingRange();
   p_->window->Render();
+}
+
+size_t SurfaceView::markerCount() const {
+  return p_->marker_points->GetPoints() ? static_cast<size_t>(p_->marker_points->GetNumberOfPoints()) : 0;
+}
+
+bool SurfaceView::pickAt(const QPoint& pos, Eigen::Vector3d* out) {
+  vtkNew<vtkCellPicker> picker;
+  picker->SetTolerance(0.002);
+  picker->PickFromListOn();
+  picker->AddPickList(p_->mesh_actor);
+  const double ratio = vtk_->devicePixelRatioF();
+  const int* size = p_->window->GetSize();
+  const double x = pos.x() * ratio, y = size[1] - 1 - pos.y() * ratio;  // VTK: origin bottom left
+  if (!picker->Pick(x, y, 0, p_->renderer) || picker->GetCellId() < 0) return false;
+  double w[3];
+  picker->GetPickPosition(w);
+  *out = Eigen::Vector3d(w[0], w[1], w[2]);
+  return true;
+}
+
+bool SurfaceView::eventFilter(QObject* o, QEvent* e) {
+  if (o == vtk_ && pick_mode_ && e->type() == QEvent::MouseButtonPress) {
+    auto* me = static_cast<QMouseEvent*>(e);
+    if (me->button() == Qt::LeftButton) {
+      Eigen::Vector3d p;
+      if (pickAt(me->pos(), &p)) emit surfacePicked(p);
+      return true;  // in pick mode a click picks; it does not rotate the camera
+    }
+  }
+  return QWidget::eventFilter(o, e);
 }
 
 QImage SurfaceView::snapshot(int width, int height) {

@@ -24,6 +24,8 @@ class AmplitudeView : public QWidget {
   void setMode(Mode m);
   Mode mode() const { return mode_; }
   const std::vector<QPointF>& markersPx() const { return markers_; }
+  /// Adds a marker at an image position (e.g. picked on the 3-D surface) and emits markersEdited.
+  void addMarker(QPointF image_px);
   /// Widget position of an image pixel (for tests and overlays).
   QPointF toWidget(QPointF image_px) const;
   QPointF toImage(QPointF widget_pos) const;

@@ -98,6 +98,8 @@ class MainWindow : public QMainWindow {
   void exportCsvDialog();
   void toggleRecording();
   void about();
+  /// Operator markers (image pixels) as 3-D points on the latest frame.
+  std::vector<Eigen::Vector3d> operatorMarkers3d(const Frame& f) const;
 
   SourceFactory factory_;
   std::unique_ptr<Engine> engine_;
@@ -133,6 +135,7 @@ class MainWindow : public QMainWindow {
   double last_surface_wall_ = 0;
   double surface_render_s_ = 0.01;
   QString state_color_;
+  std::vector<QPointF> operator_markers_px_;
 
   std::thread analysis_thread_;
   std::atomic<bool> analysis_running_{false};

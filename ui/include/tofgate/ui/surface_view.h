@@ -28,8 +28,20 @@ class SurfaceView : public QWidget {
   enum class Preset { Sensor, Side, Feet };
   void setCameraPreset(Preset p);
   void setShowRoiPlanes(bool show) { show_roi_planes_ = show; }
+  /// While on, a left click on the surface picks a 3-D point (emitted as surfacePicked).
+  void setPickMode(bool on) { pick_mode_ = on; }
+  size_t markerCount() const;
+  /// Picks the surface point under a widget position (camera frame, m); false if none.
+  bool pickAt(const QPoint& widget_pos, Eigen::Vector3d* out);
+
   QImage snapshot(int width = 0, int height = 0);
   QVTKOpenGLNativeWidget* vtkWidget() const { return vtk_; }
+
+ signals:
+  void surfacePicked(const Eigen::Vector3d& point_m);
+
+ protected:
+  bool eventFilter(QObject* o, QEvent* e) override;
 
  private:
   struct Pipeline;
@@ -38,6 +50,7 @@ class SurfaceView : public QWidget {
   SurfaceColoring coloring_ = SurfaceColoring::Amplitude;
   bool camera_set_ = false;
   bool show_roi_planes_ = true;
+  bool pick_mode_ = false;
 };
 
 }  // namespace tofgate::ui
