@@ -35,6 +35,15 @@ QString tmpDir(const QString& leaf) {
   return d.path();
 }
 
+/// A recording of the simulated patient (no markers), written as fast as it renders.
+void writeSimRecording(const QString& dir, int frames) {
+  SimulatedPatientConfig cfg;
+  cfg.realtime = false;
+  SimulatedPatientCamera cam(cfg);
+  RecordingWriter wr(dir.toStdString(), {});
+  for (int k = 0; k < frames; ++k) wr.append(cam.render(k));
+}
+
 int distinctColours(const QImage& img) {
   QSet<QRgb> s;
   for (int y = 0; y < img.height(); y += 3)
@@ -105,13 +114,7 @@ class GuiTest : public QObject {
   void markersPlacedInTheImageAndPickedOnTheSurface() {
     // A recording without simulated markers, so every marker seen is the operator's.
     const QString d = tmpDir("markers");
-    {
-      SimulatedPatientConfig cfg;
-      cfg.realtime = false;
-      SimulatedPatientCamera cam(cfg);
-      RecordingWriter wr((d + "/rec").toStdString(), {});
-      for (int k = 0; k < 100; ++k) wr.append(cam.render(k));
-    }
+    writeSimRecording(d + "/rec", 100);
     QVERIFY(w_->connectRecording(d + "/rec"));
     QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
     auto* amp = w_->findChild<ui::AmplitudeView*>("amplitudeView");
@@ -209,17 +212,12 @@ class GuiTest : public QObject {
   void staysResponsiveWhileALongJobRuns() {
     // A recording to analyse on the worker.
     const QString d = tmpDir("job");
-    {
-      SimulatedPatientConfig cfg;
-      cfg.realtime = false;
-      SimulatedPatientCamera cam(cfg);
-      RecordingWriter wr((d + "/rec").toStdString(), {});
-      for (int k = 0; k < 1200; ++k) wr.append(cam.render(k));
-    }
+    writeSimRecording(d + "/rec", 1200);
     // Live source: the recording played back in real time. A real camera costs the host little
     // CPU; the simulator's ray caster (~30 % of a core here) would measure the test bed instead.
     QVERIFY(w_->connectRecording(d + "/rec"));
     QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+    QTest::qWait(1500);  // steady state: the 3-D view's first draws (shader set-up) are done
     w_->startAnalysis(d + "/rec", d + "/signals.csv");
     QVERIFY(w_->analysisRunning());
     // Event-loop latency: how late a 5 ms timer fires, every time, while the job runs and the
@@ -249,7 +247,7 @@ class GuiTest : public QObject {
     qInfo("event loop during the job: median %lld ms, p95 %lld ms, worst %lld ms over %lld ms (%zu ticks)",
           gaps[gaps.size() / 2], p95, worst, clock.elapsed(), gaps.size());
     QVERIFY2(p95 < 50, qPrintable(QString("event loop p95 latency %1 ms").arg(p95)));
-    QVERIFY2(worst < 150, qPrintable(QString("event loop stalled %1 ms").arg(worst)));
+    QVERIFY2(worst < 100, qPrintable(QString("event loop stalled %1 ms").arg(worst)));
     QFile out(d + "/signals.csv");
     QVERIFY(out.open(QIODevice::ReadOnly));
     QCOMPARE(out.readAll().count(QByteArray("\n")), 1201);

@@ -8,7 +8,6 @@
 #include <unistd.h>
 
 #include <QDateTime>
-#include <QElapsedTimer>
 #include <QDir>
 #include <QDockWidget>
 #include <QDoubleSpinBox>
@@ -66,8 +65,9 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
   restoreState(settings_.value("window/state").toByteArray());
   resize(settings_.contains("window/geometry") ? size() : QSize(1500, 950));
   connect(this, &MainWindow::analysisFinished, this, [this](bool ok, const QString& msg) {
-    progress_->setVisible(false);
-    cancel_button_->setVisible(false);
+    progress_->setFormat("no background job");
+    progress_->setValue(0);
+    cancel_button_->setEnabled(false);
     statusBar()->showMessage(msg, 10000);
     (void)ok;
   });
@@ -191,11 +191,14 @@ void MainWindow::buildUi() {
 
   progress_ = new QProgressBar(right);
   progress_->setObjectName("jobProgress");
-  progress_->setVisible(false);
+  // The job row is always laid out (showing or hiding it would resize - and redraw - the 3-D
+  // view at the start and end of every job); it is just idle between jobs.
   progress_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Fixed);
+  progress_->setFormat("no background job");
+  progress_->setValue(0);
   cancel_button_ = new QPushButton("Cancel", right);
   cancel_button_->setObjectName("jobCancel");
-  cancel_button_->setVisible(false);
+  cancel_button_->setEnabled(false);
   connect(cancel_button_, &QPushButton::clicked, this, [this] { cancelAnalysis(); });
   auto* job = new QHBoxLayout;
   job->addWidget(progress_, 1);
@@ -626,8 +629,8 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
   analysis_running_ = true;
   progress_->setRange(0, 100);
   progress_->setValue(0);
-  progress_->setVisible(true);
-  cancel_button_->setVisible(true);
+  progress_->setFormat("analysing %p %");
+  cancel_button_->setEnabled(true);
   const std::string dir = recording_dir.toStdString(), out = out_csv.toStdString();
   analysis_thread_ = std::thread([this, dir, out] {
     // A background job yields to the engine and the GUI (Linux: per-thread nice value).

@@ -140,33 +140,6 @@ bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels,
   return true;
 }
 
-void computePlaneExtent(const Frame& f, DetectedPlane& dp) {
-  const Eigen::Vector3d n = dp.plane.normal;
-  Eigen::Vector3d ax = Eigen::Vector3d::UnitX() - n.x() * n;
-  if (ax.norm() < 1e-6) ax = Eigen::Vector3d::UnitY() - n.y() * n;
-  ax.normalize();
-  const Eigen::Vector3d ay = n.cross(ax);
-  double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
-  for (auto i : dp.pixels) {
-    const Point3f& p = f.points[i];
-    Eigen::Vector3d q(p.x, p.y, p.z);
-    q -= dp.plane.heightOf(q) * n;  // projection onto the plane
-    double a = q.dot(ax), b = q.dot(ay);
-    lo[0] = std::min(lo[0], a);
-    hi[0] = std::max(hi[0], a);
-    lo[1] = std::min(lo[1], b);
-    hi[1] = std::max(hi[1], b);
-  }
-  if (dp.pixels.empty()) return;
-  const Eigen::Vector3d o = -dp.plane.distance_m * n;  // plane point nearest the origin
-  dp.bbox_corners[0] = o + lo[0] * ax + lo[1] * ay;
-  dp.bbox_corners[1] = o + hi[0] * ax + lo[1] * ay;
-  dp.bbox_corners[2] = o + hi[0] * ax + hi[1] * ay;
-  dp.bbox_corners[3] = o + lo[0] * ax + hi[1] * ay;
-  dp.bbox_size_m[0] = hi[0] - lo[0];
-  dp.bbox_size_m[1] = hi[1] - lo[1];
-}
-
 std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
   std::vector<DetectedPlane> result;
   if (f.size() == 0) return result;

@@ -93,8 +93,4 @@ class PlaneDetector {
   double lut_bin_deg_ = -1;
 };
 
-/// Fills corners/extent of a detected plane from its pixels (projection onto the plane, eq. 6
-/// context: "we compute a bounding box to find the real physical boundaries").
-void computePlaneExtent(const Frame& f, DetectedPlane& dp);
-
 }  // namespace tofgate
