@@ -160,23 +160,17 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   m.plane.normal = n;
   m.plane.distance_m = table.distance_m - H;
   // Bounding box of the observed ROI points projected on the ROI plane.
-  Eigen::Vector3d ax = Eigen::Vector3d::UnitX() - n.x() * n;
-  ax.normalize();
-  const Eigen::Vector3d ay = n.cross(ax);
+  const PlaneAxes axes(n);
   double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
   for (size_t k = 0; k < K; ++k) {
     if (!std::isfinite(h[k])) continue;
     const Point3f& p = f.points[idx_[k]];
     const Eigen::Vector3d q(p.x, p.y, p.z);
-    const double a = q.dot(ax), b = q.dot(ay);
+    const double a = q.dot(axes.ax), b = q.dot(axes.ay);
     lo[0] = std::min(lo[0], a); hi[0] = std::max(hi[0], a);
     lo[1] = std::min(lo[1], b); hi[1] = std::max(hi[1], b);
   }
-  const Eigen::Vector3d o = -m.plane.distance_m * n;
-  m.corners[0] = o + lo[0] * ax + lo[1] * ay;
-  m.corners[1] = o + hi[0] * ax + lo[1] * ay;
-  m.corners[2] = o + hi[0] * ax + hi[1] * ay;
-  m.corners[3] = o + lo[0] * ax + hi[1] * ay;
+  axes.boxCorners(m.plane, lo, hi, m.corners);
   return m;
 }
 

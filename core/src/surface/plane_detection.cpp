@@ -140,6 +140,21 @@ bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels,
   return true;
 }
 
+PlaneAxes::PlaneAxes(const Eigen::Vector3d& n) {
+  ax = Eigen::Vector3d::UnitX() - n.x() * n;
+  if (ax.norm() < 1e-6) ax = Eigen::Vector3d::UnitY() - n.y() * n;
+  ax.normalize();
+  ay = n.cross(ax);
+}
+
+void PlaneAxes::boxCorners(const Plane& plane, const double lo[2], const double hi[2], Eigen::Vector3d out[4]) const {
+  const Eigen::Vector3d o = -plane.distance_m * plane.normal;  // plane point nearest the origin
+  out[0] = o + lo[0] * ax + lo[1] * ay;
+  out[1] = o + hi[0] * ax + lo[1] * ay;
+  out[2] = o + hi[0] * ax + hi[1] * ay;
+  out[3] = o + lo[0] * ax + hi[1] * ay;
+}
+
 std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
   std::vector<DetectedPlane> result;
   if (f.size() == 0) return result;
@@ -393,18 +408,17 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
   std::vector<DetectedPlane> dps(P);
   struct Acc {
     double tight, ss = 0, lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
-    Eigen::Vector3d c = Eigen::Vector3d::Zero(), ax, ay;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    PlaneAxes axes;
     size_t n = 0;
   };
-  std::vector<Acc> acc(P);
+  std::vector<Acc> acc;
+  acc.reserve(P);
   for (size_t k = 0; k < P; ++k) {
     dps[k].plane = gplanes[k].plane;
-    acc[k].tight = std::max(p_.fill_tight_sigma * gplanes[k].rms, p_.fill_tight_min_mm * 1e-3);
-    const Eigen::Vector3d n = dps[k].plane.normal;
-    Eigen::Vector3d ax = Eigen::Vector3d::UnitX() - n.x() * n;
-    if (ax.norm() < 1e-6) ax = Eigen::Vector3d::UnitY() - n.y() * n;
-    acc[k].ax = ax.normalized();
-    acc[k].ay = n.cross(acc[k].ax);
+    acc.push_back(Acc{std::max(p_.fill_tight_sigma * gplanes[k].rms, p_.fill_tight_min_mm * 1e-3), 0,
+                      {INFINITY, INFINITY}, {-INFINITY, -INFINITY}, Eigen::Vector3d::Zero(),
+                      PlaneAxes(dps[k].plane.normal), 0});
   }
   label_.assign(N, -1);
   for (size_t k = 0; k < P; ++k)
@@ -425,7 +439,7 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
       ++a.n;
       a.ss += h * h;
       a.c += q;
-      const double x = q.dot(a.ax), y = q.dot(a.ay);  // projection onto the plane keeps these
+      const double x = q.dot(a.axes.ax), y = q.dot(a.axes.ay);  // projection onto the plane keeps these
       a.lo[0] = std::min(a.lo[0], x); a.hi[0] = std::max(a.hi[0], x);
       a.lo[1] = std::min(a.lo[1], y); a.hi[1] = std::max(a.hi[1], y);
       if (p_.keep_pixels) dps[k].pixels.push_back(static_cast<std::uint32_t>(i));
@@ -438,11 +452,7 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
     dp.inliers = a.n;
     dp.rms_mm = 1e3 * std::sqrt(a.ss / a.n);
     dp.centroid = a.c / static_cast<double>(a.n);
-    const Eigen::Vector3d o = -dp.plane.distance_m * dp.plane.normal;
-    dp.bbox_corners[0] = o + a.lo[0] * a.ax + a.lo[1] * a.ay;
-    dp.bbox_corners[1] = o + a.hi[0] * a.ax + a.lo[1] * a.ay;
-    dp.bbox_corners[2] = o + a.hi[0] * a.ax + a.hi[1] * a.ay;
-    dp.bbox_corners[3] = o + a.lo[0] * a.ax + a.hi[1] * a.ay;
+    a.axes.boxCorners(dp.plane, a.lo, a.hi, dp.bbox_corners);
     dp.bbox_size_m[0] = a.hi[0] - a.lo[0];
     dp.bbox_size_m[1] = a.hi[1] - a.lo[1];
     result.push_back(std::move(dp));

@@ -51,6 +51,15 @@ struct Plane {
   double heightOf(const Eigen::Vector3d& p) const { return normal.dot(p) + distance_m; }
 };
 
+/// Orthonormal axes in a plane: ax is the camera x axis projected onto the plane (the y axis
+/// when x is along the normal), ay = normal x ax. Used for the planes' bounding boxes.
+struct PlaneAxes {
+  Eigen::Vector3d ax, ay;
+  explicit PlaneAxes(const Eigen::Vector3d& normal);
+  /// Corners of the box [lo0, hi0] x [lo1, hi1] (coordinates along ax, ay) on the plane.
+  void boxCorners(const Plane& plane, const double lo[2], const double hi[2], Eigen::Vector3d out[4]) const;
+};
+
 struct DetectedPlane {
   Plane plane;
   size_t inliers = 0;            ///< full-resolution pixels of the plane
