@@ -8,6 +8,7 @@
 #include <QFile>
 #include <QLabel>
 #include <QProcess>
+#include <QPushButton>
 #include <QSet>
 #include <QSettings>
 #include <QSurfaceFormat>
@@ -283,6 +284,17 @@ class GuiTest : public QObject {
                                              .arg(w_->engine().status().frames_processed)
                                              .arg(w_->plots()->curveCount())),
                               30000);
+    // Pause: the player stops delivering (no new frames processed); resume: it goes on.
+    auto* play = w_->findChild<QPushButton*>("playPause");
+    QVERIFY(play && play->isEnabled());
+    play->click();
+    QTest::qWait(300);  // let a frame already in flight through
+    const auto frozen = w_->engine().status().frames_processed;
+    QTest::qWait(500);
+    QCOMPARE(w_->engine().status().frames_processed, frozen);
+    QTRY_COMPARE_WITH_TIMEOUT(w_->sourceStateText(), QString("PLAYBACK PAUSED"), 2000);  // not "lost"
+    play->click();
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().frames_processed > frozen + 3, 10000);
   }
 
   void headlessScreenshotIsNotBlank() {

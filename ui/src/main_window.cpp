@@ -164,7 +164,17 @@ void MainWindow::buildUi() {
   seek_slider_->setRange(0, 1000);
   seek_slider_->setEnabled(false);
   seek_slider_->setToolTip("Seek in the recording");
+  play_button_ = new QPushButton("Pause playback", src);
+  play_button_->setObjectName("playPause");
+  play_button_->setCheckable(true);
+  play_button_->setEnabled(false);
+  play_button_->setToolTip("Pause / resume the recording");
   sf->addRow("Position", seek_slider_);
+  sf->addRow(play_button_);
+  connect(play_button_, &QPushButton::toggled, this, [this](bool paused) {
+    if (source_.set_paused) source_.set_paused(paused);
+    play_button_->setText(paused ? "Resume playback" : "Pause playback");
+  });
   auto* speed = new QComboBox(src);
   speed->setObjectName("playSpeed");
   speed->addItems({"0.5x", "1x", "2x", "4x"});
@@ -387,6 +397,8 @@ bool MainWindow::connectSimulated(const SimSettings& s) {
   }
   unplug_action_->setEnabled(static_cast<bool>(source_.set_unplugged));
   seek_slider_->setEnabled(false);
+  play_button_->setChecked(false);
+  play_button_->setEnabled(false);
   last_result_wall_ = wallS();
   statusBar()->showMessage("Simulated patient connected", 5000);
   return true;
@@ -407,6 +419,8 @@ bool MainWindow::connectRecording(const QString& dir) {
   if (!engine_->start(source_.source.get())) return false;
   unplug_action_->setEnabled(false);
   seek_slider_->setEnabled(static_cast<bool>(source_.seek_fraction));
+  play_button_->setChecked(false);
+  play_button_->setEnabled(static_cast<bool>(source_.set_paused));
   last_result_wall_ = wallS();
   statusBar()->showMessage("Playing " + dir, 5000);
   return true;
@@ -541,6 +555,9 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
   if (!engine_->running() || !source_.source) {
     text = "NO SOURCE";
     color = "#555";
+  } else if (play_button_->isChecked()) {
+    text = "PLAYBACK PAUSED";
+    color = "#6d4c41";
   } else if (st.source.state == SourceState::Lost || (st.source.state == SourceState::Streaming && stale_s > 1.0)) {
     text = QString("SOURCE LOST - no frames for %1 s").arg(stale_s, 0, 'f', 1);
     color = "#c62828";

@@ -125,6 +125,7 @@ class MainWindow : public QMainWindow {
   QComboBox* pattern_box_ = nullptr;
   QDoubleSpinBox* noise_box_ = nullptr;
   QSlider* seek_slider_ = nullptr;
+  QPushButton* play_button_ = nullptr;
   QProgressBar* progress_ = nullptr;
   QPushButton* cancel_button_ = nullptr;
   double rec_started_wall_ = 0;
