@@ -8,16 +8,9 @@
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
 #include "tofgate/recording.h"
+#include "tofgate/stats.h"
 
 namespace tofgate::cli {
-
-namespace {
-double percentileOf(std::vector<double> v, double p) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  return v[static_cast<size_t>(std::min<double>(v.size() - 1, std::ceil(p * v.size()) - 1))];
-}
-}  // namespace
 
 int cmdSignals(int argc, char** argv) {
   Args a(argc, argv, 2, {"out", "table", "head", "rois", "fps"}, {});

@@ -6,4 +6,8 @@ int cmdSimulate(int argc, char** argv);
 int cmdInfo(int argc, char** argv);
 int cmdPlanes(int argc, char** argv);
 int cmdSignals(int argc, char** argv);
+int cmdGate(int argc, char** argv);
+int cmdBin(int argc, char** argv);
+int cmdExportVxp(int argc, char** argv);
+int cmdCompare(int argc, char** argv);
 }  // namespace tofgate::cli

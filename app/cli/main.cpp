@@ -18,7 +18,13 @@ void usage(FILE* out) {
                "  info PATH                      recording directory or one PCD\n"
                "  planes CLOUD.pcd               detected planes, the table marked\n"
                "  signals RECORDING --out SIGNALS.csv [--table EMPTY_TABLE_RECORDING]\n"
-               "           [--head up|down|left|right] [--rois ROIS.json] [--fps F]\n");
+               "           [--head up|down|left|right] [--rois ROIS.json] [--fps F]\n"
+               "  gate SIGNALS.csv --column C --out GATED.csv (--amplitude LOW:HIGH | --amplitude-percent LOW:HIGH\n"
+               "           | --phase FROM:TO | --breath-hold LEVEL:TOL) [--hysteresis-mm H] [--min-dwell-s S]\n"
+               "           [--max-hold-s S] [--no-settle]     mm; %% of the breathing range; rad (0 = end-exhale)\n"
+               "  bin SIGNALS.csv --column C --out BINNED.csv [--bins N]   4D-CT phase/amplitude bins\n"
+               "  export-vxp SIGNALS.csv --column C --out FILE.vxp [--patient-id ID] [--date MM-DD-YYYY]\n"
+               "  compare SIGNALS.csv REFERENCE [--column C] [--max-lag-s S] [--no-lag]   REFERENCE: .vxp or t,value CSV\n");
 }
 }  // namespace
 
@@ -33,6 +39,10 @@ int main(int argc, char** argv) {
     if (cmd == "info") return tofgate::cli::cmdInfo(argc, argv);
     if (cmd == "planes") return tofgate::cli::cmdPlanes(argc, argv);
     if (cmd == "signals") return tofgate::cli::cmdSignals(argc, argv);
+    if (cmd == "gate") return tofgate::cli::cmdGate(argc, argv);
+    if (cmd == "bin") return tofgate::cli::cmdBin(argc, argv);
+    if (cmd == "export-vxp") return tofgate::cli::cmdExportVxp(argc, argv);
+    if (cmd == "compare") return tofgate::cli::cmdCompare(argc, argv);
     std::fprintf(stderr, "tofgate-cli: unknown command '%s'\n", cmd.c_str());
     usage(stderr);
     return 2;

@@ -125,16 +125,8 @@ RespiratoryTrace loadVxpTrace(const std::string& path) {
   }
   RespiratoryTrace tr;
   tr.source = path;
-  for (auto& s : f.samples) {
-    if (s.validflag < 0) { ++tr.rejected_rows; continue; }
-    double ts = s.timestamp_ms / 1000.0;
-    if (!tr.t_s.empty() && !(ts > tr.t_s.back())) { ++tr.rejected_rows; continue; }
-    tr.t_s.push_back(ts);
-    tr.value_mm.push_back(s.amplitude_cm * 10.0);
-  }
+  vxpSeries(f, &tr.t_s, &tr.value_mm, &tr.rejected_rows);
   if (tr.t_s.size() < 20) throw TraceError(path + ": fewer than 20 valid samples");
-  double t0 = tr.t_s.front();
-  for (auto& a : tr.t_s) a -= t0;
   orientAndShift(tr);
   return tr;
 }

@@ -95,17 +95,51 @@ VxpFile readVxp(const std::string& path) {
   return parseVxp(text, path);
 }
 
-std::string serializeVxp(const VxpFile& f) {
+namespace {
+std::string serializeRows(const VxpFile& f) {
   const char* eol = f.crlf ? "\r\n" : "\n";
-  std::string out = std::string("[Header]") + eol;
-  for (auto& kv : f.header) out += kv.first + "=" + kv.second + eol;
-  out += std::string("[Data]") + eol;
+  std::string out;
   for (auto& s : f.samples) {
     out += shortestDecimal(s.amplitude_cm) + "," + shortestDecimal(s.phase_rad) + "," +
            shortestDecimal(s.timestamp_ms) + "," + std::to_string(s.validflag) + "," +
            std::to_string(s.ttlin) + "," + s.mark + "," + std::to_string(s.ttlout) + eol;
   }
   return out;
+}
+}  // namespace
+
+std::string serializeVxp(const VxpFile& f) {
+  const char* eol = f.crlf ? "\r\n" : "\n";
+  std::string out = std::string("[Header]") + eol;
+  for (auto& kv : f.header) out += kv.first + "=" + kv.second + eol;
+  out += std::string("[Data]") + eol;
+  return out + serializeRows(f);
+}
+
+void vxpSeries(const VxpFile& f, std::vector<double>* t_s, std::vector<double>* mm, size_t* skipped) {
+  t_s->clear();
+  mm->clear();
+  size_t n_skip = 0;
+  const double t0 = f.samples.empty() ? 0 : f.samples.front().timestamp_ms;
+  for (auto& s : f.samples) {
+    const double t = (s.timestamp_ms - t0) / 1000.0;
+    if (s.validflag == -1 || !std::isfinite(s.amplitude_cm) || (!t_s->empty() && !(t > t_s->back()))) {
+      ++n_skip;
+      continue;
+    }
+    t_s->push_back(t);
+    mm->push_back(s.amplitude_cm * 10.0);
+  }
+  if (skipped) *skipped = n_skip;
+}
+
+unsigned vxpDataCrc(const VxpFile& f) {
+  unsigned crc = 0xFFFF;
+  for (unsigned char c : serializeRows(f)) {
+    crc ^= static_cast<unsigned>(c) << 8;
+    for (int k = 0; k < 8; ++k) crc = (crc & 0x8000) ? ((crc << 1) ^ 0x1021) & 0xFFFF : (crc << 1) & 0xFFFF;
+  }
+  return crc;
 }
 
 void writeVxp(const std::string& path, const VxpFile& f) {

@@ -28,8 +28,8 @@ struct RespiratoryTrace {
 /// percentile. Glitch rows (jumps > 30 mm from the running median) are dropped and counted.
 RespiratoryTrace loadExtmarkerTrace(const std::string& path);
 
-/// RPM .vxp: amplitude (cm) * 10 -> mm, timestamp ms -> s from the first row. Invalid rows
-/// (validflag < 0) dropped.
+/// RPM .vxp: vxpSeries (amplitude cm -> mm, s from the file's first row, validflag -1 rows
+/// dropped), then oriented and shifted like an extmarker trace.
 RespiratoryTrace loadVxpTrace(const std::string& path);
 
 /// By extension: .vxp -> RPM, otherwise extmarker CSV.

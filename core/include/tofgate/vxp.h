@@ -41,6 +41,17 @@ VxpFile parseVxp(const std::string& text, const std::string& name);
 std::string serializeVxp(const VxpFile& f);
 void writeVxp(const std::string& path, const VxpFile& f);
 
+/// The respiratory series of a file: time in s from the file's first row, amplitude in mm.
+/// Rows with validflag -1 (no valid signal; what tofgate writes for an invalid sample) and
+/// rows whose timestamp does not increase are skipped and counted in *skipped. RPM's other
+/// flag values (0, -2) carry continuous amplitude in the real export and are kept.
+void vxpSeries(const VxpFile& f, std::vector<double>* t_s, std::vector<double>* mm, size_t* skipped = nullptr);
+
+/// The CRC tofgate writes in the header of the files it exports: CRC-16/CCITT-FALSE of the
+/// serialized [Data] rows (each row plus its line ending). Varian's own CRC algorithm is not
+/// public, so a file from RPM keeps its CRC value verbatim and is not checked against this.
+unsigned vxpDataCrc(const VxpFile& f);
+
 /// Shortest decimal text that parses back to exactly v.
 std::string shortestDecimal(double v);
 

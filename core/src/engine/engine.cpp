@@ -21,6 +21,7 @@ bool Engine::start(DepthSource* source) {
   }
   ring_.reopen();
   pipeline_->reset();
+  gating_.reset();
   running_ = true;
   thread_ = std::thread([this] { run(); });
   if (!source_->start([this](FramePtr f) { ring_.push(std::move(f)); })) {
@@ -69,6 +70,51 @@ void Engine::setTableCalibration(std::optional<Plane> table) {
   pending_table_ = table;
 }
 
+void Engine::setGating(std::map<std::string, GateConfig> settings) {
+  std::lock_guard<std::mutex> lk(mu_);
+  gate_settings_ = std::move(settings);
+  pending_gating_ = true;
+}
+
+std::map<std::string, GateConfig> Engine::gating() const {
+  std::lock_guard<std::mutex> lk(mu_);
+  return gate_settings_;
+}
+
+void Engine::addGateOutput(std::shared_ptr<GateOutput> out) {
+  std::lock_guard<std::mutex> lk(mu_);
+  gate_outputs_.push_back(std::move(out));
+}
+
+void Engine::publish(const ResultPtr& cr) {
+  std::function<void(const ResultPtr&)> listener;
+  std::vector<std::shared_ptr<GateOutput>> outs;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    latest_ = cr;
+    if (!cr->frameless) {
+      ++stats_.frames_processed;
+      stats_.processing_ms_last = cr->timings.total_ms;
+      stats_.latency_ms_last = cr->latency_ms;
+    }
+    stats_.beam = cr->beam;
+    ++stats_.gate_decisions;
+    listener = listener_;
+    outs = gate_outputs_;
+  }
+  if (!outs.empty()) {
+    GateSample g;
+    g.t_s = cr->t_s;
+    g.roi = cr->beam.roi;
+    g.value_mm = cr->beam.value_mm;
+    g.phase_rad = cr->beam.phase_rad;
+    g.beam_on = cr->beam.on;
+    g.reason = cr->beam.reason;
+    for (auto& o : outs) o->publish(g);
+  }
+  if (listener) listener(cr);
+}
+
 void Engine::setResultListener(std::function<void(const ResultPtr&)> fn) {
   std::lock_guard<std::mutex> lk(mu_);
   listener_ = std::move(fn);
@@ -77,9 +123,11 @@ void Engine::setResultListener(std::function<void(const ResultPtr&)> fn) {
 void Engine::run() {
   double last_t = NAN;
   double fps_ema = 0;
+  double last_frame_steady = steadyNowS();
+  double last_stall_publish = -INFINITY;
+  std::uint64_t dropped_seen = ring_.dropped();
   while (running_) {
-    auto f = ring_.pop(100ms);
-    if (!f) continue;
+    auto f = ring_.pop(20ms);
     {
       std::lock_guard<std::mutex> lk(mu_);
       if (pending_rois_) {
@@ -90,28 +138,52 @@ void Engine::run() {
         pipeline_->setTableCalibration(pending_table_);
         pending_table_set_ = false;
       }
+      if (pending_gating_) {
+        gating_.setSettings(gate_settings_);
+        pending_gating_ = false;
+      }
     }
+    const double now = steadyNowS();
+    if (!f) {
+      // Fail-safe: frames stopped. Publish a closed gate (and keep re-publishing it, so
+      // outputs see a live "beam off" rather than silence).
+      const double stalled_for = now - last_frame_steady;
+      if (stalled_for >= stall_timeout_s_ && now - last_stall_publish >= 0.1) {
+        ResultPtr base = latest();
+        EngineResult empty;
+        const bool lost = source_ && (source_->status().state == SourceState::Lost ||
+                                      source_->status().state == SourceState::Error ||
+                                      source_->status().state == SourceState::Finished);
+        const double t = (base ? base->t_s : 0.0) + (base && !base->frameless ? stalled_for : 0.1);
+        auto r = gating_.noFrame(base ? *base : empty, t, lost);
+        last_stall_publish = now;
+        publish(r);
+      }
+      continue;
+    }
+    last_frame_steady = now;
+    last_stall_publish = -INFINITY;
     auto r = pipeline_->process(*f);
     r->dropped_frames = ring_.dropped();
-    if (std::isfinite((*f)->capture_steady_s)) r->latency_ms = (steadyNowS() - (*f)->capture_steady_s) * 1e3;
+    const bool dropped = r->dropped_frames != dropped_seen;
+    dropped_seen = r->dropped_frames;
+    const bool lost = source_ && source_->status().state == SourceState::Lost;
+    gating_.process(*r, lost, dropped);
+    if (std::isfinite((*f)->capture_steady_s)) {
+      r->gate_latency_ms = (steadyNowS() - (*f)->capture_steady_s) * 1e3;
+      r->latency_ms = r->gate_latency_ms;
+    }
     if (std::isfinite(last_t) && r->t_s > last_t) {
       const double inst = 1.0 / (r->t_s - last_t);
       fps_ema = fps_ema > 0 ? 0.9 * fps_ema + 0.1 * inst : inst;
     }
     last_t = r->t_s;
     if (rec_running_ && rec_ring_) rec_ring_->push(*f);
-    ResultPtr cr = r;
-    std::function<void(const ResultPtr&)> listener;
     {
       std::lock_guard<std::mutex> lk(mu_);
-      latest_ = cr;
-      ++stats_.frames_processed;
-      stats_.processing_ms_last = r->timings.total_ms;
-      stats_.latency_ms_last = r->latency_ms;
       stats_.fps_measured = fps_ema;
-      listener = listener_;
     }
-    if (listener) listener(cr);
+    publish(r);
   }
 }
 

@@ -8,6 +8,7 @@
 // ROI changes (setRois) apply from the next frame.
 #include <atomic>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <thread>
@@ -15,6 +16,7 @@
 #include "tofgate/depth_source.h"
 #include "tofgate/engine/pipeline.h"
 #include "tofgate/engine/ring_buffer.h"
+#include "tofgate/gating/gate_output.h"
 #include "tofgate/recording.h"
 
 namespace tofgate {
@@ -30,6 +32,8 @@ struct EngineStatus {
   std::string recording_dir;
   std::uint64_t recorded_frames = 0;
   std::string recording_error;
+  BeamState beam;                  ///< the last gate decision
+  std::uint64_t gate_decisions = 0;
 };
 
 class Engine {
@@ -49,6 +53,14 @@ class Engine {
   EngineStatus status() const;
   void setRois(std::vector<Roi> rois);
   void setTableCalibration(std::optional<Plane> table);
+  /// Gate settings per ROI name (see GatingStage); applies from the next frame.
+  void setGating(std::map<std::string, GateConfig> settings);
+  std::map<std::string, GateConfig> gating() const;
+  /// Every gate decision (each frame, and every stall_check_s while frames are missing) is
+  /// published to these on the engine thread.
+  void addGateOutput(std::shared_ptr<GateOutput> out);
+  /// No frame for this long (steady clock) closes the gate: source-stalled / source-lost.
+  void setStallTimeout(double s) { stall_timeout_s_ = s; }
   /// Called on the engine thread with every result; keep it short.
   void setResultListener(std::function<void(const ResultPtr&)> fn);
 
@@ -73,6 +85,12 @@ class Engine {
   std::optional<std::vector<Roi>> pending_rois_;
   bool pending_table_set_ = false;
   std::optional<Plane> pending_table_;
+  GatingStage gating_;
+  std::map<std::string, GateConfig> gate_settings_;
+  bool pending_gating_ = false;
+  std::vector<std::shared_ptr<GateOutput>> gate_outputs_;
+  std::atomic<double> stall_timeout_s_{0.25};
+  void publish(const ResultPtr& r);
   // Recorder.
   std::unique_ptr<RecordingWriter> writer_;
   std::unique_ptr<DropOldestRing<FramePtr>> rec_ring_;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "tofgate/frame.h"
+#include "tofgate/gating/gating_stage.h"
 #include "tofgate/signal/breathing_ratio.h"
 #include "tofgate/signal/roi.h"
 #include "tofgate/signal/roi_signal.h"
@@ -64,6 +65,16 @@ struct EngineResult {
   StageTimings timings;
   double latency_ms = NAN;             ///< capture (device) to result, when known
   std::uint64_t dropped_frames = 0;    ///< by the engine's ring buffer so far
+  // Gating (filled by the engine's GatingStage; empty when the pipeline runs alone).
+  std::vector<RoiGating> gating;       ///< one per ROI, same order as samples
+  BeamState beam;
+  bool frameless = false;              ///< published because frames stopped (stall / loss)
+  double gate_latency_ms = NAN;        ///< frame capture to gate decision, when known
+  const RoiGating* gatingFor(const std::string& name) const {
+    for (auto& g : gating)
+      if (g.roi == name) return &g;
+    return nullptr;
+  }
   const RoiSample* sample(const std::string& name) const {
     for (auto& s : samples)
       if (s.name == name) return &s;

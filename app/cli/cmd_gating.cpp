@@ -1,0 +1,331 @@
+// Gating and breathing-analysis commands on a signals CSV (DESIGN.md contract):
+//   gate        adds phase_rad, gate, reason columns (core/gating/gate.h)
+//   bin         4D-CT retrospective phase / amplitude bins (core/signal/binning.h)
+//   export-vxp  Varian RPM .vxp 1.6 from one column (core/vxp.h)
+//   compare     lag, Pearson r and Bland-Altman against a reference (core/signal/trace_compare.h)
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <map>
+#include <sstream>
+
+#include "cli_args.h"
+#include "commands.h"
+#include "tofgate/fs_util.h"
+#include "tofgate/gating/gate.h"
+#include "tofgate/json.h"
+#include "tofgate/signal/binning.h"
+#include "tofgate/signal/trace_compare.h"
+#include "tofgate/signals_csv.h"
+#include "tofgate/stats.h"
+#include "tofgate/vxp.h"
+
+namespace tofgate::cli {
+
+namespace {
+
+/// "abdomen" or "abdomen_mm" -> the column index; usage error naming the columns otherwise.
+int resolveColumn(const SignalsTable& tab, const std::string& name) {
+  int c = tab.column(name);
+  if (c < 0) c = tab.column(name + "_mm");
+  if (c <= 0) {
+    std::string have;
+    for (size_t i = 1; i < tab.columns.size(); ++i) have += (i > 1 ? ", " : "") + tab.columns[i];
+    throw UsageError("no column '" + name + "' (the file has: " + have + ")");
+  }
+  return c;
+}
+
+void parseRange(const std::string& opt, const std::string& s, double* a, double* b) {
+  const auto colon = s.find(':');
+  char* e1 = nullptr;
+  char* e2 = nullptr;
+  if (colon != std::string::npos) {
+    const std::string l = s.substr(0, colon), r = s.substr(colon + 1);
+    *a = std::strtod(l.c_str(), &e1);
+    *b = std::strtod(r.c_str(), &e2);
+    if (!l.empty() && !r.empty() && *e1 == '\0' && *e2 == '\0' && std::isfinite(*a) && std::isfinite(*b)) return;
+  }
+  throw UsageError("--" + opt + " needs LOW:HIGH (two numbers), got '" + s + "'");
+}
+
+/// Rows of the table without the named column (to replace it); drop < 0 keeps all.
+std::vector<std::string> rowsWithout(const SignalsTable& tab, int drop, std::string* header) {
+  auto cut = [drop](const std::string& line) {
+    std::string out;
+    int col = 0;
+    size_t start = 0;
+    for (size_t i = 0; i <= line.size(); ++i) {
+      if (i < line.size() && line[i] != ',') continue;
+      if (col != drop) {
+        if (!out.empty() || (col > 0 && !(drop == 0 && col == 1))) out += ',';
+        out += line.substr(start, i - start);
+      }
+      ++col;
+      start = i + 1;
+    }
+    return out;
+  };
+  if (drop < 0) {
+    *header = tab.header_line;
+    return tab.raw_rows;
+  }
+  *header = cut(tab.header_line);
+  std::vector<std::string> rows;
+  rows.reserve(tab.rows());
+  for (auto& r : tab.raw_rows) rows.push_back(cut(r));
+  return rows;
+}
+
+std::string fmt(const char* f, double v) {
+  if (!std::isfinite(v)) return "";
+  char buf[48];
+  std::snprintf(buf, sizeof buf, f, v);
+  return buf;
+}
+
+}  // namespace
+
+int cmdGate(int argc, char** argv) {
+  Args a(argc, argv, 2,
+         {"column", "amplitude", "amplitude-percent", "phase", "breath-hold", "out", "hysteresis-mm",
+          "hysteresis-percent", "hysteresis-rad", "min-dwell-s", "max-hold-s", "max-jump-mm"},
+         {"no-settle"});
+  if (a.positional().size() != 1) throw UsageError("gate needs exactly one SIGNALS.csv");
+  if (!a.has("out")) throw UsageError("gate needs --out GATED.csv");
+  if (!a.has("column")) throw UsageError("gate needs --column C");
+  GateConfig cfg;
+  int modes = 0;
+  for (auto [opt, mode] : {std::pair<const char*, GateMode>{"amplitude", GateMode::Amplitude},
+                           {"amplitude-percent", GateMode::AmplitudePercent},
+                           {"phase", GateMode::Phase},
+                           {"breath-hold", GateMode::BreathHold}})
+    if (a.has(opt)) {
+      ++modes;
+      cfg.mode = mode;
+      parseRange(opt, a.get(opt), &cfg.low, &cfg.high);
+    }
+  if (modes != 1)
+    throw UsageError("gate needs exactly one of --amplitude LOW:HIGH, --amplitude-percent LOW:HIGH, "
+                     "--phase FROM:TO (rad), --breath-hold LEVEL:TOL");
+  if (cfg.mode == GateMode::BreathHold && cfg.high <= 0) throw UsageError("--breath-hold tolerance must be > 0");
+  cfg.hysteresis_mm = a.getDouble("hysteresis-mm", cfg.hysteresis_mm);
+  cfg.hysteresis_percent = a.getDouble("hysteresis-percent", cfg.hysteresis_percent);
+  cfg.hysteresis_rad = a.getDouble("hysteresis-rad", cfg.hysteresis_rad);
+  cfg.min_dwell_s = a.getDouble("min-dwell-s", cfg.min_dwell_s);
+  cfg.max_hold_s = a.getDouble("max-hold-s", cfg.max_hold_s);
+  cfg.max_jump_mm = a.getDouble("max-jump-mm", cfg.max_jump_mm);
+  if (a.has("no-settle")) cfg.require_settled = false;
+
+  const SignalsTable tab = readSignalsCsv(a.positional()[0]);
+  const int col = resolveColumn(tab, a.get("column"));
+  std::string header;
+  const auto rows = rowsWithout(tab, tab.column("gate"), &header);
+  GatingChannel ch(cfg);
+  std::ostringstream out;
+  out << header << ",phase_rad,gate,reason\n";
+  std::map<std::string, unsigned long> reasons;
+  unsigned long open_rows = 0, transitions = 0;
+  bool prev_open = false;
+  double first_open = NAN, open_s = 0;
+  const auto& t = tab.t();
+  const auto& v = tab.values[col];
+  for (size_t i = 0; i < tab.rows(); ++i) {
+    GateInput in;
+    in.t_s = t[i];
+    in.value_mm = v[i];
+    const GateDecision d = ch.update(in);
+    out << rows[i] << ',' << fmt("%.4f", ch.analysis().phase_rad) << ',' << (d.open ? 1 : 0) << ','
+        << toString(d.reason) << '\n';
+    ++reasons[toString(d.reason)];
+    open_rows += d.open;
+    if (d.open != prev_open) ++transitions;
+    if (d.open && !std::isfinite(first_open)) first_open = t[i];
+    if (prev_open && i > 0) open_s += t[i] - t[i - 1];
+    prev_open = d.open;
+  }
+  std::string err;
+  if (!writeFileAtomic(a.get("out"), out.str(), &err)) throw std::runtime_error(a.get("out") + ": " + err);
+  Json j = Json::object();
+  j.set("command", "gate");
+  j.set("signals", a.positional()[0]);
+  j.set("column", tab.columns[col]);
+  j.set("mode", toString(cfg.mode));
+  j.set("low", cfg.low);
+  j.set("high", cfg.high);
+  j.set("out", a.get("out"));
+  j.set("rows", static_cast<unsigned long>(tab.rows()));
+  j.set("open_rows", open_rows);
+  const double span = t.back() - t.front();
+  j.set("duty_cycle", span > 0 ? open_s / span : NAN);
+  j.set("transitions", transitions);
+  j.set("first_open_s", first_open);
+  Json rj = Json::object();
+  for (auto& [k, n] : reasons) rj.set(k, n);
+  j.set("reasons", rj);
+  std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
+int cmdBin(int argc, char** argv) {
+  Args a(argc, argv, 2, {"column", "bins", "out"}, {});
+  if (a.positional().size() != 1) throw UsageError("bin needs exactly one SIGNALS.csv");
+  if (!a.has("out") || !a.has("column")) throw UsageError("bin needs --column C and --out BINNED.csv");
+  const long long bins = a.getInt("bins", 10);
+  if (bins < 1 || bins > 100) throw UsageError("--bins must be 1..100");
+  const SignalsTable tab = readSignalsCsv(a.positional()[0]);
+  const int col = resolveColumn(tab, a.get("column"));
+  const BinnedTrace b = binTrace(tab.t(), tab.values[col], static_cast<int>(bins));
+  std::ostringstream out;
+  out << tab.header_line << ",phase_rad,phase_bin,amplitude_bin,inhale\n";
+  std::vector<unsigned long> per_bin(bins, 0);
+  unsigned long unbinned = 0;
+  for (size_t i = 0; i < tab.rows(); ++i) {
+    out << tab.raw_rows[i] << ',' << fmt("%.4f", b.phase_rad[i]) << ',' << b.phase_bin[i] << ','
+        << b.amplitude_bin[i] << ',' << b.inhale[i] << '\n';
+    if (b.phase_bin[i] >= 0) ++per_bin[b.phase_bin[i]];
+    else ++unbinned;
+  }
+  std::string err;
+  if (!writeFileAtomic(a.get("out"), out.str(), &err)) throw std::runtime_error(a.get("out") + ": " + err);
+  Json j = Json::object();
+  j.set("command", "bin");
+  j.set("column", tab.columns[col]);
+  j.set("bins", bins);
+  j.set("rows", static_cast<unsigned long>(tab.rows()));
+  j.set("unbinned_rows", unbinned);
+  j.set("end_exhales", static_cast<unsigned long>(b.end_exhale_t_s.size()));
+  j.set("end_inhales", static_cast<unsigned long>(b.end_inhale_t_s.size()));
+  Json pb = Json::array();
+  for (auto n : per_bin) pb.push(n);
+  j.set("rows_per_phase_bin", pb);
+  j.set("out", a.get("out"));
+  std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
+int cmdExportVxp(int argc, char** argv) {
+  Args a(argc, argv, 2, {"column", "out", "patient-id", "date"}, {});
+  if (a.positional().size() != 1) throw UsageError("export-vxp needs exactly one SIGNALS.csv");
+  if (!a.has("out") || !a.has("column")) throw UsageError("export-vxp needs --column C and --out FILE.vxp");
+  const SignalsTable tab = readSignalsCsv(a.positional()[0]);
+  const int col = resolveColumn(tab, a.get("column"));
+  const int gate_col = tab.column("gate");
+  const auto& t = tab.t();
+  const auto& v = tab.values[col];
+  VxpFile f;
+  f.crlf = true;
+  BreathingAnalyzer an;
+  std::vector<std::pair<double, std::string>> marks;
+  for (size_t i = 0; i < tab.rows(); ++i) {
+    const auto& s = an.update(t[i], v[i]);
+    VxpSample x;
+    const bool ok = std::isfinite(v[i]);
+    x.amplitude_cm = ok ? std::round(v[i] * 1e4) / 1e5 : 0.0;  // mm -> cm, 0.1 um resolution
+    x.phase_rad = std::isfinite(s.phase_rad) ? std::round(s.phase_rad * 1e4) / 1e4 : 0.0;
+    x.timestamp_ms = std::round((t[i] - t.front()) * 1e3);
+    x.validflag = ok ? 0 : -1;
+    x.ttlin = 0;
+    x.ttlout = gate_col > 0 && tab.values[gate_col][i] == 1.0 ? 1 : 0;
+    f.samples.push_back(x);
+    if (s.event == BreathEvent::EndExhale) marks.emplace_back(s.event_t_s, "Z");
+    if (s.event == BreathEvent::EndInhale) marks.emplace_back(s.event_t_s, "P");
+  }
+  // Marks go on the row nearest each extreme (detected later, placed where it happened).
+  for (auto& [te, m] : marks) {
+    size_t best = 0;
+    for (size_t i = 0; i < t.size(); ++i)
+      if (std::fabs(t[i] - te) < std::fabs(t[best] - te)) best = i;
+    f.samples[best].mark = m;
+  }
+  std::vector<double> dts;
+  for (size_t i = 1; i < t.size(); ++i) dts.push_back(t[i] - t[i - 1]);
+  std::string date = a.get("date");
+  if (date.empty()) {
+    std::time_t now = std::time(nullptr);
+    char buf[16];
+    std::strftime(buf, sizeof buf, "%m-%d-%Y", std::localtime(&now));
+    date = buf;
+  }
+  f.setHeader("CRC", "0");
+  f.setHeader("Version", "1.6");
+  f.setHeader("Data_layout", "amplitude,phase,timestamp,validflag,ttlin,mark,ttlout");
+  f.setHeader("Patient_ID", a.get("patient-id", "tofgate"));
+  f.setHeader("Date", date);
+  f.setHeader("Total_study_time", fmt("%.3f", t.back() - t.front()));
+  f.setHeader("Samples_per_second", dts.empty() ? "0" : std::to_string(std::lround(1.0 / medianOf(dts))));
+  f.setHeader("Scale_factor", "10.0");
+  f.setHeader("CRC", std::to_string(vxpDataCrc(f)));
+  writeVxp(a.get("out"), f);
+  Json j = Json::object();
+  j.set("command", "export-vxp");
+  j.set("column", tab.columns[col]);
+  j.set("out", a.get("out"));
+  j.set("samples", static_cast<unsigned long>(f.samples.size()));
+  j.set("end_exhale_marks", static_cast<unsigned long>(std::count_if(marks.begin(), marks.end(), [](auto& m) { return m.second == "Z"; })));
+  j.set("end_inhale_marks", static_cast<unsigned long>(std::count_if(marks.begin(), marks.end(), [](auto& m) { return m.second == "P"; })));
+  j.set("gate_column", gate_col > 0);
+  std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
+int cmdCompare(int argc, char** argv) {
+  Args a(argc, argv, 2, {"column", "max-lag-s"}, {"no-lag"});
+  if (a.positional().size() != 2) throw UsageError("compare needs SIGNALS.csv and REFERENCE (.vxp or t,value CSV)");
+  const SignalsTable tab = readSignalsCsv(a.positional()[0]);
+  const std::string ref_path = a.positional()[1];
+  std::vector<double> rt, rv;
+  std::string ref_kind;
+  if (ref_path.size() > 4 && ref_path.compare(ref_path.size() - 4, 4, ".vxp") == 0) {
+    vxpSeries(readVxp(ref_path), &rt, &rv);  // cm -> mm, s from its first row
+    if (rt.size() < 2) throw std::runtime_error(ref_path + ": fewer than 2 valid rows");
+    ref_kind = "vxp";
+  } else {
+    readTwoColumnCsv(ref_path, &rt, &rv);
+    ref_kind = "csv";
+  }
+  CompareOptions opt;
+  opt.max_lag_s = a.getDouble("max-lag-s", opt.max_lag_s);
+  if (opt.max_lag_s < 0) throw UsageError("--max-lag-s must be >= 0");
+  opt.estimate_lag = !a.has("no-lag");
+  std::vector<int> cols;
+  if (a.has("column")) {
+    cols.push_back(resolveColumn(tab, a.get("column")));
+  } else {
+    for (size_t c = 1; c < tab.columns.size(); ++c) {
+      const auto& n = tab.columns[c];
+      if (n.size() > 3 && n.compare(n.size() - 3, 3, "_mm") == 0) cols.push_back(static_cast<int>(c));
+    }
+    if (cols.empty()) throw UsageError("the signals file has no *_mm column; give --column");
+  }
+  Json rois = Json::object();
+  for (int c : cols) {
+    const TraceComparison r = compareTraces(tab.t(), tab.values[c], rt, rv, opt);
+    std::fprintf(stderr, "compare: %s: lag %.3f s, r %.4f over %zu pairs\n", tab.columns[c].c_str(), r.lag_s,
+                 r.pearson_r, r.pairs);
+    Json o = Json::object();
+    o.set("lag_s", r.lag_s);
+    o.set("pearson_r", r.pearson_r);
+    o.set("peak_correlation", r.peak_correlation);
+    o.set("pairs", static_cast<unsigned long>(r.pairs));
+    Json ba = Json::object();
+    ba.set("bias_mm", r.bias);
+    ba.set("sd_mm", r.sd);
+    ba.set("loa_low_mm", r.loa_low);
+    ba.set("loa_high_mm", r.loa_high);
+    o.set("bland_altman", ba);
+    rois.set(tab.columns[c], o);
+  }
+  Json j = Json::object();
+  j.set("command", "compare");
+  j.set("signals", a.positional()[0]);
+  j.set("reference", ref_path);
+  j.set("reference_kind", ref_kind);
+  j.set("lag_convention", "reference(t) = signal(t - lag_s)");
+  j.set("rois", rois);
+  std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
+}  // namespace tofgate::cli

@@ -1,0 +1,132 @@
+#pragma once
+// Beam gating on one respiratory signal: amplitude window (mm or % of the recent breathing
+// range), phase window, or breath-hold (DIBH) window with a hold timer; hysteresis and a
+// minimum dwell against chatter; fail-safe closure with a reason.
+//
+// Decision rule, evaluated once per sample, in this order (the first that applies wins):
+//   1. fail-safe causes close the gate in the same sample: source lost, source stalled
+//      (no frame for stall_timeout_s), frame dropped (ring overflow or a time gap > 1.8 x the
+//      usual spacing), ROI missing, ROI empty / fewer than min_roi_points, invalid (NaN)
+//      value, outlier jump (|dv| > max_jump_mm + max_speed_mm_s * dt; the gate then stays
+//      closed for outlier_quarantine_s), analysis not settled (first breaths, or after a gap);
+//   2. outside the window: closed at once (the beam is never on outside the window);
+//   3. inside the window but closed: it opens only when the sample is at least the
+//      hysteresis margin inside the window and the gate has been closed for min_dwell_s;
+//   4. breath-hold: open while inside the window, until the hold has lasted max_hold_s; then
+//      closed ("hold too long") until the value leaves the window.
+// Window units: Amplitude low/high in mm of the signal; AmplitudePercent low/high in % of
+// the recent range (0 % = median end-exhale level, 100 % = median end-inhale level; a bound
+// at 0 % or below / 100 % or above is open-ended);
+// Phase low/high in radians (the RPM convention of BreathingAnalyzer; low > high wraps
+// through 0); BreathHold low = level (mm), high = tolerance (mm, half width).
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <string>
+
+#include "tofgate/signal/breathing_analyzer.h"
+
+namespace tofgate {
+
+enum class GateMode { Off, Amplitude, AmplitudePercent, Phase, BreathHold };
+const char* toString(GateMode m);
+bool parseGateMode(const std::string& s, GateMode* out);
+
+enum class GateReason : std::uint8_t {
+  Open,             ///< beam enabled
+  Off,              ///< gating not configured for this ROI
+  SourceLost,
+  SourceStalled,
+  FrameDropped,
+  RoiMissing,
+  RoiEmpty,
+  TooFewPoints,
+  InvalidSample,
+  OutlierJump,
+  NotSettled,
+  OutsideWindow,
+  Reopening,        ///< back inside, waiting for the hysteresis margin / minimum dwell
+  HoldTooLong,
+};
+/// Short machine name, e.g. "outside-window" (CSV, stream, logs).
+const char* toString(GateReason r);
+/// Operator text, e.g. "signal outside the gating window".
+const char* describe(GateReason r);
+bool isFailSafe(GateReason r);
+
+struct GateConfig {
+  GateMode mode = GateMode::Off;
+  double low = 0, high = 0;         ///< see the header comment for the units per mode
+  double hysteresis_mm = 0.5;       ///< amplitude modes (capped at a quarter of the window)
+  double hysteresis_percent = 5.0;  ///< AmplitudePercent
+  double hysteresis_rad = 0.05;     ///< Phase
+  double min_dwell_s = 0.2;         ///< closed at least this long before re-opening
+  double max_hold_s = 20.0;         ///< breath-hold timer
+  double stall_timeout_s = 0.25;
+  std::size_t min_roi_points = 30;
+  double max_jump_mm = 4.0;
+  double max_speed_mm_s = 80.0;
+  double outlier_quarantine_s = 0.3;
+  bool require_settled = true;      ///< also for Amplitude and BreathHold modes
+};
+
+/// What the gate sees of one sample.
+struct GateInput {
+  double t_s = NAN;
+  double value_mm = NAN;
+  bool source_lost = false;
+  bool source_stalled = false;
+  bool frame_dropped = false;
+  bool roi_present = true;
+  std::size_t roi_points = std::numeric_limits<std::size_t>::max();  ///< max: not known
+};
+
+struct GateDecision {
+  double t_s = NAN;
+  bool open = false;
+  GateReason reason = GateReason::Off;
+  double window_low_mm = NAN, window_high_mm = NAN;  ///< the window in signal units now
+  double hold_s = 0;                                 ///< breath-hold: time inside so far
+  double duty_cycle = NAN;                           ///< open fraction since the last reset
+};
+
+class GateController {
+ public:
+  explicit GateController(GateConfig cfg = {});
+  GateDecision update(const GateInput& in, const BreathingState& analysis);
+  const GateConfig& config() const { return cfg_; }
+  void setConfig(const GateConfig& cfg);
+  const GateDecision& last() const { return last_; }
+  void reset();
+
+ private:
+  bool windowFor(const BreathingState& a, double* lo, double* hi) const;
+  GateConfig cfg_;
+  GateDecision last_;
+  double prev_t_ = NAN, prev_v_ = NAN, median_dt_ = NAN;
+  double quarantine_until_ = -INFINITY;
+  double closed_since_ = NAN;
+  double hold_start_ = NAN;
+  bool hold_expired_ = false;
+  double open_time_ = 0, total_time_ = 0;
+};
+
+/// One ROI's analysis and gate together (what the engine, the CLI and the tests run).
+class GatingChannel {
+ public:
+  explicit GatingChannel(GateConfig gate = {}, BreathingAnalyzerParams analysis = {});
+  /// in.value_mm is fed to the analyzer (NaN when the sample is invalid or absent).
+  GateDecision update(const GateInput& in);
+  const BreathingState& analysis() const { return analyzer_.state(); }
+  BreathingAnalyzer& analyzer() { return analyzer_; }
+  GateController& gate() { return gate_; }
+  const GateDecision& last() const { return gate_.last(); }
+  void reset();
+
+ private:
+  BreathingAnalyzer analyzer_;
+  GateController gate_;
+};
+
+}  // namespace tofgate

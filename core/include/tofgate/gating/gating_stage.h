@@ -1,0 +1,51 @@
+#pragma once
+// The engine's gating step: one GatingChannel (analysis + gate) per ROI, fed with every
+// engine result; the beam is on only when every ROI whose gating is configured is open
+// (and off when none is). Also produces the fail-safe results the engine publishes when
+// frames stop arriving (stalled or lost source), so the beam state never freezes at "on".
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tofgate/gating/gate.h"
+
+namespace tofgate {
+
+struct EngineResult;
+
+struct RoiGating {
+  std::string roi;
+  BreathingState analysis;
+  GateDecision gate;
+  bool gated = false;  ///< this ROI's gate takes part in the beam decision
+};
+
+struct BeamState {
+  bool on = false;
+  GateReason reason = GateReason::Off;
+  std::string roi;     ///< the ROI that decided (the first closed one, or the gating ROI)
+  double value_mm = NAN, phase_rad = NAN;
+};
+
+class GatingStage {
+ public:
+  GatingStage();
+  /// Gate settings by ROI name (mode Off or absent: analysed, not gated). Applies from the
+  /// next sample; changing a ROI's settings restarts its gate, not its analysis.
+  void setSettings(const std::map<std::string, GateConfig>& s);
+  const std::map<std::string, GateConfig>& settings() const { return settings_; }
+  /// Runs on a frame's result; frame_dropped: frames were lost before this one.
+  void process(EngineResult& r, bool source_lost, bool frame_dropped);
+  /// A result for "no frame since last.t_s": every channel closed with SourceStalled or
+  /// SourceLost at time t_s.
+  std::shared_ptr<EngineResult> noFrame(const EngineResult& last, double t_s, bool lost);
+  void reset();
+
+ private:
+  void decideBeam(EngineResult& r) const;
+  std::map<std::string, GateConfig> settings_;
+  std::map<std::string, GatingChannel> channels_;
+};
+
+}  // namespace tofgate

@@ -1,0 +1,37 @@
+#pragma once
+// Comparison of a respiratory signal with a reference (RPM, belt): time lag by normalised
+// cross-correlation, Pearson r after alignment, Bland-Altman statistics (the evaluation of
+// the seed paper 000, Table I: correlation of the ToF ROI signals with a reference).
+//
+// Lag convention: lag_s > 0 means the reference is late: ref(t) ~ signal(t - lag_s).
+// Both series are resampled (linear interpolation, NaN gaps kept as gaps) on a uniform
+// 10 ms grid over their overlap; the correlation peak within +-max_lag_s is refined by a
+// parabola through its neighbours.
+#include <cmath>
+#include <vector>
+
+namespace tofgate {
+
+struct TraceComparison {
+  double lag_s = NAN;
+  double peak_correlation = NAN;  ///< of the cross-correlation at the lag
+  double pearson_r = NAN;         ///< signal vs reference shifted by the lag
+  size_t pairs = 0;               ///< samples compared
+  // Bland-Altman (signal - reference, in their units).
+  double bias = NAN, sd = NAN, loa_low = NAN, loa_high = NAN;
+};
+
+struct CompareOptions {
+  double max_lag_s = 5.0;
+  double grid_s = 0.01;
+  bool estimate_lag = true;  ///< false: lag 0
+};
+
+TraceComparison compareTraces(const std::vector<double>& sig_t, const std::vector<double>& sig_v,
+                              const std::vector<double>& ref_t, const std::vector<double>& ref_v,
+                              const CompareOptions& opt = {});
+
+/// Linear interpolation of (t, v) at x; NaN outside the range or next to a NaN sample.
+double interpolateAt(const std::vector<double>& t, const std::vector<double>& v, double x);
+
+}  // namespace tofgate

@@ -1,0 +1,34 @@
+#pragma once
+// Reader of the signals CSV contract (DESIGN.md): header "t,thorax_mm,abdomen_mm[,...][,gate]",
+// one row per frame, empty field = no valid value (read as NaN). Every row keeps its text so
+// tools can append columns without re-formatting the input.
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace tofgate {
+
+class SignalsCsvError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct SignalsTable {
+  std::string header_line;
+  std::vector<std::string> columns;          ///< including "t"
+  std::vector<std::string> raw_rows;         ///< row text without the line ending
+  std::vector<std::vector<double>> values;   ///< values[column][row]; NaN for an empty field
+  size_t rows() const { return raw_rows.size(); }
+  /// Index of a column or -1.
+  int column(const std::string& name) const;
+  const std::vector<double>& t() const { return values.at(0); }
+};
+
+/// Errors name the file and line: missing "t" first column, a row with the wrong number of
+/// fields, a non-numeric field, time not strictly increasing, no rows.
+SignalsTable readSignalsCsv(const std::string& path);
+
+/// A two-column reference CSV "t,value" (header optional; ',' or ';' separated).
+void readTwoColumnCsv(const std::string& path, std::vector<double>* t, std::vector<double>* v);
+
+}  // namespace tofgate

@@ -1,0 +1,229 @@
+#include "tofgate/gating/gate.h"
+
+#include <algorithm>
+
+namespace tofgate {
+
+namespace {
+constexpr double kTwoPi = 6.283185307179586;
+}
+
+const char* toString(GateMode m) {
+  switch (m) {
+    case GateMode::Off: return "off";
+    case GateMode::Amplitude: return "amplitude";
+    case GateMode::AmplitudePercent: return "amplitude-percent";
+    case GateMode::Phase: return "phase";
+    case GateMode::BreathHold: return "breath-hold";
+  }
+  return "?";
+}
+
+bool parseGateMode(const std::string& s, GateMode* out) {
+  for (GateMode m : {GateMode::Off, GateMode::Amplitude, GateMode::AmplitudePercent, GateMode::Phase,
+                     GateMode::BreathHold})
+    if (s == toString(m)) {
+      *out = m;
+      return true;
+    }
+  return false;
+}
+
+const char* toString(GateReason r) {
+  switch (r) {
+    case GateReason::Open: return "open";
+    case GateReason::Off: return "gating-off";
+    case GateReason::SourceLost: return "source-lost";
+    case GateReason::SourceStalled: return "source-stalled";
+    case GateReason::FrameDropped: return "frame-dropped";
+    case GateReason::RoiMissing: return "roi-missing";
+    case GateReason::RoiEmpty: return "roi-empty";
+    case GateReason::TooFewPoints: return "too-few-points";
+    case GateReason::InvalidSample: return "invalid-sample";
+    case GateReason::OutlierJump: return "outlier-jump";
+    case GateReason::NotSettled: return "not-settled";
+    case GateReason::OutsideWindow: return "outside-window";
+    case GateReason::Reopening: return "reopening";
+    case GateReason::HoldTooLong: return "hold-too-long";
+  }
+  return "?";
+}
+
+const char* describe(GateReason r) {
+  switch (r) {
+    case GateReason::Open: return "beam enabled";
+    case GateReason::Off: return "gating not configured";
+    case GateReason::SourceLost: return "camera lost";
+    case GateReason::SourceStalled: return "camera stalled (no frames)";
+    case GateReason::FrameDropped: return "frame dropped";
+    case GateReason::RoiMissing: return "gating ROI not found";
+    case GateReason::RoiEmpty: return "gating ROI empty";
+    case GateReason::TooFewPoints: return "too few points in the gating ROI";
+    case GateReason::InvalidSample: return "no valid signal";
+    case GateReason::OutlierJump: return "signal jump (outlier)";
+    case GateReason::NotSettled: return "breathing analysis settling";
+    case GateReason::OutsideWindow: return "signal outside the gating window";
+    case GateReason::Reopening: return "re-entering the window (hysteresis)";
+    case GateReason::HoldTooLong: return "breath-hold longer than allowed";
+  }
+  return "?";
+}
+
+bool isFailSafe(GateReason r) {
+  switch (r) {
+    case GateReason::Open:
+    case GateReason::OutsideWindow:
+    case GateReason::Reopening:
+    case GateReason::HoldTooLong:
+      return false;
+    default:
+      return true;
+  }
+}
+
+GateController::GateController(GateConfig cfg) : cfg_(cfg) {}
+
+void GateController::setConfig(const GateConfig& cfg) {
+  cfg_ = cfg;
+  closed_since_ = NAN;
+  hold_start_ = NAN;
+  hold_expired_ = false;
+  open_time_ = total_time_ = 0;
+  last_.open = false;
+}
+
+void GateController::reset() { *this = GateController(cfg_); }
+
+bool GateController::windowFor(const BreathingState& a, double* lo, double* hi) const {
+  switch (cfg_.mode) {
+    case GateMode::Amplitude:
+      *lo = std::min(cfg_.low, cfg_.high);
+      *hi = std::max(cfg_.low, cfg_.high);
+      return true;
+    case GateMode::AmplitudePercent: {
+      if (!std::isfinite(a.end_exhale_mm) || !std::isfinite(a.end_inhale_mm)) return false;
+      // 0 % and below / 100 % and above are open-ended: a deeper exhale than usual is still
+      // "at end-exhale" (and the noise around the median level must not chatter the gate).
+      const double range = a.end_inhale_mm - a.end_exhale_mm;
+      const double pl = std::min(cfg_.low, cfg_.high), ph = std::max(cfg_.low, cfg_.high);
+      *lo = pl <= 0 ? -INFINITY : a.end_exhale_mm + pl / 100.0 * range;
+      *hi = ph >= 100 ? INFINITY : a.end_exhale_mm + ph / 100.0 * range;
+      return true;
+    }
+    case GateMode::BreathHold:
+      *lo = cfg_.low - std::fabs(cfg_.high);
+      *hi = cfg_.low + std::fabs(cfg_.high);
+      return true;
+    default:
+      return false;
+  }
+}
+
+GateDecision GateController::update(const GateInput& in, const BreathingState& a) {
+  GateDecision d;
+  d.t_s = in.t_s;
+  const double dt = std::isfinite(prev_t_) ? in.t_s - prev_t_ : NAN;
+  if (std::isfinite(dt) && dt > 0) {
+    total_time_ += dt;
+    if (last_.open) open_time_ += dt;
+  }
+  bool gap = false;
+  if (std::isfinite(dt) && dt > 0) {
+    if (std::isfinite(median_dt_) && dt > 1.8 * median_dt_) gap = true;
+    // Slow running estimate of the usual spacing; a gap does not inflate it much.
+    median_dt_ = !std::isfinite(median_dt_) ? dt : median_dt_ + 0.05 * (std::min(dt, 2 * median_dt_) - median_dt_);
+  }
+  const bool value_ok = std::isfinite(in.value_mm);
+  bool jump = false;
+  if (value_ok && std::isfinite(prev_v_) && std::isfinite(dt) && dt > 0)
+    jump = std::fabs(in.value_mm - prev_v_) > cfg_.max_jump_mm + cfg_.max_speed_mm_s * dt;
+  if (jump) quarantine_until_ = in.t_s + cfg_.outlier_quarantine_s;
+  if (std::isfinite(in.t_s)) prev_t_ = in.t_s;
+  prev_v_ = value_ok ? in.value_mm : NAN;
+
+  double lo = NAN, hi = NAN;
+  const bool have_window = windowFor(a, &lo, &hi);
+  d.window_low_mm = lo;
+  d.window_high_mm = hi;
+
+  GateReason r = GateReason::Open;
+  if (cfg_.mode == GateMode::Off) r = GateReason::Off;
+  else if (in.source_lost) r = GateReason::SourceLost;
+  else if (in.source_stalled) r = GateReason::SourceStalled;
+  else if (in.frame_dropped || gap) r = GateReason::FrameDropped;
+  else if (!in.roi_present) r = GateReason::RoiMissing;
+  else if (in.roi_points == 0) r = GateReason::RoiEmpty;
+  else if (in.roi_points < cfg_.min_roi_points) r = GateReason::TooFewPoints;
+  else if (!value_ok) r = GateReason::InvalidSample;
+  else if (jump || in.t_s < quarantine_until_) r = GateReason::OutlierJump;
+  else if ((cfg_.require_settled || cfg_.mode == GateMode::Phase || cfg_.mode == GateMode::AmplitudePercent) &&
+           !a.settled)
+    r = GateReason::NotSettled;
+  else if (cfg_.mode != GateMode::Phase && !have_window) r = GateReason::NotSettled;
+
+  if (r == GateReason::Open) {
+    // Window test; margin = how far inside the window the sample is (negative: outside).
+    double margin, hyst;
+    if (cfg_.mode == GateMode::Phase) {
+      if (!std::isfinite(a.phase_rad)) {
+        r = GateReason::NotSettled;
+        margin = hyst = 0;
+      } else {
+        const double from = wrapPhase(cfg_.low), to = wrapPhase(cfg_.high);
+        const double width = wrapPhase(to - from);
+        const double into = wrapPhase(a.phase_rad - from);
+        margin = into <= width ? std::min(into, width - into) : -1.0;
+        hyst = std::min(cfg_.hysteresis_rad, width / 4);
+      }
+    } else {
+      margin = std::min(in.value_mm - lo, hi - in.value_mm);
+      hyst = cfg_.mode == GateMode::AmplitudePercent ? cfg_.hysteresis_percent / 100.0 * (a.end_inhale_mm - a.end_exhale_mm)
+                                                     : cfg_.hysteresis_mm;
+      hyst = std::min(std::fabs(hyst), (hi - lo) / 4);
+    }
+    if (r == GateReason::Open) {
+      if (margin < 0) r = GateReason::OutsideWindow;
+      else if (!last_.open) {
+        const bool dwell_ok = !std::isfinite(closed_since_) || in.t_s - closed_since_ >= cfg_.min_dwell_s;
+        if (margin < hyst || !dwell_ok) r = GateReason::Reopening;
+      }
+    }
+  }
+
+  // Breath-hold timer: runs while the value is inside the window.
+  if (cfg_.mode == GateMode::BreathHold) {
+    const bool inside = value_ok && in.value_mm >= lo && in.value_mm <= hi;
+    if (!inside) {
+      hold_start_ = NAN;
+      hold_expired_ = false;
+    } else if (!std::isfinite(hold_start_)) {
+      hold_start_ = in.t_s;
+    }
+    d.hold_s = std::isfinite(hold_start_) ? in.t_s - hold_start_ : 0;
+    if (d.hold_s > cfg_.max_hold_s) hold_expired_ = true;
+    if (hold_expired_ && (r == GateReason::Open || r == GateReason::Reopening)) r = GateReason::HoldTooLong;
+  }
+
+  d.reason = r;
+  d.open = r == GateReason::Open;
+  if (!d.open && (last_.open || !std::isfinite(closed_since_))) closed_since_ = in.t_s;
+  d.duty_cycle = total_time_ > 0 ? open_time_ / total_time_ : NAN;
+  last_ = d;
+  return d;
+}
+
+GatingChannel::GatingChannel(GateConfig gate, BreathingAnalyzerParams analysis)
+    : analyzer_(analysis), gate_(gate) {}
+
+GateDecision GatingChannel::update(const GateInput& in) {
+  const bool usable = !in.source_lost && !in.source_stalled && in.roi_present;
+  const BreathingState& a = usable ? analyzer_.update(in.t_s, in.value_mm) : analyzer_.state();
+  return gate_.update(in, a);
+}
+
+void GatingChannel::reset() {
+  analyzer_.reset();
+  gate_.reset();
+}
+
+}  // namespace tofgate

@@ -1,0 +1,100 @@
+#include "tofgate/gating/gating_stage.h"
+
+#include "tofgate/engine/pipeline.h"
+
+namespace tofgate {
+
+GatingStage::GatingStage() = default;
+
+void GatingStage::setSettings(const std::map<std::string, GateConfig>& s) {
+  for (auto& [name, cfg] : s) {
+    auto it = channels_.find(name);
+    if (it != channels_.end()) it->second.gate().setConfig(cfg);
+  }
+  for (auto& [name, ch] : channels_)
+    if (!s.count(name)) ch.gate().setConfig(GateConfig{});
+  settings_ = s;
+}
+
+void GatingStage::reset() { channels_.clear(); }
+
+void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped) {
+  r.gating.clear();
+  // Gated ROIs that are not in this frame's ROI set still decide the beam: roi-missing.
+  for (auto& [name, cfg] : settings_) {
+    if (cfg.mode == GateMode::Off || r.sample(name)) continue;
+    auto& ch = channels_.try_emplace(name, cfg).first->second;
+    GateInput in;
+    in.t_s = r.t_s;
+    in.source_lost = source_lost;
+    in.frame_dropped = frame_dropped;
+    in.roi_present = false;
+    RoiGating g{name, ch.analysis(), ch.update(in), true};
+    g.analysis = ch.analysis();
+    r.gating.push_back(g);
+  }
+  for (auto& s : r.samples) {
+    auto cfg_it = settings_.find(s.name);
+    const GateConfig cfg = cfg_it != settings_.end() ? cfg_it->second : GateConfig{};
+    auto& ch = channels_.try_emplace(s.name, cfg).first->second;
+    GateInput in;
+    in.t_s = r.t_s;
+    in.value_mm = s.m.valid ? s.m.height_mm : NAN;
+    in.source_lost = source_lost;
+    in.frame_dropped = frame_dropped;
+    in.roi_present = r.state == PipelineState::Tracking || s.m.valid;
+    in.roi_points = s.m.observed;
+    const GateDecision d = ch.update(in);
+    r.gating.push_back(RoiGating{s.name, ch.analysis(), d, cfg.mode != GateMode::Off});
+  }
+  decideBeam(r);
+}
+
+std::shared_ptr<EngineResult> GatingStage::noFrame(const EngineResult& last, double t_s, bool lost) {
+  auto r = std::make_shared<EngineResult>(last);
+  r->t_s = t_s;
+  r->frameless = true;
+  r->latency_ms = NAN;
+  r->gate_latency_ms = NAN;
+  r->gating.clear();
+  for (auto& [name, ch] : channels_) {
+    GateInput in;
+    in.t_s = t_s;
+    in.source_lost = lost;
+    in.source_stalled = !lost;
+    const bool gated = settings_.count(name) && settings_.at(name).mode != GateMode::Off;
+    r->gating.push_back(RoiGating{name, ch.analysis(), ch.update(in), gated});
+  }
+  decideBeam(*r);
+  if (!r->beam.on && r->beam.reason == GateReason::Off && !settings_.empty())
+    r->beam.reason = lost ? GateReason::SourceLost : GateReason::SourceStalled;
+  r->beam.value_mm = r->beam.phase_rad = NAN;  // no measurement behind this decision
+  return r;
+}
+
+void GatingStage::decideBeam(EngineResult& r) const {
+  BeamState b;
+  bool any = false, all_open = true;
+  for (auto& g : r.gating) {
+    if (!g.gated) continue;
+    if (!any) {
+      b.roi = g.roi;
+      b.value_mm = g.analysis.value_mm;
+      b.phase_rad = g.analysis.phase_rad;
+    }
+    any = true;
+    if (!g.gate.open && all_open) {
+      all_open = false;
+      b.reason = g.gate.reason;
+      b.roi = g.roi;
+      b.value_mm = g.analysis.value_mm;
+      b.phase_rad = g.analysis.phase_rad;
+    }
+  }
+  b.on = any && all_open;
+  if (b.on) b.reason = GateReason::Open;
+  if (!any) b.reason = GateReason::Off;
+  r.beam = b;
+}
+
+}  // namespace tofgate

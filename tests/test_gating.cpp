@@ -1,0 +1,578 @@
+// Gating and breathing analysis (issue 6): the online analyzer on known and on real breathing,
+// every gating mode against its ideal gate, every fail-safe cause, hysteresis against
+// chatter, 4D-CT binning, lag recovery, the engine's gating (end to end on the simulator,
+// stall and loss) and the loopback TCP stream.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <functional>
+#include <random>
+
+#include "test_util.h"
+#include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/devices/tcp_gate_stream.h"
+#include "tofgate/engine/engine.h"
+#include "tofgate/gating/gate.h"
+#include "tofgate/gating/gate_output.h"
+#include "tofgate/respiratory_trace.h"
+#include "tofgate/signal/binning.h"
+#include "tofgate/signal/trace_compare.h"
+#include "tofgate/stats.h"
+#include "tofgate/vxp.h"
+
+namespace tofgate {
+namespace {
+
+constexpr double kPi = M_PI;
+
+// Lujan-type breathing with known phase: v = A sin^3(pi t / T) (0 at end-exhale, A at
+// end-inhale at T/2), phase = 2 pi t / T exactly.
+struct Lujan {
+  double A = 12, T = 4, base = 180;
+  double v(double t) const { return base + A * std::pow(std::sin(kPi * t / T), 3.0) * (std::sin(kPi * t / T) < 0 ? -1 : 1); }
+  double phase(double t) const { return wrapPhase(2 * kPi * t / T); }
+};
+
+double lujan(double t, double A, double T) { return A * std::pow(std::fabs(std::sin(kPi * t / T)), 3.0); }
+
+struct Transition {
+  double t;
+  bool opening;
+};
+std::vector<Transition> transitions(const std::vector<double>& t, const std::vector<int>& g) {
+  std::vector<Transition> out;
+  for (size_t i = 1; i < g.size(); ++i)
+    if (g[i] != g[i - 1]) out.push_back({t[i], g[i] == 1});
+  return out;
+}
+
+// Each ideal transition is matched with the nearest actual transition of the same direction;
+// returns actual - ideal (s).
+std::vector<double> transitionErrors(const std::vector<Transition>& ideal, const std::vector<Transition>& actual) {
+  std::vector<double> err;
+  for (auto& i : ideal) {
+    double best = INFINITY;
+    for (auto& a : actual)
+      if (a.opening == i.opening && std::fabs(a.t - i.t) < std::fabs(best)) best = a.t - i.t;
+    err.push_back(best);
+  }
+  return err;
+}
+
+struct GateRun {
+  std::vector<double> t;
+  std::vector<int> ideal, gate;
+  double dutyIdeal() const { return meanOf(std::vector<double>(ideal.begin(), ideal.end())); }
+  double duty() const { return meanOf(std::vector<double>(gate.begin(), gate.end())); }
+};
+
+// Runs a channel on a noisy waveform from t_from (after settling) and compares with the ideal.
+GateRun runGate(const GateConfig& cfg, const std::function<double(double)>& truth,
+                const std::function<bool(double)>& ideal, double seconds, double noise_mm = 0.1,
+                double fps = 25) {
+  GatingChannel ch(cfg);
+  std::mt19937 rng(7);
+  std::normal_distribution<double> n(0, noise_mm);
+  GateRun r;
+  for (int k = 0; k < seconds * fps; ++k) {
+    const double t = k / fps;
+    GateInput in;
+    in.t_s = t;
+    in.value_mm = truth(t) + n(rng);
+    const auto d = ch.update(in);
+    if (t < 12) continue;  // settling (two breaths) and the percent range
+    r.t.push_back(t);
+    r.gate.push_back(d.open);
+    r.ideal.push_back(ideal(t));
+  }
+  return r;
+}
+
+void expectGateMatches(const GateRun& r, double max_abs_s, const char* what) {
+  auto ideal = transitions(r.t, r.ideal), actual = transitions(r.t, r.gate);
+  ASSERT_GE(ideal.size(), 8u) << what;
+  // No chatter: as many transitions as the ideal gate (+- one at the ends).
+  EXPECT_LE(actual.size(), ideal.size() + 1) << what;
+  EXPECT_GE(actual.size() + 1, ideal.size()) << what;
+  if (getenv("TOFGATE_DEBUG_GATE")) {
+    for (auto& x : ideal) std::printf("ideal %.2f %d\n", x.t, x.opening);
+    for (auto& x : actual) std::printf("actual %.2f %d\n", x.t, x.opening);
+  }
+  auto err = transitionErrors(ideal, actual);
+  std::vector<double> abs_err;
+  for (double e : err) abs_err.push_back(std::fabs(e));
+  std::printf("  %s: duty %.3f (ideal %.3f), transition error mean %+.1f ms, sd %.1f ms, max |e| %.1f ms\n", what,
+              r.duty(), r.dutyIdeal(), 1e3 * meanOf(err), 1e3 * stddevOf(err),
+              1e3 * *std::max_element(abs_err.begin(), abs_err.end()));
+  EXPECT_LT(*std::max_element(abs_err.begin(), abs_err.end()), max_abs_s) << what;
+  EXPECT_NEAR(r.duty(), r.dutyIdeal(), 0.04) << what;
+}
+
+TEST(BreathingAnalyzer, PhaseAndEventsOnKnownBreathing) {
+  const double A = 12, T = 4, base = 180;
+  BreathingAnalyzer an;
+  std::mt19937 rng(3);
+  std::normal_distribution<double> n(0, 0.1);
+  std::vector<double> ph_err, ee_err, ei_err;
+  for (int k = 0; k < 25 * 60; ++k) {
+    const double t = k / 25.0;
+    const auto& s = an.update(t, base + lujan(t, A, T) + n(rng));
+    if (s.event == BreathEvent::EndExhale) ee_err.push_back(s.event_t_s - T * std::round(s.event_t_s / T));
+    if (s.event == BreathEvent::EndInhale)
+      ei_err.push_back(s.event_t_s - (T * std::floor(s.event_t_s / T) + T / 2));
+    if (t > 15) {
+      ASSERT_TRUE(s.settled) << t;
+      ph_err.push_back(std::fabs(phaseDifference(s.phase_rad, wrapPhase(2 * kPi * t / T))));
+      EXPECT_NEAR(s.period_s, T, 0.1);
+      EXPECT_NEAR(s.amplitude_mm, A, 0.5);
+      EXPECT_NEAR(s.end_exhale_mm, base, 0.3);
+      EXPECT_NEAR(s.inhale_fraction, 0.5, 0.05);
+      EXPECT_FALSE(s.baseline_alarm);
+    }
+  }
+  ASSERT_GE(ee_err.size(), 13u);
+  ASSERT_GE(ei_err.size(), 13u);
+  std::vector<double> abs_ee, abs_ei;
+  for (double e : ee_err) abs_ee.push_back(std::fabs(e));
+  for (double e : ei_err) abs_ei.push_back(std::fabs(e));
+  std::printf("  end-exhale timing |e| p95 %.0f ms, end-inhale %.0f ms, phase |e| mean %.3f p95 %.3f rad\n",
+              1e3 * percentileOf(abs_ee, 0.95), 1e3 * percentileOf(abs_ei, 0.95), meanOf(ph_err),
+              percentileOf(ph_err, 0.95));
+  // The flat end-exhale of sin^3 makes its minimum ill-defined in noise; the peak is sharper.
+  EXPECT_LT(percentileOf(abs_ee, 0.95), 0.25);
+  EXPECT_LT(percentileOf(abs_ei, 0.95), 0.08);
+  EXPECT_LT(meanOf(ph_err), 0.12);
+  EXPECT_LT(percentileOf(ph_err, 0.95), 0.35);
+}
+
+TEST(BreathingAnalyzer, BaselineDriftAlarmAndGapRestart) {
+  BreathingAnalyzer an;
+  for (int k = 0; k < 25 * 90; ++k) {
+    const double t = k / 25.0;
+    const double drift = t > 30 ? (t - 30) * 0.1 : 0;  // 6 mm/min after 30 s
+    const auto& s = an.update(t, 100 + drift + lujan(t, 10, 4));
+    if (t > 20 && t < 30) {
+      EXPECT_FALSE(s.baseline_alarm) << t;
+    }
+    if (t > 75) {
+      EXPECT_TRUE(s.baseline_alarm) << t;
+      EXPECT_GT(s.baseline_drift_mm, 3.0);
+    }
+  }
+  EXPECT_TRUE(an.state().settled);
+  an.update(95, NAN);
+  an.update(96.5, 110);  // 6.5 s after the last valid sample: a gap
+  EXPECT_FALSE(an.state().settled);
+  EXPECT_TRUE(std::isnan(an.state().phase_rad));
+}
+
+// The real RPM export: our online phase from its amplitude against the file's own phase
+// column; the file's P marks against our detected end-inhales and against the times our
+// phase passes pi (RPM puts P at phase pi, half-way through the cycle in time).
+TEST(BreathingAnalyzer, RealRpmPhaseAndEndInhaleMarks) {
+  VxpFile f = readVxp(test::dataDir() + "/rpm_PT01_PT09-2_13112021.vxp");
+  std::vector<double> t, mm;
+  vxpSeries(f, &t, &mm);
+  std::vector<double> p_marks, file_phase;
+  const double t0 = f.samples.front().timestamp_ms;
+  for (auto& s : f.samples) {
+    if (s.validflag == -1) continue;
+    if (s.mark == "P") p_marks.push_back((s.timestamp_ms - t0) / 1e3);
+    file_phase.push_back(s.phase_rad);
+  }
+  ASSERT_EQ(file_phase.size(), t.size());
+  BreathingAnalyzer an;
+  std::vector<double> ph_err, ei, pi_cross;
+  double prev_phase = NAN;
+  for (size_t i = 0; i < t.size(); ++i) {
+    const auto& s = an.update(t[i], mm[i]);
+    if (s.event == BreathEvent::EndInhale) ei.push_back(s.event_t_s);
+    if (getenv("TOFGATE_DEBUG_GATE") && s.event != BreathEvent::None)
+      std::printf("event %s at %.2f (detected %.2f) v %.2f h\n", s.event == BreathEvent::EndExhale ? "EE" : "EI",
+                  s.event_t_s, t[i], s.event_value_mm);
+    if (getenv("TOFGATE_DEBUG_GATE") && f.samples[i].mark != "") std::printf("mark %s at %.2f\n", f.samples[i].mark.c_str(), t[i]);
+    if (std::isfinite(s.phase_rad)) {
+      ph_err.push_back(std::fabs(phaseDifference(s.phase_rad, file_phase[i])));
+      if (std::isfinite(prev_phase) && prev_phase < M_PI && s.phase_rad >= M_PI) pi_cross.push_back(t[i]);
+    }
+    prev_phase = s.phase_rad;
+  }
+  auto nearest = [](const std::vector<double>& from, const std::vector<double>& to, size_t* missed) {
+    std::vector<double> err;
+    for (double p : from) {
+      double best = INFINITY;
+      for (double e : to)
+        if (std::fabs(e - p) < std::fabs(best)) best = e - p;
+      if (std::fabs(best) < 1.5) err.push_back(best);
+      else ++*missed;
+    }
+    return err;
+  };
+  size_t missed_ei = 0, missed_pi = 0;
+  auto ei_err = nearest(p_marks, ei, &missed_ei);
+  auto pi_err = nearest(p_marks, pi_cross, &missed_pi);
+  auto absOf = [](std::vector<double> v) { for (auto& x : v) x = std::fabs(x); return v; };
+  std::printf("  RPM export: %zu P marks. Detected end-inhale - P: mean %+.0f ms, |e| p95 %.0f ms (%zu unmatched)."
+              " Our phase = pi - P: mean %+.0f ms, |e| mean %.0f ms, p95 %.0f ms (%zu unmatched)."
+              " Phase vs the file's phase column: |e| mean %.3f rad, p95 %.3f rad over %zu of %zu samples\n",
+              p_marks.size(), 1e3 * meanOf(ei_err), 1e3 * percentileOf(absOf(ei_err), 0.95), missed_ei,
+              1e3 * meanOf(pi_err), 1e3 * meanOf(absOf(pi_err)), 1e3 * percentileOf(absOf(pi_err), 0.95), missed_pi,
+              meanOf(ph_err), percentileOf(ph_err, 0.95), ph_err.size(), t.size());
+  // Retrospective phase (binTrace: linear between detected end-exhales) against the column.
+  const BinnedTrace b = binTrace(t, mm, 10);
+  std::vector<double> retro_err;
+  for (size_t i = 0; i < t.size(); ++i)
+    if (std::isfinite(b.phase_rad[i])) retro_err.push_back(std::fabs(phaseDifference(b.phase_rad[i], file_phase[i])));
+  std::printf("  RPM export: retrospective phase vs the file's column: |e| mean %.3f rad, p95 %.3f rad\n",
+              meanOf(retro_err), percentileOf(retro_err, 0.95));
+  // Bounds from the measured figures above with a margin; irregular real breathing (double
+  // humps, a 3 mm baseline shift at 24 s) keeps the online phase from matching RPM's
+  // (possibly retrospective) phase closely.
+  EXPECT_GT(p_marks.size(), 20u);
+  EXPECT_LE(missed_ei, 1u);
+  EXPECT_LE(missed_pi, 4u);
+  EXPECT_LT(meanOf(absOf(pi_err)), 0.5);
+  EXPECT_GT(ph_err.size(), t.size() * 8 / 10);
+  EXPECT_LT(meanOf(ph_err), 0.8);
+  EXPECT_LT(meanOf(retro_err), meanOf(ph_err));
+  EXPECT_LT(meanOf(retro_err), 0.4);
+}
+
+// Every extmarker volunteer trace (10 Hz, irregular, glitch rows removed): breaths found at a
+// plausible rate, settles, phase defined most of the time.
+TEST(BreathingAnalyzer, RealExtmarkerTraces) {
+  size_t files = 0;
+  for (auto& e : std::filesystem::directory_iterator(test::dataDir() + "/extmarker")) {
+    if (e.path().extension() != ".csv") continue;
+    RespiratoryTrace tr = loadExtmarkerTrace(e.path().string());
+    BreathingAnalyzer an;
+    size_t phased = 0;
+    for (size_t i = 0; i < tr.t_s.size(); ++i) phased += std::isfinite(an.update(tr.t_s[i], tr.value_mm[i]).phase_rad);
+    const auto& s = an.state();
+    ++files;
+    EXPECT_TRUE(s.settled) << e.path();
+    EXPECT_GT(s.period_s, 1.5) << e.path();
+    EXPECT_LT(s.period_s, 25.0) << e.path();  // one volunteer breathes very slowly
+    EXPECT_GT(s.breaths, tr.durationS() / 25) << e.path();
+    EXPECT_GT(phased, tr.t_s.size() * 6 / 10) << e.path();
+  }
+  EXPECT_EQ(files, 27u);
+}
+
+GateConfig makeGate(GateMode m, double lo, double hi) {
+  GateConfig c;
+  c.mode = m;
+  c.low = lo;
+  c.high = hi;
+  return c;
+}
+
+TEST(Gate, AmplitudeWindowMatchesIdeal) {
+  Lujan w;
+  auto truth = [&](double t) { return w.base + lujan(t, w.A, w.T); };
+  // Exhale gating: 0..3 mm above the end-exhale level.
+  GateRun r = runGate(makeGate(GateMode::Amplitude, 179.0, 183.0), truth,
+                      [&](double t) { const double v = truth(t); return v >= 179 && v <= 183; }, 80);
+  expectGateMatches(r, 0.12, "amplitude 179..183 mm");
+}
+
+TEST(Gate, AmplitudePercentWindowMatchesIdeal) {
+  Lujan w;
+  auto truth = [&](double t) { return w.base + lujan(t, w.A, w.T); };
+  GateRun r = runGate(makeGate(GateMode::AmplitudePercent, 0, 30), truth,
+                      [&](double t) { return lujan(t, w.A, w.T) <= 0.3 * w.A; }, 80);
+  expectGateMatches(r, 0.12, "amplitude 0..30 %");
+  // The percent window follows the patient: the same gate on a signal 20 mm higher.
+  GateRun s = runGate(makeGate(GateMode::AmplitudePercent, 0, 30), [&](double t) { return truth(t) + 20; },
+                      [&](double t) { return lujan(t, w.A, w.T) <= 0.3 * w.A; }, 80);
+  EXPECT_NEAR(s.duty(), r.duty(), 0.01);
+}
+
+TEST(Gate, PhaseWindowMatchesIdeal) {
+  Lujan w;
+  auto truth = [&](double t) { return w.base + lujan(t, w.A, w.T); };
+  // Late exhale through end-exhale, wrapping through 0: 5.0 rad .. 0.8 rad.
+  GateRun r = runGate(makeGate(GateMode::Phase, 5.0, 0.8), truth, [&](double t) {
+    const double p = w.phase(t);
+    return p >= 5.0 || p <= 0.8;
+  }, 80);
+  expectGateMatches(r, 0.15, "phase 5.0..0.8 rad");
+  GateRun m = runGate(makeGate(GateMode::Phase, 2.0, 4.0), truth, [&](double t) {
+    const double p = w.phase(t);
+    return p >= 2.0 && p <= 4.0;
+  }, 80);
+  expectGateMatches(m, 0.15, "phase 2.0..4.0 rad");
+}
+
+TEST(Gate, BreathHoldWindowAndTimer) {
+  // Free breathing, then a deep-inspiration breath-hold at +15 mm from 30 s to 45 s.
+  auto truth = [](double t) {
+    if (t >= 30 && t < 45) return 215.0 + 0.3 * std::sin(t);
+    return 200.0 + lujan(t, 8, 4);
+  };
+  GateConfig c = makeGate(GateMode::BreathHold, 215, 2.0);
+  c.max_hold_s = 10;
+  GatingChannel ch(c);
+  double first_open = NAN, last_open = NAN;
+  GateReason after_timer = GateReason::Open;
+  for (int k = 0; k < 25 * 60; ++k) {
+    const double t = k / 25.0;
+    GateInput in;
+    in.t_s = t;
+    in.value_mm = truth(t);
+    const auto d = ch.update(in);
+    if (d.open && !std::isfinite(first_open)) first_open = t;
+    if (d.open) last_open = t;
+    if (t > 41 && t < 44.9) after_timer = d.reason;
+    if (t < 29.9) {
+      EXPECT_FALSE(d.open) << t;
+    }
+  }
+  EXPECT_NEAR(first_open, 30.0, 0.25);     // opens once inside the window (dwell 0.2 s)
+  EXPECT_NEAR(last_open, 40.0, 0.1);       // the 10 s hold timer closes it
+  EXPECT_EQ(after_timer, GateReason::HoldTooLong);
+}
+
+// Each fail-safe cause closes an open gate in the very sample it occurs.
+TEST(Gate, EveryFailSafeCauseClosesInTheSameSample) {
+  struct Cause {
+    const char* name;
+    GateReason expect;
+    std::function<void(GateInput&)> apply;
+  };
+  const std::vector<Cause> causes = {
+      {"source lost", GateReason::SourceLost, [](GateInput& in) { in.source_lost = true; }},
+      {"source stalled", GateReason::SourceStalled, [](GateInput& in) { in.source_stalled = true; }},
+      {"frame dropped", GateReason::FrameDropped, [](GateInput& in) { in.frame_dropped = true; }},
+      {"time gap", GateReason::FrameDropped, [](GateInput& in) { in.t_s += 0.2; }},
+      {"ROI missing", GateReason::RoiMissing, [](GateInput& in) { in.roi_present = false; }},
+      {"ROI empty", GateReason::RoiEmpty, [](GateInput& in) { in.roi_points = 0; }},
+      {"too few points", GateReason::TooFewPoints, [](GateInput& in) { in.roi_points = 5; }},
+      {"NaN sample", GateReason::InvalidSample, [](GateInput& in) { in.value_mm = NAN; }},
+      {"outlier jump", GateReason::OutlierJump, [](GateInput& in) { in.value_mm += 12; }},
+  };
+  for (auto& c : causes) {
+    GatingChannel ch(makeGate(GateMode::Amplitude, 150, 250));  // always inside
+    bool was_open = false;
+    int k = 0;
+    for (; k < 25 * 15; ++k) {
+      GateInput in;
+      in.t_s = k / 25.0;
+      in.value_mm = 200 + lujan(in.t_s, 10, 4);
+      in.roi_points = 500;
+      was_open = ch.update(in).open;
+    }
+    ASSERT_TRUE(was_open) << c.name;
+    GateInput in;
+    in.t_s = k / 25.0;
+    in.value_mm = 200 + lujan(in.t_s, 10, 4);
+    in.roi_points = 500;
+    c.apply(in);
+    const auto d = ch.update(in);
+    EXPECT_FALSE(d.open) << c.name;
+    EXPECT_EQ(d.reason, c.expect) << c.name << ": got " << toString(d.reason);
+    EXPECT_TRUE(isFailSafe(d.reason)) << c.name;
+  }
+  // Not settled at the start: closed although inside the window.
+  GatingChannel ch(makeGate(GateMode::Amplitude, 150, 250));
+  GateInput in;
+  in.t_s = 0;
+  in.value_mm = 200;
+  EXPECT_EQ(ch.update(in).reason, GateReason::NotSettled);
+  // Off: never open.
+  GatingChannel off;
+  EXPECT_EQ(off.update(in).reason, GateReason::Off);
+}
+
+TEST(Gate, HysteresisAndDwellStopChatter) {
+  // A noisy signal hovering at the upper window edge.
+  auto run = [](double hyst, double dwell, double* min_closed_s) {
+    GateConfig c = makeGate(GateMode::Amplitude, 90, 100);
+    c.hysteresis_mm = hyst;
+    c.min_dwell_s = dwell;
+    c.require_settled = false;
+    GatingChannel ch(c);
+    std::mt19937 rng(11);
+    std::normal_distribution<double> n(0, 0.3);
+    int trans = 0;
+    bool prev = false;
+    double closed_at = 0;
+    *min_closed_s = INFINITY;
+    for (int k = 0; k < 25 * 60; ++k) {
+      GateInput in;
+      in.t_s = k / 25.0;
+      in.value_mm = 100 + n(rng);
+      const bool open = ch.update(in).open;
+      if (open != prev) {
+        ++trans;
+        if (open) *min_closed_s = std::min(*min_closed_s, in.t_s - closed_at);
+        else closed_at = in.t_s;
+      }
+      prev = open;
+    }
+    return trans;
+  };
+  double min_closed_plain, min_closed;
+  const int plain = run(0, 0, &min_closed_plain);
+  const int damped = run(0.5, 0.5, &min_closed);
+  std::printf("  transitions in 60 s at the window edge: %d without, %d with hysteresis 0.5 mm + dwell 0.5 s\n",
+              plain, damped);
+  EXPECT_GT(plain, 200);
+  EXPECT_LT(damped, plain / 5);
+  EXPECT_GE(min_closed, 0.5 - 1e-9);
+}
+
+TEST(Binning, PhaseBinsOfKnownBreathing) {
+  std::vector<double> t, v;
+  for (int k = 0; k < 25 * 60; ++k) {
+    t.push_back(k / 25.0);
+    v.push_back(lujan(t.back(), 10, 4));
+  }
+  const BinnedTrace b = binTrace(t, v, 10);
+  size_t binned = 0, right = 0;
+  for (size_t i = 0; i < t.size(); ++i) {
+    if (b.phase_bin[i] < 0) continue;
+    ++binned;
+    const int truth = static_cast<int>(wrapPhase(2 * kPi * t[i] / 4) / (2 * kPi) * 10) % 10;
+    right += b.phase_bin[i] == truth || std::abs(b.phase_bin[i] - truth) == 1 || std::abs(b.phase_bin[i] - truth) == 9;
+    const double in_cycle = std::fmod(t[i], 4.0);  // inhale during the first half
+    if (std::fabs(in_cycle - 2.0) > 0.15 && in_cycle > 0.15 && in_cycle < 3.85) {
+      EXPECT_EQ(b.inhale[i], in_cycle < 2.0 ? 1 : 0) << t[i];
+    }
+    EXPECT_GE(b.amplitude_bin[i], 0);
+    EXPECT_LT(b.amplitude_bin[i], 10);
+  }
+  EXPECT_GT(binned, t.size() * 9 / 10);
+  EXPECT_EQ(right, binned);  // never more than one bin off
+  // Amplitude bins rise with the value.
+  EXPECT_EQ(b.amplitude_bin[0], 0);
+  EXPECT_EQ(b.amplitude_bin[50], 9);  // t = 2 s: end-inhale
+}
+
+TEST(Compare, RecoversAKnownLag) {
+  std::vector<double> st, sv, rt, rv;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> n(0, 0.2);
+  for (int k = 0; k < 25 * 120; ++k) {
+    const double t = k / 25.0;
+    st.push_back(t);
+    sv.push_back(200 + lujan(t, 10, 3.7 + 0.3 * std::sin(t / 20)) + n(rng));
+  }
+  for (double lag : {0.0, 0.137, -0.45, 1.2}) {
+    rt.clear();
+    rv.clear();
+    for (int k = 0; k < 10 * 120; ++k) {  // a 10 Hz belt in cm-like units with an offset
+      const double t = k / 10.0 + 0.033;
+      rt.push_back(t);
+      rv.push_back(0.5 * (lujan(t - lag, 10, 3.7 + 0.3 * std::sin((t - lag) / 20))) + 3 + 0.1 * n(rng));
+    }
+    const TraceComparison c = compareTraces(st, sv, rt, rv);
+    EXPECT_NEAR(c.lag_s, lag, 0.020) << lag;
+    EXPECT_GT(c.pearson_r, 0.98) << lag;
+  }
+}
+
+TEST(EngineGating, EndToEndGateTimingOnTheSimulator) {
+  // Regular breathing (no variation) with known phase: the engine's pipeline and gating
+  // stage run frame by frame; gate transitions are compared with the ideal ones computed
+  // from the simulator's true abdominal displacement.
+  SimulatedPatientConfig sc;
+  sc.realtime = false;
+  sc.breathing.irregular = false;
+  sc.breathing.pattern = BreathingPattern::Abdominal;
+  SimulatedPatientCamera cam(sc);
+  SignalPipeline pipe;
+  GatingStage gating;
+  gating.setSettings({{"abdomen", makeGate(GateMode::AmplitudePercent, 0, 40)}});
+  std::vector<double> truth_v;
+  const int frames = test::quick() ? 25 * 24 : 25 * 40;
+  for (int k = 0; k < frames; ++k) truth_v.push_back(cam.truth(k).abdomen_mm);
+  const double lo = *std::min_element(truth_v.begin(), truth_v.end());
+  const double hi = *std::max_element(truth_v.begin(), truth_v.end());
+  GateRun r;
+  for (int k = 0; k < frames; ++k) {
+    auto f = std::make_shared<const Frame>(cam.render(k));
+    auto res = pipe.process(f);
+    gating.process(*res, false, false);
+    if (res->t_s < 14) continue;
+    r.t.push_back(res->t_s);
+    r.gate.push_back(res->beam.on);
+    r.ideal.push_back(truth_v[k] <= lo + 0.4 * (hi - lo));
+    ASSERT_EQ(res->beam.roi, "abdomen");
+  }
+  auto ideal = transitions(r.t, r.ideal), actual = transitions(r.t, r.gate);
+  auto err = transitionErrors(ideal, actual);
+  std::vector<double> open_err, close_err;
+  for (size_t i = 0; i < ideal.size(); ++i) (ideal[i].opening ? open_err : close_err).push_back(err[i]);
+  std::printf("  end to end (simulated SR4000, 25 fps, 0-40 %% window): duty %.3f (ideal %.3f); opening delay "
+              "mean %+.0f ms sd %.0f ms; closing delay mean %+.0f ms sd %.0f ms (%zu transitions)\n",
+              r.duty(), r.dutyIdeal(), 1e3 * meanOf(open_err), 1e3 * stddevOf(open_err), 1e3 * meanOf(close_err),
+              1e3 * stddevOf(close_err), ideal.size());
+  ASSERT_GE(ideal.size(), test::quick() ? 4u : 8u);
+  EXPECT_LE(actual.size(), ideal.size() + 1);
+  for (double e : err) EXPECT_LT(std::fabs(e), 0.1);  // AAPM TG-142: gate timing within 100 ms
+  EXPECT_NEAR(r.duty(), r.dutyIdeal(), 0.05);
+}
+
+// The threaded engine closes the gate when frames stop (stall, unplug) and streams every
+// decision on loopback TCP.
+TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
+  SimulatedPatientConfig sc;
+  sc.realtime = true;
+  sc.breathing.irregular = false;
+  sc.breathing.period_s = 2.5;
+  SimulatedPatientCamera cam(sc);
+  Engine engine;
+  GateConfig g = makeGate(GateMode::Amplitude, 0, 1000);  // any height: open once settled
+  engine.setGating({{"abdomen", g}});
+  auto stream = std::make_shared<TcpGateStream>(0);
+  engine.addGateOutput(stream);
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(stream->port()));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  ASSERT_TRUE(test::waitFor([&] { return stream->clients() == 1; }, 5));
+  ASSERT_TRUE(engine.start(&cam));
+  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->beam.on; }, 60));
+  auto on = engine.latest();
+  EXPECT_EQ(on->beam.reason, GateReason::Open);
+  EXPECT_TRUE(std::isfinite(on->gate_latency_ms));
+  cam.setUnplugged(true);
+  const double t_unplug = steadyNowS();
+  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && !r->beam.on; }, 5));
+  const double closed_after = steadyNowS() - t_unplug;
+  auto off = engine.latest();
+  EXPECT_TRUE(off->frameless);
+  EXPECT_TRUE(off->beam.reason == GateReason::SourceStalled || off->beam.reason == GateReason::SourceLost)
+      << toString(off->beam.reason);
+  std::printf("  unplugged: beam off after %.0f ms (%s)\n", 1e3 * closed_after, toString(off->beam.reason));
+  EXPECT_LT(closed_after, 0.25 + 0.2);  // stall timeout + one poll period + margin
+  ASSERT_TRUE(test::waitFor([&] { return engine.latest()->beam.reason == GateReason::SourceLost; }, 5));
+  engine.stop();
+  // The stream: a header, then lines "t,roi,value,phase,gate,reason" with open and closed.
+  std::string text;
+  char buf[4096];
+  for (;;) {
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, 200) <= 0) break;
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n <= 0) break;
+    text.append(buf, n);
+  }
+  ::close(fd);
+  EXPECT_EQ(text.rfind(gateLineHeader(), 0), 0u);
+  EXPECT_NE(text.find(",abdomen,"), std::string::npos);
+  EXPECT_NE(text.find(",1,open\n"), std::string::npos);
+  EXPECT_NE(text.find(",0,source-lost\n"), std::string::npos);
+  EXPECT_NE(text.find(",0,not-settled\n"), std::string::npos);
+  EXPECT_GT(stream->linesSent(), 50u);
+}
+
+}  // namespace
+}  // namespace tofgate
