@@ -50,16 +50,19 @@ void parseRange(const std::string& opt, const std::string& s, double* a, double*
   throw UsageError("--" + opt + " needs LOW:HIGH (two numbers), got '" + s + "'");
 }
 
-/// Rows of the table without the named column (to replace it); drop < 0 keeps all.
-std::vector<std::string> rowsWithout(const SignalsTable& tab, int drop, std::string* header) {
-  auto cut = [drop](const std::string& line) {
+/// The table's header and rows without the given columns (e.g. a previous gate's output).
+std::vector<std::string> rowsWithout(const SignalsTable& tab, const std::vector<std::string>& names,
+                                     std::string* header) {
+  std::vector<bool> drop(tab.columns.size(), false);
+  for (size_t c = 0; c < tab.columns.size(); ++c)
+    drop[c] = std::find(names.begin(), names.end(), tab.columns[c]) != names.end();
+  auto cut = [&drop](const std::string& line) {
     std::string out;
-    int col = 0;
-    size_t start = 0;
+    size_t col = 0, start = 0;
     for (size_t i = 0; i <= line.size(); ++i) {
       if (i < line.size() && line[i] != ',') continue;
-      if (col != drop) {
-        if (!out.empty() || (col > 0 && !(drop == 0 && col == 1))) out += ',';
+      if (col >= drop.size() || !drop[col]) {
+        if (col > 0) out += ',';
         out += line.substr(start, i - start);
       }
       ++col;
@@ -67,10 +70,6 @@ std::vector<std::string> rowsWithout(const SignalsTable& tab, int drop, std::str
     }
     return out;
   };
-  if (drop < 0) {
-    *header = tab.header_line;
-    return tab.raw_rows;
-  }
   *header = cut(tab.header_line);
   std::vector<std::string> rows;
   rows.reserve(tab.rows());
@@ -121,7 +120,8 @@ int cmdGate(int argc, char** argv) {
   const SignalsTable tab = readSignalsCsv(a.positional()[0]);
   const int col = resolveColumn(tab, a.get("column"));
   std::string header;
-  const auto rows = rowsWithout(tab, tab.column("gate"), &header);
+  // Re-gating a gated file replaces its gate columns.
+  const auto rows = rowsWithout(tab, {"phase_rad", "gate", "reason"}, &header);
   GatingChannel ch(cfg);
   std::ostringstream out;
   out << header << ",phase_rad,gate,reason\n";

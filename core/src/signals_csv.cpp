@@ -77,6 +77,10 @@ SignalsTable readSignalsCsv(const std::string& path) {
                             " fields, the header has " + std::to_string(tab.columns.size()));
     for (size_t c = 0; c < f.size(); ++c) {
       double v;
+      if (tab.columns[c] == "reason") {  // the text column tofgate's gate command adds
+        tab.values[c].push_back(NAN);
+        continue;
+      }
       if (!parseNumber(f[c], &v))
         throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": column '" + tab.columns[c] +
                               "' is not a number: '" + f[c] + "'");

@@ -24,7 +24,8 @@ struct SignalsTable {
   const std::vector<double>& t() const { return values.at(0); }
 };
 
-/// Errors name the file and line: missing "t" first column, a row with the wrong number of
+/// A "reason" column (text, written by `tofgate-cli gate`) reads as NaN; every other column
+/// must be numeric. Errors name the file and line: missing "t" first column, a row with the wrong number of
 /// fields, a non-numeric field, time not strictly increasing, no rows.
 SignalsTable readSignalsCsv(const std::string& path);
 

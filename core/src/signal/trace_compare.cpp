@@ -58,6 +58,12 @@ TraceComparison compareTraces(const std::vector<double>& sig_t, const std::vecto
       if (std::isfinite(c[L + m]) && (best < 0 || c[L + m] > c[best])) best = L + m;
     }
     if (best < 0) return out;
+    // Breathing is nearly periodic: local maxima one period apart can be almost as high.
+    // Among the local maxima within 0.02 of the best, take the smallest |lag|.
+    for (long i = 1; i < 2 * m; ++i) {
+      if (!std::isfinite(c[i]) || !(c[i] >= c[i - 1] && c[i] >= c[i + 1])) continue;
+      if (c[i] >= c[best] - 0.02 && std::labs(i - m) < std::labs(best - m)) best = i;
+    }
     double frac = 0;
     if (best > 0 && best < 2 * m && std::isfinite(c[best - 1]) && std::isfinite(c[best + 1])) {
       const double den = c[best - 1] - 2 * c[best] + c[best + 1];

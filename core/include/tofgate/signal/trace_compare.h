@@ -6,7 +6,8 @@
 // Lag convention: lag_s > 0 means the reference is late: ref(t) ~ signal(t - lag_s).
 // Both series are resampled (linear interpolation, NaN gaps kept as gaps) on a uniform
 // 10 ms grid over their overlap; the correlation peak within +-max_lag_s is refined by a
-// parabola through its neighbours.
+// parabola through its neighbours. Breathing is nearly periodic, so of the local maxima
+// within 0.02 of the highest the one with the smallest |lag| is taken (no period slips).
 #include <cmath>
 #include <vector>
 
