@@ -16,7 +16,12 @@
 #include <memory>
 
 #include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/engine/engine.h"
 #include "tofgate/engine/pipeline.h"
+#include "tofgate/stats.h"
+#include <atomic>
+#include <mutex>
+#include <thread>
 
 namespace {
 
@@ -76,26 +81,24 @@ void BM_Tofgate(benchmark::State& st) {
   st.counters["signals_ms"] = signals / k;
 }
 
-void BM_PclBaseline(benchmark::State& st) {
-  const Input& in = input(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
+struct PclPath {
   pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
-  ne.setNormalEstimationMethod(ne.AVERAGE_3D_GRADIENT);
-  ne.setMaxDepthChangeFactor(0.05f);
-  ne.setNormalSmoothingSize(6.0f);
   pcl::OrganizedMultiPlaneSegmentation<pcl::PointXYZ, pcl::Normal, pcl::Label> mps;
-  mps.setMinInliers(200);
-  mps.setAngularThreshold(5.0 * M_PI / 180.0);
-  mps.setDistanceThreshold(0.02);
-  const int w = static_cast<int>(st.range(0)), h = static_cast<int>(st.range(1));
   std::vector<std::vector<std::uint8_t>> masks;
-  for (auto& r : in.rois) masks.push_back(r.rasterize(w, h));
-  size_t k = 0;
-  for (auto _ : st) {
-    auto cloud = in.clouds[k++ % in.clouds.size()];
+  PclPath(const Input& in, int w, int h) {
+    ne.setNormalEstimationMethod(ne.AVERAGE_3D_GRADIENT);
+    ne.setMaxDepthChangeFactor(0.05f);
+    ne.setNormalSmoothingSize(6.0f);
+    mps.setMinInliers(200);
+    mps.setAngularThreshold(5.0 * M_PI / 180.0);
+    mps.setDistanceThreshold(0.02);
+    for (auto& r : in.rois) masks.push_back(r.rasterize(w, h));
+  }
+  /// The abdomen ROI's height above the table (mm) of one cloud.
+  double run(const pcl::PointCloud<pcl::PointXYZ>::Ptr& cloud) {
     pcl::PointCloud<pcl::Normal>::Ptr normals(new pcl::PointCloud<pcl::Normal>);
     ne.setInputCloud(cloud);
     ne.compute(*normals);
-    std::vector<pcl::PlanarRegion<pcl::PointXYZ>, Eigen::aligned_allocator<pcl::PlanarRegion<pcl::PointXYZ>>> regions;
     std::vector<pcl::ModelCoefficients> coeffs;
     std::vector<pcl::PointIndices> inliers;
     mps.setInputNormals(normals);
@@ -108,7 +111,7 @@ void BM_PclBaseline(benchmark::State& st) {
     Eigen::Vector4f t(0, 0, -1, 1.2f);
     if (!coeffs.empty()) t = Eigen::Vector4f(coeffs[best].values[0], coeffs[best].values[1], coeffs[best].values[2], coeffs[best].values[3]);
     if (t[3] < 0) t = -t;
-    double signal = 0;
+    double signal = NAN;
     for (auto& m : masks) {
       pcl::Indices idx;
       for (size_t i = 0; i < cloud->size(); ++i) {
@@ -121,11 +124,109 @@ void BM_PclBaseline(benchmark::State& st) {
         float curv;
         Eigen::Vector4f plane;
         pcl::computePointNormal(*cloud, idx, plane, curv);
-        signal += t.head<3>().dot(c.head<3>()) + t[3];
+        signal = 1e3 * (t.head<3>().dot(c.head<3>()) + t[3]);
       }
     }
-    benchmark::DoNotOptimize(signal);
+    return signal;
   }
+};
+
+void BM_PclBaseline(benchmark::State& st) {
+  const Input& in = input(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
+  PclPath path(in, static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
+  size_t k = 0;
+  for (auto _ : st) benchmark::DoNotOptimize(path.run(in.clouds[k++ % in.clouds.size()]));
+}
+
+// Issue 6 §2: latency from a frame's capture time stamp to its gate decision, in the
+// threaded engine (ring buffer, engine thread, pipeline, gating stage), frames replayed at
+// 25 fps. Baseline: the PCL path plus the same gate, called synchronously per frame (no
+// queue at all, so its latency is its processing time - a lower bound for a threaded one).
+class ReplaySource : public DepthSource {
+ public:
+  explicit ReplaySource(const Input& in, int n) : in_(in), n_(n) {}
+  std::string name() const override { return "replay"; }
+  int width() const override { return in_.frames[0]->width; }
+  int height() const override { return in_.frames[0]->height; }
+  double nominalFps() const override { return 25; }
+
+ protected:
+  bool doOpen(std::string*) override { return true; }
+  GrabResult doGrab(Frame& out, std::string*) override {
+    if (k_ >= n_) return GrabResult::End;
+    const auto next = t0_ + std::chrono::microseconds(40000 * k_);
+    if (k_ == 0) t0_ = std::chrono::steady_clock::now();
+    else std::this_thread::sleep_until(next);
+    out = *in_.frames[k_ % in_.frames.size()];
+    out.index = k_;
+    out.timestamp_s = k_ / 25.0;
+    ++k_;
+    return GrabResult::Frame;
+  }
+  void doClose() override {}
+
+ private:
+  const Input& in_;
+  int n_;
+  int k_ = 0;
+  std::chrono::steady_clock::time_point t0_;
+};
+
+GateConfig benchGate() {
+  GateConfig g;
+  g.mode = GateMode::Amplitude;
+  g.low = 0;
+  g.high = 1000;
+  return g;
+}
+
+void BM_GateLatencyEngine(benchmark::State& st) {
+  const Input& in = input(176, 144);
+  std::vector<double> lat;
+  for (auto _ : st) {
+    ReplaySource src(in, 500);
+    Engine engine;
+    engine.setGating({{"abdomen", benchGate()}});
+    std::mutex mu;
+    engine.setResultListener([&](const ResultPtr& r) {
+      if (r->frameless || !std::isfinite(r->gate_latency_ms) || r->frame_index < 15) return;
+      std::lock_guard<std::mutex> lk(mu);
+      lat.push_back(r->gate_latency_ms);
+    });
+    engine.start(&src);
+    while (src.status().state != SourceState::Finished && src.status().state != SourceState::Error)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    engine.stop();
+  }
+  st.counters["frames"] = lat.size();
+  st.counters["p50_ms"] = percentileOf(lat, 0.5);
+  st.counters["p99_ms"] = percentileOf(lat, 0.99);
+  st.counters["max_ms"] = percentileOf(lat, 1.0);
+  std::printf("Gate decision latency (capture -> decision), threaded engine, 176x144 at 25 fps, %zu frames:"
+              " p50 %.3f ms  p99 %.3f ms  max %.3f ms\n", lat.size(), percentileOf(lat, 0.5),
+              percentileOf(lat, 0.99), percentileOf(lat, 1.0));
+}
+
+void BM_GateLatencyPclBaseline(benchmark::State& st) {
+  const Input& in = input(176, 144);
+  PclPath path(in, 176, 144);
+  std::vector<double> lat;
+  for (auto _ : st) {
+    GatingChannel ch(benchGate());
+    for (int k = 0; k < 500; ++k) {
+      const double t0 = steadyNowS();
+      GateInput g;
+      g.t_s = k / 25.0;
+      g.value_mm = path.run(in.clouds[k % in.clouds.size()]);
+      benchmark::DoNotOptimize(ch.update(g));
+      if (k >= 15) lat.push_back((steadyNowS() - t0) * 1e3);
+    }
+  }
+  st.counters["p50_ms"] = percentileOf(lat, 0.5);
+  st.counters["p99_ms"] = percentileOf(lat, 0.99);
+  std::printf("Gate decision latency, PCL path + gate, synchronous, 176x144, %zu frames: p50 %.3f ms  p99 %.3f ms\n",
+              lat.size(), percentileOf(lat, 0.5), percentileOf(lat, 0.99));
 }
 
 class RatioReporter : public benchmark::ConsoleReporter {
@@ -155,6 +256,8 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
 BENCHMARK(BM_Tofgate)->Args({176, 144})->Args({640, 480})->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
 BENCHMARK(BM_PclBaseline)->Args({176, 144})->Args({640, 480})->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+BENCHMARK(BM_GateLatencyEngine)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GateLatencyPclBaseline)->Iterations(1)->Unit(benchmark::kMillisecond);
 
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);

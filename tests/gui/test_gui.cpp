@@ -21,6 +21,9 @@
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/recording.h"
 #include "tofgate/ui/amplitude_view.h"
+#include "tofgate/ui/beam_indicator.h"
+#include <QComboBox>
+#include <QDoubleSpinBox>
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
@@ -252,6 +255,61 @@ class GuiTest : public QObject {
     QFile out(d + "/signals.csv");
     QVERIFY(out.open(QIODevice::ReadOnly));
     QCOMPARE(out.readAll().count(QByteArray("\n")), 1201);
+  }
+
+  // Issue 6 §5: the beam indicator, the gating window on the curve, settings per ROI, and the
+  // fail-safe hold with its reason when the camera is unplugged.
+  void beamIndicatorGatingBandAndFailSafeHold() {
+    auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+    QVERIFY(beam);
+    QVERIFY(!beam->beamOn());  // no source: hold
+    startSim();
+    auto* plots = w_->findChild<ui::SignalPlots*>("signalPlots");
+    // Default gating: abdomen, amplitude 0..30 %: the beam opens at end-exhale once settled.
+    QTRY_VERIFY_WITH_TIMEOUT(beam->beamOn(), 60000);
+    const auto names = plots->curveNames();
+    const int ab = static_cast<int>(std::find(names.begin(), names.end(), "abdomen") - names.begin());
+    QVERIFY(ab < plots->curveCount());
+    double lo = 0, hi = 0;
+    QTRY_VERIFY_WITH_TIMEOUT(plots->gateBand(ab, &lo, &hi), 5000);
+    QVERIFY(hi > lo);
+    const int th = 1 - ab;
+    QVERIFY(!plots->gateBand(th, &lo, &hi));  // the thorax is not gated
+    QDir().mkpath(tmpDir("beam"));
+    w_->grab().save(tmpDir("beam") + "/beam_on.png");
+    // Settings per ROI from the panel: an amplitude window that the thorax never reaches.
+    auto* roi = w_->findChild<QComboBox*>("gateRoi");
+    auto* mode = w_->findChild<QComboBox*>("gateMode");
+    auto* low = w_->findChild<QDoubleSpinBox*>("gateLow");
+    auto* high = w_->findChild<QDoubleSpinBox*>("gateHigh");
+    auto* apply = w_->findChild<QPushButton*>("gateApply");
+    QVERIFY(roi && mode && low && high && apply);
+    roi->setCurrentText("thorax");
+    QCOMPARE(mode->currentText(), QString("off"));
+    mode->setCurrentText("amplitude");
+    low->setValue(900);
+    high->setValue(950);
+    apply->click();
+    QVERIFY(w_->gateSettings().at("thorax").mode == GateMode::Amplitude);
+    QVERIFY(w_->gateSettings().at("abdomen").mode == GateMode::AmplitudePercent);  // kept
+    QTRY_VERIFY_WITH_TIMEOUT(!beam->beamOn() && beam->reason() == describe(GateReason::OutsideWindow), 5000);
+    QTRY_VERIFY_WITH_TIMEOUT(plots->gateBand(th, &lo, &hi), 5000);
+    roi->setCurrentText("abdomen");
+    QCOMPARE(mode->currentText(), QString("amplitude-percent"));  // its own settings load back
+    roi->setCurrentText("thorax");
+    mode->setCurrentText("off");
+    apply->click();
+    QTRY_VERIFY_WITH_TIMEOUT(beam->beamOn(), 30000);
+    // Unplugged: hold at once, with the reason.
+    w_->setUnplugged(true);
+    QElapsedTimer t;
+    t.start();
+    QTRY_VERIFY_WITH_TIMEOUT(!beam->beamOn(), 2000);
+    QVERIFY2(t.elapsed() < 1000, "beam hold took longer than 1 s after the unplug");
+    QTRY_VERIFY_WITH_TIMEOUT(beam->reason() == describe(GateReason::SourceLost) ||
+                                 beam->reason() == describe(GateReason::SourceStalled), 3000);
+    w_->grab().save(tmpDir("beam") + "/beam_hold.png");
+    w_->setUnplugged(false);
   }
 
   void unpluggingShowsLostAndRecovers() {

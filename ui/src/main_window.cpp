@@ -33,6 +33,7 @@
 
 #include "tofgate/recording.h"
 #include "tofgate/ui/amplitude_view.h"
+#include "tofgate/ui/beam_indicator.h"
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
@@ -115,6 +116,9 @@ void MainWindow::buildUi() {
   state_label_->setMinimumHeight(44);
   state_label_->setStyleSheet("font-size: 18px; font-weight: bold; color: white; background: #555; border-radius: 4px;");
   rl->addWidget(state_label_);
+  beam_ = new BeamIndicator(right);
+  beam_->setObjectName("beamIndicator");
+  rl->addWidget(beam_);
   rl->addWidget(amp_, 1);
   amp_->setMinimumSize(264, 216);
   // Values that change every refresh are paint-only StatusText widgets: a new value must not
@@ -181,6 +185,58 @@ void MainWindow::buildUi() {
   speed->setCurrentIndex(1);
   sf->addRow("Speed", speed);
   rl->addWidget(src);
+
+  // Gating panel: settings per ROI (mode, window, breath-hold timer), applied at once.
+  auto* gate = new QGroupBox("Gating", right);
+  auto* gf = new QFormLayout(gate);
+  gate_roi_box_ = new QComboBox(gate);
+  gate_roi_box_->setObjectName("gateRoi");
+  gate_roi_box_->addItems({"abdomen", "thorax"});
+  gate_mode_box_ = new QComboBox(gate);
+  gate_mode_box_->setObjectName("gateMode");
+  for (GateMode m : {GateMode::Off, GateMode::Amplitude, GateMode::AmplitudePercent, GateMode::Phase, GateMode::BreathHold})
+    gate_mode_box_->addItem(toString(m));
+  gate_low_box_ = new QDoubleSpinBox(gate);
+  gate_low_box_->setObjectName("gateLow");
+  gate_high_box_ = new QDoubleSpinBox(gate);
+  gate_high_box_->setObjectName("gateHigh");
+  for (auto* b : {gate_low_box_, gate_high_box_}) {
+    b->setRange(-1000, 1000);
+    b->setDecimals(2);
+  }
+  gate_hold_box_ = new QDoubleSpinBox(gate);
+  gate_hold_box_->setObjectName("gateHold");
+  gate_hold_box_->setRange(1, 120);
+  gate_hold_box_->setSuffix(" s");
+  gate_hold_box_->setToolTip("Breath-hold: longest hold before the beam is held");
+  auto* gate_apply = new QPushButton("Apply gating", gate);
+  gate_apply->setObjectName("gateApply");
+  gf->addRow("ROI", gate_roi_box_);
+  gf->addRow("Mode", gate_mode_box_);
+  gf->addRow("Low / level", gate_low_box_);
+  gf->addRow("High / tolerance", gate_high_box_);
+  gf->addRow("Max hold", gate_hold_box_);
+  gf->addRow(gate_apply);
+  rl->addWidget(gate);
+  connect(gate_roi_box_, &QComboBox::currentTextChanged, this, [this] { loadGateControls(); });
+  connect(gate_mode_box_, &QComboBox::currentTextChanged, this, [this](const QString& m) {
+    // Units follow the mode.
+    const QString unit = m == "amplitude-percent" ? " %" : m == "phase" ? " rad" : " mm";
+    gate_low_box_->setSuffix(unit);
+    gate_high_box_->setSuffix(unit);
+    gate_hold_box_->setEnabled(m == "breath-hold");
+  });
+  connect(gate_apply, &QPushButton::clicked, this, [this] { applyGateControls(); });
+  {
+    // Default: exhale gating on the abdomen, 0-30 % of the breathing range.
+    GateConfig def;
+    def.mode = GateMode::AmplitudePercent;
+    def.low = 0;
+    def.high = 30;
+    gate_settings_["abdomen"] = def;
+    engine_->setGating(gate_settings_);
+    loadGateControls();
+  }
   connect(sim_btn, &QPushButton::clicked, this, [this] {
     SimSettings s;
     s.pattern = pattern_box_->currentText().toStdString();
@@ -471,6 +527,17 @@ void MainWindow::toggleRecording() {
 
 void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
   engine_->setRois(rois);
+  // The gating ROI list follows the ROI set (settings of vanished ROIs are kept).
+  const QString cur = gate_roi_box_->currentText();
+  QStringList names;
+  for (auto& r : rois) names << QString::fromStdString(r.name);
+  if (rois.empty()) names = QStringList{"abdomen", "thorax"};
+  gate_roi_box_->blockSignals(true);
+  gate_roi_box_->clear();
+  gate_roi_box_->addItems(names);
+  gate_roi_box_->setCurrentText(names.contains(cur) ? cur : names.front());
+  gate_roi_box_->blockSignals(false);
+  loadGateControls();
   settings_.setValue("rois/json", rois.empty() ? QString() : QString::fromStdString(roisToJson(rois).dump()));
   statusBar()->showMessage(rois.empty() ? "Automatic ROIs (thorax / abdomen halves)"
                                         : QString("%1 ROIs, applied from the next frame").arg(rois.size()), 4000);
@@ -548,6 +615,40 @@ void MainWindow::poll() {
   }
 }
 
+void MainWindow::setGateConfig(const std::string& roi, const GateConfig& cfg) {
+  gate_settings_[roi] = cfg;
+  engine_->setGating(gate_settings_);
+  if (gate_roi_box_->findText(QString::fromStdString(roi)) < 0) gate_roi_box_->addItem(QString::fromStdString(roi));
+  if (gate_roi_box_->currentText().toStdString() == roi) loadGateControls();
+}
+
+void MainWindow::loadGateControls() {
+  const std::string roi = gate_roi_box_->currentText().toStdString();
+  auto it = gate_settings_.find(roi);
+  const GateConfig c = it != gate_settings_.end() ? it->second : GateConfig{};
+  gate_mode_box_->setCurrentText(toString(c.mode));
+  gate_low_box_->setValue(c.low);
+  gate_high_box_->setValue(c.high);
+  gate_hold_box_->setValue(c.max_hold_s);
+}
+
+void MainWindow::applyGateControls() {
+  const std::string roi = gate_roi_box_->currentText().toStdString();
+  GateConfig c = gate_settings_.count(roi) ? gate_settings_[roi] : GateConfig{};
+  parseGateMode(gate_mode_box_->currentText().toStdString(), &c.mode);
+  c.low = gate_low_box_->value();
+  c.high = gate_high_box_->value();
+  c.max_hold_s = gate_hold_box_->value();
+  if (c.mode == GateMode::BreathHold && c.high <= 0) {
+    statusBar()->showMessage("Breath-hold needs a tolerance > 0 mm", 8000);
+    return;
+  }
+  setGateConfig(roi, c);
+  std::fprintf(stderr, "tofgate: gating %s: %s %.2f..%.2f\n", roi.c_str(), toString(c.mode), c.low, c.high);
+  statusBar()->showMessage(QString("Gating on %1: %2 %3 .. %4").arg(QString::fromStdString(roi)).arg(toString(c.mode))
+                               .arg(c.low).arg(c.high), 8000);
+}
+
 void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
   auto setText = [](StatusText* l, const QString& t) { l->setText(t); };
   QString text, color;
@@ -579,6 +680,21 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
   if (color != state_color_) {
     state_color_ = color;
     state_label_->setStyleSheet(QString("font-size: 18px; font-weight: bold; color: white; background: %1; border-radius: 4px;").arg(color));
+  }
+  {
+    // The beam: only a live engine result can turn it on; no engine / no source = hold.
+    const bool live = engine_->running() && source_.source && r;
+    const BeamState b = live ? r->beam : BeamState{};
+    QString detail;
+    if (live && !b.roi.empty()) {
+      auto it = gate_settings_.find(b.roi);
+      detail = QString("%1 - %2").arg(QString::fromStdString(b.roi)).arg(it != gate_settings_.end() ? toString(it->second.mode) : "");
+      const RoiGating* g = r->gatingFor(b.roi);
+      if (g && std::isfinite(g->gate.duty_cycle)) detail += QString(" - duty %1 %").arg(100 * g->gate.duty_cycle, 0, 'f', 0);
+      if (g && g->analysis.baseline_alarm)
+        detail += QString(" - BASELINE DRIFT %1 mm").arg(g->analysis.baseline_drift_mm, 0, 'f', 1);
+    }
+    beam_->setState(live && b.on, live ? describe(b.reason) : "no source", detail);
   }
   setText(stats_label_, QString("fps %1   dropped %2   processing %3 ms   latency %4 ms   valid %5 %")
                             .arg(st.fps_measured, 0, 'f', 1)

@@ -9,6 +9,7 @@
 #include <QSvgGenerator>
 #include <QTextStream>
 #include <QVBoxLayout>
+#include <QtCharts/QAreaSeries>
 #include <QtCharts/QChart>
 #include <QtCharts/QChartView>
 #include <QtCharts/QLineSeries>
@@ -72,6 +73,15 @@ void SignalPlots::rebuild(const EngineResult& r) {
     chart->legend()->hide();
     chart->setMargins(QMargins(4, 4, 4, 4));
     chart->setBackgroundRoundness(0);
+    // The gating window as a translucent band behind the curve (visual coaching).
+    c.band_lo = new QLineSeries;
+    c.band_hi = new QLineSeries;
+    c.band = new QAreaSeries(c.band_hi, c.band_lo);
+    c.band->setName("gating window");
+    c.band->setBrush(QColor(46, 125, 50, 60));
+    c.band->setPen(QPen(QColor(46, 125, 50, 160), 1.0, Qt::DashLine));
+    c.band->setVisible(false);
+    chart->addSeries(c.band);
     c.series = new QLineSeries;
     c.series->setUseOpenGL(false);
     QPen pen(QColor::fromRgb(s.color_rgb));
@@ -88,6 +98,8 @@ void SignalPlots::rebuild(const EngineResult& r) {
     chart->addAxis(c.ay, Qt::AlignLeft);
     c.series->attachAxis(c.ax);
     c.series->attachAxis(c.ay);
+    c.band->attachAxis(c.ax);
+    c.band->attachAxis(c.ay);
     c.view = new QChartView(chart, row);
     c.view->setObjectName(QString::fromStdString("curve_" + s.name));
     c.view->setRenderHint(QPainter::Antialiasing);
@@ -118,7 +130,14 @@ void SignalPlots::addResult(const EngineResult& r) {
   t_all_.push_back(r.t_s);
   for (size_t k = 0; k < curves_.size() && k < r.samples.size(); ++k) {
     curves_[k].t.push_back(r.t_s);
-    curves_[k].v.push_back(r.samples[k].m.valid ? r.samples[k].m.height_mm : NAN);
+    curves_[k].v.push_back(r.samples[k].m.valid && !r.frameless ? r.samples[k].m.height_mm : NAN);
+    const RoiGating* g = r.gatingFor(curves_[k].name);
+    curves_[k].gated = g && g->gated;
+    if (g) {
+      curves_[k].gate_lo = g->gate.window_low_mm;
+      curves_[k].gate_hi = g->gate.window_high_mm;
+      curves_[k].gate_open = g->gate.open;
+    }
   }
   if (!paused_) view_end_s_ = r.t_s;
   dirty_ = true;
@@ -201,14 +220,37 @@ void SignalPlots::refresh() {
       const bool too_wide = (hi_y - lo_y) > 2.0 * (vmax - vmin + 2 * pad);
       if (outside || too_wide) c.ay->setRange(vmin - pad, vmax + pad);
     }
+    // Gating band: open-ended bounds are clipped to the axis.
+    const bool band = c.gated && (std::isfinite(c.gate_lo) || std::isfinite(c.gate_hi)) &&
+                      !(std::isnan(c.gate_lo) || std::isnan(c.gate_hi));
+    if (band) {
+      const double blo = std::max(c.gate_lo, c.ay->min()), bhi = std::min(c.gate_hi, c.ay->max());
+      if (blo != c.shown_lo || bhi != c.shown_hi || !c.band->isVisible() ||
+          c.band_lo->count() == 0 || c.band_lo->at(0).x() != t0) {
+        c.band_lo->replace(QVector<QPointF>{QPointF(t0, blo), QPointF(t1, blo)});
+        c.band_hi->replace(QVector<QPointF>{QPointF(t0, bhi), QPointF(t1, bhi)});
+        c.shown_lo = blo;
+        c.shown_hi = bhi;
+      }
+    }
+    if (c.band->isVisible() != band) c.band->setVisible(band);
+    if (!band) c.shown_lo = c.shown_hi = NAN;
     const BreathingStats st = breathingStats(wt, wv);
     const double cur = c.v.empty() ? NAN : c.v.back();
-    c.info->setText(QString("%1\n%2 mm\nrate %3 /min\namplitude %4 mm")
+    c.info->setText(QString("%1%5\n%2 mm\nrate %3 /min\namplitude %4 mm")
                         .arg(QString::fromStdString(c.name))
                         .arg(std::isfinite(cur) ? QString::number(cur, 'f', 1) : QString("--"))
                         .arg(std::isfinite(st.rate_bpm) ? QString::number(st.rate_bpm, 'f', 1) : QString("--"))
-                        .arg(std::isfinite(st.amplitude_mm) ? QString::number(st.amplitude_mm, 'f', 1) : QString("--")));
+                        .arg(std::isfinite(st.amplitude_mm) ? QString::number(st.amplitude_mm, 'f', 1) : QString("--"))
+                        .arg(c.gated ? (c.gate_open ? "  [gate open]" : "  [gate closed]") : ""));
   }
+}
+
+bool SignalPlots::gateBand(int k, double* lo, double* hi) const {
+  if (k < 0 || k >= curveCount() || !curves_[k].band->isVisible()) return false;
+  *lo = curves_[k].shown_lo;
+  *hi = curves_[k].shown_hi;
+  return true;
 }
 
 void SignalPlots::renderTo(QPainter& p, const QRect& target) {

@@ -6,13 +6,23 @@ namespace tofgate {
 
 GatingStage::GatingStage() = default;
 
+namespace {
+bool sameGate(const GateConfig& a, const GateConfig& b) {
+  return a.mode == b.mode && a.low == b.low && a.high == b.high && a.hysteresis_mm == b.hysteresis_mm &&
+         a.hysteresis_percent == b.hysteresis_percent && a.hysteresis_rad == b.hysteresis_rad &&
+         a.min_dwell_s == b.min_dwell_s && a.max_hold_s == b.max_hold_s && a.stall_timeout_s == b.stall_timeout_s &&
+         a.min_roi_points == b.min_roi_points && a.max_jump_mm == b.max_jump_mm &&
+         a.max_speed_mm_s == b.max_speed_mm_s && a.outlier_quarantine_s == b.outlier_quarantine_s &&
+         a.require_settled == b.require_settled;
+}
+}  // namespace
+
 void GatingStage::setSettings(const std::map<std::string, GateConfig>& s) {
-  for (auto& [name, cfg] : s) {
-    auto it = channels_.find(name);
-    if (it != channels_.end()) it->second.gate().setConfig(cfg);
+  // Only a ROI whose settings changed restarts its gate (timers, duty cycle).
+  for (auto& [name, ch] : channels_) {
+    const GateConfig next = s.count(name) ? s.at(name) : GateConfig{};
+    if (!sameGate(next, ch.gate().config())) ch.gate().setConfig(next);
   }
-  for (auto& [name, ch] : channels_)
-    if (!s.count(name)) ch.gate().setConfig(GateConfig{});
   settings_ = s;
 }
 

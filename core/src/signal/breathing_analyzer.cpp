@@ -86,7 +86,7 @@ double BreathingAnalyzer::extremeCentre(double t_ext, double v_ext, double band)
   return centre;
 }
 
-void BreathingAnalyzer::emit(BreathEvent e, double t, double v) {
+void BreathingAnalyzer::recordEvent(BreathEvent e, double t, double v) {
   st_.event = e;
   st_.event_t_s = t;
   st_.event_value_mm = v;
@@ -161,12 +161,12 @@ const BreathingState& BreathingAnalyzer::update(double t, double v) {
   seg_.emplace_back(t, y);
   while (seg_.size() > 2 && t - seg_.front().first > 60.0) seg_.pop_front();
   if (mode_ != Mode::Falling && y < max_v_ - h && longEnough(max_t_ - delay)) {
-    emit(BreathEvent::EndInhale, extremeCentre(max_t_, max_v_, 0.4 * h) - delay, max_v_);
+    recordEvent(BreathEvent::EndInhale, extremeCentre(max_t_, max_v_, 0.4 * h) - delay, max_v_);
     mode_ = Mode::Falling;
     min_v_ = y;
     min_t_ = t;
   } else if (mode_ != Mode::Rising && y > min_v_ + h && longEnough(min_t_ - delay)) {
-    emit(BreathEvent::EndExhale, extremeCentre(min_t_, min_v_, 0.4 * h) - delay, min_v_);
+    recordEvent(BreathEvent::EndExhale, extremeCentre(min_t_, min_v_, 0.4 * h) - delay, min_v_);
     mode_ = Mode::Rising;
     max_v_ = y;
     max_t_ = t;

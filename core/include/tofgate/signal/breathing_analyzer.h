@@ -81,7 +81,7 @@ class BreathingAnalyzer {
  private:
   enum class Mode { Unknown, Rising, Falling };
   void restartDetector();
-  void emit(BreathEvent e, double t, double v);
+  void recordEvent(BreathEvent e, double t, double v);
   double hysteresis() const;
   double extremeCentre(double t_ext, double v_ext, double band);
   BreathingAnalyzerParams p_;

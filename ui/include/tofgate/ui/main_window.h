@@ -12,6 +12,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <map>
 #include <thread>
 
 #include "tofgate/depth_source.h"
@@ -77,6 +78,10 @@ class MainWindow : public QMainWindow {
   SurfaceView* surface() const { return surface_; }
   AmplitudeView* amplitudeView() const { return amp_; }
   QString sourceStateText() const;
+  class BeamIndicator* beamIndicator() const { return beam_; }
+  /// Gating settings of one ROI (applied to the engine at once; remembered per ROI).
+  void setGateConfig(const std::string& roi, const GateConfig& cfg);
+  std::map<std::string, GateConfig> gateSettings() const { return gate_settings_; }
   bool exportPlots(const QString& path, QSize size, QString* error);
   bool export3d(const QString& path, QSize size, QString* error);
 
@@ -92,6 +97,8 @@ class MainWindow : public QMainWindow {
   void poll();
   void updateStatus(const EngineStatus& st, const ResultPtr& r);
   void onRoisEdited(const std::vector<Roi>& rois);
+  void loadGateControls();
+  void applyGateControls();
   void saveSettings();
   void exportPlotsDialog();
   void export3dDialog();
@@ -122,6 +129,13 @@ class MainWindow : public QMainWindow {
   QAction* unplug_action_ = nullptr;
   QAction* register_action_ = nullptr;
   QAction* pause_action_ = nullptr;
+  class BeamIndicator* beam_ = nullptr;
+  QComboBox* gate_roi_box_ = nullptr;
+  QComboBox* gate_mode_box_ = nullptr;
+  QDoubleSpinBox* gate_low_box_ = nullptr;
+  QDoubleSpinBox* gate_high_box_ = nullptr;
+  QDoubleSpinBox* gate_hold_box_ = nullptr;
+  std::map<std::string, GateConfig> gate_settings_;
   QComboBox* pattern_box_ = nullptr;
   QDoubleSpinBox* noise_box_ = nullptr;
   QSlider* seek_slider_ = nullptr;

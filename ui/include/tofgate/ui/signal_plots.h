@@ -16,6 +16,7 @@ class QLabel;
 namespace QtCharts {
 class QChartView;
 class QLineSeries;
+class QAreaSeries;
 class QValueAxis;
 }  // namespace QtCharts
 
@@ -38,6 +39,9 @@ class SignalPlots : public QWidget {
   /// Samples received by curve k (valid ones).
   size_t sampleCount(int k) const;
   std::vector<std::string> curveNames() const;
+  /// The gating window drawn on curve k (signal units, as shown: open-ended bounds clipped
+  /// to the axis); false when that ROI is not gated.
+  bool gateBand(int k, double* lo, double* hi) const;
 
   bool exportImage(const QString& path, QSize size, QString* error);  ///< .png .svg .pdf
   bool exportCsv(const QString& path, QString* error) const;
@@ -52,6 +56,13 @@ class SignalPlots : public QWidget {
     QtCharts::QValueAxis* ax = nullptr;
     QtCharts::QValueAxis* ay = nullptr;
     class StatusText* info = nullptr;
+    QtCharts::QAreaSeries* band = nullptr;  ///< the gating window (target band)
+    QtCharts::QLineSeries* band_lo = nullptr;
+    QtCharts::QLineSeries* band_hi = nullptr;
+    bool gated = false;
+    bool gate_open = false;
+    double gate_lo = NAN, gate_hi = NAN;    ///< the window now (may be +-inf)
+    double shown_lo = NAN, shown_hi = NAN;
   };
   void rebuild(const EngineResult& r);
   void renderTo(QPainter& p, const QRect& target);

@@ -1,0 +1,57 @@
+#pragma once
+// BeamIndicator: the beam state as a large, unambiguous, paint-only block: green "BEAM ON"
+// or red "BEAM HOLD" with the closure reason underneath (and the gating ROI and mode).
+// Paint-only like StatusText: a new state never re-lays out the window.
+#include <QPainter>
+#include <QWidget>
+
+namespace tofgate::ui {
+
+class BeamIndicator : public QWidget {
+  Q_OBJECT
+ public:
+  explicit BeamIndicator(QWidget* parent = nullptr) : QWidget(parent) {
+    setFixedHeight(74);
+    setSizePolicy(QSizePolicy::Expanding, QSizePolicy::Fixed);
+  }
+  void setState(bool on, const QString& reason, const QString& detail) {
+    if (on == on_ && reason == reason_ && detail == detail_) return;
+    on_ = on;
+    reason_ = reason;
+    detail_ = detail;
+    update();
+  }
+  bool beamOn() const { return on_; }
+  const QString& reason() const { return reason_; }
+  QString headline() const { return on_ ? "BEAM ON" : "BEAM HOLD"; }
+
+ protected:
+  void paintEvent(QPaintEvent*) override {
+    QPainter p(this);
+    p.setRenderHint(QPainter::Antialiasing);
+    p.setPen(Qt::NoPen);
+    p.setBrush(on_ ? QColor("#2e7d32") : QColor("#c62828"));
+    p.drawRoundedRect(rect().adjusted(1, 1, -1, -1), 6, 6);
+    p.setPen(Qt::white);
+    QFont f = font();
+    f.setBold(true);
+    f.setPixelSize(26);
+    p.setFont(f);
+    p.drawText(rect().adjusted(8, 4, -8, -30), Qt::AlignCenter, headline());
+    f.setPixelSize(13);
+    f.setBold(!on_);
+    p.setFont(f);
+    p.drawText(rect().adjusted(8, 40, -8, -18), Qt::AlignCenter, on_ ? detail_ : reason_);
+    f.setBold(false);
+    f.setPixelSize(11);
+    p.setFont(f);
+    if (!on_) p.drawText(rect().adjusted(8, 56, -8, -2), Qt::AlignCenter, detail_);
+  }
+
+ private:
+  bool on_ = false;
+  QString reason_ = "gating not configured";
+  QString detail_;
+};
+
+}  // namespace tofgate::ui
