@@ -18,6 +18,7 @@
 #include "tofgate/engine/engine.h"
 #include "tofgate/gating/gate.h"
 #include "tofgate/gating/gate_output.h"
+#include "tofgate/registration/horn.h"
 #include "tofgate/respiratory_trace.h"
 #include "tofgate/signal/binning.h"
 #include "tofgate/signal/trace_compare.h"
@@ -572,6 +573,32 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   EXPECT_NE(text.find(",0,source-lost\n"), std::string::npos);
   EXPECT_NE(text.find(",0,not-settled\n"), std::string::npos);
   EXPECT_GT(stream->linesSent(), 50u);
+}
+
+}  // namespace
+}  // namespace tofgate
+
+namespace tofgate {
+namespace {
+
+TEST(Horn, RecoversARigidTransformAndRejectsDegenerateSets) {
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Eigen::Vector3d t(0.1, -0.05, 0.2);
+  std::vector<Eigen::Vector3d> a = {{0, 0, 1}, {0.1, 0, 1}, {0, 0.1, 1.02}, {0.05, 0.07, 0.95}}, b;
+  for (auto& p : a) b.push_back(R * p + t);
+  double fre = 1;
+  RigidTransform T = hornRigid(a, b, &fre);
+  EXPECT_LT((T.R - R).norm(), 1e-9);
+  EXPECT_LT((T.t - t).norm(), 1e-9);
+  EXPECT_LT(fre, 1e-9);
+  EXPECT_NEAR(T.R.determinant(), 1.0, 1e-12);  // a rotation, never a reflection
+  // Planar points mirrored: the reflection fix still returns a proper rotation.
+  std::vector<Eigen::Vector3d> m;
+  for (auto& p : a) m.push_back(Eigen::Vector3d(-p.x(), p.y(), p.z()));
+  EXPECT_NEAR(hornRigid(a, m).R.determinant(), 1.0, 1e-12);
+  EXPECT_THROW(hornRigid({a[0], a[1]}, {b[0], b[1]}), RegistrationError);
+  EXPECT_THROW(hornRigid({{0, 0, 1}, {0.1, 0, 1}, {0.2, 0, 1}}, {{0, 0, 1}, {0.1, 0, 1}, {0.2, 0, 1}}), RegistrationError);
+  EXPECT_THROW(hornRigid(a, {b[0], b[1], b[2]}), RegistrationError);
 }
 
 }  // namespace

@@ -10,4 +10,6 @@ int cmdGate(int argc, char** argv);
 int cmdBin(int argc, char** argv);
 int cmdExportVxp(int argc, char** argv);
 int cmdCompare(int argc, char** argv);
+int cmdSimulatePair(int argc, char** argv);
+int cmdRegister(int argc, char** argv);
 }  // namespace tofgate::cli

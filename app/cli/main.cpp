@@ -24,7 +24,11 @@ void usage(FILE* out) {
                "           [--max-hold-s S] [--no-settle]     mm; %% of the breathing range; rad (0 = end-exhale)\n"
                "  bin SIGNALS.csv --column C --out BINNED.csv [--bins N]   4D-CT phase/amplitude bins\n"
                "  export-vxp SIGNALS.csv --column C --out FILE.vxp [--patient-id ID] [--date MM-DD-YYYY]\n"
-               "  compare SIGNALS.csv REFERENCE [--column C] [--max-lag-s S] [--no-lag]   REFERENCE: .vxp or t,value CSV\n");
+               "  compare SIGNALS.csv REFERENCE [--column C] [--max-lag-s S] [--no-lag]   REFERENCE: .vxp or t,value CSV\n"
+               "  simulate-pair OUT [--seed N] [--noise-mm SIGMA] [--far]   exhale/inhale pair with ground truth\n"
+               "  register SOURCE.pcd TARGET.pcd --out REGISTERED.pcd [--source-markers S.csv --target-markers T.csv]\n"
+               "           [--correspondence euclidean|normal-shooting|static-markers|dynamic-markers]\n"
+               "           [--radius-percent P | --knn-percent P] [--truth SOURCE_TRUTH.pcd] [--report REPORT.json]\n");
 }
 }  // namespace
 
@@ -43,6 +47,8 @@ int main(int argc, char** argv) {
     if (cmd == "bin") return tofgate::cli::cmdBin(argc, argv);
     if (cmd == "export-vxp") return tofgate::cli::cmdExportVxp(argc, argv);
     if (cmd == "compare") return tofgate::cli::cmdCompare(argc, argv);
+    if (cmd == "simulate-pair") return tofgate::cli::cmdSimulatePair(argc, argv);
+    if (cmd == "register") return tofgate::cli::cmdRegister(argc, argv);
     std::fprintf(stderr, "tofgate-cli: unknown command '%s'\n", cmd.c_str());
     usage(stderr);
     return 2;

@@ -1,0 +1,103 @@
+#pragma once
+// Optimal-step non-rigid ICP (Amberg, Romdhani, Vetter, CVPR 2007) on organized grids, with
+// the seed paper 001's correspondence strategies (§2.4: Euclidean closest point, normal
+// shooting after Horn rigid alignment, static marker vectors, dynamic marker vectors) and
+// its k-nearest / radius limits of the marker influence.
+//
+// Unknowns: one affine 3x4 transform X_i per valid source pixel (stacked 4n x 3). Cost
+//   E(X) = alpha^2 ||(M (x) G) X||^2 + ||W (D X - U)||^2 + beta^2 ||D_L X - U_L||^2
+// M: node-arc incidence of the 4-neighbour grid (each edge once), G = diag(1, 1, 1, gamma),
+// D: the source points (x, y, z, 1), U: their correspondences, W: per-point weights (0 drops
+// a correspondence: farther than max_distance_mm, normals apart by more than
+// max_normal_angle_deg, on the target's boundary, or an invalid pixel), D_L / U_L: the
+// source markers (nearest source vertex) and the target markers.
+// Outer loop over the decreasing stiffness schedule alpha; inner loop (fixed alpha) until the
+// largest change of a transformed point is below epsilon_mm (or max_inner iterations).
+// Normal equations (AᵀA) X = AᵀB: a sparse SPD matrix whose pattern never changes (a zero
+// weight keeps its entry), so the Cholesky's symbolic analysis is done once and each
+// iteration only refactorises the values (Eigen SimplicialLDLT, AMD ordering).
+// Coordinates are centred on the source and scaled by 100 mm inside the solver, so gamma and
+// alpha do not depend on where the patient lies.
+#include <atomic>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "tofgate/frame.h"
+#include "tofgate/registration/horn.h"
+
+namespace tofgate {
+
+enum class Correspondence { Euclidean, NormalShooting, StaticMarkers, DynamicMarkers };
+const char* toString(Correspondence c);
+bool parseCorrespondence(const std::string& s, Correspondence* out);
+
+struct Marker {
+  int id = 0;
+  Eigen::Vector3d p{0, 0, 0};  ///< metres, camera frame
+};
+
+struct NicpParams {
+  std::vector<double> stiffness{50, 20, 10};  ///< alpha schedule (decreasing; measured best at sigma 3 mm)
+  double gamma = 1.0;               ///< weight of the translation in the stiffness term
+  double beta = 1.0;                ///< landmark weight (markers), 0 = no landmark term
+  double epsilon_mm = 0.05;         ///< inner loop: largest point change below this
+  int max_inner = 2;
+  double max_distance_mm = 25.0;
+  double max_normal_angle_deg = 45.0;
+  bool exclude_target_boundary = true;
+  Correspondence correspondence = Correspondence::Euclidean;
+  /// Marker influence (marker strategies): radius as % of the source width, or the k % of the
+  /// source points nearest each marker. Both 0: radius 10 %.
+  double marker_radius_percent = 0;
+  double marker_knn_percent = 0;
+  bool fixed_pattern = true;        ///< false: the baseline (fresh factorisation every iteration)
+};
+
+struct NicpProgress {
+  double fraction = 0;
+  std::string stage;
+};
+
+struct NicpMetrics {
+  // Distance map: each registered source point to the nearest target point (mm).
+  double distance_mean_mm = NAN, distance_p95_mm = NAN;
+  std::vector<unsigned> distance_histogram;  ///< 0.5 mm bins, last bin = everything beyond
+  // Correspondence map: how many registered source points have each target point as their
+  // nearest; histogram[k] = target points chosen k times (k = 1 is ideal).
+  std::vector<unsigned> correspondence_histogram;
+  double marker_error_mm = NAN;         ///< registered position at each source marker vs its target marker
+  double marker_assignment_error_mm = NAN;  ///< mean over the 9 source points nearest each marker
+  double truth_mean_mm = NAN, truth_p95_mm = NAN;  ///< against source_truth, when given
+  double before_truth_mean_mm = NAN;    ///< |source - truth| before registration
+  size_t points = 0;
+};
+
+struct NicpResult {
+  Frame registered;                     ///< same size as the source; NaN where not registered
+  NicpMetrics metrics;
+  int iterations = 0;
+  double seconds = 0;
+  double solve_seconds = 0;
+  bool cancelled = false;
+  double rigid_fre_mm = NAN;            ///< normal shooting: Horn FRE of the markers
+};
+
+/// Throws RegistrationError on degenerate input (empty clouds, fewer than 3 markers or
+/// collinear markers for a marker strategy, mismatched marker ids).
+NicpResult registerNonRigid(const Frame& source, const Frame& target, const std::vector<Marker>& source_markers,
+                            const std::vector<Marker>& target_markers, const NicpParams& params,
+                            const Frame* source_truth = nullptr,
+                            const std::function<void(const NicpProgress&)>& progress = {},
+                            const std::atomic<bool>* cancel = nullptr);
+
+/// Evaluation of any registered cloud against the target (and the truth when given).
+NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target, const std::vector<Marker>& source_markers,
+                                 const std::vector<Marker>& target_markers, const Frame& source,
+                                 const Frame* source_truth);
+
+/// Markers CSV "id,x,y,z" (metres, header optional). Errors name the file and line.
+std::vector<Marker> readMarkersCsv(const std::string& path);
+std::string markersCsv(const std::vector<Marker>& m);
+
+}  // namespace tofgate

@@ -1,0 +1,606 @@
+#include "tofgate/registration/nicp.h"
+
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "tofgate/stats.h"
+#include "tofgate/surface/plane_detection.h"
+
+namespace tofgate {
+
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Clock = std::chrono::steady_clock;
+constexpr double kScaleMm = 100.0;  // solver units: 100 mm
+
+double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Uniform-grid nearest-neighbour index over 3-D points (mm).
+class PointGrid {
+ public:
+  void build(const std::vector<Vec3>& pts, double cell) {
+    pts_ = &pts;
+    cell_ = cell;
+    lo_ = Vec3::Constant(INFINITY);
+    Vec3 hi = Vec3::Constant(-INFINITY);
+    for (auto& p : pts) {
+      lo_ = lo_.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    for (int k = 0; k < 3; ++k) dims_[k] = std::max(1, static_cast<int>(std::floor((hi[k] - lo_[k]) / cell)) + 1);
+    const size_t ncell = static_cast<size_t>(dims_[0]) * dims_[1] * dims_[2];
+    start_.assign(ncell + 1, 0);
+    std::vector<size_t> cid(pts.size());
+    for (size_t i = 0; i < pts.size(); ++i) {
+      cid[i] = cellIndex(pts[i]);
+      ++start_[cid[i] + 1];
+    }
+    for (size_t c = 0; c < ncell; ++c) start_[c + 1] += start_[c];
+    items_.resize(pts.size());
+    std::vector<size_t> fill(start_.begin(), start_.end() - 1);
+    for (size_t i = 0; i < pts.size(); ++i) items_[fill[cid[i]]++] = static_cast<int>(i);
+  }
+  /// Nearest point index within max_dist (or -1).
+  int nearest(const Vec3& q, double max_dist, double* dist = nullptr) const {
+    int c[3];
+    for (int k = 0; k < 3; ++k) c[k] = static_cast<int>(std::floor((q[k] - lo_[k]) / cell_));
+    const int rings = static_cast<int>(std::ceil(max_dist / cell_));
+    double best = max_dist * max_dist;
+    int bi = -1;
+    for (int r = 0; r <= rings; ++r) {
+      if (bi >= 0 && (r - 1) * cell_ > std::sqrt(best)) break;
+      for (int dx = -r; dx <= r; ++dx)
+        for (int dy = -r; dy <= r; ++dy)
+          for (int dz = -r; dz <= r; ++dz) {
+            if (std::max({std::abs(dx), std::abs(dy), std::abs(dz)}) != r) continue;
+            const int x = c[0] + dx, y = c[1] + dy, z = c[2] + dz;
+            if (x < 0 || y < 0 || z < 0 || x >= dims_[0] || y >= dims_[1] || z >= dims_[2]) continue;
+            const size_t id = (static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x;
+            for (size_t j = start_[id]; j < start_[id + 1]; ++j) {
+              const double d = ((*pts_)[items_[j]] - q).squaredNorm();
+              if (d < best) {
+                best = d;
+                bi = items_[j];
+              }
+            }
+          }
+    }
+    if (dist) *dist = std::sqrt(best);
+    return bi;
+  }
+
+ private:
+  size_t cellIndex(const Vec3& p) const {
+    int c[3];
+    for (int k = 0; k < 3; ++k) c[k] = std::clamp(static_cast<int>(std::floor((p[k] - lo_[k]) / cell_)), 0, dims_[k] - 1);
+    return (static_cast<size_t>(c[2]) * dims_[1] + c[1]) * dims_[0] + c[0];
+  }
+  const std::vector<Vec3>* pts_ = nullptr;
+  double cell_ = 1;
+  Vec3 lo_;
+  int dims_[3] = {1, 1, 1};
+  std::vector<size_t> start_;
+  std::vector<int> items_;
+};
+
+// The valid points of an organized frame (mm), their pixels, normals and boundary flags.
+struct Cloud {
+  std::vector<Vec3> p;
+  std::vector<Vec3> n;
+  std::vector<int> pixel;
+  std::vector<int> index_of_pixel;  // -1 where invalid
+  std::vector<char> boundary;
+  int width = 0, height = 0;
+};
+
+Cloud makeCloud(const Frame& f) {
+  Cloud c;
+  c.width = f.width;
+  c.height = f.height;
+  c.index_of_pixel.assign(f.size(), -1);
+  NormalMap nm;
+  computeNormals(f, 2, 30.0, nm);
+  for (int i = 0; i < static_cast<int>(f.size()); ++i) {
+    const Point3f& q = f.points[i];
+    if (!q.valid()) continue;
+    c.index_of_pixel[i] = static_cast<int>(c.p.size());
+    c.p.emplace_back(1e3 * q.x, 1e3 * q.y, 1e3 * q.z);
+    Vec3 n = nm.normals.empty() ? Vec3(NAN, NAN, NAN) : nm.normals[i].cast<double>();
+    if (!n.allFinite()) n = Vec3(0, 0, -1);
+    if (n.z() > 0) n = -n;  // towards the camera
+    c.n.push_back(n.normalized());
+    c.pixel.push_back(i);
+  }
+  c.boundary.assign(c.p.size(), 0);
+  for (size_t k = 0; k < c.p.size(); ++k) {
+    const int i = c.pixel[k], u = i % f.width, v = i / f.width;
+    bool b = u == 0 || v == 0 || u == f.width - 1 || v == f.height - 1;
+    if (!b) b = c.index_of_pixel[i - 1] < 0 || c.index_of_pixel[i + 1] < 0 || c.index_of_pixel[i - f.width] < 0 ||
+                c.index_of_pixel[i + f.width] < 0;
+    c.boundary[k] = b;
+  }
+  return c;
+}
+
+double medianSpacing(const Cloud& c) {
+  std::vector<double> d;
+  for (size_t k = 0; k < c.p.size(); k += 7) {
+    const int i = c.pixel[k];
+    if ((i + 1) % c.width != 0 && c.index_of_pixel[i + 1] >= 0) d.push_back((c.p[c.index_of_pixel[i + 1]] - c.p[k]).norm());
+  }
+  return d.empty() ? 5.0 : medianOf(d);
+}
+
+// Marker influence: for each marker, the source points it drives (and their weights).
+struct Influence {
+  std::vector<std::vector<std::pair<int, double>>> by_point;  // point -> (marker, weight)
+};
+
+Influence markerInfluence(const Cloud& src, const std::vector<Vec3>& markers_mm, const NicpParams& prm) {
+  Influence inf;
+  inf.by_point.assign(src.p.size(), {});
+  double xmin = INFINITY, xmax = -INFINITY;
+  for (auto& p : src.p) {
+    xmin = std::min(xmin, p.x());
+    xmax = std::max(xmax, p.x());
+  }
+  const double width = xmax - xmin;
+  for (size_t m = 0; m < markers_mm.size(); ++m) {
+    std::vector<std::pair<double, int>> d;
+    d.reserve(src.p.size());
+    for (size_t i = 0; i < src.p.size(); ++i) d.emplace_back((src.p[i] - markers_mm[m]).norm(), static_cast<int>(i));
+    std::vector<int> chosen;
+    if (prm.marker_knn_percent > 0) {
+      const size_t k = std::max<size_t>(1, static_cast<size_t>(prm.marker_knn_percent / 100.0 * src.p.size()));
+      std::nth_element(d.begin(), d.begin() + std::min(k, d.size() - 1), d.end());
+      for (size_t j = 0; j < std::min(k, d.size()); ++j) chosen.push_back(d[j].second);
+    } else {
+      const double r = (prm.marker_radius_percent > 0 ? prm.marker_radius_percent : 10.0) / 100.0 * width;
+      for (auto& x : d)
+        if (x.first <= r) chosen.push_back(x.second);
+    }
+    for (int i : chosen) {
+      const double w = 1.0 / std::max(1.0, (src.p[i] - markers_mm[m]).norm());  // inverse distance
+      inf.by_point[i].emplace_back(static_cast<int>(m), w);
+    }
+  }
+  return inf;
+}
+
+// Fixed-pattern assembly of (AᵀA): block offsets into the value array.
+struct System {
+  Eigen::SparseMatrix<double> A;
+  std::vector<int> diag_off;  // per node: 4 column starts (row 4i)
+  std::vector<int> e_ij, e_ji;  // per edge: 4 column starts of blocks (i,j) and (j,i)
+};
+
+int offsetOf(const Eigen::SparseMatrix<double>& A, int row, int col) {
+  const int* inner = A.innerIndexPtr();
+  const int b = A.outerIndexPtr()[col], e = A.outerIndexPtr()[col + 1];
+  return static_cast<int>(std::lower_bound(inner + b, inner + e, row) - inner);
+}
+
+System buildPattern(int n, const std::vector<std::pair<int, int>>& edges) {
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(16 * (n + 2 * edges.size()));
+  auto block = [&](int bi, int bj) {
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) t.emplace_back(4 * bi + r, 4 * bj + c, 1.0);
+  };
+  for (int i = 0; i < n; ++i) block(i, i);
+  for (auto& e : edges) {
+    block(e.first, e.second);
+    block(e.second, e.first);
+  }
+  System s;
+  s.A.resize(4 * n, 4 * n);
+  s.A.setFromTriplets(t.begin(), t.end());
+  s.A.makeCompressed();
+  s.diag_off.resize(4 * n);
+  for (int i = 0; i < n; ++i)
+    for (int c = 0; c < 4; ++c) s.diag_off[4 * i + c] = offsetOf(s.A, 4 * i, 4 * i + c);
+  s.e_ij.resize(4 * edges.size());
+  s.e_ji.resize(4 * edges.size());
+  for (size_t k = 0; k < edges.size(); ++k)
+    for (int c = 0; c < 4; ++c) {
+      s.e_ij[4 * k + c] = offsetOf(s.A, 4 * edges[k].first, 4 * edges[k].second + c);
+      s.e_ji[4 * k + c] = offsetOf(s.A, 4 * edges[k].second, 4 * edges[k].first + c);
+    }
+  return s;
+}
+
+}  // namespace
+
+const char* toString(Correspondence c) {
+  switch (c) {
+    case Correspondence::Euclidean: return "euclidean";
+    case Correspondence::NormalShooting: return "normal-shooting";
+    case Correspondence::StaticMarkers: return "static-markers";
+    case Correspondence::DynamicMarkers: return "dynamic-markers";
+  }
+  return "?";
+}
+
+bool parseCorrespondence(const std::string& s, Correspondence* out) {
+  for (auto c : {Correspondence::Euclidean, Correspondence::NormalShooting, Correspondence::StaticMarkers,
+                 Correspondence::DynamicMarkers})
+    if (s == toString(c)) {
+      *out = c;
+      return true;
+    }
+  return false;
+}
+
+NicpResult registerNonRigid(const Frame& source, const Frame& target, const std::vector<Marker>& source_markers,
+                            const std::vector<Marker>& target_markers, const NicpParams& prm,
+                            const Frame* source_truth, const std::function<void(const NicpProgress&)>& progress,
+                            const std::atomic<bool>* cancel) {
+  const auto t0 = Clock::now();
+  const Cloud src = makeCloud(source), tgt = makeCloud(target);
+  if (src.p.size() < 10) throw RegistrationError("the source cloud has fewer than 10 valid points");
+  if (tgt.p.size() < 10) throw RegistrationError("the target cloud has fewer than 10 valid points");
+  const bool marker_strategy = prm.correspondence != Correspondence::Euclidean;
+  // Marker pairs by id.
+  std::vector<Vec3> ms, mt;  // mm
+  for (auto& a : source_markers)
+    for (auto& b : target_markers)
+      if (a.id == b.id) {
+        ms.push_back(1e3 * a.p);
+        mt.push_back(1e3 * b.p);
+      }
+  if (!source_markers.empty() && ms.size() != source_markers.size())
+    throw RegistrationError("source and target markers do not have the same ids");
+  if (marker_strategy || prm.beta > 0) {
+    if (marker_strategy && ms.size() < 3)
+      throw RegistrationError(std::string(toString(prm.correspondence)) + " needs at least 3 marker pairs, got " +
+                              std::to_string(ms.size()));
+    if (ms.size() >= 3) {
+      std::vector<Vec3> a(ms.begin(), ms.end()), b(mt.begin(), mt.end());
+      hornRigid(a, b);  // throws for collinear markers
+    }
+  }
+  if (prm.stiffness.empty()) throw RegistrationError("empty stiffness schedule");
+
+  const int n = static_cast<int>(src.p.size());
+  // Normalised coordinates: centred on the source centroid, 100 mm units.
+  Vec3 c0 = Vec3::Zero();
+  for (auto& p : src.p) c0 += p;
+  c0 /= n;
+  auto toSolver = [&](const Vec3& p) { return Vec3((p - c0) / kScaleMm); };
+  auto fromSolver = [&](const Vec3& q) { return Vec3(q * kScaleMm + c0); };
+  std::vector<Eigen::Vector4d> v(n);
+  for (int i = 0; i < n; ++i) v[i] << toSolver(src.p[i]), 1.0;
+  // Grid edges between valid 4-neighbours, each once.
+  std::vector<std::pair<int, int>> edges;
+  for (int i = 0; i < n; ++i) {
+    const int px = src.pixel[i], u = px % src.width;
+    if (u + 1 < src.width && src.index_of_pixel[px + 1] >= 0) edges.emplace_back(i, src.index_of_pixel[px + 1]);
+    if (px + src.width < static_cast<int>(src.index_of_pixel.size()) && src.index_of_pixel[px + src.width] >= 0)
+      edges.emplace_back(i, src.index_of_pixel[px + src.width]);
+  }
+  // Landmarks: the source vertex nearest each source marker.
+  PointGrid sgrid;
+  sgrid.build(src.p, 10.0);
+  std::vector<int> lm_vertex;
+  for (auto& m : ms) lm_vertex.push_back(sgrid.nearest(m, 200.0));
+  PointGrid tgrid;
+  const double spacing = medianSpacing(tgt);
+  tgrid.build(tgt.p, std::max(2.0, 1.5 * spacing));
+
+  NicpResult res;
+  // Initial X: identity, or Horn's rigid alignment from the markers (normal shooting).
+  Eigen::MatrixXd X = Eigen::MatrixXd::Zero(4 * n, 3);
+  Eigen::Matrix3d R0 = Eigen::Matrix3d::Identity();
+  Vec3 t0v = Vec3::Zero();
+  if (prm.correspondence == Correspondence::NormalShooting) {
+    double fre = 0;
+    RigidTransform T = hornRigid(ms, mt, &fre);
+    res.rigid_fre_mm = fre;
+    R0 = T.R;
+    t0v = (T.apply(c0) - c0) / kScaleMm;  // in solver coordinates: q' = R q + (R c0 + t - c0)/S
+  }
+  for (int i = 0; i < n; ++i) {
+    X.block<3, 3>(4 * i, 0) = R0.transpose();
+    X.block<1, 3>(4 * i + 3, 0) = t0v.transpose();
+  }
+  const Influence inf = marker_strategy && prm.correspondence != Correspondence::NormalShooting
+                            ? markerInfluence(src, ms, prm)
+                            : Influence{};
+  System sys;
+  if (prm.fixed_pattern) sys = buildPattern(n, edges);
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+  bool analysed = false;
+  const double max_d = prm.max_distance_mm, cos_max = std::cos(prm.max_normal_angle_deg * M_PI / 180.0);
+  std::vector<Vec3> cur(n), curn(n), corr(n);
+  std::vector<double> w(n);
+  Eigen::MatrixXd B(4 * n, 3);
+  const int total_steps = static_cast<int>(prm.stiffness.size()) * prm.max_inner;
+  int step = 0;
+  for (size_t si = 0; si < prm.stiffness.size(); ++si) {
+    const double alpha = prm.stiffness[si];
+    for (int it = 0; it < prm.max_inner; ++it, ++step) {
+      if (cancel && *cancel) {
+        res.cancelled = true;
+        break;
+      }
+      // Current positions and normals (linear part only, renormalised), in mm.
+      for (int i = 0; i < n; ++i) {
+        const Eigen::Matrix<double, 4, 3> Xi = X.block<4, 3>(4 * i, 0);
+        cur[i] = fromSolver((v[i].transpose() * Xi).transpose());
+        curn[i] = (Xi.topRows<3>().transpose() * src.n[i]).normalized();
+      }
+      // Dynamic marker vectors: target marker - current position of the source marker.
+      std::vector<Vec3> mvec(ms.size());
+      for (size_t m = 0; m < ms.size(); ++m)
+        mvec[m] = prm.correspondence == Correspondence::DynamicMarkers
+                      ? Vec3(mt[m] - (cur[lm_vertex[m]] + (ms[m] - src.p[lm_vertex[m]])))
+                      : Vec3(mt[m] - ms[m]);
+      // Correspondences and weights.
+      for (int i = 0; i < n; ++i) {
+        w[i] = 0;
+        corr[i] = cur[i];
+        Vec3 c;
+        bool have = false;
+        if (!inf.by_point.empty() && !inf.by_point[i].empty()) {
+          // Marker vectors: the (inverse-distance weighted) displacement of the markers
+          // driving this point, from its original (static) or current (dynamic) position.
+          Vec3 d = Vec3::Zero();
+          double ws = 0;
+          for (auto& [m, wm] : inf.by_point[i]) {
+            d += wm * mvec[m];
+            ws += wm;
+          }
+          c = (prm.correspondence == Correspondence::StaticMarkers ? src.p[i] : cur[i]) + d / ws;
+          // Snap onto the target surface near the marker-predicted point.
+          double dist;
+          const int q = tgrid.nearest(c, max_d, &dist);
+          if (q >= 0 && !(prm.exclude_target_boundary && tgt.boundary[q])) {
+            c = c - (c - tgt.p[q]).dot(tgt.n[q]) * tgt.n[q];
+            have = true;
+          }
+        } else if (prm.correspondence == Correspondence::NormalShooting) {
+          // Shoot along the current normal; keep the target point nearest the ray.
+          double best = INFINITY;
+          int bq = -1;
+          for (double s = -max_d; s <= max_d; s += spacing) {
+            const int q = tgrid.nearest(cur[i] + s * curn[i], 1.5 * spacing);
+            if (q < 0) continue;
+            const Vec3 r = tgt.p[q] - cur[i];
+            const double perp = (r - r.dot(curn[i]) * curn[i]).norm();
+            if (perp < best) {
+              best = perp;
+              bq = q;
+            }
+          }
+          if (bq >= 0 && best < 1.5 * spacing && !(prm.exclude_target_boundary && tgt.boundary[bq])) {
+            const Vec3 r = tgt.p[bq] - cur[i];
+            c = cur[i] + r.dot(curn[i]) * curn[i];  // the ray's foot nearest that point
+            have = true;
+          }
+        } else {
+          // Euclidean: nearest target vertex, then the closest point on its tangent plane.
+          double dist;
+          const int q = tgrid.nearest(cur[i], max_d, &dist);
+          if (q >= 0 && !(prm.exclude_target_boundary && tgt.boundary[q])) {
+            c = cur[i] - (cur[i] - tgt.p[q]).dot(tgt.n[q]) * tgt.n[q];
+            if ((c - tgt.p[q]).norm() > spacing) c = tgt.p[q];
+            if (curn[i].dot(tgt.n[q]) >= cos_max) have = true;
+          }
+        }
+        if (have && (c - cur[i]).norm() <= max_d) {
+          w[i] = 1.0;
+          corr[i] = c;
+        }
+      }
+      // Normal equations.
+      const auto ts = Clock::now();
+      const double a2 = alpha * alpha, g2 = prm.gamma * prm.gamma, b2 = prm.beta * prm.beta;
+      B.setZero();
+      auto addData = [&](int i, double ww, const Vec3& u_mm, auto&& addBlock) {
+        const Vec3 u = toSolver(u_mm);
+        addBlock(i, ww * v[i] * v[i].transpose());
+        B.block<4, 3>(4 * i, 0) += ww * v[i] * u.transpose();
+      };
+      if (prm.fixed_pattern) {
+        double* val = sys.A.valuePtr();
+        std::fill(val, val + sys.A.nonZeros(), 0.0);
+        auto addDiag = [&](int i, const Eigen::Matrix4d& M) {
+          for (int c = 0; c < 4; ++c)
+            for (int r = 0; r < 4; ++r) val[sys.diag_off[4 * i + c] + r] += M(r, c);
+        };
+        for (size_t k = 0; k < edges.size(); ++k) {
+          for (int c = 0; c < 4; ++c) {
+            const double g = a2 * (c == 3 ? g2 : 1.0);
+            val[sys.diag_off[4 * edges[k].first + c] + c] += g;
+            val[sys.diag_off[4 * edges[k].second + c] + c] += g;
+            val[sys.e_ij[4 * k + c] + c] -= g;
+            val[sys.e_ji[4 * k + c] + c] -= g;
+          }
+        }
+        for (int i = 0; i < n; ++i)
+          if (w[i] > 0) addData(i, w[i] * w[i], corr[i], addDiag);
+        for (size_t m = 0; m < ms.size() && b2 > 0; ++m)
+          if (lm_vertex[m] >= 0) addData(lm_vertex[m], b2, mt[m] - (ms[m] - src.p[lm_vertex[m]]), addDiag);
+        if (!analysed) {
+          ldlt.analyzePattern(sys.A);
+          analysed = true;
+        }
+        ldlt.factorize(sys.A);
+      } else {
+        // Baseline: assemble from triplets and factorise from scratch every iteration.
+        std::vector<Eigen::Triplet<double>> t;
+        t.reserve(16 * n + 8 * edges.size());
+        auto addTrip = [&](int i, const Eigen::Matrix4d& M) {
+          for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c) t.emplace_back(4 * i + r, 4 * i + c, M(r, c));
+        };
+        for (auto& e : edges)
+          for (int c = 0; c < 4; ++c) {
+            const double g = a2 * (c == 3 ? g2 : 1.0);
+            t.emplace_back(4 * e.first + c, 4 * e.first + c, g);
+            t.emplace_back(4 * e.second + c, 4 * e.second + c, g);
+            t.emplace_back(4 * e.first + c, 4 * e.second + c, -g);
+            t.emplace_back(4 * e.second + c, 4 * e.first + c, -g);
+          }
+        for (int i = 0; i < n; ++i)
+          if (w[i] > 0) addData(i, w[i] * w[i], corr[i], addTrip);
+        for (size_t m = 0; m < ms.size() && b2 > 0; ++m)
+          if (lm_vertex[m] >= 0) addData(lm_vertex[m], b2, mt[m] - (ms[m] - src.p[lm_vertex[m]]), addTrip);
+        Eigen::SparseMatrix<double> A(4 * n, 4 * n);
+        A.setFromTriplets(t.begin(), t.end());
+        ldlt.compute(A);
+      }
+      if (ldlt.info() != Eigen::Success) throw RegistrationError("the normal equations are singular (too few correspondences?)");
+      Eigen::MatrixXd Xn = ldlt.solve(B);
+      res.solve_seconds += secondsSince(ts);
+      ++res.iterations;
+      // Convergence: largest change of a transformed point (mm).
+      double change = 0;
+      for (int i = 0; i < n; ++i) {
+        const Vec3 a = (v[i].transpose() * X.block<4, 3>(4 * i, 0)).transpose();
+        const Vec3 b = (v[i].transpose() * Xn.block<4, 3>(4 * i, 0)).transpose();
+        change = std::max(change, (a - b).norm() * kScaleMm);
+      }
+      X.swap(Xn);
+      if (progress) {
+        char buf[96];
+        std::snprintf(buf, sizeof buf, "alpha %.3g, iteration %d, change %.3f mm", alpha, it + 1, change);
+        progress({static_cast<double>(step + 1) / total_steps, buf});
+      }
+      if (change < prm.epsilon_mm) {
+        step += prm.max_inner - it - 1;
+        break;
+      }
+    }
+    if (res.cancelled) break;
+  }
+  res.registered = Frame(source.width, source.height);
+  res.registered.intrinsics = source.intrinsics;
+  for (int i = 0; i < n; ++i) {
+    const Vec3 p = fromSolver((v[i].transpose() * X.block<4, 3>(4 * i, 0)).transpose()) / 1e3;
+    res.registered.points[src.pixel[i]] = Point3f{static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())};
+  }
+  res.seconds = secondsSince(t0);
+  res.metrics = evaluateRegistration(res.registered, target, source_markers, target_markers, source, source_truth);
+  return res;
+}
+
+NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target, const std::vector<Marker>& source_markers,
+                                 const std::vector<Marker>& target_markers, const Frame& source,
+                                 const Frame* source_truth) {
+  NicpMetrics m;
+  std::vector<Vec3> tp;
+  for (auto& q : target.points)
+    if (q.valid()) tp.emplace_back(1e3 * q.x, 1e3 * q.y, 1e3 * q.z);
+  if (tp.empty()) return m;
+  PointGrid g;
+  g.build(tp, 8.0);
+  std::vector<double> d, truth, before;
+  std::vector<unsigned> chosen(tp.size(), 0);
+  m.distance_histogram.assign(41, 0);
+  for (size_t i = 0; i < registered.size(); ++i) {
+    const Point3f& r = registered.points[i];
+    if (!r.valid()) continue;
+    const Vec3 p(1e3 * r.x, 1e3 * r.y, 1e3 * r.z);
+    double dist;
+    const int q = g.nearest(p, 200.0, &dist);
+    if (q < 0) dist = 200.0;
+    else ++chosen[q];
+    d.push_back(dist);
+    ++m.distance_histogram[std::min<size_t>(40, static_cast<size_t>(dist / 0.5))];
+    if (source_truth && i < source_truth->size() && source_truth->points[i].valid()) {
+      const Point3f& t = source_truth->points[i];
+      const Vec3 tv(1e3 * t.x, 1e3 * t.y, 1e3 * t.z);
+      truth.push_back((p - tv).norm());
+      const Point3f& s = source.points[i];
+      if (s.valid()) before.push_back((Vec3(1e3 * s.x, 1e3 * s.y, 1e3 * s.z) - tv).norm());
+    }
+  }
+  m.points = d.size();
+  m.distance_mean_mm = meanOf(d);
+  m.distance_p95_mm = percentileOf(d, 0.95);
+  unsigned maxc = 0;
+  for (unsigned c : chosen) maxc = std::max(maxc, c);
+  m.correspondence_histogram.assign(maxc + 1, 0);
+  for (unsigned c : chosen) ++m.correspondence_histogram[c];
+  m.truth_mean_mm = meanOf(truth);
+  m.truth_p95_mm = percentileOf(truth, 0.95);
+  m.before_truth_mean_mm = meanOf(before);
+  // Markers: the registered position of the source points nearest each source marker,
+  // carried by the marker's offset, against the target marker.
+  std::vector<double> me, ae;
+  for (auto& sm : source_markers)
+    for (auto& tm : target_markers) {
+      if (sm.id != tm.id) continue;
+      std::vector<std::pair<double, size_t>> near;
+      for (size_t i = 0; i < source.size(); ++i)
+        if (source.points[i].valid() && registered.points[i].valid()) {
+          const Point3f& s = source.points[i];
+          near.emplace_back((Vec3(s.x, s.y, s.z) - sm.p).norm(), i);
+        }
+      if (near.empty()) continue;
+      const size_t k = std::min<size_t>(9, near.size());
+      std::partial_sort(near.begin(), near.begin() + k, near.end());
+      for (size_t j = 0; j < k; ++j) {
+        const size_t i = near[j].second;
+        const Point3f& s = source.points[i];
+        const Point3f& r = registered.points[i];
+        const Vec3 moved = Vec3(r.x, r.y, r.z) + (sm.p - Vec3(s.x, s.y, s.z));
+        const double e = 1e3 * (moved - tm.p).norm();
+        if (j == 0) me.push_back(e);
+        ae.push_back(e);
+      }
+    }
+  m.marker_error_mm = meanOf(me);
+  m.marker_assignment_error_mm = meanOf(ae);
+  return m;
+}
+
+std::vector<Marker> readMarkersCsv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw RegistrationError(path + ": cannot open");
+  std::vector<Marker> out;
+  std::string line;
+  size_t lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ls(line);
+    std::string f[4];
+    int k = 0;
+    while (k < 4 && std::getline(ls, f[k], ',')) ++k;
+    Marker m;
+    char* e[4];
+    const bool ok = k == 4 && (m.id = static_cast<int>(std::strtol(f[0].c_str(), &e[0], 10)), *e[0] == '\0') &&
+                    (m.p.x() = std::strtod(f[1].c_str(), &e[1]), *e[1] == '\0') &&
+                    (m.p.y() = std::strtod(f[2].c_str(), &e[2]), *e[2] == '\0') &&
+                    (m.p.z() = std::strtod(f[3].c_str(), &e[3]), *e[3] == '\0') && m.p.allFinite() && !f[0].empty();
+    if (!ok) {
+      if (lineno == 1 && out.empty()) continue;  // header "id,x,y,z"
+      throw RegistrationError(path + ":" + std::to_string(lineno) + ": expected 'id,x,y,z' (metres)");
+    }
+    if (m.p.norm() > 20.0) throw RegistrationError(path + ":" + std::to_string(lineno) + ": coordinates must be metres");
+    out.push_back(m);
+  }
+  return out;
+}
+
+std::string markersCsv(const std::vector<Marker>& ms) {
+  std::ostringstream o;
+  o << "id,x,y,z\n";
+  char buf[128];
+  for (auto& m : ms) {
+    std::snprintf(buf, sizeof buf, "%d,%.6f,%.6f,%.6f\n", m.id, m.p.x(), m.p.y(), m.p.z());
+    o << buf;
+  }
+  return o.str();
+}
+
+}  // namespace tofgate
