@@ -1,5 +1,5 @@
 // tofgate: the operator workstation. Wires devices/ into the ui/ MainWindow.
-//   tofgate [--source sim|RECORDING_DIR] [--pattern P] [--screenshot FILE] [--quit-after SECONDS]
+//   tofgate [--source sim|RECORDING_DIR] [--pattern P] [--gate-port N] [--screenshot FILE] [--quit-after SECONDS]
 #include <QApplication>
 #include <QCommandLineParser>
 #include <QDir>
@@ -9,6 +9,7 @@
 #include <cstdio>
 
 #include "source_factory.h"
+#include "tofgate/devices/tcp_gate_stream.h"
 #include "tofgate/ui/main_window.h"
 
 int main(int argc, char** argv) {
@@ -25,10 +26,27 @@ int main(int argc, char** argv) {
   QCommandLineOption pattern("pattern", "simulated breathing: abdominal|thoracic|mixed|switch", "P", "mixed");
   QCommandLineOption shot("screenshot", "save a screenshot of the window to FILE (PNG), then quit", "FILE");
   QCommandLineOption quit_after("quit-after", "quit after SECONDS (with --screenshot: take it then)", "SECONDS");
-  cl.addOptions({source, pattern, shot, quit_after});
+  QCommandLineOption gate_port("gate-port", "stream gate decisions on 127.0.0.1:PORT (off by default)", "PORT");
+  cl.addOptions({source, pattern, shot, quit_after, gate_port});
   cl.process(app);
 
   tofgate::ui::MainWindow w(tofgate::app::makeSourceFactory());
+  if (cl.isSet(gate_port)) {
+    bool num = false;
+    const int port = cl.value(gate_port).toInt(&num);
+    if (!num || port <= 0 || port > 65535) {
+      std::fprintf(stderr, "tofgate: --gate-port needs a port number 1..65535\n");
+      return 2;
+    }
+    try {
+      auto stream = std::make_shared<tofgate::TcpGateStream>(port);
+      w.engine().addGateOutput(stream);
+      std::printf("tofgate: gate stream on %s\n", stream->name().c_str());
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "tofgate: %s\n", e.what());
+      return 1;
+    }
+  }
   w.show();
   bool ok = true;
   if (cl.value(source) == "sim") {

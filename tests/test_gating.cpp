@@ -549,12 +549,13 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && !r->beam.on; }, 5));
   const double closed_after = steadyNowS() - t_unplug;
   auto off = engine.latest();
-  EXPECT_TRUE(off->frameless);
+  // Either a frame still queued when the source went Lost (closed on that frame), or the
+  // engine's frameless stall decision; then the frameless decisions keep coming.
   EXPECT_TRUE(off->beam.reason == GateReason::SourceStalled || off->beam.reason == GateReason::SourceLost)
       << toString(off->beam.reason);
   std::printf("  unplugged: beam off after %.0f ms (%s)\n", 1e3 * closed_after, toString(off->beam.reason));
   EXPECT_LT(closed_after, 0.25 + 0.2);  // stall timeout + one poll period + margin
-  ASSERT_TRUE(test::waitFor([&] { return engine.latest()->beam.reason == GateReason::SourceLost; }, 5));
+  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r->frameless && r->beam.reason == GateReason::SourceLost; }, 5));
   engine.stop();
   // The stream: a header, then lines "t,roi,value,phase,gate,reason" with open and closed.
   std::string text;

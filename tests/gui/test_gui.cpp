@@ -16,6 +16,7 @@
 #include <QVTKOpenGLNativeWidget.h>
 #include <QtCharts/QChartView>
 #include <QtTest/QtTest>
+#include <QSignalSpy>
 
 #include "source_factory.h"
 #include "tofgate/devices/simulated_patient_camera.h"
@@ -310,6 +311,31 @@ class GuiTest : public QObject {
                                  beam->reason() == describe(GateReason::SourceStalled), 3000);
     w_->grab().save(tmpDir("beam") + "/beam_hold.png");
     w_->setUnplugged(false);
+  }
+
+  // Issue 5 / issue 4: registration launched from the GUI runs on a worker with progress.
+  void registrationOfTwoCapturedFramesRunsOnAWorker() {
+    startSim();
+    auto* reg = w_->findChild<QAction*>("registerAction");
+    QVERIFY(reg);
+    QVERIFY(!reg->isEnabled());
+    QVERIFY(w_->captureRegistrationFrame(false));
+    QVERIFY(!reg->isEnabled());
+    const double t0 = w_->engine().latest()->t_s;
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->t_s > t0 + 1.8, 10000);  // another breathing phase
+    QVERIFY(w_->captureRegistrationFrame(true));
+    QVERIFY(reg->isEnabled());
+    QSignalSpy done(w_.get(), &ui::MainWindow::analysisFinished);
+    reg->trigger();
+    QVERIFY(w_->analysisRunning());
+    QVERIFY(done.wait(120000));
+    QVERIFY2(done.at(0).at(0).toBool(), qPrintable(done.at(0).at(1).toString()));
+    const NicpResult* r = w_->lastRegistration();
+    QVERIFY(r);
+    QCOMPARE(r->registered.width, 176);
+    QVERIFY(r->metrics.points > 3000);
+    QVERIFY(r->metrics.distance_mean_mm < 5.0);
+    QVERIFY(reg->isEnabled());
   }
 
   void unpluggingShowsLostAndRecovers() {

@@ -31,6 +31,7 @@
 #include <fstream>
 #include <vtkVersion.h>
 
+#include "tofgate/fs_util.h"
 #include "tofgate/recording.h"
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/beam_indicator.h"
@@ -70,7 +71,11 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
     progress_->setValue(0);
     cancel_button_->setEnabled(false);
     statusBar()->showMessage(msg, 10000);
-    (void)ok;
+    if (ok) {
+      std::lock_guard<std::mutex> lk(queue_mu_);
+      if (reg_pending_) reg_result_ = std::move(reg_pending_);
+    }
+    register_action_->setEnabled(reg_have_[0] && reg_have_[1]);
   });
 }
 
@@ -388,10 +393,14 @@ void MainWindow::buildMenus() {
   plots_->setWindowSeconds(settings_.value("plots/window_s", 30.0).toDouble());
 
   auto* reg = menuBar()->addMenu("Re&gistration");
-  register_action_ = reg->addAction("&Non-rigid registration of two frames...");
+  capture_src_action_ = reg->addAction("Capture &source (exhale) frame", this, [this] { captureRegistrationFrame(false); });
+  capture_src_action_->setObjectName("captureSource");
+  capture_tgt_action_ = reg->addAction("Capture &target (inhale) frame", this, [this] { captureRegistrationFrame(true); });
+  capture_tgt_action_->setObjectName("captureTarget");
+  register_action_ = reg->addAction("&Non-rigid registration of the two frames", this, [this] { startRegistration(); });
   register_action_->setObjectName("registerAction");
   register_action_->setEnabled(false);
-  register_action_->setToolTip("Not available in this build: the non-rigid registration engine (issue 5) has not landed.");
+  register_action_->setToolTip("Capture a source (exhale) and a target (inhale) frame first");
   reg->setToolTipsVisible(true);
 
   auto* help = menuBar()->addMenu("&Help");
@@ -790,12 +799,82 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
       if (analysis_cancel_) {
         msg = "Analysis cancelled";
       } else {
-        std::ofstream(out) << csv;
-        ok = true;
-        msg = "Analysis written to " + QString::fromStdString(out);
+        std::string err;
+        ok = writeFileAtomic(out, csv, &err);
+        msg = ok ? "Analysis written to " + QString::fromStdString(out)
+                 : QString::fromStdString("Analysis not written: " + out + ": " + err);
       }
     } catch (const std::exception& e) {
       msg = QString("Analysis failed: ") + e.what();
+    }
+    analysis_running_ = false;
+    emit analysisFinished(ok, msg);
+  });
+}
+
+bool MainWindow::captureRegistrationFrame(bool target) {
+  const ResultPtr r = engine_->latest();
+  if (!r || !r->frame || !r->patient_mask || r->frameless) {
+    statusBar()->showMessage("No tracked patient to capture yet", 6000);
+    return false;
+  }
+  Frame f = *r->frame;
+  const auto& mask = *r->patient_mask;
+  for (size_t i = 0; i < f.size(); ++i)
+    if (i >= mask.size() || !mask[i]) f.points[i] = Point3f{};  // patient points only
+  const int k = target ? 1 : 0;
+  reg_frames_[k] = std::move(f);
+  reg_markers_[k].clear();
+  if (source_.markers) {
+    int id = 1;
+    for (auto& m : source_.markers()) reg_markers_[k].push_back(Marker{id++, m});
+  }
+  reg_have_[k] = true;
+  register_action_->setEnabled(reg_have_[0] && reg_have_[1] && !analysis_running_);
+  register_action_->setToolTip(register_action_->isEnabled() ? "Amberg NICP of the captured frames on a worker thread"
+                                                             : "Capture a source (exhale) and a target (inhale) frame first");
+  statusBar()->showMessage(QString("Captured the %1 frame at t = %2 s (%3 patient points, %4 markers)")
+                               .arg(target ? "target" : "source").arg(r->t_s, 0, 'f', 2)
+                               .arg(reg_frames_[k].validCount()).arg(reg_markers_[k].size()), 8000);
+  return true;
+}
+
+void MainWindow::startRegistration() {
+  if (analysis_running_ || !reg_have_[0] || !reg_have_[1]) return;
+  if (analysis_thread_.joinable()) analysis_thread_.join();
+  analysis_cancel_ = false;
+  analysis_progress_ = 0;
+  analysis_running_ = true;
+  register_action_->setEnabled(false);
+  progress_->setRange(0, 100);
+  progress_->setValue(0);
+  progress_->setFormat("registering %p %");
+  cancel_button_->setEnabled(true);
+  analysis_thread_ = std::thread([this, src = reg_frames_[0], tgt = reg_frames_[1], ms = reg_markers_[0],
+                                  mt = reg_markers_[1]] {
+    setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+    bool ok = false;
+    QString msg;
+    try {
+      NicpParams p;
+      const bool markers = ms.size() >= 3 && ms.size() == mt.size();
+      p.correspondence = markers ? Correspondence::DynamicMarkers : Correspondence::Euclidean;
+      if (!markers) p.beta = 0;
+      auto res = std::make_unique<NicpResult>(registerNonRigid(
+          src, tgt, markers ? ms : std::vector<Marker>{}, markers ? mt : std::vector<Marker>{}, p, nullptr,
+          [this](const NicpProgress& pr) { analysis_progress_ = static_cast<int>(100 * pr.fraction); }, &analysis_cancel_));
+      if (res->cancelled) {
+        msg = "Registration cancelled";
+      } else {
+        ok = true;
+        msg = QString("Registration (%1): distance to target mean %2 mm, p95 %3 mm, %4 iterations, %5 s")
+                  .arg(toString(p.correspondence)).arg(res->metrics.distance_mean_mm, 0, 'f', 2)
+                  .arg(res->metrics.distance_p95_mm, 0, 'f', 2).arg(res->iterations).arg(res->seconds, 0, 'f', 2);
+        std::lock_guard<std::mutex> lk(queue_mu_);
+        reg_pending_ = std::move(res);
+      }
+    } catch (const std::exception& e) {
+      msg = QString("Registration failed: ") + e.what();
     }
     analysis_running_ = false;
     emit analysisFinished(ok, msg);

@@ -17,6 +17,7 @@
 
 #include "tofgate/depth_source.h"
 #include "tofgate/engine/engine.h"
+#include "tofgate/registration/nicp.h"
 
 class QLabel;
 class QAction;
@@ -72,6 +73,13 @@ class MainWindow : public QMainWindow {
   void cancelAnalysis();
   bool analysisRunning() const { return analysis_running_; }
   void setUnplugged(bool u);
+  /// Registration (issue 5): the latest frame's patient points (and the source's markers, if
+  /// it has any) become the exhale source or the inhale target; then NICP runs on a worker
+  /// with progress and cancel (dynamic marker vectors with >= 3 markers, else Euclidean).
+  bool captureRegistrationFrame(bool target);
+  void startRegistration();
+  /// The last finished registration (nullptr if none); GUI thread only.
+  const NicpResult* lastRegistration() const { return reg_result_.get(); }
 
   Engine& engine() { return *engine_; }
   SignalPlots* plots() const { return plots_; }
@@ -152,6 +160,13 @@ class MainWindow : public QMainWindow {
   QString state_color_;
   std::vector<QPointF> operator_markers_px_;
 
+  Frame reg_frames_[2];
+  std::vector<Marker> reg_markers_[2];
+  bool reg_have_[2] = {false, false};
+  std::unique_ptr<NicpResult> reg_result_;
+  std::unique_ptr<NicpResult> reg_pending_;  ///< written by the worker before it signals
+  QAction* capture_src_action_ = nullptr;
+  QAction* capture_tgt_action_ = nullptr;
   std::thread analysis_thread_;
   std::atomic<bool> analysis_running_{false};
   std::atomic<bool> analysis_cancel_{false};
