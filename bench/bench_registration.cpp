@@ -4,7 +4,9 @@
 // fresh SimplicialLDLT factorisation every iteration), same input, same correspondences.
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <cstdio>
+#include <string>
 #include <map>
 
 #include "tofgate/registration/nicp.h"
@@ -35,13 +37,15 @@ const Pair& pair() {
   return p;
 }
 
-std::map<bool, double> g_seconds;  // fixed_pattern -> mean seconds per registration
+std::map<std::string, double> g_seconds, g_error;  // solver -> mean seconds / truth error
 
-void run(benchmark::State& st, bool fixed) {
+void run(benchmark::State& st, bool fixed, NicpSolver solver = NicpSolver::SimplicialLDLT) {
   const Pair& p = pair();
   NicpParams prm;
   prm.correspondence = Correspondence::DynamicMarkers;
   prm.fixed_pattern = fixed;
+  prm.solver = solver;
+  const std::string key = fixed ? toString(solver) : "baseline";
   double err = 0, solve = 0, total = 0;
   int it = 0, n = 0;
   for (auto _ : st) {
@@ -55,24 +59,36 @@ void run(benchmark::State& st, bool fixed) {
   st.counters["truth_mean_mm"] = err / n;
   st.counters["solve_s"] = solve / n;
   st.counters["iterations"] = it;
-  g_seconds[fixed] = total / n;
+  g_seconds[key] = total / n;
+  g_error[key] = err / n;
 }
 
 void BM_NicpTofgate(benchmark::State& st) { run(st, true); }
+void BM_NicpCholmod(benchmark::State& st) {
+  if (!cholmodAvailable()) {
+    st.SkipWithError("built without CHOLMOD");
+    return;
+  }
+  run(st, true, NicpSolver::Cholmod);
+}
+void BM_NicpWarmCG(benchmark::State& st) { run(st, true, NicpSolver::WarmCG); }
 void BM_NicpBaselineFreshLDLT(benchmark::State& st) { run(st, false); }
 
 }  // namespace
 
 BENCHMARK(BM_NicpTofgate)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_NicpCholmod)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_NicpWarmCG)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpBaselineFreshLDLT)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
-  if (g_seconds.count(true) && g_seconds.count(false))
-    std::printf("\nNICP, default schedule, %zu x %zu pair, one thread: tofgate %.3f s   baseline (fresh SimplicialLDLT) %.3f s"
-                "   ratio %.2fx\n", static_cast<size_t>(pair().source.width), static_cast<size_t>(pair().source.height),
-                g_seconds[true], g_seconds[false], g_seconds[false] / g_seconds[true]);
+  std::printf("\nNICP, default schedule, dynamic markers, %d x %d pair, one thread (whole registration):\n",
+              pair().source.width, pair().source.height);
+  for (auto& [k, sec] : g_seconds)
+    std::printf("  %-9s %.3f s   truth error %.3f mm   baseline/this %.2fx\n", k.c_str(), sec, g_error[k],
+                g_seconds.count("baseline") ? g_seconds["baseline"] / sec : NAN);
   return 0;
 }

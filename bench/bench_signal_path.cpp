@@ -65,7 +65,9 @@ const Input& input(int w, int h) {
 
 void BM_Tofgate(benchmark::State& st) {
   const Input& in = input(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
-  SignalPipeline pipe;  // detects planes every frame (default)
+  PipelineConfig cfg;
+  cfg.plane_detect_interval = static_cast<int>(st.range(2));  // 1: planes every frame, like the baseline
+  SignalPipeline pipe(cfg);
   for (int k = 0; k < 15; ++k) pipe.process(in.frames[k]);  // settle the table lock
   size_t k = 0;
   double planes = 0, patient = 0, signals = 0;
@@ -241,11 +243,17 @@ class RatioReporter : public benchmark::ConsoleReporter {
     ConsoleReporter::Finalize();
     std::printf("\nPer-frame path, median ms (one thread):\n");
     for (const char* size : {"176/144", "640/480"}) {
-      auto a = medians_.find(std::string("BM_Tofgate/") + size), b = medians_.find(std::string("BM_PclBaseline/") + size);
-      if (a == medians_.end() || b == medians_.end()) continue;
-      std::printf("  %-8s tofgate %8.3f ms   PCL baseline %8.3f ms   ratio %.1fx\n", size, a->second,
-                  b->second, b->second / a->second);
+      auto b = medians_.find(std::string("BM_PclBaseline/") + size);
+      if (b == medians_.end()) continue;
+      for (const char* every : {"1", "5"}) {
+        auto a = medians_.find(std::string("BM_Tofgate/") + size + "/" + every);
+        if (a == medians_.end()) continue;
+        std::printf("  %-8s tofgate (planes every %s. frame) %8.3f ms   PCL baseline %8.3f ms   ratio %.1fx\n", size,
+                    every, a->second, b->second, b->second / a->second);
+      }
     }
+    std::printf("  (each figure: median over 5 repetitions of the mean time per frame; with planes every 5th\n"
+                "   frame that mean includes the detection frames)\n");
   }
 
  private:
@@ -254,7 +262,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
 }  // namespace
 
-BENCHMARK(BM_Tofgate)->Args({176, 144})->Args({640, 480})->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+BENCHMARK(BM_Tofgate)->Args({176, 144, 1})->Args({640, 480, 1})->Args({176, 144, 5})->Args({640, 480, 5})->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
 BENCHMARK(BM_PclBaseline)->Args({176, 144})->Args({640, 480})->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
 BENCHMARK(BM_GateLatencyEngine)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GateLatencyPclBaseline)->Iterations(1)->Unit(benchmark::kMillisecond);

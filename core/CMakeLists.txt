@@ -1,10 +1,19 @@
 # tofgate_core: no Qt, no device SDK. Frames, files, surface analysis, signals, the engine.
 file(GLOB_RECURSE TOFGATE_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 
+# CHOLMOD (SuiteSparse) for the registration's sparse Cholesky, when installed.
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
+find_library(CHOLMOD_LIBRARY cholmod)
+
 function(tofgate_add_core name)
   add_library(${name} STATIC ${TOFGATE_CORE_SOURCES})
   target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
   target_link_libraries(${name} PUBLIC Eigen3::Eigen Threads::Threads)
+  if(CHOLMOD_INCLUDE_DIR AND CHOLMOD_LIBRARY)
+    target_include_directories(${name} PRIVATE ${CHOLMOD_INCLUDE_DIR})
+    target_link_libraries(${name} PUBLIC ${CHOLMOD_LIBRARY})
+    target_compile_definitions(${name} PRIVATE TOFGATE_HAVE_CHOLMOD=1)
+  endif()
   target_compile_options(${name} PRIVATE ${TOFGATE_WARNINGS})
 endfunction()
 

@@ -147,7 +147,7 @@ int cmdSimulatePair(int argc, char** argv) {
 int cmdRegister(int argc, char** argv) {
   Args a(argc, argv, 2,
          {"out", "source-markers", "target-markers", "correspondence", "radius-percent", "knn-percent", "report",
-          "truth", "beta", "stiffness", "max-inner"},
+          "truth", "beta", "stiffness", "max-inner", "solver"},
          {"baseline-solver"});
   if (a.positional().size() != 2) throw UsageError("register needs SOURCE.pcd and TARGET.pcd");
   if (!a.has("out")) throw UsageError("register needs --out REGISTERED.pcd");
@@ -174,6 +174,8 @@ int cmdRegister(int argc, char** argv) {
     }
   }
   p.max_inner = static_cast<int>(a.getInt("max-inner", p.max_inner));
+  if (a.has("solver") && !parseNicpSolver(a.get("solver"), &p.solver))
+    throw UsageError("--solver must be ldlt, cholmod or warm-cg");
   if (p.max_inner < 1) throw UsageError("--max-inner must be >= 1");
   if (a.has("source-markers") != a.has("target-markers"))
     throw UsageError("give both --source-markers and --target-markers");
@@ -202,6 +204,7 @@ int cmdRegister(int argc, char** argv) {
   j.set("target", a.positional()[1]);
   j.set("out", a.get("out"));
   j.set("correspondence", toString(p.correspondence));
+  j.set("solver", p.fixed_pattern ? toString(p.solver) : "baseline-fresh-ldlt");
   j.set("radius_percent", p.marker_radius_percent);
   j.set("knn_percent", p.marker_knn_percent);
   j.set("markers", static_cast<unsigned long>(ms.size()));

@@ -33,6 +33,8 @@ void SignalPipeline::reset() {
   signals_.clear();
   reference_.reset();
   ratio_.reset();
+  last_planes_.clear();
+  frames_since_planes_ = 0;
 }
 
 void SignalPipeline::setRois(std::vector<Roi> rois) {
@@ -79,16 +81,22 @@ std::shared_ptr<EngineResult> SignalPipeline::process(const FramePtr& frame) {
   }
   // Planes (eq. 3-5 + flood fill + fit).
   auto t0 = clock::now();
-  if (cfg_.detect_planes_every_frame || !locked_table_) {
+  const bool detect = !locked_table_ || (cfg_.plane_detect_interval > 0 &&
+                                          ++frames_since_planes_ >= cfg_.plane_detect_interval);
+  if (detect) {
     r->planes = detector_.detect(*frame);
+    frames_since_planes_ = 0;
   }
   r->timings.planes_ms = msSince(t0);
+  const bool reuse = !detect;
   // Table.
   t0 = clock::now();
   const int ti = r->planes.empty() ? -1 : chooseTable(r->planes, valid, cfg_.table);
   if (!locked_table_) {
     if (ti >= 0) table_est_.add(r->planes[ti].plane);
     if (static_cast<int>(table_est_.count()) >= cfg_.table_settle_frames) locked_table_ = table_est_.mean();
+  } else if (reuse) {
+    r->planes = last_planes_;
   } else if (!r->planes.empty()) {
     // Mark the plane that is the locked table (display), whichever the detector ranked first.
     for (auto& p : r->planes) p.is_table = false;
@@ -103,6 +111,7 @@ std::shared_ptr<EngineResult> SignalPipeline::process(const FramePtr& frame) {
     p.pixels.clear();
     p.pixels.shrink_to_fit();
   }
+  if (detect) last_planes_ = r->planes;
   r->table = locked_table_;
   r->timings.table_ms = msSince(t0);
   if (!locked_table_) {

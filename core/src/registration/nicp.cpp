@@ -1,7 +1,11 @@
 #include "tofgate/registration/nicp.h"
 
 #include <Eigen/Sparse>
+#include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCholesky>
+#ifdef TOFGATE_HAVE_CHOLMOD
+#include <Eigen/CholmodSupport>
+#endif
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -217,6 +221,32 @@ System buildPattern(int n, const std::vector<std::pair<int, int>>& edges) {
 
 }  // namespace
 
+const char* toString(NicpSolver s) {
+  switch (s) {
+    case NicpSolver::SimplicialLDLT: return "ldlt";
+    case NicpSolver::Cholmod: return "cholmod";
+    case NicpSolver::WarmCG: return "warm-cg";
+  }
+  return "?";
+}
+
+bool parseNicpSolver(const std::string& s, NicpSolver* out) {
+  for (auto v : {NicpSolver::SimplicialLDLT, NicpSolver::Cholmod, NicpSolver::WarmCG})
+    if (s == toString(v)) {
+      *out = v;
+      return true;
+    }
+  return false;
+}
+
+bool cholmodAvailable() {
+#ifdef TOFGATE_HAVE_CHOLMOD
+  return true;
+#else
+  return false;
+#endif
+}
+
 const char* toString(Correspondence c) {
   switch (c) {
     case Correspondence::Euclidean: return "euclidean";
@@ -315,7 +345,14 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
   System sys;
   if (prm.fixed_pattern) sys = buildPattern(n, edges);
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+#ifdef TOFGATE_HAVE_CHOLMOD
+  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> cholmod;
+#endif
+  Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg;
+  if (prm.solver == NicpSolver::Cholmod && !cholmodAvailable())
+    throw RegistrationError("this build has no CHOLMOD (SuiteSparse); use the ldlt solver");
   bool analysed = false;
+  Eigen::MatrixXd Xn;
   const double max_d = prm.max_distance_mm, cos_max = std::cos(prm.max_normal_angle_deg * M_PI / 180.0);
   std::vector<Vec3> cur(n), curn(n), corr(n);
   std::vector<double> w(n);
@@ -427,11 +464,32 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
           if (w[i] > 0) addData(i, w[i] * w[i], corr[i], addDiag);
         for (size_t m = 0; m < ms.size() && b2 > 0; ++m)
           if (lm_vertex[m] >= 0) addData(lm_vertex[m], b2, mt[m] - (ms[m] - src.p[lm_vertex[m]]), addDiag);
-        if (!analysed) {
-          ldlt.analyzePattern(sys.A);
-          analysed = true;
+        bool ok = true;
+        if (prm.solver == NicpSolver::WarmCG) {
+          cg.setTolerance(prm.cg_tolerance);
+          cg.compute(sys.A);
+          Xn = cg.solveWithGuess(B, X);
+          ok = cg.info() == Eigen::Success;
+#ifdef TOFGATE_HAVE_CHOLMOD
+        } else if (prm.solver == NicpSolver::Cholmod) {
+          if (!analysed) {
+            cholmod.analyzePattern(sys.A);
+            analysed = true;
+          }
+          cholmod.factorize(sys.A);
+          ok = cholmod.info() == Eigen::Success;
+          if (ok) Xn = cholmod.solve(B);
+#endif
+        } else {
+          if (!analysed) {
+            ldlt.analyzePattern(sys.A);
+            analysed = true;
+          }
+          ldlt.factorize(sys.A);
+          ok = ldlt.info() == Eigen::Success;
+          if (ok) Xn = ldlt.solve(B);
         }
-        ldlt.factorize(sys.A);
+        if (!ok) throw RegistrationError("the normal equations could not be solved (too few correspondences?)");
       } else {
         // Baseline: assemble from triplets and factorise from scratch every iteration.
         std::vector<Eigen::Triplet<double>> t;
@@ -455,9 +513,9 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
         Eigen::SparseMatrix<double> A(4 * n, 4 * n);
         A.setFromTriplets(t.begin(), t.end());
         ldlt.compute(A);
+        if (ldlt.info() != Eigen::Success) throw RegistrationError("the normal equations are singular (too few correspondences?)");
+        Xn = ldlt.solve(B);
       }
-      if (ldlt.info() != Eigen::Success) throw RegistrationError("the normal equations are singular (too few correspondences?)");
-      Eigen::MatrixXd Xn = ldlt.solve(B);
       res.solve_seconds += secondsSince(ts);
       ++res.iterations;
       // Convergence: largest change of a transformed point (mm).

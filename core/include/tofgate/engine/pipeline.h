@@ -30,7 +30,10 @@ struct PipelineConfig {
   std::optional<Plane> table_calibration;  ///< from an empty-table capture
   int table_settle_frames = 10;            ///< detections averaged before the table locks
   double ratio_window_s = 20.0;
-  bool detect_planes_every_frame = true;   ///< false: only until the table locks (cheaper)
+  /// Once the table is locked the signals no longer need the plane detection (it only feeds
+  /// the display of the planes): it runs on every N-th frame (1 = every frame, 0 = never);
+  /// the other frames carry the last detected planes.
+  int plane_detect_interval = 5;
 };
 
 enum class PipelineState { NoData, Settling, NoTable, NoPatient, Tracking };
@@ -107,6 +110,8 @@ class SignalPipeline {
   std::vector<std::vector<std::uint8_t>> roi_masks_;
   int mask_w_ = 0, mask_h_ = 0;
   std::vector<RoiSignal> signals_;
+  std::vector<DetectedPlane> last_planes_;
+  std::int64_t frames_since_planes_ = 0;
   ReferenceSurface reference_;
   BreathingRatio ratio_;
 };

@@ -37,6 +37,17 @@ struct Marker {
   Eigen::Vector3d p{0, 0, 0};  ///< metres, camera frame
 };
 
+/// The sparse solver of the normal equations (all with the fixed pattern).
+enum class NicpSolver {
+  SimplicialLDLT,  ///< Eigen, AMD ordering, symbolic analysis once (the default)
+  Cholmod,         ///< SuiteSparse CHOLMOD supernodal LLᵀ, analysis once (when built in)
+  WarmCG,          ///< conjugate gradients (Jacobi preconditioner) warm-started from the last X
+};
+const char* toString(NicpSolver s);
+bool parseNicpSolver(const std::string& s, NicpSolver* out);
+/// False when this build has no CHOLMOD (the Cholmod solver then throws RegistrationError).
+bool cholmodAvailable();
+
 struct NicpParams {
   std::vector<double> stiffness{50, 20, 10};  ///< alpha schedule (decreasing; measured best at sigma 3 mm)
   double gamma = 1.0;               ///< weight of the translation in the stiffness term
@@ -52,6 +63,8 @@ struct NicpParams {
   double marker_radius_percent = 0;
   double marker_knn_percent = 0;
   bool fixed_pattern = true;        ///< false: the baseline (fresh factorisation every iteration)
+  NicpSolver solver = NicpSolver::SimplicialLDLT;
+  double cg_tolerance = 1e-6;       ///< WarmCG relative residual
 };
 
 struct NicpProgress {
