@@ -10,6 +10,7 @@
 
 #include "source_factory.h"
 #include "tofgate/devices/tcp_gate_stream.h"
+#include "tofgate/gating/gate_log.h"
 #include "tofgate/ui/main_window.h"
 
 int main(int argc, char** argv) {
@@ -31,6 +32,8 @@ int main(int argc, char** argv) {
   cl.process(app);
 
   tofgate::ui::MainWindow w(tofgate::app::makeSourceFactory());
+  // Every beam transition and its reason goes to stderr (the session's audit trail).
+  w.engine().addGateOutput(std::make_shared<tofgate::GateTransitionLog>(stderr));
   if (cl.isSet(gate_port)) {
     bool num = false;
     const int port = cl.value(gate_port).toInt(&num);

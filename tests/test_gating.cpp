@@ -19,6 +19,8 @@
 #include "tofgate/gating/gate.h"
 #include "tofgate/gating/gate_output.h"
 #include "tofgate/registration/horn.h"
+#include "tofgate/gating/gate_log.h"
+#include "tofgate/fs_util.h"
 #include "tofgate/respiratory_trace.h"
 #include "tofgate/signal/binning.h"
 #include "tofgate/signal/trace_compare.h"
@@ -600,6 +602,38 @@ TEST(Horn, RecoversARigidTransformAndRejectsDegenerateSets) {
   EXPECT_THROW(hornRigid({a[0], a[1]}, {b[0], b[1]}), RegistrationError);
   EXPECT_THROW(hornRigid({{0, 0, 1}, {0.1, 0, 1}, {0.2, 0, 1}}, {{0, 0, 1}, {0.1, 0, 1}, {0.2, 0, 1}}), RegistrationError);
   EXPECT_THROW(hornRigid(a, {b[0], b[1], b[2]}), RegistrationError);
+}
+
+}  // namespace
+}  // namespace tofgate
+
+namespace tofgate {
+namespace {
+
+TEST(GateLog, LogsEveryTransitionWithItsReasonOnce) {
+  const std::string dir = test::freshDir("gatelog");
+  std::FILE* mem = std::tmpfile();
+  {
+    GateTransitionLog log(mem, dir + "/gate_log.csv");
+    GateSample s;
+    s.roi = "abdomen";
+    for (int k = 0; k < 10; ++k) {
+      s.t_s = k * 0.04;
+      s.beam_on = k >= 3 && k < 7;
+      s.reason = k < 3 ? GateReason::NotSettled : k < 7 ? GateReason::Open : GateReason::SourceStalled;
+      log.publish(s);
+    }
+    EXPECT_EQ(log.transitions(), 3u);
+  }
+  std::string text, err;
+  ASSERT_TRUE(readWholeFile(dir + "/gate_log.csv", text, &err));
+  EXPECT_EQ(text, "t_s,beam,reason,roi\n0.000000,0,not-settled,abdomen\n0.120000,1,open,abdomen\n"
+                  "0.280000,0,source-stalled,abdomen\n");
+  std::rewind(mem);
+  char buf[512] = {};
+  const size_t n = std::fread(buf, 1, sizeof buf - 1, mem);
+  std::fclose(mem);
+  EXPECT_NE(std::string(buf, n).find("beam HOLD (camera stalled (no frames))"), std::string::npos);
 }
 
 }  // namespace

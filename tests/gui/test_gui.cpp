@@ -21,6 +21,7 @@
 #include "source_factory.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/recording.h"
+#include "tofgate/signals_csv.h"
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/beam_indicator.h"
 #include <QComboBox>
@@ -174,7 +175,7 @@ class GuiTest : public QObject {
     QVERIFY(w_->plots()->exportCsv(d + "/s.csv", &err));
     QFile csv(d + "/s.csv");
     QVERIFY(csv.open(QIODevice::ReadOnly));
-    QCOMPARE(csv.readLine().trimmed(), QByteArray("t,thorax_mm,abdomen_mm"));
+    QCOMPARE(csv.readLine().trimmed(), QByteArray("t,thorax_mm,abdomen_mm,gate"));
   }
 
   void surfaceViewIsNotBlankAndShowsRoiColours() {
@@ -276,8 +277,16 @@ class GuiTest : public QObject {
     QVERIFY(hi > lo);
     const int th = 1 - ab;
     QVERIFY(!plots->gateBand(th, &lo, &hi));  // the thorax is not gated
-    QDir().mkpath(tmpDir("beam"));
-    w_->grab().save(tmpDir("beam") + "/beam_on.png");
+    const QString bd = tmpDir("beam");
+    w_->grab().save(bd + "/beam_on.png");
+    // The session's signals CSV carries the beam decision as its gate column.
+    QString err;
+    QVERIFY(plots->exportCsv(bd + "/s.csv", &err));
+    const SignalsTable tab = readSignalsCsv((bd + "/s.csv").toStdString());
+    const int gc = tab.column("gate");
+    QVERIFY(gc > 0);
+    QVERIFY(std::count(tab.values[gc].begin(), tab.values[gc].end(), 1.0) > 0);
+    QVERIFY(std::count(tab.values[gc].begin(), tab.values[gc].end(), 0.0) > 0);
     // Settings per ROI from the panel: an amplitude window that the thorax never reaches.
     auto* roi = w_->findChild<QComboBox*>("gateRoi");
     auto* mode = w_->findChild<QComboBox*>("gateMode");
@@ -309,7 +318,7 @@ class GuiTest : public QObject {
     QVERIFY2(t.elapsed() < 1000, "beam hold took longer than 1 s after the unplug");
     QTRY_VERIFY_WITH_TIMEOUT(beam->reason() == describe(GateReason::SourceLost) ||
                                  beam->reason() == describe(GateReason::SourceStalled), 3000);
-    w_->grab().save(tmpDir("beam") + "/beam_hold.png");
+    w_->grab().save(bd + "/beam_hold.png");
     w_->setUnplugged(false);
   }
 

@@ -1,6 +1,7 @@
 #include "tofgate/ui/signal_plots.h"
 
 #include <QFile>
+#include <QSaveFile>
 #include <QHBoxLayout>
 #include <QLabel>
 #include <QPainter>
@@ -131,6 +132,7 @@ void SignalPlots::addResult(const EngineResult& r) {
   for (size_t k = 0; k < curves_.size() && k < r.samples.size(); ++k) {
     curves_[k].t.push_back(r.t_s);
     curves_[k].v.push_back(r.samples[k].m.valid && !r.frameless ? r.samples[k].m.height_mm : NAN);
+    curves_[k].beam.push_back(r.beam.on ? 1 : 0);
     const RoiGating* g = r.gatingFor(curves_[k].name);
     curves_[k].gated = g && g->gated;
     if (g) {
@@ -311,13 +313,13 @@ bool SignalPlots::exportImage(const QString& path, QSize size, QString* error) {
 }
 
 bool SignalPlots::exportCsv(const QString& path, QString* error) const {
-  QFile f(path);
-  if (!f.open(QIODevice::WriteOnly | QIODevice::Truncate | QIODevice::Text)) {
+  QSaveFile f(path);
+  if (!f.open(QIODevice::WriteOnly | QIODevice::Text)) {
     if (error) *error = "cannot write " + path;
     return false;
   }
   QTextStream out(&f);
-  // Contract: t,thorax_mm,abdomen_mm[,<roi>_mm...]
+  // Contract: t,thorax_mm,abdomen_mm[,<roi>_mm...][,gate]
   std::vector<int> order;
   for (const char* n : {"thorax", "abdomen"}) {
     int idx = -1;
@@ -329,7 +331,7 @@ bool SignalPlots::exportCsv(const QString& path, QString* error) const {
     if (curves_[k].name != "thorax" && curves_[k].name != "abdomen") order.push_back(static_cast<int>(k));
   out << "t,thorax_mm,abdomen_mm";
   for (size_t j = 2; j < order.size(); ++j) out << "," << QString::fromStdString(curves_[order[j]].name) << "_mm";
-  out << "\n";
+  out << ",gate\n";
   const size_t n = curves_.empty() ? 0 : curves_[0].t.size();
   for (size_t i = 0; i < n; ++i) {
     out << QString::number(curves_[0].t[i], 'f', 6);
@@ -337,7 +339,12 @@ bool SignalPlots::exportCsv(const QString& path, QString* error) const {
       out << ",";
       if (k >= 0 && i < curves_[k].v.size() && std::isfinite(curves_[k].v[i])) out << QString::number(curves_[k].v[i], 'f', 4);
     }
-    out << "\n";
+    out << "," << (i < curves_[0].beam.size() && curves_[0].beam[i] ? 1 : 0) << "\n";
+  }
+  out.flush();
+  if (!f.commit()) {
+    if (error) *error = "cannot write " + path + ": " + f.errorString();
+    return false;
   }
   return true;
 }

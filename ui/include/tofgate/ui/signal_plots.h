@@ -44,6 +44,8 @@ class SignalPlots : public QWidget {
   bool gateBand(int k, double* lo, double* hi) const;
 
   bool exportImage(const QString& path, QSize size, QString* error);  ///< .png .svg .pdf
+  /// The signals CSV contract with the beam decision as the trailing `gate` column; written to
+  /// a temporary file and renamed (never half-written).
   bool exportCsv(const QString& path, QString* error) const;
 
  private:
@@ -51,6 +53,7 @@ class SignalPlots : public QWidget {
     std::string name;
     std::uint32_t rgb;
     std::vector<double> t, v;
+    std::vector<std::int8_t> beam;  ///< the beam decision at each sample (1 on, 0 hold)
     QtCharts::QChartView* view = nullptr;
     QtCharts::QLineSeries* series = nullptr;
     QtCharts::QValueAxis* ax = nullptr;
