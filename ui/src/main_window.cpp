@@ -22,6 +22,7 @@
 #include <QProgressBar>
 #include <QPushButton>
 #include <QSlider>
+#include <QScrollArea>
 #include <QSplitter>
 #include <QStatusBar>
 #include <QToolBar>
@@ -278,7 +279,16 @@ void MainWindow::buildUi() {
 
   auto* top = new QSplitter(Qt::Horizontal, this);
   top->addWidget(surface_);
-  top->addWidget(right);
+  // The side panel scrolls when the window is short, instead of forcing the window taller
+  // than the screen and squeezing the curves.
+  auto* right_scroll = new QScrollArea(this);
+  right_scroll->setObjectName("sidePanel");
+  right_scroll->setWidget(right);
+  right_scroll->setWidgetResizable(true);
+  right_scroll->setFrameShape(QFrame::NoFrame);
+  right_scroll->setHorizontalScrollBarPolicy(Qt::ScrollBarAlwaysOff);
+  right_scroll->setMinimumWidth(right->sizeHint().width() + 16);
+  top->addWidget(right_scroll);
   top->setStretchFactor(0, 3);
   top->setStretchFactor(1, 2);
   auto* main = new QSplitter(Qt::Vertical, this);

@@ -244,7 +244,7 @@ void SignalPlots::refresh() {
                         .arg(std::isfinite(cur) ? QString::number(cur, 'f', 1) : QString("--"))
                         .arg(std::isfinite(st.rate_bpm) ? QString::number(st.rate_bpm, 'f', 1) : QString("--"))
                         .arg(std::isfinite(st.amplitude_mm) ? QString::number(st.amplitude_mm, 'f', 1) : QString("--"))
-                        .arg(c.gated ? (c.gate_open ? "  [gate open]" : "  [gate closed]") : ""));
+                        .arg(c.gated ? (c.gate_open ? " [open]" : " [hold]") : ""));
   }
 }
 
