@@ -57,6 +57,22 @@ std::vector<std::vector<std::string>> readCsv(const std::string& path) {
   return rows;
 }
 
+struct ErrorCase {
+  std::string args;
+  int code;
+  std::string needle;  ///< must appear in the one-line error
+};
+
+/// Each command fails with its exit code and an error naming the problem.
+template <typename Cases>
+void expectErrors(const Cases& cases) {
+  for (auto& c : cases) {
+    Result r = cli(c.args);
+    EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.err;
+    EXPECT_NE(r.err.find(c.needle), std::string::npos) << c.args << "\n" << r.err;
+  }
+}
+
 TEST(Cli, SimulateInfoSignalsEndToEnd) {
   const std::string dir = test::freshDir("e2e");
   Result s = cli("simulate " + dir + "/rec --seconds 12 --seed 3 --pattern abdominal --markers --tilt-deg 5");
@@ -129,15 +145,10 @@ TEST(Cli, PlanesOnARealCloud) {
 
 TEST(Cli, ErrorsAreOneLineWithExitCodes) {
   const std::string dir = test::freshDir("errors");
-  struct Case {
-    std::string args;
-    int code;
-    std::string needle;
-  };
   std::string err;
   writeWholeFile(dir + "/bad.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 3\nHEIGHT 1\nDATA binary\n12", &err);
   std::filesystem::create_directories(dir + "/norec");
-  const std::vector<Case> cases = {
+  const std::vector<ErrorCase> cases = {
       {"", 2, "usage"},
       {"frobnicate", 2, "unknown command"},
       {"simulate", 2, "OUT"},
@@ -151,11 +162,7 @@ TEST(Cli, ErrorsAreOneLineWithExitCodes) {
       {"signals " + dir + "/norec", 2, "--out"},
       {"simulate " + dir + "/y --trace " + dir + "/bad.pcd", 1, "bad.pcd"},
   };
-  for (auto& c : cases) {
-    Result r = cli(c.args);
-    EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.err;
-    EXPECT_NE(r.err.find(c.needle), std::string::npos) << c.args << "\n" << r.err;
-  }
+  expectErrors(cases);
 }
 
 }  // namespace
@@ -272,11 +279,7 @@ TEST(Cli, GatingCommandsRejectBadInput) {
   ASSERT_TRUE(writeFileAtomic(dir + "/trunc.csv", "t,thorax_mm,abdomen_mm\n0.0,1,2\n0.04,1\n", &err));
   ASSERT_TRUE(writeFileAtomic(dir + "/nott.csv", "x,y\n1,2\n", &err));
   ASSERT_TRUE(writeFileAtomic(dir + "/bad.vxp", "[Header]\nVersion=1.6\n[Data]\n1,2,3\n", &err));
-  struct Case {
-    std::string args;
-    int code;
-    std::string needle;
-  } cases[] = {
+  const ErrorCase cases[] = {
       {"gate " + sig + " --column abdomen --out " + dir + "/o.csv", 2, "exactly one of"},
       {"gate " + sig + " --column abdomen --amplitude 1:2 --phase 1:2 --out " + dir + "/o.csv", 2, "exactly one of"},
       {"gate " + sig + " --column abdomen --amplitude 1 --out " + dir + "/o.csv", 2, "LOW:HIGH"},
@@ -289,11 +292,7 @@ TEST(Cli, GatingCommandsRejectBadInput) {
       {"export-vxp " + sig + " --column abdomen", 2, "--out"},
       {"bin " + sig + " --column abdomen --bins 0 --out " + dir + "/o.csv", 2, "--bins"},
   };
-  for (auto& c : cases) {
-    Result r = cli(c.args);
-    EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.err;
-    EXPECT_NE(r.err.find(c.needle), std::string::npos) << c.args << "\n" << r.err;
-  }
+  expectErrors(cases);
   EXPECT_FALSE(std::ifstream(dir + "/o.csv").good());  // nothing half-written
 }
 
@@ -346,11 +345,7 @@ TEST(Cli, RegisterRejectsDegenerateInput) {
   ASSERT_TRUE(writeFileAtomic(dir + "/mm.csv", "id,x,y,z\n1,100,20,1000\n2,0,0,1000\n3,50,50,1000\n", &err));
   Frame empty(176, 144);
   writePcd(dir + "/empty.pcd", empty, PcdEncoding::Binary);
-  struct Case {
-    std::string args;
-    int code;
-    std::string needle;
-  } cases[] = {
+  const ErrorCase cases[] = {
       {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --correspondence dynamic-markers", 1,
        "at least 3 marker"},
       {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --source-markers " + dir +
@@ -365,11 +360,7 @@ TEST(Cli, RegisterRejectsDegenerateInput) {
       {"register " + p + "source.pcd " + p + "target.pcd", 2, "--out"},
       {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --radius-percent 5 --knn-percent 5", 2, "not both"},
   };
-  for (auto& c : cases) {
-    Result r = cli(c.args);
-    EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.err;
-    EXPECT_NE(r.err.find(c.needle), std::string::npos) << c.args << "\n" << r.err;
-  }
+  expectErrors(cases);
   EXPECT_FALSE(std::ifstream(dir + "/o.pcd").good());
 }
 
