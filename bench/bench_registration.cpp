@@ -39,13 +39,16 @@ const Pair& pair() {
 
 std::map<std::string, double> g_seconds, g_error;  // solver -> mean seconds / truth error
 
-void run(benchmark::State& st, bool fixed, NicpSolver solver = NicpSolver::SimplicialLDLT) {
+void run(benchmark::State& st, bool fixed, NicpSolver solver = NicpSolver::SimplicialLDLT, int c2f = 0) {
   const Pair& p = pair();
   NicpParams prm;
   prm.correspondence = Correspondence::DynamicMarkers;
   prm.fixed_pattern = fixed;
   prm.solver = solver;
-  const std::string key = fixed ? toString(solver) : "baseline";
+  prm.coarse_to_fine = c2f > 0;
+  prm.fine_stages = c2f;
+  const std::string key =
+      !fixed ? "baseline" : c2f ? std::string(toString(solver)) + "+c2f" + std::to_string(c2f) : toString(solver);
   double err = 0, solve = 0, total = 0;
   int it = 0, n = 0;
   for (auto _ : st) {
@@ -72,6 +75,7 @@ void BM_NicpCholmod(benchmark::State& st) {
   run(st, true, NicpSolver::Cholmod);
 }
 void BM_NicpWarmCG(benchmark::State& st) { run(st, true, NicpSolver::WarmCG); }
+void BM_NicpCoarseToFine(benchmark::State& st) { run(st, true, NicpSolver::SimplicialLDLT, static_cast<int>(st.range(0))); }
 void BM_NicpBaselineFreshLDLT(benchmark::State& st) { run(st, false); }
 
 }  // namespace
@@ -79,6 +83,7 @@ void BM_NicpBaselineFreshLDLT(benchmark::State& st) { run(st, false); }
 BENCHMARK(BM_NicpTofgate)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpCholmod)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpWarmCG)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_NicpCoarseToFine)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpBaselineFreshLDLT)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 int main(int argc, char** argv) {
@@ -88,7 +93,7 @@ int main(int argc, char** argv) {
   std::printf("\nNICP, default schedule, dynamic markers, %d x %d pair, one thread (whole registration):\n",
               pair().source.width, pair().source.height);
   for (auto& [k, sec] : g_seconds)
-    std::printf("  %-9s %.3f s   truth error %.3f mm   baseline/this %.2fx\n", k.c_str(), sec, g_error[k],
+    std::printf("  %-10s %.3f s   truth error %.3f mm   baseline/this %.2fx\n", k.c_str(), sec, g_error[k],
                 g_seconds.count("baseline") ? g_seconds["baseline"] / sec : NAN);
   return 0;
 }

@@ -19,6 +19,7 @@
 #include "tofgate/gating/gate.h"
 #include "tofgate/gating/gate_output.h"
 #include "tofgate/registration/horn.h"
+#include "tofgate/registration/nicp.h"
 #include "tofgate/gating/gate_log.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/respiratory_trace.h"
@@ -634,6 +635,57 @@ TEST(GateLog, LogsEveryTransitionWithItsReasonOnce) {
   const size_t n = std::fread(buf, 1, sizeof buf - 1, mem);
   std::fclose(mem);
   EXPECT_NE(std::string(buf, n).find("beam HOLD (camera stalled (no frames))"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace tofgate
+
+namespace tofgate {
+namespace {
+
+// NICP on a synthetic organized pair (core only): a smooth bump registered onto a plane grid
+// with known displacement; progress is reported and a cancel request is honoured.
+Frame gridSurface(double bump_mm, double shift_mm) {
+  Frame f(60, 50);
+  for (int v = 0; v < f.height; ++v)
+    for (int u = 0; u < f.width; ++u) {
+      const double x = (u - 30) * 0.005, y = (v - 25) * 0.005;
+      const double z = 1.0 - 1e-3 * bump_mm * std::exp(-(x * x + y * y) / (2 * 0.05 * 0.05));
+      f.at(u, v) = Point3f{static_cast<float>(x + 1e-3 * shift_mm), static_cast<float>(y), static_cast<float>(z)};
+    }
+  return f;
+}
+
+TEST(Nicp, RegistersASyntheticBumpReportsProgressAndCancels) {
+  const Frame src = gridSurface(0, 0), tgt = gridSurface(8, 0);  // same sampling: vertex distances are exact
+  NicpParams p;
+  int calls = 0;
+  double last = 0;
+  NicpResult r = registerNonRigid(src, tgt, {}, {}, p, nullptr, [&](const NicpProgress& pr) {
+    ++calls;
+    EXPECT_GE(pr.fraction, last);
+    last = pr.fraction;
+  });
+  EXPECT_GT(calls, 0);
+  EXPECT_NEAR(last, 1.0, 1e-9);
+  EXPECT_FALSE(r.cancelled);
+  EXPECT_EQ(r.registered.width, 60);
+  // The registered surface lies on the target: the distance map shrinks to a fraction of the
+  // unregistered one (a flat patch is also the case that needs the damping term).
+  const NicpMetrics before = evaluateRegistration(src, tgt, {}, {}, src, nullptr);
+  std::printf("  synthetic 8 mm bump: distance mean %.2f mm before, %.2f mm after\n", before.distance_mean_mm,
+              r.metrics.distance_mean_mm);
+  EXPECT_LT(r.metrics.distance_mean_mm, 1.0) << r.correspondences << " correspondences";
+  EXPECT_LT(r.metrics.distance_mean_mm, before.distance_mean_mm / 2);
+  std::atomic<bool> cancel{true};
+  NicpResult c = registerNonRigid(src, tgt, {}, {}, p, nullptr, {}, &cancel);
+  EXPECT_TRUE(c.cancelled);
+  EXPECT_EQ(c.iterations, 0);
+  // Degenerate inputs.
+  EXPECT_THROW(registerNonRigid(Frame(10, 10), tgt, {}, {}, p), RegistrationError);
+  NicpParams m = p;
+  m.correspondence = Correspondence::DynamicMarkers;
+  EXPECT_THROW(registerNonRigid(src, tgt, {}, {}, m), RegistrationError);
 }
 
 }  // namespace

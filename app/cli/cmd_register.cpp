@@ -148,7 +148,7 @@ int cmdRegister(int argc, char** argv) {
   Args a(argc, argv, 2,
          {"out", "source-markers", "target-markers", "correspondence", "radius-percent", "knn-percent", "report",
           "truth", "beta", "stiffness", "max-inner", "solver"},
-         {"baseline-solver"});
+         {"baseline-solver", "coarse-to-fine"});
   if (a.positional().size() != 2) throw UsageError("register needs SOURCE.pcd and TARGET.pcd");
   if (!a.has("out")) throw UsageError("register needs --out REGISTERED.pcd");
   NicpParams p;
@@ -160,6 +160,7 @@ int cmdRegister(int argc, char** argv) {
   if (p.marker_radius_percent < 0 || p.marker_radius_percent > 100 || p.marker_knn_percent < 0 || p.marker_knn_percent > 100)
     throw UsageError("--radius-percent / --knn-percent must be 0..100");
   p.fixed_pattern = !a.has("baseline-solver");
+  p.coarse_to_fine = a.has("coarse-to-fine");
   if (a.has("stiffness")) {
     p.stiffness.clear();
     std::string s = a.get("stiffness");
@@ -205,6 +206,7 @@ int cmdRegister(int argc, char** argv) {
   j.set("out", a.get("out"));
   j.set("correspondence", toString(p.correspondence));
   j.set("solver", p.fixed_pattern ? toString(p.solver) : "baseline-fresh-ldlt");
+  j.set("coarse_to_fine", p.coarse_to_fine);
   j.set("radius_percent", p.marker_radius_percent);
   j.set("knn_percent", p.marker_knn_percent);
   j.set("markers", static_cast<unsigned long>(ms.size()));

@@ -28,7 +28,8 @@ void usage(FILE* out) {
                "  simulate-pair OUT [--seed N] [--noise-mm SIGMA] [--far]   exhale/inhale pair with ground truth\n"
                "  register SOURCE.pcd TARGET.pcd --out REGISTERED.pcd [--source-markers S.csv --target-markers T.csv]\n"
                "           [--correspondence euclidean|normal-shooting|static-markers|dynamic-markers]\n"
-               "           [--radius-percent P | --knn-percent P] [--truth SOURCE_TRUTH.pcd] [--report REPORT.json]\n");
+               "           [--radius-percent P | --knn-percent P] [--truth SOURCE_TRUTH.pcd] [--report REPORT.json]\n"
+               "           [--stiffness A,B,C] [--max-inner N] [--solver ldlt|cholmod|warm-cg] [--coarse-to-fine]\n");
 }
 }  // namespace
 

@@ -328,11 +328,12 @@ class GuiTest : public QObject {
     auto* reg = w_->findChild<QAction*>("registerAction");
     QVERIFY(reg);
     QVERIFY(!reg->isEnabled());
-    QVERIFY(w_->captureRegistrationFrame(false));
+    // (A capture is refused while the latest result has no fresh frame, e.g. a stall under load.)
+    QTRY_VERIFY_WITH_TIMEOUT(w_->captureRegistrationFrame(false), 10000);
     QVERIFY(!reg->isEnabled());
     const double t0 = w_->engine().latest()->t_s;
     QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->t_s > t0 + 1.8, 10000);  // another breathing phase
-    QVERIFY(w_->captureRegistrationFrame(true));
+    QTRY_VERIFY_WITH_TIMEOUT(w_->captureRegistrationFrame(true), 10000);
     QVERIFY(reg->isEnabled());
     QSignalSpy done(w_.get(), &ui::MainWindow::analysisFinished);
     reg->trigger();

@@ -825,7 +825,8 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
 bool MainWindow::captureRegistrationFrame(bool target) {
   const ResultPtr r = engine_->latest();
   if (!r || !r->frame || !r->patient_mask || r->frameless) {
-    statusBar()->showMessage("No tracked patient to capture yet", 6000);
+    statusBar()->showMessage(r && r->frameless ? "No fresh frame to capture (the camera is stalled)"
+                                               : "No tracked patient to capture yet", 6000);
     return false;
   }
   Frame f = *r->frame;

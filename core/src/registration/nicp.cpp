@@ -267,10 +267,60 @@ bool parseCorrespondence(const std::string& s, Correspondence* out) {
   return false;
 }
 
+namespace {
+NicpResult registerImpl(const Frame& source, const Frame& target, const std::vector<Marker>& source_markers,
+                        const std::vector<Marker>& target_markers, const NicpParams& prm, const Frame* source_truth,
+                        const std::function<void(const NicpProgress&)>& progress, const std::atomic<bool>* cancel,
+                        const Frame* initial);
+}  // namespace
+
 NicpResult registerNonRigid(const Frame& source, const Frame& target, const std::vector<Marker>& source_markers,
                             const std::vector<Marker>& target_markers, const NicpParams& prm,
                             const Frame* source_truth, const std::function<void(const NicpProgress&)>& progress,
                             const std::atomic<bool>* cancel) {
+  const size_t fine = std::clamp<size_t>(prm.fine_stages, 1, prm.stiffness.size());
+  if (!prm.coarse_to_fine || prm.stiffness.size() <= fine || source.width < 40 || source.height < 40)
+    return registerImpl(source, target, source_markers, target_markers, prm, source_truth, progress, cancel, nullptr);
+  // Coarse to fine: the first stiffness stages on the 2x-decimated grid, the last fine_stages
+  // at full resolution, started from the coarse result (each full-resolution point starts
+  // translated like its coarse parent pixel).
+  const auto t0 = Clock::now();
+  Frame coarse((source.width + 1) / 2, (source.height + 1) / 2);
+  for (int v = 0; v < coarse.height; ++v)
+    for (int u = 0; u < coarse.width; ++u) coarse.at(u, v) = source.at(2 * u, 2 * v);
+  NicpParams cp = prm;
+  cp.coarse_to_fine = false;
+  cp.stiffness.resize(prm.stiffness.size() - fine);
+  auto part = [&](double lo, double hi) {
+    return [&progress, lo, hi](const NicpProgress& p) {
+      if (progress) progress({lo + (hi - lo) * p.fraction, p.stage});
+    };
+  };
+  NicpResult c = registerImpl(coarse, target, source_markers, target_markers, cp, nullptr, part(0, 0.5), cancel, nullptr);
+  if (c.cancelled) return c;
+  Frame init(source.width, source.height);
+  for (int v = 0; v < source.height; ++v)
+    for (int u = 0; u < source.width; ++u) {
+      const Point3f& s = coarse.at(u / 2, v / 2);
+      const Point3f& r = c.registered.at(u / 2, v / 2);
+      if (s.valid() && r.valid()) init.at(u, v) = Point3f{r.x - s.x, r.y - s.y, r.z - s.z};  // displacement, m
+    }
+  NicpParams fp = prm;
+  fp.coarse_to_fine = false;
+  fp.stiffness.assign(prm.stiffness.end() - fine, prm.stiffness.end());
+  NicpResult f = registerImpl(source, target, source_markers, target_markers, fp, source_truth, part(0.5, 1.0), cancel, &init);
+  f.iterations += c.iterations;
+  f.solve_seconds += c.solve_seconds;
+  f.rigid_fre_mm = c.rigid_fre_mm;
+  f.seconds = secondsSince(t0);
+  return f;
+}
+
+namespace {
+NicpResult registerImpl(const Frame& source, const Frame& target, const std::vector<Marker>& source_markers,
+                        const std::vector<Marker>& target_markers, const NicpParams& prm, const Frame* source_truth,
+                        const std::function<void(const NicpProgress&)>& progress, const std::atomic<bool>* cancel,
+                        const Frame* initial) {
   const auto t0 = Clock::now();
   const Cloud src = makeCloud(source), tgt = makeCloud(target);
   if (src.p.size() < 10) throw RegistrationError("the source cloud has fewer than 10 valid points");
@@ -328,7 +378,7 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
   Eigen::MatrixXd X = Eigen::MatrixXd::Zero(4 * n, 3);
   Eigen::Matrix3d R0 = Eigen::Matrix3d::Identity();
   Vec3 t0v = Vec3::Zero();
-  if (prm.correspondence == Correspondence::NormalShooting) {
+  if (prm.correspondence == Correspondence::NormalShooting && !initial) {
     double fre = 0;
     RigidTransform T = hornRigid(ms, mt, &fre);
     res.rigid_fre_mm = fre;
@@ -338,6 +388,10 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
   for (int i = 0; i < n; ++i) {
     X.block<3, 3>(4 * i, 0) = R0.transpose();
     X.block<1, 3>(4 * i + 3, 0) = t0v.transpose();
+    if (initial) {
+      const Point3f& d = initial->points[src.pixel[i]];
+      if (d.valid()) X.block<1, 3>(4 * i + 3, 0) += (1e3 / kScaleMm) * Eigen::RowVector3d(d.x, d.y, d.z);
+    }
   }
   const Influence inf = marker_strategy && prm.correspondence != Correspondence::NormalShooting
                             ? markerInfluence(src, ms, prm)
@@ -399,7 +453,7 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
           const int q = tgrid.nearest(c, max_d, &dist);
           if (q >= 0 && !(prm.exclude_target_boundary && tgt.boundary[q])) {
             c = c - (c - tgt.p[q]).dot(tgt.n[q]) * tgt.n[q];
-            have = true;
+            have = curn[i].dot(tgt.n[q]) >= cos_max;
           }
         } else if (prm.correspondence == Correspondence::NormalShooting) {
           // Shoot along the current normal; keep the target point nearest the ray.
@@ -418,10 +472,12 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
           if (bq >= 0 && best < 1.5 * spacing && !(prm.exclude_target_boundary && tgt.boundary[bq])) {
             const Vec3 r = tgt.p[bq] - cur[i];
             c = cur[i] + r.dot(curn[i]) * curn[i];  // the ray's foot nearest that point
-            have = true;
+            have = curn[i].dot(tgt.n[bq]) >= cos_max;
           }
         } else {
           // Euclidean: nearest target vertex, then the closest point on its tangent plane.
+          // (Every strategy drops a correspondence whose target normal is more than
+          // max_normal_angle_deg from the current source normal.)
           double dist;
           const int q = tgrid.nearest(cur[i], max_d, &dist);
           if (q >= 0 && !(prm.exclude_target_boundary && tgt.boundary[q])) {
@@ -435,6 +491,11 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
           corr[i] = c;
         }
       }
+      res.correspondences = 0;
+      for (int i = 0; i < n; ++i) res.correspondences += w[i] > 0;
+      if (res.correspondences < std::max<size_t>(10, n / 100))
+        throw RegistrationError("only " + std::to_string(res.correspondences) + " of " + std::to_string(n) +
+                                " source points found a correspondence (clouds too far apart, or not overlapping)");
       // Normal equations.
       const auto ts = Clock::now();
       const double a2 = alpha * alpha, g2 = prm.gamma * prm.gamma, b2 = prm.beta * prm.beta;
@@ -462,6 +523,11 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
         }
         for (int i = 0; i < n; ++i)
           if (w[i] > 0) addData(i, w[i] * w[i], corr[i], addDiag);
+        // Damping towards the current X: a locally flat patch leaves the linear part's
+        // out-of-plane row in the stiffness term's null space (singular system, collapsing
+        // normals); a tiny eps ||X - X_prev||^2 fixes it without biasing the step.
+        for (int i = 0; i < 4 * n; ++i) val[sys.diag_off[i] + (i % 4)] += prm.damping;
+        B += prm.damping * X;
         for (size_t m = 0; m < ms.size() && b2 > 0; ++m)
           if (lm_vertex[m] >= 0) addData(lm_vertex[m], b2, mt[m] - (ms[m] - src.p[lm_vertex[m]]), addDiag);
         bool ok = true;
@@ -508,6 +574,8 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
           }
         for (int i = 0; i < n; ++i)
           if (w[i] > 0) addData(i, w[i] * w[i], corr[i], addTrip);
+        for (int i = 0; i < 4 * n; ++i) t.emplace_back(i, i, prm.damping);
+        B += prm.damping * X;
         for (size_t m = 0; m < ms.size() && b2 > 0; ++m)
           if (lm_vertex[m] >= 0) addData(lm_vertex[m], b2, mt[m] - (ms[m] - src.p[lm_vertex[m]]), addTrip);
         Eigen::SparseMatrix<double> A(4 * n, 4 * n);
@@ -538,6 +606,7 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
     }
     if (res.cancelled) break;
   }
+  if (progress && !res.cancelled) progress({1.0, "done"});
   res.registered = Frame(source.width, source.height);
   res.registered.intrinsics = source.intrinsics;
   for (int i = 0; i < n; ++i) {
@@ -548,6 +617,8 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
   res.metrics = evaluateRegistration(res.registered, target, source_markers, target_markers, source, source_truth);
   return res;
 }
+
+}  // namespace
 
 NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target, const std::vector<Marker>& source_markers,
                                  const std::vector<Marker>& target_markers, const Frame& source,

@@ -17,7 +17,9 @@
 // weight keeps its entry), so the Cholesky's symbolic analysis is done once and each
 // iteration only refactorises the values (Eigen SimplicialLDLT, AMD ordering).
 // Coordinates are centred on the source and scaled by 100 mm inside the solver, so gamma and
-// alpha do not depend on where the patient lies.
+// alpha do not depend on where the patient lies. A tiny damping term eps ||X - X_prev||^2
+// (eps = 1e-3) keeps the system regular on locally flat patches, where the out-of-plane row
+// of the affine part is otherwise undetermined (found by the flat synthetic test).
 #include <atomic>
 #include <functional>
 #include <string>
@@ -53,6 +55,7 @@ struct NicpParams {
   double gamma = 1.0;               ///< weight of the translation in the stiffness term
   double beta = 1.0;                ///< landmark weight (markers), 0 = no landmark term
   double epsilon_mm = 0.05;         ///< inner loop: largest point change below this
+  double damping = 1e-3;            ///< eps ||X - X_prev||^2 (solver units): keeps flat patches regular
   int max_inner = 2;
   double max_distance_mm = 25.0;
   double max_normal_angle_deg = 45.0;
@@ -65,6 +68,10 @@ struct NicpParams {
   bool fixed_pattern = true;        ///< false: the baseline (fresh factorisation every iteration)
   NicpSolver solver = NicpSolver::SimplicialLDLT;
   double cg_tolerance = 1e-6;       ///< WarmCG relative residual
+  /// The first stiffness stages on the 2x-decimated grid, the last fine_stages at full
+  /// resolution (measured: faster, less accurate at equal stages - off by default).
+  bool coarse_to_fine = false;
+  int fine_stages = 1;
 };
 
 struct NicpProgress {
@@ -94,6 +101,7 @@ struct NicpResult {
   double solve_seconds = 0;
   bool cancelled = false;
   double rigid_fre_mm = NAN;            ///< normal shooting: Horn FRE of the markers
+  size_t correspondences = 0;           ///< weighted correspondences in the last iteration
 };
 
 /// Throws RegistrationError on degenerate input (empty clouds, fewer than 3 markers or
