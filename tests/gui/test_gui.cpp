@@ -310,6 +310,13 @@ class GuiTest : public QObject {
     mode->setCurrentText("off");
     apply->click();
     QTRY_VERIFY_WITH_TIMEOUT(beam->beamOn(), 30000);
+    // The settings persist: a new window starts with them.
+    {
+      ui::MainWindow w2(app::makeSourceFactory());
+      QVERIFY(w2.gateSettings().at("thorax").mode == GateMode::Off);
+      QVERIFY(w2.gateSettings().at("abdomen").mode == GateMode::AmplitudePercent);
+      QCOMPARE(w2.gateSettings().at("abdomen").high, 30.0);
+    }
     // Unplugged: hold at once, with the reason.
     w_->setUnplugged(true);
     QElapsedTimer t;

@@ -234,12 +234,18 @@ void MainWindow::buildUi() {
   });
   connect(gate_apply, &QPushButton::clicked, this, [this] { applyGateControls(); });
   {
-    // Default: exhale gating on the abdomen, 0-30 % of the breathing range.
-    GateConfig def;
-    def.mode = GateMode::AmplitudePercent;
-    def.low = 0;
-    def.high = 30;
-    gate_settings_["abdomen"] = def;
+    // Gating settings persist ("gating/rois": "roi|mode|low|high|max_hold;..."); the first
+    // start gates exhale on the abdomen, 0-30 % of the breathing range.
+    const QString saved = settings_.value("gating/rois", "abdomen|amplitude-percent|0|30|20").toString();
+    for (const QString& item : saved.split(';', Qt::SkipEmptyParts)) {
+      const QStringList f = item.split('|');
+      GateConfig c;
+      if (f.size() != 5 || !parseGateMode(f[1].toStdString(), &c.mode)) continue;
+      c.low = f[2].toDouble();
+      c.high = f[3].toDouble();
+      c.max_hold_s = f[4].toDouble() > 0 ? f[4].toDouble() : c.max_hold_s;
+      gate_settings_[f[0].toStdString()] = c;
+    }
     engine_->setGating(gate_settings_);
     loadGateControls();
   }
@@ -637,6 +643,11 @@ void MainWindow::poll() {
 void MainWindow::setGateConfig(const std::string& roi, const GateConfig& cfg) {
   gate_settings_[roi] = cfg;
   engine_->setGating(gate_settings_);
+  QStringList items;
+  for (auto& [name, c] : gate_settings_)
+    items << QString("%1|%2|%3|%4|%5").arg(QString::fromStdString(name)).arg(toString(c.mode)).arg(c.low, 0, 'g', 10)
+                 .arg(c.high, 0, 'g', 10).arg(c.max_hold_s, 0, 'g', 10);
+  settings_.setValue("gating/rois", items.join(';'));
   if (gate_roi_box_->findText(QString::fromStdString(roi)) < 0) gate_roi_box_->addItem(QString::fromStdString(roi));
   if (gate_roi_box_->currentText().toStdString() == roi) loadGateControls();
 }
