@@ -245,14 +245,14 @@ class RatioReporter : public benchmark::ConsoleReporter {
     for (const char* size : {"176/144", "640/480"}) {
       auto b = medians_.find(std::string("BM_PclBaseline/") + size);
       if (b == medians_.end()) continue;
-      for (const char* every : {"1", "5"}) {
+      for (const char* every : {"1", "10"}) {
         auto a = medians_.find(std::string("BM_Tofgate/") + size + "/" + every);
         if (a == medians_.end()) continue;
         std::printf("  %-8s tofgate (planes every %s. frame) %8.3f ms   PCL baseline %8.3f ms   ratio %.1fx\n", size,
                     every, a->second, b->second, b->second / a->second);
       }
     }
-    std::printf("  (each figure: median over 5 repetitions of the mean time per frame; with planes every 5th\n"
+    std::printf("  (each figure: median over 5 repetitions of the mean time per frame; with planes every 10th\n"
                 "   frame that mean includes the detection frames)\n");
   }
 
@@ -262,7 +262,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
 }  // namespace
 
-BENCHMARK(BM_Tofgate)->Args({176, 144, 1})->Args({640, 480, 1})->Args({176, 144, 5})->Args({640, 480, 5})->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+BENCHMARK(BM_Tofgate)->Args({176, 144, 1})->Args({640, 480, 1})->Args({176, 144, 10})->Args({640, 480, 10})->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
 BENCHMARK(BM_PclBaseline)->Args({176, 144})->Args({640, 480})->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
 BENCHMARK(BM_GateLatencyEngine)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GateLatencyPclBaseline)->Iterations(1)->Unit(benchmark::kMillisecond);

@@ -90,17 +90,20 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   const bool have_kappa = kappa && kappa->size() == f.size();
   auto kk = [&](size_t k) -> double { return have_kappa ? (*kappa)[idx_[k]] : 1.0; };
   std::vector<float> h(K, NAN), w(K, 0.f);
+  // Single precision here (heights are metres to 1e-7, far below the 0.06 mm noise floor).
+  const float nx = static_cast<float>(n.x()), ny = static_cast<float>(n.y()), nz = static_cast<float>(n.z());
+  const float d0 = static_cast<float>(table.distance_m);
   for (size_t k = 0; k < K; ++k) {
     const std::uint32_t i = idx_[k];
     const Point3f& p = f.points[i];
     if (!p.valid() || !patient[i]) continue;
-    const Eigen::Vector3d q(p.x, p.y, p.z);
-    const double r = q.norm();
-    const double c = std::max(0.05, std::fabs(q.dot(n)) / r);  // |ray . normal|
-    h[k] = static_cast<float>(table.heightOf(q));
-    const double a = tof ? f.amplitude[i] : 1.0;
-    const double kap = kk(k);
-    w[k] = static_cast<float>(a * a / (c * c * kap * kap));
+    const float qn = p.x * nx + p.y * ny + p.z * nz;
+    const float r2 = p.x * p.x + p.y * p.y + p.z * p.z;
+    const float c2 = std::max(0.0025f, qn * qn / r2);  // |ray . normal|^2, at least 0.05^2
+    h[k] = qn + d0;
+    const float a = tof ? f.amplitude[i] : 1.0f;
+    const float kap = static_cast<float>(kk(k));
+    w[k] = a * a / (c2 * kap * kap);
     if (!in_ref_[k]) {  // first sight: joins the reference set
       in_ref_[k] = 1;
       ref_h_[k] = h[k];
@@ -162,13 +165,18 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   // Bounding box of the observed ROI points projected on the ROI plane.
   const PlaneAxes axes(n);
   double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
+  const Eigen::Vector3f ax = axes.ax.cast<float>(), ay = axes.ay.cast<float>();
+  float flo[2] = {INFINITY, INFINITY}, fhi[2] = {-INFINITY, -INFINITY};
   for (size_t k = 0; k < K; ++k) {
     if (!std::isfinite(h[k])) continue;
     const Point3f& p = f.points[idx_[k]];
-    const Eigen::Vector3d q(p.x, p.y, p.z);
-    const double a = q.dot(axes.ax), b = q.dot(axes.ay);
-    lo[0] = std::min(lo[0], a); hi[0] = std::max(hi[0], a);
-    lo[1] = std::min(lo[1], b); hi[1] = std::max(hi[1], b);
+    const float a = p.x * ax.x() + p.y * ax.y() + p.z * ax.z(), b = p.x * ay.x() + p.y * ay.y() + p.z * ay.z();
+    flo[0] = std::min(flo[0], a); fhi[0] = std::max(fhi[0], a);
+    flo[1] = std::min(flo[1], b); fhi[1] = std::max(fhi[1], b);
+  }
+  for (int j = 0; j < 2; ++j) {
+    lo[j] = flo[j];
+    hi[j] = fhi[j];
   }
   axes.boxCorners(m.plane, lo, hi, m.corners);
   return m;

@@ -33,7 +33,7 @@ struct PipelineConfig {
   /// Once the table is locked the signals no longer need the plane detection (it only feeds
   /// the display of the planes): it runs on every N-th frame (1 = every frame, 0 = never);
   /// the other frames carry the last detected planes.
-  int plane_detect_interval = 5;
+  int plane_detect_interval = 10;
 };
 
 enum class PipelineState { NoData, Settling, NoTable, NoPatient, Tracking };
