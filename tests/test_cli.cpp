@@ -366,3 +366,26 @@ TEST(Cli, RegisterRejectsDegenerateInput) {
 
 }  // namespace
 }  // namespace tofgate
+
+namespace tofgate {
+namespace {
+
+TEST(Cli, DevicesListsKnownCamerasOrSaysWhyNot) {
+  Result r = cli("devices --known");
+  ASSERT_EQ(r.code, 0) << r.err;
+  Json j = r.last();
+  ASSERT_TRUE(j.at("cameras").isArray());
+  if (!j.at("usb_accessible").boolean()) {
+    EXPECT_TRUE(j.at("usb_error").isString());  // e.g. a container without /dev/bus/usb
+    EXPECT_NE(r.err.find("devices: "), std::string::npos);
+  }
+  ASSERT_TRUE(j.at("known").isArray());
+  EXPECT_GE(j.at("known").items().size(), 5u);
+  bool primesense = false;
+  for (auto& k : j.at("known").items()) primesense |= k.at("usb_id").string() == "1d27:0600";
+  EXPECT_TRUE(primesense);
+  EXPECT_EQ(cli("devices extra").code, 2);
+}
+
+}  // namespace
+}  // namespace tofgate

@@ -6,6 +6,7 @@
 #include "test_util.h"
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/devices/usb_discovery.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/engine/ring_buffer.h"
 
@@ -106,6 +107,29 @@ TEST(Engine, RecordsWhatItProcesses) {
   while (auto f = player.grabNow()) tracking += pipe.process(f)->state == PipelineState::Tracking;
   EXPECT_GT(tracking, static_cast<int>(written) - 12);
   EXPECT_EQ(player.status().state, SourceState::Finished);
+}
+
+}  // namespace
+}  // namespace tofgate
+
+
+namespace tofgate {
+namespace {
+
+TEST(UsbDiscovery, MatchesKnownCamerasOnlyAndNeverCrashesWithoutUsb) {
+  ASSERT_NE(matchCamera(0x1d27, 0x0601), nullptr);
+  EXPECT_STREQ(matchCamera(0x1d27, 0x0601)->backend, "openni2");
+  EXPECT_EQ(matchCamera(0x1d6b, 0x0002), nullptr);  // a Linux root hub is not a camera
+  for (auto& c : knownCameras()) EXPECT_EQ(matchCamera(c.vid, c.pid), &c);
+  std::vector<UsbCameraInfo> cams;
+  std::string err;
+  const bool ok = listUsbCameras(&cams, &err);
+  EXPECT_TRUE(ok || !err.empty());
+  for (auto& c : cams) EXPECT_NE(matchCamera(c.vid, c.pid), nullptr);
+  UsbHotplugWatcher w;
+  std::string herr;
+  if (w.start([](const UsbCameraInfo&, bool) {}, &herr)) w.stop();
+  else EXPECT_FALSE(herr.empty());
 }
 
 }  // namespace

@@ -12,4 +12,5 @@ int cmdExportVxp(int argc, char** argv);
 int cmdCompare(int argc, char** argv);
 int cmdSimulatePair(int argc, char** argv);
 int cmdRegister(int argc, char** argv);
+int cmdDevices(int argc, char** argv);
 }  // namespace tofgate::cli

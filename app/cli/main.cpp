@@ -16,6 +16,7 @@ void usage(FILE* out) {
                "           [--noise-mm SIGMA] [--tilt-deg A] [--height-m H] [--trace FILE] [--markers]\n"
                "           [--static] [--empty-table]\n"
                "  info PATH                      recording directory or one PCD\n"
+               "  devices [--known]              known depth cameras on USB (libusb)\n"
                "  planes CLOUD.pcd               detected planes, the table marked\n"
                "  signals RECORDING --out SIGNALS.csv [--table EMPTY_TABLE_RECORDING]\n"
                "           [--head up|down|left|right] [--rois ROIS.json] [--fps F]\n"
@@ -50,6 +51,7 @@ int main(int argc, char** argv) {
     if (cmd == "compare") return tofgate::cli::cmdCompare(argc, argv);
     if (cmd == "simulate-pair") return tofgate::cli::cmdSimulatePair(argc, argv);
     if (cmd == "register") return tofgate::cli::cmdRegister(argc, argv);
+    if (cmd == "devices") return tofgate::cli::cmdDevices(argc, argv);
     std::fprintf(stderr, "tofgate-cli: unknown command '%s'\n", cmd.c_str());
     usage(stderr);
     return 2;

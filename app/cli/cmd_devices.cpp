@@ -1,0 +1,55 @@
+// devices: the known depth cameras on USB (devices/usb_discovery.h). No USB access is a state
+// reported in the JSON (usb_error), not a failure: exit 0.
+#include <cstdio>
+
+#include "cli_args.h"
+#include "commands.h"
+#include "tofgate/devices/usb_discovery.h"
+#include "tofgate/json.h"
+
+namespace tofgate::cli {
+
+int cmdDevices(int argc, char** argv) {
+  Args a(argc, argv, 2, {}, {"known"});
+  if (!a.positional().empty()) throw UsageError("devices takes no arguments");
+  Json j = Json::object();
+  j.set("command", "devices");
+  std::vector<UsbCameraInfo> cams;
+  std::string err;
+  const bool ok = listUsbCameras(&cams, &err);
+  j.set("usb_accessible", ok);
+  j.set("usb_error", ok ? Json() : Json(err));
+  Json list = Json::array();
+  for (auto& c : cams) {
+    char id[16];
+    std::snprintf(id, sizeof id, "%04x:%04x", c.vid, c.pid);
+    Json o = Json::object();
+    o.set("usb_id", id);
+    o.set("name", c.name);
+    o.set("backend", c.backend);
+    o.set("bus", c.bus);
+    o.set("address", c.address);
+    list.push(o);
+    std::fprintf(stderr, "devices: %s %s (bus %d, address %d) - backend %s\n", id, c.name.c_str(), c.bus, c.address,
+                 c.backend.c_str());
+  }
+  j.set("cameras", list);
+  if (a.has("known")) {
+    Json k = Json::array();
+    for (auto& c : knownCameras()) {
+      char id[16];
+      std::snprintf(id, sizeof id, "%04x:%04x", c.vid, c.pid);
+      Json o = Json::object();
+      o.set("usb_id", id);
+      o.set("name", c.name);
+      o.set("backend", c.backend);
+      k.push(o);
+    }
+    j.set("known", k);
+  }
+  if (!ok) std::fprintf(stderr, "devices: %s\n", err.c_str());
+  std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
+}  // namespace tofgate::cli
