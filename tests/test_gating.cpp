@@ -33,11 +33,10 @@ namespace {
 
 constexpr double kPi = M_PI;
 
-// Lujan-type breathing with known phase: v = A sin^3(pi t / T) (0 at end-exhale, A at
-// end-inhale at T/2), phase = 2 pi t / T exactly.
+// Lujan-type breathing with known phase: base + lujan(t, A, T) = base + A |sin(pi t / T)|^3
+// (0 at end-exhale, A at end-inhale at T/2), phase = 2 pi t / T exactly.
 struct Lujan {
   double A = 12, T = 4, base = 180;
-  double v(double t) const { return base + A * std::pow(std::sin(kPi * t / T), 3.0) * (std::sin(kPi * t / T) < 0 ? -1 : 1); }
   double phase(double t) const { return wrapPhase(2 * kPi * t / T); }
 };
 

@@ -9,6 +9,18 @@
 
 namespace tofgate::cli {
 
+namespace {
+Json cameraJson(std::uint16_t vid, std::uint16_t pid, const std::string& name, const std::string& backend) {
+  char id[16];
+  std::snprintf(id, sizeof id, "%04x:%04x", vid, pid);
+  Json o = Json::object();
+  o.set("usb_id", id);
+  o.set("name", name);
+  o.set("backend", backend);
+  return o;
+}
+}  // namespace
+
 int cmdDevices(int argc, char** argv) {
   Args a(argc, argv, 2, {}, {"known"});
   if (!a.positional().empty()) throw UsageError("devices takes no arguments");
@@ -21,30 +33,17 @@ int cmdDevices(int argc, char** argv) {
   j.set("usb_error", ok ? Json() : Json(err));
   Json list = Json::array();
   for (auto& c : cams) {
-    char id[16];
-    std::snprintf(id, sizeof id, "%04x:%04x", c.vid, c.pid);
-    Json o = Json::object();
-    o.set("usb_id", id);
-    o.set("name", c.name);
-    o.set("backend", c.backend);
+    Json o = cameraJson(c.vid, c.pid, c.name, c.backend);
     o.set("bus", c.bus);
     o.set("address", c.address);
+    std::fprintf(stderr, "devices: %s %s (bus %d, address %d) - backend %s\n", o.at("usb_id").string().c_str(),
+                 c.name.c_str(), c.bus, c.address, c.backend.c_str());
     list.push(o);
-    std::fprintf(stderr, "devices: %s %s (bus %d, address %d) - backend %s\n", id, c.name.c_str(), c.bus, c.address,
-                 c.backend.c_str());
   }
   j.set("cameras", list);
   if (a.has("known")) {
     Json k = Json::array();
-    for (auto& c : knownCameras()) {
-      char id[16];
-      std::snprintf(id, sizeof id, "%04x:%04x", c.vid, c.pid);
-      Json o = Json::object();
-      o.set("usb_id", id);
-      o.set("name", c.name);
-      o.set("backend", c.backend);
-      k.push(o);
-    }
+    for (auto& c : knownCameras()) k.push(cameraJson(c.vid, c.pid, c.name, c.backend));
     j.set("known", k);
   }
   if (!ok) std::fprintf(stderr, "devices: %s\n", err.c_str());

@@ -151,9 +151,8 @@ void Engine::run() {
       if (stalled_for >= stall_timeout_s_ && now - last_stall_publish >= 0.1) {
         ResultPtr base = latest();
         EngineResult empty;
-        const bool lost = source_ && (source_->status().state == SourceState::Lost ||
-                                      source_->status().state == SourceState::Error ||
-                                      source_->status().state == SourceState::Finished);
+        const SourceState st = source_ ? source_->status().state : SourceState::Closed;
+        const bool lost = st == SourceState::Lost || st == SourceState::Error || st == SourceState::Finished;
         const double t = (base ? base->t_s : 0.0) + (base && !base->frameless ? stalled_for : 0.1);
         auto r = gating_.noFrame(base ? *base : empty, t, lost);
         last_stall_publish = now;

@@ -39,9 +39,8 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped)
     in.source_lost = source_lost;
     in.frame_dropped = frame_dropped;
     in.roi_present = false;
-    RoiGating g{name, ch.analysis(), ch.update(in), true};
-    g.analysis = ch.analysis();
-    r.gating.push_back(g);
+    const GateDecision d = ch.update(in);
+    r.gating.push_back(RoiGating{name, ch.analysis(), d, true});
   }
   for (auto& s : r.samples) {
     auto cfg_it = settings_.find(s.name);

@@ -114,6 +114,26 @@ void BreathingAnalyzer::recordEvent(BreathEvent e, double t, double v) {
   }
   last_event_ = e;
   last_event_t_ = t;
+  updateSummary();
+}
+
+void BreathingAnalyzer::updateSummary() {
+  // The summary figures change only with an event: computed here, not on every sample.
+  st_.period_s = medianOfDeque(periods_);
+  st_.amplitude_mm = medianOfDeque(amplitudes_);
+  st_.period_cv = cvOf(periods_);
+  st_.amplitude_cv = cvOf(amplitudes_);
+  const double tin = medianOfDeque(inhale_s_), tex = medianOfDeque(exhale_s_);
+  st_.inhale_fraction = tin / (tin + tex);
+  st_.end_exhale_mm = medianOfDeque(ee_levels_);
+  st_.end_inhale_mm = medianOfDeque(ei_levels_);
+  const bool was_settled = st_.settled;
+  st_.settled = ee_since_restart_ >= 2 && ei_since_restart_ >= 2 && std::isfinite(tin) && std::isfinite(tex);
+  if (st_.settled && !was_settled && !std::isfinite(st_.baseline_reference_mm)) resetBaselineReference();
+  if (std::isfinite(st_.baseline_reference_mm) && std::isfinite(st_.end_exhale_mm)) {
+    st_.baseline_drift_mm = st_.end_exhale_mm - st_.baseline_reference_mm;
+    st_.baseline_alarm = std::fabs(st_.baseline_drift_mm) > p_.baseline_tolerance_mm;
+  }
 }
 
 const BreathingState& BreathingAnalyzer::update(double t, double v) {
@@ -122,18 +142,14 @@ const BreathingState& BreathingAnalyzer::update(double t, double v) {
   st_.event = BreathEvent::None;
   st_.event_t_s = st_.event_value_mm = NAN;
   st_.valid = std::isfinite(v) && std::isfinite(t);
-  if (!st_.valid) {
-    st_.filtered_mm = NAN;
-    st_.phase_rad = NAN;
-    if (std::isfinite(last_valid_t_) && t - last_valid_t_ > p_.max_gap_s) {
-      restartDetector();
-      st_.settled = false;
-    }
-    return st_;
-  }
   if (std::isfinite(last_valid_t_) && t - last_valid_t_ > p_.max_gap_s) {
     restartDetector();
     st_.settled = false;
+  }
+  if (!st_.valid) {
+    st_.filtered_mm = NAN;
+    st_.phase_rad = NAN;
+    return st_;
   }
   last_valid_t_ = t;
 
@@ -170,23 +186,6 @@ const BreathingState& BreathingAnalyzer::update(double t, double v) {
     mode_ = Mode::Rising;
     max_v_ = y;
     max_t_ = t;
-  }
-
-  // Summary figures.
-  st_.period_s = medianOfDeque(periods_);
-  st_.amplitude_mm = medianOfDeque(amplitudes_);
-  st_.period_cv = cvOf(periods_);
-  st_.amplitude_cv = cvOf(amplitudes_);
-  const double tin = medianOfDeque(inhale_s_), tex = medianOfDeque(exhale_s_);
-  st_.inhale_fraction = tin / (tin + tex);
-  st_.end_exhale_mm = medianOfDeque(ee_levels_);
-  st_.end_inhale_mm = medianOfDeque(ei_levels_);
-  const bool was_settled = st_.settled;
-  st_.settled = ee_since_restart_ >= 2 && ei_since_restart_ >= 2 && std::isfinite(tin) && std::isfinite(tex);
-  if (st_.settled && !was_settled && !std::isfinite(st_.baseline_reference_mm)) resetBaselineReference();
-  if (std::isfinite(st_.baseline_reference_mm) && std::isfinite(st_.end_exhale_mm)) {
-    st_.baseline_drift_mm = st_.end_exhale_mm - st_.baseline_reference_mm;
-    st_.baseline_alarm = std::fabs(st_.baseline_drift_mm) > p_.baseline_tolerance_mm;
   }
 
   // Phase (RPM convention): linear in time from the last end-exhale at the predicted period.

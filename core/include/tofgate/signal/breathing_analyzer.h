@@ -82,6 +82,7 @@ class BreathingAnalyzer {
   enum class Mode { Unknown, Rising, Falling };
   void restartDetector();
   void recordEvent(BreathEvent e, double t, double v);
+  void updateSummary();
   double hysteresis() const;
   double extremeCentre(double t_ext, double v_ext, double band);
   BreathingAnalyzerParams p_;
