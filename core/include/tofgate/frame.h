@@ -31,7 +31,8 @@ enum class AmplitudeKind : std::uint8_t {
 /// Invalid points have NaN in all three coordinates (readers and sources guarantee it).
 struct Point3f {
   float x = NAN, y = NAN, z = NAN;
-  bool valid() const { return std::isfinite(x) && std::isfinite(y) && std::isfinite(z); }
+  /// All three finite: x - x is 0 for a finite x and NaN for NaN or +-inf (one branch-free test).
+  bool valid() const { return (x - x) + (y - y) + (z - z) == 0.0f; }
 };
 
 struct Frame {
@@ -56,11 +57,7 @@ struct Frame {
   size_t size() const { return points.size(); }
   const Point3f& at(int col, int row) const { return points[static_cast<size_t>(row) * width + col]; }
   Point3f& at(int col, int row) { return points[static_cast<size_t>(row) * width + col]; }
-  size_t validCount() const {
-    size_t n = 0;
-    for (const auto& p : points) n += p.valid() ? 1 : 0;
-    return n;
-  }
+  size_t validCount() const;  ///< pixels with a valid point
 };
 
 using FramePtr = std::shared_ptr<const Frame>;

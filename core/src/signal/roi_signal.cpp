@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "../simd_points.h"
+
 namespace tofgate {
 
 void RoiSignal::reset() {
@@ -33,8 +35,9 @@ void ReferenceSurface::update(const Frame& f, const std::vector<std::uint8_t>& p
   last_t_ = t_s;
   const float alpha_min = static_cast<float>(std::min(1.0, dt / 10.0));
   for (size_t i = 0; i < f.size(); ++i) {
+    if (!patient[i]) continue;
     const Point3f& p = f.points[i];
-    if (!p.valid() || !patient[i]) continue;
+    if (!p.valid()) continue;
     Point3f& r = ref_.points[i];
     if (!r.valid()) {
       r = p;
@@ -72,8 +75,14 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   m.plane = table;
   if (idx_.empty() || idx_.size() > f.size()) {
     idx_.clear();
+    spans_.clear();
     for (size_t i = 0; i < roi.size() && i < f.size(); ++i)
-      if (roi[i]) idx_.push_back(static_cast<std::uint32_t>(i));
+      if (roi[i]) {
+        if (spans_.empty() || spans_.back().i0 + spans_.back().len != i)
+          spans_.push_back(Span{static_cast<std::uint32_t>(idx_.size()), static_cast<std::uint32_t>(i), 0});
+        ++spans_.back().len;
+        idx_.push_back(static_cast<std::uint32_t>(i));
+      }
     ref_h_.assign(idx_.size(), 0.f);
     ref_w_.assign(idx_.size(), 0.f);
     last_seen_.assign(idx_.size(), 0.f);
@@ -85,70 +94,139 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   const bool tof = f.amplitude_kind == AmplitudeKind::Tof;
   const Eigen::Vector3d& n = table.normal;
 
-  // Current heights and weights of the observed pixels.
+  // Pass 1 - the observed pixels: height h, weight w, anterior displacement lift = kappa (h -
+  // ref_h) from the pixel's reference height (NaN where unobserved), and the bounding box of
+  // the observed points on the ROI plane. Single precision per pixel (heights are metres to
+  // 1e-7, far below the 0.06 mm noise floor); sums below in double.
   const size_t K = idx_.size();
   const bool have_kappa = kappa && kappa->size() == f.size();
-  auto kk = [&](size_t k) -> double { return have_kappa ? (*kappa)[idx_[k]] : 1.0; };
-  std::vector<float> h(K, NAN), w(K, 0.f);
-  // Single precision here (heights are metres to 1e-7, far below the 0.06 mm noise floor).
+  h_.resize(K);
+  w_.resize(K);
+  lift_.resize(K);
+  kap_.resize(K);
   const float nx = static_cast<float>(n.x()), ny = static_cast<float>(n.y()), nz = static_cast<float>(n.z());
   const float d0 = static_cast<float>(table.distance_m);
-  for (size_t k = 0; k < K; ++k) {
+  const PlaneAxes axes(n);
+  const float axx = float(axes.ax.x()), axy = float(axes.ax.y()), axz = float(axes.ax.z());
+  const float ayx = float(axes.ay.x()), ayy = float(axes.ay.y()), ayz = float(axes.ay.z());
+  float flo[2] = {INFINITY, INFINITY}, fhi[2] = {-INFINITY, -INFINITY};
+  const float t_f = static_cast<float>(t_s);
+  auto one = [&](size_t k) {
     const std::uint32_t i = idx_[k];
     const Point3f& p = f.points[i];
-    if (!p.valid() || !patient[i]) continue;
+    const float kap = have_kappa ? (*kappa)[i] : 1.0f;
+    kap_[k] = kap;
+    if (!patient[i] || !p.valid()) {
+      h_[k] = lift_[k] = NAN;
+      return;
+    }
     const float qn = p.x * nx + p.y * ny + p.z * nz;
     const float r2 = p.x * p.x + p.y * p.y + p.z * p.z;
-    const float c2 = std::max(0.0025f, qn * qn / r2);  // |ray . normal|^2, at least 0.05^2
-    h[k] = qn + d0;
+    const float h = qn + d0;
     const float a = tof ? f.amplitude[i] : 1.0f;
-    const float kap = static_cast<float>(kk(k));
-    w[k] = a * a / (c2 * kap * kap);
+    // w = a^2 / (c^2 kappa^2) with c^2 = |ray . normal|^2 = max(0.05^2, qn^2 / r2): one division.
+    const float w = a * a * r2 / (std::max(0.0025f * r2, qn * qn) * kap * kap);
+    h_[k] = h;
+    w_[k] = w;
     if (!in_ref_[k]) {  // first sight: joins the reference set
       in_ref_[k] = 1;
-      ref_h_[k] = h[k];
-      ref_w_[k] = w[k];
+      ref_h_[k] = h;
+      ref_w_[k] = w;
     }
-    last_seen_[k] = static_cast<float>(t_s);
+    lift_[k] = kap * (h - ref_h_[k]);
+    last_seen_[k] = t_f;
+    const float bx = p.x * axx + p.y * axy + p.z * axz, by = p.x * ayx + p.y * ayy + p.z * ayz;
+    flo[0] = std::min(flo[0], bx); fhi[0] = std::max(fhi[0], bx);
+    flo[1] = std::min(flo[1], by); fhi[1] = std::max(fhi[1], by);
+  };
+  for (const Span& sp : spans_) {
+    size_t j = 0;
+#ifdef __SSE2__
+    // Contiguous ROI pixels four at a time (the same arithmetic as one()).
+    using namespace simd;
+    const __m128 vnx = _mm_set1_ps(nx), vny = _mm_set1_ps(ny), vnz = _mm_set1_ps(nz), vd = _mm_set1_ps(d0);
+    const __m128 vaxx = _mm_set1_ps(axx), vaxy = _mm_set1_ps(axy), vaxz = _mm_set1_ps(axz);
+    const __m128 vayx = _mm_set1_ps(ayx), vayy = _mm_set1_ps(ayy), vayz = _mm_set1_ps(ayz);
+    const __m128 one4 = _mm_set1_ps(1.0f), vmin_c2 = _mm_set1_ps(0.0025f), vnan = _mm_set1_ps(NAN);
+    const __m128 vt = _mm_set1_ps(t_f), vinf = _mm_set1_ps(INFINITY), vninf = _mm_set1_ps(-INFINITY);
+    __m128 l0 = vinf, l1 = vinf, h0 = vninf, h1 = vninf;
+    for (; j + 4 <= sp.len; j += 4) {
+      const size_t k = sp.k0 + j, i = sp.i0 + j;
+      __m128 X, Y, Z;
+      load4(&f.points[i], X, Y, Z);
+      const __m128 obs = _mm_and_ps(validMask4(X, Y, Z), byteMask4(&patient[i]));
+      const __m128 kap = have_kappa ? _mm_loadu_ps(&(*kappa)[i]) : one4;
+      _mm_storeu_ps(&kap_[k], kap);
+      const __m128 qn = dot4(vnx, vny, vnz, X, Y, Z), r2 = dot4(X, Y, Z, X, Y, Z);
+      const __m128 h = _mm_add_ps(qn, vd);
+      const __m128 a = tof ? _mm_loadu_ps(&f.amplitude[i]) : one4;
+      const __m128 w = _mm_div_ps(_mm_mul_ps(_mm_mul_ps(a, a), r2),
+                                  _mm_mul_ps(_mm_max_ps(_mm_mul_ps(vmin_c2, r2), _mm_mul_ps(qn, qn)), _mm_mul_ps(kap, kap)));
+      const __m128 inref = byteMask4(&in_ref_[k]);
+      const __m128 first = _mm_andnot_ps(inref, obs);  // first sight: joins the reference set
+      const __m128 rh = select4(first, h, _mm_loadu_ps(&ref_h_[k]));
+      _mm_storeu_ps(&ref_h_[k], rh);
+      _mm_storeu_ps(&ref_w_[k], select4(first, w, _mm_loadu_ps(&ref_w_[k])));
+      storeByteMask4(&in_ref_[k], _mm_or_ps(inref, obs));
+      _mm_storeu_ps(&h_[k], select4(obs, h, vnan));
+      _mm_storeu_ps(&w_[k], w);
+      _mm_storeu_ps(&lift_[k], select4(obs, _mm_mul_ps(kap, _mm_sub_ps(h, rh)), vnan));
+      _mm_storeu_ps(&last_seen_[k], select4(obs, vt, _mm_loadu_ps(&last_seen_[k])));
+      const __m128 bx = dot4(vaxx, vaxy, vaxz, X, Y, Z), by = dot4(vayx, vayy, vayz, X, Y, Z);
+      l0 = _mm_min_ps(l0, select4(obs, bx, vinf));
+      h0 = _mm_max_ps(h0, select4(obs, bx, vninf));
+      l1 = _mm_min_ps(l1, select4(obs, by, vinf));
+      h1 = _mm_max_ps(h1, select4(obs, by, vninf));
+    }
+    alignas(16) float mm[4][4];
+    _mm_store_ps(mm[0], l0); _mm_store_ps(mm[1], h0); _mm_store_ps(mm[2], l1); _mm_store_ps(mm[3], h1);
+    for (int q = 0; q < 4; ++q) {
+      flo[0] = std::min(flo[0], mm[0][q]); fhi[0] = std::max(fhi[0], mm[1][q]);
+      flo[1] = std::min(flo[1], mm[2][q]); fhi[1] = std::max(fhi[1], mm[3][q]);
+    }
+#endif
+    for (; j < sp.len; ++j) one(sp.k0 + j);
   }
   // Common displacement: two passes, the second without outliers.
-  const double gross = 3.0 * p_.outlier_mm * 1e-3, outl = p_.outlier_mm * 1e-3;
+  const float gross = static_cast<float>(3.0 * p_.outlier_mm * 1e-3), outl = static_cast<float>(p_.outlier_mm * 1e-3);
   double common = 0;
   for (int pass = 0; pass < 2; ++pass) {
     double sw = 0, sd = 0;
-    const double lim = pass == 0 ? gross : outl;
-    for (size_t k = 0; k < K; ++k) {
-      if (!std::isfinite(h[k]) || !in_ref_[k]) continue;
-      const double lift = kk(k) * (h[k] - ref_h_[k]);  // anterior displacement estimate
-      if (std::fabs(lift - common) > lim) continue;
-      sw += ref_w_[k];
-      sd += ref_w_[k] * lift;
+    const float lim = pass == 0 ? gross : outl, c = static_cast<float>(common);
+    for (size_t k = 0; k < K; ++k) {  // branch-free: outliers are scattered
+      const float lift = lift_[k];
+      const bool in = std::fabs(lift - c) <= lim;  // false for the unobserved (NaN)
+      const float rw = in ? ref_w_[k] : 0.0f;
+      sw += rw;
+      sd += static_cast<double>(rw) * (in ? lift : 0.0f);
     }
     if (sw > 0) common = sd / sw;
   }
   // The estimate over the fixed reference set, imputing unobserved or outlying pixels.
   double sw = 0, sh = 0;
   size_t observed = 0, reference = 0, outliers = 0;
+  const float common_f = static_cast<float>(common), alpha_f = static_cast<float>(alpha);
   for (size_t k = 0; k < K; ++k) {
     if (!in_ref_[k]) continue;
-    if (!std::isfinite(h[k]) && t_s - last_seen_[k] > p_.stale_s) {
+    const float lift = lift_[k];
+    const bool seen = lift == lift;
+    if (!seen && t_s - last_seen_[k] > p_.stale_s) {
       in_ref_[k] = 0;  // gone for good (the patient moved): leaves the set
       continue;
     }
     ++reference;
-    const double kap = kk(k);
-    const bool inlier = std::isfinite(h[k]) && std::fabs(kap * (h[k] - ref_h_[k]) - common) <= outl;
-    if (std::isfinite(h[k]) && !inlier) ++outliers;
+    const bool inlier = seen && std::fabs(lift - common_f) <= outl;
+    if (seen && !inlier) ++outliers;
     // Reference height plus this pixel's anterior displacement (its own, or the ROI's common one).
-    const double hk = ref_h_[k] + (inlier ? kap * (h[k] - ref_h_[k]) : common);
+    const float hk = ref_h_[k] + (inlier ? lift : common_f);
     sw += ref_w_[k];
-    sh += ref_w_[k] * hk;
+    sh += static_cast<double>(ref_w_[k]) * hk;
     if (inlier) {
       ++observed;
-      ref_h_[k] += static_cast<float>(alpha * (h[k] - ref_h_[k]));
-      ref_w_[k] += static_cast<float>(alpha * (w[k] - ref_w_[k]));
+      ref_h_[k] += alpha_f * (h_[k] - ref_h_[k]);
+      ref_w_[k] += alpha_f * (w_[k] - ref_w_[k]);
     } else {
-      ref_h_[k] += static_cast<float>(alpha * common / kap);
+      ref_h_[k] += alpha_f * common_f / kap_[k];
     }
   }
   m.observed = observed;
@@ -162,22 +240,8 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   m.height_mm = H * 1e3;
   m.plane.normal = n;
   m.plane.distance_m = table.distance_m - H;
-  // Bounding box of the observed ROI points projected on the ROI plane.
-  const PlaneAxes axes(n);
-  double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
-  const Eigen::Vector3f ax = axes.ax.cast<float>(), ay = axes.ay.cast<float>();
-  float flo[2] = {INFINITY, INFINITY}, fhi[2] = {-INFINITY, -INFINITY};
-  for (size_t k = 0; k < K; ++k) {
-    if (!std::isfinite(h[k])) continue;
-    const Point3f& p = f.points[idx_[k]];
-    const float a = p.x * ax.x() + p.y * ax.y() + p.z * ax.z(), b = p.x * ay.x() + p.y * ay.y() + p.z * ay.z();
-    flo[0] = std::min(flo[0], a); fhi[0] = std::max(fhi[0], a);
-    flo[1] = std::min(flo[1], b); fhi[1] = std::max(fhi[1], b);
-  }
-  for (int j = 0; j < 2; ++j) {
-    lo[j] = flo[j];
-    hi[j] = fhi[j];
-  }
+  // Bounding box of the observed ROI points projected on the ROI plane (pass 1).
+  const double lo[2] = {flo[0], flo[1]}, hi[2] = {fhi[0], fhi[1]};
   axes.boxCorners(m.plane, lo, hi, m.corners);
   return m;
 }

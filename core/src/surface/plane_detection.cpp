@@ -5,9 +5,15 @@
 #include <cmath>
 #include <numeric>
 
+#include "../simd_points.h"
+
 namespace tofgate {
 
 namespace {
+#ifdef __SSE2__
+using simd::load4;
+using simd::near4;
+#endif
 inline Eigen::Vector3f vec(const Point3f& p) { return {p.x, p.y, p.z}; }
 inline double deg2rad(double d) { return d * M_PI / 180.0; }
 
@@ -17,28 +23,103 @@ float weightOf(const Frame& f, size_t i) {
   return a > 0 ? a * a : 0.0f;
 }
 
-/// Decimates the frame to about `target` points (nearest sample, no averaging across edges).
-int decimate(const Frame& f, int target, Frame& out) {
+/// The decimation step that brings the frame to about `target` points (1: none).
+int decimationStep(const Frame& f, int target) {
   int s = 1;
   while (static_cast<long>(f.width / (s + 1)) * (f.height / (s + 1)) >= target / 1.5 &&
          static_cast<long>(f.width / s) * (f.height / s) > target)
     ++s;
-  if (s == 1) {
-    out = f;
-    return 1;
-  }
-  const int w = f.width / s, h = f.height / s;
-  out.resize(w, h);
-  out.amplitude_kind = f.amplitude_kind;
-  out.intrinsics = f.intrinsics;
-  for (int v = 0; v < h; ++v)
-    for (int u = 0; u < w; ++u) {
-      size_t src = static_cast<size_t>(v * s + s / 2) * f.width + (u * s + s / 2);
-      out.points[static_cast<size_t>(v) * w + u] = f.points[src];
-      out.amplitude[static_cast<size_t>(v) * w + u] = f.amplitude[src];
-    }
   return s;
 }
+
+/// Decimates the frame by s (nearest sample, no averaging across edges) into out, which keeps
+/// its buffers between frames of the same size.
+void decimate(const Frame& f, int s, Frame& out) {
+  const int w = f.width / s, h = f.height / s;
+  if (out.width != w || out.height != h) out.resize(w, h);
+  out.amplitude_kind = f.amplitude_kind;
+  out.intrinsics = f.intrinsics;
+  for (int v = 0; v < h; ++v) {
+    const size_t src = static_cast<size_t>(v * s + s / 2) * f.width + s / 2;
+    Point3f* po = &out.points[static_cast<size_t>(v) * w];
+    float* ao = &out.amplitude[static_cast<size_t>(v) * w];
+    for (int u = 0; u < w; ++u) {
+      po[u] = f.points[src + static_cast<size_t>(u) * s];
+      ao[u] = f.amplitude[src + static_cast<size_t>(u) * s];
+    }
+  }
+}
+
+/// Per-plane sums of the full-resolution inlier pass: the plane and its in-plane axes in
+/// single precision, the inlier tolerance, and the running sums (single within a row, double
+/// across rows).
+struct InlierAcc {
+  float nx, ny, nz, d, tight;
+  float axx, axy, axz, ayx, ayy, ayz;
+  float lo0 = INFINITY, lo1 = INFINITY, hi0 = -INFINITY, hi1 = -INFINITY;
+  float rss = 0, rcx = 0, rcy = 0, rcz = 0;  // this row
+  double ss = 0, cx = 0, cy = 0, cz = 0;     // all rows
+  size_t n = 0;
+  void flushRow() {
+    ss += rss; cx += rcx; cy += rcy; cz += rcz;
+    rss = rcx = rcy = rcz = 0;
+  }
+
+  /// Adds the inliers (|height| <= tight; invalid pixels are NaN and never inliers) among
+  /// count consecutive points. Branch-free: inliers and outliers interleave on noisy surfaces.
+  void addRun(const Point3f* p, int count) {
+    int u = 0;
+#ifdef __SSE2__
+    const __m128 vnx = _mm_set1_ps(nx), vny = _mm_set1_ps(ny), vnz = _mm_set1_ps(nz), vd = _mm_set1_ps(d);
+    const __m128 vaxx = _mm_set1_ps(axx), vaxy = _mm_set1_ps(axy), vaxz = _mm_set1_ps(axz);
+    const __m128 vayx = _mm_set1_ps(ayx), vayy = _mm_set1_ps(ayy), vayz = _mm_set1_ps(ayz);
+    const __m128 vtight = _mm_set1_ps(tight), vabs = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    const __m128 vinf = _mm_set1_ps(INFINITY), vninf = _mm_set1_ps(-INFINITY);
+    __m128 sh = _mm_setzero_ps(), sx = _mm_setzero_ps(), sy = _mm_setzero_ps(), sz = _mm_setzero_ps();
+    __m128 l0 = vinf, l1 = vinf, h0 = vninf, h1 = vninf;
+    for (; u + 4 <= count; u += 4) {
+      __m128 X, Y, Z;
+      load4(p + u, X, Y, Z);
+      const __m128 h = _mm_add_ps(_mm_add_ps(_mm_mul_ps(vnx, X), _mm_mul_ps(vny, Y)), _mm_add_ps(_mm_mul_ps(vnz, Z), vd));
+      const __m128 in = _mm_cmple_ps(_mm_and_ps(h, vabs), vtight);  // false for NaN
+      static constexpr std::uint8_t kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+      n += kBits[_mm_movemask_ps(in)];
+      sh = _mm_add_ps(sh, _mm_and_ps(in, _mm_mul_ps(h, h)));
+      sx = _mm_add_ps(sx, _mm_and_ps(in, X));
+      sy = _mm_add_ps(sy, _mm_and_ps(in, Y));
+      sz = _mm_add_ps(sz, _mm_and_ps(in, Z));
+      const __m128 px = _mm_add_ps(_mm_add_ps(_mm_mul_ps(vaxx, X), _mm_mul_ps(vaxy, Y)), _mm_mul_ps(vaxz, Z));
+      const __m128 py = _mm_add_ps(_mm_add_ps(_mm_mul_ps(vayx, X), _mm_mul_ps(vayy, Y)), _mm_mul_ps(vayz, Z));
+      l0 = _mm_min_ps(l0, _mm_or_ps(_mm_and_ps(in, px), _mm_andnot_ps(in, vinf)));
+      h0 = _mm_max_ps(h0, _mm_or_ps(_mm_and_ps(in, px), _mm_andnot_ps(in, vninf)));
+      l1 = _mm_min_ps(l1, _mm_or_ps(_mm_and_ps(in, py), _mm_andnot_ps(in, vinf)));
+      h1 = _mm_max_ps(h1, _mm_or_ps(_mm_and_ps(in, py), _mm_andnot_ps(in, vninf)));
+    }
+    alignas(16) float b[4][4], mm[4][4];
+    _mm_store_ps(b[0], sh); _mm_store_ps(b[1], sx); _mm_store_ps(b[2], sy); _mm_store_ps(b[3], sz);
+    _mm_store_ps(mm[0], l0); _mm_store_ps(mm[1], h0); _mm_store_ps(mm[2], l1); _mm_store_ps(mm[3], h1);
+    for (int j = 0; j < 4; ++j) {
+      rss += b[0][j]; rcx += b[1][j]; rcy += b[2][j]; rcz += b[3][j];
+      lo0 = std::min(lo0, mm[0][j]); hi0 = std::max(hi0, mm[1][j]);
+      lo1 = std::min(lo1, mm[2][j]); hi1 = std::max(hi1, mm[3][j]);
+    }
+#endif
+    for (; u < count; ++u) {
+      const Point3f& q = p[u];
+      const float h = nx * q.x + ny * q.y + nz * q.z + d;
+      const bool in = std::fabs(h) <= tight;
+      n += in;
+      const float x = axx * q.x + axy * q.y + axz * q.z, y = ayx * q.x + ayy * q.y + ayz * q.z;
+      rss += in ? h * h : 0.0f;
+      rcx += in ? q.x : 0.0f;
+      rcy += in ? q.y : 0.0f;
+      rcz += in ? q.z : 0.0f;
+      lo0 = std::min(lo0, in ? x : INFINITY); hi0 = std::max(hi0, in ? x : -INFINITY);
+      lo1 = std::min(lo1, in ? y : INFINITY); hi1 = std::max(hi1, in ? y : -INFINITY);
+    }
+  }
+  bool isInlier(const Point3f& q) const { return std::fabs(nx * q.x + ny * q.y + nz * q.z + d) <= tight; }
+};
 }  // namespace
 
 void computeNormals(const Frame& f, int step, double max_jump_mm, NormalMap& out) {
@@ -71,35 +152,85 @@ void computeNormals(const Frame& f, int step, double max_jump_mm, NormalMap& out
     const float dx = a.x - b.x, dy = a.y - b.y, dz = a.z - b.z;
     return dx * dx + dy * dy + dz * dz;  // NaN (comparison false) if either is invalid
   };
-  for (int v = 1; v < H - 1; ++v) {
-    const bool inner_v = v >= step && v < H - step;
-    for (int u = 1; u < W - 1; ++u) {
-      const size_t i = static_cast<size_t>(v) * W + u;
-      const Point3f& c = f.points[i];
-      if (!(c.z == c.z)) continue;  // invalid pixels are NaN in all coordinates
-      Eigen::Vector3f pl, pr, pu, pd;
-      const Eigen::Vector3f pc = vec(c);
-      bool fast = false;
-      if (inner_v && u >= step && u < W - step) {
-        // Common case: all four neighbours at +-step are valid and continuous (a NaN
-        // neighbour fails the comparison).
-        const Point3f &a = f.points[i - step], &b = f.points[i + step], &cu = f.points[i - sW], &cd = f.points[i + sW];
-        fast = d2(a, c) <= jump2 && d2(b, c) <= jump2 && d2(cu, c) <= jump2 && d2(cd, c) <= jump2;
-        if (fast) {
-          pl = vec(a); pr = vec(b); pu = vec(cu); pd = vec(cd);
-        }
+  // One pixel (eq. 3): the four neighbours at +-step if all are valid and continuous (a NaN
+  // neighbour fails the comparison), else picked one by one.
+  auto normalAt = [&](int u, int v) {
+    const size_t i = static_cast<size_t>(v) * W + u;
+    const Point3f& c = f.points[i];
+    if (!(c.z == c.z)) return;  // invalid pixels are NaN in all coordinates
+    Eigen::Vector3f pl, pr, pu, pd;
+    const Eigen::Vector3f pc = vec(c);
+    bool fast = false;
+    if (v >= step && v < H - step && u >= step && u < W - step) {
+      const Point3f &a = f.points[i - step], &b = f.points[i + step], &cu = f.points[i - sW], &cd = f.points[i + sW];
+      fast = (d2(a, c) <= jump2) & (d2(b, c) <= jump2) & (d2(cu, c) <= jump2) & (d2(cd, c) <= jump2);
+      if (fast) {
+        pl = vec(a); pr = vec(b); pu = vec(cu); pd = vec(cd);
       }
-      if (!fast && (!pick(u, v, -1, 0, pc, &pl) || !pick(u, v, 1, 0, pc, &pr) ||
-                    !pick(u, v, 0, -1, pc, &pu) || !pick(u, v, 0, 1, pc, &pd)))
-        continue;
-      Eigen::Vector3f h = pr - pl, vv = pd - pu;  // eq. 3
-      Eigen::Vector3f n = h.cross(vv);
-      const float len = n.norm();
-      if (!(len > 0)) continue;
-      n /= len;
-      if (n.dot(pc) > 0) n = -n;  // towards the camera
-      out.normals[i] = n;
     }
+    if (!fast && (!pick(u, v, -1, 0, pc, &pl) || !pick(u, v, 1, 0, pc, &pr) ||
+                  !pick(u, v, 0, -1, pc, &pu) || !pick(u, v, 0, 1, pc, &pd)))
+      return;
+    const Eigen::Vector3f h = pr - pl, vv = pd - pu;  // eq. 3
+    const Eigen::Vector3f n = h.cross(vv);
+    const float len = n.norm();
+    if (!(len > 0)) return;
+    // Unit length, towards the camera (one multiply, no branch on the orientation).
+    out.normals[i] = n * (n.dot(pc) > 0 ? -1.0f / len : 1.0f / len);
+  };
+  for (int v = 1; v < H - 1; ++v) {
+    int u = 1;
+#ifdef __SSE2__
+    // Interior rows, four pixels at a time, the fast case in SIMD; lanes that fail it (holes,
+    // depth edges) take the pixel-by-pixel path.
+    if (v >= step && v < H - step) {
+      for (; u < step; ++u) normalAt(u, v);
+      const __m128 vj2 = _mm_set1_ps(jump2), vzero = _mm_setzero_ps();
+      const __m128 vsign = _mm_castsi128_ps(_mm_set1_epi32(static_cast<int>(0x80000000u)));
+      for (; u + 4 <= W - step; u += 4) {
+        const Point3f* c = &f.points[static_cast<size_t>(v) * W + u];
+        __m128 cx, cy, cz, lx, ly, lz, rx, ry, rz, ux, uy, uz, dx, dy, dz;
+        load4(c, cx, cy, cz);
+        load4(c - step, lx, ly, lz);
+        load4(c + step, rx, ry, rz);
+        load4(c - sW, ux, uy, uz);
+        load4(c + sW, dx, dy, dz);
+        __m128 ok = _mm_and_ps(_mm_and_ps(near4(lx, ly, lz, cx, cy, cz, vj2), near4(rx, ry, rz, cx, cy, cz, vj2)),
+                               _mm_and_ps(near4(ux, uy, uz, cx, cy, cz, vj2), near4(dx, dy, dz, cx, cy, cz, vj2)));
+        const __m128 hx = _mm_sub_ps(rx, lx), hy = _mm_sub_ps(ry, ly), hz = _mm_sub_ps(rz, lz);
+        const __m128 wx = _mm_sub_ps(dx, ux), wy = _mm_sub_ps(dy, uy), wz = _mm_sub_ps(dz, uz);
+        const __m128 nx = _mm_sub_ps(_mm_mul_ps(hy, wz), _mm_mul_ps(hz, wy));
+        const __m128 ny = _mm_sub_ps(_mm_mul_ps(hz, wx), _mm_mul_ps(hx, wz));
+        const __m128 nz = _mm_sub_ps(_mm_mul_ps(hx, wy), _mm_mul_ps(hy, wx));
+        const __m128 len2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(nx, nx), _mm_mul_ps(ny, ny)), _mm_mul_ps(nz, nz));
+        ok = _mm_and_ps(ok, _mm_cmpgt_ps(len2, vzero));
+        const int mask = _mm_movemask_ps(ok);
+        if (mask) {
+          const __m128 dot = _mm_add_ps(_mm_add_ps(_mm_mul_ps(nx, cx), _mm_mul_ps(ny, cy)), _mm_mul_ps(nz, cz));
+          __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), _mm_sqrt_ps(len2));
+          inv = _mm_xor_ps(inv, _mm_and_ps(_mm_cmpgt_ps(dot, vzero), vsign));  // towards the camera
+          alignas(16) float ox[4], oy[4], oz[4];
+          _mm_store_ps(ox, _mm_mul_ps(nx, inv));
+          _mm_store_ps(oy, _mm_mul_ps(ny, inv));
+          _mm_store_ps(oz, _mm_mul_ps(nz, inv));
+          Eigen::Vector3f* o = &out.normals[static_cast<size_t>(v) * W + u];
+          if (mask == 0xF) {
+            o[0] = Eigen::Vector3f(ox[0], oy[0], oz[0]);
+            o[1] = Eigen::Vector3f(ox[1], oy[1], oz[1]);
+            o[2] = Eigen::Vector3f(ox[2], oy[2], oz[2]);
+            o[3] = Eigen::Vector3f(ox[3], oy[3], oz[3]);
+          } else {
+            for (int j = 0; j < 4; ++j)
+              if (mask >> j & 1) o[j] = Eigen::Vector3f(ox[j], oy[j], oz[j]);
+          }
+        }
+        if (mask != 0xF)
+          for (int j = 0; j < 4; ++j)
+            if (!(mask >> j & 1)) normalAt(u + j, v);
+      }
+    }
+#endif
+    for (; u < W - 1; ++u) normalAt(u, v);
   }
 }
 
@@ -158,8 +289,9 @@ void PlaneAxes::boxCorners(const Plane& plane, const double lo[2], const double 
 std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
   std::vector<DetectedPlane> result;
   if (f.size() == 0) return result;
-  const int s = decimate(f, p_.target_analysis_points, grid_);
-  const Frame& g = grid_;
+  const int s = decimationStep(f, p_.target_analysis_points);
+  if (s > 1) decimate(f, s, grid_);
+  const Frame& g = s > 1 ? grid_ : f;  // the analysis grid
   const int W = g.width, H = g.height;
   const size_t N = g.size();
   // The normal baseline is normal_step_px full-resolution pixels, whatever the decimation.
@@ -185,26 +317,29 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
     return static_cast<int>(lut_[std::min(kLut - 1, static_cast<int>((q + 1.0f) * (kLut / 2)))]);
   };
   const size_t NB = static_cast<size_t>(nb) * nb;
-  std::vector<double> hist(NB, 0.0);
-  bin_of_.assign(N, -1);
-  double total = 0;
+  // One pass: each pixel's bin, the weighted histogram and the bin counts (for the counting
+  // sort below). Two interleaved histograms halve the dependency chains of repeated bins.
+  std::vector<double> hist(2 * NB, 0.0);
+  std::vector<std::uint32_t> bin_start(NB + 1, 0), bin_px;
+  bin_of_.resize(N);
   for (size_t i = 0; i < N; ++i) {
     const Eigen::Vector3f& n = normals_.normals[i];
-    if (!(n.z() < -1e-3f)) continue;  // no normal, or grazing
+    if (!(n.z() < -1e-3f)) {  // no normal, or grazing
+      bin_of_[i] = -1;
+      continue;
+    }
     const float inv = -1.0f / n.z();
-    const int bx = binOf(n.x() * inv), by = binOf(n.y() * inv);
-    const int b = by * nb + bx;
+    const int b = binOf(n.y() * inv) * nb + binOf(n.x() * inv);
     bin_of_[i] = b;
-    const double w = weightOf(g, i);
-    hist[b] += w;
-    total += w;
+    hist[(i & 1) * NB + static_cast<size_t>(b)] += weightOf(g, i);
+    ++bin_start[b + 1];
   }
+  double total = 0;
+  for (size_t b = 0; b < NB; ++b) total += (hist[b] += hist[NB + b]);
+  hist.resize(NB);
   if (!(total > 0)) return result;
   // Pixels bucketed by bin (counting sort) so that a peak's points are gathered without
   // scanning the frame.
-  std::vector<std::uint32_t> bin_start(NB + 1, 0), bin_px;
-  for (size_t i = 0; i < N; ++i)
-    if (bin_of_[i] >= 0) ++bin_start[bin_of_[i] + 1];
   for (size_t b = 0; b < NB; ++b) bin_start[b + 1] += bin_start[b];
   bin_px.resize(bin_start[NB]);
   {
@@ -243,29 +378,52 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
   std::vector<GridPlane> gplanes;
   std::vector<std::uint8_t> tried(N, 0);
 
-  // Flood fill from seed; accept(i, from) decides membership.
-  auto fill = [&](std::uint32_t seed, auto&& accept, std::vector<std::uint32_t>& out_px, int mark) {
-    out_px.clear();
-    queue_.clear();
-    queue_.push_back(seed);
-    label_[seed] = mark;
-    size_t head = 0;
-    while (head < queue_.size()) {
-      const std::uint32_t i = queue_[head++];
-      out_px.push_back(i);
-      const int u = static_cast<int>(i % W), v = static_cast<int>(i / W);
-      const std::uint32_t nbrs[4] = {i - 1, i + 1, i - static_cast<std::uint32_t>(W), i + static_cast<std::uint32_t>(W)};
-      const bool ok[4] = {u > 0, u + 1 < W, v > 0, v + 1 < H};
-      for (int k = 0; k < 4; ++k) {
-        if (!ok[k]) continue;
-        const std::uint32_t j = nbrs[k];
-        if (label_[j] != -1 || !g.points[j].valid()) continue;
-        if ((vec(g.points[j]) - vec(g.points[i])).squaredNorm() > jump2) continue;
-        if (!accept(j)) continue;
-        label_[j] = mark;
-        queue_.push_back(j);
+  // Depth continuity between 4-neighbours, once per frame: bit 0 = continuous with the right
+  // neighbour, bit 1 = with the one below (both valid and within the depth jump; 0 at the
+  // last column / row, so the fill needs no bounds checks except above the first row).
+  link_.assign(N, 0);
+  {
+    auto near = [&](const Point3f& a, const Point3f& b) {
+      const float dx = a.x - b.x, dy = a.y - b.y, dz = a.z - b.z;
+      return dx * dx + dy * dy + dz * dz <= jump2;  // false if either is invalid (NaN)
+    };
+    for (int v = 0; v < H; ++v) {
+      const Point3f* row = &g.points[static_cast<size_t>(v) * W];
+      std::uint8_t* lrow = &link_[static_cast<size_t>(v) * W];
+      for (int u = 0; u < W; ++u) {
+        const bool r = u + 1 < W && near(row[u], row[u + 1]);
+        const bool d = v + 1 < H && near(row[u], row[u + W]);
+        lrow[u] = static_cast<std::uint8_t>(r | (d << 1));
       }
     }
+  }
+  // Flood fill (breadth first) from seed over continuous neighbours; accept(j) decides
+  // membership. out_px is the queue. Branch-free per neighbour (which neighbours join is
+  // unpredictable on noisy surfaces): a neighbour without a link reads the pixel itself,
+  // which is labelled already, and every candidate is written and counted only if it joins.
+  scratch_.resize(N + 4);  // the fill's queue and the peak's members (grows only)
+  std::uint32_t* const queue = scratch_.data();
+  auto fill = [&](std::uint32_t seed, auto&& accept, std::vector<std::uint32_t>& out_px, int mark) {
+    queue[0] = seed;
+    label_[seed] = mark;
+    size_t n = 1;
+    const std::uint32_t uW = static_cast<std::uint32_t>(W);
+    auto visit = [&](bool linked, std::uint32_t i, std::uint32_t j) {
+      const std::uint32_t k = linked ? j : i;
+      const bool join = (label_[k] == -1) & accept(k);
+      label_[k] += static_cast<std::int32_t>(join) * (mark + 1);  // join implies label -1
+      queue[n] = k;
+      n += join;
+    };
+    for (size_t head = 0; head < n; ++head) {
+      const std::uint32_t i = queue[head];
+      const std::uint8_t l = link_[i];
+      visit(l & 1, i, i + 1);
+      visit(l & 2, i, i + uW);
+      visit(i > 0 && (link_[i - (i > 0)] & 1), i, i - 1);  // the first column's left link is 0
+      visit(i >= uW && (link_[i >= uW ? i - uW : i] & 2), i, i - uW);
+    }
+    out_px.assign(queue, queue + n);
   };
   auto unlabel = [&](const std::vector<std::uint32_t>& px) {
     for (auto i : px) label_[i] = -1;
@@ -279,15 +437,18 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
     if (static_cast<int>(gplanes.size()) >= p_.max_planes || attempts >= max_attempts) break;
     const int px0 = peak % nb, py0 = peak / nb;
     while (static_cast<int>(gplanes.size()) < p_.max_planes && attempts < max_attempts) {
-      members.clear();
+      // The peak's free points (its 3x3 bins), gathered branch-free.
+      size_t nm = 0;
       for (int by = std::max(0, py0 - 1); by <= std::min(nb - 1, py0 + 1); ++by)
         for (int bx = std::max(0, px0 - 1); bx <= std::min(nb - 1, px0 + 1); ++bx) {
           const size_t b = static_cast<size_t>(by) * nb + bx;
           for (std::uint32_t k = bin_start[b]; k < bin_start[b + 1]; ++k) {
             const std::uint32_t i = bin_px[k];
-            if (label_[i] == -1 && !tried[i]) members.push_back(i);
+            queue[nm] = i;
+            nm += (label_[i] == -1) & !tried[i];
           }
         }
+      members.assign(queue, queue + nm);
       if (static_cast<int>(members.size()) < p_.min_points) break;
       ++attempts;
       // eq. 5: the mean point of the peak; seed = the peak point nearest to it.
@@ -313,8 +474,8 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
       fill(seed, [&](std::uint32_t j) {
         const Eigen::Vector3f& n = normals_.normals[j];
         const float dist = std::fabs(nref.dot(vec(g.points[j]) - ps));
-        if (!n.allFinite()) return dist <= no_normal_tol;
-        return n.dot(nref) >= cos_fill && dist <= loose;
+        const bool no_normal = !(n.z() == n.z());  // missing normals are NaN in all components
+        return ((n.dot(nref) >= cos_fill) & (dist <= loose)) | (no_normal & (dist <= no_normal_tol));
       }, filled, mark);
       if (static_cast<int>(filled.size()) < p_.min_points) {
         unlabel(filled);
@@ -341,11 +502,12 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
       const double tight = std::max(p_.fill_tight_sigma * rms, p_.fill_tight_min_mm * 1e-3);
       const Eigen::Vector3f nf = pl.normal.cast<float>();
       const float cos_loose = static_cast<float>(std::cos(deg2rad(std::min(60.0, 1.5 * p_.fill_normal_deg))));
+      const float tightf = static_cast<float>(tight), df = static_cast<float>(pl.distance_m);
       fill(seed, [&](std::uint32_t j) {
         const Point3f& p = g.points[j];
-        if (std::fabs(pl.heightOf(Eigen::Vector3d(p.x, p.y, p.z))) > tight) return false;
         const Eigen::Vector3f& n = normals_.normals[j];
-        return !n.allFinite() || n.dot(nf) >= cos_loose;
+        const bool no_normal = !(n.z() == n.z());
+        return (std::fabs(nf.x() * p.x + nf.y() * p.y + nf.z() * p.z + df) <= tightf) & (no_normal | (n.dot(nf) >= cos_loose));
       }, filled, mark);
       if (static_cast<int>(filled.size()) < p_.min_points) {
         unlabel(filled);
@@ -403,58 +565,64 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
 
   // --- full resolution: one fused pass counts each plane's inliers, their RMS and the
   // bounding box of their projections (the planes themselves are fitted on the analysis grid,
-  // which at <= 7000 points is accurate to a small fraction of a degree) ---
+  // which at <= 7000 points is accurate to a small fraction of a degree). Each full-resolution
+  // pixel takes the label of the grid cell it was decimated into; cells without a plane are
+  // skipped whole. Per pixel in single precision (heights of ~1 m to 0.1 um), sums per row
+  // in single and across rows in double. ---
   const size_t P = gplanes.size();
   std::vector<DetectedPlane> dps(P);
-  struct Acc {
-    double tight, ss = 0, lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
-    Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    PlaneAxes axes;
-    size_t n = 0;
-  };
-  std::vector<Acc> acc;
-  acc.reserve(P);
+  std::vector<InlierAcc> acc(P);
+  std::vector<PlaneAxes> axes;
+  axes.reserve(P);
   for (size_t k = 0; k < P; ++k) {
     dps[k].plane = gplanes[k].plane;
-    acc.push_back(Acc{std::max(p_.fill_tight_sigma * gplanes[k].rms, p_.fill_tight_min_mm * 1e-3), 0,
-                      {INFINITY, INFINITY}, {-INFINITY, -INFINITY}, Eigen::Vector3d::Zero(),
-                      PlaneAxes(dps[k].plane.normal), 0});
+    axes.emplace_back(dps[k].plane.normal);
+    InlierAcc& a = acc[k];
+    const Eigen::Vector3d& n = dps[k].plane.normal;
+    a.nx = float(n.x()); a.ny = float(n.y()); a.nz = float(n.z());
+    a.d = float(dps[k].plane.distance_m);
+    a.tight = float(std::max(p_.fill_tight_sigma * gplanes[k].rms, p_.fill_tight_min_mm * 1e-3));
+    a.axx = float(axes[k].ax.x()); a.axy = float(axes[k].ax.y()); a.axz = float(axes[k].ax.z());
+    a.ayx = float(axes[k].ay.x()); a.ayy = float(axes[k].ay.y()); a.ayz = float(axes[k].ay.z());
   }
   label_.assign(N, -1);
   for (size_t k = 0; k < P; ++k)
     for (auto i : gplanes[k].px) label_[i] = static_cast<int>(k);
-  for (int v = 0; v < f.height; ++v) {
+  const int FW = f.width, FH = f.height;
+  for (int v = 0; v < FH; ++v) {
     const int gv = std::min(v / s, H - 1);
     const int* lrow = &label_[static_cast<size_t>(gv) * W];
-    for (int u = 0; u < f.width; ++u) {
-      const int k = lrow[std::min(u / s, W - 1)];
-      if (k < 0) continue;
-      const size_t i = static_cast<size_t>(v) * f.width + u;
-      const Point3f& p = f.points[i];
-      if (!p.valid()) continue;
-      const Eigen::Vector3d q(p.x, p.y, p.z);
-      const double h = dps[k].plane.heightOf(q);
-      Acc& a = acc[k];
-      if (std::fabs(h) > a.tight) continue;
-      ++a.n;
-      a.ss += h * h;
-      a.c += q;
-      const double x = q.dot(a.axes.ax), y = q.dot(a.axes.ay);  // projection onto the plane keeps these
-      a.lo[0] = std::min(a.lo[0], x); a.hi[0] = std::max(a.hi[0], x);
-      a.lo[1] = std::min(a.lo[1], y); a.hi[1] = std::max(a.hi[1], y);
-      if (p_.keep_pixels) dps[k].pixels.push_back(static_cast<std::uint32_t>(i));
+    const Point3f* prow = &f.points[static_cast<size_t>(v) * FW];
+    for (int gu = 0; gu < W;) {
+      const int k = lrow[gu];
+      if (k < 0) {
+        ++gu;
+        continue;
+      }
+      // A run of cells of the same plane.
+      int gu1 = gu + 1;
+      while (gu1 < W && lrow[gu1] == k) ++gu1;
+      InlierAcc& a = acc[static_cast<size_t>(k)];
+      const int u0 = gu * s, u1 = gu1 < W ? gu1 * s : FW;
+      a.addRun(prow + u0, u1 - u0);
+      if (p_.keep_pixels)
+        for (int u = u0; u < u1; ++u)
+          if (a.isInlier(prow[u])) dps[k].pixels.push_back(static_cast<std::uint32_t>(static_cast<size_t>(v) * FW + u));
+      gu = gu1;
     }
+    for (InlierAcc& a : acc) a.flushRow();
   }
   for (size_t k = 0; k < P; ++k) {
-    Acc& a = acc[k];
+    const InlierAcc& a = acc[k];
     DetectedPlane& dp = dps[k];
     if (a.n < 3) continue;
     dp.inliers = a.n;
     dp.rms_mm = 1e3 * std::sqrt(a.ss / a.n);
-    dp.centroid = a.c / static_cast<double>(a.n);
-    a.axes.boxCorners(dp.plane, a.lo, a.hi, dp.bbox_corners);
-    dp.bbox_size_m[0] = a.hi[0] - a.lo[0];
-    dp.bbox_size_m[1] = a.hi[1] - a.lo[1];
+    dp.centroid = Eigen::Vector3d(a.cx, a.cy, a.cz) / static_cast<double>(a.n);
+    const double lo[2] = {a.lo0, a.lo1}, hi[2] = {a.hi0, a.hi1};
+    axes[k].boxCorners(dp.plane, lo, hi, dp.bbox_corners);
+    dp.bbox_size_m[0] = hi[0] - lo[0];
+    dp.bbox_size_m[1] = hi[1] - lo[1];
     result.push_back(std::move(dp));
   }
   std::sort(result.begin(), result.end(),

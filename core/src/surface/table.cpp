@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+
+#include "../simd_points.h"
 
 namespace tofgate {
 
@@ -79,8 +82,11 @@ std::optional<Plane> TableEstimator::mean() const {
 }
 
 PatientMask segmentPatient(const Frame& f, const Plane& table, const PatientSegmentationParams& p) {
-  // Two-pass connected components with union-find over the candidate pixels (above the table
-  // by more than min_height, below max_height), 4-connected and depth-continuous.
+  // Connected components of the candidate pixels (above the table by more than min_height,
+  // below max_height), 4-connected and depth-continuous, labelled by runs: a run is a maximal
+  // horizontal stretch of candidates, each continuous with its left neighbour; runs of
+  // consecutive rows join (union-find over runs) where a pixel is continuous with the one
+  // above. One pass over the pixels; the rest is per run.
   PatientMask pm;
   const size_t N = f.size();
   const int W = f.width, H = f.height;
@@ -90,60 +96,123 @@ PatientMask segmentPatient(const Frame& f, const Plane& table, const PatientSegm
               nz = static_cast<float>(table.normal.z()), d = static_cast<float>(table.distance_m);
   const float lo = static_cast<float>(p.min_height_mm * 1e-3), hi = static_cast<float>(p.max_height_mm * 1e-3);
   const float jump2 = static_cast<float>(std::pow(p.max_depth_jump_mm * 1e-3, 2));
-  std::vector<std::int32_t> parent(N, -1);  // -1: not a candidate
+  struct Run {
+    std::int32_t row, begin, end;  // [begin, end) columns
+    std::int32_t parent;
+  };
+  std::vector<Run> runs;
+  runs.reserve(static_cast<size_t>(H) * 4);
   auto find = [&](std::int32_t x) {
-    while (parent[x] != x) {
-      parent[x] = parent[parent[x]];
-      x = parent[x];
+    while (runs[x].parent != x) {
+      runs[x].parent = runs[runs[x].parent].parent;
+      x = runs[x].parent;
     }
     return x;
   };
-  auto unite = [&](std::int32_t a, std::int32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a != b) parent[std::max(a, b)] = std::min(a, b);
-  };
   auto near = [&](const Point3f& a, const Point3f& b) {
     const float dx = a.x - b.x, dy = a.y - b.y, dz = a.z - b.z;
-    return dx * dx + dy * dy + dz * dz <= jump2;
+    return dx * dx + dy * dy + dz * dz <= jump2;  // false if either is invalid (NaN)
   };
-  for (int v = 0; v < H; ++v) {
-    for (int u = 0; u < W; ++u) {
-      const size_t i = static_cast<size_t>(v) * W + u;
-      const Point3f& q = f.points[i];
-      if (!q.valid()) continue;
-      const float h = nx * q.x + ny * q.y + nz * q.z + d;
-      if (!(h > lo && h < hi)) continue;
-      parent[i] = static_cast<std::int32_t>(i);
-      if (u > 0 && parent[i - 1] >= 0 && near(q, f.points[i - 1])) unite(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i - 1));
-      if (v > 0 && parent[i - W] >= 0 && near(q, f.points[i - W])) unite(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i - W));
+  // Per pixel of a row: bit 0 = candidate, bit 1 = continuous with the left neighbour, bit 2 =
+  // with the one above (SIMD where available, four pixels at a time).
+  std::vector<std::uint8_t> flags(W);
+  auto rowFlags = [&](const Point3f* row, const Point3f* up) {
+    auto one = [&](int u) {
+      const Point3f& q = row[u];
+      const float h = nx * q.x + ny * q.y + nz * q.z + d;  // NaN for invalid pixels
+      flags[u] = static_cast<std::uint8_t>((h > lo && h < hi) | ((u > 0 && near(q, row[u - 1])) << 1) |
+                                           ((up && near(q, up[u])) << 2));
+    };
+    int u = 0;
+    one(u++);
+#ifdef __SSE2__
+    const __m128 vnx = _mm_set1_ps(nx), vny = _mm_set1_ps(ny), vnz = _mm_set1_ps(nz), vd = _mm_set1_ps(d);
+    const __m128 vlo = _mm_set1_ps(lo), vhi = _mm_set1_ps(hi), vj2 = _mm_set1_ps(jump2);
+    for (; u + 4 <= W; u += 4) {
+      __m128 cx, cy, cz, lx, ly, lz;
+      simd::load4(row + u, cx, cy, cz);
+      simd::load4(row + u - 1, lx, ly, lz);
+      const __m128 h = _mm_add_ps(simd::dot4(vnx, vny, vnz, cx, cy, cz), vd);
+      const __m128 cand = _mm_and_ps(_mm_cmpgt_ps(h, vlo), _mm_cmplt_ps(h, vhi));
+      const __m128 left = simd::near4(cx, cy, cz, lx, ly, lz, vj2);
+      __m128 above = _mm_setzero_ps();
+      if (up) {
+        __m128 ux, uy, uz;
+        simd::load4(up + u, ux, uy, uz);
+        above = simd::near4(cx, cy, cz, ux, uy, uz, vj2);
+      }
+      // Lane masks to the flag bits, packed to four bytes.
+      __m128i fl = _mm_or_si128(_mm_and_si128(_mm_castps_si128(cand), _mm_set1_epi32(1)),
+                                _mm_or_si128(_mm_and_si128(_mm_castps_si128(left), _mm_set1_epi32(2)),
+                                             _mm_and_si128(_mm_castps_si128(above), _mm_set1_epi32(4))));
+      fl = _mm_packs_epi32(fl, fl);
+      fl = _mm_packus_epi16(fl, fl);
+      const std::int32_t packed = _mm_cvtsi128_si32(fl);
+      std::memcpy(&flags[u], &packed, 4);
     }
+#endif
+    for (; u < W; ++u) one(u);
+  };
+  // Run id of each pixel of the previous and the current row (-1: not a candidate).
+  std::vector<std::int32_t> prev(W, -1), cur(W, -1);
+  for (int v = 0; v < H; ++v) {
+    const Point3f* row = &f.points[static_cast<size_t>(v) * W];
+    rowFlags(row, v > 0 ? row - W : nullptr);
+    std::int32_t run = -1, last_up = -1;
+    for (int u = 0; u < W; ++u) {
+      const std::uint8_t fl = flags[u];
+      if (!(fl & 1)) {
+        if (run >= 0) runs[run].end = u;
+        cur[u] = run = -1;
+        continue;
+      }
+      if (run < 0 || !(fl & 2)) {
+        if (run >= 0) runs[run].end = u;
+        run = static_cast<std::int32_t>(runs.size());
+        runs.push_back(Run{v, u, W, run});
+        last_up = -1;
+      }
+      cur[u] = run;
+      if ((fl & 4) && prev[u] >= 0 && prev[u] != last_up) {
+        last_up = prev[u];  // the rest of this run next to the same upper run: already joined
+        const std::int32_t a = find(run), b = find(prev[u]);
+        if (a != b) runs[std::max(a, b)].parent = std::min(a, b);
+      }
+    }
+    if (run >= 0) runs[run].end = W;
+    std::swap(prev, cur);
   }
-  std::vector<std::uint32_t> size(N, 0);
+  if (runs.empty()) return pm;
+  // Component sizes at the roots; the largest component (ties: the first in scan order).
+  std::vector<std::uint32_t> size(runs.size(), 0);
   std::int32_t best = -1;
   std::uint32_t best_n = 0;
-  for (size_t i = 0; i < N; ++i) {
-    if (parent[i] < 0) continue;
-    const std::int32_t r = find(static_cast<std::int32_t>(i));
-    parent[i] = r;
-    if (++size[r] > best_n) {
+  for (size_t r = 0; r < runs.size(); ++r) {
+    const std::int32_t root = find(static_cast<std::int32_t>(r));
+    size[root] += static_cast<std::uint32_t>(runs[r].end - runs[r].begin);
+  }
+  for (size_t r = 0; r < runs.size(); ++r)
+    if (size[r] > best_n) {
       best_n = size[r];
-      best = r;
+      best = static_cast<std::int32_t>(r);
     }
-  }
   if (best < 0 || static_cast<int>(best_n) < p.min_points) return pm;
-  pm.row_min = H;
-  pm.col_min = W;
-  for (size_t i = 0; i < N; ++i) {
-    if (parent[i] != best) continue;
-    pm.mask[i] = 1;
-    ++pm.count;
-    const int u = static_cast<int>(i % W), v = static_cast<int>(i / W);
-    pm.row_min = std::min(pm.row_min, v);
-    pm.row_max = std::max(pm.row_max, v);
-    pm.col_min = std::min(pm.col_min, u);
-    pm.col_max = std::max(pm.col_max, u);
+  int row_min = H, row_max = -1, col_min = W, col_max = -1;
+  for (size_t r = 0; r < runs.size(); ++r) {
+    if (runs[r].parent != best && find(static_cast<std::int32_t>(r)) != best) continue;
+    const Run& run = runs[r];
+    std::fill(pm.mask.begin() + static_cast<long>(run.row) * W + run.begin,
+              pm.mask.begin() + static_cast<long>(run.row) * W + run.end, std::uint8_t{1});
+    row_min = std::min(row_min, run.row);
+    row_max = std::max(row_max, run.row);
+    col_min = std::min(col_min, run.begin);
+    col_max = std::max(col_max, run.end - 1);
   }
+  pm.count = best_n;
+  pm.row_min = row_min;
+  pm.row_max = row_max;
+  pm.col_min = col_min;
+  pm.col_max = col_max;
   return pm;
 }
 

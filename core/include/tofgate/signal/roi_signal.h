@@ -84,8 +84,13 @@ class RoiSignal {
  private:
   RoiSignalParams p_;
   std::vector<std::uint32_t> idx_;  // ROI pixels
+  struct Span {
+    std::uint32_t k0, i0, len;  // idx_[k0 + j] = i0 + j for j < len
+  };
+  std::vector<Span> spans_;
   std::vector<float> ref_h_, ref_w_, last_seen_;
   std::vector<std::uint8_t> in_ref_;
+  std::vector<float> h_, w_, lift_, kap_;  // per-frame scratch: height, weight, displacement, kappa
   double last_t_ = NAN;
 };
 

@@ -93,11 +93,12 @@ class PlaneDetector {
 
  private:
   PlaneDetectionParams p_;
-  Frame grid_;  // decimated analysis grid (or a copy of the frame)
+  Frame grid_;  // decimated analysis grid (unused when the frame is small enough)
   NormalMap normals_;
   std::vector<int> bin_of_;
   std::vector<std::int32_t> label_;
-  std::vector<std::uint32_t> queue_;
+  std::vector<std::uint8_t> link_;
+  std::vector<std::uint32_t> scratch_;  // depth continuity to the right (bit 0) and below (bit 1)
   std::vector<std::int16_t> lut_;
   double lut_bin_deg_ = -1;
 };
