@@ -175,5 +175,121 @@ TEST(PlaneDetection, RealCloudsHaveTheirTable) {
   }
 }
 
+
+// The SIMD passes against straightforward references on a noisy curved surface with holes,
+// depth edges and non-finite values (any lane mix: 4-pixel groups see holes at every offset).
+Frame roughSurface(int w, int h, unsigned seed) {
+  Frame f(w, h);
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> noise(0.f, 0.002f);
+  std::uniform_real_distribution<float> u01(0.f, 1.f);
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) {
+      const float x = (u - w / 2) * 0.004f, y = (v - h / 2) * 0.004f;
+      float z = 1.0f - 0.15f * std::exp(-(x * x + y * y) / 0.01f) + noise(rng);
+      if (u > w * 2 / 3) z -= 0.2f;  // a depth edge (a box on the table)
+      const float r = u01(rng);
+      if (r < 0.05f) continue;  // hole (NaN)
+      Point3f p{x * z, y * z, z};
+      if (r < 0.06f) p.x = INFINITY;  // a corrupt value: not valid
+      f.at(u, v) = p;
+      f.amplitude[static_cast<size_t>(v) * w + u] = 500.f + 300.f * u01(rng);
+    }
+  f.amplitude_kind = AmplitudeKind::Tof;
+  return f;
+}
+
+TEST(SimdPaths, ValidCountMatchesThePerPointTest) {
+  for (int w : {1, 3, 4, 7, 64, 97}) {
+    Frame f = roughSurface(w, 9, 2 + w);
+    size_t n = 0;
+    for (auto& p : f.points) n += std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
+    EXPECT_EQ(f.validCount(), n) << w;
+  }
+}
+
+TEST(SimdPaths, NormalsMatchEquation3WhereAllFourNeighboursAreContinuous) {
+  for (int step : {1, 2, 3}) {
+    Frame f = roughSurface(61, 47, 7u + step);
+    NormalMap nm;
+    computeNormals(f, step, 50, nm);
+    const float jump = 0.05f * step;
+    size_t checked = 0;
+    for (int v = step; v < f.height - step; ++v)
+      for (int u = step; u < f.width - step; ++u) {
+        const Point3f& c = f.at(u, v);
+        if (!c.valid()) {
+          EXPECT_FALSE(nm.normals[v * f.width + u].allFinite());
+          continue;
+        }
+        const Point3f* nb[4] = {&f.at(u - step, v), &f.at(u + step, v), &f.at(u, v - step), &f.at(u, v + step)};
+        bool all = true;
+        for (auto* q : nb) {
+          const Eigen::Vector3d d(q->x - c.x, q->y - c.y, q->z - c.z);
+          all = all && q->valid() && d.norm() <= jump;
+        }
+        if (!all) continue;
+        const Eigen::Vector3d h(nb[1]->x - nb[0]->x, nb[1]->y - nb[0]->y, nb[1]->z - nb[0]->z);
+        const Eigen::Vector3d vv(nb[3]->x - nb[2]->x, nb[3]->y - nb[2]->y, nb[3]->z - nb[2]->z);
+        Eigen::Vector3d n = h.cross(vv).normalized();
+        if (n.dot(Eigen::Vector3d(c.x, c.y, c.z)) > 0) n = -n;
+        const Eigen::Vector3f& m = nm.normals[v * f.width + u];
+        ASSERT_TRUE(m.allFinite()) << u << "," << v;
+        EXPECT_LT((m.cast<double>() - n).norm(), 1e-4) << u << "," << v << " step " << step;
+        ++checked;
+      }
+    EXPECT_GT(checked, 500u);
+  }
+}
+
+TEST(SimdPaths, PatientSegmentationMatchesABreadthFirstReference) {
+  Frame f = roughSurface(83, 61, 11);
+  Plane table;
+  table.normal = Eigen::Vector3d(0, 0, -1);
+  table.distance_m = 1.02;  // height = 1.02 - z: the bump and the box are above
+  PatientSegmentationParams p;
+  p.min_height_mm = 40;
+  p.min_points = 20;
+  PatientMask pm = segmentPatient(f, table, p);
+  // Reference: label every candidate component breadth first, keep the largest.
+  const int W = f.width, H = f.height;
+  auto cand = [&](int i) {
+    const Point3f& q = f.points[i];
+    const double h = table.heightOf(Eigen::Vector3d(q.x, q.y, q.z));
+    return q.valid() && h > p.min_height_mm * 1e-3 && h < p.max_height_mm * 1e-3;
+  };
+  auto near = [&](int a, int b) {
+    const Point3f &x = f.points[a], &y = f.points[b];
+    const double d2 = std::pow(x.x - y.x, 2) + std::pow(x.y - y.y, 2) + std::pow(x.z - y.z, 2);
+    return d2 <= std::pow(p.max_depth_jump_mm * 1e-3, 2);
+  };
+  std::vector<int> comp(f.size(), -1), sizes;
+  for (int s = 0; s < W * H; ++s) {
+    if (comp[s] >= 0 || !cand(s)) continue;
+    const int id = static_cast<int>(sizes.size());
+    std::vector<int> q{s};
+    comp[s] = id;
+    for (size_t k = 0; k < q.size(); ++k) {
+      const int i = q[k], u = i % W, v = i / W;
+      const int nbs[4][2] = {{u - 1, v}, {u + 1, v}, {u, v - 1}, {u, v + 1}};
+      for (auto& nb : nbs) {
+        if (nb[0] < 0 || nb[1] < 0 || nb[0] >= W || nb[1] >= H) continue;
+        const int j = nb[1] * W + nb[0];
+        if (comp[j] < 0 && cand(j) && near(i, j)) {
+          comp[j] = id;
+          q.push_back(j);
+        }
+      }
+    }
+    sizes.push_back(static_cast<int>(q.size()));
+  }
+  ASSERT_GE(sizes.size(), 2u);  // the bump and the box at least
+  const int best = static_cast<int>(std::max_element(sizes.begin(), sizes.end()) - sizes.begin());
+  size_t diff = 0;
+  for (size_t i = 0; i < f.size(); ++i) diff += (pm.mask[i] != 0) != (comp[i] == best);
+  EXPECT_EQ(diff, 0u);
+  EXPECT_EQ(pm.count, static_cast<size_t>(sizes[best]));
+}
+
 }  // namespace
 }  // namespace tofgate

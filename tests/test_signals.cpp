@@ -4,6 +4,7 @@
 #include "test_util.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/engine/pipeline.h"
+#include "tofgate/surface/table.h"
 
 namespace tofgate {
 namespace {
@@ -143,6 +144,51 @@ TEST(SignalRatio, BreathingTypeRatioWithinFivePoints) {
     std::printf("[ ratio ] %s: worst |ratio - truth| = %.2f pp over %zu frames\n", toString(pattern), 100 * worst, n);
     EXPECT_GT(n, 50u);
     EXPECT_LE(worst, 0.05) << toString(pattern);
+  }
+}
+
+// The ROI pass (SIMD over contiguous ROI pixels, scalar elsewhere) against the definition: on
+// the first frame every observed ROI pixel joins the reference set with its own height, so the
+// signal is the weighted mean height, w = a^2 / (c^2 kappa^2), c = |ray . table normal| >= 0.05.
+TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
+  SimulatedPatientConfig cfg;
+  SimulatedPatientCamera cam(cfg);
+  Frame f = cam.render(0);
+  double n[3], c;
+  cam.tablePlane(n, &c);
+  Plane table;
+  table.normal = Eigen::Vector3d(n[0], n[1], n[2]);
+  table.distance_m = c;
+  PatientMask pm = segmentPatient(f, table);
+  ASSERT_GT(pm.count, 1000u);
+  // A rectangle (long spans) and a polygon with a ragged edge (short spans, remainders), with
+  // a kappa map that is not uniform.
+  std::vector<float> kappa(f.size());
+  for (size_t i = 0; i < f.size(); ++i) kappa[i] = 0.8f + 0.4f * static_cast<float>((i * 7919) % 101) / 100.0f;
+  Roi rect = Roi::rect("r", 13, 21, 101, 57);
+  Roi poly;
+  poly.name = "p";
+  poly.polygon = {{30, 70}, {150, 75}, {120, 140}, {41, 131}};
+  for (const Roi& roi : {rect, poly}) {
+    const auto mask = roi.rasterize(f.width, f.height);
+    RoiSignal sig;
+    const RoiMeasurement m = sig.update(f, table, mask, pm.mask, 0.0, &kappa);
+    ASSERT_TRUE(m.valid) << roi.name;
+    double sw = 0, sh = 0;
+    size_t obs = 0;
+    for (size_t i = 0; i < f.size(); ++i) {
+      const Point3f& p = f.points[i];
+      if (!mask[i] || !pm.mask[i] || !p.valid()) continue;
+      const Eigen::Vector3d q(p.x, p.y, p.z);
+      const double h = table.heightOf(q);
+      const double c2 = std::max(0.0025, std::pow(q.normalized().dot(table.normal), 2));
+      const double w = double(f.amplitude[i]) * f.amplitude[i] / (c2 * kappa[i] * kappa[i]);
+      sw += w;
+      sh += w * h;
+      ++obs;
+    }
+    EXPECT_EQ(m.observed, obs) << roi.name;
+    EXPECT_NEAR(m.height_mm, 1e3 * sh / sw, 1e-3) << roi.name;  // 1 um
   }
 }
 

@@ -24,6 +24,19 @@ inline void load4(const Point3f* p, __m128& X, __m128& Y, __m128& Z) {
   Z = _mm_shuffle_ps(t2, m2, _MM_SHUFFLE(3, 0, 3, 1));
 }
 
+/// x, y and z lanes back to four consecutive xyz points (the inverse of load4).
+inline void store4(Point3f* p, __m128 X, __m128 Y, __m128 Z) {
+  float* q = &p->x;
+  const __m128 a = _mm_unpacklo_ps(X, Y), b = _mm_unpackhi_ps(X, Y);  // x0 y0 x1 y1 | x2 y2 x3 y3
+  const __m128 t0 = _mm_shuffle_ps(Z, a, _MM_SHUFFLE(2, 2, 0, 0));    // z0 z0 x1 x1
+  const __m128 t1 = _mm_shuffle_ps(a, Z, _MM_SHUFFLE(1, 1, 3, 3));    // y1 y1 z1 z1
+  const __m128 t2 = _mm_shuffle_ps(Z, b, _MM_SHUFFLE(2, 2, 2, 2));    // z2 z2 x3 x3
+  const __m128 t3 = _mm_shuffle_ps(b, Z, _MM_SHUFFLE(3, 3, 3, 3));    // y3 y3 z3 z3
+  _mm_storeu_ps(q, _mm_shuffle_ps(a, t0, _MM_SHUFFLE(2, 0, 1, 0)));
+  _mm_storeu_ps(q + 4, _mm_shuffle_ps(t1, b, _MM_SHUFFLE(1, 0, 2, 0)));
+  _mm_storeu_ps(q + 8, _mm_shuffle_ps(t2, t3, _MM_SHUFFLE(2, 0, 2, 0)));
+}
+
 /// Lanes where the squared distance between the two point sets is <= lim2 (false for NaN).
 inline __m128 near4(__m128 ax, __m128 ay, __m128 az, __m128 bx, __m128 by, __m128 bz, __m128 lim2) {
   const __m128 dx = _mm_sub_ps(ax, bx), dy = _mm_sub_ps(ay, by), dz = _mm_sub_ps(az, bz);

@@ -34,23 +34,53 @@ void ReferenceSurface::update(const Frame& f, const std::vector<std::uint8_t>& p
   const double dt = std::isfinite(last_t_) ? std::max(0.0, t_s - last_t_) : 0.0;
   last_t_ = t_s;
   const float alpha_min = static_cast<float>(std::min(1.0, dt / 10.0));
-  for (size_t i = 0; i < f.size(); ++i) {
-    if (!patient[i]) continue;
+  // Running mean for the first samples, then the EMA (the count saturates long after
+  // 1 / count < alpha_min at any frame rate).
+  constexpr std::uint16_t kMaxCount = 32767;
+  auto one = [&](size_t i) {
+    if (!patient[i]) return;
     const Point3f& p = f.points[i];
-    if (!p.valid()) continue;
+    if (!p.valid()) return;
     Point3f& r = ref_.points[i];
     if (!r.valid()) {
       r = p;
       count_[i] = 1;
-      continue;
+      return;
     }
-    // Running mean for the first samples, then the EMA.
-    if (count_[i] < 65535) ++count_[i];
+    if (count_[i] < kMaxCount) ++count_[i];
     const float a = std::max(alpha_min, 1.0f / count_[i]);
     r.x += a * (p.x - r.x);
     r.y += a * (p.y - r.y);
     r.z += a * (p.z - r.z);
+  };
+  size_t i = 0;
+  const size_t N = f.size();
+#ifdef __SSE2__
+  {
+    using namespace simd;
+    const __m128 vamin = _mm_set1_ps(alpha_min), one4 = _mm_set1_ps(1.0f), vmax = _mm_set1_ps(kMaxCount);
+    const __m128i zero = _mm_setzero_si128();
+    for (; i + 4 <= N; i += 4) {
+      const __m128 pat = byteMask4(&patient[i]);
+      if (!_mm_movemask_ps(pat)) continue;  // no patient pixel here (whole runs off the patient)
+      __m128 px, py, pz, rx, ry, rz;
+      load4(&f.points[i], px, py, pz);
+      load4(&ref_.points[i], rx, ry, rz);
+      const __m128 obs = _mm_and_ps(pat, validMask4(px, py, pz)), known = validMask4(rx, ry, rz);
+      const __m128 first = _mm_andnot_ps(known, obs), upd = _mm_and_ps(known, obs);
+      const __m128 cnt = _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&count_[i])), zero));
+      const __m128 inc = _mm_min_ps(_mm_add_ps(cnt, one4), vmax);
+      const __m128 a = _mm_max_ps(vamin, _mm_div_ps(one4, inc));
+      rx = select4(first, px, select4(upd, _mm_add_ps(rx, _mm_mul_ps(a, _mm_sub_ps(px, rx))), rx));
+      ry = select4(first, py, select4(upd, _mm_add_ps(ry, _mm_mul_ps(a, _mm_sub_ps(py, ry))), ry));
+      rz = select4(first, pz, select4(upd, _mm_add_ps(rz, _mm_mul_ps(a, _mm_sub_ps(pz, rz))), rz));
+      store4(&ref_.points[i], rx, ry, rz);
+      const __m128i c = _mm_cvttps_epi32(select4(first, one4, select4(upd, inc, cnt)));
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(&count_[i]), _mm_packs_epi32(c, c));
+    }
   }
+#endif
+  for (; i < N; ++i) one(i);
   if (std::isfinite(last_kappa_t_) && t_s - last_kappa_t_ < 1.0) return;
   last_kappa_t_ = t_s;
   NormalMap nm;

@@ -131,10 +131,12 @@ void computeNormals(const Frame& f, int step, double max_jump_mm, NormalMap& out
   const int W = f.width, H = f.height;
   // Neighbour at offset +-k (k = step first, then nearer, then one farther) along a direction:
   // holes of real sensors (dropouts) do not leave a pixel without a normal.
+  int order[5], n_order = 0;
+  for (int k : {step, step - 1, step + 1, step - 2, 1})
+    if (k >= 1 && std::find(order, order + n_order, k) == order + n_order) order[n_order++] = k;
   auto pick = [&](int u, int v, int du, int dv, const Eigen::Vector3f& pc, Eigen::Vector3f* q) {
-    const int order[] = {step, step - 1, step + 1, step - 2, 1};
-    for (int k : order) {
-      if (k < 1) continue;
+    for (int o = 0; o < n_order; ++o) {
+      const int k = order[o];
       const int uu = u + du * k, vv = v + dv * k;
       if (uu < 0 || vv < 0 || uu >= W || vv >= H) continue;
       const Point3f& p = f.points[static_cast<size_t>(vv) * W + uu];
@@ -234,41 +236,64 @@ void computeNormals(const Frame& f, int step, double max_jump_mm, NormalMap& out
   }
 }
 
-bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels,
-              const std::vector<float>* weights, Plane* out, Eigen::Vector3d* centroid_out) {
-  if (pixels.size() < 3) return false;
-  // One pass: weighted sums about a reference point (the first point) keep the second moments
-  // well conditioned in double precision.
-  const Point3f& p0 = f.points[pixels[0]];
-  const double ox = p0.x, oy = p0.y, oz = p0.z;
-  double sw = 0, sx = 0, sy = 0, sz = 0, sxx = 0, sxy = 0, sxz = 0, syy = 0, syz = 0, szz = 0;
-  for (size_t k = 0; k < pixels.size(); ++k) {
-    const Point3f& p = f.points[pixels[k]];
-    if (!p.valid()) continue;
-    const double w = weights ? (*weights)[k] : 1.0;
-    const double x = p.x - ox, y = p.y - oy, z = p.z - oz;
-    sw += w;
-    sx += w * x; sy += w * y; sz += w * z;
-    sxx += w * x * x; sxy += w * x * y; sxz += w * x * z;
-    syy += w * y * y; syz += w * y * z; szz += w * z * z;
+namespace {
+/// Weighted least-squares plane through pixels[0..n), weight(k) for the k-th pixel. Sums about
+/// a reference point (the first valid pixel) keep the second moments well conditioned: single
+/// precision within blocks of 64 points, double across blocks.
+template <class Weight>
+bool fitPlaneImpl(const Frame& f, const std::uint32_t* pixels, size_t n, Weight&& weight, Plane* out,
+                  Eigen::Vector3d* centroid_out) {
+  if (n < 3) return false;
+  size_t first = 0;
+  while (first < n && !f.points[pixels[first]].valid()) ++first;
+  if (first == n) return false;
+  const Point3f& p0 = f.points[pixels[first]];
+  const float ox = p0.x, oy = p0.y, oz = p0.z;
+  double S[10] = {0};  // w, wx, wy, wz, wxx, wxy, wxz, wyy, wyz, wzz
+  for (size_t b = 0; b < n; b += 64) {
+    float s[10] = {0};
+    const size_t e = std::min(n, b + 64);
+    for (size_t k = b; k < e; ++k) {
+      const Point3f& p = f.points[pixels[k]];
+      const float w = p.valid() ? weight(k) : 0.0f;
+      const float x = p.x - ox, y = p.y - oy, z = p.z - oz;
+      const float wx = w * x, wy = w * y, wz = w * z;
+      if (!(w > 0)) continue;  // also keeps NaN coordinates out
+      s[0] += w; s[1] += wx; s[2] += wy; s[3] += wz;
+      s[4] += wx * x; s[5] += wx * y; s[6] += wx * z; s[7] += wy * y; s[8] += wy * z; s[9] += wz * z;
+    }
+    for (int j = 0; j < 10; ++j) S[j] += s[j];
   }
+  const double sw = S[0];
   if (!(sw > 0)) return false;
-  const double mx = sx / sw, my = sy / sw, mz = sz / sw;
+  const double mx = S[1] / sw, my = S[2] / sw, mz = S[3] / sw;
   Eigen::Matrix3d cov;
-  cov << sxx / sw - mx * mx, sxy / sw - mx * my, sxz / sw - mx * mz,
-         sxy / sw - mx * my, syy / sw - my * my, syz / sw - my * mz,
-         sxz / sw - mx * mz, syz / sw - my * mz, szz / sw - mz * mz;
+  cov << S[4] / sw - mx * mx, S[5] / sw - mx * my, S[6] / sw - mx * mz,
+         S[5] / sw - mx * my, S[7] / sw - my * my, S[8] / sw - my * mz,
+         S[6] / sw - mx * mz, S[8] / sw - my * mz, S[9] / sw - mz * mz;
   const Eigen::Vector3d c(mx + ox, my + oy, mz + oz);
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
   es.computeDirect(cov);
   if (es.info() != Eigen::Success) return false;
-  Eigen::Vector3d n = es.eigenvectors().col(0);
+  Eigen::Vector3d nrm = es.eigenvectors().col(0);
   if (!(es.eigenvalues()(1) > 1e-12)) return false;  // collinear
-  if (n.dot(c) > 0) n = -n;
-  out->normal = n.normalized();
+  if (nrm.dot(c) > 0) nrm = -nrm;
+  out->normal = nrm.normalized();
   out->distance_m = -out->normal.dot(c);
   if (centroid_out) *centroid_out = c;
   return true;
+}
+
+/// The detector's fit: weights = squared ToF amplitude (1 without a ToF amplitude).
+bool fitPlaneAmplitudeWeighted(const Frame& g, const std::vector<std::uint32_t>& px, Plane* out) {
+  return fitPlaneImpl(g, px.data(), px.size(), [&](size_t k) { return weightOf(g, px[k]); }, out, nullptr);
+}
+}  // namespace
+
+bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels,
+              const std::vector<float>* weights, Plane* out, Eigen::Vector3d* centroid_out) {
+  if (weights) return fitPlaneImpl(f, pixels.data(), pixels.size(), [&](size_t k) { return (*weights)[k]; }, out, centroid_out);
+  return fitPlaneImpl(f, pixels.data(), pixels.size(), [](size_t) { return 1.0f; }, out, centroid_out);
 }
 
 PlaneAxes::PlaneAxes(const Eigen::Vector3d& n) {
@@ -318,8 +343,9 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
   };
   const size_t NB = static_cast<size_t>(nb) * nb;
   // One pass: each pixel's bin, the weighted histogram and the bin counts (for the counting
-  // sort below). Two interleaved histograms halve the dependency chains of repeated bins.
-  std::vector<double> hist(2 * NB, 0.0);
+  // sort below). Four interleaved single-precision histograms (summed in double) break the
+  // dependency chains of neighbouring pixels in the same bin.
+  std::vector<float> hist4(4 * NB, 0.0f);
   std::vector<std::uint32_t> bin_start(NB + 1, 0), bin_px;
   bin_of_.resize(N);
   for (size_t i = 0; i < N; ++i) {
@@ -331,12 +357,13 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
     const float inv = -1.0f / n.z();
     const int b = binOf(n.y() * inv) * nb + binOf(n.x() * inv);
     bin_of_[i] = b;
-    hist[(i & 1) * NB + static_cast<size_t>(b)] += weightOf(g, i);
+    hist4[(i & 3) * NB + static_cast<size_t>(b)] += weightOf(g, i);
     ++bin_start[b + 1];
   }
+  std::vector<double> hist(NB);
   double total = 0;
-  for (size_t b = 0; b < NB; ++b) total += (hist[b] += hist[NB + b]);
-  hist.resize(NB);
+  for (size_t b = 0; b < NB; ++b)
+    total += (hist[b] = double(hist4[b]) + hist4[NB + b] + hist4[2 * NB + b] + hist4[3 * NB + b]);
   if (!(total > 0)) return result;
   // Pixels bucketed by bin (counting sort) so that a peak's points are gathered without
   // scanning the frame.
@@ -430,7 +457,6 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
   };
 
   std::vector<std::uint32_t> members, filled;
-  std::vector<float> wts;
   int attempts = 0;
   const int max_attempts = 2 * p_.max_planes;
   for (int peak : peaks) {
@@ -484,9 +510,7 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
         continue;
       }
       Plane pl;
-      wts.resize(filled.size());
-      for (size_t k = 0; k < filled.size(); ++k) wts[k] = weightOf(g, filled[k]);
-      if (!fitPlane(g, filled, &wts, &pl)) {
+      if (!fitPlaneAmplitudeWeighted(g, filled, &pl)) {
         unlabel(filled);
         for (auto i : filled) tried[i] = 1;
         continue;
@@ -515,9 +539,7 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
         tried[seed] = 1;
         continue;
       }
-      wts.resize(filled.size());
-      for (size_t k = 0; k < filled.size(); ++k) wts[k] = weightOf(g, filled[k]);
-      fitPlane(g, filled, &wts, &pl);
+      fitPlaneAmplitudeWeighted(g, filled, &pl);
       gplanes.push_back(GridPlane{pl, filled, rms});
     }
   }
@@ -544,9 +566,7 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
           std::fabs(pa.distance_m - pb.distance_m) <= 2 * p_.merge_mm * 1e-3) {
         uni = gplanes[a].px;
         uni.insert(uni.end(), gplanes[b].px.begin(), gplanes[b].px.end());
-        wts.resize(uni.size());
-        for (size_t k = 0; k < wts.size(); ++k) wts[k] = weightOf(g, uni[k]);
-        if (fitPlane(g, uni, &wts, &pu)) {
+        if (fitPlaneAmplitudeWeighted(g, uni, &pu)) {
           const double ra = rmsOf(gplanes[a].px, pa), rb = rmsOf(gplanes[b].px, pb);
           merge = rmsOf(uni, pu) <= 1.2 * std::max(ra, rb) + 1e-3;
         }
