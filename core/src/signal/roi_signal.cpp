@@ -223,7 +223,27 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   for (int pass = 0; pass < 2; ++pass) {
     double sw = 0, sd = 0;
     const float lim = pass == 0 ? gross : outl, c = static_cast<float>(common);
-    for (size_t k = 0; k < K; ++k) {  // branch-free: outliers are scattered
+    size_t k = 0;
+#ifdef __SSE2__
+    // Four at a time, single-precision sums over blocks of 256 pixels, double across blocks.
+    const __m128 vc = _mm_set1_ps(c), vlim = _mm_set1_ps(lim), vabs = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    while (k + 4 <= K) {
+      __m128 bw = _mm_setzero_ps(), bd = _mm_setzero_ps();
+      for (const size_t e = std::min(K & ~size_t{3}, k + 256); k < e; k += 4) {
+        const __m128 lift = _mm_loadu_ps(&lift_[k]);
+        const __m128 in = _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(lift, vc), vabs), vlim);  // false for NaN
+        const __m128 rw = _mm_and_ps(in, _mm_loadu_ps(&ref_w_[k]));
+        bw = _mm_add_ps(bw, rw);
+        bd = _mm_add_ps(bd, _mm_mul_ps(rw, _mm_and_ps(in, lift)));
+      }
+      alignas(16) float a[4], b[4];
+      _mm_store_ps(a, bw);
+      _mm_store_ps(b, bd);
+      sw += double(a[0]) + a[1] + a[2] + a[3];
+      sd += double(b[0]) + b[1] + b[2] + b[3];
+    }
+#endif
+    for (; k < K; ++k) {  // branch-free: outliers are scattered
       const float lift = lift_[k];
       const bool in = std::fabs(lift - c) <= lim;  // false for the unobserved (NaN)
       const float rw = in ? ref_w_[k] : 0.0f;

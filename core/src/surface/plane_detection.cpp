@@ -337,10 +337,8 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
     }
     lut_bin_deg_ = p_.bin_deg;
   }
-  auto binOf = [&](float t) {
-    const float q = t / (1.0f + std::fabs(t));
-    return static_cast<int>(lut_[std::min(kLut - 1, static_cast<int>((q + 1.0f) * (kLut / 2)))]);
-  };
+  // With t = n_x / -n_z the compressed tangent is q = t / (1 + |t|) = n_x / (|n_x| - n_z).
+  auto lutIndex = [](float q) { return std::clamp(static_cast<int>((q + 1.0f) * (kLut / 2)), 0, kLut - 1); };
   const size_t NB = static_cast<size_t>(nb) * nb;
   // One pass: each pixel's bin, the weighted histogram and the bin counts (for the counting
   // sort below). Four interleaved single-precision histograms (summed in double) break the
@@ -348,17 +346,49 @@ std::vector<DetectedPlane> PlaneDetector::detect(const Frame& f) {
   std::vector<float> hist4(4 * NB, 0.0f);
   std::vector<std::uint32_t> bin_start(NB + 1, 0), bin_px;
   bin_of_.resize(N);
-  for (size_t i = 0; i < N; ++i) {
+  auto addPixel = [&](size_t i, int qx_index, int qy_index) {
+    const int b = lut_[qy_index] * nb + lut_[qx_index];
+    bin_of_[i] = b;
+    hist4[(i & 3) * NB + static_cast<size_t>(b)] += weightOf(g, i);
+    ++bin_start[b + 1];
+  };
+  size_t i0 = 0;
+#ifdef __SSE2__
+  {
+    // Four normals at a time: the two compressed tangents with one division each.
+    const __m128 vabs = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff)), vgraze = _mm_set1_ps(-1e-3f);
+    const __m128 one = _mm_set1_ps(1.0f), half = _mm_set1_ps(kLut / 2);
+    const Point3f* nrm = reinterpret_cast<const Point3f*>(normals_.normals.data());
+    static_assert(sizeof(Eigen::Vector3f) == sizeof(Point3f), "packed normals expected");
+    alignas(16) std::int32_t ix[4], iy[4];
+    for (; i0 + 4 <= N; i0 += 4) {
+      __m128 X, Y, Z;
+      load4(nrm + i0, X, Y, Z);
+      const int ok = _mm_movemask_ps(_mm_cmplt_ps(Z, vgraze));  // no normal (NaN) or grazing: out
+      if (!ok) {
+        bin_of_[i0] = bin_of_[i0 + 1] = bin_of_[i0 + 2] = bin_of_[i0 + 3] = -1;
+        continue;
+      }
+      const __m128 qx = _mm_div_ps(X, _mm_sub_ps(_mm_and_ps(X, vabs), Z));
+      const __m128 qy = _mm_div_ps(Y, _mm_sub_ps(_mm_and_ps(Y, vabs), Z));
+      _mm_store_si128(reinterpret_cast<__m128i*>(ix), _mm_cvttps_epi32(_mm_mul_ps(_mm_add_ps(qx, one), half)));
+      _mm_store_si128(reinterpret_cast<__m128i*>(iy), _mm_cvttps_epi32(_mm_mul_ps(_mm_add_ps(qy, one), half)));
+      for (int j = 0; j < 4; ++j) {
+        if (ok >> j & 1)
+          addPixel(i0 + j, std::clamp(ix[j], 0, kLut - 1), std::clamp(iy[j], 0, kLut - 1));
+        else
+          bin_of_[i0 + j] = -1;
+      }
+    }
+  }
+#endif
+  for (size_t i = i0; i < N; ++i) {
     const Eigen::Vector3f& n = normals_.normals[i];
     if (!(n.z() < -1e-3f)) {  // no normal, or grazing
       bin_of_[i] = -1;
       continue;
     }
-    const float inv = -1.0f / n.z();
-    const int b = binOf(n.y() * inv) * nb + binOf(n.x() * inv);
-    bin_of_[i] = b;
-    hist4[(i & 3) * NB + static_cast<size_t>(b)] += weightOf(g, i);
-    ++bin_start[b + 1];
+    addPixel(i, lutIndex(n.x() / (std::fabs(n.x()) - n.z())), lutIndex(n.y() / (std::fabs(n.y()) - n.z())));
   }
   std::vector<double> hist(NB);
   double total = 0;
