@@ -73,6 +73,10 @@ int main(int argc, char** argv) {
         }
         std::printf("tofgate: screenshot saved to %s (%dx%d)\n", qPrintable(file), img.width(), img.height());
       }
+      const auto d = w.displayStats();
+      std::printf("tofgate: display over %.1f s: GUI thread %.0f %% of one core, 3-D view %.1f Hz "
+                  "(mesh build %.2f ms, GL draw %.1f ms per refresh)\n",
+                  d.seconds, 100 * d.gui_cpu_share, d.view3d_hz, d.build_ms, d.draw_ms);
       w.close();
       QApplication::exit(0);
     });

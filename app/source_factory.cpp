@@ -3,6 +3,10 @@
 
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/devices/usb_discovery.h"
+
+#include <cstdio>
+#include <memory>
 
 namespace tofgate::app {
 
@@ -50,6 +54,23 @@ tofgate::ui::SourceFactory makeSourceFactory() {
       if (error) *error = e.what();
     }
     return h;
+  };
+  f.list_cameras = [](std::vector<ui::CameraEntry>* out, std::string* error) {
+    std::vector<UsbCameraInfo> cams;
+    if (!listUsbCameras(&cams, error)) return false;
+    out->clear();
+    for (const auto& c : cams) {
+      char id[64];
+      std::snprintf(id, sizeof id, " (%04x:%04x), bus %d address %d", c.vid, c.pid, c.bus, c.address);
+      // No camera backend is built into this binary yet: discovery names the driver it needs.
+      out->push_back(ui::CameraEntry{c.name + id, c.backend, false});
+    }
+    return true;
+  };
+  // The watcher lives as long as the last copy of this function (the window's factory).
+  auto watcher = std::make_shared<UsbHotplugWatcher>();
+  f.watch_cameras = [watcher](std::function<void()> changed, std::string* error) {
+    return watcher->start([changed](const UsbCameraInfo&, bool) { changed(); }, error);
   };
   return f;
 }

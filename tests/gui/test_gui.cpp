@@ -3,10 +3,14 @@
 #include <QAction>
 #include <QApplication>
 #include <algorithm>
+#include <atomic>
+#include <mutex>
+#include <thread>
 #include <QDir>
 #include <QElapsedTimer>
 #include <QFile>
 #include <QLabel>
+#include <QListWidget>
 #include <QProcess>
 #include <QPushButton>
 #include <QSet>
@@ -327,6 +331,54 @@ class GuiTest : public QObject {
                                  beam->reason() == describe(GateReason::SourceStalled), 3000);
     w_->grab().save(bd + "/beam_hold.png");
     w_->setUnplugged(false);
+  }
+
+  // Issue 4 §1: cameras on USB are listed in the source panel and the list follows hot-plug
+  // events (a scripted discovery: this machine has no camera); no USB access is a visible state.
+  void cameraPanelFollowsHotplugEvents() {
+    auto cams = std::make_shared<std::vector<ui::CameraEntry>>();
+    auto usb_ok = std::make_shared<std::atomic<bool>>(true);
+    auto changed = std::make_shared<std::function<void()>>();
+    ui::SourceFactory f = app::makeSourceFactory();
+    auto mu = std::make_shared<std::mutex>();
+    f.list_cameras = [cams, usb_ok, mu](std::vector<ui::CameraEntry>* out, std::string* err) {
+      if (!*usb_ok) {
+        *err = "no /dev/bus/usb";
+        return false;
+      }
+      std::lock_guard<std::mutex> lk(*mu);
+      *out = *cams;
+      return true;
+    };
+    f.watch_cameras = [changed](std::function<void()> fn, std::string*) {
+      *changed = std::move(fn);
+      return true;
+    };
+    ui::MainWindow w(std::move(f));
+    auto* list = w.findChild<QListWidget*>("cameraList");
+    auto* status = w.findChild<QLabel*>("cameraStatus");
+    QVERIFY(list && status);
+    QCOMPARE(list->count(), 0);
+    QVERIFY(status->text().contains("no known depth camera"));
+    QVERIFY(*changed);
+    {
+      std::lock_guard<std::mutex> lk(*mu);
+      cams->push_back(ui::CameraEntry{"ASUS Xtion PRO LIVE (1d27:0601), bus 1 address 4", "openni2", false});
+    }
+    std::thread([changed] { (*changed)(); }).join();  // the event arrives on the watcher's thread
+    QTRY_COMPARE_WITH_TIMEOUT(list->count(), 1, 5000);
+    QVERIFY(list->item(0)->text().contains("1d27:0601"));
+    QVERIFY(list->item(0)->text().contains("openni2 backend, not built"));
+    QVERIFY(!(list->item(0)->flags() & Qt::ItemIsEnabled));  // cannot be opened: not offered
+    {
+      std::lock_guard<std::mutex> lk(*mu);
+      cams->clear();
+    }
+    std::thread([changed] { (*changed)(); }).join();  // unplugged
+    QTRY_COMPARE_WITH_TIMEOUT(list->count(), 0, 5000);
+    *usb_ok = false;
+    w.findChild<QPushButton*>("rescanCameras")->click();
+    QVERIFY(status->text().contains("USB not accessible: no /dev/bus/usb"));
   }
 
   // Issue 5 / issue 4: registration launched from the GUI runs on a worker with progress.

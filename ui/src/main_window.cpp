@@ -14,6 +14,8 @@
 #include <QFileDialog>
 #include <QFormLayout>
 #include <QGroupBox>
+#include <QListWidget>
+#include <QPointer>
 #include <QHBoxLayout>
 #include <QInputDialog>
 #include <QLabel>
@@ -40,6 +42,8 @@
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
 
+#include <sys/resource.h>
+
 #ifndef TOFGATE_PCL_VERSION
 #define TOFGATE_PCL_VERSION "not found at build time"
 #endif
@@ -48,6 +52,14 @@ namespace tofgate::ui {
 
 namespace {
 double wallS() { return steadyNowS(); }
+}  // namespace
+
+namespace {
+double threadCpuS() {
+  rusage u{};
+  getrusage(RUSAGE_THREAD, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
 }  // namespace
 
 MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
@@ -64,6 +76,18 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
   });
   connect(&timer_, &QTimer::timeout, this, &MainWindow::poll);
   timer_.start(11);  // views refresh in turns: each one about every 33 ms when the loop keeps up
+  stats_t0_wall_ = wallS();
+  stats_t0_cpu_ = threadCpuS();
+  refreshCameras();
+  if (factory_.watch_cameras) {
+    std::string err;
+    // The watcher's thread posts to the GUI thread; the window outlives the factory's watcher.
+    QPointer<MainWindow> self(this);
+    if (!factory_.watch_cameras([self] {
+          QMetaObject::invokeMethod(qApp, [self] { if (self) self->refreshCameras(); }, Qt::QueuedConnection);
+        }, &err))
+      camera_status_->setText(camera_status_->text() + QString::fromStdString(" (no hot-plug: " + err + ")"));
+  }
   restoreGeometry(settings_.value("window/geometry").toByteArray());
   restoreState(settings_.value("window/state").toByteArray());
   resize(settings_.contains("window/geometry") ? size() : QSize(1500, 950));
@@ -133,6 +157,11 @@ void MainWindow::buildUi() {
   stats_label_->setObjectName("sourceStats");
   stats_label_->setFont(QFont("monospace"));
   rl->addWidget(stats_label_);
+  display_label_ = new StatusText(1, right);
+  display_label_->setObjectName("displayStats");
+  display_label_->setFont(QFont("monospace"));
+  display_label_->setToolTip("3-D view refresh rate and the cost of its last redraw (mesh build, OpenGL draw)");
+  rl->addWidget(display_label_);
   ratio_label_ = new StatusText(1, right);
   ratio_label_->setObjectName("breathingRatio");
   rl->addWidget(ratio_label_);
@@ -190,6 +219,22 @@ void MainWindow::buildUi() {
   speed->addItems({"0.5x", "1x", "2x", "4x"});
   speed->setCurrentIndex(1);
   sf->addRow("Speed", speed);
+  // Depth cameras on USB: listed at start and on every hot-plug event.
+  camera_list_ = new QListWidget(src);
+  camera_list_->setObjectName("cameraList");
+  camera_list_->setMaximumHeight(64);
+  camera_list_->setToolTip("Known depth cameras found on USB (vendor:product id) and the driver each needs");
+  camera_status_ = new QLabel(src);
+  camera_status_->setObjectName("cameraStatus");
+  camera_status_->setWordWrap(true);
+  auto* cam_refresh = new QPushButton("Rescan", src);
+  cam_refresh->setObjectName("rescanCameras");
+  connect(cam_refresh, &QPushButton::clicked, this, [this] { refreshCameras(); });
+  auto* cam_row = new QHBoxLayout;
+  cam_row->addWidget(camera_status_, 1);
+  cam_row->addWidget(cam_refresh);
+  sf->addRow("Cameras", camera_list_);
+  sf->addRow(cam_row);
   rl->addWidget(src);
 
   // Gating panel: settings per ROI (mode, window, breath-hold timer), applied at once.
@@ -605,7 +650,7 @@ void MainWindow::poll() {
   const double lag = last_poll_wall_ > 0 ? now - last_poll_wall_ - 0.011 : 0.0;
   last_poll_wall_ = now;
   if (lag > 0.012) refresh_interval_s_ = std::min(0.3, refresh_interval_s_ * 1.3);
-  else if (lag < 0.004) refresh_interval_s_ = std::max(0.1, refresh_interval_s_ * 0.95);
+  else if (lag < 0.004) refresh_interval_s_ = std::max(0.1, refresh_interval_s_ * 0.95);  // 10 Hz per view at best
   // The views refresh in turns - curves, then the image and status, then the 3-D view - one
   // per timer tick, so their costs (chart relayout, repaint, GL render) never chain into one
   // long stall of the event loop.
@@ -637,6 +682,8 @@ void MainWindow::poll() {
     const double t0 = wallS();
     surface_->showResult(*r);
     surface_render_s_ = 0.7 * surface_render_s_ + 0.3 * (wallS() - t0);
+    build_ms_sum_ += surface_->lastBuildMs();
+    draw_ms_sum_ += surface_->lastDrawMs();
   }
 }
 
@@ -726,6 +773,18 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
     }
     beam_->setState(live && b.on, live ? describe(b.reason) : "no source", detail);
   }
+  {
+    const double now = wallS();
+    if (now - view_rate_t0_ >= 1.0) {
+      view_rate_hz_ = view_rate_t0_ > 0 ? (surface_->rendersShown() - view_rate_n0_) / (now - view_rate_t0_) : 0.0;
+      view_rate_t0_ = now;
+      view_rate_n0_ = surface_->rendersShown();
+    }
+  }
+  setText(display_label_, QString("3-D view %1 Hz   mesh %2 ms   draw %3 ms")
+                              .arg(view_rate_hz_, 0, 'f', 1)
+                              .arg(surface_->lastBuildMs(), 0, 'f', 1)
+                              .arg(surface_->lastDrawMs(), 0, 'f', 1));
   setText(stats_label_, QString("fps %1   dropped %2   processing %3 ms   latency %4 ms   valid %5 %")
                             .arg(st.fps_measured, 0, 'f', 1)
                             .arg(st.frames_dropped)
@@ -747,6 +806,39 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
     rec_label_->setColor(QColor());
     setText(rec_label_, "not recording");
   }
+}
+
+MainWindow::DisplayStats MainWindow::displayStats() const {
+  DisplayStats d;
+  d.seconds = wallS() - stats_t0_wall_;
+  if (d.seconds <= 0) return d;
+  d.gui_cpu_share = (threadCpuS() - stats_t0_cpu_) / d.seconds;  // called on the GUI thread
+  const std::uint64_t n = surface_->rendersShown() - renders_t0_;
+  d.view3d_hz = n / d.seconds;
+  d.build_ms = n ? build_ms_sum_ / n : 0;
+  d.draw_ms = n ? draw_ms_sum_ / n : 0;
+  return d;
+}
+
+void MainWindow::refreshCameras() {
+  camera_list_->clear();
+  if (!factory_.list_cameras) {
+    camera_status_->setText("camera discovery not built");
+    return;
+  }
+  std::vector<CameraEntry> cams;
+  std::string err;
+  if (!factory_.list_cameras(&cams, &err)) {
+    camera_status_->setText(QString::fromStdString("USB not accessible: " + err));
+    return;
+  }
+  for (const auto& c : cams) {
+    auto* item = new QListWidgetItem(QString::fromStdString(c.label + (c.openable ? "" : "  [needs the " + c.backend + " backend, not built]")));
+    if (!c.openable) item->setFlags(item->flags() & ~Qt::ItemIsEnabled);
+    item->setToolTip(c.openable ? "Double-click to connect" : QString::fromStdString("tofgate was built without the " + c.backend + " backend (see the README: camera backends)"));
+    camera_list_->addItem(item);
+  }
+  camera_status_->setText(cams.empty() ? "no known depth camera on USB" : QString("%1 camera(s) on USB").arg(cams.size()));
 }
 
 bool MainWindow::exportPlots(const QString& path, QSize size, QString* error) { return plots_->exportImage(path, size, error); }

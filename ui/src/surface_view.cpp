@@ -23,7 +23,12 @@
 #include <vtkSphereSource.h>
 #include <vtkTextProperty.h>
 
+#include <vtkIdTypeArray.h>
+#include <vtkRenderStepsPass.h>
+#include <vtkTranslucentPass.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cmath>
 
@@ -44,6 +49,10 @@ struct SurfaceView::Pipeline {
 };
 
 namespace {
+double nowMs() {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
 vtkSmartPointer<vtkActor> quadActor(const Eigen::Vector3d c[4], std::uint32_t rgb, double opacity) {
   auto pts = vtkSmartPointer<vtkPoints>::New();
   for (int k = 0; k < 4; ++k) pts->InsertNextPoint(c[k].x(), c[k].y(), c[k].z());
@@ -74,6 +83,14 @@ SurfaceView::SurfaceView(QWidget* parent) : QWidget(parent), p_(std::make_unique
   vtk_->installEventFilter(this);
   p_->window->AddRenderer(p_->renderer);
   p_->window->SetMultiSamples(0);  // no MSAA: 4-8x the fill cost in software GL
+  // The ROI planes are a few translucent quads: plain alpha blending (vtkTranslucentPass).
+  // VTK 9.1's default, order-independent translucency, renders into extra float buffers -
+  // measured 14 ms of a 42 ms redraw under Mesa's software rasteriser.
+  p_->renderer->UseDepthPeelingOff();
+  vtkNew<vtkRenderStepsPass> steps;
+  vtkNew<vtkTranslucentPass> blend;
+  steps->SetTranslucentPass(blend);
+  p_->renderer->SetPass(steps);
   p_->renderer->SetBackground(0.08, 0.09, 0.11);
   p_->mesh_mapper->SetInputData(p_->mesh);
   p_->mesh_mapper->SetLookupTable(p_->lut);
@@ -106,6 +123,7 @@ SurfaceView::~SurfaceView() = default;
 
 void SurfaceView::setColoring(SurfaceColoring c) {
   coloring_ = c;
+  range_[0] = range_[1] = 0;  // a new quantity: a new range
   p_->bar->SetTitle(c == SurfaceColoring::Amplitude ? "amplitude" : "height mm");
 }
 
@@ -118,61 +136,111 @@ void SurfaceView::setMarkers(const std::vector<Eigen::Vector3d>& m) {
 
 void SurfaceView::showResult(const EngineResult& r) {
   if (!r.frame) return;
+  const double t0 = nowMs();
   const Frame& f = *r.frame;
   const int W = f.width, H = f.height;
-  vtkNew<vtkPoints> pts;
-  pts->SetDataTypeToFloat();
-  pts->SetNumberOfPoints(static_cast<vtkIdType>(f.size()));
+  const vtkIdType n = static_cast<vtkIdType>(f.size());
+  // Points and scalars written straight into the arrays (no per-point virtual calls).
+  vtkNew<vtkFloatArray> coords;
+  coords->SetNumberOfComponents(3);
+  coords->SetNumberOfTuples(n);
+  float* c = coords->GetPointer(0);
   vtkNew<vtkFloatArray> scal;
-  scal->SetNumberOfValues(static_cast<vtkIdType>(f.size()));
+  scal->SetNumberOfValues(n);
+  float* sv = scal->GetPointer(0);
   const bool height = coloring_ == SurfaceColoring::Height && r.table.has_value();
+  const float tnx = height ? float(r.table->normal.x()) : 0.f, tny = height ? float(r.table->normal.y()) : 0.f,
+              tnz = height ? float(r.table->normal.z()) : 0.f, td = height ? float(r.table->distance_m) : 0.f;
   std::vector<float> vals;
   vals.reserve(f.size());
   for (size_t i = 0; i < f.size(); ++i) {
     const Point3f& p = f.points[i];
-    pts->SetPoint(static_cast<vtkIdType>(i), p.valid() ? p.x : 0.f, p.valid() ? p.y : 0.f, p.valid() ? p.z : 0.f);
-    float v = f.amplitude[i];
-    if (height && p.valid()) v = static_cast<float>(1e3 * r.table->heightOf(Eigen::Vector3d(p.x, p.y, p.z)));
-    scal->SetValue(static_cast<vtkIdType>(i), v);
-    if (p.valid()) vals.push_back(v);
+    const bool ok = p.valid();
+    c[3 * i] = ok ? p.x : 0.f;
+    c[3 * i + 1] = ok ? p.y : 0.f;
+    c[3 * i + 2] = ok ? p.z : 0.f;
+    const float v = height && ok ? 1e3f * (tnx * p.x + tny * p.y + tnz * p.z + td) : f.amplitude[i];
+    sv[i] = v;
+    if (ok) vals.push_back(v);
   }
+  vtkNew<vtkPoints> pts;
+  pts->SetData(coords);
   // Triangles over blocks of st x st pixels (st = 2 for frames above 20k pixels: the display
   // needs no more, and software GL draws it in a fraction of the time), skipping invalid
-  // corners and depth edges (> 5 cm).
-  vtkNew<vtkCellArray> tris;
+  // corners and depth edges (> 5 cm). Fixed-size cells: one connectivity array.
   const int st = f.size() > 20000 ? 2 : 1;
   auto ok = [&](size_t a, size_t b) { return std::fabs(f.points[a].z - f.points[b].z) < 0.05f; };
+  vtkNew<vtkIdTypeArray> conn;
+  conn->SetNumberOfValues(6 * static_cast<vtkIdType>((W / st + 1) * (H / st + 1)));
+  vtkIdType* t = conn->GetPointer(0);
+  vtkIdType nt = 0;
   for (int v = 0; v + st < H; v += st)
     for (int u = 0; u + st < W; u += st) {
-      const size_t a = static_cast<size_t>(v) * W + u, b = a + st, c = a + static_cast<size_t>(st) * W, d = c + st;
-      if (!f.points[a].valid() || !f.points[b].valid() || !f.points[c].valid() || !f.points[d].valid()) continue;
-      if (!ok(a, b) || !ok(a, c) || !ok(b, d) || !ok(c, d)) continue;
-      vtkIdType t1[3] = {static_cast<vtkIdType>(a), static_cast<vtkIdType>(c), static_cast<vtkIdType>(b)};
-      vtkIdType t2[3] = {static_cast<vtkIdType>(b), static_cast<vtkIdType>(c), static_cast<vtkIdType>(d)};
-      tris->InsertNextCell(3, t1);
-      tris->InsertNextCell(3, t2);
+      const size_t a = static_cast<size_t>(v) * W + u, b = a + st, cc = a + static_cast<size_t>(st) * W, d = cc + st;
+      if (!f.points[a].valid() || !f.points[b].valid() || !f.points[cc].valid() || !f.points[d].valid()) continue;
+      if (!ok(a, b) || !ok(a, cc) || !ok(b, d) || !ok(cc, d)) continue;
+      vtkIdType* q = t + 3 * nt;
+      q[0] = static_cast<vtkIdType>(a); q[1] = static_cast<vtkIdType>(cc); q[2] = static_cast<vtkIdType>(b);
+      q[3] = static_cast<vtkIdType>(b); q[4] = static_cast<vtkIdType>(cc); q[5] = static_cast<vtkIdType>(d);
+      nt += 2;
     }
+  conn->SetNumberOfValues(3 * nt);
+  vtkNew<vtkCellArray> tris;
+  tris->SetData(3, conn);
   p_->mesh->SetPoints(pts);
   p_->mesh->SetPolys(tris);
   p_->mesh->GetPointData()->SetScalars(scal);
   if (!vals.empty()) {
-    std::sort(vals.begin(), vals.end());
-    const double lo = height ? -10.0 : vals[vals.size() / 100], hi = height ? std::max(50.0, double(vals[vals.size() * 99 / 100])) : vals[vals.size() * 99 / 100];
-    p_->mesh_mapper->SetScalarRange(lo, hi > lo ? hi : lo + 1);
-    p_->lut->SetTableRange(lo, hi > lo ? hi : lo + 1);
+    // Colour range: the 1st and 99th percentiles (partial selection, not a sort).
+    const size_t i1 = vals.size() / 100, i99 = vals.size() * 99 / 100;
+    std::nth_element(vals.begin(), vals.begin() + i99, vals.end());
+    const float v99 = vals[i99];
+    std::nth_element(vals.begin(), vals.begin() + i1, vals.begin() + i99);
+    const double lo = height ? -10.0 : vals[i1], hi0 = height ? std::max(50.0, double(v99)) : v99;
+    const double hi = hi0 > lo ? hi0 : lo + 1;
+    // The colour bar's labels are re-rendered (text textures) whenever the range changes: keep
+    // the range until it moves by more than 5 % of its span.
+    const double span = range_[1] - range_[0];
+    if (!(span > 0) || std::fabs(lo - range_[0]) > 0.05 * span || std::fabs(hi - range_[1]) > 0.05 * span) {
+      range_[0] = lo;
+      range_[1] = hi;
+      p_->mesh_mapper->SetScalarRange(lo, hi);
+      p_->lut->SetTableRange(lo, hi);
+    }
   }
-  for (auto& a : p_->plane_actors) p_->renderer->RemoveActor(a);
-  p_->plane_actors.clear();
+  // Table and ROI planes: the quads are kept and moved, not rebuilt.
+  std::vector<std::pair<const Eigen::Vector3d*, std::pair<std::uint32_t, double>>> quads;
   for (auto& dp : r.planes)
-    if (dp.is_table) p_->plane_actors.push_back(quadActor(dp.bbox_corners, 0x9e9e9e, 0.25));
+    if (dp.is_table) quads.push_back({dp.bbox_corners, {0x9e9e9eu, 0.25}});
   for (auto& s : r.samples)
-    if (s.m.valid && show_roi_planes_) p_->plane_actors.push_back(quadActor(s.m.corners, s.color_rgb, 0.55));
-  for (auto& a : p_->plane_actors) p_->renderer->AddActor(a);
+    if (s.m.valid && show_roi_planes_) quads.push_back({s.m.corners, {s.color_rgb, 0.55}});
+  while (p_->plane_actors.size() > quads.size()) {
+    p_->renderer->RemoveActor(p_->plane_actors.back());
+    p_->plane_actors.pop_back();
+  }
+  for (size_t k = 0; k < quads.size(); ++k) {
+    if (k == p_->plane_actors.size()) {
+      p_->plane_actors.push_back(quadActor(quads[k].first, quads[k].second.first, quads[k].second.second));
+      p_->renderer->AddActor(p_->plane_actors.back());
+      continue;
+    }
+    vtkActor* a = p_->plane_actors[k];
+    auto* poly = vtkPolyData::SafeDownCast(a->GetMapper()->GetInput());
+    for (int j = 0; j < 4; ++j) poly->GetPoints()->SetPoint(j, quads[k].first[j].data());
+    poly->GetPoints()->Modified();
+    const std::uint32_t rgb = quads[k].second.first;
+    a->GetProperty()->SetColor(((rgb >> 16) & 0xff) / 255.0, ((rgb >> 8) & 0xff) / 255.0, (rgb & 0xff) / 255.0);
+    a->GetProperty()->SetOpacity(quads[k].second.second);
+  }
+  last_build_ms_ = nowMs() - t0;
   if (!camera_set_) {
     setCameraPreset(Preset::Sensor);
     camera_set_ = true;
   }
+  const double t1 = nowMs();
   p_->window->Render();
+  last_draw_ms_ = nowMs() - t1;
+  ++renders_;
 }
 
 void SurfaceView::setCameraPreset(Preset preset) {

@@ -20,6 +20,7 @@
 #include "tofgate/registration/nicp.h"
 
 class QLabel;
+class QListWidget;
 class QAction;
 class QComboBox;
 class QDoubleSpinBox;
@@ -52,9 +53,21 @@ struct SourceHandle {
   std::function<std::vector<Eigen::Vector3d>()> markers;  ///< detected / simulated markers (m)
 };
 
+/// A depth camera found on USB (shown in the source panel; opened only by a built backend).
+struct CameraEntry {
+  std::string label;    ///< "ASUS Xtion PRO LIVE (1d27:0601), bus 1 address 4"
+  std::string backend;  ///< the driver it needs ("openni2", "realsense", ...)
+  bool openable = false;  ///< a backend for it is built into this binary
+};
+
 struct SourceFactory {
   std::function<SourceHandle(const SimSettings&, std::string* error)> simulated;
   std::function<SourceHandle(const std::string& dir, std::string* error)> recording;
+  /// The connected known cameras; false with *error when USB cannot be accessed.
+  std::function<bool(std::vector<CameraEntry>*, std::string* error)> list_cameras;
+  /// Calls changed() from any thread when a known camera is plugged in or removed; false with
+  /// *error when hot-plug is not available (the panel then offers a manual refresh only).
+  std::function<bool(std::function<void()> changed, std::string* error)> watch_cameras;
 };
 
 class MainWindow : public QMainWindow {
@@ -86,6 +99,15 @@ class MainWindow : public QMainWindow {
   SurfaceView* surface() const { return surface_; }
   AmplitudeView* amplitudeView() const { return amp_; }
   QString sourceStateText() const;
+  /// Re-reads the USB cameras into the source panel (also run on every hot-plug event).
+  void refreshCameras();
+  /// Display performance since the window was shown: the GUI thread's CPU time as a share of
+  /// one core (getrusage RUSAGE_THREAD), the 3-D view's refresh rate (Hz), and its mean mesh
+  /// build and GL draw costs (ms) per refresh.
+  struct DisplayStats {
+    double gui_cpu_share = 0, view3d_hz = 0, build_ms = 0, draw_ms = 0, seconds = 0;
+  };
+  DisplayStats displayStats() const;
   class BeamIndicator* beamIndicator() const { return beam_; }
   /// Gating settings of one ROI (applied to the engine at once; remembered per ROI).
   void setGateConfig(const std::string& roi, const GateConfig& cfg);
@@ -133,6 +155,9 @@ class MainWindow : public QMainWindow {
   class StatusText* stats_label_ = nullptr;
   class StatusText* rec_label_ = nullptr;
   class StatusText* ratio_label_ = nullptr;
+  class StatusText* display_label_ = nullptr;
+  ::QListWidget* camera_list_ = nullptr;
+  ::QLabel* camera_status_ = nullptr;
   QAction* record_action_ = nullptr;
   QAction* unplug_action_ = nullptr;
   QAction* register_action_ = nullptr;
@@ -157,6 +182,10 @@ class MainWindow : public QMainWindow {
   int refresh_phase_ = 0;
   double last_surface_wall_ = 0;
   double surface_render_s_ = 0.01;
+  double stats_t0_wall_ = 0, stats_t0_cpu_ = 0, build_ms_sum_ = 0, draw_ms_sum_ = 0;
+  std::uint64_t renders_t0_ = 0;
+  double view_rate_hz_ = 0, view_rate_t0_ = 0;
+  std::uint64_t view_rate_n0_ = 0;
   QString state_color_;
   std::vector<QPointF> operator_markers_px_;
 

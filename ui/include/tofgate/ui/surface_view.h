@@ -1,4 +1,5 @@
 #pragma once
+#include <cstdint>
 // SurfaceView: the live 3-D surface (VTK, QVTKOpenGLNativeWidget). The organized cloud becomes
 // a triangle mesh (two triangles per 2x2 pixel block whose four corners are valid and depth
 // continuous), coloured by amplitude or by height above the table, with a colour bar; the
@@ -31,6 +32,11 @@ class SurfaceView : public QWidget {
   /// While on, a left click on the surface picks a 3-D point (emitted as surfacePicked).
   void setPickMode(bool on) { pick_mode_ = on; }
   size_t markerCount() const;
+  /// Cost of the last showResult(): building the mesh and plane quads, and the GL draw (ms);
+  /// and the number of frames shown so far (for the status bar's 3-D rate).
+  double lastBuildMs() const { return last_build_ms_; }
+  double lastDrawMs() const { return last_draw_ms_; }
+  std::uint64_t rendersShown() const { return renders_; }
   /// Picks the surface point under a widget position (camera frame, m); false if none.
   bool pickAt(const QPoint& widget_pos, Eigen::Vector3d* out);
 
@@ -49,6 +55,9 @@ class SurfaceView : public QWidget {
   QVTKOpenGLNativeWidget* vtk_ = nullptr;
   SurfaceColoring coloring_ = SurfaceColoring::Amplitude;
   bool camera_set_ = false;
+  double last_build_ms_ = 0, last_draw_ms_ = 0;
+  double range_[2] = {0, 0};  // colour range in use
+  std::uint64_t renders_ = 0;
   bool show_roi_planes_ = true;
   bool pick_mode_ = false;
 };
