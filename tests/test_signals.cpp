@@ -189,6 +189,33 @@ TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
     }
     EXPECT_EQ(m.observed, obs) << roi.name;
     EXPECT_NEAR(m.height_mm, 1e3 * sh / sw, 1e-3) << roi.name;  // 1 um
+    // Next frame: every 7th ROI pixel lifted 100 mm off the surface (outliers: > 30 mm), every
+    // 5th of the others gone (unobserved): both are imputed with the common displacement
+    // (0: the rest did not move), so the signal stays; the reference set keeps them all.
+    Frame g = f;
+    size_t lifted = 0, gone = 0, kept = 0;
+    for (size_t i = 0; i < g.size(); ++i) {
+      if (!mask[i] || !pm.mask[i] || !g.points[i].valid()) continue;
+      Point3f& p = g.points[i];
+      if (i % 7 == 0) {
+        p.x += static_cast<float>(0.1 * table.normal.x());  // towards the camera, off the surface
+        p.y += static_cast<float>(0.1 * table.normal.y());
+        p.z += static_cast<float>(0.1 * table.normal.z());
+        ++lifted;
+      } else if (i % 5 == 0) {
+        p = Point3f{};
+        ++gone;
+      } else {
+        ++kept;
+      }
+    }
+    const RoiMeasurement m2 = sig.update(g, table, mask, pm.mask, 0.04, &kappa);
+    ASSERT_TRUE(m2.valid) << roi.name;
+    EXPECT_EQ(m2.reference, obs) << roi.name;
+    EXPECT_EQ(m2.outliers, lifted) << roi.name;
+    EXPECT_EQ(m2.observed, kept) << roi.name;
+    EXPECT_GT(gone, 0u);
+    EXPECT_NEAR(m2.height_mm, m.height_mm, 1e-3) << roi.name;
   }
 }
 

@@ -256,7 +256,48 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   double sw = 0, sh = 0;
   size_t observed = 0, reference = 0, outliers = 0;
   const float common_f = static_cast<float>(common), alpha_f = static_cast<float>(alpha);
-  for (size_t k = 0; k < K; ++k) {
+  size_t k0 = 0;
+#ifdef __SSE2__
+  {
+    // Four at a time, the same arithmetic as the loop below; the sums in double per lane pair.
+    using namespace simd;
+    static constexpr std::uint8_t kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+    const __m128 vc = _mm_set1_ps(common_f), va = _mm_set1_ps(alpha_f), voutl = _mm_set1_ps(outl);
+    const __m128 vt = _mm_set1_ps(static_cast<float>(t_s)), vstale = _mm_set1_ps(static_cast<float>(p_.stale_s));
+    const __m128 vabs = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    __m128d sw2 = _mm_setzero_pd(), sh2 = _mm_setzero_pd();
+    for (; k0 + 4 <= K; k0 += 4) {
+      const size_t k = k0;
+      const __m128 inref = byteMask4(&in_ref_[k]);
+      if (!_mm_movemask_ps(inref)) continue;
+      const __m128 lift = _mm_loadu_ps(&lift_[k]);
+      const __m128 seen = _mm_cmpeq_ps(lift, lift);
+      const __m128 stale = _mm_andnot_ps(seen, _mm_cmpgt_ps(_mm_sub_ps(vt, _mm_loadu_ps(&last_seen_[k])), vstale));
+      const __m128 act = _mm_andnot_ps(stale, inref);  // stale pixels leave the set for good
+      storeByteMask4(&in_ref_[k], act);
+      const __m128 inl = _mm_and_ps(_mm_and_ps(act, seen), _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(lift, vc), vabs), voutl));
+      const int m_act = _mm_movemask_ps(act), m_inl = _mm_movemask_ps(inl);
+      reference += kBits[m_act];
+      observed += kBits[m_inl];
+      outliers += kBits[_mm_movemask_ps(_mm_andnot_ps(inl, _mm_and_ps(act, seen)))];
+      const __m128 rh = _mm_loadu_ps(&ref_h_[k]), rw = _mm_loadu_ps(&ref_w_[k]);
+      const __m128 hk = _mm_add_ps(rh, select4(inl, lift, vc));
+      const __m128 w_act = _mm_and_ps(act, rw), wh = _mm_and_ps(act, _mm_mul_ps(rw, hk));
+      sw2 = _mm_add_pd(sw2, _mm_add_pd(_mm_cvtps_pd(w_act), _mm_cvtps_pd(_mm_movehl_ps(w_act, w_act))));
+      sh2 = _mm_add_pd(sh2, _mm_add_pd(_mm_cvtps_pd(wh), _mm_cvtps_pd(_mm_movehl_ps(wh, wh))));
+      const __m128 rh_in = _mm_add_ps(rh, _mm_mul_ps(va, _mm_sub_ps(_mm_loadu_ps(&h_[k]), rh)));
+      const __m128 rh_out = _mm_add_ps(rh, _mm_div_ps(_mm_mul_ps(va, vc), _mm_loadu_ps(&kap_[k])));
+      _mm_storeu_ps(&ref_h_[k], select4(inl, rh_in, select4(act, rh_out, rh)));
+      _mm_storeu_ps(&ref_w_[k], select4(inl, _mm_add_ps(rw, _mm_mul_ps(va, _mm_sub_ps(_mm_loadu_ps(&w_[k]), rw))), rw));
+    }
+    alignas(16) double a[2], b[2];
+    _mm_store_pd(a, sw2);
+    _mm_store_pd(b, sh2);
+    sw += a[0] + a[1];
+    sh += b[0] + b[1];
+  }
+#endif
+  for (size_t k = k0; k < K; ++k) {
     if (!in_ref_[k]) continue;
     const float lift = lift_[k];
     const bool seen = lift == lift;
