@@ -219,5 +219,67 @@ TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
   }
 }
 
+// The reference heights follow the surface with the 10 s time constant: an observed pixel moves
+// by alpha (h - ref), an unobserved one by alpha * common / kappa (the ROI's displacement).
+TEST(RoiSignalPass, ReferenceHeightsFollowWithTheTimeConstant) {
+  SimulatedPatientConfig cfg;
+  SimulatedPatientCamera cam(cfg);
+  Frame f = cam.render(0);
+  double n[3], c;
+  cam.tablePlane(n, &c);
+  Plane table;
+  table.normal = Eigen::Vector3d(n[0], n[1], n[2]);
+  table.distance_m = c;
+  PatientMask pm = segmentPatient(f, table);
+  std::vector<float> kappa(f.size());
+  for (size_t i = 0; i < f.size(); ++i) kappa[i] = 0.8f + 0.4f * static_cast<float>((i * 7919) % 101) / 100.0f;
+  const auto mask = Roi::rect("r", 13, 21, 101, 57).rasterize(f.width, f.height);
+  RoiSignal sig;
+  ASSERT_TRUE(sig.update(f, table, mask, pm.mask, 0.0, &kappa).valid);
+  const std::vector<float> ref1 = sig.referenceHeights();
+  // 1 s later: the surface 5 mm higher, every 5th pixel unobserved.
+  Frame g = f;
+  std::vector<std::uint8_t> gone(f.size(), 0);
+  double sw = 0, sd = 0;
+  const auto& idx = sig.referencePixels();
+  for (size_t k = 0; k < idx.size(); ++k) {
+    const size_t i = idx[k];
+    Point3f& p = g.points[i];
+    if (!pm.mask[i] || !p.valid()) continue;
+    if (i % 5 == 0) {
+      p = Point3f{};
+      gone[i] = 1;
+      continue;
+    }
+    p.x += static_cast<float>(0.005 * table.normal.x());
+    p.y += static_cast<float>(0.005 * table.normal.y());
+    p.z += static_cast<float>(0.005 * table.normal.z());
+    // The common displacement: the reference weights (first frame's) times kappa * 5 mm.
+    const Eigen::Vector3d q(f.points[i].x, f.points[i].y, f.points[i].z);
+    const double c2 = std::max(0.0025, std::pow(q.normalized().dot(table.normal), 2));
+    const double w = double(f.amplitude[i]) * f.amplitude[i] / (c2 * kappa[i] * kappa[i]);
+    sw += w;
+    sd += w * kappa[i] * 0.005;
+  }
+  const double common = sd / sw, alpha = 1.0 / 10.0;
+  ASSERT_TRUE(sig.update(g, table, mask, pm.mask, 1.0, &kappa).valid);
+  const std::vector<float>& ref2 = sig.referenceHeights();
+  size_t checked_gone = 0, checked_seen = 0;
+  for (size_t k = 0; k < idx.size(); ++k) {
+    const size_t i = idx[k];
+    if (!pm.mask[i] || !f.points[i].valid()) continue;
+    const double moved = double(ref2[k]) - ref1[k];
+    if (gone[i]) {
+      EXPECT_NEAR(moved, alpha * common / kappa[i], 2e-7) << k;  // 0.2 um of ~0.5 mm
+      ++checked_gone;
+    } else {
+      EXPECT_NEAR(moved, alpha * 0.005, 2e-7) << k;
+      ++checked_seen;
+    }
+  }
+  EXPECT_GT(checked_gone, 100u);
+  EXPECT_GT(checked_seen, 1000u);
+}
+
 }  // namespace
 }  // namespace tofgate

@@ -80,6 +80,10 @@ class RoiSignal {
   RoiMeasurement update(const Frame& f, const Plane& table, const std::vector<std::uint8_t>& roi_mask,
                         const std::vector<std::uint8_t>& patient_mask, double t_s,
                         const std::vector<float>* kappa = nullptr);
+  /// The reference set (read-only, for inspection): ROI pixel indices in order and each one's
+  /// reference height above the table (m); meaningful where the pixel is in the set.
+  const std::vector<std::uint32_t>& referencePixels() const { return idx_; }
+  const std::vector<float>& referenceHeights() const { return ref_h_; }
 
  private:
   RoiSignalParams p_;
