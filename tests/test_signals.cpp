@@ -147,24 +147,36 @@ TEST(SignalRatio, BreathingTypeRatioWithinFivePoints) {
   }
 }
 
+// One simulated frame with its true table, patient mask and a non-uniform kappa map.
+struct RoiScene {
+  Frame f;
+  Plane table;
+  PatientMask pm;
+  std::vector<float> kappa;
+  RoiScene() {
+    SimulatedPatientCamera cam{SimulatedPatientConfig{}};
+    f = cam.render(0);
+    double n[3], c;
+    cam.tablePlane(n, &c);
+    table.normal = Eigen::Vector3d(n[0], n[1], n[2]);
+    table.distance_m = c;
+    pm = segmentPatient(f, table);
+    kappa.resize(f.size());
+    for (size_t i = 0; i < f.size(); ++i) kappa[i] = 0.8f + 0.4f * static_cast<float>((i * 7919) % 101) / 100.0f;
+  }
+};
+
 // The ROI pass (SIMD over contiguous ROI pixels, scalar elsewhere) against the definition: on
 // the first frame every observed ROI pixel joins the reference set with its own height, so the
 // signal is the weighted mean height, w = a^2 / (c^2 kappa^2), c = |ray . table normal| >= 0.05.
 TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
-  SimulatedPatientConfig cfg;
-  SimulatedPatientCamera cam(cfg);
-  Frame f = cam.render(0);
-  double n[3], c;
-  cam.tablePlane(n, &c);
-  Plane table;
-  table.normal = Eigen::Vector3d(n[0], n[1], n[2]);
-  table.distance_m = c;
-  PatientMask pm = segmentPatient(f, table);
+  const RoiScene sc;
+  const Frame& f = sc.f;
+  const Plane& table = sc.table;
+  const PatientMask& pm = sc.pm;
+  const std::vector<float>& kappa = sc.kappa;
   ASSERT_GT(pm.count, 1000u);
-  // A rectangle (long spans) and a polygon with a ragged edge (short spans, remainders), with
-  // a kappa map that is not uniform.
-  std::vector<float> kappa(f.size());
-  for (size_t i = 0; i < f.size(); ++i) kappa[i] = 0.8f + 0.4f * static_cast<float>((i * 7919) % 101) / 100.0f;
+  // A rectangle (long spans) and a polygon with a ragged edge (short spans, remainders).
   Roi rect = Roi::rect("r", 13, 21, 101, 57);
   Roi poly;
   poly.name = "p";
@@ -222,17 +234,11 @@ TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
 // The reference heights follow the surface with the 10 s time constant: an observed pixel moves
 // by alpha (h - ref), an unobserved one by alpha * common / kappa (the ROI's displacement).
 TEST(RoiSignalPass, ReferenceHeightsFollowWithTheTimeConstant) {
-  SimulatedPatientConfig cfg;
-  SimulatedPatientCamera cam(cfg);
-  Frame f = cam.render(0);
-  double n[3], c;
-  cam.tablePlane(n, &c);
-  Plane table;
-  table.normal = Eigen::Vector3d(n[0], n[1], n[2]);
-  table.distance_m = c;
-  PatientMask pm = segmentPatient(f, table);
-  std::vector<float> kappa(f.size());
-  for (size_t i = 0; i < f.size(); ++i) kappa[i] = 0.8f + 0.4f * static_cast<float>((i * 7919) % 101) / 100.0f;
+  const RoiScene sc;
+  const Frame& f = sc.f;
+  const Plane& table = sc.table;
+  const PatientMask& pm = sc.pm;
+  const std::vector<float>& kappa = sc.kappa;
   const auto mask = Roi::rect("r", 13, 21, 101, 57).rasterize(f.width, f.height);
   RoiSignal sig;
   ASSERT_TRUE(sig.update(f, table, mask, pm.mask, 0.0, &kappa).valid);
