@@ -15,6 +15,7 @@
 #include <map>
 #include <memory>
 
+#include "tofgate/devices/frame_list_source.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/engine/pipeline.h"
@@ -144,36 +145,6 @@ void BM_PclBaseline(benchmark::State& st) {
 // threaded engine (ring buffer, engine thread, pipeline, gating stage), frames replayed at
 // 25 fps. Baseline: the PCL path plus the same gate, called synchronously per frame (no
 // queue at all, so its latency is its processing time - a lower bound for a threaded one).
-class ReplaySource : public DepthSource {
- public:
-  explicit ReplaySource(const Input& in, int n) : in_(in), n_(n) {}
-  std::string name() const override { return "replay"; }
-  int width() const override { return in_.frames[0]->width; }
-  int height() const override { return in_.frames[0]->height; }
-  double nominalFps() const override { return 25; }
-
- protected:
-  bool doOpen(std::string*) override { return true; }
-  GrabResult doGrab(Frame& out, std::string*) override {
-    if (k_ >= n_) return GrabResult::End;
-    const auto next = t0_ + std::chrono::microseconds(40000 * k_);
-    if (k_ == 0) t0_ = std::chrono::steady_clock::now();
-    else std::this_thread::sleep_until(next);
-    out = *in_.frames[k_ % in_.frames.size()];
-    out.index = k_;
-    out.timestamp_s = k_ / 25.0;
-    ++k_;
-    return GrabResult::Frame;
-  }
-  void doClose() override {}
-
- private:
-  const Input& in_;
-  int n_;
-  int k_ = 0;
-  std::chrono::steady_clock::time_point t0_;
-};
-
 GateConfig benchGate() {
   GateConfig g;
   g.mode = GateMode::Amplitude;
@@ -186,7 +157,7 @@ void BM_GateLatencyEngine(benchmark::State& st) {
   const Input& in = input(176, 144);
   std::vector<double> lat;
   for (auto _ : st) {
-    ReplaySource src(in, 500);
+    FrameListSource src(in.frames, 500, 25.0, /*paced=*/true);
     Engine engine;
     engine.setGating({{"abdomen", benchGate()}});
     std::mutex mu;

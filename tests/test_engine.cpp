@@ -4,6 +4,7 @@
 #include <thread>
 
 #include "test_util.h"
+#include "tofgate/devices/frame_list_source.h"
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/usb_discovery.h"
@@ -61,40 +62,15 @@ TEST(Engine, LiveSimulatedPatientProducesSignals) {
   engine.stop();
 }
 
-/// Delivers n copies of pre-rendered frames with no pacing: always faster than a consumer that
-/// sleeps (the simulator itself may render slower than that under a sanitizer on a loaded host).
-class BurstSource : public DepthSource {
- public:
-  BurstSource(std::vector<Frame> frames, int n) : frames_(std::move(frames)), n_(n) {}
-  std::string name() const override { return "burst"; }
-  int width() const override { return frames_[0].width; }
-  int height() const override { return frames_[0].height; }
-  double nominalFps() const override { return 25; }
-
- protected:
-  bool doOpen(std::string*) override { return true; }
-  GrabResult doGrab(Frame& out, std::string*) override {
-    if (k_ >= n_) return GrabResult::End;
-    out = frames_[k_ % frames_.size()];
-    out.index = k_;
-    out.timestamp_s = k_ / 25.0;
-    ++k_;
-    return GrabResult::Frame;
-  }
-  void doClose() override {}
-
- private:
-  std::vector<Frame> frames_;
-  int n_, k_ = 0;
-};
-
 TEST(Engine, SlowConsumerDropsOldestCounted) {
   SimulatedPatientConfig cfg;
   cfg.realtime = false;
   SimulatedPatientCamera sim(cfg);
-  std::vector<Frame> frames;
-  for (int k = 0; k < 5; ++k) frames.push_back(sim.render(k));
-  BurstSource cam(std::move(frames), 100);
+  // Pre-rendered frames, unpaced: always faster than the sleeping consumer below (the
+  // simulator itself may render slower than that under a sanitizer on a loaded host).
+  std::vector<FramePtr> frames;
+  for (int k = 0; k < 5; ++k) frames.push_back(std::make_shared<Frame>(sim.render(k)));
+  FrameListSource cam(std::move(frames), 100, 25.0, /*paced=*/false);
   Engine engine({}, 2);
   engine.setResultListener([&](const ResultPtr&) { std::this_thread::sleep_for(std::chrono::milliseconds(40)); });
   ASSERT_TRUE(engine.start(&cam));
