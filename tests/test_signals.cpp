@@ -171,10 +171,7 @@ struct RoiScene {
 // signal is the weighted mean height, w = a^2 / (c^2 kappa^2), c = |ray . table normal| >= 0.05.
 TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
   const RoiScene sc;
-  const Frame& f = sc.f;
-  const Plane& table = sc.table;
-  const PatientMask& pm = sc.pm;
-  const std::vector<float>& kappa = sc.kappa;
+  const auto& [f, table, pm, kappa] = sc;
   ASSERT_GT(pm.count, 1000u);
   // A rectangle (long spans) and a polygon with a ragged edge (short spans, remainders).
   Roi rect = Roi::rect("r", 13, 21, 101, 57);
@@ -235,10 +232,7 @@ TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
 // by alpha (h - ref), an unobserved one by alpha * common / kappa (the ROI's displacement).
 TEST(RoiSignalPass, ReferenceHeightsFollowWithTheTimeConstant) {
   const RoiScene sc;
-  const Frame& f = sc.f;
-  const Plane& table = sc.table;
-  const PatientMask& pm = sc.pm;
-  const std::vector<float>& kappa = sc.kappa;
+  const auto& [f, table, pm, kappa] = sc;
   const auto mask = Roi::rect("r", 13, 21, 101, 57).rasterize(f.width, f.height);
   RoiSignal sig;
   ASSERT_TRUE(sig.update(f, table, mask, pm.mask, 0.0, &kappa).valid);

@@ -531,6 +531,16 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
         for (size_t m = 0; m < ms.size() && b2 > 0; ++m)
           if (lm_vertex[m] >= 0) addData(lm_vertex[m], b2, mt[m] - (ms[m] - src.p[lm_vertex[m]]), addDiag);
         bool ok = true;
+        // Direct solvers: the symbolic analysis of the fixed pattern once, then refactorise.
+        auto factorAndSolve = [&](auto& solver) {
+          if (!analysed) {
+            solver.analyzePattern(sys.A);
+            analysed = true;
+          }
+          solver.factorize(sys.A);
+          ok = solver.info() == Eigen::Success;
+          if (ok) Xn = solver.solve(B);
+        };
         if (prm.solver == NicpSolver::WarmCG) {
           cg.setTolerance(prm.cg_tolerance);
           cg.compute(sys.A);
@@ -538,22 +548,10 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
           ok = cg.info() == Eigen::Success;
 #ifdef TOFGATE_HAVE_CHOLMOD
         } else if (prm.solver == NicpSolver::Cholmod) {
-          if (!analysed) {
-            cholmod.analyzePattern(sys.A);
-            analysed = true;
-          }
-          cholmod.factorize(sys.A);
-          ok = cholmod.info() == Eigen::Success;
-          if (ok) Xn = cholmod.solve(B);
+          factorAndSolve(cholmod);
 #endif
         } else {
-          if (!analysed) {
-            ldlt.analyzePattern(sys.A);
-            analysed = true;
-          }
-          ldlt.factorize(sys.A);
-          ok = ldlt.info() == Eigen::Success;
-          if (ok) Xn = ldlt.solve(B);
+          factorAndSolve(ldlt);
         }
         if (!ok) throw RegistrationError("the normal equations could not be solved (too few correspondences?)");
       } else {
