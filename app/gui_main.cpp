@@ -1,5 +1,6 @@
 // tofgate: the operator workstation. Wires devices/ into the ui/ MainWindow.
-//   tofgate [--source sim|RECORDING_DIR] [--pattern P] [--gate-port N] [--screenshot FILE] [--quit-after SECONDS]
+//   tofgate [--source sim|RECORDING_DIR] [--pattern P] [--fps F] [--view3d auto|widget|window]
+//           [--gate-port N] [--screenshot FILE] [--quit-after SECONDS]
 #include <QApplication>
 #include <QCommandLineParser>
 #include <QDir>
@@ -12,6 +13,7 @@
 #include "tofgate/devices/tcp_gate_stream.h"
 #include "tofgate/gating/gate_log.h"
 #include "tofgate/ui/main_window.h"
+#include "tofgate/ui/surface_view.h"
 
 int main(int argc, char** argv) {
   QSurfaceFormat::setDefaultFormat(QVTKOpenGLNativeWidget::defaultFormat());
@@ -27,9 +29,26 @@ int main(int argc, char** argv) {
   QCommandLineOption pattern("pattern", "simulated breathing: abdominal|thoracic|mixed|switch", "P", "mixed");
   QCommandLineOption shot("screenshot", "save a screenshot of the window to FILE (PNG), then quit", "FILE");
   QCommandLineOption quit_after("quit-after", "quit after SECONDS (with --screenshot: take it then)", "SECONDS");
+  QCommandLineOption fps("fps", "simulated camera frame rate, frames per second (default 25)", "F", "25");
+  QCommandLineOption view3d("view3d",
+                            "3-D view on screen: widget (QVTKOpenGLNativeWidget, composited), window (native GL "
+                            "child window), auto (window with software GL; default)",
+                            "MODE", "auto");
   QCommandLineOption gate_port("gate-port", "stream gate decisions on 127.0.0.1:PORT (off by default)", "PORT");
-  cl.addOptions({source, pattern, shot, quit_after, gate_port});
+  cl.addOptions({source, pattern, fps, view3d, shot, quit_after, gate_port});
   cl.process(app);
+  tofgate::ui::SurfaceView::Backend backend;
+  if (!tofgate::ui::SurfaceView::parseBackend(cl.value(view3d), &backend)) {
+    std::fprintf(stderr, "tofgate: --view3d takes auto, widget or window\n");
+    return 2;
+  }
+  tofgate::ui::SurfaceView::setDefaultBackend(backend);
+  bool fps_ok = false;
+  const double sim_fps = cl.value(fps).toDouble(&fps_ok);
+  if (!fps_ok || !(sim_fps >= 1 && sim_fps <= 120)) {
+    std::fprintf(stderr, "tofgate: --fps needs a frame rate 1..120\n");
+    return 2;
+  }
 
   tofgate::ui::MainWindow w(tofgate::app::makeSourceFactory());
   // Every beam transition and its reason goes to stderr (the session's audit trail).
@@ -55,6 +74,7 @@ int main(int argc, char** argv) {
   if (cl.value(source) == "sim") {
     tofgate::ui::SimSettings s;
     s.pattern = cl.value(pattern).toStdString();
+    s.fps = sim_fps;
     ok = w.connectSimulated(s);
   } else {
     ok = w.connectRecording(cl.value(source));
@@ -65,7 +85,7 @@ int main(int argc, char** argv) {
     const QString file = cl.value(shot);
     QTimer::singleShot(static_cast<int>(secs * 1000), &w, [&w, file] {
       if (!file.isEmpty()) {
-        const QImage img = w.grab().toImage();
+        const QImage img = w.screenshot();
         if (!img.save(file)) {
           std::fprintf(stderr, "tofgate: cannot write %s\n", qPrintable(file));
           QApplication::exit(1);
@@ -74,9 +94,10 @@ int main(int argc, char** argv) {
         std::printf("tofgate: screenshot saved to %s (%dx%d)\n", qPrintable(file), img.width(), img.height());
       }
       const auto d = w.displayStats();
-      std::printf("tofgate: display over %.1f s: GUI thread %.0f %% of one core, 3-D view %.1f Hz "
-                  "(mesh build %.2f ms, GL draw %.1f ms per refresh)\n",
-                  d.seconds, 100 * d.gui_cpu_share, d.view3d_hz, d.build_ms, d.draw_ms);
+      std::printf("tofgate: display over %.1f s: GUI thread %.0f %% of one core, GL rasteriser threads %.0f %%, "
+                  "3-D view %.1f Hz (%s; mesh build %.2f ms, GL draw %.1f ms per refresh)\n",
+                  d.seconds, 100 * d.gui_cpu_share, 100 * d.gl_cpu_share, d.view3d_hz, d.backend3d, d.build_ms,
+                  d.draw_ms);
       w.close();
       QApplication::exit(0);
     });

@@ -18,6 +18,7 @@ tofgate::ui::SourceFactory makeSourceFactory() {
     SimulatedPatientConfig cfg;
     cfg.realtime = true;
     cfg.noise_mm = s.noise_mm;
+    cfg.fps = s.fps;
     cfg.markers = s.markers;
     cfg.breathing.seed = s.seed;
     if (!parseBreathingPattern(s.pattern, &cfg.breathing.pattern)) {

@@ -18,6 +18,8 @@
 #include <QSurfaceFormat>
 #include <QTimer>
 #include <QVTKOpenGLNativeWidget.h>
+#include <QVTKOpenGLStereoWidget.h>
+#include <QVTKOpenGLWindow.h>
 #include <QtCharts/QChartView>
 #include <QtTest/QtTest>
 #include <QSignalSpy>
@@ -35,6 +37,7 @@
 #include "tofgate/ui/surface_view.h"
 
 using namespace tofgate;
+Q_DECLARE_METATYPE(Eigen::Vector3d)
 
 namespace {
 QString tmpDir(const QString& leaf) {
@@ -46,12 +49,22 @@ QString tmpDir(const QString& leaf) {
 }
 
 /// A recording of the simulated patient (no markers), written as fast as it renders.
-void writeSimRecording(const QString& dir, int frames) {
+void writeSimRecording(const QString& dir, int frames, double fps = 25.0) {
   SimulatedPatientConfig cfg;
   cfg.realtime = false;
+  cfg.fps = fps;
   SimulatedPatientCamera cam(cfg);
   RecordingWriter wr(dir.toStdString(), {});
   for (int k = 0; k < frames; ++k) wr.append(cam.render(k));
+}
+
+/// A left click on the 3-D view: on the native widget, or on the QWindow the window backend
+/// embeds (its container widget never sees the mouse).
+void clickSurface(ui::SurfaceView* sv, QPoint pos) {
+  if (auto* st = qobject_cast<QVTKOpenGLStereoWidget*>(sv->vtkWidget()))
+    QTest::mouseClick(st->embeddedOpenGLWindow(), Qt::LeftButton, Qt::NoModifier, pos);
+  else
+    QTest::mouseClick(sv->vtkWidget(), Qt::LeftButton, Qt::NoModifier, pos);
 }
 
 int distinctColours(const QImage& img) {
@@ -136,12 +149,12 @@ class GuiTest : public QObject {
     QTRY_VERIFY_WITH_TIMEOUT(sv->markerCount() == 1, 10000);  // shown in 3-D on the surface
     // Pick on the 3-D surface at the view centre (the sensor preset looks at the chest).
     sv->setPickMode(true);
-    auto* vtk = sv->findChild<QVTKOpenGLNativeWidget*>("surfaceVtk");
-    QVERIFY(vtk);
+    QWidget* vtk = sv->findChild<QWidget*>("surfaceVtk");
+    QVERIFY(vtk && vtk == sv->vtkWidget());
     Eigen::Vector3d picked;
     QVERIFY(sv->pickAt(vtk->rect().center(), &picked));
     QVERIFY(picked.z() > 0.8 && picked.z() < 1.3);  // on the patient, metres from the sensor
-    QTest::mouseClick(vtk, Qt::LeftButton, Qt::NoModifier, vtk->rect().center());
+    clickSurface(sv, vtk->rect().center());
     QTRY_VERIFY_WITH_TIMEOUT(amp->markersPx().size() == 2, 5000);
     QTRY_VERIFY_WITH_TIMEOUT(sv->markerCount() == 2, 10000);
   }
@@ -186,37 +199,82 @@ class GuiTest : public QObject {
     startSim();
     auto* sv = w_->findChild<ui::SurfaceView*>("surfaceView");
     QVERIFY(sv);
+    // Under Xvfb (Mesa llvmpipe) the window picks the native-window backend; the composited
+    // widget must draw the same scene: both are checked on the same frame.
+    QCOMPARE(sv->backend(), ui::SurfaceView::softwareGl() ? ui::SurfaceView::Backend::Window
+                                                          : ui::SurfaceView::Backend::Widget);
     QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && w_->engine().latest()->samples.size() == 2 &&
                                  w_->engine().latest()->samples[0].m.valid, 20000);
     const QString d = tmpDir("surface");
-    // With the ROI planes and without them (same frame): the planes tint thorax orange and
-    // abdomen blue.
     w_->engine().stop();  // freeze the last result
     auto r = w_->engine().latest();
-    sv->setShowRoiPlanes(true);
-    sv->showResult(*r);
-    QImage with = sv->snapshot();
-    sv->setShowRoiPlanes(false);
-    sv->showResult(*r);
-    QImage without = sv->snapshot();
-    QVERIFY(!with.isNull());
-    with.save(d + "/with_planes.png");
-    without.save(d + "/without_planes.png");
-    QVERIFY2(distinctColours(with) > 50, "3-D view looks blank");
-    QCOMPARE(with.size(), without.size());
-    double dr_top = 0, db_top = 0, dr_bot = 0, db_bot = 0;
-    int n_top = 0, n_bot = 0;
-    for (int y = 0; y < with.height(); ++y)
-      for (int x = 0; x < with.width(); ++x) {
-        const QColor a = with.pixelColor(x, y), b = without.pixelColor(x, y);
-        if (a == b) continue;
-        const double dr = a.red() - b.red(), db = a.blue() - b.blue();
-        if (y < with.height() / 2) { dr_top += dr; db_top += db; ++n_top; }
-        else { dr_bot += dr; db_bot += db; ++n_bot; }
-      }
-    QVERIFY(n_top > 500 && n_bot > 500);
-    QVERIFY2(dr_top / n_top - db_top / n_top > 20, "thorax plane not orange");   // head at the top
-    QVERIFY2(db_bot / n_bot - dr_bot / n_bot > 20, "abdomen plane not blue");
+    ui::SurfaceView other(nullptr, sv->backend() == ui::SurfaceView::Backend::Window ? ui::SurfaceView::Backend::Widget
+                                                                                      : ui::SurfaceView::Backend::Window);
+    other.resize(sv->size());
+    other.show();
+    QVERIFY(QTest::qWaitForWindowExposed(&other));
+    for (ui::SurfaceView* v : {sv, &other}) {
+      const QString name = ui::SurfaceView::backendName(v->backend());
+      // With the ROI planes and without them (same frame): the planes tint thorax orange and
+      // abdomen blue.
+      v->setShowRoiPlanes(true);
+      v->showResult(*r);
+      QImage with = v->snapshot();
+      v->setShowRoiPlanes(false);
+      v->showResult(*r);
+      QImage without = v->snapshot();
+      QVERIFY(!with.isNull());
+      with.save(d + "/with_planes_" + name + ".png");
+      without.save(d + "/without_planes_" + name + ".png");
+      QVERIFY2(distinctColours(with) > 50, qPrintable("3-D view looks blank: " + name));
+      QCOMPARE(with.size(), without.size());
+      double dr_top = 0, db_top = 0, dr_bot = 0, db_bot = 0;
+      int n_top = 0, n_bot = 0;
+      for (int y = 0; y < with.height(); ++y)
+        for (int x = 0; x < with.width(); ++x) {
+          const QColor a = with.pixelColor(x, y), b = without.pixelColor(x, y);
+          if (a == b) continue;
+          const double dr = a.red() - b.red(), db = a.blue() - b.blue();
+          if (y < with.height() / 2) { dr_top += dr; db_top += db; ++n_top; }
+          else { dr_bot += dr; db_bot += db; ++n_bot; }
+        }
+      QVERIFY2(n_top > 500 && n_bot > 500, qPrintable(name));
+      QVERIFY2(dr_top / n_top - db_top / n_top > 20, qPrintable("thorax plane not orange: " + name));  // head at the top
+      QVERIFY2(db_bot / n_bot - dr_bot / n_bot > 20, qPrintable("abdomen plane not blue: " + name));
+      // A click in pick mode picks the surface (not a camera rotation), whichever widget
+      // receives the mouse.
+      QSignalSpy picked(v, &ui::SurfaceView::surfacePicked);
+      v->setPickMode(true);
+      clickSurface(v, v->vtkWidget()->rect().center());
+      QTRY_COMPARE_WITH_TIMEOUT(picked.count(), 1, 5000);
+      const auto p = picked.at(0).at(0).value<Eigen::Vector3d>();
+      QVERIFY2(p.z() > 0.8 && p.z() < 1.3, qPrintable(name));
+      v->setPickMode(false);
+    }
+  }
+
+  void displayShowsEveryFrameWhenTheLoopKeepsUp() {
+    // Issue 4 §2: the views follow the camera - one display pass per new frame - as long as the
+    // event loop keeps up (12 fps here: well within any host's means; the 30 fps figures are
+    // in docs/benchmarks.md). Before, the 3-D view refreshed at most every 100 ms.
+    const QString d = tmpDir("cadence");
+    writeSimRecording(d + "/rec", 400, 12.0);
+    QVERIFY(w_->connectRecording(d + "/rec"));
+    QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+    QTest::qWait(1000);  // the first draws (shader set-up) are done
+    auto* sv = w_->surface();
+    const auto frames0 = w_->engine().status().frames_processed;
+    const auto shown0 = sv->rendersShown();
+    w_->resetDisplayStats();
+    QTest::qWait(4000);
+    const double frames = double(w_->engine().status().frames_processed - frames0);
+    const double shown = double(sv->rendersShown() - shown0);
+    const auto st = w_->displayStats();
+    qInfo("%.0f frames, %.0f shown in 3-D; display %.1f Hz, GUI thread %.0f %%, GL threads %.0f %% (%s)", frames, shown,
+          st.display_hz, 100 * st.gui_cpu_share, 100 * st.gl_cpu_share, st.backend3d);
+    QVERIFY(frames > 30);
+    QVERIFY2(shown >= 0.85 * frames, qPrintable(QString("3-D view showed %1 of %2 frames").arg(shown).arg(frames)));
+    QVERIFY(st.view3d_hz > 0 && st.display_hz >= st.view3d_hz);
   }
 
   void staysResponsiveWhileALongJobRuns() {
@@ -282,7 +340,7 @@ class GuiTest : public QObject {
     const int th = 1 - ab;
     QVERIFY(!plots->gateBand(th, &lo, &hi));  // the thorax is not gated
     const QString bd = tmpDir("beam");
-    w_->grab().save(bd + "/beam_on.png");
+    w_->screenshot().save(bd + "/beam_on.png");
     // The session's signals CSV carries the beam decision as its gate column.
     QString err;
     QVERIFY(plots->exportCsv(bd + "/s.csv", &err));
@@ -329,7 +387,7 @@ class GuiTest : public QObject {
     QVERIFY2(t.elapsed() < 1000, "beam hold took longer than 1 s after the unplug");
     QTRY_VERIFY_WITH_TIMEOUT(beam->reason() == describe(GateReason::SourceLost) ||
                                  beam->reason() == describe(GateReason::SourceStalled), 3000);
-    w_->grab().save(bd + "/beam_hold.png");
+    w_->screenshot().save(bd + "/beam_hold.png");
     w_->setUnplugged(false);
   }
 
@@ -460,6 +518,9 @@ class GuiTest : public QObject {
     QVERIFY(!img.isNull());
     QVERIFY(img.width() >= 800);
     QVERIFY2(distinctColours(img) > 100, "screenshot looks blank");
+    // The 3-D view (top left) is in it, whichever backend draws it: the colour-mapped surface.
+    const QImage view = img.copy(0, img.height() / 10, img.width() / 2, img.height() * 4 / 10);
+    QVERIFY2(distinctColours(view) > 50, "3-D view missing from the screenshot");
   }
 };
 
@@ -484,6 +545,7 @@ int main(int argc, char** argv) {
   QSurfaceFormat::setDefaultFormat(QVTKOpenGLNativeWidget::defaultFormat());
   TimingApp app(argc, argv);
   QApplication::setOrganizationName("tofgate-tests");
+  qRegisterMetaType<Eigen::Vector3d>();
   GuiTest t;
   return QTest::qExec(&t, argc, argv);
 }

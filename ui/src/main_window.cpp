@@ -20,6 +20,7 @@
 #include <QInputDialog>
 #include <QLabel>
 #include <QMenuBar>
+#include <QPainter>
 #include <QMessageBox>
 #include <QProgressBar>
 #include <QPushButton>
@@ -32,6 +33,7 @@
 #include <Eigen/Core>
 #include <cstdio>
 #include <fstream>
+#include <sstream>
 #include <vtkVersion.h>
 
 #include "tofgate/fs_util.h"
@@ -55,6 +57,36 @@ double wallS() { return steadyNowS(); }
 }  // namespace
 
 namespace {
+constexpr double kPollTickS = 0.008;  ///< the GUI's pull timer
+
+/// CPU time (s) of the software GL rasteriser's worker threads in this process (Mesa names
+/// them llvmpipe-N / softpipe); 0 with a GPU. From /proc/self/task/*/stat (utime + stime).
+double rasteriserCpuS() {
+  double total = 0;
+  QDir tasks("/proc/self/task");
+  const long hz = sysconf(_SC_CLK_TCK);
+  for (const QString& tid : tasks.entryList(QDir::Dirs | QDir::NoDotAndDotDot)) {
+    std::ifstream comm(("/proc/self/task/" + tid + "/comm").toStdString());
+    std::string name;
+    std::getline(comm, name);
+    if (name.rfind("llvmpipe", 0) != 0 && name.rfind("softpipe", 0) != 0) continue;
+    std::ifstream st(("/proc/self/task/" + tid + "/stat").toStdString());
+    std::string line;
+    std::getline(st, line);
+    const size_t close = line.rfind(')');  // the name may hold spaces; fields follow it
+    if (close == std::string::npos) continue;
+    std::istringstream in(line.substr(close + 2));
+    std::string field;
+    unsigned long long utime = 0, stime = 0;
+    for (int k = 3; k <= 15 && in >> field; ++k) {
+      if (k == 14) utime = std::stoull(field);
+      if (k == 15) stime = std::stoull(field);
+    }
+    total += static_cast<double>(utime + stime) / (hz > 0 ? hz : 100);
+  }
+  return total;
+}
+
 double threadCpuS() {
   rusage u{};
   getrusage(RUSAGE_THREAD, &u);
@@ -75,9 +107,10 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
     while (queue_.size() > 2000) queue_.pop_front();  // GUI stalled for over a minute
   });
   connect(&timer_, &QTimer::timeout, this, &MainWindow::poll);
-  timer_.start(11);  // views refresh in turns: each one about every 33 ms when the loop keeps up
+  timer_.start(static_cast<int>(kPollTickS * 1000));
   stats_t0_wall_ = wallS();
   stats_t0_cpu_ = threadCpuS();
+  stats_t0_gl_cpu_ = rasteriserCpuS();
   refreshCameras();
   if (factory_.watch_cameras) {
     std::string err;
@@ -119,7 +152,6 @@ void MainWindow::buildUi() {
   connect(amp_, &AmplitudeView::markersEdited, this, [this](const std::vector<QPointF>& m) {
     operator_markers_px_ = m;
     shown_index_ = -1;  // redraw the 3-D view with them
-    last_surface_wall_ = 0;
   });
   connect(surface_, &SurfaceView::surfacePicked, this, [this](const Eigen::Vector3d& q) {
     // The picked 3-D point becomes a marker at the nearest pixel of the current frame.
@@ -185,8 +217,16 @@ void MainWindow::buildUi() {
   noise_box_->setSuffix(" mm");
   noise_box_->setValue(settings_.value("sim/noise_mm", 3.0).toDouble());
   noise_box_->setToolTip("Depth noise sigma along the ray, skin at 1 m");
+  fps_box_ = new QDoubleSpinBox(src);
+  fps_box_->setObjectName("simFps");
+  fps_box_->setRange(5.0, 60.0);
+  fps_box_->setDecimals(0);
+  fps_box_->setSuffix(" fps");
+  fps_box_->setValue(settings_.value("sim/fps", 25.0).toDouble());
+  fps_box_->setToolTip("Frame rate of the simulated camera (SR4000-like: 25 fps; Kinect-like: 30 fps)");
   sf->addRow("Simulated pattern", pattern_box_);
   sf->addRow("Simulated noise", noise_box_);
+  sf->addRow("Simulated rate", fps_box_);
   auto* buttons = new QHBoxLayout;
   auto* sim_btn = new QPushButton("Simulated patient", src);
   sim_btn->setObjectName("connectSim");
@@ -295,10 +335,7 @@ void MainWindow::buildUi() {
     loadGateControls();
   }
   connect(sim_btn, &QPushButton::clicked, this, [this] {
-    SimSettings s;
-    s.pattern = pattern_box_->currentText().toStdString();
-    s.noise_mm = noise_box_->value();
-    connectSimulated(s);
+    connectSimulated(simSettingsFromPanel());
   });
   connect(rec_btn, &QPushButton::clicked, this, [this] {
     const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.value("source/dir").toString());
@@ -364,10 +401,7 @@ void MainWindow::buildMenus() {
   });
   open->setShortcut(QKeySequence::Open);
   auto* sim = file->addAction("&Simulated patient", this, [this] {
-    SimSettings s;
-    s.pattern = pattern_box_->currentText().toStdString();
-    s.noise_mm = noise_box_->value();
-    connectSimulated(s);
+    connectSimulated(simSettingsFromPanel());
   });
   sim->setShortcut(QKeySequence("Ctrl+Shift+S"));
   file->addAction("&Disconnect", this, [this] { disconnectSource(); });
@@ -509,6 +543,7 @@ bool MainWindow::connectSimulated(const SimSettings& s) {
   settings_.setValue("source/kind", "sim");
   settings_.setValue("sim/pattern", QString::fromStdString(s.pattern));
   settings_.setValue("sim/noise_mm", s.noise_mm);
+  settings_.setValue("sim/fps", s.fps);
   plots_->clear();
   const QString rois = settings_.value("rois/json").toString();
   if (!rois.isEmpty()) {
@@ -632,6 +667,14 @@ std::vector<Eigen::Vector3d> MainWindow::operatorMarkers3d(const Frame& f) const
   return out;
 }
 
+SimSettings MainWindow::simSettingsFromPanel() const {
+  SimSettings s;
+  s.pattern = pattern_box_->currentText().toStdString();
+  s.noise_mm = noise_box_->value();
+  s.fps = fps_box_->value();
+  return s;
+}
+
 QString MainWindow::sourceStateText() const { return state_label_->text(); }
 
 void MainWindow::poll() {
@@ -643,48 +686,46 @@ void MainWindow::poll() {
   }
   for (auto& r : batch) plots_->addResult(*r);
   if (!batch.empty()) last_result_wall_ = wallS();  // for the lost-source indicator
-  // Visuals: a governor keeps the event loop responsive on any hardware. If this timer fires
-  // late, the views refresh less often (down to 4 Hz); when it fires on time, up to 30 Hz.
-  // With software OpenGL a 3-D redraw plus the window composite costs ~50 ms; with a GPU a few.
+  // Display: one pass per new frame - 3-D view, amplitude image, curves and status together,
+  // so a frame is shown everywhere at once and within one tick of its arrival. A governor
+  // keeps the event loop responsive on any hardware: passes are at least display_interval_s_
+  // apart; the interval never falls below 1/60 s nor below twice the pass's own cost (the
+  // display takes at most half of the GUI thread), and grows by 25 % whenever this timer fires
+  // late (the loop is busy: a job, a resize, a dialog), shrinking by 3 % per on-time tick.
+  // Without a new frame (paused, lost, finished) the curves and status still refresh at 5 Hz.
   const double now = wallS();
-  const double lag = last_poll_wall_ > 0 ? now - last_poll_wall_ - 0.011 : 0.0;
-  last_poll_wall_ = now;
-  if (lag > 0.012) refresh_interval_s_ = std::min(0.3, refresh_interval_s_ * 1.3);
-  else if (lag < 0.004) refresh_interval_s_ = std::max(0.1, refresh_interval_s_ * 0.95);  // 10 Hz per view at best
-  // The views refresh in turns - curves, then the image and status, then the 3-D view - one
-  // per timer tick, so their costs (chart relayout, repaint, GL render) never chain into one
-  // long stall of the event loop.
-  if (now - last_refresh_wall_ < refresh_interval_s_ / 3) return;
-  last_refresh_wall_ = now;
-  const int phase = refresh_phase_;
-  refresh_phase_ = (refresh_phase_ + 1) % 3;
+  const double lag = last_poll_end_wall_ > 0 ? now - last_poll_end_wall_ - kPollTickS : 0.0;
+  const double floor_s = std::max(1.0 / 60.0, 2.0 * display_cost_s_);
+  if (lag > 0.015) display_interval_s_ = std::min(0.25, display_interval_s_ * 1.25);
+  else if (lag < 0.004) display_interval_s_ *= 0.97;
+  display_interval_s_ = std::max(display_interval_s_, floor_s);
   const ResultPtr r = engine_->latest();
-  const bool fresh = r && engine_->running();
-  if (phase == 0) {
-    plots_->refresh();
-  } else if (phase == 1) {
-    if (fresh && r->frame_index != shown_index_) {
-      amp_->setFrame(*r->frame);
-      amp_->setRois(r->rois);
-    }
-    updateStatus(engine_->status(), r);
-    if (source_.position_fraction && !seek_slider_->isSliderDown())
-      seek_slider_->setValue(static_cast<int>(1000 * source_.position_fraction()));
-    if (analysis_running_ && analysis_progress_ / 5 != progress_->value() / 5) progress_->setValue(analysis_progress_);
-  } else if (fresh && r->frame_index != shown_index_ &&
-             now - last_surface_wall_ >= std::max(0.033, 6.0 * surface_render_s_)) {
-    // The 3-D redraw is the costliest (software GL: 25-70 ms): at most every 6x its duration.
+  const bool fresh = r && engine_->running() && r->frame_index != shown_index_;
+  const double since = now - last_display_wall_;
+  if (since < display_interval_s_ || (!fresh && since < 0.2)) {
+    last_poll_end_wall_ = wallS();
+    return;
+  }
+  last_display_wall_ = now;
+  if (fresh) {
     shown_index_ = r->frame_index;
-    last_surface_wall_ = now;
     std::vector<Eigen::Vector3d> markers = source_.markers ? source_.markers() : std::vector<Eigen::Vector3d>{};
     for (auto& m : operatorMarkers3d(*r->frame)) markers.push_back(m);
     surface_->setMarkers(markers);
-    const double t0 = wallS();
     surface_->showResult(*r);
-    surface_render_s_ = 0.7 * surface_render_s_ + 0.3 * (wallS() - t0);
     build_ms_sum_ += surface_->lastBuildMs();
     draw_ms_sum_ += surface_->lastDrawMs();
+    amp_->setFrame(*r->frame);
+    amp_->setRois(r->rois);
   }
+  plots_->refresh();
+  updateStatus(engine_->status(), r);
+  if (source_.position_fraction && !seek_slider_->isSliderDown())
+    seek_slider_->setValue(static_cast<int>(1000 * source_.position_fraction()));
+  if (analysis_running_ && analysis_progress_ / 5 != progress_->value() / 5) progress_->setValue(analysis_progress_);
+  last_poll_end_wall_ = wallS();
+  display_cost_s_ = 0.8 * display_cost_s_ + 0.2 * (last_poll_end_wall_ - now);
+  ++display_passes_;
 }
 
 void MainWindow::setGateConfig(const std::string& roi, const GateConfig& cfg) {
@@ -811,13 +852,36 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
 MainWindow::DisplayStats MainWindow::displayStats() const {
   DisplayStats d;
   d.seconds = wallS() - stats_t0_wall_;
+  d.backend3d = SurfaceView::backendName(surface_->backend());
   if (d.seconds <= 0) return d;
   d.gui_cpu_share = (threadCpuS() - stats_t0_cpu_) / d.seconds;  // called on the GUI thread
+  d.gl_cpu_share = (rasteriserCpuS() - stats_t0_gl_cpu_) / d.seconds;
+  d.display_hz = (display_passes_ - passes_t0_) / d.seconds;
   const std::uint64_t n = surface_->rendersShown() - renders_t0_;
   d.view3d_hz = n / d.seconds;
   d.build_ms = n ? build_ms_sum_ / n : 0;
   d.draw_ms = n ? draw_ms_sum_ / n : 0;
   return d;
+}
+
+void MainWindow::resetDisplayStats() {
+  stats_t0_wall_ = wallS();
+  stats_t0_cpu_ = threadCpuS();
+  stats_t0_gl_cpu_ = rasteriserCpuS();
+  renders_t0_ = surface_->rendersShown();
+  passes_t0_ = display_passes_;
+  build_ms_sum_ = draw_ms_sum_ = 0;
+}
+
+QImage MainWindow::screenshot() {
+  QImage img = grab().toImage();
+  if (surface_->backend() == SurfaceView::Backend::Window) {
+    QWidget* v = surface_->vtkWidget();
+    const QImage view = surface_->snapshot();
+    QPainter p(&img);
+    p.drawImage(QRect(v->mapTo(this, QPoint(0, 0)), v->size()), view);
+  }
+  return img;
 }
 
 void MainWindow::refreshCameras() {

@@ -1,7 +1,12 @@
 #include "tofgate/ui/surface_view.h"
 
+#include <QOffscreenSurface>
+#include <QOpenGLContext>
+#include <QOpenGLFunctions>
 #include <QVBoxLayout>
 #include <QVTKOpenGLNativeWidget.h>
+#include <QVTKOpenGLStereoWidget.h>
+#include <QVTKOpenGLWindow.h>
 #include <vtkActor.h>
 #include <QMouseEvent>
 #include <vtkCamera.h>
@@ -24,6 +29,8 @@
 #include <vtkTextProperty.h>
 
 #include <vtkIdTypeArray.h>
+#include <vtkImageData.h>
+#include <vtkWindowToImageFilter.h>
 #include <vtkRenderStepsPass.h>
 #include <vtkTranslucentPass.h>
 
@@ -31,6 +38,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cmath>
+#include <cstring>
 
 namespace tofgate::ui {
 
@@ -73,14 +81,72 @@ vtkSmartPointer<vtkActor> quadActor(const Eigen::Vector3d c[4], std::uint32_t rg
 }
 }  // namespace
 
-SurfaceView::SurfaceView(QWidget* parent) : QWidget(parent), p_(std::make_unique<Pipeline>()) {
+namespace {
+SurfaceView::Backend g_default_backend = SurfaceView::Backend::Auto;
+}  // namespace
+
+void SurfaceView::setDefaultBackend(Backend b) { g_default_backend = b; }
+
+const char* SurfaceView::backendName(Backend b) {
+  switch (b) {
+    case Backend::Auto: return "auto";
+    case Backend::Widget: return "widget";
+    case Backend::Window: return "window";
+  }
+  return "auto";
+}
+
+bool SurfaceView::parseBackend(const QString& s, Backend* out) {
+  for (Backend b : {Backend::Auto, Backend::Widget, Backend::Window})
+    if (s == backendName(b)) {
+      *out = b;
+      return true;
+    }
+  return false;
+}
+
+bool SurfaceView::softwareGl(QString* renderer) {
+  static int probed = -1;  // GUI thread only
+  static QString name;
+  if (probed < 0) {
+    probed = 0;
+    QOpenGLContext ctx;
+    QOffscreenSurface surf;
+    surf.setFormat(ctx.format());
+    surf.create();
+    if (ctx.create() && ctx.makeCurrent(&surf)) {
+      const auto* r = reinterpret_cast<const char*>(ctx.functions()->glGetString(GL_RENDERER));
+      name = r ? QString::fromLatin1(r) : QString();
+      const QString l = name.toLower();
+      probed = l.contains("llvmpipe") || l.contains("softpipe") || l.contains("swrast") ||
+               l.contains("software");
+      ctx.doneCurrent();
+    }
+  }
+  if (renderer) *renderer = name;
+  return probed == 1;
+}
+
+SurfaceView::SurfaceView(QWidget* parent, Backend backend) : QWidget(parent), p_(std::make_unique<Pipeline>()) {
   auto* lay = new QVBoxLayout(this);
   lay->setContentsMargins(0, 0, 0, 0);
-  vtk_ = new QVTKOpenGLNativeWidget(this);
-  vtk_->setObjectName("surfaceVtk");
-  vtk_->setRenderWindow(p_->window);
-  lay->addWidget(vtk_);
-  vtk_->installEventFilter(this);
+  if (backend == Backend::Auto) backend = g_default_backend;
+  if (backend == Backend::Auto) backend = softwareGl() ? Backend::Window : Backend::Widget;
+  backend_ = backend;
+  if (backend_ == Backend::Window) {
+    windowed_ = new QVTKOpenGLStereoWidget(this);
+    windowed_->setRenderWindow(p_->window.Get());
+    // Mouse events go to the embedded QWindow, not to the container widget.
+    windowed_->embeddedOpenGLWindow()->installEventFilter(this);
+    shown_ = windowed_;
+  } else {
+    native_ = new QVTKOpenGLNativeWidget(this);
+    native_->setRenderWindow(p_->window);
+    native_->installEventFilter(this);
+    shown_ = native_;
+  }
+  shown_->setObjectName("surfaceVtk");
+  lay->addWidget(shown_);
   p_->window->AddRenderer(p_->renderer);
   p_->window->SetMultiSamples(0);  // no MSAA: 4-8x the fill cost in software GL
   // The ROI planes are a few translucent quads: plain alpha blending (vtkTranslucentPass).
@@ -276,7 +342,7 @@ bool SurfaceView::pickAt(const QPoint& pos, Eigen::Vector3d* out) {
   picker->SetTolerance(0.002);
   picker->PickFromListOn();
   picker->AddPickList(p_->mesh_actor);
-  const double ratio = vtk_->devicePixelRatioF();
+  const double ratio = shown_->devicePixelRatioF();
   const int* size = p_->window->GetSize();
   const double x = pos.x() * ratio, y = size[1] - 1 - pos.y() * ratio;  // VTK: origin bottom left
   if (!picker->Pick(x, y, 0, p_->renderer) || picker->GetCellId() < 0) return false;
@@ -287,7 +353,8 @@ bool SurfaceView::pickAt(const QPoint& pos, Eigen::Vector3d* out) {
 }
 
 bool SurfaceView::eventFilter(QObject* o, QEvent* e) {
-  if (o == vtk_ && pick_mode_ && e->type() == QEvent::MouseButtonPress) {
+  const bool view = windowed_ ? o == windowed_->embeddedOpenGLWindow() : o == native_;
+  if (view && pick_mode_ && e->type() == QEvent::MouseButtonPress) {
     auto* me = static_cast<QMouseEvent*>(e);
     if (me->button() == Qt::LeftButton) {
       Eigen::Vector3d p;
@@ -299,8 +366,22 @@ bool SurfaceView::eventFilter(QObject* o, QEvent* e) {
 }
 
 QImage SurfaceView::snapshot(int width, int height) {
-  p_->window->Render();
-  QImage img = vtk_->grabFramebuffer();
+  // Read back from VTK's own framebuffer after a fresh render: the same for both backends
+  // (a QOpenGLWindow's grabFramebuffer() reads its back buffer, which is stale after a swap).
+  vtkNew<vtkWindowToImageFilter> grab;
+  grab->SetInput(p_->window);
+  grab->SetInputBufferTypeToRGB();
+  grab->ReadFrontBufferOff();
+  grab->ShouldRerenderOn();
+  grab->Update();
+  vtkImageData* im = grab->GetOutput();
+  int dims[3] = {0, 0, 0};
+  im->GetDimensions(dims);
+  if (dims[0] <= 0 || dims[1] <= 0 || im->GetNumberOfScalarComponents() != 3) return QImage();
+  QImage img(dims[0], dims[1], QImage::Format_RGB888);
+  const auto* src = static_cast<const unsigned char*>(im->GetScalarPointer());
+  for (int y = 0; y < dims[1]; ++y)  // VTK rows run bottom to top
+    std::memcpy(img.scanLine(dims[1] - 1 - y), src + static_cast<size_t>(y) * dims[0] * 3, static_cast<size_t>(dims[0]) * 3);
   if (width > 0 && height > 0) img = img.scaled(width, height, Qt::KeepAspectRatio, Qt::SmoothTransformation);
   return img;
 }

@@ -37,6 +37,7 @@ class AmplitudeView;
 struct SimSettings {
   std::string pattern = "mixed";  ///< abdominal | thoracic | mixed | switch
   double noise_mm = 3.0;
+  double fps = 25.0;  ///< frame rate (frames per second, paced in wall time)
   bool markers = true;
   std::uint64_t seed = 1;
 };
@@ -101,13 +102,21 @@ class MainWindow : public QMainWindow {
   QString sourceStateText() const;
   /// Re-reads the USB cameras into the source panel (also run on every hot-plug event).
   void refreshCameras();
-  /// Display performance since the window was shown: the GUI thread's CPU time as a share of
-  /// one core (getrusage RUSAGE_THREAD), the 3-D view's refresh rate (Hz), and its mean mesh
-  /// build and GL draw costs (ms) per refresh.
+  /// Display performance since the window was built: the GUI thread's CPU time as a share of
+  /// one core (getrusage RUSAGE_THREAD), the software GL rasteriser's threads' share (0 with a
+  /// GPU), display passes per second, the 3-D view's refresh rate (Hz), its mean mesh build and
+  /// GL draw costs (ms) per refresh, and the 3-D backend in use ("widget" / "window").
   struct DisplayStats {
-    double gui_cpu_share = 0, view3d_hz = 0, build_ms = 0, draw_ms = 0, seconds = 0;
+    double gui_cpu_share = 0, gl_cpu_share = 0, display_hz = 0, view3d_hz = 0, build_ms = 0, draw_ms = 0,
+           seconds = 0;
+    const char* backend3d = "";
   };
   DisplayStats displayStats() const;
+  /// Starts a new measurement window for displayStats().
+  void resetDisplayStats();
+  /// The whole window as shown, the 3-D view included (QWidget::grab() cannot read a native
+  /// GL child window: its snapshot is painted in).
+  QImage screenshot();
   class BeamIndicator* beamIndicator() const { return beam_; }
   /// Gating settings of one ROI (applied to the engine at once; remembered per ROI).
   void setGateConfig(const std::string& roi, const GateConfig& cfg);
@@ -171,18 +180,19 @@ class MainWindow : public QMainWindow {
   std::map<std::string, GateConfig> gate_settings_;
   QComboBox* pattern_box_ = nullptr;
   QDoubleSpinBox* noise_box_ = nullptr;
+  QDoubleSpinBox* fps_box_ = nullptr;
+  SimSettings simSettingsFromPanel() const;
   QSlider* seek_slider_ = nullptr;
   QPushButton* play_button_ = nullptr;
   QProgressBar* progress_ = nullptr;
   QPushButton* cancel_button_ = nullptr;
   double rec_started_wall_ = 0;
-  double last_poll_wall_ = 0;
-  double last_refresh_wall_ = 0;
-  double refresh_interval_s_ = 0.1;  ///< a full round of the three views
-  int refresh_phase_ = 0;
-  double last_surface_wall_ = 0;
-  double surface_render_s_ = 0.01;
-  double stats_t0_wall_ = 0, stats_t0_cpu_ = 0, build_ms_sum_ = 0, draw_ms_sum_ = 0;
+  double last_poll_end_wall_ = 0;
+  double last_display_wall_ = 0;
+  double display_interval_s_ = 1.0 / 60.0;  ///< governor: time between display passes
+  double display_cost_s_ = 0.01;            ///< mean cost of one pass (GUI thread)
+  std::uint64_t display_passes_ = 0, passes_t0_ = 0;
+  double stats_t0_wall_ = 0, stats_t0_cpu_ = 0, stats_t0_gl_cpu_ = 0, build_ms_sum_ = 0, draw_ms_sum_ = 0;
   std::uint64_t renders_t0_ = 0;
   double view_rate_hz_ = 0, view_rate_t0_ = 0;
   std::uint64_t view_rate_n0_ = 0;

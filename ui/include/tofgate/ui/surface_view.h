@@ -1,17 +1,27 @@
 #pragma once
 #include <cstdint>
-// SurfaceView: the live 3-D surface (VTK, QVTKOpenGLNativeWidget). The organized cloud becomes
+// SurfaceView: the live 3-D surface (VTK 9). The organized cloud becomes
 // a triangle mesh (two triangles per 2x2 pixel block whose four corners are valid and depth
 // continuous), coloured by amplitude or by height above the table, with a colour bar; the
 // table plane; each ROI plane as a semi-transparent quad within its bounding box in the ROI's
 // colour; markers as sphere glyphs. Camera presets: from the sensor, the side, the feet.
 // Display only: geometry comes from the engine's immutable result (GUI thread).
+//
+// Two ways to put the VTK render window on screen (the scene, picking and snapshots are the same):
+// - Widget: QVTKOpenGLNativeWidget (a QOpenGLWidget). Qt then composites the whole top-level
+//   window through OpenGL on every repaint of any widget in it - cheap with a GPU; in software
+//   GL (Mesa llvmpipe) measured 12 ms of rasteriser time per composite of a 1500x950 window.
+// - Window: QVTKOpenGLStereoWidget (a QOpenGLWindow in a native child window). The rest of
+//   the window stays raster and only the 3-D view's own pixels go through GL; this is what lets
+//   the view follow a 30 fps camera in software GL (docs/benchmarks.md, "Display").
+// Auto picks Window when the GL renderer is a software rasteriser, Widget otherwise.
 #include <QWidget>
 #include <memory>
 
 #include "tofgate/engine/pipeline.h"
 
 class QVTKOpenGLNativeWidget;
+class QVTKOpenGLStereoWidget;
 
 namespace tofgate::ui {
 
@@ -20,7 +30,8 @@ enum class SurfaceColoring { Amplitude, Height };
 class SurfaceView : public QWidget {
   Q_OBJECT
  public:
-  explicit SurfaceView(QWidget* parent = nullptr);
+  enum class Backend { Auto, Widget, Window };
+  explicit SurfaceView(QWidget* parent = nullptr, Backend backend = Backend::Auto);
   ~SurfaceView() override;
   void showResult(const EngineResult& r);
   void setColoring(SurfaceColoring c);
@@ -41,7 +52,19 @@ class SurfaceView : public QWidget {
   bool pickAt(const QPoint& widget_pos, Eigen::Vector3d* out);
 
   QImage snapshot(int width = 0, int height = 0);
-  QVTKOpenGLNativeWidget* vtkWidget() const { return vtk_; }
+  /// The widget that shows the render window (a QVTKOpenGLNativeWidget or a
+  /// QVTKOpenGLStereoWidget, after backend()).
+  QWidget* vtkWidget() const { return shown_; }
+  /// The way in use (never Auto).
+  Backend backend() const { return backend_; }
+  /// The process-wide default for Backend::Auto (set before windows are built; e.g. from the
+  /// command line's --view3d). Auto itself resolves through softwareGl().
+  static void setDefaultBackend(Backend b);
+  /// True when the default OpenGL context is a software rasteriser (llvmpipe, softpipe,
+  /// swrast); *renderer gets GL_RENDERER. Probed once with an offscreen context.
+  static bool softwareGl(QString* renderer = nullptr);
+  static const char* backendName(Backend b);
+  static bool parseBackend(const QString& s, Backend* out);
 
  signals:
   void surfacePicked(const Eigen::Vector3d& point_m);
@@ -52,7 +75,10 @@ class SurfaceView : public QWidget {
  private:
   struct Pipeline;
   std::unique_ptr<Pipeline> p_;
-  QVTKOpenGLNativeWidget* vtk_ = nullptr;
+  QVTKOpenGLNativeWidget* native_ = nullptr;   // Backend::Widget
+  QVTKOpenGLStereoWidget* windowed_ = nullptr;  // Backend::Window
+  QWidget* shown_ = nullptr;
+  Backend backend_ = Backend::Widget;
   SurfaceColoring coloring_ = SurfaceColoring::Amplitude;
   bool camera_set_ = false;
   double last_build_ms_ = 0, last_draw_ms_ = 0;
