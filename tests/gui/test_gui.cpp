@@ -21,6 +21,9 @@
 #include <QVTKOpenGLStereoWidget.h>
 #include <QVTKOpenGLWindow.h>
 #include <QtCharts/QChartView>
+#include <QtCharts/QLineSeries>
+#include <QtCharts/QValueAxis>
+#include <QScrollBar>
 #include <QtTest/QtTest>
 #include <QSignalSpy>
 
@@ -109,6 +112,33 @@ class GuiTest : public QObject {
     QTRY_VERIFY_WITH_TIMEOUT(info->text().contains(" mm"), 5000);
     auto* reg = w_->findChild<QAction*>("registerAction");
     QVERIFY(reg && !reg->isEnabled() && !reg->toolTip().isEmpty());  // visibly disabled, not fake
+    // Live, the time axis is fixed at seconds before now and the newest sample sits at 0;
+    // paused, it shows session time and scrolls back.
+    auto* view = w_->findChild<QtCharts::QChartView*>("curve_thorax");
+    auto* ax = qobject_cast<QtCharts::QValueAxis*>(view->chart()->axes(Qt::Horizontal).value(0));
+    auto* series = qobject_cast<QtCharts::QLineSeries*>(view->chart()->series().last());
+    QVERIFY(ax && series);
+    QTRY_VERIFY_WITH_TIMEOUT(series->count() > 40, 5000);
+    QCOMPARE(ax->max(), 0.0);
+    QCOMPARE(ax->min(), -plots->windowSeconds());
+    QCOMPARE(ax->titleText(), QString("t - now (s)"));
+    QVERIFY(series->at(series->count() - 1).x() <= 0.0 && series->at(series->count() - 1).x() > -0.5);
+    QVERIFY(series->at(0).x() < -1.0);
+    plots->setWindowSeconds(5.0);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->t_s > 7.0, 15000);
+    QCOMPARE(ax->min(), -5.0);
+    plots->setPaused(true);
+    const double end_s = w_->engine().latest()->t_s;
+    QCOMPARE(ax->titleText(), QString("t (s)"));
+    qInfo("paused: axis %.2f..%.2f, latest %.2f", ax->min(), ax->max(), end_s);
+    QVERIFY(std::fabs(ax->max() - end_s) < 1.0 && end_s > 1.0);
+    auto* scroll = plots->findChild<QScrollBar*>("signalScroll");
+    QVERIFY(scroll && scroll->isEnabled());
+    scroll->setValue(scroll->minimum());
+    QVERIFY(ax->max() < end_s - 0.5);
+    plots->setPaused(false);
+    QCOMPARE(ax->max(), 0.0);
+    QCOMPARE(ax->titleText(), QString("t - now (s)"));
   }
 
   void drawingAnRoiChangesTheEngineRoiSet() {

@@ -168,9 +168,12 @@ void SignalPlots::setPaused(bool p) {
   paused_ = p;
   scroll_->setEnabled(p);
   if (p && !t_all_.empty()) {
-    const double t0 = t_all_.front(), t1 = t_all_.back();
+    // Pausing keeps the view where it is: the range change must not move it (setRange clamps the
+    // old value and would emit it as a scroll).
+    const double t0 = t_all_.front(), t1 = t_all_.back(), end = view_end_s_;
+    const QSignalBlocker quiet(scroll_);
     scroll_->setRange(static_cast<int>(10 * std::min(t1, t0 + window_s_)), static_cast<int>(10 * t1));
-    scroll_->setValue(static_cast<int>(10 * view_end_s_));
+    scroll_->setValue(static_cast<int>(std::lround(10 * end)));
   }
   dirty_ = true;
   refresh();
@@ -180,6 +183,11 @@ void SignalPlots::refresh() {
   if (!dirty_) return;
   dirty_ = false;
   const double t1 = view_end_s_, t0 = t1 - window_s_;
+  // Live, the time axis is fixed - seconds before now, -window..0 - and the samples move: a
+  // moving axis re-lays out its labels and grid on every refresh (measured: the curves cost
+  // 20 % of a core at 30 Hz that way). Paused, and in exports, the axis shows session time.
+  const bool relative = !paused_ && !absolute_axis_;
+  const double off = relative ? t1 : 0.0;
   for (auto& c : curves_) {
     QVector<QPointF> pts;
     auto lo = std::lower_bound(c.t.begin(), c.t.end(), t0);
@@ -197,7 +205,7 @@ void SignalPlots::refresh() {
     // window costs the chart no more than a short one.
     const size_t kMaxPts = 400;
     if (wt.size() <= kMaxPts) {
-      for (size_t i = 0; i < wt.size(); ++i) pts.append(QPointF(wt[i], wv[i]));
+      for (size_t i = 0; i < wt.size(); ++i) pts.append(QPointF(wt[i] - off, wv[i]));
     } else {
       const size_t buckets = kMaxPts / 2;
       for (size_t b = 0; b < buckets; ++b) {
@@ -207,12 +215,22 @@ void SignalPlots::refresh() {
           if (wv[i] < wv[imin]) imin = i;
           if (wv[i] > wv[imax]) imax = i;
         }
-        pts.append(QPointF(wt[std::min(imin, imax)], wv[std::min(imin, imax)]));
-        if (imin != imax) pts.append(QPointF(wt[std::max(imin, imax)], wv[std::max(imin, imax)]));
+        pts.append(QPointF(wt[std::min(imin, imax)] - off, wv[std::min(imin, imax)]));
+        if (imin != imax) pts.append(QPointF(wt[std::max(imin, imax)] - off, wv[std::max(imin, imax)]));
       }
     }
     c.series->replace(pts);
-    c.ax->setRange(t0, t1);
+    if (c.ax->min() != t0 - off || c.ax->max() != t1 - off) c.ax->setRange(t0 - off, t1 - off);
+    // Ticks on whole steps of 1, 2 or 5 x 10^n s, about six per window, anchored at 0 (now).
+    const double raw = window_s_ / 6.0, mag = std::pow(10.0, std::floor(std::log10(raw)));
+    const double step = raw / mag < 1.5 ? mag : raw / mag < 3.5 ? 2 * mag : raw / mag < 7.5 ? 5 * mag : 10 * mag;
+    if (c.ax->tickType() != QValueAxis::TicksDynamic || c.ax->tickInterval() != step) {
+      c.ax->setTickType(QValueAxis::TicksDynamic);
+      c.ax->setTickAnchor(0.0);
+      c.ax->setTickInterval(step);
+    }
+    const QString title = relative ? "t - now (s)" : "t (s)";
+    if (c.ax->titleText() != title) c.ax->setTitleText(title);
     if (std::isfinite(vmin)) {
       // Vertical range with hysteresis: grows at once, shrinks only when far too wide (axis
       // relayouts are the chart's most expensive operation).
@@ -228,9 +246,9 @@ void SignalPlots::refresh() {
     if (band) {
       const double blo = std::max(c.gate_lo, c.ay->min()), bhi = std::min(c.gate_hi, c.ay->max());
       if (blo != c.shown_lo || bhi != c.shown_hi || !c.band->isVisible() ||
-          c.band_lo->count() == 0 || c.band_lo->at(0).x() != t0) {
-        c.band_lo->replace(QVector<QPointF>{QPointF(t0, blo), QPointF(t1, blo)});
-        c.band_hi->replace(QVector<QPointF>{QPointF(t0, bhi), QPointF(t1, bhi)});
+          c.band_lo->count() == 0 || c.band_lo->at(0).x() != t0 - off) {
+        c.band_lo->replace(QVector<QPointF>{QPointF(t0 - off, blo), QPointF(t1 - off, blo)});
+        c.band_hi->replace(QVector<QPointF>{QPointF(t0 - off, bhi), QPointF(t1 - off, bhi)});
         c.shown_lo = blo;
         c.shown_hi = bhi;
       }
@@ -265,8 +283,12 @@ void SignalPlots::renderTo(QPainter& p, const QRect& target) {
 }
 
 bool SignalPlots::exportImage(const QString& path, QSize size, QString* error) {
-  dirty_ = true;
-  refresh();
+  // Exports carry session time on the axis; the live view returns to "seconds before now" after.
+  struct AbsoluteAxis {
+    SignalPlots* p;
+    explicit AbsoluteAxis(SignalPlots* q) : p(q) { p->absolute_axis_ = true; p->dirty_ = true; p->refresh(); }
+    ~AbsoluteAxis() { p->absolute_axis_ = false; p->dirty_ = true; }
+  } absolute(this);
   if (curves_.empty()) {
     if (error) *error = "no curves to export yet";
     return false;

@@ -74,6 +74,7 @@ class SignalPlots : public QWidget {
   std::uint64_t roi_version_ = ~0ull;
   double window_s_ = 30.0;
   bool paused_ = false;
+  bool absolute_axis_ = false;  ///< session time on the axis even when live (exports)
   double view_end_s_ = 0;
   QVBoxLayout* layout_ = nullptr;
   QScrollBar* scroll_ = nullptr;
