@@ -20,7 +20,7 @@ option(TOFGATE_BUILD_GUI "Build the Qt/VTK workstation (ui/ and tofgate)" ON)
 option(TOFGATE_BUILD_TESTS "Build the tests" ON)
 option(TOFGATE_BUILD_BENCH "Build the benchmarks (Google Benchmark, PCL baseline)" ON)
 option(TOFGATE_SANITIZE_TESTS "Also build core/devices tests with ASan+UBSan" ON)
-option(TOFGATE_WITH_OPENNI2 "Build the OpenNI2 camera backend (PCL io grabber)" OFF)
+option(TOFGATE_WITH_OPENNI2 "Build the OpenNI2 camera backend (PCL io grabber; off when PCL io lacks OpenNI2)" ON)
 
 set(TOFGATE_WARNINGS -Wall -Wextra -Wno-unused-parameter)
 set(TOFGATE_SANITIZER_FLAGS -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)

@@ -3,6 +3,9 @@
 
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
+#ifdef TOFGATE_HAVE_OPENNI2
+#include "tofgate/devices/openni2_camera.h"
+#endif
 #include "tofgate/devices/usb_discovery.h"
 
 #include <cstdio>
@@ -56,6 +59,20 @@ tofgate::ui::SourceFactory makeSourceFactory() {
     }
     return h;
   };
+#ifdef TOFGATE_HAVE_OPENNI2
+  f.camera = [](const ui::CameraEntry& c, std::string* error) {
+    ui::SourceHandle h;
+    if (c.backend != "openni2") {
+      if (error) *error = "no " + c.backend + " backend in this build";
+      return h;
+    }
+    OpenNI2Options o;
+    o.device = c.id;
+    h.kind = "camera";
+    h.source = std::make_unique<OpenNI2Camera>(o);
+    return h;
+  };
+#endif
   f.list_cameras = [](std::vector<ui::CameraEntry>* out, std::string* error) {
     std::vector<UsbCameraInfo> cams;
     if (!listUsbCameras(&cams, error)) return false;
@@ -63,8 +80,14 @@ tofgate::ui::SourceFactory makeSourceFactory() {
     for (const auto& c : cams) {
       char id[64];
       std::snprintf(id, sizeof id, " (%04x:%04x), bus %d address %d", c.vid, c.pid, c.bus, c.address);
-      // No camera backend is built into this binary yet: discovery names the driver it needs.
-      out->push_back(ui::CameraEntry{c.name + id, c.backend, false});
+      ui::CameraEntry e{c.name + id, c.backend, false, ""};
+#ifdef TOFGATE_HAVE_OPENNI2
+      if (c.backend == "openni2") {
+        e.openable = true;
+        e.id = openni2Uri(c.vid, c.pid, c.bus, c.address);
+      }
+#endif
+      out->push_back(e);
     }
     return true;
   };

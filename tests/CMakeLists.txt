@@ -5,7 +5,8 @@ set(TOFGATE_TEST_DATA "${TOFGATE_SHARED_DATA_DIR}")
 # Core + devices tests: built twice, plain and with ASan+UBSan (one configure).
 set(TOFGATE_CORE_TEST_SOURCES
   test_pcd_io.cpp test_recording.cpp test_json_roi.cpp test_simulator.cpp
-  test_plane_detection.cpp test_signals.cpp test_engine.cpp test_traces.cpp test_gating.cpp test_main.cpp)
+  test_plane_detection.cpp test_signals.cpp test_engine.cpp test_traces.cpp test_gating.cpp test_depth_image.cpp
+  test_main.cpp)
 
 function(tofgate_add_core_tests name devices)
   add_executable(${name} ${TOFGATE_CORE_TEST_SOURCES})
@@ -31,6 +32,9 @@ if(PCL_FOUND)
   add_executable(pcl_interop_tests test_pcl_interop.cpp test_main.cpp)
   target_include_directories(pcl_interop_tests PRIVATE ${PCL_INCLUDE_DIRS})
   target_link_libraries(pcl_interop_tests PRIVATE tofgate_devices ${PCL_LIBRARIES} GTest::gtest)
+  if(TARGET tofgate_openni2)
+    target_link_libraries(pcl_interop_tests PRIVATE tofgate_openni2)
+  endif()
   target_compile_definitions(pcl_interop_tests PRIVATE TOFGATE_TEST_DATA="${TOFGATE_TEST_DATA}")
   add_test(NAME pcl_interop_tests COMMAND pcl_interop_tests --gtest_brief=1)
   set_tests_properties(pcl_interop_tests PROPERTIES ENVIRONMENT "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_pcl")
@@ -39,6 +43,10 @@ endif()
 # CLI end to end (shell driven by the test binary: see test_cli.cpp).
 add_executable(cli_tests test_cli.cpp test_main.cpp)
 target_link_libraries(cli_tests PRIVATE tofgate_devices GTest::gtest)
+if(TARGET tofgate_openni2)
+  # Only for TOFGATE_HAVE_OPENNI2 (the test checks tofgate-cli reports the backend it was built with).
+  target_compile_definitions(cli_tests PRIVATE $<TARGET_PROPERTY:tofgate_openni2,INTERFACE_COMPILE_DEFINITIONS>)
+endif()
 target_compile_definitions(cli_tests PRIVATE TOFGATE_CLI="$<TARGET_FILE:tofgate-cli>" TOFGATE_TEST_DATA="${TOFGATE_TEST_DATA}")
 add_test(NAME cli_tests COMMAND cli_tests --gtest_brief=1)
 set_tests_properties(cli_tests PROPERTIES TIMEOUT 1200 ENVIRONMENT "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_cli")

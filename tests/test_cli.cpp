@@ -382,7 +382,18 @@ TEST(Cli, DevicesListsKnownCamerasOrSaysWhyNot) {
   ASSERT_TRUE(j.at("known").isArray());
   EXPECT_GE(j.at("known").items().size(), 5u);
   bool primesense = false;
-  for (auto& k : j.at("known").items()) primesense |= k.at("usb_id").string() == "1d27:0600";
+  for (auto& k : j.at("known").items())
+    if (k.at("usb_id").string() == "1d27:0600") {
+      primesense = true;
+      EXPECT_EQ(k.at("backend").string(), "openni2");
+      // Whether this binary can open it, and the list of built backends, agree.
+      bool listed = false;
+      for (auto& b : j.at("backends_built").items()) listed |= b.string() == "openni2";
+      EXPECT_EQ(k.at("backend_built").boolean(), listed);
+#ifdef TOFGATE_HAVE_OPENNI2
+      EXPECT_TRUE(listed);
+#endif
+    }
   EXPECT_TRUE(primesense);
   EXPECT_EQ(cli("devices extra").code, 2);
 }

@@ -84,6 +84,27 @@ TEST(Engine, SlowConsumerDropsOldestCounted) {
   engine.stop();
 }
 
+TEST(Engine, ASourceThatFailsToStartIsForgotten) {
+  // The caller owns the source and may destroy it when start() fails (the workstation does):
+  // the engine must not reach it afterwards (the ASan build reports a use after free).
+  Engine engine;
+  {
+    FrameListSource none({}, 10);
+    EXPECT_FALSE(engine.start(&none));
+    EXPECT_NE(engine.status().source.message.find("no frames"), std::string::npos);
+  }
+  EXPECT_FALSE(engine.running());
+  EXPECT_NE(engine.status().source.message.find("no frames"), std::string::npos);  // kept, not re-read
+  engine.stop();
+  SimulatedPatientConfig cfg;
+  cfg.realtime = false;
+  SimulatedPatientCamera sim(cfg);
+  FrameListSource one({std::make_shared<Frame>(sim.render(0))}, 3, 25.0, false);
+  ASSERT_TRUE(engine.start(&one));
+  ASSERT_TRUE(test::waitFor([&] { return engine.status().frames_processed == 3u; }, 30));
+  engine.stop();
+}
+
 TEST(Engine, RecordsWhatItProcesses) {
   SimulatedPatientConfig cfg;
   cfg.realtime = true;

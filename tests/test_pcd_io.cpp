@@ -87,6 +87,19 @@ TEST_P(PcdRoundTrip, FrameSurvivesEncoding) {
   EXPECT_FALSE(std::filesystem::exists(path + ".part"));
 }
 
+TEST_P(PcdRoundTrip, AmplitudeMeaningSurvives) {
+  // An infrared / luminance image is display-only and must not come back as a ToF weight.
+  const std::string dir = test::freshDir("pcd_kind");
+  for (AmplitudeKind k : {AmplitudeKind::Tof, AmplitudeKind::Luminance, AmplitudeKind::None}) {
+    Frame f = randomFrame(9, 7, 3);
+    f.amplitude_kind = k;
+    writePcd(dir + "/k.pcd", f, GetParam());
+    const Frame g = readPcd(dir + "/k.pcd");
+    EXPECT_EQ(g.amplitude_kind, k) << static_cast<int>(k);
+    expectSameFrame(f, g, GetParam() == PcdEncoding::Ascii ? 1e-6f : 0.0f);
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(AllEncodings, PcdRoundTrip,
                          ::testing::Values(PcdEncoding::Ascii, PcdEncoding::Binary, PcdEncoding::BinaryCompressed));
 

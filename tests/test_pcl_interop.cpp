@@ -11,6 +11,9 @@
 
 #include "test_util.h"
 #include "tofgate/devices/simulated_patient_camera.h"
+#ifdef TOFGATE_HAVE_OPENNI2
+#include "tofgate/devices/openni2_camera.h"
+#endif
 #include "tofgate/pcd_io.h"
 #include "tofgate/surface/plane_detection.h"
 #include "tofgate/surface/table.h"
@@ -101,6 +104,29 @@ TEST(PclInterop, TableAgreesWithRansacOnRealClouds) {
     EXPECT_LT(deg, 1.0) << name;
   }
 }
+
+#ifdef TOFGATE_HAVE_OPENNI2
+// The OpenNI2 backend (PCL's OpenNI2Grabber) without a camera: opening a device that is not
+// there is a clear error and a state, never a crash or a hang. (With a camera attached, "#99"
+// and bus 250 still name none.)
+TEST(OpenNI2Camera, AMissingDeviceIsAClearErrorNotACrash) {
+  EXPECT_EQ(openni2Uri(0x1d27, 0x0601, 1, 4), "1d27/0601@1/4");
+  for (const std::string dev : {std::string("#99"), openni2Uri(0x1d27, 0x0601, 250, 127)}) {
+    OpenNI2Options o;
+    o.device = dev;
+    OpenNI2Camera cam(o);
+    EXPECT_EQ(cam.width(), 320);
+    EXPECT_EQ(cam.height(), 240);
+    EXPECT_EQ(cam.nominalFps(), 30.0);
+    EXPECT_FALSE(cam.open()) << dev;
+    const SourceStatus st = cam.status();
+    EXPECT_NE(st.state, SourceState::Streaming);
+    EXPECT_NE(st.message.find("OpenNI2"), std::string::npos) << st.message;
+    std::printf("[ openni2 ] %s: %s\n", dev.c_str(), st.message.c_str());
+    EXPECT_EQ(cam.grabNow(), nullptr);
+  }
+}
+#endif
 
 }  // namespace
 }  // namespace tofgate

@@ -38,6 +38,7 @@ struct Header {
   size_t record_size = 0;
   double fx = 0, fy = 0, cx = 0, cy = 0, t = 0;
   long long index = -1;
+  int amplitude_kind = -1;  ///< from our comment (amplitude=tof|luminance|none), or -1
 };
 
 [[noreturn]] void fail(const std::string& name, const std::string& what) {
@@ -80,6 +81,14 @@ Header parseHeader(const std::string& bytes, const std::string& name) {
           auto eq = tok[i].find('=');
           if (eq == std::string::npos) continue;
           std::string k = tok[i].substr(0, eq);
+          if (k == "amplitude") {
+            const std::string a = tok[i].substr(eq + 1);
+            h.amplitude_kind = a == "tof"         ? static_cast<int>(AmplitudeKind::Tof)
+                               : a == "luminance" ? static_cast<int>(AmplitudeKind::Luminance)
+                               : a == "none"      ? static_cast<int>(AmplitudeKind::None)
+                                                  : -1;
+            continue;
+          }
           double v = std::atof(tok[i].c_str() + eq + 1);
           if (k == "fx") h.fx = v;
           else if (k == "fy") h.fy = v;
@@ -217,6 +226,9 @@ void finishFrame(Frame& f, const Header& h, const Layout& l) {
   f.amplitude_kind = l.iint >= 0 ? AmplitudeKind::Tof
                      : l.irgb >= 0 ? AmplitudeKind::Luminance : AmplitudeKind::None;
   if (l.iint < 0 && l.irgb < 0) std::fill(f.amplitude.begin(), f.amplitude.end(), 1.0f);
+  // tofgate writes every amplitude as `intensity`; its comment says what the values mean (an
+  // infrared or luminance image must not come back as a ToF noise weight).
+  if (l.iint >= 0 && h.amplitude_kind >= 0) f.amplitude_kind = static_cast<AmplitudeKind>(h.amplitude_kind);
   if (h.fx > 0 && h.fy > 0) f.intrinsics = CameraIntrinsics{h.fx, h.fy, h.cx, h.cy};
   f.timestamp_s = h.t;
   if (h.index >= 0) f.index = h.index;
@@ -412,6 +424,8 @@ std::string serializePcd(const Frame& frame, PcdEncoding encoding) {
   if (frame.intrinsics.valid())
     hs << " fx=" << frame.intrinsics.fx << " fy=" << frame.intrinsics.fy
        << " cx=" << frame.intrinsics.cx << " cy=" << frame.intrinsics.cy;
+  if (frame.amplitude_kind == AmplitudeKind::Luminance) hs << " amplitude=luminance";
+  else if (frame.amplitude_kind == AmplitudeKind::None) hs << " amplitude=none";
   hs << "\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n";
   hs << "WIDTH " << frame.width << "\nHEIGHT " << frame.height
      << "\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << frame.size() << "\nDATA " << toString(encoding)

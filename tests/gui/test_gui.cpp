@@ -28,6 +28,7 @@
 #include <QSignalSpy>
 
 #include "source_factory.h"
+#include "tofgate/devices/frame_list_source.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/recording.h"
 #include "tofgate/signals_csv.h"
@@ -467,6 +468,73 @@ class GuiTest : public QObject {
     *usb_ok = false;
     w.findChild<QPushButton*>("rescanCameras")->click();
     QVERIFY(status->text().contains("USB not accessible: no /dev/bus/usb"));
+  }
+
+  void aListedCameraConnectsByDoubleClick() {
+    // A camera whose backend is built: double-clicking its entry opens it through the
+    // factory (here a scripted camera delivering simulated frames at 25 fps) and the engine
+    // streams from it; one that cannot be opened says why in the panel, without a dialog.
+    SimulatedPatientConfig cfg;
+    cfg.realtime = false;
+    SimulatedPatientCamera sim(cfg);
+    std::vector<FramePtr> frames;
+    for (int k = 0; k < 50; ++k) frames.push_back(std::make_shared<const Frame>(sim.render(k)));
+    auto opened = std::make_shared<std::vector<std::string>>();
+    ui::SourceFactory f = app::makeSourceFactory();
+    f.list_cameras = [](std::vector<ui::CameraEntry>* out, std::string*) {
+      *out = {ui::CameraEntry{"Orbbec Astra (2bc5:0401), bus 2 address 7", "openni2", true, "2bc5/0401@2/7"},
+              ui::CameraEntry{"Broken camera (1d27:0600), bus 2 address 8", "openni2", true, "1d27/0600@2/8"}};
+      return true;
+    };
+    f.watch_cameras = nullptr;
+    f.camera = [frames, opened](const ui::CameraEntry& c, std::string* err) {
+      opened->push_back(c.id);
+      ui::SourceHandle h;
+      if (c.id == "1d27/0600@2/8") {
+        *err = "OpenNI2: device open failed";
+        return h;
+      }
+      h.kind = "camera";
+      h.source = std::make_unique<FrameListSource>(frames, 100000, 25.0, true);
+      return h;
+    };
+    ui::MainWindow w(std::move(f));
+    w.show();
+    auto* list = w.findChild<QListWidget*>("cameraList");
+    auto* status = w.findChild<QLabel*>("cameraStatus");
+    QCOMPARE(list->count(), 2);
+    QVERIFY(list->item(0)->flags() & Qt::ItemIsEnabled);
+    emit list->itemActivated(list->item(1));  // what a double-click does
+    QCOMPARE(opened->size(), size_t(1));
+    QVERIFY2(status->text().contains("cannot open Broken camera") && status->text().contains("device open failed"),
+             qPrintable(status->text()));
+    QVERIFY(!w.engine().running());
+    emit list->itemActivated(list->item(0));
+    QCOMPARE(opened->back(), std::string("2bc5/0401@2/7"));
+    QTRY_VERIFY_WITH_TIMEOUT(w.sourceStateText() == "TRACKING", 30000);
+    QVERIFY(status->text().contains("streaming from Orbbec Astra"));
+    QTRY_VERIFY_WITH_TIMEOUT(w.plots()->sampleCount(0) > 10, 10000);
+#ifdef TOFGATE_HAVE_OPENNI2
+    // The built OpenNI2 backend, end to end, on a camera that is not there: the panel says
+    // why (OpenNI's own reason), the engine does not run, nothing crashes.
+    w.disconnectSource();
+    ui::SourceFactory g = app::makeSourceFactory();
+    QVERIFY(g.camera);
+    g.list_cameras = [](std::vector<ui::CameraEntry>* out, std::string*) {
+      *out = {ui::CameraEntry{"ASUS Xtion (1d27:0601), bus 250 address 127", "openni2", true, "1d27/0601@250/127"}};
+      return true;
+    };
+    g.watch_cameras = nullptr;
+    ui::MainWindow w2(std::move(g));
+    auto* list2 = w2.findChild<QListWidget*>("cameraList");
+    auto* status2 = w2.findChild<QLabel*>("cameraStatus");
+    QCOMPARE(list2->count(), 1);
+    emit list2->itemActivated(list2->item(0));
+    QVERIFY2(status2->text().contains("cannot open ASUS Xtion") && status2->text().contains("OpenNI2"),
+             qPrintable(status2->text()));
+    QVERIFY(!w2.engine().running());
+    QCOMPARE(w2.sourceStateText(), QString("NO SOURCE"));
+#endif
   }
 
   // Issue 5 / issue 4: registration launched from the GUI runs on a worker with progress.

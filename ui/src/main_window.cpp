@@ -270,6 +270,10 @@ void MainWindow::buildUi() {
   auto* cam_refresh = new QPushButton("Rescan", src);
   cam_refresh->setObjectName("rescanCameras");
   connect(cam_refresh, &QPushButton::clicked, this, [this] { refreshCameras(); });
+  connect(camera_list_, &QListWidget::itemActivated, this, [this](QListWidgetItem* item) {
+    const int row = camera_list_->row(item);
+    if (row >= 0 && row < static_cast<int>(cameras_.size())) connectCamera(cameras_[static_cast<size_t>(row)]);
+  });
   auto* cam_row = new QHBoxLayout;
   cam_row->addWidget(camera_status_, 1);
   cam_row->addWidget(cam_refresh);
@@ -531,20 +535,10 @@ void MainWindow::about() {
                          .arg(EIGEN_MINOR_VERSION));
 }
 
-bool MainWindow::connectSimulated(const SimSettings& s) {
-  disconnectSource();
-  std::string err;
-  SourceHandle h = factory_.simulated ? factory_.simulated(s, &err) : SourceHandle{};
-  if (!h.source) {
-    QMessageBox::warning(this, "Simulated patient", QString::fromStdString(err.empty() ? "not available" : err));
-    return false;
-  }
+bool MainWindow::startSource(SourceHandle h, const QString& connected) {
   source_ = std::move(h);
-  settings_.setValue("source/kind", "sim");
-  settings_.setValue("sim/pattern", QString::fromStdString(s.pattern));
-  settings_.setValue("sim/noise_mm", s.noise_mm);
-  settings_.setValue("sim/fps", s.fps);
   plots_->clear();
+  // The saved ROI set applies to every source (ROIs persist between runs).
   const QString rois = settings_.value("rois/json").toString();
   if (!rois.isEmpty()) {
     try {
@@ -553,16 +547,33 @@ bool MainWindow::connectSimulated(const SimSettings& s) {
     }
   }
   if (!engine_->start(source_.source.get())) {
-    statusBar()->showMessage(QString::fromStdString("Cannot start: " + source_.source->status().message));
+    last_start_error_ = QString::fromStdString(source_.source->status().message);
+    statusBar()->showMessage("Cannot start " + QString::fromStdString(source_.source->name()) + ": " + last_start_error_);
+    source_ = SourceHandle{};
     return false;
   }
   unplug_action_->setEnabled(static_cast<bool>(source_.set_unplugged));
-  seek_slider_->setEnabled(false);
+  seek_slider_->setEnabled(static_cast<bool>(source_.seek_fraction));
   play_button_->setChecked(false);
-  play_button_->setEnabled(false);
+  play_button_->setEnabled(static_cast<bool>(source_.set_paused));
   last_result_wall_ = wallS();
-  statusBar()->showMessage("Simulated patient connected", 5000);
+  statusBar()->showMessage(connected, 5000);
   return true;
+}
+
+bool MainWindow::connectSimulated(const SimSettings& s) {
+  disconnectSource();
+  std::string err;
+  SourceHandle h = factory_.simulated ? factory_.simulated(s, &err) : SourceHandle{};
+  if (!h.source) {
+    QMessageBox::warning(this, "Simulated patient", QString::fromStdString(err.empty() ? "not available" : err));
+    return false;
+  }
+  settings_.setValue("source/kind", "sim");
+  settings_.setValue("sim/pattern", QString::fromStdString(s.pattern));
+  settings_.setValue("sim/noise_mm", s.noise_mm);
+  settings_.setValue("sim/fps", s.fps);
+  return startSource(std::move(h), "Simulated patient connected");
 }
 
 bool MainWindow::connectRecording(const QString& dir) {
@@ -573,17 +584,29 @@ bool MainWindow::connectRecording(const QString& dir) {
     QMessageBox::warning(this, "Open recording", QString::fromStdString(err));
     return false;
   }
-  source_ = std::move(h);
   settings_.setValue("source/kind", "recording");
   settings_.setValue("source/dir", dir);
-  plots_->clear();
-  if (!engine_->start(source_.source.get())) return false;
-  unplug_action_->setEnabled(false);
-  seek_slider_->setEnabled(static_cast<bool>(source_.seek_fraction));
-  play_button_->setChecked(false);
-  play_button_->setEnabled(static_cast<bool>(source_.set_paused));
-  last_result_wall_ = wallS();
-  statusBar()->showMessage("Playing " + dir, 5000);
+  return startSource(std::move(h), "Playing " + dir);
+}
+
+bool MainWindow::connectCamera(const CameraEntry& c) {
+  disconnectSource();
+  const QString label = QString::fromStdString(c.label);
+  std::string err = c.openable ? "" : "needs the " + c.backend + " backend, not built";
+  SourceHandle h = c.openable && factory_.camera ? factory_.camera(c, &err) : SourceHandle{};
+  // A camera that cannot be opened is a state in the panel, not a dialog: the operator may be
+  // plugging it in right now.
+  if (!h.source) {
+    camera_status_->setText("cannot open " + label + ": " + QString::fromStdString(err));
+    return false;
+  }
+  settings_.setValue("source/kind", "camera");
+  settings_.setValue("source/camera", QString::fromStdString(c.id));
+  if (!startSource(std::move(h), "Camera connected: " + label)) {
+    camera_status_->setText("cannot open " + label + ": " + last_start_error_);
+    return false;
+  }
+  camera_status_->setText("streaming from " + label);
   return true;
 }
 
@@ -886,6 +909,7 @@ QImage MainWindow::screenshot() {
 
 void MainWindow::refreshCameras() {
   camera_list_->clear();
+  cameras_.clear();
   if (!factory_.list_cameras) {
     camera_status_->setText("camera discovery not built");
     return;
@@ -902,6 +926,7 @@ void MainWindow::refreshCameras() {
     item->setToolTip(c.openable ? "Double-click to connect" : QString::fromStdString("tofgate was built without the " + c.backend + " backend (see the README: camera backends)"));
     camera_list_->addItem(item);
   }
+  cameras_ = cams;
   camera_status_->setText(cams.empty() ? "no known depth camera on USB" : QString("%1 camera(s) on USB").arg(cams.size()));
 }
 

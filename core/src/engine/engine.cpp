@@ -30,6 +30,7 @@ bool Engine::start(DepthSource* source) {
     thread_.join();
     std::lock_guard<std::mutex> lk(mu_);
     stats_.source = source_->status();
+    source_ = nullptr;  // the caller may destroy a source that did not start
     return false;
   }
   return true;

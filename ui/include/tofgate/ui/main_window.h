@@ -59,11 +59,14 @@ struct CameraEntry {
   std::string label;    ///< "ASUS Xtion PRO LIVE (1d27:0601), bus 1 address 4"
   std::string backend;  ///< the driver it needs ("openni2", "realsense", ...)
   bool openable = false;  ///< a backend for it is built into this binary
+  std::string id;       ///< what the backend opens it by (OpenNI2: the device URI)
 };
 
 struct SourceFactory {
   std::function<SourceHandle(const SimSettings&, std::string* error)> simulated;
   std::function<SourceHandle(const std::string& dir, std::string* error)> recording;
+  /// Opens a listed camera (only entries marked openable); empty handle with *error if not.
+  std::function<SourceHandle(const CameraEntry&, std::string* error)> camera;
   /// The connected known cameras; false with *error when USB cannot be accessed.
   std::function<bool(std::vector<CameraEntry>*, std::string* error)> list_cameras;
   /// Calls changed() from any thread when a known camera is plugged in or removed; false with
@@ -79,6 +82,9 @@ class MainWindow : public QMainWindow {
 
   bool connectSimulated(const SimSettings& s);
   bool connectRecording(const QString& dir);
+  /// A camera from the source panel's list (double-click there); its failure to open shows in
+  /// the panel (no dialog).
+  bool connectCamera(const CameraEntry& camera);
   void disconnectSource();
   bool startRecording(const QString& dir);
   void stopRecording();
@@ -182,6 +188,11 @@ class MainWindow : public QMainWindow {
   QDoubleSpinBox* noise_box_ = nullptr;
   QDoubleSpinBox* fps_box_ = nullptr;
   SimSettings simSettingsFromPanel() const;
+  /// Starts the engine on a new source (the saved ROIs applied); false with the reason in
+  /// last_start_error_ and the status bar.
+  bool startSource(SourceHandle h, const QString& connected_message);
+  QString last_start_error_;
+  std::vector<CameraEntry> cameras_;  ///< as listed in the panel, row by row
   QSlider* seek_slider_ = nullptr;
   QPushButton* play_button_ = nullptr;
   QProgressBar* progress_ = nullptr;
