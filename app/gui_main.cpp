@@ -25,7 +25,8 @@ int main(int argc, char** argv) {
   cl.setApplicationDescription("tofgate operator workstation");
   cl.addHelpOption();
   cl.addVersionOption();
-  QCommandLineOption source({"s", "source"}, "sim (default) or a recording directory", "SOURCE", "sim");
+  QCommandLineOption source({"s", "source"}, "sim or a recording directory (default: the last session's source)",
+                            "SOURCE", "sim");
   QCommandLineOption pattern("pattern", "simulated breathing: abdominal|thoracic|mixed|switch", "P", "mixed");
   QCommandLineOption shot("screenshot", "save a screenshot of the window to FILE (PNG), then quit", "FILE");
   QCommandLineOption quit_after("quit-after", "quit after SECONDS (with --screenshot: take it then)", "SECONDS");
@@ -71,7 +72,9 @@ int main(int argc, char** argv) {
   }
   w.show();
   bool ok = true;
-  if (cl.value(source) == "sim") {
+  if (!cl.isSet(source) && !cl.isSet(pattern) && !cl.isSet(fps)) {
+    ok = w.connectLastSource();  // no source named: the last session's
+  } else if (cl.value(source) == "sim") {
     tofgate::ui::SimSettings s;
     s.pattern = cl.value(pattern).toStdString();
     s.fps = sim_fps;

@@ -24,6 +24,7 @@
 #include <QtCharts/QLineSeries>
 #include <QtCharts/QValueAxis>
 #include <QScrollBar>
+#include <QStatusBar>
 #include <QtTest/QtTest>
 #include <QSignalSpy>
 
@@ -370,6 +371,12 @@ class GuiTest : public QObject {
     QVERIFY(hi > lo);
     const int th = 1 - ab;
     QVERIFY(!plots->gateBand(th, &lo, &hi));  // the thorax is not gated
+    // The beam decision is drawn along the abdomen's curve: stretches of "on", within the
+    // window, where the CSV's gate column says 1; none on the thorax.
+    QTRY_VERIFY_WITH_TIMEOUT(!plots->beamOnSpans(ab).empty(), 5000);
+    QVERIFY(plots->beamOnSpans(th).empty());
+    const double now_s = w_->engine().latest()->t_s;
+    for (auto& [a, b] : plots->beamOnSpans(ab)) QVERIFY(a <= b && a >= now_s - plots->windowSeconds() - 1 && b <= now_s + 1);
     const QString bd = tmpDir("beam");
     w_->screenshot().save(bd + "/beam_on.png");
     // The session's signals CSV carries the beam decision as its gate column.
@@ -380,6 +387,16 @@ class GuiTest : public QObject {
     QVERIFY(gc > 0);
     QVERIFY(std::count(tab.values[gc].begin(), tab.values[gc].end(), 1.0) > 0);
     QVERIFY(std::count(tab.values[gc].begin(), tab.values[gc].end(), 0.0) > 0);
+    {
+      const int tc = tab.column("t");
+      const auto spans = plots->beamOnSpans(ab);
+      for (size_t i = 0; i < tab.values[tc].size(); ++i) {
+        const double t = tab.values[tc][i];
+        bool in = false;
+        for (auto& [a, b] : spans) in |= t >= a && t <= b;
+        if (t >= spans.front().first && t <= spans.back().second) QCOMPARE(in, tab.values[gc][i] == 1.0);
+      }
+    }
     // Settings per ROI from the panel: an amplitude window that the thorax never reaches.
     auto* roi = w_->findChild<QComboBox*>("gateRoi");
     auto* mode = w_->findChild<QComboBox*>("gateMode");
@@ -468,6 +485,32 @@ class GuiTest : public QObject {
     *usb_ok = false;
     w.findChild<QPushButton*>("rescanCameras")->click();
     QVERIFY(status->text().contains("USB not accessible: no /dev/bus/usb"));
+  }
+
+  void reopensTheLastSessionsSource() {
+    // A recording last session: the next window plays it again; once it is gone, the simulated
+    // patient (and the recording is tried again the time after).
+    const QString d = tmpDir("last");
+    writeSimRecording(d + "/rec", 60);
+    QVERIFY(w_->connectRecording(d + "/rec"));
+    w_.reset();
+    {
+      ui::MainWindow w(app::makeSourceFactory());
+      QVERIFY(w.connectLastSource());
+      QTRY_VERIFY_WITH_TIMEOUT(w.engine().status().frames_processed > 5, 20000);
+      QVERIFY(w.engine().status().source.state == SourceState::Streaming ||
+              w.engine().status().source.state == SourceState::Finished);
+      QCOMPARE(QSettings().value("source/kind").toString(), QString("recording"));
+    }
+    QDir(d + "/rec").removeRecursively();
+    {
+      ui::MainWindow w(app::makeSourceFactory());
+      QVERIFY(w.connectLastSource());
+      QTRY_VERIFY_WITH_TIMEOUT(w.sourceStateText() == "TRACKING" || w.sourceStateText().startsWith("SETTLING"), 30000);
+      QVERIFY(w.statusBar()->currentMessage().contains("is gone"));
+      QCOMPARE(QSettings().value("source/kind").toString(), QString("recording"));
+    }
+    init();  // the fixture's window for cleanup()
   }
 
   void aListedCameraConnectsByDoubleClick() {

@@ -589,6 +589,28 @@ bool MainWindow::connectRecording(const QString& dir) {
   return startSource(std::move(h), "Playing " + dir);
 }
 
+bool MainWindow::connectLastSource() {
+  // The source of the last session: a recording that is still there, a camera that is still
+  // plugged in (and openable), else the simulated patient with the panel's saved settings.
+  const QString kind = settings_.value("source/kind", "sim").toString();
+  QString note;
+  if (kind == "recording") {
+    const QString dir = settings_.value("source/dir").toString();
+    if (!dir.isEmpty() && QDir(dir).exists()) return connectRecording(dir);
+    note = "The last recording (" + dir + ") is gone: simulated patient instead";
+  } else if (kind == "camera") {
+    const std::string id = settings_.value("source/camera").toString().toStdString();
+    for (const CameraEntry& c : cameras_)
+      if (c.id == id && c.openable) return connectCamera(c);
+    camera_status_->setText(camera_status_->text() + " - the last camera (" + QString::fromStdString(id) +
+                            ") is not connected");
+  }
+  const bool ok = connectSimulated(simSettingsFromPanel());
+  if (kind != "sim") settings_.setValue("source/kind", kind);  // keep trying it next time
+  if (!note.isEmpty()) statusBar()->showMessage(note, 10000);
+  return ok;
+}
+
 bool MainWindow::connectCamera(const CameraEntry& c) {
   disconnectSource();
   const QString label = QString::fromStdString(c.label);

@@ -83,6 +83,16 @@ void SignalPlots::rebuild(const EngineResult& r) {
     c.band->setPen(QPen(QColor(46, 125, 50, 160), 1.0, Qt::DashLine));
     c.band->setVisible(false);
     chart->addSeries(c.band);
+    // The beam decision along the curve that drives it: a green strip at the foot of the plot
+    // under every stretch of time the beam was on (as an RPM gate trace).
+    c.beam_lo = new QLineSeries;
+    c.beam_hi = new QLineSeries;
+    c.beam_area = new QAreaSeries(c.beam_hi, c.beam_lo);
+    c.beam_area->setName("beam on");
+    c.beam_area->setBrush(QColor(46, 125, 50, 200));
+    c.beam_area->setPen(Qt::NoPen);
+    c.beam_area->setVisible(false);
+    chart->addSeries(c.beam_area);
     c.series = new QLineSeries;
     c.series->setUseOpenGL(false);
     QPen pen(QColor::fromRgb(s.color_rgb));
@@ -101,6 +111,8 @@ void SignalPlots::rebuild(const EngineResult& r) {
     c.series->attachAxis(c.ay);
     c.band->attachAxis(c.ax);
     c.band->attachAxis(c.ay);
+    c.beam_area->attachAxis(c.ax);
+    c.beam_area->attachAxis(c.ay);
     c.view = new QChartView(chart, row);
     c.view->setObjectName(QString::fromStdString("curve_" + s.name));
     c.view->setRenderHint(QPainter::Antialiasing);
@@ -133,6 +145,7 @@ void SignalPlots::addResult(const EngineResult& r) {
     curves_[k].t.push_back(r.t_s);
     curves_[k].v.push_back(r.samples[k].m.valid && !r.frameless ? r.samples[k].m.height_mm : NAN);
     curves_[k].beam.push_back(r.beam.on ? 1 : 0);
+    curves_[k].drives_beam = r.beam.roi == curves_[k].name;
     const RoiGating* g = r.gatingFor(curves_[k].name);
     curves_[k].gated = g && g->gated;
     if (g) {
@@ -255,6 +268,24 @@ void SignalPlots::refresh() {
     }
     if (c.band->isVisible() != band) c.band->setVisible(band);
     if (!band) c.shown_lo = c.shown_hi = NAN;
+    // Beam-on stretches within the window (session time), drawn as steps on the axis' foot.
+    c.beam_spans.clear();
+    if (c.drives_beam) {
+      for (size_t i = i0; i < c.t.size() && c.t[i] <= t1; ++i) {
+        if (!c.beam[i]) continue;
+        const double a = c.t[i];
+        while (i + 1 < c.t.size() && c.t[i + 1] <= t1 && c.beam[i + 1]) ++i;
+        c.beam_spans.emplace_back(a, c.t[i]);
+      }
+    }
+    const double ylo = c.ay->min(), yhi = ylo + 0.06 * (c.ay->max() - c.ay->min());
+    QVector<QPointF> steps;
+    for (auto& [a, b] : c.beam_spans)
+      steps << QPointF(a - off, ylo) << QPointF(a - off, yhi) << QPointF(b - off, yhi) << QPointF(b - off, ylo);
+    c.beam_hi->replace(steps);
+    if (c.beam_lo->count() != 2 || c.beam_lo->at(0) != QPointF(t0 - off, ylo) || c.beam_lo->at(1) != QPointF(t1 - off, ylo))
+      c.beam_lo->replace(QVector<QPointF>{QPointF(t0 - off, ylo), QPointF(t1 - off, ylo)});
+    if (c.beam_area->isVisible() != !steps.isEmpty()) c.beam_area->setVisible(!steps.isEmpty());
     const BreathingStats st = breathingStats(wt, wv);
     const double cur = c.v.empty() ? NAN : c.v.back();
     c.info->setText(QString("%1%5\n%2 mm\nrate %3 /min\namplitude %4 mm")
@@ -264,6 +295,11 @@ void SignalPlots::refresh() {
                         .arg(std::isfinite(st.amplitude_mm) ? QString::number(st.amplitude_mm, 'f', 1) : QString("--"))
                         .arg(c.gated ? (c.gate_open ? " [open]" : " [hold]") : ""));
   }
+}
+
+std::vector<std::pair<double, double>> SignalPlots::beamOnSpans(int k) const {
+  if (k < 0 || k >= curveCount()) return {};
+  return curves_[k].beam_spans;
 }
 
 bool SignalPlots::gateBand(int k, double* lo, double* hi) const {

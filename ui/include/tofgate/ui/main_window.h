@@ -85,6 +85,9 @@ class MainWindow : public QMainWindow {
   /// A camera from the source panel's list (double-click there); its failure to open shows in
   /// the panel (no dialog).
   bool connectCamera(const CameraEntry& camera);
+  /// The last session's source (QSettings source/kind): its recording or camera when still
+  /// there, else the simulated patient (with the panel's saved pattern, noise and rate).
+  bool connectLastSource();
   void disconnectSource();
   bool startRecording(const QString& dir);
   void stopRecording();

@@ -42,6 +42,9 @@ class SignalPlots : public QWidget {
   /// The gating window drawn on curve k (signal units, as shown: open-ended bounds clipped
   /// to the axis); false when that ROI is not gated.
   bool gateBand(int k, double* lo, double* hi) const;
+  /// The beam-on stretches drawn on curve k (session time, s; first and last sample of each
+  /// run) within the visible window; empty unless that ROI drives the beam.
+  std::vector<std::pair<double, double>> beamOnSpans(int k) const;
 
   bool exportImage(const QString& path, QSize size, QString* error);  ///< .png .svg .pdf
   /// The signals CSV contract with the beam decision as the trailing `gate` column; written to
@@ -66,6 +69,11 @@ class SignalPlots : public QWidget {
     bool gate_open = false;
     double gate_lo = NAN, gate_hi = NAN;    ///< the window now (may be +-inf)
     double shown_lo = NAN, shown_hi = NAN;
+    QtCharts::QAreaSeries* beam_area = nullptr;  ///< the beam-on strip
+    QtCharts::QLineSeries* beam_lo = nullptr;
+    QtCharts::QLineSeries* beam_hi = nullptr;
+    bool drives_beam = false;  ///< this ROI's gating decides the beam
+    std::vector<std::pair<double, double>> beam_spans;
   };
   void rebuild(const EngineResult& r);
   void renderTo(QPainter& p, const QRect& target);
