@@ -32,10 +32,9 @@ tofgate::ui::SourceFactory makeSourceFactory() {
     SimulatedPatientCamera* raw = cam.get();
     h.kind = "sim";
     h.set_unplugged = [raw](bool u) { raw->setUnplugged(u); };
-    h.markers = [raw] {
-      std::vector<Eigen::Vector3d> m;
-      const auto st = raw->status();
-      for (auto& t : raw->truth(static_cast<std::int64_t>(st.frames_delivered)).markers) m.emplace_back(t.x, t.y, t.z);
+    h.markers = [raw](std::int64_t frame_index) {
+      std::vector<Marker> m;
+      for (auto& t : raw->truth(frame_index).markers) m.push_back(Marker{t.id, Eigen::Vector3d(t.x, t.y, t.z)});
       return m;
     };
     h.source = std::move(cam);

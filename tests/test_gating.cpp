@@ -676,6 +676,24 @@ TEST(Nicp, RegistersASyntheticBumpReportsProgressAndCancels) {
               r.metrics.distance_mean_mm);
   EXPECT_LT(r.metrics.distance_mean_mm, 1.0) << r.correspondences << " correspondences";
   EXPECT_LT(r.metrics.distance_mean_mm, before.distance_mean_mm / 2);
+  // The per-pixel distance map behind those figures: its mean is the reported mean, NaN
+  // exactly where the registered frame has no point.
+  for (const NicpMetrics* m : {&before, static_cast<const NicpMetrics*>(&r.metrics)}) {
+    ASSERT_EQ(m->distance_map_mm.size(), r.registered.size());
+    double sum = 0;
+    size_t n = 0;
+    const Frame& reg = m == &before ? src : r.registered;
+    for (size_t i = 0; i < reg.size(); ++i) {
+      EXPECT_EQ(std::isfinite(m->distance_map_mm[i]), reg.points[i].valid()) << i;
+      if (std::isfinite(m->distance_map_mm[i])) {
+        sum += m->distance_map_mm[i];
+        ++n;
+      }
+    }
+    EXPECT_EQ(n, m->points);
+    EXPECT_NEAR(sum / n, m->distance_mean_mm, 1e-4);
+  }
+  EXPECT_GT(before.distance_map_mm[25 * 60 + 30], 3.0f);  // the bump (8 mm) was under the centre
   std::atomic<bool> cancel{true};
   NicpResult c = registerNonRigid(src, tgt, {}, {}, p, nullptr, {}, &cancel);
   EXPECT_TRUE(c.cancelled);

@@ -24,6 +24,7 @@
 #include <QtCharts/QLineSeries>
 #include <QtCharts/QValueAxis>
 #include <QScrollBar>
+#include <QCheckBox>
 #include <QStatusBar>
 #include <QtTest/QtTest>
 #include <QSignalSpy>
@@ -35,6 +36,7 @@
 #include "tofgate/signals_csv.h"
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/beam_indicator.h"
+#include "tofgate/ui/registration_panel.h"
 #include <QComboBox>
 #include <QDoubleSpinBox>
 #include "tofgate/ui/signal_plots.h"
@@ -592,7 +594,7 @@ class GuiTest : public QObject {
     const double t0 = w_->engine().latest()->t_s;
     QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->t_s > t0 + 1.8, 10000);  // another breathing phase
     QTRY_VERIFY_WITH_TIMEOUT(w_->captureRegistrationFrame(true), 10000);
-    QVERIFY(reg->isEnabled());
+    QVERIFY(reg->isEnabled());  // dynamic markers (the default): the simulator's 6 markers in both
     QSignalSpy done(w_.get(), &ui::MainWindow::analysisFinished);
     reg->trigger();
     QVERIFY(w_->analysisRunning());
@@ -603,7 +605,60 @@ class GuiTest : public QObject {
     QCOMPARE(r->registered.width, 176);
     QVERIFY(r->metrics.points > 3000);
     QVERIFY(r->metrics.distance_mean_mm < 5.0);
+    QVERIFY(done.at(0).at(1).toString().contains("dynamic-markers"));
     QVERIFY(reg->isEnabled());
+    // The result: the distance map on the surface (the live view paused) and the
+    // correspondence histogram, whose bars count every target point once.
+    auto* panel = w_->registrationPanel();
+    QVERIFY(panel && panel->isVisible());
+    QVERIFY(w_->showingDistanceMap() && w_->surface()->showingDistanceMap());
+    auto* map_box = panel->findChild<QCheckBox*>("showDistanceMap");
+    QVERIFY(map_box && map_box->isChecked());
+    const auto bars = panel->histogramBars();
+    double total = 0;
+    for (double b : bars) total += b;
+    QCOMPARE(total, double(w_->registrationTarget().validCount()));
+    QVERIFY(bars[1] > bars[0]);  // most target points are chosen once
+    const auto shown = w_->surface()->rendersShown();
+    QTest::qWait(500);
+    QCOMPARE(w_->surface()->rendersShown(), shown);  // paused on the map
+    w_->surface()->snapshot().save(tmpDir("registration") + "/distance_map.png");
+    map_box->setChecked(false);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->surface()->rendersShown() > shown + 2, 5000);  // live again
+    QVERIFY(!w_->surface()->showingDistanceMap());
+  }
+
+  void registrationFramesPickedOnTheCurves() {
+    startSim();
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->t_s > 4.0, 20000);
+    auto* panel = w_->registrationPanel();
+    auto* pick = panel->findChild<QPushButton*>("regPickOnCurves");
+    auto* src_info = panel->findChild<QLabel*>("regSourceInfo");
+    auto* tgt_info = panel->findChild<QLabel*>("regTargetInfo");
+    QVERIFY(pick && src_info && tgt_info);
+    w_->plots()->setPaused(true);  // a still axis to click on
+    const double now_s = w_->engine().latest()->t_s;
+    pick->click();
+    QVERIFY(w_->plots()->pickMode());
+    auto* view = w_->findChild<QtCharts::QChartView*>("curve_abdomen");
+    const int ab = w_->plots()->curveNames()[0] == "abdomen" ? 0 : 1;
+    const double ts = now_s - 3.0, tt = now_s - 1.2;
+    QTest::mouseClick(view->viewport(), Qt::LeftButton, Qt::NoModifier, w_->plots()->viewportPosOfTime(ab, ts));
+    QVERIFY2(src_info->text().startsWith("t = "), qPrintable(src_info->text()));
+    const double got_s = src_info->text().mid(4).section(' ', 0, 0).toDouble();
+    QVERIFY2(std::fabs(got_s - ts) < 0.2, qPrintable(src_info->text()));  // the kept frame nearest the click
+    QVERIFY(w_->plots()->pickMode());  // now the target
+    QTest::mouseClick(view->viewport(), Qt::LeftButton, Qt::NoModifier, w_->plots()->viewportPosOfTime(ab, tt));
+    const double got_t = tgt_info->text().mid(4).section(' ', 0, 0).toDouble();
+    QVERIFY2(std::fabs(got_t - tt) < 0.2, qPrintable(tgt_info->text()));
+    QVERIFY(!w_->plots()->pickMode() && !pick->isChecked());
+    QCOMPARE(w_->registrationSource().validCount() > 1000, true);
+    // Euclidean needs no markers; marker strategies say what they lack.
+    auto* strategy = panel->findChild<QComboBox*>("regStrategy");
+    strategy->setCurrentText("euclidean");
+    auto* start = panel->findChild<QPushButton*>("regStart");
+    QVERIFY(start->isEnabled());
+    w_->plots()->setPaused(false);
   }
 
   void unpluggingShowsLostAndRecovers() {

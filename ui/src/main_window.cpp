@@ -40,6 +40,7 @@
 #include "tofgate/recording.h"
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/beam_indicator.h"
+#include "tofgate/ui/registration_panel.h"
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
@@ -129,11 +130,17 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
     progress_->setValue(0);
     cancel_button_->setEnabled(false);
     statusBar()->showMessage(msg, 10000);
+    bool registered = false;
     if (ok) {
       std::lock_guard<std::mutex> lk(queue_mu_);
-      if (reg_pending_) reg_result_ = std::move(reg_pending_);
+      if (reg_pending_) {
+        reg_result_ = std::move(reg_pending_);
+        registered = true;
+      }
     }
-    register_action_->setEnabled(reg_have_[0] && reg_have_[1]);
+    if (registered) onRegistrationFinished(msg);
+    else if (msg.startsWith("Registration")) reg_panel_->setResult(reg_result_.get(), msg);
+    updateRegistrationReadiness();
   });
 }
 
@@ -499,8 +506,10 @@ void MainWindow::buildMenus() {
   register_action_ = reg->addAction("&Non-rigid registration of the two frames", this, [this] { startRegistration(); });
   register_action_->setObjectName("registerAction");
   register_action_->setEnabled(false);
-  register_action_->setToolTip("Capture a source (exhale) and a target (inhale) frame first");
+  register_action_->setToolTip("Capture or pick a source (exhale) and a target (inhale) frame first");
   reg->setToolTipsVisible(true);
+  buildRegistrationPanel();
+  reg->addAction(reg_dock_->toggleViewAction());
 
   auto* help = menuBar()->addMenu("&Help");
   help->addAction("&About tofgate", this, [this] { about(); });
@@ -729,7 +738,10 @@ void MainWindow::poll() {
     std::lock_guard<std::mutex> lk(queue_mu_);
     batch.swap(queue_);
   }
-  for (auto& r : batch) plots_->addResult(*r);
+  for (auto& r : batch) {
+    plots_->addResult(*r);
+    keepForPicking(r);
+  }
   if (!batch.empty()) last_result_wall_ = wallS();  // for the lost-source indicator
   // Display: one pass per new frame - 3-D view, amplitude image, curves and status together,
   // so a frame is shown everywhere at once and within one tick of its arrival. A governor
@@ -754,12 +766,16 @@ void MainWindow::poll() {
   last_display_wall_ = now;
   if (fresh) {
     shown_index_ = r->frame_index;
-    std::vector<Eigen::Vector3d> markers = source_.markers ? source_.markers() : std::vector<Eigen::Vector3d>{};
+    std::vector<Eigen::Vector3d> markers;
+    if (source_.markers)
+      for (auto& m : source_.markers(r->frame_index)) markers.push_back(m.p);
     for (auto& m : operatorMarkers3d(*r->frame)) markers.push_back(m);
-    surface_->setMarkers(markers);
-    surface_->showResult(*r);
-    build_ms_sum_ += surface_->lastBuildMs();
-    draw_ms_sum_ += surface_->lastDrawMs();
+    if (!show_map_) {
+      surface_->setMarkers(markers);
+      surface_->showResult(*r);
+      build_ms_sum_ += surface_->lastBuildMs();
+      draw_ms_sum_ += surface_->lastDrawMs();
+    }
     amp_->setFrame(*r->frame);
     amp_->setRois(r->rois);
   }
@@ -771,6 +787,50 @@ void MainWindow::poll() {
   last_poll_end_wall_ = wallS();
   display_cost_s_ = 0.8 * display_cost_s_ + 0.2 * (last_poll_end_wall_ - now);
   ++display_passes_;
+}
+
+void MainWindow::buildRegistrationPanel() {
+  reg_panel_ = new RegistrationPanel(this);
+  reg_dock_ = new QDockWidget("Registration", this);
+  reg_dock_->setObjectName("registrationDock");
+  reg_dock_->setWidget(reg_panel_);
+  addDockWidget(Qt::RightDockWidgetArea, reg_dock_);
+  reg_dock_->hide();  // opened from the Registration menu, and when a result arrives
+  Correspondence c = Correspondence::DynamicMarkers;
+  parseCorrespondence(settings_.value("registration/strategy", "dynamic-markers").toString().toStdString(), &c);
+  reg_panel_->setStrategy(c);
+  connect(reg_panel_, &RegistrationPanel::captureRequested, this, [this](bool t) { captureRegistrationFrame(t); });
+  connect(reg_panel_, &RegistrationPanel::startRequested, this, [this] { startRegistration(); });
+  connect(reg_panel_, &RegistrationPanel::strategyChanged, this, [this] {
+    settings_.setValue("registration/strategy", toString(reg_panel_->strategy()));
+    updateRegistrationReadiness();
+  });
+  connect(reg_panel_, &RegistrationPanel::showDistanceMapToggled, this, [this](bool on) { showDistanceMap(on); });
+  connect(reg_panel_, &RegistrationPanel::pickOnCurvesToggled, this, [this](bool on) {
+    pick_stage_ = on ? 1 : 0;
+    plots_->setPickMode(on);
+    reg_panel_->setPickStage(pick_stage_);
+    if (on) statusBar()->showMessage("Click a curve at the source (exhale), then at the target (inhale)", 8000);
+  });
+  connect(plots_, &SignalPlots::timePicked, this, [this](double t_s) {
+    if (pick_stage_ == 0) return;
+    if (!captureRegistrationAt(t_s, pick_stage_ == 2)) return;  // stays at this stage: click again
+    pick_stage_ = pick_stage_ == 1 ? 2 : 0;
+    plots_->setPickMode(pick_stage_ != 0);
+    reg_panel_->setPickStage(pick_stage_);
+  });
+  updateRegistrationReadiness();
+}
+
+void MainWindow::keepForPicking(const ResultPtr& r) {
+  // Frames of the curves' window, for picking on the curves: one every history_step_s_ (0.1 s,
+  // more when the frames are large: at most ~256 MB kept), the older ones dropped.
+  if (!r->frame || r->frameless) return;
+  const double frame_mb = r->frame->size() * (sizeof(Point3f) + sizeof(float) + 1) / 1e6;
+  history_step_s_ = std::max(0.1, plots_->windowSeconds() * frame_mb / 256.0);
+  if (!history_.empty() && r->t_s < history_.back()->t_s) history_.clear();  // a new session / a seek back
+  if (history_.empty() || r->t_s - history_.back()->t_s >= history_step_s_ - 1e-6) history_.push_back(r);
+  while (!history_.empty() && history_.front()->t_s < r->t_s - plots_->windowSeconds() - 1.0) history_.pop_front();
 }
 
 void MainWindow::setGateConfig(const std::string& roi, const GateConfig& cfg) {
@@ -1036,8 +1096,22 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
   });
 }
 
-bool MainWindow::captureRegistrationFrame(bool target) {
-  const ResultPtr r = engine_->latest();
+bool MainWindow::captureRegistrationFrame(bool target) { return captureFrom(engine_->latest(), target); }
+
+bool MainWindow::captureRegistrationAt(double t_s, bool target) {
+  // The kept frame nearest t_s (frames of the curves' window are kept every history_step_s_).
+  ResultPtr best;
+  for (const ResultPtr& r : history_)
+    if (!best || std::fabs(r->t_s - t_s) < std::fabs(best->t_s - t_s)) best = r;
+  if (!best || std::fabs(best->t_s - t_s) > std::max(0.25, history_step_s_)) {
+    statusBar()->showMessage(QString("No frame kept near t = %1 s (the last %2 s are kept)")
+                                 .arg(t_s, 0, 'f', 2).arg(plots_->windowSeconds(), 0, 'f', 0), 6000);
+    return false;
+  }
+  return captureFrom(best, target);
+}
+
+bool MainWindow::captureFrom(const ResultPtr& r, bool target) {
   if (!r || !r->frame || !r->patient_mask || r->frameless) {
     statusBar()->showMessage(r && r->frameless ? "No fresh frame to capture (the camera is stalled)"
                                                : "No tracked patient to capture yet", 6000);
@@ -1048,45 +1122,80 @@ bool MainWindow::captureRegistrationFrame(bool target) {
   for (size_t i = 0; i < f.size(); ++i)
     if (i >= mask.size() || !mask[i]) f.points[i] = Point3f{};  // patient points only
   const int k = target ? 1 : 0;
-  reg_frames_[k] = std::move(f);
+  // Markers of that frame: the source's own (tracker / simulated, by id), then the operator's
+  // (ids from 1001, in placing order, found on that frame's surface).
   reg_markers_[k].clear();
-  if (source_.markers) {
-    int id = 1;
-    for (auto& m : source_.markers()) reg_markers_[k].push_back(Marker{id++, m});
-  }
+  if (source_.markers) reg_markers_[k] = source_.markers(r->frame_index);
+  int id = 1001;
+  for (auto& m : operatorMarkers3d(*r->frame)) reg_markers_[k].push_back(Marker{id++, m});
+  reg_frames_[k] = std::move(f);
+  reg_t_[k] = r->t_s;
   reg_have_[k] = true;
-  register_action_->setEnabled(reg_have_[0] && reg_have_[1] && !analysis_running_);
-  register_action_->setToolTip(register_action_->isEnabled() ? "Amberg NICP of the captured frames on a worker thread"
-                                                             : "Capture a source (exhale) and a target (inhale) frame first");
-  statusBar()->showMessage(QString("Captured the %1 frame at t = %2 s (%3 patient points, %4 markers)")
-                               .arg(target ? "target" : "source").arg(r->t_s, 0, 'f', 2)
-                               .arg(reg_frames_[k].validCount()).arg(reg_markers_[k].size()), 8000);
+  const QString info = QString("t = %1 s, %2 patient points, %3 markers")
+                           .arg(r->t_s, 0, 'f', 2).arg(reg_frames_[k].validCount()).arg(reg_markers_[k].size());
+  reg_panel_->setFrameInfo(target, info);
+  updateRegistrationReadiness();
+  statusBar()->showMessage(QString("Captured the %1 frame: %2").arg(target ? "target" : "source").arg(info), 8000);
   return true;
 }
 
+QString MainWindow::registrationBlocker() const {
+  if (analysis_running_) return "A background job is running";
+  if (!reg_have_[0] || !reg_have_[1]) return "Capture or pick a source (exhale) and a target (inhale) frame first";
+  const Correspondence c = reg_panel_->strategy();
+  if (c != Correspondence::Euclidean) {
+    // Marker strategies pair markers by id: at least 3 in both frames.
+    int shared = 0;
+    for (auto& a : reg_markers_[0])
+      for (auto& b : reg_markers_[1]) shared += a.id == b.id;
+    if (shared < 3)
+      return QString("%1 needs >= 3 markers with the same ids in both frames (%2 shared); place markers or "
+                     "choose euclidean").arg(toString(c)).arg(shared);
+  }
+  return QString();
+}
+
+void MainWindow::updateRegistrationReadiness() {
+  const QString why = registrationBlocker();
+  register_action_->setEnabled(why.isEmpty());
+  register_action_->setToolTip(why.isEmpty() ? "Amberg NICP of the two frames on a worker thread" : why);
+  reg_panel_->setCanStart(why.isEmpty(), why);
+}
+
 void MainWindow::startRegistration() {
-  if (analysis_running_ || !reg_have_[0] || !reg_have_[1]) return;
+  const QString why = registrationBlocker();
+  if (!why.isEmpty()) {
+    statusBar()->showMessage(why, 8000);
+    return;
+  }
   if (analysis_thread_.joinable()) analysis_thread_.join();
   analysis_cancel_ = false;
   analysis_progress_ = 0;
   analysis_running_ = true;
-  register_action_->setEnabled(false);
+  updateRegistrationReadiness();
   progress_->setRange(0, 100);
   progress_->setValue(0);
   progress_->setFormat("registering %p %");
   cancel_button_->setEnabled(true);
-  analysis_thread_ = std::thread([this, src = reg_frames_[0], tgt = reg_frames_[1], ms = reg_markers_[0],
-                                  mt = reg_markers_[1]] {
+  NicpParams p;
+  p.correspondence = reg_panel_->strategy();
+  if (p.correspondence == Correspondence::Euclidean) p.beta = 0;  // no marker term without markers
+  // Marker strategies: the markers both frames share, in the same order.
+  std::vector<Marker> ms, mt;
+  if (p.correspondence != Correspondence::Euclidean)
+    for (auto& a : reg_markers_[0])
+      for (auto& b : reg_markers_[1])
+        if (a.id == b.id) {
+          ms.push_back(a);
+          mt.push_back(b);
+        }
+  analysis_thread_ = std::thread([this, src = reg_frames_[0], tgt = reg_frames_[1], ms, mt, p] {
     setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
     bool ok = false;
     QString msg;
     try {
-      NicpParams p;
-      const bool markers = ms.size() >= 3 && ms.size() == mt.size();
-      p.correspondence = markers ? Correspondence::DynamicMarkers : Correspondence::Euclidean;
-      if (!markers) p.beta = 0;
       auto res = std::make_unique<NicpResult>(registerNonRigid(
-          src, tgt, markers ? ms : std::vector<Marker>{}, markers ? mt : std::vector<Marker>{}, p, nullptr,
+          src, tgt, ms, mt, p, nullptr,
           [this](const NicpProgress& pr) { analysis_progress_ = static_cast<int>(100 * pr.fraction); }, &analysis_cancel_));
       if (res->cancelled) {
         msg = "Registration cancelled";
@@ -1095,6 +1204,8 @@ void MainWindow::startRegistration() {
         msg = QString("Registration (%1): distance to target mean %2 mm, p95 %3 mm, %4 iterations, %5 s")
                   .arg(toString(p.correspondence)).arg(res->metrics.distance_mean_mm, 0, 'f', 2)
                   .arg(res->metrics.distance_p95_mm, 0, 'f', 2).arg(res->iterations).arg(res->seconds, 0, 'f', 2);
+        if (std::isfinite(res->metrics.marker_error_mm))
+          msg += QString(", marker error %1 mm").arg(res->metrics.marker_error_mm, 0, 'f', 2);
         std::lock_guard<std::mutex> lk(queue_mu_);
         reg_pending_ = std::move(res);
       }
@@ -1104,6 +1215,24 @@ void MainWindow::startRegistration() {
     analysis_running_ = false;
     emit analysisFinished(ok, msg);
   });
+}
+
+void MainWindow::onRegistrationFinished(const QString& summary) {
+  reg_panel_->setResult(reg_result_.get(), summary);
+  if (!reg_result_) return;
+  reg_dock_->show();
+  if (reg_panel_->showDistanceMap()) showDistanceMap(true);  // a new result replaces the shown one
+  else reg_panel_->setShowDistanceMap(true);                  // shows it (toggled signal)
+}
+
+void MainWindow::showDistanceMap(bool on) {
+  show_map_ = on && reg_result_ != nullptr;
+  if (show_map_) {
+    surface_->showDistanceMap(reg_result_->registered, reg_result_->metrics.distance_map_mm);
+    statusBar()->showMessage("3-D view: the registration's distance map (live view paused; untick it to resume)", 8000);
+  } else {
+    shown_index_ = -1;  // the next display pass redraws the live surface
+  }
 }
 
 void MainWindow::cancelAnalysis() {

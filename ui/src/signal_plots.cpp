@@ -15,6 +15,7 @@
 #include <QtCharts/QChartView>
 #include <QtCharts/QLineSeries>
 #include <QtCharts/QValueAxis>
+#include <QMouseEvent>
 #include <algorithm>
 #include <cmath>
 
@@ -114,6 +115,7 @@ void SignalPlots::rebuild(const EngineResult& r) {
     c.beam_area->attachAxis(c.ax);
     c.beam_area->attachAxis(c.ay);
     c.view = new QChartView(chart, row);
+    c.view->viewport()->installEventFilter(this);
     c.view->setObjectName(QString::fromStdString("curve_" + s.name));
     c.view->setRenderHint(QPainter::Antialiasing);
     c.view->setMinimumHeight(170);
@@ -200,7 +202,7 @@ void SignalPlots::refresh() {
   // moving axis re-lays out its labels and grid on every refresh (measured: the curves cost
   // 20 % of a core at 30 Hz that way). Paused, and in exports, the axis shows session time.
   const bool relative = !paused_ && !absolute_axis_;
-  const double off = relative ? t1 : 0.0;
+  const double off = axisOffset();
   for (auto& c : curves_) {
     QVector<QPointF> pts;
     auto lo = std::lower_bound(c.t.begin(), c.t.end(), t0);
@@ -295,6 +297,39 @@ void SignalPlots::refresh() {
                         .arg(std::isfinite(st.amplitude_mm) ? QString::number(st.amplitude_mm, 'f', 1) : QString("--"))
                         .arg(c.gated ? (c.gate_open ? " [open]" : " [hold]") : ""));
   }
+}
+
+double SignalPlots::axisOffset() const { return !paused_ && !absolute_axis_ ? view_end_s_ : 0.0; }
+
+double SignalPlots::axisToSession(double x) const { return x + axisOffset(); }
+
+void SignalPlots::setPickMode(bool on) {
+  pick_mode_ = on;
+  for (auto& c : curves_) c.view->viewport()->setCursor(on ? Qt::CrossCursor : Qt::ArrowCursor);
+}
+
+QPoint SignalPlots::viewportPosOfTime(int k, double t_s) const {
+  if (k < 0 || k >= curveCount()) return QPoint(-1, -1);
+  const Curve& c = curves_[static_cast<size_t>(k)];
+  const double x = t_s - axisOffset();
+  if (x < c.ax->min() || x > c.ax->max()) return QPoint(-1, -1);
+  const QPointF chart_pos = c.view->chart()->mapToPosition(QPointF(x, 0.5 * (c.ay->min() + c.ay->max())), c.series);
+  return c.view->mapFromScene(c.view->chart()->mapToScene(chart_pos));
+}
+
+bool SignalPlots::eventFilter(QObject* o, QEvent* e) {
+  if (pick_mode_ && e->type() == QEvent::MouseButtonPress) {
+    for (auto& c : curves_) {
+      if (o != c.view->viewport()) continue;
+      auto* me = static_cast<QMouseEvent*>(e);
+      if (me->button() != Qt::LeftButton) break;
+      const QPointF chart_pos = c.view->chart()->mapFromScene(c.view->mapToScene(me->pos()));
+      if (!c.view->chart()->plotArea().contains(chart_pos)) return true;
+      emit timePicked(axisToSession(c.view->chart()->mapToValue(chart_pos, c.series).x()));
+      return true;  // picking, not panning
+    }
+  }
+  return QWidget::eventFilter(o, e);
 }
 
 std::vector<std::pair<double, double>> SignalPlots::beamOnSpans(int k) const {

@@ -200,13 +200,16 @@ void SurfaceView::setMarkers(const std::vector<Eigen::Vector3d>& m) {
   p_->marker_points->Modified();  // drawn with the next showResult()
 }
 
-void SurfaceView::showResult(const EngineResult& r) {
-  if (!r.frame) return;
-  const double t0 = nowMs();
-  const Frame& f = *r.frame;
+namespace {
+/// The organized frame as a mesh: points and one scalar per point written straight into the
+/// arrays (no per-point virtual calls); triangles over blocks of st x st pixels (st = 2 for
+/// frames above 20k pixels: the display needs no more, and software GL draws it in a fraction
+/// of the time), skipping invalid corners and depth edges (> 5 cm); fixed-size cells share one
+/// connectivity array. *vals gets the scalars of the valid points (for the colour range).
+template <class ScalarOf>
+void buildMesh(vtkPolyData* mesh, const Frame& f, ScalarOf scalar_of, std::vector<float>* vals) {
   const int W = f.width, H = f.height;
   const vtkIdType n = static_cast<vtkIdType>(f.size());
-  // Points and scalars written straight into the arrays (no per-point virtual calls).
   vtkNew<vtkFloatArray> coords;
   coords->SetNumberOfComponents(3);
   coords->SetNumberOfTuples(n);
@@ -214,26 +217,20 @@ void SurfaceView::showResult(const EngineResult& r) {
   vtkNew<vtkFloatArray> scal;
   scal->SetNumberOfValues(n);
   float* sv = scal->GetPointer(0);
-  const bool height = coloring_ == SurfaceColoring::Height && r.table.has_value();
-  const float tnx = height ? float(r.table->normal.x()) : 0.f, tny = height ? float(r.table->normal.y()) : 0.f,
-              tnz = height ? float(r.table->normal.z()) : 0.f, td = height ? float(r.table->distance_m) : 0.f;
-  std::vector<float> vals;
-  vals.reserve(f.size());
+  vals->clear();
+  vals->reserve(f.size());
   for (size_t i = 0; i < f.size(); ++i) {
     const Point3f& p = f.points[i];
     const bool ok = p.valid();
     c[3 * i] = ok ? p.x : 0.f;
     c[3 * i + 1] = ok ? p.y : 0.f;
     c[3 * i + 2] = ok ? p.z : 0.f;
-    const float v = height && ok ? 1e3f * (tnx * p.x + tny * p.y + tnz * p.z + td) : f.amplitude[i];
+    const float v = scalar_of(i, p, ok);
     sv[i] = v;
-    if (ok) vals.push_back(v);
+    if (ok && std::isfinite(v)) vals->push_back(v);
   }
   vtkNew<vtkPoints> pts;
   pts->SetData(coords);
-  // Triangles over blocks of st x st pixels (st = 2 for frames above 20k pixels: the display
-  // needs no more, and software GL draws it in a fraction of the time), skipping invalid
-  // corners and depth edges (> 5 cm). Fixed-size cells: one connectivity array.
   const int st = f.size() > 20000 ? 2 : 1;
   auto ok = [&](size_t a, size_t b) { return std::fabs(f.points[a].z - f.points[b].z) < 0.05f; };
   vtkNew<vtkIdTypeArray> conn;
@@ -253,9 +250,31 @@ void SurfaceView::showResult(const EngineResult& r) {
   conn->SetNumberOfValues(3 * nt);
   vtkNew<vtkCellArray> tris;
   tris->SetData(3, conn);
-  p_->mesh->SetPoints(pts);
-  p_->mesh->SetPolys(tris);
-  p_->mesh->GetPointData()->SetScalars(scal);
+  mesh->SetPoints(pts);
+  mesh->SetPolys(tris);
+  mesh->GetPointData()->SetScalars(scal);
+}
+}  // namespace
+
+void SurfaceView::showResult(const EngineResult& r) {
+  if (!r.frame) return;
+  const double t0 = nowMs();
+  if (distance_map_) {  // back to the live surface
+    distance_map_ = false;
+    setColoring(coloring_);
+    p_->marker_actor->VisibilityOn();
+    for (auto& a : p_->plane_actors) a->VisibilityOn();
+  }
+  const Frame& f = *r.frame;
+  const bool height = coloring_ == SurfaceColoring::Height && r.table.has_value();
+  const float tnx = height ? float(r.table->normal.x()) : 0.f, tny = height ? float(r.table->normal.y()) : 0.f,
+              tnz = height ? float(r.table->normal.z()) : 0.f, td = height ? float(r.table->distance_m) : 0.f;
+  std::vector<float>& vals = scratch_;
+  buildMesh(p_->mesh, f,
+            [&](size_t i, const Point3f& p, bool ok) {
+              return height && ok ? 1e3f * (tnx * p.x + tny * p.y + tnz * p.z + td) : f.amplitude[i];
+            },
+            &vals);
   if (!vals.empty()) {
     // Colour range: the 1st and 99th percentiles (partial selection, not a sort).
     const size_t i1 = vals.size() / 100, i99 = vals.size() * 99 / 100;
@@ -307,6 +326,31 @@ void SurfaceView::showResult(const EngineResult& r) {
   p_->window->Render();
   last_draw_ms_ = nowMs() - t1;
   ++renders_;
+}
+
+void SurfaceView::showDistanceMap(const Frame& surface, const std::vector<float>& distance_mm) {
+  if (distance_mm.size() != surface.size()) return;
+  distance_map_ = true;
+  std::vector<float>& vals = scratch_;
+  buildMesh(p_->mesh, surface, [&](size_t i, const Point3f&, bool) { return distance_mm[i]; }, &vals);
+  // 0 mm to the 95th percentile (at least 2 mm): the bar reads as "how far from the target".
+  double hi = 2.0;
+  if (!vals.empty()) {
+    const size_t i95 = vals.size() * 95 / 100;
+    std::nth_element(vals.begin(), vals.begin() + i95, vals.end());
+    hi = std::max(2.0, double(vals[i95]));
+  }
+  p_->mesh_mapper->SetScalarRange(0.0, hi);
+  p_->lut->SetTableRange(0.0, hi);
+  range_[0] = range_[1] = 0;  // the live view picks its own range again
+  p_->bar->SetTitle("distance mm");
+  p_->marker_actor->VisibilityOff();
+  for (auto& a : p_->plane_actors) a->VisibilityOff();
+  if (!camera_set_) {
+    setCameraPreset(Preset::Sensor);
+    camera_set_ = true;
+  }
+  p_->window->Render();
 }
 
 void SurfaceView::setCameraPreset(Preset preset) {

@@ -631,6 +631,7 @@ NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target, c
   std::vector<double> d, truth, before;
   std::vector<unsigned> chosen(tp.size(), 0);
   m.distance_histogram.assign(41, 0);
+  m.distance_map_mm.assign(registered.size(), NAN);
   for (size_t i = 0; i < registered.size(); ++i) {
     const Point3f& r = registered.points[i];
     if (!r.valid()) continue;
@@ -640,6 +641,7 @@ NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target, c
     if (q < 0) dist = 200.0;
     else ++chosen[q];
     d.push_back(dist);
+    m.distance_map_mm[i] = static_cast<float>(dist);
     ++m.distance_histogram[std::min<size_t>(40, static_cast<size_t>(dist / 0.5))];
     if (source_truth && i < source_truth->size() && source_truth->points[i].valid()) {
       const Point3f& t = source_truth->points[i];

@@ -83,6 +83,9 @@ struct NicpMetrics {
   // Distance map: each registered source point to the nearest target point (mm).
   double distance_mean_mm = NAN, distance_p95_mm = NAN;
   std::vector<unsigned> distance_histogram;  ///< 0.5 mm bins, last bin = everything beyond
+  /// The distance map itself, per pixel of the registered frame (mm; NaN where not
+  /// registered; 200 = no target point within 200 mm): what the workstation colours.
+  std::vector<float> distance_map_mm;
   // Correspondence map: how many registered source points have each target point as their
   // nearest; histogram[k] = target points chosen k times (k = 1 is ideal).
   std::vector<unsigned> correspondence_histogram;

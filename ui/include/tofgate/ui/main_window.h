@@ -27,6 +27,7 @@ class QDoubleSpinBox;
 class QProgressBar;
 class QPushButton;
 class QSlider;
+class QDockWidget;
 
 namespace tofgate::ui {
 
@@ -51,7 +52,9 @@ struct SourceHandle {
   std::function<void(double)> seek_fraction;
   std::function<double()> position_fraction;
   std::function<void(double)> set_speed;
-  std::function<std::vector<Eigen::Vector3d>()> markers;  ///< detected / simulated markers (m)
+  /// The source's own markers (tracker / simulated skin markers) at a frame of its stream:
+  /// ids and positions (m, camera frame). Empty function: the source has none.
+  std::function<std::vector<Marker>(std::int64_t frame_index)> markers;
 };
 
 /// A depth camera found on USB (shown in the source panel; opened only by a built backend).
@@ -100,9 +103,20 @@ class MainWindow : public QMainWindow {
   /// it has any) become the exhale source or the inhale target; then NICP runs on a worker
   /// with progress and cancel (dynamic marker vectors with >= 3 markers, else Euclidean).
   bool captureRegistrationFrame(bool target);
+  /// The same from the frame kept nearest session time t_s (picked on the curves; the curves'
+  /// window of frames is kept). False with a status message when none is near.
+  bool captureRegistrationAt(double t_s, bool target);
+  class RegistrationPanel* registrationPanel() const { return reg_panel_; }
+  /// The 3-D view shows the last registration's distance map (true) or the live surface.
+  void showDistanceMap(bool on);
+  bool showingDistanceMap() const { return show_map_; }
+  /// Amberg NICP of the two frames with the panel's strategy, on a worker (progress, Cancel).
   void startRegistration();
   /// The last finished registration (nullptr if none); GUI thread only.
   const NicpResult* lastRegistration() const { return reg_result_.get(); }
+  /// The captured frames (patient points only; empty frames before a capture).
+  const Frame& registrationSource() const { return reg_frames_[0]; }
+  const Frame& registrationTarget() const { return reg_frames_[1]; }
 
   Engine& engine() { return *engine_; }
   SignalPlots* plots() const { return plots_; }
@@ -218,6 +232,19 @@ class MainWindow : public QMainWindow {
   bool reg_have_[2] = {false, false};
   std::unique_ptr<NicpResult> reg_result_;
   std::unique_ptr<NicpResult> reg_pending_;  ///< written by the worker before it signals
+  bool captureFrom(const ResultPtr& r, bool target);
+  QString registrationBlocker() const;  ///< why registration cannot start now (empty: it can)
+  void updateRegistrationReadiness();
+  void onRegistrationFinished(const QString& summary);
+  void buildRegistrationPanel();
+  void keepForPicking(const ResultPtr& r);
+  class RegistrationPanel* reg_panel_ = nullptr;
+  QDockWidget* reg_dock_ = nullptr;
+  std::deque<ResultPtr> history_;  ///< frames of the curves' window, for picking
+  double history_step_s_ = 0.1;
+  int pick_stage_ = 0;             ///< 1: next curve click = source, 2: = target
+  bool show_map_ = false;
+  double reg_t_[2] = {0, 0};
   QAction* capture_src_action_ = nullptr;
   QAction* capture_tgt_action_ = nullptr;
   std::thread analysis_thread_;

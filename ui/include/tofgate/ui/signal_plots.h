@@ -51,7 +51,24 @@ class SignalPlots : public QWidget {
   /// a temporary file and renamed (never half-written).
   bool exportCsv(const QString& path, QString* error) const;
 
+  /// While on, a left click on a curve emits timePicked with the session time under it.
+  void setPickMode(bool on);
+  bool pickMode() const { return pick_mode_; }
+  /// Where session time t_s is drawn on curve k, in its chart view's viewport (for tests and
+  /// overlays); (-1, -1) when outside the window.
+  QPoint viewportPosOfTime(int k, double t_s) const;
+
+ signals:
+  void timePicked(double t_s);
+
+ protected:
+  bool eventFilter(QObject* o, QEvent* e) override;
+
  private:
+  /// Session time of axis value x (the live axis counts seconds before now).
+  double axisToSession(double x) const;
+  double axisOffset() const;
+  bool pick_mode_ = false;
   struct Curve {
     std::string name;
     std::uint32_t rgb;

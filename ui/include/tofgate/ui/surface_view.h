@@ -34,6 +34,11 @@ class SurfaceView : public QWidget {
   explicit SurfaceView(QWidget* parent = nullptr, Backend backend = Backend::Auto);
   ~SurfaceView() override;
   void showResult(const EngineResult& r);
+  /// A registration's distance map (issue 4 §1): the registered surface coloured by each
+  /// point's distance to the target (mm, colour bar 0 to the 95th percentile); ROI planes and
+  /// markers hidden. The next showResult() returns to the live surface.
+  void showDistanceMap(const Frame& surface, const std::vector<float>& distance_mm);
+  bool showingDistanceMap() const { return distance_map_; }
   void setColoring(SurfaceColoring c);
   SurfaceColoring coloring() const { return coloring_; }
   void setMarkers(const std::vector<Eigen::Vector3d>& markers_m);
@@ -85,6 +90,8 @@ class SurfaceView : public QWidget {
   double range_[2] = {0, 0};  // colour range in use
   std::uint64_t renders_ = 0;
   bool show_roi_planes_ = true;
+  bool distance_map_ = false;
+  std::vector<float> scratch_;  // scalars of valid points (colour range), reused
   bool pick_mode_ = false;
 };
 
