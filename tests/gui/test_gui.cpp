@@ -24,6 +24,7 @@
 #include <QtCharts/QLineSeries>
 #include <QtCharts/QValueAxis>
 #include <QScrollBar>
+#include <QWindow>
 #include <QCheckBox>
 #include <QStatusBar>
 #include <QtTest/QtTest>
@@ -626,6 +627,33 @@ class GuiTest : public QObject {
     map_box->setChecked(false);
     QTRY_VERIFY_WITH_TIMEOUT(w_->surface()->rendersShown() > shown + 2, 5000);  // live again
     QVERIFY(!w_->surface()->showingDistanceMap());
+  }
+
+  void shortcutsWorkWhileThe3dViewHasFocus() {
+    // After a click into the 3-D view (to rotate it) the keyboard still drives the window:
+    // camera presets, pausing the curves.
+    startSim();
+    w_->activateWindow();
+    QVERIFY(QTest::qWaitForWindowActive(w_.get()));
+    auto* sv = w_->surface();
+    clickSurface(sv, sv->vtkWidget()->rect().center());
+    // A real click on a native child window moves the keyboard focus into it (QTest's
+    // synthetic click does not): do it explicitly.
+    if (auto* st = qobject_cast<QVTKOpenGLStereoWidget*>(sv->vtkWidget())) {
+      st->embeddedOpenGLWindow()->requestActivate();
+      QTRY_VERIFY_WITH_TIMEOUT(QGuiApplication::focusWindow() == st->embeddedOpenGLWindow(), 3000);
+    } else {
+      sv->vtkWidget()->setFocus();
+    }
+    QWindow* focus = QGuiApplication::focusWindow();
+    QVERIFY(focus);
+    QTest::keyClick(focus, Qt::Key_2);
+    QTRY_COMPARE_WITH_TIMEOUT(sv->cameraPreset(), ui::SurfaceView::Preset::Side, 2000);
+    QTest::keyClick(QGuiApplication::focusWindow(), Qt::Key_3);
+    QTRY_COMPARE_WITH_TIMEOUT(sv->cameraPreset(), ui::SurfaceView::Preset::Feet, 2000);
+    QVERIFY(!w_->plots()->paused());
+    QTest::keyClick(QGuiApplication::focusWindow(), Qt::Key_Space);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->paused(), 2000);
   }
 
   void registrationFramesPickedOnTheCurves() {

@@ -354,6 +354,7 @@ void SurfaceView::showDistanceMap(const Frame& surface, const std::vector<float>
 }
 
 void SurfaceView::setCameraPreset(Preset preset) {
+  preset_ = preset;
   vtkCamera* cam = p_->renderer->GetActiveCamera();
   // Scene centre: about 1.1 m in front of the sensor.
   const double cz = 1.1;

@@ -44,6 +44,7 @@ class SurfaceView : public QWidget {
   void setMarkers(const std::vector<Eigen::Vector3d>& markers_m);
   enum class Preset { Sensor, Side, Feet };
   void setCameraPreset(Preset p);
+  Preset cameraPreset() const { return preset_; }  ///< the last preset applied
   void setShowRoiPlanes(bool show) { show_roi_planes_ = show; }
   /// While on, a left click on the surface picks a 3-D point (emitted as surfacePicked).
   void setPickMode(bool on) { pick_mode_ = on; }
@@ -91,6 +92,7 @@ class SurfaceView : public QWidget {
   std::uint64_t renders_ = 0;
   bool show_roi_planes_ = true;
   bool distance_map_ = false;
+  Preset preset_ = Preset::Sensor;
   std::vector<float> scratch_;  // scalars of valid points (colour range), reused
   bool pick_mode_ = false;
 };
