@@ -130,12 +130,33 @@ SimulatedPatientCamera::Hit SimulatedPatientCamera::castRay(const double d[3], d
       s_prev = s;
     }
     if (found) {
-      double lo = s_prev, hi = s;
-      for (int it = 0; it < 22; ++it) {
-        double mid = 0.5 * (lo + hi);
-        (g(mid) > 0 ? lo : hi) = mid;
+      // Root of g in [s_prev, s]: false position with the Illinois modification, to the
+      // precision 22 bisections gave (the bracket / 2^22, a few nm): 4-6 evaluations of g
+      // instead of 22 on the smooth skin; the bracket is kept, so a torso edge (where g jumps)
+      // still converges, at worst at bisection's pace.
+      double lo = s_prev, hi = s, glo = g(lo), ghi = g(hi);
+      const double tol = (hi - lo) * 0x1p-22;
+      int side = 0;
+      double sh = 0.5 * (lo + hi);
+      for (int it = 0; it < 40 && hi - lo > tol; ++it) {
+        double m = (glo - ghi) != 0 ? lo + glo * (hi - lo) / (glo - ghi) : 0.5 * (lo + hi);
+        if (!(m > lo && m < hi) || it % 8 == 7) m = 0.5 * (lo + hi);  // a bisection now and then
+        const double gm = g(m);
+        sh = m;
+        if (gm == 0) break;
+        if (gm > 0) {
+          lo = m;
+          glo = gm;
+          if (side == -1) ghi *= 0.5;
+          side = -1;
+        } else {
+          hi = m;
+          ghi = gm;
+          if (side == 1) glo *= 0.5;
+          side = 1;
+        }
+        if (std::fabs(gm) < 1e-10) break;  // 0.1 nm off the surface
       }
-      const double sh = 0.5 * (lo + hi);
       const double hx = X(sh), hy = Y(sh);
       const double e = 5e-4;
       double zx1 = surfaceZ(hx + e, hy, b), zx0 = surfaceZ(hx - e, hy, b);

@@ -317,7 +317,7 @@ class GuiTest : public QObject {
     const QString d = tmpDir("job");
     writeSimRecording(d + "/rec", 1200);
     // Live source: the recording played back in real time. A real camera costs the host little
-    // CPU; the simulator's ray caster (~30 % of a core here) would measure the test bed instead.
+    // CPU; the simulator's ray caster (~20 % of a core here) would measure the test bed instead.
     QVERIFY(w_->connectRecording(d + "/rec"));
     QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
     QTest::qWait(1500);  // steady state: the 3-D view's first draws (shader set-up) are done
