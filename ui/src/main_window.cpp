@@ -217,20 +217,22 @@ void MainWindow::buildUi() {
   pattern_box_->setObjectName("simPattern");
   pattern_box_->addItems({"mixed", "abdominal", "thoracic", "switch"});
   pattern_box_->setCurrentText(settings_.value("sim/pattern", "mixed").toString());
-  noise_box_ = new QDoubleSpinBox(src);
-  noise_box_->setObjectName("simNoise");
-  noise_box_->setRange(0.0, 20.0);
-  noise_box_->setSingleStep(0.5);
-  noise_box_->setSuffix(" mm");
-  noise_box_->setValue(settings_.value("sim/noise_mm", 3.0).toDouble());
-  noise_box_->setToolTip("Depth noise sigma along the ray, skin at 1 m");
-  fps_box_ = new QDoubleSpinBox(src);
-  fps_box_->setObjectName("simFps");
-  fps_box_->setRange(5.0, 60.0);
-  fps_box_->setDecimals(0);
-  fps_box_->setSuffix(" fps");
-  fps_box_->setValue(settings_.value("sim/fps", 25.0).toDouble());
-  fps_box_->setToolTip("Frame rate of the simulated camera (SR4000-like: 25 fps; Kinect-like: 30 fps)");
+  // A simulator setting: range, step, unit, the saved value.
+  auto simBox = [&](const char* name, double lo, double hi, double step, const char* suffix, const char* key,
+                    double fallback, const char* tip) {
+    auto* b = new QDoubleSpinBox(src);
+    b->setObjectName(name);
+    b->setRange(lo, hi);
+    b->setSingleStep(step);
+    b->setDecimals(step < 1 ? 1 : 0);
+    b->setSuffix(suffix);
+    b->setValue(settings_.value(key, fallback).toDouble());
+    b->setToolTip(tip);
+    return b;
+  };
+  noise_box_ = simBox("simNoise", 0.0, 20.0, 0.5, " mm", "sim/noise_mm", 3.0, "Depth noise sigma along the ray, skin at 1 m");
+  fps_box_ = simBox("simFps", 5.0, 60.0, 1.0, " fps", "sim/fps", 25.0,
+                    "Frame rate of the simulated camera (SR4000-like: 25 fps; Kinect-like: 30 fps)");
   sf->addRow("Simulated pattern", pattern_box_);
   sf->addRow("Simulated noise", noise_box_);
   sf->addRow("Simulated rate", fps_box_);
