@@ -139,7 +139,7 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
       }
     }
     if (registered) onRegistrationFinished(msg);
-    else if (msg.startsWith("Registration")) reg_panel_->setResult(reg_result_.get(), msg);
+    else if (job_is_registration_) reg_panel_->setResult(reg_result_.get(), msg);  // cancelled / failed
     updateRegistrationReadiness();
   });
 }
@@ -768,11 +768,11 @@ void MainWindow::poll() {
   last_display_wall_ = now;
   if (fresh) {
     shown_index_ = r->frame_index;
-    std::vector<Eigen::Vector3d> markers;
-    if (source_.markers)
-      for (auto& m : source_.markers(r->frame_index)) markers.push_back(m.p);
-    for (auto& m : operatorMarkers3d(*r->frame)) markers.push_back(m);
-    if (!show_map_) {
+    if (!show_map_) {  // the live surface (paused while a distance map is shown)
+      std::vector<Eigen::Vector3d> markers;
+      if (source_.markers)
+        for (auto& m : source_.markers(r->frame_index)) markers.push_back(m.p);
+      for (auto& m : operatorMarkers3d(*r->frame)) markers.push_back(m);
       surface_->setMarkers(markers);
       surface_->showResult(*r);
       build_ms_sum_ += surface_->lastBuildMs();
@@ -1055,6 +1055,7 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
   analysis_cancel_ = false;
   analysis_progress_ = 0;
   analysis_running_ = true;
+  job_is_registration_ = false;
   progress_->setRange(0, 100);
   progress_->setValue(0);
   progress_->setFormat("analysing %p %");
@@ -1131,7 +1132,6 @@ bool MainWindow::captureFrom(const ResultPtr& r, bool target) {
   int id = 1001;
   for (auto& m : operatorMarkers3d(*r->frame)) reg_markers_[k].push_back(Marker{id++, m});
   reg_frames_[k] = std::move(f);
-  reg_t_[k] = r->t_s;
   reg_have_[k] = true;
   const QString info = QString("t = %1 s, %2 patient points, %3 markers")
                            .arg(r->t_s, 0, 'f', 2).arg(reg_frames_[k].validCount()).arg(reg_markers_[k].size());
@@ -1141,15 +1141,25 @@ bool MainWindow::captureFrom(const ResultPtr& r, bool target) {
   return true;
 }
 
+std::pair<std::vector<Marker>, std::vector<Marker>> MainWindow::sharedMarkers() const {
+  // The markers both captured frames have (same id), in the same order.
+  std::pair<std::vector<Marker>, std::vector<Marker>> out;
+  for (auto& a : reg_markers_[0])
+    for (auto& b : reg_markers_[1])
+      if (a.id == b.id) {
+        out.first.push_back(a);
+        out.second.push_back(b);
+      }
+  return out;
+}
+
 QString MainWindow::registrationBlocker() const {
   if (analysis_running_) return "A background job is running";
   if (!reg_have_[0] || !reg_have_[1]) return "Capture or pick a source (exhale) and a target (inhale) frame first";
   const Correspondence c = reg_panel_->strategy();
   if (c != Correspondence::Euclidean) {
     // Marker strategies pair markers by id: at least 3 in both frames.
-    int shared = 0;
-    for (auto& a : reg_markers_[0])
-      for (auto& b : reg_markers_[1]) shared += a.id == b.id;
+    const size_t shared = sharedMarkers().first.size();
     if (shared < 3)
       return QString("%1 needs >= 3 markers with the same ids in both frames (%2 shared); place markers or "
                      "choose euclidean").arg(toString(c)).arg(shared);
@@ -1174,6 +1184,7 @@ void MainWindow::startRegistration() {
   analysis_cancel_ = false;
   analysis_progress_ = 0;
   analysis_running_ = true;
+  job_is_registration_ = true;
   updateRegistrationReadiness();
   progress_->setRange(0, 100);
   progress_->setValue(0);
@@ -1182,15 +1193,8 @@ void MainWindow::startRegistration() {
   NicpParams p;
   p.correspondence = reg_panel_->strategy();
   if (p.correspondence == Correspondence::Euclidean) p.beta = 0;  // no marker term without markers
-  // Marker strategies: the markers both frames share, in the same order.
   std::vector<Marker> ms, mt;
-  if (p.correspondence != Correspondence::Euclidean)
-    for (auto& a : reg_markers_[0])
-      for (auto& b : reg_markers_[1])
-        if (a.id == b.id) {
-          ms.push_back(a);
-          mt.push_back(b);
-        }
+  if (p.correspondence != Correspondence::Euclidean) std::tie(ms, mt) = sharedMarkers();
   analysis_thread_ = std::thread([this, src = reg_frames_[0], tgt = reg_frames_[1], ms, mt, p] {
     setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
     bool ok = false;

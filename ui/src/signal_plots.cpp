@@ -201,8 +201,12 @@ void SignalPlots::refresh() {
   // Live, the time axis is fixed - seconds before now, -window..0 - and the samples move: a
   // moving axis re-lays out its labels and grid on every refresh (measured: the curves cost
   // 20 % of a core at 30 Hz that way). Paused, and in exports, the axis shows session time.
-  const bool relative = !paused_ && !absolute_axis_;
+  const bool relative = liveAxis();
   const double off = axisOffset();
+  const QString title = relative ? "t - now (s)" : "t (s)";
+  // Ticks on whole steps of 1, 2 or 5 x 10^n s, about six per window, anchored at 0 (now).
+  const double raw = window_s_ / 6.0, mag = std::pow(10.0, std::floor(std::log10(raw)));
+  const double step = raw / mag < 1.5 ? mag : raw / mag < 3.5 ? 2 * mag : raw / mag < 7.5 ? 5 * mag : 10 * mag;
   for (auto& c : curves_) {
     QVector<QPointF> pts;
     auto lo = std::lower_bound(c.t.begin(), c.t.end(), t0);
@@ -236,15 +240,11 @@ void SignalPlots::refresh() {
     }
     c.series->replace(pts);
     if (c.ax->min() != t0 - off || c.ax->max() != t1 - off) c.ax->setRange(t0 - off, t1 - off);
-    // Ticks on whole steps of 1, 2 or 5 x 10^n s, about six per window, anchored at 0 (now).
-    const double raw = window_s_ / 6.0, mag = std::pow(10.0, std::floor(std::log10(raw)));
-    const double step = raw / mag < 1.5 ? mag : raw / mag < 3.5 ? 2 * mag : raw / mag < 7.5 ? 5 * mag : 10 * mag;
     if (c.ax->tickType() != QValueAxis::TicksDynamic || c.ax->tickInterval() != step) {
       c.ax->setTickType(QValueAxis::TicksDynamic);
       c.ax->setTickAnchor(0.0);
       c.ax->setTickInterval(step);
     }
-    const QString title = relative ? "t - now (s)" : "t (s)";
     if (c.ax->titleText() != title) c.ax->setTitleText(title);
     if (std::isfinite(vmin)) {
       // Vertical range with hysteresis: grows at once, shrinks only when far too wide (axis
@@ -299,7 +299,9 @@ void SignalPlots::refresh() {
   }
 }
 
-double SignalPlots::axisOffset() const { return !paused_ && !absolute_axis_ ? view_end_s_ : 0.0; }
+bool SignalPlots::liveAxis() const { return !paused_ && !absolute_axis_; }
+
+double SignalPlots::axisOffset() const { return liveAxis() ? view_end_s_ : 0.0; }
 
 double SignalPlots::axisToSession(double x) const { return x + axisOffset(); }
 

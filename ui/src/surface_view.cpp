@@ -61,9 +61,17 @@ double nowMs() {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-vtkSmartPointer<vtkActor> quadActor(const Eigen::Vector3d c[4], std::uint32_t rgb, double opacity) {
+/// A plane drawn as a translucent quad within its bounding box.
+struct Quad {
+  const Eigen::Vector3d* corners;  ///< 4
+  std::uint32_t rgb;
+  double opacity;
+};
+
+/// An unlit quad actor (4 points, one cell); placeQuad() gives it corners and colour.
+vtkSmartPointer<vtkActor> newQuadActor() {
   auto pts = vtkSmartPointer<vtkPoints>::New();
-  for (int k = 0; k < 4; ++k) pts->InsertNextPoint(c[k].x(), c[k].y(), c[k].z());
+  pts->SetNumberOfPoints(4);
   auto cells = vtkSmartPointer<vtkCellArray>::New();
   vtkIdType ids[4] = {0, 1, 2, 3};
   cells->InsertNextCell(4, ids);
@@ -74,10 +82,16 @@ vtkSmartPointer<vtkActor> quadActor(const Eigen::Vector3d c[4], std::uint32_t rg
   mapper->SetInputData(poly);
   auto actor = vtkSmartPointer<vtkActor>::New();
   actor->SetMapper(mapper);
-  actor->GetProperty()->SetColor(((rgb >> 16) & 0xff) / 255.0, ((rgb >> 8) & 0xff) / 255.0, (rgb & 0xff) / 255.0);
-  actor->GetProperty()->SetOpacity(opacity);
   actor->GetProperty()->LightingOff();
   return actor;
+}
+
+void placeQuad(vtkActor* a, const Quad& q) {
+  vtkPoints* pts = vtkPolyData::SafeDownCast(a->GetMapper()->GetInput())->GetPoints();
+  for (int j = 0; j < 4; ++j) pts->SetPoint(j, q.corners[j].data());
+  pts->Modified();
+  a->GetProperty()->SetColor(((q.rgb >> 16) & 0xff) / 255.0, ((q.rgb >> 8) & 0xff) / 255.0, (q.rgb & 0xff) / 255.0);
+  a->GetProperty()->SetOpacity(q.opacity);
 }
 }  // namespace
 
@@ -289,39 +303,26 @@ void SurfaceView::showResult(const EngineResult& r) {
     if (!(span > 0) || std::fabs(lo - range_[0]) > 0.05 * span || std::fabs(hi - range_[1]) > 0.05 * span) {
       range_[0] = lo;
       range_[1] = hi;
-      p_->mesh_mapper->SetScalarRange(lo, hi);
-      p_->lut->SetTableRange(lo, hi);
+      setColourRange(lo, hi);
     }
   }
-  // Table and ROI planes: the quads are kept and moved, not rebuilt.
-  std::vector<std::pair<const Eigen::Vector3d*, std::pair<std::uint32_t, double>>> quads;
+  // Table and ROI planes: the quad actors are kept and moved, not rebuilt.
+  std::vector<Quad> quads;
   for (auto& dp : r.planes)
-    if (dp.is_table) quads.push_back({dp.bbox_corners, {0x9e9e9eu, 0.25}});
+    if (dp.is_table) quads.push_back({dp.bbox_corners, 0x9e9e9eu, 0.25});
   for (auto& s : r.samples)
-    if (s.m.valid && show_roi_planes_) quads.push_back({s.m.corners, {s.color_rgb, 0.55}});
+    if (s.m.valid && show_roi_planes_) quads.push_back({s.m.corners, s.color_rgb, 0.55});
   while (p_->plane_actors.size() > quads.size()) {
     p_->renderer->RemoveActor(p_->plane_actors.back());
     p_->plane_actors.pop_back();
   }
-  for (size_t k = 0; k < quads.size(); ++k) {
-    if (k == p_->plane_actors.size()) {
-      p_->plane_actors.push_back(quadActor(quads[k].first, quads[k].second.first, quads[k].second.second));
-      p_->renderer->AddActor(p_->plane_actors.back());
-      continue;
-    }
-    vtkActor* a = p_->plane_actors[k];
-    auto* poly = vtkPolyData::SafeDownCast(a->GetMapper()->GetInput());
-    for (int j = 0; j < 4; ++j) poly->GetPoints()->SetPoint(j, quads[k].first[j].data());
-    poly->GetPoints()->Modified();
-    const std::uint32_t rgb = quads[k].second.first;
-    a->GetProperty()->SetColor(((rgb >> 16) & 0xff) / 255.0, ((rgb >> 8) & 0xff) / 255.0, (rgb & 0xff) / 255.0);
-    a->GetProperty()->SetOpacity(quads[k].second.second);
+  while (p_->plane_actors.size() < quads.size()) {
+    p_->plane_actors.push_back(newQuadActor());
+    p_->renderer->AddActor(p_->plane_actors.back());
   }
+  for (size_t k = 0; k < quads.size(); ++k) placeQuad(p_->plane_actors[k], quads[k]);
   last_build_ms_ = nowMs() - t0;
-  if (!camera_set_) {
-    setCameraPreset(Preset::Sensor);
-    camera_set_ = true;
-  }
+  ensureCamera();
   const double t1 = nowMs();
   p_->window->Render();
   last_draw_ms_ = nowMs() - t1;
@@ -340,17 +341,24 @@ void SurfaceView::showDistanceMap(const Frame& surface, const std::vector<float>
     std::nth_element(vals.begin(), vals.begin() + i95, vals.end());
     hi = std::max(2.0, double(vals[i95]));
   }
-  p_->mesh_mapper->SetScalarRange(0.0, hi);
-  p_->lut->SetTableRange(0.0, hi);
+  setColourRange(0.0, hi);
   range_[0] = range_[1] = 0;  // the live view picks its own range again
   p_->bar->SetTitle("distance mm");
   p_->marker_actor->VisibilityOff();
   for (auto& a : p_->plane_actors) a->VisibilityOff();
-  if (!camera_set_) {
-    setCameraPreset(Preset::Sensor);
-    camera_set_ = true;
-  }
+  ensureCamera();
   p_->window->Render();
+}
+
+void SurfaceView::setColourRange(double lo, double hi) {
+  p_->mesh_mapper->SetScalarRange(lo, hi);
+  p_->lut->SetTableRange(lo, hi);
+}
+
+void SurfaceView::ensureCamera() {
+  if (camera_set_) return;
+  setCameraPreset(Preset::Sensor);
+  camera_set_ = true;
 }
 
 void SurfaceView::setCameraPreset(Preset preset) {

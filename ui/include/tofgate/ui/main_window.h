@@ -234,6 +234,8 @@ class MainWindow : public QMainWindow {
   std::unique_ptr<NicpResult> reg_pending_;  ///< written by the worker before it signals
   bool captureFrom(const ResultPtr& r, bool target);
   QString registrationBlocker() const;  ///< why registration cannot start now (empty: it can)
+  std::pair<std::vector<Marker>, std::vector<Marker>> sharedMarkers() const;
+  bool job_is_registration_ = false;  ///< the background job is a registration (not an analysis)
   void updateRegistrationReadiness();
   void onRegistrationFinished(const QString& summary);
   void buildRegistrationPanel();
@@ -244,7 +246,6 @@ class MainWindow : public QMainWindow {
   double history_step_s_ = 0.1;
   int pick_stage_ = 0;             ///< 1: next curve click = source, 2: = target
   bool show_map_ = false;
-  double reg_t_[2] = {0, 0};
   QAction* capture_src_action_ = nullptr;
   QAction* capture_tgt_action_ = nullptr;
   std::thread analysis_thread_;

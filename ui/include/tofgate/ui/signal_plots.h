@@ -65,6 +65,8 @@ class SignalPlots : public QWidget {
   bool eventFilter(QObject* o, QEvent* e) override;
 
  private:
+  /// The axis counts seconds before now (live) rather than session time (paused, exports).
+  bool liveAxis() const;
   /// Session time of axis value x (the live axis counts seconds before now).
   double axisToSession(double x) const;
   double axisOffset() const;

@@ -79,6 +79,8 @@ class SurfaceView : public QWidget {
   bool eventFilter(QObject* o, QEvent* e) override;
 
  private:
+  void setColourRange(double lo, double hi);  ///< mapper and colour bar together
+  void ensureCamera();                         ///< the sensor preset before the first draw
   struct Pipeline;
   std::unique_ptr<Pipeline> p_;
   QVTKOpenGLNativeWidget* native_ = nullptr;   // Backend::Widget
