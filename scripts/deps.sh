@@ -11,6 +11,7 @@ PACKAGES=(
   libpcl-dev libeigen3-dev libboost-dev
   libusb-1.0-0-dev libopenigtlink-dev libsuitesparse-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev
   xvfb xauth libgl1-mesa-dri
 )
 

@@ -6,7 +6,7 @@ set(TOFGATE_TEST_DATA "${TOFGATE_SHARED_DATA_DIR}")
 set(TOFGATE_CORE_TEST_SOURCES
   test_pcd_io.cpp test_recording.cpp test_json_roi.cpp test_simulator.cpp
   test_plane_detection.cpp test_signals.cpp test_engine.cpp test_traces.cpp test_gating.cpp test_depth_image.cpp
-  test_main.cpp)
+  test_stereo_geometry.cpp test_main.cpp)
 
 function(tofgate_add_core_tests name devices)
   add_executable(${name} ${TOFGATE_CORE_TEST_SOURCES})
@@ -39,6 +39,14 @@ if(PCL_FOUND)
   add_test(NAME pcl_interop_tests COMMAND pcl_interop_tests --gtest_brief=1)
   set_tests_properties(pcl_interop_tests PROPERTIES ENVIRONMENT "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_pcl")
 endif()
+
+# Stereo (issue 15): OpenCV detection and calibration on the real pairs and the simulated rig.
+add_executable(stereo_tests test_stereo.cpp test_main.cpp)
+target_link_libraries(stereo_tests PRIVATE tofgate_stereo tofgate_devices GTest::gtest)
+target_compile_options(stereo_tests PRIVATE ${TOFGATE_WARNINGS})
+target_compile_definitions(stereo_tests PRIVATE TOFGATE_TEST_DATA="${TOFGATE_TEST_DATA}")
+add_test(NAME stereo_tests COMMAND stereo_tests --gtest_brief=1)
+set_tests_properties(stereo_tests PROPERTIES TIMEOUT 1200 ENVIRONMENT "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_stereo")
 
 # CLI end to end (shell driven by the test binary: see test_cli.cpp).
 add_executable(cli_tests test_cli.cpp test_main.cpp)

@@ -13,4 +13,8 @@ int cmdCompare(int argc, char** argv);
 int cmdSimulatePair(int argc, char** argv);
 int cmdRegister(int argc, char** argv);
 int cmdDevices(int argc, char** argv);
+int cmdSimulateStereo(int argc, char** argv);
+int cmdStereoCalibrate(int argc, char** argv);
+int cmdTriangulate(int argc, char** argv);
+int cmdAlignPoints(int argc, char** argv);
 }  // namespace tofgate::cli

@@ -30,7 +30,13 @@ void usage(FILE* out) {
                "  register SOURCE.pcd TARGET.pcd --out REGISTERED.pcd [--source-markers S.csv --target-markers T.csv]\n"
                "           [--correspondence euclidean|normal-shooting|static-markers|dynamic-markers]\n"
                "           [--radius-percent P | --knn-percent P] [--truth SOURCE_TRUTH.pcd] [--report REPORT.json]\n"
-               "           [--stiffness A,B,C] [--max-inner N] [--solver ldlt|cholmod|warm-cg] [--coarse-to-fine]\n");
+               "           [--stiffness A,B,C] [--max-inner N] [--solver ldlt|cholmod|warm-cg] [--coarse-to-fine]\n"
+               "  simulate-stereo OUT [--seed N] [--phase exhale|inhale] [--noise-px S] [--board 9x6]\n"
+               "           projected chessboard on the simulated torso, two cameras, and a calibration set\n"
+               "  stereo-calibrate DIR --board 9x6 [--square-mm S] --out STEREO.json   leftNN/rightNN pairs\n"
+               "  triangulate STEREO.json LEFT RIGHT --board 9x6 --out CORNERS.csv [--max-ray-gap G]\n"
+               "           [--pixel-sigma PX] [--truth CORNERS_TRUTH.csv]   corners: markers CSV, metres, left camera\n"
+               "  align-points FROM.csv TO.csv --out TRANSFORM.json [--name camera_from_stereo]   Horn, by id\n");
 }
 }  // namespace
 
@@ -52,6 +58,10 @@ int main(int argc, char** argv) {
     if (cmd == "simulate-pair") return tofgate::cli::cmdSimulatePair(argc, argv);
     if (cmd == "register") return tofgate::cli::cmdRegister(argc, argv);
     if (cmd == "devices") return tofgate::cli::cmdDevices(argc, argv);
+    if (cmd == "simulate-stereo") return tofgate::cli::cmdSimulateStereo(argc, argv);
+    if (cmd == "stereo-calibrate") return tofgate::cli::cmdStereoCalibrate(argc, argv);
+    if (cmd == "triangulate") return tofgate::cli::cmdTriangulate(argc, argv);
+    if (cmd == "align-points") return tofgate::cli::cmdAlignPoints(argc, argv);
     std::fprintf(stderr, "tofgate-cli: unknown command '%s'\n", cmd.c_str());
     usage(stderr);
     return 2;

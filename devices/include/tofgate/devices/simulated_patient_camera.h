@@ -81,6 +81,8 @@ class SimulatedPatientCamera : public DepthSource {
   std::vector<double> noiseSigmaM(const Frame& f) const;
   /// Height above the table (m) of the true surface at world (X, Y), time t; NaN off-torso.
   double torsoHeightM(double X, double Y, double t_s) const;
+  /// The same surface for a given breathing state (the stereo rig renders exhale and inhale).
+  double torsoHeightM(double X, double Y, const BreathingSample& b) const { return surfaceZ(X, Y, b); }
   /// Camera frame point -> world (X, Y, Z).
   void cameraToWorld(const Point3f& p, double w[3]) const;
   /// The true table plane in the camera frame: unit normal n (towards the camera) and c with

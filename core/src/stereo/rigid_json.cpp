@@ -1,0 +1,53 @@
+#include "tofgate/stereo/rigid_json.h"
+
+#include <cmath>
+
+#include "tofgate/fs_util.h"
+#include "tofgate/json.h"
+#include "tofgate/stereo/camera_model.h"
+
+namespace tofgate::stereo {
+
+void writeRigidJson(const std::string& path, const std::string& key, const Eigen::Isometry3d& T,
+                    const std::string& note) {
+  Json a = Json::array();
+  const Eigen::Matrix4d m = T.matrix();
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) a.push(m(r, c));
+  Json j = Json::object();
+  j.set(key, a);
+  j.set("units", "m");
+  j.set("note", note);
+  std::string err;
+  if (!writeFileAtomic(path, j.dump(2) + "\n", &err)) throw StereoError(path + ": " + err);
+}
+
+Eigen::Isometry3d readRigidJson(const std::string& path, const std::string& key) {
+  std::string text, err;
+  if (!readWholeFile(path, text, &err)) throw StereoError(path + ": " + err);
+  Json j;
+  try {
+    j = Json::parse(text);
+  } catch (const JsonError& e) {
+    throw StereoError(path + ": not JSON (" + e.what() + ")");
+  }
+  const Json* a = j.isObject() ? j.find(key) : nullptr;
+  if (!a || !a->isArray() || a->items().size() != 16)
+    throw StereoError(path + ": needs '" + key + "' as 16 numbers (row-major 4x4, metres)");
+  Eigen::Matrix4d m;
+  for (int i = 0; i < 16; ++i) {
+    const Json& v = a->items()[i];
+    if (!v.isNumber() || !std::isfinite(v.number())) throw StereoError(path + ": '" + key + "' holds a non-number");
+    m(i / 4, i % 4) = v.number();
+  }
+  const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
+  if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-5 || R.determinant() < 0 ||
+      m.row(3).head<3>().norm() > 1e-9 || std::abs(m(3, 3) - 1) > 1e-9)
+    throw StereoError(path + ": '" + key + "' is not a rigid transform");
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = R;
+  T.translation() = m.topRightCorner<3, 1>();
+  return T;
+}
+
+}  // namespace tofgate::stereo
