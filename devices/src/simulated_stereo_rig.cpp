@@ -197,8 +197,10 @@ Eigen::Vector2d SimulatedStereoRig::slideCoords(const Eigen::Vector3d& W) const 
 double SimulatedStereoRig::slideValue(double a, double b, double wa, double wb) const {
   const int na = cfg_.board_cols + 1, nb = cfg_.board_rows + 1;
   if (a - wa >= 0 && b - wb >= 0 && a + wa < na && b + wb < nb) return filteredChecker(a, b, wa, wb, kSlideDark, 1.0);
-  if (a < -1 || b < -1 || a > na + 1 || b > nb + 1) return 0.0;  // outside the slide: no light
-  if (a < 0 || b < 0 || a >= na || b >= nb) return 1.0;          // lit margin
+  // The slide is lit around the board too, past the flanks onto the table: the far flank is
+  // in the projector's shadow, the near one at grazing incidence.
+  if (a < -2 || b < -3 || a > na + 2 || b > nb + 3) return 0.0;  // outside the slide: no light
+  if (a < 0 || b < 0 || a >= na || b >= nb) return 1.0;          // lit surround
   const int i = static_cast<int>(std::floor(a)), j = static_cast<int>(std::floor(b));
   return ((i + j) % 2 == 0) ? kSlideDark : 1.0;
 }

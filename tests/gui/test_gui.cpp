@@ -33,6 +33,9 @@
 #include "source_factory.h"
 #include "tofgate/devices/frame_list_source.h"
 #include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/devices/simulated_stereo_rig.h"
+#include "tofgate/fs_util.h"
+#include "tofgate/stereo/rigid_json.h"
 #include "tofgate/recording.h"
 #include "tofgate/signals_csv.h"
 #include "tofgate/ui/amplitude_view.h"
@@ -730,6 +733,43 @@ class GuiTest : public QObject {
     QTRY_COMPARE_WITH_TIMEOUT(w_->sourceStateText(), QString("PLAYBACK PAUSED"), 2000);  // not "lost"
     play->click();
     QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().frames_processed > frozen + 3, 10000);
+  }
+
+  void stereoCornersOverTheToFSurface() {
+    // Issue 15 §5: triangulated corners (here the simulated rig's true exhale corners) over the
+    // live simulated patient, moved by camera_from_stereo, coloured by their distance to it.
+    const QString d = tmpDir("stereo");
+    SimulatedStereoRig rig;
+    std::string err;
+    QVERIFY(writeWholeFile((d + "/corners.csv").toStdString(), markersCsv(rig.projectedCornersTruth()), &err));
+    stereo::writeRigidJson((d + "/camera_from_stereo.json").toStdString(), "camera_from_stereo", rig.tofCameraFromLeft(), "test");
+    QVERIFY(writeWholeFile((d + "/bad.json").toStdString(), "{\"camera_from_stereo\": [1, 2]}", &err));
+    startSim();
+    QString error;
+    QVERIFY(!w_->loadStereoCorners(d + "/corners.csv", d + "/bad.json", &error));
+    QVERIFY2(error.contains("bad.json"), qPrintable(error));
+    QVERIFY(!w_->loadStereoCorners(d + "/missing.csv", "", &error));
+    QVERIFY2(error.contains("missing.csv"), qPrintable(error));
+    QCOMPARE(w_->surface()->overlayCount(), size_t(0));
+    QVERIFY2(w_->loadStereoCorners(d + "/corners.csv", d + "/camera_from_stereo.json", &error), qPrintable(error));
+    auto* sv = w_->surface();
+    QTRY_VERIFY_WITH_TIMEOUT(sv->overlayCount() == 54 && w_->stereoCornerSummary().contains("median"), 10000);
+    // The corners lie on the exhale surface; the live patient breathes (0-15 mm anterior) and
+    // the ToF noise is 3 mm per pixel: every corner has a surface under it, within that range.
+    std::vector<double> v;
+    for (double x : sv->overlayValues())
+      if (std::isfinite(x)) v.push_back(x);
+    QVERIFY2(v.size() >= 50, qPrintable(w_->stereoCornerSummary()));
+    std::sort(v.begin(), v.end());
+    const double median = v[v.size() / 2];
+    qInfo("%s", qPrintable(w_->stereoCornerSummary()));
+    QVERIFY2(median > -6.0 && median < 20.0, qPrintable(w_->stereoCornerSummary()));
+    const auto shown = sv->rendersShown();
+    QTRY_VERIFY_WITH_TIMEOUT(sv->rendersShown() > shown + 30, 20000);  // a settled view to look at
+    QImage shot = w_->screenshot();
+    shot.save(d + "/window_with_corners.png");
+    w_->clearStereoCorners();
+    QTRY_COMPARE_WITH_TIMEOUT(sv->overlayCount(), size_t(0), 5000);
   }
 
   void headlessScreenshotIsNotBlank() {

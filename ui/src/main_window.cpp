@@ -19,6 +19,7 @@
 #include <QHBoxLayout>
 #include <QInputDialog>
 #include <QLabel>
+#include <QFileInfo>
 #include <QMenuBar>
 #include <QPainter>
 #include <QMessageBox>
@@ -404,6 +405,26 @@ void MainWindow::buildUi() {
   statusBar()->showMessage("Ready");
 }
 
+bool MainWindow::loadStereoCorners(const QString& corners_csv, const QString& transform_json, QString* error) {
+  try {
+    stereo_corners_.load(corners_csv.toStdString(), transform_json.toStdString());
+  } catch (const std::exception& e) {
+    if (error) *error = QString::fromStdString(e.what());
+    return false;
+  }
+  surface_->setOverlayPoints(stereo_corners_.cameraPoints(), {});
+  stereo_summary_ = QString("%1 stereo corners loaded%2").arg(stereo_corners_.cameraPoints().size())
+                        .arg(transform_json.isEmpty() ? " (no transform: taken as camera frame)" : "");
+  statusBar()->showMessage(stereo_summary_, 10000);
+  return true;
+}
+
+void MainWindow::clearStereoCorners() {
+  stereo_corners_.clear();
+  stereo_summary_.clear();
+  surface_->setOverlayPoints({}, {});
+}
+
 void MainWindow::buildMenus() {
   auto* tb = addToolBar("Main");
   tb->setObjectName("mainToolbar");
@@ -425,6 +446,18 @@ void MainWindow::buildMenus() {
   auto* exp3d = file->addAction("Export &3-D view (PNG)...", this, [this] { export3dDialog(); });
   exp3d->setShortcut(QKeySequence("Ctrl+Shift+E"));
   file->addAction("Export &signals (CSV)...", this, [this] { exportCsvDialog(); });
+  file->addSeparator();
+  auto* corners = file->addAction("Load stereo &corners (CSV)...", this, [this] {
+    const QString csv = QFileDialog::getOpenFileName(this, "Triangulated corners (markers CSV)", QString(), "CSV (*.csv)");
+    if (csv.isEmpty()) return;
+    // The transform is optional: without it the corners must already be in the camera frame.
+    const QString tf = QFileDialog::getOpenFileName(this, "camera_from_stereo transform (Cancel: none)",
+                                                    QFileInfo(csv).path(), "JSON (*.json)");
+    QString err;
+    if (!loadStereoCorners(csv, tf, &err)) statusBar()->showMessage("Stereo corners not loaded: " + err, 15000);
+  });
+  corners->setObjectName("loadStereoCorners");
+  file->addAction("Clear stereo corners", this, [this] { clearStereoCorners(); });
   file->addSeparator();
   file->addAction("&Analyse a recording (CSV)...", this, [this] {
     const QString dir = QFileDialog::getExistingDirectory(this, "Recording to analyse");
@@ -774,6 +807,21 @@ void MainWindow::poll() {
         for (auto& m : source_.markers(r->frame_index)) markers.push_back(m.p);
       for (auto& m : operatorMarkers3d(*r->frame)) markers.push_back(m);
       surface_->setMarkers(markers);
+      if (!stereo_corners_.empty()) {
+        const auto d = stereo_corners_.distancesMm(*r->frame);
+        const auto s = stereo::StereoCornerOverlay::summarise(d);
+        // The bar's title carries the median, rounded to 0.5 mm so that it is not re-rendered
+        // on every frame.
+        surface_->setOverlayPoints(stereo_corners_.cameraPoints(), d,
+                                   std::isfinite(s.median_mm)
+                                       ? QString::asprintf("stereo - ToF mm\nmedian %+.1f", std::round(2 * s.median_mm) / 2)
+                                             .toStdString()
+                                       : std::string("stereo - ToF mm"));
+        stereo_summary_ = QString("%1 stereo corners: median %2 mm beyond the ToF surface (%3 on it)")
+                              .arg(s.corners)
+                              .arg(std::isfinite(s.median_mm) ? QString::asprintf("%+.1f", s.median_mm) : QString("-"))
+                              .arg(s.on_surface);
+      }
       surface_->showResult(*r);
       build_ms_sum_ += surface_->lastBuildMs();
       draw_ms_sum_ += surface_->lastDrawMs();

@@ -25,6 +25,7 @@
 #include <vtkRenderer.h>
 #include <vtkScalarBarActor.h>
 #include <vtkSmartPointer.h>
+#include <vtkCubeSource.h>
 #include <vtkSphereSource.h>
 #include <vtkTextProperty.h>
 
@@ -54,6 +55,14 @@ struct SurfaceView::Pipeline {
   vtkNew<vtkPolyData> marker_points;
   vtkNew<vtkGlyph3D> glyphs;
   vtkNew<vtkActor> marker_actor;
+  // Overlay points (stereo corners) coloured by a value in mm, with their own colour bar.
+  vtkNew<vtkPolyData> overlay_points;
+  vtkNew<vtkGlyph3D> overlay_glyphs;
+  vtkNew<vtkPolyDataMapper> overlay_mapper;
+  vtkNew<vtkActor> overlay_actor;
+  vtkNew<vtkLookupTable> overlay_lut;
+  vtkNew<vtkScalarBarActor> overlay_bar;
+  vtkNew<vtkRenderer> overlay_renderer;  // layer 1, the surface's camera: never hidden by it
 };
 
 namespace {
@@ -196,6 +205,49 @@ SurfaceView::SurfaceView(QWidget* parent, Backend backend) : QWidget(parent), p_
   p_->marker_actor->SetMapper(gm);
   p_->marker_actor->GetProperty()->SetColor(1.0, 1.0, 0.2);
   p_->renderer->AddActor(p_->marker_actor);
+  // Overlay: 10 mm cubes with black edges (visible on any surface colouring), a diverging
+  // blue-white-red scale (NaN grey), a bar on the left.
+  vtkNew<vtkCubeSource> cube;
+  cube->SetXLength(0.010);
+  cube->SetYLength(0.010);
+  cube->SetZLength(0.010);
+  p_->overlay_glyphs->SetSourceConnection(cube->GetOutputPort());
+  p_->overlay_glyphs->SetInputData(p_->overlay_points);
+  p_->overlay_glyphs->SetScaleModeToDataScalingOff();
+  p_->overlay_glyphs->SetColorModeToColorByScalar();
+  p_->overlay_lut->SetNumberOfTableValues(256);
+  for (int i = 0; i < 256; ++i) {
+    const double t = i / 255.0;  // 0 blue (in front of the surface), 0.5 white, 1 red (beyond)
+    const double r = t < 0.5 ? 2 * t : 1.0, b = t < 0.5 ? 1.0 : 2 * (1 - t), g = 1.0 - std::abs(2 * t - 1);
+    p_->overlay_lut->SetTableValue(i, 0.15 + 0.85 * r, 0.15 + 0.85 * g, 0.15 + 0.85 * b, 1.0);
+  }
+  p_->overlay_lut->SetNanColor(0.55, 0.55, 0.55, 1.0);
+  p_->overlay_mapper->SetInputConnection(p_->overlay_glyphs->GetOutputPort());
+  p_->overlay_mapper->SetLookupTable(p_->overlay_lut);
+  p_->overlay_mapper->SetScalarModeToUsePointData();
+  p_->overlay_mapper->ScalarVisibilityOn();
+  p_->overlay_actor->SetMapper(p_->overlay_mapper);
+  p_->overlay_actor->GetProperty()->LightingOff();
+  p_->overlay_actor->GetProperty()->EdgeVisibilityOn();
+  p_->overlay_actor->GetProperty()->SetEdgeColor(0, 0, 0);
+  p_->overlay_actor->VisibilityOff();
+  // Corners behind the (noisy) surface would be hidden by it: they are drawn in a second layer
+  // that shares the surface's camera, after the surface, with its own depth buffer.
+  p_->window->SetNumberOfLayers(2);
+  p_->overlay_renderer->SetLayer(1);
+  p_->overlay_renderer->InteractiveOff();
+  p_->overlay_renderer->SetActiveCamera(p_->renderer->GetActiveCamera());
+  p_->overlay_renderer->AddActor(p_->overlay_actor);
+  p_->window->AddRenderer(p_->overlay_renderer);
+  p_->overlay_bar->SetLookupTable(p_->overlay_lut);
+  p_->overlay_bar->SetNumberOfLabels(5);
+  p_->overlay_bar->SetWidth(0.08);
+  p_->overlay_bar->SetHeight(0.45);
+  p_->overlay_bar->SetPosition(0.02, 0.1);
+  p_->overlay_bar->GetLabelTextProperty()->SetFontSize(12);
+  p_->overlay_bar->SetTitle("stereo - ToF mm");
+  p_->overlay_bar->VisibilityOff();
+  p_->renderer->AddActor2D(p_->overlay_bar);
   setMinimumSize(320, 240);
 }
 
@@ -384,6 +436,35 @@ void SurfaceView::setCameraPreset(Preset preset) {
   cam->SetViewAngle(40);
   p_->renderer->ResetCameraClippingRange();
   p_->window->Render();
+}
+
+void SurfaceView::setOverlayPoints(const std::vector<Eigen::Vector3d>& pts_m, const std::vector<double>& values_mm,
+                                   const std::string& title, double range_mm) {
+  if (title != overlay_title_) {  // the bar re-renders its text only when it changes
+    overlay_title_ = title;
+    p_->overlay_bar->SetTitle(title.c_str());
+  }
+  vtkNew<vtkPoints> pts;
+  vtkNew<vtkFloatArray> vals;
+  for (size_t i = 0; i < pts_m.size(); ++i) {
+    pts->InsertNextPoint(pts_m[i].x(), pts_m[i].y(), pts_m[i].z());
+    vals->InsertNextValue(i < values_mm.size() ? static_cast<float>(values_mm[i]) : NAN);
+  }
+  p_->overlay_points->SetPoints(pts);
+  p_->overlay_points->GetPointData()->SetScalars(vals);
+  p_->overlay_points->Modified();
+  p_->overlay_mapper->SetScalarRange(-range_mm, range_mm);
+  p_->overlay_lut->SetTableRange(-range_mm, range_mm);
+  const bool on = !pts_m.empty();
+  p_->overlay_actor->SetVisibility(on);
+  p_->overlay_bar->SetVisibility(on);
+  overlay_values_ = values_mm;
+}
+
+size_t SurfaceView::overlayCount() const {
+  return p_->overlay_actor->GetVisibility() && p_->overlay_points->GetPoints()
+             ? static_cast<size_t>(p_->overlay_points->GetNumberOfPoints())
+             : 0;
 }
 
 size_t SurfaceView::markerCount() const {

@@ -18,6 +18,7 @@
 #include "tofgate/depth_source.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/registration/nicp.h"
+#include "tofgate/stereo/corner_overlay.h"
 
 class QLabel;
 class QListWidget;
@@ -144,6 +145,14 @@ class MainWindow : public QMainWindow {
   /// Gating settings of one ROI (applied to the engine at once; remembered per ROI).
   void setGateConfig(const std::string& roi, const GateConfig& cfg);
   std::map<std::string, GateConfig> gateSettings() const { return gate_settings_; }
+  /// Triangulated stereo corners (markers CSV, stereo left-camera frame) over the 3-D view,
+  /// moved into the ToF camera frame by transform_json's camera_from_stereo (empty: the
+  /// corners are taken as already in the camera frame), each coloured by its distance to the
+  /// live surface along the camera ray (issue 15 §5). False with *error on a bad file.
+  bool loadStereoCorners(const QString& corners_csv, const QString& transform_json, QString* error);
+  void clearStereoCorners();
+  /// "54 stereo corners: median +1.2 mm beyond the ToF surface (52 on it)", empty if none.
+  QString stereoCornerSummary() const { return stereo_summary_; }
   bool exportPlots(const QString& path, QSize size, QString* error);
   bool export3d(const QString& path, QSize size, QString* error);
 
@@ -231,6 +240,8 @@ class MainWindow : public QMainWindow {
   std::vector<Marker> reg_markers_[2];
   bool reg_have_[2] = {false, false};
   std::unique_ptr<NicpResult> reg_result_;
+  stereo::StereoCornerOverlay stereo_corners_;
+  QString stereo_summary_;
   std::unique_ptr<NicpResult> reg_pending_;  ///< written by the worker before it signals
   bool captureFrom(const ResultPtr& r, bool target);
   QString registrationBlocker() const;  ///< why registration cannot start now (empty: it can)

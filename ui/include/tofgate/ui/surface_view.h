@@ -17,6 +17,7 @@
 // Auto picks Window when the GL renderer is a software rasteriser, Widget otherwise.
 #include <QWidget>
 #include <memory>
+#include <string>
 
 #include "tofgate/engine/pipeline.h"
 
@@ -42,6 +43,14 @@ class SurfaceView : public QWidget {
   void setColoring(SurfaceColoring c);
   SurfaceColoring coloring() const { return coloring_; }
   void setMarkers(const std::vector<Eigen::Vector3d>& markers_m);
+  /// Points over the surface (triangulated stereo corners, camera frame, m) as 10 mm cubes
+  /// coloured by a value in mm on a diverging scale -range..+range (blue in front of the
+  /// surface, red beyond it, grey NaN), with their own colour bar titled `title` (say the
+  /// unit). Empty: hidden. Drawn with the next showResult().
+  void setOverlayPoints(const std::vector<Eigen::Vector3d>& pts_m, const std::vector<double>& values_mm,
+                        const std::string& title = "stereo - ToF mm", double range_mm = 5.0);
+  size_t overlayCount() const;
+  const std::vector<double>& overlayValues() const { return overlay_values_; }
   enum class Preset { Sensor, Side, Feet };
   void setCameraPreset(Preset p);
   Preset cameraPreset() const { return preset_; }  ///< the last preset applied
@@ -96,6 +105,8 @@ class SurfaceView : public QWidget {
   bool distance_map_ = false;
   Preset preset_ = Preset::Sensor;
   std::vector<float> scratch_;  // scalars of valid points (colour range), reused
+  std::vector<double> overlay_values_;
+  std::string overlay_title_;
   bool pick_mode_ = false;
 };
 
