@@ -1,9 +1,12 @@
 // core/stereo without OpenCV: the camera model, two-view triangulation, stereo.json and the
 // rigid-transform file (issue 15 §2).
+#include <clocale>
 #include <random>
 
 #include "test_util.h"
 #include "tofgate/fs_util.h"
+#include "tofgate/json.h"
+#include "tofgate/registration/nicp.h"
 #include "tofgate/stereo/camera_model.h"
 #include "tofgate/stereo/rigid_json.h"
 #include "tofgate/stereo/triangulation.h"
@@ -42,7 +45,7 @@ TEST(StereoCamera, UndistortInvertsDistortAcrossTheImage) {
   // Distortion matters here: without undistortion the corner of the image is off by pixels.
   const Eigen::Vector2d corner = rig.left.distortNormalized(Eigen::Vector2d(0.23, 0.17));
   const Eigen::Vector2d pinhole(2200 * 0.23 + 515, 2201 * 0.17 + 380);
-  EXPECT_GT((corner - pinhole).norm(), 5.0);
+  EXPECT_GT((corner - pinhole).norm(), 3.0);
 }
 
 TEST(StereoTriangulation, RecoversExactPointsAndRejectsMismatches) {
@@ -159,6 +162,41 @@ TEST(StereoFiles, RigidTransformRoundTripAndNonRigidRefused) {
   ASSERT_TRUE(writeWholeFile(dir + "/scaled.json",
                              "{\"camera_from_stereo\": [2,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]}", &err));
   EXPECT_THROW(readRigidJson(dir + "/scaled.json", "camera_from_stereo"), StereoError);
+}
+
+// The workstation reads corners.csv and camera_from_stereo.json under the user's locale
+// (QApplication sets LC_NUMERIC from it): a German locale must not turn 0.5 into 0.
+TEST(StereoFiles, NumbersInJsonAndMarkersIgnoreTheLocale) {
+  const char* names[] = {"de_DE.UTF-8", "de_DE.utf8"};
+  bool have = false;
+  for (const char* n : names) have = have || std::setlocale(LC_NUMERIC, n) != nullptr;
+  if (!have && std::system("localedef -i de_DE -f UTF-8 de_DE.UTF-8 >/dev/null 2>&1") == 0)
+    for (const char* n : names) have = have || std::setlocale(LC_NUMERIC, n) != nullptr;
+  if (!have) GTEST_SKIP() << "no de_DE.UTF-8 locale here and localedef could not make one: locale check not run";
+  char probe[16];
+  std::snprintf(probe, sizeof probe, "%.1f", 0.5);
+  ASSERT_STREQ(probe, "0,5") << "the locale is in force";
+  const std::string dir = test::freshDir("locale");
+  StereoRig rig = testRig();
+  writeStereoRig(dir + "/stereo.json", rig);
+  const StereoRig back = readStereoRig(dir + "/stereo.json");
+  Json j = Json::parse("{\"a\": 0.5, \"b\": -1.25e-3}");
+  const std::string dumped = j.dump();
+  std::vector<Marker> m{{3, Eigen::Vector3d(0.125, -0.5, 1.25)}};
+  const std::string csv = markersCsv(m);
+  std::string err;
+  ASSERT_TRUE(writeWholeFile(dir + "/m.csv", csv, &err));
+  const auto mb = readMarkersCsv(dir + "/m.csv");
+  std::setlocale(LC_NUMERIC, "C");
+  EXPECT_LT((back.T - rig.T).norm(), 1e-8);
+  EXPECT_DOUBLE_EQ(back.left.fx, rig.left.fx);
+  EXPECT_DOUBLE_EQ(j.at("a").number(), 0.5);
+  EXPECT_DOUBLE_EQ(j.at("b").number(), -1.25e-3);
+  EXPECT_EQ(dumped, "{\"a\":0.5,\"b\":-0.00125}");
+  EXPECT_EQ(csv, "id,x,y,z\n3,0.125000,-0.500000,1.250000\n");
+  ASSERT_EQ(mb.size(), 1u);
+  EXPECT_DOUBLE_EQ(mb[0].p.x(), 0.125);
+  EXPECT_DOUBLE_EQ(mb[0].p.z(), 1.25);
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 #include "tofgate/json.h"
 
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -175,11 +176,13 @@ struct Parser {
     if (lit("true")) return Json(true);
     if (lit("false")) return Json(false);
     if (lit("null")) return Json();
+    // std::from_chars: JSON numbers never depend on the locale (strtod read "0.5" as 0 under
+    // de_DE, whose LC_NUMERIC the workstation inherits through QApplication).
     const char* start = t.c_str() + p;
-    char* end = nullptr;
-    double d = std::strtod(start, &end);
-    if (end == start) err("unexpected character");
-    p += static_cast<size_t>(end - start);
+    double d = 0;
+    const auto r = std::from_chars(start, t.c_str() + t.size(), d);
+    if (r.ec != std::errc() || r.ptr == start) err("unexpected character");
+    p += static_cast<size_t>(r.ptr - start);
     return Json(d);
   }
 };
@@ -196,10 +199,11 @@ void Json::dumpTo(std::string& out, int indent, int level) const {
     case Type::Bool: out += b_ ? "true" : "false"; break;
     case Type::Number: {
       if (!std::isfinite(d_)) { out += "null"; break; }
-      char buf[32];
-      if (d_ == std::floor(d_) && std::fabs(d_) < 1e15) std::snprintf(buf, sizeof buf, "%.0f", d_);
-      else std::snprintf(buf, sizeof buf, "%.10g", d_);
-      out += buf;
+      char buf[40];  // std::to_chars: the C locale's %.0f / %.10g whatever the process locale
+      const auto r = d_ == std::floor(d_) && std::fabs(d_) < 1e15
+                         ? std::to_chars(buf, buf + sizeof buf, d_, std::chars_format::fixed, 0)
+                         : std::to_chars(buf, buf + sizeof buf, d_, std::chars_format::general, 10);
+      out.append(buf, r.ptr);
       break;
     }
     case Type::String: escapeTo(out, s_); break;

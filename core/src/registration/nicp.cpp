@@ -1,5 +1,8 @@
 #include "tofgate/registration/nicp.h"
 
+#include <charconv>
+#include <string_view>
+
 #include <Eigen/Sparse>
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCholesky>
@@ -706,11 +709,17 @@ std::vector<Marker> readMarkersCsv(const std::string& path) {
     int k = 0;
     while (k < 4 && std::getline(ls, f[k], ',')) ++k;
     Marker m;
-    char* e[4];
-    const bool ok = k == 4 && (m.id = static_cast<int>(std::strtol(f[0].c_str(), &e[0], 10)), *e[0] == '\0') &&
-                    (m.p.x() = std::strtod(f[1].c_str(), &e[1]), *e[1] == '\0') &&
-                    (m.p.y() = std::strtod(f[2].c_str(), &e[2]), *e[2] == '\0') &&
-                    (m.p.z() = std::strtod(f[3].c_str(), &e[3]), *e[3] == '\0') && m.p.allFinite() && !f[0].empty();
+    // std::from_chars: never the locale (the workstation runs under the user's LC_NUMERIC).
+    auto num = [](const std::string& text, auto* v) {
+      size_t b = 0, e = text.size();
+      while (b < e && (text[b] == ' ' || text[b] == '\t')) ++b;
+      while (e > b && (text[e - 1] == ' ' || text[e - 1] == '\t')) --e;
+      if (b < e && text[b] == '+') ++b;
+      const auto r = std::from_chars(text.data() + b, text.data() + e, *v);
+      return b < e && r.ec == std::errc() && r.ptr == text.data() + e;
+    };
+    const bool ok = k == 4 && num(f[0], &m.id) && num(f[1], &m.p.x()) && num(f[2], &m.p.y()) && num(f[3], &m.p.z()) &&
+                    m.p.allFinite();
     if (!ok) {
       if (lineno == 1 && out.empty()) continue;  // header "id,x,y,z"
       throw RegistrationError(path + ":" + std::to_string(lineno) + ": expected 'id,x,y,z' (metres)");
@@ -724,10 +733,14 @@ std::vector<Marker> readMarkersCsv(const std::string& path) {
 std::string markersCsv(const std::vector<Marker>& ms) {
   std::ostringstream o;
   o << "id,x,y,z\n";
-  char buf[128];
-  for (auto& m : ms) {
-    std::snprintf(buf, sizeof buf, "%d,%.6f,%.6f,%.6f\n", m.id, m.p.x(), m.p.y(), m.p.z());
-    o << buf;
+  char buf[64];
+  for (auto& m : ms) {  // std::to_chars: a '.' decimal point whatever the locale
+    o << m.id;
+    for (int k = 0; k < 3; ++k) {
+      const auto r = std::to_chars(buf, buf + sizeof buf, m.p(k), std::chars_format::fixed, 6);
+      o << ',' << std::string_view(buf, static_cast<size_t>(r.ptr - buf));
+    }
+    o << '\n';
   }
   return o.str();
 }
