@@ -245,6 +245,10 @@ SurfaceView::SurfaceView(QWidget* parent, Backend backend) : QWidget(parent), p_
   p_->overlay_bar->SetHeight(0.45);
   p_->overlay_bar->SetPosition(0.02, 0.1);
   p_->overlay_bar->GetLabelTextProperty()->SetFontSize(12);
+  p_->overlay_bar->GetTitleTextProperty()->SetFontSize(13);
+  p_->overlay_bar->GetTitleTextProperty()->ItalicOff();
+  p_->overlay_bar->UnconstrainedFontSizeOn();  // readable whatever the bar's width
+  p_->overlay_bar->SetVerticalTitleSeparation(6);
   p_->overlay_bar->SetTitle("stereo - ToF mm");
   p_->overlay_bar->VisibilityOff();
   p_->renderer->AddActor2D(p_->overlay_bar);
