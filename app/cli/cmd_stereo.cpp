@@ -114,22 +114,14 @@ int cmdStereoCalibrate(int argc, char** argv) {
   const stereo::StereoRig rig = stereo::calibrateStereo(pairs, board, units);
   for (auto& s : rig.skipped) std::fprintf(stderr, "stereo-calibrate: skipped %s\n", s.c_str());
   stereo::writeStereoRig(a.get("out"), rig);
+  // The summary: stereo.json's figures (one writer of them), without the camera matrices.
+  const Json full = Json::parse(stereo::stereoRigJson(rig));
   Json j = Json::object();
   j.set("command", "stereo-calibrate");
   j.set("out", a.get("out"));
-  j.set("pairs", rig.pairs);
-  j.set("pairs_used", rig.pairs_used);
-  Json skipped = Json::array();
-  for (auto& s : rig.skipped) skipped.push(s);
-  j.set("skipped", skipped);
-  Json mono = Json::array();
-  mono.push(rig.mono_rms_px[0]);
-  mono.push(rig.mono_rms_px[1]);
-  j.set("mono_rms_px", mono);
-  j.set("stereo_rms_px", rig.stereo_rms_px);
-  j.set("epipolar_mean_px", rig.epipolar_mean_px);
-  j.set("baseline", rig.baseline());
-  j.set("units", rig.units);
+  for (const char* k : {"pairs", "pairs_used", "skipped", "mono_rms_px", "stereo_rms_px", "epipolar_mean_px", "baseline",
+                        "units"})
+    j.set(k, full.at(k));
   j.set("image_size", std::to_string(rig.left.width) + "x" + std::to_string(rig.left.height));
   std::printf("%s\n", j.dump().c_str());
   return 0;

@@ -1,5 +1,7 @@
 #include "tofgate/json.h"
 
+#include "tofgate/fs_util.h"
+
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -236,6 +238,16 @@ std::string Json::dump(int indent) const {
   std::string out;
   dumpTo(out, indent, 0);
   return out;
+}
+
+Json Json::parseFile(const std::string& path) {
+  std::string text, err;
+  if (!readWholeFile(path, text, &err)) throw JsonError(path + ": " + err);
+  try {
+    return parse(text);
+  } catch (const JsonError& e) {
+    throw JsonError(path + ": not valid JSON (" + e.what() + ")");
+  }
 }
 
 Json Json::parse(const std::string& text) {

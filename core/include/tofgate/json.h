@@ -54,6 +54,8 @@ class Json {
 
   std::string dump(int indent = -1) const;  ///< -1: one line
   static Json parse(const std::string& text);  ///< throws JsonError with position
+  /// Reads and parses a file; JsonError's message starts with the path.
+  static Json parseFile(const std::string& path);
 
  private:
   void dumpTo(std::string& out, int indent, int level) const;

@@ -155,13 +155,11 @@ std::string stereoRigJson(const StereoRig& rig) {
 }
 
 StereoRig readStereoRig(const std::string& path) {
-  std::string text, err;
-  if (!readWholeFile(path, text, &err)) throw StereoError(path + ": " + err);
   Json j;
   try {
-    j = Json::parse(text);
+    j = Json::parseFile(path);
   } catch (const JsonError& e) {
-    throw StereoError(path + ": not a stereo calibration (JSON: " + e.what() + ")");
+    throw StereoError(std::string(e.what()) + " - not a stereo calibration");
   }
   if (!j.isObject() || !j.find("left") || !j.find("right") || !j.find("right_from_left"))
     throw StereoError(path + ": not a stereo calibration (needs left, right and right_from_left)");

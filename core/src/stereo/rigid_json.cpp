@@ -23,13 +23,11 @@ void writeRigidJson(const std::string& path, const std::string& key, const Eigen
 }
 
 Eigen::Isometry3d readRigidJson(const std::string& path, const std::string& key) {
-  std::string text, err;
-  if (!readWholeFile(path, text, &err)) throw StereoError(path + ": " + err);
   Json j;
   try {
-    j = Json::parse(text);
+    j = Json::parseFile(path);
   } catch (const JsonError& e) {
-    throw StereoError(path + ": not JSON (" + e.what() + ")");
+    throw StereoError(e.what());
   }
   const Json* a = j.isObject() ? j.find(key) : nullptr;
   if (!a || !a->isArray() || a->items().size() != 16)
