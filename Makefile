@@ -5,6 +5,10 @@ CMAKE_BUILD_TYPE ?= RelWithDebInfo
 CMAKE_FLAGS ?=
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 XVFB := xvfb-run -a -s "-screen 0 1600x1000x24"
+# ccache across checkouts: paths taken relative to this checkout and no working directory in
+# the hash, so a fresh clone in another folder (CI) reuses the cache of earlier builds.
+export CCACHE_BASEDIR ?= $(CURDIR)
+export CCACHE_NOHASHDIR ?= 1
 
 .PHONY: all deps configure build run test bench package clean
 

@@ -5,7 +5,10 @@
 
 #include "test_util.h"
 #include "tofgate/fs_util.h"
+#include "tofgate/gating/gate_output.h"
 #include "tofgate/json.h"
+#include "tofgate/numbers.h"
+#include "tofgate/recording.h"
 #include "tofgate/registration/nicp.h"
 #include "tofgate/stereo/camera_model.h"
 #include "tofgate/stereo/rigid_json.h"
@@ -187,7 +190,37 @@ TEST(StereoFiles, NumbersInJsonAndMarkersIgnoreTheLocale) {
   std::string err;
   ASSERT_TRUE(writeWholeFile(dir + "/m.csv", csv, &err));
   const auto mb = readMarkersCsv(dir + "/m.csv");
+  // The gate stream a beam-control client parses, and a recording's timestamps.csv.
+  GateSample g;
+  g.t_s = 7.56;
+  g.roi = "abdomen";
+  g.value_mm = 173.3808;
+  g.phase_rad = 1.33;
+  g.reason = GateReason::OutsideWindow;
+  const std::string gate_line = formatGateLine(g);
+  {
+    RecordingWriterOptions wo;
+    wo.fps = 25;
+    RecordingWriter w(dir + "/rec", wo);
+    Frame f(4, 3);
+    f.timestamp_s = 0.5;
+    w.append(f);
+    f.timestamp_s = 1.25;
+    w.append(f);
+    w.close();
+  }
+  std::string ts;
+  ASSERT_TRUE(readWholeFile(dir + "/rec/timestamps.csv", ts, &err));
+  const RecordingReader rec(dir + "/rec");
+  double parsed = 0;
+  const bool parsed_ok = parseNumber(" +2.5e-3 ", &parsed);
   std::setlocale(LC_NUMERIC, "C");
+  EXPECT_EQ(gate_line, "7.560000,abdomen,173.3808,1.3300,0," + std::string(toString(GateReason::OutsideWindow)) + "\n");
+  EXPECT_NE(ts.find("1,1.250000\n"), std::string::npos) << ts;
+  ASSERT_EQ(rec.size(), 2u);
+  EXPECT_DOUBLE_EQ(rec.info().timestamps_s[1], 1.25);
+  EXPECT_TRUE(parsed_ok);
+  EXPECT_DOUBLE_EQ(parsed, 2.5e-3);
   EXPECT_LT((back.T - rig.T).norm(), 1e-8);
   EXPECT_DOUBLE_EQ(back.left.fx, rig.left.fx);
   EXPECT_DOUBLE_EQ(j.at("a").number(), 0.5);

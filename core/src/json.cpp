@@ -1,8 +1,8 @@
 #include "tofgate/json.h"
+#include "tofgate/numbers.h"
 
 #include "tofgate/fs_util.h"
 
-#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -182,9 +182,9 @@ struct Parser {
     // de_DE, whose LC_NUMERIC the workstation inherits through QApplication).
     const char* start = t.c_str() + p;
     double d = 0;
-    const auto r = std::from_chars(start, t.c_str() + t.size(), d);
-    if (r.ec != std::errc() || r.ptr == start) err("unexpected character");
-    p += static_cast<size_t>(r.ptr - start);
+    const size_t used = parseNumberPrefix(std::string_view(start, t.size() - p), &d);
+    if (used == 0 || start[0] == ' ' || start[0] == '+') err("unexpected character");
+    p += used;
     return Json(d);
   }
 };
@@ -201,11 +201,8 @@ void Json::dumpTo(std::string& out, int indent, int level) const {
     case Type::Bool: out += b_ ? "true" : "false"; break;
     case Type::Number: {
       if (!std::isfinite(d_)) { out += "null"; break; }
-      char buf[40];  // std::to_chars: the C locale's %.0f / %.10g whatever the process locale
-      const auto r = d_ == std::floor(d_) && std::fabs(d_) < 1e15
-                         ? std::to_chars(buf, buf + sizeof buf, d_, std::chars_format::fixed, 0)
-                         : std::to_chars(buf, buf + sizeof buf, d_, std::chars_format::general, 10);
-      out.append(buf, r.ptr);
+      // The C locale's %.0f / %.10g whatever the process locale.
+      out += d_ == std::floor(d_) && std::fabs(d_) < 1e15 ? formatFixed(d_, 0) : formatGeneral(d_, 10);
       break;
     }
     case Type::String: escapeTo(out, s_); break;

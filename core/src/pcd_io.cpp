@@ -1,4 +1,5 @@
 // PCD reader/writer. Own implementation (instead of pcl::io) so that core stays free of PCL and
+#include "tofgate/numbers.h"
 // every malformed input ends in a PcdError instead of a partial read; tests check that PCL's
 // own reader opens what we write and that we read PCL's files (the real clouds).
 #include "tofgate/pcd_io.h"
@@ -89,7 +90,8 @@ Header parseHeader(const std::string& bytes, const std::string& name) {
                                                   : -1;
             continue;
           }
-          double v = std::atof(tok[i].c_str() + eq + 1);
+          double v = 0;
+          parseNumberPrefix(std::string_view(tok[i]).substr(eq + 1), &v);
           if (k == "fx") h.fx = v;
           else if (k == "fy") h.fy = v;
           else if (k == "cx") h.cx = v;
@@ -309,9 +311,8 @@ void decodeAscii(Frame& f, const Header& h, const Layout& l, const std::string& 
     };
     auto num = [&](int fi) -> double {
       const std::string& s = tok[valueIndex(fi)];
-      char* end = nullptr;
-      double v = std::strtod(s.c_str(), &end);
-      if (end == s.c_str()) fail(name, "bad number '" + s + "' at point " + std::to_string(i));
+      double v = NAN;
+      if (parseNumberPrefix(s, &v) == 0) fail(name, "bad number '" + s + "' at point " + std::to_string(i));
       return v;
     };
     f.points[i] = Point3f{static_cast<float>(num(l.ix)), static_cast<float>(num(l.iy)),

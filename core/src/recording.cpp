@@ -1,4 +1,5 @@
 #include "tofgate/recording.h"
+#include "tofgate/numbers.h"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -32,7 +33,8 @@ double headerTime(const std::string& path) {
     auto p = line.find("# TOFGATE");
     if (p != std::string::npos) {
       auto q = line.find(" t=");
-      if (q != std::string::npos) return std::atof(line.c_str() + q + 3);
+      double t = NAN;
+      if (q != std::string::npos && parseNumberPrefix(std::string_view(line).substr(q + 3), &t) > 0) return t;
     }
   }
   return NAN;
@@ -146,9 +148,9 @@ RecordingReader::RecordingReader(const std::string& directory, double default_fp
       }
       if (!complete) break;  // a partial final line from an interrupted writer
       auto comma = line.find(',');
-      char* end = nullptr;
-      double t = comma == std::string::npos ? NAN : std::strtod(line.c_str() + comma + 1, &end);
-      if (comma == std::string::npos || end == line.c_str() + comma + 1 || !std::isfinite(t))
+      double t = NAN;
+      if (comma == std::string::npos || parseNumberPrefix(std::string_view(line).substr(comma + 1), &t) == 0 ||
+          !std::isfinite(t))
         throw RecordingError(ts_path + ": line " + std::to_string(lineno) + " is not 'frame,t'");
       if (!ts.empty() && !(t > ts.back()))
         throw RecordingError(ts_path + ": line " + std::to_string(lineno) + ": time " +
@@ -249,8 +251,7 @@ void RecordingWriter::append(const Frame& frame) {
   } catch (const PcdError& e) {
     throw RecordingError(e.what());
   }
-  char line[64];
-  std::snprintf(line, sizeof line, "%zu,%.6f\n", count_, frame.timestamp_s);
+  const std::string line = std::to_string(count_) + ',' + formatFixed(frame.timestamp_s, 6) + '\n';
   std::string err;
   if (!appendAndSync(ts_fd_, line, &err)) throw RecordingError(dir_ + "/timestamps.csv: " + err);
   last_t_ = frame.timestamp_s;

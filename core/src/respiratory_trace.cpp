@@ -1,4 +1,5 @@
 #include "tofgate/respiratory_trace.h"
+#include "tofgate/numbers.h"
 
 #include <algorithm>
 #include <cmath>
@@ -34,9 +35,8 @@ double percentile(std::vector<double> v, double p) {
 double parseDecimalComma(std::string s, bool* ok) {
   s.erase(std::remove(s.begin(), s.end(), '"'), s.end());
   std::replace(s.begin(), s.end(), ',', '.');
-  char* end = nullptr;
-  double v = std::strtod(s.c_str(), &end);
-  *ok = !s.empty() && end == s.c_str() + s.size() && std::isfinite(v);
+  double v = NAN;
+  *ok = parseNumber(s, &v) && std::isfinite(v);
   return v;
 }
 

@@ -1,4 +1,5 @@
 #include "tofgate/signals_csv.h"
+#include "tofgate/numbers.h"
 
 #include <cerrno>
 #include <cmath>
@@ -24,7 +25,7 @@ std::vector<std::string> split(const std::string& s, char sep) {
   return out;
 }
 
-bool parseNumber(const std::string& f, double* v) {
+bool parseCell(const std::string& f, double* v) {
   size_t b = f.find_first_not_of(" \t"), e = f.find_last_not_of(" \t");
   if (b == std::string::npos) {
     *v = NAN;
@@ -35,10 +36,7 @@ bool parseNumber(const std::string& f, double* v) {
     *v = NAN;
     return true;
   }
-  char* end = nullptr;
-  errno = 0;
-  *v = std::strtod(s.c_str(), &end);
-  return end && *end == '\0' && errno != ERANGE;
+  return tofgate::parseNumber(std::string_view(s), v);
 }
 
 std::ifstream openOrThrow(const std::string& path) {
@@ -81,7 +79,7 @@ SignalsTable readSignalsCsv(const std::string& path) {
         tab.values[c].push_back(NAN);
         continue;
       }
-      if (!parseNumber(f[c], &v))
+      if (!parseCell(f[c], &v))
         throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": column '" + tab.columns[c] +
                               "' is not a number: '" + f[c] + "'");
       if (c == 0) {
@@ -111,7 +109,7 @@ void readTwoColumnCsv(const std::string& path, std::vector<double>* t, std::vect
     if (line.empty() || line[0] == '#') continue;
     auto f = split(line, line.find(';') != std::string::npos ? ';' : ',');
     double a, b;
-    if (f.size() < 2 || !parseNumber(f[0], &a) || !parseNumber(f[1], &b)) {
+    if (f.size() < 2 || !parseCell(f[0], &a) || !parseCell(f[1], &b)) {
       if (lineno == 1) continue;  // header
       throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": expected 't,value'");
     }

@@ -1,4 +1,5 @@
 #include "tofgate/vxp.h"
+#include "tofgate/numbers.h"
 
 #include <cmath>
 #include <cstdio>
@@ -25,16 +26,15 @@ void VxpFile::setHeader(const std::string& key, const std::string& value) {
 }
 
 std::string shortestDecimal(double v) {
-  char buf[40];
+  std::string s;
   for (int prec = 1; prec <= 17; ++prec) {
-    std::snprintf(buf, sizeof buf, "%.*g", prec, v);
-    if (std::strtod(buf, nullptr) == v) break;
+    s = formatGeneral(v, prec);
+    double back = NAN;
+    if (parseNumber(s, &back) && back == v) break;
   }
-  std::string s(buf);
   // Keep RPM's plain decimal style (no exponent) where %g chose one for small values.
   if (s.find('e') != std::string::npos) {
-    std::snprintf(buf, sizeof buf, "%.10f", v);
-    s = buf;
+    s = formatFixed(v, 10);
     while (!s.empty() && s.back() == '0') s.pop_back();
     if (!s.empty() && s.back() == '.') s.pop_back();
   }
@@ -67,9 +67,8 @@ VxpFile parseVxp(const std::string& text, const std::string& name) {
       if (line.back() == ',') c.push_back("");
       if (c.size() != 7) throw VxpError(where() + "expected 7 columns, got " + std::to_string(c.size()));
       auto num = [&](const std::string& s, const char* col) {
-        char* end = nullptr;
-        double v = std::strtod(s.c_str(), &end);
-        if (s.empty() || end != s.c_str() + s.size()) throw VxpError(where() + "bad " + col + " '" + s + "'");
+        double v = NAN;
+        if (!parseNumber(s, &v)) throw VxpError(where() + "bad " + col + " '" + s + "'");
         return v;
       };
       VxpSample smp;

@@ -1,4 +1,5 @@
 #include "tofgate/gating/gate_log.h"
+#include "tofgate/numbers.h"
 
 namespace tofgate {
 
@@ -29,7 +30,8 @@ void GateTransitionLog::publish(const GateSample& s) {
     std::fprintf(out_, "tofgate: t=%.3f s beam %s (%s) roi %s\n", s.t_s, s.beam_on ? "ON" : "HOLD", describe(s.reason),
                  s.roi.empty() ? "-" : s.roi.c_str());
   if (csv_) {
-    std::fprintf(csv_, "%.6f,%d,%s,%s\n", s.t_s, s.beam_on ? 1 : 0, toString(s.reason), s.roi.c_str());
+    std::fprintf(csv_, "%s,%d,%s,%s\n", formatFixed(s.t_s, 6).c_str(), s.beam_on ? 1 : 0, toString(s.reason),
+                 s.roi.c_str());
     std::fflush(csv_);
   }
 }

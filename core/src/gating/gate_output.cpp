@@ -1,4 +1,5 @@
 #include "tofgate/gating/gate_output.h"
+#include "tofgate/numbers.h"
 
 #include <cmath>
 #include <cstdio>
@@ -6,13 +7,13 @@
 namespace tofgate {
 
 std::string formatGateLine(const GateSample& s) {
-  char v[32] = "", p[32] = "";
-  if (std::isfinite(s.value_mm)) std::snprintf(v, sizeof v, "%.4f", s.value_mm);
-  if (std::isfinite(s.phase_rad)) std::snprintf(p, sizeof p, "%.4f", s.phase_rad);
-  char buf[256];
-  std::snprintf(buf, sizeof buf, "%.6f,%s,%s,%s,%d,%s\n", s.t_s, s.roi.c_str(), v, p, s.beam_on ? 1 : 0,
-                toString(s.reason));
-  return buf;
+  // A '.' decimal point whatever the locale (a beam-control client parses these lines).
+  std::string line = formatFixed(s.t_s, 6) + ',' + s.roi + ',';
+  if (std::isfinite(s.value_mm)) line += formatFixed(s.value_mm, 4);
+  line += ',';
+  if (std::isfinite(s.phase_rad)) line += formatFixed(s.phase_rad, 4);
+  line += std::string(",") + (s.beam_on ? "1" : "0") + ',' + toString(s.reason) + '\n';
+  return line;
 }
 
 const char* gateLineHeader() { return "# t_s,roi,value_mm,phase_rad,gate,reason\n"; }

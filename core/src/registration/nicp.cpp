@@ -1,7 +1,6 @@
 #include "tofgate/registration/nicp.h"
+#include "tofgate/numbers.h"
 
-#include <charconv>
-#include <string_view>
 
 #include <Eigen/Sparse>
 #include <Eigen/IterativeLinearSolvers>
@@ -709,17 +708,9 @@ std::vector<Marker> readMarkersCsv(const std::string& path) {
     int k = 0;
     while (k < 4 && std::getline(ls, f[k], ',')) ++k;
     Marker m;
-    // std::from_chars: never the locale (the workstation runs under the user's LC_NUMERIC).
-    auto num = [](const std::string& text, auto* v) {
-      size_t b = 0, e = text.size();
-      while (b < e && (text[b] == ' ' || text[b] == '\t')) ++b;
-      while (e > b && (text[e - 1] == ' ' || text[e - 1] == '\t')) --e;
-      if (b < e && text[b] == '+') ++b;
-      const auto r = std::from_chars(text.data() + b, text.data() + e, *v);
-      return b < e && r.ec == std::errc() && r.ptr == text.data() + e;
-    };
-    const bool ok = k == 4 && num(f[0], &m.id) && num(f[1], &m.p.x()) && num(f[2], &m.p.y()) && num(f[3], &m.p.z()) &&
-                    m.p.allFinite();
+    // Never the locale (the workstation runs under the user's LC_NUMERIC).
+    const bool ok = k == 4 && parseNumber(f[0], &m.id) && parseNumber(f[1], &m.p.x()) && parseNumber(f[2], &m.p.y()) &&
+                    parseNumber(f[3], &m.p.z()) && m.p.allFinite();
     if (!ok) {
       if (lineno == 1 && out.empty()) continue;  // header "id,x,y,z"
       throw RegistrationError(path + ":" + std::to_string(lineno) + ": expected 'id,x,y,z' (metres)");
@@ -733,15 +724,8 @@ std::vector<Marker> readMarkersCsv(const std::string& path) {
 std::string markersCsv(const std::vector<Marker>& ms) {
   std::ostringstream o;
   o << "id,x,y,z\n";
-  char buf[64];
-  for (auto& m : ms) {  // std::to_chars: a '.' decimal point whatever the locale
-    o << m.id;
-    for (int k = 0; k < 3; ++k) {
-      const auto r = std::to_chars(buf, buf + sizeof buf, m.p(k), std::chars_format::fixed, 6);
-      o << ',' << std::string_view(buf, static_cast<size_t>(r.ptr - buf));
-    }
-    o << '\n';
-  }
+  for (auto& m : ms)  // a '.' decimal point whatever the locale
+    o << m.id << ',' << formatFixed(m.p.x(), 6) << ',' << formatFixed(m.p.y(), 6) << ',' << formatFixed(m.p.z(), 6) << '\n';
   return o.str();
 }
 
