@@ -10,6 +10,9 @@
 #include <QElapsedTimer>
 #include <QFile>
 #include <QLabel>
+#include <QLineEdit>
+#include <QScrollArea>
+#include <QWheelEvent>
 #include <QListWidget>
 #include <QProcess>
 #include <QPushButton>
@@ -770,6 +773,44 @@ class GuiTest : public QObject {
     shot.save(d + "/window_with_corners.png");
     w_->clearStereoCorners();
     QTRY_COMPARE_WITH_TIMEOUT(sv->overlayCount(), size_t(0), 5000);
+  }
+
+  void wheelOverTheSidePanelChangesNoSetting() {
+    // Issue 17 §1: the wheel over an unfocused control scrolls the panel; the control keeps its
+    // value. Events go through QApplication::notify as a real wheel does (focus policy first).
+    startSim();
+    w_->resize(1500, 600);  // short enough for the side panel to scroll
+    auto* mode = w_->findChild<QComboBox*>("gateMode");
+    auto* high = w_->findChild<QDoubleSpinBox*>("gateHigh");
+    auto* panel = w_->findChild<QScrollArea*>("sidePanel");
+    QVERIFY(mode && high && panel);
+    QTRY_VERIFY_WITH_TIMEOUT(panel->verticalScrollBar()->maximum() > 0, 5000);
+    QVERIFY(mode->focusPolicy() == Qt::StrongFocus && high->focusPolicy() == Qt::StrongFocus);
+    w_->activateWindow();
+    w_->surface()->setFocus();
+    const int mode0 = mode->currentIndex();
+    const double high0 = high->value();
+    auto wheel = [](QWidget* target, int delta) {
+      const QPoint local = target->rect().center();
+      QWheelEvent ev(QPointF(local), QPointF(target->mapToGlobal(local)), QPoint(), QPoint(0, delta), Qt::NoButton,
+                     Qt::NoModifier, Qt::NoScrollPhase, false);
+      QApplication::sendEvent(target, &ev);
+    };
+    panel->verticalScrollBar()->setValue(0);
+    for (int i = 0; i < 3; ++i) {
+      wheel(mode, -120);
+      wheel(high, -120);
+      wheel(high->findChild<QLineEdit*>(), -120);  // the spin box's own editor
+    }
+    QCOMPARE(mode->currentIndex(), mode0);
+    QCOMPARE(high->value(), high0);
+    QVERIFY2(!mode->hasFocus() && !high->hasFocus(), "the wheel gave a control the focus");
+    QVERIFY2(panel->verticalScrollBar()->value() > 0, "the wheel did not scroll the panel");
+    // Focused (clicked or tabbed into), the control takes the wheel as usual.
+    high->setFocus();
+    QTRY_VERIFY(high->hasFocus());
+    wheel(high, 120);
+    QVERIFY(high->value() > high0);
   }
 
   void headlessScreenshotIsNotBlank() {

@@ -45,6 +45,8 @@
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
+#include "tofgate/numbers.h"
+#include "tofgate/ui/wheel_guard.h"
 
 #include <sys/resource.h>
 
@@ -103,6 +105,7 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
   setWindowTitle("tofgate - respiratory surface monitoring");
   buildUi();
   buildMenus();
+  (new WheelGuard(this))->install(this);  // the wheel scrolls the panel, never a setting
   engine_->setResultListener([this](const ResultPtr& r) {
     std::lock_guard<std::mutex> lk(queue_mu_);
     queue_.push_back(r);
@@ -1120,14 +1123,13 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
       std::string csv = "t,thorax_mm,abdomen_mm\n";
       for (size_t k = 0; k < rec.size() && !analysis_cancel_; ++k) {
         auto r = pipe.process(std::make_shared<const Frame>(rec.read(k)));
-        char buf[96];
         const RoiSample* th = r->sample("thorax");
         const RoiSample* ab = r->sample("abdomen");
-        std::snprintf(buf, sizeof buf, "%.6f,", r->t_s);
-        csv += buf;
-        if (th && th->m.valid) csv += std::to_string(th->m.height_mm);
+        // formatFixed, not snprintf / std::to_string: those follow the user's LC_NUMERIC here.
+        csv += formatFixed(r->t_s, 6) + ",";
+        if (th && th->m.valid) csv += formatFixed(th->m.height_mm, 6);
         csv += ",";
-        if (ab && ab->m.valid) csv += std::to_string(ab->m.height_mm);
+        if (ab && ab->m.valid) csv += formatFixed(ab->m.height_mm, 6);
         csv += "\n";
         analysis_progress_ = static_cast<int>(100 * (k + 1) / rec.size());
       }
