@@ -702,6 +702,12 @@ class GuiTest : public QObject {
     w_->setUnplugged(true);
     QTRY_VERIFY_WITH_TIMEOUT(state->text().contains("LOST"), 5000);
     QVERIFY(state->styleSheet().contains("#c62828"));
+    // Issue 17 §4: the counter counts while the camera is gone, and the rates say "-".
+    QTRY_VERIFY_WITH_TIMEOUT(state->text().contains("no frames for 2.") || state->text().contains("no frames for 3."), 8000);
+    auto* stats = w_->findChild<ui::StatusText*>("sourceStats");
+    QVERIFY(stats);
+    QTRY_VERIFY_WITH_TIMEOUT(stats->text().startsWith("fps -"), 3000);
+    QVERIFY2(stats->text().contains("latency - ms"), qPrintable(stats->text()));
     w_->setUnplugged(false);
     QTRY_VERIFY_WITH_TIMEOUT(state->text() == "TRACKING", 10000);
   }

@@ -604,6 +604,7 @@ bool MainWindow::startSource(SourceHandle h, const QString& connected) {
   play_button_->setChecked(false);
   play_button_->setEnabled(static_cast<bool>(source_.set_paused));
   last_result_wall_ = wallS();
+  last_frame_index_seen_ = -1;
   statusBar()->showMessage(connected, 5000);
   return true;
 }
@@ -779,8 +780,13 @@ void MainWindow::poll() {
   for (auto& r : batch) {
     plots_->addResult(*r);
     keepForPicking(r);
+    // The lost-source counter runs from the last *new frame*: while the camera is gone the
+    // engine still publishes (held) decisions on the last frame, which must not reset it.
+    if (r->frame_index != last_frame_index_seen_) {
+      last_frame_index_seen_ = r->frame_index;
+      last_result_wall_ = wallS();
+    }
   }
-  if (!batch.empty()) last_result_wall_ = wallS();  // for the lost-source indicator
   // Display: one pass per new frame - 3-D view, amplitude image, curves and status together,
   // so a frame is shown everywhere at once and within one tick of its arrival. A governor
   // keeps the event loop responsive on any hardware: passes are at least display_interval_s_
@@ -984,12 +990,15 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
                               .arg(view_rate_hz_, 0, 'f', 1)
                               .arg(surface_->lastBuildMs(), 0, 'f', 1)
                               .arg(surface_->lastDrawMs(), 0, 'f', 1));
+  // Without frames for over a second, rates and per-frame costs are not numbers to show.
+  const bool frames_flowing = engine_->running() && source_.source && stale_s <= 1.0;
+  auto num = [&](double v, int decimals) { return frames_flowing ? QString::number(v, 'f', decimals) : QString("-"); };
   setText(stats_label_, QString("fps %1   dropped %2   processing %3 ms   latency %4 ms   valid %5 %")
-                            .arg(st.fps_measured, 0, 'f', 1)
+                            .arg(num(st.fps_measured, 1))
                             .arg(st.frames_dropped)
-                            .arg(st.processing_ms_last, 0, 'f', 2)
-                            .arg(st.latency_ms_last, 0, 'f', 1)
-                            .arg(r ? 100.0 * r->valid_fraction : 0.0, 0, 'f', 1));
+                            .arg(num(st.processing_ms_last, 2))
+                            .arg(num(st.latency_ms_last, 1))
+                            .arg(num(r ? 100.0 * r->valid_fraction : 0.0, 1)));
   setText(ratio_label_, r && std::isfinite(r->abdominal_ratio)
                             ? QString("Breathing type: %1 % abdominal (last 20 s)").arg(100 * r->abdominal_ratio, 0, 'f', 0)
                             : QString("Breathing type: --"));

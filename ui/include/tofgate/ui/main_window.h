@@ -241,6 +241,7 @@ class MainWindow : public QMainWindow {
   bool reg_have_[2] = {false, false};
   std::unique_ptr<NicpResult> reg_result_;
   stereo::StereoCornerOverlay stereo_corners_;
+  std::int64_t last_frame_index_seen_ = -1;  // the lost-source counter restarts on a new frame
   QString stereo_summary_;
   std::unique_ptr<NicpResult> reg_pending_;  ///< written by the worker before it signals
   bool captureFrom(const ResultPtr& r, bool target);
