@@ -781,6 +781,38 @@ class GuiTest : public QObject {
     QTRY_COMPARE_WITH_TIMEOUT(sv->overlayCount(), size_t(0), 5000);
   }
 
+  void gatingModeSwitchKeepsEachModesLimits() {
+    // Issue 17 §2: 0-30 % must not become 0-30 mm when the mode changes to amplitude.
+    startSim();
+    auto* mode = w_->findChild<QComboBox*>("gateMode");
+    auto* low = w_->findChild<QDoubleSpinBox*>("gateLow");
+    auto* high = w_->findChild<QDoubleSpinBox*>("gateHigh");
+    QVERIFY(mode && low && high);
+    QCOMPARE(mode->currentText(), QString("amplitude-percent"));
+    QCOMPARE(low->value(), 0.0);
+    QCOMPARE(high->value(), 30.0);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && w_->engine().latest()->sample("abdomen") &&
+                                 w_->engine().latest()->sample("abdomen")->m.valid,
+                             20000);
+    const double v = w_->engine().latest()->sample("abdomen")->m.height_mm;
+    mode->setCurrentText("amplitude");
+    QCOMPARE(low->suffix(), QString(" mm"));
+    qInfo("amplitude window offered: %.2f .. %.2f mm (signal %.2f mm)", low->value(), high->value(), v);
+    QVERIFY2(low->value() > v - 20 && high->value() < v + 20 && high->value() > low->value(),
+             "the amplitude window is not in the signal's millimetres");
+    low->setValue(v - 1);
+    high->setValue(v + 0.5);
+    mode->setCurrentText("phase");
+    QCOMPARE(low->suffix(), QString(" rad"));
+    QVERIFY(low->value() >= 0 && high->value() <= 2 * M_PI && high->value() > low->value());
+    mode->setCurrentText("amplitude-percent");
+    QCOMPARE(low->value(), 0.0);
+    QCOMPARE(high->value(), 30.0);
+    mode->setCurrentText("amplitude");
+    QCOMPARE(low->value(), std::round((v - 1) * 100) / 100);  // the numbers typed for this mode
+    QCOMPARE(high->value(), std::round((v + 0.5) * 100) / 100);
+  }
+
   void wheelOverTheSidePanelChangesNoSetting() {
     // Issue 17 §1: the wheel over an unfocused control scrolls the panel; the control keeps its
     // value. Events go through QApplication::notify as a real wheel does (focus policy first).

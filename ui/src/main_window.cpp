@@ -328,6 +328,9 @@ void MainWindow::buildUi() {
   rl->addWidget(gate);
   connect(gate_roi_box_, &QComboBox::currentTextChanged, this, [this] { loadGateControls(); });
   connect(gate_mode_box_, &QComboBox::currentTextChanged, this, [this](const QString& m) {
+    // Each mode keeps its own limits: switching never reads the numbers of one mode in the
+    // units of another (0-30 % became 0-30 mm against a 165-176 mm signal: a beam held forever).
+    if (!loading_gate_controls_) switchGateModeLimits(m);
     // Units follow the mode.
     const QString unit = m == "amplitude-percent" ? " %" : m == "phase" ? " rad" : " mm";
     gate_low_box_->setSuffix(unit);
@@ -908,10 +911,52 @@ void MainWindow::loadGateControls() {
   const std::string roi = gate_roi_box_->currentText().toStdString();
   auto it = gate_settings_.find(roi);
   const GateConfig c = it != gate_settings_.end() ? it->second : GateConfig{};
+  loading_gate_controls_ = true;
   gate_mode_box_->setCurrentText(toString(c.mode));
+  loading_gate_controls_ = false;
   gate_low_box_->setValue(c.low);
   gate_high_box_->setValue(c.high);
   gate_hold_box_->setValue(c.max_hold_s);
+  shown_gate_mode_ = toString(c.mode);
+}
+
+void MainWindow::switchGateModeLimits(const QString& mode) {
+  const std::string roi = gate_roi_box_->currentText().toStdString();
+  // Keep what the operator had typed for the mode being left.
+  mode_limits_[roi + "|" + shown_gate_mode_.toStdString()] = {gate_low_box_->value(), gate_high_box_->value()};
+  shown_gate_mode_ = mode;
+  std::pair<double, double> lim;
+  auto remembered = mode_limits_.find(roi + "|" + mode.toStdString());
+  auto applied = gate_settings_.find(roi);
+  GateMode gm = GateMode::Off;
+  parseGateMode(mode.toStdString(), &gm);
+  if (remembered != mode_limits_.end()) {
+    lim = remembered->second;
+  } else if (applied != gate_settings_.end() && applied->second.mode == gm) {
+    lim = {applied->second.low, applied->second.high};
+  } else {
+    // A first window in this mode's own units, from the ROI's current breathing where needed:
+    // amplitude (mm) at the bottom 30 % of the recent breath, breath-hold at the current level
+    // +- 2 mm; exhale (0-30 %, phase 0-1.26 rad) otherwise.
+    const ResultPtr r = engine_->latest();
+    const RoiGating* g = r ? r->gatingFor(roi) : nullptr;
+    const RoiSample* smp = r ? r->sample(roi) : nullptr;
+    const double ex = g ? g->analysis.end_exhale_mm : NAN, amp = g ? g->analysis.amplitude_mm : NAN;
+    const double now = smp && smp->m.valid ? smp->m.height_mm : NAN;
+    switch (gm) {
+      case GateMode::Amplitude:
+        lim = std::isfinite(ex) && std::isfinite(amp) ? std::make_pair(ex - 0.5, ex + 0.3 * amp)
+              : std::isfinite(now)                    ? std::make_pair(now - 1.0, now + 1.0)
+                                                      : std::make_pair(0.0, 0.0);
+        break;
+      case GateMode::BreathHold: lim = {std::isfinite(now) ? now : 0.0, 2.0}; break;
+      case GateMode::Phase: lim = {0.0, 1.26}; break;
+      case GateMode::AmplitudePercent: lim = {0.0, 30.0}; break;
+      default: lim = {0.0, 0.0}; break;
+    }
+  }
+  gate_low_box_->setValue(lim.first);
+  gate_high_box_->setValue(lim.second);
 }
 
 void MainWindow::applyGateControls() {

@@ -169,6 +169,9 @@ class MainWindow : public QMainWindow {
   void updateStatus(const EngineStatus& st, const ResultPtr& r);
   void onRoisEdited(const std::vector<Roi>& rois);
   void loadGateControls();
+  /// The limit boxes for a newly chosen mode: that mode's own numbers (typed before, applied,
+  /// or a first window in its units), never the previous mode's.
+  void switchGateModeLimits(const QString& mode);
   void applyGateControls();
   void saveSettings();
   void exportPlotsDialog();
@@ -241,7 +244,10 @@ class MainWindow : public QMainWindow {
   bool reg_have_[2] = {false, false};
   std::unique_ptr<NicpResult> reg_result_;
   stereo::StereoCornerOverlay stereo_corners_;
-  std::int64_t last_frame_index_seen_ = -1;  // the lost-source counter restarts on a new frame
+  std::int64_t last_frame_index_seen_ = -1;
+  std::map<std::string, std::pair<double, double>> mode_limits_;  // "roi|mode" -> typed low, high
+  QString shown_gate_mode_;           // the mode the limit boxes hold numbers of
+  bool loading_gate_controls_ = false;  // the lost-source counter restarts on a new frame
   QString stereo_summary_;
   std::unique_ptr<NicpResult> reg_pending_;  ///< written by the worker before it signals
   bool captureFrom(const ResultPtr& r, bool target);
