@@ -1,7 +1,7 @@
 #include "tofgate/json.h"
-#include "tofgate/numbers.h"
 
 #include "tofgate/fs_util.h"
+#include "tofgate/numbers.h"
 
 #include <cmath>
 #include <cstdio>

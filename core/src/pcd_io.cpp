@@ -1,8 +1,8 @@
 // PCD reader/writer. Own implementation (instead of pcl::io) so that core stays free of PCL and
-#include "tofgate/numbers.h"
 // every malformed input ends in a PcdError instead of a partial read; tests check that PCL's
 // own reader opens what we write and that we read PCL's files (the real clouds).
 #include "tofgate/pcd_io.h"
+#include "tofgate/numbers.h"
 
 #include <fcntl.h>
 #include <unistd.h>

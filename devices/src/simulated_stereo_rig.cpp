@@ -288,7 +288,6 @@ namespace {
 // Samplers: operator() gives the interpolable sample of a ray, value(a, b, wa, wb) the
 // pattern box-filtered over a footprint of half-widths wa, wb.
 struct ProjectedSampler {
-  const SimulatedStereoRig* rig;
   std::function<RaySample(const Eigen::Vector3d&, const Eigen::Vector3d&)> cast;
   std::function<double(double, double, double, double)> pattern;
   RaySample operator()(const Eigen::Vector3d& o, const Eigen::Vector3d& d) const { return cast(o, d); }
@@ -298,8 +297,9 @@ struct ProjectedSampler {
 
 stereo::GreyImage SimulatedStereoRig::renderProjected(bool right) const {
   ProjectedSampler s;
-  s.rig = this;
-  s.cast = [this](const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+  // Light falls with the square of the distance, 1 at the projector's distance to the torso top.
+  const double ref = projector_.C.z() - body_.torsoHeightM(0.0, 0.0, BreathingSample{});
+  s.cast = [this, ref](const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
     RaySample r;
     const Hit h = castScene(o, d);
     if (!h.ok) return r;
@@ -309,7 +309,6 @@ stereo::GreyImage SimulatedStereoRig::renderProjected(bool right) const {
     r.amb = albedo * kRoomLight;
     const Eigen::Vector3d L = projector_.C - h.W;
     const double dist = L.norm(), cosi = h.N.dot(L / dist);
-    const double ref = (projector_.C.z() - body_.torsoHeightM(0.0, 0.0, BreathingSample{}));
     if (cosi > 0 && (h.kind != 1 || litByProjector(h.W))) r.lit = albedo * cosi * (ref * ref) / (dist * dist);
     const Eigen::Vector2d ab = slideCoords(h.W);
     r.a = ab.x();
@@ -319,25 +318,34 @@ stereo::GreyImage SimulatedStereoRig::renderProjected(bool right) const {
   s.pattern = [this](double a, double b, double wa, double wb) { return slideValue(a, b, wa, wb); };
   std::vector<Eigen::Vector2d> px;
   // True image positions of every slide corner that lands on the scene (visible or not).
-  const double a0 = (cfg_.board_cols + 1) / 2.0, b0 = (cfg_.board_rows + 1) / 2.0;
   const Pose& ps = pose(right);
   for (int r = 0; r < cfg_.board_rows; ++r)
     for (int c = 0; c < cfg_.board_cols; ++c) {
-      const double un = (r + 1 - b0) * slide_square_rad_, vn = (a0 - (c + 1)) * slide_square_rad_;
-      const Hit h = castScene(projector_.C, projector_.R * Eigen::Vector3d(un, vn, 1).normalized());
+      const Hit h = slideCornerHit(r, c);
       const Eigen::Vector3d pc = ps.R.transpose() * (h.W - ps.C);
       px.push_back(h.ok && pc.z() > 0 ? camera(right).project(pc) : Eigen::Vector2d(NAN, NAN));
     }
   return render(right, s, px, cfg_.noise_px, (cfg_.inhale ? 0x100 : 0x200) + (right ? 1 : 0));
 }
 
+SimulatedStereoRig::Hit SimulatedStereoRig::slideCornerHit(int r, int c) const {
+  // Inner corner (r, c) sits at slide coordinates (a, b) = (c + 1, r + 1); slideCoords inverted.
+  const double a0 = (cfg_.board_cols + 1) / 2.0, b0 = (cfg_.board_rows + 1) / 2.0;
+  const double un = (r + 1 - b0) * slide_square_rad_, vn = (a0 - (c + 1)) * slide_square_rad_;
+  return castScene(projector_.C, projector_.R * Eigen::Vector3d(un, vn, 1).normalized());
+}
+
+Eigen::Vector3d SimulatedStereoRig::boardCorner(const Pose& board, int r, int c) const {
+  // Inner corner (r, c) of the printed board: 2 squares (margin + first square) from the paper's corner.
+  const double s = cfg_.calib_square_mm * 1e-3;
+  return board.C + board.R.col(0) * s * (c + 2) + board.R.col(1) * s * (r + 2);
+}
+
 std::vector<Marker> SimulatedStereoRig::projectedCornersTruth() const {
   std::vector<Marker> out;
-  const double a0 = (cfg_.board_cols + 1) / 2.0, b0 = (cfg_.board_rows + 1) / 2.0;
   for (int r = 0; r < cfg_.board_rows; ++r)
     for (int c = 0; c < cfg_.board_cols; ++c) {
-      const double un = (r + 1 - b0) * slide_square_rad_, vn = (a0 - (c + 1)) * slide_square_rad_;
-      const Hit h = castScene(projector_.C, projector_.R * Eigen::Vector3d(un, vn, 1).normalized());
+      const Hit h = slideCornerHit(r, c);
       if (!h.ok) continue;
       bool seen = true;
       for (bool right : {false, true}) {
@@ -386,7 +394,7 @@ SimulatedStereoRig::Pose SimulatedStereoRig::calibrationBoardPose(int k) const {
     bool inside = true;
     for (int r = 0; r < cfg_.board_rows && inside; ++r)
       for (int c = 0; c < cfg_.board_cols && inside; ++c) {
-        const Eigen::Vector3d W = p.C + p.R.col(0) * s * (c + 2) + p.R.col(1) * s * (r + 2);
+        const Eigen::Vector3d W = boardCorner(p, r, c);
         for (bool right : {false, true}) {
           const Eigen::Vector3d pc = pose(right).R.transpose() * (W - pose(right).C);
           const Eigen::Vector2d px = camera(right).project(pc);
@@ -405,7 +413,6 @@ stereo::GreyImage SimulatedStereoRig::renderCalibration(int k, bool right) const
   const double s = cfg_.calib_square_mm * 1e-3;
   const Eigen::Vector3d n = bp.R.col(2);
   ProjectedSampler smp;
-  smp.rig = this;
   smp.cast = [&](const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
     RaySample r;
     r.ok = true;
@@ -434,7 +441,7 @@ stereo::GreyImage SimulatedStereoRig::renderCalibration(int k, bool right) const
   std::vector<Eigen::Vector2d> px;
   for (int r = 0; r < cfg_.board_rows; ++r)
     for (int c = 0; c < cfg_.board_cols; ++c) {
-      const Eigen::Vector3d W = bp.C + bp.R.col(0) * s * (c + 2) + bp.R.col(1) * s * (r + 2);
+      const Eigen::Vector3d W = boardCorner(bp, r, c);
       px.push_back(camera(right).project(pose(right).R.transpose() * (W - pose(right).C)));
     }
   return render(right, smp, px, cfg_.calib_noise_px, 0x1000 + 2 * static_cast<std::uint64_t>(k) + (right ? 1 : 0));

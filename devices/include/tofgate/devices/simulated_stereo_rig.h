@@ -95,6 +95,8 @@ class SimulatedStereoRig {
   stereo::GreyImage render(bool right, const Sampler& sample, const std::vector<Eigen::Vector2d>& corners_px, double noise_px,
                            std::uint64_t noise_key) const;
   Pose calibrationBoardPose(int k) const;
+  Hit slideCornerHit(int r, int c) const;                       // projector ray of a slide corner
+  Eigen::Vector3d boardCorner(const Pose& board, int r, int c) const;  // printed board, world
 
   SimulatedStereoConfig cfg_;
   SimulatedPatientCamera body_;
