@@ -411,26 +411,6 @@ void MainWindow::buildUi() {
   statusBar()->showMessage("Ready");
 }
 
-bool MainWindow::loadStereoCorners(const QString& corners_csv, const QString& transform_json, QString* error) {
-  try {
-    stereo_corners_.load(corners_csv.toStdString(), transform_json.toStdString());
-  } catch (const std::exception& e) {
-    if (error) *error = QString::fromStdString(e.what());
-    return false;
-  }
-  surface_->setOverlayPoints(stereo_corners_.cameraPoints(), {});
-  stereo_summary_ = QString("%1 stereo corners loaded%2").arg(stereo_corners_.cameraPoints().size())
-                        .arg(transform_json.isEmpty() ? " (no transform: taken as camera frame)" : "");
-  statusBar()->showMessage(stereo_summary_, 10000);
-  return true;
-}
-
-void MainWindow::clearStereoCorners() {
-  stereo_corners_.clear();
-  stereo_summary_.clear();
-  surface_->setOverlayPoints({}, {});
-}
-
 void MainWindow::buildMenus() {
   auto* tb = addToolBar("Main");
   tb->setObjectName("mainToolbar");
@@ -893,87 +873,6 @@ void MainWindow::keepForPicking(const ResultPtr& r) {
   if (!history_.empty() && r->t_s < history_.back()->t_s) history_.clear();  // a new session / a seek back
   if (history_.empty() || r->t_s - history_.back()->t_s >= history_step_s_ - 1e-6) history_.push_back(r);
   while (!history_.empty() && history_.front()->t_s < r->t_s - plots_->windowSeconds() - 1.0) history_.pop_front();
-}
-
-void MainWindow::setGateConfig(const std::string& roi, const GateConfig& cfg) {
-  gate_settings_[roi] = cfg;
-  engine_->setGating(gate_settings_);
-  QStringList items;
-  for (auto& [name, c] : gate_settings_)
-    items << QString("%1|%2|%3|%4|%5").arg(QString::fromStdString(name)).arg(toString(c.mode)).arg(c.low, 0, 'g', 10)
-                 .arg(c.high, 0, 'g', 10).arg(c.max_hold_s, 0, 'g', 10);
-  settings_.setValue("gating/rois", items.join(';'));
-  if (gate_roi_box_->findText(QString::fromStdString(roi)) < 0) gate_roi_box_->addItem(QString::fromStdString(roi));
-  if (gate_roi_box_->currentText().toStdString() == roi) loadGateControls();
-}
-
-void MainWindow::loadGateControls() {
-  const std::string roi = gate_roi_box_->currentText().toStdString();
-  auto it = gate_settings_.find(roi);
-  const GateConfig c = it != gate_settings_.end() ? it->second : GateConfig{};
-  loading_gate_controls_ = true;
-  gate_mode_box_->setCurrentText(toString(c.mode));
-  loading_gate_controls_ = false;
-  gate_low_box_->setValue(c.low);
-  gate_high_box_->setValue(c.high);
-  gate_hold_box_->setValue(c.max_hold_s);
-  shown_gate_mode_ = toString(c.mode);
-}
-
-void MainWindow::switchGateModeLimits(const QString& mode) {
-  const std::string roi = gate_roi_box_->currentText().toStdString();
-  // Keep what the operator had typed for the mode being left.
-  mode_limits_[roi + "|" + shown_gate_mode_.toStdString()] = {gate_low_box_->value(), gate_high_box_->value()};
-  shown_gate_mode_ = mode;
-  std::pair<double, double> lim;
-  auto remembered = mode_limits_.find(roi + "|" + mode.toStdString());
-  auto applied = gate_settings_.find(roi);
-  GateMode gm = GateMode::Off;
-  parseGateMode(mode.toStdString(), &gm);
-  if (remembered != mode_limits_.end()) {
-    lim = remembered->second;
-  } else if (applied != gate_settings_.end() && applied->second.mode == gm) {
-    lim = {applied->second.low, applied->second.high};
-  } else {
-    // A first window in this mode's own units, from the ROI's current breathing where needed:
-    // amplitude (mm) at the bottom 30 % of the recent breath, breath-hold at the current level
-    // +- 2 mm; exhale (0-30 %, phase 0-1.26 rad) otherwise.
-    const ResultPtr r = engine_->latest();
-    const RoiGating* g = r ? r->gatingFor(roi) : nullptr;
-    const RoiSample* smp = r ? r->sample(roi) : nullptr;
-    const double ex = g ? g->analysis.end_exhale_mm : NAN, amp = g ? g->analysis.amplitude_mm : NAN;
-    const double now = smp && smp->m.valid ? smp->m.height_mm : NAN;
-    switch (gm) {
-      case GateMode::Amplitude:
-        lim = std::isfinite(ex) && std::isfinite(amp) ? std::make_pair(ex - 0.5, ex + 0.3 * amp)
-              : std::isfinite(now)                    ? std::make_pair(now - 1.0, now + 1.0)
-                                                      : std::make_pair(0.0, 0.0);
-        break;
-      case GateMode::BreathHold: lim = {std::isfinite(now) ? now : 0.0, 2.0}; break;
-      case GateMode::Phase: lim = {0.0, 1.26}; break;
-      case GateMode::AmplitudePercent: lim = {0.0, 30.0}; break;
-      default: lim = {0.0, 0.0}; break;
-    }
-  }
-  gate_low_box_->setValue(lim.first);
-  gate_high_box_->setValue(lim.second);
-}
-
-void MainWindow::applyGateControls() {
-  const std::string roi = gate_roi_box_->currentText().toStdString();
-  GateConfig c = gate_settings_.count(roi) ? gate_settings_[roi] : GateConfig{};
-  parseGateMode(gate_mode_box_->currentText().toStdString(), &c.mode);
-  c.low = gate_low_box_->value();
-  c.high = gate_high_box_->value();
-  c.max_hold_s = gate_hold_box_->value();
-  if (c.mode == GateMode::BreathHold && c.high <= 0) {
-    statusBar()->showMessage("Breath-hold needs a tolerance > 0 mm", 8000);
-    return;
-  }
-  setGateConfig(roi, c);
-  std::fprintf(stderr, "tofgate: gating %s: %s %.2f..%.2f\n", roi.c_str(), toString(c.mode), c.low, c.high);
-  statusBar()->showMessage(QString("Gating on %1: %2 %3 .. %4").arg(QString::fromStdString(roi)).arg(toString(c.mode))
-                               .arg(c.low).arg(c.high), 8000);
 }
 
 void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
