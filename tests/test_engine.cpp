@@ -34,7 +34,8 @@ TEST(Engine, LiveSimulatedPatientProducesSignals) {
   ASSERT_TRUE(engine.start(&cam));
   ASSERT_TRUE(test::waitFor([&] {
     auto r = engine.latest();
-    return r && r->state == PipelineState::Tracking && results > 30;
+    // Valid once the ROIs have settled (1-3 s after the table locked).
+    return r && r->state == PipelineState::Tracking && results > 30 && !r->samples.empty() && r->samples[0].m.valid;
   }, 60));
   auto r = engine.latest();
   ASSERT_EQ(r->samples.size(), 2u);

@@ -166,14 +166,22 @@ struct RoiScene {
   }
 };
 
-// The ROI pass (SIMD over contiguous ROI pixels, scalar elsewhere) against the definition: on
-// the first frame every observed ROI pixel joins the reference set with its own height, so the
-// signal is the weighted mean height, w = a^2 / (c^2 kappa^2), c = |ray . table normal| >= 0.05.
+// The model weight of a pixel: w = a^2 / (c^2 kappa^2), c = |ray . table normal| >= 0.05.
+double modelWeight(const Frame& f, size_t i, const Plane& table, float kappa) {
+  const Point3f& p = f.points[i];
+  const Eigen::Vector3d q(p.x, p.y, p.z);
+  const double c2 = std::max(0.0025, std::pow(q.normalized().dot(table.normal), 2));
+  return double(f.amplitude[i]) * f.amplitude[i] / (c2 * kappa * kappa);
+}
+
+// The ROI pass against its definition. First frame: every usable ROI pixel joins at zero
+// displacement, so the (provisional, settling) signal is the weighted mean height. Next frame:
+// outliers (lifted 100 mm) and unobserved pixels leave the estimate and the signal stays.
 TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
   const RoiScene sc;
   const auto& [f, table, pm, kappa] = sc;
   ASSERT_GT(pm.count, 1000u);
-  // A rectangle (long spans) and a polygon with a ragged edge (short spans, remainders).
+  // A rectangle (long spans) and a polygon with a ragged edge (short spans).
   Roi rect = Roi::rect("r", 13, 21, 101, 57);
   Roi poly;
   poly.name = "p";
@@ -182,25 +190,19 @@ TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
     const auto mask = roi.rasterize(f.width, f.height);
     RoiSignal sig;
     const RoiMeasurement m = sig.update(f, table, mask, pm.mask, 0.0, &kappa);
-    ASSERT_TRUE(m.valid) << roi.name;
+    EXPECT_FALSE(m.valid) << roi.name;  // settling: not for gating yet
+    ASSERT_TRUE(m.settling) << roi.name;
     double sw = 0, sh = 0;
     size_t obs = 0;
     for (size_t i = 0; i < f.size(); ++i) {
-      const Point3f& p = f.points[i];
-      if (!mask[i] || !pm.mask[i] || !p.valid()) continue;
-      const Eigen::Vector3d q(p.x, p.y, p.z);
-      const double h = table.heightOf(q);
-      const double c2 = std::max(0.0025, std::pow(q.normalized().dot(table.normal), 2));
-      const double w = double(f.amplitude[i]) * f.amplitude[i] / (c2 * kappa[i] * kappa[i]);
+      if (!mask[i] || !pm.mask[i] || !f.points[i].valid()) continue;
+      const double w = modelWeight(f, i, table, kappa[i]);
       sw += w;
-      sh += w * h;
+      sh += w * table.heightOf(Eigen::Vector3d(f.points[i].x, f.points[i].y, f.points[i].z));
       ++obs;
     }
     EXPECT_EQ(m.observed, obs) << roi.name;
     EXPECT_NEAR(m.height_mm, 1e3 * sh / sw, 1e-3) << roi.name;  // 1 um
-    // Next frame: every 7th ROI pixel lifted 100 mm off the surface (outliers: > 30 mm), every
-    // 5th of the others gone (unobserved): both are imputed with the common displacement
-    // (0: the rest did not move), so the signal stays; the reference set keeps them all.
     Frame g = f;
     size_t lifted = 0, gone = 0, kept = 0;
     for (size_t i = 0; i < g.size(); ++i) {
@@ -219,7 +221,6 @@ TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
       }
     }
     const RoiMeasurement m2 = sig.update(g, table, mask, pm.mask, 0.04, &kappa);
-    ASSERT_TRUE(m2.valid) << roi.name;
     EXPECT_EQ(m2.reference, obs) << roi.name;
     EXPECT_EQ(m2.outliers, lifted) << roi.name;
     EXPECT_EQ(m2.observed, kept) << roi.name;
@@ -228,57 +229,55 @@ TEST(RoiSignalPass, FirstFrameIsTheWeightedMeanHeight) {
   }
 }
 
-// The reference heights follow the surface with the 10 s time constant: an observed pixel moves
-// by alpha (h - ref), an unobserved one by alpha * common / kappa (the ROI's displacement).
-TEST(RoiSignalPass, ReferenceHeightsFollowWithTheTimeConstant) {
+// DC fidelity by construction: the surface steps 5 mm anteriorly (every 5th pixel unobserved)
+// and then stays there for 30 s. The signal reads the kappa-weighted displacement at once and
+// keeps it: the references adapt to the shape (they move: the pixels' kappa differ) but their
+// weighted sum is kept, so nothing decays. The earlier estimator lost 1 - exp(-30 / 10) of it.
+// (Noise-free frames: the residuals here are the kappa spread alone, so the variance cap of the
+// weights is switched off - with it, weights that change move the level, by 0.4 % here; the
+// scenes of test_signal_fidelity.cpp check the whole estimator.)
+TEST(RoiSignalPass, ReferencesAdaptWithoutLosingTheLevel) {
   const RoiScene sc;
   const auto& [f, table, pm, kappa] = sc;
   const auto mask = Roi::rect("r", 13, 21, 101, 57).rasterize(f.width, f.height);
-  RoiSignal sig;
-  ASSERT_TRUE(sig.update(f, table, mask, pm.mask, 0.0, &kappa).valid);
-  const std::vector<float> ref1 = sig.referenceHeights();
-  // 1 s later: the surface 5 mm higher, every 5th pixel unobserved.
+  RoiSignalParams params;
+  params.free_variance_ratio = 1e12;
+  RoiSignal sig(params);
+  double t = 0;
+  RoiMeasurement m0;
+  for (int k = 0; k < 50; ++k, t += 0.04) m0 = sig.update(f, table, mask, pm.mask, t, &kappa);  // 2 s
+  ASSERT_TRUE(sig.settled());
+  ASSERT_TRUE(m0.valid);
   Frame g = f;
-  std::vector<std::uint8_t> gone(f.size(), 0);
-  double sw = 0, sd = 0;
   const auto& idx = sig.referencePixels();
+  double sw = 0, sd = 0;
   for (size_t k = 0; k < idx.size(); ++k) {
     const size_t i = idx[k];
     Point3f& p = g.points[i];
     if (!pm.mask[i] || !p.valid()) continue;
     if (i % 5 == 0) {
       p = Point3f{};
-      gone[i] = 1;
       continue;
     }
+    const double w = modelWeight(f, i, table, kappa[i]);
     p.x += static_cast<float>(0.005 * table.normal.x());
     p.y += static_cast<float>(0.005 * table.normal.y());
     p.z += static_cast<float>(0.005 * table.normal.z());
-    // The common displacement: the reference weights (first frame's) times kappa * 5 mm.
-    const Eigen::Vector3d q(f.points[i].x, f.points[i].y, f.points[i].z);
-    const double c2 = std::max(0.0025, std::pow(q.normalized().dot(table.normal), 2));
-    const double w = double(f.amplitude[i]) * f.amplitude[i] / (c2 * kappa[i] * kappa[i]);
     sw += w;
-    sd += w * kappa[i] * 0.005;
+    sd += w * kappa[i] * 5.0;  // each pixel's anterior displacement estimate: kappa * 5 mm
   }
-  const double common = sd / sw, alpha = 1.0 / 10.0;
-  ASSERT_TRUE(sig.update(g, table, mask, pm.mask, 1.0, &kappa).valid);
-  const std::vector<float>& ref2 = sig.referenceHeights();
-  size_t checked_gone = 0, checked_seen = 0;
-  for (size_t k = 0; k < idx.size(); ++k) {
-    const size_t i = idx[k];
-    if (!pm.mask[i] || !f.points[i].valid()) continue;
-    const double moved = double(ref2[k]) - ref1[k];
-    if (gone[i]) {
-      EXPECT_NEAR(moved, alpha * common / kappa[i], 2e-7) << k;  // 0.2 um of ~0.5 mm
-      ++checked_gone;
-    } else {
-      EXPECT_NEAR(moved, alpha * 0.005, 2e-7) << k;
-      ++checked_seen;
-    }
-  }
-  EXPECT_GT(checked_gone, 100u);
-  EXPECT_GT(checked_seen, 1000u);
+  const std::vector<float> ref_before = sig.referenceHeights();
+  RoiMeasurement m = sig.update(g, table, mask, pm.mask, t, &kappa);
+  ASSERT_TRUE(m.valid);
+  const double first = m.height_mm - m0.height_mm;
+  EXPECT_NEAR(first, sd / sw, 1e-3);
+  for (int k = 0; k < 750; ++k) m = sig.update(g, table, mask, pm.mask, t += 0.04, &kappa);  // 30 s
+  ASSERT_TRUE(m.valid);
+  EXPECT_NEAR(m.height_mm - m0.height_mm, first, 1e-3);  // 1 um after 30 s: no decay
+  size_t moved = 0;
+  for (size_t k = 0; k < idx.size(); ++k)
+    if (std::fabs(sig.referenceHeights()[k] - ref_before[k]) > 1e-4f) ++moved;  // > 0.1 mm
+  EXPECT_GT(moved, idx.size() / 4);  // the references did follow the (non-uniform) shape change
 }
 
 }  // namespace

@@ -46,12 +46,23 @@ BreathingModel::BreathingModel(BreathingConfig cfg) : cfg_(std::move(cfg)) {
     cycles_.push_back(c);
     t += c.period_s + c.hold_s;
   }
-  if (cfg_.trace && !cfg_.trace->value_mm.empty()) {
-    std::vector<double> v = cfg_.trace->value_mm;
+  auto p95 = [](const std::shared_ptr<const RespiratoryTrace>& tr) {
+    if (!tr || tr->value_mm.empty()) return 1.0;
+    std::vector<double> v = tr->value_mm;
     size_t k = static_cast<size_t>(0.95 * (v.size() - 1));
     std::nth_element(v.begin(), v.begin() + k, v.end());
-    trace_p95_ = std::max(1e-3, v[k]);
-  }
+    return std::max(1e-3, v[k]);
+  };
+  trace_p95_ = p95(cfg_.trace);
+  trace_abdomen_p95_ = p95(cfg_.trace_abdomen);
+}
+
+BreathingSample BreathingModel::at(double t_s) const {
+  BreathingSample s = breathingAt(t_s);
+  const double step = (cfg_.step_mm != 0 && t_s >= cfg_.step_time_s) ? cfg_.step_mm : 0.0;
+  s.thorax_mm += cfg_.drift_thorax_mm_per_s * t_s + step;
+  s.abdomen_mm += cfg_.drift_abdomen_mm_per_s * t_s + step;
+  return s;
 }
 
 void BreathingModel::patternAmplitudes(double t_s, double* th, double* ab) const {
@@ -76,7 +87,7 @@ void BreathingModel::patternAmplitudes(double t_s, double* th, double* ab) const
   *ab = b1 + w * (b2 - b1);
 }
 
-BreathingSample BreathingModel::at(double t_s) const {
+BreathingSample BreathingModel::breathingAt(double t_s) const {
   BreathingSample s;
   if (!cfg_.breathing) return s;
   double th_amp, ab_amp;
@@ -87,9 +98,11 @@ BreathingSample BreathingModel::at(double t_s) const {
   if (cfg_.trace) {
     // Real trace: the trace's own shape, scaled so its 95th percentile equals the pattern
     // amplitude of each region (the trace already carries real irregularity and drift).
+    // With a second trace each region follows its own marker.
     double v = cfg_.trace->valueAt(t_s) / trace_p95_;
+    const double va = cfg_.trace_abdomen ? cfg_.trace_abdomen->valueAt(t_s) / trace_abdomen_p95_ : v;
     s.thorax_mm = th_amp * v;
-    s.abdomen_mm = ab_amp * v;
+    s.abdomen_mm = ab_amp * va;
     return s;
   }
   double period_total = cycles_.back().start_s + cycles_.back().period_s + cycles_.back().hold_s -

@@ -15,11 +15,13 @@ constexpr double kRefAmplitude = kSkinAlbedo;  // skin at 1 m, normal incidence
 constexpr double kMinAmplitudeFraction = 0.06;
 constexpr double kTableHalfWidth = 0.25, kFloorDepth = 0.8, kTorsoHalfLength = 1.0;
 constexpr double kTorsoTopBound = 0.27;  // no surface point is higher than this (m)
+constexpr double kTorsoLateralBound = 0.32;  // nor further from X = 0 (any offset and yaw)
 constexpr double kMarkerRadius = 0.0075;
 constexpr double kShapeStep = 0.00025;  // m, body-shape table spacing along Y
 
-double torsoHalfWidth(double Y) { return 0.17 + 0.012 * std::tanh(Y / 0.15); }
-double torsoThickness(double Y) { return 0.19 + 0.012 * std::tanh(Y / 0.10); }
+// Along the body (yb, head +): a little wider and thicker at the thorax.
+double torsoHalfWidth(const SimulatedScene& s, double yb) { return s.half_width_m + 0.012 * std::tanh(yb / 0.15); }
+double torsoThickness(const SimulatedScene& s, double yb) { return s.thickness_m + 0.012 * std::tanh(yb / 0.10); }
 
 std::uint64_t mix(std::uint64_t a, std::uint64_t b) {
   std::uint64_t z = a * 0x9E3779B97F4A7C15ull ^ (b + 0x632BE59BD9B4E019ull + (a << 6) + (a >> 2));
@@ -28,6 +30,38 @@ std::uint64_t mix(std::uint64_t a, std::uint64_t b) {
   return z ^ (z >> 31);
 }
 }  // namespace
+
+bool SimulatedScene::operator==(const SimulatedScene& o) const {
+  return half_width_m == o.half_width_m && thickness_m == o.thickness_m && flank_exponent == o.flank_exponent &&
+         offset_x_m == o.offset_x_m && yaw_deg == o.yaw_deg && boundary_width_m == o.boundary_width_m &&
+         flying_edge_m == o.flying_edge_m && range_error_mm == o.range_error_mm &&
+         range_error_period_m == o.range_error_period_m && range_error_phase == o.range_error_phase &&
+         dropout_fraction == o.dropout_fraction;
+}
+
+SimulatedPatientConfig variedScene(std::uint64_t seed, SimulatedPatientConfig base) {
+  std::mt19937_64 rng(mix(seed, 0x5CE4Eull));
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  auto in = [&](double lo, double hi) { return lo + (hi - lo) * u(rng); };
+  SimulatedScene& s = base.scene;
+  s.half_width_m = in(0.15, 0.20);
+  s.thickness_m = in(0.16, 0.22);
+  s.flank_exponent = in(0.2, 0.6);
+  s.offset_x_m = in(-0.04, 0.04);
+  s.yaw_deg = in(-8.0, 8.0);
+  s.boundary_width_m = in(0.002, 0.015);
+  s.flying_edge_m = 0.015;
+  s.range_error_mm = in(1.5, 3.0) * (u(rng) < 0.5 ? -1 : 1);
+  s.range_error_period_m = in(1.0, 1.5);
+  s.range_error_phase = in(0.0, 2 * M_PI);
+  s.dropout_fraction = 0.003;
+  base.camera_height_m = in(1.0, 1.3);
+  base.tilt_deg = in(-8.0, 8.0);
+  base.noise_mm = in(3.0, 4.0);
+  base.flying_pixels = true;
+  base.breathing.seed = seed;
+  return base;
+}
 
 SimulatedPatientCamera::SimulatedPatientCamera(SimulatedPatientConfig cfg)
     : cfg_(std::move(cfg)), breathing_(cfg_.breathing) {
@@ -48,16 +82,28 @@ SimulatedPatientCamera::SimulatedPatientCamera(SimulatedPatientConfig cfg)
   C_[0] = 0;
   C_[1] = -H * std::tan(t);
   C_[2] = H;
-  y_boundary_ = -torsoThickness(0) * std::tan(t);
+  const SimulatedScene& sc = cfg_.scene;
+  cos_yaw_ = std::cos(sc.yaw_deg * M_PI / 180.0);
+  sin_yaw_ = std::sin(sc.yaw_deg * M_PI / 180.0);
+  // The boundary where the optical axis meets the torso top (world X = 0, Y = -thickness tan t).
+  {
+    double xb, yb;
+    toBody(0.0, -torsoThickness(sc, 0) * std::tan(t), &xb, &yb);
+    y_boundary_ = yb;
+  }
+  auto toWorld = [&](double xb, double yb) {
+    return std::make_pair(sc.offset_x_m + cos_yaw_ * xb - sin_yaw_ * yb, sin_yaw_ * xb + cos_yaw_ * yb);
+  };
   if (cfg_.markers) {
-    for (double Y : {y_boundary_ + 0.12, y_boundary_ - 0.12})
-      for (double X : {-0.06, 0.0, 0.06}) marker_xy_.emplace_back(X, Y);
+    for (double yb : {y_boundary_ + 0.12, y_boundary_ - 0.12})
+      for (double xb : {-0.06, 0.0, 0.06}) marker_xy_.push_back(toWorld(xb, yb));
   }
   const size_t rows = static_cast<size_t>(2 * kTorsoHalfLength / kShapeStep) + 2;
   shape_.resize(rows);
+  const double bw = std::max(1e-4, sc.boundary_width_m);
   for (size_t j = 0; j < rows; ++j) {
-    const double Y = -kTorsoHalfLength + j * kShapeStep;
-    shape_[j] = ShapeRow{torsoHalfWidth(Y), torsoThickness(Y), 0.5 * (1.0 + std::tanh((Y - y_boundary_) / 0.01))};
+    const double yb = -kTorsoHalfLength + j * kShapeStep;
+    shape_[j] = ShapeRow{torsoHalfWidth(sc, yb), torsoThickness(sc, yb), 0.5 * (1.0 + std::tanh((yb - y_boundary_) / bw))};
   }
   ray_dirs_.resize(static_cast<size_t>(cfg_.width) * cfg_.height * 3);
   for (int v = 0; v < cfg_.height; ++v)
@@ -71,10 +117,13 @@ SimulatedPatientCamera::SimulatedPatientCamera(SimulatedPatientConfig cfg)
 
 SimulatedPatientCamera::~SimulatedPatientCamera() { stop(); }
 
-double SimulatedPatientCamera::surfaceZ(double X, double Y, const BreathingSample& b) const {
-  if (cfg_.empty_table || std::fabs(Y) > kTorsoHalfLength) return NAN;
-  // Body shape along Y from tables (0.25 mm spacing, linear interpolation): the exact
-  // functions (tanh) made rendering 5x slower. Truth and rendering use this same function.
+double SimulatedPatientCamera::surfaceZ(double Xw, double Yw, const BreathingSample& b) const {
+  if (cfg_.empty_table) return NAN;
+  double X, Y;
+  toBody(Xw, Yw, &X, &Y);
+  if (std::fabs(Y) > kTorsoHalfLength) return NAN;
+  // Body shape along the body axis from tables (0.25 mm spacing, linear interpolation): the
+  // exact functions (tanh) made rendering 5x slower. Truth and rendering use this function.
   const double fy = (Y + kTorsoHalfLength) / kShapeStep;
   const size_t j = std::min(shape_.size() - 2, static_cast<size_t>(fy));
   const double t = fy - j;
@@ -84,7 +133,9 @@ double SimulatedPatientCamera::surfaceZ(double X, double Y, const BreathingSampl
   const double ax = std::fabs(X);
   if (ax >= a) return NAN;
   const double q = X / a;
-  const double base = (s0.b + t * (s1.b - s0.b)) * std::sqrt(1.0 - q * q);
+  const double p = cfg_.scene.flank_exponent;
+  const double c = 1.0 - q * q;
+  const double base = (s0.b + t * (s1.b - s0.b)) * (p == 0.5 ? std::sqrt(c) : std::pow(c, p));
   const double ramp = std::min(1.0, (a - ax) / 0.01);
   const double wt = s0.wt + t * (s1.wt - s0.wt);
   const double lift_mm = wt * b.thorax_mm + (1.0 - wt) * b.abdomen_mm;
@@ -116,7 +167,7 @@ SimulatedPatientCamera::Hit SimulatedPatientCamera::castRay(const double d[3], d
   // Torso: march down from the bounding height to the table in 8 mm steps, then bisect.
   const double s_top = (H - kTorsoTopBound) / -d[2], s_table = H / -d[2];
   bool torso_possible = !cfg_.empty_table &&
-                        std::min(std::fabs(X(s_top)), std::fabs(X(s_table))) < 0.2 + 1e-3;
+                        std::min(std::fabs(X(s_top)), std::fabs(X(s_table))) < kTorsoLateralBound;
   if (torso_possible) {
     const double ds = 0.008 / -d[2];
     double s_prev = s_top, s = s_top;
@@ -204,14 +255,16 @@ Frame SimulatedPatientCamera::render(std::int64_t k, bool noise) const {
   std::mt19937_64 rng(mix(cfg_.breathing.seed, static_cast<std::uint64_t>(k)));
   std::normal_distribution<double> gauss(0.0, 1.0);
   std::uniform_real_distribution<double> uni(0.0, 1.0);
+  const SimulatedScene& sc = cfg_.scene;
   if (cfg_.flying_pixels) {
     // A pixel straddling a depth edge integrates both surfaces: its range is a mixture.
+    const double edge = sc.flying_edge_m;
     std::vector<double> r0 = range, a0 = amp;
     for (int v = 0; v + 1 < Hh; ++v)
       for (int u = 0; u + 1 < W; ++u) {
         size_t i = static_cast<size_t>(v) * W + u;
         for (size_t j : {i + 1, i + static_cast<size_t>(W)}) {
-          if (std::isfinite(r0[i]) && std::isfinite(r0[j]) && std::fabs(r0[i] - r0[j]) > 0.10 &&
+          if (std::isfinite(r0[i]) && std::isfinite(r0[j]) && std::fabs(r0[i] - r0[j]) > edge &&
               uni(rng) < 0.5) {
             double a = uni(rng);
             range[i] = a * r0[i] + (1 - a) * r0[j];
@@ -232,8 +285,11 @@ Frame SimulatedPatientCamera::render(std::int64_t k, bool noise) const {
       if (noise) (void)gauss(rng);
       continue;
     }
+    if (noise && sc.dropout_fraction > 0 && uni(rng) < sc.dropout_fraction) continue;
     double sigma = std::min(0.2, cfg_.noise_mm * 1e-3 * kRefAmplitude / amp[i]);
     double r = range[i] + (noise ? sigma * gauss(rng) : 0.0);
+    if (sc.range_error_mm != 0)  // systematic: also in noise-free renders
+      r += 1e-3 * sc.range_error_mm * std::sin(2 * M_PI * range[i] / sc.range_error_period_m + sc.range_error_phase);
     r = std::fmod(r, ambiguity);  // phase wrap past c/2f
     if (r < 0) r += ambiguity;
     const double* dc = &ray_dirs_[i * 3];

@@ -147,7 +147,7 @@ std::shared_ptr<EngineResult> SignalPipeline::process(const FramePtr& frame) {
   reference_.update(*frame, pm.mask, *locked_table_, frame->timestamp_s);
   for (size_t k = 0; k < rois_.size(); ++k) {
     RoiSample s{rois_[k].name, rois_[k].color_rgb, {}};
-    s.m = signals_[k].update(*frame, *locked_table_, roi_masks_[k], pm.mask, frame->timestamp_s,
+    s.m = signals_[k].update(*frame, *locked_table_, roi_masks_[k], reference_.interior(), frame->timestamp_s,
                              reference_.kappa().empty() ? nullptr : &reference_.kappa());
     r->samples.push_back(s);
   }

@@ -9,16 +9,54 @@ namespace tofgate {
 
 void RoiSignal::reset() {
   idx_.clear();
-  ref_h_.clear();
-  ref_w_.clear();
+  h0_.clear();
+  kap0_.clear();
+  var_.clear();
   last_seen_.clear();
+  count_.clear();
   in_ref_.clear();
-  last_t_ = NAN;
+  L_ = 0;
+  C_ = s2_ = NAN;
+  t_first_ = last_t_ = last_scale_t_ = last_valid_t_ = NAN;
+  settled_ = false;
+}
+
+void erodeMask(const std::vector<std::uint8_t>& in, int W, int H, int r, std::vector<std::uint8_t>& out,
+               std::vector<std::uint8_t>& tmp) {
+  const size_t N = static_cast<size_t>(W) * H;
+  out.assign(N, 0);
+  tmp.assign(N, 0);
+  if (in.size() < N || r < 0) return;
+  const int win = 2 * r + 1;
+  // Rows: tmp[u] = 1 iff in[u - r .. u + r] are all 1 (a running count of ones).
+  for (int v = 0; v < H; ++v) {
+    const std::uint8_t* a = &in[static_cast<size_t>(v) * W];
+    std::uint8_t* b = &tmp[static_cast<size_t>(v) * W];
+    int ones = 0;
+    for (int u = 0; u < W + r; ++u) {
+      if (u < W) ones += a[u] != 0;
+      if (u - win >= 0) ones -= a[u - win] != 0;
+      const int c = u - r;
+      if (c >= r && c < W - r) b[c] = ones == win;
+    }
+  }
+  // Columns.
+  std::vector<int> ones(W, 0);
+  for (int v = 0; v < H + r; ++v) {
+    if (v < H)
+      for (int u = 0; u < W; ++u) ones[u] += tmp[static_cast<size_t>(v) * W + u];
+    if (v - win >= 0)
+      for (int u = 0; u < W; ++u) ones[u] -= tmp[static_cast<size_t>(v - win) * W + u];
+    const int c = v - r;
+    if (c >= r && c < H - r)
+      for (int u = 0; u < W; ++u) out[static_cast<size_t>(c) * W + u] = ones[u] == win;
+  }
 }
 
 void ReferenceSurface::reset() {
   ref_ = Frame();
   kappa_.clear();
+  interior_.clear();
   count_.clear();
   last_t_ = last_kappa_t_ = NAN;
 }
@@ -81,11 +119,12 @@ void ReferenceSurface::update(const Frame& f, const std::vector<std::uint8_t>& p
   }
 #endif
   for (; i < N; ++i) one(i);
+  erodeMask(patient, f.width, f.height, 2, interior_, scratch_);
   if (std::isfinite(last_kappa_t_) && t_s - last_kappa_t_ < 1.0) return;
   last_kappa_t_ = t_s;
   NormalMap nm;
   computeNormals(ref_, 2, 30.0, nm);
-  kappa_.assign(f.size(), 1.0f);
+  kappa_.assign(f.size(), 0.0f);
   const Eigen::Vector3f n = table.normal.cast<float>();
   for (size_t i = 0; i < f.size(); ++i) {
     const Eigen::Vector3f& m = nm.normals[i];
@@ -93,245 +132,201 @@ void ReferenceSurface::update(const Frame& f, const std::vector<std::uint8_t>& p
     if (!m.allFinite() || !p.valid()) continue;
     const Eigen::Vector3f r = Eigen::Vector3f(p.x, p.y, p.z).normalized();
     const float mn = m.dot(n), rn = r.dot(n), mr = m.dot(r);
-    if (mn < 0.2f || std::fabs(rn) < 0.2f) continue;
-    kappa_[i] = std::clamp(mr / (mn * rn), 0.25f, 2.0f);
+    if (mn < 0.5f || std::fabs(rn) < 0.2f) continue;  // steeper than 60 deg, grazing ray: unused
+    const float k = mr / (mn * rn);
+    if (k >= 0.5f && k <= 2.0f) kappa_[i] = k;
   }
 }
 
+void RoiSignal::rebuild(const std::vector<std::uint8_t>& roi, size_t n) {
+  reset();
+  for (size_t i = 0; i < roi.size() && i < n; ++i)
+    if (roi[i]) idx_.push_back(static_cast<std::uint32_t>(i));
+  const size_t K = idx_.size();
+  h0_.assign(K, 0.f);
+  kap0_.assign(K, 1.f);
+  var_.assign(K, 0.f);
+  last_seen_.assign(K, 0.f);
+  count_.assign(K, 0);
+  in_ref_.assign(K, 0);
+  u_.assign(K, NAN);
+  w_.assign(K, 0.f);
+  wref_.assign(K, 0.f);
+}
+
+// s^2: the median over the pixels with a variance estimate of var_k * w_k (the model weight
+// w_k = A^2 / (c kappa)^2 predicts var_k = s^2 / w_k), refreshed twice a second.
+void RoiSignal::updateScale() {
+  scratch_.clear();
+  for (size_t k = 0; k < idx_.size(); ++k)
+    if (in_ref_[k] && count_[k] >= 10 && w_[k] > 0 && std::isfinite(u_[k])) scratch_.push_back(var_[k] * w_[k]);
+  if (scratch_.size() < 20) return;
+  auto mid = scratch_.begin() + scratch_.size() / 2;
+  std::nth_element(scratch_.begin(), mid, scratch_.end());
+  if (*mid > 0) s2_ = *mid;
+}
+
 RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::vector<std::uint8_t>& roi,
-                                 const std::vector<std::uint8_t>& patient, double t_s,
+                                 const std::vector<std::uint8_t>& usable, double t_s,
                                  const std::vector<float>* kappa) {
   RoiMeasurement m;
   m.plane = table;
-  if (idx_.empty() || idx_.size() > f.size()) {
-    idx_.clear();
-    spans_.clear();
-    for (size_t i = 0; i < roi.size() && i < f.size(); ++i)
-      if (roi[i]) {
-        if (spans_.empty() || spans_.back().i0 + spans_.back().len != i)
-          spans_.push_back(Span{static_cast<std::uint32_t>(idx_.size()), static_cast<std::uint32_t>(i), 0});
-        ++spans_.back().len;
-        idx_.push_back(static_cast<std::uint32_t>(i));
-      }
-    ref_h_.assign(idx_.size(), 0.f);
-    ref_w_.assign(idx_.size(), 0.f);
-    last_seen_.assign(idx_.size(), 0.f);
-    in_ref_.assign(idx_.size(), 0);
-  }
+  if (idx_.empty() || idx_.back() >= f.size() || roi.size() != f.size()) rebuild(roi, f.size());
+  const size_t K = idx_.size();
   const double dt = std::isfinite(last_t_) ? std::max(0.0, t_s - last_t_) : 0.0;
   last_t_ = t_s;
-  const double alpha = std::min(1.0, dt / p_.reference_time_constant_s);
+  if (!std::isfinite(t_first_)) t_first_ = t_s;
+  const float alpha = static_cast<float>(std::min(1.0, dt / p_.reference_time_constant_s));
+  const float beta = static_cast<float>(std::min(1.0, dt / p_.variance_time_constant_s));
   const bool tof = f.amplitude_kind == AmplitudeKind::Tof;
-  const Eigen::Vector3d& n = table.normal;
-
-  // Pass 1 - the observed pixels: height h, weight w, anterior displacement lift = kappa (h -
-  // ref_h) from the pixel's reference height (NaN where unobserved), and the bounding box of
-  // the observed points on the ROI plane. Single precision per pixel (heights are metres to
-  // 1e-7, far below the 0.06 mm noise floor); sums below in double.
-  const size_t K = idx_.size();
   const bool have_kappa = kappa && kappa->size() == f.size();
-  h_.resize(K);
-  w_.resize(K);
-  lift_.resize(K);
-  kap_.resize(K);
+  const Eigen::Vector3d& n = table.normal;
   const float nx = static_cast<float>(n.x()), ny = static_cast<float>(n.y()), nz = static_cast<float>(n.z());
   const float d0 = static_cast<float>(table.distance_m);
-  const PlaneAxes axes(n);
-  const float axx = float(axes.ax.x()), axy = float(axes.ax.y()), axz = float(axes.ax.z());
-  const float ayx = float(axes.ay.x()), ayy = float(axes.ay.y()), ayz = float(axes.ay.z());
-  float flo[2] = {INFINITY, INFINITY}, fhi[2] = {-INFINITY, -INFINITY};
+  const float Lp = static_cast<float>(L_);
+  const float cap = std::isfinite(s2_) ? static_cast<float>(p_.free_variance_ratio * s2_) : INFINITY;
   const float t_f = static_cast<float>(t_s);
-  auto one = [&](size_t k) {
+
+  // Pass 1 - every usable ROI pixel: height h, contribution u = kappa (h - h0), weight W. A
+  // pixel seen for the first time joins at the current consensus (u = L); a pixel whose kappa
+  // was recomputed moves its reference so that its contribution stays.
+  for (size_t k = 0; k < K; ++k) {
     const std::uint32_t i = idx_[k];
     const Point3f& p = f.points[i];
     const float kap = have_kappa ? (*kappa)[i] : 1.0f;
-    kap_[k] = kap;
-    if (!patient[i] || !p.valid()) {
-      h_[k] = lift_[k] = NAN;
-      return;
+    if (!usable[i] || !p.valid() || !(kap > 0)) {
+      u_[k] = NAN;
+      continue;
     }
     const float qn = p.x * nx + p.y * ny + p.z * nz;
     const float r2 = p.x * p.x + p.y * p.y + p.z * p.z;
     const float h = qn + d0;
     const float a = tof ? f.amplitude[i] : 1.0f;
-    // w = a^2 / (c^2 kappa^2) with c^2 = |ray . normal|^2 = max(0.05^2, qn^2 / r2): one division.
-    const float w = a * a * r2 / (std::max(0.0025f * r2, qn * qn) * kap * kap);
-    h_[k] = h;
-    w_[k] = w;
-    if (!in_ref_[k]) {  // first sight: joins the reference set
+    // w = a^2 / (c^2 kappa^2) with c^2 = |ray . normal|^2 = max(0.05^2, qn^2 / r2).
+    float w = a * a * r2 / (std::max(0.0025f * r2, qn * qn) * kap * kap);
+    if (!in_ref_[k]) {
       in_ref_[k] = 1;
-      ref_h_[k] = h;
-      ref_w_[k] = w;
+      h0_[k] = h - Lp / kap;
+      kap0_[k] = kap;
+      count_[k] = 0;
+      var_[k] = 0;
+    } else if (kap != kap0_[k]) {
+      h0_[k] += Lp * (1.0f / kap0_[k] - 1.0f / kap);
+      kap0_[k] = kap;
     }
-    lift_[k] = kap * (h - ref_h_[k]);
+    if (count_[k] >= 10 && var_[k] > 0) w = std::min(w, cap / var_[k]);
+    w_[k] = w;
+    u_[k] = kap * (h - h0_[k]);
     last_seen_[k] = t_f;
-    const float bx = p.x * axx + p.y * axy + p.z * axz, by = p.x * ayx + p.y * ayy + p.z * ayz;
-    flo[0] = std::min(flo[0], bx); fhi[0] = std::max(fhi[0], bx);
-    flo[1] = std::min(flo[1], by); fhi[1] = std::max(fhi[1], by);
-  };
-  for (const Span& sp : spans_) {
-    size_t j = 0;
-#ifdef __SSE2__
-    // Contiguous ROI pixels four at a time (the same arithmetic as one()).
-    using namespace simd;
-    const __m128 vnx = _mm_set1_ps(nx), vny = _mm_set1_ps(ny), vnz = _mm_set1_ps(nz), vd = _mm_set1_ps(d0);
-    const __m128 vaxx = _mm_set1_ps(axx), vaxy = _mm_set1_ps(axy), vaxz = _mm_set1_ps(axz);
-    const __m128 vayx = _mm_set1_ps(ayx), vayy = _mm_set1_ps(ayy), vayz = _mm_set1_ps(ayz);
-    const __m128 one4 = _mm_set1_ps(1.0f), vmin_c2 = _mm_set1_ps(0.0025f), vnan = _mm_set1_ps(NAN);
-    const __m128 vt = _mm_set1_ps(t_f), vinf = _mm_set1_ps(INFINITY), vninf = _mm_set1_ps(-INFINITY);
-    __m128 l0 = vinf, l1 = vinf, h0 = vninf, h1 = vninf;
-    for (; j + 4 <= sp.len; j += 4) {
-      const size_t k = sp.k0 + j, i = sp.i0 + j;
-      __m128 X, Y, Z;
-      load4(&f.points[i], X, Y, Z);
-      const __m128 obs = _mm_and_ps(validMask4(X, Y, Z), byteMask4(&patient[i]));
-      const __m128 kap = have_kappa ? _mm_loadu_ps(&(*kappa)[i]) : one4;
-      _mm_storeu_ps(&kap_[k], kap);
-      const __m128 qn = dot4(vnx, vny, vnz, X, Y, Z), r2 = dot4(X, Y, Z, X, Y, Z);
-      const __m128 h = _mm_add_ps(qn, vd);
-      const __m128 a = tof ? _mm_loadu_ps(&f.amplitude[i]) : one4;
-      const __m128 w = _mm_div_ps(_mm_mul_ps(_mm_mul_ps(a, a), r2),
-                                  _mm_mul_ps(_mm_max_ps(_mm_mul_ps(vmin_c2, r2), _mm_mul_ps(qn, qn)), _mm_mul_ps(kap, kap)));
-      const __m128 inref = byteMask4(&in_ref_[k]);
-      const __m128 first = _mm_andnot_ps(inref, obs);  // first sight: joins the reference set
-      const __m128 rh = select4(first, h, _mm_loadu_ps(&ref_h_[k]));
-      _mm_storeu_ps(&ref_h_[k], rh);
-      _mm_storeu_ps(&ref_w_[k], select4(first, w, _mm_loadu_ps(&ref_w_[k])));
-      storeByteMask4(&in_ref_[k], _mm_or_ps(inref, obs));
-      _mm_storeu_ps(&h_[k], select4(obs, h, vnan));
-      _mm_storeu_ps(&w_[k], w);
-      _mm_storeu_ps(&lift_[k], select4(obs, _mm_mul_ps(kap, _mm_sub_ps(h, rh)), vnan));
-      _mm_storeu_ps(&last_seen_[k], select4(obs, vt, _mm_loadu_ps(&last_seen_[k])));
-      const __m128 bx = dot4(vaxx, vaxy, vaxz, X, Y, Z), by = dot4(vayx, vayy, vayz, X, Y, Z);
-      l0 = _mm_min_ps(l0, select4(obs, bx, vinf));
-      h0 = _mm_max_ps(h0, select4(obs, bx, vninf));
-      l1 = _mm_min_ps(l1, select4(obs, by, vinf));
-      h1 = _mm_max_ps(h1, select4(obs, by, vninf));
-    }
-    alignas(16) float mm[4][4];
-    _mm_store_ps(mm[0], l0); _mm_store_ps(mm[1], h0); _mm_store_ps(mm[2], l1); _mm_store_ps(mm[3], h1);
-    for (int q = 0; q < 4; ++q) {
-      flo[0] = std::min(flo[0], mm[0][q]); fhi[0] = std::max(fhi[0], mm[1][q]);
-      flo[1] = std::min(flo[1], mm[2][q]); fhi[1] = std::max(fhi[1], mm[3][q]);
-    }
-#endif
-    for (; j < sp.len; ++j) one(sp.k0 + j);
   }
-  // Common displacement: two passes, the second without outliers.
-  const float gross = static_cast<float>(3.0 * p_.outlier_mm * 1e-3), outl = static_cast<float>(p_.outlier_mm * 1e-3);
-  double common = 0;
+  // Passes 2 and 3 - the displacement L: weighted mean of u around the last L (90 mm), then
+  // around that (30 mm).
+  const float outl = static_cast<float>(p_.outlier_mm * 1e-3);
+  float centre = Lp, lim = 3 * outl, sel_centre = centre, sel_lim = lim;
+  double L = Lp, sw = 0;
   for (int pass = 0; pass < 2; ++pass) {
-    double sw = 0, sd = 0;
-    const float lim = pass == 0 ? gross : outl, c = static_cast<float>(common);
-    size_t k = 0;
-#ifdef __SSE2__
-    // Four at a time, single-precision sums over blocks of 256 pixels, double across blocks.
-    const __m128 vc = _mm_set1_ps(c), vlim = _mm_set1_ps(lim), vabs = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
-    while (k + 4 <= K) {
-      __m128 bw = _mm_setzero_ps(), bd = _mm_setzero_ps();
-      for (const size_t e = std::min(K & ~size_t{3}, k + 256); k < e; k += 4) {
-        const __m128 lift = _mm_loadu_ps(&lift_[k]);
-        const __m128 in = _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(lift, vc), vabs), vlim);  // false for NaN
-        const __m128 rw = _mm_and_ps(in, _mm_loadu_ps(&ref_w_[k]));
-        bw = _mm_add_ps(bw, rw);
-        bd = _mm_add_ps(bd, _mm_mul_ps(rw, _mm_and_ps(in, lift)));
-      }
-      alignas(16) float a[4], b[4];
-      _mm_store_ps(a, bw);
-      _mm_store_ps(b, bd);
-      sw += double(a[0]) + a[1] + a[2] + a[3];
-      sd += double(b[0]) + b[1] + b[2] + b[3];
+    double sw_p = 0, su = 0;
+    for (size_t k = 0; k < K; ++k) {
+      const float u = u_[k];
+      const bool in = std::fabs(u - centre) <= lim;  // false for NaN
+      const float w = in ? w_[k] : 0.0f;
+      sw_p += w;
+      su += static_cast<double>(w) * (in ? u : 0.0f);
     }
-#endif
-    for (; k < K; ++k) {  // branch-free: outliers are scattered
-      const float lift = lift_[k];
-      const bool in = std::fabs(lift - c) <= lim;  // false for the unobserved (NaN)
-      const float rw = in ? ref_w_[k] : 0.0f;
-      sw += rw;
-      sd += static_cast<double>(rw) * (in ? lift : 0.0f);
-    }
-    if (sw > 0) common = sd / sw;
+    if (!(sw_p > 0)) break;
+    L = su / sw_p;
+    sw = sw_p;
+    sel_centre = centre;  // the inliers of L: pass 4 updates exactly these
+    sel_lim = lim;
+    centre = static_cast<float>(L);
+    lim = outl;
   }
-  // The estimate over the fixed reference set, imputing unobserved or outlying pixels.
-  double sw = 0, sh = 0;
+  // Pass 4 - counts, the standard error, the bounding box, then the updates: the references
+  // move along the shape only (sum_k W_k kappa_k dh0_k = 0: the level is kept), the variances
+  // follow the residuals; unobserved pixels leave the set after stale_s.
   size_t observed = 0, reference = 0, outliers = 0;
-  const float common_f = static_cast<float>(common), alpha_f = static_cast<float>(alpha);
-  size_t k0 = 0;
-#ifdef __SSE2__
-  {
-    // Four at a time, the same arithmetic as the loop below; the sums in double per lane pair.
-    using namespace simd;
-    static constexpr std::uint8_t kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
-    const __m128 vc = _mm_set1_ps(common_f), va = _mm_set1_ps(alpha_f), voutl = _mm_set1_ps(outl);
-    const __m128 vt = _mm_set1_ps(static_cast<float>(t_s)), vstale = _mm_set1_ps(static_cast<float>(p_.stale_s));
-    const __m128 vabs = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
-    __m128d sw2 = _mm_setzero_pd(), sh2 = _mm_setzero_pd();
-    for (; k0 + 4 <= K; k0 += 4) {
-      const size_t k = k0;
-      const __m128 inref = byteMask4(&in_ref_[k]);
-      if (!_mm_movemask_ps(inref)) continue;
-      const __m128 lift = _mm_loadu_ps(&lift_[k]);
-      const __m128 seen = _mm_cmpeq_ps(lift, lift);
-      const __m128 stale = _mm_andnot_ps(seen, _mm_cmpgt_ps(_mm_sub_ps(vt, _mm_loadu_ps(&last_seen_[k])), vstale));
-      const __m128 act = _mm_andnot_ps(stale, inref);  // stale pixels leave the set for good
-      storeByteMask4(&in_ref_[k], act);
-      const __m128 inl = _mm_and_ps(_mm_and_ps(act, seen), _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(lift, vc), vabs), voutl));
-      const int m_act = _mm_movemask_ps(act), m_inl = _mm_movemask_ps(inl);
-      reference += kBits[m_act];
-      observed += kBits[m_inl];
-      outliers += kBits[_mm_movemask_ps(_mm_andnot_ps(inl, _mm_and_ps(act, seen)))];
-      const __m128 rh = _mm_loadu_ps(&ref_h_[k]), rw = _mm_loadu_ps(&ref_w_[k]);
-      const __m128 hk = _mm_add_ps(rh, select4(inl, lift, vc));
-      const __m128 w_act = _mm_and_ps(act, rw), wh = _mm_and_ps(act, _mm_mul_ps(rw, hk));
-      sw2 = _mm_add_pd(sw2, _mm_add_pd(_mm_cvtps_pd(w_act), _mm_cvtps_pd(_mm_movehl_ps(w_act, w_act))));
-      sh2 = _mm_add_pd(sh2, _mm_add_pd(_mm_cvtps_pd(wh), _mm_cvtps_pd(_mm_movehl_ps(wh, wh))));
-      const __m128 rh_in = _mm_add_ps(rh, _mm_mul_ps(va, _mm_sub_ps(_mm_loadu_ps(&h_[k]), rh)));
-      const __m128 rh_out = _mm_add_ps(rh, _mm_div_ps(_mm_mul_ps(va, vc), _mm_loadu_ps(&kap_[k])));
-      _mm_storeu_ps(&ref_h_[k], select4(inl, rh_in, select4(act, rh_out, rh)));
-      _mm_storeu_ps(&ref_w_[k], select4(inl, _mm_add_ps(rw, _mm_mul_ps(va, _mm_sub_ps(_mm_loadu_ps(&w_[k]), rw))), rw));
-    }
-    alignas(16) double a[2], b[2];
-    _mm_store_pd(a, sw2);
-    _mm_store_pd(b, sh2);
-    sw += a[0] + a[1];
-    sh += b[0] + b[1];
-  }
-#endif
-  for (size_t k = k0; k < K; ++k) {
+  double sww_var = 0, sw_h0 = 0;
+  const PlaneAxes axes(n);
+  float flo[2] = {INFINITY, INFINITY}, fhi[2] = {-INFINITY, -INFINITY};
+  const float Lf = static_cast<float>(L), s2f = std::isfinite(s2_) ? static_cast<float>(s2_) : NAN;
+  const bool measured = sw > 0;
+  double sw_ref = 0;
+  for (size_t k = 0; k < K; ++k) {
     if (!in_ref_[k]) continue;
-    const float lift = lift_[k];
-    const bool seen = lift == lift;
-    if (!seen && t_s - last_seen_[k] > p_.stale_s) {
-      in_ref_[k] = 0;  // gone for good (the patient moved): leaves the set
+    const float u = u_[k];
+    const bool inlier = u == u && measured && std::fabs(u - sel_centre) <= sel_lim;
+    if (inlier) wref_[k] = w_[k];
+    if (count_[k] > 0 || inlier) {
+      // The level: over the whole reference set with each pixel's last inlier weight, so that
+      // it does not depend on which pixels this frame happens to see.
+      sw_ref += wref_[k];
+      sw_h0 += static_cast<double>(wref_[k]) * h0_[k];
+    }
+    if (!(u == u)) {
+      if (t_f - last_seen_[k] > p_.stale_s) in_ref_[k] = 0;  // gone for good: leaves the set
+      else ++reference;
       continue;
     }
     ++reference;
-    const bool inlier = seen && std::fabs(lift - common_f) <= outl;
-    if (seen && !inlier) ++outliers;
-    // Reference height plus this pixel's anterior displacement (its own, or the ROI's common one).
-    const float hk = ref_h_[k] + (inlier ? lift : common_f);
-    sw += ref_w_[k];
-    sh += static_cast<double>(ref_w_[k]) * hk;
-    if (inlier) {
-      ++observed;
-      ref_h_[k] += alpha_f * (h_[k] - ref_h_[k]);
-      ref_w_[k] += alpha_f * (w_[k] - ref_w_[k]);
-    } else {
-      ref_h_[k] += alpha_f * common_f / kap_[k];
+    const float res = u - Lf;
+    if (!inlier) {
+      ++outliers;
+      continue;
     }
+    ++observed;
+    const float w = w_[k];
+    const float kap = kap0_[k];
+    const float a = std::max(alpha, 1.0f / (count_[k] + 1.0f));
+    h0_[k] += a * res / kap;
+    if (count_[k] > 0) {  // the joining sample has res = 0 by construction: no variance sample
+      const float b = std::max(beta, 1.0f / count_[k]);
+      var_[k] += b * (res * res - var_[k]);
+    }
+    if (count_[k] < 65535) ++count_[k];
+    const float vk = count_[k] >= 10 && var_[k] > 0 ? var_[k] : s2f / w;
+    sww_var += static_cast<double>(w) * w * vk;
+    const Point3f& p = f.points[idx_[k]];
+    const float bx = float(p.x * axes.ax.x() + p.y * axes.ax.y() + p.z * axes.ax.z());
+    const float by = float(p.x * axes.ay.x() + p.y * axes.ay.y() + p.z * axes.ay.z());
+    flo[0] = std::min(flo[0], bx); fhi[0] = std::max(fhi[0], bx);
+    flo[1] = std::min(flo[1], by); fhi[1] = std::max(fhi[1], by);
   }
   m.observed = observed;
   m.reference = reference;
   m.outliers = outliers;
+  if (!std::isfinite(last_scale_t_) || t_s - last_scale_t_ >= 0.5) {
+    last_scale_t_ = t_s;
+    updateScale();
+  }
   if (reference == 0 || static_cast<int>(observed) < p_.min_points ||
-      observed < p_.min_observed_fraction * reference || !(sw > 0))
+      observed < p_.min_observed_fraction * reference || !measured) {
+    // Nothing to measure on for stale_s although the ROI's pixels are seen (all outliers: the
+    // patient moved by more than the outlier limits): start over.
+    if (std::isfinite(last_valid_t_) && t_s - last_valid_t_ > p_.stale_s && outliers > observed) {
+      std::vector<std::uint8_t> keep(f.size(), 0);
+      for (std::uint32_t i : idx_) keep[i] = 1;
+      rebuild(keep, f.size());
+    }
     return m;
-  const double H = sh / sw;
-  m.valid = true;
+  }
+  L_ = L;
+  last_valid_t_ = t_s;
+  // Settling: at least settle_min_s, until 80 % of the used pixels have a variance estimate
+  // (their weights are then final), at most settle_max_s; then the level C is fixed.
+  if (!settled_) {
+    size_t with_var = 0;
+    for (size_t k = 0; k < K; ++k) with_var += std::isfinite(u_[k]) && count_[k] >= 10;
+    const double age = t_s - t_first_;
+    if (sw_ref > 0) C_ = sw_h0 / sw_ref;  // provisional: the weighted mean reference height
+    if (age >= p_.settle_max_s || (age >= p_.settle_min_s && with_var >= 0.8 * observed)) settled_ = true;
+  }
+  const double H = C_ + L;
+  m.valid = settled_;
+  m.settling = !settled_;
   m.height_mm = H * 1e3;
+  m.statistical_sigma_mm = sww_var > 0 ? 1e3 * std::sqrt(sww_var) / sw : NAN;
   m.plane.normal = n;
   m.plane.distance_m = table.distance_m - H;
-  // Bounding box of the observed ROI points projected on the ROI plane (pass 1).
   const double lo[2] = {flo[0], flo[1]}, hi[2] = {fhi[0], fhi[1]};
   axes.boxCorners(m.plane, lo, hi, m.corners);
   return m;

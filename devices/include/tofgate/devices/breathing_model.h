@@ -27,6 +27,15 @@ struct BreathingConfig {
   double period_s = 4.0;
   double switch_time_s = -1;  ///< Switch pattern: time of the change (default: 30 s)
   std::shared_ptr<const RespiratoryTrace> trace;  ///< drives the waveform when set
+  /// Drives the abdomen when set (then `trace` drives the thorax only): two real markers of one
+  /// session, each with its own slow drift.
+  std::shared_ptr<const RespiratoryTrace> trace_abdomen;
+  // Slow motion added to any pattern, also to a static patient (breathing false): a linear
+  // drift per region and a step of the whole surface (DC fidelity tests).
+  double drift_thorax_mm_per_s = 0.0;
+  double drift_abdomen_mm_per_s = 0.0;
+  double step_mm = 0.0;
+  double step_time_s = 0.0;
 };
 
 struct BreathingSample {
@@ -50,7 +59,8 @@ class BreathingModel {
   };
   BreathingConfig cfg_;
   std::vector<Cycle> cycles_;
-  double trace_p95_ = 1.0;
+  double trace_p95_ = 1.0, trace_abdomen_p95_ = 1.0;
+  BreathingSample breathingAt(double t_s) const;
   double drift_phase_ = 0;
 };
 

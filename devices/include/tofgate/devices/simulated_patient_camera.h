@@ -18,6 +18,15 @@
 // amplitude falls; pixels with A < 6 % of A_ref are invalid (NaN); flying pixels mix depths
 // across edges > 10 cm; ranges wrap modulo c / (2 f_mod). Optional 15 mm retro-reflective skin
 // markers (albedo 2.5). Noise is seeded per frame: frame k is identical for the same seed.
+//
+// Scene variation (issue 12): SimulatedScene holds what varies between patients and set-ups -
+// torso size and flank shape (height ~ (1 - (x/a)^2)^p, p from 0.2 = steep sides to 0.6 =
+// sides meeting the table at grazing incidence), lateral offset and yaw on the table, the
+// sharpness of the thorax/abdomen boundary, the depth step above which a pixel straddling two
+// surfaces becomes a flying pixel (every edge: torso/table and table/floor, also small steps),
+// a range-dependent distance error (ToF "wiggling": A sin(2 pi r / period + phase)) and random
+// dropouts. SimulatedScene{} is the plain scene of the earlier issues; variedScene(seed) draws
+// one per seed so that the tests do not agree with the estimator by construction.
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -29,6 +38,21 @@
 #include "tofgate/devices/breathing_model.h"
 
 namespace tofgate {
+
+struct SimulatedScene {
+  double half_width_m = 0.17;      ///< torso half-width at the thorax/abdomen boundary
+  double thickness_m = 0.19;       ///< torso top above the table at the boundary
+  double flank_exponent = 0.5;     ///< cross-section height ~ (1 - q^2)^p (0.5: ellipse)
+  double offset_x_m = 0.0;         ///< lateral position of the body axis on the table (world X)
+  double yaw_deg = 0.0;            ///< body axis rotated about the table normal
+  double boundary_width_m = 0.01;  ///< thorax/abdomen transition (tanh width along the body)
+  double flying_edge_m = 0.10;     ///< neighbours whose ranges differ more: flying-pixel mix
+  double range_error_mm = 0.0;     ///< amplitude of the range-dependent distance error
+  double range_error_period_m = 1.25;
+  double range_error_phase = 0.0;  ///< radians
+  double dropout_fraction = 0.0;   ///< pixels lost at random each frame
+  bool operator==(const SimulatedScene& o) const;
+};
 
 struct SimulatedPatientConfig {
   int width = 176, height = 144;
@@ -44,7 +68,15 @@ struct SimulatedPatientConfig {
   bool realtime = true;          ///< pace frames at fps in wall time (threaded use)
   double duration_s = 0.0;       ///< > 0: the stream ends (GrabResult::End) after this time
   BreathingConfig breathing;
+  SimulatedScene scene;
 };
+
+/// A harder, varied patient and set-up drawn from the seed (deterministic): scene shape and
+/// pose, camera height 1.0-1.3 m and tilt -8..8 deg, noise 3-4 mm, flying pixels at every depth
+/// edge > 1.5 cm, a +-1.5-3 mm range error, 0.3 % dropouts, a thorax/abdomen boundary from
+/// 2 mm (sharp) to 15 mm. Breathing and everything else are taken from base; base.breathing.seed
+/// is set to seed as well.
+SimulatedPatientConfig variedScene(std::uint64_t seed, SimulatedPatientConfig base = {});
 
 struct SimMarkerTruth {
   int id;
@@ -106,6 +138,12 @@ class SimulatedPatientCamera : public DepthSource {
   };
   Hit castRay(const double dir_w[3], double t_s, const BreathingSample& b) const;
   double surfaceZ(double X, double Y, const BreathingSample& b) const;  // NaN off-torso
+  /// World (X, Y) -> body coordinates (lateral from the body axis, along the body axis).
+  void toBody(double X, double Y, double* xb, double* yb) const {
+    const double x = X - cfg_.scene.offset_x_m;
+    *xb = cos_yaw_ * x + sin_yaw_ * Y;
+    *yb = -sin_yaw_ * x + cos_yaw_ * Y;
+  }
   bool onMarker(double X, double Y) const;
 
   SimulatedPatientConfig cfg_;
@@ -113,11 +151,12 @@ class SimulatedPatientCamera : public DepthSource {
   BreathingModel breathing_;
   double R_[3][3];  // columns: camera axes in world
   double C_[3];     // camera centre in world
-  double y_boundary_ = 0;
+  double y_boundary_ = 0;  // body coordinate of the thorax/abdomen boundary
+  double cos_yaw_ = 1, sin_yaw_ = 0;
   std::vector<std::pair<double, double>> marker_xy_;
   std::vector<double> ray_dirs_;  // per pixel, camera frame, unit
   struct ShapeRow {
-    double a, b, wt;  // half-width, thickness, thoracic weight at one Y
+    double a, b, wt;  // half-width, thickness, thoracic weight at one body coordinate
   };
   std::vector<ShapeRow> shape_;
   std::atomic<bool> unplugged_{false};
