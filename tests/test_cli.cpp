@@ -102,7 +102,8 @@ TEST(Cli, SimulateInfoSignalsEndToEnd) {
   ASSERT_EQ(g.code, 0) << g.err;
   Json jg = g.last();
   EXPECT_EQ(jg.at("frames").number(), 300);
-  EXPECT_GT(jg.at("valid_frames").number(), 290);
+  // Valid once the ROIs settled: 1 s after the first frame (the table is calibrated).
+  EXPECT_GE(jg.at("valid_frames").number(), 300 - 26);
   EXPECT_GT(jg.at("median_ms").number(), 0);
   EXPECT_GE(jg.at("p99_ms").number(), jg.at("median_ms").number());
   // 12 s of abdominal breathing: the ratio is defined (>= 5 s of window) and abdominal.

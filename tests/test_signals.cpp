@@ -91,7 +91,8 @@ TEST_P(SignalAccuracy, CorrelationAndGainAgainstTruth) {
     const auto& x = roi == 0 ? r.th_true : r.ab_true;
     test::Fit fit = test::linearFit(x, y);
     SCOPED_TRACE(roi == 0 ? "thorax" : "abdomen");
-    EXPECT_GT(fit.n, x.size() * 0.9) << "too few valid samples";
+    // Every sample valid after settling (table lock 0.4 s + the ROIs' 1-3 s).
+    EXPECT_GT(fit.n, (x.size() - 3 * 25) * 0.98) << "too few valid samples";
     EXPECT_GE(fit.r, 0.99);
     EXPECT_GE(fit.slope, 0.95);
     EXPECT_LE(fit.slope, 1.05);

@@ -142,6 +142,8 @@ double SimulatedPatientCamera::surfaceZ(double Xw, double Yw, const BreathingSam
   return base + ramp * lift_mm * 1e-3;
 }
 
+double SimulatedPatientCamera::halfWidthAt(double yb) const { return torsoHalfWidth(cfg_.scene, yb); }
+
 double SimulatedPatientCamera::torsoHeightM(double X, double Y, double t_s) const {
   return surfaceZ(X, Y, breathing_.at(t_s));
 }
@@ -288,7 +290,7 @@ Frame SimulatedPatientCamera::render(std::int64_t k, bool noise) const {
     if (noise && sc.dropout_fraction > 0 && uni(rng) < sc.dropout_fraction) continue;
     double sigma = std::min(0.2, cfg_.noise_mm * 1e-3 * kRefAmplitude / amp[i]);
     double r = range[i] + (noise ? sigma * gauss(rng) : 0.0);
-    if (sc.range_error_mm != 0)  // systematic: also in noise-free renders
+    if (noise && sc.range_error_mm != 0)  // a measurement error: not in the exact geometry
       r += 1e-3 * sc.range_error_mm * std::sin(2 * M_PI * range[i] / sc.range_error_period_m + sc.range_error_phase);
     r = std::fmod(r, ambiguity);  // phase wrap past c/2f
     if (r < 0) r += ambiguity;

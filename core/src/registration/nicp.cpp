@@ -12,7 +12,9 @@
 #include <fstream>
 #include <sstream>
 
+#include "tofgate/registration/marker_field.h"
 #include "tofgate/stats.h"
+#include "tofgate/surface/mask_ops.h"
 #include "tofgate/surface/plane_detection.h"
 
 namespace tofgate {
@@ -94,8 +96,12 @@ class PointGrid {
 };
 
 // The valid points of an organized frame (mm), their pixels, normals and boundary flags.
+// p: each point smoothed (the mean of its 5 x 5 neighbours within 30 mm of it, at least 9):
+// the registration estimates the displacement of the underlying surface, not of each point's
+// measurement noise (at grazing flanks 10-20 mm along the ray, which the affine part of a
+// per-vertex transform would otherwise turn); raw: the measured points.
 struct Cloud {
-  std::vector<Vec3> p;
+  std::vector<Vec3> p, raw;
   std::vector<Vec3> n;
   std::vector<int> pixel;
   std::vector<int> index_of_pixel;  // -1 where invalid
@@ -114,21 +120,33 @@ Cloud makeCloud(const Frame& f) {
     const Point3f& q = f.points[i];
     if (!q.valid()) continue;
     c.index_of_pixel[i] = static_cast<int>(c.p.size());
-    c.p.emplace_back(1e3 * q.x, 1e3 * q.y, 1e3 * q.z);
+    c.raw.emplace_back(1e3 * q.x, 1e3 * q.y, 1e3 * q.z);
+    {
+      const int u = i % f.width, v = i / f.width;
+      Vec3 sum = Vec3::Zero();
+      int cnt = 0;
+      for (int dv = -2; dv <= 2; ++dv)
+        for (int du = -2; du <= 2; ++du) {
+          const int uu = u + du, vv = v + dv;
+          if (uu < 0 || vv < 0 || uu >= f.width || vv >= f.height) continue;
+          const Point3f& r = f.points[static_cast<size_t>(vv) * f.width + uu];
+          if (!r.valid() || std::fabs(r.z - q.z) > 0.03f) continue;
+          sum += Vec3(r.x, r.y, r.z);
+          ++cnt;
+        }
+      c.p.push_back(cnt >= 9 ? Vec3(1e3 * sum / cnt) : c.raw.back());
+    }
     Vec3 n = nm.normals.empty() ? Vec3(NAN, NAN, NAN) : nm.normals[i].cast<double>();
     if (!n.allFinite()) n = Vec3(0, 0, -1);
     if (n.z() > 0) n = -n;  // towards the camera
     c.n.push_back(n.normalized());
     c.pixel.push_back(i);
   }
+  // The border ring (2 pixels): closest points there are where the cloud ends, not where
+  // the surface is.
+  const std::vector<std::uint8_t> ring = borderMask(f, 2);
   c.boundary.assign(c.p.size(), 0);
-  for (size_t k = 0; k < c.p.size(); ++k) {
-    const int i = c.pixel[k], u = i % f.width, v = i / f.width;
-    bool b = u == 0 || v == 0 || u == f.width - 1 || v == f.height - 1;
-    if (!b) b = c.index_of_pixel[i - 1] < 0 || c.index_of_pixel[i + 1] < 0 || c.index_of_pixel[i - f.width] < 0 ||
-                c.index_of_pixel[i + f.width] < 0;
-    c.boundary[k] = b;
-  }
+  for (size_t k = 0; k < c.p.size(); ++k) c.boundary[k] = ring[c.pixel[k]];
   return c;
 }
 
@@ -249,6 +267,7 @@ bool cholmodAvailable() {
 
 const char* toString(Correspondence c) {
   switch (c) {
+    case Correspondence::Auto: return "auto";
     case Correspondence::Euclidean: return "euclidean";
     case Correspondence::NormalShooting: return "normal-shooting";
     case Correspondence::StaticMarkers: return "static-markers";
@@ -318,24 +337,52 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
 
 namespace {
 NicpResult registerImpl(const Frame& source, const Frame& target, const std::vector<Marker>& source_markers,
-                        const std::vector<Marker>& target_markers, const NicpParams& prm, const Frame* source_truth,
+                        const std::vector<Marker>& target_markers, const NicpParams& params, const Frame* source_truth,
                         const std::function<void(const NicpProgress&)>& progress, const std::atomic<bool>* cancel,
                         const Frame* initial) {
   const auto t0 = Clock::now();
+  NicpParams prm = params;
   const Cloud src = makeCloud(source), tgt = makeCloud(target);
   if (src.p.size() < 10) throw RegistrationError("the source cloud has fewer than 10 valid points");
   if (tgt.p.size() < 10) throw RegistrationError("the target cloud has fewer than 10 valid points");
-  const bool marker_strategy = prm.correspondence != Correspondence::Euclidean;
-  // Marker pairs by id.
+  // Marker pairs by id, screened (markers off the surface, implausible motions); Auto resolved.
+  std::vector<int> ids;
   std::vector<Vec3> ms, mt;  // mm
   for (auto& a : source_markers)
     for (auto& b : target_markers)
       if (a.id == b.id) {
+        ids.push_back(a.id);
         ms.push_back(1e3 * a.p);
         mt.push_back(1e3 * b.p);
       }
   if (!source_markers.empty() && ms.size() != source_markers.size())
     throw RegistrationError("source and target markers do not have the same ids");
+  PointGrid sgrid;
+  sgrid.build(src.p, 10.0);
+  NicpResult res;
+  if (!ms.empty()) {
+    std::vector<double> dist(ms.size());
+    for (size_t m = 0; m < ms.size(); ++m) {
+      double d = INFINITY;
+      if (sgrid.nearest(ms[m], 200.0, &d) < 0) d = INFINITY;
+      dist[m] = d;
+    }
+    const std::vector<bool> use = screenMarkerPairs(ids, ms, mt, dist, &res.warnings);
+    size_t k = 0;
+    for (size_t m = 0; m < ms.size(); ++m)
+      if (use[m]) {
+        ms[k] = ms[m];
+        mt[k] = mt[m];
+        ++k;
+      }
+    ms.resize(k);
+    mt.resize(k);
+  }
+  res.markers_used = ms.size();
+  if (prm.correspondence == Correspondence::Auto)
+    prm.correspondence = ms.size() >= 3 ? Correspondence::DynamicMarkers : Correspondence::Euclidean;
+  res.correspondence = prm.correspondence;
+  const bool marker_strategy = prm.correspondence != Correspondence::Euclidean;
   if (marker_strategy || prm.beta > 0) {
     if (marker_strategy && ms.size() < 3)
       throw RegistrationError(std::string(toString(prm.correspondence)) + " needs at least 3 marker pairs, got " +
@@ -365,16 +412,14 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
       edges.emplace_back(i, src.index_of_pixel[px + src.width]);
   }
   // Landmarks: the source vertex nearest each source marker.
-  PointGrid sgrid;
-  sgrid.build(src.p, 10.0);
   std::vector<int> lm_vertex;
   for (auto& m : ms) lm_vertex.push_back(sgrid.nearest(m, 200.0));
   PointGrid tgrid;
   const double spacing = medianSpacing(tgt);
   tgrid.build(tgt.p, std::max(2.0, 1.5 * spacing));
 
-  NicpResult res;
-  // Initial X: identity, or Horn's rigid alignment from the markers (normal shooting).
+  // Initial X: identity, or Horn's rigid alignment from the markers (normal shooting); then,
+  // with markers, their displacement field over the whole surface (MarkerField).
   Eigen::MatrixXd X = Eigen::MatrixXd::Zero(4 * n, 3);
   Eigen::Matrix3d R0 = Eigen::Matrix3d::Identity();
   Vec3 t0v = Vec3::Zero();
@@ -392,6 +437,34 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
       const Point3f& d = initial->points[src.pixel[i]];
       if (d.valid()) X.block<1, 3>(4 * i + 3, 0) += (1e3 / kScaleMm) * Eigen::RowVector3d(d.x, d.y, d.z);
     }
+  }
+  // Truth error per stage (diagnostics: the border must never get worse than at the start).
+  std::vector<std::uint8_t> src_border;
+  if (source_truth && source_truth->size() == source.size()) src_border = borderMask(source, 3);
+  auto recordStage = [&](const std::string& name) {
+    if (src_border.empty()) return;
+    std::vector<double> all, border;
+    for (int i = 0; i < n; ++i) {
+      const Point3f& t = source_truth->points[src.pixel[i]];
+      if (!t.valid()) continue;
+      const Vec3 p = fromSolver((v[i].transpose() * X.block<4, 3>(4 * i, 0)).transpose()) + src.raw[i] - src.p[i];
+      const double e = (p - 1e3 * Vec3(t.x, t.y, t.z)).norm();
+      all.push_back(e);
+      if (src_border[src.pixel[i]]) border.push_back(e);
+    }
+    res.stages.push_back(NicpStage{name, meanOf(all), meanOf(border)});
+  };
+  recordStage("start");
+  if (prm.marker_field && !initial && ms.size() >= 3 && prm.correspondence != Correspondence::NormalShooting) {
+    // The source is warped by the field before the stiffness schedule starts: the stiffness
+    // term then measures the deformation relative to the markers' field (starting from X =
+    // identity on the warped points), so the first, stiff stages keep the field instead of
+    // flattening it back towards a rigid motion.
+    MarkerField field;
+    field.fit(ms, mt);
+    for (int i = 0; i < n; ++i) v[i].head<3>() = toSolver(src.p[i] + field.at(src.p[i]));
+    res.marker_field = true;
+    recordStage("marker field");
   }
   const Influence inf = marker_strategy && prm.correspondence != Correspondence::NormalShooting
                             ? markerInfluence(src, ms, prm)
@@ -453,7 +526,8 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
           const int q = tgrid.nearest(c, max_d, &dist);
           if (q >= 0 && !(prm.exclude_target_boundary && tgt.boundary[q])) {
             c = c - (c - tgt.p[q]).dot(tgt.n[q]) * tgt.n[q];
-            have = curn[i].dot(tgt.n[q]) >= cos_max;
+            // Farther than a grid spacing along the plane: beyond the target's extent.
+            have = curn[i].dot(tgt.n[q]) >= cos_max && (c - tgt.p[q]).norm() <= spacing;
           }
         } else if (prm.correspondence == Correspondence::NormalShooting) {
           // Shoot along the current normal; keep the target point nearest the ray.
@@ -482,8 +556,10 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
           const int q = tgrid.nearest(cur[i], max_d, &dist);
           if (q >= 0 && !(prm.exclude_target_boundary && tgt.boundary[q])) {
             c = cur[i] - (cur[i] - tgt.p[q]).dot(tgt.n[q]) * tgt.n[q];
-            if ((c - tgt.p[q]).norm() > spacing) c = tgt.p[q];
-            if (curn[i].dot(tgt.n[q]) >= cos_max) have = true;
+            // Farther than a grid spacing along the plane from the nearest target point: the
+            // point lies beyond the target's extent (a hole, the image edge, a lost flank), and
+            // pulling it to that point would drag the source - no correspondence.
+            have = curn[i].dot(tgt.n[q]) >= cos_max && (c - tgt.p[q]).norm() <= spacing;
           }
         }
         if (have && (c - cur[i]).norm() <= max_d) {
@@ -603,12 +679,16 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
       }
     }
     if (res.cancelled) break;
+    char name[32];
+    std::snprintf(name, sizeof name, "alpha %g", alpha);
+    recordStage(name);
   }
   if (progress && !res.cancelled) progress({1.0, "done"});
   res.registered = Frame(source.width, source.height);
   res.registered.intrinsics = source.intrinsics;
   for (int i = 0; i < n; ++i) {
-    const Vec3 p = fromSolver((v[i].transpose() * X.block<4, 3>(4 * i, 0)).transpose()) / 1e3;
+    // The estimated displacement of the surface at this pixel, applied to the measured point.
+    const Vec3 p = (fromSolver((v[i].transpose() * X.block<4, 3>(4 * i, 0)).transpose()) + src.raw[i] - src.p[i]) / 1e3;
     res.registered.points[src.pixel[i]] = Point3f{static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())};
   }
   res.seconds = secondsSince(t0);
@@ -628,8 +708,9 @@ NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target, c
   if (tp.empty()) return m;
   PointGrid g;
   g.build(tp, 8.0);
-  std::vector<double> d, truth, before;
+  std::vector<double> d, truth, before, truth_border, truth_interior, before_border;
   std::vector<unsigned> chosen(tp.size(), 0);
+  const std::vector<std::uint8_t> border = borderMask(source, 3);
   m.distance_histogram.assign(41, 0);
   m.distance_map_mm.assign(registered.size(), NAN);
   for (size_t i = 0; i < registered.size(); ++i) {
@@ -646,9 +727,15 @@ NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target, c
     if (source_truth && i < source_truth->size() && source_truth->points[i].valid()) {
       const Point3f& t = source_truth->points[i];
       const Vec3 tv(1e3 * t.x, 1e3 * t.y, 1e3 * t.z);
-      truth.push_back((p - tv).norm());
+      const double e = (p - tv).norm();
+      truth.push_back(e);
+      (i < border.size() && border[i] ? truth_border : truth_interior).push_back(e);
       const Point3f& s = source.points[i];
-      if (s.valid()) before.push_back((Vec3(1e3 * s.x, 1e3 * s.y, 1e3 * s.z) - tv).norm());
+      if (s.valid()) {
+        const double b = (Vec3(1e3 * s.x, 1e3 * s.y, 1e3 * s.z) - tv).norm();
+        before.push_back(b);
+        if (i < border.size() && border[i]) before_border.push_back(b);
+      }
     }
   }
   m.points = d.size();
@@ -661,6 +748,9 @@ NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target, c
   m.truth_mean_mm = meanOf(truth);
   m.truth_p95_mm = percentileOf(truth, 0.95);
   m.before_truth_mean_mm = meanOf(before);
+  m.truth_border_mean_mm = meanOf(truth_border);
+  m.truth_interior_mean_mm = meanOf(truth_interior);
+  m.before_truth_border_mean_mm = meanOf(before_border);
   // Markers: the registered position of the source points nearest each source marker,
   // carried by the marker's offset, against the target marker.
   std::vector<double> me, ae;

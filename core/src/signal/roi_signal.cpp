@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "../simd_points.h"
+#include "tofgate/surface/mask_ops.h"
 
 namespace tofgate {
 
@@ -19,38 +20,6 @@ void RoiSignal::reset() {
   C_ = s2_ = NAN;
   t_first_ = last_t_ = last_scale_t_ = last_valid_t_ = NAN;
   settled_ = false;
-}
-
-void erodeMask(const std::vector<std::uint8_t>& in, int W, int H, int r, std::vector<std::uint8_t>& out,
-               std::vector<std::uint8_t>& tmp) {
-  const size_t N = static_cast<size_t>(W) * H;
-  out.assign(N, 0);
-  tmp.assign(N, 0);
-  if (in.size() < N || r < 0) return;
-  const int win = 2 * r + 1;
-  // Rows: tmp[u] = 1 iff in[u - r .. u + r] are all 1 (a running count of ones).
-  for (int v = 0; v < H; ++v) {
-    const std::uint8_t* a = &in[static_cast<size_t>(v) * W];
-    std::uint8_t* b = &tmp[static_cast<size_t>(v) * W];
-    int ones = 0;
-    for (int u = 0; u < W + r; ++u) {
-      if (u < W) ones += a[u] != 0;
-      if (u - win >= 0) ones -= a[u - win] != 0;
-      const int c = u - r;
-      if (c >= r && c < W - r) b[c] = ones == win;
-    }
-  }
-  // Columns.
-  std::vector<int> ones(W, 0);
-  for (int v = 0; v < H + r; ++v) {
-    if (v < H)
-      for (int u = 0; u < W; ++u) ones[u] += tmp[static_cast<size_t>(v) * W + u];
-    if (v - win >= 0)
-      for (int u = 0; u < W; ++u) ones[u] -= tmp[static_cast<size_t>(v - win) * W + u];
-    const int c = v - r;
-    if (c >= r && c < H - r)
-      for (int u = 0; u < W; ++u) out[static_cast<size_t>(c) * W + u] = ones[u] == win;
-  }
 }
 
 void ReferenceSurface::reset() {

@@ -30,7 +30,9 @@
 
 namespace tofgate {
 
-enum class Correspondence { Euclidean, NormalShooting, StaticMarkers, DynamicMarkers };
+/// Auto: DynamicMarkers when at least 3 marker pairs are usable, else Euclidean (the result
+/// says which was used).
+enum class Correspondence { Auto, Euclidean, NormalShooting, StaticMarkers, DynamicMarkers };
 const char* toString(Correspondence c);
 bool parseCorrespondence(const std::string& s, Correspondence* out);
 
@@ -60,7 +62,11 @@ struct NicpParams {
   double max_distance_mm = 25.0;
   double max_normal_angle_deg = 45.0;
   bool exclude_target_boundary = true;
-  Correspondence correspondence = Correspondence::Euclidean;
+  Correspondence correspondence = Correspondence::Auto;
+  /// With >= 3 usable marker pairs (not for normal shooting): start from the markers'
+  /// displacement field interpolated over the surface (MarkerField), so that their tangential
+  /// motion reaches the surface between them.
+  bool marker_field = true;
   /// Marker influence (marker strategies): radius as % of the source width, or the k % of the
   /// source points nearest each marker. Both 0: radius 10 %.
   double marker_radius_percent = 0;
@@ -93,7 +99,17 @@ struct NicpMetrics {
   double marker_assignment_error_mm = NAN;  ///< mean over the 9 source points nearest each marker
   double truth_mean_mm = NAN, truth_p95_mm = NAN;  ///< against source_truth, when given
   double before_truth_mean_mm = NAN;    ///< |source - truth| before registration
+  /// The same within 3 pixels of the source's outline or the image edge (the border) and
+  /// inside it: where the target is missing the registration must not drag the source.
+  double truth_border_mean_mm = NAN, truth_interior_mean_mm = NAN, before_truth_border_mean_mm = NAN;
   size_t points = 0;
+};
+
+/// Truth error after each stage (when a truth is given): "start" (identity or Horn), "marker
+/// field", then one per stiffness value.
+struct NicpStage {
+  std::string name;
+  double truth_mean_mm = NAN, truth_border_mean_mm = NAN;
 };
 
 struct NicpResult {
@@ -105,10 +121,16 @@ struct NicpResult {
   bool cancelled = false;
   double rigid_fre_mm = NAN;            ///< normal shooting: Horn FRE of the markers
   size_t correspondences = 0;           ///< weighted correspondences in the last iteration
+  Correspondence correspondence = Correspondence::Euclidean;  ///< the strategy used (Auto resolved)
+  size_t markers_used = 0;              ///< marker pairs after screening
+  bool marker_field = false;            ///< started from the markers' displacement field
+  std::vector<std::string> warnings;    ///< markers dropped by the screening, ...
+  std::vector<NicpStage> stages;
 };
 
 /// Throws RegistrationError on degenerate input (empty clouds, fewer than 3 markers or
-/// collinear markers for a marker strategy, mismatched marker ids).
+/// collinear markers for a marker strategy, mismatched marker ids, markers that cannot be a
+/// breathing motion: see screenMarkerPairs).
 NicpResult registerNonRigid(const Frame& source, const Frame& target, const std::vector<Marker>& source_markers,
                             const std::vector<Marker>& target_markers, const NicpParams& params,
                             const Frame* source_truth = nullptr,

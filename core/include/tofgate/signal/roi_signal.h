@@ -100,10 +100,6 @@ class ReferenceSurface {
   std::vector<std::uint16_t> count_;
 };
 
-/// Binary erosion by a (2r+1)^2 square (pixels outside the image count as 0).
-void erodeMask(const std::vector<std::uint8_t>& in, int width, int height, int r, std::vector<std::uint8_t>& out,
-               std::vector<std::uint8_t>& scratch);
-
 class RoiSignal {
  public:
   explicit RoiSignal(RoiSignalParams p = {}) : p_(p) {}

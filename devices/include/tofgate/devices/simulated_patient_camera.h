@@ -121,6 +121,17 @@ class SimulatedPatientCamera : public DepthSource {
   /// height(p) = n . p + c (metres).
   void tablePlane(double n[3], double* c) const;
 
+  /// World (X, Y) <-> body coordinates: xb lateral from the body axis, yb along it (head +).
+  void worldToBody(double X, double Y, double* xb, double* yb) const { toBody(X, Y, xb, yb); }
+  /// A body-frame horizontal vector (lateral, along the body) in world X, Y.
+  void bodyToWorldVector(double lat, double along, double* X, double* Y) const {
+    *X = cos_yaw_ * lat - sin_yaw_ * along;
+    *Y = sin_yaw_ * lat + cos_yaw_ * along;
+  }
+  /// Body coordinate (yb) of the thorax/abdomen boundary; torso half-width at a body coordinate.
+  double boundaryBodyY() const { return y_boundary_; }
+  double halfWidthAt(double yb) const;
+
   /// Simulates unplugging the cable: while unplugged the stream delivers nothing (Lost).
   void setUnplugged(bool unplugged) { unplugged_ = unplugged; }
   bool unplugged() const { return unplugged_; }
