@@ -1,7 +1,8 @@
-// Benchmark (issue 5 §5): the default NICP schedule on a simulated 176x144 pair (about 9,000
-// patient points), one thread: tofgate's solver (fixed sparsity pattern, symbolic analysis
-// once, refactorisation per iteration) against the plain baseline (triplet assembly and a
-// fresh SimplicialLDLT factorisation every iteration), same input, same correspondences.
+// Benchmark (issue 5 §5, issue 12): the default NICP schedule on a simulated 176x144 pair
+// (`simulate-pair --seed 1`: about 8,500 patient points), one thread: tofgate's solver (fixed
+// sparsity pattern, symbolic analysis once, refactorisation per iteration) against the plain
+// baseline (triplet assembly and a fresh SimplicialLDLT factorisation every iteration), and the
+// whole method against issue 5's default (no marker field), same input.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -39,16 +40,20 @@ const Pair& pair() {
 
 std::map<std::string, double> g_seconds, g_error;  // solver -> mean seconds / truth error
 
-void run(benchmark::State& st, bool fixed, NicpSolver solver = NicpSolver::SimplicialLDLT, int c2f = 0) {
+void run(benchmark::State& st, bool fixed, NicpSolver solver = NicpSolver::SimplicialLDLT, int c2f = 0,
+         bool marker_field = true) {
   const Pair& p = pair();
   NicpParams prm;
   prm.correspondence = Correspondence::DynamicMarkers;
+  prm.marker_field = marker_field;
   prm.fixed_pattern = fixed;
   prm.solver = solver;
   prm.coarse_to_fine = c2f > 0;
   prm.fine_stages = c2f;
-  const std::string key =
-      !fixed ? "baseline" : c2f ? std::string(toString(solver)) + "+c2f" + std::to_string(c2f) : toString(solver);
+  const std::string key = !marker_field ? "issue5-default"
+                          : !fixed     ? "baseline"
+                          : c2f        ? std::string(toString(solver)) + "+c2f" + std::to_string(c2f)
+                                       : toString(solver);
   double err = 0, solve = 0, total = 0;
   int it = 0, n = 0;
   for (auto _ : st) {
@@ -77,6 +82,8 @@ void BM_NicpCholmod(benchmark::State& st) {
 void BM_NicpWarmCG(benchmark::State& st) { run(st, true, NicpSolver::WarmCG); }
 void BM_NicpCoarseToFine(benchmark::State& st) { run(st, true, NicpSolver::SimplicialLDLT, static_cast<int>(st.range(0))); }
 void BM_NicpBaselineFreshLDLT(benchmark::State& st) { run(st, false); }
+// The method before issue 12 (no marker field): the baseline of its 2 s wall-time target.
+void BM_NicpIssue5Default(benchmark::State& st) { run(st, true, NicpSolver::SimplicialLDLT, 0, false); }
 
 }  // namespace
 
@@ -85,6 +92,7 @@ BENCHMARK(BM_NicpCholmod)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpWarmCG)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpCoarseToFine)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpBaselineFreshLDLT)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_NicpIssue5Default)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);

@@ -331,9 +331,19 @@ TEST(Cli, RegisterSimulatedPairMeetsTheAccuracyTargets) {
   std::string rep, err;
   ASSERT_TRUE(readWholeFile(p + "rep.json", rep, &err));
   EXPECT_NE(rep.find("correspondence_histogram"), std::string::npos);
-  // The Euclidean strategy (no marker vectors) is worse than the marker strategies.
-  Result e = cli("register " + common + " --correspondence euclidean --out " + p + "reg_e.pcd");
+  EXPECT_EQ(j.at("marker_field").boolean(), true);
+  EXPECT_EQ(j.at("markers_used").number(), 9);
+  EXPECT_NE(rep.find("\"stages\""), std::string::npos);
+  // The default (auto) with markers is dynamic markers and says so; without markers it is
+  // Euclidean, and worse.
+  Result au = cli("register " + common + " --out " + p + "reg_a.pcd");
+  ASSERT_EQ(au.code, 0) << au.err;
+  EXPECT_EQ(au.last().at("correspondence").string(), "dynamic-markers");
+  EXPECT_EQ(au.last().at("correspondence_requested").string(), "auto");
+  Result e = cli("register " + p + "source.pcd " + p + "target.pcd --truth " + p + "source_truth.pcd --out " + p +
+                 "reg_e.pcd");
   ASSERT_EQ(e.code, 0) << e.err;
+  EXPECT_EQ(e.last().at("correspondence").string(), "euclidean");
   EXPECT_GT(e.last().numberOr("truth_mean_mm", 0), j.numberOr("truth_mean_mm", 99));
 }
 

@@ -131,7 +131,12 @@ TEST(Engine, RecordsWhatItProcesses) {
   RecordingPlayer player(dir, po);
   SignalPipeline pipe;
   int tracking = 0;
-  while (auto f = player.grabNow()) tracking += pipe.process(f)->state == PipelineState::Tracking;
+  // Every frame after the table lock (10 frames) measures: tracking, or learning the ROIs.
+  while (auto f = player.grabNow()) {
+    auto res = pipe.process(f);
+    tracking += res->state == PipelineState::Tracking ||
+                (res->state == PipelineState::Settling && !res->samples.empty() && res->samples[0].m.settling);
+  }
   EXPECT_GT(tracking, static_cast<int>(written) - 12);
   EXPECT_EQ(player.status().state, SourceState::Finished);
 }

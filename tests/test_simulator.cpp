@@ -5,6 +5,7 @@
 
 #include "test_util.h"
 #include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/surface/mask_ops.h"
 
 namespace tofgate {
 namespace {
@@ -28,6 +29,72 @@ TEST(Simulator, GeometryIsSr4000Like) {
   const Point3f& corner = f.at(2, 2);
   ASSERT_TRUE(corner.valid());
   EXPECT_GT(corner.z, 1.9);  // floor at 2.0 m
+}
+
+// Issue 12 §4: the varied scenes differ per seed, are deterministic, and carry what the plain
+// scene does not - a range error (only in measured frames, not in the exact geometry), random
+// dropouts, flying pixels at small depth steps - while the truth stays the exact surface.
+TEST(Simulator, VariedScenesDifferPerSeedAndCarryTheirErrors) {
+  const SimulatedPatientConfig a = variedScene(1), b = variedScene(2), a2 = variedScene(1);
+  EXPECT_TRUE(a.scene == a2.scene);
+  EXPECT_FALSE(a.scene == b.scene);
+  EXPECT_NE(a.camera_height_m, b.camera_height_m);
+  for (std::uint64_t seed : {1, 2, 3}) {
+    SimulatedPatientConfig cfg = variedScene(seed);
+    cfg.breathing.breathing = false;
+    const SimulatedScene& sc = cfg.scene;
+    EXPECT_GE(sc.flank_exponent, 0.2);
+    EXPECT_LE(sc.flank_exponent, 0.6);
+    EXPECT_GE(std::fabs(sc.range_error_mm), 1.5);
+    SimulatedPatientCamera cam(cfg);
+    const Frame noisy = cam.render(0, true), clean = cam.render(0, false);
+    // The mean range difference over the table follows the range error (noise averages out).
+    double n[3], c;
+    cam.tablePlane(n, &c);
+    double sum = 0, expect = 0;
+    size_t cnt = 0, dropped = 0, valid_clean = 0;
+    for (size_t i = 0; i < clean.size(); ++i) {
+      if (!clean.points[i].valid()) continue;
+      ++valid_clean;
+      if (!noisy.points[i].valid()) {
+        ++dropped;
+        continue;
+      }
+      const double r = range(clean.points[i]);
+      sum += range(noisy.points[i]) - r;
+      expect += 1e-3 * sc.range_error_mm * std::sin(2 * M_PI * r / sc.range_error_period_m + sc.range_error_phase);
+      ++cnt;
+    }
+    EXPECT_NEAR(sum / cnt, expect / cnt, 0.3e-3) << "seed " << seed;  // mean range error, 0.3 mm
+    EXPECT_GT(dropped, valid_clean / 1000);  // 0.3 % dropouts (plus the invalid-amplitude ones)
+    EXPECT_LT(dropped, valid_clean / 50);
+    // The truth is the exact surface: a clean centre pixel sits on torsoHeightM.
+    const size_t centre = static_cast<size_t>(72) * 176 + 88;
+    double w[3];
+    cam.cameraToWorld(clean.points[centre], w);
+    EXPECT_NEAR(w[2], cam.torsoHeightM(w[0], w[1], 0.0), 1e-4) << "seed " << seed;
+  }
+}
+
+TEST(MaskOps, ErosionAndBorderRing) {
+  // A 10 x 8 frame, valid except one hole at (6, 4).
+  Frame f(10, 8);
+  for (auto& p : f.points) p = Point3f{0, 0, 1};
+  f.at(6, 4) = Point3f{};
+  const std::vector<std::uint8_t> v = validMask(f);
+  std::vector<std::uint8_t> e, tmp;
+  erodeMask(v, 10, 8, 1, e, tmp);
+  for (int y = 0; y < 8; ++y)
+    for (int x = 0; x < 10; ++x) {
+      const bool inside = x >= 1 && x <= 8 && y >= 1 && y <= 6;
+      const bool near_hole = std::abs(x - 6) <= 1 && std::abs(y - 4) <= 1;
+      EXPECT_EQ(e[y * 10 + x], inside && !near_hole ? 1 : 0) << x << "," << y;
+    }
+  const std::vector<std::uint8_t> ring = borderMask(f, 2);
+  EXPECT_EQ(ring[0], 1);                // image corner
+  EXPECT_EQ(ring[4 * 10 + 4], 1);       // 2 px from the hole
+  EXPECT_EQ(ring[4 * 10 + 6], 0);       // the hole itself is not valid
+  EXPECT_EQ(ring[3 * 10 + 2], 0);       // 2 px from the edge, 4 from the hole: erosion by 2 keeps it
 }
 
 TEST(Simulator, DepthNoiseMatchesConfiguredSigma) {

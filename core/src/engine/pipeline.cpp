@@ -162,6 +162,13 @@ std::shared_ptr<EngineResult> SignalPipeline::process(const FramePtr& frame) {
     r->state_message = "no patient above the table";
   } else {
     r->state = PipelineState::Tracking;
+    std::string learning;
+    for (const RoiSample& s : r->samples)
+      if (s.m.settling) learning += (learning.empty() ? "" : ", ") + s.name;
+    if (!learning.empty()) {  // the ROIs' references are being learnt: no valid signal yet
+      r->state = PipelineState::Settling;
+      r->state_message = "learning the ROI surfaces (" + learning + ")";
+    }
   }
   r->timings.total_ms = msSince(t_start);
   return r;

@@ -51,7 +51,7 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped)
     in.value_mm = s.m.valid ? s.m.height_mm : NAN;
     in.source_lost = source_lost;
     in.frame_dropped = frame_dropped;
-    in.roi_present = r.state == PipelineState::Tracking || s.m.valid;
+    in.roi_present = r.state == PipelineState::Tracking || s.m.valid || s.m.settling;
     in.roi_points = s.m.observed;
     const GateDecision d = ch.update(in);
     r.gating.push_back(RoiGating{s.name, ch.analysis(), d, cfg.mode != GateMode::Off});

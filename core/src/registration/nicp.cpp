@@ -357,6 +357,13 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
       }
   if (!source_markers.empty() && ms.size() != source_markers.size())
     throw RegistrationError("source and target markers do not have the same ids");
+  if (prm.correspondence != Correspondence::Auto && prm.correspondence != Correspondence::Euclidean && ms.size() < 3)
+    throw RegistrationError(std::string(toString(prm.correspondence)) + " needs at least 3 marker pairs, got " +
+                            std::to_string(ms.size()));
+  if (ms.size() >= 3 && (prm.correspondence != Correspondence::Euclidean || prm.beta > 0)) {
+    std::vector<Vec3> a(ms.begin(), ms.end()), b(mt.begin(), mt.end());
+    hornRigid(a, b);  // throws for collinear markers
+  }
   PointGrid sgrid;
   sgrid.build(src.p, 10.0);
   NicpResult res;
@@ -383,14 +390,12 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
     prm.correspondence = ms.size() >= 3 ? Correspondence::DynamicMarkers : Correspondence::Euclidean;
   res.correspondence = prm.correspondence;
   const bool marker_strategy = prm.correspondence != Correspondence::Euclidean;
-  if (marker_strategy || prm.beta > 0) {
-    if (marker_strategy && ms.size() < 3)
-      throw RegistrationError(std::string(toString(prm.correspondence)) + " needs at least 3 marker pairs, got " +
-                              std::to_string(ms.size()));
-    if (ms.size() >= 3) {
-      std::vector<Vec3> a(ms.begin(), ms.end()), b(mt.begin(), mt.end());
-      hornRigid(a, b);  // throws for collinear markers
-    }
+  if (marker_strategy && ms.size() < 3)
+    throw RegistrationError(std::string(toString(prm.correspondence)) + " needs at least 3 marker pairs, got " +
+                            std::to_string(ms.size()) + " after screening (" + std::to_string(ids.size()) + " given)");
+  if (ms.size() >= 3 && ms.size() < ids.size()) {
+    std::vector<Vec3> a(ms.begin(), ms.end()), b(mt.begin(), mt.end());
+    hornRigid(a, b);  // the remaining ones may be collinear
   }
   if (prm.stiffness.empty()) throw RegistrationError("empty stiffness schedule");
 

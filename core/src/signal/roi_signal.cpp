@@ -10,8 +10,10 @@ namespace tofgate {
 
 void RoiSignal::reset() {
   idx_.clear();
+  spans_.clear();
   h0_.clear();
   kap0_.clear();
+  inv_kap0_.clear();
   var_.clear();
   last_seen_.clear();
   count_.clear();
@@ -110,10 +112,16 @@ void ReferenceSurface::update(const Frame& f, const std::vector<std::uint8_t>& p
 void RoiSignal::rebuild(const std::vector<std::uint8_t>& roi, size_t n) {
   reset();
   for (size_t i = 0; i < roi.size() && i < n; ++i)
-    if (roi[i]) idx_.push_back(static_cast<std::uint32_t>(i));
+    if (roi[i]) {
+      if (spans_.empty() || spans_.back().i0 + spans_.back().len != i)
+        spans_.push_back(Span{static_cast<std::uint32_t>(idx_.size()), static_cast<std::uint32_t>(i), 0});
+      ++spans_.back().len;
+      idx_.push_back(static_cast<std::uint32_t>(i));
+    }
   const size_t K = idx_.size();
   h0_.assign(K, 0.f);
   kap0_.assign(K, 1.f);
+  inv_kap0_.assign(K, 1.f);
   var_.assign(K, 0.f);
   last_seen_.assign(K, 0.f);
   count_.assign(K, 0);
@@ -156,16 +164,21 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   const float cap = std::isfinite(s2_) ? static_cast<float>(p_.free_variance_ratio * s2_) : INFINITY;
   const float t_f = static_cast<float>(t_s);
 
-  // Pass 1 - every usable ROI pixel: height h, contribution u = kappa (h - h0), weight W. A
-  // pixel seen for the first time joins at the current consensus (u = L); a pixel whose kappa
-  // was recomputed moves its reference so that its contribution stays.
-  for (size_t k = 0; k < K; ++k) {
+  // Pass 1 - every usable ROI pixel: height h, contribution u = kappa (h - h0), weight W, and
+  // the bounding box of the observed points on the ROI plane. A pixel seen for the first time
+  // joins at the current consensus (u = L); a pixel whose kappa was recomputed moves its
+  // reference so that its contribution stays.
+  const PlaneAxes axes(n);
+  const float axx = float(axes.ax.x()), axy = float(axes.ax.y()), axz = float(axes.ax.z());
+  const float ayx = float(axes.ay.x()), ayy = float(axes.ay.y()), ayz = float(axes.ay.z());
+  float flo[2] = {INFINITY, INFINITY}, fhi[2] = {-INFINITY, -INFINITY};
+  auto one = [&](size_t k) {
     const std::uint32_t i = idx_[k];
     const Point3f& p = f.points[i];
     const float kap = have_kappa ? (*kappa)[i] : 1.0f;
     if (!usable[i] || !p.valid() || !(kap > 0)) {
       u_[k] = NAN;
-      continue;
+      return;
     }
     const float qn = p.x * nx + p.y * ny + p.z * nz;
     const float r2 = p.x * p.x + p.y * p.y + p.z * p.z;
@@ -175,18 +188,96 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
     float w = a * a * r2 / (std::max(0.0025f * r2, qn * qn) * kap * kap);
     if (!in_ref_[k]) {
       in_ref_[k] = 1;
-      h0_[k] = h - Lp / kap;
       kap0_[k] = kap;
+      inv_kap0_[k] = 1.0f / kap;
+      h0_[k] = h - Lp * inv_kap0_[k];
       count_[k] = 0;
       var_[k] = 0;
     } else if (kap != kap0_[k]) {
-      h0_[k] += Lp * (1.0f / kap0_[k] - 1.0f / kap);
+      const float ik = 1.0f / kap;
+      h0_[k] += Lp * (inv_kap0_[k] - ik);
       kap0_[k] = kap;
+      inv_kap0_[k] = ik;
     }
     if (count_[k] >= 10 && var_[k] > 0) w = std::min(w, cap / var_[k]);
     w_[k] = w;
     u_[k] = kap * (h - h0_[k]);
     last_seen_[k] = t_f;
+    const float bx = p.x * axx + p.y * axy + p.z * axz, by = p.x * ayx + p.y * ayy + p.z * ayz;
+    flo[0] = std::min(flo[0], bx); fhi[0] = std::max(fhi[0], bx);
+    flo[1] = std::min(flo[1], by); fhi[1] = std::max(fhi[1], by);
+  };
+  for (const Span& sp : spans_) {
+    size_t j = 0;
+#ifdef __SSE2__
+    // Contiguous ROI pixels four at a time (the same arithmetic as one()); joining pixels
+    // also reset their sample count, done after the vector step.
+    using namespace simd;
+    const __m128 vnx = _mm_set1_ps(nx), vny = _mm_set1_ps(ny), vnz = _mm_set1_ps(nz), vd = _mm_set1_ps(d0);
+    const __m128 one4 = _mm_set1_ps(1.0f), vmin_c2 = _mm_set1_ps(0.0025f), vnan = _mm_set1_ps(NAN);
+    const __m128 vt = _mm_set1_ps(t_f), vLp = _mm_set1_ps(Lp), vcap = _mm_set1_ps(cap), zero = _mm_setzero_ps();
+    const __m128 ten = _mm_set1_ps(10.0f);
+    const __m128i zi = _mm_setzero_si128();
+    const __m128 vaxx = _mm_set1_ps(axx), vaxy = _mm_set1_ps(axy), vaxz = _mm_set1_ps(axz);
+    const __m128 vayx = _mm_set1_ps(ayx), vayy = _mm_set1_ps(ayy), vayz = _mm_set1_ps(ayz);
+    const __m128 vinf = _mm_set1_ps(INFINITY), vninf = _mm_set1_ps(-INFINITY);
+    __m128 l0 = vinf, l1 = vinf, h0m = vninf, h1m = vninf;
+    for (; j + 4 <= sp.len; j += 4) {
+      const size_t k = sp.k0 + j, i = sp.i0 + j;
+      __m128 X, Y, Z;
+      load4(&f.points[i], X, Y, Z);
+      const __m128 kap = have_kappa ? _mm_loadu_ps(&(*kappa)[i]) : one4;
+      const __m128 obs = _mm_and_ps(_mm_and_ps(validMask4(X, Y, Z), byteMask4(&usable[i])), _mm_cmpgt_ps(kap, zero));
+      const int m_obs = _mm_movemask_ps(obs);
+      if (!m_obs) {
+        _mm_storeu_ps(&u_[k], vnan);
+        continue;
+      }
+      const __m128 qn = dot4(vnx, vny, vnz, X, Y, Z), r2 = dot4(X, Y, Z, X, Y, Z);
+      const __m128 h = _mm_add_ps(qn, vd);
+      const __m128 a = tof ? _mm_loadu_ps(&f.amplitude[i]) : one4;
+      __m128 w = _mm_div_ps(_mm_mul_ps(_mm_mul_ps(a, a), r2),
+                            _mm_mul_ps(_mm_max_ps(_mm_mul_ps(vmin_c2, r2), _mm_mul_ps(qn, qn)), _mm_mul_ps(kap, kap)));
+      const __m128 inref = byteMask4(&in_ref_[k]);
+      const __m128 join = _mm_andnot_ps(inref, obs);
+      const __m128 ik = _mm_div_ps(one4, kap);
+      const __m128 kap0 = _mm_loadu_ps(&kap0_[k]), ik0 = _mm_loadu_ps(&inv_kap0_[k]);
+      const __m128 changed = _mm_and_ps(_mm_and_ps(obs, inref), _mm_cmpneq_ps(kap, kap0));
+      __m128 h0 = _mm_loadu_ps(&h0_[k]);
+      h0 = select4(changed, _mm_add_ps(h0, _mm_mul_ps(vLp, _mm_sub_ps(ik0, ik))), h0);
+      h0 = select4(join, _mm_sub_ps(h, _mm_mul_ps(vLp, ik)), h0);
+      _mm_storeu_ps(&h0_[k], h0);
+      _mm_storeu_ps(&kap0_[k], select4(obs, kap, kap0));
+      _mm_storeu_ps(&inv_kap0_[k], select4(obs, ik, ik0));
+      storeByteMask4(&in_ref_[k], _mm_or_ps(inref, obs));
+      // Variance cap once a pixel has 10 samples (a joining pixel has none).
+      const __m128 cnt = _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&count_[k])), zi));
+      const __m128 var = _mm_loadu_ps(&var_[k]);
+      const __m128 capm = _mm_andnot_ps(join, _mm_and_ps(_mm_cmpge_ps(cnt, ten), _mm_cmpgt_ps(var, zero)));
+      w = select4(capm, _mm_min_ps(w, _mm_div_ps(vcap, var)), w);
+      _mm_storeu_ps(&w_[k], select4(obs, w, _mm_loadu_ps(&w_[k])));
+      _mm_storeu_ps(&u_[k], select4(obs, _mm_mul_ps(kap, _mm_sub_ps(h, h0)), vnan));
+      _mm_storeu_ps(&last_seen_[k], select4(obs, vt, _mm_loadu_ps(&last_seen_[k])));
+      const __m128 bx = dot4(vaxx, vaxy, vaxz, X, Y, Z), by = dot4(vayx, vayy, vayz, X, Y, Z);
+      l0 = _mm_min_ps(l0, select4(obs, bx, vinf));
+      h0m = _mm_max_ps(h0m, select4(obs, bx, vninf));
+      l1 = _mm_min_ps(l1, select4(obs, by, vinf));
+      h1m = _mm_max_ps(h1m, select4(obs, by, vninf));
+      if (const int m_join = _mm_movemask_ps(join))
+        for (int q = 0; q < 4; ++q)
+          if (m_join & (1 << q)) {
+            count_[k + q] = 0;
+            var_[k + q] = 0;
+          }
+    }
+    alignas(16) float mm[4][4];
+    _mm_store_ps(mm[0], l0); _mm_store_ps(mm[1], h0m); _mm_store_ps(mm[2], l1); _mm_store_ps(mm[3], h1m);
+    for (int q = 0; q < 4; ++q) {
+      flo[0] = std::min(flo[0], mm[0][q]); fhi[0] = std::max(fhi[0], mm[1][q]);
+      flo[1] = std::min(flo[1], mm[2][q]); fhi[1] = std::max(fhi[1], mm[3][q]);
+    }
+#endif
+    for (; j < sp.len; ++j) one(sp.k0 + j);
   }
   // Passes 2 and 3 - the displacement L: weighted mean of u around the last L (90 mm), then
   // around that (30 mm).
@@ -195,7 +286,27 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   double L = Lp, sw = 0;
   for (int pass = 0; pass < 2; ++pass) {
     double sw_p = 0, su = 0;
-    for (size_t k = 0; k < K; ++k) {
+    size_t k = 0;
+#ifdef __SSE2__
+    // Four at a time, single-precision sums over blocks of 256 pixels, double across blocks.
+    const __m128 vc = _mm_set1_ps(centre), vlim = _mm_set1_ps(lim), vabs = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    while (k + 4 <= K) {
+      __m128 bw = _mm_setzero_ps(), bu = _mm_setzero_ps();
+      for (const size_t e = std::min(K & ~size_t{3}, k + 256); k < e; k += 4) {
+        const __m128 u = _mm_loadu_ps(&u_[k]);
+        const __m128 in = _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(u, vc), vabs), vlim);  // false for NaN
+        const __m128 w = _mm_and_ps(in, _mm_loadu_ps(&w_[k]));
+        bw = _mm_add_ps(bw, w);
+        bu = _mm_add_ps(bu, _mm_mul_ps(w, _mm_and_ps(in, u)));
+      }
+      alignas(16) float a[4], b[4];
+      _mm_store_ps(a, bw);
+      _mm_store_ps(b, bu);
+      sw_p += double(a[0]) + a[1] + a[2] + a[3];
+      su += double(b[0]) + b[1] + b[2] + b[3];
+    }
+#endif
+    for (; k < K; ++k) {
       const float u = u_[k];
       const bool in = std::fabs(u - centre) <= lim;  // false for NaN
       const float w = in ? w_[k] : 0.0f;
@@ -210,20 +321,85 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
     centre = static_cast<float>(L);
     lim = outl;
   }
-  // Pass 4 - counts, the standard error, the bounding box, then the updates: the references
-  // move along the shape only (sum_k W_k kappa_k dh0_k = 0: the level is kept), the variances
-  // follow the residuals; unobserved pixels leave the set after stale_s.
+  // Pass 4 - counts, the standard error, then the updates: the references move along the
+  // shape only (sum_k W_k kappa_k dh0_k = 0: the level is kept), the variances follow the
+  // residuals; unobserved pixels leave the set after stale_s.
   size_t observed = 0, reference = 0, outliers = 0;
-  double sww_var = 0, sw_h0 = 0;
-  const PlaneAxes axes(n);
-  float flo[2] = {INFINITY, INFINITY}, fhi[2] = {-INFINITY, -INFINITY};
+  double sww_var = 0, sw_h0 = 0, sw_ref = 0;
   const float Lf = static_cast<float>(L), s2f = std::isfinite(s2_) ? static_cast<float>(s2_) : NAN;
   const bool measured = sw > 0;
-  double sw_ref = 0;
-  for (size_t k = 0; k < K; ++k) {
+  const float stale_f = static_cast<float>(p_.stale_s);
+  size_t k = 0;
+#ifdef __SSE2__
+  {
+    // Four at a time, the same arithmetic as the scalar loop below; sums in double per pair.
+    using namespace simd;
+    static constexpr std::uint8_t kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+    const __m128 vc = _mm_set1_ps(sel_centre), vlim = _mm_set1_ps(measured ? sel_lim : -1.0f);
+    const __m128 vL = _mm_set1_ps(Lf), va = _mm_set1_ps(alpha), vb = _mm_set1_ps(beta), vs2 = _mm_set1_ps(s2f);
+    const __m128 vt = _mm_set1_ps(t_f), vstale = _mm_set1_ps(stale_f), one4 = _mm_set1_ps(1.0f);
+    const __m128 zero = _mm_setzero_ps(), ten = _mm_set1_ps(10.0f), vmax = _mm_set1_ps(32767.0f);
+    const __m128 vabs = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    const __m128i zi = _mm_setzero_si128();
+    __m128d d_ref = _mm_setzero_pd(), d_h0 = _mm_setzero_pd(), d_var = _mm_setzero_pd();
+    auto addPairs = [](__m128d acc, __m128 v) {
+      return _mm_add_pd(acc, _mm_add_pd(_mm_cvtps_pd(v), _mm_cvtps_pd(_mm_movehl_ps(v, v))));
+    };
+    for (; k + 4 <= K; k += 4) {
+      const __m128 inref = byteMask4(&in_ref_[k]);
+      if (!_mm_movemask_ps(inref)) continue;
+      const __m128 u = _mm_loadu_ps(&u_[k]);
+      const __m128 seen = _mm_cmpeq_ps(u, u);
+      const __m128 stale = _mm_andnot_ps(seen, _mm_cmpgt_ps(_mm_sub_ps(vt, _mm_loadu_ps(&last_seen_[k])), vstale));
+      const __m128 act = _mm_andnot_ps(stale, inref);  // stale pixels leave the set for good
+      storeByteMask4(&in_ref_[k], act);
+      const __m128 inl = _mm_and_ps(_mm_and_ps(act, seen), _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(u, vc), vabs), vlim));
+      const __m128 w = _mm_loadu_ps(&w_[k]);
+      const __m128 wref = select4(inl, w, _mm_loadu_ps(&wref_[k]));
+      _mm_storeu_ps(&wref_[k], wref);
+      const __m128 cnt = _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&count_[k])), zi));
+      __m128 h0 = _mm_loadu_ps(&h0_[k]);
+      // The level over the reference set (before this frame's update, as in the scalar loop).
+      const __m128 lvl = _mm_and_ps(act, _mm_or_ps(inl, _mm_cmpgt_ps(cnt, zero)));
+      d_ref = addPairs(d_ref, _mm_and_ps(lvl, wref));
+      d_h0 = addPairs(d_h0, _mm_and_ps(lvl, _mm_mul_ps(wref, h0)));
+      reference += kBits[_mm_movemask_ps(act)];
+      const int m_inl = _mm_movemask_ps(inl);
+      observed += kBits[m_inl];
+      outliers += kBits[_mm_movemask_ps(_mm_andnot_ps(inl, _mm_and_ps(act, seen)))];
+      if (!m_inl) continue;
+      const __m128 res = _mm_sub_ps(u, vL);
+      const __m128 a = _mm_max_ps(va, _mm_div_ps(one4, _mm_add_ps(cnt, one4)));
+      h0 = select4(inl, _mm_add_ps(h0, _mm_mul_ps(_mm_mul_ps(a, res), _mm_loadu_ps(&inv_kap0_[k]))), h0);
+      _mm_storeu_ps(&h0_[k], h0);
+      const __m128 b = _mm_max_ps(vb, _mm_div_ps(one4, _mm_max_ps(cnt, one4)));
+      __m128 var = _mm_loadu_ps(&var_[k]);
+      var = select4(_mm_and_ps(inl, _mm_cmpgt_ps(cnt, zero)), _mm_add_ps(var, _mm_mul_ps(b, _mm_sub_ps(_mm_mul_ps(res, res), var))), var);
+      _mm_storeu_ps(&var_[k], var);
+      const __m128 cnt2 = select4(inl, _mm_min_ps(_mm_add_ps(cnt, one4), vmax), cnt);
+      const __m128i c32 = _mm_cvttps_epi32(cnt2);
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(&count_[k]), _mm_packs_epi32(c32, c32));
+      const __m128 vk = select4(_mm_and_ps(_mm_cmpge_ps(cnt2, ten), _mm_cmpgt_ps(var, zero)), var, _mm_div_ps(vs2, w));
+      d_var = addPairs(d_var, _mm_and_ps(inl, _mm_mul_ps(_mm_mul_ps(w, w), vk)));
+    }
+    alignas(16) double r1[2], r2[2], r3[2];
+    _mm_store_pd(r1, d_ref);
+    _mm_store_pd(r2, d_h0);
+    _mm_store_pd(r3, d_var);
+    sw_ref += r1[0] + r1[1];
+    sw_h0 += r2[0] + r2[1];
+    sww_var += r3[0] + r3[1];
+  }
+#endif
+  for (; k < K; ++k) {
     if (!in_ref_[k]) continue;
     const float u = u_[k];
-    const bool inlier = u == u && measured && std::fabs(u - sel_centre) <= sel_lim;
+    const bool seen = u == u;
+    if (!seen && t_f - last_seen_[k] > stale_f) {
+      in_ref_[k] = 0;  // gone for good: leaves the set
+      continue;
+    }
+    const bool inlier = seen && measured && std::fabs(u - sel_centre) <= sel_lim;
     if (inlier) wref_[k] = w_[k];
     if (count_[k] > 0 || inlier) {
       // The level: over the whole reference set with each pixel's last inlier weight, so that
@@ -231,34 +407,25 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
       sw_ref += wref_[k];
       sw_h0 += static_cast<double>(wref_[k]) * h0_[k];
     }
-    if (!(u == u)) {
-      if (t_f - last_seen_[k] > p_.stale_s) in_ref_[k] = 0;  // gone for good: leaves the set
-      else ++reference;
-      continue;
-    }
     ++reference;
-    const float res = u - Lf;
+    if (!seen) continue;
     if (!inlier) {
       ++outliers;
       continue;
     }
     ++observed;
+    const float res = u - Lf;
     const float w = w_[k];
-    const float kap = kap0_[k];
-    const float a = std::max(alpha, 1.0f / (count_[k] + 1.0f));
-    h0_[k] += a * res / kap;
-    if (count_[k] > 0) {  // the joining sample has res = 0 by construction: no variance sample
-      const float b = std::max(beta, 1.0f / count_[k]);
+    const std::uint16_t cnt = count_[k];
+    const float a = std::max(alpha, 1.0f / (cnt + 1.0f));
+    h0_[k] += a * res * inv_kap0_[k];
+    if (cnt > 0) {  // the joining sample has res = 0 by construction: no variance sample
+      const float b = std::max(beta, 1.0f / cnt);
       var_[k] += b * (res * res - var_[k]);
     }
-    if (count_[k] < 65535) ++count_[k];
+    if (count_[k] < 32767) ++count_[k];
     const float vk = count_[k] >= 10 && var_[k] > 0 ? var_[k] : s2f / w;
     sww_var += static_cast<double>(w) * w * vk;
-    const Point3f& p = f.points[idx_[k]];
-    const float bx = float(p.x * axes.ax.x() + p.y * axes.ax.y() + p.z * axes.ax.z());
-    const float by = float(p.x * axes.ay.x() + p.y * axes.ay.y() + p.z * axes.ay.z());
-    flo[0] = std::min(flo[0], bx); fhi[0] = std::max(fhi[0], bx);
-    flo[1] = std::min(flo[1], by); fhi[1] = std::max(fhi[1], by);
   }
   m.observed = observed;
   m.reference = reference;

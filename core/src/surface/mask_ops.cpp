@@ -1,36 +1,48 @@
 #include "tofgate/surface/mask_ops.h"
 
+#include <algorithm>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
+
 namespace tofgate {
+
+namespace {
+// out[i] = a[i] & b[i] & c[i], 16 bytes at a time where SSE2 is there.
+void and3(const std::uint8_t* a, const std::uint8_t* b, const std::uint8_t* c, std::uint8_t* out, size_t n) {
+  size_t i = 0;
+#ifdef __SSE2__
+  for (; i + 16 <= n; i += 16) {
+    const __m128i x = _mm_and_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(a + i)),
+                                    _mm_loadu_si128(reinterpret_cast<const __m128i*>(b + i)));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + i),
+                     _mm_and_si128(x, _mm_loadu_si128(reinterpret_cast<const __m128i*>(c + i))));
+  }
+#endif
+  for (; i < n; ++i) out[i] = a[i] & b[i] & c[i];
+}
+}  // namespace
 
 void erodeMask(const std::vector<std::uint8_t>& in, int W, int H, int r, std::vector<std::uint8_t>& out,
                std::vector<std::uint8_t>& tmp) {
   const size_t N = static_cast<size_t>(W) * H;
   out.assign(N, 0);
+  if (in.size() < N || r < 0 || W < 3 || H < 3) return;
+  // r erosions by the 3 x 3 square (= one by the (2r+1)^2 square), each a horizontal then a
+  // vertical AND of three (SSE2, 16 pixels at a time).
+  std::copy(in.begin(), in.begin() + static_cast<std::ptrdiff_t>(N), out.begin());
   tmp.assign(N, 0);
-  if (in.size() < N || r < 0) return;
-  const int win = 2 * r + 1;
-  // Rows: tmp[u] = 1 iff in[u - r .. u + r] are all 1 (a running count of ones).
-  for (int v = 0; v < H; ++v) {
-    const std::uint8_t* a = &in[static_cast<size_t>(v) * W];
-    std::uint8_t* b = &tmp[static_cast<size_t>(v) * W];
-    int ones = 0;
-    for (int u = 0; u < W + r; ++u) {
-      if (u < W) ones += a[u] != 0;
-      if (u - win >= 0) ones -= a[u - win] != 0;
-      const int c = u - r;
-      if (c >= r && c < W - r) b[c] = ones == win;
+  for (int it = 0; it < r; ++it) {
+    // Horizontal, over the whole image as one row-major run (the wrap-around columns are
+    // cleared below).
+    and3(out.data(), out.data() + 1, out.data() + 2, tmp.data() + 1, N - 2);
+    for (int v = 0; v < H; ++v) {
+      tmp[static_cast<size_t>(v) * W] = 0;
+      tmp[static_cast<size_t>(v) * W + W - 1] = 0;
     }
-  }
-  // Columns.
-  std::vector<int> ones(W, 0);
-  for (int v = 0; v < H + r; ++v) {
-    if (v < H)
-      for (int u = 0; u < W; ++u) ones[u] += tmp[static_cast<size_t>(v) * W + u];
-    if (v - win >= 0)
-      for (int u = 0; u < W; ++u) ones[u] -= tmp[static_cast<size_t>(v - win) * W + u];
-    const int c = v - r;
-    if (c >= r && c < H - r)
-      for (int u = 0; u < W; ++u) out[static_cast<size_t>(c) * W + u] = ones[u] == win;
+    std::fill(out.begin(), out.begin() + W, 0);
+    std::fill(out.end() - W, out.end(), 0);
+    and3(tmp.data(), tmp.data() + W, tmp.data() + 2 * W, out.data() + W, N - 2 * static_cast<size_t>(W));
   }
 }
 

@@ -36,6 +36,8 @@ struct PipelineConfig {
   int plane_detect_interval = 10;
 };
 
+/// Settling: the table is being locked, or the ROI signals are learning their references
+/// (RoiMeasurement::settling, 1-3 s; no valid signal yet) - state_message says which.
 enum class PipelineState { NoData, Settling, NoTable, NoPatient, Tracking };
 const char* toString(PipelineState s);
 

@@ -123,9 +123,13 @@ class RoiSignal {
 
   RoiSignalParams p_;
   std::vector<std::uint32_t> idx_;  // ROI pixels
+  struct Span {
+    std::uint32_t k0, i0, len;  // idx_[k0 + j] = i0 + j for j < len
+  };
+  std::vector<Span> spans_;
   // Per ROI pixel: reference height, kappa it is consistent with, residual variance (m^2),
   // last inlier weight, last time seen, samples, joined.
-  std::vector<float> h0_, kap0_, var_, wref_, last_seen_;
+  std::vector<float> h0_, kap0_, inv_kap0_, var_, wref_, last_seen_;
   std::vector<std::uint16_t> count_;
   std::vector<std::uint8_t> in_ref_;
   std::vector<float> u_, w_, scratch_;  // per-frame: contribution (NaN: unused), weight

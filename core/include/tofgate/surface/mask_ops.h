@@ -1,5 +1,5 @@
 #pragma once
-// Binary masks over organized frames (width*height bytes, 1 = in).
+// Binary masks over organized frames (width*height bytes: 1 = in, 0 = out, nothing else).
 #include <cstdint>
 #include <vector>
 
