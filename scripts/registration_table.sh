@@ -20,7 +20,7 @@ PY
 for pair in "1:" "2:" "3:" "1:--far" "2:--far"; do
   seed=${pair%%:*}; far=${pair#*:}
   d="$W/p$seed$far"
-  "$CLI" simulate-pair "$d" --seed "$seed" --noise-mm 3 $far >/dev/null
+  "$CLI" simulate-pair "$d" --seed "$seed" --noise-mm 3 --plain $far >/dev/null
   label="seed $seed${far:+ far}"
   common=("$d/source.pcd" "$d/target.pcd" --out "$d/r.pcd" --source-markers "$d/markers_source.csv"
           --target-markers "$d/markers_target.csv" --truth "$d/source_truth.pcd" --report "$d/rep.json")
