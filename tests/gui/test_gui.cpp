@@ -851,6 +851,33 @@ class GuiTest : public QObject {
     QVERIFY(high->value() > high0);
   }
 
+  void statusStaysInViewWhileThePanelScrolls() {
+    // Issue 17 §1: scrolling the side panel to reach Source or Gating must not take the source
+    // state, the beam, the REC indicator or the job's Cancel out of view.
+    startSim();
+    w_->resize(1500, 600);  // short enough for the side panel to scroll
+    auto* panel = w_->findChild<QScrollArea*>("sidePanel");
+    QVERIFY(panel);
+    QTRY_VERIFY_WITH_TIMEOUT(panel->verticalScrollBar()->maximum() > 0, 5000);
+    const char* names[] = {"sourceState", "beamIndicator", "recordingIndicator", "jobCancel", "jobProgress"};
+    for (int pos : {0, panel->verticalScrollBar()->maximum()}) {
+      panel->verticalScrollBar()->setValue(pos);
+      QApplication::processEvents();
+      for (const char* n : names) {
+        auto* wdg = w_->findChild<QWidget*>(n);
+        QVERIFY2(wdg, n);
+        QVERIFY2(!panel->isAncestorOf(wdg), n);  // not inside what scrolls
+        QVERIFY2(wdg->isVisible() && !wdg->visibleRegion().isEmpty(), n);
+        const QRect r(wdg->mapTo(w_.get(), QPoint(0, 0)), wdg->size());
+        QVERIFY2(w_->rect().contains(r), n);
+      }
+    }
+    // The settings further down are still reachable by scrolling.
+    auto* mode = w_->findChild<QComboBox*>("gateMode");
+    QVERIFY(mode && panel->isAncestorOf(mode));
+    w_->screenshot().save(tmpDir("status") + "/status_fixed_panel_scrolled.png");
+  }
+
   void headlessScreenshotIsNotBlank() {
     const QString d = tmpDir("shot");
     QProcess p;

@@ -180,18 +180,29 @@ void MainWindow::buildUi() {
     if (best < 0.02 * 0.02) amp_->addMarker(QPointF(bi % f.width + 0.5, bi / f.width + 0.5));
   });
 
+  // The side column: a fixed status block (source state, beam, recording, background job) that
+  // never scrolls out of view, above the scrolling panel of plots, figures and settings.
+  auto* side = new QWidget(this);
+  side->setObjectName("sideColumn");
+  auto* sl = new QVBoxLayout(side);
+  sl->setContentsMargins(0, 0, 0, 0);
+  sl->setSpacing(2);
+  auto* status = new QWidget(side);
+  status->setObjectName("statusBlock");
+  auto* stl = new QVBoxLayout(status);
+  stl->setContentsMargins(2, 2, 2, 2);
   auto* right = new QWidget(this);
   auto* rl = new QVBoxLayout(right);
   rl->setContentsMargins(2, 2, 2, 2);
-  state_label_ = new QLabel("NO SOURCE", right);
+  state_label_ = new QLabel("NO SOURCE", status);
   state_label_->setObjectName("sourceState");
   state_label_->setAlignment(Qt::AlignCenter);
   state_label_->setMinimumHeight(44);
   state_label_->setStyleSheet("font-size: 18px; font-weight: bold; color: white; background: #555; border-radius: 4px;");
-  rl->addWidget(state_label_);
-  beam_ = new BeamIndicator(right);
+  stl->addWidget(state_label_);
+  beam_ = new BeamIndicator(status);
   beam_->setObjectName("beamIndicator");
-  rl->addWidget(beam_);
+  stl->addWidget(beam_);
   rl->addWidget(amp_, 1);
   amp_->setMinimumSize(264, 216);
   // Values that change every refresh are paint-only StatusText widgets: a new value must not
@@ -208,10 +219,10 @@ void MainWindow::buildUi() {
   ratio_label_ = new StatusText(1, right);
   ratio_label_->setObjectName("breathingRatio");
   rl->addWidget(ratio_label_);
-  rec_label_ = new StatusText(1, right);
+  rec_label_ = new StatusText(1, status);
   rec_label_->setObjectName("recordingIndicator");
   rec_label_->setBold(true);
-  rl->addWidget(rec_label_);
+  stl->addWidget(rec_label_);
   state_label_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Fixed);
 
   // Source panel.
@@ -369,34 +380,36 @@ void MainWindow::buildUi() {
     if (source_.set_speed) source_.set_speed(t.left(t.size() - 1).toDouble());
   });
 
-  progress_ = new QProgressBar(right);
+  progress_ = new QProgressBar(status);
   progress_->setObjectName("jobProgress");
   // The job row is always laid out (showing or hiding it would resize - and redraw - the 3-D
   // view at the start and end of every job); it is just idle between jobs.
   progress_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Fixed);
   progress_->setFormat("no background job");
   progress_->setValue(0);
-  cancel_button_ = new QPushButton("Cancel", right);
+  cancel_button_ = new QPushButton("Cancel", status);
   cancel_button_->setObjectName("jobCancel");
   cancel_button_->setEnabled(false);
   connect(cancel_button_, &QPushButton::clicked, this, [this] { cancelAnalysis(); });
   auto* job = new QHBoxLayout;
   job->addWidget(progress_, 1);
   job->addWidget(cancel_button_);
-  rl->addLayout(job);
+  stl->addLayout(job);
 
   auto* top = new QSplitter(Qt::Horizontal, this);
   top->addWidget(surface_);
   // The side panel scrolls when the window is short, instead of forcing the window taller
   // than the screen and squeezing the curves.
-  auto* right_scroll = new QScrollArea(this);
+  auto* right_scroll = new QScrollArea(side);
   right_scroll->setObjectName("sidePanel");
   right_scroll->setWidget(right);
   right_scroll->setWidgetResizable(true);
   right_scroll->setFrameShape(QFrame::NoFrame);
   right_scroll->setHorizontalScrollBarPolicy(Qt::ScrollBarAlwaysOff);
   right_scroll->setMinimumWidth(right->sizeHint().width() + 16);
-  top->addWidget(right_scroll);
+  sl->addWidget(status);
+  sl->addWidget(right_scroll, 1);
+  top->addWidget(side);
   top->setStretchFactor(0, 3);
   top->setStretchFactor(1, 2);
   auto* main = new QSplitter(Qt::Vertical, this);
