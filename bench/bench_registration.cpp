@@ -2,7 +2,7 @@
 // (`simulate-pair --seed 1`: about 8,500 patient points), one thread: tofgate's solver (fixed
 // sparsity pattern, symbolic analysis once, refactorisation per iteration) against the plain
 // baseline (triplet assembly and a fresh SimplicialLDLT factorisation every iteration), and the
-// whole method against issue 5's default (no marker field), same input.
+// whole method against the same without the marker field, same input.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -50,7 +50,7 @@ void run(benchmark::State& st, bool fixed, NicpSolver solver = NicpSolver::Simpl
   prm.solver = solver;
   prm.coarse_to_fine = c2f > 0;
   prm.fine_stages = c2f;
-  const std::string key = !marker_field ? "issue5-default"
+  const std::string key = !marker_field ? "no-marker-field"
                           : !fixed     ? "baseline"
                           : c2f        ? std::string(toString(solver)) + "+c2f" + std::to_string(c2f)
                                        : toString(solver);
@@ -82,8 +82,8 @@ void BM_NicpCholmod(benchmark::State& st) {
 void BM_NicpWarmCG(benchmark::State& st) { run(st, true, NicpSolver::WarmCG); }
 void BM_NicpCoarseToFine(benchmark::State& st) { run(st, true, NicpSolver::SimplicialLDLT, static_cast<int>(st.range(0))); }
 void BM_NicpBaselineFreshLDLT(benchmark::State& st) { run(st, false); }
-// The method before issue 12 (no marker field): the baseline of its 2 s wall-time target.
-void BM_NicpIssue5Default(benchmark::State& st) { run(st, true, NicpSolver::SimplicialLDLT, 0, false); }
+// Without the marker field (issue 5's start from identity): the baseline of issue 12's 2 s target.
+void BM_NicpNoMarkerField(benchmark::State& st) { run(st, true, NicpSolver::SimplicialLDLT, 0, false); }
 
 }  // namespace
 
@@ -92,7 +92,7 @@ BENCHMARK(BM_NicpCholmod)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpWarmCG)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpCoarseToFine)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpBaselineFreshLDLT)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_NicpIssue5Default)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_NicpNoMarkerField)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
