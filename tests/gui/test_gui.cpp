@@ -406,7 +406,13 @@ class GuiTest : public QObject {
         if (t >= spans.front().first && t <= spans.back().second) QCOMPARE(in, tab.values[gc][i] == 1.0);
       }
     }
-    // Settings per ROI from the panel: an amplitude window that the thorax never reaches.
+    // Settings per ROI from the panel: an amplitude window that the thorax never reaches, yet
+    // near enough to its signal for Apply to accept it (3-4.5 mm below its end-exhale level; a
+    // window far off, like 900-950 mm, is refused - applyRefusesAnUnreachableWindow...).
+    const ResultPtr th_last = w_->engine().latest();
+    const RoiGating* thg = th_last ? th_last->gatingFor("thorax") : nullptr;
+    QVERIFY(thg && std::isfinite(thg->analysis.end_exhale_mm));
+    const double th_ex = thg->analysis.end_exhale_mm;
     auto* roi = w_->findChild<QComboBox*>("gateRoi");
     auto* mode = w_->findChild<QComboBox*>("gateMode");
     auto* low = w_->findChild<QDoubleSpinBox*>("gateLow");
@@ -416,8 +422,8 @@ class GuiTest : public QObject {
     roi->setCurrentText("thorax");
     QCOMPARE(mode->currentText(), QString("off"));
     mode->setCurrentText("amplitude");
-    low->setValue(900);
-    high->setValue(950);
+    low->setValue(th_ex - 4.5);
+    high->setValue(th_ex - 3.0);
     apply->click();
     QVERIFY(w_->gateSettings().at("thorax").mode == GateMode::Amplitude);
     QVERIFY(w_->gateSettings().at("abdomen").mode == GateMode::AmplitudePercent);  // kept
@@ -811,6 +817,51 @@ class GuiTest : public QObject {
     mode->setCurrentText("amplitude");
     QCOMPARE(low->value(), std::round((v - 1) * 100) / 100);  // the numbers typed for this mode
     QCOMPARE(high->value(), std::round((v + 0.5) * 100) / 100);
+  }
+
+  void applyRefusesAnUnreachableWindowAndTheBeamShowsIt() {
+    // Issue 17 §2: an amplitude window the signal never reaches (0-30 "mm" against a 165-176 mm
+    // signal) is refused and the engine keeps its window; a reachable one applies, and the beam
+    // indicator shows the window in its units.
+    startSim();
+    auto* mode = w_->findChild<QComboBox*>("gateMode");
+    auto* low = w_->findChild<QDoubleSpinBox*>("gateLow");
+    auto* high = w_->findChild<QDoubleSpinBox*>("gateHigh");
+    auto* apply = w_->findChild<QPushButton*>("gateApply");
+    auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+    QVERIFY(mode && low && high && apply && beam);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && w_->engine().latest()->sample("abdomen") &&
+                                 w_->engine().latest()->sample("abdomen")->m.valid,
+                             20000);
+    const GateConfig before = w_->gateSettings()["abdomen"];
+    QVERIFY(before.mode == GateMode::AmplitudePercent);
+    QTRY_VERIFY_WITH_TIMEOUT(beam->detail().contains("0-30 %"), 5000);
+    const double v = w_->engine().latest()->sample("abdomen")->m.height_mm;
+    mode->setCurrentText("amplitude");
+    low->setValue(0.0);
+    high->setValue(30.0);
+    QTest::mouseClick(apply, Qt::LeftButton);
+    const GateConfig kept = w_->gateSettings()["abdomen"];
+    QVERIFY(kept.mode == GateMode::AmplitudePercent);
+    QCOMPARE(kept.high, before.high);
+    QVERIFY2(w_->statusBar()->currentMessage().contains("out of reach"),
+             qPrintable(w_->statusBar()->currentMessage()));
+    // high <= low: refused as well.
+    low->setValue(v + 1);
+    high->setValue(v - 1);
+    QTest::mouseClick(apply, Qt::LeftButton);
+    QVERIFY(w_->gateSettings()["abdomen"].mode == GateMode::AmplitudePercent);
+    QVERIFY(w_->statusBar()->currentMessage().contains("must be above"));
+    // Reachable: applied, and the beam shows it in mm.
+    low->setValue(v - 1.0);
+    high->setValue(v + 0.5);
+    QTest::mouseClick(apply, Qt::LeftButton);
+    const GateConfig now = w_->gateSettings()["abdomen"];
+    QVERIFY(now.mode == GateMode::Amplitude);
+    QCOMPARE(now.low, low->value());
+    const QString expect = QString("%1-%2 mm").arg(now.low, 0, 'f', 1).arg(now.high, 0, 'f', 1);
+    QTRY_VERIFY2_WITH_TIMEOUT(beam->detail().contains(expect), qPrintable(beam->detail() + " / " + expect), 5000);
+    w_->screenshot().save(tmpDir("gate_window") + "/beam_window.png");
   }
 
   void wheelOverTheSidePanelChangesNoSetting() {

@@ -4,6 +4,7 @@
 #include <QComboBox>
 #include <QDoubleSpinBox>
 #include <QStatusBar>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -75,6 +76,45 @@ void MainWindow::switchGateModeLimits(const QString& mode) {
   gate_high_box_->setValue(lim.second);
 }
 
+QString MainWindow::unreachableWindow(const std::string& roi, const GateConfig& c) const {
+  if ((c.mode == GateMode::Amplitude || c.mode == GateMode::AmplitudePercent) && !(c.high > c.low))
+    return QString("the window's high (%1) must be above its low (%2)").arg(c.high).arg(c.low);
+  if (c.mode != GateMode::Amplitude && c.mode != GateMode::BreathHold) return {};
+  // Amplitude and breath-hold are in the signal's millimetres: the window must overlap what the
+  // ROI has recently done (its end-exhale .. end-inhale levels and the current value), widened
+  // by one breath amplitude (at least 5 mm). Without a signal there is nothing to check against.
+  const ResultPtr r = engine_->latest();
+  const RoiGating* g = r ? r->gatingFor(roi) : nullptr;
+  const RoiSample* smp = r ? r->sample(roi) : nullptr;
+  double lo = INFINITY, hi = -INFINITY;
+  for (double v : {g ? g->analysis.end_exhale_mm : NAN, g ? g->analysis.end_inhale_mm : NAN,
+                   smp && smp->m.valid ? smp->m.height_mm : NAN})
+    if (std::isfinite(v)) {
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+  if (!(hi >= lo)) return {};
+  const double amp = g && std::isfinite(g->analysis.amplitude_mm) ? g->analysis.amplitude_mm : 0.0;
+  const double margin = std::max(5.0, amp);
+  const double wlo = c.mode == GateMode::BreathHold ? c.low - c.high : c.low;
+  const double whi = c.mode == GateMode::BreathHold ? c.low + c.high : c.high;
+  if (whi < lo - margin || wlo > hi + margin)
+    return QString("the window %1 .. %2 mm is out of reach of %3's signal (%4 .. %5 mm lately)")
+        .arg(wlo, 0, 'f', 1).arg(whi, 0, 'f', 1).arg(QString::fromStdString(roi)).arg(lo, 0, 'f', 1).arg(hi, 0, 'f', 1);
+  return {};
+}
+
+QString gateWindowText(const GateConfig& c) {
+  switch (c.mode) {
+    case GateMode::Amplitude: return QString("%1-%2 mm").arg(c.low, 0, 'f', 1).arg(c.high, 0, 'f', 1);
+    case GateMode::AmplitudePercent: return QString("%1-%2 %").arg(c.low, 0, 'f', 0).arg(c.high, 0, 'f', 0);
+    case GateMode::Phase: return QString("%1-%2 rad").arg(c.low, 0, 'f', 2).arg(c.high, 0, 'f', 2);
+    case GateMode::BreathHold:
+      return QString("level %1 %2 %3 mm").arg(c.low, 0, 'f', 1).arg(QChar(0x00b1)).arg(c.high, 0, 'f', 1);
+    default: return {};
+  }
+}
+
 void MainWindow::applyGateControls() {
   const std::string roi = gate_roi_box_->currentText().toStdString();
   GateConfig c = gate_settings_.count(roi) ? gate_settings_[roi] : GateConfig{};
@@ -84,6 +124,14 @@ void MainWindow::applyGateControls() {
   c.max_hold_s = gate_hold_box_->value();
   if (c.mode == GateMode::BreathHold && c.high <= 0) {
     statusBar()->showMessage("Breath-hold needs a tolerance > 0 mm", 8000);
+    return;
+  }
+  const QString why = unreachableWindow(roi, c);
+  if (!why.isEmpty()) {
+    // Refused: the engine keeps the window it has (a window the signal never reaches would
+    // hold the beam for good, and it is almost always a number in the wrong units).
+    statusBar()->showMessage("Not applied: " + why, 15000);
+    std::fprintf(stderr, "tofgate: gating %s not applied: %s\n", roi.c_str(), why.toStdString().c_str());
     return;
   }
   setGateConfig(roi, c);

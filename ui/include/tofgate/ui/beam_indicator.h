@@ -23,6 +23,7 @@ class BeamIndicator : public QWidget {
   }
   bool beamOn() const { return on_; }
   const QString& reason() const { return reason_; }
+  const QString& detail() const { return detail_; }
   QString headline() const { return on_ ? "BEAM ON" : "BEAM HOLD"; }
 
  protected:

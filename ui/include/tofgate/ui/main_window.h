@@ -32,6 +32,9 @@ class QDockWidget;
 
 namespace tofgate::ui {
 
+/// The gating window in its units, for the beam indicator ("166.0-168.5 mm", "0-30 %", ...).
+QString gateWindowText(const GateConfig& c);
+
 class SurfaceView;
 class SignalPlots;
 class AmplitudeView;
@@ -173,6 +176,9 @@ class MainWindow : public QMainWindow {
   /// or a first window in its units), never the previous mode's.
   void switchGateModeLimits(const QString& mode);
   void applyGateControls();
+  /// Why a window cannot be applied for this ROI (empty: it can): high <= low, or an amplitude
+  /// or breath-hold window that the ROI's recent signal does not come near (issue 17 §2).
+  QString unreachableWindow(const std::string& roi, const GateConfig& c) const;
   void saveSettings();
   void exportPlotsDialog();
   void export3dDialog();
