@@ -7,6 +7,7 @@ find_package(VTK REQUIRED COMPONENTS
 
 add_library(tofgate_ui STATIC
   src/surface_view.cpp src/signal_plots.cpp src/amplitude_view.cpp src/main_window.cpp src/main_window_gating.cpp src/main_window_stereo.cpp
+  src/main_window_layout.cpp src/main_window_registration.cpp src/main_window_status.cpp
   src/registration_panel.cpp src/wheel_guard.cpp
   include/tofgate/ui/surface_view.h include/tofgate/ui/signal_plots.h
   include/tofgate/ui/amplitude_view.h include/tofgate/ui/main_window.h include/tofgate/ui/status_text.h

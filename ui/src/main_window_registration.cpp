@@ -1,0 +1,234 @@
+// MainWindow's registration workflow: picking the exhale/inhale frames, the background NICP
+// job and its result on the 3-D view. Split from main_window.cpp along its responsibilities.
+#include "tofgate/ui/main_window.h"
+
+#include <QApplication>
+#include <QCloseEvent>
+#include <QComboBox>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <QDateTime>
+#include <QDir>
+#include <QDockWidget>
+#include <QDoubleSpinBox>
+#include <QFileDialog>
+#include <QFormLayout>
+#include <QGroupBox>
+#include <QListWidget>
+#include <QPointer>
+#include <QHBoxLayout>
+#include <QInputDialog>
+#include <QLabel>
+#include <QFileInfo>
+#include <QMenuBar>
+#include <QPainter>
+#include <QMessageBox>
+#include <QProgressBar>
+#include <QPushButton>
+#include <QSlider>
+#include <QScrollArea>
+#include <QSplitter>
+#include <QStatusBar>
+#include <QToolBar>
+#include <QVBoxLayout>
+#include <Eigen/Core>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "tofgate/fs_util.h"
+#include "tofgate/recording.h"
+#include "tofgate/ui/amplitude_view.h"
+#include "tofgate/ui/beam_indicator.h"
+#include "tofgate/ui/registration_panel.h"
+#include "tofgate/ui/signal_plots.h"
+#include "tofgate/ui/status_text.h"
+#include "tofgate/ui/surface_view.h"
+#include "tofgate/numbers.h"
+#include "tofgate/ui/wheel_guard.h"
+
+#include <sys/resource.h>
+
+#ifndef TOFGATE_PCL_VERSION
+#define TOFGATE_PCL_VERSION "not found at build time"
+#endif
+
+namespace tofgate::ui {
+
+void MainWindow::buildRegistrationPanel() {
+  reg_panel_ = new RegistrationPanel(this);
+  reg_dock_ = new QDockWidget("Registration", this);
+  reg_dock_->setObjectName("registrationDock");
+  reg_dock_->setWidget(reg_panel_);
+  addDockWidget(Qt::RightDockWidgetArea, reg_dock_);
+  reg_dock_->hide();  // opened from the Registration menu, and when a result arrives
+  Correspondence c = Correspondence::DynamicMarkers;
+  parseCorrespondence(settings_.value("registration/strategy", "dynamic-markers").toString().toStdString(), &c);
+  reg_panel_->setStrategy(c);
+  connect(reg_panel_, &RegistrationPanel::captureRequested, this, [this](bool t) { captureRegistrationFrame(t); });
+  connect(reg_panel_, &RegistrationPanel::startRequested, this, [this] { startRegistration(); });
+  connect(reg_panel_, &RegistrationPanel::strategyChanged, this, [this] {
+    settings_.setValue("registration/strategy", toString(reg_panel_->strategy()));
+    updateRegistrationReadiness();
+  });
+  connect(reg_panel_, &RegistrationPanel::showDistanceMapToggled, this, [this](bool on) { showDistanceMap(on); });
+  connect(reg_panel_, &RegistrationPanel::pickOnCurvesToggled, this, [this](bool on) {
+    pick_stage_ = on ? 1 : 0;
+    plots_->setPickMode(on);
+    reg_panel_->setPickStage(pick_stage_);
+    if (on) statusBar()->showMessage("Click a curve at the source (exhale), then at the target (inhale)", 8000);
+  });
+  connect(plots_, &SignalPlots::timePicked, this, [this](double t_s) {
+    if (pick_stage_ == 0) return;
+    if (!captureRegistrationAt(t_s, pick_stage_ == 2)) return;  // stays at this stage: click again
+    pick_stage_ = pick_stage_ == 1 ? 2 : 0;
+    plots_->setPickMode(pick_stage_ != 0);
+    reg_panel_->setPickStage(pick_stage_);
+  });
+  updateRegistrationReadiness();
+}
+
+void MainWindow::keepForPicking(const ResultPtr& r) {
+  // Frames of the curves' window, for picking on the curves: one every history_step_s_ (0.1 s,
+  // more when the frames are large: at most ~256 MB kept), the older ones dropped.
+  if (!r->frame || r->frameless) return;
+  const double frame_mb = r->frame->size() * (sizeof(Point3f) + sizeof(float) + 1) / 1e6;
+  history_step_s_ = std::max(0.1, plots_->windowSeconds() * frame_mb / 256.0);
+  if (!history_.empty() && r->t_s < history_.back()->t_s) history_.clear();  // a new session / a seek back
+  if (history_.empty() || r->t_s - history_.back()->t_s >= history_step_s_ - 1e-6) history_.push_back(r);
+  while (!history_.empty() && history_.front()->t_s < r->t_s - plots_->windowSeconds() - 1.0) history_.pop_front();
+}
+
+bool MainWindow::captureRegistrationFrame(bool target) { return captureFrom(engine_->latest(), target); }
+
+bool MainWindow::captureRegistrationAt(double t_s, bool target) {
+  // The kept frame nearest t_s (frames of the curves' window are kept every history_step_s_).
+  ResultPtr best;
+  for (const ResultPtr& r : history_)
+    if (!best || std::fabs(r->t_s - t_s) < std::fabs(best->t_s - t_s)) best = r;
+  if (!best || std::fabs(best->t_s - t_s) > std::max(0.25, history_step_s_)) {
+    statusBar()->showMessage(QString("No frame kept near t = %1 s (the last %2 s are kept)")
+                                 .arg(t_s, 0, 'f', 2).arg(plots_->windowSeconds(), 0, 'f', 0), 6000);
+    return false;
+  }
+  return captureFrom(best, target);
+}
+
+bool MainWindow::captureFrom(const ResultPtr& r, bool target) {
+  if (!r || !r->frame || !r->patient_mask || r->frameless) {
+    statusBar()->showMessage(r && r->frameless ? "No fresh frame to capture (the camera is stalled)"
+                                               : "No tracked patient to capture yet", 6000);
+    return false;
+  }
+  Frame f = *r->frame;
+  const auto& mask = *r->patient_mask;
+  for (size_t i = 0; i < f.size(); ++i)
+    if (i >= mask.size() || !mask[i]) f.points[i] = Point3f{};  // patient points only
+  const int k = target ? 1 : 0;
+  // Markers of that frame: the source's own (tracker / simulated, by id), then the operator's
+  // (ids from 1001, in placing order, found on that frame's surface).
+  reg_markers_[k].clear();
+  if (source_.markers) reg_markers_[k] = source_.markers(r->frame_index);
+  int id = 1001;
+  for (auto& m : operatorMarkers3d(*r->frame)) reg_markers_[k].push_back(Marker{id++, m});
+  reg_frames_[k] = std::move(f);
+  reg_have_[k] = true;
+  const QString info = QString("t = %1 s, %2 patient points, %3 markers")
+                           .arg(r->t_s, 0, 'f', 2).arg(reg_frames_[k].validCount()).arg(reg_markers_[k].size());
+  reg_panel_->setFrameInfo(target, info);
+  updateRegistrationReadiness();
+  statusBar()->showMessage(QString("Captured the %1 frame: %2").arg(target ? "target" : "source").arg(info), 8000);
+  return true;
+}
+
+QString MainWindow::registrationBlocker() const {
+  if (analysis_running_) return "A background job is running";
+  if (!reg_have_[0] || !reg_have_[1]) return "Capture or pick a source (exhale) and a target (inhale) frame first";
+  const Correspondence c = reg_panel_->strategy();
+  if (c != Correspondence::Euclidean) {
+    // Marker strategies pair markers by id: at least 3 in both frames.
+    const size_t shared = sharedMarkers().first.size();
+    if (shared < 3)
+      return QString("%1 needs >= 3 markers with the same ids in both frames (%2 shared); place markers or "
+                     "choose euclidean").arg(toString(c)).arg(shared);
+  }
+  return QString();
+}
+
+void MainWindow::updateRegistrationReadiness() {
+  const QString why = registrationBlocker();
+  register_action_->setEnabled(why.isEmpty());
+  register_action_->setToolTip(why.isEmpty() ? "Amberg NICP of the two frames on a worker thread" : why);
+  reg_panel_->setCanStart(why.isEmpty(), why);
+}
+
+void MainWindow::startRegistration() {
+  const QString why = registrationBlocker();
+  if (!why.isEmpty()) {
+    statusBar()->showMessage(why, 8000);
+    return;
+  }
+  if (analysis_thread_.joinable()) analysis_thread_.join();
+  analysis_cancel_ = false;
+  analysis_progress_ = 0;
+  analysis_running_ = true;
+  job_is_registration_ = true;
+  updateRegistrationReadiness();
+  progress_->setRange(0, 100);
+  progress_->setValue(0);
+  progress_->setFormat("registering %p %");
+  cancel_button_->setEnabled(true);
+  NicpParams p;
+  p.correspondence = reg_panel_->strategy();
+  if (p.correspondence == Correspondence::Euclidean) p.beta = 0;  // no marker term without markers
+  std::vector<Marker> ms, mt;
+  if (p.correspondence != Correspondence::Euclidean) std::tie(ms, mt) = sharedMarkers();
+  analysis_thread_ = std::thread([this, src = reg_frames_[0], tgt = reg_frames_[1], ms, mt, p] {
+    setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+    bool ok = false;
+    QString msg;
+    try {
+      auto res = std::make_unique<NicpResult>(registerNonRigid(
+          src, tgt, ms, mt, p, nullptr,
+          [this](const NicpProgress& pr) { analysis_progress_ = static_cast<int>(100 * pr.fraction); }, &analysis_cancel_));
+      if (res->cancelled) {
+        msg = "Registration cancelled";
+      } else {
+        ok = true;
+        msg = QString("Registration (%1): distance to target mean %2 mm, p95 %3 mm, %4 iterations, %5 s")
+                  .arg(toString(p.correspondence)).arg(res->metrics.distance_mean_mm, 0, 'f', 2)
+                  .arg(res->metrics.distance_p95_mm, 0, 'f', 2).arg(res->iterations).arg(res->seconds, 0, 'f', 2);
+        if (std::isfinite(res->metrics.marker_error_mm))
+          msg += QString(", marker error %1 mm").arg(res->metrics.marker_error_mm, 0, 'f', 2);
+        std::lock_guard<std::mutex> lk(queue_mu_);
+        reg_pending_ = std::move(res);
+      }
+    } catch (const std::exception& e) {
+      msg = QString("Registration failed: ") + e.what();
+    }
+    analysis_running_ = false;
+    emit analysisFinished(ok, msg);
+  });
+}
+
+void MainWindow::onRegistrationFinished(const QString& summary) {
+  reg_panel_->setResult(reg_result_.get(), summary);
+  if (!reg_result_) return;
+  reg_dock_->show();
+  if (reg_panel_->showDistanceMap()) showDistanceMap(true);  // a new result replaces the shown one
+  else reg_panel_->setShowDistanceMap(true);                  // shows it (toggled signal)
+}
+
+void MainWindow::showDistanceMap(bool on) {
+  show_map_ = on && reg_result_ != nullptr;
+  if (show_map_) {
+    surface_->showDistanceMap(reg_result_->registered, reg_result_->metrics.distance_map_mm);
+    statusBar()->showMessage("3-D view: the registration's distance map (live view paused; untick it to resume)", 8000);
+  } else {
+    shown_index_ = -1;  // the next display pass redraws the live surface
+  }
+}
+
+}  // namespace tofgate::ui

@@ -1,0 +1,146 @@
+// MainWindow's status block: source state, beam indicator, recording indicator and the
+// figures under the views, refreshed from the engine's status. Split from main_window.cpp.
+#include "tofgate/ui/main_window.h"
+
+#include <QApplication>
+#include <QCloseEvent>
+#include <QComboBox>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <QDateTime>
+#include <QDir>
+#include <QDockWidget>
+#include <QDoubleSpinBox>
+#include <QFileDialog>
+#include <QFormLayout>
+#include <QGroupBox>
+#include <QListWidget>
+#include <QPointer>
+#include <QHBoxLayout>
+#include <QInputDialog>
+#include <QLabel>
+#include <QFileInfo>
+#include <QMenuBar>
+#include <QPainter>
+#include <QMessageBox>
+#include <QProgressBar>
+#include <QPushButton>
+#include <QSlider>
+#include <QScrollArea>
+#include <QSplitter>
+#include <QStatusBar>
+#include <QToolBar>
+#include <QVBoxLayout>
+#include <Eigen/Core>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "tofgate/fs_util.h"
+#include "tofgate/recording.h"
+#include "tofgate/ui/amplitude_view.h"
+#include "tofgate/ui/beam_indicator.h"
+#include "tofgate/ui/registration_panel.h"
+#include "tofgate/ui/signal_plots.h"
+#include "tofgate/ui/status_text.h"
+#include "tofgate/ui/surface_view.h"
+#include "tofgate/numbers.h"
+#include "tofgate/ui/wheel_guard.h"
+
+#include <sys/resource.h>
+
+#ifndef TOFGATE_PCL_VERSION
+#define TOFGATE_PCL_VERSION "not found at build time"
+#endif
+
+namespace tofgate::ui {
+
+void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
+  auto setText = [](StatusText* l, const QString& t) { l->setText(t); };
+  QString text, color;
+  const double stale_s = steadyNowS() - last_result_wall_;
+  if (!engine_->running() || !source_.source) {
+    text = "NO SOURCE";
+    color = "#555";
+  } else if (play_button_->isChecked()) {
+    text = "PLAYBACK PAUSED";
+    color = "#6d4c41";
+  } else if (st.source.state == SourceState::Lost || (st.source.state == SourceState::Streaming && stale_s > 1.0)) {
+    text = QString("SOURCE LOST - no frames for %1 s").arg(stale_s, 0, 'f', 1);
+    color = "#c62828";
+  } else if (st.source.state == SourceState::Finished) {
+    text = "END OF RECORDING";
+    color = "#6d4c41";
+  } else if (st.source.state == SourceState::Error) {
+    text = "SOURCE ERROR: " + QString::fromStdString(st.source.message);
+    color = "#c62828";
+  } else if (r && r->state != PipelineState::Tracking) {
+    text = QString("SETTLING - %1").arg(QString::fromStdString(r->state_message.empty() ? toString(r->state) : r->state_message));
+    color = "#ef6c00";
+  } else {
+    text = "TRACKING";
+    color = "#2e7d32";
+  }
+  // Style sheets re-polish the widget: only touch them when the state changes.
+  if (state_label_->text() != text) state_label_->setText(text);
+  if (color != state_color_) {
+    state_color_ = color;
+    state_label_->setStyleSheet(QString("font-size: 18px; font-weight: bold; color: white; background: %1; border-radius: 4px;").arg(color));
+  }
+  {
+    // The beam: only a live engine result can turn it on; no engine / no source = hold.
+    const bool live = engine_->running() && source_.source && r;
+    const BeamState b = live ? r->beam : BeamState{};
+    QString detail;
+    if (live && !b.roi.empty()) {
+      auto it = gate_settings_.find(b.roi);
+      detail = QString("%1 - %2").arg(QString::fromStdString(b.roi)).arg(it != gate_settings_.end() ? toString(it->second.mode) : "");
+      if (it != gate_settings_.end() && it->second.mode != GateMode::Off) detail += " " + gateWindowText(it->second);
+      const RoiGating* g = r->gatingFor(b.roi);
+      if (g && std::isfinite(g->gate.duty_cycle)) detail += QString(" - duty %1 %").arg(100 * g->gate.duty_cycle, 0, 'f', 0);
+      if (g && g->analysis.baseline_alarm)
+        detail += QString(" - BASELINE DRIFT %1 mm").arg(g->analysis.baseline_drift_mm, 0, 'f', 1);
+    }
+    beam_->setState(live && b.on, live ? describe(b.reason) : "no source", detail);
+  }
+  {
+    const double now = steadyNowS();
+    if (now - view_rate_t0_ >= 1.0) {
+      view_rate_hz_ = view_rate_t0_ > 0 ? (surface_->rendersShown() - view_rate_n0_) / (now - view_rate_t0_) : 0.0;
+      view_rate_t0_ = now;
+      view_rate_n0_ = surface_->rendersShown();
+    }
+  }
+  setText(display_label_, QString("3-D view %1 Hz   mesh %2 ms   draw %3 ms")
+                              .arg(view_rate_hz_, 0, 'f', 1)
+                              .arg(surface_->lastBuildMs(), 0, 'f', 1)
+                              .arg(surface_->lastDrawMs(), 0, 'f', 1));
+  // Without frames for over a second, rates and per-frame costs are not numbers to show.
+  const bool frames_flowing = engine_->running() && source_.source && stale_s <= 1.0;
+  auto num = [&](double v, int decimals) { return frames_flowing ? QString::number(v, 'f', decimals) : QString("-"); };
+  setText(stats_label_, QString("fps %1   dropped %2   processing %3 ms   latency %4 ms   valid %5 %")
+                            .arg(num(st.fps_measured, 1))
+                            .arg(st.frames_dropped)
+                            .arg(num(st.processing_ms_last, 2))
+                            .arg(num(st.latency_ms_last, 1))
+                            .arg(num(r ? 100.0 * r->valid_fraction : 0.0, 1)));
+  setText(ratio_label_, r && std::isfinite(r->abdominal_ratio)
+                            ? QString("Breathing type: %1 % abdominal (last 20 s)").arg(100 * r->abdominal_ratio, 0, 'f', 0)
+                            : QString("Breathing type: --"));
+  if (st.recording) {
+    const double el = steadyNowS() - rec_started_wall_;
+    rec_label_->setColor(QColor("#d32f2f"));
+    setText(rec_label_, QString::fromUtf8("\u25cf REC %1:%2  %3 frames%4")
+                            .arg(static_cast<int>(el) / 60, 2, 10, QChar('0'))
+                            .arg(static_cast<int>(el) % 60, 2, 10, QChar('0'))
+                            .arg(st.recorded_frames)
+                            .arg(st.recording_error.empty() ? QString() : " - ERROR: " + QString::fromStdString(st.recording_error)));
+  } else {
+    rec_label_->setColor(QColor());
+    setText(rec_label_, "not recording");
+  }
+}
+
+}  // namespace tofgate::ui
