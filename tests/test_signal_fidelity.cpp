@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "sim_limits.h"
 #include "test_util.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/engine/pipeline.h"
@@ -20,21 +21,6 @@ struct SceneRun {
   std::vector<double> t, th, ab, th_true, ab_true, th_limit;
   double settled_s = NAN;  // time of the first valid (settled) sample of both ROIs
 };
-
-// The statistical limit of a ROI's height: 1 / sqrt(sum 1 / sigma_h^2) over the ROI's patient
-// pixels, sigma_h the simulator's noise along the ray projected on the table normal.
-double statisticalLimitMm(const SimulatedPatientCamera& cam, const Frame& f, const Plane& table,
-                          const std::vector<std::uint8_t>& roi, const std::vector<std::uint8_t>& patient) {
-  const auto sig = cam.noiseSigmaM(f);
-  double s = 0;
-  for (size_t i = 0; i < f.size(); ++i) {
-    if (!roi[i] || !patient[i] || !std::isfinite(sig[i])) continue;
-    const Point3f& p = f.points[i];
-    const double c = std::fabs(Eigen::Vector3d(p.x, p.y, p.z).normalized().dot(table.normal));
-    s += 1.0 / std::pow(sig[i] * c, 2);
-  }
-  return s > 0 ? 1e3 / std::sqrt(s) : NAN;
-}
 
 SceneRun runScene(const SimulatedPatientConfig& c, double seconds, bool limits = false) {
   SimulatedPatientConfig cfg = c;
@@ -57,7 +43,7 @@ SceneRun runScene(const SimulatedPatientConfig& c, double seconds, bool limits =
     r.th_true.push_back(t.thorax_mm);
     r.ab_true.push_back(t.abdomen_mm);
     if (limits && res->table && res->patient_mask && !res->rois.empty())
-      r.th_limit.push_back(statisticalLimitMm(cam, *f, *res->table, res->rois[0].rasterize(f->width, f->height),
+      r.th_limit.push_back(test::statisticalLimitMm(cam, *f, *res->table, res->rois[0].rasterize(f->width, f->height),
                                               *res->patient_mask));
   }
   return r;

@@ -1,6 +1,7 @@
 // Accuracy of the respiratory signals against the simulator's ground truth (issue 3 §5).
 #include <memory>
 
+#include "sim_limits.h"
 #include "test_util.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/engine/pipeline.h"
@@ -13,24 +14,6 @@ struct SimRun {
   std::vector<double> t, th, ab, th_true, ab_true, ratio, ratio_true;
   std::vector<double> th_limit_mm;  // statistical limit per frame
 };
-
-/// Statistical limit sigma/sqrt(N) in its weighted form: 1 / sqrt(sum 1/sigma_h^2) over the
-/// ROI's patient pixels, with sigma_h the simulator's per-pixel noise projected on the table
-/// normal (noise is along the ray).
-double statisticalLimitMm(const SimulatedPatientCamera& cam, const Frame& f, const Plane& table,
-                          const std::vector<std::uint8_t>& roi, const std::vector<std::uint8_t>& patient) {
-  auto sig = cam.noiseSigmaM(f);
-  double s = 0;
-  for (size_t i = 0; i < f.size(); ++i) {
-    if (!roi[i] || !patient[i] || !std::isfinite(sig[i])) continue;
-    const Point3f& p = f.points[i];
-    Eigen::Vector3d q(p.x, p.y, p.z);
-    const double c = std::fabs(q.normalized().dot(table.normal));
-    const double sh = sig[i] * c;
-    s += 1.0 / (sh * sh);
-  }
-  return s > 0 ? 1e3 / std::sqrt(s) : NAN;
-}
 
 SimRun runSim(SimulatedPatientConfig cfg, double seconds, bool calibrate_table, bool limits = false) {
   cfg.realtime = false;
@@ -64,7 +47,7 @@ SimRun runSim(SimulatedPatientConfig cfg, double seconds, bool calibrate_table, 
     r.ratio_true.push_back(truth_ratio.ratio());
     if (limits && res->table && res->patient_mask && !res->rois.empty()) {
       auto mask = res->rois[0].rasterize(f->width, f->height);
-      r.th_limit_mm.push_back(statisticalLimitMm(cam, *f, *res->table, mask, *res->patient_mask));
+      r.th_limit_mm.push_back(test::statisticalLimitMm(cam, *f, *res->table, mask, *res->patient_mask));
     }
   }
   return r;

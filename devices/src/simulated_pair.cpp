@@ -69,16 +69,10 @@ SimulatedPair simulatePair(const PairConfig& pc) {
 
   const Frame measured = cam.render(0, pc.noise_mm > 0), exact = cam.render(0, false);
   const CameraIntrinsics K = cam.intrinsics();
-  // Camera <-> world (affine): columns of R from the images of the unit vectors.
-  double o[3], ex[3], ey[3], ez[3];
-  cam.cameraToWorld(Point3f{0, 0, 0}, o);
-  cam.cameraToWorld(Point3f{1, 0, 0}, ex);
-  cam.cameraToWorld(Point3f{0, 1, 0}, ey);
-  cam.cameraToWorld(Point3f{0, 0, 1}, ez);
-  Eigen::Matrix3d R;
-  R << ex[0] - o[0], ey[0] - o[0], ez[0] - o[0], ex[1] - o[1], ey[1] - o[1], ez[1] - o[1], ex[2] - o[2], ey[2] - o[2],
-      ez[2] - o[2];
-  const Vec3 C(o[0], o[1], o[2]);
+  // Camera <-> world: world = R camera + C.
+  const Eigen::Isometry3d Tw = cam.worldFromCamera();
+  const Eigen::Matrix3d R = Tw.linear();
+  const Vec3 C = Tw.translation();
   auto toWorld = [&](const Point3f& p) { return Vec3(R * Vec3(p.x, p.y, p.z) + C); };
   out.source = Frame(measured.width, measured.height);
   out.source_truth = Frame(measured.width, measured.height);

@@ -337,6 +337,15 @@ void SimulatedPatientCamera::cameraToWorld(const Point3f& p, double w[3]) const 
   for (int r = 0; r < 3; ++r) w[r] = C_[r] + R_[r][0] * p.x + R_[r][1] * p.y + R_[r][2] * p.z;
 }
 
+Eigen::Isometry3d SimulatedPatientCamera::worldFromCamera() const {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) T.linear()(r, c) = R_[r][c];
+    T.translation()(r) = C_[r];
+  }
+  return T;
+}
+
 void SimulatedPatientCamera::tablePlane(double n[3], double* c) const {
   for (int k = 0; k < 3; ++k) n[k] = R_[2][k];
   *c = C_[2];

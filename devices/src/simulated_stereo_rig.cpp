@@ -117,19 +117,10 @@ stereo::StereoRig SimulatedStereoRig::trueRig() const {
 }
 
 Eigen::Isometry3d SimulatedStereoRig::tofCameraFromLeft() const {
-  double c[3], ex[3], ey[3], ez[3];
-  body_.cameraToWorld(Point3f{0, 0, 0}, c);
-  body_.cameraToWorld(Point3f{1, 0, 0}, ex);
-  body_.cameraToWorld(Point3f{0, 1, 0}, ey);
-  body_.cameraToWorld(Point3f{0, 0, 1}, ez);
-  Eigen::Matrix3d Rt;  // ToF camera axes in W
-  const Eigen::Vector3d C(c[0], c[1], c[2]);
-  Rt.col(0) = Eigen::Vector3d(ex[0], ex[1], ex[2]) - C;
-  Rt.col(1) = Eigen::Vector3d(ey[0], ey[1], ey[2]) - C;
-  Rt.col(2) = Eigen::Vector3d(ez[0], ez[1], ez[2]) - C;
+  const Eigen::Isometry3d W = body_.worldFromCamera();  // ToF camera axes and centre in W
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Rt.transpose() * pose_l_.R;
-  T.translation() = Rt.transpose() * (pose_l_.C - C);
+  T.linear() = W.linear().transpose() * pose_l_.R;
+  T.translation() = W.linear().transpose() * (pose_l_.C - W.translation());
   return T;
 }
 

@@ -27,6 +27,7 @@
 // a range-dependent distance error (ToF "wiggling": A sin(2 pi r / period + phase)) and random
 // dropouts. SimulatedScene{} is the plain scene of the earlier issues; variedScene(seed) draws
 // one per seed so that the tests do not agree with the estimator by construction.
+#include <Eigen/Geometry>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -117,6 +118,8 @@ class SimulatedPatientCamera : public DepthSource {
   double torsoHeightM(double X, double Y, const BreathingSample& b) const { return surfaceZ(X, Y, b); }
   /// Camera frame point -> world (X, Y, Z).
   void cameraToWorld(const Point3f& p, double w[3]) const;
+  /// The same as a rigid transform: world = T * camera (linear part: the camera axes in W).
+  Eigen::Isometry3d worldFromCamera() const;
   /// The true table plane in the camera frame: unit normal n (towards the camera) and c with
   /// height(p) = n . p + c (metres).
   void tablePlane(double n[3], double* c) const;
