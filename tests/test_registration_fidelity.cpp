@@ -4,10 +4,12 @@
 // thorax/abdomen boundary, 2-4 % lateral expansion, flanks the inhale view loses; nine markers.
 // True error = |registered - truth| over every source point. Figures per seed, asserted for the
 // worst.
+#include <cmath>
 #include <cstdio>
 
 #include "test_util.h"
 #include "tofgate/devices/simulated_pair.h"
+#include "tofgate/registration/marker_field.h"
 #include "tofgate/registration/nicp.h"
 
 namespace tofgate {
@@ -47,9 +49,7 @@ TEST(RegistrationFidelity, MarkersCarryTheSlidingToTheSurface) {
       EXPECT_EQ(r.markers_used, 9u);
       EXPECT_TRUE(r.warnings.empty());
       EXPECT_LE(m.truth_mean_mm, si == 0 ? 1.5 : 2.5) << "seed " << seed;
-      // p95: the 3.0 / 5.0 mm are met on half the seeds; the worst (SI sliding
-      // extrapolated beyond the last marker row) is asserted where it stands.
-      EXPECT_LE(m.truth_p95_mm, si == 0 ? 6.0 : 8.0) << "seed " << seed;
+      EXPECT_LE(m.truth_p95_mm, si == 0 ? 3.0 : 5.0) << "seed " << seed;
       EXPECT_LE(m.marker_error_mm, 1.0) << "seed " << seed;
       // The border never gets worse than at the start, at any stage.
       ASSERT_GE(r.stages.size(), 3u);
@@ -82,6 +82,39 @@ TEST(RegistrationFidelity, WithoutTheMarkerFieldTheSlidingIsLost) {
     EXPECT_EQ(e.correspondence, Correspondence::Euclidean) << "auto without markers";
     EXPECT_GT(e.metrics.truth_mean_mm, with) << "seed " << seed;
   }
+}
+
+// The field itself (MarkerField): a sheet sliding 10 mm along y under a 3 x 3 grid (70 mm
+// spacing) with a 12 mm bulge at its centre. The sliding carries across the body (x) and down
+// the flanks (z) much farther than along y; the bulge stays local in every direction; the
+// markers are reproduced.
+TEST(MarkerFieldTest, SlidingCarriesAcrossTheBodyTheBulgeStaysLocal) {
+  std::vector<Eigen::Vector3d> from, to;
+  for (double y : {-70.0, 0.0, 70.0})
+    for (double x : {-70.0, 0.0, 70.0}) {
+      from.emplace_back(x, y, 1000.0);
+      const double bulge = -12.0 * std::exp(-(x * x + y * y) / (2 * 90.0 * 90.0));
+      to.emplace_back(x, y - 10.0, 1000.0 + bulge);
+    }
+  MarkerField f;
+  f.fit(from, to);
+  EXPECT_NEAR(f.slidingDirection().y(), -1.0, 1e-6);
+  for (size_t i = 0; i < from.size(); ++i) EXPECT_LT((from[i] + f.at(from[i]) - to[i]).norm(), 0.1);
+  const double lateral = f.at({200.0, 0.0, 1000.0}).y();          // 130 mm beyond the outer column
+  const double flank = f.at({200.0, 0.0, 920.0}).y();             // and 80 mm down the flank
+  const double along = f.at({0.0, 200.0, 1000.0}).y();            // 130 mm beyond the last row
+  std::printf("[ field ] sliding -10 mm: lateral %.2f, flank %.2f, along %.2f mm\n", lateral, flank, along);
+  EXPECT_LT(lateral, -7.0);
+  EXPECT_NEAR(flank, lateral, 1e-9) << "no decay along the normal for the sliding";
+  EXPECT_GT(along, -5.0);
+  EXPECT_GT(f.at({200.0, 0.0, 1000.0}).z(), -3.0) << "the bulge does not spread laterally";
+  // No sliding: one isotropic field, no direction.
+  std::vector<Eigen::Vector3d> bulge_only = from;
+  for (auto& p : bulge_only) p.z() -= 5.0;
+  MarkerField g;
+  g.fit(from, bulge_only);
+  EXPECT_EQ(g.slidingDirection().norm(), 0.0);
+  EXPECT_NEAR(g.at(from[4]).z(), -5.0, 0.05);
 }
 
 // Bad marker input: clear errors, or a warning and the pair dropped - never a silently worse

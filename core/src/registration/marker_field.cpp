@@ -28,21 +28,56 @@ void MarkerField::fit(const std::vector<Vec3>& from, const std::vector<Vec3>& to
     length_mm_ = std::max(30.0, 1.25 * nn[nn.size() / 2]);
   }
   centres_ = from;
-  Eigen::MatrixXd Phi(m, m), D(m, 3);
-  const double s = 1.0 / (2 * length_mm_ * length_mm_);
-  for (int i = 0; i < m; ++i) {
-    for (int j = 0; j < m; ++j) Phi(i, j) = std::exp(-(from[i] - from[j]).squaredNorm() * s);
-    Phi(i, i) += 1e-3;
-    D.row(i) = (to[i] - from[i]).transpose();
+  const double iso = 1.0 / (2 * length_mm_ * length_mm_);
+  q_n_ = q_t_ = iso * Eigen::Matrix3d::Identity();
+  normal_ = sliding_ = Vec3::Zero();
+  if (m >= 3) {
+    // The markers' plane (smallest principal axis) and their mean tangential displacement.
+    Vec3 c = Vec3::Zero();
+    for (auto& p : from) c += p;
+    c /= m;
+    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+    for (auto& p : from) C += (p - c) * (p - c).transpose();
+    const Vec3 n = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(C).eigenvectors().col(0);
+    Vec3 tangential = Vec3::Zero();
+    for (int i = 0; i < m; ++i) {
+      const Vec3 d = to[i] - from[i];
+      tangential += d - d.dot(n) * n;
+    }
+    tangential /= m;
+    if (tangential.norm() >= 2.0) {
+      normal_ = n;
+      sliding_ = tangential.normalized();
+      const Vec3 across = n.cross(sliding_).normalized();
+      q_t_ = iso * (sliding_ * sliding_.transpose() + 0.25 * across * across.transpose());
+    }
   }
-  coef_ = Phi.ldlt().solve(D);
+  Eigen::MatrixXd Phi_t(m, m), Phi_n(m, m), Dt(m, 3);
+  Eigen::VectorXd Dn(m);
+  for (int i = 0; i < m; ++i) {
+    for (int j = 0; j < m; ++j) {
+      const Vec3 e = from[i] - from[j];
+      Phi_t(i, j) = std::exp(-e.dot(q_t_ * e));
+      Phi_n(i, j) = std::exp(-e.dot(q_n_ * e));
+    }
+    Phi_t(i, i) += 1e-3;
+    Phi_n(i, i) += 1e-3;
+    const Vec3 d = to[i] - from[i];
+    Dn(i) = d.dot(normal_);  // 0 for the isotropic field: Dt carries the whole displacement
+    Dt.row(i) = (d - Dn(i) * normal_).transpose();
+  }
+  coef_t_ = Phi_t.ldlt().solve(Dt);
+  coef_n_ = Phi_n.ldlt().solve(Dn);
 }
 
 Vec3 MarkerField::at(const Vec3& p) const {
   Vec3 d = Vec3::Zero();
-  const double s = 1.0 / (2 * length_mm_ * length_mm_);
-  for (size_t m = 0; m < centres_.size(); ++m)
-    d += coef_.row(static_cast<int>(m)).transpose() * std::exp(-(p - centres_[m]).squaredNorm() * s);
+  for (size_t m = 0; m < centres_.size(); ++m) {
+    const int k = static_cast<int>(m);
+    const Vec3 e = p - centres_[m];
+    d += coef_t_.row(k).transpose() * std::exp(-e.dot(q_t_ * e));
+    if (coef_n_(k) != 0) d += normal_ * (coef_n_(k) * std::exp(-e.dot(q_n_ * e)));
+  }
   return d;
 }
 

@@ -6,13 +6,24 @@
 // so the surface alone does not show superior-inferior sliding - only the markers do; and a
 // registration driven by closest points alone carries the markers' pull only a few grid
 // spacings. MarkerField interpolates the marker displacements (target - source) with Gaussian
-// radial basis functions, d(p) = sum_m c_m exp(-|p - s_m|^2 / (2 L^2)), (Phi + lambda I) c = D
+// radial basis functions, d(p) = sum_m c_m exp(-(p - s_m)^T Q (p - s_m)), (Phi + lambda I) c = D
 // (lambda = 1e-3: the tracker noise of 0.3 mm is not fitted exactly), L = 1.25 x the median
-// distance from a marker to its nearest neighbour (>= 30 mm). Away from the markers the field
-// falls to zero (no motion is invented where nothing was measured): measured on simulated
-// pairs, L = 1.0 / 1.25 / 1.5 / 2.0 spacings gave a worst-seed mean true error of 1.43 / 1.41 /
-// 1.88 / 3.59 mm - longer scales carry the abdomen's sliding into the thorax, shorter ones lose
-// it beyond the last marker row. NICP starts from the field.
+// distance from a marker to its nearest neighbour (>= 30 mm). Two fields, split along the normal
+// n of the markers' plane:
+//  - the normal part (the bulge, d.n) with the isotropic Q = I / (2 L^2);
+//  - the tangential part (the sliding) with Q = (t t^T + l l^T / 4) / (2 L^2): L along the mean
+//    tangential displacement t, 2 L across it (l = n x t), and no decay along n. The abdominal
+//    wall slides as a sheet driven along the body axis: its sliding changes along t (it fades
+//    into the thorax) but hardly across the body, and the flanks, which drop away from the
+//    markers along n at grazing incidence, slide with it. The surface alone cannot show that
+//    motion there (it is nearly invariant along the body axis).
+// With fewer than 3 markers, or a mean tangential displacement below 2 mm (no sliding to orient
+// the metric), one isotropic field. Away from the markers the field falls to zero (no motion is
+// invented where nothing was measured). Measured on simulated pairs (scale 1, seeds 1-6, worst
+// seed): one isotropic field p95 5.37 mm (the lateral-caudal corners kept 6-8 mm of the ~10 mm
+// sliding); split, across-scale 2 L, normal ignored: p95 2.97 mm; across-scale 2.5 L: 3.25 mm
+// (the bulge-free flanks over-slide); isotropic L of 1.0 / 1.5 / 2.0 spacings: mean 1.43 / 1.88 /
+// 3.59 mm (longer scales carry the sliding into the thorax). NICP starts from the field.
 // Units: millimetres, any frame (both point sets in the same one).
 #include <string>
 #include <vector>
@@ -27,11 +38,16 @@ class MarkerField {
   void fit(const std::vector<Eigen::Vector3d>& from_mm, const std::vector<Eigen::Vector3d>& to_mm);
   Eigen::Vector3d at(const Eigen::Vector3d& p_mm) const;
   double lengthMm() const { return length_mm_; }
+  /// The markers' mean sliding direction (unit, tangential), or zero when the field is isotropic.
+  const Eigen::Vector3d& slidingDirection() const { return sliding_; }
   bool empty() const { return centres_.empty(); }
 
  private:
   std::vector<Eigen::Vector3d> centres_;
-  Eigen::MatrixXd coef_;  // markers x 3
+  Eigen::MatrixXd coef_t_;  // tangential (or, isotropic, the whole) displacement: markers x 3
+  Eigen::VectorXd coef_n_;  // normal displacement: markers
+  Eigen::Matrix3d q_t_, q_n_;
+  Eigen::Vector3d normal_ = Eigen::Vector3d::Zero(), sliding_ = Eigen::Vector3d::Zero();
   double length_mm_ = 0;
 };
 
