@@ -534,3 +534,46 @@ TEST(CliStereo, SimulatedProjectedBoardAgainstItsTruth) {
 
 }  // namespace
 }  // namespace tofgate
+
+namespace tofgate {
+namespace {
+
+// Issue 14 §7: tracker-info on the real PLUS recording and on a tracker.csv; bad files fail
+// with a one-line error.
+TEST(CliTracker, TrackerInfoOnTheRealPlusRecording) {
+  const std::string plus = test::dataDir() + "/plus/WaterTankBottomTranslationTrackerBuffer-trimmed.igs.mha";
+  Result r = cli("tracker-info " + plus);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const Json j = r.last();
+  EXPECT_EQ(j.at("frames").number(), 801);
+  ASSERT_EQ(j.at("tools").items().size(), 3u);
+  EXPECT_EQ(j.at("tools").items()[0].string(), "Probe");
+  EXPECT_NEAR(j.at("duration_s").number(), 20.705643, 1e-6);
+  EXPECT_NEAR(j.at("rate_hz").number(), 38.64, 0.01);
+  const Json& stylus = j.at("per_tool").at("Stylus");
+  EXPECT_EQ(stylus.at("ok_frames").number(), 801);
+  EXPECT_NEAR(stylus.at("mean_mm").items()[0].number(), 505.46, 0.01);
+  for (const Json& s : stylus.at("std_mm").items()) EXPECT_LT(s.number(), 0.1);  // a tool standing still
+  EXPECT_GT(j.at("per_tool").at("Probe").at("std_mm").items()[2].number(), 5.0);  // moved along z
+
+  const std::string dir = test::freshDir("trk");
+  std::string text, e;
+  ASSERT_TRUE(readWholeFile(plus, text, &e));
+  ASSERT_TRUE(writeWholeFile(dir + "/cut.igs.mha", text.substr(0, text.size() / 3), &e));
+  ASSERT_TRUE(writeWholeFile(dir + "/tracker.csv",
+                             "t,tool,status,x_mm,y_mm,z_mm,qw,qx,qy,qz\n0.000000,M1,OK,1,2,3,1,0,0,0\n"
+                             "0.100000,M1,OK,3,2,3,1,0,0,0\n0.200000,M1,OUT_OF_VIEW,,,,,,,\n",
+                             &e));
+  r = cli("tracker-info " + dir + "/tracker.csv");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.last().at("frames").number(), 3);
+  EXPECT_EQ(r.last().at("per_tool").at("M1").at("ok_frames").number(), 2);
+  EXPECT_NEAR(r.last().at("per_tool").at("M1").at("mean_mm").items()[0].number(), 2.0, 1e-12);
+  expectErrors(std::vector<ErrorCase>{{"tracker-info " + dir + "/cut.igs.mha", 1, "truncated"},
+                                      {"tracker-info " + dir + "/nothing.csv", 1, "nothing.csv"},
+                                      {"tracker-info " + dir + "/x.txt", 1, "not a tracker recording"},
+                                      {"tracker-info", 2, "exactly one FILE"}});
+}
+
+}  // namespace
+}  // namespace tofgate

@@ -17,4 +17,5 @@ int cmdSimulateStereo(int argc, char** argv);
 int cmdStereoCalibrate(int argc, char** argv);
 int cmdTriangulate(int argc, char** argv);
 int cmdAlignPoints(int argc, char** argv);
+int cmdTrackerInfo(int argc, char** argv);
 }  // namespace tofgate::cli

@@ -38,7 +38,8 @@ void usage(FILE* out) {
                "  stereo-calibrate DIR --board 9x6 [--square-mm S] --out STEREO.json   leftNN/rightNN pairs\n"
                "  triangulate STEREO.json LEFT RIGHT --board 9x6 --out CORNERS.csv [--max-ray-gap G]\n"
                "           [--pixel-sigma PX] [--truth CORNERS_TRUTH.csv]   corners: markers CSV, metres, left camera\n"
-               "  align-points FROM.csv TO.csv --out TRANSFORM.json [--name camera_from_stereo]   Horn, by id\n");
+               "  align-points FROM.csv TO.csv --out TRANSFORM.json [--name camera_from_stereo]   Horn, by id\n"
+               "  tracker-info FILE              tracker.csv or PLUS .igs.mha: frames, tools, rate, per-tool mean/std\n");
 }
 }  // namespace
 
@@ -64,6 +65,7 @@ int main(int argc, char** argv) {
     if (cmd == "stereo-calibrate") return tofgate::cli::cmdStereoCalibrate(argc, argv);
     if (cmd == "triangulate") return tofgate::cli::cmdTriangulate(argc, argv);
     if (cmd == "align-points") return tofgate::cli::cmdAlignPoints(argc, argv);
+    if (cmd == "tracker-info") return tofgate::cli::cmdTrackerInfo(argc, argv);
     std::fprintf(stderr, "tofgate-cli: unknown command '%s'\n", cmd.c_str());
     usage(stderr);
     return 2;
