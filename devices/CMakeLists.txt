@@ -2,12 +2,17 @@
 # camera discovery).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
+# OpenIGTLink 1.11 (Debian's libopenigtlink-dev: an old-style config in /usr/lib/openigtlink
+# with variables, no imported target) for the tracker client and server.
+find_package(OpenIGTLink REQUIRED HINTS /usr/lib/openigtlink)
+find_library(TOFGATE_IGTL_LIBRARY NAMES ${OpenIGTLink_LIBRARIES} OpenIGTLink HINTS ${OpenIGTLink_LIBRARY_DIRS} REQUIRED)
 file(GLOB TOFGATE_DEVICES_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 
 function(tofgate_add_devices name core)
   add_library(${name} STATIC ${TOFGATE_DEVICES_SOURCES})
   target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-  target_link_libraries(${name} PUBLIC ${core} PRIVATE PkgConfig::LIBUSB)
+  target_link_libraries(${name} PUBLIC ${core} PRIVATE PkgConfig::LIBUSB ${TOFGATE_IGTL_LIBRARY})
+  target_include_directories(${name} SYSTEM PRIVATE ${OpenIGTLink_INCLUDE_DIRS})
   target_compile_options(${name} PRIVATE ${TOFGATE_WARNINGS})
 endfunction()
 

@@ -577,3 +577,145 @@ TEST(CliTracker, TrackerInfoOnTheRealPlusRecording) {
 
 }  // namespace
 }  // namespace tofgate
+
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include "tofgate/tracker/tracker_sample.h"
+
+namespace tofgate {
+namespace {
+
+int freePort() {
+  const int s = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t len = sizeof a;
+  getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
+  close(s);
+  return ntohs(a.sin_port);
+}
+
+struct ServeRecord {
+  Json serve, record;
+  std::string csv;
+};
+
+// igtl-serve (a real process, loopback) -> igtl-record -> tracker.csv.
+ServeRecord serveAndRecord(const std::string& file, const std::string& serve_args, const std::string& record_args,
+                           const std::string& leaf) {
+  const std::string dir = test::freshDir(leaf);
+  const int port = freePort();
+  const std::string serve_out = dir + "/serve.json";
+  const std::string cmd = std::string(TOFGATE_CLI) + " igtl-serve " + file + " --port " + std::to_string(port) +
+                          " --wait-s 10 " + serve_args + " >" + serve_out + " 2>" + dir + "/serve.err &";
+  EXPECT_EQ(std::system(cmd.c_str()), 0);
+  ServeRecord out;
+  out.csv = dir + "/tracker.csv";
+  Result r;
+  for (int attempt = 0; attempt < 20; ++attempt) {  // the server needs a moment to listen
+    r = cli("igtl-record 127.0.0.1:" + std::to_string(port) + " --out " + out.csv + " --seconds 20 --until-closed " +
+            record_args);
+    if (r.code == 0 && r.last().at("samples").number() > 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_EQ(r.code, 0) << r.err;
+  out.record = r.last();
+  std::string text, e;
+  for (int i = 0; i < 100 && (text.empty() || text.back() != '\n'); ++i) {
+    readWholeFile(serve_out, text, &e);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  Result s;
+  s.out = text;
+  out.serve = s.last();
+  return out;
+}
+
+// Issue 14 §3: the real PLUS recording through igtl-serve and igtl-record over loopback, as
+// TRANSFORMs and as TDATA: every sample arrives, poses equal the file to float precision.
+TEST(CliTracker, OpenIgtLinkCarriesTheRealRecording) {
+  const std::string plus = test::dataDir() + "/plus/WaterTankBottomTranslationTrackerBuffer-trimmed.igs.mha";
+  const TrackerRecording truth = readTrackerFile(plus);
+  for (const std::string& mode : {std::string(), std::string("--tdata")}) {
+    const ServeRecord sr = serveAndRecord(plus, "--speed 10", mode, mode.empty() ? "transform" : "tdata");
+    EXPECT_EQ(sr.serve.at("samples_sent").number(), 801) << mode;
+    EXPECT_EQ(sr.record.at("samples").number(), 801) << mode;
+    const Json& ig = sr.record.at("igtl");
+    if (mode.empty()) {
+      EXPECT_EQ(ig.at("transforms").number(), 2403);
+    } else {  // the first sample may go out as TRANSFORMs before the server reads STT_TDATA
+      EXPECT_GE(ig.at("tdata").number(), 799);
+      EXPECT_EQ(ig.at("tdata").number() * 3 + ig.at("transforms").number(), 2403);
+    }
+    EXPECT_GT(ig.at("status").number(), 0) << "keep-alives";
+    for (const char* k : {"crc_errors", "malformed", "unknown_types"}) EXPECT_EQ(ig.at(k).number(), 0) << k;
+    const TrackerRecording rec = readTrackerFile(sr.csv);
+    ASSERT_EQ(rec.samples.size(), truth.samples.size());
+    double worst_mm = 0, worst_t = 0;
+    for (size_t f = 0; f < rec.samples.size(); ++f) {
+      worst_t = std::max(worst_t, std::fabs(rec.samples[f].t_s - truth.samples[f].t_s));
+      for (const ToolPose& p : truth.samples[f].tools) {
+        const ToolPose* q = rec.samples[f].find(p.tool);
+        ASSERT_NE(q, nullptr);
+        ASSERT_TRUE(q->ok());
+        worst_mm = std::max(worst_mm, (q->p_mm - p.p_mm).norm());
+      }
+    }
+    EXPECT_LT(worst_mm, 1e-3) << mode;  // float32 on the wire
+    EXPECT_LT(worst_t, 1e-6) << mode;   // tracker clock in the message header
+  }
+}
+
+// Issue 14 bad input: each fault from a real server process is a counted, visible event; the
+// stream goes on (reconnecting where the framing is lost); nothing crashes or hangs.
+TEST(CliTracker, OpenIgtLinkFaultsAreCountedAndSurvived) {
+  const std::string plus = test::dataDir() + "/plus/WaterTankBottomTranslationTrackerBuffer-trimmed.igs.mha";
+  struct Case {
+    std::string fault, counter;
+    double min_count;
+    double min_samples;
+    int connections;
+    std::string problem;
+  };
+  const std::vector<Case> cases = {
+      {"crc", "crc_errors", 80, 801, 1, ""},
+      {"unknown", "unknown_types", 801, 801, 1, ""},
+      {"empty", "malformed", 80, 801, 1, ""},
+      {"identity", "identity_poses", 80, 801, 1, ""},
+      {"nan", "malformed", 80, 801, 1, ""},
+      {"oversize", "", 0, 800, 2, "1099511627776 bytes"},
+      {"stall", "", 0, 800, 2, "timeout in the middle of a message"},
+      {"garbage", "", 0, 800, 2, "bad OpenIGTLink header"},
+  };
+  for (const Case& c : cases) {
+    const ServeRecord sr = serveAndRecord(plus, "--speed 10 --fault " + c.fault, "", c.fault);
+    const Json& ig = sr.record.at("igtl");
+    EXPECT_EQ(sr.record.at("samples").number(), c.min_samples) << c.fault;
+    if (!c.counter.empty()) EXPECT_GE(ig.at(c.counter).number(), c.min_count) << c.fault;
+    EXPECT_EQ(ig.at("connections").number(), c.connections) << c.fault;
+    if (!c.problem.empty()) {
+      bool found = false;
+      for (const Json& p : sr.record.at("problems").items()) found = found || p.string().find(c.problem) != std::string::npos;
+      EXPECT_TRUE(found) << c.fault << ": " << sr.record.dump();
+    }
+    // Whatever arrived is valid: the recording reads, every OK pose is a real one.
+    const TrackerRecording rec = readTrackerFile(sr.csv);
+    EXPECT_EQ(rec.report.invalid_poses, 0u) << c.fault;
+  }
+  // Time going back: dropped and counted; a renamed tool: the old name OUT_OF_VIEW (watchdog).
+  ServeRecord sr = serveAndRecord(plus, "--speed 10 --fault time-back", "", "time-back");
+  EXPECT_EQ(sr.record.at("time_reversals").number(), 16);
+  sr = serveAndRecord(plus, "--speed 10 --fault rename", "", "rename");
+  ASSERT_EQ(sr.record.at("tools").items().size(), 4u);
+  EXPECT_EQ(sr.record.at("tools").items()[3].string(), "Pointer");
+  const TrackerRecording rec = readTrackerFile(sr.csv);
+  EXPECT_TRUE(rec.samples.back().find("Stylus")->status == ToolStatus::OutOfView);
+  EXPECT_TRUE(rec.samples.back().find("Pointer")->ok());
+}
+
+}  // namespace
+}  // namespace tofgate

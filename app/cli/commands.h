@@ -18,4 +18,6 @@ int cmdStereoCalibrate(int argc, char** argv);
 int cmdTriangulate(int argc, char** argv);
 int cmdAlignPoints(int argc, char** argv);
 int cmdTrackerInfo(int argc, char** argv);
+int cmdIgtlServe(int argc, char** argv);
+int cmdIgtlRecord(int argc, char** argv);
 }  // namespace tofgate::cli

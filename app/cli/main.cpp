@@ -39,7 +39,10 @@ void usage(FILE* out) {
                "  triangulate STEREO.json LEFT RIGHT --board 9x6 --out CORNERS.csv [--max-ray-gap G]\n"
                "           [--pixel-sigma PX] [--truth CORNERS_TRUTH.csv]   corners: markers CSV, metres, left camera\n"
                "  align-points FROM.csv TO.csv --out TRANSFORM.json [--name camera_from_stereo]   Horn, by id\n"
-               "  tracker-info FILE              tracker.csv or PLUS .igs.mha: frames, tools, rate, per-tool mean/std\n");
+               "  tracker-info FILE              tracker.csv or PLUS .igs.mha: frames, tools, rate, per-tool mean/std\n"
+               "  igtl-serve FILE --port N [--speed X] [--loop] [--seconds S] [--wait-s W] [--fault KIND]   as PlusServer\n"
+               "           (127.0.0.1 only: TRANSFORM per tool, STATUS every 0.25 s, TDATA after STT_TDATA)\n"
+               "  igtl-record HOST:PORT --out tracker.csv [--seconds S] [--tdata] [--timeout-s T] [--until-closed]\n");
 }
 }  // namespace
 
@@ -66,6 +69,8 @@ int main(int argc, char** argv) {
     if (cmd == "triangulate") return tofgate::cli::cmdTriangulate(argc, argv);
     if (cmd == "align-points") return tofgate::cli::cmdAlignPoints(argc, argv);
     if (cmd == "tracker-info") return tofgate::cli::cmdTrackerInfo(argc, argv);
+    if (cmd == "igtl-serve") return tofgate::cli::cmdIgtlServe(argc, argv);
+    if (cmd == "igtl-record") return tofgate::cli::cmdIgtlRecord(argc, argv);
     std::fprintf(stderr, "tofgate-cli: unknown command '%s'\n", cmd.c_str());
     usage(stderr);
     return 2;

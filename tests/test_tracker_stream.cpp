@@ -1,0 +1,203 @@
+// Issue 14 §1, §3: the MarkerSource base (sanitation, watchdog, states) and the OpenIGTLink
+// decoder fed the way a socket delivers bytes (any split), with damaged messages.
+#include <cmath>
+#include <thread>
+
+#include "test_util.h"
+#include "tofgate/devices/openigtlink.h"
+#include "tofgate/devices/tracker_player.h"
+
+namespace tofgate {
+namespace {
+
+Eigen::Matrix4d poseMatrix(double x, double angle_deg) {
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  m.topLeftCorner<3, 3>() = Eigen::AngleAxisd(angle_deg * M_PI / 180, Eigen::Vector3d(0.3, 0.8, 0.5).normalized()).toRotationMatrix();
+  m.topRightCorner<3, 1>() = Eigen::Vector3d(x, -20.5, 1200.25);
+  return m;
+}
+
+TEST(IgtlDecoder, AnySplitOfTheStreamDecodesTheSame) {
+  std::vector<std::uint8_t> stream;
+  for (int i = 0; i < 20; ++i) {
+    auto a = igtlTransformMessage("Marker" + std::to_string(i % 4) + "ToTracker", poseMatrix(i, 10 * i), 100.0 + 0.05 * i);
+    auto s = igtlStatusMessage(0);
+    stream.insert(stream.end(), a.begin(), a.end());
+    if (i % 3 == 0) stream.insert(stream.end(), s.begin(), s.end());
+  }
+  for (std::size_t chunk : {std::size_t(1), std::size_t(7), std::size_t(58), std::size_t(4096)}) {
+    IgtlDecoder d;
+    std::vector<IgtlDecoder::Pose> out;
+    for (std::size_t off = 0; off < stream.size(); off += chunk)
+      ASSERT_TRUE(d.feed(stream.data() + off, std::min(chunk, stream.size() - off), &out));
+    ASSERT_EQ(out.size(), 20u) << chunk;
+    EXPECT_EQ(d.counters().status, 7u);
+    EXPECT_FALSE(d.midMessage());
+    for (int i = 0; i < 20; ++i) {
+      EXPECT_EQ(out[i].pose.tool, "Marker" + std::to_string(i % 4));
+      EXPECT_NEAR(out[i].t_s, 100.0 + 0.05 * i, 1e-9);
+      EXPECT_LT((out[i].pose.matrix() - poseMatrix(i, 10 * i)).cwiseAbs().maxCoeff(), 1e-4);
+    }
+  }
+}
+
+TEST(IgtlDecoder, DamagedMessagesAreSkippedOrBreakTheStreamWithAReason) {
+  auto good = igtlTransformMessage("ProbeToTracker", poseMatrix(1, 5), 1.0);
+  std::vector<IgtlDecoder::Pose> out;
+  {  // CRC: skipped, counted, the next message still decodes
+    auto bad = good;
+    bad[70] ^= 1;
+    IgtlDecoder d;
+    ASSERT_TRUE(d.feed(bad.data(), bad.size(), &out));
+    ASSERT_TRUE(d.feed(good.data(), good.size(), &out));
+    EXPECT_EQ(d.counters().crc_errors, 1u);
+    EXPECT_EQ(out.size(), 1u);
+  }
+  {  // identity = invalid tool; another frame ignored; NaN not a pose
+    IgtlDecoder d;
+    out.clear();
+    auto id = igtlTransformMessage("StylusToTracker", Eigen::Matrix4d::Identity(), 2.0);
+    auto other = igtlTransformMessage("ProbeToReference", poseMatrix(2, 3), 2.0);
+    Eigen::Matrix4d n = poseMatrix(3, 4);
+    n(1, 1) = NAN;
+    auto nan = igtlTransformMessage("ProbeToTracker", n, 2.0);
+    for (auto* m : {&id, &other, &nan}) ASSERT_TRUE(d.feed(m->data(), m->size(), &out));
+    ASSERT_EQ(out.size(), 2u);
+    EXPECT_TRUE(out[0].pose.status == ToolStatus::Missing);
+    EXPECT_TRUE(out[1].pose.status == ToolStatus::Missing);
+    EXPECT_EQ(d.counters().identity_poses, 1u);
+    EXPECT_EQ(d.counters().other_frames, 1u);
+    EXPECT_EQ(d.counters().malformed, 1u);
+  }
+  {  // an oversized body, a bad version: broken with the reason, nothing more decoded
+    for (int which = 0; which < 2; ++which) {
+      auto bad = good;
+      if (which == 0) bad[43] = 0x10;  // body size 2^52
+      else bad[0] = 0x7f;
+      IgtlDecoder d;
+      out.clear();
+      EXPECT_FALSE(d.feed(bad.data(), bad.size(), &out));
+      EXPECT_TRUE(d.broken());
+      EXPECT_NE(d.problem().find(which == 0 ? "bytes (limit" : "version"), std::string::npos) << d.problem();
+      EXPECT_FALSE(d.feed(good.data(), good.size(), &out));
+      d.reset();
+      EXPECT_TRUE(d.feed(good.data(), good.size(), &out));
+      EXPECT_EQ(out.size(), 1u);
+    }
+  }
+}
+
+// TDATA and POSITION decode to the same poses as TRANSFORM.
+TEST(IgtlDecoder, TdataAndPositionMessages) {
+  TrackerSample s;
+  s.t_s = 12.5;
+  for (int k = 0; k < 3; ++k) {
+    ToolPose p;
+    p.tool = "Marker" + std::to_string(k);
+    p.status = ToolStatus::Ok;
+    ASSERT_TRUE(poseFromMatrix(poseMatrix(k * 10, 20 * k + 5), &p.p_mm, &p.q));
+    s.tools.push_back(p);
+  }
+  auto td = igtlTdataMessage(s);
+  auto pos = igtlPositionMessage("Marker1ToTracker", s.tools[1], 13.0);
+  IgtlDecoder d;
+  std::vector<IgtlDecoder::Pose> out;
+  ASSERT_TRUE(d.feed(td.data(), td.size(), &out));
+  ASSERT_TRUE(d.feed(pos.data(), pos.size(), &out));
+  ASSERT_EQ(out.size(), 4u);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(out[k].pose.tool, s.tools[k].tool);
+    EXPECT_NEAR(out[k].t_s, 12.5, 1e-9);
+    EXPECT_LT((out[k].pose.p_mm - s.tools[k].p_mm).norm(), 1e-3);
+    EXPECT_LT(out[k].pose.q.angularDistance(s.tools[k].q), 1e-5);
+  }
+  EXPECT_LT((out[3].pose.p_mm - s.tools[1].p_mm).norm(), 1e-3);
+  EXPECT_LT(out[3].pose.q.angularDistance(s.tools[1].q), 1e-5);
+}
+
+// MarkerSource: NaN poses MISSING, time reversals dropped, the watchdog's OUT_OF_VIEW after
+// 0.5 s without an update, the state after the recording's end.
+TEST(MarkerSourceTest, SanitationWatchdogAndStates) {
+  TrackerRecording rec;
+  rec.tools = {"A", "B"};
+  for (int i = 0; i < 40; ++i) {
+    TrackerSample s;
+    s.t_s = 0.1 * i;
+    for (const char* t : {"A", "B"}) {
+      if (std::string(t) == "B" && i >= 10) continue;  // B stops being sent at 0.9 s
+      ToolPose p;
+      p.tool = t;
+      p.status = ToolStatus::Ok;
+      p.p_mm = Eigen::Vector3d(i, 0, 0);
+      if (i == 5 && p.tool == "A") p.p_mm.x() = NAN;
+      s.tools.push_back(p);
+    }
+    if (i == 20) s.t_s = 0.5;  // time goes back
+    rec.samples.push_back(s);
+  }
+  TrackerPlayer player(rec, 0.0);
+  std::vector<TrackerSamplePtr> got;
+  while (auto s = player.grabNow()) got.push_back(s);
+  EXPECT_TRUE(player.status().state == SourceState::Finished);
+  ASSERT_EQ(got.size(), 39u);
+  EXPECT_EQ(player.counters().time_reversals, 1u);
+  EXPECT_EQ(player.counters().invalid_poses, 1u);
+  EXPECT_TRUE(got[5]->find("A")->status == ToolStatus::Missing);
+  for (const auto& s : got) {
+    const ToolPose* b = s->find("B");
+    const double last_b = rec.samples[9].t_s;
+    if (s->t_s <= last_b) {
+      ASSERT_NE(b, nullptr);
+      EXPECT_TRUE(b->ok());
+    } else if (s->t_s - last_b <= 0.5) {
+      EXPECT_EQ(b, nullptr) << "within the watchdog's 0.5 s: no news, not yet out of view (t " << s->t_s << ")";
+    } else {
+      ASSERT_NE(b, nullptr) << s->t_s;
+      EXPECT_TRUE(b->status == ToolStatus::OutOfView) << s->t_s;
+    }
+  }
+}
+
+// A live stream through the threaded MarkerSource: a tracker that stops sending is Lost with
+// the reason, and the state comes back to Streaming (reconnect counted) when it resumes.
+TEST(MarkerSourceTest, StaleTrackerIsLostThenReconnects) {
+  class Gappy : public MarkerSource {
+   public:
+    std::string name() const override { return "gappy"; }
+    std::atomic<bool> silent{false};
+    double t = 0;
+
+   protected:
+    bool doOpen(std::string*) override { return true; }
+    GrabResult doGrab(TrackerSample& out, std::string*) override {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      if (silent) return GrabResult::Again;
+      out.t_s = (t += 0.02);
+      ToolPose p;
+      p.tool = "M";
+      p.status = ToolStatus::Ok;
+      p.p_mm.setZero();
+      out.tools = {p};
+      return GrabResult::Sample;
+    }
+    void doClose() override {}
+  } src;
+  src.stale_s = 0.3;
+  std::atomic<int> n{0};
+  ASSERT_TRUE(src.start([&](TrackerSamplePtr) { ++n; }));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_TRUE(src.status().state == SourceState::Streaming);
+  src.silent = true;
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  EXPECT_TRUE(src.status().state == SourceState::Lost);
+  EXPECT_NE(src.status().message.find("no tracker data"), std::string::npos) << src.status().message;
+  src.silent = false;
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_TRUE(src.status().state == SourceState::Streaming);
+  EXPECT_EQ(src.status().reconnects, 1u);
+  src.stop();
+  EXPECT_GT(n.load(), 10);
+}
+
+}  // namespace
+}  // namespace tofgate
