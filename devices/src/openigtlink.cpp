@@ -84,10 +84,15 @@ void IgtlDecoder::reset() {
 
 bool IgtlDecoder::feed(const std::uint8_t* data, std::size_t n, std::vector<Pose>* out) {
   if (broken()) return false;
-  buf_.insert(buf_.end(), data, data + n);
+  // Decode in place when nothing is buffered (the common case: whole messages per read); only
+  // an incomplete tail is copied.
+  const bool direct = buf_.empty();
+  if (!direct) buf_.insert(buf_.end(), data, data + n);
+  const std::uint8_t* base = direct ? data : buf_.data();
+  const std::size_t size = direct ? n : buf_.size();
   std::size_t pos = 0;
-  while (buf_.size() - pos >= kHeader) {
-    const std::uint8_t* h = buf_.data() + pos;
+  while (size - pos >= kHeader) {
+    const std::uint8_t* h = base + pos;
     const unsigned version = (h[0] << 8) | h[1];
     const std::string type = field(h + 2, 12), device = field(h + 14, 20);
     const std::uint64_t body = be64(h + 42);
@@ -104,11 +109,12 @@ bool IgtlDecoder::feed(const std::uint8_t* data, std::size_t n, std::vector<Pose
       buf_.clear();
       return false;
     }
-    if (buf_.size() - pos < kHeader + body) break;  // wait for the rest
+    if (size - pos < kHeader + body) break;  // wait for the rest
     decodeOne(h, kHeader + static_cast<std::size_t>(body), out);
     pos += kHeader + static_cast<std::size_t>(body);
   }
-  buf_.erase(buf_.begin(), buf_.begin() + static_cast<std::ptrdiff_t>(pos));
+  if (direct) buf_.assign(data + pos, data + n);
+  else buf_.erase(buf_.begin(), buf_.begin() + static_cast<std::ptrdiff_t>(pos));
   return true;
 }
 
