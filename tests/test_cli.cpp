@@ -719,3 +719,54 @@ TEST(CliTracker, OpenIgtLinkFaultsAreCountedAndSurvived) {
 
 }  // namespace
 }  // namespace tofgate
+
+#include "tofgate/tracker/tracker_calibration.h"
+
+namespace tofgate {
+namespace {
+
+// Issue 14 §7: simulate --tracker writes tracker.csv, its truth and the calibration's truth;
+// the ToF frames and the tracker agree (a marker's true position, taken into the camera frame
+// by camera_from_tracker, lies on the ToF surface at that pixel).
+TEST(CliTracker, SimulateWritesTheTrackerStreamAndItsTruth) {
+  const std::string dir = test::freshDir("sim");
+  Result r = cli("simulate " + dir + " --seconds 8 --noise-mm 0 --tracker --seed 4");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(r.last().at("tracker").boolean());
+  const TrackerRecording meas = readTrackerFile(dir + "/tracker.csv");
+  const TrackerRecording truth = readTrackerFile(dir + "/tracker_truth.csv");
+  ASSERT_EQ(meas.samples.size(), truth.samples.size());
+  EXPECT_EQ(r.last().at("tracker_samples").number(), double(meas.samples.size()));
+  EXPECT_NEAR((meas.samples.size() - 1) / meas.durationS(), 5.4, 0.6) << "13 markers in view";
+  ASSERT_EQ(meas.tools.size(), 13u);
+  double e2 = 0;
+  size_t n = 0;
+  for (size_t f = 0; f < meas.samples.size(); ++f)
+    for (const ToolPose& p : meas.samples[f].tools)
+      if (p.ok()) {
+        e2 += (p.p_mm - truth.samples[f].find(p.tool)->p_mm).squaredNorm();
+        ++n;
+      }
+  EXPECT_GT(n, meas.samples.size() * 10);
+  EXPECT_NEAR(std::sqrt(e2 / n), 0.2, 0.04) << "0.2 mm RMS";
+  const TrackerCalibration cal = readTrackerCalibration(dir + "/calibration_truth.json");
+  EXPECT_NEAR(cal.lag_s, -1234.5, 1e-9);
+  // The first tracker sample is at simulation time ~0 (+- 1 ms of jitter): frame 0.
+  const Frame f0 = readPcd(dir + "/frame_000000.pcd");
+  const CameraIntrinsics& K = f0.intrinsics;
+  size_t checked = 0;
+  for (const ToolPose& p : truth.samples.front().tools) {
+    const Eigen::Vector3d c = cal.camera_from_tracker * (1e-3 * p.p_mm);
+    const int u = static_cast<int>(std::lround(K.fx * c.x() / c.z() + K.cx));
+    const int v = static_cast<int>(std::lround(K.fy * c.y() / c.z() + K.cy));
+    if (u < 0 || v < 0 || u >= f0.width || v >= f0.height) continue;
+    const Point3f& q = f0.points[static_cast<size_t>(v) * f0.width + u];
+    ASSERT_TRUE(q.valid()) << p.tool;
+    EXPECT_NEAR(q.z, c.z(), 0.006) << p.tool << " (a pixel is 6 mm wide here; the sheet 0.5 mm above the skin)";
+    ++checked;
+  }
+  EXPECT_GE(checked, 12u);
+}
+
+}  // namespace
+}  // namespace tofgate

@@ -6,6 +6,9 @@
 #include "cli_args.h"
 #include "commands.h"
 #include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/devices/simulated_tracker.h"
+#include "tofgate/tracker/tracker_calibration.h"
+#include "tofgate/tracker/tracker_csv.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
 #include "tofgate/recording.h"
@@ -15,7 +18,7 @@ namespace tofgate::cli {
 int cmdSimulate(int argc, char** argv) {
   Args a(argc, argv, 2,
          {"seconds", "fps", "seed", "pattern", "noise-mm", "tilt-deg", "height-m", "trace"},
-         {"markers", "static", "empty-table"});
+         {"markers", "static", "empty-table", "tracker"});
   if (a.positional().size() != 1) throw UsageError("simulate needs exactly one OUT directory");
   const std::string out = a.positional()[0];
   SimulatedPatientConfig cfg;
@@ -77,6 +80,41 @@ int cmdSimulate(int argc, char** argv) {
     if (!writeFileAtomic((fs::path(out) / "markers.csv").string(), m0.str(), &err))
       throw std::runtime_error("markers.csv: " + err);
   }
+  // The stereo tracker over the same patient (issue 14 §7): its samples, their truth (true
+  // marker poses at the same tracker times, same layout) and the calibration's truth.
+  unsigned long tracker_samples = 0;
+  if (a.has("tracker")) {
+    SimulatedTrackerConfig tc;
+    tc.seed = cfg.breathing.seed;
+    tc.realtime = false;
+    SimulatedTracker tracker(cfg, tc);
+    TrackerRecording meas, truth_rec;
+    for (size_t m = 0; m < tracker.templates().size(); ++m) {
+      meas.tools.push_back(tracker.templates().name(m));
+      truth_rec.tools.push_back(tracker.templates().name(m));
+    }
+    TrackerSample s;
+    TrackerTruth tt;
+    for (;;) {
+      tracker.next(&s, &tt);
+      if (tt.t_sim_s >= seconds) break;
+      meas.samples.push_back(s);
+      TrackerSample ts;
+      ts.t_s = s.t_s;
+      for (size_t m = 0; m < tracker.templates().size(); ++m) ts.tools.push_back(tracker.truePose(m, tt.t_sim_s));
+      truth_rec.samples.push_back(ts);
+    }
+    writeTrackerCsv((fs::path(out) / "tracker.csv").string(), meas);
+    writeTrackerCsv((fs::path(out) / "tracker_truth.csv").string(), truth_rec);
+    TrackerCalibration c;
+    c.camera_from_tracker = tracker.cameraFromTracker();
+    c.lag_s = -tracker.clockOffsetS();
+    writeTrackerCalibration((fs::path(out) / "calibration_truth.json").string(), c, true);
+    tracker_samples = meas.samples.size();
+    if (tracker.wrongIdentities() > 0)
+      throw std::runtime_error("the simulated tracker identified a marker wrongly (a bug): " +
+                               std::to_string(tracker.wrongIdentities()));
+  }
   Json j = Json::object();
   j.set("command", "simulate");
   j.set("out", out);
@@ -89,6 +127,8 @@ int cmdSimulate(int argc, char** argv) {
   j.set("noise_mm", cfg.noise_mm);
   j.set("tilt_deg", cfg.tilt_deg);
   j.set("markers", cfg.markers);
+  j.set("tracker", a.has("tracker"));
+  if (a.has("tracker")) j.set("tracker_samples", tracker_samples);
   std::printf("%s\n", j.dump().c_str());
   return 0;
 }

@@ -14,7 +14,7 @@ void usage(FILE* out) {
                "usage: tofgate-cli COMMAND [ARGS]\n"
                "  simulate OUT [--seconds S] [--fps F] [--seed N] [--pattern abdominal|thoracic|mixed|switch]\n"
                "           [--noise-mm SIGMA] [--tilt-deg A] [--height-m H] [--trace FILE] [--markers]\n"
-               "           [--static] [--empty-table]\n"
+               "           [--static] [--empty-table] [--tracker]   --tracker: tracker.csv, tracker_truth.csv, calibration_truth.json\n"
                "  info PATH                      recording directory or one PCD\n"
                "  devices [--known]              known depth cameras on USB (libusb)\n"
                "  planes CLOUD.pcd               detected planes, the table marked\n"

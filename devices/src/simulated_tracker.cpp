@@ -179,6 +179,29 @@ Vec3 SimulatedTracker::truePositionMm(size_t m, double t) const {
   return 1e3 * (tracker_from_world_ * b);
 }
 
+namespace {
+Eigen::Quaterniond facetRotation(const Vec3& b, const Vec3& l, const Vec3& s) {
+  const Vec3 x = (l - b).normalized(), z = x.cross(s - b).normalized(), y = z.cross(x);
+  Eigen::Matrix3d R;
+  R << x, y, z;
+  Eigen::Quaterniond q(R);
+  q.normalize();
+  if (q.w() < 0) q.coeffs() = -q.coeffs();  // one sign per rotation, as poseFromMatrix
+  return q;
+}
+}  // namespace
+
+ToolPose SimulatedTracker::truePose(size_t m, double t) const {
+  Vec3 b, l, s, n;
+  facetWorld(m, t, &b, &l, &s, &n);
+  ToolPose p;
+  p.tool = templates_.name(m);
+  p.status = ToolStatus::Ok;
+  p.p_mm = 1e3 * (tracker_from_world_ * b);
+  p.q = facetRotation(tracker_from_world_ * b, tracker_from_world_ * l, tracker_from_world_ * s);
+  return p;
+}
+
 void SimulatedTracker::next(TrackerSample* sample, TrackerTruth* truth) {
   std::normal_distribution<double> nd(0.0, 1.0);
   std::uniform_real_distribution<double> u(0.0, 1.0);
@@ -225,13 +248,10 @@ void SimulatedTracker::next(TrackerSample* sample, TrackerTruth* truth) {
     p.tool = templates_.name(m);
     p.status = ToolStatus::OutOfView;
     if (const auto* f = by_marker[m]) {
-      const Vec3 &b = shuffled[f->base], &l = shuffled[f->lng], &s = shuffled[f->shrt];
-      const Vec3 x = (l - b).normalized(), z = x.cross(s - b).normalized(), y = z.cross(x);
-      Eigen::Matrix3d R;
-      R << x, y, z;
+      const Vec3& b = shuffled[f->base];
       p.status = ToolStatus::Ok;
       p.p_mm = b;
-      p.q = Eigen::Quaterniond(R).normalized();
+      p.q = facetRotation(b, shuffled[f->lng], shuffled[f->shrt]);
       const auto& own = owner[order[f->base]];
       if (own.first != static_cast<int>(m) || own.second != 0) ++wrong_;
     }

@@ -146,7 +146,8 @@ std::string serializeTrackerSample(const TrackerSample& s) {
     out += toString(p.status);
     if (p.ok()) {
       for (int k = 0; k < 3; ++k) out += "," + formatFixed(p.p_mm[k], 4);
-      const Eigen::Quaterniond q = p.q.normalized();
+      Eigen::Quaterniond q = p.q.normalized();
+      if (q.w() < 0) q.coeffs() = -q.coeffs();  // the same rotation, one sign
       for (double c : {q.w(), q.x(), q.y(), q.z()}) out += "," + formatFixed(c, 8);
     } else {
       out += ",,,,,,,";

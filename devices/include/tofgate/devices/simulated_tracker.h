@@ -103,6 +103,8 @@ class SimulatedTracker : public MarkerSource {
   void next(TrackerSample* sample, TrackerTruth* truth);
   /// True position (tracker frame, mm) of a marker at simulation time t.
   Eigen::Vector3d truePositionMm(size_t marker, double t_sim_s) const;
+  /// True pose (tracker frame, mm; the facet frame: x along the long vector, z its normal).
+  ToolPose truePose(size_t marker, double t_sim_s) const;
   /// Wrong identities so far (a marker reported where another one is): must stay 0.
   std::uint64_t wrongIdentities() const { return wrong_; }
   std::uint64_t ambiguousRejections() const { return ambiguous_; }
