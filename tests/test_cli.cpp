@@ -770,3 +770,79 @@ TEST(CliTracker, SimulateWritesTheTrackerStreamAndItsTruth) {
 
 }  // namespace
 }  // namespace tofgate
+
+#include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/signals_csv.h"
+#include "tofgate/tracker/marker_channels.h"
+
+namespace tofgate {
+namespace {
+
+// Issue 14 §5: signals REC --calibration adds the marker channels; against tracker_truth.csv in
+// the same table frame they are within 0.25 mm RMS per channel (the table estimate's own error
+// against the simulator's table is checked beside); a marker out of view leaves a gap, never a
+// stale or invented value.
+TEST(CliTracker, MarkerChannelsAgainstTheTruth) {
+  const std::string dir = test::freshDir("channels");
+  Result r = cli("simulate " + dir + " --seconds 20 --tracker --seed 2");
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = cli("signals " + dir + " --out " + dir + "/signals.csv --fps 25 --calibration " + dir + "/calibration_truth.json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const SignalsTable sig = readSignalsCsv(dir + "/signals.csv");
+  const TrackerRecording truth = readTrackerFile(dir + "/tracker_truth.csv");
+  const TrackerRecording meas = readTrackerFile(dir + "/tracker.csv");
+  const TrackerCalibration cal = readTrackerCalibration(dir + "/calibration_truth.json");
+  // The table frame the signals used (the pipeline's table, in the summary) against the
+  // simulator's true table: the ToF's part of the error, reported separately.
+  SimulatedPatientConfig pc;
+  pc.breathing.seed = 2;
+  const SimulatedPatientCamera cam(pc);
+  double n[3], c;
+  cam.tablePlane(n, &c);
+  const Json summary = r.last();
+  const Json& jt = summary.at("table");
+  Plane table;
+  for (int k = 0; k < 3; ++k) table.normal[k] = jt.at("normal").items()[k].number();
+  table.distance_m = jt.at("distance_m").number();
+  const double tilt_deg = 180 / M_PI * std::acos(std::min(1.0, table.normal.dot(Eigen::Vector3d(n[0], n[1], n[2]))));
+  std::printf("[ channels ] table: normal %.3f deg off, offset %.2f mm off the truth\n", tilt_deg,
+              1e3 * (table.distance_m - c));
+  EXPECT_LT(tilt_deg, 0.2);
+  EXPECT_LT(std::fabs(table.distance_m - c), 0.002);
+  const TableFrame tf = TableFrame::from(table, HeadDirection::Up);
+  const TrackerSync ts(truth, cal.lag_s), ms(meas, cal.lag_s);
+  double worst = 0;
+  std::string worst_col;
+  size_t gaps_ok = 0;
+  for (const std::string& tool : truth.tools) {
+    const auto cols = markerChannelColumns(tool);
+    double e2[3] = {0, 0, 0};
+    size_t cnt = 0;
+    for (size_t row = 0; row < sig.rows(); ++row) {
+      const double t = sig.t()[row];
+      const double ap = sig.values[sig.column(cols[0])][row];
+      Eigen::Vector3d p;
+      if (!std::isfinite(ap)) {
+        // A gap: the measured stream had no OK sample around this time for this tool (or the
+        // table was not locked yet).
+        gaps_ok += !ms.at(tool, t, &p) || t < 2.0;
+        continue;
+      }
+      ASSERT_TRUE(ts.at(tool, t, &p)) << tool << " at " << t;
+      const Eigen::Vector3d v = tf.apSiRlMm(cal.camera_from_tracker * (1e-3 * p));
+      for (int k = 0; k < 3; ++k) e2[k] += std::pow(sig.values[sig.column(cols[k])][row] - v[k], 2);
+      ++cnt;
+    }
+    ASSERT_GT(cnt, sig.rows() / 2) << tool;
+    for (int k = 0; k < 3; ++k) {
+      const double rms = std::sqrt(e2[k] / cnt);
+      if (rms > worst) worst = rms, worst_col = cols[k];
+      EXPECT_LE(rms, 0.25) << cols[k];
+    }
+  }
+  std::printf("[ channels ] worst channel %s: %.3f mm RMS against the truth\n", worst_col.c_str(), worst);
+  EXPECT_GT(gaps_ok, 0u);
+}
+
+}  // namespace
+}  // namespace tofgate

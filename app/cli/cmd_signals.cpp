@@ -1,4 +1,7 @@
 #include <algorithm>
+#include <filesystem>
+#include <memory>
+#include <optional>
 #include <cstdio>
 #include <sstream>
 
@@ -9,11 +12,14 @@
 #include "tofgate/json.h"
 #include "tofgate/recording.h"
 #include "tofgate/stats.h"
+#include "tofgate/tracker/marker_channels.h"
+#include "tofgate/tracker/tracker_calibration.h"
+#include "tofgate/tracker/tracker_csv.h"
 
 namespace tofgate::cli {
 
 int cmdSignals(int argc, char** argv) {
-  Args a(argc, argv, 2, {"out", "table", "head", "rois", "fps"}, {});
+  Args a(argc, argv, 2, {"out", "table", "head", "rois", "fps", "calibration"}, {});
   if (a.positional().size() != 1) throw UsageError("signals needs exactly one RECORDING");
   if (!a.has("out")) throw UsageError("signals needs --out SIGNALS.csv");
   const double fps = a.getDouble("fps", 20.0);
@@ -41,10 +47,40 @@ int cmdSignals(int argc, char** argv) {
     pipe.setRois(rois);
   }
   RecordingReader rec(a.positional()[0], fps);
+  // Marker channels (issue 14 §5): when the recording has a tracker stream and a calibration
+  // (--calibration, or calibration.json in the recording).
+  namespace fs = std::filesystem;
+  const std::string tracker_path = (fs::path(a.positional()[0]) / "tracker.csv").string();
+  std::unique_ptr<TrackerRecording> tracker;
+  std::unique_ptr<TrackerSync> sync;
+  TrackerCalibration cal;
+  std::string cal_path = a.get("calibration", "");
+  if (cal_path.empty() && fs::exists(fs::path(a.positional()[0]) / "calibration.json"))
+    cal_path = (fs::path(a.positional()[0]) / "calibration.json").string();
+  if (fs::exists(tracker_path)) {
+    if (cal_path.empty()) {
+      std::fprintf(stderr, "signals: %s has a tracker stream but no calibration: no marker channels "
+                   "(give --calibration calibration.json)\n", a.positional()[0].c_str());
+    } else {
+      cal = readTrackerCalibration(cal_path);
+      tracker = std::make_unique<TrackerRecording>(readTrackerCsv(tracker_path));
+      for (const std::string& w : tracker->report.warnings) std::fprintf(stderr, "signals: tracker.csv: %s\n", w.c_str());
+      sync = std::make_unique<TrackerSync>(*tracker, cal.lag_s);
+    }
+  } else if (a.has("calibration")) {
+    throw std::runtime_error(a.positional()[0] + ": --calibration given but the recording has no tracker.csv");
+  }
   std::ostringstream csv;
   csv << "t";
   for (auto& n : names) csv << ',' << n << "_mm";
+  std::vector<std::string> marker_cols;
+  if (tracker)
+    for (const std::string& tool : tracker->tools)
+      for (const std::string& c : markerChannelColumns(tool)) marker_cols.push_back(c);
+  for (auto& c : marker_cols) csv << ',' << c;
   csv << '\n';
+  std::vector<unsigned long> marker_valid(tracker ? tracker->tools.size() : 0, 0);
+  std::optional<Plane> last_table;
   std::vector<double> ms;
   size_t valid_rows = 0;
   double ratio = NAN;
@@ -53,6 +89,7 @@ int cmdSignals(int argc, char** argv) {
     auto f = std::make_shared<const Frame>(rec.read(k));
     auto r = pipe.process(f);
     ms.push_back(r->timings.total_ms);
+    if (r->table) last_table = r->table;
     char buf[64];
     std::snprintf(buf, sizeof buf, "%.6f", r->t_s);
     csv << buf;
@@ -64,6 +101,22 @@ int cmdSignals(int argc, char** argv) {
         std::snprintf(buf, sizeof buf, "%.4f", s->m.height_mm);
         csv << buf;
         any = true;
+      }
+    }
+    if (tracker) {
+      for (size_t ti = 0; ti < tracker->tools.size(); ++ti) {
+        Eigen::Vector3d p;
+        if (r->table && sync->at(tracker->tools[ti], r->t_s, &p)) {
+          const Eigen::Vector3d c = cal.camera_from_tracker * (1e-3 * p);
+          const Eigen::Vector3d v = TableFrame::from(*r->table, cfg.head).apSiRlMm(c);
+          for (int k = 0; k < 3; ++k) {
+            std::snprintf(buf, sizeof buf, ",%.4f", v[k]);
+            csv << buf;
+          }
+          ++marker_valid[ti];
+        } else {
+          csv << ",,,";
+        }
       }
     }
     csv << '\n';
@@ -87,6 +140,20 @@ int cmdSignals(int argc, char** argv) {
   j.set("last_state", last_state);
   Json cols = Json::array();
   for (auto& n : names) cols.push(n + "_mm");
+  for (auto& c : marker_cols) cols.push(c);
+  if (last_table) {  // the table frame of the marker channels (camera frame, metres)
+    Json t = Json::object(), nn = Json::array();
+    for (int k = 0; k < 3; ++k) nn.push(last_table->normal[k]);
+    t.set("normal", nn);
+    t.set("distance_m", last_table->distance_m);
+    j.set("table", t);
+  }
+  if (tracker) {
+    Json mv = Json::object();
+    for (size_t ti = 0; ti < tracker->tools.size(); ++ti) mv.set(tracker->tools[ti], marker_valid[ti]);
+    j.set("marker_valid_frames", mv);
+    j.set("calibration", cal_path);
+  }
   j.set("columns", cols);
   std::printf("%s\n", j.dump().c_str());
   return 0;
