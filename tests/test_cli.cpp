@@ -846,3 +846,52 @@ TEST(CliTracker, MarkerChannelsAgainstTheTruth) {
 
 }  // namespace
 }  // namespace tofgate
+
+namespace tofgate {
+namespace {
+
+// Issue 14 §6: calibrate on simulated recordings against calibration_truth.json - rotation
+// <= 0.2 deg, translation <= 1 mm, lag within 5 ms; per seed, the worst asserted; and with
+// shallow breathing (2 mm peak-to-peak), where PLUS's temporal calibration refuses.
+TEST(CliTracker, CalibrateRecoversTheTruth) {
+  struct Case {
+    std::uint64_t seed;
+    std::string extra;
+    double lag_limit_ms;
+  };
+  std::vector<Case> cases = {{1, "--seconds 20", 5.0}, {2, "--seconds 20", 5.0}, {3, "--seconds 20", 5.0},
+                             {2, "--seconds 60 --breathing-scale 0.2", 8.0}};
+  if (test::quick()) cases.resize(1);
+  for (const Case& c : cases) {
+    const std::string dir = test::freshDir("cal" + std::to_string(c.seed) + (c.extra.size() > 13 ? "s" : ""));
+    Result r = cli("simulate " + dir + " --tracker --seed " + std::to_string(c.seed) + " " + c.extra);
+    ASSERT_EQ(r.code, 0) << r.err;
+    r = cli("calibrate " + dir + " --fps 25 --out " + dir + "/calibration.json");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const Json j = r.last();
+    const TrackerCalibration est = readTrackerCalibration(dir + "/calibration.json");
+    const TrackerCalibration truth = readTrackerCalibration(dir + "/calibration_truth.json");
+    const Eigen::Isometry3d d = truth.camera_from_tracker.inverse() * est.camera_from_tracker;
+    const double rot_deg = 180 / M_PI * Eigen::AngleAxisd(d.linear()).angle();
+    const double trans_mm = 1e3 * (est.camera_from_tracker.translation() - truth.camera_from_tracker.translation()).norm();
+    const double lag_ms = 1e3 * (est.lag_s - truth.lag_s);
+    std::printf("[ calibrate ] seed %llu %s: rotation %.3f deg, translation %.2f mm, lag %+.2f ms, FRE %.2f mm, "
+                "TRE %.2f mm, %d markers, %g pairs\n",
+                (unsigned long long)c.seed, c.extra.c_str(), rot_deg, trans_mm, lag_ms, est.fre_mm, est.tre_mm,
+                est.markers_used, j.at("pairs").number());
+    EXPECT_LE(rot_deg, 0.2) << c.seed;
+    EXPECT_LE(trans_mm, 1.0) << c.seed;
+    EXPECT_LE(std::fabs(lag_ms), c.lag_limit_ms) << c.seed << " " << c.extra;
+    EXPECT_GE(est.markers_used, 6);
+    EXPECT_GT(est.tre_mm, est.fre_mm * 0.9);
+    EXPECT_LT(est.tre_mm, 1.0);
+    EXPECT_NEAR(j.at("fre_mm").number(), est.fre_mm, 1e-6);
+  }
+  // Nothing to calibrate: a clear error.
+  const std::string plain = test::freshDir("plain");
+  ASSERT_EQ(cli("simulate " + plain + " --seconds 2").code, 0);
+  expectErrors(std::vector<ErrorCase>{{"calibrate " + plain + " --out " + plain + "/c.json", 1, "no tracker.csv"}});
+}
+
+}  // namespace
+}  // namespace tofgate

@@ -17,7 +17,7 @@ namespace tofgate::cli {
 
 int cmdSimulate(int argc, char** argv) {
   Args a(argc, argv, 2,
-         {"seconds", "fps", "seed", "pattern", "noise-mm", "tilt-deg", "height-m", "trace"},
+         {"seconds", "fps", "seed", "pattern", "noise-mm", "tilt-deg", "height-m", "trace", "breathing-scale"},
          {"markers", "static", "empty-table", "tracker"});
   if (a.positional().size() != 1) throw UsageError("simulate needs exactly one OUT directory");
   const std::string out = a.positional()[0];
@@ -37,6 +37,9 @@ int cmdSimulate(int argc, char** argv) {
   cfg.camera_height_m = a.getDouble("height-m", 1.2);
   if (cfg.camera_height_m < 0.8 || cfg.camera_height_m > 2.0)
     throw UsageError("--height-m must be within 0.8..2.0");
+  cfg.breathing.amplitude_scale = a.getDouble("breathing-scale", 1.0);
+  if (!(cfg.breathing.amplitude_scale >= 0 && cfg.breathing.amplitude_scale <= 5))
+    throw UsageError("--breathing-scale must be within 0..5");
   cfg.markers = a.has("markers");
   cfg.empty_table = a.has("empty-table");
   cfg.breathing.breathing = !a.has("static") && !cfg.empty_table;
@@ -44,6 +47,10 @@ int cmdSimulate(int argc, char** argv) {
   cfg.breathing.switch_time_s = seconds / 2;
   if (a.has("trace")) cfg.breathing.trace = std::make_shared<RespiratoryTrace>(loadTrace(a.get("trace")));
 
+  SimulatedTrackerConfig tc;
+  tc.seed = cfg.breathing.seed;
+  tc.realtime = false;
+  if (a.has("tracker")) cfg.marker_discs = SimulatedTracker(cfg, tc).markerDiscs();  // seen by the ToF too
   SimulatedPatientCamera cam(cfg);
   RecordingWriterOptions wo;
   wo.fps = cfg.fps;
@@ -84,9 +91,6 @@ int cmdSimulate(int argc, char** argv) {
   // marker poses at the same tracker times, same layout) and the calibration's truth.
   unsigned long tracker_samples = 0;
   if (a.has("tracker")) {
-    SimulatedTrackerConfig tc;
-    tc.seed = cfg.breathing.seed;
-    tc.realtime = false;
     SimulatedTracker tracker(cfg, tc);
     TrackerRecording meas, truth_rec;
     for (size_t m = 0; m < tracker.templates().size(); ++m) {

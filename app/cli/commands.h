@@ -20,4 +20,5 @@ int cmdAlignPoints(int argc, char** argv);
 int cmdTrackerInfo(int argc, char** argv);
 int cmdIgtlServe(int argc, char** argv);
 int cmdIgtlRecord(int argc, char** argv);
+int cmdCalibrate(int argc, char** argv);
 }  // namespace tofgate::cli

@@ -14,7 +14,7 @@ void usage(FILE* out) {
                "usage: tofgate-cli COMMAND [ARGS]\n"
                "  simulate OUT [--seconds S] [--fps F] [--seed N] [--pattern abdominal|thoracic|mixed|switch]\n"
                "           [--noise-mm SIGMA] [--tilt-deg A] [--height-m H] [--trace FILE] [--markers]\n"
-               "           [--static] [--empty-table] [--tracker]   --tracker: tracker.csv, tracker_truth.csv, calibration_truth.json\n"
+               "           [--static] [--empty-table] [--breathing-scale S] [--tracker]   --tracker: tracker.csv, tracker_truth.csv, calibration_truth.json\n"
                "  info PATH                      recording directory or one PCD\n"
                "  devices [--known]              known depth cameras on USB (libusb)\n"
                "  planes CLOUD.pcd               detected planes, the table marked\n"
@@ -43,7 +43,9 @@ void usage(FILE* out) {
                "  tracker-info FILE              tracker.csv or PLUS .igs.mha: frames, tools, rate, per-tool mean/std\n"
                "  igtl-serve FILE --port N [--speed X] [--loop] [--seconds S] [--wait-s W] [--fault KIND]   as PlusServer\n"
                "           (127.0.0.1 only: TRANSFORM per tool, STATUS every 0.25 s, TDATA after STT_TDATA)\n"
-               "  igtl-record HOST:PORT --out tracker.csv [--seconds S] [--tdata] [--timeout-s T] [--until-closed]\n");
+               "  igtl-record HOST:PORT --out tracker.csv [--seconds S] [--tdata] [--timeout-s T] [--until-closed]\n"
+               "  calibrate REC --out calibration.json [--every N] [--head H]   ToF-tracker: lag from the ROI signals,\n"
+               "           camera_from_tracker from the marker sheets in the amplitude images (Horn), FRE, leave-one-out TRE\n");
 }
 }  // namespace
 
@@ -72,6 +74,7 @@ int main(int argc, char** argv) {
     if (cmd == "tracker-info") return tofgate::cli::cmdTrackerInfo(argc, argv);
     if (cmd == "igtl-serve") return tofgate::cli::cmdIgtlServe(argc, argv);
     if (cmd == "igtl-record") return tofgate::cli::cmdIgtlRecord(argc, argv);
+    if (cmd == "calibrate") return tofgate::cli::cmdCalibrate(argc, argv);
     std::fprintf(stderr, "tofgate-cli: unknown command '%s'\n", cmd.c_str());
     usage(stderr);
     return 2;

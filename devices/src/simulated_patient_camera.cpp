@@ -148,10 +148,27 @@ double SimulatedPatientCamera::torsoHeightM(double X, double Y, double t_s) cons
   return surfaceZ(X, Y, breathing_.at(t_s));
 }
 
+double SimulatedPatientCamera::markerCoverage(double X, double Y, double footprint_m) const {
+  // The fraction of a pixel's footprint (a square of footprint_m in world X, Y around the hit;
+  // the incidence's stretching is ignored) on a marker: a real pixel integrates its area, so a
+  // sheet's edge pixels come out partly bright. 4 x 4 sub-samples near a marker, else 0 or 1.
+  const double reach = footprint_m + std::max(kMarkerRadius, 0.03);
+  bool near = false;
+  for (auto& m : marker_xy_) near = near || std::hypot(X - m.first, Y - m.second) < reach;
+  for (auto& d : cfg_.marker_discs) near = near || std::hypot(X - d.X, Y - d.Y) < footprint_m + d.r;
+  if (!near) return 0.0;
+  int in = 0;
+  for (int a = 0; a < 4; ++a)
+    for (int b = 0; b < 4; ++b) in += onMarker(X + footprint_m * ((a + 0.5) / 4 - 0.5), Y + footprint_m * ((b + 0.5) / 4 - 0.5));
+  return in / 16.0;
+}
+
 bool SimulatedPatientCamera::onMarker(double X, double Y) const {
   for (auto& m : marker_xy_)
     if ((X - m.first) * (X - m.first) + (Y - m.second) * (Y - m.second) < kMarkerRadius * kMarkerRadius)
       return true;
+  for (auto& d : cfg_.marker_discs)
+    if ((X - d.X) * (X - d.X) + (Y - d.Y) * (Y - d.Y) < d.r * d.r) return true;
   return false;
 }
 
@@ -224,14 +241,14 @@ SimulatedPatientCamera::Hit SimulatedPatientCamera::castRay(const double d[3], d
       double n[3] = {-fx / nn, -fy / nn, 1.0 / nn};
       hit.r = sh;
       hit.cos_inc = std::max(0.0, -(d[0] * n[0] + d[1] * n[1] + d[2] * n[2]));
-      hit.albedo = onMarker(hx, hy) ? kMarkerAlbedo : kSkinAlbedo;
+      hit.albedo = kSkinAlbedo + (kMarkerAlbedo - kSkinAlbedo) * markerCoverage(hx, hy, sh / intr_.fx);
       return hit;
     }
   }
   if (std::fabs(X(s_table)) < kTableHalfWidth) {
     hit.r = s_table;
     hit.cos_inc = -d[2];
-    hit.albedo = kTableAlbedo;
+    hit.albedo = kTableAlbedo + (kMarkerAlbedo - kTableAlbedo) * markerCoverage(X(s_table), Y(s_table), s_table / intr_.fx);
     return hit;
   }
   hit.r = (H + kFloorDepth) / -d[2];

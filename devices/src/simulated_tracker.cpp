@@ -124,7 +124,7 @@ SimulatedTracker::SimulatedTracker(SimulatedPatientConfig patient, SimulatedTrac
   }
   if (cfg_.reference_marker) {
     double X, Y;
-    cam_.bodyToWorldVector(cam_.halfWidthAt(yb0) + 0.06, yb0, &X, &Y);
+    cam_.bodyToWorldVector(cam_.halfWidthAt(yb0) + 0.10, yb0, &X, &Y);  // clear of the flank's shadow
     markers_.push_back(SkinMarker{X + pcfg_.scene.offset_x_m, Y, true, 2 * M_PI * u(rng_)});
   }
   occluded_until_.assign(markers_.size(), -1.0);
@@ -146,6 +146,12 @@ SimulatedTracker::SimulatedTracker(SimulatedPatientConfig patient, SimulatedTrac
 
 SimulatedTracker::~SimulatedTracker() { stop(); }
 
+std::vector<SimulatedPatientConfig::MarkerDisc> SimulatedTracker::markerDiscs() const {
+  std::vector<SimulatedPatientConfig::MarkerDisc> out;
+  for (const SkinMarker& m : markers_) out.push_back({m.X, m.Y, 0.020});
+  return out;
+}
+
 Eigen::Isometry3d SimulatedTracker::cameraFromTracker() const {
   return cam_.worldFromCamera().inverse() * tracker_from_world_.inverse();
 }
@@ -162,7 +168,7 @@ void SimulatedTracker::facetWorld(size_t m, double t, Vec3* base, Vec3* lng, Vec
     if (std::isfinite(zx) && std::isfinite(zy)) n = Vec3(-zx / (2 * h), -zy / (2 * h), 1).normalized();
     if (!std::isfinite(z)) z = 0;
   }
-  *base = Vec3(sm.X, sm.Y, z) + 0.0005 * n;  // the printed sheet on the skin
+  *base = Vec3(sm.X, sm.Y, z);  // the printed sheet on the skin (its thickness neglected)
   Vec3 e1 = (Vec3(0, 1, 0) - Vec3(0, 1, 0).dot(n) * n).normalized();
   e1 = Eigen::AngleAxisd(sm.spin_rad, n) * e1;
   const Vec3 e2 = n.cross(e1);

@@ -25,6 +25,7 @@ struct BreathingConfig {
   bool irregular = true;      ///< period/amplitude variation, drift, coughs, breath-holds
   bool breathing = true;      ///< false: static patient (no motion at all)
   double period_s = 4.0;
+  double amplitude_scale = 1.0;  ///< scales the breathing (not the drift or the step): shallow breathing
   double switch_time_s = -1;  ///< Switch pattern: time of the change (default: 30 s)
   std::shared_ptr<const RespiratoryTrace> trace;  ///< drives the waveform when set
   /// Drives the abdomen when set (then `trace` drives the thorax only): two real markers of one

@@ -65,6 +65,13 @@ struct SimulatedPatientConfig {
   double modulation_mhz = 30.0;  ///< unambiguous range c/(2f) = 5.0 m at 30 MHz
   bool flying_pixels = true;
   bool markers = false;
+  /// Printed marker sheets seen in the amplitude image (the stereo tracker's markers: a white
+  /// disc of radius r around each facet's base XPoint), world X, Y, r in metres; on the skin or
+  /// the table. Issue 14 §6: the ToF side of the ToF-tracker calibration.
+  struct MarkerDisc {
+    double X, Y, r;
+  };
+  std::vector<MarkerDisc> marker_discs;
   bool empty_table = false;
   bool realtime = true;          ///< pace frames at fps in wall time (threaded use)
   double duration_s = 0.0;       ///< > 0: the stream ends (GrabResult::End) after this time
@@ -159,6 +166,7 @@ class SimulatedPatientCamera : public DepthSource {
     *yb = -sin_yaw_ * x + cos_yaw_ * Y;
   }
   bool onMarker(double X, double Y) const;
+  double markerCoverage(double X, double Y, double footprint_m) const;
 
   SimulatedPatientConfig cfg_;
   CameraIntrinsics intr_;

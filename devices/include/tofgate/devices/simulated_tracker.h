@@ -108,6 +108,8 @@ class SimulatedTracker : public MarkerSource {
   /// Wrong identities so far (a marker reported where another one is): must stay 0.
   std::uint64_t wrongIdentities() const { return wrong_; }
   std::uint64_t ambiguousRejections() const { return ambiguous_; }
+  /// The markers' printed sheets for the ToF simulator (world X, Y; radius 20 mm).
+  std::vector<SimulatedPatientConfig::MarkerDisc> markerDiscs() const;
 
  protected:
   bool doOpen(std::string* error) override;
