@@ -124,7 +124,11 @@ SimulatedTracker::SimulatedTracker(SimulatedPatientConfig patient, SimulatedTrac
   }
   if (cfg_.reference_marker) {
     double X, Y;
-    cam_.bodyToWorldVector(cam_.halfWidthAt(yb0) + 0.10, yb0, &X, &Y);  // clear of the flank's shadow
+    // On the table beside the torso, its sheet clear of the table's edge (0.25 m from the
+    // table's axis; flying pixels to the floor beyond) - on the side with more room.
+    const double hw = cam_.halfWidthAt(yb0), off = pcfg_.scene.offset_x_m;
+    const double right = std::min(hw + 0.035, 0.205 - off), left = std::min(hw + 0.035, 0.205 + off);
+    cam_.bodyToWorldVector(right >= left ? right : -left, yb0, &X, &Y);
     markers_.push_back(SkinMarker{X + pcfg_.scene.offset_x_m, Y, true, 2 * M_PI * u(rng_)});
   }
   occluded_until_.assign(markers_.size(), -1.0);
