@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "tofgate/frame.h"
+
 namespace tofgate {
 
 
@@ -36,67 +38,20 @@ bool TrackerSampleFilter::apply(TrackerSample& s) {
   return true;
 }
 
-MarkerSource::~MarkerSource() {
-  stop_ = true;
-  stop_cv_.notify_all();
-  if (thread_.joinable()) thread_.join();
-}
-
-void MarkerSource::setState(SourceState s, const std::string& msg) {
-  std::lock_guard<std::mutex> lk(mu_);
-  status_.state = s;
-  status_.message = msg;
-}
-
-SourceStatus MarkerSource::status() const {
-  std::lock_guard<std::mutex> lk(mu_);
-  return status_;
-}
-
 MarkerSourceCounters MarkerSource::counters() const {
   std::lock_guard<std::mutex> lk(mu_);
   return MarkerSourceCounters{filter_.invalidPoses(), filter_.timeReversals()};
 }
 
-bool MarkerSource::open() {
-  {
-    std::lock_guard<std::mutex> lk(mu_);
-    if (status_.state != SourceState::Closed && status_.state != SourceState::Error) return true;
-  }
-  std::string err;
-  if (!doOpen(&err)) {
-    setState(SourceState::Error, err.empty() ? "cannot open " + name() : err);
-    return false;
-  }
-  setState(SourceState::Ready, "");
-  return true;
-}
-
 bool MarkerSource::start(TrackerSink sink) {
-  if (thread_.joinable()) return true;
-  if (!open()) return false;
+  if (threadRunning()) return true;
   sink_ = std::move(sink);
-  stop_ = false;
-  setState(SourceState::Streaming, "");
-  thread_ = std::thread([this] { run(); });
-  return true;
-}
-
-void MarkerSource::stop() {
-  stop_ = true;
-  stop_cv_.notify_all();
-  if (thread_.joinable()) thread_.join();
-  if (status().state != SourceState::Closed) {
-    doClose();
-    setState(SourceState::Closed, "");
-  }
+  return startThread();
 }
 
 bool MarkerSource::filter(TrackerSample& s) {
   std::lock_guard<std::mutex> lk(mu_);
-  const bool keep = filter_.apply(s);
-  if (keep) ++status_.frames_delivered;
-  return keep;
+  return filter_.apply(s);
 }
 
 TrackerSamplePtr MarkerSource::grabNow() {
@@ -107,6 +62,7 @@ TrackerSamplePtr MarkerSource::grabNow() {
     switch (doGrab(*s, &err)) {
       case GrabResult::Sample:
         if (!filter(*s)) continue;
+        delivered();
         return s;
       case GrabResult::Again: continue;
       case GrabResult::Lost: setState(SourceState::Lost, err); return nullptr;
@@ -116,37 +72,28 @@ TrackerSamplePtr MarkerSource::grabNow() {
   return nullptr;
 }
 
-void MarkerSource::run() {
+void MarkerSource::runLoop() {
   using namespace std::chrono_literals;
   double last_sample = steadyNowS();
-  while (!stop_) {
+  while (!stopping()) {
     auto s = std::make_shared<TrackerSample>();
     std::string err;
     const GrabResult r = doGrab(*s, &err);
     if (r == GrabResult::Sample) {
       if (!filter(*s)) continue;
       last_sample = steadyNowS();
-      {
-        std::lock_guard<std::mutex> lk(mu_);
-        if (status_.state == SourceState::Lost) {
-          ++status_.reconnects;
-          status_.message = "reconnected";
-        }
-        status_.state = SourceState::Streaming;
-      }
+      delivered();
       if (sink_) sink_(std::move(s));
     } else if (r == GrabResult::Again) {
       if (steadyNowS() - last_sample > stale_s && status().state == SourceState::Streaming)
         setState(SourceState::Lost, "no tracker data for " + std::to_string(static_cast<int>(stale_s * 1000)) + " ms");
     } else if (r == GrabResult::Lost) {
       setState(SourceState::Lost, err.empty() ? name() + " stopped delivering samples" : err);
-      std::unique_lock<std::mutex> lk(mu_);
-      stop_cv_.wait_for(lk, 200ms, [this] { return stop_.load(); });
+      pause(200ms);
       last_sample = steadyNowS();
     } else {
       setState(SourceState::Finished, err.empty() ? "end of tracker recording" : err);
-      std::unique_lock<std::mutex> lk(mu_);
-      stop_cv_.wait_for(lk, 100ms, [this] { return stop_.load(); });
+      pause(100ms);
     }
   }
 }

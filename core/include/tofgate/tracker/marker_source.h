@@ -11,16 +11,12 @@
 //  - no sample for stale_s (1 s, steady clock) while streaming: Lost, "no tracker data".
 // Backends implement doOpen / doGrab / doClose. Samples go to one TrackerSink on the device
 // thread; the sink must not block.
-#include <atomic>
-#include <condition_variable>
 #include <functional>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <string>
-#include <thread>
 
-#include "tofgate/depth_source.h"
+#include "tofgate/source_base.h"
 #include "tofgate/tracker/tracker_sample.h"
 
 namespace tofgate {
@@ -49,17 +45,9 @@ struct MarkerSourceCounters {
   std::uint64_t invalid_poses = 0, time_reversals = 0;
 };
 
-class MarkerSource {
+class MarkerSource : public SourceBase {
  public:
-  virtual ~MarkerSource();
-  MarkerSource(const MarkerSource&) = delete;
-  MarkerSource& operator=(const MarkerSource&) = delete;
-
-  virtual std::string name() const = 0;
-  bool open();
   bool start(TrackerSink sink);
-  void stop();
-  SourceStatus status() const;
   MarkerSourceCounters counters() const;
   /// Synchronous use (CLI, tests): the next sample, or nullptr at the end / on loss.
   TrackerSamplePtr grabNow();
@@ -69,22 +57,14 @@ class MarkerSource {
 
  protected:
   MarkerSource() = default;
-  virtual bool doOpen(std::string* error) = 0;
   /// The next sample; may block up to about 100 ms (then Again).
   virtual GrabResult doGrab(TrackerSample& out, std::string* error) = 0;
-  virtual void doClose() = 0;
-  void setState(SourceState s, const std::string& msg = {});
 
  private:
-  void run();
+  void runLoop() override;
   bool filter(TrackerSample& s);
-  mutable std::mutex mu_;
-  SourceStatus status_;
   TrackerSampleFilter filter_;
   TrackerSink sink_;
-  std::thread thread_;
-  std::atomic<bool> stop_{false};
-  std::condition_variable stop_cv_;
 };
 
 }  // namespace tofgate
