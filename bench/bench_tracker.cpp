@@ -15,6 +15,9 @@
 #include <igtlTransformMessage.h>
 
 #include "tofgate/devices/openigtlink.h"
+#include "tofgate/devices/simulated_tracker.h"
+#include "tofgate/engine/engine.h"
+#include <algorithm>
 
 namespace {
 using namespace tofgate;
@@ -108,7 +111,42 @@ void BM_IgtlLoopback40Hz(benchmark::State& st) {
   }
 }
 
+// Tracker sample delivered by the source -> its engine result published (the TrackerStage on
+// the tracker thread), with the ToF engine running beside it: 10 s of both simulated streams.
+void BM_TrackerToEngineResultLatency(benchmark::State& st) {
+  for (auto _ : st) {
+    SimulatedPatientConfig pc;
+    pc.realtime = true;
+    SimulatedTrackerConfig tc;
+    tc.realtime = true;
+    SimulatedTracker tracker(pc, tc);
+    SimulatedPatientCamera cam(pc);
+    Engine engine;
+    TrackerCalibration cal;
+    cal.camera_from_tracker = tracker.cameraFromTracker();
+    cal.lag_s = -tracker.clockOffsetS();
+    engine.setTrackerCalibration(cal);
+    engine.start(&cam);
+    engine.attachTracker(&tracker);
+    std::vector<double> lat;
+    TrackerResultPtr last;
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (std::chrono::steady_clock::now() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      TrackerResultPtr r = engine.latestTracker();
+      if (r && r != last) lat.push_back(r->latency_ms), last = r;
+    }
+    engine.stop();
+    std::sort(lat.begin(), lat.end());
+    st.counters["samples"] = static_cast<double>(lat.size());
+    st.counters["p50_ms"] = lat.empty() ? -1 : lat[lat.size() / 2];
+    st.counters["p99_ms"] = lat.empty() ? -1 : lat[static_cast<size_t>(0.99 * (lat.size() - 1))];
+    st.counters["max_ms"] = lat.empty() ? -1 : lat.back();
+  }
+}
+
 BENCHMARK(BM_IgtlDecoder)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TrackerToEngineResultLatency)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 BENCHMARK(BM_IgtlLibraryCanonical)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_IgtlLoopback40Hz)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 }  // namespace

@@ -201,3 +201,88 @@ TEST(MarkerSourceTest, StaleTrackerIsLostThenReconnects) {
 
 }  // namespace
 }  // namespace tofgate
+
+#include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/devices/simulated_tracker.h"
+#include "tofgate/tracker/marker_channels.h"
+#include "tofgate/engine/engine.h"
+
+namespace tofgate {
+namespace {
+
+// Issue 14 §1: the engine with both streams live - the simulated ToF camera and the simulated
+// MicronTracker (its truth calibration): each tracker sample becomes a result at once (latency
+// well under 2 ms), every frame result carries the tools' table-frame channels at the frame's
+// time, close to the truth; a tracker that is stopped is a visible state and the frames go on.
+TEST(EngineTracker, BothStreamsLive) {
+  SimulatedPatientConfig pc;
+  pc.breathing.seed = 3;
+  pc.realtime = true;
+  SimulatedTrackerConfig tc;
+  tc.seed = 3;
+  tc.realtime = true;
+  tc.clock_jitter_s = 0;
+  SimulatedTracker tracker(pc, tc);
+  pc.marker_discs = tracker.markerDiscs();
+  SimulatedPatientCamera cam(pc);
+  Engine engine;
+  TrackerCalibration cal;
+  cal.camera_from_tracker = tracker.cameraFromTracker();
+  cal.lag_s = -tracker.clockOffsetS();
+  engine.setTrackerCalibration(cal);
+  ASSERT_TRUE(engine.start(&cam));
+  ASSERT_TRUE(engine.attachTracker(&tracker));
+  std::vector<double> lat;
+  double worst_ap = 0;
+  size_t checked = 0;
+  TrackerResultPtr last_tr;
+  ResultPtr last_r;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(test::quick() ? 3 : 5);
+  while (std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    TrackerResultPtr tr = engine.latestTracker();
+    if (tr && tr != last_tr) {
+      lat.push_back(tr->latency_ms);
+      last_tr = tr;
+    }
+    ResultPtr r = engine.latest();
+    if (!r || r == last_r || !r->table || r->t_s < 2.0) continue;
+    last_r = r;
+    ASSERT_TRUE(r->has_tracker);
+    ASSERT_EQ(r->markers.size(), 13u);
+    const SimTruth truth = cam.truth(r->frame_index);
+    for (size_t m = 0; m < r->markers.size(); ++m) {
+      const MarkerValue& v = r->markers[m];
+      if (!v.valid) continue;
+      ASSERT_TRUE(v.has_channels);
+      // The truth at the frame's time, in the same table frame.
+      const Eigen::Vector3d c = cal.camera_from_tracker * (1e-3 * tracker.truePositionMm(m, truth.t_s));
+      const Eigen::Vector3d a = TableFrame::from(*r->table, HeadDirection::Up).apSiRlMm(c);
+      worst_ap = std::max(worst_ap, std::fabs(v.ap_mm - a[0]));
+      ++checked;
+    }
+  }
+  ASSERT_GT(lat.size(), 10u);
+  std::sort(lat.begin(), lat.end());
+  const double p99 = lat[static_cast<size_t>(0.99 * (lat.size() - 1))];
+  std::printf("[ engine+tracker ] %zu tracker results, latency p99 %.3f ms; %zu marker values, worst AP error %.2f mm\n",
+              lat.size(), p99, checked, worst_ap);
+  EXPECT_LT(p99, 2.0);
+  EXPECT_GT(checked, 100u);
+  // Live: between samples (5 Hz) the newest sample stands in, so the error is up to one
+  // sample's motion (a few mm/s x 0.2 s); interpolated values (recordings) are in the CLI test.
+  EXPECT_LT(worst_ap, 3.0);
+  tracker.stop();
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  ResultPtr r = engine.latest();
+  ASSERT_TRUE(r);
+  EXPECT_TRUE(r->tracker.state == SourceState::Closed);
+  size_t stale = 0;
+  for (const MarkerValue& v : r->markers) stale += !v.valid && v.reason.find("stale") != std::string::npos;
+  EXPECT_EQ(stale, r->markers.size()) << "every tool: tracker stale";
+  EXPECT_TRUE(r->state == PipelineState::Tracking) << "the ToF signals keep running";
+  engine.stop();
+}
+
+}  // namespace
+}  // namespace tofgate

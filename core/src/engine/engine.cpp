@@ -36,7 +36,23 @@ bool Engine::start(DepthSource* source) {
   return true;
 }
 
+bool Engine::attachTracker(MarkerSource* tracker) {
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    tracker_ = tracker;
+  }
+  return tracker->start([this](TrackerSamplePtr s) {
+    tracker_stage_.onSample(s, std::isfinite(s->delivered_steady_s) ? s->delivered_steady_s : steadyNowS());
+  });
+}
+
 void Engine::stop() {
+  MarkerSource* trk = nullptr;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    trk = tracker_;
+  }
+  if (trk) trk->stop();
   if (source_) source_->stop();
   running_ = false;
   ring_.close();
@@ -45,6 +61,8 @@ void Engine::stop() {
   std::lock_guard<std::mutex> lk(mu_);
   if (source_) stats_.source = source_->status();
   source_ = nullptr;  // the engine never owned it; it may be destroyed now
+  if (tracker_) stats_.tracker = tracker_->status();
+  tracker_ = nullptr;
 }
 
 ResultPtr Engine::latest() const {
@@ -56,6 +74,8 @@ EngineStatus Engine::status() const {
   std::lock_guard<std::mutex> lk(mu_);
   EngineStatus s = stats_;
   if (source_) s.source = source_->status();  // source_ is only changed under mu_
+  s.has_tracker = tracker_ != nullptr;
+  if (tracker_) s.tracker = tracker_->status();
   s.frames_dropped = ring_.dropped();
   return s;
 }
@@ -165,6 +185,15 @@ void Engine::run() {
     last_stall_publish = -INFINITY;
     auto r = pipeline_->process(*f);
     r->dropped_frames = ring_.dropped();
+    tracker_stage_.setTable(r->table, cfg_.head);
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      if (tracker_) {
+        r->has_tracker = true;
+        r->tracker = tracker_->status();
+      }
+    }
+    if (r->has_tracker) r->markers = tracker_stage_.at(r->t_s);
     const bool dropped = r->dropped_frames != dropped_seen;
     dropped_seen = r->dropped_frames;
     const bool lost = source_ && source_->status().state == SourceState::Lost;

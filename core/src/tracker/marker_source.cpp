@@ -80,6 +80,7 @@ void MarkerSource::runLoop() {
     std::string err;
     const GrabResult r = doGrab(*s, &err);
     if (r == GrabResult::Sample) {
+      s->delivered_steady_s = steadyNowS();
       if (!filter(*s)) continue;
       last_sample = steadyNowS();
       delivered();

@@ -34,6 +34,8 @@ struct EngineStatus {
   std::string recording_error;
   BeamState beam;                  ///< the last gate decision
   std::uint64_t gate_decisions = 0;
+  bool has_tracker = false;
+  SourceStatus tracker;
 };
 
 class Engine {
@@ -64,6 +66,12 @@ class Engine {
   /// Called on the engine thread with every result; keep it short.
   void setResultListener(std::function<void(const ResultPtr&)> fn);
 
+  /// The second stream (issue 14): starts the tracker (the engine does not own it) feeding the
+  /// TrackerStage on its own thread; every later frame result carries the tools' values at its
+  /// time, and latestTracker() each sample's result at once. Call after start(); stop() stops it.
+  bool attachTracker(MarkerSource* tracker);
+  void setTrackerCalibration(std::optional<TrackerCalibration> c) { tracker_stage_.setCalibration(std::move(c)); }
+  TrackerResultPtr latestTracker() const { return tracker_stage_.latest(); }
   /// Starts writing every processed frame to a new recording directory (DESIGN.md layout) on
   /// a writer thread. Returns false with *error on failure (e.g. directory not empty).
   bool startRecording(const std::string& dir, std::string* error);
@@ -76,6 +84,8 @@ class Engine {
   std::unique_ptr<SignalPipeline> pipeline_;
   DropOldestRing<FramePtr> ring_;
   DepthSource* source_ = nullptr;
+  MarkerSource* tracker_ = nullptr;
+  TrackerStage tracker_stage_;
   std::thread thread_;
   std::atomic<bool> running_{false};
   mutable std::mutex mu_;

@@ -18,6 +18,7 @@
 #include "tofgate/signal/roi_signal.h"
 #include "tofgate/surface/plane_detection.h"
 #include "tofgate/surface/table.h"
+#include "tofgate/tracker/tracker_stage.h"
 
 namespace tofgate {
 
@@ -70,6 +71,10 @@ struct EngineResult {
   StageTimings timings;
   double latency_ms = NAN;             ///< capture (device) to result, when known
   std::uint64_t dropped_frames = 0;    ///< by the engine's ring buffer so far
+  // The tracker at this frame's time (filled by the engine when a MarkerSource is attached).
+  bool has_tracker = false;
+  SourceStatus tracker;                ///< the tracker's state (TRACKING = Streaming, Lost, ...)
+  std::vector<MarkerValue> markers;    ///< one per tool seen so far
   // Gating (filled by the engine's GatingStage; empty when the pipeline runs alone).
   std::vector<RoiGating> gating;       ///< one per ROI, same order as samples
   BeamState beam;

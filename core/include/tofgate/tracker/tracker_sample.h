@@ -4,6 +4,7 @@
 // the tracker frame - position in millimetres, orientation as a unit quaternion (tracker from
 // tool) - and a status. Tool names are PlusServer's without the "ToTracker" suffix
 // ("Marker3ToTracker" -> "Marker3").
+#include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -41,6 +42,7 @@ struct ToolPose {
 struct TrackerSample {
   double t_s = 0;  ///< tracker clock, seconds
   std::vector<ToolPose> tools;
+  double delivered_steady_s = NAN;  ///< when the source had it (steady clock; not in files)
   const ToolPose* find(const std::string& tool) const;
 };
 
