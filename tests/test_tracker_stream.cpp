@@ -286,3 +286,123 @@ TEST(EngineTracker, BothStreamsLive) {
 
 }  // namespace
 }  // namespace tofgate
+
+namespace tofgate {
+namespace {
+
+// Issue 14 §5: a marker's AP channel gated like an ROI, with its own fail-safe reasons: open
+// while the marker is seen and inside the window; the tracker stopped: closed, tracker-lost;
+// the ToF ROIs keep their signals.
+TEST(EngineTracker, MarkerChannelGatesWithItsOwnReasons) {
+  SimulatedPatientConfig pc;
+  pc.breathing.seed = 4;
+  SimulatedTrackerConfig tc;
+  tc.seed = 4;
+  tc.occlusions_per_min = 0;
+  SimulatedTracker tracker(pc, tc);
+  SimulatedPatientCamera cam(pc);
+  Engine engine;
+  TrackerCalibration cal;
+  cal.camera_from_tracker = tracker.cameraFromTracker();
+  cal.lag_s = -tracker.clockOffsetS();
+  engine.setTrackerCalibration(cal);
+  GateConfig g;
+  g.mode = GateMode::Amplitude;
+  g.low = 0;
+  g.high = 1000;  // mm above the table: always inside
+  g.require_settled = false;  // no need to wait for the breathing analysis here
+  engine.setGating({{"Marker10_ap", g}});
+  ASSERT_TRUE(engine.start(&cam));
+  ASSERT_TRUE(engine.attachTracker(&tracker));
+  auto gateOf = [](const ResultPtr& r) -> const RoiGating* { return r ? r->gatingFor("Marker10_ap") : nullptr; };
+  bool opened = false;
+  for (int i = 0; i < 400 && !opened; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    ResultPtr r = engine.latest();
+    const RoiGating* gr = gateOf(r);
+    opened = gr && gr->gate.open && r->beam.on;
+  }
+  {
+    ResultPtr r = engine.latest();
+    const RoiGating* gr = gateOf(r);
+    EXPECT_TRUE(opened) << "the marker channel opens the beam; now: "
+                        << (gr ? toString(gr->gate.reason) : "no gating entry") << ", beam "
+                        << (r ? toString(r->beam.reason) : "-");
+  }
+  for (int i = 0; i < 500; ++i) {  // the ToF ROIs settle (1-3 s)
+    ResultPtr r = engine.latest();
+    const RoiSample* ab = r ? r->sample("abdomen") : nullptr;
+    if (ab && ab->m.valid) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  tracker.stop();
+  bool lost = false;
+  for (int i = 0; i < 200 && !lost; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    ResultPtr r = engine.latest();
+    const RoiGating* gr = gateOf(r);
+    lost = gr && !gr->gate.open && gr->gate.reason == GateReason::TrackerLost && !r->beam.on;
+    if (lost) {
+      EXPECT_TRUE(r->beam.reason == GateReason::TrackerLost);
+      const RoiSample* ab = r->sample("abdomen");
+      EXPECT_TRUE(ab && ab->m.valid) << "the ToF signals keep running";
+    }
+  }
+  EXPECT_TRUE(lost) << "tracker stopped: the marker's gate closes with tracker-lost";
+  engine.stop();
+}
+
+}  // namespace
+}  // namespace tofgate
+
+namespace tofgate {
+namespace {
+
+// The marker channel's reasons, one by one (GatingStage on hand-made results).
+TEST(EngineTracker, MarkerChannelReasons) {
+  GatingStage stage;
+  GateConfig g;
+  g.mode = GateMode::Amplitude;
+  g.low = 0;
+  g.high = 1000;
+  g.require_settled = false;
+  stage.setSettings({{"M1_ap", g}});
+  struct Case {
+    bool valid;
+    std::string reason;
+    SourceState state;
+    GateReason expect;
+  };
+  const std::vector<Case> cases = {{true, "", SourceState::Streaming, GateReason::Open},
+                                   {false, "M1 out of view", SourceState::Streaming, GateReason::MarkerOutOfView},
+                                   {false, "M1 missing", SourceState::Streaming, GateReason::MarkerOutOfView},
+                                   {false, "tracker stale: no sample within 500 ms", SourceState::Streaming,
+                                    GateReason::TrackerStale},
+                                   {true, "", SourceState::Lost, GateReason::TrackerLost}};
+  double t = 0;
+  for (const Case& c : cases) {
+    for (int k = 0; k < 3; ++k) {  // a few frames each (re-opening waits for the dwell)
+      EngineResult r;
+      r.t_s = (t += 0.4);
+      r.state = PipelineState::Tracking;
+      r.has_tracker = true;
+      r.tracker.state = c.state;
+      MarkerValue v;
+      v.tool = "M1";
+      v.valid = c.valid;
+      v.reason = c.reason;
+      v.has_channels = c.valid;
+      v.ap_mm = 180.0;
+      r.markers = {v};
+      stage.process(r, false, false);
+      if (k < 2) continue;
+      const RoiGating* gr = r.gatingFor("M1_ap");
+      ASSERT_NE(gr, nullptr);
+      EXPECT_TRUE(gr->gate.reason == c.expect) << c.reason << ": got " << toString(gr->gate.reason);
+      EXPECT_EQ(r.beam.on, c.expect == GateReason::Open);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace tofgate

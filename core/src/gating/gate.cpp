@@ -45,6 +45,9 @@ const char* toString(GateReason r) {
     case GateReason::OutsideWindow: return "outside-window";
     case GateReason::Reopening: return "reopening";
     case GateReason::HoldTooLong: return "hold-too-long";
+    case GateReason::MarkerOutOfView: return "marker-out-of-view";
+    case GateReason::TrackerLost: return "tracker-lost";
+    case GateReason::TrackerStale: return "tracker-stale";
   }
   return "?";
 }
@@ -65,6 +68,9 @@ const char* describe(GateReason r) {
     case GateReason::OutsideWindow: return "signal outside the gating window";
     case GateReason::Reopening: return "re-entering the window (hysteresis)";
     case GateReason::HoldTooLong: return "breath-hold longer than allowed";
+    case GateReason::MarkerOutOfView: return "gating marker out of view";
+    case GateReason::TrackerLost: return "tracker lost";
+    case GateReason::TrackerStale: return "tracker stale (no recent sample)";
   }
   return "?";
 }
@@ -154,6 +160,7 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
   else if (!in.roi_present) r = GateReason::RoiMissing;
   else if (in.roi_points == 0) r = GateReason::RoiEmpty;
   else if (in.roi_points < cfg_.min_roi_points) r = GateReason::TooFewPoints;
+  else if (in.tracker_fault != GateReason::Open) r = in.tracker_fault;
   else if (!value_ok) r = GateReason::InvalidSample;
   else if (jump || in.t_s < quarantine_until_) r = GateReason::OutlierJump;
   else if ((cfg_.require_settled || cfg_.mode == GateMode::Phase || cfg_.mode == GateMode::AmplitudePercent) &&

@@ -31,8 +31,14 @@ void GatingStage::reset() { channels_.clear(); }
 void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped) {
   r.gating.clear();
   // Gated ROIs that are not in this frame's ROI set still decide the beam: roi-missing.
+  auto isMarkerChannel = [&](const std::string& name) {
+    if (!r.has_tracker || name.size() < 4 || name.compare(name.size() - 3, 3, "_ap") != 0) return false;
+    for (const MarkerValue& v : r.markers)
+      if (v.tool + "_ap" == name) return true;
+    return false;
+  };
   for (auto& [name, cfg] : settings_) {
-    if (cfg.mode == GateMode::Off || r.sample(name)) continue;
+    if (cfg.mode == GateMode::Off || r.sample(name) || isMarkerChannel(name)) continue;
     auto& ch = channels_.try_emplace(name, cfg).first->second;
     GateInput in;
     in.t_s = r.t_s;
@@ -55,6 +61,27 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped)
     in.roi_points = s.m.observed;
     const GateDecision d = ch.update(in);
     r.gating.push_back(RoiGating{s.name, ch.analysis(), d, cfg.mode != GateMode::Off});
+  }
+  // Marker channels (issue 14 §5): "<tool>_ap" gated like an ROI (RPM-style: a block on the
+  // skin), with the tracker's own fail-safe reasons; only when configured.
+  if (r.has_tracker) {
+    const bool tracker_down = r.tracker.state == SourceState::Lost || r.tracker.state == SourceState::Error ||
+                              r.tracker.state == SourceState::Closed || r.tracker.state == SourceState::Finished;
+    for (const MarkerValue& v : r.markers) {
+      const std::string name = v.tool + "_ap";
+      auto cfg_it = settings_.find(name);
+      if (cfg_it == settings_.end() || cfg_it->second.mode == GateMode::Off) continue;
+      auto& ch = channels_.try_emplace(name, cfg_it->second).first->second;
+      GateInput in;
+      in.t_s = r.t_s;
+      in.value_mm = v.valid && v.has_channels ? v.ap_mm : NAN;
+      in.source_lost = source_lost;
+      in.frame_dropped = frame_dropped;
+      if (tracker_down) in.tracker_fault = GateReason::TrackerLost;
+      else if (!v.valid && v.reason.find("stale") != std::string::npos) in.tracker_fault = GateReason::TrackerStale;
+      else if (!v.valid) in.tracker_fault = GateReason::MarkerOutOfView;
+      r.gating.push_back(RoiGating{name, ch.analysis(), ch.update(in), true});
+    }
   }
   decideBeam(r);
 }

@@ -48,6 +48,10 @@ enum class GateReason : std::uint8_t {
   OutsideWindow,
   Reopening,        ///< back inside, waiting for the hysteresis margin / minimum dwell
   HoldTooLong,
+  // A marker channel (issue 14 §5: a tracker marker's AP channel gated like an ROI).
+  MarkerOutOfView,  ///< the marker is not seen (out of view, occluded, not identified)
+  TrackerLost,      ///< the tracker stream is lost or stopped
+  TrackerStale,     ///< no tracker sample near this frame's time
 };
 /// Short machine name, e.g. "outside-window" (CSV, stream, logs).
 const char* toString(GateReason r);
@@ -80,6 +84,9 @@ struct GateInput {
   bool frame_dropped = false;
   bool roi_present = true;
   std::size_t roi_points = std::numeric_limits<std::size_t>::max();  ///< max: not known
+  /// A marker channel's own fail-safe reason (MarkerOutOfView, TrackerLost, TrackerStale), or
+  /// Open when the marker's value is there.
+  GateReason tracker_fault = GateReason::Open;
 };
 
 struct GateDecision {
