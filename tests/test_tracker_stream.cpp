@@ -406,3 +406,53 @@ TEST(EngineTracker, MarkerChannelReasons) {
 
 }  // namespace
 }  // namespace tofgate
+
+#include "tofgate/recording.h"
+#include "tofgate/tracker/tracker_calibration.h"
+
+namespace tofgate {
+namespace {
+
+// Issue 14 §4: the recorder writes tracker.csv beside the frames (and the calibration in the
+// recording's time base), so that the recording replays with its marker channels.
+TEST(EngineTracker, RecordsTheTrackerBesideTheFrames) {
+  SimulatedPatientConfig pc;
+  pc.breathing.seed = 5;
+  SimulatedTrackerConfig tc;
+  tc.seed = 5;
+  SimulatedTracker tracker(pc, tc);
+  SimulatedPatientCamera cam(pc);
+  Engine engine;
+  TrackerCalibration cal;
+  cal.camera_from_tracker = tracker.cameraFromTracker();
+  cal.lag_s = -tracker.clockOffsetS();
+  engine.setTrackerCalibration(cal);
+  ASSERT_TRUE(engine.start(&cam));
+  ASSERT_TRUE(engine.attachTracker(&tracker));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const std::string dir = test::freshDir("rec") + "/session";
+  std::string err;
+  ASSERT_TRUE(engine.startRecording(dir, &err)) << err;
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  engine.stopRecording();
+  const EngineStatus st = engine.status();
+  engine.stop();
+  EXPECT_GE(st.recorded_tracker_samples, 10u);
+  const TrackerRecording rec = readTrackerFile(dir + "/tracker.csv");
+  EXPECT_EQ(rec.samples.size(), st.recorded_tracker_samples);
+  EXPECT_EQ(rec.tools.size(), 13u);
+  const TrackerCalibration rc = readTrackerCalibration(dir + "/calibration.json");
+  RecordingReader frames(dir, 25.0);
+  ASSERT_GT(frames.size(), 20u);
+  const double duration = frames.info().durationS();
+  // Every tracker sample falls inside the recording's own time base (frames from t = 0).
+  for (const TrackerSample& s : rec.samples) {
+    const double t = s.t_s + rc.lag_s;
+    EXPECT_GT(t, -0.5);
+    EXPECT_LT(t, duration + 0.5);
+  }
+  EXPECT_TRUE(rc.camera_from_tracker.isApprox(cal.camera_from_tracker, 1e-9));
+}
+
+}  // namespace
+}  // namespace tofgate

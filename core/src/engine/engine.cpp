@@ -43,6 +43,7 @@ bool Engine::attachTracker(MarkerSource* tracker) {
   }
   return tracker->start([this](TrackerSamplePtr s) {
     tracker_stage_.onSample(s, std::isfinite(s->delivered_steady_s) ? s->delivered_steady_s : steadyNowS());
+    if (rec_tracker_on_) rec_tracker_ring_.push(s);  // written by the recorder thread
   });
 }
 
@@ -235,11 +236,31 @@ bool Engine::startRecording(const std::string& dir, std::string* error) {
   // Generous queue (about 20 s at 25 fps): a slow disk delays writing, it does not lose frames
   // unless it stalls for longer, and then the drop count is shown.
   rec_ring_ = std::make_unique<DropOldestRing<FramePtr>>(512);
+  rec_dir_ = dir;
+  tracker_writer_.reset();
+  while (rec_tracker_ring_.pop(0ms)) {
+  }  // leftovers of an earlier recording
+  bool has_tracker = false;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    has_tracker = tracker_ != nullptr;
+  }
+  if (has_tracker) {
+    try {
+      tracker_writer_ = std::make_unique<TrackerCsvWriter>(dir + "/tracker.csv");
+    } catch (const TrackerFormatError& e) {
+      if (error) *error = e.what();
+      writer_.reset();
+      return false;
+    }
+    rec_tracker_on_ = true;
+  }
   {
     std::lock_guard<std::mutex> lk(mu_);
     stats_.recording = true;
     stats_.recording_dir = dir;
     stats_.recorded_frames = 0;
+    stats_.recorded_tracker_samples = 0;
     stats_.recording_error.clear();
   }
   rec_running_ = true;
@@ -249,15 +270,40 @@ bool Engine::startRecording(const std::string& dir, std::string* error) {
 
 void Engine::recorderLoop() {
   double first_t = NAN;
+  auto drainTracker = [&] {
+    if (!tracker_writer_) return;
+    while (auto s = rec_tracker_ring_.pop(0ms)) {
+      try {
+        tracker_writer_->append(**s);
+        std::lock_guard<std::mutex> lk(mu_);
+        stats_.recorded_tracker_samples = tracker_writer_->samples();
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lk(mu_);
+        stats_.recording_error = e.what();
+      }
+    }
+  };
   while (true) {
-    auto f = rec_ring_->pop(100ms);
+    auto f = rec_ring_->pop(20ms);
+    drainTracker();
     if (!f) {
-      if (!rec_running_) break;  // drained after stopRecording()
+      if (!rec_running_) {
+        drainTracker();
+        break;  // drained after stopRecording()
+      }
       continue;
     }
     try {
       Frame copy = **f;
-      if (!std::isfinite(first_t)) first_t = copy.timestamp_s;
+      if (!std::isfinite(first_t)) {
+        first_t = copy.timestamp_s;
+        // The calibration in the recording's time base (its frames start at t = 0).
+        if (tracker_writer_ && tracker_stage_.calibration()) {
+          TrackerCalibration c = *tracker_stage_.calibration();
+          c.lag_s -= first_t;
+          writeTrackerCalibration(rec_dir_ + "/calibration.json", c);
+        }
+      }
       copy.timestamp_s -= first_t;  // seconds from the recording's start
       copy.index = static_cast<std::int64_t>(writer_->framesWritten());
       writer_->append(copy);
@@ -272,11 +318,13 @@ void Engine::recorderLoop() {
 
 void Engine::stopRecording() {
   if (!rec_running_) return;
+  rec_tracker_on_ = false;
   rec_running_ = false;
   rec_ring_->close();  // pop() still returns queued frames before reporting closed
   if (rec_thread_.joinable()) rec_thread_.join();
   writer_->close();
   writer_.reset();
+  tracker_writer_.reset();
   std::lock_guard<std::mutex> lk(mu_);
   stats_.recording = false;
 }

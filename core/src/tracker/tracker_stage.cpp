@@ -23,6 +23,11 @@ bool TrackerStage::calibrated() const {
   return cal_.has_value();
 }
 
+std::optional<TrackerCalibration> TrackerStage::calibration() const {
+  std::lock_guard<std::mutex> lk(mu_);
+  return cal_;
+}
+
 void TrackerStage::channels(MarkerValue& v) const {
   if (!v.valid || !cal_ || !table_) return;
   const Eigen::Vector3d c = cal_->camera_from_tracker * (1e-3 * v.p_tracker_mm);

@@ -18,6 +18,7 @@
 #include "tofgate/engine/ring_buffer.h"
 #include "tofgate/gating/gate_output.h"
 #include "tofgate/recording.h"
+#include "tofgate/tracker/tracker_csv.h"
 
 namespace tofgate {
 
@@ -32,6 +33,7 @@ struct EngineStatus {
   std::string recording_dir;
   std::uint64_t recorded_frames = 0;
   std::string recording_error;
+  std::uint64_t recorded_tracker_samples = 0;  ///< tracker.csv beside the frames
   BeamState beam;                  ///< the last gate decision
   std::uint64_t gate_decisions = 0;
   bool has_tracker = false;
@@ -73,7 +75,8 @@ class Engine {
   void setTrackerCalibration(std::optional<TrackerCalibration> c) { tracker_stage_.setCalibration(std::move(c)); }
   TrackerResultPtr latestTracker() const { return tracker_stage_.latest(); }
   /// Starts writing every processed frame to a new recording directory (DESIGN.md layout) on
-  /// a writer thread. Returns false with *error on failure (e.g. directory not empty).
+  /// a writer thread; with a tracker attached also tracker.csv (every sample, fsynced) and,
+  /// when calibrated, calibration.json with the lag to the recording's time base. Returns false with *error on failure (e.g. directory not empty).
   bool startRecording(const std::string& dir, std::string* error);
   void stopRecording();
 
@@ -104,6 +107,10 @@ class Engine {
   // Recorder.
   std::unique_ptr<RecordingWriter> writer_;
   std::unique_ptr<DropOldestRing<FramePtr>> rec_ring_;
+  DropOldestRing<TrackerSamplePtr> rec_tracker_ring_{4096};  // the tracker sink -> the recorder
+  std::atomic<bool> rec_tracker_on_{false};
+  std::unique_ptr<TrackerCsvWriter> tracker_writer_;
+  std::string rec_dir_;
   std::thread rec_thread_;
   std::atomic<bool> rec_running_{false};
 };

@@ -52,6 +52,7 @@ class TrackerStage {
   /// The tools' values at a ToF frame's camera time (see the header).
   std::vector<MarkerValue> at(double t_camera_s) const;
   bool calibrated() const;
+  std::optional<TrackerCalibration> calibration() const;
 
  private:
   void channels(MarkerValue& v) const;  // with mu_ held
