@@ -895,3 +895,40 @@ TEST(CliTracker, CalibrateRecoversTheTruth) {
 
 }  // namespace
 }  // namespace tofgate
+
+namespace tofgate {
+namespace {
+
+// Issue 14 §6: the tracker's markers, taken into the camera frame by the calibration at each
+// cloud's time, are the registration's landmarks.
+TEST(CliTracker, RegisterWithTrackerLandmarks) {
+  const std::string dir = test::freshDir("reglm");
+  Result r = cli("simulate " + dir + " --seconds 12 --tracker --seed 2");
+  ASSERT_EQ(r.code, 0) << r.err;
+  // Exhale and inhale frames from the truth (abdomen minimum and maximum after 3 s).
+  const auto truth = readCsv(dir + "/truth.csv");
+  int lo = -1, hi = -1;
+  double vlo = INFINITY, vhi = -INFINITY;
+  for (size_t i = 1; i < truth.size(); ++i) {
+    const double t = std::stod(truth[i][1]), v = std::stod(truth[i][3]);
+    if (t < 3) continue;
+    if (v < vlo) vlo = v, lo = std::stoi(truth[i][0]);
+    if (v > vhi) vhi = v, hi = std::stoi(truth[i][0]);
+  }
+  ASSERT_GT(vhi - vlo, 5.0);
+  char a[64], b[64];
+  std::snprintf(a, sizeof a, "/frame_%06d.pcd", lo);
+  std::snprintf(b, sizeof b, "/frame_%06d.pcd", hi);
+  r = cli("register " + dir + a + " " + dir + b + " --out " + dir + "/reg.pcd --tracker " + dir +
+          "/tracker.csv --calibration " + dir + "/calibration_truth.json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const Json j = r.last();
+  EXPECT_EQ(j.at("correspondence").string(), "dynamic-markers");
+  EXPECT_GE(j.at("markers_used").number(), 10);
+  EXPECT_LT(j.at("marker_error_mm").number(), 1.0);
+  expectErrors(std::vector<ErrorCase>{
+      {"register " + dir + a + " " + dir + b + " --out x.pcd --tracker " + dir + "/tracker.csv", 2, "--calibration"}});
+}
+
+}  // namespace
+}  // namespace tofgate

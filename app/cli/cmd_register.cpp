@@ -10,6 +10,8 @@
 #include "tofgate/json.h"
 #include "tofgate/pcd_io.h"
 #include "tofgate/registration/nicp.h"
+#include "tofgate/tracker/marker_channels.h"
+#include "tofgate/tracker/tracker_calibration.h"
 
 namespace tofgate::cli {
 
@@ -64,7 +66,7 @@ int cmdSimulatePair(int argc, char** argv) {
 int cmdRegister(int argc, char** argv) {
   Args a(argc, argv, 2,
          {"out", "source-markers", "target-markers", "correspondence", "radius-percent", "knn-percent", "report",
-          "truth", "beta", "stiffness", "max-inner", "solver"},
+          "truth", "beta", "stiffness", "max-inner", "solver", "tracker", "calibration"},
          {"baseline-solver", "coarse-to-fine", "no-marker-field"});
   if (a.positional().size() != 2) throw UsageError("register needs SOURCE.pcd and TARGET.pcd");
   if (!a.has("out")) throw UsageError("register needs --out REGISTERED.pcd");
@@ -103,9 +105,28 @@ int cmdRegister(int argc, char** argv) {
     ms = readMarkersCsv(a.get("source-markers"));
     mt = readMarkersCsv(a.get("target-markers"));
   }
-  p.beta = a.getDouble("beta", ms.empty() ? 0.0 : p.beta);
+  if (a.has("tracker") != a.has("calibration")) throw UsageError("give both --tracker and --calibration");
+  if (a.has("tracker") && a.has("source-markers"))
+    throw UsageError("landmarks from --tracker or from --source-markers, not both");
   const Frame src = readPcd(a.positional()[0]);
   const Frame tgt = readPcd(a.positional()[1]);
+  if (a.has("tracker")) {
+    // The tracker's markers at each cloud's time (its PCD header's t, the recording's time
+    // base), taken into the camera frame by the calibration (issue 14 §6).
+    const TrackerRecording trk = readTrackerFile(a.get("tracker"));
+    const TrackerCalibration cal = readTrackerCalibration(a.get("calibration"));
+    ms = trackerLandmarks(trk, cal, src.timestamp_s);
+    mt = trackerLandmarks(trk, cal, tgt.timestamp_s);
+    std::vector<Marker> both_s, both_t;  // pairs by id: markers seen at both times
+    for (const Marker& m : ms)
+      for (const Marker& n : mt)
+        if (m.id == n.id) both_s.push_back(m), both_t.push_back(n);
+    ms = both_s;
+    mt = both_t;
+    std::fprintf(stderr, "register: %zu tracker markers at t = %.3f s and %.3f s\n", ms.size(), src.timestamp_s,
+                 tgt.timestamp_s);
+  }
+  p.beta = a.getDouble("beta", ms.empty() ? 0.0 : p.beta);
   if (src.height <= 1) throw std::runtime_error(a.positional()[0] + ": not an organized cloud (height 1)");
   std::unique_ptr<Frame> truth;
   if (a.has("truth")) {

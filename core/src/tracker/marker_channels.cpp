@@ -75,6 +75,16 @@ bool TrackerSync::at(const std::string& tool, double t, Eigen::Vector3d* p, std:
   return true;
 }
 
+std::vector<Marker> trackerLandmarks(const TrackerRecording& rec, const TrackerCalibration& cal, double t) {
+  const TrackerSync sync(rec, cal.lag_s);
+  std::vector<Marker> out;
+  for (size_t k = 0; k < rec.tools.size(); ++k) {
+    Eigen::Vector3d p;
+    if (sync.at(rec.tools[k], t, &p)) out.push_back(Marker{static_cast<int>(k) + 1, cal.camera_from_tracker * (1e-3 * p)});
+  }
+  return out;
+}
+
 std::vector<std::string> markerChannelColumns(const std::string& tool) {
   return {tool + "_ap_mm", tool + "_si_mm", tool + "_rl_mm"};
 }

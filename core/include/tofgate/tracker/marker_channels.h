@@ -15,8 +15,10 @@
 
 #include <Eigen/Geometry>
 
+#include "tofgate/registration/nicp.h"
 #include "tofgate/signal/roi.h"
 #include "tofgate/surface/plane_detection.h"
+#include "tofgate/tracker/tracker_calibration.h"
 #include "tofgate/tracker/tracker_sample.h"
 
 namespace tofgate {
@@ -40,6 +42,11 @@ class TrackerSync {
   double lag_s_, max_gap_s_;
   std::vector<double> t_camera_;
 };
+
+/// The tracker's markers at a camera time as registration landmarks (issue 14 §6): camera
+/// frame, metres; id = 1 + the tool's index in rec.tools (the same id at every time); tools
+/// without a value at that time (out of view, a gap) are left out.
+std::vector<Marker> trackerLandmarks(const TrackerRecording& rec, const TrackerCalibration& cal, double t_camera_s);
 
 /// The CSV column names of a tool's channels.
 std::vector<std::string> markerChannelColumns(const std::string& tool);
