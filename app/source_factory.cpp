@@ -1,7 +1,10 @@
 // The devices behind the workstation's source panel (app/ wires devices/ into ui/).
 #include "source_factory.h"
 
+#include "tofgate/devices/openigtlink.h"
 #include "tofgate/devices/recording_player.h"
+#include "tofgate/devices/simulated_tracker.h"
+#include "tofgate/devices/tracker_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #ifdef TOFGATE_HAVE_OPENNI2
 #include "tofgate/devices/openni2_camera.h"
@@ -38,6 +41,44 @@ tofgate::ui::SourceFactory makeSourceFactory() {
       return m;
     };
     h.source = std::move(cam);
+    return h;
+  };
+  f.tracker = [](const ui::TrackerChoice& c, const ui::SimSettings& s, std::string* error) {
+    ui::TrackerHandle h;
+    try {
+      if (c.kind == "sim") {
+        // The simulated patient's settings: the tracker's markers sit on that patient's skin.
+        SimulatedPatientConfig cfg;
+        cfg.fps = s.fps;
+        cfg.breathing.seed = s.seed;
+        parseBreathingPattern(s.pattern, &cfg.breathing.pattern);
+        SimulatedTrackerConfig tc;
+        tc.seed = s.seed;
+        tc.realtime = true;
+        tc.start_s = c.start_camera_s;
+        auto t = std::make_unique<SimulatedTracker>(cfg, tc);
+        TrackerCalibration cal;
+        cal.camera_from_tracker = t->cameraFromTracker();
+        cal.lag_s = -t->clockOffsetS();
+        h.calibration = cal;
+        h.what = "Simulated MicronTracker (13 markers)";
+        h.source = std::move(t);
+      } else if (c.kind == "file") {
+        h.source = std::make_unique<TrackerPlayer>(c.path, 1.0, true);
+        h.what = "Tracker recording " + c.path;
+      } else if (c.kind == "igtl") {
+        IgtlClientConfig cfg;
+        cfg.host = c.host;
+        cfg.port = c.port;
+        h.source = std::make_unique<IgtlTracker>(cfg);
+        h.what = "OpenIGTLink " + c.host + ":" + std::to_string(c.port);
+      } else if (error) {
+        *error = "unknown tracker kind " + c.kind;
+      }
+    } catch (const std::exception& e) {
+      if (error) *error = e.what();
+      h.source.reset();
+    }
     return h;
   };
   f.recording = [](const std::string& dir, std::string* error) {

@@ -295,18 +295,19 @@ bool SimulatedTracker::doOpen(std::string* error) {
     *error = "could not define unambiguous marker templates";
     return false;
   }
-  t_ = 0;
+  t_ = cfg_.start_s;
   start_ = std::chrono::steady_clock::now();
   return true;
 }
 
 MarkerSource::GrabResult SimulatedTracker::doGrab(TrackerSample& out, std::string* error) {
-  if (cfg_.duration_s > 0 && t_ >= cfg_.duration_s) {
+  if (cfg_.duration_s > 0 && t_ >= cfg_.start_s + cfg_.duration_s) {
     *error = "end of the simulated session";
     return GrabResult::End;
   }
   if (cfg_.realtime) {
-    const auto due = start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(t_));
+    const auto due = start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                  std::chrono::duration<double>(t_ - cfg_.start_s));
     std::this_thread::sleep_until(due);
   }
   next(&out, nullptr);

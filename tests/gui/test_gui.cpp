@@ -7,6 +7,9 @@
 #include <mutex>
 #include <thread>
 #include <QDir>
+#include <QDockWidget>
+#include <QFileInfo>
+#include <QComboBox>
 #include <QElapsedTimer>
 #include <QFile>
 #include <QLabel>
@@ -49,6 +52,7 @@
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
+#include "tofgate/ui/tracker_panel.h"
 
 using namespace tofgate;
 Q_DECLARE_METATYPE(Eigen::Vector3d)
@@ -927,6 +931,49 @@ class GuiTest : public QObject {
     auto* mode = w_->findChild<QComboBox*>("gateMode");
     QVERIFY(mode && panel->isAncestorOf(mode));
     w_->screenshot().save(tmpDir("status") + "/status_fixed_panel_scrolled.png");
+  }
+
+  // Issue 14 §8: the tracker beside the simulated patient, by mouse on the panel: its state,
+  // the trajectory plot filling, the export in three formats, disconnect back to NO TRACKER.
+  void trackerPanelConnectsPlotsAndExports() {
+    startSim();
+    auto* dock = w_->findChild<QDockWidget*>("trackerDock");
+    QVERIFY(dock);
+    dock->show();
+    auto* panel = w_->trackerPanel();
+    QVERIFY(panel);
+    auto* kind = w_->findChild<QComboBox*>("trackerKind");
+    QVERIFY(kind && kind->currentData().toString() == "sim");
+    auto* connect_btn = w_->findChild<QPushButton*>("trackerConnect");
+    QVERIFY(connect_btn);
+    QTest::mouseClick(connect_btn, Qt::LeftButton);
+    QTRY_VERIFY_WITH_TIMEOUT(panel->stateText().startsWith("TRACKING") || panel->stateText().startsWith("MARKER OUT OF VIEW"),
+                             15000);
+    QVERIFY2(panel->calibrationText().contains("true calibration"), qPrintable(panel->calibrationText()));
+    panel->selectMarker("Marker10");
+    QTRY_VERIFY_WITH_TIMEOUT(panel->plottedPoints() > 30, 20000);
+    QCOMPARE(panel->plottedMarker(), QString("Marker10"));
+    // The AP channel breathes (a few mm), in the table frame.
+    auto* view = w_->findChild<QtCharts::QChartView*>("trackerPlot");
+    QVERIFY(view);
+    auto* ap = qobject_cast<QtCharts::QLineSeries*>(view->chart()->series().value(0));
+    QVERIFY(ap && ap->name() == "AP");
+    double lo = 1e9, hi = -1e9;
+    for (const QPointF& p : ap->points()) lo = std::min(lo, p.y()), hi = std::max(hi, p.y());
+    QVERIFY2(hi - lo > 1.0 && hi - lo < 40.0, qPrintable(QString("AP range %1 mm").arg(hi - lo)));
+    const QString d = tmpDir("tracker");
+    for (const char* ext : {"png", "svg", "pdf"}) {
+      QString err;
+      const QString f = d + "/trajectory." + ext;
+      QVERIFY2(panel->exportImage(f, QSize(1200, 500), &err), qPrintable(err));
+      QVERIFY(QFileInfo(f).size() > 1000);
+    }
+    w_->screenshot().save(d + "/tracker_panel.png");
+    QTest::mouseClick(w_->findChild<QPushButton*>("trackerDisconnect"), Qt::LeftButton);
+    QCOMPARE(panel->stateText(), QString("NO TRACKER"));
+    QVERIFY(!w_->engine().status().has_tracker);
+    // The ToF stream goes on.
+    QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 5000);
   }
 
   void headlessScreenshotIsNotBlank() {

@@ -146,6 +146,7 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
 
 MainWindow::~MainWindow() {
   cancelAnalysis();
+  disconnectTracker();
   disconnectSource();
 }
 
@@ -166,6 +167,7 @@ bool MainWindow::startSource(SourceHandle h, const QString& connected) {
     source_ = SourceHandle{};
     return false;
   }
+  if (tracker_) engine_->attachTracker(tracker_.get());  // the tracker goes on beside the new source
   unplug_action_->setEnabled(static_cast<bool>(source_.set_unplugged));
   seek_slider_->setEnabled(static_cast<bool>(source_.seek_fraction));
   play_button_->setChecked(false);
@@ -406,6 +408,8 @@ void MainWindow::poll() {
     amp_->setRois(r->rois);
   }
   plots_->refresh();
+  if (fresh) tracker_panel_->addResult(*r);
+  tracker_panel_->refresh();
   updateStatus(engine_->status(), r);
   if (source_.position_fraction && !seek_slider_->isSliderDown())
     seek_slider_->setValue(static_cast<int>(1000 * source_.position_fraction()));

@@ -449,6 +449,7 @@ void MainWindow::buildMenus() {
   reg->setToolTipsVisible(true);
   buildRegistrationPanel();
   reg->addAction(reg_dock_->toggleViewAction());
+  buildTrackerPanel();
 
   auto* help = menuBar()->addMenu("&Help");
   help->addAction("&About tofgate", this, [this] { about(); });

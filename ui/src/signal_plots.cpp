@@ -1,4 +1,5 @@
 #include "tofgate/ui/signal_plots.h"
+#include "tofgate/ui/export_image.h"
 
 #include <QFile>
 #include <QSaveFile>
@@ -367,44 +368,8 @@ bool SignalPlots::exportImage(const QString& path, QSize size, QString* error) {
     return false;
   }
   if (size.isEmpty()) size = QSize(1200, 300 * static_cast<int>(curves_.size()));
-  const QString lower = path.toLower();
-  if (lower.endsWith(".svg")) {
-    QSvgGenerator gen;
-    gen.setFileName(path);
-    gen.setSize(size);
-    gen.setViewBox(QRect(QPoint(0, 0), size));
-    gen.setTitle("tofgate respiratory signals");
-    QPainter p;
-    if (!p.begin(&gen)) {
-      if (error) *error = "cannot write " + path;
-      return false;
-    }
-    renderTo(p, QRect(QPoint(0, 0), size));
-    p.end();
-  } else if (lower.endsWith(".pdf")) {
-    QPdfWriter pdf(path);
-    pdf.setPageSize(QPageSize(QSizeF(size.width() * 0.75, size.height() * 0.75), QPageSize::Point));
-    pdf.setResolution(96);
-    pdf.setTitle("tofgate respiratory signals");
-    QPainter p;
-    if (!p.begin(&pdf)) {
-      if (error) *error = "cannot write " + path;
-      return false;
-    }
-    renderTo(p, QRect(QPoint(0, 0), size));
-    p.end();
-  } else {
-    QImage img(size, QImage::Format_ARGB32);
-    img.fill(Qt::white);
-    QPainter p(&img);
-    renderTo(p, img.rect());
-    p.end();
-    if (!img.save(path)) {
-      if (error) *error = "cannot write " + path;
-      return false;
-    }
-  }
-  return true;
+  return exportPainted(path, size, "tofgate respiratory signals",
+                       [this](QPainter& p, const QRect& r) { renderTo(p, r); }, error);
 }
 
 bool SignalPlots::exportCsv(const QString& path, QString* error) const {

@@ -47,6 +47,16 @@ bool Engine::attachTracker(MarkerSource* tracker) {
   });
 }
 
+void Engine::detachTracker() {
+  MarkerSource* trk = nullptr;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    trk = tracker_;
+    tracker_ = nullptr;
+  }
+  if (trk) trk->stop();
+}
+
 void Engine::stop() {
   MarkerSource* trk = nullptr;
   {

@@ -72,7 +72,10 @@ class Engine {
   /// TrackerStage on its own thread; every later frame result carries the tools' values at its
   /// time, and latestTracker() each sample's result at once. Call after start(); stop() stops it.
   bool attachTracker(MarkerSource* tracker);
+  /// Stops the tracker and forgets it (the ToF stream goes on).
+  void detachTracker();
   void setTrackerCalibration(std::optional<TrackerCalibration> c) { tracker_stage_.setCalibration(std::move(c)); }
+  std::optional<TrackerCalibration> trackerCalibration() const { return tracker_stage_.calibration(); }
   TrackerResultPtr latestTracker() const { return tracker_stage_.latest(); }
   /// Starts writing every processed frame to a new recording directory (DESIGN.md layout) on
   /// a writer thread; with a tracker attached also tracker.csv (every sample, fsynced) and,

@@ -79,6 +79,7 @@ struct SimulatedTrackerConfig {
   double tilt_x_deg = 2.0, tilt_y_deg = 12.0;
   bool realtime = true;
   double duration_s = 0;  ///< > 0: the stream ends after this simulation time
+  double start_s = 0;     ///< simulation time of the first sample (join a camera already running)
 };
 
 /// The truth of one tracker frame: per marker its true position (tracker frame, mm) and

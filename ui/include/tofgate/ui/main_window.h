@@ -17,6 +17,7 @@
 
 #include "tofgate/depth_source.h"
 #include "tofgate/engine/engine.h"
+#include "tofgate/ui/tracker_panel.h"
 #include "tofgate/registration/nicp.h"
 #include "tofgate/stereo/corner_overlay.h"
 
@@ -69,8 +70,18 @@ struct CameraEntry {
   std::string id;       ///< what the backend opens it by (OpenNI2: the device URI)
 };
 
+/// A tracker (issue 14): the source and, for the simulated one, its true calibration.
+struct TrackerHandle {
+  std::unique_ptr<MarkerSource> source;
+  std::string what;  ///< for the panel: "Simulated MicronTracker", the file, host:port
+  std::optional<TrackerCalibration> calibration;
+};
+
 struct SourceFactory {
   std::function<SourceHandle(const SimSettings&, std::string* error)> simulated;
+  /// The tracker for a TrackerChoice (the simulated one matches the simulated patient's
+  /// settings); empty handle with *error if not.
+  std::function<TrackerHandle(const TrackerChoice&, const SimSettings&, std::string* error)> tracker;
   std::function<SourceHandle(const std::string& dir, std::string* error)> recording;
   /// Opens a listed camera (only entries marked openable); empty handle with *error if not.
   std::function<SourceHandle(const CameraEntry&, std::string* error)> camera;
@@ -96,6 +107,11 @@ class MainWindow : public QMainWindow {
   /// there, else the simulated patient (with the panel's saved pattern, noise and rate).
   bool connectLastSource();
   void disconnectSource();
+  /// The stereo tracker beside the depth source (issue 14 §8); its failure shows in the panel.
+  bool connectTracker(const TrackerChoice& c);
+  void disconnectTracker();
+  bool loadTrackerCalibration(const QString& path);
+  class TrackerPanel* trackerPanel() const { return tracker_panel_; }
   bool startRecording(const QString& dir);
   void stopRecording();
   /// Offline analysis of a recording on a worker thread (progress bar, cancel).
@@ -263,6 +279,11 @@ class MainWindow : public QMainWindow {
   void updateRegistrationReadiness();
   void onRegistrationFinished(const QString& summary);
   void buildRegistrationPanel();
+  void buildTrackerPanel();
+  void updateTrackerCalibrationText();
+  class TrackerPanel* tracker_panel_ = nullptr;
+  QDockWidget* tracker_dock_ = nullptr;
+  std::unique_ptr<MarkerSource> tracker_;
   void keepForPicking(const ResultPtr& r);
   class RegistrationPanel* reg_panel_ = nullptr;
   QDockWidget* reg_dock_ = nullptr;

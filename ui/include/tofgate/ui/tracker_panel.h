@@ -1,0 +1,79 @@
+#pragma once
+// TrackerPanel (issue 14 §8): the stereo tracker's side of the workstation - which tracker
+// (simulated MicronTracker, a tracker recording, OpenIGTLink host:port), its own state
+// (TRACKING / MARKER OUT OF VIEW / TRACKER LOST / NOT CALIBRATED), the calibration in use
+// (load calibration.json: FRE, TRE, lag), and one marker's trajectory in the table frame (AP,
+// SI, RL in mm; seed 001 Fig. 3) with PNG/SVG/PDF export. A thin panel: the MainWindow owns the
+// tracker and the engine; the panel shows EngineResults and asks by signals.
+#include <QWidget>
+#include <deque>
+#include <string>
+#include <vector>
+
+#include "tofgate/engine/pipeline.h"
+
+class QComboBox;
+class QLabel;
+class QLineEdit;
+class QPushButton;
+namespace QtCharts {
+class QChartView;
+class QLineSeries;
+class QValueAxis;
+}  // namespace QtCharts
+
+namespace tofgate::ui {
+
+struct TrackerChoice {
+  std::string kind;  ///< "sim", "file" (tracker.csv or .igs.mha), "igtl"
+  std::string path;  ///< file
+  std::string host = "127.0.0.1";
+  int port = 18944;
+  double start_camera_s = 0;  ///< simulated: the camera's time now (the tracker joins it)
+};
+
+class TrackerPanel : public QWidget {
+  Q_OBJECT
+ public:
+  explicit TrackerPanel(QWidget* parent = nullptr);
+  /// A frame result: its tracker state and marker values (the plot's points).
+  void addResult(const EngineResult& r);
+  void refresh();
+  /// What the tracker source is, after MainWindow connected or failed ("" = none).
+  void setSource(const QString& what, bool connected);
+  void setCalibrationText(const QString& text);
+  QString stateText() const;
+  QString calibrationText() const;
+  /// Points of the plotted marker's AP curve in the visible window.
+  int plottedPoints() const;
+  QString plottedMarker() const;
+  void selectMarker(const QString& tool);
+  bool exportImage(const QString& path, QSize size, QString* error);
+  /// The choice the controls describe (for Connect).
+  TrackerChoice choice() const;
+  void setChoice(const TrackerChoice& c);
+
+ signals:
+  void connectRequested(const tofgate::ui::TrackerChoice& c);
+  void disconnectRequested();
+  void calibrationRequested(const QString& path);
+
+ private:
+  void renderTo(QPainter& p, const QRect& r);
+  QComboBox* kind_ = nullptr;
+  QLineEdit* where_ = nullptr;
+  QPushButton *connect_ = nullptr, *disconnect_ = nullptr, *calib_ = nullptr, *export_ = nullptr;
+  QLabel *state_ = nullptr, *source_ = nullptr, *calib_label_ = nullptr;
+  QComboBox* marker_ = nullptr;
+  QtCharts::QChartView* view_ = nullptr;
+  QtCharts::QLineSeries* series_[3] = {nullptr, nullptr, nullptr};
+  QtCharts::QValueAxis *ax_ = nullptr, *ay_ = nullptr;
+  struct Point {
+    double t, ap, si, rl;
+  };
+  std::map<std::string, std::deque<Point>> history_;  // per tool, the last 60 s
+  double last_t_ = 0;
+  bool dirty_ = false;
+};
+
+}  // namespace tofgate::ui

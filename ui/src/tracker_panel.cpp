@@ -1,0 +1,245 @@
+#include "tofgate/ui/tracker_panel.h"
+
+#include <QComboBox>
+#include <QFileDialog>
+#include <QGridLayout>
+#include <QHBoxLayout>
+#include <QLabel>
+#include <QLineEdit>
+#include <QPainter>
+#include <QPushButton>
+#include <QVBoxLayout>
+#include <QtCharts/QChart>
+#include <QtCharts/QChartView>
+#include <QtCharts/QLineSeries>
+#include <QtCharts/QValueAxis>
+#include <algorithm>
+#include <cmath>
+
+#include "tofgate/ui/export_image.h"
+
+namespace tofgate::ui {
+
+using namespace QtCharts;
+
+namespace {
+constexpr double kWindowS = 30.0;
+const char* const kChannel[3] = {"AP", "SI", "RL"};
+const QColor kColour[3] = {QColor(0x1f, 0x77, 0xb4), QColor(0x2c, 0xa0, 0x2c), QColor(0xd6, 0x27, 0x28)};
+}  // namespace
+
+TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
+  auto* l = new QVBoxLayout(this);
+  l->setContentsMargins(0, 0, 0, 0);
+  auto* g = new QGridLayout;
+  kind_ = new QComboBox(this);
+  kind_->setObjectName("trackerKind");
+  kind_->addItem("Simulated MicronTracker", "sim");
+  kind_->addItem("Tracker recording (tracker.csv, .igs.mha)", "file");
+  kind_->addItem("OpenIGTLink (PlusServer) host:port", "igtl");
+  where_ = new QLineEdit(this);
+  where_->setObjectName("trackerWhere");
+  where_->setPlaceholderText("file, or host:port (127.0.0.1:18944)");
+  connect_ = new QPushButton("Connect tracker", this);
+  connect_->setObjectName("trackerConnect");
+  disconnect_ = new QPushButton("Disconnect", this);
+  disconnect_->setObjectName("trackerDisconnect");
+  g->addWidget(kind_, 0, 0, 1, 2);
+  g->addWidget(where_, 1, 0, 1, 2);
+  g->addWidget(connect_, 2, 0);
+  g->addWidget(disconnect_, 2, 1);
+  l->addLayout(g);
+  source_ = new QLabel("no tracker", this);
+  source_->setObjectName("trackerSource");
+  source_->setWordWrap(true);
+  state_ = new QLabel("NO TRACKER", this);
+  state_->setObjectName("trackerState");
+  state_->setWordWrap(true);
+  state_->setStyleSheet("font-weight: bold;");
+  l->addWidget(source_);
+  l->addWidget(state_);
+  auto* cl = new QHBoxLayout;
+  calib_ = new QPushButton("Load calibration...", this);
+  calib_->setObjectName("trackerCalibration");
+  calib_label_ = new QLabel("not calibrated", this);
+  calib_label_->setObjectName("trackerCalibrationText");
+  calib_label_->setWordWrap(true);
+  cl->addWidget(calib_);
+  cl->addWidget(calib_label_, 1);
+  l->addLayout(cl);
+  auto* ml = new QHBoxLayout;
+  marker_ = new QComboBox(this);
+  marker_->setObjectName("trackerMarker");
+  export_ = new QPushButton("Export plot...", this);
+  export_->setObjectName("trackerExport");
+  ml->addWidget(new QLabel("Trajectory of", this));
+  ml->addWidget(marker_, 1);
+  ml->addWidget(export_);
+  l->addLayout(ml);
+  auto* chart = new QChart;
+  chart->setTitle("table frame, mm (minus mean)");
+  chart->legend()->setAlignment(Qt::AlignBottom);
+  ax_ = new QValueAxis;
+  ax_->setTitleText("s before now");
+  ax_->setRange(-kWindowS, 0);
+  ay_ = new QValueAxis;
+  ay_->setTitleText("mm");
+  chart->addAxis(ax_, Qt::AlignBottom);
+  chart->addAxis(ay_, Qt::AlignLeft);
+  for (int k = 0; k < 3; ++k) {
+    series_[k] = new QLineSeries;
+    series_[k]->setName(kChannel[k]);
+    series_[k]->setPen(QPen(kColour[k], 1.6));
+    chart->addSeries(series_[k]);
+    series_[k]->attachAxis(ax_);
+    series_[k]->attachAxis(ay_);
+  }
+  view_ = new QChartView(chart, this);
+  view_->setObjectName("trackerPlot");
+  view_->setMinimumHeight(200);
+  view_->setRenderHint(QPainter::Antialiasing);
+  l->addWidget(view_);
+
+  connect(connect_, &QPushButton::clicked, this, [this] { emit connectRequested(choice()); });
+  connect(disconnect_, &QPushButton::clicked, this, [this] { emit disconnectRequested(); });
+  connect(calib_, &QPushButton::clicked, this, [this] {
+    const QString f = QFileDialog::getOpenFileName(this, "Tracker calibration", QString(), "calibration (*.json)");
+    if (!f.isEmpty()) emit calibrationRequested(f);
+  });
+  connect(export_, &QPushButton::clicked, this, [this] {
+    const QString f = QFileDialog::getSaveFileName(this, "Export trajectory plot", "trajectory.png",
+                                                   "PNG (*.png);;SVG (*.svg);;PDF (*.pdf)");
+    QString err;
+    if (!f.isEmpty() && !exportImage(f, QSize(1200, 500), &err)) state_->setText(err);
+  });
+  connect(marker_, &QComboBox::currentTextChanged, this, [this] { dirty_ = true; refresh(); });
+}
+
+TrackerChoice TrackerPanel::choice() const {
+  TrackerChoice c;
+  c.kind = kind_->currentData().toString().toStdString();
+  const QString w = where_->text().trimmed();
+  if (c.kind == "file") c.path = w.toStdString();
+  if (c.kind == "igtl" && !w.isEmpty()) {
+    const int colon = w.lastIndexOf(':');
+    c.host = (colon > 0 ? w.left(colon) : w).toStdString();
+    if (colon > 0) c.port = w.mid(colon + 1).toInt();
+  }
+  return c;
+}
+
+void TrackerPanel::setChoice(const TrackerChoice& c) {
+  const int i = kind_->findData(QString::fromStdString(c.kind));
+  if (i >= 0) kind_->setCurrentIndex(i);
+  where_->setText(c.kind == "file"   ? QString::fromStdString(c.path)
+                  : c.kind == "igtl" ? QString("%1:%2").arg(QString::fromStdString(c.host)).arg(c.port)
+                                     : QString());
+}
+
+void TrackerPanel::setSource(const QString& what, bool connected) {
+  source_->setText(what.isEmpty() ? "no tracker" : what);
+  if (!connected) {
+    state_->setText(what.isEmpty() ? "NO TRACKER" : "TRACKER LOST");
+    state_->setStyleSheet(what.isEmpty() ? "font-weight: bold;" : "font-weight: bold; color: #b00000;");
+    history_.clear();
+    dirty_ = true;
+  }
+}
+
+void TrackerPanel::setCalibrationText(const QString& t) { calib_label_->setText(t); }
+QString TrackerPanel::stateText() const { return state_->text(); }
+QString TrackerPanel::calibrationText() const { return calib_label_->text(); }
+QString TrackerPanel::plottedMarker() const { return marker_->currentText(); }
+int TrackerPanel::plottedPoints() const { return series_[0]->count(); }
+
+void TrackerPanel::selectMarker(const QString& tool) {
+  const int i = marker_->findText(tool);
+  if (i >= 0) marker_->setCurrentIndex(i);
+}
+
+void TrackerPanel::addResult(const EngineResult& r) {
+  if (!r.has_tracker) return;
+  last_t_ = r.t_s;
+  // The state: the tracker's own first, then the markers.
+  QString text, style = "font-weight: bold; color: #006000;";
+  std::vector<std::string> out;
+  bool calibrated = true;
+  int valid = 0;
+  for (const MarkerValue& v : r.markers) {
+    valid += v.valid;
+    if (!v.valid) out.push_back(v.tool);
+    calibrated = calibrated && v.reason != "tracker not calibrated";
+  }
+  if (r.tracker.state == SourceState::Lost || r.tracker.state == SourceState::Error) {
+    text = "TRACKER LOST: " + QString::fromStdString(r.tracker.message);
+    style = "font-weight: bold; color: #b00000;";
+  } else if (r.tracker.state == SourceState::Finished) {
+    text = "TRACKER RECORDING ENDED";
+    style = "font-weight: bold; color: #b00000;";
+  } else if (!calibrated) {
+    text = "NOT CALIBRATED: load a calibration to see the markers in the table frame";
+    style = "font-weight: bold; color: #a05000;";
+  } else if (!out.empty()) {
+    QStringList names;
+    for (auto& s : out) names << QString::fromStdString(s);
+    text = QString("MARKER OUT OF VIEW: %1 (%2 of %3 tracked)").arg(names.join(", ")).arg(valid).arg(r.markers.size());
+    style = "font-weight: bold; color: #a05000;";
+  } else {
+    text = QString("TRACKING: %1 markers").arg(valid);
+  }
+  if (state_->text() != text) state_->setText(text);
+  if (state_->styleSheet() != style) state_->setStyleSheet(style);
+  for (const MarkerValue& v : r.markers) {
+    if (marker_->findText(QString::fromStdString(v.tool)) < 0) marker_->addItem(QString::fromStdString(v.tool));
+    if (!v.valid || !v.has_channels) continue;
+    auto& h = history_[v.tool];
+    h.push_back(Point{r.t_s, v.ap_mm, v.si_mm, v.rl_mm});
+    while (!h.empty() && r.t_s - h.front().t > 2 * kWindowS) h.pop_front();
+  }
+  dirty_ = true;
+}
+
+void TrackerPanel::refresh() {
+  if (!dirty_) return;
+  dirty_ = false;
+  auto it = history_.find(marker_->currentText().toStdString());
+  QVector<QPointF> pts[3];
+  double lo = INFINITY, hi = -INFINITY;
+  if (it != history_.end() && !it->second.empty()) {
+    double mean[3] = {0, 0, 0};
+    size_t n = 0;
+    for (const Point& p : it->second)
+      if (last_t_ - p.t <= kWindowS) mean[0] += p.ap, mean[1] += p.si, mean[2] += p.rl, ++n;
+    for (double& m : mean) m /= std::max<size_t>(1, n);
+    for (const Point& p : it->second) {
+      if (last_t_ - p.t > kWindowS) continue;
+      const double v[3] = {p.ap - mean[0], p.si - mean[1], p.rl - mean[2]};
+      for (int k = 0; k < 3; ++k) {
+        pts[k].append(QPointF(p.t - last_t_, v[k]));
+        lo = std::min(lo, v[k]);
+        hi = std::max(hi, v[k]);
+      }
+    }
+  }
+  for (int k = 0; k < 3; ++k) series_[k]->replace(pts[k]);
+  const QString title = marker_->currentText() + ": table frame, mm (minus mean)";
+  if (view_->chart()->title() != title) view_->chart()->setTitle(title);
+  if (std::isfinite(lo)) {
+    const double pad = std::max(1.0, 0.1 * (hi - lo));
+    ay_->setRange(std::floor(lo - pad), std::ceil(hi + pad));
+  }
+}
+
+void TrackerPanel::renderTo(QPainter& p, const QRect& r) { view_->render(&p, QRectF(r), view_->rect()); }
+
+bool TrackerPanel::exportImage(const QString& path, QSize size, QString* error) {
+  refresh();
+  if (series_[0]->count() == 0) {
+    if (error) *error = "no trajectory to export yet";
+    return false;
+  }
+  return exportPainted(path, size, "tofgate marker trajectory " + marker_->currentText(),
+                       [this](QPainter& p, const QRect& r) { renderTo(p, r); }, error);
+}
+
+}  // namespace tofgate::ui
