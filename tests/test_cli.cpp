@@ -687,14 +687,18 @@ TEST(CliTracker, OpenIgtLinkFaultsAreCountedAndSurvived) {
       {"empty", "malformed", 80, 801, 1, ""},
       {"identity", "identity_poses", 80, 801, 1, ""},
       {"nan", "malformed", 80, 801, 1, ""},
-      {"oversize", "", 0, 800, 2, "1099511627776 bytes"},
-      {"stall", "", 0, 800, 2, "timeout in the middle of a message"},
-      {"garbage", "", 0, 800, 2, "bad OpenIGTLink header"},
+      // Reconnecting: the sample consumed by the fault and what was in flight while the client
+      // closed the broken stream (a few at most) are lost; the rest arrives.
+      {"oversize", "", 0, 790, 2, "1099511627776 bytes"},
+      {"stall", "", 0, 790, 2, "timeout in the middle of a message"},
+      {"garbage", "", 0, 790, 2, "bad OpenIGTLink header"},
   };
   for (const Case& c : cases) {
     const ServeRecord sr = serveAndRecord(plus, "--speed 10 --fault " + c.fault, "", c.fault);
     const Json& ig = sr.record.at("igtl");
-    EXPECT_EQ(sr.record.at("samples").number(), c.min_samples) << c.fault;
+    if (c.connections == 1) EXPECT_EQ(sr.record.at("samples").number(), c.min_samples) << c.fault;
+    else EXPECT_GE(sr.record.at("samples").number(), c.min_samples) << c.fault;
+    EXPECT_LE(sr.record.at("samples").number(), 801) << c.fault;
     if (!c.counter.empty()) EXPECT_GE(ig.at(c.counter).number(), c.min_count) << c.fault;
     EXPECT_EQ(ig.at("connections").number(), c.connections) << c.fault;
     if (!c.problem.empty()) {

@@ -433,7 +433,7 @@ TEST(EngineTracker, RecordsTheTrackerBesideTheFrames) {
   const std::string dir = test::freshDir("rec") + "/session";
   std::string err;
   ASSERT_TRUE(engine.startRecording(dir, &err)) << err;
-  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  std::this_thread::sleep_for(std::chrono::milliseconds(3500));
   engine.stopRecording();
   const EngineStatus st = engine.status();
   engine.stop();

@@ -384,6 +384,10 @@ void MainWindow::poll() {
       if (source_.markers)
         for (auto& m : source_.markers(r->frame_index)) markers.push_back(m.p);
       for (auto& m : operatorMarkers3d(*r->frame)) markers.push_back(m);
+      if (r->has_tracker)  // the tracker's markers seen now, through the calibration
+        if (const auto cal = engine_->trackerCalibration())
+          for (const MarkerValue& v : r->markers)
+            if (v.valid) markers.push_back(cal->camera_from_tracker * (1e-3 * v.p_tracker_mm));
       surface_->setMarkers(markers);
       if (!stereo_corners_.empty()) {
         const auto d = stereo_corners_.distancesMm(*r->frame);
