@@ -951,7 +951,7 @@ class GuiTest : public QObject {
                              15000);
     QVERIFY2(panel->calibrationText().contains("true calibration"), qPrintable(panel->calibrationText()));
     panel->selectMarker("Marker10");
-    QTRY_VERIFY_WITH_TIMEOUT(panel->plottedPoints() > 30, 20000);
+    QTRY_VERIFY_WITH_TIMEOUT(panel->plottedPoints() > 150, 30000);  // > 6 s: more than one breath
     QCOMPARE(panel->plottedMarker(), QString("Marker10"));
     // The AP channel breathes (a few mm), in the table frame.
     auto* view = w_->findChild<QtCharts::QChartView*>("trackerPlot");
@@ -969,6 +969,11 @@ class GuiTest : public QObject {
       QVERIFY(QFileInfo(f).size() > 1000);
     }
     w_->screenshot().save(d + "/tracker_panel.png");
+    // A captured registration frame carries the tracker's markers (ids 2001...) as landmarks.
+    QVERIFY(w_->captureRegistrationFrame(false));
+    int tracker_markers = 0;
+    for (const Marker& m : w_->registrationMarkers(false)) tracker_markers += m.id >= 2001 && m.id < 3000;
+    QVERIFY2(tracker_markers >= 10, qPrintable(QString("%1 tracker markers").arg(tracker_markers)));
     QTest::mouseClick(w_->findChild<QPushButton*>("trackerDisconnect"), Qt::LeftButton);
     QCOMPARE(panel->stateText(), QString("NO TRACKER"));
     QVERIFY(!w_->engine().status().has_tracker);

@@ -127,10 +127,19 @@ bool MainWindow::captureFrom(const ResultPtr& r, bool target) {
   for (size_t i = 0; i < f.size(); ++i)
     if (i >= mask.size() || !mask[i]) f.points[i] = Point3f{};  // patient points only
   const int k = target ? 1 : 0;
-  // Markers of that frame: the source's own (tracker / simulated, by id), then the operator's
-  // (ids from 1001, in placing order, found on that frame's surface).
+  // Markers of that frame: the source's own (simulated skin markers, by id), the stereo
+  // tracker's, then the operator's (ids from 1001, in placing order, found on that frame's
+  // surface).
   reg_markers_[k].clear();
   if (source_.markers) reg_markers_[k] = source_.markers(r->frame_index);
+  // The stereo tracker's markers at that frame's time (issue 14 §6), through the calibration:
+  // ids from 2001 in the tracker's tool order (the same tool keeps its id).
+  if (r->has_tracker)
+    if (const auto cal = engine_->trackerCalibration())
+      for (size_t t = 0; t < r->markers.size(); ++t)
+        if (r->markers[t].valid)
+          reg_markers_[k].push_back(
+              Marker{2001 + static_cast<int>(t), cal->camera_from_tracker * (1e-3 * r->markers[t].p_tracker_mm)});
   int id = 1001;
   for (auto& m : operatorMarkers3d(*r->frame)) reg_markers_[k].push_back(Marker{id++, m});
   reg_frames_[k] = std::move(f);

@@ -137,6 +137,8 @@ class MainWindow : public QMainWindow {
   /// The captured frames (patient points only; empty frames before a capture).
   const Frame& registrationSource() const { return reg_frames_[0]; }
   const Frame& registrationTarget() const { return reg_frames_[1]; }
+  /// The markers captured with the source (false) or target (true) frame.
+  const std::vector<Marker>& registrationMarkers(bool target) const { return reg_markers_[target ? 1 : 0]; }
 
   Engine& engine() { return *engine_; }
   SignalPlots* plots() const { return plots_; }
