@@ -57,10 +57,7 @@ tofgate::ui::SourceFactory makeSourceFactory() {
         tc.realtime = true;
         tc.start_s = c.start_camera_s;
         auto t = std::make_unique<SimulatedTracker>(cfg, tc);
-        TrackerCalibration cal;
-        cal.camera_from_tracker = t->cameraFromTracker();
-        cal.lag_s = -t->clockOffsetS();
-        h.calibration = cal;
+        h.calibration = t->trueCalibration();
         h.what = "Simulated MicronTracker (13 markers)";
         h.source = std::move(t);
       } else if (c.kind == "file") {

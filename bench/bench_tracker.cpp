@@ -122,10 +122,7 @@ void BM_TrackerToEngineResultLatency(benchmark::State& st) {
     SimulatedTracker tracker(pc, tc);
     SimulatedPatientCamera cam(pc);
     Engine engine;
-    TrackerCalibration cal;
-    cal.camera_from_tracker = tracker.cameraFromTracker();
-    cal.lag_s = -tracker.clockOffsetS();
-    engine.setTrackerCalibration(cal);
+    engine.setTrackerCalibration(tracker.trueCalibration());
     engine.start(&cam);
     engine.attachTracker(&tracker);
     std::vector<double> lat;

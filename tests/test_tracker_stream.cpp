@@ -226,9 +226,7 @@ TEST(EngineTracker, BothStreamsLive) {
   pc.marker_discs = tracker.markerDiscs();
   SimulatedPatientCamera cam(pc);
   Engine engine;
-  TrackerCalibration cal;
-  cal.camera_from_tracker = tracker.cameraFromTracker();
-  cal.lag_s = -tracker.clockOffsetS();
+  const TrackerCalibration cal = tracker.trueCalibration();
   engine.setTrackerCalibration(cal);
   ASSERT_TRUE(engine.start(&cam));
   ASSERT_TRUE(engine.attachTracker(&tracker));
@@ -302,9 +300,7 @@ TEST(EngineTracker, MarkerChannelGatesWithItsOwnReasons) {
   SimulatedTracker tracker(pc, tc);
   SimulatedPatientCamera cam(pc);
   Engine engine;
-  TrackerCalibration cal;
-  cal.camera_from_tracker = tracker.cameraFromTracker();
-  cal.lag_s = -tracker.clockOffsetS();
+  const TrackerCalibration cal = tracker.trueCalibration();
   engine.setTrackerCalibration(cal);
   GateConfig g;
   g.mode = GateMode::Amplitude;
@@ -423,9 +419,7 @@ TEST(EngineTracker, RecordsTheTrackerBesideTheFrames) {
   SimulatedTracker tracker(pc, tc);
   SimulatedPatientCamera cam(pc);
   Engine engine;
-  TrackerCalibration cal;
-  cal.camera_from_tracker = tracker.cameraFromTracker();
-  cal.lag_s = -tracker.clockOffsetS();
+  const TrackerCalibration cal = tracker.trueCalibration();
   engine.setTrackerCalibration(cal);
   ASSERT_TRUE(engine.start(&cam));
   ASSERT_TRUE(engine.attachTracker(&tracker));

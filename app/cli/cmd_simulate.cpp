@@ -110,10 +110,7 @@ int cmdSimulate(int argc, char** argv) {
     }
     writeTrackerCsv((fs::path(out) / "tracker.csv").string(), meas);
     writeTrackerCsv((fs::path(out) / "tracker_truth.csv").string(), truth_rec);
-    TrackerCalibration c;
-    c.camera_from_tracker = tracker.cameraFromTracker();
-    c.lag_s = -tracker.clockOffsetS();
-    writeTrackerCalibration((fs::path(out) / "calibration_truth.json").string(), c, true);
+    writeTrackerCalibration((fs::path(out) / "calibration_truth.json").string(), tracker.trueCalibration(), true);
     tracker_samples = meas.samples.size();
     if (tracker.wrongIdentities() > 0)
       throw std::runtime_error("the simulated tracker identified a marker wrongly (a bug): " +

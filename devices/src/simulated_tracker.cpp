@@ -156,6 +156,13 @@ std::vector<SimulatedPatientConfig::MarkerDisc> SimulatedTracker::markerDiscs() 
   return out;
 }
 
+TrackerCalibration SimulatedTracker::trueCalibration() const {
+  TrackerCalibration c;
+  c.camera_from_tracker = cameraFromTracker();
+  c.lag_s = -cfg_.clock_offset_s;
+  return c;
+}
+
 Eigen::Isometry3d SimulatedTracker::cameraFromTracker() const {
   return cam_.worldFromCamera().inverse() * tracker_from_world_.inverse();
 }

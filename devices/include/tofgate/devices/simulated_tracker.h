@@ -31,6 +31,7 @@
 
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/tracker/marker_source.h"
+#include "tofgate/tracker/tracker_calibration.h"
 
 namespace tofgate {
 
@@ -100,6 +101,9 @@ class SimulatedTracker : public MarkerSource {
   /// camera_from_tracker (metres): the calibration's truth.
   Eigen::Isometry3d cameraFromTracker() const;
   double clockOffsetS() const { return cfg_.clock_offset_s; }
+  /// The calibration's truth: camera_from_tracker and lag = -clock offset (the camera's clock
+  /// is the simulation time).
+  TrackerCalibration trueCalibration() const;
   /// The next frame without pacing: the sample and its truth.
   void next(TrackerSample* sample, TrackerTruth* truth);
   /// True position (tracker frame, mm) of a marker at simulation time t.
