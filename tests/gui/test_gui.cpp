@@ -950,7 +950,7 @@ class GuiTest : public QObject {
     QTRY_VERIFY_WITH_TIMEOUT(panel->stateText().startsWith("TRACKING") || panel->stateText().startsWith("MARKER OUT OF VIEW"),
                              15000);
     QVERIFY2(panel->calibrationText().contains("true calibration"), qPrintable(panel->calibrationText()));
-    panel->selectMarker("Marker10");
+    QTRY_VERIFY_WITH_TIMEOUT(panel->selectMarker("Marker10"), 10000);
     QTRY_VERIFY_WITH_TIMEOUT(panel->plottedPoints() > 150, 30000);  // > 6 s: more than one breath
     QCOMPARE(panel->plottedMarker(), QString("Marker10"));
     // The AP channel breathes (a few mm), in the table frame.

@@ -152,9 +152,10 @@ QString TrackerPanel::calibrationText() const { return calib_label_->text(); }
 QString TrackerPanel::plottedMarker() const { return marker_->currentText(); }
 int TrackerPanel::plottedPoints() const { return series_[0]->count(); }
 
-void TrackerPanel::selectMarker(const QString& tool) {
+bool TrackerPanel::selectMarker(const QString& tool) {
   const int i = marker_->findText(tool);
   if (i >= 0) marker_->setCurrentIndex(i);
+  return i >= 0;
 }
 
 void TrackerPanel::addResult(const EngineResult& r) {

@@ -47,7 +47,8 @@ class TrackerPanel : public QWidget {
   /// Points of the plotted marker's AP curve in the visible window.
   int plottedPoints() const;
   QString plottedMarker() const;
-  void selectMarker(const QString& tool);
+  /// False when that tool has not been seen yet.
+  bool selectMarker(const QString& tool);
   bool exportImage(const QString& path, QSize size, QString* error);
   /// The choice the controls describe (for Connect).
   TrackerChoice choice() const;
