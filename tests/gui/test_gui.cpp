@@ -949,6 +949,7 @@ class GuiTest : public QObject {
     QTest::mouseClick(connect_btn, Qt::LeftButton);
     QTRY_VERIFY_WITH_TIMEOUT(panel->stateText().startsWith("TRACKING") || panel->stateText().startsWith("MARKER OUT OF VIEW"),
                              15000);
+    QVERIFY2(!panel->stateText().startsWith("TRACKING: 0"), qPrintable(panel->stateText()));
     QVERIFY2(panel->calibrationText().contains("true calibration"), qPrintable(panel->calibrationText()));
     QTRY_VERIFY_WITH_TIMEOUT(panel->selectMarker("Marker10"), 10000);
     QTRY_VERIFY_WITH_TIMEOUT(panel->plottedPoints() > 150, 30000);  // > 6 s: more than one breath

@@ -177,6 +177,9 @@ void TrackerPanel::addResult(const EngineResult& r) {
   } else if (r.tracker.state == SourceState::Finished) {
     text = "TRACKER RECORDING ENDED";
     style = "font-weight: bold; color: #b00000;";
+  } else if (r.markers.empty()) {  // connected, nothing received yet: not "TRACKING: 0"
+    text = "TRACKER CONNECTED: waiting for its first sample";
+    style = "font-weight: bold; color: #a05000;";
   } else if (!calibrated) {
     text = "NOT CALIBRATED: load a calibration to see the markers in the table frame";
     style = "font-weight: bold; color: #a05000;";
