@@ -104,11 +104,12 @@ int cmdSignals(int argc, char** argv) {
       }
     }
     if (tracker) {
+      const std::optional<TableFrame> tf =
+          r->table ? std::optional<TableFrame>(TableFrame::from(*r->table, cfg.head)) : std::nullopt;
       for (size_t ti = 0; ti < tracker->tools.size(); ++ti) {
         Eigen::Vector3d p;
-        if (r->table && sync->at(tracker->tools[ti], r->t_s, &p)) {
-          const Eigen::Vector3d c = cal.camera_from_tracker * (1e-3 * p);
-          const Eigen::Vector3d v = TableFrame::from(*r->table, cfg.head).apSiRlMm(c);
+        if (tf && sync->at(tracker->tools[ti], r->t_s, &p)) {
+          const Eigen::Vector3d v = tf->apSiRlMm(cal.camera_from_tracker * (1e-3 * p));
           for (int k = 0; k < 3; ++k) {
             std::snprintf(buf, sizeof buf, ",%.4f", v[k]);
             csv << buf;

@@ -5,7 +5,6 @@
 #include <QApplication>
 #include <QCloseEvent>
 #include <QComboBox>
-#include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 
@@ -49,11 +48,7 @@
 #include "tofgate/numbers.h"
 #include "tofgate/ui/wheel_guard.h"
 
-#include <sys/resource.h>
-
-#ifndef TOFGATE_PCL_VERSION
-#define TOFGATE_PCL_VERSION "not found at build time"
-#endif
+#include <sys/resource.h>  // setpriority: the registration worker runs below the GUI
 
 namespace tofgate::ui {
 

@@ -5,7 +5,6 @@
 #include <QApplication>
 #include <QCloseEvent>
 #include <QComboBox>
-#include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 
@@ -48,12 +47,6 @@
 #include "tofgate/ui/surface_view.h"
 #include "tofgate/numbers.h"
 #include "tofgate/ui/wheel_guard.h"
-
-#include <sys/resource.h>
-
-#ifndef TOFGATE_PCL_VERSION
-#define TOFGATE_PCL_VERSION "not found at build time"
-#endif
 
 namespace tofgate::ui {
 

@@ -243,29 +243,31 @@ double correlationAt(const std::vector<double>& tt, const std::vector<double>& x
 }  // namespace
 
 namespace {
+// The maximum of a unimodal f on [lo, hi] by golden-section search, to tol.
+template <typename F>
+double goldenMax(F f, double lo, double hi, double tol, double* f_max = nullptr) {
+  const double g = (std::sqrt(5.0) - 1) / 2;
+  double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo), f1 = f(x1), f2 = f(x2);
+  while (hi - lo > tol) {
+    if (f1 > f2) hi = x2, x2 = x1, f2 = f1, x1 = hi - g * (hi - lo), f1 = f(x1);
+    else lo = x1, x1 = x2, f1 = f2, x2 = lo + g * (hi - lo), f2 = f(x2);
+  }
+  if (f_max) *f_max = std::max(f1, f2);
+  return 0.5 * (lo + hi);
+}
+
 // The lag maximising |r| between one trace and one signal: a 10 ms grid within +-2 s of the
 // streams' start-time difference, then golden-section search to 0.1 ms.
 double bestLag(const ToolTrace& tr, const std::vector<double>& x, const std::vector<double>& tc,
                const std::vector<double>& sig, double* r_out) {
+  auto r = [&](double lag) { return std::fabs(correlationAt(tr.t_s, x, tc, sig, lag)); };
   const double lag0 = tc.front() - tr.t_s.front();
   double best = -1, best_lag = lag0;
   for (double d = -2.0; d <= 2.0 + 1e-9; d += 0.01) {
-    const double r = std::fabs(correlationAt(tr.t_s, x, tc, sig, lag0 + d));
-    if (r > best) best = r, best_lag = lag0 + d;
+    const double v = r(lag0 + d);
+    if (v > best) best = v, best_lag = lag0 + d;
   }
-  double lo = best_lag - 0.02, hi = best_lag + 0.02;
-  const double g = (std::sqrt(5.0) - 1) / 2;
-  double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
-  double f1 = std::fabs(correlationAt(tr.t_s, x, tc, sig, x1)), f2 = std::fabs(correlationAt(tr.t_s, x, tc, sig, x2));
-  while (hi - lo > 1e-4) {
-    if (f1 > f2) {
-      hi = x2, x2 = x1, f2 = f1, x1 = hi - g * (hi - lo), f1 = std::fabs(correlationAt(tr.t_s, x, tc, sig, x1));
-    } else {
-      lo = x1, x1 = x2, f1 = f2, x2 = lo + g * (hi - lo), f2 = std::fabs(correlationAt(tr.t_s, x, tc, sig, x2));
-    }
-  }
-  *r_out = std::max(f1, f2);
-  return 0.5 * (lo + hi);
+  return goldenMax(r, best_lag - 0.02, best_lag + 0.02, 1e-4, r_out);
 }
 }  // namespace
 
@@ -325,14 +327,7 @@ LagEstimate estimateLag(const std::vector<ToolTrace>& traces, const std::vector<
     for (size_t k : good) sum += std::fabs(correlationAt(who[k]->t_s, motion[k], tc, *roi[k], lag));
     return sum;
   };
-  double lo = start - 0.03, hi = start + 0.03;
-  const double g = (std::sqrt(5.0) - 1) / 2;
-  double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo), f1 = J(x1), f2 = J(x2);
-  while (hi - lo > 1e-4) {
-    if (f1 > f2) hi = x2, x2 = x1, f2 = f1, x1 = hi - g * (hi - lo), f1 = J(x1);
-    else lo = x1, x1 = x2, f1 = f2, x2 = lo + g * (hi - lo), f2 = J(x2);
-  }
-  est.lag_s = 0.5 * (lo + hi);
+  est.lag_s = goldenMax(J, start - 0.03, start + 0.03, 1e-4);
   est.r = rmax;
   est.markers = static_cast<int>(good.size());
   est.ok = rmax >= 0.9;

@@ -14,8 +14,8 @@ void TrackerStage::setCalibration(std::optional<TrackerCalibration> c) {
 
 void TrackerStage::setTable(std::optional<Plane> table, HeadDirection head) {
   std::lock_guard<std::mutex> lk(mu_);
-  table_ = table;
-  head_ = head;
+  table_.reset();
+  if (table) table_ = TableFrame::from(*table, head);
 }
 
 bool TrackerStage::calibrated() const {
@@ -31,7 +31,7 @@ std::optional<TrackerCalibration> TrackerStage::calibration() const {
 void TrackerStage::channels(MarkerValue& v) const {
   if (!v.valid || !cal_ || !table_) return;
   const Eigen::Vector3d c = cal_->camera_from_tracker * (1e-3 * v.p_tracker_mm);
-  const Eigen::Vector3d a = TableFrame::from(*table_, head_).apSiRlMm(c);
+  const Eigen::Vector3d a = table_->apSiRlMm(c);
   v.has_channels = true;
   v.ap_mm = a[0];
   v.si_mm = a[1];

@@ -20,6 +20,7 @@
 #include "tofgate/signal/roi.h"
 #include "tofgate/source_base.h"
 #include "tofgate/surface/plane_detection.h"
+#include "tofgate/tracker/marker_channels.h"
 #include "tofgate/tracker/marker_source.h"
 #include "tofgate/tracker/tracker_calibration.h"
 
@@ -58,8 +59,7 @@ class TrackerStage {
   void channels(MarkerValue& v) const;  // with mu_ held
   mutable std::mutex mu_;
   std::optional<TrackerCalibration> cal_;
-  std::optional<Plane> table_;
-  HeadDirection head_ = HeadDirection::Up;
+  std::optional<TableFrame> table_;  // from the engine's locked table
   std::deque<TrackerSamplePtr> history_;
   std::vector<std::string> tools_;
   TrackerResultPtr latest_;
