@@ -40,6 +40,11 @@ tofgate::ui::SourceFactory makeSourceFactory() {
       for (auto& t : raw->truth(frame_index).markers) m.push_back(Marker{t.id, Eigen::Vector3d(t.x, t.y, t.z)});
       return m;
     };
+    h.set_marker_sheets = [raw](const std::vector<Eigen::Vector3d>& sheets) {
+      std::vector<SimulatedPatientConfig::MarkerDisc> d;
+      for (auto& s : sheets) d.push_back({s.x(), s.y(), s.z()});
+      raw->setMarkerDiscs(std::move(d));
+    };
     h.source = std::move(cam);
     return h;
   };
@@ -58,6 +63,7 @@ tofgate::ui::SourceFactory makeSourceFactory() {
         tc.start_s = c.start_camera_s;
         auto t = std::make_unique<SimulatedTracker>(cfg, tc);
         h.calibration = t->trueCalibration();
+        for (auto& d : t->markerDiscs()) h.sheets.emplace_back(d.X, d.Y, d.r);
         h.what = "Simulated MicronTracker (13 markers)";
         h.source = std::move(t);
       } else if (c.kind == "file") {

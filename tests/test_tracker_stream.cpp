@@ -6,6 +6,7 @@
 #include "test_util.h"
 #include "tofgate/devices/openigtlink.h"
 #include "tofgate/devices/tracker_player.h"
+#include "tofgate/tracker/tracker_stage.h"
 
 namespace tofgate {
 namespace {
@@ -214,6 +215,50 @@ namespace {
 // MicronTracker (its truth calibration): each tracker sample becomes a result at once (latency
 // well under 2 ms), every frame result carries the tools' table-frame channels at the frame's
 // time, close to the truth; a tracker that is stopped is a visible state and the frames go on.
+// The display draws every tracker sample at its own time: TrackerStage keeps its last 256
+// results numbered, so a display pass that comes late still gets each one, once, in order.
+TEST(TrackerStageTest, ResultsSinceHandsEverySampleOnceInOrder) {
+  TrackerStage st;
+  TrackerCalibration c;
+  c.lag_s = 10.0;
+  st.setCalibration(c);
+  std::uint64_t newest = 99;
+  EXPECT_TRUE(st.resultsSince(0, &newest).empty());
+  EXPECT_EQ(newest, 0u);
+  auto sample = [](int k) {
+    auto s = std::make_shared<TrackerSample>();
+    s->t_s = 0.2 * k;
+    ToolPose p;
+    p.tool = "Marker1";
+    p.status = ToolStatus::Ok;
+    p.p_mm = Eigen::Vector3d(k, 0, 1000);
+    s->tools.push_back(p);
+    return TrackerSamplePtr(s);
+  };
+  for (int k = 0; k < 5; ++k) st.onSample(sample(k), steadyNowS());
+  auto r = st.resultsSince(0, &newest);
+  ASSERT_EQ(r.size(), 5u);
+  EXPECT_EQ(newest, 5u);
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_DOUBLE_EQ(r[k]->t_tracker_s, 0.2 * k);
+    EXPECT_DOUBLE_EQ(r[k]->t_camera_s, 0.2 * k + 10.0);  // camera time = tracker time + lag
+    EXPECT_DOUBLE_EQ(r[k]->markers.at(0).p_tracker_mm.x(), k);
+  }
+  EXPECT_TRUE(st.resultsSince(5, &newest).empty());
+  for (int k = 5; k < 8; ++k) st.onSample(sample(k), steadyNowS());
+  r = st.resultsSince(5, &newest);
+  ASSERT_EQ(r.size(), 3u);
+  EXPECT_DOUBLE_EQ(r.front()->t_tracker_s, 1.0);
+  EXPECT_EQ(newest, 8u);
+  // A reader far behind gets the newest 256 (the older are gone), still in order.
+  for (int k = 8; k < 400; ++k) st.onSample(sample(k), steadyNowS());
+  r = st.resultsSince(8, &newest);
+  ASSERT_EQ(r.size(), 256u);
+  EXPECT_EQ(newest, 400u);
+  EXPECT_DOUBLE_EQ(r.back()->t_tracker_s, 0.2 * 399);
+  EXPECT_DOUBLE_EQ(r.front()->t_tracker_s, 0.2 * (400 - 256));
+}
+
 TEST(EngineTracker, BothStreamsLive) {
   SimulatedPatientConfig pc;
   pc.breathing.seed = 3;

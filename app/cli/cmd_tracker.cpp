@@ -10,9 +10,7 @@
 #include "cli_args.h"
 #include "commands.h"
 #include "tofgate/devices/openigtlink.h"
-#include "tofgate/engine/pipeline.h"
-#include "tofgate/recording.h"
-#include "tofgate/tracker/calibrate.h"
+#include "tofgate/engine/calibrate_recording.h"
 #include "tofgate/tracker/tracker_calibration.h"
 #include "tofgate/json.h"
 #include "tofgate/numbers.h"
@@ -288,78 +286,28 @@ int cmdCalibrate(int argc, char** argv) {
   if (a.positional().size() != 1) throw UsageError("calibrate needs exactly one RECORDING (with tracker.csv)");
   if (!a.has("out")) throw UsageError("calibrate needs --out calibration.json");
   const std::string dir = a.positional()[0];
-  const std::string tpath = (std::filesystem::path(dir) / "tracker.csv").string();
-  if (!std::filesystem::exists(tpath)) throw std::runtime_error(dir + ": no tracker.csv (nothing to calibrate)");
-  const TrackerRecording trk = readTrackerFile(tpath);
-  PipelineConfig cfg;
-  if (a.has("head") && !parseHeadDirection(a.get("head"), &cfg.head))
+  CalibrateOptions opt;
+  if (a.has("head") && !parseHeadDirection(a.get("head"), &opt.head))
     throw UsageError("--head must be up, down, left or right");
-  const int every = static_cast<int>(a.getInt("every", 5));
-  if (every < 1) throw UsageError("--every must be >= 1");
-  SignalPipeline pipe(cfg);
-  RecordingReader rec(dir, a.getDouble("fps", 20.0));
-  std::vector<double> tc, tf;
-  std::vector<std::vector<double>> signals;
-  std::vector<Roi> rois;
-  std::vector<std::unique_ptr<Frame>> kept;
-  CameraIntrinsics K;
-  for (size_t k = 0; k < rec.size(); ++k) {
-    auto f = std::make_shared<const Frame>(rec.read(k));
-    auto r = pipe.process(f);
-    K = f->intrinsics;
-    tc.push_back(r->t_s);
-    if (!r->rois.empty()) rois = r->rois;
-    signals.resize(std::max(signals.size(), r->samples.size()));
-    for (size_t i = 0; i < signals.size(); ++i) {
-      signals[i].resize(tc.size() - 1, NAN);
-      const RoiSample* s = i < r->samples.size() ? &r->samples[i] : nullptr;
-      signals[i].push_back(s && s->m.valid ? s->m.height_mm : NAN);
-    }
-    if (static_cast<int>(k) % every == 0) {
-      kept.push_back(std::make_unique<Frame>(*f));
-      tf.push_back(r->t_s);
-    }
-  }
-  if (signals.empty()) throw std::runtime_error("no ROI signal in " + dir + " (no patient found?)");
-  const std::vector<ToolTrace> traces = toolTraces(trk);
-  // 1. The lag, each marker against the signal it follows best; 2. camera_from_tracker with it;
-  // 3. the lag again, each marker against the ROI beneath it; 4. camera_from_tracker again.
-  LagEstimate lag = estimateLag(traces, tc, signals);
-  if (!lag.ok) throw std::runtime_error("temporal calibration failed: " + lag.why);
-  std::vector<const Frame*> fp;
-  for (auto& f : kept) fp.push_back(f.get());
-  SpatialEstimate sp = estimateCameraFromTracker(fp, tf, trk, lag.lag_s);
-  if (!sp.ok) throw std::runtime_error("spatial calibration failed: " + sp.why);
-  const std::vector<int> beneath = roisBeneath(traces, sp.camera_from_tracker, K, rois);
-  const LagEstimate refined = estimateLag(traces, tc, signals, &beneath);
-  if (refined.ok) {
-    lag = refined;
-    sp = estimateCameraFromTracker(fp, tf, trk, lag.lag_s);
-    if (!sp.ok) throw std::runtime_error("spatial calibration failed: " + sp.why);
-  } else {
-    std::fprintf(stderr, "calibrate: no marker well inside an ROI (%s): the lag is the first estimate\n",
-                 refined.why.c_str());
-  }
-  TrackerCalibration c;
-  c.camera_from_tracker = sp.camera_from_tracker;
-  c.lag_s = lag.lag_s;
-  c.fre_mm = sp.fre_mm;
-  c.tre_mm = sp.tre_mm;
-  c.markers_used = sp.markers_used;
-  writeTrackerCalibration(a.get("out"), c);
+  opt.every = static_cast<int>(a.getInt("every", 5));
+  if (opt.every < 1) throw UsageError("--every must be >= 1");
+  opt.fps = a.getDouble("fps", 20.0);
+  const CalibrateResult res = calibrateRecording(dir, opt);
+  if (!res.lag_note.empty()) std::fprintf(stderr, "calibrate: %s\n", res.lag_note.c_str());
+  writeTrackerCalibration(a.get("out"), res.calibration);
   Json j = Json::object();
   j.set("command", "calibrate");
   j.set("recording", dir);
   j.set("out", a.get("out"));
-  j.set("fre_mm", sp.fre_mm);
-  j.set("tre_mm", sp.tre_mm);
-  j.set("lag_s", lag.lag_s);
-  j.set("lag_r", lag.r);
-  j.set("lag_markers", lag.markers);
-  j.set("lag_refined_by_roi", refined.ok);
-  j.set("markers_used", sp.markers_used);
-  j.set("pairs", static_cast<unsigned long>(sp.pairs));
-  j.set("frames_used", static_cast<unsigned long>(kept.size()));
+  j.set("fre_mm", res.spatial.fre_mm);
+  j.set("tre_mm", res.spatial.tre_mm);
+  j.set("lag_s", res.lag.lag_s);
+  j.set("lag_r", res.lag.r);
+  j.set("lag_markers", res.lag.markers);
+  j.set("lag_refined_by_roi", res.lag_refined_by_roi);
+  j.set("markers_used", res.spatial.markers_used);
+  j.set("pairs", static_cast<unsigned long>(res.spatial.pairs));
+  j.set("frames_used", static_cast<unsigned long>(res.frames_used));
   std::printf("%s\n", j.dump().c_str());
   return 0;
 }

@@ -154,7 +154,8 @@ double SimulatedPatientCamera::markerCoverage(double X, double Y, double footpri
   // sheet's edge pixels come out partly bright. 4 x 4 sub-samples near a marker, else 0 or 1.
   const double reach = footprint_m + std::max(kMarkerRadius, 0.03);
   bool near = false;
-  for (auto& m : marker_xy_) near = near || std::hypot(X - m.first, Y - m.second) < reach;
+  if (!own_markers_off_.load(std::memory_order_relaxed))
+    for (auto& m : marker_xy_) near = near || std::hypot(X - m.first, Y - m.second) < reach;
   for (auto& d : cfg_.marker_discs) near = near || std::hypot(X - d.X, Y - d.Y) < footprint_m + d.r;
   if (!near) return 0.0;
   int in = 0;
@@ -164,9 +165,10 @@ double SimulatedPatientCamera::markerCoverage(double X, double Y, double footpri
 }
 
 bool SimulatedPatientCamera::onMarker(double X, double Y) const {
-  for (auto& m : marker_xy_)
-    if ((X - m.first) * (X - m.first) + (Y - m.second) * (Y - m.second) < kMarkerRadius * kMarkerRadius)
-      return true;
+  if (!own_markers_off_.load(std::memory_order_relaxed))
+    for (auto& m : marker_xy_)
+      if ((X - m.first) * (X - m.first) + (Y - m.second) * (Y - m.second) < kMarkerRadius * kMarkerRadius)
+        return true;
   for (auto& d : cfg_.marker_discs)
     if ((X - d.X) * (X - d.X) + (Y - d.Y) * (Y - d.Y) < d.r * d.r) return true;
   return false;
@@ -339,6 +341,7 @@ SimTruth SimulatedPatientCamera::truth(std::int64_t k) const {
   }
   int id = 1;
   for (auto& m : marker_xy_) {
+    if (own_markers_off_.load(std::memory_order_relaxed)) break;
     double w[3] = {m.first, m.second, surfaceZ(m.first, m.second, b)};
     double q[3] = {w[0] - C_[0], w[1] - C_[1], w[2] - C_[2]};
     SimMarkerTruth mt{id++, 0, 0, 0};
@@ -374,7 +377,18 @@ bool SimulatedPatientCamera::doOpen(std::string*) {
   return true;
 }
 
+void SimulatedPatientCamera::setMarkerDiscs(std::vector<SimulatedPatientConfig::MarkerDisc> discs) {
+  std::lock_guard<std::mutex> lk(discs_mu_);
+  own_markers_off_ = !discs.empty();
+  pending_discs_ = std::move(discs);
+  discs_pending_ = true;
+}
+
 DepthSource::GrabResult SimulatedPatientCamera::doGrab(Frame& out, std::string* error) {
+  {
+    std::lock_guard<std::mutex> lk(discs_mu_);  // applied between frames: render() sees one set
+    if (discs_pending_) cfg_.marker_discs = std::move(pending_discs_), discs_pending_ = false;
+  }
   if (cfg_.realtime) {
     if (!started_) {
       t0_ = std::chrono::steady_clock::now();

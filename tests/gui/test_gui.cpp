@@ -19,6 +19,8 @@
 #include <QListWidget>
 #include <QProcess>
 #include <QPushButton>
+#include <QRegularExpression>
+#include <QSpinBox>
 #include <QSet>
 #include <QSettings>
 #include <QSurfaceFormat>
@@ -53,6 +55,7 @@
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
 #include "tofgate/ui/tracker_panel.h"
+#include "tofgate/tracker/tracker_calibration.h"
 
 using namespace tofgate;
 Q_DECLARE_METATYPE(Eigen::Vector3d)
@@ -952,8 +955,17 @@ class GuiTest : public QObject {
     QVERIFY2(!panel->stateText().startsWith("TRACKING: 0"), qPrintable(panel->stateText()));
     QVERIFY2(panel->calibrationText().contains("true calibration"), qPrintable(panel->calibrationText()));
     QTRY_VERIFY_WITH_TIMEOUT(panel->selectMarker("Marker10"), 10000);
-    QTRY_VERIFY_WITH_TIMEOUT(panel->plottedPoints() > 150, 30000);  // > 6 s: more than one breath
+    // > 8 s of the marker at 5 Hz: more than one breath, each point a tracker sample at its own
+    // time (not the value held over the ToF frames between samples: no staircase).
+    QTRY_VERIFY_WITH_TIMEOUT(panel->plottedPoints() > 40, 30000);
     QCOMPARE(panel->plottedMarker(), QString("Marker10"));
+    {
+      const std::vector<double> t = panel->plottedTimes();
+      double min_dt = 1e9;
+      for (size_t i = 1; i < t.size(); ++i) min_dt = std::min(min_dt, t[i] - t[i - 1]);
+      QVERIFY2(min_dt > 0.05, qPrintable(QString("two points %1 s apart: frame times, not sample times").arg(min_dt)));
+      QVERIFY2(t.back() > -1.0 && t.front() < -7.0, qPrintable(QString("%1 .. %2 s").arg(t.front()).arg(t.back())));
+    }
     // The AP channel breathes (a few mm), in the table frame.
     auto* view = w_->findChild<QtCharts::QChartView*>("trackerPlot");
     QVERIFY(view);
@@ -980,6 +992,101 @@ class GuiTest : public QObject {
     QVERIFY(!w_->engine().status().has_tracker);
     // The ToF stream goes on.
     QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 5000);
+  }
+
+  // Issue 14 §5, §6, §8: the calibration captured live on the simulated patient and tracker,
+  // by mouse, against the simulator's truth; the markers' AP channels in the gating panel, gated
+  // like an ROI; markers out of view greyed with their reason in the 3-D view.
+  void trackerCalibrationCaptureGatingAndGreyedMarkers() {
+    const QString d = tmpDir("calibration");
+    QSettings().setValue("recording/dir", d);
+    startSim();
+    auto* dock = w_->findChild<QDockWidget*>("trackerDock");
+    QVERIFY(dock);
+    dock->show();
+    auto* panel = w_->trackerPanel();
+    QTest::mouseClick(w_->findChild<QPushButton*>("trackerConnect"), Qt::LeftButton);
+    QTRY_VERIFY_WITH_TIMEOUT(panel->stateText().startsWith("TRACKING") || panel->stateText().startsWith("MARKER OUT OF VIEW"),
+                             15000);
+    const auto truth = w_->engine().trackerCalibration();  // the simulator's, in use until Use
+    QVERIFY(truth.has_value());
+    auto* use = w_->findChild<QPushButton*>("trackerCaptureUse");
+    QVERIFY(use && !use->isEnabled());  // nothing captured yet
+    // 20 s of breathing, typed into the box.
+    auto* secs = w_->findChild<QSpinBox*>("trackerCaptureSeconds");
+    QVERIFY(secs);
+    secs->setFocus();
+    secs->selectAll();
+    QTest::keyClicks(secs, "20");
+    QCOMPARE(secs->value(), 20);
+    QTest::mouseClick(w_->findChild<QPushButton*>("trackerCapture"), Qt::LeftButton);
+    QVERIFY2(w_->calibrationCaptureRunning(), qPrintable(panel->captureText()));
+    // While capturing: the sheets the ToF image shows, the markers the tracker sees.
+    QTRY_VERIFY_WITH_TIMEOUT(panel->captureText().startsWith("Capturing:"), 5000);
+    QRegularExpression sheets_re("(\\d+) marker sheets in the ToF image, (\\d+) tracker markers seen");
+    QTRY_VERIFY_WITH_TIMEOUT(sheets_re.match(panel->captureText()).hasMatch() &&
+                                 sheets_re.match(panel->captureText()).captured(1).toInt() >= 6,
+                             10000);
+    w_->screenshot().save(d + "/capturing.png");
+    // Meanwhile the gating panel lists the markers' AP channels; gate on one (amplitude, the
+    // window proposed from its own breathing: a millimetre window of the marker's AP).
+    auto* roi = w_->findChild<QComboBox*>("gateRoi");
+    QVERIFY(roi);
+    QTRY_VERIFY_WITH_TIMEOUT(roi->findText("Marker10_ap") >= 0, 10000);
+    roi->setCurrentIndex(roi->findText("Marker10_ap"));
+    auto* mode = w_->findChild<QComboBox*>("gateMode");
+    mode->setCurrentText("amplitude");
+    QTest::qWait(300);
+    QTest::mouseClick(w_->findChild<QPushButton*>("gateApply"), Qt::LeftButton);
+    QVERIFY(w_->gateSettings().count("Marker10_ap") && w_->gateSettings().at("Marker10_ap").mode == GateMode::Amplitude);
+    const double lo = w_->gateSettings().at("Marker10_ap").low, hi = w_->gateSettings().at("Marker10_ap").high;
+    bool gated = false;
+    QTRY_VERIFY_WITH_TIMEOUT(([&] {
+                               const ResultPtr r = w_->engine().latest();
+                               const RoiGating* g = r ? r->gatingFor("Marker10_ap") : nullptr;
+                               gated = g && g->gated;
+                               return gated;
+                             }()),
+                             5000);
+    // Markers the tracker does not see now are grey, labelled with the reason (the simulated
+    // tracker loses a marker now and then: field of view, tilt, occlusion).
+    auto* sv = w_->surface();
+    QTRY_VERIFY_WITH_TIMEOUT(sv->greyedMarkerCount() > 0, 60000);
+    const QString label = QString::fromStdString(sv->greyedLabels().front());
+    QVERIFY2(label.startsWith("Marker") && (label.contains("out of view") || label.contains("missing")), qPrintable(label));
+    w_->screenshot().save(d + "/greyed_marker.png");
+    // The capture ends by itself and calibrates on the background job.
+    QTRY_VERIFY_WITH_TIMEOUT(panel->captureText().startsWith("Calibrated") || panel->captureText().startsWith("Calibration failed"),
+                             120000);
+    QVERIFY2(panel->captureText().startsWith("Calibrated"), qPrintable(panel->captureText()));
+    QVERIFY(use->isEnabled());
+    QVERIFY(w_->engine().trackerCalibration()->lag_s == truth->lag_s);  // not in use before Use
+    QTest::mouseClick(use, Qt::LeftButton);
+    const auto found = w_->engine().trackerCalibration();
+    QVERIFY(found && found->fre_mm >= 0);
+    const Eigen::Isometry3d delta = truth->camera_from_tracker.inverse() * found->camera_from_tracker;
+    const double rot_deg = Eigen::AngleAxisd(delta.linear()).angle() * 180.0 / M_PI;
+    const double trans_mm = 1e3 * (found->camera_from_tracker.translation() - truth->camera_from_tracker.translation()).norm();
+    const double lag_ms = 1e3 * (found->lag_s - truth->lag_s);
+    std::fprintf(stderr, "live calibration capture: rotation %.3f deg, translation %.2f mm, lag %+.2f ms, FRE %.2f TRE %.2f\n",
+                 rot_deg, trans_mm, lag_ms, found->fre_mm, found->tre_mm);
+    QVERIFY2(rot_deg <= 0.2, qPrintable(QString::number(rot_deg)));
+    QVERIFY2(trans_mm <= 1.0, qPrintable(QString::number(trans_mm)));
+    QVERIFY2(std::abs(lag_ms) <= 5.0, qPrintable(QString::number(lag_ms)));  // the live time base, not the recording's
+    // The patient's own skin markers come off when the tracker's sheets go on: merged with them
+    // they gave FRE 2.07 mm, TRE 2.45 mm.
+    QVERIFY2(found->fre_mm < 0.6 && found->tre_mm < 1.0, qPrintable(QString("FRE %1 TRE %2").arg(found->fre_mm).arg(found->tre_mm)));
+    QVERIFY2(w_->trackerPanel()->calibrationText().startsWith("FRE"), qPrintable(w_->trackerPanel()->calibrationText()));
+    QVERIFY(QFileInfo::exists(d) && !QDir(d).entryList({"calibration-*"}, QDir::Dirs).isEmpty());
+    const QString rec = d + "/" + QDir(d).entryList({"calibration-*"}, QDir::Dirs).front();
+    QVERIFY(QFileInfo::exists(rec + "/tracker.csv") && QFileInfo::exists(rec + "/calibration_captured.json"));
+    QVERIFY(w_->saveCapturedCalibration(d + "/saved.json"));
+    const TrackerCalibration back = readTrackerCalibration((d + "/saved.json").toStdString());
+    QVERIFY(std::abs(back.lag_s - found->lag_s) < 1e-6);  // 10 significant digits: 0.1 us at 1234 s
+    QVERIFY(back.camera_from_tracker.isApprox(found->camera_from_tracker, 1e-8));
+    // The marker channel stays gated with the captured calibration; its window is in the AP's mm.
+    QVERIFY2(hi > lo && lo > 50 && hi < 600, qPrintable(QString("%1 .. %2").arg(lo).arg(hi)));
+    w_->screenshot().save(d + "/calibrated.png");
   }
 
   void headlessScreenshotIsNotBlank() {

@@ -138,8 +138,9 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
         registered = true;
       }
     }
-    if (registered) onRegistrationFinished(msg);
-    else if (job_is_registration_) reg_panel_->setResult(reg_result_.get(), msg);  // cancelled / failed
+    if (job_ == Job::Calibration) onCalibrationFinished(ok, msg);
+    else if (registered) onRegistrationFinished(msg);
+    else if (job_ == Job::Registration) reg_panel_->setResult(reg_result_.get(), msg);  // cancelled / failed
     updateRegistrationReadiness();
   });
 }
@@ -161,6 +162,7 @@ bool MainWindow::startSource(SourceHandle h, const QString& connected) {
     } catch (const std::exception&) {
     }
   }
+  if (source_.set_marker_sheets && !tracker_sheets_.empty()) source_.set_marker_sheets(tracker_sheets_);
   if (!engine_->start(source_.source.get())) {
     last_start_error_ = QString::fromStdString(source_.source->status().message);
     statusBar()->showMessage("Cannot start " + QString::fromStdString(source_.source->name()) + ": " + last_start_error_);
@@ -295,16 +297,10 @@ void MainWindow::toggleRecording() {
 void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
   engine_->setRois(rois);
   // The gating ROI list follows the ROI set (settings of vanished ROIs are kept).
-  const QString cur = gate_roi_box_->currentText();
-  QStringList names;
-  for (auto& r : rois) names << QString::fromStdString(r.name);
-  if (rois.empty()) names = QStringList{"abdomen", "thorax"};
-  gate_roi_box_->blockSignals(true);
-  gate_roi_box_->clear();
-  gate_roi_box_->addItems(names);
-  gate_roi_box_->setCurrentText(names.contains(cur) ? cur : names.front());
-  gate_roi_box_->blockSignals(false);
-  loadGateControls();
+  gate_roi_names_.clear();
+  for (auto& r : rois) gate_roi_names_ << QString::fromStdString(r.name);
+  if (rois.empty()) gate_roi_names_ = QStringList{"abdomen", "thorax"};
+  rebuildGateChannelList();
   settings_.setValue("rois/json", rois.empty() ? QString() : QString::fromStdString(roisToJson(rois).dump()));
   statusBar()->showMessage(rois.empty() ? "Automatic ROIs (thorax / abdomen halves)"
                                         : QString("%1 ROIs, applied from the next frame").arg(rois.size()), 4000);
@@ -384,11 +380,27 @@ void MainWindow::poll() {
       if (source_.markers)
         for (auto& m : source_.markers(r->frame_index)) markers.push_back(m.p);
       for (auto& m : operatorMarkers3d(*r->frame)) markers.push_back(m);
-      if (r->has_tracker)  // the tracker's markers seen now, through the calibration
-        if (const auto cal = engine_->trackerCalibration())
-          for (const MarkerValue& v : r->markers)
-            if (v.valid) markers.push_back(cal->camera_from_tracker * (1e-3 * v.p_tracker_mm));
+      // The tracker's markers through the calibration: those seen now, and the others greyed
+      // at their last known position with the reason (out of view, missing, tracker stale).
+      std::vector<Eigen::Vector3d> greyed;
+      std::vector<std::string> why;
+      const auto cal = r->has_tracker ? engine_->trackerCalibration() : std::nullopt;
+      if (cal) {
+        for (const MarkerValue& v : r->markers) {
+          if (v.valid) {
+            const Eigen::Vector3d p = cal->camera_from_tracker * (1e-3 * v.p_tracker_mm);
+            markers.push_back(p);
+            tracker_last_seen_m_[v.tool] = p;
+          } else if (auto it = tracker_last_seen_m_.find(v.tool); it != tracker_last_seen_m_.end()) {
+            greyed.push_back(it->second);
+            why.push_back(v.reason.rfind(v.tool, 0) == 0 ? v.reason : v.tool + ": " + v.reason);
+          }
+        }
+      } else {
+        tracker_last_seen_m_.clear();
+      }
       surface_->setMarkers(markers);
+      surface_->setGreyedMarkers(greyed, why);
       if (!stereo_corners_.empty()) {
         const auto d = stereo_corners_.distancesMm(*r->frame);
         const auto s = stereo::StereoCornerOverlay::summarise(d);
@@ -412,7 +424,15 @@ void MainWindow::poll() {
     amp_->setRois(r->rois);
   }
   plots_->refresh();
-  if (fresh) tracker_panel_->addResult(*r);
+  if (fresh) {
+    tracker_panel_->addResult(*r);
+    noteGateChannels(*r);
+  }
+  captureProbe(fresh ? r.get() : nullptr);
+  std::uint64_t newest = 0;
+  for (const TrackerResultPtr& tr : engine_->trackerResultsSince(tracker_results_seen_, &newest))
+    tracker_panel_->addTrackerResult(*tr);
+  tracker_results_seen_ = newest;
   tracker_panel_->refresh();
   updateStatus(engine_->status(), r);
   if (source_.position_fraction && !seek_slider_->isSliderDown())
@@ -522,7 +542,7 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
   analysis_cancel_ = false;
   analysis_progress_ = 0;
   analysis_running_ = true;
-  job_is_registration_ = false;
+  job_ = Job::Analysis;
   progress_->setRange(0, 100);
   progress_->setValue(0);
   progress_->setFormat("analysing %p %");

@@ -20,9 +20,62 @@ void MainWindow::setGateConfig(const std::string& roi, const GateConfig& cfg) {
     items << QString("%1|%2|%3|%4|%5").arg(QString::fromStdString(name)).arg(toString(c.mode)).arg(c.low, 0, 'g', 10)
                  .arg(c.high, 0, 'g', 10).arg(c.max_hold_s, 0, 'g', 10);
   settings_.setValue("gating/rois", items.join(';'));
-  if (gate_roi_box_->findText(QString::fromStdString(roi)) < 0) gate_roi_box_->addItem(QString::fromStdString(roi));
+  if (gate_roi_box_->findText(QString::fromStdString(roi)) < 0) {
+    if (roi.size() > 3 && roi.compare(roi.size() - 3, 3, "_ap") == 0) gate_marker_channels_.push_back(roi);
+    else gate_roi_names_ << QString::fromStdString(roi);
+    rebuildGateChannelList();
+  }
   if (gate_roi_box_->currentText().toStdString() == roi) loadGateControls();
 }
+
+void MainWindow::rebuildGateChannelList() {
+  const QString cur = gate_roi_box_->currentText();
+  QStringList names = gate_roi_names_;
+  for (const std::string& m : gate_marker_channels_) names << QString::fromStdString(m);
+  QStringList have;
+  for (int i = 0; i < gate_roi_box_->count(); ++i) have << gate_roi_box_->itemText(i);
+  if (have == names) return;
+  gate_roi_box_->blockSignals(true);
+  gate_roi_box_->clear();
+  gate_roi_box_->addItems(names);
+  gate_roi_box_->setCurrentText(names.contains(cur) ? cur : names.front());
+  gate_roi_box_->blockSignals(false);
+  if (gate_roi_box_->currentText() != cur) loadGateControls();
+}
+
+void MainWindow::noteGateChannels(const EngineResult& r) {
+  bool added = false;
+  if (r.has_tracker) {
+    for (const MarkerValue& v : r.markers) {
+      if (!v.has_channels) continue;  // no calibration or table yet: no AP to gate on
+      const std::string name = v.tool + "_ap";
+      if (std::find(gate_marker_channels_.begin(), gate_marker_channels_.end(), name) != gate_marker_channels_.end())
+        continue;
+      gate_marker_channels_.push_back(name);
+      added = true;
+    }
+  } else if (!gate_marker_channels_.empty()) {
+    // The tracker went: its channels leave the list, except those still gated (they hold the
+    // beam, "ROI missing", until the operator switches them off).
+    std::vector<std::string> keep;
+    for (const std::string& m : gate_marker_channels_)
+      if (gate_settings_.count(m) && gate_settings_.at(m).mode != GateMode::Off) keep.push_back(m);
+    added = keep.size() != gate_marker_channels_.size();
+    gate_marker_channels_ = std::move(keep);
+  }
+  if (added) rebuildGateChannelList();
+}
+
+namespace {
+/// The channel's value now: an ROI's height or a marker's AP (mm, table frame); NaN if none.
+double channelNowMm(const EngineResult* r, const std::string& name) {
+  if (!r) return NAN;
+  if (const RoiSample* s = r->sample(name)) return s->m.valid ? s->m.height_mm : NAN;
+  for (const MarkerValue& v : r->markers)
+    if (v.tool + "_ap" == name) return v.valid && v.has_channels ? v.ap_mm : NAN;
+  return NAN;
+}
+}  // namespace
 
 void MainWindow::loadGateControls() {
   const std::string roi = gate_roi_box_->currentText().toStdString();
@@ -57,9 +110,8 @@ void MainWindow::switchGateModeLimits(const QString& mode) {
     // +- 2 mm; exhale (0-30 %, phase 0-1.26 rad) otherwise.
     const ResultPtr r = engine_->latest();
     const RoiGating* g = r ? r->gatingFor(roi) : nullptr;
-    const RoiSample* smp = r ? r->sample(roi) : nullptr;
     const double ex = g ? g->analysis.end_exhale_mm : NAN, amp = g ? g->analysis.amplitude_mm : NAN;
-    const double now = smp && smp->m.valid ? smp->m.height_mm : NAN;
+    const double now = channelNowMm(r.get(), roi);
     switch (gm) {
       case GateMode::Amplitude:
         lim = std::isfinite(ex) && std::isfinite(amp) ? std::make_pair(ex - 0.5, ex + 0.3 * amp)
@@ -85,10 +137,8 @@ QString MainWindow::unreachableWindow(const std::string& roi, const GateConfig& 
   // by one breath amplitude (at least 5 mm). Without a signal there is nothing to check against.
   const ResultPtr r = engine_->latest();
   const RoiGating* g = r ? r->gatingFor(roi) : nullptr;
-  const RoiSample* smp = r ? r->sample(roi) : nullptr;
   double lo = INFINITY, hi = -INFINITY;
-  for (double v : {g ? g->analysis.end_exhale_mm : NAN, g ? g->analysis.end_inhale_mm : NAN,
-                   smp && smp->m.valid ? smp->m.height_mm : NAN})
+  for (double v : {g ? g->analysis.end_exhale_mm : NAN, g ? g->analysis.end_inhale_mm : NAN, channelNowMm(r.get(), roi)})
     if (std::isfinite(v)) {
       lo = std::min(lo, v);
       hi = std::max(hi, v);

@@ -265,6 +265,13 @@ void MainWindow::buildUi() {
       gate_settings_[f[0].toStdString()] = c;
     }
     engine_->setGating(gate_settings_);
+    // A marker channel still gated from the last session is listed (it holds the beam until
+    // its tracker is back or the operator switches it off).
+    for (auto& [name, c] : gate_settings_)
+      if (c.mode != GateMode::Off && name.size() > 3 && name.compare(name.size() - 3, 3, "_ap") == 0 &&
+          !gate_roi_names_.contains(QString::fromStdString(name)))
+        gate_marker_channels_.push_back(name);
+    rebuildGateChannelList();
     loadGateControls();
   }
   connect(sim_btn, &QPushButton::clicked, this, [this] {

@@ -178,7 +178,7 @@ void MainWindow::startRegistration() {
   analysis_cancel_ = false;
   analysis_progress_ = 0;
   analysis_running_ = true;
-  job_is_registration_ = true;
+  job_ = Job::Registration;
   updateRegistrationReadiness();
   progress_->setRange(0, 100);
   progress_->setValue(0);

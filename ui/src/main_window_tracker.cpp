@@ -1,9 +1,22 @@
 // The stereo tracker in the workstation (issue 14 §8): the tracker dock, connecting and
 // disconnecting a tracker beside the depth source, the calibration in use.
+#include <QDateTime>
+#include <QDir>
 #include <QDockWidget>
 #include <QMenuBar>
+#include <QProgressBar>
+#include <QPushButton>
 #include <QStatusBar>
+#include <sys/resource.h>  // setpriority: the calibration job runs below the GUI
+#include <sys/syscall.h>
+#include <unistd.h>
 
+#include <cmath>
+
+#include "tofgate/engine/calibrate_recording.h"
+#include "tofgate/json.h"
+#include "tofgate/signal/roi.h"
+#include "tofgate/tracker/calibrate.h"
 #include "tofgate/tracker/tracker_calibration.h"
 #include "tofgate/ui/main_window.h"
 #include "tofgate/ui/tracker_panel.h"
@@ -27,6 +40,10 @@ void MainWindow::buildTrackerPanel() {
   connect(tracker_panel_, &TrackerPanel::disconnectRequested, this, [this] { disconnectTracker(); });
   connect(tracker_panel_, &TrackerPanel::calibrationRequested, this,
           [this](const QString& path) { loadTrackerCalibration(path); });
+  connect(tracker_panel_, &TrackerPanel::captureRequested, this, [this](int s) { startCalibrationCapture(s); });
+  connect(tracker_panel_, &TrackerPanel::useCaptureRequested, this, [this] { useCapturedCalibration(); });
+  connect(tracker_panel_, &TrackerPanel::saveCaptureRequested, this,
+          [this](const QString& path) { saveCapturedCalibration(path); });
   auto* menu = menuBar()->addMenu("&Tracker");
   menu->addAction(tracker_dock_->toggleViewAction());
 }
@@ -47,6 +64,8 @@ bool MainWindow::connectTracker(const TrackerChoice& choice) {
   settings_.setValue("tracker/port", c.port);
   if (h.calibration) engine_->setTrackerCalibration(h.calibration);
   tracker_ = std::move(h.source);
+  tracker_sheets_ = h.sheets;
+  if (source_.set_marker_sheets) source_.set_marker_sheets(tracker_sheets_);
   if (!engine_->attachTracker(tracker_.get())) {
     tracker_panel_->setSource(QString::fromStdString(h.what) + ": " +
                                   QString::fromStdString(tracker_->status().message),
@@ -64,6 +83,9 @@ void MainWindow::disconnectTracker() {
   if (!tracker_) return;
   engine_->detachTracker();
   tracker_.reset();
+  tracker_last_seen_m_.clear();
+  tracker_sheets_.clear();
+  if (source_.set_marker_sheets) source_.set_marker_sheets({});
   tracker_panel_->setSource("", false);
 }
 
@@ -91,6 +113,155 @@ void MainWindow::updateTrackerCalibrationText() {
                            .arg(c->lag_s, 0, 'f', 4)
                            .arg(c->markers_used)
                      : QString("the simulator's true calibration (lag %1 s)").arg(c->lag_s, 0, 'f', 4));
+}
+
+bool MainWindow::startCalibrationCapture(int seconds) {
+  QString why;
+  if (!engine_->running()) why = "start a ToF source first";
+  else if (!tracker_) why = "connect a tracker first";
+  else if (calibrationCaptureRunning()) why = "a capture is already running";
+  else if (analysis_running_) why = "a background job is running";
+  else if (engine_->status().recording) why = "stop the recording first (the capture records its own)";
+  if (!why.isEmpty()) {
+    tracker_panel_->setCaptureText("Not started: " + why);
+    return false;
+  }
+  const QString base = settings_.value("recording/dir", QDir::homePath() + "/tofgate-recordings").toString();
+  QDir().mkpath(base);
+  const QString dir = base + "/calibration-" + QDateTime::currentDateTime().toString("yyyyMMdd-HHmmss");
+  if (!startRecording(dir)) {
+    tracker_panel_->setCaptureText("Not started: cannot record into " + dir);
+    return false;
+  }
+  calib_dir_ = dir;
+  calib_until_wall_ = steadyNowS() + seconds;
+  calib_probe_wall_ = 0;
+  calib_found_.reset();
+  tracker_panel_->setCapturing(true);
+  tracker_panel_->setCaptureText(QString("Capturing %1 s of breathing into %2").arg(seconds).arg(dir));
+  std::fprintf(stderr, "tofgate: calibration capture %d s into %s\n", seconds, dir.toStdString().c_str());
+  return true;
+}
+
+void MainWindow::captureProbe(const EngineResult* r) {
+  // While capturing: what the calibration will have to pair, twice a second - the marker sheets
+  // found in this frame's amplitude image and the tracker markers seen now.
+  if (calib_dir_.isEmpty()) return;
+  const double now = steadyNowS();
+  if (!engine_->status().recording) {  // the recording stopped under the capture (disk, operator)
+    calib_dir_.clear();
+    tracker_panel_->setCapturing(false);
+    tracker_panel_->setCaptureText("Capture stopped: the recording ended before its time" +
+                                   (engine_->status().recording_error.empty()
+                                        ? QString()
+                                        : ": " + QString::fromStdString(engine_->status().recording_error)));
+    return;
+  }
+  if (now >= calib_until_wall_) {
+    stopRecording();
+    const EngineStatus st = engine_->status();
+    const std::string dir = calib_dir_.toStdString();
+    const double t0 = st.recording_start_camera_s;
+    calib_dir_.clear();
+    if (!std::isfinite(t0) || st.recorded_tracker_samples < 10) {
+      tracker_panel_->setCapturing(false);
+      tracker_panel_->setCaptureText(QString("Capture failed: %1 frames, %2 tracker samples recorded")
+                                         .arg(st.recorded_frames).arg(st.recorded_tracker_samples));
+      return;
+    }
+    if (analysis_thread_.joinable()) analysis_thread_.join();
+    CalibrateOptions opt;
+    const QString rois = settings_.value("rois/json").toString();
+    if (!rois.isEmpty()) {
+      try {
+        opt.rois = roisFromJson(Json::parse(rois.toStdString()));
+      } catch (const std::exception&) {
+      }
+    }
+    analysis_cancel_ = false;
+    analysis_progress_ = 0;
+    analysis_running_ = true;
+    job_ = Job::Calibration;
+    progress_->setRange(0, 100);
+    progress_->setValue(0);
+    progress_->setFormat("calibrating %p %");
+    cancel_button_->setEnabled(true);
+    tracker_panel_->setCaptureText(QString("Calibrating %1 frames, %2 tracker samples...")
+                                       .arg(st.recorded_frames).arg(st.recorded_tracker_samples));
+    analysis_thread_ = std::thread([this, dir, opt, t0] {
+      setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+      bool ok = false;
+      QString msg;
+      try {
+        auto res = std::make_unique<CalibrateResult>(calibrateRecording(
+            dir, opt, &analysis_cancel_, [this](double f) { analysis_progress_ = static_cast<int>(100 * f); }));
+        // The recording's copy in its own time base (its frames start at 0), for `signals
+        // DIR --calibration`; the live one is shifted back by the first frame's camera time.
+        writeTrackerCalibration(dir + "/calibration_captured.json", res->calibration);
+        res->calibration.lag_s += t0;
+        msg = QString("Calibrated: FRE %1 mm, TRE %2 mm, lag %3 s (r %4), %5 markers, %6 pairs in %7 frames")
+                  .arg(res->spatial.fre_mm, 0, 'f', 2).arg(res->spatial.tre_mm, 0, 'f', 2)
+                  .arg(res->calibration.lag_s, 0, 'f', 4).arg(res->lag.r, 0, 'f', 3)
+                  .arg(res->spatial.markers_used).arg(res->spatial.pairs).arg(res->frames_used);
+        if (res->spatial.tre_mm > 1.0)
+          msg += " - TRE above 1 mm: check the marker sheets (overlapping, soiled, off the skin)";
+        if (!res->lag_refined_by_roi) msg += " (lag not refined: " + QString::fromStdString(res->lag_note) + ")";
+        ok = true;
+        std::lock_guard<std::mutex> lk(queue_mu_);
+        calib_pending_ = std::move(res);
+      } catch (const std::exception& e) {
+        msg = QString("Calibration failed: ") + e.what();
+      }
+      analysis_running_ = false;
+      emit analysisFinished(ok, msg);
+    });
+    return;
+  }
+  if (!r || now - calib_probe_wall_ < 0.5) return;
+  calib_probe_wall_ = now;
+  const size_t sheets = r->frame ? detectMarkerSheets(*r->frame).size() : 0;
+  int seen = 0;
+  for (const MarkerValue& v : r->markers) seen += v.valid;
+  tracker_panel_->setCaptureText(QString("Capturing: %1 s left; %2 marker sheets in the ToF image, %3 tracker markers seen; "
+                                         "%4 frames, %5 tracker samples recorded")
+                                     .arg(std::max(0.0, calib_until_wall_ - now), 0, 'f', 0)
+                                     .arg(sheets).arg(seen)
+                                     .arg(engine_->status().recorded_frames)
+                                     .arg(engine_->status().recorded_tracker_samples));
+}
+
+void MainWindow::onCalibrationFinished(bool ok, const QString& msg) {
+  tracker_panel_->setCapturing(false);
+  std::unique_ptr<CalibrateResult> res;
+  {
+    std::lock_guard<std::mutex> lk(queue_mu_);
+    res = std::move(calib_pending_);
+  }
+  if (ok && res) calib_found_ = res->calibration;
+  tracker_panel_->setCaptureResult(calib_found_.has_value());
+  tracker_panel_->setCaptureText(msg + (calib_found_ ? QString(" - not in use yet: Use or Save") : QString()));
+  std::fprintf(stderr, "tofgate: %s\n", msg.toStdString().c_str());
+}
+
+bool MainWindow::useCapturedCalibration() {
+  if (!calib_found_) return false;
+  engine_->setTrackerCalibration(calib_found_);
+  updateTrackerCalibrationText();
+  tracker_panel_->setCaptureText(tracker_panel_->captureText().replace(" - not in use yet: Use or Save", " - in use"));
+  statusBar()->showMessage("The captured calibration is in use", 5000);
+  return true;
+}
+
+bool MainWindow::saveCapturedCalibration(const QString& path) {
+  if (!calib_found_) return false;
+  try {
+    writeTrackerCalibration(path.toStdString(), *calib_found_);
+  } catch (const std::exception& e) {
+    tracker_panel_->setCaptureText(QString("Not saved: ") + e.what());
+    return false;
+  }
+  statusBar()->showMessage("Calibration saved to " + path, 5000);
+  return true;
 }
 
 }  // namespace tofgate::ui

@@ -8,6 +8,7 @@
 #include <QVTKOpenGLStereoWidget.h>
 #include <QVTKOpenGLWindow.h>
 #include <vtkActor.h>
+#include <vtkBillboardTextActor3D.h>
 #include <QMouseEvent>
 #include <vtkCamera.h>
 #include <vtkCellPicker.h>
@@ -55,6 +56,11 @@ struct SurfaceView::Pipeline {
   vtkNew<vtkPolyData> marker_points;
   vtkNew<vtkGlyph3D> glyphs;
   vtkNew<vtkActor> marker_actor;
+  // Markers not seen now: grey spheres at their last position, each with a billboard label.
+  vtkNew<vtkPolyData> greyed_points;
+  vtkNew<vtkGlyph3D> greyed_glyphs;
+  vtkNew<vtkActor> greyed_actor;
+  std::vector<vtkSmartPointer<vtkBillboardTextActor3D>> greyed_text;
   // Overlay points (stereo corners) coloured by a value in mm, with their own colour bar.
   vtkNew<vtkPolyData> overlay_points;
   vtkNew<vtkGlyph3D> overlay_glyphs;
@@ -205,6 +211,13 @@ SurfaceView::SurfaceView(QWidget* parent, Backend backend) : QWidget(parent), p_
   p_->marker_actor->SetMapper(gm);
   p_->marker_actor->GetProperty()->SetColor(1.0, 1.0, 0.2);
   p_->renderer->AddActor(p_->marker_actor);
+  p_->greyed_glyphs->SetSourceConnection(sphere->GetOutputPort());
+  p_->greyed_glyphs->SetInputData(p_->greyed_points);
+  vtkNew<vtkPolyDataMapper> ggm;
+  ggm->SetInputConnection(p_->greyed_glyphs->GetOutputPort());
+  p_->greyed_actor->SetMapper(ggm);
+  p_->greyed_actor->GetProperty()->SetColor(0.55, 0.55, 0.55);
+  p_->renderer->AddActor(p_->greyed_actor);
   // Overlay: 10 mm cubes with black edges (visible on any surface colouring), a diverging
   // blue-white-red scale (NaN grey), a bar on the left.
   vtkNew<vtkCubeSource> cube;
@@ -270,6 +283,35 @@ void SurfaceView::setMarkers(const std::vector<Eigen::Vector3d>& m) {
   p_->marker_points->Modified();  // drawn with the next showResult()
 }
 
+void SurfaceView::setGreyedMarkers(const std::vector<Eigen::Vector3d>& m, const std::vector<std::string>& labels) {
+  vtkNew<vtkPoints> pts;
+  for (auto& q : m) pts->InsertNextPoint(q.x(), q.y(), q.z());
+  p_->greyed_points->SetPoints(pts);
+  p_->greyed_points->Modified();
+  greyed_labels_.assign(labels.begin(), labels.begin() + std::min(labels.size(), m.size()));
+  while (p_->greyed_text.size() < greyed_labels_.size()) {
+    auto t = vtkSmartPointer<vtkBillboardTextActor3D>::New();
+    t->GetTextProperty()->SetFontSize(13);
+    t->GetTextProperty()->SetColor(0.85, 0.85, 0.85);
+    t->GetTextProperty()->SetBackgroundColor(0.1, 0.1, 0.1);
+    t->GetTextProperty()->SetBackgroundOpacity(0.6);
+    // Beside the sphere, not on it; staggered (markers of one row go out of view together and
+    // their labels would overlap).
+    t->SetDisplayOffset(10, 6 + 16 * static_cast<int>(p_->greyed_text.size() % 4));
+    p_->renderer->AddActor(t);
+    p_->greyed_text.push_back(t);
+  }
+  for (size_t i = 0; i < p_->greyed_text.size(); ++i) {
+    auto& t = p_->greyed_text[i];
+    const bool on = i < greyed_labels_.size();
+    if (on) {
+      t->SetInput(greyed_labels_[i].c_str());
+      t->SetPosition(m[i].x(), m[i].y(), m[i].z());
+    }
+    t->SetVisibility(on && !distance_map_);
+  }
+}
+
 namespace {
 /// The organized frame as a mesh: points and one scalar per point written straight into the
 /// arrays (no per-point virtual calls); triangles over blocks of st x st pixels (st = 2 for
@@ -333,6 +375,8 @@ void SurfaceView::showResult(const EngineResult& r) {
     distance_map_ = false;
     setColoring(coloring_);
     p_->marker_actor->VisibilityOn();
+    p_->greyed_actor->VisibilityOn();
+    for (size_t i = 0; i < p_->greyed_text.size(); ++i) p_->greyed_text[i]->SetVisibility(i < greyed_labels_.size());
     for (auto& a : p_->plane_actors) a->VisibilityOn();
   }
   const Frame& f = *r.frame;
@@ -401,6 +445,8 @@ void SurfaceView::showDistanceMap(const Frame& surface, const std::vector<float>
   range_[0] = range_[1] = 0;  // the live view picks its own range again
   p_->bar->SetTitle("distance mm");
   p_->marker_actor->VisibilityOff();
+  p_->greyed_actor->VisibilityOff();
+  for (auto& t : p_->greyed_text) t->VisibilityOff();
   for (auto& a : p_->plane_actors) a->VisibilityOff();
   ensureCamera();
   p_->window->Render();

@@ -7,7 +7,9 @@
 #include <QLabel>
 #include <QLineEdit>
 #include <QPainter>
+#include <QGroupBox>
 #include <QPushButton>
+#include <QSpinBox>
 #include <QVBoxLayout>
 #include <QtCharts/QChart>
 #include <QtCharts/QChartView>
@@ -67,6 +69,33 @@ TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   cl->addWidget(calib_);
   cl->addWidget(calib_label_, 1);
   l->addLayout(cl);
+  // Calibration capture: the ToF stream and the tracker recorded together for N seconds of
+  // breathing, then the calibration of that recording (the CLI's `calibrate`, on a worker).
+  auto* cap = new QGroupBox("Calibrate ToF - tracker", this);
+  auto* capl = new QGridLayout(cap);
+  capture_secs_ = new QSpinBox(cap);
+  capture_secs_->setObjectName("trackerCaptureSeconds");
+  capture_secs_->setRange(10, 180);
+  capture_secs_->setValue(30);
+  capture_secs_->setSuffix(" s");
+  capture_secs_->setToolTip("Breathing to capture: at least 3 breaths; markers on the skin, sheets in the ToF view");
+  capture_ = new QPushButton("Capture and calibrate", cap);
+  capture_->setObjectName("trackerCapture");
+  capture_use_ = new QPushButton("Use", cap);
+  capture_use_->setObjectName("trackerCaptureUse");
+  capture_use_->setToolTip("Use the captured calibration for the marker channels, gating and landmarks");
+  capture_save_ = new QPushButton("Save...", cap);
+  capture_save_->setObjectName("trackerCaptureSave");
+  capture_text_ = new QLabel("no capture", cap);
+  capture_text_->setObjectName("trackerCaptureText");
+  capture_text_->setWordWrap(true);
+  capl->addWidget(capture_secs_, 0, 0);
+  capl->addWidget(capture_, 0, 1);
+  capl->addWidget(capture_use_, 0, 2);
+  capl->addWidget(capture_save_, 0, 3);
+  capl->addWidget(capture_text_, 1, 0, 1, 4);
+  l->addWidget(cap);
+  setCaptureResult(false);
   auto* ml = new QHBoxLayout;
   marker_ = new QComboBox(this);
   marker_->setObjectName("trackerMarker");
@@ -112,6 +141,12 @@ TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
     QString err;
     if (!f.isEmpty() && !exportImage(f, QSize(1200, 500), &err)) state_->setText(err);
   });
+  connect(capture_, &QPushButton::clicked, this, [this] { emit captureRequested(capture_secs_->value()); });
+  connect(capture_use_, &QPushButton::clicked, this, [this] { emit useCaptureRequested(); });
+  connect(capture_save_, &QPushButton::clicked, this, [this] {
+    const QString f = QFileDialog::getSaveFileName(this, "Save calibration", "calibration.json", "calibration (*.json)");
+    if (!f.isEmpty()) emit saveCaptureRequested(f);
+  });
   connect(marker_, &QComboBox::currentTextChanged, this, [this] { dirty_ = true; refresh(); });
 }
 
@@ -142,15 +177,34 @@ void TrackerPanel::setSource(const QString& what, bool connected) {
     state_->setText(what.isEmpty() ? "NO TRACKER" : "TRACKER LOST");
     state_->setStyleSheet(what.isEmpty() ? "font-weight: bold;" : "font-weight: bold; color: #b00000;");
     history_.clear();
+    last_t_ = 0;
     dirty_ = true;
   }
 }
 
 void TrackerPanel::setCalibrationText(const QString& t) { calib_label_->setText(t); }
+void TrackerPanel::setCaptureText(const QString& t) {
+  if (capture_text_->text() != t) capture_text_->setText(t);
+}
+QString TrackerPanel::captureText() const { return capture_text_->text(); }
+void TrackerPanel::setCaptureResult(bool available) {
+  capture_use_->setEnabled(available);
+  capture_save_->setEnabled(available);
+}
+void TrackerPanel::setCapturing(bool on) {
+  capture_->setEnabled(!on);
+  capture_secs_->setEnabled(!on);
+  if (on) setCaptureResult(false);
+}
 QString TrackerPanel::stateText() const { return state_->text(); }
 QString TrackerPanel::calibrationText() const { return calib_label_->text(); }
 QString TrackerPanel::plottedMarker() const { return marker_->currentText(); }
 int TrackerPanel::plottedPoints() const { return series_[0]->count(); }
+std::vector<double> TrackerPanel::plottedTimes() const {
+  std::vector<double> t;
+  for (const QPointF& p : series_[0]->points()) t.push_back(p.x());
+  return t;
+}
 
 bool TrackerPanel::selectMarker(const QString& tool) {
   const int i = marker_->findText(tool);
@@ -160,7 +214,7 @@ bool TrackerPanel::selectMarker(const QString& tool) {
 
 void TrackerPanel::addResult(const EngineResult& r) {
   if (!r.has_tracker) return;
-  last_t_ = r.t_s;
+  last_t_ = r.t_s;  // "now": the newest frame's camera time
   // The state: the tracker's own first, then the markers.
   QString text, style = "font-weight: bold; color: #006000;";
   std::vector<std::string> out;
@@ -193,12 +247,22 @@ void TrackerPanel::addResult(const EngineResult& r) {
   }
   if (state_->text() != text) state_->setText(text);
   if (state_->styleSheet() != style) state_->setStyleSheet(style);
-  for (const MarkerValue& v : r.markers) {
+  for (const MarkerValue& v : r.markers)
     if (marker_->findText(QString::fromStdString(v.tool)) < 0) marker_->addItem(QString::fromStdString(v.tool));
+  dirty_ = true;
+}
+
+void TrackerPanel::addTrackerResult(const TrackerResult& r) {
+  // Each tracker sample at its own time (camera clock: tracker time + lag), not the value the
+  // ToF frames interpolate or hold: the tracker samples at 5-20 Hz, the frames at 20-25.
+  if (!std::isfinite(r.t_camera_s)) return;
+  for (const MarkerValue& v : r.markers) {
     if (!v.valid || !v.has_channels) continue;
     auto& h = history_[v.tool];
-    h.push_back(Point{r.t_s, v.ap_mm, v.si_mm, v.rl_mm});
-    while (!h.empty() && r.t_s - h.front().t > 2 * kWindowS) h.pop_front();
+    if (!h.empty() && r.t_camera_s < h.back().t - 1.0) h.clear();  // the clock restarted (a new source)
+    if (!h.empty() && r.t_camera_s <= h.back().t) continue;
+    h.push_back(Point{r.t_camera_s, v.ap_mm, v.si_mm, v.rl_mm});
+    while (!h.empty() && r.t_camera_s - h.front().t > 2 * kWindowS) h.pop_front();
   }
   dirty_ = true;
 }

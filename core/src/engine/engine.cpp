@@ -268,6 +268,7 @@ bool Engine::startRecording(const std::string& dir, std::string* error) {
   {
     std::lock_guard<std::mutex> lk(mu_);
     stats_.recording = true;
+    stats_.recording_start_camera_s = NAN;
     stats_.recording_dir = dir;
     stats_.recorded_frames = 0;
     stats_.recorded_tracker_samples = 0;
@@ -307,6 +308,10 @@ void Engine::recorderLoop() {
       Frame copy = **f;
       if (!std::isfinite(first_t)) {
         first_t = copy.timestamp_s;
+        {
+          std::lock_guard<std::mutex> lk(mu_);
+          stats_.recording_start_camera_s = first_t;
+        }
         // The calibration in the recording's time base (its frames start at t = 0).
         if (tracker_writer_ && tracker_stage_.calibration()) {
           TrackerCalibration c = *tracker_stage_.calibration();

@@ -1,5 +1,6 @@
 #include "tofgate/tracker/tracker_stage.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "tofgate/frame.h"
@@ -61,6 +62,19 @@ void TrackerStage::onSample(const TrackerSamplePtr& s, double delivered_steady_s
   }
   r->latency_ms = (steadyNowS() - delivered_steady_s) * 1e3;
   latest_ = std::move(r);
+  recent_.push_back(latest_);
+  ++published_;
+  while (recent_.size() > 256) recent_.pop_front();
+}
+
+std::vector<TrackerResultPtr> TrackerStage::resultsSince(std::uint64_t after, std::uint64_t* newest) const {
+  std::lock_guard<std::mutex> lk(mu_);
+  if (newest) *newest = published_;
+  std::vector<TrackerResultPtr> out;
+  if (after >= published_) return out;
+  const std::uint64_t n = std::min<std::uint64_t>(published_ - after, recent_.size());
+  out.assign(recent_.end() - static_cast<std::ptrdiff_t>(n), recent_.end());
+  return out;
 }
 
 TrackerResultPtr TrackerStage::latest() const {

@@ -7,6 +7,7 @@
 // status().source_state == Lost and as results that stop arriving; the GUI shows it.
 // ROI changes (setRois) apply from the next frame.
 #include <atomic>
+#include <cmath>
 #include <functional>
 #include <map>
 #include <memory>
@@ -34,6 +35,8 @@ struct EngineStatus {
   std::uint64_t recorded_frames = 0;
   std::string recording_error;
   std::uint64_t recorded_tracker_samples = 0;  ///< tracker.csv beside the frames
+  /// Camera time of the recording's first frame (its frames are written from t = 0); NaN before.
+  double recording_start_camera_s = NAN;
   BeamState beam;                  ///< the last gate decision
   std::uint64_t gate_decisions = 0;
   bool has_tracker = false;
@@ -77,6 +80,9 @@ class Engine {
   void setTrackerCalibration(std::optional<TrackerCalibration> c) { tracker_stage_.setCalibration(std::move(c)); }
   std::optional<TrackerCalibration> trackerCalibration() const { return tracker_stage_.calibration(); }
   TrackerResultPtr latestTracker() const { return tracker_stage_.latest(); }
+  std::vector<TrackerResultPtr> trackerResultsSince(std::uint64_t after, std::uint64_t* newest) const {
+    return tracker_stage_.resultsSince(after, newest);
+  }
   /// Starts writing every processed frame to a new recording directory (DESIGN.md layout) on
   /// a writer thread; with a tracker attached also tracker.csv (every sample, fsynced) and,
   /// when calibrated, calibration.json with the lag to the recording's time base. Returns false with *error on failure (e.g. directory not empty).

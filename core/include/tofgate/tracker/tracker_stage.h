@@ -10,6 +10,7 @@
 // time + lag), interpolated between the two OK samples around it when they are at most 0.5 s
 // apart, else the newest OK sample if it is at most 0.5 s old (a live stream has nothing after
 // "now" yet), else no value with the reason: out of view, missing, tracker stale, no tracker.
+#include <cstdint>
 #include <deque>
 #include <memory>
 #include <mutex>
@@ -50,6 +51,9 @@ class TrackerStage {
   /// On the tracker thread: keeps the sample, publishes its result.
   void onSample(const TrackerSamplePtr& s, double delivered_steady_s);
   TrackerResultPtr latest() const;
+  /// The results published after number `after` (oldest first; the last 256 are kept), for a
+  /// display that draws every sample at its own time; *newest gets the newest's number (0: none).
+  std::vector<TrackerResultPtr> resultsSince(std::uint64_t after, std::uint64_t* newest) const;
   /// The tools' values at a ToF frame's camera time (see the header).
   std::vector<MarkerValue> at(double t_camera_s) const;
   bool calibrated() const;
@@ -63,6 +67,8 @@ class TrackerStage {
   std::deque<TrackerSamplePtr> history_;
   std::vector<std::string> tools_;
   TrackerResultPtr latest_;
+  std::deque<TrackerResultPtr> recent_;
+  std::uint64_t published_ = 0;  // number of the newest in recent_
 };
 
 }  // namespace tofgate

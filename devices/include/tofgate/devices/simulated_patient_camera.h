@@ -145,6 +145,12 @@ class SimulatedPatientCamera : public DepthSource {
   /// Simulates unplugging the cable: while unplugged the stream delivers nothing (Lost).
   void setUnplugged(bool unplugged) { unplugged_ = unplugged; }
   bool unplugged() const { return unplugged_; }
+  /// Sticks printed marker sheets on (a simulated tracker joined the session: its markers
+  /// appear in the amplitude image from the next streamed frame). Any thread. While there are
+  /// sheets, the patient's own skin markers (cfg.markers) are taken off: the tracker's markers
+  /// are the landmarks then, and two markers stuck on top of each other merge into one bright
+  /// blob whose centre is neither (measured: FRE 2.07 mm instead of 0.30 in the calibration).
+  void setMarkerDiscs(std::vector<SimulatedPatientConfig::MarkerDisc> discs);
 
  protected:
   bool doOpen(std::string* error) override;
@@ -182,6 +188,10 @@ class SimulatedPatientCamera : public DepthSource {
   };
   std::vector<ShapeRow> shape_;
   std::atomic<bool> unplugged_{false};
+  std::atomic<bool> own_markers_off_{false};
+  std::mutex discs_mu_;
+  std::vector<SimulatedPatientConfig::MarkerDisc> pending_discs_;
+  bool discs_pending_ = false;
   std::int64_t next_index_ = 0;
   std::chrono::steady_clock::time_point t0_;
   bool started_ = false;

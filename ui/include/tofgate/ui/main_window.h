@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "tofgate/depth_source.h"
+#include "tofgate/engine/calibrate_recording.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/ui/tracker_panel.h"
 #include "tofgate/registration/nicp.h"
@@ -60,6 +61,8 @@ struct SourceHandle {
   /// The source's own markers (tracker / simulated skin markers) at a frame of its stream:
   /// ids and positions (m, camera frame). Empty function: the source has none.
   std::function<std::vector<Marker>(std::int64_t frame_index)> markers;
+  /// Simulated patient: sticks printed marker sheets on its skin (world X, Y, radius; m).
+  std::function<void(const std::vector<Eigen::Vector3d>&)> set_marker_sheets;
 };
 
 /// A depth camera found on USB (shown in the source panel; opened only by a built backend).
@@ -75,6 +78,9 @@ struct TrackerHandle {
   std::unique_ptr<MarkerSource> source;
   std::string what;  ///< for the panel: "Simulated MicronTracker", the file, host:port
   std::optional<TrackerCalibration> calibration;
+  /// Simulated tracker: its markers' printed sheets (world X, Y, radius; m) for the simulated
+  /// patient's amplitude image - what a ToF-tracker calibration detects.
+  std::vector<Eigen::Vector3d> sheets;
 };
 
 struct SourceFactory {
@@ -111,6 +117,13 @@ class MainWindow : public QMainWindow {
   bool connectTracker(const TrackerChoice& c);
   void disconnectTracker();
   bool loadTrackerCalibration(const QString& path);
+  /// Records the ToF stream and the tracker for `seconds`, then calibrates that recording on the
+  /// background job (the panel shows progress and the result). False with the reason shown.
+  bool startCalibrationCapture(int seconds);
+  /// Puts the captured calibration in use / writes it (live time base). False without one.
+  bool useCapturedCalibration();
+  bool saveCapturedCalibration(const QString& path);
+  bool calibrationCaptureRunning() const { return !calib_dir_.isEmpty() || (analysis_running_ && job_ == Job::Calibration); }
   class TrackerPanel* trackerPanel() const { return tracker_panel_; }
   bool startRecording(const QString& dir);
   void stopRecording();
@@ -197,6 +210,11 @@ class MainWindow : public QMainWindow {
   /// Why a window cannot be applied for this ROI (empty: it can): high <= low, or an amplitude
   /// or breath-hold window that the ROI's recent signal does not come near (issue 17 §2).
   QString unreachableWindow(const std::string& roi, const GateConfig& c) const;
+  /// The gating panel's channel list: the ROIs, then the tracker's marker AP channels seen since
+  /// it connected (and those still gated after it went), the current choice kept.
+  void rebuildGateChannelList();
+  /// A new frame: adds marker channels the list does not have yet.
+  void noteGateChannels(const EngineResult& r);
   void saveSettings();
   void exportPlotsDialog();
   void export3dDialog();
@@ -269,6 +287,8 @@ class MainWindow : public QMainWindow {
   std::unique_ptr<NicpResult> reg_result_;
   stereo::StereoCornerOverlay stereo_corners_;
   std::int64_t last_frame_index_seen_ = -1;
+  QStringList gate_roi_names_{"abdomen", "thorax"};   // the ROI part of the gating list
+  std::vector<std::string> gate_marker_channels_;     // "<tool>_ap" seen (issue 14 §5)
   std::map<std::string, std::pair<double, double>> mode_limits_;  // "roi|mode" -> typed low, high
   QString shown_gate_mode_;           // the mode the limit boxes hold numbers of
   bool loading_gate_controls_ = false;  // the lost-source counter restarts on a new frame
@@ -277,7 +297,16 @@ class MainWindow : public QMainWindow {
   bool captureFrom(const ResultPtr& r, bool target);
   QString registrationBlocker() const;  ///< why registration cannot start now (empty: it can)
   std::pair<std::vector<Marker>, std::vector<Marker>> sharedMarkers() const;
-  bool job_is_registration_ = false;  ///< the background job is a registration (not an analysis)
+  enum class Job { Analysis, Registration, Calibration };
+  Job job_ = Job::Analysis;  ///< what the background job is
+  // The calibration capture (issue 14 §6, §8): recording into calib_dir_ until calib_until_wall_,
+  // then calibrateRecording() as the background job.
+  QString calib_dir_;
+  double calib_until_wall_ = 0, calib_probe_wall_ = 0;
+  std::unique_ptr<CalibrateResult> calib_pending_;      // from the job (queue_mu_)
+  std::optional<TrackerCalibration> calib_found_;          // live time base, not yet in use
+  void captureProbe(const EngineResult* r);  // each display pass; r: a new frame
+  void onCalibrationFinished(bool ok, const QString& msg);
   void updateRegistrationReadiness();
   void onRegistrationFinished(const QString& summary);
   void buildRegistrationPanel();
@@ -286,6 +315,9 @@ class MainWindow : public QMainWindow {
   class TrackerPanel* tracker_panel_ = nullptr;
   QDockWidget* tracker_dock_ = nullptr;
   std::unique_ptr<MarkerSource> tracker_;
+  std::vector<Eigen::Vector3d> tracker_sheets_;  // the connected tracker's sheets (simulated)
+  std::map<std::string, Eigen::Vector3d> tracker_last_seen_m_;  // camera frame, for the greyed markers
+  std::uint64_t tracker_results_seen_ = 0;                      // TrackerStage results drawn so far
   void keepForPicking(const ResultPtr& r);
   class RegistrationPanel* reg_panel_ = nullptr;
   QDockWidget* reg_dock_ = nullptr;

@@ -43,6 +43,12 @@ class SurfaceView : public QWidget {
   void setColoring(SurfaceColoring c);
   SurfaceColoring coloring() const { return coloring_; }
   void setMarkers(const std::vector<Eigen::Vector3d>& markers_m);
+  /// Markers not seen now (a tracker marker out of view, missing or stale) at their last known
+  /// position, as grey spheres labelled with the reason ("Marker3 out of view"). Drawn with the
+  /// next showResult(); hidden with a distance map.
+  void setGreyedMarkers(const std::vector<Eigen::Vector3d>& markers_m, const std::vector<std::string>& labels);
+  size_t greyedMarkerCount() const { return greyed_labels_.size(); }
+  const std::vector<std::string>& greyedLabels() const { return greyed_labels_; }
   /// Points over the surface (triangulated stereo corners, camera frame, m) as 10 mm cubes
   /// coloured by a value in mm on a diverging scale -range..+range (blue in front of the
   /// surface, red beyond it, grey NaN), with their own colour bar titled `title` (say the
@@ -106,6 +112,7 @@ class SurfaceView : public QWidget {
   Preset preset_ = Preset::Sensor;
   std::vector<float> scratch_;  // scalars of valid points (colour range), reused
   std::vector<double> overlay_values_;
+  std::vector<std::string> greyed_labels_;
   std::string overlay_title_;
   bool pick_mode_ = false;
 };

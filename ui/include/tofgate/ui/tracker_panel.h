@@ -16,6 +16,7 @@ class QComboBox;
 class QLabel;
 class QLineEdit;
 class QPushButton;
+class QSpinBox;
 namespace QtCharts {
 class QChartView;
 class QLineSeries;
@@ -38,14 +39,23 @@ class TrackerPanel : public QWidget {
   explicit TrackerPanel(QWidget* parent = nullptr);
   /// A frame result: its tracker state and marker values (the plot's points).
   void addResult(const EngineResult& r);
+  /// A tracker sample's result (the trajectory's points, at the sample's camera time).
+  void addTrackerResult(const TrackerResult& r);
   void refresh();
   /// What the tracker source is, after MainWindow connected or failed ("" = none).
   void setSource(const QString& what, bool connected);
   void setCalibrationText(const QString& text);
+  /// The calibration capture (issue 14 §6, §8): what it is doing (capturing, solving) or what it
+  /// found (FRE, TRE, lag, pairs); whether a found calibration can be used or saved.
+  void setCaptureText(const QString& text);
+  QString captureText() const;
+  void setCaptureResult(bool available);
+  void setCapturing(bool on);
   QString stateText() const;
   QString calibrationText() const;
-  /// Points of the plotted marker's AP curve in the visible window.
+  /// Points of the plotted marker's AP curve in the visible window, and their times (s before now).
   int plottedPoints() const;
+  std::vector<double> plottedTimes() const;
   QString plottedMarker() const;
   /// False when that tool has not been seen yet.
   bool selectMarker(const QString& tool);
@@ -58,13 +68,18 @@ class TrackerPanel : public QWidget {
   void connectRequested(const tofgate::ui::TrackerChoice& c);
   void disconnectRequested();
   void calibrationRequested(const QString& path);
+  void captureRequested(int seconds);
+  void useCaptureRequested();
+  void saveCaptureRequested(const QString& path);
 
  private:
   void renderTo(QPainter& p, const QRect& r);
   QComboBox* kind_ = nullptr;
   QLineEdit* where_ = nullptr;
   QPushButton *connect_ = nullptr, *disconnect_ = nullptr, *calib_ = nullptr, *export_ = nullptr;
-  QLabel *state_ = nullptr, *source_ = nullptr, *calib_label_ = nullptr;
+  QLabel *state_ = nullptr, *source_ = nullptr, *calib_label_ = nullptr, *capture_text_ = nullptr;
+  QSpinBox* capture_secs_ = nullptr;
+  QPushButton *capture_ = nullptr, *capture_use_ = nullptr, *capture_save_ = nullptr;
   QComboBox* marker_ = nullptr;
   QtCharts::QChartView* view_ = nullptr;
   QtCharts::QLineSeries* series_[3] = {nullptr, nullptr, nullptr};
