@@ -886,6 +886,14 @@ TEST(CliTracker, CalibrateRecoversTheTruth) {
     EXPECT_LE(rot_deg, 0.2) << c.seed;
     EXPECT_LE(trans_mm, 1.0) << c.seed;
     EXPECT_LE(std::fabs(lag_ms), c.lag_limit_ms) << c.seed << " " << c.extra;
+    // The lag's stated precision is honest: the error within 3 sigma; and it says when the lag
+    // is uncertain (2 mm breathing: about 4 ms for 60 s, the tracker's noise; 5x the breathing
+    // over 20 s: under 2.5 ms).
+    const double sigma_ms = j.at("lag_sigma_ms").number();
+    std::printf("[ calibrate ]   lag sigma %.2f ms\n", sigma_ms);
+    EXPECT_LE(std::fabs(lag_ms), 3 * sigma_ms) << c.seed << " " << c.extra;
+    if (c.extra.find("breathing-scale") != std::string::npos) EXPECT_GT(sigma_ms, 2.5);
+    else EXPECT_LT(sigma_ms, 2.5);
     EXPECT_GE(est.markers_used, 6);
     EXPECT_GT(est.tre_mm, est.fre_mm * 0.9);
     EXPECT_LT(est.tre_mm, 1.0);

@@ -253,9 +253,7 @@ int cmdIgtlRecord(int argc, char** argv) {
     writer.append(*s);
     for (const ToolPose& p : s->tools) {
       out_of_view += p.status == ToolStatus::OutOfView;
-      bool known = false;
-      for (auto& t : tools) known = known || t == p.tool;
-      if (!known) tools.push_back(p.tool);
+      appendIfNew(tools, p.tool);
     }
   }
   tracker.stop();
@@ -302,6 +300,7 @@ int cmdCalibrate(int argc, char** argv) {
   j.set("fre_mm", res.spatial.fre_mm);
   j.set("tre_mm", res.spatial.tre_mm);
   j.set("lag_s", res.lag.lag_s);
+  j.set("lag_sigma_ms", std::isfinite(res.lag.sigma_s) ? Json(1e3 * res.lag.sigma_s) : Json());
   j.set("lag_r", res.lag.r);
   j.set("lag_markers", res.lag.markers);
   j.set("lag_refined_by_roi", res.lag_refined_by_roi);

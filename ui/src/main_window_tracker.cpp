@@ -3,6 +3,7 @@
 #include <QDateTime>
 #include <QDir>
 #include <QDockWidget>
+#include <QFormLayout>
 #include <QMenuBar>
 #include <QProgressBar>
 #include <QPushButton>
@@ -30,6 +31,9 @@ void MainWindow::buildTrackerPanel() {
   tracker_dock_->setWidget(tracker_panel_);
   addDockWidget(Qt::RightDockWidgetArea, tracker_dock_);
   tracker_dock_->hide();  // opened from the Tracker menu
+  // The tracker is chosen, connected and its state shown in the Source panel, beside the
+  // depth source; trajectories and the calibration stay in the dock.
+  if (source_form_) source_form_->addRow("Tracker", tracker_panel_->sourceBox());
   TrackerChoice c;
   c.kind = settings_.value("tracker/kind", "sim").toString().toStdString();
   c.path = settings_.value("tracker/path").toString().toStdString();
@@ -199,10 +203,13 @@ void MainWindow::captureProbe(const EngineResult* r) {
         // DIR --calibration`; the live one is shifted back by the first frame's camera time.
         writeTrackerCalibration(dir + "/calibration_captured.json", res->calibration);
         res->calibration.lag_s += t0;
-        msg = QString("Calibrated: FRE %1 mm, TRE %2 mm, lag %3 s (r %4), %5 markers, %6 pairs in %7 frames")
+        msg = QString("Calibrated: FRE %1 mm, TRE %2 mm, lag %3 s %4 %5 ms (r %6), %7 markers, %8 pairs in %9 frames")
                   .arg(res->spatial.fre_mm, 0, 'f', 2).arg(res->spatial.tre_mm, 0, 'f', 2)
-                  .arg(res->calibration.lag_s, 0, 'f', 4).arg(res->lag.r, 0, 'f', 3)
+                  .arg(res->calibration.lag_s, 0, 'f', 4).arg(QChar(0x00b1)).arg(1e3 * res->lag.sigma_s, 0, 'f', 1)
+                  .arg(res->lag.r, 0, 'f', 3)
                   .arg(res->spatial.markers_used).arg(res->spatial.pairs).arg(res->frames_used);
+        if (!(res->lag.sigma_s <= 0.0025))
+          msg += " - the lag is uncertain (shallow breathing?): capture longer for +-2.5 ms";
         if (res->spatial.tre_mm > 1.0)
           msg += " - TRE above 1 mm: check the marker sheets (overlapping, soiled, off the skin)";
         if (!res->lag_refined_by_roi) msg += " (lag not refined: " + QString::fromStdString(res->lag_note) + ")";

@@ -215,19 +215,23 @@ std::vector<double> mainMotion(const ToolTrace& tr, double* range_mm) {
   return x;
 }
 
-// Pearson r between signal(t_camera) and the trace at tracker time t_camera - lag (linear
-// interpolation; samples more than 0.5 s from a trace sample are skipped).
+// Pearson r between the trace's samples x(t_tracker) and the ROI signal at camera time
+// t_tracker + lag, linearly interpolated between the two ToF frames around it (frames 40-50 ms
+// apart: the interpolation error of breathing is < 1 um). This way round every tracker sample
+// counts once with the same weight; interpolating the sparse, noisy trace (5 Hz) onto the dense
+// frames instead made the cost ripple with the lag's phase against the tracker's sample grid
+// (shallow breathing: lag errors up to 9.6 ms over seeds 1-6; see docs/tracker.md).
 double correlationAt(const std::vector<double>& tt, const std::vector<double>& x, const std::vector<double>& tc,
                      const std::vector<double>& sig, double lag) {
   double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
   size_t n = 0, k = 0;
-  for (size_t i = 0; i < tc.size(); ++i) {
-    if (!std::isfinite(sig[i])) continue;
-    const double t = tc[i] - lag;
-    while (k + 1 < tt.size() && tt[k + 1] < t) ++k;
-    if (k + 1 >= tt.size() || tt[k] > t || tt[k + 1] - tt[k] > 0.5) continue;
-    const double w = (t - tt[k]) / (tt[k + 1] - tt[k]);
-    const double a = (1 - w) * x[k] + w * x[k + 1], b = sig[i];
+  for (size_t j = 0; j < tt.size(); ++j) {
+    const double t = tt[j] + lag;
+    while (k + 1 < tc.size() && tc[k + 1] < t) ++k;
+    if (!std::isfinite(x[j]) || k + 1 >= tc.size() || tc[k] > t || tc[k + 1] - tc[k] > 0.1) continue;
+    if (!std::isfinite(sig[k]) || !std::isfinite(sig[k + 1])) continue;
+    const double w = (t - tc[k]) / (tc[k + 1] - tc[k]);
+    const double a = x[j], b = (1 - w) * sig[k] + w * sig[k + 1];
     sa += a;
     sb += b;
     saa += a * a;
@@ -271,13 +275,65 @@ double bestLag(const ToolTrace& tr, const std::vector<double>& x, const std::vec
 }
 }  // namespace
 
+namespace {
+// The lag's own precision (1 sigma, s), from the Fisher information of the least-squares model
+// x_m(t_j) = a_m + b_m s(t_j + lag) + e, e ~ N(0, sigma_m^2) per marker: I = sum_m b_m^2 / sigma_m^2
+// sum_j s'(t_j + lag)^2, sigma = 1 / sqrt(I). b_m, sigma_m from each marker's regression at the
+// lag; s' by central differences of the ROI signal. The noise of the ROI signal is left out (its
+// 25 Hz samples average thousands of pixels): a lower bound where the tracker's noise dominates.
+double lagSigma(const std::vector<const ToolTrace*>& who, const std::vector<std::vector<double>>& motion,
+                const std::vector<size_t>& good, const std::vector<double>& tc,
+                const std::vector<const std::vector<double>*>& roi, double lag) {
+  double info = 0;
+  for (size_t k : good) {
+    const std::vector<double>& tt = who[k]->t_s;
+    const std::vector<double>& x = motion[k];
+    const std::vector<double>& sig = *roi[k];
+    std::vector<double> xs, ss, ds;
+    size_t i = 0;
+    for (size_t j = 0; j < tt.size(); ++j) {
+      const double t = tt[j] + lag;
+      while (i + 1 < tc.size() && tc[i + 1] < t) ++i;
+      if (!std::isfinite(x[j]) || i == 0 || i + 2 >= tc.size() || tc[i] > t || tc[i + 1] - tc[i] > 0.1) continue;
+      if (!std::isfinite(sig[i - 1]) || !std::isfinite(sig[i]) || !std::isfinite(sig[i + 1]) || !std::isfinite(sig[i + 2]))
+        continue;
+      const double w = (t - tc[i]) / (tc[i + 1] - tc[i]);
+      const double d0 = (sig[i + 1] - sig[i - 1]) / (tc[i + 1] - tc[i - 1]);
+      const double d1 = (sig[i + 2] - sig[i]) / (tc[i + 2] - tc[i]);
+      xs.push_back(x[j]);
+      ss.push_back((1 - w) * sig[i] + w * sig[i + 1]);
+      ds.push_back((1 - w) * d0 + w * d1);
+    }
+    const double n = static_cast<double>(xs.size());
+    if (n < 20) continue;
+    double mx = 0, ms = 0;
+    for (size_t j = 0; j < xs.size(); ++j) mx += xs[j], ms += ss[j];
+    mx /= n, ms /= n;
+    double sxs = 0, sss = 0;
+    for (size_t j = 0; j < xs.size(); ++j) sxs += (xs[j] - mx) * (ss[j] - ms), sss += (ss[j] - ms) * (ss[j] - ms);
+    if (sss <= 0) continue;
+    const double b = sxs / sss;
+    double rss = 0, dd = 0;
+    for (size_t j = 0; j < xs.size(); ++j) {
+      const double e = xs[j] - mx - b * (ss[j] - ms);
+      rss += e * e;
+      dd += ds[j] * ds[j];
+    }
+    const double s2 = rss / std::max(1.0, n - 2);
+    if (s2 > 0) info += b * b * dd / s2;
+  }
+  return info > 0 ? 1.0 / std::sqrt(info) : NAN;
+}
+}  // namespace
+
 LagEstimate estimateLag(const std::vector<ToolTrace>& traces, const std::vector<double>& tc,
-                        const std::vector<std::vector<double>>& signals, const std::vector<int>* roi_of_trace) {
+                        const std::vector<std::vector<double>>& signals_in, const std::vector<int>* roi_of_trace) {
   LagEstimate est;
-  if (traces.empty() || tc.size() < 50 || signals.empty()) {
+  if (traces.empty() || tc.size() < 50 || signals_in.empty()) {
     est.why = "too little data (need a tracker trace, an ROI signal and >= 50 ToF frames)";
     return est;
   }
+  const std::vector<std::vector<double>>& signals = signals_in;
   // Each marker against the ROI it follows best (the one beneath it: thorax and abdomen breathe
   // with a phase difference, so a marker timed against the other region is biased).
   std::vector<double> lags, rs;
@@ -309,25 +365,39 @@ LagEstimate estimateLag(const std::vector<ToolTrace>& traces, const std::vector<
     est.why = "no marker moves by 1 mm or more (beneath an ROI)";
     return est;
   }
-  // The markers that follow their ROI closest (|r| within 0.02 of the best: a marker near the
-  // thorax/abdomen boundary moves with a mix of both and would bias the lag), jointly: the lag
-  // maximising the sum of their |r| - shallow breathing leaves each marker's own peak noisy
-  // (0.2 mm tracker noise against 2 mm peak-to-peak), the sum averages it.
+  // Without the ROIs beneath the markers: the markers that follow their best signal closest (|r|
+  // within 0.02 of the best: a marker near the thorax/abdomen boundary moves with a mix of both
+  // and would bias the lag); with them, every marker well inside an ROI with |r| >= 0.5 - jointly,
+  // since shallow breathing leaves each marker's own peak noisy (0.2 mm tracker noise against
+  // 2 mm peak-to-peak).
   const double rmax = *std::max_element(rs.begin(), rs.end());
   std::vector<size_t> good;
   std::vector<double> glags;
-  // (With the ROIs beneath the markers known, every marker well inside one counts.)
-  const double floor_r = roi_of_trace ? std::min(0.9, rmax) : rmax - 0.02;
+  const double floor_r = roi_of_trace ? std::min(0.5, rmax) : rmax - 0.02;
   for (size_t k = 0; k < lags.size(); ++k)
     if (rs[k] >= floor_r) good.push_back(k), glags.push_back(lags[k]);
   std::nth_element(glags.begin(), glags.begin() + glags.size() / 2, glags.end());
   const double start = glags[glags.size() / 2];
+  // Least squares over all of them, x_m = a_m + b_m s(t + lag) + noise: the lag minimising the
+  // total residual maximises sum_m var(x_m) r_m^2 - a marker that moves more carries more timing
+  // information (the sum of |r| weighted a 1 mm marker like a 10 mm one).
+  std::vector<double> var(motion.size(), 0);
+  for (size_t k = 0; k < motion.size(); ++k) {
+    double m = 0, q = 0, c = 0;
+    for (double v : motion[k])
+      if (std::isfinite(v)) m += v, q += v * v, ++c;
+    var[k] = c > 0 ? q / c - (m / c) * (m / c) : 0.0;
+  }
   auto J = [&](double lag) {
     double sum = 0;
-    for (size_t k : good) sum += std::fabs(correlationAt(who[k]->t_s, motion[k], tc, *roi[k], lag));
+    for (size_t k : good) {
+      const double r = correlationAt(who[k]->t_s, motion[k], tc, *roi[k], lag);
+      sum += var[k] * r * r;
+    }
     return sum;
   };
   est.lag_s = goldenMax(J, start - 0.03, start + 0.03, 1e-4);
+  est.sigma_s = lagSigma(who, motion, good, tc, roi, est.lag_s);
   est.r = rmax;
   est.markers = static_cast<int>(good.size());
   est.ok = rmax >= 0.9;

@@ -19,12 +19,16 @@
 // marker's trajectory along its main motion direction (its first principal axis: breathing is
 // nearly one-dimensional) and the ROI signal it follows best (the one beneath it) - first on a
 // 10 ms grid within +-2 s of the streams' start-time difference, then refined to 0.1 ms by
-// golden-section search on the linearly interpolated tracker trajectory (sub-frame: the ToF
-// samples at 20-25 Hz). Then jointly over the markers that follow their ROI closest (|r| within
-// 0.02 of the best): the lag maximising the sum of their |r|. r >= 0.9 required. calibrate runs
-// it twice: first each marker against the signal it follows best (coarse), then - with the
-// spatial calibration - against the ROI beneath it, away from the ROI's borders. PLUS's temporal calibration refuses motion below
-// 8 mm; this needs none of its filtering and works on 2 mm peak-to-peak breathing (tested).
+// golden-section search, the ROI signal interpolated linearly at each tracker sample's camera
+// time (sub-frame; each tracker sample counts once). Then jointly over the markers (without the
+// ROIs beneath them: those within 0.02 of the best |r|; with them: every marker well inside an
+// ROI with |r| >= 0.5) by least squares, x_m = a_m + b_m s(t + lag): the lag maximising
+// sum_m var(x_m) r_m^2, with its precision sigma_s from the fit's Fisher information. r >= 0.9
+// required of the best marker. calibrate runs it twice: first each marker against the signal
+// it follows best (coarse), then - with the spatial calibration - against the ROI beneath it,
+// away from the ROI's borders. PLUS's temporal calibration refuses motion below 8 mm; this needs
+// none of its filtering and works on 2 mm peak-to-peak breathing, where the tracker's noise
+// limits it: sigma about 4 ms for 60 s with six markers (docs/tracker.md, per seed).
 #include <string>
 #include <vector>
 
@@ -54,6 +58,9 @@ std::vector<ToolTrace> toolTraces(const TrackerRecording& rec);
 
 struct LagEstimate {
   double lag_s = 0;
+  /// Its precision, 1 sigma (s): the Fisher information of the markers' least-squares fit
+  /// (tracker noise; the ROI signal taken as exact). Shallow breathing needs a longer capture.
+  double sigma_s = NAN;
   double r = 0;  ///< correlation at the lag (|r|)
   int markers = 0;
   bool ok = false;
