@@ -443,6 +443,22 @@ TEST(EngineTracker, MarkerChannelReasons) {
       EXPECT_EQ(r.beam.on, c.expect == GateReason::Open);
     }
   }
+  // Still gated, but the tracker is gone (disconnected, or not connected since the settings
+  // were restored): tracker-lost, not "ROI missing"; a tool the tracker does not report:
+  // marker-out-of-view.
+  for (bool has_tracker : {false, true}) {
+    EngineResult r;
+    r.t_s = (t += 0.4);
+    r.state = PipelineState::Tracking;
+    r.has_tracker = has_tracker;
+    r.tracker.state = SourceState::Streaming;
+    stage.process(r, false, false);
+    const RoiGating* gr = r.gatingFor("M1_ap");
+    ASSERT_NE(gr, nullptr);
+    const GateReason want = has_tracker ? GateReason::MarkerOutOfView : GateReason::TrackerLost;
+    EXPECT_TRUE(gr->gate.reason == want) << has_tracker << ": got " << toString(gr->gate.reason);
+    EXPECT_FALSE(r.beam.on);
+  }
 }
 
 }  // namespace

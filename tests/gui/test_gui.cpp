@@ -942,17 +942,26 @@ class GuiTest : public QObject {
     startSim();
     auto* dock = w_->findChild<QDockWidget*>("trackerDock");
     QVERIFY(dock);
-    dock->show();
     auto* panel = w_->trackerPanel();
     QVERIFY(panel);
     auto* kind = w_->findChild<QComboBox*>("trackerKind");
     QVERIFY(kind && kind->currentData().toString() == "sim");
     auto* connect_btn = w_->findChild<QPushButton*>("trackerConnect");
     QVERIFY(connect_btn);
+    // The tracker is chosen in the Source panel beside the depth source, dock closed.
+    QVERIFY(!dock->isVisible() && !dock->isAncestorOf(connect_btn));
+    auto* source_box = w_->findChild<QWidget*>("trackerSourceBox");
+    QVERIFY(source_box && source_box->isVisible() && source_box->isAncestorOf(connect_btn));
+    QVERIFY(w_->findChild<QPushButton*>("connectSim")->parentWidget() == source_box->parentWidget());
+    dock->show();
     QTest::mouseClick(connect_btn, Qt::LeftButton);
     QTRY_VERIFY_WITH_TIMEOUT(panel->stateText().startsWith("TRACKING") || panel->stateText().startsWith("MARKER OUT OF VIEW"),
                              15000);
     QVERIFY2(!panel->stateText().startsWith("TRACKING: 0"), qPrintable(panel->stateText()));
+    // The dock repeats the state the Source panel shows.
+    auto* dock_state = w_->findChild<QLabel*>("trackerDockState");
+    QVERIFY(dock_state && dock->isAncestorOf(dock_state));
+    QTRY_COMPARE(dock_state->text(), panel->stateText());
     QVERIFY2(panel->calibrationText().contains("true calibration"), qPrintable(panel->calibrationText()));
     QTRY_VERIFY_WITH_TIMEOUT(panel->selectMarker("Marker10"), 10000);
     // > 8 s of the marker at 5 Hz: more than one breath, each point a tracker sample at its own

@@ -205,6 +205,7 @@ void MainWindow::buildUi() {
   cam_row->addWidget(cam_refresh);
   sf->addRow("Cameras", camera_list_);
   sf->addRow(cam_row);
+  source_form_ = sf;  // the tracker's row joins it (buildTrackerPanel)
   rl->addWidget(src);
 
   // Gating panel: settings per ROI (mode, window, breath-hold timer), applied at once.
@@ -232,7 +233,7 @@ void MainWindow::buildUi() {
   gate_hold_box_->setToolTip("Breath-hold: longest hold before the beam is held");
   auto* gate_apply = new QPushButton("Apply gating", gate);
   gate_apply->setObjectName("gateApply");
-  gf->addRow("ROI", gate_roi_box_);
+  gf->addRow("ROI / marker", gate_roi_box_);
   gf->addRow("Mode", gate_mode_box_);
   gf->addRow("Low / level", gate_low_box_);
   gf->addRow("High / tolerance", gate_high_box_);

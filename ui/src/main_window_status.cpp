@@ -95,6 +95,12 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
       if (g && std::isfinite(g->gate.duty_cycle)) detail += QString(" - duty %1 %").arg(100 * g->gate.duty_cycle, 0, 'f', 0);
       if (g && g->analysis.baseline_alarm)
         detail += QString(" - BASELINE DRIFT %1 mm").arg(g->analysis.baseline_drift_mm, 0, 'f', 1);
+      // Every other channel that also decides the beam (all must be open): named, so that an
+      // ROI and a marker gated together are both in view.
+      QStringList others;
+      for (const RoiGating& o : r->gating)
+        if (o.gated && o.roi != b.roi) others << QString::fromStdString(o.roi) + (o.gate.open ? "" : " (holding)");
+      if (!others.isEmpty()) detail += " - also gated: " + others.join(", ");
     }
     beam_->setState(live && b.on, live ? describe(b.reason) : "no source", detail);
   }

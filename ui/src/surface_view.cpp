@@ -298,7 +298,7 @@ void SurfaceView::setGreyedMarkers(const std::vector<Eigen::Vector3d>& m, const 
     // Beside the sphere, not on it; staggered (markers of one row go out of view together and
     // their labels would overlap).
     t->SetDisplayOffset(10, 6 + 16 * static_cast<int>(p_->greyed_text.size() % 4));
-    p_->renderer->AddActor(t);
+    p_->overlay_renderer->AddActor(t);  // layer 1: never hidden by the surface it labels
     p_->greyed_text.push_back(t);
   }
   for (size_t i = 0; i < p_->greyed_text.size(); ++i) {

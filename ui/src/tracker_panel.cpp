@@ -33,6 +33,12 @@ const QColor kColour[3] = {QColor(0x1f, 0x77, 0xb4), QColor(0x2c, 0xa0, 0x2c), Q
 TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   auto* l = new QVBoxLayout(this);
   l->setContentsMargins(0, 0, 0, 0);
+  // The tracker's choice and state: a box of its own, which the MainWindow puts in its Source
+  // panel beside the depth source (the rest of the panel stays in the Tracker dock).
+  source_box_ = new QWidget(this);
+  source_box_->setObjectName("trackerSourceBox");
+  auto* sl = new QVBoxLayout(source_box_);
+  sl->setContentsMargins(0, 0, 0, 0);
   auto* g = new QGridLayout;
   kind_ = new QComboBox(this);
   kind_->setObjectName("trackerKind");
@@ -50,7 +56,7 @@ TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   g->addWidget(where_, 1, 0, 1, 2);
   g->addWidget(connect_, 2, 0);
   g->addWidget(disconnect_, 2, 1);
-  l->addLayout(g);
+  sl->addLayout(g);
   source_ = new QLabel("no tracker", this);
   source_->setObjectName("trackerSource");
   source_->setWordWrap(true);
@@ -58,8 +64,15 @@ TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   state_->setObjectName("trackerState");
   state_->setWordWrap(true);
   state_->setStyleSheet("font-weight: bold;");
-  l->addWidget(source_);
-  l->addWidget(state_);
+  sl->addWidget(source_);
+  sl->addWidget(state_);
+  l->addWidget(source_box_);
+  // The same state at the top of the dock, which the source box leaves for the Source panel.
+  dock_state_ = new QLabel("NO TRACKER", this);
+  dock_state_->setObjectName("trackerDockState");
+  dock_state_->setWordWrap(true);
+  dock_state_->setStyleSheet("font-weight: bold;");
+  l->addWidget(dock_state_);
   auto* cl = new QHBoxLayout;
   calib_ = new QPushButton("Load calibration...", this);
   calib_->setObjectName("trackerCalibration");
@@ -139,7 +152,7 @@ TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
     const QString f = QFileDialog::getSaveFileName(this, "Export trajectory plot", "trajectory.png",
                                                    "PNG (*.png);;SVG (*.svg);;PDF (*.pdf)");
     QString err;
-    if (!f.isEmpty() && !exportImage(f, QSize(1200, 500), &err)) state_->setText(err);
+    if (!f.isEmpty() && !exportImage(f, QSize(1200, 500), &err)) setCaptureText("Not exported: " + err);
   });
   connect(capture_, &QPushButton::clicked, this, [this] { emit captureRequested(capture_secs_->value()); });
   connect(capture_use_, &QPushButton::clicked, this, [this] { emit useCaptureRequested(); });
@@ -174,8 +187,8 @@ void TrackerPanel::setChoice(const TrackerChoice& c) {
 void TrackerPanel::setSource(const QString& what, bool connected) {
   source_->setText(what.isEmpty() ? "no tracker" : what);
   if (!connected) {
-    state_->setText(what.isEmpty() ? "NO TRACKER" : "TRACKER LOST");
-    state_->setStyleSheet(what.isEmpty() ? "font-weight: bold;" : "font-weight: bold; color: #b00000;");
+    setState(what.isEmpty() ? "NO TRACKER" : "TRACKER LOST",
+             what.isEmpty() ? "font-weight: bold;" : "font-weight: bold; color: #b00000;");
     history_.clear();
     last_t_ = 0;
     dirty_ = true;
@@ -197,6 +210,12 @@ void TrackerPanel::setCapturing(bool on) {
   if (on) setCaptureResult(false);
 }
 QString TrackerPanel::stateText() const { return state_->text(); }
+void TrackerPanel::setState(const QString& text, const QString& style) {
+  for (QLabel* l : {state_, dock_state_}) {
+    if (l->text() != text) l->setText(text);
+    if (l->styleSheet() != style) l->setStyleSheet(style);
+  }
+}
 QString TrackerPanel::calibrationText() const { return calib_label_->text(); }
 QString TrackerPanel::plottedMarker() const { return marker_->currentText(); }
 int TrackerPanel::plottedPoints() const { return series_[0]->count(); }
@@ -245,8 +264,7 @@ void TrackerPanel::addResult(const EngineResult& r) {
   } else {
     text = QString("TRACKING: %1 markers").arg(valid);
   }
-  if (state_->text() != text) state_->setText(text);
-  if (state_->styleSheet() != style) state_->setStyleSheet(style);
+  setState(text, style);
   for (const MarkerValue& v : r.markers)
     if (marker_->findText(QString::fromStdString(v.tool)) < 0) marker_->addItem(QString::fromStdString(v.tool));
   dirty_ = true;

@@ -44,7 +44,12 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped)
     in.t_s = r.t_s;
     in.source_lost = source_lost;
     in.frame_dropped = frame_dropped;
-    in.roi_present = false;
+    // A marker channel ("<tool>_ap") with no tracker, or whose tool the tracker does not
+    // report: the tracker's own reason, not "ROI missing".
+    if (name.size() > 3 && name.compare(name.size() - 3, 3, "_ap") == 0)
+      in.tracker_fault = r.has_tracker ? GateReason::MarkerOutOfView : GateReason::TrackerLost;
+    else
+      in.roi_present = false;
     const GateDecision d = ch.update(in);
     r.gating.push_back(RoiGating{name, ch.analysis(), d, true});
   }

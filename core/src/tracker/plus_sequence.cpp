@@ -77,9 +77,7 @@ TrackerRecording parsePlusSequence(const std::string& text, const std::string& n
       const std::string tool(field.substr(0, field.size() - 18));
       if (tool.empty()) throw TrackerFormatError(name + ": line " + std::to_string(line_no) + ": empty tool name");
       fr.transform[tool] = std::string(value);
-      bool known = false;
-      for (auto& t : tool_order) known = known || t == tool;
-      if (!known) tool_order.push_back(tool);
+      appendIfNew(tool_order, tool);
     }
   }
   if (header.find("ObjectType") == header.end())

@@ -37,12 +37,6 @@ bool validToolName(std::string_view s) {
   return true;
 }
 
-void noteTool(TrackerRecording& rec, const std::string& tool) {
-  for (auto& t : rec.tools)
-    if (t == tool) return;
-  rec.tools.push_back(tool);
-}
-
 }  // namespace
 
 TrackerRecording parseTrackerCsv(const std::string& text, const std::string& name) {
@@ -107,7 +101,7 @@ TrackerRecording parseTrackerCsv(const std::string& text, const std::string& nam
     }
     if (!rec.samples.empty() && t == rec.samples.back().t_s) {
       if (rec.samples.back().find(p.tool)) return bad("tool '" + p.tool + "' twice in one sample");
-      noteTool(rec, p.tool);
+      appendIfNew(rec.tools, p.tool);
       rec.samples.back().tools.push_back(std::move(p));
       continue;
     }
@@ -119,7 +113,7 @@ TrackerRecording parseTrackerCsv(const std::string& text, const std::string& nam
       continue;
     }
     last_t = t;
-    noteTool(rec, p.tool);
+    appendIfNew(rec.tools, p.tool);
     TrackerSample s;
     s.t_s = t;
     s.tools.push_back(std::move(p));

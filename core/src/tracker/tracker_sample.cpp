@@ -69,4 +69,11 @@ TrackerRecording readTrackerFile(const std::string& path) {
   throw TrackerFormatError(path + ": not a tracker recording (tracker.csv or a PLUS .igs.mha/.mha sequence)");
 }
 
+bool appendIfNew(std::vector<std::string>& names, const std::string& name) {
+  for (const std::string& n : names)
+    if (n == name) return false;
+  names.push_back(name);
+  return true;
+}
+
 }  // namespace tofgate

@@ -45,9 +45,7 @@ void TrackerStage::onSample(const TrackerSamplePtr& s, double delivered_steady_s
   history_.push_back(s);
   while (history_.size() > 1 && history_.back()->t_s - history_.front()->t_s > history_s) history_.pop_front();
   for (const ToolPose& p : s->tools) {
-    bool known = false;
-    for (auto& t : tools_) known = known || t == p.tool;
-    if (!known) tools_.push_back(p.tool);
+    appendIfNew(tools_, p.tool);
   }
   r->t_tracker_s = s->t_s;
   if (cal_) r->t_camera_s = s->t_s + cal_->lag_s;

@@ -54,6 +54,10 @@ struct TrackerReadReport {
   std::vector<std::string> warnings;
 };
 
+/// Appends name to names unless it is there (tool lists keep the order tools were first seen).
+/// True when it was new.
+bool appendIfNew(std::vector<std::string>& names, const std::string& name);
+
 struct TrackerRecording {
   std::vector<std::string> tools;  ///< every tool seen, in first-seen order
   std::vector<TrackerSample> samples;

@@ -31,6 +31,7 @@ class QProgressBar;
 class QPushButton;
 class QSlider;
 class QDockWidget;
+class QFormLayout;
 
 namespace tofgate::ui {
 
@@ -313,6 +314,7 @@ class MainWindow : public QMainWindow {
   void buildTrackerPanel();
   void updateTrackerCalibrationText();
   class TrackerPanel* tracker_panel_ = nullptr;
+  QFormLayout* source_form_ = nullptr;  // the Source panel's form
   QDockWidget* tracker_dock_ = nullptr;
   std::unique_ptr<MarkerSource> tracker_;
   std::vector<Eigen::Vector3d> tracker_sheets_;  // the connected tracker's sheets (simulated)

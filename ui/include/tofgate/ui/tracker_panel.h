@@ -60,6 +60,9 @@ class TrackerPanel : public QWidget {
   /// False when that tool has not been seen yet.
   bool selectMarker(const QString& tool);
   bool exportImage(const QString& path, QSize size, QString* error);
+  /// The tracker's kind, where, Connect / Disconnect and state line, as one widget (the
+  /// MainWindow shows it in its Source panel; it is this panel's child until reparented).
+  QWidget* sourceBox() const { return source_box_; }
   /// The choice the controls describe (for Connect).
   TrackerChoice choice() const;
   void setChoice(const TrackerChoice& c);
@@ -74,10 +77,12 @@ class TrackerPanel : public QWidget {
 
  private:
   void renderTo(QPainter& p, const QRect& r);
+  void setState(const QString& text, const QString& style);  // both state lines
+  QWidget* source_box_ = nullptr;
   QComboBox* kind_ = nullptr;
   QLineEdit* where_ = nullptr;
   QPushButton *connect_ = nullptr, *disconnect_ = nullptr, *calib_ = nullptr, *export_ = nullptr;
-  QLabel *state_ = nullptr, *source_ = nullptr, *calib_label_ = nullptr, *capture_text_ = nullptr;
+  QLabel *state_ = nullptr, *dock_state_ = nullptr, *source_ = nullptr, *calib_label_ = nullptr, *capture_text_ = nullptr;
   QSpinBox* capture_secs_ = nullptr;
   QPushButton *capture_ = nullptr, *capture_use_ = nullptr, *capture_save_ = nullptr;
   QComboBox* marker_ = nullptr;
