@@ -5,7 +5,6 @@
 #include <QApplication>
 #include <QCloseEvent>
 #include <QComboBox>
-#include <sys/syscall.h>
 #include <unistd.h>
 
 #include <QDateTime>
@@ -48,7 +47,6 @@
 #include "tofgate/numbers.h"
 #include "tofgate/ui/wheel_guard.h"
 
-#include <sys/resource.h>  // setpriority: the registration worker runs below the GUI
 
 namespace tofgate::ui {
 
@@ -174,47 +172,31 @@ void MainWindow::startRegistration() {
     statusBar()->showMessage(why, 8000);
     return;
   }
-  if (analysis_thread_.joinable()) analysis_thread_.join();
-  analysis_cancel_ = false;
-  analysis_progress_ = 0;
-  analysis_running_ = true;
-  job_ = Job::Registration;
-  updateRegistrationReadiness();
-  progress_->setRange(0, 100);
-  progress_->setValue(0);
-  progress_->setFormat("registering %p %");
-  cancel_button_->setEnabled(true);
   NicpParams p;
   p.correspondence = reg_panel_->strategy();
   if (p.correspondence == Correspondence::Euclidean) p.beta = 0;  // no marker term without markers
   std::vector<Marker> ms, mt;
   if (p.correspondence != Correspondence::Euclidean) std::tie(ms, mt) = sharedMarkers();
-  analysis_thread_ = std::thread([this, src = reg_frames_[0], tgt = reg_frames_[1], ms, mt, p] {
-    setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
-    bool ok = false;
-    QString msg;
-    try {
-      auto res = std::make_unique<NicpResult>(registerNonRigid(
-          src, tgt, ms, mt, p, nullptr,
-          [this](const NicpProgress& pr) { analysis_progress_ = static_cast<int>(100 * pr.fraction); }, &analysis_cancel_));
-      if (res->cancelled) {
-        msg = "Registration cancelled";
-      } else {
-        ok = true;
-        msg = QString("Registration (%1): distance to target mean %2 mm, p95 %3 mm, %4 iterations, %5 s")
-                  .arg(toString(p.correspondence)).arg(res->metrics.distance_mean_mm, 0, 'f', 2)
-                  .arg(res->metrics.distance_p95_mm, 0, 'f', 2).arg(res->iterations).arg(res->seconds, 0, 'f', 2);
-        if (std::isfinite(res->metrics.marker_error_mm))
-          msg += QString(", marker error %1 mm").arg(res->metrics.marker_error_mm, 0, 'f', 2);
-        std::lock_guard<std::mutex> lk(queue_mu_);
-        reg_pending_ = std::move(res);
-      }
-    } catch (const std::exception& e) {
-      msg = QString("Registration failed: ") + e.what();
-    }
-    analysis_running_ = false;
-    emit analysisFinished(ok, msg);
-  });
+  startJob(Job::Registration, "registering %p %", "Registration",
+           [this, src = reg_frames_[0], tgt = reg_frames_[1], ms, mt, p](QString* msg) {
+             auto res = std::make_unique<NicpResult>(registerNonRigid(
+                 src, tgt, ms, mt, p, nullptr,
+                 [this](const NicpProgress& pr) { analysis_progress_ = static_cast<int>(100 * pr.fraction); },
+                 &analysis_cancel_));
+             if (res->cancelled) {
+               *msg = "Registration cancelled";
+               return false;
+             }
+             *msg = QString("Registration (%1): distance to target mean %2 mm, p95 %3 mm, %4 iterations, %5 s")
+                        .arg(toString(p.correspondence)).arg(res->metrics.distance_mean_mm, 0, 'f', 2)
+                        .arg(res->metrics.distance_p95_mm, 0, 'f', 2).arg(res->iterations).arg(res->seconds, 0, 'f', 2);
+             if (std::isfinite(res->metrics.marker_error_mm))
+               *msg += QString(", marker error %1 mm").arg(res->metrics.marker_error_mm, 0, 'f', 2);
+             std::lock_guard<std::mutex> lk(queue_mu_);
+             reg_pending_ = std::move(res);
+             return true;
+           });
+  updateRegistrationReadiness();
 }
 
 void MainWindow::onRegistrationFinished(const QString& summary) {

@@ -8,9 +8,6 @@
 #include <QProgressBar>
 #include <QPushButton>
 #include <QStatusBar>
-#include <sys/resource.h>  // setpriority: the calibration job runs below the GUI
-#include <sys/syscall.h>
-#include <unistd.h>
 
 #include <cmath>
 
@@ -182,45 +179,28 @@ void MainWindow::captureProbe(const EngineResult* r) {
       } catch (const std::exception&) {
       }
     }
-    analysis_cancel_ = false;
-    analysis_progress_ = 0;
-    analysis_running_ = true;
-    job_ = Job::Calibration;
-    progress_->setRange(0, 100);
-    progress_->setValue(0);
-    progress_->setFormat("calibrating %p %");
-    cancel_button_->setEnabled(true);
     tracker_panel_->setCaptureText(QString("Calibrating %1 frames, %2 tracker samples...")
                                        .arg(st.recorded_frames).arg(st.recorded_tracker_samples));
-    analysis_thread_ = std::thread([this, dir, opt, t0] {
-      setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
-      bool ok = false;
-      QString msg;
-      try {
-        auto res = std::make_unique<CalibrateResult>(calibrateRecording(
-            dir, opt, &analysis_cancel_, [this](double f) { analysis_progress_ = static_cast<int>(100 * f); }));
-        // The recording's copy in its own time base (its frames start at 0), for `signals
-        // DIR --calibration`; the live one is shifted back by the first frame's camera time.
-        writeTrackerCalibration(dir + "/calibration_captured.json", res->calibration);
-        res->calibration.lag_s += t0;
-        msg = QString("Calibrated: FRE %1 mm, TRE %2 mm, lag %3 s %4 %5 ms (r %6), %7 markers, %8 pairs in %9 frames")
-                  .arg(res->spatial.fre_mm, 0, 'f', 2).arg(res->spatial.tre_mm, 0, 'f', 2)
-                  .arg(res->calibration.lag_s, 0, 'f', 4).arg(QChar(0x00b1)).arg(1e3 * res->lag.sigma_s, 0, 'f', 1)
-                  .arg(res->lag.r, 0, 'f', 3)
-                  .arg(res->spatial.markers_used).arg(res->spatial.pairs).arg(res->frames_used);
-        if (!(res->lag.sigma_s <= 0.0025))
-          msg += " - the lag is uncertain (shallow breathing?): capture longer for +-2.5 ms";
-        if (res->spatial.tre_mm > 1.0)
-          msg += " - TRE above 1 mm: check the marker sheets (overlapping, soiled, off the skin)";
-        if (!res->lag_refined_by_roi) msg += " (lag not refined: " + QString::fromStdString(res->lag_note) + ")";
-        ok = true;
-        std::lock_guard<std::mutex> lk(queue_mu_);
-        calib_pending_ = std::move(res);
-      } catch (const std::exception& e) {
-        msg = QString("Calibration failed: ") + e.what();
-      }
-      analysis_running_ = false;
-      emit analysisFinished(ok, msg);
+    startJob(Job::Calibration, "calibrating %p %", "Calibration", [this, dir, opt, t0](QString* msg) {
+      auto res = std::make_unique<CalibrateResult>(calibrateRecording(
+          dir, opt, &analysis_cancel_, [this](double f) { analysis_progress_ = static_cast<int>(100 * f); }));
+      // The recording's copy in its own time base (its frames start at 0), for `signals DIR
+      // --calibration`; the live one is shifted back by the first frame's camera time.
+      writeTrackerCalibration(dir + "/calibration_captured.json", res->calibration);
+      res->calibration.lag_s += t0;
+      *msg = QString("Calibrated: FRE %1 mm, TRE %2 mm, lag %3 s %4 %5 ms (r %6), %7 markers, %8 pairs in %9 frames")
+                 .arg(res->spatial.fre_mm, 0, 'f', 2).arg(res->spatial.tre_mm, 0, 'f', 2)
+                 .arg(res->calibration.lag_s, 0, 'f', 4).arg(QChar(0x00b1)).arg(1e3 * res->lag.sigma_s, 0, 'f', 1)
+                 .arg(res->lag.r, 0, 'f', 3)
+                 .arg(res->spatial.markers_used).arg(res->spatial.pairs).arg(res->frames_used);
+      if (!(res->lag.sigma_s <= 0.0025))
+        *msg += " - the lag is uncertain (shallow breathing?): capture longer for +-2.5 ms";
+      if (res->spatial.tre_mm > 1.0)
+        *msg += " - TRE above 1 mm: check the marker sheets (overlapping, soiled, off the skin)";
+      if (!res->lag_refined_by_roi) *msg += " (lag not refined: " + QString::fromStdString(res->lag_note) + ")";
+      std::lock_guard<std::mutex> lk(queue_mu_);
+      calib_pending_ = std::move(res);
+      return true;
     });
     return;
   }

@@ -19,6 +19,7 @@ class BeamIndicator : public QWidget {
     on_ = on;
     reason_ = reason;
     detail_ = detail;
+    setToolTip(detail.isEmpty() ? reason : reason + "\n" + detail);
     update();
   }
   bool beamOn() const { return on_; }
@@ -39,17 +40,25 @@ class BeamIndicator : public QWidget {
     f.setPixelSize(26);
     p.setFont(f);
     p.drawText(rect().adjusted(8, 4, -8, -30), Qt::AlignCenter, headline());
-    f.setPixelSize(13);
     f.setBold(!on_);
-    p.setFont(f);
-    p.drawText(rect().adjusted(8, 40, -8, -18), Qt::AlignCenter, on_ ? detail_ : reason_);
+    drawFitted(p, f, 13, rect().adjusted(8, 40, -8, -18), on_ ? detail_ : reason_);
     f.setBold(false);
-    f.setPixelSize(11);
-    p.setFont(f);
-    if (!on_) p.drawText(rect().adjusted(8, 56, -8, -2), Qt::AlignCenter, detail_);
+    if (!on_) drawFitted(p, f, 11, rect().adjusted(8, 56, -8, -2), detail_);
   }
 
  private:
+  /// One line in r: the font shrunk (down to 9 px) until it fits, then elided; the full text
+  /// is the tooltip.
+  static void drawFitted(QPainter& p, QFont f, int px, const QRect& r, const QString& text) {
+    for (; px > 9; --px) {
+      f.setPixelSize(px);
+      if (QFontMetrics(f).horizontalAdvance(text) <= r.width()) break;
+    }
+    f.setPixelSize(px);
+    p.setFont(f);
+    p.drawText(r, Qt::AlignCenter, QFontMetrics(f).elidedText(text, Qt::ElideRight, r.width()));
+  }
+
   bool on_ = false;
   QString reason_ = "gating not configured";
   QString detail_;

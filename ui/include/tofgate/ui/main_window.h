@@ -306,6 +306,10 @@ class MainWindow : public QMainWindow {
   double calib_until_wall_ = 0, calib_probe_wall_ = 0;
   std::unique_ptr<CalibrateResult> calib_pending_;      // from the job (queue_mu_)
   std::optional<TrackerCalibration> calib_found_;          // live time base, not yet in use
+  /// The background job (one at a time): progress and Cancel in the job row, the worker below
+  /// the GUI's priority; work returns ok and sets the message (a throw: "<name> failed: ...",
+  /// or "<name> cancelled" after Cancel); analysisFinished follows on the GUI thread.
+  void startJob(Job kind, const QString& progress_format, const QString& name, std::function<bool(QString* message)> work);
   void captureProbe(const EngineResult* r);  // each display pass; r: a new frame
   void onCalibrationFinished(bool ok, const QString& msg);
   void updateRegistrationReadiness();
