@@ -41,8 +41,11 @@ test: build
 
 bench: build
 	$(BUILD_DIR)/bench/tofgate_bench --benchmark_min_time=0.5
-	$(BUILD_DIR)/app/tofgate-cli simulate-pair $(BUILD_DIR)/bench_pair --seed 1 >/dev/null
-	TOFGATE_BENCH_PAIR=$(BUILD_DIR)/bench_pair OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BUILD_DIR)/bench/tofgate_bench_registration
+	@for seed in 1 3; do \
+	  $(BUILD_DIR)/app/tofgate-cli simulate-pair $(BUILD_DIR)/bench_pair$$seed --seed $$seed >/dev/null && \
+	  TOFGATE_BENCH_PAIR=$(BUILD_DIR)/bench_pair$$seed OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 \
+	    $(BUILD_DIR)/bench/tofgate_bench_registration || exit 1; \
+	done
 	$(BUILD_DIR)/bench/tofgate_bench_tracker
 	@if [ -n "$$DISPLAY" ]; then $(BUILD_DIR)/bench/tofgate_bench_display; \
 	else $(XVFB) $(BUILD_DIR)/bench/tofgate_bench_display; fi

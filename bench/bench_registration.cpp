@@ -1,8 +1,9 @@
 // Benchmark (issue 5 §5, issue 12): the default NICP schedule on a simulated 176x144 pair
-// (`simulate-pair --seed 1`: about 8,500 patient points), one thread: tofgate's solver (fixed
-// sparsity pattern, symbolic analysis once, refactorisation per iteration) against the plain
-// baseline (triplet assembly and a fresh SimplicialLDLT factorisation every iteration), and the
-// whole method against the same without the marker field, same input.
+// (`simulate-pair`, the directory in TOFGATE_BENCH_PAIR; the Makefile runs seed 1, about 8,500
+// patient points, and seed 3, the largest torso, 11,232), one thread: tofgate's default
+// (CHOLMOD, the stage's factorisation reused by preconditioned CG within a stage) against the
+// previous default (SimplicialLDLT refactorised every iteration) and the other solver options,
+// same input, same process.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -38,60 +39,82 @@ const Pair& pair() {
   return p;
 }
 
-std::map<std::string, double> g_seconds, g_error;  // solver -> mean seconds / truth error
+std::map<std::string, double> g_seconds, g_error;  // configuration -> mean seconds / truth error
+std::map<std::string, int> g_factorisations;
 
-void run(benchmark::State& st, bool fixed, NicpSolver solver = NicpSolver::SimplicialLDLT, int c2f = 0,
-         bool marker_field = true) {
+// One configuration: the default NicpParams (dynamic markers) changed by `edit`.
+void run(benchmark::State& st, const std::string& key, void (*edit)(NicpParams&)) {
   const Pair& p = pair();
   NicpParams prm;
   prm.correspondence = Correspondence::DynamicMarkers;
-  prm.marker_field = marker_field;
-  prm.fixed_pattern = fixed;
-  prm.solver = solver;
-  prm.coarse_to_fine = c2f > 0;
-  prm.fine_stages = c2f;
-  const std::string key = !marker_field ? "no-marker-field"
-                          : !fixed     ? "baseline"
-                          : c2f        ? std::string(toString(solver)) + "+c2f" + std::to_string(c2f)
-                                       : toString(solver);
+  edit(prm);
+  if (prm.solver == NicpSolver::Cholmod && !cholmodAvailable()) {
+    st.SkipWithError("built without CHOLMOD");
+    return;
+  }
   double err = 0, solve = 0, total = 0;
-  int it = 0, n = 0;
+  int it = 0, n = 0, fact = 0;
   for (auto _ : st) {
     NicpResult r = registerNonRigid(p.source, p.target, p.ms, p.mt, prm, &p.truth);
     total += r.seconds;
     err += r.metrics.truth_mean_mm;
     solve += r.solve_seconds;
     it = r.iterations;
+    fact = r.factorisations;
     ++n;
   }
   st.counters["truth_mean_mm"] = err / n;
   st.counters["solve_s"] = solve / n;
   st.counters["iterations"] = it;
+  st.counters["factorisations"] = fact;
   g_seconds[key] = total / n;
   g_error[key] = err / n;
+  g_factorisations[key] = fact;
 }
 
-void BM_NicpTofgate(benchmark::State& st) { run(st, true); }
-void BM_NicpCholmod(benchmark::State& st) {
-  if (!cholmodAvailable()) {
-    st.SkipWithError("built without CHOLMOD");
-    return;
-  }
-  run(st, true, NicpSolver::Cholmod);
+// The baseline of issue 12's wall-time target: the default before it (Eigen SimplicialLDLT,
+// fixed pattern, a numeric factorisation every iteration).
+void previousDefault(NicpParams& p) {
+  p.solver = NicpSolver::SimplicialLDLT;
+  p.reuse_factorisation = false;
 }
-void BM_NicpWarmCG(benchmark::State& st) { run(st, true, NicpSolver::WarmCG); }
-void BM_NicpCoarseToFine(benchmark::State& st) { run(st, true, NicpSolver::SimplicialLDLT, static_cast<int>(st.range(0))); }
-void BM_NicpBaselineFreshLDLT(benchmark::State& st) { run(st, false); }
-// Without the marker field (issue 5's start from identity): the baseline of issue 12's 2 s target.
-void BM_NicpNoMarkerField(benchmark::State& st) { run(st, true, NicpSolver::SimplicialLDLT, 0, false); }
+void BM_NicpTofgate(benchmark::State& st) { run(st, "default", [](NicpParams&) {}); }
+void BM_NicpPreviousDefault(benchmark::State& st) { run(st, "previous default", previousDefault); }
+void BM_NicpLdltReuse(benchmark::State& st) {
+  run(st, "ldlt+reuse", [](NicpParams& p) { p.solver = NicpSolver::SimplicialLDLT; });
+}
+void BM_NicpCholmodNoReuse(benchmark::State& st) {
+  run(st, "cholmod, no reuse", [](NicpParams& p) {
+    p.solver = NicpSolver::Cholmod;
+    p.reuse_factorisation = false;
+  });
+}
+// Triplet assembly and a fresh SimplicialLDLT factorisation every iteration (issue 5's baseline).
+void BM_NicpBaselineFreshLDLT(benchmark::State& st) {
+  run(st, "fresh ldlt", [](NicpParams& p) {
+    previousDefault(p);
+    p.fixed_pattern = false;
+  });
+}
+void BM_NicpCoarseToFine(benchmark::State& st) {
+  run(st, "c2f1", [](NicpParams& p) {
+    p.coarse_to_fine = true;
+    p.fine_stages = 1;
+  });
+}
+// Without the marker field (issue 5's start from identity).
+void BM_NicpNoMarkerField(benchmark::State& st) {
+  run(st, "no marker field", [](NicpParams& p) { p.marker_field = false; });
+}
 
 }  // namespace
 
 BENCHMARK(BM_NicpTofgate)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_NicpCholmod)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_NicpWarmCG)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_NicpCoarseToFine)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_NicpPreviousDefault)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_NicpLdltReuse)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_NicpCholmodNoReuse)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpBaselineFreshLDLT)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_NicpCoarseToFine)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpNoMarkerField)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 int main(int argc, char** argv) {
@@ -100,8 +123,9 @@ int main(int argc, char** argv) {
   benchmark::Shutdown();
   std::printf("\nNICP, default schedule, dynamic markers, %d x %d pair, one thread (whole registration):\n",
               pair().source.width, pair().source.height);
+  const double base = g_seconds.count("previous default") ? g_seconds["previous default"] : NAN;
   for (auto& [k, sec] : g_seconds)
-    std::printf("  %-10s %.3f s   truth error %.3f mm   baseline/this %.2fx\n", k.c_str(), sec, g_error[k],
-                g_seconds.count("baseline") ? g_seconds["baseline"] / sec : NAN);
+    std::printf("  %-18s %.3f s  %d factorisations  truth error %.3f mm  previous default/this %.2fx\n", k.c_str(),
+                sec, g_factorisations[k], g_error[k], base / sec);
   return 0;
 }

@@ -12,6 +12,7 @@ PACKAGES=(
   libusb-1.0-0-dev libopenigtlink-dev libsuitesparse-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev
+  libopenblas0-serial  # the BLAS under CHOLMOD (registration): optimised, one thread; the reference BLAS is 2.6x slower
   xvfb xauth libgl1-mesa-dri
   locales
 )

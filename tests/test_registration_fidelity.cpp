@@ -4,6 +4,7 @@
 // thorax/abdomen boundary, 2-4 % lateral expansion, flanks the inhale view loses; nine markers.
 // True error = |registered - truth| over every source point. Figures per seed, asserted for the
 // worst.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -150,6 +151,67 @@ TEST(RegistrationFidelity, BadMarkersGetAnErrorOrAWarning) {
   ASSERT_EQ(r.warnings.size(), 2u);
   EXPECT_NE(r.warnings[0].find("swapped ids"), std::string::npos) << r.warnings[0];
   EXPECT_LE(r.metrics.truth_mean_mm, 2.0);
+}
+
+// Issue 12's wall time: within a stiffness stage the later iterations reuse the stage's
+// factorisation (conjugate gradients preconditioned by it), and CHOLMOD is the default when
+// built in. Neither may change the registration: every configuration gives the previous
+// default's points (SimplicialLDLT refactorised every iteration) to a micrometre.
+TEST(RegistrationSolvers, ReusedFactorisationAndCholmodGiveTheSameRegistration) {
+  PairConfig pc;
+  pc.seed = 2;
+  const SimulatedPair sp = simulatePair(pc);
+  NicpParams prev;
+  prev.solver = NicpSolver::SimplicialLDLT;
+  prev.reuse_factorisation = false;
+  const NicpResult ref = registerPair(sp, prev);
+  EXPECT_EQ(ref.factorisations, ref.iterations);
+  EXPECT_EQ(ref.cg_iterations, 0);
+  EXPECT_EQ(NicpParams{}.solver, cholmodAvailable() ? NicpSolver::Cholmod : NicpSolver::SimplicialLDLT);
+  EXPECT_TRUE(NicpParams{}.reuse_factorisation);
+  struct Case {
+    const char* name;
+    NicpSolver solver;
+    bool reuse;
+    int max_cg;
+  };
+  std::vector<Case> cases{{"ldlt + reuse", NicpSolver::SimplicialLDLT, true, 40},
+                          {"ldlt + reuse, CG limit 0 (falls back to refactorising)", NicpSolver::SimplicialLDLT, true, 0}};
+  if (cholmodAvailable()) {
+    cases.push_back({"cholmod + reuse (default)", NicpSolver::Cholmod, true, 40});
+    if (!test::quick()) cases.push_back({"cholmod", NicpSolver::Cholmod, false, 40});
+  }
+  const int stages = static_cast<int>(prev.stiffness.size());
+  for (const Case& c : cases) {
+    NicpParams p = prev;
+    p.solver = c.solver;
+    p.reuse_factorisation = c.reuse;
+    p.reuse_max_cg = c.max_cg;
+    const NicpResult r = registerPair(sp, p);
+    std::printf("[ nicp ] %s: %d iterations, %d factorisations, %d CG steps, %.2f s (previous default %.2f s), "
+                "true error %.4f mm (%.4f)\n",
+                c.name, r.iterations, r.factorisations, r.cg_iterations, r.seconds, ref.seconds,
+                r.metrics.truth_mean_mm, ref.metrics.truth_mean_mm);
+    EXPECT_EQ(r.iterations, ref.iterations) << c.name;
+    if (c.reuse && c.max_cg > 0) {
+      // One factorisation per stage; the second iteration of each took a few CG steps.
+      EXPECT_EQ(r.factorisations, stages) << c.name;
+      EXPECT_GT(r.cg_iterations, 0) << c.name;
+      EXPECT_LE(r.cg_iterations, (ref.iterations - stages) * c.max_cg) << c.name;
+    } else {
+      EXPECT_EQ(r.factorisations, r.iterations) << c.name;
+    }
+    double worst_um = 0;
+    ASSERT_EQ(r.registered.size(), ref.registered.size());
+    for (size_t i = 0; i < r.registered.size(); ++i) {
+      const Point3f &a = r.registered.points[i], &b = ref.registered.points[i];
+      ASSERT_EQ(a.valid(), b.valid()) << i;
+      if (!a.valid()) continue;
+      worst_um = std::max({worst_um, 1e6 * std::abs(a.x - b.x), 1e6 * std::abs(a.y - b.y), 1e6 * std::abs(a.z - b.z)});
+    }
+    EXPECT_LT(worst_um, 1.0) << c.name << ": registered points differ from the previous default";
+    EXPECT_NEAR(r.metrics.truth_mean_mm, ref.metrics.truth_mean_mm, 1e-4) << c.name;
+  }
 }
 
 }  // namespace

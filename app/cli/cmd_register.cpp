@@ -156,6 +156,8 @@ int cmdRegister(int argc, char** argv) {
   j.set("iterations", r.iterations);
   j.set("seconds", r.seconds);
   j.set("solve_seconds", r.solve_seconds);
+  j.set("factorisations", r.factorisations);
+  j.set("cg_iterations_on_reused_factorisation", r.cg_iterations);
   j.set("distance_mean_mm", r.metrics.distance_mean_mm);
   j.set("distance_p95_mm", r.metrics.distance_p95_mm);
   j.set("marker_error_mm", r.metrics.marker_error_mm);

@@ -34,6 +34,48 @@ constexpr double kScaleMm = 100.0;  // solver units: 100 mm
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+// Preconditioned conjugate gradients for A X = B (A symmetric, both triangles stored), all
+// columns in one pass, preconditioned by the factorisation of a nearby matrix M (the previous
+// iteration's: the same stiffness with some correspondences switched on or off, whose
+// difference to A has low rank, or the previous stiffness). Starts from X. Returns the
+// iterations used, or -1 when some column's residual is still above tol * |b| after max_it
+// (then the caller factorises A itself).
+template <class Factor>
+int pcgWithFactor(const Eigen::SparseMatrix<double>& A, const Factor& M, const Eigen::MatrixXd& B,
+                  Eigen::MatrixXd& X, double tol, int max_it) {
+  const int nc = static_cast<int>(B.cols());
+  Eigen::MatrixXd R = B;
+  R.noalias() -= A * X;
+  const Eigen::RowVectorXd limit = tol * B.colwise().norm();
+  auto converged = [&] {
+    for (int c = 0; c < nc; ++c)
+      if (R.col(c).norm() > limit(c)) return false;
+    return true;
+  };
+  if (converged()) return 0;
+  Eigen::MatrixXd Z = M.solve(R), P = Z, AP(A.rows(), nc);
+  Eigen::RowVectorXd rz = R.cwiseProduct(Z).colwise().sum();
+  for (int k = 1; k <= max_it; ++k) {
+    AP.noalias() = A * P;
+    for (int c = 0; c < nc; ++c) {
+      const double pap = P.col(c).dot(AP.col(c));
+      if (!(pap > 0) || !(rz(c) > 0)) continue;  // this column has converged exactly
+      const double a = rz(c) / pap;
+      X.col(c) += a * P.col(c);
+      R.col(c) -= a * AP.col(c);
+    }
+    if (converged()) return k;
+    Z = M.solve(R);
+    for (int c = 0; c < nc; ++c) {
+      const double rz_new = R.col(c).dot(Z.col(c));
+      const double beta = rz(c) > 0 ? rz_new / rz(c) : 0.0;
+      P.col(c) = Z.col(c) + beta * P.col(c);
+      rz(c) = rz_new;
+    }
+  }
+  return -1;
+}
+
 // Fixed-pattern assembly of (AᵀA): block offsets into the value array.
 struct System {
   Eigen::SparseMatrix<double> A;
@@ -322,7 +364,8 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
   Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg;
   if (prm.solver == NicpSolver::Cholmod && !cholmodAvailable())
     throw RegistrationError("this build has no CHOLMOD (SuiteSparse); use the ldlt solver");
-  bool analysed = false;
+  bool analysed = false, factor_valid = false;
+  double factor_alpha = NAN;  // the stiffness of the last factorisation
   Eigen::MatrixXd Xn;
   const double max_d = prm.max_distance_mm, cos_max = std::cos(prm.max_normal_angle_deg * M_PI / 180.0);
   std::vector<Vec3> cur(n), curn(n), corr(n);
@@ -451,14 +494,29 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
         for (size_t m = 0; m < ms.size() && b2 > 0; ++m)
           if (lm_vertex[m] >= 0) addData(lm_vertex[m], b2, mt[m] - (ms[m] - src.p[lm_vertex[m]]), addDiag);
         bool ok = true;
-        // Direct solvers: the symbolic analysis of the fixed pattern once, then refactorise.
+        // Direct solvers: the symbolic analysis of the fixed pattern once, then refactorise -
+        // or, with reuse_factorisation, solve by conjugate gradients preconditioned with the
+        // last factorisation when the matrix has changed little since (the same stiffness:
+        // only the switched correspondences differ; an identical matrix takes one solve), and
+        // refactorise only when that does not converge within reuse_max_cg iterations.
         auto factorAndSolve = [&](auto& solver) {
           if (!analysed) {
             solver.analyzePattern(sys.A);
             analysed = true;
           }
+          if (prm.reuse_factorisation && factor_valid && factor_alpha == alpha) {
+            Xn = X;
+            const int k = pcgWithFactor(sys.A, solver, B, Xn, prm.reuse_cg_tolerance, prm.reuse_max_cg);
+            if (k >= 0) {
+              res.cg_iterations += k;
+              return;
+            }
+          }
           solver.factorize(sys.A);
           ok = solver.info() == Eigen::Success;
+          factor_valid = ok;
+          factor_alpha = alpha;
+          ++res.factorisations;
           if (ok) Xn = solver.solve(B);
         };
         if (prm.solver == NicpSolver::WarmCG) {
@@ -499,6 +557,7 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
         Eigen::SparseMatrix<double> A(4 * n, 4 * n);
         A.setFromTriplets(t.begin(), t.end());
         ldlt.compute(A);
+        ++res.factorisations;
         if (ldlt.info() != Eigen::Success) throw RegistrationError("the normal equations are singular (too few correspondences?)");
         Xn = ldlt.solve(B);
       }

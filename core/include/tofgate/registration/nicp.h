@@ -43,8 +43,11 @@ struct Marker {
 
 /// The sparse solver of the normal equations (all with the fixed pattern).
 enum class NicpSolver {
-  SimplicialLDLT,  ///< Eigen, AMD ordering, symbolic analysis once (the default)
-  Cholmod,         ///< SuiteSparse CHOLMOD supernodal LLᵀ, analysis once (when built in)
+  SimplicialLDLT,  ///< Eigen, AMD ordering, symbolic analysis once (the default without CHOLMOD)
+  /// SuiteSparse CHOLMOD supernodal LLᵀ, analysis once: the default when built in (with the
+  /// optimised serial BLAS that scripts/deps.sh installs, libopenblas0-serial, it factorises
+  /// 2.3-2.9x faster than SimplicialLDLT here; with the reference BLAS it is slower)
+  Cholmod,
   WarmCG,          ///< conjugate gradients (Jacobi preconditioner) warm-started from the last X
 };
 const char* toString(NicpSolver s);
@@ -72,8 +75,16 @@ struct NicpParams {
   double marker_radius_percent = 0;
   double marker_knn_percent = 0;
   bool fixed_pattern = true;        ///< false: the baseline (fresh factorisation every iteration)
-  NicpSolver solver = NicpSolver::SimplicialLDLT;
+  NicpSolver solver = cholmodAvailable() ? NicpSolver::Cholmod : NicpSolver::SimplicialLDLT;
   double cg_tolerance = 1e-6;       ///< WarmCG relative residual
+  /// Direct solvers: within a stiffness stage the matrix changes only where correspondences
+  /// switch on or off, so the later iterations solve by conjugate gradients preconditioned
+  /// with the stage's factorisation (refactorising when that needs more than reuse_max_cg
+  /// iterations); false: refactorise every iteration (the previous default, the bench's
+  /// baseline).
+  bool reuse_factorisation = true;
+  int reuse_max_cg = 40;
+  double reuse_cg_tolerance = 1e-10;  ///< relative residual per column
   /// The first stiffness stages on the 2x-decimated grid, the last fine_stages at full
   /// resolution (measured: faster, less accurate at equal stages - off by default).
   bool coarse_to_fine = false;
@@ -118,6 +129,8 @@ struct NicpResult {
   int iterations = 0;
   double seconds = 0;
   double solve_seconds = 0;
+  int factorisations = 0;               ///< numeric factorisations (direct solvers)
+  int cg_iterations = 0;                ///< conjugate-gradient steps on a reused factorisation
   bool cancelled = false;
   double rigid_fre_mm = NAN;            ///< normal shooting: Horn FRE of the markers
   size_t correspondences = 0;           ///< weighted correspondences in the last iteration
