@@ -14,8 +14,10 @@
 // Outer loop over the decreasing stiffness schedule alpha; inner loop (fixed alpha) until the
 // largest change of a transformed point is below epsilon_mm (or max_inner iterations).
 // Normal equations (AᵀA) X = AᵀB: a sparse SPD matrix whose pattern never changes (a zero
-// weight keeps its entry), so the Cholesky's symbolic analysis is done once and each
-// iteration only refactorises the values (Eigen SimplicialLDLT, AMD ordering).
+// weight keeps its entry), so the Cholesky's symbolic analysis is done once; each stiffness
+// stage factorises the values once (CHOLMOD supernodal when built in, else Eigen
+// SimplicialLDLT), and its later iterations - whose matrix differs only where correspondences
+// switched on or off - are solved by conjugate gradients preconditioned with that factorisation.
 // Coordinates are centred on the source and scaled by 100 mm inside the solver, so gamma and
 // alpha do not depend on where the patient lies. A tiny damping term eps ||X - X_prev||^2
 // (eps = 1e-3) keeps the system regular on locally flat patches, where the out-of-plane row
