@@ -280,8 +280,10 @@ TEST(EngineTracker, BothStreamsLive) {
   size_t checked = 0;
   TrackerResultPtr last_tr;
   ResultPtr last_r;
-  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(test::quick() ? 3 : 5);
-  while (std::chrono::steady_clock::now() < until) {
+  // Until enough has been seen (a condition, not a fixed time: under ASan on a loaded machine
+  // 3 s gave only 6 frames past the 2 s start), at most 90 s.
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(90);
+  while (std::chrono::steady_clock::now() < until && !(checked > 260 && lat.size() > 20)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
     TrackerResultPtr tr = engine.latestTracker();
     if (tr && tr != last_tr) {
