@@ -8,7 +8,7 @@ find_package(VTK REQUIRED COMPONENTS
 add_library(tofgate_ui STATIC
   src/surface_view.cpp src/signal_plots.cpp src/amplitude_view.cpp src/main_window.cpp src/main_window_gating.cpp src/main_window_stereo.cpp
   src/main_window_layout.cpp src/main_window_registration.cpp src/main_window_status.cpp
-  src/registration_panel.cpp src/wheel_guard.cpp src/tracker_panel.cpp src/main_window_tracker.cpp src/export_image.cpp
+  src/registration_panel.cpp src/wheel_guard.cpp src/tracker_panel.cpp src/main_window_tracker.cpp src/main_window_jobs.cpp src/export_image.cpp
   include/tofgate/ui/surface_view.h include/tofgate/ui/signal_plots.h
   include/tofgate/ui/amplitude_view.h include/tofgate/ui/main_window.h include/tofgate/ui/status_text.h
   include/tofgate/ui/beam_indicator.h include/tofgate/ui/registration_panel.h include/tofgate/ui/wheel_guard.h

@@ -199,6 +199,18 @@ void MainWindow::startRegistration() {
   updateRegistrationReadiness();
 }
 
+std::pair<std::vector<Marker>, std::vector<Marker>> MainWindow::sharedMarkers() const {
+  // The markers both captured frames have (same id), in the same order.
+  std::pair<std::vector<Marker>, std::vector<Marker>> out;
+  for (auto& a : reg_markers_[0])
+    for (auto& b : reg_markers_[1])
+      if (a.id == b.id) {
+        out.first.push_back(a);
+        out.second.push_back(b);
+      }
+  return out;
+}
+
 void MainWindow::onRegistrationFinished(const QString& summary) {
   reg_panel_->setResult(reg_result_.get(), summary);
   if (!reg_result_) return;

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "nicp_geometry.h"
+#include "pcg_with_factor.h"
 #include "tofgate/registration/marker_field.h"
 #include "tofgate/stats.h"
 #include "tofgate/surface/mask_ops.h"
@@ -33,48 +34,6 @@ using Clock = std::chrono::steady_clock;
 constexpr double kScaleMm = 100.0;  // solver units: 100 mm
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-// Preconditioned conjugate gradients for A X = B (A symmetric, both triangles stored), all
-// columns in one pass, preconditioned by the factorisation of a nearby matrix M (the previous
-// iteration's: the same stiffness with some correspondences switched on or off, whose
-// difference to A has low rank, or the previous stiffness). Starts from X. Returns the
-// iterations used, or -1 when some column's residual is still above tol * |b| after max_it
-// (then the caller factorises A itself).
-template <class Factor>
-int pcgWithFactor(const Eigen::SparseMatrix<double>& A, const Factor& M, const Eigen::MatrixXd& B,
-                  Eigen::MatrixXd& X, double tol, int max_it) {
-  const int nc = static_cast<int>(B.cols());
-  Eigen::MatrixXd R = B;
-  R.noalias() -= A * X;
-  const Eigen::RowVectorXd limit = tol * B.colwise().norm();
-  auto converged = [&] {
-    for (int c = 0; c < nc; ++c)
-      if (R.col(c).norm() > limit(c)) return false;
-    return true;
-  };
-  if (converged()) return 0;
-  Eigen::MatrixXd Z = M.solve(R), P = Z, AP(A.rows(), nc);
-  Eigen::RowVectorXd rz = R.cwiseProduct(Z).colwise().sum();
-  for (int k = 1; k <= max_it; ++k) {
-    AP.noalias() = A * P;
-    for (int c = 0; c < nc; ++c) {
-      const double pap = P.col(c).dot(AP.col(c));
-      if (!(pap > 0) || !(rz(c) > 0)) continue;  // this column has converged exactly
-      const double a = rz(c) / pap;
-      X.col(c) += a * P.col(c);
-      R.col(c) -= a * AP.col(c);
-    }
-    if (converged()) return k;
-    Z = M.solve(R);
-    for (int c = 0; c < nc; ++c) {
-      const double rz_new = R.col(c).dot(Z.col(c));
-      const double beta = rz(c) > 0 ? rz_new / rz(c) : 0.0;
-      P.col(c) = Z.col(c) + beta * P.col(c);
-      rz(c) = rz_new;
-    }
-  }
-  return -1;
-}
 
 // Fixed-pattern assembly of (AᵀA): block offsets into the value array.
 struct System {
@@ -506,7 +465,7 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
           }
           if (prm.reuse_factorisation && factor_valid && factor_alpha == alpha) {
             Xn = X;
-            const int k = pcgWithFactor(sys.A, solver, B, Xn, prm.reuse_cg_tolerance, prm.reuse_max_cg);
+            const int k = nicp_detail::pcgWithFactor(sys.A, solver, B, Xn, prm.reuse_cg_tolerance, prm.reuse_max_cg);
             if (k >= 0) {
               res.cg_iterations += k;
               return;
