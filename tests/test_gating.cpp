@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <functional>
 #include <random>
+#include <thread>
 
 #include "test_util.h"
 #include "tofgate/devices/simulated_patient_camera.h"
@@ -171,6 +172,51 @@ TEST(BreathingAnalyzer, BaselineDriftAlarmAndGapRestart) {
   an.update(96.5, 110);  // 6.5 s after the last valid sample: a gap
   EXPECT_FALSE(an.state().settled);
   EXPECT_TRUE(std::isnan(an.state().phase_rad));
+}
+
+// Issue 17 §4, as the operator hit it: 60 s of 10 mm breathing, the camera unplugged for 17 s,
+// the patient breathing 2.5 mm when it comes back. The analysis re-learns its scale from the
+// new data and settles within 2 breaths or 10 s (it stayed "settling" for 97 s: 25 % of the old
+// amplitude was more than the new breaths travel). The same switch without a gap: detection
+// resumes and the amplitude follows.
+TEST(BreathingAnalyzer, ReLearnsItsScaleAfterUnplugAndShallowerBreathing) {
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0, 0.1);
+  for (int with_gap = 1; with_gap >= 0; --with_gap) {
+    BreathingAnalyzer an;
+    const double t_change = 60, t_back = with_gap ? 77 : 60;
+    const double a_after = with_gap ? 2.5 : 2.0;  // without a gap 2.5 mm still (just) reaches 25 % of 10
+    double settled_again = NAN, phase_lost = NAN, phase_again = NAN;
+    bool lost_settled = false;
+    for (int k = 0; k < 25 * 120; ++k) {
+      const double t = k / 25.0;
+      if (t >= t_change && t < t_back) continue;  // unplugged: no samples at all
+      const double a = t < t_change ? 10.0 : a_after;
+      const auto& s = an.update(t, 170 + lujan(t, a, 4) + noise(rng));
+      if (t < t_change) continue;
+      if (!s.settled) lost_settled = true;
+      if (s.settled && std::isnan(settled_again) && (lost_settled || !with_gap)) settled_again = t;
+      if (!std::isfinite(s.phase_rad) && std::isnan(phase_lost)) phase_lost = t;
+      if (std::isfinite(s.phase_rad) && std::isnan(phase_again) && std::isfinite(phase_lost)) phase_again = t;
+    }
+    const auto& s = an.state();
+    std::printf("  %s: settled %.1f s after the return, phase %.1f s, amplitude %.2f mm (true %.1f), re-learnt %d\n",
+                with_gap ? "unplug 17 s + shallow" : "shallow, no gap", settled_again - t_back, phase_again - t_back,
+                s.amplitude_mm, a_after, s.scale_relearned);
+    EXPECT_TRUE(s.settled);
+    EXPECT_NEAR(s.amplitude_mm, a_after, 0.4);
+    EXPECT_TRUE(std::isfinite(s.phase_rad));
+    EXPECT_TRUE(std::isfinite(phase_again));
+    if (with_gap) {
+      EXPECT_TRUE(lost_settled);
+      EXPECT_LE(settled_again - t_back, 10.0);  // 2 breaths of 4 s + the detection delay
+    } else {
+      EXPECT_GE(s.scale_relearned, 1);
+      // The phase is lost 2 periods after the last end-exhale it could see, and back within
+      // the stale time (2 periods) + 2 breaths.
+      EXPECT_LE(phase_again - t_back, 8.0 + 8.0 + 4.0);
+    }
+  }
 }
 
 // The real RPM export: our online phase from its amplitude against the file's own phase
@@ -523,6 +569,40 @@ TEST(EngineGating, EndToEndGateTimingOnTheSimulator) {
 
 // The threaded engine closes the gate when frames stop (stall, unplug) and streams every
 // decision on loopback TCP.
+// Issue 17 §4 end to end on the simulated patient: gating on, the camera unplugged for 5 s
+// while the patient switches to breathing 4x shallower (8 -> 2 mm at the abdomen), then
+// replugged: the beam is back (settled, gating) within 10 s of the first new frame.
+TEST(EngineGating, ReplugAfterShallowerBreathingSettlesWithinTenSeconds) {
+  SimulatedPatientConfig sc;
+  sc.realtime = true;
+  sc.breathing.irregular = false;
+  sc.breathing.period_s = 3.0;
+  sc.breathing.amplitude_change_s = 13.0;  // while unplugged
+  sc.breathing.amplitude_scale_after = 0.25;
+  SimulatedPatientCamera cam(sc);
+  Engine engine;
+  engine.setGating({{"abdomen", makeGate(GateMode::Amplitude, 0, 1000)}});  // open once settled
+  ASSERT_TRUE(engine.start(&cam));
+  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->beam.on; }, 60));
+  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->t_s >= 11.0; }, 30));
+  ASSERT_TRUE(engine.latest()->beam.on);
+  cam.setUnplugged(true);
+  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->frameless && r->beam.reason == GateReason::SourceLost; }, 10));
+  ASSERT_TRUE(test::waitFor([&] { return engine.status().source.state == SourceState::Lost; }, 10));
+  std::this_thread::sleep_for(std::chrono::seconds(5));  // the outage itself (sim time goes on)
+  cam.setUnplugged(false);
+  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && !r->frameless && r->t_s > 15.0; }, 10));
+  const double t_back = engine.latest()->t_s;
+  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->beam.on; }, 30));
+  auto on = engine.latest();
+  const RoiGating* g = on->gatingFor("abdomen");
+  ASSERT_NE(g, nullptr);
+  std::printf("  replugged at %.1f s (sim time): beam on again after %.1f s, abdomen amplitude %.2f mm\n", t_back,
+              on->t_s - t_back, g->analysis.amplitude_mm);
+  EXPECT_LE(on->t_s - t_back, 10.0);
+  engine.stop();
+}
+
 TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   SimulatedPatientConfig sc;
   sc.realtime = true;

@@ -59,8 +59,10 @@ BreathingModel::BreathingModel(BreathingConfig cfg) : cfg_(std::move(cfg)) {
 
 BreathingSample BreathingModel::at(double t_s) const {
   BreathingSample s = breathingAt(t_s);
-  s.thorax_mm *= cfg_.amplitude_scale;
-  s.abdomen_mm *= cfg_.amplitude_scale;
+  const double scale =
+      cfg_.amplitude_change_s >= 0 && t_s >= cfg_.amplitude_change_s ? cfg_.amplitude_scale_after : cfg_.amplitude_scale;
+  s.thorax_mm *= scale;
+  s.abdomen_mm *= scale;
   const double step = (cfg_.step_mm != 0 && t_s >= cfg_.step_time_s) ? cfg_.step_mm : 0.0;
   s.thorax_mm += cfg_.drift_thorax_mm_per_s * t_s + step;
   s.abdomen_mm += cfg_.drift_abdomen_mm_per_s * t_s + step;

@@ -143,7 +143,14 @@ const BreathingState& BreathingAnalyzer::update(double t, double v) {
   st_.event_t_s = st_.event_value_mm = NAN;
   st_.valid = std::isfinite(v) && std::isfinite(t);
   if (std::isfinite(last_valid_t_) && t - last_valid_t_ > p_.max_gap_s) {
+    // After a gap (camera unplugged, patient out of view) the breathing may be another one:
+    // the amplitude scale of the hysteresis is re-learnt from the new data, as at the start.
+    // (Kept, it held the detector: 25 % of the old 8 mm is more than a new 2 mm breath
+    // travels, and the analysis never settled again.) The baseline reference is kept: a
+    // patient who moved while the camera was away must still raise the drift alarm.
     restartDetector();
+    amplitudes_.clear();
+    restart_t_ = t;
     st_.settled = false;
   }
   if (!st_.valid) {
@@ -152,6 +159,7 @@ const BreathingState& BreathingAnalyzer::update(double t, double v) {
     return st_;
   }
   last_valid_t_ = t;
+  if (!std::isfinite(restart_t_)) restart_t_ = t;
 
   // Causal moving average over the last filter_window_s.
   window_.emplace_back(t, v);
@@ -167,7 +175,25 @@ const BreathingState& BreathingAnalyzer::update(double t, double v) {
   while (!startup_.empty() && t - startup_.front().first > p_.startup_window_s) startup_.pop_front();
 
   // Turning points with hysteresis.
-  const double h = hysteresis();
+  double h = hysteresis();
+  // Without any extreme for two predicted periods (at least half the startup window), while
+  // the last startup_window_s moved less than 2 h, the learnt scale is too large for the
+  // present breathing (it became shallower) or there is no breathing (a breath-hold): it is
+  // re-learnt from the recent range, so that detection resumes within a breath or two.
+  const double since_event = t - (std::isfinite(last_event_t_) ? last_event_t_ : restart_t_);
+  const double stale_s = std::max(0.5 * p_.startup_window_s, std::isfinite(st_.period_s) ? 2 * st_.period_s : 0.0);
+  if (!amplitudes_.empty() && since_event > stale_s) {
+    double lo = INFINITY, hi = -INFINITY;
+    for (auto& s : startup_) {
+      lo = std::min(lo, s.second);
+      hi = std::max(hi, s.second);
+    }
+    if (hi - lo < 2 * h) {
+      amplitudes_.clear();
+      ++st_.scale_relearned;
+      h = hysteresis();
+    }
+  }
   if (y > max_v_) { max_v_ = y; max_t_ = t; }
   if (y < min_v_) { min_v_ = y; min_t_ = t; }
   // Shortest accepted half cycle: a fixed floor, or a fraction of the recent period (a

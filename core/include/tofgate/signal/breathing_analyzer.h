@@ -8,7 +8,9 @@
 // extreme of the raw signal, not of the filtered one.
 // Extremes: a turning-point detector with hysteresis: an end-inhale is declared once the
 // filtered signal has fallen by more than h below its running maximum (h = max(0.3 mm,
-// 25 % of the recent breath amplitude)), an end-exhale symmetrically. The decision is
+// 25 % of the recent breath amplitude)), an end-exhale symmetrically. The amplitude scale is
+// re-learnt from new data after a gap, and when no extreme was seen for two predicted periods
+// while the signal moved less than 2 h (breathing that became shallower than the scale). The decision is
 // therefore made about h of travel after the extreme; the event carries the extreme's time,
 // taken as the centre of the run of samples within 0.4 h of the extreme value (the middle
 // of a flat end-exhale dwell, not its noise-driven argmin).
@@ -65,6 +67,7 @@ struct BreathingState {
   double baseline_drift_mm = NAN;
   bool baseline_alarm = false;    ///< |drift| > baseline_tolerance_mm
   int breaths = 0;                ///< end-exhales seen so far
+  int scale_relearned = 0;        ///< times the amplitude scale was re-learnt without a gap
 };
 
 class BreathingAnalyzer {
@@ -94,6 +97,7 @@ class BreathingAnalyzer {
   Mode mode_ = Mode::Unknown;
   double max_v_ = -INFINITY, max_t_ = NAN, min_v_ = INFINITY, min_t_ = NAN;
   double last_valid_t_ = NAN;
+  double restart_t_ = NAN;  // first valid sample since the last (re)start
   BreathEvent last_event_ = BreathEvent::None;
   double last_event_t_ = NAN, last_ee_t_ = NAN, last_ei_t_ = NAN;
   double last_ee_v_ = NAN, last_ei_v_ = NAN;
