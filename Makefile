@@ -47,6 +47,7 @@ bench: build
 	    $(BUILD_DIR)/bench/tofgate_bench_registration || exit 1; \
 	done
 	$(BUILD_DIR)/bench/tofgate_bench_tracker
+	$(BUILD_DIR)/bench/tofgate_bench_recording
 	@if [ -n "$$DISPLAY" ]; then $(BUILD_DIR)/bench/tofgate_bench_display; \
 	else $(XVFB) $(BUILD_DIR)/bench/tofgate_bench_display; fi
 

@@ -5,10 +5,14 @@ file(GLOB_RECURSE TOFGATE_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
 find_library(CHOLMOD_LIBRARY cholmod)
 
+# libpng: the compact recording layout's 16-bit depth and amplitude images.
+find_package(PNG REQUIRED)
+
 function(tofgate_add_core name)
   add_library(${name} STATIC ${TOFGATE_CORE_SOURCES})
   target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
   target_link_libraries(${name} PUBLIC Eigen3::Eigen Threads::Threads)
+  target_link_libraries(${name} PRIVATE PNG::PNG)
   if(CHOLMOD_INCLUDE_DIR AND CHOLMOD_LIBRARY)
     target_include_directories(${name} PRIVATE ${CHOLMOD_INCLUDE_DIR})
     target_link_libraries(${name} PUBLIC ${CHOLMOD_LIBRARY})

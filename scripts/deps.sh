@@ -10,6 +10,7 @@ PACKAGES=(
   libvtk9-dev libvtk9-qt-dev
   libpcl-dev libeigen3-dev libboost-dev
   libusb-1.0-0-dev libopenigtlink-dev libsuitesparse-dev
+  libpng-dev  # compact recordings: 16-bit depth and amplitude PNGs
   libgtest-dev libgmock-dev libbenchmark-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev
   libopenblas0-serial  # the BLAS under CHOLMOD (registration): optimised, one thread; the reference BLAS is 2.6x slower

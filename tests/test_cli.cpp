@@ -133,6 +133,52 @@ TEST(Cli, SimulateInfoSignalsEndToEnd) {
   EXPECT_FALSE(sig2[100][3].empty());
 }
 
+// Issue 17 §7 through the CLI: simulate --layout depth16 (with the tracker stream beside it),
+// info says so, signals read it, export-pcd writes the PCD layout (organized x y z intensity
+// floats that PCL's reader takes, the files beside the frames copied) and the signals of the
+// export equal those of the compact recording within 0.1 mm.
+TEST(Cli, CompactRecordingExportsToThePcdLayout) {
+  const std::string dir = test::freshDir("compact");
+  Result s = cli("simulate " + dir + "/rec --seconds 6 --seed 2 --layout depth16 --tracker");
+  ASSERT_EQ(s.code, 0) << s.err;
+  EXPECT_EQ(s.last().at("layout").string(), "depth16");
+  EXPECT_LE(s.last().at("frame_bytes_mean").number(), 100e3);
+  Result i = cli("info " + dir + "/rec");
+  ASSERT_EQ(i.code, 0) << i.err;
+  EXPECT_EQ(i.last().at("layout").string(), "depth16");
+  EXPECT_EQ(i.last().at("frames").number(), 150);
+  Result x = cli("export-pcd " + dir + "/rec " + dir + "/pcd --encoding binary");
+  ASSERT_EQ(x.code, 0) << x.err;
+  EXPECT_EQ(x.last().at("frames").number(), 150);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/pcd/frame_000149.pcd"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/pcd/tracker.csv"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/pcd/truth.csv"));
+  PcdInfo pi = readPcdInfo(dir + "/pcd/frame_000000.pcd");
+  EXPECT_EQ(pi.width, 176);
+  EXPECT_EQ(pi.height, 144);
+  EXPECT_EQ(pi.fields, "x y z intensity");
+  Result a = cli("signals " + dir + "/rec --out " + dir + "/a.csv");
+  Result b = cli("signals " + dir + "/pcd --out " + dir + "/b.csv");
+  ASSERT_EQ(a.code, 0) << a.err;
+  ASSERT_EQ(b.code, 0) << b.err;
+  auto sa = readCsv(dir + "/a.csv"), sb = readCsv(dir + "/b.csv");
+  ASSERT_EQ(sa.size(), sb.size());
+  double worst = 0;
+  int compared = 0;
+  for (size_t k = 1; k < sa.size(); ++k)
+    for (size_t c = 1; c < 3; ++c) {
+      ASSERT_EQ(sa[k][c].empty(), sb[k][c].empty()) << k;
+      if (sa[k][c].empty()) continue;
+      worst = std::max(worst, std::fabs(std::stod(sa[k][c]) - std::stod(sb[k][c])));
+      ++compared;
+    }
+  EXPECT_GT(compared, 200);
+  EXPECT_LE(worst, 0.1);
+  Result bad = cli("simulate " + dir + "/bad --seconds 1 --layout png");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("--layout"), std::string::npos) << bad.err;
+}
+
 TEST(Cli, PlanesOnARealCloud) {
   Result p = cli("planes " + test::dataDir() + "/pcl/table_scene_mug_stereo_textured.pcd");
   ASSERT_EQ(p.code, 0) << p.err;

@@ -124,6 +124,8 @@ TEST(Engine, RecordsWhatItProcesses) {
   engine.stop();
   RecordingReader r(dir);
   EXPECT_EQ(r.size(), written);
+  // The workstation's recorder writes the compact layout for a pinhole camera (issue 17 §7).
+  EXPECT_EQ(r.info().layout, RecordingLayout::Depth16);
   EXPECT_NEAR(r.info().timestamps_s[0], 0.0, 1e-9);  // seconds from the recording's start
   // Replaying it gives the same kind of signals.
   RecordingPlayerOptions po;

@@ -5,12 +5,14 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <thread>
 
 #include "test_util.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/fs_util.h"
+#include "tofgate/engine/pipeline.h"
 #include "tofgate/recording.h"
 
 namespace tofgate {
@@ -92,6 +94,8 @@ TEST(Recording, KilledWriterLeavesEveryCompletedFrame) {
       SimulatedPatientCamera cam(cfg);
       RecordingWriterOptions o;
       o.fps = cfg.fps;
+      o.intrinsics = cam.intrinsics();
+      o.layout = round % 2 ? RecordingLayout::Depth16 : RecordingLayout::Pcd;  // both layouts
       RecordingWriter w(rec, o);
       for (int k = 0;; ++k) w.append(cam.render(k));
     }
@@ -114,6 +118,7 @@ TEST(Recording, KilledWriterLeavesEveryCompletedFrame) {
     ASSERT_TRUE(WIFSIGNALED(status));
     ASSERT_GE(seen, want) << "child did not write in time";
     RecordingReader r(rec);  // must open
+    EXPECT_EQ(r.info().layout, round % 2 ? RecordingLayout::Depth16 : RecordingLayout::Pcd);
     EXPECT_GE(r.size(), seen) << "a frame completed before the kill is missing";
     for (size_t k = 0; k < r.size(); ++k) {
       Frame f = r.read(k);
@@ -121,6 +126,156 @@ TEST(Recording, KilledWriterLeavesEveryCompletedFrame) {
       EXPECT_GT(f.validCount(), f.size() / 2);
     }
   }
+}
+
+// Issue 17 §7: the compact layout. The simulator's frames (noise on) written as depth16 and
+// as the float PCD layout: every point back within 0.06 mm (0.05 mm quantisation of z, its
+// share in x and y), the same invalid pixels, the amplitude within 1e-4 of the frame's
+// maximum, the times exact; at most 100 KB per frame; Auto picks depth16 for a pinhole camera
+// and the PCD layout for a frame that is not one; a recording without a last timestamp line
+// (killed) takes its time from the PNG's tEXt; a truncated PNG is named.
+TEST(Recording, CompactDepth16LayoutRoundTrip) {
+  SimulatedPatientConfig cfg;
+  cfg.realtime = false;
+  SimulatedPatientCamera cam(cfg);
+  const std::string d16 = test::freshDir("depth16") + "/rec", dpcd = test::freshDir("depth16_pcd") + "/rec";
+  std::vector<Frame> frames;
+  for (int k = 0; k < 20; ++k) frames.push_back(cam.render(k, true));
+  size_t bytes16 = 0, bytespcd = 0;
+  {
+    RecordingWriterOptions o;
+    o.fps = cfg.fps;
+    o.layout = RecordingLayout::Auto;
+    RecordingWriter w(d16, o);
+    RecordingWriterOptions op = o;
+    op.layout = RecordingLayout::Pcd;
+    RecordingWriter wp(dpcd, op);
+    for (auto& f : frames) {
+      w.append(f);
+      wp.append(f);
+    }
+    EXPECT_EQ(w.layout(), RecordingLayout::Depth16);
+    EXPECT_EQ(w.clippedPixels(), 0u);
+    bytes16 = w.bytesWritten();
+    bytespcd = wp.bytesWritten();
+  }
+  std::printf("  depth16 %.1f KB per frame, PCD binary_compressed %.1f KB\n", bytes16 / 20e3, bytespcd / 20e3);
+  EXPECT_LE(bytes16 / 20, 100000u);
+  EXPECT_TRUE(fs::exists(d16 + "/depth/frame_000000.png"));
+  EXPECT_TRUE(fs::exists(d16 + "/amplitude/frame_000000.png"));
+  RecordingReader r(d16);
+  ASSERT_EQ(r.size(), frames.size());
+  EXPECT_EQ(r.info().layout, RecordingLayout::Depth16);
+  double worst_mm = 0, worst_amp = 0;
+  for (size_t k = 0; k < r.size(); ++k) {
+    const Frame g = r.read(k);
+    const Frame& f = frames[k];
+    EXPECT_DOUBLE_EQ(g.timestamp_s, std::round(f.timestamp_s * 1e6) / 1e6);
+    EXPECT_TRUE(g.amplitude_kind == AmplitudeKind::Tof);
+    float amax = 0;
+    for (float a : f.amplitude) amax = std::max(amax, a);
+    for (size_t i = 0; i < f.size(); ++i) {
+      ASSERT_EQ(g.points[i].valid(), f.points[i].valid()) << "frame " << k << " pixel " << i;
+      if (f.points[i].valid()) {
+        const double dx = g.points[i].x - f.points[i].x, dy = g.points[i].y - f.points[i].y,
+                     dz = g.points[i].z - f.points[i].z;
+        worst_mm = std::max(worst_mm, 1e3 * std::sqrt(dx * dx + dy * dy + dz * dz));
+      }
+      worst_amp = std::max(worst_amp, std::fabs(double(g.amplitude[i]) - f.amplitude[i]) / amax);
+    }
+  }
+  std::printf("  depth16 round trip: worst 3-D error %.4f mm, worst amplitude error %.2e of the maximum\n", worst_mm, worst_amp);
+  EXPECT_LE(worst_mm, 0.06);
+  EXPECT_LE(worst_amp, 1e-4);
+
+  // Killed between the depth image and its timestamp line: the time from the tEXt chunk.
+  {
+    std::string text, err;
+    ASSERT_TRUE(readWholeFile(d16 + "/timestamps.csv", text, &err));
+    text = text.substr(0, text.rfind('\n', text.size() - 2) + 1);
+    ASSERT_TRUE(writeWholeFile(d16 + "/timestamps.csv", text, &err));
+    RecordingReader r2(d16);
+    ASSERT_EQ(r2.size(), frames.size());
+    EXPECT_NEAR(r2.info().timestamps_s.back(), frames.back().timestamp_s, 1e-6);
+  }
+  // A truncated depth image is refused, naming it.
+  {
+    std::string bytes, err;
+    ASSERT_TRUE(readWholeFile(d16 + "/depth/frame_000007.png", bytes, &err));
+    ASSERT_TRUE(writeWholeFile(d16 + "/depth/frame_000007.png", bytes.substr(0, bytes.size() - 100), &err));
+    try {
+      RecordingReader r3(d16);
+      ADD_FAILURE() << "truncated PNG accepted";
+    } catch (const RecordingError& e) {
+      EXPECT_NE(std::string(e.what()).find("frame_000007.png"), std::string::npos) << e.what();
+    }
+  }
+  // Not a pinhole image of its intrinsics (x moved by 0.5 mm): Auto keeps the PCD layout, and
+  // an explicit depth16 refuses the frame with the reason.
+  {
+    Frame bent = frames[0];
+    for (auto& p : bent.points)
+      if (p.valid()) p.x += 0.0005f;
+    RecordingWriterOptions o;
+    o.layout = RecordingLayout::Auto;
+    RecordingWriter w(test::freshDir("depth16_auto") + "/rec", o);
+    w.append(bent);
+    EXPECT_EQ(w.layout(), RecordingLayout::Pcd);
+    o.layout = RecordingLayout::Depth16;
+    o.intrinsics = frames[0].intrinsics;
+    RecordingWriter w2(test::freshDir("depth16_bent") + "/rec", o);
+    try {
+      w2.append(bent);
+      ADD_FAILURE() << "a non-pinhole frame was written as depth16";
+    } catch (const RecordingError& e) {
+      EXPECT_NE(std::string(e.what()).find("pinhole"), std::string::npos) << e.what();
+    }
+  }
+}
+
+// The signals through the compact layout equal those through the float layout within 0.1 mm
+// (the same 15 s of the simulated patient, every ROI, every frame where both are valid).
+TEST(Recording, SignalsThroughDepth16EqualTheFloatLayout) {
+  SimulatedPatientConfig cfg;
+  cfg.realtime = false;
+  SimulatedPatientCamera cam(cfg);
+  const std::string d16 = test::freshDir("sig16") + "/rec", dpcd = test::freshDir("sigpcd") + "/rec";
+  {
+    RecordingWriterOptions o;
+    o.fps = cfg.fps;
+    o.intrinsics = cam.intrinsics();
+    o.layout = RecordingLayout::Depth16;
+    RecordingWriter w(d16, o);
+    o.layout = RecordingLayout::Pcd;
+    RecordingWriter wp(dpcd, o);
+    const int n = static_cast<int>((test::quick() ? 10 : 15) * cfg.fps);
+    for (int k = 0; k < n; ++k) {
+      const Frame f = cam.render(k, true);
+      w.append(f);
+      wp.append(f);
+    }
+  }
+  RecordingReader a(d16), b(dpcd);
+  ASSERT_EQ(a.size(), b.size());
+  SignalPipeline pa, pb;
+  double worst = 0;
+  size_t compared = 0;
+  for (size_t k = 0; k < a.size(); ++k) {
+    auto ra = pa.process(std::make_shared<Frame>(a.read(k)));
+    auto rb = pb.process(std::make_shared<Frame>(b.read(k)));
+    ASSERT_EQ(ra->samples.size(), rb->samples.size());
+    for (size_t i = 0; i < ra->samples.size(); ++i) {
+      const auto &ma = ra->samples[i].m, &mb = rb->samples[i].m;
+      EXPECT_EQ(ma.valid, mb.valid) << "frame " << k << " " << ra->samples[i].name;
+      if (ma.valid && mb.valid) {
+        worst = std::max(worst, std::fabs(ma.height_mm - mb.height_mm));
+        ++compared;
+      }
+    }
+  }
+  std::printf("  signals depth16 vs float PCD: %zu samples, worst difference %.4f mm\n", compared, worst);
+  EXPECT_GT(compared, a.size());  // both ROIs valid over most frames
+  EXPECT_LE(worst, 0.1);
 }
 
 TEST(Recording, ReaderRejectsBrokenRecordingsNamingTheFile) {

@@ -1,5 +1,6 @@
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <limits>
 
 #include "cli_args.h"
@@ -49,6 +50,7 @@ int cmdInfo(int argc, char** argv) {
     j.set("fps", info.fps);
     j.set("duration_s", info.durationS());
     j.set("timestamps", info.has_timestamps);
+    j.set("layout", toString(info.layout));
   } else {
     Frame f = readPcd(path);
     PcdInfo pi = readPcdInfo(path);
@@ -65,6 +67,59 @@ int cmdInfo(int argc, char** argv) {
   range.push(std::isfinite(st.zmin) ? Json(st.zmin) : Json());
   range.push(std::isfinite(st.zmax) ? Json(st.zmax) : Json());
   j.set("depth_range_m", range);
+  std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
+// The compact layout back into the PCD layout of DESIGN.md (organized x y z intensity floats,
+// the same names and timestamps) that pcl_viewer and CloudCompare read; files beside the frames
+// (tracker.csv, calibration.json, truth, markers) are copied. A PCD recording converts too.
+int cmdExportPcd(int argc, char** argv) {
+  Args a(argc, argv, 2, {"encoding", "fps"}, {});
+  if (a.positional().size() != 2) throw UsageError("export-pcd needs REC and OUT");
+  const std::string in = a.positional()[0], out = a.positional()[1];
+  PcdEncoding enc = PcdEncoding::BinaryCompressed;
+  if (a.has("encoding")) {
+    const std::string e = a.get("encoding");
+    if (e == "ascii") enc = PcdEncoding::Ascii;
+    else if (e == "binary") enc = PcdEncoding::Binary;
+    else if (e == "binary_compressed") enc = PcdEncoding::BinaryCompressed;
+    else throw UsageError("--encoding must be ascii, binary or binary_compressed");
+  }
+  RecordingReader rec(in, a.getDouble("fps", 20.0));
+  RecordingWriterOptions wo;
+  wo.layout = RecordingLayout::Pcd;
+  wo.encoding = enc;
+  wo.fps = rec.info().fps;
+  wo.intrinsics = rec.info().intrinsics;
+  wo.source = rec.info().source.empty() ? std::string("export-pcd of ") + in : rec.info().source;
+  RecordingWriter w(out, wo);
+  for (size_t k = 0; k < rec.size(); ++k) {
+    Frame f = rec.read(k);
+    w.append(f);
+    if (k % 250 == 0) std::fprintf(stderr, "export-pcd: frame %zu/%zu\n", k, rec.size());
+  }
+  w.close();
+  namespace fs = std::filesystem;
+  unsigned long copied = 0;
+  for (auto& e : fs::directory_iterator(in)) {
+    const std::string name = e.path().filename().string();
+    if (!e.is_regular_file() || name == "tofgate.json" || name == "timestamps.csv") continue;
+    if (name.size() > 4 && name.compare(name.size() - 4, 4, ".pcd") == 0) continue;
+    std::string bytes, err;
+    if (!readWholeFile(e.path().string(), bytes, &err) || !writeFileAtomic((fs::path(out) / name).string(), bytes, &err))
+      throw std::runtime_error(name + ": " + err);
+    ++copied;
+  }
+  Json j = Json::object();
+  j.set("command", "export-pcd");
+  j.set("in", in);
+  j.set("in_layout", toString(rec.info().layout));
+  j.set("out", out);
+  j.set("frames", static_cast<unsigned long>(w.framesWritten()));
+  j.set("encoding", toString(enc));
+  j.set("bytes", static_cast<unsigned long>(w.bytesWritten()));
+  j.set("files_copied", copied);
   std::printf("%s\n", j.dump().c_str());
   return 0;
 }

@@ -17,7 +17,7 @@ namespace tofgate::cli {
 
 int cmdSimulate(int argc, char** argv) {
   Args a(argc, argv, 2,
-         {"seconds", "fps", "seed", "pattern", "noise-mm", "tilt-deg", "height-m", "trace", "breathing-scale"},
+         {"seconds", "fps", "seed", "pattern", "noise-mm", "tilt-deg", "height-m", "trace", "breathing-scale", "layout"},
          {"markers", "static", "empty-table", "tracker"});
   if (a.positional().size() != 1) throw UsageError("simulate needs exactly one OUT directory");
   const std::string out = a.positional()[0];
@@ -56,6 +56,9 @@ int cmdSimulate(int argc, char** argv) {
   wo.fps = cfg.fps;
   wo.source = std::string("tofgate-cli simulate (") + toString(cfg.breathing.pattern) + ")";
   wo.intrinsics = cam.intrinsics();
+  // The PCD layout by default (DESIGN.md: opens in pcl_viewer/CloudCompare); depth16 on request.
+  if (a.has("layout") && (!parseRecordingLayout(a.get("layout"), &wo.layout) || wo.layout == RecordingLayout::Auto))
+    throw UsageError("--layout must be pcd or depth16");
   RecordingWriter writer(out, wo);
   const auto frames = static_cast<std::int64_t>(std::llround(seconds * cfg.fps));
   std::ostringstream truth, markers;
@@ -120,6 +123,8 @@ int cmdSimulate(int argc, char** argv) {
   j.set("command", "simulate");
   j.set("out", out);
   j.set("frames", static_cast<long long>(frames));
+  j.set("layout", toString(writer.layout()));
+  j.set("frame_bytes_mean", frames > 0 ? static_cast<double>(writer.bytesWritten()) / frames : 0.0);
   j.set("width", cfg.width);
   j.set("height", cfg.height);
   j.set("fps", cfg.fps);

@@ -4,6 +4,7 @@
 namespace tofgate::cli {
 int cmdSimulate(int argc, char** argv);
 int cmdInfo(int argc, char** argv);
+int cmdExportPcd(int argc, char** argv);
 int cmdPlanes(int argc, char** argv);
 int cmdSignals(int argc, char** argv);
 int cmdGate(int argc, char** argv);

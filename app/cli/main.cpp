@@ -15,7 +15,10 @@ void usage(FILE* out) {
                "  simulate OUT [--seconds S] [--fps F] [--seed N] [--pattern abdominal|thoracic|mixed|switch]\n"
                "           [--noise-mm SIGMA] [--tilt-deg A] [--height-m H] [--trace FILE] [--markers]\n"
                "           [--static] [--empty-table] [--breathing-scale S] [--tracker]   --tracker: tracker.csv, tracker_truth.csv, calibration_truth.json\n"
+               "           [--layout pcd|depth16]   pcd (default): PCD per frame; depth16: 16-bit depth + amplitude PNGs\n"
                "  info PATH                      recording directory or one PCD\n"
+               "  export-pcd REC OUT [--encoding ascii|binary|binary_compressed]   any recording -> the PCD layout\n"
+               "           (pcl_viewer, CloudCompare); files beside the frames are copied\n"
                "  devices [--known]              known depth cameras on USB (libusb)\n"
                "  planes CLOUD.pcd               detected planes, the table marked\n"
                "  signals RECORDING --out SIGNALS.csv [--table EMPTY_TABLE_RECORDING]\n"
@@ -59,6 +62,7 @@ int main(int argc, char** argv) {
   try {
     if (cmd == "simulate") return tofgate::cli::cmdSimulate(argc, argv);
     if (cmd == "info") return tofgate::cli::cmdInfo(argc, argv);
+    if (cmd == "export-pcd") return tofgate::cli::cmdExportPcd(argc, argv);
     if (cmd == "planes") return tofgate::cli::cmdPlanes(argc, argv);
     if (cmd == "signals") return tofgate::cli::cmdSignals(argc, argv);
     if (cmd == "gate") return tofgate::cli::cmdGate(argc, argv);

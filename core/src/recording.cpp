@@ -13,6 +13,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "png16.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
 
@@ -39,7 +40,74 @@ double headerTime(const std::string& path) {
   }
   return NAN;
 }
+
+const char* amplitudeKindName(AmplitudeKind k) {
+  return k == AmplitudeKind::Tof ? "tof" : k == AmplitudeKind::Luminance ? "luminance" : "none";
+}
+
+/// "key=value" from a space-separated tEXt value; NaN when absent.
+double textNumber(const std::string& text, const std::string& key) {
+  const std::string k = key + "=";
+  size_t p = 0;
+  while ((p = text.find(k, p)) != std::string::npos) {
+    if (p == 0 || text[p - 1] == ' ') {
+      double v = NAN;
+      if (parseNumberPrefix(std::string_view(text).substr(p + k.size()), &v) > 0) return v;
+      return NAN;
+    }
+    p += k.size();
+  }
+  return NAN;
+}
+
+std::string amplitudePathFor(const std::string& depth_path) {
+  const fs::path d(depth_path);
+  return (d.parent_path().parent_path() / "amplitude" / d.filename()).string();
+}
+
+png16::Image decodeFile(const std::string& path) {
+  std::string bytes, err;
+  if (!readWholeFile(path, bytes, &err)) throw RecordingError(path + ": " + err);
+  try {
+    return png16::decode(bytes, path);
+  } catch (const std::runtime_error& e) {
+    throw RecordingError(e.what());
+  }
+}
 }  // namespace
+
+const char* toString(RecordingLayout l) {
+  switch (l) {
+    case RecordingLayout::Pcd: return "pcd";
+    case RecordingLayout::Depth16: return "depth16";
+    case RecordingLayout::Auto: return "auto";
+  }
+  return "?";
+}
+
+bool parseRecordingLayout(const std::string& s, RecordingLayout* out) {
+  for (RecordingLayout l : {RecordingLayout::Pcd, RecordingLayout::Depth16, RecordingLayout::Auto})
+    if (s == toString(l)) {
+      *out = l;
+      return true;
+    }
+  return false;
+}
+
+double pinholeDeviationM(const Frame& f, const CameraIntrinsics& in) {
+  if (!in.valid()) return INFINITY;
+  double worst = 0;
+  for (int v = 0; v < f.height; ++v) {
+    const double sy = (v - in.cy) / in.fy;
+    for (int u = 0; u < f.width; ++u) {
+      const Point3f& p = f.points[static_cast<size_t>(v) * f.width + u];
+      if (!p.valid()) continue;
+      const double sx = (u - in.cx) / in.fx;
+      worst = std::max(worst, std::max(std::fabs(p.x - p.z * sx), std::fabs(p.y - p.z * sy)));
+    }
+  }
+  return worst;
+}
 
 void checkPcdComplete(const std::string& path) {
   PcdInfo info = readPcdInfo(path);
@@ -81,8 +149,17 @@ RecordingReader::RecordingReader(const std::string& directory, double default_fp
     if (endsWith(name, ".pcd") && e.is_regular_file()) info_.files.push_back(e.path().string());
   }
   if (ec) throw RecordingError(directory + ": " + ec.message());
+  const fs::path depth_dir = fs::path(directory) / "depth";
+  if (info_.files.empty() && isDirectory(depth_dir.string())) {
+    info_.layout = RecordingLayout::Depth16;
+    for (auto& e : fs::directory_iterator(depth_dir, ec)) {
+      std::string name = e.path().filename().string();
+      if (endsWith(name, ".png") && e.is_regular_file()) info_.files.push_back(e.path().string());
+    }
+    if (ec) throw RecordingError(depth_dir.string() + ": " + ec.message());
+  }
   std::sort(info_.files.begin(), info_.files.end());
-  if (info_.files.empty()) throw RecordingError(directory + ": no .pcd frames in the recording");
+  if (info_.files.empty()) throw RecordingError(directory + ": no .pcd frames (nor depth/*.png) in the recording");
 
   // Metadata (optional).
   std::string meta_path = (fs::path(directory) / "tofgate.json").string();
@@ -96,6 +173,9 @@ RecordingReader::RecordingReader(const std::string& directory, double default_fp
         meta_fps = true;
       }
       info_.source = meta.stringOr("source", "");
+      const std::string kind = meta.stringOr("amplitude_kind", "tof");
+      info_.amplitude_kind = kind == "none" ? AmplitudeKind::None : kind == "luminance" ? AmplitudeKind::Luminance : AmplitudeKind::Tof;
+      info_.depth_unit_m = meta.numberOr("depth_unit_m", kDepth16UnitM);
       if (const Json* in = meta.find("intrinsics")) {
         info_.intrinsics = CameraIntrinsics{in->numberOr("fx", 0), in->numberOr("fy", 0),
                                             in->numberOr("cx", 0), in->numberOr("cy", 0)};
@@ -104,16 +184,36 @@ RecordingReader::RecordingReader(const std::string& directory, double default_fp
       throw RecordingError(meta_path + ": " + e.what());
     }
   }
-  (void)meta_fps;
+  if (info_.layout == RecordingLayout::Depth16) {
+    if (!info_.intrinsics.valid())
+      throw RecordingError(meta_path + ": a depth16 recording needs the camera intrinsics (fx, fy, cx, cy) here");
+    if (!(info_.depth_unit_m > 0 && info_.depth_unit_m < 0.01))
+      throw RecordingError(meta_path + ": depth_unit_m must be within (0, 0.01) m");
+  }
 
   // Every frame: complete and of one size.
   for (const auto& f : info_.files) {
     PcdInfo pi;
-    try {
-      checkPcdComplete(f);
-      pi = readPcdInfo(f);
-    } catch (const PcdError& e) {
-      throw RecordingError(e.what());
+    if (info_.layout == RecordingLayout::Depth16) {
+      std::string err;
+      png16::Header h;
+      if (!png16::checkComplete(f, &h, &err)) throw RecordingError(err);
+      if (h.bit_depth != 16 || h.color_type != 0) throw RecordingError(f + ": not a 16-bit greyscale PNG");
+      if (info_.amplitude_kind != AmplitudeKind::None) {
+        png16::Header ha;
+        if (!png16::checkComplete(amplitudePathFor(f), &ha, &err)) throw RecordingError(err);
+        if (ha.width != h.width || ha.height != h.height)
+          throw RecordingError(amplitudePathFor(f) + ": amplitude image size differs from its depth image");
+      }
+      pi.width = h.width;
+      pi.height = h.height;
+    } else {
+      try {
+        checkPcdComplete(f);
+        pi = readPcdInfo(f);
+      } catch (const PcdError& e) {
+        throw RecordingError(e.what());
+      }
     }
     if (info_.width == 0) {
       info_.width = pi.width;
@@ -160,7 +260,11 @@ RecordingReader::RecordingReader(const std::string& directory, double default_fp
     }
     if (ts.size() + 1 == info_.files.size()) {
       // The writer was stopped between a frame's rename and its timestamp line.
-      double t = headerTime(info_.files.back());
+      double t = NAN;
+      if (info_.layout == RecordingLayout::Depth16)
+        t = textNumber(decodeFile(info_.files.back()).textValue("tofgate"), "t");
+      else
+        t = headerTime(info_.files.back());
       if (!std::isfinite(t) || (!ts.empty() && !(t > ts.back())))
         t = (ts.empty() ? 0.0 : ts.back()) + 1.0 / info_.fps;
       ts.push_back(t);
@@ -178,6 +282,37 @@ RecordingReader::RecordingReader(const std::string& directory, double default_fp
 
 Frame RecordingReader::read(size_t k) const {
   if (k >= info_.files.size()) throw RecordingError("frame index out of range");
+  if (info_.layout == RecordingLayout::Depth16) {
+    const png16::Image d = decodeFile(info_.files[k]);
+    if (d.width != info_.width || d.height != info_.height) throw RecordingError(info_.files[k] + ": frame size changed");
+    Frame f(d.width, d.height);
+    const CameraIntrinsics& in = info_.intrinsics;
+    for (int v = 0; v < d.height; ++v) {
+      const double sy = (v - in.cy) / in.fy;
+      for (int u = 0; u < d.width; ++u) {
+        const size_t i = static_cast<size_t>(v) * d.width + u;
+        if (d.pixels[i] == 0) continue;  // invalid (NaN)
+        const double z = d.pixels[i] * info_.depth_unit_m;
+        f.points[i] = Point3f{static_cast<float>(z * (u - in.cx) / in.fx), static_cast<float>(z * sy), static_cast<float>(z)};
+      }
+    }
+    f.amplitude_kind = info_.amplitude_kind;
+    if (info_.amplitude_kind == AmplitudeKind::None) {
+      std::fill(f.amplitude.begin(), f.amplitude.end(), 1.0f);
+    } else {
+      const std::string ap = amplitudePathFor(info_.files[k]);
+      const png16::Image a = decodeFile(ap);
+      if (a.width != d.width || a.height != d.height) throw RecordingError(ap + ": amplitude image size differs");
+      const double amax = textNumber(a.textValue("tofgate"), "amplitude_max");
+      if (!(amax >= 0)) throw RecordingError(ap + ": no amplitude_max in its tEXt chunk 'tofgate'");
+      const double per_count = amax / 65535.0;
+      for (size_t i = 0; i < a.pixels.size(); ++i) f.amplitude[i] = static_cast<float>(a.pixels[i] * per_count);
+    }
+    f.intrinsics = in;
+    f.index = static_cast<std::int64_t>(k);
+    f.timestamp_s = info_.timestamps_s[k];
+    return f;
+  }
   try {
     Frame f = readPcd(info_.files[k]);
     if (f.width != info_.width || f.height != info_.height)
@@ -201,26 +336,99 @@ RecordingWriter::RecordingWriter(const std::string& directory, RecordingWriterOp
   } else if (!makeDirectories(directory, &err)) {
     throw RecordingError(err);
   }
-  Json meta = Json::object();
-  meta.set("format", "tofgate-recording");
-  meta.set("version", 1);
-  meta.set("fps", opt_.fps);
-  meta.set("source", opt_.source);
-  if (opt_.intrinsics.valid()) {
-    Json in = Json::object();
-    in.set("fx", opt_.intrinsics.fx);
-    in.set("fy", opt_.intrinsics.fy);
-    in.set("cx", opt_.intrinsics.cx);
-    in.set("cy", opt_.intrinsics.cy);
-    meta.set("intrinsics", in);
-  }
-  meta.set("frame_frame", "camera (x right, y down, z forward), metres");
-  if (!writeFileAtomic((fs::path(dir_) / "tofgate.json").string(), meta.dump(2) + "\n", &err))
-    throw RecordingError(dir_ + "/tofgate.json: " + err);
+  layout_ = opt_.layout;
+  intrinsics_ = opt_.intrinsics;
+  if (layout_ == RecordingLayout::Depth16 && !intrinsics_.valid())
+    throw RecordingError(directory + ": the depth16 layout needs the camera intrinsics");
+  // Auto decides with the first frame, and writes tofgate.json then.
+  if (layout_ != RecordingLayout::Auto) writeMetadata();
   std::string ts_path = (fs::path(dir_) / "timestamps.csv").string();
   ts_fd_ = ::open(ts_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_APPEND | O_CLOEXEC, 0644);
   if (ts_fd_ < 0) throw RecordingError(ts_path + ": " + std::strerror(errno));
   if (!appendAndSync(ts_fd_, "frame,t\n", &err)) throw RecordingError(ts_path + ": " + err);
+}
+
+void RecordingWriter::writeMetadata() {
+  Json meta = Json::object();
+  meta.set("format", "tofgate-recording");
+  meta.set("version", 1);
+  meta.set("layout", toString(layout_));
+  meta.set("fps", opt_.fps);
+  meta.set("source", opt_.source);
+  if (intrinsics_.valid()) {
+    Json in = Json::object();
+    in.set("fx", intrinsics_.fx);
+    in.set("fy", intrinsics_.fy);
+    in.set("cx", intrinsics_.cx);
+    in.set("cy", intrinsics_.cy);
+    meta.set("intrinsics", in);
+  }
+  meta.set("frame_frame", "camera (x right, y down, z forward), metres");
+  if (layout_ == RecordingLayout::Depth16) {
+    meta.set("depth_unit_m", kDepth16UnitM);
+    meta.set("depth", "depth/<frame>.png: 16-bit grey, z along the optical axis in depth_unit_m, 0 = invalid; "
+                      "x = z (u - cx) / fx, y = z (v - cy) / fy");
+    meta.set("amplitude_kind", amplitudeKindName(amplitude_kind_));
+    if (amplitude_kind_ != AmplitudeKind::None)
+      meta.set("amplitude", "amplitude/<frame>.png: 16-bit grey, value = count * amplitude_max / 65535 (tEXt 'tofgate')");
+  }
+  std::string err;
+  if (!writeFileAtomic((fs::path(dir_) / "tofgate.json").string(), meta.dump(2) + "\n", &err))
+    throw RecordingError(dir_ + "/tofgate.json: " + err);
+}
+
+void RecordingWriter::appendDepth16(const Frame& frame, const std::string& stem) {
+  const double dev = pinholeDeviationM(frame, intrinsics_);
+  if (!(dev <= 1e-5))
+    throw RecordingError(dir_ + ": frame " + std::to_string(count_) + " is not the pinhole image of the recording's "
+                         "intrinsics (x or y off by " + formatFixed(1e3 * dev, 3) + " mm): it needs the PCD layout");
+  const size_t n = frame.size();
+  std::string err;
+  if (amplitude_kind_ != AmplitudeKind::None) {
+    png16::Image a;
+    a.width = frame.width;
+    a.height = frame.height;
+    a.pixels.resize(n);
+    float amax = 0;
+    for (size_t i = 0; i < n && i < frame.amplitude.size(); ++i)
+      if (frame.amplitude[i] > amax && std::isfinite(frame.amplitude[i])) amax = frame.amplitude[i];
+    const double per = amax > 0 ? 65535.0 / amax : 0.0;
+    for (size_t i = 0; i < n; ++i) {
+      const float v = i < frame.amplitude.size() ? frame.amplitude[i] : 0.0f;
+      a.pixels[i] = v > 0 && std::isfinite(v) ? static_cast<std::uint16_t>(std::min(65535.0, std::lround(v * per) * 1.0)) : 0;
+    }
+    a.text.emplace_back("tofgate", "amplitude_max=" + formatGeneral(amax, 9));
+    std::string bytes;
+    try {
+      bytes = png16::encode(a, opt_.png_level);
+    } catch (const std::runtime_error& e) {
+      throw RecordingError(dir_ + ": " + e.what());
+    }
+    const std::string path = (fs::path(dir_) / "amplitude" / (stem + ".png")).string();
+    if (!writeFileAtomic(path, bytes, &err)) throw RecordingError(path + ": " + err);
+    bytes_ += bytes.size();
+  }
+  png16::Image d;
+  d.width = frame.width;
+  d.height = frame.height;
+  d.pixels.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Point3f& p = frame.points[i];
+    if (!p.valid() || !(p.z > 0)) continue;
+    const long q = std::lround(p.z / kDepth16UnitM);
+    if (q >= 1 && q <= 65535) d.pixels[i] = static_cast<std::uint16_t>(q);
+    else ++clipped_;
+  }
+  d.text.emplace_back("tofgate", "index=" + std::to_string(frame.index) + " t=" + formatFixed(frame.timestamp_s, 6));
+  std::string bytes;
+  try {
+    bytes = png16::encode(d, opt_.png_level);
+  } catch (const std::runtime_error& e) {
+    throw RecordingError(dir_ + ": " + e.what());
+  }
+  const std::string path = (fs::path(dir_) / "depth" / (stem + ".png")).string();
+  if (!writeFileAtomic(path, bytes, &err)) throw RecordingError(path + ": " + err);
+  bytes_ += bytes.size();
 }
 
 RecordingWriter::~RecordingWriter() { close(); }
@@ -243,16 +451,35 @@ void RecordingWriter::append(const Frame& frame) {
   }
   if (!(frame.timestamp_s > last_t_))
     throw RecordingError(dir_ + ": frame timestamp does not increase");
+  std::string err;
+  if (count_ == 0) {
+    if (!intrinsics_.valid()) intrinsics_ = frame.intrinsics;
+    amplitude_kind_ = frame.amplitude_kind;
+    if (layout_ == RecordingLayout::Auto) {
+      layout_ = pinholeDeviationM(frame, intrinsics_) <= 1e-5 ? RecordingLayout::Depth16 : RecordingLayout::Pcd;
+      writeMetadata();
+    } else if (layout_ == RecordingLayout::Depth16) {
+      writeMetadata();  // with the amplitude kind of the first frame
+    }
+    if (layout_ == RecordingLayout::Depth16)
+      for (const char* sub : {"depth", "amplitude"})
+        if (!makeDirectories((fs::path(dir_) / sub).string(), &err)) throw RecordingError(err);
+  }
   char name[32];
-  std::snprintf(name, sizeof name, "frame_%06zu.pcd", count_);
-  std::string path = (fs::path(dir_) / name).string();
-  try {
-    writePcd(path, frame, opt_.encoding, /*atomic=*/true);
-  } catch (const PcdError& e) {
-    throw RecordingError(e.what());
+  std::snprintf(name, sizeof name, "frame_%06zu", count_);
+  if (layout_ == RecordingLayout::Depth16) {
+    appendDepth16(frame, name);
+  } else {
+    std::string path = (fs::path(dir_) / (std::string(name) + ".pcd")).string();
+    try {
+      writePcd(path, frame, opt_.encoding, /*atomic=*/true);
+    } catch (const PcdError& e) {
+      throw RecordingError(e.what());
+    }
+    std::error_code ec;
+    bytes_ += fs::file_size(path, ec);
   }
   const std::string line = std::to_string(count_) + ',' + formatFixed(frame.timestamp_s, 6) + '\n';
-  std::string err;
   if (!appendAndSync(ts_fd_, line, &err)) throw RecordingError(dir_ + "/timestamps.csv: " + err);
   last_t_ = frame.timestamp_s;
   ++count_;

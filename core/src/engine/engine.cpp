@@ -233,6 +233,7 @@ bool Engine::startRecording(const std::string& dir, std::string* error) {
     return false;
   }
   RecordingWriterOptions o;
+  o.layout = recording_layout_;
   o.source = source_ ? source_->name() : "unknown";
   o.fps = source_ ? source_->nominalFps() : 20.0;
   auto l = latest();

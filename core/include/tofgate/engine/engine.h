@@ -87,6 +87,9 @@ class Engine {
   /// a writer thread; with a tracker attached also tracker.csv (every sample, fsynced) and,
   /// when calibrated, calibration.json with the lag to the recording's time base. Returns false with *error on failure (e.g. directory not empty).
   bool startRecording(const std::string& dir, std::string* error);
+  /// Layout of the next recordings: Auto (default) writes the compact depth16 layout when the
+  /// frames are the pinhole image of the camera's intrinsics, the PCD layout otherwise.
+  void setRecordingLayout(RecordingLayout layout) { recording_layout_ = layout; }
   void stopRecording();
 
  private:
@@ -115,6 +118,7 @@ class Engine {
   void publish(const ResultPtr& r);
   // Recorder.
   std::unique_ptr<RecordingWriter> writer_;
+  RecordingLayout recording_layout_ = RecordingLayout::Auto;
   std::unique_ptr<DropOldestRing<FramePtr>> rec_ring_;
   DropOldestRing<TrackerSamplePtr> rec_tracker_ring_{4096};  // the tracker sink -> the recorder
   std::atomic<bool> rec_tracker_on_{false};
