@@ -95,6 +95,8 @@ tofgate::ui::SourceFactory makeSourceFactory() {
       h.set_paused = [raw](bool v) { raw->setPaused(v); };
       h.seek_fraction = [raw](double x) { raw->seek(static_cast<size_t>(x * (raw->info().files.size() - 1))); };
       h.position_fraction = [raw] { return raw->info().files.size() > 1 ? double(raw->position()) / (raw->info().files.size() - 1) : 0.0; };
+      h.position_s = [raw] { return raw->positionS(); };
+      h.duration_s = raw->durationS();
       h.set_speed = [raw](double s) { raw->setSpeed(s); };
       h.source = std::move(p);
     } catch (const std::exception& e) {

@@ -1,5 +1,7 @@
 #include "tofgate/devices/recording_player.h"
 
+#include <algorithm>
+#include <cmath>
 #include <thread>
 
 namespace tofgate {
@@ -17,7 +19,13 @@ void RecordingPlayer::setPaused(bool p) {
 }
 void RecordingPlayer::seek(size_t frame) {
   pos_ = std::min(frame, reader_.size() ? reader_.size() - 1 : 0);
+  ++seek_gen_;  // a frame being paced for the old position is not delivered
   reanchor_ = true;
+}
+double RecordingPlayer::positionS() const {
+  const auto& ts = reader_.info().timestamps_s;
+  if (ts.empty()) return 0.0;
+  return ts[std::min<size_t>(pos_, ts.size() - 1)] - ts.front();
 }
 void RecordingPlayer::setSpeed(double s) {
   opt_.speed = s > 0 ? s : 1.0;
@@ -36,13 +44,14 @@ bool RecordingPlayer::doOpen(std::string* error) {
 DepthSource::GrabResult RecordingPlayer::doGrab(Frame& out, std::string* error) {
   using namespace std::chrono;
   if (paused_) {
-    std::this_thread::sleep_for(milliseconds(20));
+    pause(milliseconds(20));
     return GrabResult::Again;
   }
+  const std::uint64_t gen = seek_gen_;
   size_t k = pos_;
   if (k >= reader_.size()) {
     if (!opt_.loop) return GrabResult::End;
-    loop_offset_s_ += reader_.info().durationS() + 1.0 / reader_.info().fps;
+    time_offset_s_ += reader_.info().durationS() + 1.0 / reader_.info().fps;
     pos_ = k = 0;
     reanchor_ = true;
   }
@@ -53,14 +62,28 @@ DepthSource::GrabResult RecordingPlayer::doGrab(Frame& out, std::string* error) 
       anchor_t_ = t;
       reanchor_ = false;
     }
-    auto due = anchor_wall_ + duration_cast<steady_clock::duration>(
-                                  duration<double>((t - anchor_t_) / opt_.speed));
-    std::this_thread::sleep_until(due);
+    const auto due = anchor_wall_ + duration_cast<steady_clock::duration>(duration<double>((t - anchor_t_) / opt_.speed));
+    // Paced in slices: a seek, a pause or stop() during the wait takes effect now (the wait
+    // ignored them and then overwrote a seek's position: seeking while playing snapped back).
+    for (auto now = steady_clock::now(); now < due; now = steady_clock::now()) {
+      if (stopping() || paused_ || seek_gen_ != gen) return GrabResult::Again;
+      pause(std::min(milliseconds(20), duration_cast<milliseconds>(due - now) + milliseconds(1)));
+    }
+    if (seek_gen_ != gen || paused_) return GrabResult::Again;
   }
-  pos_ = k + 1;
+  if (gen != delivered_gen_) {
+    // After a seek the stream's time goes on from the last delivered frame plus a gap longer
+    // than the analysis' restart threshold: time never runs backwards for the engine, and the
+    // breathing analysis and the curves start a new segment (a seek is a discontinuity).
+    if (std::isfinite(last_out_t_)) time_offset_s_ = last_out_t_ + kSeekGapS - t;
+    delivered_gen_ = gen;
+  }
+  size_t expected = k;
+  pos_.compare_exchange_strong(expected, k + 1);  // unless a seek moved it meanwhile
   try {
     out = reader_.read(k);
-    out.timestamp_s += loop_offset_s_;
+    out.timestamp_s = t + time_offset_s_;
+    last_out_t_ = out.timestamp_s;
   } catch (const RecordingError& e) {
     if (error) *error = e.what();
     return GrabResult::Again;

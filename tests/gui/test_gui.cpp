@@ -23,6 +23,9 @@
 #include <QSpinBox>
 #include <QSet>
 #include <QSettings>
+#include <QSlider>
+#include <QStyle>
+#include <QStyleOptionSlider>
 #include <QSurfaceFormat>
 #include <QTimer>
 #include <QVTKOpenGLNativeWidget.h>
@@ -706,6 +709,64 @@ class GuiTest : public QObject {
     auto* start = panel->findChild<QPushButton*>("regStart");
     QVERIFY(start->isEnabled());
     w_->plots()->setPaused(false);
+  }
+
+  void seekWhilePlayingByMouseAndKeys() {
+    // Issue 17 §3: seeking works while playing - a drag of the handle (it snapped back on
+    // release), a click on the track, Home/End - with a time readout; the stream time never
+    // runs backwards (the engine and the curves see a new segment after a gap).
+    const QString d = tmpDir("seek");
+    writeSimRecording(d + "/rec", 500);  // 20 s
+    QVERIFY(w_->connectRecording(d + "/rec"));
+    QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+    auto* slider = w_->findChild<QSlider*>("seekSlider");
+    auto* readout = w_->findChild<QLabel*>("seekTime");
+    QVERIFY(slider && readout && slider->isEnabled());
+    QTRY_VERIFY_WITH_TIMEOUT(readout->text().endsWith("/ 0:20.0") || readout->text().endsWith("/ 0:19.9"), 3000);
+    QTRY_VERIFY_WITH_TIMEOUT(slider->value() > 60, 10000);
+    slider->window()->activateWindow();
+    // Drag the handle to 75 % and release, with the button held during the move.
+    QStyleOptionSlider opt;
+    opt.initFrom(slider);
+    opt.orientation = Qt::Horizontal;
+    opt.minimum = slider->minimum();
+    opt.maximum = slider->maximum();
+    opt.sliderPosition = slider->sliderPosition();
+    opt.sliderValue = slider->value();
+    const QRect handle = slider->style()->subControlRect(QStyle::CC_Slider, &opt, QStyle::SC_SliderHandle, slider);
+    const QPoint from = handle.center();
+    const int groove = slider->width() - handle.width();
+    const QPoint to(handle.width() / 2 + static_cast<int>(0.75 * groove), from.y());
+    QTest::mousePress(slider, Qt::LeftButton, Qt::NoModifier, from);
+    for (int i = 1; i <= 10; ++i) {
+      const QPoint p = from + (to - from) * i / 10;
+      QMouseEvent move(QEvent::MouseMove, p, slider->mapToGlobal(p), Qt::NoButton, Qt::LeftButton, Qt::NoModifier);
+      QApplication::sendEvent(slider, &move);
+    }
+    QTest::mouseRelease(slider, Qt::LeftButton, Qt::NoModifier, to);
+    QTRY_VERIFY_WITH_TIMEOUT(slider->value() >= 720 && slider->value() <= 800, 1000);
+    const double t_before = w_->engine().latest()->t_s;
+    QTest::qWait(1500);  // playing on from there, not snapping back
+    QVERIFY2(slider->value() >= 750, qPrintable(QString::number(slider->value())));
+    QVERIFY2(readout->text().startsWith("0:1"), qPrintable(readout->text()));
+    auto after = w_->engine().latest();
+    QVERIFY2(after->t_s > t_before, "the stream time ran backwards after a seek");
+    // Keys with focus: Home goes to the start, while playing.
+    slider->setFocus();
+    QTest::keyClick(slider, Qt::Key_Home);
+    QTRY_VERIFY_WITH_TIMEOUT(readout->text().startsWith("0:0"), 1000);
+    QTest::qWait(300);
+    QVERIFY2(slider->value() < 60, qPrintable(QString::number(slider->value())));
+    const double t_home = w_->engine().latest()->t_s;
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->t_s > t_home + 0.5, 5000);
+    // A click on the track to the right of the handle pages forward (5 %).
+    const int v0 = slider->value();
+    QTest::mouseClick(slider, Qt::LeftButton, Qt::NoModifier, QPoint(slider->width() - 5, slider->height() / 2));
+    QTRY_VERIFY_WITH_TIMEOUT(slider->value() >= v0 + 45, 1000);
+    QTest::qWait(600);
+    QVERIFY2(slider->value() >= v0 + 45, qPrintable(QString::number(slider->value())));
+    // The analysis starts a new segment after the seek and settles again.
+    QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 10000);
   }
 
   void unpluggingShowsLostAndRecovers() {

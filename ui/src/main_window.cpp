@@ -169,6 +169,7 @@ bool MainWindow::startSource(SourceHandle h, const QString& connected) {
   if (tracker_) engine_->attachTracker(tracker_.get());  // the tracker goes on beside the new source
   unplug_action_->setEnabled(static_cast<bool>(source_.set_unplugged));
   seek_slider_->setEnabled(static_cast<bool>(source_.seek_fraction));
+  seek_time_->setText(source_.position_s ? clockText(0) + " / " + clockText(source_.duration_s) : QString("--:-- / --:--"));
   play_button_->setChecked(false);
   play_button_->setEnabled(static_cast<bool>(source_.set_paused));
   last_result_wall_ = wallS();
@@ -254,6 +255,21 @@ void MainWindow::disconnectSource() {
   source_ = SourceHandle{};
   std::lock_guard<std::mutex> lk(queue_mu_);
   queue_.clear();
+}
+
+QString clockText(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "--:--";
+  const int whole = static_cast<int>(seconds);
+  if (whole >= 3600)
+    return QString("%1:%2:%3").arg(whole / 3600).arg(whole / 60 % 60, 2, 10, QChar('0')).arg(whole % 60, 2, 10, QChar('0'));
+  return QString("%1:%2").arg(whole / 60).arg(seconds - 60 * (whole / 60), 4, 'f', 1, QChar('0'));
+}
+
+void MainWindow::seekToSlider() {
+  if (!source_.seek_fraction) return;
+  source_.seek_fraction(seek_slider_->sliderPosition() / 1000.0);
+  if (source_.position_s)
+    seek_time_->setText(clockText(source_.position_s()) + " / " + clockText(source_.duration_s));
 }
 
 void MainWindow::setUnplugged(bool u) {
@@ -432,8 +448,13 @@ void MainWindow::poll() {
   tracker_results_seen_ = newest;
   tracker_panel_->refresh();
   updateStatus(engine_->status(), r);
-  if (source_.position_fraction && !seek_slider_->isSliderDown())
+  if (source_.position_fraction && !seek_slider_->isSliderDown()) {
     seek_slider_->setValue(static_cast<int>(1000 * source_.position_fraction()));
+    if (source_.position_s) {
+      const QString t = clockText(source_.position_s()) + " / " + clockText(source_.duration_s);
+      if (seek_time_->text() != t) seek_time_->setText(t);
+    }
+  }
   if (analysis_running_ && analysis_progress_ / 5 != progress_->value() / 5) progress_->setValue(analysis_progress_);
   last_poll_end_wall_ = wallS();
   display_cost_s_ = 0.8 * display_cost_s_ + 0.2 * (last_poll_end_wall_ - now);

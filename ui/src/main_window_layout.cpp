@@ -30,6 +30,7 @@
 #include <QScrollArea>
 #include <QSplitter>
 #include <QStatusBar>
+#include <QTimer>
 #include <QToolBar>
 #include <QVBoxLayout>
 #include <Eigen/Core>
@@ -168,13 +169,23 @@ void MainWindow::buildUi() {
   seek_slider_->setObjectName("seekSlider");
   seek_slider_->setRange(0, 1000);
   seek_slider_->setEnabled(false);
-  seek_slider_->setToolTip("Seek in the recording");
+  seek_slider_->setToolTip("Seek in the recording: drag, click the track, or with focus the arrow keys, "
+                           "Page Up/Down, Home and End - while playing or paused");
+  seek_slider_->setPageStep(50);  // 5 % of the recording per click on the track / Page key
+  seek_time_ = new QLabel("--:-- / --:--", src);
+  seek_time_->setObjectName("seekTime");
+  seek_time_->setToolTip("Recording time of the frame being played / length of the recording");
   play_button_ = new QPushButton("Pause playback", src);
   play_button_->setObjectName("playPause");
   play_button_->setCheckable(true);
   play_button_->setEnabled(false);
   play_button_->setToolTip("Pause / resume the recording");
-  sf->addRow("Position", seek_slider_);
+  {
+    auto* pos_row = new QHBoxLayout;
+    pos_row->addWidget(seek_slider_, 1);
+    pos_row->addWidget(seek_time_);
+    sf->addRow("Position", pos_row);
+  }
   sf->addRow(play_button_);
   connect(play_button_, &QPushButton::toggled, this, [this](bool paused) {
     if (source_.set_paused) source_.set_paused(paused);
@@ -283,8 +294,16 @@ void MainWindow::buildUi() {
     if (!dir.isEmpty()) connectRecording(dir);
   });
   connect(disc_btn, &QPushButton::clicked, this, [this] { disconnectSource(); });
-  connect(seek_slider_, &QSlider::sliderReleased, this, [this] {
-    if (source_.seek_fraction) source_.seek_fraction(seek_slider_->value() / 1000.0);
+  // Seeking: at the release of a drag, and at once for a click on the track or a key (every
+  // slider action but the drag itself). While dragging the readout previews the time.
+  connect(seek_slider_, &QSlider::sliderReleased, this, [this] { seekToSlider(); });
+  connect(seek_slider_, &QAbstractSlider::actionTriggered, this, [this](int action) {
+    if (action != QAbstractSlider::SliderMove && action != QAbstractSlider::SliderNoAction)
+      QTimer::singleShot(0, this, [this] { seekToSlider(); });  // after the slider applied it
+  });
+  connect(seek_slider_, &QSlider::sliderMoved, this, [this](int v) {
+    if (source_.duration_s > 0)
+      seek_time_->setText(clockText(v / 1000.0 * source_.duration_s) + " / " + clockText(source_.duration_s));
   });
   connect(speed, &QComboBox::currentTextChanged, this, [this](const QString& t) {
     if (source_.set_speed) source_.set_speed(t.left(t.size() - 1).toDouble());

@@ -3,6 +3,8 @@
 // either paced by its timestamps (real time x speed) or as fast as possible. Supports pause,
 // seek and looping; a frame that fails to load is reported (status message) and skipped.
 #include <atomic>
+#include <cmath>
+#include <cstdint>
 #include <chrono>
 #include <memory>
 #include <mutex>
@@ -32,8 +34,14 @@ class RecordingPlayer : public DepthSource {
 
   void setPaused(bool p);
   bool paused() const { return paused_; }
+  /// Moves to a frame, while playing or paused: the next delivered frame is that one. The
+  /// stream time stays monotonic: it continues kSeekGapS after the last delivered frame.
   void seek(size_t frame);
   size_t position() const { return pos_; }
+  /// Recording time of the next frame, from the recording's first frame (s).
+  double positionS() const;
+  double durationS() const { return reader_.info().durationS(); }
+  static constexpr double kSeekGapS = 1.5;
   void setSpeed(double s);
 
  protected:
@@ -49,7 +57,10 @@ class RecordingPlayer : public DepthSource {
   std::atomic<bool> reanchor_{true};
   std::chrono::steady_clock::time_point anchor_wall_;
   double anchor_t_ = 0;
-  double loop_offset_s_ = 0;
+  double time_offset_s_ = 0;  // stream time - recording time (loops, seeks)
+  double last_out_t_ = NAN;
+  std::atomic<std::uint64_t> seek_gen_{0};
+  std::uint64_t delivered_gen_ = 0;
 };
 
 }  // namespace tofgate

@@ -58,6 +58,8 @@ struct SourceHandle {
   std::function<void(bool)> set_paused;      ///< players
   std::function<void(double)> seek_fraction;
   std::function<double()> position_fraction;
+  std::function<double()> position_s;        ///< recording time of the next frame (s from its start)
+  double duration_s = 0;                     ///< recording length (s)
   std::function<void(double)> set_speed;
   /// The source's own markers (tracker / simulated skin markers) at a frame of its stream:
   /// ids and positions (m, camera frame). Empty function: the source has none.
@@ -98,6 +100,9 @@ struct SourceFactory {
   /// *error when hot-plug is not available (the panel then offers a manual refresh only).
   std::function<bool(std::function<void()> changed, std::string* error)> watch_cameras;
 };
+
+/// "m:ss.s" (or "h:mm:ss" from an hour) for a recording time in seconds.
+QString clockText(double seconds);
 
 class MainWindow : public QMainWindow {
   Q_OBJECT
@@ -266,6 +271,8 @@ class MainWindow : public QMainWindow {
   QString last_start_error_;
   std::vector<CameraEntry> cameras_;  ///< as listed in the panel, row by row
   QSlider* seek_slider_ = nullptr;
+  QLabel* seek_time_ = nullptr;  ///< "position / length" of the recording
+  void seekToSlider();
   QPushButton* play_button_ = nullptr;
   QProgressBar* progress_ = nullptr;
   QPushButton* cancel_button_ = nullptr;
