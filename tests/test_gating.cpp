@@ -25,6 +25,8 @@
 #include "tofgate/fs_util.h"
 #include "tofgate/respiratory_trace.h"
 #include "tofgate/signal/binning.h"
+#include "tofgate/signal/roi.h"
+#include "tofgate/gating/gating_stage.h"
 #include "tofgate/signal/trace_compare.h"
 #include "tofgate/stats.h"
 #include "tofgate/vxp.h"
@@ -601,6 +603,43 @@ TEST(EngineGating, ReplugAfterShallowerBreathingSettlesWithinTenSeconds) {
               on->t_s - t_back, g->analysis.amplitude_mm);
   EXPECT_LE(on->t_s - t_back, 10.0);
   engine.stop();
+}
+
+// Issue 17 §6: moving an ROI changes its mean height (175 -> 186 mm here). The analysis of
+// that ROI restarts on the new outline: no 11 mm "breath", no baseline-drift alarm from the
+// edit, and it settles again with the true amplitude. An unchanged outline keeps its analysis.
+TEST(GatingStage, AnRoiEditRestartsItsAnalysis) {
+  GatingStage stage;
+  stage.setSettings({{"abdomen", makeGate(GateMode::Amplitude, 0, 1000)}});
+  Roi a = Roi::rect("abdomen", 40, 90, 90, 50), moved = Roi::rect("abdomen", 40, 70, 90, 50);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0, 0.1);
+  bool settled_before = false, restarted = false, alarm_after = false;
+  double amp_end = NAN;
+  for (int k = 0; k < 25 * 80; ++k) {
+    const double t = k / 25.0;
+    const bool after = t >= 40;
+    EngineResult r;
+    r.t_s = t;
+    r.state = PipelineState::Tracking;
+    r.rois = {after ? moved : a};
+    RoiSample smp;
+    smp.name = "abdomen";
+    smp.m.valid = true;
+    smp.m.observed = 1000;
+    smp.m.height_mm = (after ? 186.0 : 175.0) + lujan(t, 10, 4) + noise(rng);
+    r.samples = {smp};
+    stage.process(r, false, false);
+    const BreathingState& an = r.gating[0].analysis;
+    if (t > 38 && t < 40) settled_before = settled_before || an.settled;
+    if (after && t < 40.1 && !an.settled) restarted = true;
+    if (after) alarm_after = alarm_after || an.baseline_alarm;
+    amp_end = an.amplitude_mm;
+  }
+  EXPECT_TRUE(settled_before);
+  EXPECT_TRUE(restarted);
+  EXPECT_FALSE(alarm_after) << "the ROI edit raised the baseline-drift alarm";
+  EXPECT_NEAR(amp_end, 10.0, 1.0);
 }
 
 TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {

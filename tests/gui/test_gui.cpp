@@ -185,6 +185,48 @@ class GuiTest : public QObject {
     QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->rois.size() == 2, 10000);
   }
 
+  void movingAnRoiStartsANewSegmentAndRestartsItsAnalysis() {
+    // Issue 17 §6: an ROI moved by mouse is another signal (another mean height): its curve
+    // starts a new segment (no step drawn inside one line), the rate/amplitude shown are the
+    // new segment's, and its breathing analysis restarts (no step taken as a breath or drift).
+    startSim();
+    auto* amp = w_->findChild<ui::AmplitudeView*>("amplitudeView");
+    QVERIFY(amp);
+    QTRY_VERIFY_WITH_TIMEOUT(amp->rois().size() == 2, 10000);
+    const auto names = w_->plots()->curveNames();
+    const int k = static_cast<int>(std::find(names.begin(), names.end(), "abdomen") - names.begin());
+    QVERIFY(k < static_cast<int>(names.size()));
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->gatingFor("abdomen")->analysis.settled, 40000);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->segmentCount(k) == 1, 5000);
+    Roi abd;
+    for (const Roi& r : w_->engine().latest()->rois)
+      if (r.name == "abdomen") abd = r;
+    QVERIFY(abd.polygon.size() == 4);
+    QPointF c(0, 0);
+    for (auto& p : abd.polygon) c += QPointF(p.x(), p.y()) / 4.0;
+    amp->setMode(ui::AmplitudeView::Mode::Select);
+    const QPoint a = amp->toWidget(c).toPoint(), b = amp->toWidget(c + QPointF(0, -12)).toPoint();
+    QTest::mousePress(amp, Qt::LeftButton, Qt::NoModifier, a);
+    for (const QPoint& p : {(a + b) / 2, b}) {  // moves with the button held (QTest's move carries none)
+      QMouseEvent move(QEvent::MouseMove, p, amp->mapToGlobal(p), Qt::NoButton, Qt::LeftButton, Qt::NoModifier);
+      QApplication::sendEvent(amp, &move);
+    }
+    QTest::mouseRelease(amp, Qt::LeftButton, Qt::NoModifier, b);
+    QTRY_VERIFY_WITH_TIMEOUT(
+        [&] {
+          for (const Roi& r : w_->engine().latest()->rois)
+            if (r.name == "abdomen") return std::fabs(r.polygon[0].y() - (abd.polygon[0].y() - 12)) < 1.5;
+          return false;
+        }(),
+        5000);
+    QTRY_VERIFY_WITH_TIMEOUT(!w_->engine().latest()->gatingFor("abdomen")->analysis.settled, 3000);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->segmentCount(k) == 2, 5000);
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->gatingFor("abdomen")->analysis.settled, 40000);
+    QVERIFY(!w_->engine().latest()->gatingFor("abdomen")->analysis.baseline_alarm);
+    QCOMPARE(w_->plots()->segmentCount(k), 2);
+    w_->plots()->grab().save(tmpDir("roi_segment") + "/plots.png");  // to look at
+  }
+
   void markersPlacedInTheImageAndPickedOnTheSurface() {
     // A recording without simulated markers, so every marker seen is the operator's.
     const QString d = tmpDir("markers");

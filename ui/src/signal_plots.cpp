@@ -145,6 +145,15 @@ void SignalPlots::addResult(const EngineResult& r) {
   if (r.roi_version != roi_version_ || curves_.size() != r.samples.size()) rebuild(r);
   t_all_.push_back(r.t_s);
   for (size_t k = 0; k < curves_.size() && k < r.samples.size(); ++k) {
+    // An edited ROI (moved, resized, redrawn) is another signal: a new segment of its curve.
+    for (const Roi& roi : r.rois) {
+      if (roi.name != curves_[k].name) continue;
+      std::vector<std::pair<double, double>> outline;
+      for (auto& p : roi.polygon) outline.emplace_back(p.x(), p.y());
+      if (!curves_[k].outline.empty() && outline != curves_[k].outline) ++curves_[k].cur_seg;
+      curves_[k].outline = std::move(outline);
+    }
+    curves_[k].seg.push_back(curves_[k].cur_seg);
     curves_[k].t.push_back(r.t_s);
     curves_[k].v.push_back(r.samples[k].m.valid && !r.frameless ? r.samples[k].m.height_mm : NAN);
     curves_[k].beam.push_back(r.beam.on ? 1 : 0);
@@ -209,37 +218,77 @@ void SignalPlots::refresh() {
   const double raw = window_s_ / 6.0, mag = std::pow(10.0, std::floor(std::log10(raw)));
   const double step = raw / mag < 1.5 ? mag : raw / mag < 3.5 ? 2 * mag : raw / mag < 7.5 ? 5 * mag : 10 * mag;
   for (auto& c : curves_) {
-    QVector<QPointF> pts;
     auto lo = std::lower_bound(c.t.begin(), c.t.end(), t0);
     size_t i0 = static_cast<size_t>(lo - c.t.begin());
+    // The valid samples of the window, in segments: a new one at an ROI edit and after more
+    // than 0.5 s without a valid sample (a seek, an unplug, settling) - the line is not drawn
+    // through a gap or across two different ROIs.
+    std::vector<std::pair<size_t, size_t>> segs;  // [begin, end) into wt/wv
     std::vector<double> wt, wv;
+    std::vector<std::uint32_t> wseg;
     double vmin = INFINITY, vmax = -INFINITY;
+    std::uint32_t last_seg = 0;
     for (size_t i = i0; i < c.t.size() && c.t[i] <= t1; ++i) {
-      if (!std::isfinite(c.v[i])) continue;  // a gap in the signal
+      if (!std::isfinite(c.v[i])) continue;
+      if (wt.empty() || c.seg[i] != last_seg || c.t[i] - wt.back() > 0.5) segs.emplace_back(wt.size(), wt.size());
       wt.push_back(c.t[i]);
       wv.push_back(c.v[i]);
+      wseg.push_back(c.seg[i]);
+      segs.back().second = wt.size();
+      last_seg = c.seg[i];
       vmin = std::min(vmin, c.v[i]);
       vmax = std::max(vmax, c.v[i]);
     }
-    // At most ~400 drawn points per curve (min/max pairs per bucket keep every peak), so a long
-    // window costs the chart no more than a short one.
-    const size_t kMaxPts = 400;
-    if (wt.size() <= kMaxPts) {
-      for (size_t i = 0; i < wt.size(); ++i) pts.append(QPointF(wt[i] - off, wv[i]));
-    } else {
-      const size_t buckets = kMaxPts / 2;
-      for (size_t b = 0; b < buckets; ++b) {
-        const size_t a = b * wt.size() / buckets, e = (b + 1) * wt.size() / buckets;
-        size_t imin = a, imax = a;
-        for (size_t i = a; i < e; ++i) {
-          if (wv[i] < wv[imin]) imin = i;
-          if (wv[i] > wv[imax]) imax = i;
-        }
-        pts.append(QPointF(wt[std::min(imin, imax)] - off, wv[std::min(imin, imax)]));
-        if (imin != imax) pts.append(QPointF(wt[std::max(imin, imax)] - off, wv[std::max(imin, imax)]));
-      }
+    // At most 16 drawn segments: older ones beyond that are joined into the first.
+    constexpr size_t kMaxSegs = 16;
+    if (segs.size() > kMaxSegs) {
+      const size_t cut = segs.size() - kMaxSegs + 1;
+      segs[cut - 1].first = segs.front().first;
+      segs.erase(segs.begin(), segs.begin() + static_cast<std::ptrdiff_t>(cut - 1));
     }
-    c.series->replace(pts);
+    // At most ~400 drawn points per curve (min/max pairs per bucket keep every peak), so a long
+    // window costs the chart no more than a short one; each segment gets its share.
+    const size_t kMaxPts = 400;
+    while (c.extra.size() + 1 < segs.size()) {
+      auto* more = new QLineSeries;
+      more->setPen(c.series->pen());
+      c.view->chart()->addSeries(more);
+      more->attachAxis(c.ax);
+      more->attachAxis(c.ay);
+      c.extra.push_back(more);
+    }
+    for (size_t j = 0; j < c.extra.size() + 1; ++j) {
+      QLineSeries* line = j == 0 ? c.series : c.extra[j - 1];
+      QVector<QPointF> pts;
+      if (j < segs.size()) {
+        const size_t a0 = segs[j].first, n = segs[j].second - segs[j].first;
+        const size_t budget = std::max<size_t>(4, kMaxPts * n / std::max<size_t>(1, wt.size()));
+        if (n <= budget) {
+          for (size_t i = a0; i < a0 + n; ++i) pts.append(QPointF(wt[i] - off, wv[i]));
+        } else {
+          const size_t buckets = budget / 2;
+          for (size_t b = 0; b < buckets; ++b) {
+            const size_t a = a0 + b * n / buckets, e = a0 + (b + 1) * n / buckets;
+            size_t imin = a, imax = a;
+            for (size_t i = a; i < e; ++i) {
+              if (wv[i] < wv[imin]) imin = i;
+              if (wv[i] > wv[imax]) imax = i;
+            }
+            pts.append(QPointF(wt[std::min(imin, imax)] - off, wv[std::min(imin, imax)]));
+            if (imin != imax) pts.append(QPointF(wt[std::max(imin, imax)] - off, wv[std::max(imin, imax)]));
+          }
+        }
+      }
+      if (!(pts.isEmpty() && line->count() == 0)) line->replace(pts);
+    }
+    c.segments_shown = static_cast<int>(segs.size());
+    // The rate and amplitude since the ROI's last edit only (the edit's step is not a breath;
+    // a gap alone does not change the signal's scale).
+    if (!wseg.empty() && wseg.front() != wseg.back()) {
+      const auto first = std::find(wseg.begin(), wseg.end(), wseg.back()) - wseg.begin();
+      wt.erase(wt.begin(), wt.begin() + first);
+      wv.erase(wv.begin(), wv.begin() + first);
+    }
     if (c.ax->min() != t0 - off || c.ax->max() != t1 - off) c.ax->setRange(t0 - off, t1 - off);
     if (c.ax->tickType() != QValueAxis::TicksDynamic || c.ax->tickInterval() != step) {
       c.ax->setTickType(QValueAxis::TicksDynamic);

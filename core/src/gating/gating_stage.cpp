@@ -26,7 +26,10 @@ void GatingStage::setSettings(const std::map<std::string, GateConfig>& s) {
   settings_ = s;
 }
 
-void GatingStage::reset() { channels_.clear(); }
+void GatingStage::reset() {
+  channels_.clear();
+  roi_outlines_.clear();
+}
 
 void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped) {
   r.gating.clear();
@@ -52,6 +55,16 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped)
       in.roi_present = false;
     const GateDecision d = ch.update(in);
     r.gating.push_back(RoiGating{name, ch.analysis(), d, true});
+  }
+  for (const Roi& roi : r.rois) {
+    auto it = roi_outlines_.find(roi.name);
+    if (it == roi_outlines_.end()) {
+      roi_outlines_.emplace(roi.name, roi.polygon);
+    } else if (it->second != roi.polygon) {
+      it->second = roi.polygon;
+      auto ch = channels_.find(roi.name);
+      if (ch != channels_.end()) ch->second.analyzer().reset();  // settles again on the new outline
+    }
   }
   for (auto& s : r.samples) {
     auto cfg_it = settings_.find(s.name);

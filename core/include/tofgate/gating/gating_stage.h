@@ -3,6 +3,7 @@
 // engine result; the beam is on only when every ROI whose gating is configured is open
 // (and off when none is). Also produces the fail-safe results the engine publishes when
 // frames stop arriving (stalled or lost source), so the beam state never freezes at "on".
+#include <Eigen/Core>
 #include <map>
 #include <memory>
 #include <string>
@@ -46,6 +47,10 @@ class GatingStage {
   void decideBeam(EngineResult& r) const;
   std::map<std::string, GateConfig> settings_;
   std::map<std::string, GatingChannel> channels_;
+  /// Each ROI's outline when its channel last saw it: a moved or resized ROI is another
+  /// signal (another mean height), so its analysis restarts (issue 17 §6: the step of the
+  /// edit went into the breath amplitudes and the baseline-drift alarm).
+  std::map<std::string, std::vector<Eigen::Vector2d>> roi_outlines_;
 };
 
 }  // namespace tofgate

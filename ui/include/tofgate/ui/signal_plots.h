@@ -38,6 +38,8 @@ class SignalPlots : public QWidget {
   int curveCount() const { return static_cast<int>(curves_.size()); }
   /// Samples received by curve k (valid ones).
   size_t sampleCount(int k) const;
+  /// Line segments drawn for curve k in the visible window (a gap or an ROI edit starts one).
+  int segmentCount(int k) const { return k >= 0 && k < curveCount() ? curves_[k].segments_shown : 0; }
   std::vector<std::string> curveNames() const;
   /// The gating window drawn on curve k (signal units, as shown: open-ended bounds clipped
   /// to the axis); false when that ROI is not gated.
@@ -78,6 +80,13 @@ class SignalPlots : public QWidget {
     std::vector<std::int8_t> beam;  ///< the beam decision at each sample (1 on, 0 hold)
     QtCharts::QChartView* view = nullptr;
     QtCharts::QLineSeries* series = nullptr;
+    /// More line segments (the first is `series`): a curve is broken where its ROI was
+    /// edited and across gaps (> 0.5 s without a valid sample: a seek, an unplug, settling).
+    std::vector<QtCharts::QLineSeries*> extra;
+    std::vector<std::uint32_t> seg;  ///< segment number of each sample (new at an ROI edit)
+    std::uint32_t cur_seg = 0;
+    std::vector<std::pair<double, double>> outline;  ///< the ROI's outline (pixels) at the last sample
+    int segments_shown = 0;
     QtCharts::QValueAxis* ax = nullptr;
     QtCharts::QValueAxis* ay = nullptr;
     class StatusText* info = nullptr;
