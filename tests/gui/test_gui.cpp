@@ -811,6 +811,32 @@ class GuiTest : public QObject {
     QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 10000);
   }
 
+  void pausedPlaybackFreezesTheCurvesAndResumesDrawing() {
+    // Issue 17 §3: while playback is paused the curves stand still (they scrolled empty), and
+    // after resuming they draw the new frames at once (after a 35 s pause nothing new was
+    // drawn for 15 s: the engine's frameless results had run ahead of the frames' time).
+    const QString d = tmpDir("pause");
+    writeSimRecording(d + "/rec", 400);
+    QVERIFY(w_->connectRecording(d + "/rec"));
+    QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+    auto* play = w_->findChild<QPushButton*>("playPause");
+    QVERIFY(play && play->isEnabled());
+    QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->sampleCount(0) > 50, 10000);
+    QTest::mouseClick(play, Qt::LeftButton);
+    QVERIFY(play->isChecked());
+    QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "PLAYBACK PAUSED", 2000);
+    QTest::qWait(300);
+    const double end0 = w_->plots()->viewEnd();
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->frameless, 3000);  // the engine holds: stalled
+    QTest::qWait(3000);
+    QVERIFY2(w_->plots()->viewEnd() < end0 + 0.05, qPrintable(QString("%1 -> %2").arg(end0).arg(w_->plots()->viewEnd())));
+    QTest::mouseClick(play, Qt::LeftButton);
+    QVERIFY(!play->isChecked());
+    // New frames are drawn within a second or two, right after the pre-pause samples.
+    QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->lastDrawnTime(0) > end0 + 1.0, 5000);
+    QVERIFY(w_->plots()->lastDrawnTime(0) < end0 + 3.0);  // the pause is not in the recording's time
+  }
+
   void unpluggingShowsLostAndRecovers() {
     startSim();
     auto* state = w_->findChild<QLabel*>("sourceState");

@@ -356,7 +356,9 @@ void MainWindow::poll() {
     batch.swap(queue_);
   }
   for (auto& r : batch) {
-    plots_->addResult(*r);
+    // Playback paused: the curves stand still (the engine's frameless "stalled" results would
+    // scroll them empty); a live source that stops still shows the time passing.
+    if (!(r->frameless && play_button_->isChecked())) plots_->addResult(*r);
     keepForPicking(r);
     // The lost-source counter runs from the last *new frame*: while the camera is gone the
     // engine still publishes (held) decisions on the last frame, which must not reset it.

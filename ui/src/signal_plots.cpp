@@ -143,6 +143,22 @@ void SignalPlots::rebuild(const EngineResult& r) {
 
 void SignalPlots::addResult(const EngineResult& r) {
   if (r.roi_version != roi_version_ || curves_.size() != r.samples.size()) rebuild(r);
+  // Frameless results ("no frame since ...") advance their time with the wall clock; a frame
+  // that then arrives with an earlier time (a player resumed or slowed down, a camera's own
+  // clock) replaces those placeholders, so every curve's time stays sorted (out of order, the
+  // drawing stopped at the first placeholder: after a 35 s pause nothing new was drawn).
+  if (!r.frameless) {
+    while (!t_all_.empty() && t_all_.back() >= r.t_s) {
+      t_all_.pop_back();
+      for (auto& c : curves_)
+        if (!c.t.empty() && c.t.back() >= r.t_s) {
+          c.t.pop_back();
+          c.v.pop_back();
+          c.beam.pop_back();
+          c.seg.pop_back();
+        }
+    }
+  }
   t_all_.push_back(r.t_s);
   for (size_t k = 0; k < curves_.size() && k < r.samples.size(); ++k) {
     // An edited ROI (moved, resized, redrawn) is another signal: a new segment of its curve.
@@ -168,6 +184,18 @@ void SignalPlots::addResult(const EngineResult& r) {
   }
   if (!paused_) view_end_s_ = r.t_s;
   dirty_ = true;
+}
+
+double SignalPlots::lastDrawnTime(int k) const {
+  if (k < 0 || k >= curveCount()) return NAN;
+  const Curve& c = curves_[k];
+  double last = NAN;
+  auto consider = [&](const QLineSeries* s) {
+    if (s && s->count() > 0) last = std::isnan(last) ? s->at(s->count() - 1).x() : std::max(last, s->at(s->count() - 1).x());
+  };
+  consider(c.series);
+  for (auto* s : c.extra) consider(s);
+  return std::isnan(last) ? NAN : last + axisOffset();
 }
 
 size_t SignalPlots::sampleCount(int k) const {

@@ -40,6 +40,10 @@ class SignalPlots : public QWidget {
   size_t sampleCount(int k) const;
   /// Line segments drawn for curve k in the visible window (a gap or an ROI edit starts one).
   int segmentCount(int k) const { return k >= 0 && k < curveCount() ? curves_[k].segments_shown : 0; }
+  /// Session time of the newest point drawn on curve k (NaN when nothing is drawn), and the
+  /// end of the visible window (s).
+  double lastDrawnTime(int k) const;
+  double viewEnd() const { return view_end_s_; }
   std::vector<std::string> curveNames() const;
   /// The gating window drawn on curve k (signal units, as shown: open-ended bounds clipped
   /// to the axis); false when that ROI is not gated.
