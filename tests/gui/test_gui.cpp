@@ -276,6 +276,21 @@ class GuiTest : public QObject {
     const QByteArray s = svg.readAll();
     QVERIFY(s.startsWith("<?xml") && s.contains("<svg") && s.contains("</svg>"));
     QVERIFY(s.contains("#ff7f0e"));  // the thorax colour
+    // Issue 17 §6: what the export says about itself - the session, the date, each ROI with
+    // its gating state, the session-time axis title (not "t - now").
+    QVERIFY2(s.contains("Simulated patient"), "no session in the SVG");
+    QVERIFY(s.contains(QDate::currentDate().toString("yyyy-MM-dd").toUtf8()));
+    QVERIFY(s.contains("thorax") && s.contains("abdomen"));
+    QVERIFY(s.contains("not gated") || s.contains("gating window"));
+    QVERIFY(s.contains("t (s)") && !s.contains("t - now"));
+    // The PNG uses the whole canvas: its bottom fifth has the last chart's drawing in it.
+    {
+      QSet<QRgb> bottom;
+      for (int y = png.height() * 4 / 5; y < png.height(); y += 2)
+        for (int x = 0; x < png.width(); x += 3) bottom.insert(png.pixel(x, y) & 0xf0f0f0);
+      QVERIFY2(bottom.size() > 3, qPrintable(QString("%1 colours in the bottom fifth").arg(bottom.size())));
+    }
+    png.save(tmpDir("export_look") + "/p.png");  // to look at
     QFile pdf(d + "/p.pdf");
     QVERIFY(pdf.open(QIODevice::ReadOnly));
     const QByteArray p = pdf.readAll();

@@ -151,6 +151,7 @@ MainWindow::~MainWindow() {
 bool MainWindow::startSource(SourceHandle h, const QString& connected) {
   source_ = std::move(h);
   plots_->clear();
+  if (source_.source) plots_->setSessionLabel(QString::fromStdString(source_.source->name()));
   // The saved ROI set applies to every source (ROIs persist between runs).
   const QString rois = settings_.value("rois/json").toString();
   if (!rois.isEmpty()) {

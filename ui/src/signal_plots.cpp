@@ -1,7 +1,10 @@
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/export_image.h"
 
+#include <QDateTime>
 #include <QFile>
+#include <QGraphicsLayout>
+#include <QGraphicsScene>
 #include <QSaveFile>
 #include <QHBoxLayout>
 #include <QLabel>
@@ -180,6 +183,7 @@ void SignalPlots::addResult(const EngineResult& r) {
       curves_[k].gate_lo = g->gate.window_low_mm;
       curves_[k].gate_hi = g->gate.window_high_mm;
       curves_[k].gate_open = g->gate.open;
+      curves_[k].duty = g->gated ? g->gate.duty_cycle : NAN;
     }
   }
   if (!paused_) view_end_s_ = r.t_s;
@@ -235,7 +239,7 @@ void SignalPlots::setPaused(bool p) {
 void SignalPlots::refresh() {
   if (!dirty_) return;
   dirty_ = false;
-  const double t1 = view_end_s_, t0 = t1 - window_s_;
+  const double t1 = view_end_s_, t0 = exportStart();
   // Live, the time axis is fixed - seconds before now, -window..0 - and the samples move: a
   // moving axis re-lays out its labels and grid on every refresh (measured: the curves cost
   // 20 % of a core at 30 Hz that way). Paused, and in exports, the axis shows session time.
@@ -243,7 +247,7 @@ void SignalPlots::refresh() {
   const double off = axisOffset();
   const QString title = relative ? "t - now (s)" : "t (s)";
   // Ticks on whole steps of 1, 2 or 5 x 10^n s, about six per window, anchored at 0 (now).
-  const double raw = window_s_ / 6.0, mag = std::pow(10.0, std::floor(std::log10(raw)));
+  const double raw = (t1 - t0) / 6.0, mag = std::pow(10.0, std::floor(std::log10(raw)));
   const double step = raw / mag < 1.5 ? mag : raw / mag < 3.5 ? 2 * mag : raw / mag < 7.5 ? 5 * mag : 10 * mag;
   for (auto& c : curves_) {
     auto lo = std::lower_bound(c.t.begin(), c.t.end(), t0);
@@ -426,11 +430,77 @@ bool SignalPlots::gateBand(int k, double* lo, double* hi) const {
 
 void SignalPlots::renderTo(QPainter& p, const QRect& target) {
   if (curves_.empty()) return;
-  const int h = target.height() / static_cast<int>(curves_.size());
+  // A header that says what this is (a plot on its own, in a report or a chart): the session,
+  // when it was exported, the time span, then per curve its ROI (in its colour), its gating
+  // window and duty. The charts fill the rest - each laid out at its share of the canvas
+  // (rendering the on-screen view kept its aspect ratio and left half the page blank).
+  const double t1 = view_end_s_, t0 = exportStart();
+  QFont head = p.font();
+  head.setPixelSize(std::clamp(target.width() / 80, 11, 28));
+  QFont bold = head;
+  bold.setBold(true);
+  const int line = QFontMetrics(head).height();
+  const int header_h = 2 * line + 8;
+  p.save();
+  p.fillRect(target, Qt::white);
+  p.setPen(Qt::black);
+  p.setFont(bold);
+  p.drawText(QRect(target.left() + 8, target.top() + 4, target.width() - 16, line), Qt::AlignLeft | Qt::AlignVCenter,
+             "tofgate respiratory signals - " + (session_label_.isEmpty() ? QString("session") : session_label_));
+  p.setFont(head);
+  p.drawText(QRect(target.left() + 8, target.top() + 4 + line, target.width() - 16, line), Qt::AlignLeft | Qt::AlignVCenter,
+             QString("exported %1   session time %2 - %3 s   height above the table (mm), anterior positive")
+                 .arg(QDateTime::currentDateTime().toString("yyyy-MM-dd HH:mm:ss"))
+                 .arg(t0, 0, 'f', 1)
+                 .arg(t1, 0, 'f', 1));
+  p.restore();
+  const QRect body(target.left(), target.top() + header_h, target.width(), target.height() - header_h);
+  const int h = body.height() / static_cast<int>(curves_.size());
   for (size_t k = 0; k < curves_.size(); ++k) {
-    QRect r(target.left(), target.top() + static_cast<int>(k) * h, target.width(), h);
-    curves_[k].view->render(&p, QRectF(r), curves_[k].view->rect());
+    const Curve& c = curves_[k];
+    const QRect r(body.left(), body.top() + static_cast<int>(k) * h, body.width(), h);
+    QChart* chart = c.view->chart();
+    const QSizeF old = chart->size();
+    chart->resize(r.size());
+    if (chart->layout()) chart->layout()->activate();
+    c.view->scene()->render(&p, QRectF(r), QRectF(chart->pos(), QSizeF(r.size())), Qt::IgnoreAspectRatio);
+    chart->resize(old);
+    // The legend of this panel, top right inside the plot area.
+    QString legend = QString::fromStdString(c.name);
+    if (!c.gated) {
+      legend += "   not gated";
+    } else if (std::isfinite(c.gate_lo) || std::isfinite(c.gate_hi)) {
+      const QString lo = std::isfinite(c.gate_lo) ? QString::number(c.gate_lo, 'f', 1) : QString("-inf");
+      const QString hi = std::isfinite(c.gate_hi) ? QString::number(c.gate_hi, 'f', 1) : QString("+inf");
+      legend += QString("   gating window %1 .. %2 mm").arg(lo, hi);
+    } else {
+      legend += "   gated (no height window: phase, or not settled)";
+    }
+    if (c.gated && std::isfinite(c.duty)) legend += QString("   duty %1 %").arg(100 * c.duty, 0, 'f', 0);
+    p.save();
+    p.setFont(bold);
+    const QRect lr(r.left() + 8, r.top() + 2, r.width() - 24, line);
+    p.setPen(QColor::fromRgb(c.rgb));
+    p.drawText(lr, Qt::AlignRight | Qt::AlignVCenter, QString::fromUtf8("\u25a0 ") + legend);
+    p.restore();
   }
+}
+
+void SignalPlots::setSessionLabel(const QString& label) { session_label_ = label; }
+
+double SignalPlots::exportStart() const {
+  const double t1 = view_end_s_, t0 = t1 - window_s_;
+  if (!absolute_axis_) return t0;
+  // An export spans the data when there is less of it than the window (no empty half page):
+  // from the first valid sample, at least 5 s.
+  double first = INFINITY;
+  for (const Curve& c : curves_)
+    for (size_t i = 0; i < c.v.size(); ++i)
+      if (std::isfinite(c.v[i])) {
+        first = std::min(first, c.t[i]);
+        break;
+      }
+  return std::isfinite(first) ? std::max(t0, std::min(first, t1 - 5.0)) : t0;
 }
 
 bool SignalPlots::exportImage(const QString& path, QSize size, QString* error) {

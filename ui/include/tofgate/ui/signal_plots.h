@@ -53,6 +53,8 @@ class SignalPlots : public QWidget {
   std::vector<std::pair<double, double>> beamOnSpans(int k) const;
 
   bool exportImage(const QString& path, QSize size, QString* error);  ///< .png .svg .pdf
+  /// Names the session in exports (the source: "Simulated patient", a recording's folder).
+  void setSessionLabel(const QString& label);
   /// The signals CSV contract with the beam decision as the trailing `gate` column; written to
   /// a temporary file and renamed (never half-written).
   bool exportCsv(const QString& path, QString* error) const;
@@ -99,6 +101,7 @@ class SignalPlots : public QWidget {
     QtCharts::QLineSeries* band_hi = nullptr;
     bool gated = false;
     bool gate_open = false;
+    double duty = NAN;  ///< the gate's duty cycle (gated ROIs)
     double gate_lo = NAN, gate_hi = NAN;    ///< the window now (may be +-inf)
     double shown_lo = NAN, shown_hi = NAN;
     QtCharts::QAreaSeries* beam_area = nullptr;  ///< the beam-on strip
@@ -108,13 +111,15 @@ class SignalPlots : public QWidget {
     std::vector<std::pair<double, double>> beam_spans;
   };
   void rebuild(const EngineResult& r);
+  double exportStart() const;  ///< the window's start (exports: the data's, when shorter)
   void renderTo(QPainter& p, const QRect& target);
   std::vector<Curve> curves_;
   std::vector<double> t_all_;
   std::uint64_t roi_version_ = ~0ull;
   double window_s_ = 30.0;
   bool paused_ = false;
-  bool absolute_axis_ = false;  ///< session time on the axis even when live (exports)
+  bool absolute_axis_ = false;
+  QString session_label_;  ///< session time on the axis even when live (exports)
   double view_end_s_ = 0;
   QVBoxLayout* layout_ = nullptr;
   QScrollBar* scroll_ = nullptr;
