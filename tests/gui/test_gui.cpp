@@ -103,12 +103,18 @@ class GuiTest : public QObject {
   Q_OBJECT
  private:
   std::unique_ptr<ui::MainWindow> w_;
+  QStringList questions_;
+  bool answer_ = true;
 
   void startSim() {
     ui::SimSettings s;
     s.pattern = "mixed";
     QVERIFY(w_->connectSimulated(s));
-    QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 60000);
+    // The new session's own result (the state bar may still show the source it replaced, and
+    // the engine has no result until the first frame of this one).
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && w_->engine().latest()->state == PipelineState::Tracking &&
+                                 w_->sourceStateText() == "TRACKING",
+                             60000);
   }
 
  private slots:
@@ -118,6 +124,13 @@ class GuiTest : public QObject {
     w_->resize(1500, 950);
     w_->show();
     QVERIFY(QTest::qWaitForWindowExposed(w_.get()));
+    // A wrong-phase registration pick asks the operator (a modal box): answered here.
+    questions_.clear();
+    answer_ = true;
+    w_->setConfirmHandler([this](const QString& q) {
+      questions_ << q;
+      return answer_;
+    });
   }
   void cleanup() { w_.reset(); }
 
@@ -766,6 +779,94 @@ class GuiTest : public QObject {
     auto* start = panel->findChild<QPushButton*>("regStart");
     QVERIFY(start->isEnabled());
     w_->plots()->setPaused(false);
+  }
+
+  void registrationPickingPausesMarksChecksThePhaseAndClears() {
+    // Issue 17 §5: picking holds the curves still and marks the picked instants; a source must
+    // lie near an end-exhale and a target near an end-inhale (else the operator is asked);
+    // Cancel clears the previous result; another source clears the picks.
+    startSim();
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->gatingFor("abdomen") &&
+                                 w_->engine().latest()->gatingFor("abdomen")->analysis.settled,
+                             40000);
+    // Watch the abdomen for two breaths: instants near its end-exhale and end-inhale levels.
+    std::vector<std::pair<double, double>> seen;  // (t, height)
+    QElapsedTimer watch;
+    watch.start();
+    while (watch.elapsed() < 9000) {
+      auto r = w_->engine().latest();
+      const RoiSample* smp = r->sample("abdomen");
+      if (smp && smp->m.valid && (seen.empty() || r->t_s > seen.back().first)) seen.emplace_back(r->t_s, smp->m.height_mm);
+      QTest::qWait(20);
+    }
+    const BreathingState an = w_->engine().latest()->gatingFor("abdomen")->analysis;
+    double t_ex = NAN, t_in = NAN;
+    for (auto& [t, v] : seen) {
+      const double f = (v - an.end_exhale_mm) / (an.end_inhale_mm - an.end_exhale_mm);
+      if (f < 0.1 && std::isnan(t_ex)) t_ex = t;
+      if (f > 0.9 && std::isnan(t_in)) t_in = t;
+    }
+    QVERIFY2(std::isfinite(t_ex) && std::isfinite(t_in), "no end-exhale / end-inhale instant seen");
+    auto* panel = w_->registrationPanel();
+    auto* pick = panel->findChild<QPushButton*>("regPickOnCurves");
+    auto* src_info = panel->findChild<QLabel*>("regSourceInfo");
+    auto* tgt_info = panel->findChild<QLabel*>("regTargetInfo");
+    QVERIFY(!w_->plots()->paused());
+    pick->click();
+    QVERIFY(w_->plots()->paused());  // the curves stand still while picking
+    auto* view = w_->findChild<QtCharts::QChartView*>("curve_abdomen");
+    const auto names = w_->plots()->curveNames();
+    const int ab = static_cast<int>(std::find(names.begin(), names.end(), "abdomen") - names.begin());
+    auto clickAt = [&](double t) {
+      const QPoint p = w_->plots()->viewportPosOfTime(ab, t);
+      QVERIFY2(p.x() >= 0, "instant outside the window");
+      QTest::mouseClick(view->viewport(), Qt::LeftButton, Qt::NoModifier, p);
+    };
+    // The inhale instant as the source: asked, refused, not taken; still picking the source.
+    answer_ = false;
+    clickAt(t_in);
+    QCOMPARE(questions_.size(), 1);
+    QVERIFY2(questions_[0].contains("not an end-exhale"), qPrintable(questions_[0]));
+    QVERIFY2(src_info->text().startsWith("not taken"), qPrintable(src_info->text()));
+    QVERIFY(std::isnan(w_->plots()->mark(0)));
+    // The exhale instant: taken without a question, and marked on the curves.
+    clickAt(t_ex);
+    QCOMPARE(questions_.size(), 1);
+    QVERIFY2(src_info->text().startsWith("t = "), qPrintable(src_info->text()));
+    QVERIFY(std::fabs(w_->plots()->mark(0) - t_ex) < 0.2);
+    QVERIFY(w_->plots()->markShown(ab, 0));
+    // The target at the inhale instant: taken, marked; picking ends and the curves run again.
+    clickAt(t_in);
+    QCOMPARE(questions_.size(), 1);
+    QVERIFY2(tgt_info->text().startsWith("t = "), qPrintable(tgt_info->text()));
+    QVERIFY(w_->plots()->markShown(ab, 1));
+    QVERIFY(!w_->plots()->pickMode() && !pick->isChecked());
+    QVERIFY(!w_->plots()->paused());
+    // A result, then a second registration cancelled: the first result is cleared with its map.
+    panel->findChild<QComboBox*>("regStrategy")->setCurrentText("euclidean");
+    QSignalSpy done(w_.get(), &ui::MainWindow::analysisFinished);
+    w_->startRegistration();
+    QVERIFY(done.wait(120000));
+    QVERIFY(w_->lastRegistration() && w_->showingDistanceMap());
+    w_->startRegistration();
+    QVERIFY(w_->analysisRunning());
+    w_->cancelAnalysis();
+    QTRY_VERIFY_WITH_TIMEOUT(done.size() == 2, 30000);
+    qInfo("second registration: %s", qPrintable(done.at(1).at(1).toString()));
+    if (!done.at(1).at(0).toBool()) {  // (a registration may finish before the cancel lands)
+      // (the spy hears the worker's signal at once; the window handles it queued)
+      QTRY_VERIFY_WITH_TIMEOUT(!w_->lastRegistration(), 5000);
+      QVERIFY(!w_->showingDistanceMap());
+      QVERIFY(panel->findChild<QCheckBox*>("showDistanceMap") && !panel->findChild<QCheckBox*>("showDistanceMap")->isEnabled());
+    }
+    // Another source: the picks of this one are gone.
+    ui::SimSettings s2;
+    s2.seed = 2;
+    QVERIFY(w_->connectSimulated(s2));
+    QCOMPARE(src_info->text(), QString("not captured"));
+    QCOMPARE(tgt_info->text(), QString("not captured"));
+    QVERIFY(std::isnan(w_->plots()->mark(0)) && std::isnan(w_->plots()->mark(1)));
+    QCOMPARE(w_->registrationSource().validCount(), size_t(0));
   }
 
   void seekWhilePlayingByMouseAndKeys() {

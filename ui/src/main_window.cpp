@@ -137,7 +137,14 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
     }
     if (job_ == Job::Calibration) onCalibrationFinished(ok, msg);
     else if (registered) onRegistrationFinished(msg);
-    else if (job_ == Job::Registration) reg_panel_->setResult(reg_result_.get(), msg);  // cancelled / failed
+    else if (job_ == Job::Registration) {
+      // Cancelled or failed: the previous result is not this registration's - cleared, with
+      // its distance map (it stayed on screen under "Registration cancelled").
+      reg_result_.reset();
+      reg_panel_->setShowDistanceMap(false);
+      showDistanceMap(false);
+      reg_panel_->setResult(nullptr, msg);
+    }
     updateRegistrationReadiness();
   });
 }
@@ -151,6 +158,7 @@ MainWindow::~MainWindow() {
 bool MainWindow::startSource(SourceHandle h, const QString& connected) {
   source_ = std::move(h);
   plots_->clear();
+  clearRegistrationPicks();  // frames picked from another source are not this one's
   if (source_.source) plots_->setSessionLabel(QString::fromStdString(source_.source->name()));
   // The saved ROI set applies to every source (ROIs persist between runs).
   const QString rois = settings_.value("rois/json").toString();

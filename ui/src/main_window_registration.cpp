@@ -68,10 +68,19 @@ void MainWindow::buildRegistrationPanel() {
   });
   connect(reg_panel_, &RegistrationPanel::showDistanceMapToggled, this, [this](bool on) { showDistanceMap(on); });
   connect(reg_panel_, &RegistrationPanel::pickOnCurvesToggled, this, [this](bool on) {
+    if (on == (pick_stage_ != 0)) return;
     pick_stage_ = on ? 1 : 0;
     plots_->setPickMode(on);
     reg_panel_->setPickStage(pick_stage_);
-    if (on) statusBar()->showMessage("Click a curve at the source (exhale), then at the target (inhale)", 8000);
+    // Picking holds the curves still (they scrolled under the pointer) and gives them back as
+    // they were when it ends.
+    if (on) {
+      pick_paused_before_ = plots_->paused();
+      plots_->setPaused(true);
+      statusBar()->showMessage("Click a curve at the source (end-exhale), then at the target (end-inhale)", 8000);
+    } else {
+      plots_->setPaused(pick_paused_before_);
+    }
   });
   connect(plots_, &SignalPlots::timePicked, this, [this](double t_s) {
     if (pick_stage_ == 0) return;
@@ -79,7 +88,12 @@ void MainWindow::buildRegistrationPanel() {
     pick_stage_ = pick_stage_ == 1 ? 2 : 0;
     plots_->setPickMode(pick_stage_ != 0);
     reg_panel_->setPickStage(pick_stage_);
+    if (pick_stage_ == 0) plots_->setPaused(pick_paused_before_);
   });
+  confirm_ = [this](const QString& q) {
+    return QMessageBox::question(this, "Registration frame", q, QMessageBox::Yes | QMessageBox::No, QMessageBox::No) ==
+           QMessageBox::Yes;
+  };
   updateRegistrationReadiness();
 }
 
@@ -88,10 +102,12 @@ void MainWindow::keepForPicking(const ResultPtr& r) {
   // more when the frames are large: at most ~256 MB kept), the older ones dropped.
   if (!r->frame || r->frameless) return;
   const double frame_mb = r->frame->size() * (sizeof(Point3f) + sizeof(float) + 1) / 1e6;
-  history_step_s_ = std::max(0.1, plots_->windowSeconds() * frame_mb / 256.0);
+  // Two windows' worth: the operator can scroll back one window and still pick.
+  const double keep_s = 2 * plots_->windowSeconds();
+  history_step_s_ = std::max(0.1, keep_s * frame_mb / 256.0);
   if (!history_.empty() && r->t_s < history_.back()->t_s) history_.clear();  // a new session / a seek back
   if (history_.empty() || r->t_s - history_.back()->t_s >= history_step_s_ - 1e-6) history_.push_back(r);
-  while (!history_.empty() && history_.front()->t_s < r->t_s - plots_->windowSeconds() - 1.0) history_.pop_front();
+  while (!history_.empty() && history_.front()->t_s < r->t_s - keep_s - 1.0) history_.pop_front();
 }
 
 bool MainWindow::captureRegistrationFrame(bool target) { return captureFrom(engine_->latest(), target); }
@@ -102,17 +118,71 @@ bool MainWindow::captureRegistrationAt(double t_s, bool target) {
   for (const ResultPtr& r : history_)
     if (!best || std::fabs(r->t_s - t_s) < std::fabs(best->t_s - t_s)) best = r;
   if (!best || std::fabs(best->t_s - t_s) > std::max(0.25, history_step_s_)) {
-    statusBar()->showMessage(QString("No frame kept near t = %1 s (the last %2 s are kept)")
-                                 .arg(t_s, 0, 'f', 2).arg(plots_->windowSeconds(), 0, 'f', 0), 6000);
+    const QString why = history_.empty()
+                            ? QString("No frame kept to pick from yet")
+                            : QString("No frame kept at t = %1 s: frames are kept from %2 to %3 s - pick within them")
+                                  .arg(t_s, 0, 'f', 2).arg(history_.front()->t_s, 0, 'f', 1).arg(history_.back()->t_s, 0, 'f', 1);
+    reg_panel_->setFrameInfo(target, why);  // in the panel, not only the status bar
+    statusBar()->showMessage(why, 8000);
     return false;
   }
   return captureFrom(best, target);
+}
+
+QString MainWindow::breathPhaseProblem(const EngineResult& r, bool target) const {
+  // The breathing channel that decides: the one driving the beam, else the ROI breathing the
+  // most. Where the instant lies between its end-exhale and end-inhale levels (0..1).
+  const RoiGating* g = nullptr;
+  if (const RoiGating* b = r.beam.roi.empty() ? nullptr : r.gatingFor(r.beam.roi))
+    if (b->gated && r.sample(b->roi)) g = b;
+  if (!g)
+    for (const RoiGating& o : r.gating)
+      if (r.sample(o.roi) && std::isfinite(o.analysis.amplitude_mm) &&
+          (!g || o.analysis.amplitude_mm > g->analysis.amplitude_mm))
+        g = &o;
+  const RoiSample* s = g ? r.sample(g->roi) : nullptr;
+  const QString want = target ? "an end-inhale" : "an end-exhale";
+  if (!g || !s || !s->m.valid || !std::isfinite(g->analysis.end_exhale_mm) || !std::isfinite(g->analysis.end_inhale_mm) ||
+      !(g->analysis.end_inhale_mm - g->analysis.end_exhale_mm > 0.5))
+    return QString("The breathing phase at t = %1 s is not known (the analysis has not settled), so it cannot be "
+                   "checked that this is %2. Use this frame as the %3 anyway?")
+        .arg(r.t_s, 0, 'f', 2).arg(want, target ? "target" : "source");
+  const double f = (s->m.height_mm - g->analysis.end_exhale_mm) / (g->analysis.end_inhale_mm - g->analysis.end_exhale_mm);
+  if (target ? f >= 0.7 : f <= 0.3) return QString();
+  return QString("At t = %1 s %2 is at %3 % of its breath (0 % end-exhale, 100 % end-inhale): not %4. "
+                 "Use this frame as the %5 anyway?")
+      .arg(r.t_s, 0, 'f', 2).arg(QString::fromStdString(g->roi)).arg(100 * f, 0, 'f', 0).arg(want, target ? "target" : "source");
+}
+
+void MainWindow::clearRegistrationPicks() {
+  for (int k = 0; k < 2; ++k) {
+    reg_have_[k] = false;
+    reg_frames_[k] = Frame{};
+    reg_markers_[k].clear();
+    reg_panel_->setFrameInfo(k == 1, "not captured");
+    plots_->setMark(k, NAN);
+  }
+  history_.clear();
+  if (pick_stage_ != 0) {
+    pick_stage_ = 0;
+    plots_->setPickMode(false);
+    reg_panel_->setPickStage(0);
+  }
+  updateRegistrationReadiness();
 }
 
 bool MainWindow::captureFrom(const ResultPtr& r, bool target) {
   if (!r || !r->frame || !r->patient_mask || r->frameless) {
     statusBar()->showMessage(r && r->frameless ? "No fresh frame to capture (the camera is stalled)"
                                                : "No tracked patient to capture yet", 6000);
+    return false;
+  }
+  // The phase check: a source near an end-exhale, a target near an end-inhale (an "exhale"
+  // that fell in the inhale breath-hold was accepted without a word).
+  const QString problem = breathPhaseProblem(*r, target);
+  if (!problem.isEmpty() && !(confirm_ && confirm_(problem))) {
+    reg_panel_->setFrameInfo(target, "not taken: " + problem.left(problem.indexOf(". Use") + 1));
+    statusBar()->showMessage("Frame not taken: wrong breathing phase", 8000);
     return false;
   }
   Frame f = *r->frame;
@@ -140,6 +210,7 @@ bool MainWindow::captureFrom(const ResultPtr& r, bool target) {
   const QString info = QString("t = %1 s, %2 patient points, %3 markers")
                            .arg(r->t_s, 0, 'f', 2).arg(reg_frames_[k].validCount()).arg(reg_markers_[k].size());
   reg_panel_->setFrameInfo(target, info);
+  plots_->setMark(k, r->t_s);
   updateRegistrationReadiness();
   statusBar()->showMessage(QString("Captured the %1 frame: %2").arg(target ? "target" : "source").arg(info), 8000);
   return true;

@@ -102,7 +102,7 @@ RegistrationPanel::RegistrationPanel(QWidget* parent) : QWidget(parent) {
   hist_y_ = new QValueAxis;
   hist_y_->setLabelFormat("%.0f");
   hist_y_->setLabelsFont(small);
-  hist_y_->setRange(0, 1);
+  hist_y_->setRange(0, 5);
   chart->addAxis(hist_x_, Qt::AlignBottom);
   chart->addAxis(hist_y_, Qt::AlignLeft);
   series->attachAxis(hist_x_);
@@ -150,7 +150,9 @@ void RegistrationPanel::setResult(const NicpResult* r, const QString& summary) {
     bars_->replace(k, v[static_cast<size_t>(k)]);
     top = std::max(top, v[static_cast<size_t>(k)]);
   }
-  hist_y_->setRange(0, top * 1.05);
+  // Whole counts on the axis (an empty histogram read "1, 1, 1, 0, 0" with 0..1.05).
+  hist_y_->setRange(0, std::max(5.0, top * 1.05));
+  hist_y_->applyNiceNumbers();
 }
 
 bool RegistrationPanel::showDistanceMap() const { return show_map_->isChecked(); }

@@ -51,6 +51,7 @@ SignalPlots::SignalPlots(QWidget* parent) : QWidget(parent) {
 }
 
 void SignalPlots::clear() {
+  marks_[0] = marks_[1] = NAN;
   for (auto& c : curves_) delete c.view->parentWidget();
   curves_.clear();
   t_all_.clear();
@@ -98,6 +99,12 @@ void SignalPlots::rebuild(const EngineResult& r) {
     c.beam_area->setPen(Qt::NoPen);
     c.beam_area->setVisible(false);
     chart->addSeries(c.beam_area);
+    for (int m = 0; m < 2; ++m) {
+      c.marks[m] = new QLineSeries;
+      c.marks[m]->setName(m == 0 ? "registration source" : "registration target");
+      c.marks[m]->setPen(QPen(QColor(m == 0 ? "#1565c0" : "#c62828"), 2.0, Qt::DashLine));
+      chart->addSeries(c.marks[m]);
+    }
     c.series = new QLineSeries;
     c.series->setUseOpenGL(false);
     QPen pen(QColor::fromRgb(s.color_rgb));
@@ -118,6 +125,10 @@ void SignalPlots::rebuild(const EngineResult& r) {
     c.band->attachAxis(c.ay);
     c.beam_area->attachAxis(c.ax);
     c.beam_area->attachAxis(c.ay);
+    for (auto* m : c.marks) {
+      m->attachAxis(c.ax);
+      m->attachAxis(c.ay);
+    }
     c.view = new QChartView(chart, row);
     c.view->viewport()->installEventFilter(this);
     c.view->setObjectName(QString::fromStdString("curve_" + s.name));
@@ -188,6 +199,18 @@ void SignalPlots::addResult(const EngineResult& r) {
   }
   if (!paused_) view_end_s_ = r.t_s;
   dirty_ = true;
+}
+
+void SignalPlots::setMark(int which, double t_s) {
+  if (which != 0 && which != 1) return;
+  marks_[which] = t_s;
+  dirty_ = true;
+  refresh();
+}
+
+bool SignalPlots::markShown(int k, int which) const {
+  if (k < 0 || k >= curveCount() || (which != 0 && which != 1)) return false;
+  return curves_[k].marks[which] && curves_[k].marks[which]->count() == 2;
 }
 
 double SignalPlots::lastDrawnTime(int k) const {
@@ -370,6 +393,12 @@ void SignalPlots::refresh() {
     if (c.beam_lo->count() != 2 || c.beam_lo->at(0) != QPointF(t0 - off, ylo) || c.beam_lo->at(1) != QPointF(t1 - off, ylo))
       c.beam_lo->replace(QVector<QPointF>{QPointF(t0 - off, ylo), QPointF(t1 - off, ylo)});
     if (c.beam_area->isVisible() != !steps.isEmpty()) c.beam_area->setVisible(!steps.isEmpty());
+    for (int m = 0; m < 2; ++m) {
+      QVector<QPointF> line;
+      if (std::isfinite(marks_[m]) && marks_[m] >= t0 && marks_[m] <= t1)
+        line << QPointF(marks_[m] - off, c.ay->min()) << QPointF(marks_[m] - off, c.ay->max());
+      if (line != c.marks[m]->pointsVector()) c.marks[m]->replace(line);
+    }
     const BreathingStats st = breathingStats(wt, wv);
     const double cur = c.v.empty() ? NAN : c.v.back();
     c.info->setText(QString("%1%5\n%2 mm\nrate %3 /min\namplitude %4 mm")

@@ -145,6 +145,9 @@ class MainWindow : public QMainWindow {
   /// The same from the frame kept nearest session time t_s (picked on the curves; the curves'
   /// window of frames is kept). False with a status message when none is near.
   bool captureRegistrationAt(double t_s, bool target);
+  /// Asks the operator a yes/no question (a picked instant in the wrong breathing phase);
+  /// the default shows a QMessageBox. Tests replace it.
+  void setConfirmHandler(std::function<bool(const QString& question)> h) { confirm_ = std::move(h); }
   class RegistrationPanel* registrationPanel() const { return reg_panel_; }
   /// The 3-D view shows the last registration's distance map (true) or the live surface.
   void showDistanceMap(bool on);
@@ -303,6 +306,12 @@ class MainWindow : public QMainWindow {
   QString stereo_summary_;
   std::unique_ptr<NicpResult> reg_pending_;  ///< written by the worker before it signals
   bool captureFrom(const ResultPtr& r, bool target);
+  /// Empty when r's instant suits the registration's source (end-exhale) or target
+  /// (end-inhale); else why not, for the operator to confirm.
+  QString breathPhaseProblem(const EngineResult& r, bool target) const;
+  void clearRegistrationPicks();
+  std::function<bool(const QString&)> confirm_;
+  bool pick_paused_before_ = false;
   QString registrationBlocker() const;  ///< why registration cannot start now (empty: it can)
   std::pair<std::vector<Marker>, std::vector<Marker>> sharedMarkers() const;
   enum class Job { Analysis, Registration, Calibration };

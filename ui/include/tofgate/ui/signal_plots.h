@@ -59,6 +59,12 @@ class SignalPlots : public QWidget {
   /// a temporary file and renamed (never half-written).
   bool exportCsv(const QString& path, QString* error) const;
 
+  /// Marks an instant on every curve (which 0: the registration's source, 1: its target) as a
+  /// dashed vertical line; NaN removes it.
+  void setMark(int which, double t_s);
+  double mark(int which) const { return which == 0 || which == 1 ? marks_[which] : NAN; }
+  /// The mark is drawn on curve k (it lies within the visible window).
+  bool markShown(int k, int which) const;
   /// While on, a left click on a curve emits timePicked with the session time under it.
   void setPickMode(bool on);
   bool pickMode() const { return pick_mode_; }
@@ -89,6 +95,7 @@ class SignalPlots : public QWidget {
     /// More line segments (the first is `series`): a curve is broken where its ROI was
     /// edited and across gaps (> 0.5 s without a valid sample: a seek, an unplug, settling).
     std::vector<QtCharts::QLineSeries*> extra;
+    QtCharts::QLineSeries* marks[2] = {nullptr, nullptr};  ///< registration source / target instants
     std::vector<std::uint32_t> seg;  ///< segment number of each sample (new at an ROI edit)
     std::uint32_t cur_seg = 0;
     std::vector<std::pair<double, double>> outline;  ///< the ROI's outline (pixels) at the last sample
@@ -119,7 +126,8 @@ class SignalPlots : public QWidget {
   double window_s_ = 30.0;
   bool paused_ = false;
   bool absolute_axis_ = false;
-  QString session_label_;  ///< session time on the axis even when live (exports)
+  QString session_label_;
+  double marks_[2] = {NAN, NAN};  ///< session time on the axis even when live (exports)
   double view_end_s_ = 0;
   QVBoxLayout* layout_ = nullptr;
   QScrollBar* scroll_ = nullptr;
