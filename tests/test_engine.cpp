@@ -35,7 +35,9 @@ TEST(Engine, LiveSimulatedPatientProducesSignals) {
   ASSERT_TRUE(test::waitFor([&] {
     auto r = engine.latest();
     // Valid once the ROIs have settled (1-3 s after the table locked).
-    return r && r->state == PipelineState::Tracking && results > 30 && !r->samples.empty() && r->samples[0].m.valid;
+    // (A frame's own result: a stall under load publishes frameless ones, without a latency.)
+    return r && !r->frameless && r->state == PipelineState::Tracking && results > 30 && !r->samples.empty() &&
+           r->samples[0].m.valid;
   }, 60));
   auto r = engine.latest();
   ASSERT_EQ(r->samples.size(), 2u);

@@ -677,6 +677,8 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   std::printf("  unplugged: beam off after %.0f ms (%s)\n", 1e3 * closed_after, toString(off->beam.reason));
   EXPECT_LT(closed_after, 0.25 + 0.2);  // stall timeout + one poll period + margin
   ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r->frameless && r->beam.reason == GateReason::SourceLost; }, 5));
+  // The frameless decisions keep the stream going (10 per second) while the camera is lost.
+  ASSERT_TRUE(test::waitFor([&] { return stream->linesSent() > 50; }, 20));
   engine.stop();
   // The stream: a header, then lines "t,roi,value,phase,gate,reason" with open and closed.
   std::string text;

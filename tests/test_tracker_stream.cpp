@@ -490,7 +490,11 @@ TEST(EngineTracker, RecordsTheTrackerBesideTheFrames) {
   const std::string dir = test::freshDir("rec") + "/session";
   std::string err;
   ASSERT_TRUE(engine.startRecording(dir, &err)) << err;
-  std::this_thread::sleep_for(std::chrono::milliseconds(3500));
+  // Enough of both streams recorded (a condition: under ASan on a loaded host 3.5 s gave 20 frames).
+  ASSERT_TRUE(test::waitFor([&] {
+    const EngineStatus s = engine.status();
+    return s.recorded_frames > 30 && s.recorded_tracker_samples >= 10;
+  }, 60));
   engine.stopRecording();
   const EngineStatus st = engine.status();
   engine.stop();
