@@ -1116,6 +1116,39 @@ class GuiTest : public QObject {
     w_->screenshot().save(tmpDir("gate_window") + "/beam_window.png");
   }
 
+  void gatingPanelShowsEditsUntilAppliedOrReverted() {
+    // Issue 17 §1: the gating group says when its controls differ from what the engine gates
+    // with, and Revert brings back the applied values.
+    startSim();
+    auto* high = w_->findChild<QDoubleSpinBox*>("gateHigh");
+    auto* edited = w_->findChild<QLabel*>("gateEdited");
+    auto* revert = w_->findChild<QPushButton*>("gateRevert");
+    auto* apply = w_->findChild<QPushButton*>("gateApply");
+    QVERIFY(high && edited && revert && apply);
+    w_->findChild<QComboBox*>("gateRoi")->setCurrentText("abdomen");
+    QVERIFY(!edited->isVisible() && !revert->isEnabled());
+    const double applied = high->value();
+    high->setFocus();
+    high->selectAll();
+    QTest::keyClicks(high, QString::number(applied > 20 ? 20 : 25));
+    QVERIFY(std::fabs(high->value() - applied) > 1);
+    QTRY_VERIFY_WITH_TIMEOUT(edited->isVisible(), 2000);
+    QVERIFY2(edited->text().contains("not applied") && edited->text().contains("abdomen"), qPrintable(edited->text()));
+    QVERIFY(revert->isEnabled());
+    w_->grab().save(tmpDir("gate_edited") + "/window.png");  // to look at
+    QTest::mouseClick(revert, Qt::LeftButton);
+    QCOMPARE(high->value(), applied);
+    QVERIFY(!edited->isVisible() && !revert->isEnabled());
+    // Edited again and applied: nothing differs any more.
+    high->setFocus();
+    high->selectAll();
+    QTest::keyClicks(high, QString::number(applied > 20 ? 20 : 25));
+    QTRY_VERIFY_WITH_TIMEOUT(edited->isVisible(), 2000);
+    QTest::mouseClick(apply, Qt::LeftButton);
+    QVERIFY2(!edited->isVisible(), qPrintable(edited->text()));
+    QVERIFY(!revert->isEnabled());
+  }
+
   void wheelOverTheSidePanelChangesNoSetting() {
     // Issue 17 §1: the wheel over an unfocused control scrolls the panel; the control keeps its
     // value. Events go through QApplication::notify as a real wheel does (focus policy first).

@@ -3,6 +3,8 @@
 // main_window.cpp along its responsibilities; the panel's widgets are built in buildUi().
 #include <QComboBox>
 #include <QDoubleSpinBox>
+#include <QLabel>
+#include <QPushButton>
 #include <QStatusBar>
 #include <algorithm>
 #include <cmath>
@@ -88,6 +90,29 @@ void MainWindow::loadGateControls() {
   gate_high_box_->setValue(c.high);
   gate_hold_box_->setValue(c.max_hold_s);
   shown_gate_mode_ = toString(c.mode);
+  updateGateEdited();
+}
+
+void MainWindow::updateGateEdited() {
+  if (!gate_dirty_) return;
+  const std::string roi = gate_roi_box_->currentText().toStdString();
+  auto it = gate_settings_.find(roi);
+  const GateConfig c = it != gate_settings_.end() ? it->second : GateConfig{};
+  GateMode m = GateMode::Off;
+  parseGateMode(gate_mode_box_->currentText().toStdString(), &m);
+  // Within the boxes' own rounding (2 decimals) a value is the applied one.
+  auto differs = [](const QDoubleSpinBox* b, double applied) {
+    return std::fabs(b->value() - applied) > 0.5 * std::pow(10.0, -b->decimals()) + 1e-12;
+  };
+  const bool edited = m != c.mode ||
+                      (m != GateMode::Off && (differs(gate_low_box_, c.low) || differs(gate_high_box_, c.high))) ||
+                      (m == GateMode::BreathHold && differs(gate_hold_box_, c.max_hold_s));
+  gate_revert_->setEnabled(edited);
+  if (edited) {
+    const QString applied = c.mode == GateMode::Off ? QString("off") : QString("%1 %2").arg(toString(c.mode)).arg(gateWindowText(c));
+    gate_dirty_->setText(QString("Edited - not applied. %1 gates with: %2").arg(QString::fromStdString(roi), applied));
+  }
+  gate_dirty_->setVisible(edited);
 }
 
 void MainWindow::switchGateModeLimits(const QString& mode) {
@@ -185,6 +210,7 @@ void MainWindow::applyGateControls() {
     return;
   }
   setGateConfig(roi, c);
+  updateGateEdited();
   std::fprintf(stderr, "tofgate: gating %s: %s %.2f..%.2f\n", roi.c_str(), toString(c.mode), c.low, c.high);
   statusBar()->showMessage(QString("Gating on %1: %2 %3 .. %4").arg(QString::fromStdString(roi)).arg(toString(c.mode))
                                .arg(c.low).arg(c.high), 8000);

@@ -244,12 +244,29 @@ void MainWindow::buildUi() {
   gate_hold_box_->setToolTip("Breath-hold: longest hold before the beam is held");
   auto* gate_apply = new QPushButton("Apply gating", gate);
   gate_apply->setObjectName("gateApply");
+  gate_revert_ = new QPushButton("Revert", gate);
+  gate_revert_->setObjectName("gateRevert");
+  gate_revert_->setToolTip("Back to the settings the engine gates with");
+  gate_revert_->setEnabled(false);
+  // Shown while the controls differ from what the engine applies: the panel never claims a
+  // setting the beam does not use (it said "off" while the beam still gated).
+  gate_dirty_ = new QLabel(gate);
+  gate_dirty_->setObjectName("gateEdited");
+  gate_dirty_->setWordWrap(true);
+  gate_dirty_->setStyleSheet("color: #e65100; font-weight: bold;");
+  gate_dirty_->hide();
   gf->addRow("ROI / marker", gate_roi_box_);
   gf->addRow("Mode", gate_mode_box_);
   gf->addRow("Low / level", gate_low_box_);
   gf->addRow("High / tolerance", gate_high_box_);
   gf->addRow("Max hold", gate_hold_box_);
-  gf->addRow(gate_apply);
+  {
+    auto* buttons_row = new QHBoxLayout;
+    buttons_row->addWidget(gate_apply, 1);
+    buttons_row->addWidget(gate_revert_);
+    gf->addRow(buttons_row);
+  }
+  gf->addRow(gate_dirty_);
   rl->addWidget(gate);
   connect(gate_roi_box_, &QComboBox::currentTextChanged, this, [this] { loadGateControls(); });
   connect(gate_mode_box_, &QComboBox::currentTextChanged, this, [this](const QString& m) {
@@ -263,6 +280,10 @@ void MainWindow::buildUi() {
     gate_hold_box_->setEnabled(m == "breath-hold");
   });
   connect(gate_apply, &QPushButton::clicked, this, [this] { applyGateControls(); });
+  connect(gate_revert_, &QPushButton::clicked, this, [this] { loadGateControls(); });
+  connect(gate_mode_box_, &QComboBox::currentTextChanged, this, [this] { updateGateEdited(); });
+  for (auto* b : {gate_low_box_, gate_high_box_, gate_hold_box_})
+    connect(b, QOverload<double>::of(&QDoubleSpinBox::valueChanged), this, [this] { updateGateEdited(); });
   {
     // Gating settings persist ("gating/rois": "roi|mode|low|high|max_hold;..."); the first
     // start gates exhale on the abdomen, 0-30 % of the breathing range.

@@ -263,6 +263,9 @@ class MainWindow : public QMainWindow {
   QDoubleSpinBox* gate_low_box_ = nullptr;
   QDoubleSpinBox* gate_high_box_ = nullptr;
   QDoubleSpinBox* gate_hold_box_ = nullptr;
+  QPushButton* gate_revert_ = nullptr;
+  QLabel* gate_dirty_ = nullptr;  ///< "edited - not applied" while the controls differ from the engine's
+  void updateGateEdited();
   std::map<std::string, GateConfig> gate_settings_;
   QComboBox* pattern_box_ = nullptr;
   QDoubleSpinBox* noise_box_ = nullptr;
