@@ -267,6 +267,12 @@ TEST(Cli, GateAddsColumnsAndGatesOffNaNRows) {
   auto rows2 = readCsv(dir + "/g2.csv");
   EXPECT_EQ(std::count(rows2[0].begin(), rows2[0].end(), "gate"), 1);
   EXPECT_EQ(rows2[0].size(), rows[0].size());  // phase_rad, gate, reason replaced
+  // Relative to the end-exhale baseline: the bottom 30 % of this 10 mm breath is 0 .. 3 mm
+  // above it - the same gate as 0..30 % (the percent window is open below 0 %).
+  Result rel = cli("gate " + sig + " --column abdomen --amplitude-baseline -5:3 --out " + dir + "/g3.csv");
+  ASSERT_EQ(rel.code, 0) << rel.err;
+  EXPECT_EQ(rel.last().stringOr("mode", ""), "amplitude-baseline");
+  EXPECT_NEAR(rel.last().numberOr("duty_cycle", -1), duty, 0.03);
 }
 
 TEST(Cli, ExportVxpReadsBackAndCompareRecoversLag) {

@@ -343,6 +343,47 @@ TEST(Gate, AmplitudePercentWindowMatchesIdeal) {
   EXPECT_NEAR(s.duty(), r.duty(), 0.01);
 }
 
+// Issue 17 §2: an amplitude window entered relative to the end-exhale baseline (-1 .. +3 mm)
+// gates like the same absolute window around the reference level, and - anchored at the
+// reference, not following the baseline - holds the beam when the patient drifts by 5 mm.
+TEST(Gate, AmplitudeBaselineWindowIsAnchoredAtTheReference) {
+  GateConfig rel = makeGate(GateMode::AmplitudeBaseline, -1, 3);
+  GatingChannel ch(rel);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n(0, 0.1);
+  int open_before = 0, samples_before = 0, open_drifted = 0, samples_drifted = 0, mismatches = 0;
+  for (int k = 0; k < 25 * 90; ++k) {
+    const double t = k / 25.0;
+    const double drift = t > 50 ? std::min(5.0, (t - 50) * 0.5) : 0.0;  // 5 mm within 10 s
+    GateInput in;
+    in.t_s = t;
+    in.value_mm = 180 + drift + lujan(t, 10, 4) + n(rng);
+    const auto d = ch.update(in);
+    const double ref = ch.analysis().baseline_reference_mm;
+    if (t > 15 && t < 50) {
+      ++samples_before;
+      open_before += d.open;
+      EXPECT_NEAR(ref, 180.0, 0.5);
+      EXPECT_NEAR(d.window_low_mm, ref - 1, 1e-9);
+      EXPECT_NEAR(d.window_high_mm, ref + 3, 1e-9);
+      // Open exactly where the value is inside (hysteresis and dwell aside: near the edges).
+      const bool inside = in.value_mm > ref - 1 + 0.6 && in.value_mm < ref + 3 - 0.6;
+      const bool outside = in.value_mm < ref - 1 - 0.6 || in.value_mm > ref + 3 + 0.6;
+      if ((inside && !d.open && d.reason == GateReason::OutsideWindow) || (outside && d.open)) ++mismatches;
+    }
+    if (t > 62) {
+      ++samples_drifted;
+      open_drifted += d.open;
+    }
+  }
+  const double duty_before = double(open_before) / samples_before, duty_drifted = double(open_drifted) / samples_drifted;
+  std::printf("  amplitude-baseline -1..+3 mm: duty %.2f before, %.2f after a 5 mm drift (%d mismatches)\n", duty_before,
+              duty_drifted, mismatches);
+  EXPECT_GT(duty_before, 0.3);
+  EXPECT_EQ(mismatches, 0);
+  EXPECT_LT(duty_drifted, 0.02);  // the drifted exhale (185 mm) is out of the window: beam held
+}
+
 TEST(Gate, PhaseWindowMatchesIdeal) {
   Lujan w;
   auto truth = [&](double t) { return w.base + lujan(t, w.A, w.T); };

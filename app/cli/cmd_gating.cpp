@@ -88,7 +88,7 @@ std::string fmt(const char* f, double v) {
 
 int cmdGate(int argc, char** argv) {
   Args a(argc, argv, 2,
-         {"column", "amplitude", "amplitude-percent", "phase", "breath-hold", "out", "hysteresis-mm",
+         {"column", "amplitude", "amplitude-baseline", "amplitude-percent", "phase", "breath-hold", "out", "hysteresis-mm",
           "hysteresis-percent", "hysteresis-rad", "min-dwell-s", "max-hold-s", "max-jump-mm"},
          {"no-settle"});
   if (a.positional().size() != 1) throw UsageError("gate needs exactly one SIGNALS.csv");
@@ -98,6 +98,7 @@ int cmdGate(int argc, char** argv) {
   int modes = 0;
   for (auto [opt, mode] : {std::pair<const char*, GateMode>{"amplitude", GateMode::Amplitude},
                            {"amplitude-percent", GateMode::AmplitudePercent},
+                           {"amplitude-baseline", GateMode::AmplitudeBaseline},
                            {"phase", GateMode::Phase},
                            {"breath-hold", GateMode::BreathHold}})
     if (a.has(opt)) {
@@ -106,7 +107,7 @@ int cmdGate(int argc, char** argv) {
       parseRange(opt, a.get(opt), &cfg.low, &cfg.high);
     }
   if (modes != 1)
-    throw UsageError("gate needs exactly one of --amplitude LOW:HIGH, --amplitude-percent LOW:HIGH, "
+    throw UsageError("gate needs exactly one of --amplitude LOW:HIGH, --amplitude-baseline LOW:HIGH, --amplitude-percent LOW:HIGH, "
                      "--phase FROM:TO (rad), --breath-hold LEVEL:TOL");
   if (cfg.mode == GateMode::BreathHold && cfg.high <= 0) throw UsageError("--breath-hold tolerance must be > 0");
   cfg.hysteresis_mm = a.getDouble("hysteresis-mm", cfg.hysteresis_mm);

@@ -1147,6 +1147,17 @@ class GuiTest : public QObject {
     QTest::mouseClick(apply, Qt::LeftButton);
     QVERIFY2(!edited->isVisible(), qPrintable(edited->text()));
     QVERIFY(!revert->isEnabled());
+    // Issue 17 §2: an amplitude window relative to the end-exhale baseline, in mm; the beam
+    // indicator says so.
+    auto* mode = w_->findChild<QComboBox*>("gateMode");
+    mode->setCurrentText("amplitude-baseline");
+    QCOMPARE(high->suffix(), QString(" mm"));
+    QVERIFY(w_->findChild<QDoubleSpinBox*>("gateLow")->value() < 0 && high->value() > 0);  // about end-exhale
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->gatingFor("abdomen")->analysis.settled, 40000);
+    QTest::mouseClick(apply, Qt::LeftButton);
+    QVERIFY2(!edited->isVisible(), qPrintable(edited->text()));
+    auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+    QTRY_VERIFY_WITH_TIMEOUT(beam->detail().contains("from end-exhale"), 3000);
   }
 
   void wheelOverTheSidePanelChangesNoSetting() {

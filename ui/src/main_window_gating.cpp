@@ -146,6 +146,9 @@ void MainWindow::switchGateModeLimits(const QString& mode) {
       case GateMode::BreathHold: lim = {std::isfinite(now) ? now : 0.0, 2.0}; break;
       case GateMode::Phase: lim = {0.0, 1.26}; break;
       case GateMode::AmplitudePercent: lim = {0.0, 30.0}; break;
+      case GateMode::AmplitudeBaseline:
+        lim = {-0.5, std::isfinite(amp) ? std::max(1.0, 0.3 * amp) : 3.0};  // mm above end-exhale
+        break;
       default: lim = {0.0, 0.0}; break;
     }
   }
@@ -154,9 +157,10 @@ void MainWindow::switchGateModeLimits(const QString& mode) {
 }
 
 QString MainWindow::unreachableWindow(const std::string& roi, const GateConfig& c) const {
-  if ((c.mode == GateMode::Amplitude || c.mode == GateMode::AmplitudePercent) && !(c.high > c.low))
+  if ((c.mode == GateMode::Amplitude || c.mode == GateMode::AmplitudePercent || c.mode == GateMode::AmplitudeBaseline) &&
+      !(c.high > c.low))
     return QString("the window's high (%1) must be above its low (%2)").arg(c.high).arg(c.low);
-  if (c.mode != GateMode::Amplitude && c.mode != GateMode::BreathHold) return {};
+  if (c.mode != GateMode::Amplitude && c.mode != GateMode::BreathHold && c.mode != GateMode::AmplitudeBaseline) return {};
   // Amplitude and breath-hold are in the signal's millimetres: the window must overlap what the
   // ROI has recently done (its end-exhale .. end-inhale levels and the current value), widened
   // by one breath amplitude (at least 5 mm). Without a signal there is nothing to check against.
@@ -171,8 +175,11 @@ QString MainWindow::unreachableWindow(const std::string& roi, const GateConfig& 
   if (!(hi >= lo)) return {};
   const double amp = g && std::isfinite(g->analysis.amplitude_mm) ? g->analysis.amplitude_mm : 0.0;
   const double margin = std::max(5.0, amp);
-  const double wlo = c.mode == GateMode::BreathHold ? c.low - c.high : c.low;
-  const double whi = c.mode == GateMode::BreathHold ? c.low + c.high : c.high;
+  // Baseline-relative: in heights from the end-exhale reference (when there is one yet).
+  const double ref = c.mode == GateMode::AmplitudeBaseline ? (g ? g->analysis.baseline_reference_mm : NAN) : 0.0;
+  if (!std::isfinite(ref)) return {};
+  const double wlo = ref + (c.mode == GateMode::BreathHold ? c.low - c.high : c.low);
+  const double whi = ref + (c.mode == GateMode::BreathHold ? c.low + c.high : c.high);
   if (whi < lo - margin || wlo > hi + margin)
     return QString("the window %1 .. %2 mm is out of reach of %3's signal (%4 .. %5 mm lately)")
         .arg(wlo, 0, 'f', 1).arg(whi, 0, 'f', 1).arg(QString::fromStdString(roi)).arg(lo, 0, 'f', 1).arg(hi, 0, 'f', 1);
@@ -183,6 +190,9 @@ QString gateWindowText(const GateConfig& c) {
   switch (c.mode) {
     case GateMode::Amplitude: return QString("%1-%2 mm").arg(c.low, 0, 'f', 1).arg(c.high, 0, 'f', 1);
     case GateMode::AmplitudePercent: return QString("%1-%2 %").arg(c.low, 0, 'f', 0).arg(c.high, 0, 'f', 0);
+    case GateMode::AmplitudeBaseline:
+      return QString("%1%2 .. %3%4 mm from end-exhale")
+          .arg(c.low >= 0 ? "+" : "").arg(c.low, 0, 'f', 1).arg(c.high >= 0 ? "+" : "").arg(c.high, 0, 'f', 1);
     case GateMode::Phase: return QString("%1-%2 rad").arg(c.low, 0, 'f', 2).arg(c.high, 0, 'f', 2);
     case GateMode::BreathHold:
       return QString("level %1 %2 %3 mm").arg(c.low, 0, 'f', 1).arg(QChar(0x00b1)).arg(c.high, 0, 'f', 1);

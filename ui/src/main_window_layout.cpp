@@ -227,7 +227,8 @@ void MainWindow::buildUi() {
   gate_roi_box_->addItems({"abdomen", "thorax"});
   gate_mode_box_ = new QComboBox(gate);
   gate_mode_box_->setObjectName("gateMode");
-  for (GateMode m : {GateMode::Off, GateMode::Amplitude, GateMode::AmplitudePercent, GateMode::Phase, GateMode::BreathHold})
+  for (GateMode m : {GateMode::Off, GateMode::Amplitude, GateMode::AmplitudeBaseline, GateMode::AmplitudePercent,
+                     GateMode::Phase, GateMode::BreathHold})
     gate_mode_box_->addItem(toString(m));
   gate_low_box_ = new QDoubleSpinBox(gate);
   gate_low_box_->setObjectName("gateLow");

@@ -15,13 +15,14 @@ const char* toString(GateMode m) {
     case GateMode::AmplitudePercent: return "amplitude-percent";
     case GateMode::Phase: return "phase";
     case GateMode::BreathHold: return "breath-hold";
+    case GateMode::AmplitudeBaseline: return "amplitude-baseline";
   }
   return "?";
 }
 
 bool parseGateMode(const std::string& s, GateMode* out) {
   for (GateMode m : {GateMode::Off, GateMode::Amplitude, GateMode::AmplitudePercent, GateMode::Phase,
-                     GateMode::BreathHold})
+                     GateMode::BreathHold, GateMode::AmplitudeBaseline})
     if (s == toString(m)) {
       *out = m;
       return true;
@@ -116,6 +117,11 @@ bool GateController::windowFor(const BreathingState& a, double* lo, double* hi) 
       *hi = ph >= 100 ? INFINITY : a.end_exhale_mm + ph / 100.0 * range;
       return true;
     }
+    case GateMode::AmplitudeBaseline:
+      if (!std::isfinite(a.baseline_reference_mm)) return false;
+      *lo = a.baseline_reference_mm + std::min(cfg_.low, cfg_.high);
+      *hi = a.baseline_reference_mm + std::max(cfg_.low, cfg_.high);
+      return true;
     case GateMode::BreathHold:
       *lo = cfg_.low - std::fabs(cfg_.high);
       *hi = cfg_.low + std::fabs(cfg_.high);

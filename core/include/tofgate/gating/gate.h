@@ -29,7 +29,11 @@
 
 namespace tofgate {
 
-enum class GateMode { Off, Amplitude, AmplitudePercent, Phase, BreathHold };
+/// Amplitude: an absolute height window (mm). AmplitudeBaseline: the same in mm relative to
+/// the end-exhale baseline reference (BreathingState::baseline_reference_mm, fixed when the
+/// analysis settled, not following drift - a drifting patient leaves the window and the beam
+/// holds). AmplitudePercent: % of the recent end-exhale..end-inhale range. Phase: radians.
+enum class GateMode { Off, Amplitude, AmplitudePercent, Phase, BreathHold, AmplitudeBaseline };
 const char* toString(GateMode m);
 bool parseGateMode(const std::string& s, GateMode* out);
 
