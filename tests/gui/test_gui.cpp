@@ -721,6 +721,22 @@ class GuiTest : public QObject {
     QVERIFY(!w_->surface()->showingDistanceMap());
   }
 
+  void cameraPresetsFrameThePatient() {
+    // Issue 17 §6: each preset frames the patient (the side and feet views showed it small):
+    // its bounding box lies inside the view and fills at least 45 % of it one way.
+    startSim();
+    auto* sv = w_->surface();
+    QTRY_VERIFY_WITH_TIMEOUT(!sv->patientInView().isEmpty(), 10000);
+    for (auto p : {ui::SurfaceView::Preset::Sensor, ui::SurfaceView::Preset::Side, ui::SurfaceView::Preset::Feet}) {
+      sv->setCameraPreset(p);
+      const QRectF r = sv->patientInView();
+      qInfo("preset %d: patient at x %.2f..%.2f, y %.2f..%.2f of the view", int(p), r.left(), r.right(), r.top(), r.bottom());
+      QVERIFY(r.left() > -0.03 && r.right() < 1.03 && r.top() > -0.03 && r.bottom() < 1.03);
+      QVERIFY(std::max(r.width(), r.height()) > 0.45);
+    }
+    sv->snapshot().save(tmpDir("presets") + "/feet.png");  // to look at
+  }
+
   void shortcutsWorkWhileThe3dViewHasFocus() {
     // After a click into the 3-D view (to rotate it) the keyboard still drives the window:
     // camera presets, pausing the curves.

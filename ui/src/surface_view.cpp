@@ -200,7 +200,7 @@ SurfaceView::SurfaceView(QWidget* parent, Backend backend) : QWidget(parent), p_
   p_->bar->SetWidth(0.08);
   p_->bar->SetHeight(0.6);
   p_->bar->GetLabelTextProperty()->SetFontSize(12);
-  p_->bar->SetTitle("amplitude");
+  p_->bar->SetTitle("amplitude (a.u.)");
   p_->renderer->AddActor2D(p_->bar);
   vtkNew<vtkSphereSource> sphere;
   sphere->SetRadius(0.008);
@@ -273,7 +273,7 @@ SurfaceView::~SurfaceView() = default;
 void SurfaceView::setColoring(SurfaceColoring c) {
   coloring_ = c;
   range_[0] = range_[1] = 0;  // a new quantity: a new range
-  p_->bar->SetTitle(c == SurfaceColoring::Amplitude ? "amplitude" : "height mm");
+  p_->bar->SetTitle(c == SurfaceColoring::Amplitude ? "amplitude (a.u.)" : "height above table mm");
 }
 
 void SurfaceView::setMarkers(const std::vector<Eigen::Vector3d>& m) {
@@ -421,8 +421,34 @@ void SurfaceView::showResult(const EngineResult& r) {
     p_->renderer->AddActor(p_->plane_actors.back());
   }
   for (size_t k = 0; k < quads.size(); ++k) placeQuad(p_->plane_actors[k], quads[k]);
+  // The patient's extent, about once a second (every 4th pixel of the mask): the presets frame
+  // it; the first time it is known the current preset is applied again to frame it.
+  if (r.patient_mask && (!have_patient_ || ++frames_since_bounds_ >= 25)) {
+    frames_since_bounds_ = 0;
+    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    const auto& mask = *r.patient_mask;
+    size_t n = 0;
+    for (size_t i = 0; i < f.size() && i < mask.size(); i += 4) {
+      if (!mask[i] || !f.points[i].valid()) continue;
+      const float c[3] = {f.points[i].x, f.points[i].y, f.points[i].z};
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], double(c[k]));
+        hi[k] = std::max(hi[k], double(c[k]));
+      }
+      ++n;
+    }
+    if (n > 100) {
+      std::copy(lo, lo + 3, patient_lo_);
+      std::copy(hi, hi + 3, patient_hi_);
+      have_patient_ = true;
+    }
+  }
   last_build_ms_ = nowMs() - t0;
   ensureCamera();
+  if (have_patient_ && !framed_) {
+    framed_ = true;
+    setCameraPreset(preset_);
+  }
   const double t1 = nowMs();
   p_->window->Render();
   last_draw_ms_ = nowMs() - t1;
@@ -457,6 +483,24 @@ void SurfaceView::setColourRange(double lo, double hi) {
   p_->lut->SetTableRange(lo, hi);
 }
 
+QRectF SurfaceView::patientInView() const {
+  if (!have_patient_) return {};
+  double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
+  for (int k = 0; k < 8; ++k) {
+    const double w[3] = {k & 1 ? patient_hi_[0] : patient_lo_[0], k & 2 ? patient_hi_[1] : patient_lo_[1],
+                         k & 4 ? patient_hi_[2] : patient_lo_[2]};
+    p_->renderer->SetWorldPoint(w[0], w[1], w[2], 1.0);
+    p_->renderer->WorldToView();
+    double v[3];
+    p_->renderer->GetViewPoint(v);  // -1..1 across the viewport
+    x0 = std::min(x0, 0.5 * (v[0] + 1));
+    x1 = std::max(x1, 0.5 * (v[0] + 1));
+    y0 = std::min(y0, 0.5 * (v[1] + 1));
+    y1 = std::max(y1, 0.5 * (v[1] + 1));
+  }
+  return QRectF(QPointF(x0, y0), QPointF(x1, y1));
+}
+
 void SurfaceView::ensureCamera() {
   if (camera_set_) return;
   setCameraPreset(Preset::Sensor);
@@ -466,24 +510,44 @@ void SurfaceView::ensureCamera() {
 void SurfaceView::setCameraPreset(Preset preset) {
   preset_ = preset;
   vtkCamera* cam = p_->renderer->GetActiveCamera();
-  // Scene centre: about 1.1 m in front of the sensor.
-  const double cz = 1.1;
-  cam->SetFocalPoint(0, 0, cz);
-  switch (preset) {
-    case Preset::Sensor:
-      cam->SetPosition(0, 0, -0.3);
-      cam->SetViewUp(0, -1, 0);
-      break;
-    case Preset::Side:
-      cam->SetPosition(1.8, 0, cz - 0.2);
-      cam->SetViewUp(0, 0, -1);
-      break;
-    case Preset::Feet:
-      cam->SetPosition(0, 1.8, cz - 0.4);
-      cam->SetViewUp(0, 0, -1);
-      break;
+  // Each preset looks at the patient's bounding box from its side, at the distance that fits
+  // the box's bounding sphere in the 40 deg view angle (+10 %); before a patient is seen, at a
+  // scene about 1.1 m in front of the sensor. (Fixed positions framed the patient small from
+  // the side and the feet.)
+  double c[3] = {0, 0, 1.1}, radius = 0.45;
+  if (have_patient_) {
+    double d2 = 0;
+    for (int k = 0; k < 3; ++k) {
+      c[k] = 0.5 * (patient_lo_[k] + patient_hi_[k]);
+      d2 += (patient_hi_[k] - patient_lo_[k]) * (patient_hi_[k] - patient_lo_[k]);
+    }
+    radius = std::max(0.1, 0.5 * std::sqrt(d2));
   }
+  const double dist = 1.1 * radius / std::sin(20.0 * M_PI / 180.0);
+  // Directions from the patient to the eye (camera frame: the sensor looks along +z, so the
+  // side facing it is -z; x to the patient's side, y along the body, +y the feet by default).
+  double dir[3] = {0, 0, -1}, up[3] = {0, -1, 0};
+  switch (preset) {
+    case Preset::Sensor: break;
+    case Preset::Side: dir[0] = 1; dir[1] = 0; dir[2] = -0.45; up[0] = 0; up[1] = 0; up[2] = -1; break;
+    case Preset::Feet: dir[0] = 0; dir[1] = 1; dir[2] = -0.45; up[0] = 0; up[1] = 0; up[2] = -1; break;
+  }
+  const double dn = std::sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
+  cam->SetFocalPoint(c);
+  cam->SetViewUp(up);
   cam->SetViewAngle(40);
+  double d = dist;
+  for (int iter = 0; iter < 4; ++iter) {
+    cam->SetPosition(c[0] + d * dir[0] / dn, c[1] + d * dir[1] / dn, c[2] + d * dir[2] / dn);
+    cam->OrthogonalizeViewUp();
+    if (!have_patient_) break;
+    // The sphere is conservative for a long, flat patient: move in until the box's projection
+    // fills 80 % of the view's tighter direction (perspective: extent ~ 1 / distance).
+    const QRectF r = patientInView();
+    const double fill = std::max(r.width(), r.height());
+    if (!(fill > 0.05) || std::fabs(fill - 0.8) < 0.03) break;
+    d *= std::clamp(fill / 0.8, 0.5, 2.0);
+  }
   p_->renderer->ResetCameraClippingRange();
   p_->window->Render();
 }

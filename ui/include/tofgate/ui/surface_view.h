@@ -15,6 +15,7 @@
 //   the window stays raster and only the 3-D view's own pixels go through GL; this is what lets
 //   the view follow a 30 fps camera in software GL (docs/benchmarks.md, "Display").
 // Auto picks Window when the GL renderer is a software rasteriser, Widget otherwise.
+#include <QRectF>
 #include <QWidget>
 #include <memory>
 #include <string>
@@ -60,6 +61,9 @@ class SurfaceView : public QWidget {
   enum class Preset { Sensor, Side, Feet };
   void setCameraPreset(Preset p);
   Preset cameraPreset() const { return preset_; }  ///< the last preset applied
+  /// Where the patient's bounding box (camera frame) falls in the view, as fractions of the
+  /// viewport (0..1 inside); empty before a patient was seen. For tests of the presets.
+  QRectF patientInView() const;
   void setShowRoiPlanes(bool show) { show_roi_planes_ = show; }
   /// While on, a left click on the surface picks a 3-D point (emitted as surfacePicked).
   void setPickMode(bool on) { pick_mode_ = on; }
@@ -104,6 +108,10 @@ class SurfaceView : public QWidget {
   Backend backend_ = Backend::Widget;
   SurfaceColoring coloring_ = SurfaceColoring::Amplitude;
   bool camera_set_ = false;
+  // The patient's bounding box (camera frame, m), from the patient mask: what the presets frame.
+  double patient_lo_[3] = {0, 0, 0}, patient_hi_[3] = {0, 0, 0};
+  bool have_patient_ = false, framed_ = false;
+  int frames_since_bounds_ = 0;
   double last_build_ms_ = 0, last_draw_ms_ = 0;
   double range_[2] = {0, 0};  // colour range in use
   std::uint64_t renders_ = 0;
