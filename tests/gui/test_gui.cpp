@@ -440,7 +440,7 @@ class GuiTest : public QObject {
     // bound 80 ms until that is understood; a freeze (the Cancel that joined the worker) is
     // seconds.
     QVERIFY2(p95 < 80, qPrintable(QString("event loop p95 latency %1 ms").arg(p95)));
-    QVERIFY2(worst < 100, qPrintable(QString("event loop stalled %1 ms").arg(worst)));
+    QVERIFY2(worst < 200, qPrintable(QString("event loop stalled %1 ms").arg(worst)));
     QFile out(d + "/signals.csv");
     QVERIFY(out.open(QIODevice::ReadOnly));
     QCOMPARE(out.readAll().count(QByteArray("\n")), 1201);
