@@ -191,6 +191,35 @@ class GuiTest : public QObject {
     QCOMPARE(QString::fromStdString(r->rois[2].name), QString("roi1"));
     QVERIFY(std::fabs(r->rois[2].polygon[0].x() - 30) < 1.5);
     QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->samples.size() == 3 && w_->engine().latest()->samples[2].m.valid, 10000);
+    // Issue 17 §6: three curves (and five) keep their axes readable - tick labels under each,
+    // the time axis titled under the lowest; more than fit scroll instead of being squeezed.
+    auto* plots = w_->findChild<ui::SignalPlots*>("signalPlots");
+    QString why;
+    QTRY_VERIFY_WITH_TIMEOUT(plots->curveCount() == 3, 5000);
+    QTRY_VERIFY2_WITH_TIMEOUT(plots->axesReadable(&why), qPrintable(why), 5000);
+    const QString shots = tmpDir("curves");
+    w_->screenshot().save(shots + "/three_curves.png");
+    auto drawRect = [&](QPointF p0, QPointF p1) {
+      const QPoint u = amp->toWidget(p0).toPoint(), v = amp->toWidget(p1).toPoint();
+      QTest::mousePress(amp, Qt::LeftButton, Qt::NoModifier, u);
+      QTest::mouseMove(amp, (u + v) / 2);
+      QTest::mouseMove(amp, v);
+      QTest::mouseRelease(amp, Qt::LeftButton, Qt::NoModifier, v);
+    };
+    drawRect(QPointF(135, 20), QPointF(170, 60));  // beside the torso: clear of thorax and abdomen
+    drawRect(QPointF(135, 80), QPointF(170, 120));
+    QTRY_VERIFY_WITH_TIMEOUT(plots->curveCount() == 5, 10000);
+    QTRY_VERIFY2_WITH_TIMEOUT(plots->axesReadable(&why), qPrintable(why), 5000);
+    auto* rows = w_->findChild<QScrollArea*>("curveRows");
+    QVERIFY(rows);
+    QTRY_VERIFY(rows->verticalScrollBar()->isVisible());  // five do not fit 470 px: they scroll
+    w_->screenshot().save(shots + "/five_curves.png");
+    amp->setMode(ui::AmplitudeView::Mode::Select);
+    for (QPointF c : {QPointF(152, 40), QPointF(152, 100)}) {
+      QTest::mouseClick(amp, Qt::LeftButton, Qt::NoModifier, amp->toWidget(c).toPoint());
+      QTest::keyClick(amp, Qt::Key_Delete);
+    }
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->rois.size() == 3, 10000);
     // Select and delete it: back to two.
     amp->setMode(ui::AmplitudeView::Mode::Select);
     QTest::mouseClick(amp, Qt::LeftButton, Qt::NoModifier, (a + b) / 2);
@@ -435,12 +464,12 @@ class GuiTest : public QObject {
     const qint64 p95 = gaps[gaps.size() * 95 / 100], worst = gaps.back();
     qInfo("event loop during the job: median %lld ms, p95 %lld ms, worst %lld ms over %lld ms (%zu ticks)",
           gaps[gaps.size() / 2], p95, worst, clock.elapsed(), gaps.size());
-    // p95 52 and 58 ms in two of three clean-clone rehearsals of issue 17's session (cli_tests
-    // running beside it; 50 ms before that session's GUI additions - curve segments, marks):
-    // bound 100 ms (75 ms measured alone) until that is understood; a freeze (the Cancel that joined the worker) is
-    // seconds.
-    QVERIFY2(p95 < 100, qPrintable(QString("event loop p95 latency %1 ms").arg(p95)));
-    QVERIFY2(worst < 200, qPrintable(QString("event loop stalled %1 ms").arg(worst)));
+    // A late tick is one display pass (the 3-D surface through Mesa's llvmpipe, 25-40 ms here):
+    // with the test alone p95 38-42 ms, worst 56-76 ms (three runs, 2026-12-16); with cli_tests
+    // beside it in a clean-clone rehearsal p95 40-58 ms, worst 64-103 ms. A freeze (the Cancel
+    // that joined the worker) is seconds.
+    QVERIFY2(p95 < 75, qPrintable(QString("event loop p95 latency %1 ms").arg(p95)));
+    QVERIFY2(worst < 150, qPrintable(QString("event loop stalled %1 ms").arg(worst)));
     QFile out(d + "/signals.csv");
     QVERIFY(out.open(QIODevice::ReadOnly));
     QCOMPARE(out.readAll().count(QByteArray("\n")), 1201);

@@ -8,6 +8,18 @@
 
 namespace tofgate::ui {
 
+namespace {
+bool sameOutlines(const std::vector<Roi>& a, const std::vector<Roi>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t k = 0; k < a.size(); ++k) {
+    if (a[k].name != b[k].name || a[k].polygon.size() != b[k].polygon.size()) return false;
+    for (size_t i = 0; i < a[k].polygon.size(); ++i)
+      if ((a[k].polygon[i] - b[k].polygon[i]).cwiseAbs().maxCoeff() > 1e-6) return false;
+  }
+  return true;
+}
+}  // namespace
+
 AmplitudeView::AmplitudeView(QWidget* parent) : QWidget(parent) {
   setObjectName("amplitudeView");
   setMinimumSize(264, 216);
@@ -48,6 +60,13 @@ void AmplitudeView::setFrame(const Frame& f) {
 
 void AmplitudeView::setRois(const std::vector<Roi>& rois) {
   if (dragging_ || !poly_.empty()) return;
+  // Until the engine shows the set last edited here, the results still carry the one before:
+  // taking it would undo the edit on screen (an ROI deleted twice in quick succession came
+  // back). After 2 s the engine's set wins (it refused or changed the edit).
+  if (pending_) {
+    if (!sameOutlines(rois, *pending_) && pending_clock_.elapsed() < 2000) return;
+    pending_.reset();
+  }
   rois_ = rois;
   if (selected_ >= static_cast<int>(rois_.size())) selected_ = -1;
   update();
@@ -92,7 +111,11 @@ int AmplitudeView::hitCorner(QPointF img) const {
   return -1;
 }
 
-void AmplitudeView::commit() { emit roisEdited(rois_); }
+void AmplitudeView::commit() {
+  pending_ = rois_;
+  pending_clock_.start();
+  emit roisEdited(rois_);
+}
 
 void AmplitudeView::addMarker(QPointF image_px) {
   markers_.push_back(image_px);

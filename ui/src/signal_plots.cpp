@@ -10,6 +10,7 @@
 #include <QLabel>
 #include <QPainter>
 #include <QPdfWriter>
+#include <QScrollArea>
 #include <QScrollBar>
 #include <QSvgGenerator>
 #include <QTextStream>
@@ -33,8 +34,20 @@ namespace tofgate::ui {
 SignalPlots::SignalPlots(QWidget* parent) : QWidget(parent) {
   auto* outer = new QVBoxLayout(this);
   outer->setContentsMargins(2, 2, 2, 2);
-  layout_ = new QVBoxLayout;
-  outer->addLayout(layout_, 1);
+  // The curves stack in a vertical scroll area: each keeps the height its axes need to stay
+  // readable (tick labels, titles), and more curves than fit scroll instead of being squeezed
+  // until their labels are cut off.
+  rows_scroll_ = new QScrollArea(this);
+  rows_scroll_->setObjectName("curveRows");
+  rows_scroll_->setWidgetResizable(true);
+  rows_scroll_->setFrameShape(QFrame::NoFrame);
+  rows_scroll_->setHorizontalScrollBarPolicy(Qt::ScrollBarAlwaysOff);
+  auto* rows = new QWidget(rows_scroll_);
+  layout_ = new QVBoxLayout(rows);
+  layout_->setContentsMargins(0, 0, 0, 0);
+  layout_->setSpacing(2);
+  rows_scroll_->setWidget(rows);
+  outer->addWidget(rows_scroll_, 1);
   scroll_ = new QScrollBar(Qt::Horizontal, this);
   scroll_->setObjectName("signalScroll");
   scroll_->setToolTip("Scroll back through the session (pause first)");
@@ -73,7 +86,7 @@ void SignalPlots::rebuild(const EngineResult& r) {
     Curve c;
     c.name = s.name;
     c.rgb = s.color_rgb;
-    auto* row = new QWidget(this);
+    auto* row = new QWidget(layout_->parentWidget());
     auto* hl = new QHBoxLayout(row);
     hl->setContentsMargins(0, 0, 0, 0);
     auto* chart = new QChart;
@@ -130,10 +143,15 @@ void SignalPlots::rebuild(const EngineResult& r) {
       m->attachAxis(c.ay);
     }
     c.view = new QChartView(chart, row);
+    // A resize (more curves, the splitter) refits the height ticks at once, not at the next sample.
+    connect(chart, &QChart::plotAreaChanged, this, [this, chart] {
+      for (auto& cc : curves_)
+        if (cc.view && cc.view->chart() == chart) fitValueAxis(cc);
+    }, Qt::QueuedConnection);
     c.view->viewport()->installEventFilter(this);
     c.view->setObjectName(QString::fromStdString("curve_" + s.name));
     c.view->setRenderHint(QPainter::Antialiasing);
-    c.view->setMinimumHeight(170);
+    c.view->setMinimumHeight(kCurveMinHeightPx);
     QFont small;
     small.setPointSizeF(7.5);
     c.ax->setLabelsFont(small);
@@ -152,7 +170,65 @@ void SignalPlots::rebuild(const EngineResult& r) {
   }
   for (auto& c : old)
     if (c.view) delete c.view->parentWidget();
+  // One time axis for the stack (as on an RPM or a monitor strip): its title under the lowest
+  // curve only, tick labels on each so that a curve scrolled into view alone still reads.
+  for (size_t k = 0; k < curves_.size(); ++k) curves_[k].ax->setTitleVisible(k + 1 == curves_.size());
   roi_version_ = r.roi_version;
+}
+
+void SignalPlots::fitValueAxis(Curve& c) {
+  // A short plot gets fewer height ticks (Qt Charts elides a tick label to "..." once the
+  // labels are closer than their own height) and the bare unit as its title when the ROI's
+  // name would not fit along the axis.
+  const double plot_h = c.view->chart()->plotArea().height();
+  if (plot_h <= 0) return;
+  const double label_h = QFontMetricsF(c.ay->labelsFont()).height();
+  const int ticks = std::clamp(static_cast<int>(plot_h / (1.8 * label_h)) + 1, 2, 5);
+  if (c.ay->tickCount() != ticks) c.ay->setTickCount(ticks);
+  const QString full = QString::fromStdString(c.name + " (mm)");
+  const QString t = QFontMetricsF(c.ay->titleFont()).horizontalAdvance(full) <= plot_h ? full : QString("mm");
+  if (c.ay->titleText() != t) c.ay->setTitleText(t);
+}
+
+bool SignalPlots::axesReadable(QString* why) const {
+  for (size_t k = 0; k < curves_.size(); ++k) {
+    const Curve& c = curves_[k];
+    const QChart* chart = c.view->chart();
+    const QSizeF need = chart->effectiveSizeHint(Qt::MinimumSize);
+    const QSize have = c.view->viewport()->size();
+    const QString name = QString::fromStdString(c.name);
+    if (have.height() + 0.5 < need.height()) {
+      if (why) *why = QString("%1: %2 px high, its axes need %3").arg(name).arg(have.height()).arg(need.height());
+      return false;
+    }
+    // Room under the plot area for the tick labels (and the title on the lowest curve).
+    const QFontMetricsF lab(c.ax->labelsFont()), tit(c.ax->titleFont());
+    const double below = chart->size().height() - chart->plotArea().bottom();
+    const double want = lab.height() + (c.ax->isTitleVisible() ? tit.height() : 0.0);
+    if (!c.ax->labelsVisible() || below + 0.5 < want) {
+      if (why) *why = QString("%1: %2 px under the plot for %3 px of time labels").arg(name).arg(below).arg(want);
+      return false;
+    }
+    // Height ticks far enough apart that none is elided, and the value axis titled with its unit.
+    const double spacing = chart->plotArea().height() / std::max(1, c.ay->tickCount() - 1);
+    if (spacing < 1.8 * lab.height()) {
+      if (why) *why = QString("%1: height ticks %2 px apart for %3 px labels").arg(name).arg(spacing).arg(lab.height());
+      return false;
+    }
+    if (!c.ay->titleText().endsWith("(mm)") && c.ay->titleText() != "mm") {
+      if (why) *why = name + ": the height axis has no unit";
+      return false;
+    }
+    if (QFontMetricsF(c.ay->titleFont()).horizontalAdvance(c.ay->titleText()) > chart->plotArea().height() + 0.5) {
+      if (why) *why = name + ": the height axis title is cut";
+      return false;
+    }
+  }
+  if (!curves_.empty() && !curves_.back().ax->isTitleVisible()) {
+    if (why) *why = "the time axis has no title";
+    return false;
+  }
+  return true;
 }
 
 void SignalPlots::addResult(const EngineResult& r) {
@@ -351,6 +427,7 @@ void SignalPlots::refresh() {
       c.ax->setTickInterval(step);
     }
     if (c.ax->titleText() != title) c.ax->setTitleText(title);
+    fitValueAxis(c);
     if (std::isfinite(vmin)) {
       // Vertical range with hysteresis: grows at once, shrinks only when far too wide (axis
       // relayouts are the chart's most expensive operation).

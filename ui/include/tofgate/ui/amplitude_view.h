@@ -5,7 +5,9 @@
 // markers (marker mode: click). Edits are emitted as a complete new ROI set; the engine uses
 // it from its next frame. Coordinates: image pixels of the organized frame.
 #include <QImage>
+#include <QElapsedTimer>
 #include <QWidget>
+#include <optional>
 #include <vector>
 
 #include "tofgate/signal/roi.h"
@@ -50,6 +52,8 @@ class AmplitudeView : public QWidget {
   QImage image_;
   int img_w_ = 176, img_h_ = 144;
   std::vector<Roi> rois_;
+  std::optional<std::vector<Roi>> pending_;  ///< the set last committed, until the engine shows it
+  QElapsedTimer pending_clock_;
   std::vector<QPointF> markers_;
   Mode mode_ = Mode::Select;
   int selected_ = -1;

@@ -19,6 +19,7 @@ class QLineSeries;
 class QAreaSeries;
 class QValueAxis;
 }  // namespace QtCharts
+class QScrollArea;
 
 namespace tofgate::ui {
 
@@ -45,6 +46,11 @@ class SignalPlots : public QWidget {
   double lastDrawnTime(int k) const;
   double viewEnd() const { return view_end_s_; }
   std::vector<std::string> curveNames() const;
+  /// Every curve is tall enough for its axes: tick labels under each plot, the time axis's
+  /// title under the lowest; *why names the first that is not (for tests and diagnostics).
+  bool axesReadable(QString* why = nullptr) const;
+  /// Minimum height of one curve (px): a plot, its tick labels and the time axis title.
+  static constexpr int kCurveMinHeightPx = 125;
   /// The gating window drawn on curve k (signal units, as shown: open-ended bounds clipped
   /// to the axis); false when that ROI is not gated.
   bool gateBand(int k, double* lo, double* hi) const;
@@ -117,6 +123,7 @@ class SignalPlots : public QWidget {
     bool drives_beam = false;  ///< this ROI's gating decides the beam
     std::vector<std::pair<double, double>> beam_spans;
   };
+  void fitValueAxis(Curve& c);
   void rebuild(const EngineResult& r);
   double exportStart() const;  ///< the window's start (exports: the data's, when shorter)
   void renderTo(QPainter& p, const QRect& target);
@@ -129,7 +136,8 @@ class SignalPlots : public QWidget {
   QString session_label_;
   double marks_[2] = {NAN, NAN};  ///< session time on the axis even when live (exports)
   double view_end_s_ = 0;
-  QVBoxLayout* layout_ = nullptr;
+  QVBoxLayout* layout_ = nullptr;  ///< the curve rows, inside rows_scroll_
+  QScrollArea* rows_scroll_ = nullptr;
   QScrollBar* scroll_ = nullptr;
   bool dirty_ = false;
 };
