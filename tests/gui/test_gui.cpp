@@ -197,6 +197,15 @@ class GuiTest : public QObject {
     QString why;
     QTRY_VERIFY_WITH_TIMEOUT(plots->curveCount() == 3, 5000);
     QTRY_VERIFY2_WITH_TIMEOUT(plots->axesReadable(&why), qPrintable(why), 5000);
+    {
+      // Equal shares: no curve is squeezed while another has room to spare.
+      int hmin = 1 << 20, hmax = 0;
+      for (auto* v : plots->findChildren<QtCharts::QChartView*>()) {
+        hmin = std::min(hmin, v->height());
+        hmax = std::max(hmax, v->height());
+      }
+      QVERIFY2(hmax - hmin <= 2, qPrintable(QString("curve heights %1..%2 px").arg(hmin).arg(hmax)));
+    }
     const QString shots = tmpDir("curves");
     w_->screenshot().save(shots + "/three_curves.png");
     auto drawRect = [&](QPointF p0, QPointF p1) {
@@ -1013,10 +1022,23 @@ class GuiTest : public QObject {
     QTRY_VERIFY_WITH_TIMEOUT(state->text().contains("no frames for 2.") || state->text().contains("no frames for 3."), 8000);
     auto* stats = w_->findChild<ui::StatusText*>("sourceStats");
     QVERIFY(stats);
-    QTRY_VERIFY_WITH_TIMEOUT(stats->text().startsWith("fps -"), 3000);
-    QVERIFY2(stats->text().contains("latency - ms"), qPrintable(stats->text()));
+    auto plain = [&] { return QString(stats->text()).replace(QChar(0xA0), ' '); };
+    QTRY_VERIFY_WITH_TIMEOUT(plain().startsWith("fps -"), 3000);
+    QVERIFY2(plain().contains("latency - ms"), qPrintable(plain()));
     w_->setUnplugged(false);
     QTRY_VERIFY_WITH_TIMEOUT(state->text() == "TRACKING", 10000);
+    // Issue 17 §6: opening the registration dock narrows the side panel; the stats line wraps
+    // between its items instead of being cut.
+    QVERIFY(stats->fits());
+    auto* dock = w_->findChild<QDockWidget*>("registrationDock");
+    QVERIFY(dock);
+    dock->show();
+    QTRY_VERIFY(dock->isVisible());
+    QTest::qWait(300);  // the dock's layout pass
+    QVERIFY2(stats->fits(), qPrintable(QString("stats line cut at %1 px: %2").arg(stats->width()).arg(plain())));
+    QVERIFY(plain().contains("valid"));
+    w_->screenshot().save(tmpDir("dock") + "/registration_dock.png");
+    dock->hide();
   }
 
   void recordsTheSession() {

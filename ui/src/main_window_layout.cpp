@@ -110,7 +110,7 @@ void MainWindow::buildUi() {
   amp_->setMinimumSize(264, 216);
   // Values that change every refresh are paint-only StatusText widgets: a new value must not
   // re-layout the window (which would resize and redraw the 3-D view).
-  stats_label_ = new StatusText(1, right);
+  stats_label_ = new StatusText(2, right);  // wraps between items in a narrow panel
   stats_label_->setObjectName("sourceStats");
   stats_label_->setFont(QFont("monospace"));
   rl->addWidget(stats_label_);

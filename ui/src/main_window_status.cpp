@@ -112,14 +112,16 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
       view_rate_n0_ = surface_->rendersShown();
     }
   }
-  setText(display_label_, QString("3-D view %1 Hz   mesh %2 ms   draw %3 ms")
+  // Items are separated by spaces, a value is bound to its name by no-break spaces: a narrow
+  // panel wraps the line between items (StatusText), never between a name and its number.
+  setText(display_label_, QString::fromUtf8("3-D view\u00a0%1\u00a0Hz   mesh\u00a0%2\u00a0ms   draw\u00a0%3\u00a0ms")
                               .arg(view_rate_hz_, 0, 'f', 1)
                               .arg(surface_->lastBuildMs(), 0, 'f', 1)
                               .arg(surface_->lastDrawMs(), 0, 'f', 1));
   // Without frames for over a second, rates and per-frame costs are not numbers to show.
   const bool frames_flowing = engine_->running() && source_.source && stale_s <= 1.0;
   auto num = [&](double v, int decimals) { return frames_flowing ? QString::number(v, 'f', decimals) : QString("-"); };
-  setText(stats_label_, QString("fps %1   dropped %2   processing %3 ms   latency %4 ms   valid %5 %")
+  setText(stats_label_, QString::fromUtf8("fps\u00a0%1   dropped\u00a0%2   processing\u00a0%3\u00a0ms   latency\u00a0%4\u00a0ms   valid\u00a0%5\u00a0%")
                             .arg(num(st.fps_measured, 1))
                             .arg(st.frames_dropped)
                             .arg(num(st.processing_ms_last, 2))

@@ -165,7 +165,7 @@ void SignalPlots::rebuild(const EngineResult& r) {
     c.info->setBold(true);
     hl->addWidget(c.view, 1);
     hl->addWidget(c.info);
-    layout_->addWidget(row);
+    layout_->addWidget(row, 1);  // equal shares of the height
     curves_.push_back(c);
   }
   for (auto& c : old)

@@ -3,7 +3,9 @@
 // Unlike QLabel it never calls updateGeometry(), so a new value repaints only itself instead of
 // re-laying out the whole window (which, with the 3-D view inside, costs ~15 ms in software GL).
 #include <QColor>
+#include <QEvent>
 #include <QPainter>
+#include <QStringList>
 #include <QWidget>
 
 namespace tofgate::ui {
@@ -12,7 +14,7 @@ class StatusText : public QWidget {
   Q_OBJECT
  public:
   explicit StatusText(int lines = 1, QWidget* parent = nullptr) : QWidget(parent), lines_(lines) {
-    setFixedHeight(lines * fontMetrics().lineSpacing() + 6);
+    fitHeight();
     setSizePolicy(QSizePolicy::Expanding, QSizePolicy::Fixed);
   }
   void setText(const QString& t) {
@@ -30,17 +32,44 @@ class StatusText : public QWidget {
     QFont f = font();
     f.setBold(b);
     setFont(f);
-    setFixedHeight(lines_ * fontMetrics().lineSpacing() + 6);
   }
 
+ /// The whole text shows: it fits the widget's lines, wrapped at spaces if need be (text that
+  /// does not fit is drawn elided with "...", never cut at the edge).
+  bool fits() const { return wrappedFits(); }
+
  protected:
+  void changeEvent(QEvent* e) override {
+    // Its height follows its font (set after construction: monospace, bold).
+    if (e->type() == QEvent::FontChange) fitHeight();
+    QWidget::changeEvent(e);
+  }
   void paintEvent(QPaintEvent*) override {
     QPainter p(this);
     p.setPen(color_.isValid() ? color_ : palette().color(QPalette::WindowText));
-    p.drawText(rect().adjusted(3, 3, -3, -3), Qt::AlignLeft | Qt::AlignVCenter, text_);
+    const QRect r = textRect();
+    if (wrappedFits()) {
+      p.drawText(r, Qt::AlignLeft | Qt::AlignVCenter | Qt::TextWordWrap, text_);
+      return;
+    }
+    QStringList rows = text_.split('\n');
+    for (QString& row : rows) row = fontMetrics().elidedText(row, Qt::ElideRight, r.width());
+    p.drawText(r, Qt::AlignLeft | Qt::AlignVCenter, rows.join('\n'));
   }
 
  private:
+  void fitHeight() {
+    // As tall as `lines_` lines are drawn (line spacing alone is a pixel short per line in
+    // some fonts: a wrapped second line would not fit).
+    const QString probe = QString("Xg\n").repeated(lines_ - 1) + "Xg";
+    setFixedHeight(fontMetrics().boundingRect(QRect(0, 0, 4000, 4000), Qt::AlignLeft, probe).height() + 6);
+  }
+  QRect textRect() const { return rect().adjusted(3, 3, -3, -3); }
+  bool wrappedFits() const {
+    const QRect r = textRect();
+    const QRect need = fontMetrics().boundingRect(r, Qt::AlignLeft | Qt::AlignVCenter | Qt::TextWordWrap, text_);
+    return need.height() <= r.height() && need.width() <= r.width();
+  }
   int lines_;
   QString text_;
   QColor color_;
