@@ -429,6 +429,54 @@ TEST(Gate, BreathHoldWindowAndTimer) {
   EXPECT_EQ(after_timer, GateReason::HoldTooLong);
 }
 
+// Issue 17 §6: the duty cycle is the open fraction of the time with data: a paused playback
+// holds the beam ("playback paused") but is not counted, a camera stall is (the patient lay
+// there untreated), and a settings change starts the count again.
+TEST(Gate, DutyCycleExcludesPausesAndRestartsOnNewSettings) {
+  GatingChannel ch(makeGate(GateMode::Amplitude, 150, 250));  // always inside
+  auto run = [&](double t0, double t1, auto&& apply) {
+    GateDecision d;
+    for (double t = t0; t < t1 - 1e-9; t += 0.04) {
+      GateInput in;
+      in.t_s = t;
+      in.value_mm = 200 + lujan(t, 10, 4);
+      in.roi_points = 500;
+      apply(in);
+      d = ch.update(in);
+    }
+    return d;
+  };
+  auto none = [](GateInput&) {};
+  const double settled_duty = run(0, 40, none).duty_cycle;
+  EXPECT_GT(settled_duty, 0.5);
+  // 60 s paused (the engine's held decisions every 0.1 s carry no value): held, not counted.
+  GateDecision d = run(40, 100, [](GateInput& in) {
+    in.source_paused = true;
+    in.value_mm = NAN;
+  });
+  EXPECT_EQ(d.reason, GateReason::SourcePaused);
+  EXPECT_FALSE(d.open);
+  EXPECT_NEAR(d.duty_cycle, settled_duty, 0.01);
+  // Playing again: the duty goes on from where it was (the interval across the pause is not
+  // counted either), and rises towards 1 while open.
+  // (the analysis settles again after the gap: 40 s give the same duty as the first 40 s).
+  d = run(100, 140, none);
+  EXPECT_NEAR(d.duty_cycle, settled_duty, 0.01);
+  d = run(140, 160, none);
+  EXPECT_GT(d.duty_cycle, settled_duty + 0.02);
+  // A stall of the same length is counted: the beam was held during the session.
+  const double before_stall = d.duty_cycle;
+  d = run(160, 220, [](GateInput& in) {
+    in.source_stalled = true;
+    in.value_mm = NAN;
+  });
+  EXPECT_LT(d.duty_cycle, 0.8 * before_stall);
+  // New settings start the count again.
+  ch.gate().setConfig(makeGate(GateMode::Amplitude, 150, 250.5));
+  d = run(220, 221, none);
+  EXPECT_TRUE(std::isnan(d.duty_cycle) || d.duty_cycle < 0.05) << d.duty_cycle;
+}
+
 // Each fail-safe cause closes an open gate in the very sample it occurs.
 TEST(Gate, EveryFailSafeCauseClosesInTheSameSample) {
   struct Cause {
@@ -439,6 +487,7 @@ TEST(Gate, EveryFailSafeCauseClosesInTheSameSample) {
   const std::vector<Cause> causes = {
       {"source lost", GateReason::SourceLost, [](GateInput& in) { in.source_lost = true; }},
       {"source stalled", GateReason::SourceStalled, [](GateInput& in) { in.source_stalled = true; }},
+      {"playback paused", GateReason::SourcePaused, [](GateInput& in) { in.source_paused = true; }},
       {"frame dropped", GateReason::FrameDropped, [](GateInput& in) { in.frame_dropped = true; }},
       {"time gap", GateReason::FrameDropped, [](GateInput& in) { in.t_s += 0.2; }},
       {"ROI missing", GateReason::RoiMissing, [](GateInput& in) { in.roi_present = false; }},

@@ -1001,7 +1001,12 @@ class GuiTest : public QObject {
     QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "PLAYBACK PAUSED", 2000);
     QTest::qWait(300);
     const double end0 = w_->plots()->viewEnd();
-    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->frameless, 3000);  // the engine holds: stalled
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->frameless, 3000);  // the engine holds
+    // ... and says why: paused on purpose, not a stalled camera (a pause is not counted in the
+    // duty cycle either - Gate.DutyCycleExcludesPausesAndRestartsOnNewSettings).
+    auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+    QTRY_COMPARE_WITH_TIMEOUT(beam->reason(), QString(describe(GateReason::SourcePaused)), 3000);
+    QVERIFY(w_->engine().latest()->beam.reason == GateReason::SourcePaused);
     QTest::qWait(3000);
     QVERIFY2(w_->plots()->viewEnd() < end0 + 0.05, qPrintable(QString("%1 -> %2").arg(end0).arg(w_->plots()->viewEnd())));
     QTest::mouseClick(play, Qt::LeftButton);

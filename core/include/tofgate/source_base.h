@@ -38,6 +38,9 @@ class SourceBase {
   /// Stops the thread (joins) and closes the device. Safe to call twice.
   void stop();
   SourceStatus status() const;
+  /// Paused by the operator (a recording's playback): no frames, on purpose. The engine holds
+  /// the beam with "playback paused" instead of "camera stalled".
+  virtual bool paused() const { return false; }
 
  protected:
   SourceBase() = default;

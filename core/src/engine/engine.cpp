@@ -186,7 +186,8 @@ void Engine::run() {
         const SourceState st = source_ ? source_->status().state : SourceState::Closed;
         const bool lost = st == SourceState::Lost || st == SourceState::Error || st == SourceState::Finished;
         const double t = (base ? base->t_s : 0.0) + (base && !base->frameless ? stalled_for : 0.1);
-        auto r = gating_.noFrame(base ? *base : empty, t, lost);
+        const bool paused = source_ && source_->paused();
+        auto r = gating_.noFrame(base ? *base : empty, t, lost, paused);
         last_stall_publish = now;
         publish(r);
       }

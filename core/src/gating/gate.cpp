@@ -49,6 +49,7 @@ const char* toString(GateReason r) {
     case GateReason::MarkerOutOfView: return "marker-out-of-view";
     case GateReason::TrackerLost: return "tracker-lost";
     case GateReason::TrackerStale: return "tracker-stale";
+    case GateReason::SourcePaused: return "source-paused";
   }
   return "?";
 }
@@ -72,6 +73,7 @@ const char* describe(GateReason r) {
     case GateReason::MarkerOutOfView: return "gating marker out of view";
     case GateReason::TrackerLost: return "tracker lost";
     case GateReason::TrackerStale: return "tracker stale (no recent sample)";
+    case GateReason::SourcePaused: return "playback paused";
   }
   return "?";
 }
@@ -135,7 +137,7 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
   GateDecision d;
   d.t_s = in.t_s;
   const double dt = std::isfinite(prev_t_) ? in.t_s - prev_t_ : NAN;
-  if (std::isfinite(dt) && dt > 0) {
+  if (std::isfinite(dt) && dt > 0 && !in.source_paused && !paused_before_) {
     total_time_ += dt;
     if (last_.open) open_time_ += dt;
   }
@@ -160,6 +162,7 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
 
   GateReason r = GateReason::Open;
   if (cfg_.mode == GateMode::Off) r = GateReason::Off;
+  else if (in.source_paused) r = GateReason::SourcePaused;
   else if (in.source_lost) r = GateReason::SourceLost;
   else if (in.source_stalled) r = GateReason::SourceStalled;
   else if (in.frame_dropped || gap) r = GateReason::FrameDropped;
@@ -221,6 +224,7 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
   d.open = r == GateReason::Open;
   if (!d.open && (last_.open || !std::isfinite(closed_since_))) closed_since_ = in.t_s;
   d.duty_cycle = total_time_ > 0 ? open_time_ / total_time_ : NAN;
+  paused_before_ = in.source_paused;
   last_ = d;
   return d;
 }
@@ -229,7 +233,7 @@ GatingChannel::GatingChannel(GateConfig gate, BreathingAnalyzerParams analysis)
     : analyzer_(analysis), gate_(gate) {}
 
 GateDecision GatingChannel::update(const GateInput& in) {
-  const bool usable = !in.source_lost && !in.source_stalled && in.roi_present;
+  const bool usable = !in.source_lost && !in.source_stalled && !in.source_paused && in.roi_present;
   const BreathingState& a = usable ? analyzer_.update(in.t_s, in.value_mm) : analyzer_.state();
   return gate_.update(in, a);
 }

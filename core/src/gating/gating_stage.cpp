@@ -104,7 +104,7 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped)
   decideBeam(r);
 }
 
-std::shared_ptr<EngineResult> GatingStage::noFrame(const EngineResult& last, double t_s, bool lost) {
+std::shared_ptr<EngineResult> GatingStage::noFrame(const EngineResult& last, double t_s, bool lost, bool paused) {
   auto r = std::make_shared<EngineResult>(last);
   r->t_s = t_s;
   r->frameless = true;
@@ -115,13 +115,14 @@ std::shared_ptr<EngineResult> GatingStage::noFrame(const EngineResult& last, dou
     GateInput in;
     in.t_s = t_s;
     in.source_lost = lost;
-    in.source_stalled = !lost;
+    in.source_stalled = !lost && !paused;
+    in.source_paused = paused && !lost;
     const bool gated = settings_.count(name) && settings_.at(name).mode != GateMode::Off;
     r->gating.push_back(RoiGating{name, ch.analysis(), ch.update(in), gated});
   }
   decideBeam(*r);
   if (!r->beam.on && r->beam.reason == GateReason::Off && !settings_.empty())
-    r->beam.reason = lost ? GateReason::SourceLost : GateReason::SourceStalled;
+    r->beam.reason = lost ? GateReason::SourceLost : paused ? GateReason::SourcePaused : GateReason::SourceStalled;
   r->beam.value_mm = r->beam.phase_rad = NAN;  // no measurement behind this decision
   return r;
 }

@@ -56,6 +56,7 @@ enum class GateReason : std::uint8_t {
   MarkerOutOfView,  ///< the marker is not seen (out of view, occluded, not identified)
   TrackerLost,      ///< the tracker stream is lost or stopped
   TrackerStale,     ///< no tracker sample near this frame's time
+  SourcePaused,     ///< playback paused by the operator (not counted in the duty cycle)
 };
 /// Short machine name, e.g. "outside-window" (CSV, stream, logs).
 const char* toString(GateReason r);
@@ -85,6 +86,9 @@ struct GateInput {
   double value_mm = NAN;
   bool source_lost = false;
   bool source_stalled = false;
+  /// The source is paused by the operator (a recording's playback): the beam holds, and the
+  /// time does not count in the duty cycle (it is not treatment time).
+  bool source_paused = false;
   bool frame_dropped = false;
   bool roi_present = true;
   std::size_t roi_points = std::numeric_limits<std::size_t>::max();  ///< max: not known
@@ -116,6 +120,7 @@ class GateController {
   GateConfig cfg_;
   GateDecision last_;
   double prev_t_ = NAN, prev_v_ = NAN, median_dt_ = NAN;
+  bool paused_before_ = false;  ///< the previous input was paused: the interval since is not counted
   double quarantine_until_ = -INFINITY;
   double closed_since_ = NAN;
   double hold_start_ = NAN;

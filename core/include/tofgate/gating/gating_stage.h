@@ -40,7 +40,7 @@ class GatingStage {
   void process(EngineResult& r, bool source_lost, bool frame_dropped);
   /// A result for "no frame since last.t_s": every channel closed with SourceStalled or
   /// SourceLost at time t_s.
-  std::shared_ptr<EngineResult> noFrame(const EngineResult& last, double t_s, bool lost);
+  std::shared_ptr<EngineResult> noFrame(const EngineResult& last, double t_s, bool lost, bool paused = false);
   void reset();
 
  private:

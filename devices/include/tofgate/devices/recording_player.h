@@ -33,7 +33,7 @@ class RecordingPlayer : public DepthSource {
   const RecordingInfo& info() const { return reader_.info(); }
 
   void setPaused(bool p);
-  bool paused() const { return paused_; }
+  bool paused() const override { return paused_; }
   /// Moves to a frame, while playing or paused: the next delivered frame is that one. The
   /// stream time stays monotonic: it continues kSeekGapS after the last delivered frame.
   void seek(size_t frame);
