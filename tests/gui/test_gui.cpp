@@ -1192,6 +1192,45 @@ class GuiTest : public QObject {
     w_->screenshot().save(tmpDir("gate_window") + "/beam_window.png");
   }
 
+  void simulatorSettingsShowEditsUntilAppliedOrReverted() {
+    // Issue 17 §1: every settings group says when its values differ from what runs. The
+    // simulator's apply when it (re)starts: edited by keyboard, the Source group says so with
+    // the values in use; Revert restores them; Apply restarts the simulator with the new ones.
+    startSim();
+    auto* fps = w_->findChild<QDoubleSpinBox*>("simFps");
+    auto* pattern = w_->findChild<QComboBox*>("simPattern");
+    auto* edited = w_->findChild<QLabel*>("simEdited");
+    auto* revert = w_->findChild<QPushButton*>("simRevert");
+    auto* apply = w_->findChild<QPushButton*>("simApply");
+    QVERIFY(fps && pattern && edited && revert && apply);
+    QVERIFY(!edited->isVisible() && !apply->isEnabled() && !revert->isEnabled());
+    const double applied = fps->value();
+    fps->setFocus();
+    fps->selectAll();
+    QTest::keyClicks(fps, "15");
+    QCOMPARE(fps->value(), 15.0);
+    QTRY_VERIFY_WITH_TIMEOUT(edited->isVisible(), 2000);
+    QVERIFY2(edited->text().contains("not applied") && edited->text().contains(QString("%1 fps").arg(applied, 0, 'f', 0)),
+             qPrintable(edited->text()));
+    QVERIFY(apply->isEnabled() && revert->isEnabled());
+    QTest::mouseClick(revert, Qt::LeftButton);
+    QCOMPARE(fps->value(), applied);
+    QVERIFY(!edited->isVisible() && !revert->isEnabled());
+    // Edited and applied: the simulator restarts at the new rate, and nothing differs.
+    fps->setFocus();
+    fps->selectAll();
+    QTest::keyClicks(fps, "15");
+    QTRY_VERIFY_WITH_TIMEOUT(edited->isVisible(), 2000);
+    QTest::mouseClick(apply, Qt::LeftButton);
+    QVERIFY2(!edited->isVisible(), qPrintable(edited->text()));
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().fps_measured > 12 && w_->engine().status().fps_measured < 18, 15000);
+    // Disconnected, nothing runs: nothing to differ from.
+    pattern->setCurrentText(pattern->currentText() == "switch" ? "mixed" : "switch");
+    QVERIFY(edited->isVisible());
+    w_->disconnectSource();
+    QVERIFY(!edited->isVisible());
+  }
+
   void gatingPanelShowsEditsUntilAppliedOrReverted() {
     // Issue 17 §1: the gating group says when its controls differ from what the engine gates
     // with, and Revert brings back the applied values.

@@ -199,7 +199,16 @@ bool MainWindow::connectSimulated(const SimSettings& s) {
   settings_.setValue("sim/pattern", QString::fromStdString(s.pattern));
   settings_.setValue("sim/noise_mm", s.noise_mm);
   settings_.setValue("sim/fps", s.fps);
-  return startSource(std::move(h), "Simulated patient connected");
+  const bool ok = startSource(std::move(h), "Simulated patient connected");
+  if (ok) {
+    sim_running_ = s;
+    // The panel shows what runs (a caller may start it with other settings than the panel's).
+    pattern_box_->setCurrentText(QString::fromStdString(s.pattern));
+    noise_box_->setValue(s.noise_mm);
+    fps_box_->setValue(s.fps);
+  }
+  updateSimEdited();
+  return ok;
 }
 
 bool MainWindow::connectRecording(const QString& dir) {
@@ -262,6 +271,8 @@ void MainWindow::disconnectSource() {
   stopRecording();
   engine_->stop();
   source_ = SourceHandle{};
+  sim_running_.reset();
+  updateSimEdited();
   std::lock_guard<std::mutex> lk(queue_mu_);
   queue_.clear();
 }
@@ -353,6 +364,24 @@ SimSettings MainWindow::simSettingsFromPanel() const {
   s.noise_mm = noise_box_->value();
   s.fps = fps_box_->value();
   return s;
+}
+
+void MainWindow::updateSimEdited() {
+  if (!sim_edited_) return;
+  bool edited = false;
+  if (sim_running_) {
+    const SimSettings p = simSettingsFromPanel();
+    edited = p.pattern != sim_running_->pattern || std::fabs(p.noise_mm - sim_running_->noise_mm) > 0.05 ||
+             std::fabs(p.fps - sim_running_->fps) > 0.5;
+    if (edited)
+      sim_edited_->setText(QString("Edited - not applied. The simulated patient runs with: %1, noise %2 mm, %3 fps")
+                               .arg(QString::fromStdString(sim_running_->pattern))
+                               .arg(sim_running_->noise_mm, 0, 'f', 1)
+                               .arg(sim_running_->fps, 0, 'f', 0));
+  }
+  sim_edited_->setVisible(edited);
+  sim_apply_->setEnabled(edited);
+  sim_revert_->setEnabled(edited);
 }
 
 QString MainWindow::sourceStateText() const { return state_label_->text(); }

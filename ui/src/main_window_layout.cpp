@@ -154,6 +154,34 @@ void MainWindow::buildUi() {
   sf->addRow("Simulated pattern", pattern_box_);
   sf->addRow("Simulated noise", noise_box_);
   sf->addRow("Simulated rate", fps_box_);
+  {
+    // The simulator's settings take effect when it (re)starts: while they differ from the
+    // running simulator's, the group says so (as the gating group does).
+    sim_apply_ = new QPushButton("Apply (restart simulator)", src);
+    sim_apply_->setObjectName("simApply");
+    sim_revert_ = new QPushButton("Revert", src);
+    sim_revert_->setObjectName("simRevert");
+    sim_edited_ = new QLabel(src);
+    sim_edited_->setObjectName("simEdited");
+    sim_edited_->setWordWrap(true);
+    sim_edited_->setStyleSheet("color: #e65100; font-weight: bold;");
+    auto* row = new QHBoxLayout;
+    row->addWidget(sim_apply_, 1);
+    row->addWidget(sim_revert_);
+    sf->addRow(row);
+    sf->addRow(sim_edited_);
+    connect(sim_apply_, &QPushButton::clicked, this, [this] { connectSimulated(simSettingsFromPanel()); });
+    connect(sim_revert_, &QPushButton::clicked, this, [this] {
+      if (!sim_running_) return;
+      pattern_box_->setCurrentText(QString::fromStdString(sim_running_->pattern));
+      noise_box_->setValue(sim_running_->noise_mm);
+      fps_box_->setValue(sim_running_->fps);
+    });
+    connect(pattern_box_, &QComboBox::currentTextChanged, this, [this] { updateSimEdited(); });
+    for (auto* b : {noise_box_, fps_box_})
+      connect(b, QOverload<double>::of(&QDoubleSpinBox::valueChanged), this, [this] { updateSimEdited(); });
+    updateSimEdited();
+  }
   auto* buttons = new QHBoxLayout;
   auto* sim_btn = new QPushButton("Simulated patient", src);
   sim_btn->setObjectName("connectSim");

@@ -13,6 +13,7 @@
 #include <memory>
 #include <mutex>
 #include <map>
+#include <optional>
 #include <thread>
 
 #include "tofgate/depth_source.h"
@@ -271,6 +272,13 @@ class MainWindow : public QMainWindow {
   QDoubleSpinBox* noise_box_ = nullptr;
   QDoubleSpinBox* fps_box_ = nullptr;
   SimSettings simSettingsFromPanel() const;
+  /// The simulated patient's settings in use (none: no simulator running); while the panel's
+  /// differ, the Source group says so and offers Apply (restart) / Revert.
+  std::optional<SimSettings> sim_running_;
+  QLabel* sim_edited_ = nullptr;
+  QPushButton* sim_apply_ = nullptr;
+  QPushButton* sim_revert_ = nullptr;
+  void updateSimEdited();
   /// Starts the engine on a new source (the saved ROIs applied); false with the reason in
   /// last_start_error_ and the status bar.
   bool startSource(SourceHandle h, const QString& connected_message);
