@@ -839,6 +839,46 @@ class GuiTest : public QObject {
     w_->plots()->setPaused(false);
   }
 
+  void pickingScrollsBackOnlyOverKeptFrames() {
+    // Issue 17 §5: picking works on any instant the paused curves can show. Frames are kept for
+    // two windows; while picking, the view scrolls back only that far (it reached the session's
+    // start, where picks failed), and the kept frames stand still while the operator scrolls.
+    w_->plots()->setWindowSeconds(4);  // kept: 8 s
+    startSim();
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->t_s > 16, 30000);
+    auto* panel = w_->registrationPanel();
+    auto* pick = panel->findChild<QPushButton*>("regPickOnCurves");
+    auto* src_info = panel->findChild<QLabel*>("regSourceInfo");
+    QVERIFY(pick && src_info);
+    const double now_s = w_->engine().latest()->t_s;
+    pick->click();
+    QVERIFY(w_->plots()->paused() && w_->plots()->pickMode());
+    const auto [lo, hi] = w_->plots()->scrollRangeS();
+    QVERIFY2(lo - 4 > now_s - 8 - 2.5, qPrintable(QString("the view reaches back to %1 s at %2 s").arg(lo - 4).arg(now_s)));
+    QVERIFY(hi >= lo);
+    // Scroll to the oldest view by keyboard (Home on the focused scroll bar) and wait: live
+    // frames keep coming, the kept ones must not move.
+    auto* scroll = w_->findChild<QScrollBar*>("signalScroll");
+    QVERIFY(scroll && scroll->isEnabled());
+    scroll->setFocus();
+    QTest::keyClick(scroll, Qt::Key_Home);
+    QTRY_VERIFY(std::fabs(w_->plots()->viewEnd() - lo) < 0.11);
+    QTest::qWait(3000);
+    // The oldest instant drawn, picked by mouse: a frame is there (no "no frame kept").
+    auto* view = w_->findChild<QtCharts::QChartView*>("curve_abdomen");
+    const auto names = w_->plots()->curveNames();
+    const int ab = static_cast<int>(std::find(names.begin(), names.end(), "abdomen") - names.begin());
+    const double t_pick = w_->plots()->viewEnd() - 4 + 0.15;
+    const QPoint p = w_->plots()->viewportPosOfTime(ab, t_pick);
+    QVERIFY(p.x() >= 0);
+    answer_ = true;  // wherever that lies in the breath: take it
+    QTest::mouseClick(view->viewport(), Qt::LeftButton, Qt::NoModifier, p);
+    QVERIFY2(src_info->text().startsWith("t = "), qPrintable(src_info->text()));
+    QVERIFY(std::fabs(w_->plots()->mark(0) - t_pick) < 0.3);
+    pick->click();  // done picking
+    w_->plots()->setWindowSeconds(30);
+  }
+
   void registrationPickingPausesMarksChecksThePhaseAndClears() {
     // Issue 17 §5: picking holds the curves still and marks the picked instants; a source must
     // lie near an end-exhale and a target near an end-inhale (else the operator is asked);

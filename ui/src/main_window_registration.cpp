@@ -70,7 +70,7 @@ void MainWindow::buildRegistrationPanel() {
   connect(reg_panel_, &RegistrationPanel::pickOnCurvesToggled, this, [this](bool on) {
     if (on == (pick_stage_ != 0)) return;
     pick_stage_ = on ? 1 : 0;
-    plots_->setPickMode(on);
+    plots_->setPickMode(on, history_.empty() ? NAN : history_.front()->t_s);
     reg_panel_->setPickStage(pick_stage_);
     // Picking holds the curves still (they scrolled under the pointer) and gives them back as
     // they were when it ends.
@@ -86,7 +86,7 @@ void MainWindow::buildRegistrationPanel() {
     if (pick_stage_ == 0) return;
     if (!captureRegistrationAt(t_s, pick_stage_ == 2)) return;  // stays at this stage: click again
     pick_stage_ = pick_stage_ == 1 ? 2 : 0;
-    plots_->setPickMode(pick_stage_ != 0);
+    plots_->setPickMode(pick_stage_ != 0, history_.empty() ? NAN : history_.front()->t_s);
     reg_panel_->setPickStage(pick_stage_);
     if (pick_stage_ == 0) plots_->setPaused(pick_paused_before_);
   });
@@ -101,6 +101,9 @@ void MainWindow::keepForPicking(const ResultPtr& r) {
   // Frames of the curves' window, for picking on the curves: one every history_step_s_ (0.1 s,
   // more when the frames are large: at most ~256 MB kept), the older ones dropped.
   if (!r->frame || r->frameless) return;
+  // While picking the kept frames stand still (as the paused curves do): the oldest the view
+  // reaches must not be dropped while the operator scrolls to it.
+  if (pick_stage_ != 0) return;
   const double frame_mb = r->frame->size() * (sizeof(Point3f) + sizeof(float) + 1) / 1e6;
   // Two windows' worth: the operator can scroll back one window and still pick.
   const double keep_s = 2 * plots_->windowSeconds();

@@ -323,16 +323,30 @@ void SignalPlots::setWindowSeconds(double s) {
 void SignalPlots::setPaused(bool p) {
   paused_ = p;
   scroll_->setEnabled(p);
-  if (p && !t_all_.empty()) {
-    // Pausing keeps the view where it is: the range change must not move it (setRange clamps the
-    // old value and would emit it as a scroll).
-    const double t0 = t_all_.front(), t1 = t_all_.back(), end = view_end_s_;
-    const QSignalBlocker quiet(scroll_);
-    scroll_->setRange(static_cast<int>(10 * std::min(t1, t0 + window_s_)), static_cast<int>(10 * t1));
-    scroll_->setValue(static_cast<int>(std::lround(10 * end)));
-  }
+  updateScrollRange();
   dirty_ = true;
   refresh();
+}
+
+void SignalPlots::updateScrollRange() {
+  if (!paused_ || t_all_.empty()) return;
+  // Pausing keeps the view where it is: the range change must not move it (setRange clamps the
+  // old value and would emit it as a scroll). While picking, the view reaches back only as far
+  // as frames are kept: every instant it shows can be picked.
+  double t0 = t_all_.front();
+  const double t1 = t_all_.back();
+  if (pick_mode_ && std::isfinite(pickable_from_s_)) t0 = std::max(t0, pickable_from_s_);
+  const int lo = static_cast<int>(std::ceil(10 * std::min(t1, t0 + window_s_))), hi = static_cast<int>(10 * t1);
+  const int value = std::clamp(static_cast<int>(std::lround(10 * view_end_s_)), lo, std::max(lo, hi));
+  {
+    const QSignalBlocker quiet(scroll_);
+    scroll_->setRange(lo, std::max(lo, hi));
+    scroll_->setValue(value);
+  }
+  if (std::fabs(value / 10.0 - view_end_s_) > 0.05) {
+    view_end_s_ = value / 10.0;  // the view was further back than frames are kept
+    dirty_ = true;
+  }
 }
 
 void SignalPlots::refresh() {
@@ -493,9 +507,16 @@ double SignalPlots::axisOffset() const { return liveAxis() ? view_end_s_ : 0.0; 
 
 double SignalPlots::axisToSession(double x) const { return x + axisOffset(); }
 
-void SignalPlots::setPickMode(bool on) {
+void SignalPlots::setPickMode(bool on, double pickable_from_s) {
   pick_mode_ = on;
+  pickable_from_s_ = pickable_from_s;
+  updateScrollRange();
+  dirty_ = true;
   for (auto& c : curves_) c.view->viewport()->setCursor(on ? Qt::CrossCursor : Qt::ArrowCursor);
+}
+
+std::pair<double, double> SignalPlots::scrollRangeS() const {
+  return {scroll_->minimum() / 10.0, scroll_->maximum() / 10.0};
 }
 
 QPoint SignalPlots::viewportPosOfTime(int k, double t_s) const {

@@ -72,7 +72,11 @@ class SignalPlots : public QWidget {
   /// The mark is drawn on curve k (it lies within the visible window).
   bool markShown(int k, int which) const;
   /// While on, a left click on a curve emits timePicked with the session time under it.
-  void setPickMode(bool on);
+  /// pickable_from_s: the oldest instant a frame is kept for (NaN: no limit); while picking,
+  /// the paused view scrolls back only that far.
+  void setPickMode(bool on, double pickable_from_s = NAN);
+  /// The span the paused view's end can scroll over (s, session time).
+  std::pair<double, double> scrollRangeS() const;
   bool pickMode() const { return pick_mode_; }
   /// Where session time t_s is drawn on curve k, in its chart view's viewport (for tests and
   /// overlays); (-1, -1) when outside the window.
@@ -124,6 +128,8 @@ class SignalPlots : public QWidget {
     std::vector<std::pair<double, double>> beam_spans;
   };
   void fitValueAxis(Curve& c);
+  void updateScrollRange();
+  double pickable_from_s_ = NAN;
   void rebuild(const EngineResult& r);
   double exportStart() const;  ///< the window's start (exports: the data's, when shorter)
   void renderTo(QPainter& p, const QRect& target);
