@@ -223,6 +223,12 @@ class GuiTest : public QObject {
     QVERIFY(rows);
     QTRY_VERIFY(rows->verticalScrollBar()->isVisible());  // five do not fit 470 px: they scroll
     w_->screenshot().save(shots + "/five_curves.png");
+    {
+      // The state bar with five ROIs settling: elided at its end, never cut at both edges.
+      auto* state = w_->findChild<QLabel*>("sourceState");
+      QVERIFY(state);
+      QVERIFY2(state->fontMetrics().horizontalAdvance(state->text()) <= state->width(), qPrintable(state->text()));
+    }
     amp->setMode(ui::AmplitudeView::Mode::Select);
     for (QPointF c : {QPointF(152, 40), QPointF(152, 100)}) {
       QTest::mouseClick(amp, Qt::LeftButton, Qt::NoModifier, amp->toWidget(c).toPoint());

@@ -77,10 +77,16 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
     color = "#2e7d32";
   }
   // Style sheets re-polish the widget: only touch them when the state changes.
-  if (state_label_->text() != text) state_label_->setText(text);
   if (color != state_color_) {
     state_color_ = color;
     state_label_->setStyleSheet(QString("font-size: 18px; font-weight: bold; color: white; background: %1; border-radius: 4px;").arg(color));
+  }
+  // A long state (many ROIs settling) is elided at its end - the state word stays in view;
+  // the whole text is in the tooltip.
+  const QString shown = state_label_->fontMetrics().elidedText(text, Qt::ElideRight, std::max(40, state_label_->width() - 16));
+  if (state_label_->text() != shown) {
+    state_label_->setText(shown);
+    state_label_->setToolTip(shown == text ? QString() : text);
   }
   {
     // The beam: only a live engine result can turn it on; no engine / no source = hold.
