@@ -2,7 +2,7 @@
 add_executable(tofgate-cli
   cli/main.cpp cli/cli_args.cpp cli/cmd_simulate.cpp cli/cmd_info.cpp
   cli/cmd_planes.cpp cli/cmd_signals.cpp cli/cmd_gating.cpp cli/cmd_register.cpp cli/cmd_devices.cpp cli/cmd_stereo.cpp
-  cli/cmd_tracker.cpp)
+  cli/cmd_tracker.cpp cli/cmd_monitor.cpp)
 target_link_libraries(tofgate-cli PRIVATE tofgate_devices tofgate_stereo tofgate_core)
 if(TARGET tofgate_openni2)
   target_link_libraries(tofgate-cli PRIVATE tofgate_openni2)

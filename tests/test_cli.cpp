@@ -179,6 +179,93 @@ TEST(Cli, CompactRecordingExportsToThePcdLayout) {
   EXPECT_NE(bad.err.find("--layout"), std::string::npos) << bad.err;
 }
 
+// Issue 16 §1 (in part) and issue 17 §7: the engine and gating without a window; the
+// decisions on stdout as gate-stream lines, the summary last, the recording in the compact
+// layout by default.
+TEST(Cli, MonitorGatesTheSimulatedPatientAndRecordsCompactly) {
+  const std::string dir = test::freshDir("monitor");
+  {
+    std::ofstream g(dir + "/gate.json");
+    g << R"({"abdomen": {"mode": "amplitude-percent", "low": 0, "high": 30, "min_dwell_s": 0.2}})";
+  }
+  Result m = cli("monitor sim --seconds 25 --gate " + dir + "/gate.json --record " + dir + "/rec --gate-port 0");
+  ASSERT_EQ(m.code, 0) << m.err;
+  EXPECT_NE(m.err.find("127.0.0.1:"), std::string::npos) << m.err;  // says where it listens
+  std::istringstream is(m.out);
+  std::string line;
+  std::getline(is, line);
+  EXPECT_EQ(line, "# t_s,roi,value_mm,phase_rad,gate,reason");
+  size_t lines = 0, on = 0;
+  double prev_t = -1;
+  while (std::getline(is, line)) {
+    if (line.empty() || line[0] == '{') continue;
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    for (std::string x; std::getline(ls, x, ',');) f.push_back(x);
+    ASSERT_EQ(f.size(), 6u) << line;
+    EXPECT_EQ(f[1], "abdomen");
+    const double t = std::stod(f[0]);
+    EXPECT_GE(t, prev_t) << line;
+    prev_t = t;
+    ASSERT_TRUE(f[4] == "0" || f[4] == "1") << line;
+    on += f[4] == "1";
+    if (f[4] == "1") EXPECT_EQ(f[5], "open") << line;
+    ++lines;
+  }
+  const Json j = m.last();
+  EXPECT_EQ(j.at("command").string(), "monitor");
+  const double frames = j.at("frames").number();
+  EXPECT_GT(frames, 25 * 25 * 0.8);
+  EXPECT_EQ(j.at("dropped").number(), 0);
+  EXPECT_EQ(j.at("decisions").number(), static_cast<double>(lines));
+  EXPECT_GE(static_cast<double>(lines), frames);
+  EXPECT_GT(on, 0u);  // settled and gated at end-exhale within 25 s
+  EXPECT_GT(j.at("transitions").number(), 1);
+  EXPECT_GT(j.at("duty_cycle").number(), 0.05);
+  EXPECT_LT(j.at("duty_cycle").number(), 0.6);
+  EXPECT_GT(j.at("reasons").at("open").number(), 0);
+  EXPECT_LT(j.at("gate_latency_ms_p99").number(), 50);
+  EXPECT_GT(j.at("gate_port").number(), 0);
+  // The recording: every frame processed is on disk, in the compact layout.
+  EXPECT_EQ(j.at("recording").at("error").string(), "");
+  Result i = cli("info " + dir + "/rec");
+  ASSERT_EQ(i.code, 0) << i.err;
+  EXPECT_EQ(i.last().at("layout").string(), "depth16");
+  EXPECT_EQ(i.last().at("frames").number(), j.at("recording").at("frames").number());
+  EXPECT_GE(i.last().at("frames").number(), frames - 5);  // the recorder starts just after the engine
+  std::uintmax_t bytes = 0;
+  for (auto& e : std::filesystem::recursive_directory_iterator(dir + "/rec"))
+    if (e.is_regular_file()) bytes += e.file_size();
+  EXPECT_LE(bytes / i.last().at("frames").number(), 100e3);
+  // Replayed through the monitor: it runs to the recording's end and gates the same way.
+  Result r = cli("monitor " + dir + "/rec --gate " + dir + "/gate.json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.last().at("source_state").string(), "finished");
+  EXPECT_GE(r.last().at("frames").number(), i.last().at("frames").number() - 2);
+  EXPECT_GT(r.last().at("reasons").at("open").number(), 0);
+}
+
+TEST(Cli, MonitorRejectsBadInput) {
+  const std::string dir = test::freshDir("monitor_bad");
+  {
+    std::ofstream g(dir + "/bad_mode.json");
+    g << R"({"abdomen": {"mode": "amplitude-per-cent", "low": 0, "high": 30}})";
+    std::ofstream h(dir + "/bad_hold.json");
+    h << R"({"abdomen": {"mode": "breath-hold", "low": 180, "high": 0}})";
+  }
+  Result a = cli("monitor sim --seconds 1 --gate " + dir + "/bad_mode.json");
+  EXPECT_EQ(a.code, 1);
+  EXPECT_NE(a.err.find("\"mode\""), std::string::npos) << a.err;
+  Result b = cli("monitor sim --seconds 1 --gate " + dir + "/bad_hold.json");
+  EXPECT_EQ(b.code, 1);
+  EXPECT_NE(b.err.find("tolerance"), std::string::npos) << b.err;
+  EXPECT_EQ(cli("monitor sim --seconds 0").code, 2);
+  EXPECT_EQ(cli("monitor sim --seconds 1 --gate-port 70000").code, 2);
+  Result c = cli("monitor " + dir + "/no_such_recording --seconds 1");
+  EXPECT_EQ(c.code, 1);
+  EXPECT_NE(c.err.find("no_such_recording"), std::string::npos) << c.err;
+}
+
 TEST(Cli, PlanesOnARealCloud) {
   Result p = cli("planes " + test::dataDir() + "/pcl/table_scene_mug_stereo_textured.pcd");
   ASSERT_EQ(p.code, 0) << p.err;

@@ -18,6 +18,7 @@
 #include "tofgate/devices/tcp_gate_stream.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/gating/gate.h"
+#include "tofgate/gating/gate_json.h"
 #include "tofgate/gating/gate_output.h"
 #include "tofgate/registration/horn.h"
 #include "tofgate/registration/nicp.h"
@@ -475,6 +476,41 @@ TEST(Gate, DutyCycleExcludesPausesAndRestartsOnNewSettings) {
   ch.gate().setConfig(makeGate(GateMode::Amplitude, 150, 250.5));
   d = run(220, 221, none);
   EXPECT_TRUE(std::isnan(d.duty_cycle) || d.duty_cycle < 0.05) << d.duty_cycle;
+}
+
+// The gating settings' JSON (monitor --gate): every member round-trips, defaults fill what is
+// left out, and a bad entry is refused naming the ROI and the member.
+TEST(Gate, SettingsJsonRoundTripsAndRefusesBadEntries) {
+  std::map<std::string, GateConfig> s;
+  GateConfig a = makeGate(GateMode::AmplitudePercent, 0, 30);
+  a.hysteresis_percent = 7.5;
+  a.min_dwell_s = 0.35;
+  a.require_settled = false;
+  GateConfig b = makeGate(GateMode::BreathHold, 182.5, 2.0);
+  b.max_hold_s = 25;
+  s["abdomen"] = a;
+  s["Marker10_ap"] = b;
+  const auto back = gateSettingsFromJson(Json::parse(gateSettingsToJson(s).dump()));
+  ASSERT_EQ(back.size(), 2u);
+  const GateConfig& a2 = back.at("abdomen");
+  EXPECT_EQ(a2.mode, GateMode::AmplitudePercent);
+  EXPECT_EQ(a2.high, 30);
+  EXPECT_EQ(a2.hysteresis_percent, 7.5);
+  EXPECT_EQ(a2.min_dwell_s, 0.35);
+  EXPECT_FALSE(a2.require_settled);
+  EXPECT_EQ(back.at("Marker10_ap").low, 182.5);
+  EXPECT_EQ(back.at("Marker10_ap").max_hold_s, 25);
+  const auto d = gateSettingsFromJson(Json::parse(R"({"thorax": {"mode": "phase", "low": 5.5, "high": 0.8}})"));
+  EXPECT_EQ(d.at("thorax").hysteresis_rad, GateConfig{}.hysteresis_rad);
+  for (const char* bad : {R"([1, 2])", R"({"abdomen": {"low": 0}})", R"({"abdomen": {"mode": "amplitude", "low": "x"}})",
+                          R"({"abdomen": {"mode": "amplitude", "min_dwell_s": -1}})"}) {
+    try {
+      gateSettingsFromJson(Json::parse(bad));
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const JsonError& e) {
+      EXPECT_NE(std::string(e.what()).find("gating settings"), std::string::npos) << e.what();
+    }
+  }
 }
 
 // Each fail-safe cause closes an open gate in the very sample it occurs.

@@ -1,5 +1,12 @@
 #include "cli_args.h"
 
+#include <cstdio>
+#include <memory>
+
+#include "tofgate/engine/pipeline.h"
+#include "tofgate/recording.h"
+
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 
@@ -57,6 +64,17 @@ long long Args::getInt(const std::string& k, long long def) const {
   if (it->second.empty() || *end != '\0')
     throw UsageError("--" + k + " needs an integer, got '" + it->second + "'");
   return v;
+}
+
+Plane tableFromEmptyRecording(const std::string& dir, double fps, const PipelineConfig& cfg, const char* command) {
+  RecordingReader empty(dir, fps);
+  std::vector<FramePtr> frames;
+  const size_t n = std::min<size_t>(empty.size(), 30);
+  for (size_t k = 0; k < n; ++k) frames.push_back(std::make_shared<Frame>(empty.read(k)));
+  const Plane p = calibrateTable(frames, cfg);
+  std::fprintf(stderr, "%s: table calibrated from %zu frames: n=(%.4f %.4f %.4f) d=%.4f m\n", command, n, p.normal.x(),
+               p.normal.y(), p.normal.z(), p.distance_m);
+  return p;
 }
 
 }  // namespace tofgate::cli

@@ -6,7 +6,16 @@
 #include <string>
 #include <vector>
 
+namespace tofgate {
+struct Plane;
+struct PipelineConfig;
+}  // namespace tofgate
+
 namespace tofgate::cli {
+
+/// The table plane from the first 30 frames of an empty-table recording (signals --table,
+/// monitor --table); reported on stderr under the command's name.
+Plane tableFromEmptyRecording(const std::string& dir, double fps, const PipelineConfig& cfg, const char* command);
 
 /// Thrown for a usage error (exit code 2).
 class UsageError : public std::runtime_error {

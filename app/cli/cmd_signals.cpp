@@ -26,16 +26,7 @@ int cmdSignals(int argc, char** argv) {
   PipelineConfig cfg;
   if (a.has("head") && !parseHeadDirection(a.get("head"), &cfg.head))
     throw UsageError("--head must be up, down, left or right");
-  if (a.has("table")) {
-    RecordingReader empty(a.get("table"), fps);
-    std::vector<FramePtr> frames;
-    const size_t n = std::min<size_t>(empty.size(), 30);
-    for (size_t k = 0; k < n; ++k) frames.push_back(std::make_shared<Frame>(empty.read(k)));
-    cfg.table_calibration = calibrateTable(frames, cfg);
-    std::fprintf(stderr, "signals: table calibrated from %zu frames: n=(%.4f %.4f %.4f) d=%.4f m\n", n,
-                 cfg.table_calibration->normal.x(), cfg.table_calibration->normal.y(),
-                 cfg.table_calibration->normal.z(), cfg.table_calibration->distance_m);
-  }
+  if (a.has("table")) cfg.table_calibration = tableFromEmptyRecording(a.get("table"), fps, cfg, "signals");
   SignalPipeline pipe(cfg);
   std::vector<std::string> names = {"thorax", "abdomen"};
   if (a.has("rois")) {

@@ -22,4 +22,5 @@ int cmdTrackerInfo(int argc, char** argv);
 int cmdIgtlServe(int argc, char** argv);
 int cmdIgtlRecord(int argc, char** argv);
 int cmdCalibrate(int argc, char** argv);
+int cmdMonitor(int argc, char** argv);
 }  // namespace tofgate::cli

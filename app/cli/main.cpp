@@ -49,6 +49,10 @@ void usage(FILE* out) {
                "  igtl-serve FILE --port N [--speed X] [--loop] [--seconds S] [--wait-s W] [--fault KIND]   as PlusServer\n"
                "           (127.0.0.1 only: TRANSFORM per tool, STATUS every 0.25 s, TDATA after STT_TDATA)\n"
                "  igtl-record HOST:PORT --out tracker.csv [--seconds S] [--tdata] [--timeout-s T] [--until-closed]\n"
+               "  monitor sim|RECORDING [--seconds S] [--gate GATE.json] [--rois ROIS.json] [--table EMPTY_TABLE_REC]\n"
+               "           [--gate-port N] [--record DIR] [--head H] [--fps F --seed N --pattern P --noise-mm S (sim)]\n"
+               "           engine and gating without a window: each decision a gate-stream line on stdout\n"
+               "           (t_s,roi,value_mm,phase_rad,gate,reason), the JSON summary last; --record: depth16 layout\n"
                "  calibrate REC --out calibration.json [--every N] [--head H]   ToF-tracker: lag from the ROI signals,\n"
                "           camera_from_tracker from the marker sheets in the amplitude images (Horn), FRE, leave-one-out TRE\n");
 }
@@ -81,6 +85,7 @@ int main(int argc, char** argv) {
     if (cmd == "igtl-serve") return tofgate::cli::cmdIgtlServe(argc, argv);
     if (cmd == "igtl-record") return tofgate::cli::cmdIgtlRecord(argc, argv);
     if (cmd == "calibrate") return tofgate::cli::cmdCalibrate(argc, argv);
+    if (cmd == "monitor") return tofgate::cli::cmdMonitor(argc, argv);
     std::fprintf(stderr, "tofgate-cli: unknown command '%s'\n", cmd.c_str());
     usage(stderr);
     return 2;

@@ -1,0 +1,192 @@
+// tofgate-cli monitor: the engine and gating without a window (issue 16 §1, in part). The
+// source's frames go through the same Engine as in the workstation; every gate decision is a
+// line on stdout in the gate stream's format (and on 127.0.0.1:N with --gate-port); --record
+// writes the session with the recorder's default layout (compact depth16 for a pinhole
+// camera). The JSON summary is the last stdout line. SIGINT / SIGTERM end the run cleanly (the
+// recording is finalised).
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "cli_args.h"
+#include "commands.h"
+#include "tofgate/devices/recording_player.h"
+#include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/devices/tcp_gate_stream.h"
+#include "tofgate/engine/engine.h"
+#include "tofgate/gating/gate_json.h"
+#include "tofgate/gating/gate_output.h"
+#include "tofgate/json.h"
+#include "tofgate/stats.h"
+
+namespace tofgate::cli {
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+extern "C" void onStopSignal(int) { g_stop = true; }
+
+// Every decision as a stream line on stdout, and the figures of the summary.
+class MonitorLog : public GateOutput {
+ public:
+  std::string name() const override { return "stdout"; }
+  void publish(const GateSample& s) override {
+    const std::string line = formatGateLine(s);
+    std::fwrite(line.data(), 1, line.size(), stdout);
+    std::fflush(stdout);  // a reader sees each decision as it is made
+    std::lock_guard<std::mutex> lk(mu_);
+    ++decisions_;
+    ++reasons_[toString(s.reason)];
+    if (have_last_ && s.beam_on != last_on_) ++transitions_;
+    if (have_last_ && last_on_ && s.t_s > last_t_) open_s_ += s.t_s - last_t_;
+    if (have_last_ && s.t_s > last_t_ && s.reason != GateReason::SourcePaused) span_s_ += s.t_s - last_t_;
+    have_last_ = true;
+    last_on_ = s.beam_on;
+    last_t_ = s.t_s;
+  }
+  void noteLatency(double ms) {
+    std::lock_guard<std::mutex> lk(mu_);
+    if (std::isfinite(ms)) latency_ms_.push_back(ms);
+  }
+  void summarise(Json& j) const {
+    std::lock_guard<std::mutex> lk(mu_);
+    j.set("decisions", static_cast<unsigned long>(decisions_));
+    j.set("transitions", static_cast<unsigned long>(transitions_));
+    j.set("duty_cycle", span_s_ > 0 ? open_s_ / span_s_ : NAN);
+    Json r = Json::object();
+    for (auto& [k, n] : reasons_) r.set(k, static_cast<unsigned long>(n));
+    j.set("reasons", r);
+    std::vector<double> lat = latency_ms_;
+    j.set("gate_latency_ms_p50", lat.empty() ? NAN : percentileOf(lat, 0.50));
+    j.set("gate_latency_ms_p99", lat.empty() ? NAN : percentileOf(lat, 0.99));
+  }
+
+ private:
+  mutable std::mutex mu_;
+  std::uint64_t decisions_ = 0, transitions_ = 0;
+  std::map<std::string, std::uint64_t> reasons_;
+  bool have_last_ = false, last_on_ = false;
+  double last_t_ = NAN, open_s_ = 0, span_s_ = 0;
+  std::vector<double> latency_ms_;
+};
+
+}  // namespace
+
+int cmdMonitor(int argc, char** argv) {
+  Args a(argc, argv, 2, {"rois", "gate", "table", "gate-port", "record", "seconds", "head", "fps", "seed", "pattern", "noise-mm"},
+         {});
+  if (a.positional().size() != 1) throw UsageError("monitor needs exactly one SOURCE: sim or a recording directory");
+  const std::string source_arg = a.positional()[0];
+  const double seconds = a.getDouble("seconds", source_arg == "sim" ? 30.0 : 0.0);
+  if (!(seconds >= 0 && seconds <= 24 * 3600)) throw UsageError("--seconds must be within 0..86400 (0: to the end)");
+  if (source_arg == "sim" && seconds <= 0) throw UsageError("monitor sim needs --seconds S > 0");
+  PipelineConfig cfg;
+  if (a.has("head") && !parseHeadDirection(a.get("head"), &cfg.head))
+    throw UsageError("--head must be up, down, left or right");
+  if (a.has("table")) cfg.table_calibration = tableFromEmptyRecording(a.get("table"), 20.0, cfg, "monitor");
+  // Gating: the file's settings, else the workstation's first-start default (the abdomen,
+  // amplitude 0-30 % of the breathing range).
+  std::map<std::string, GateConfig> gating;
+  if (a.has("gate")) {
+    gating = loadGateSettingsFile(a.get("gate"));
+  } else {
+    GateConfig g;
+    g.mode = GateMode::AmplitudePercent;
+    g.low = 0;
+    g.high = 30;
+    gating["abdomen"] = g;
+  }
+  std::vector<Roi> rois;
+  if (a.has("rois")) {
+    rois = loadRoisFile(a.get("rois"));
+    if (rois.empty()) throw UsageError("--rois file has no ROIs");
+  }
+
+  const long long port = a.getInt("gate-port", -1);
+  if (a.has("gate-port") && (port < 0 || port > 65535))
+    throw UsageError("--gate-port needs a port number 1..65535 (0: any free port, named on stderr)");
+  std::unique_ptr<DepthSource> source;
+  if (source_arg == "sim") {
+    SimulatedPatientConfig sc;
+    sc.realtime = true;
+    sc.fps = a.getDouble("fps", 25.0);
+    if (sc.fps < 1 || sc.fps > 120) throw UsageError("--fps must be within 1..120");
+    sc.noise_mm = a.getDouble("noise-mm", 3.0);
+    sc.breathing.seed = static_cast<std::uint64_t>(a.getInt("seed", 1));
+    if (a.has("pattern") && !parseBreathingPattern(a.get("pattern"), &sc.breathing.pattern))
+      throw UsageError("--pattern must be abdominal, thoracic, mixed or switch");
+    source = std::make_unique<SimulatedPatientCamera>(sc);
+  } else {
+    RecordingPlayerOptions o;
+    o.realtime = true;
+    source = std::make_unique<RecordingPlayer>(source_arg, o);  // throws RecordingError: exit 1
+  }
+
+  Engine engine(cfg);
+  if (!rois.empty()) engine.setRois(rois);
+  engine.setGating(gating);
+  auto log = std::make_shared<MonitorLog>();
+  std::fputs(gateLineHeader(), stdout);
+  engine.addGateOutput(log);
+  std::shared_ptr<TcpGateStream> stream;
+  if (a.has("gate-port")) {
+    stream = std::make_shared<TcpGateStream>(static_cast<int>(port));
+    engine.addGateOutput(stream);
+    std::fprintf(stderr, "monitor: gate stream on 127.0.0.1:%d (loopback only)\n", stream->port());
+  }
+  engine.setResultListener([log](const ResultPtr& r) {
+    if (!r->frameless) log->noteLatency(r->gate_latency_ms);
+  });
+  std::signal(SIGINT, onStopSignal);
+  std::signal(SIGTERM, onStopSignal);
+  if (!engine.start(source.get())) throw std::runtime_error("monitor: the source did not start: " + source->status().message);
+  std::string rec_error;
+  if (a.has("record") && !engine.startRecording(a.get("record"), &rec_error))
+    throw std::runtime_error("monitor: cannot record to " + a.get("record") + ": " + rec_error);
+  std::fprintf(stderr, "monitor: %s%s\n", source->name().c_str(), a.has("record") ? (", recording to " + a.get("record")).c_str() : "");
+
+  using clock = std::chrono::steady_clock;
+  const auto t0 = clock::now();
+  while (!g_stop) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    const double el = std::chrono::duration<double>(clock::now() - t0).count();
+    if (seconds > 0 && el >= seconds) break;
+    const SourceState st = engine.status().source.state;
+    if (st == SourceState::Finished || st == SourceState::Error) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the last frames through the engine
+      break;
+    }
+  }
+  const EngineStatus before_stop = engine.status();
+  engine.stopRecording();
+  const EngineStatus st = engine.status();
+  engine.stop();
+  Json j = Json::object();
+  j.set("command", "monitor");
+  j.set("source", source_arg);
+  j.set("seconds", std::chrono::duration<double>(clock::now() - t0).count());
+  j.set("frames", static_cast<unsigned long>(st.frames_processed));
+  j.set("dropped", static_cast<unsigned long>(st.frames_dropped));
+  j.set("source_state", toString(before_stop.source.state));
+  log->summarise(j);
+  if (a.has("record")) {
+    Json rj = Json::object();
+    rj.set("dir", a.get("record"));
+    rj.set("frames", static_cast<unsigned long>(std::max(before_stop.recorded_frames, st.recorded_frames)));
+    rj.set("error", st.recording_error.empty() ? before_stop.recording_error : st.recording_error);
+    j.set("recording", rj);
+  }
+  if (stream) j.set("gate_port", stream->port());
+  std::printf("%s\n", j.dump().c_str());
+  const std::string rec_err = st.recording_error.empty() ? before_stop.recording_error : st.recording_error;
+  return rec_err.empty() ? 0 : 1;
+}
+
+}  // namespace tofgate::cli
