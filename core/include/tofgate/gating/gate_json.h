@@ -3,7 +3,7 @@
 // --gate, the workstation's saved gating). An object with one member per gated ROI (or
 // marker channel "<tool>_ap"):
 //   {"abdomen": {"mode": "amplitude-percent", "low": 0, "high": 30,
-//                "hysteresis_mm": 0.5, "hysteresis_percent": 5, "hysteresis_rad": 0.2,
+//                "hysteresis_mm": 0.5, "hysteresis_percent": 5, "hysteresis_rad": 0.05,
 //                "min_dwell_s": 0.2, "max_hold_s": 20, "max_jump_mm": 4, "require_settled": true}}
 // "mode" is required (toString(GateMode)); every other member falls back to GateConfig's
 // default. Units as in gate.h: mm for amplitude / amplitude-baseline / breath-hold, % of the
