@@ -563,9 +563,18 @@ class GuiTest : public QObject {
     mode->setCurrentText("off");
     apply->click();
     QTRY_VERIFY_WITH_TIMEOUT(beam->beamOn(), 30000);
-    // The settings persist: a new window starts with them.
+    // The settings persist: a new window starts with them - all of them (the gating JSON; the
+    // old "roi|mode|low|high|hold" list lost hysteresis and dwell).
+    {
+      GateConfig ab = w_->gateSettings().at("abdomen");
+      ab.hysteresis_percent = 8.5;
+      ab.min_dwell_s = 0.45;
+      w_->setGateConfig("abdomen", ab);
+    }
     {
       ui::MainWindow w2(app::makeSourceFactory());
+      QCOMPARE(w2.gateSettings().at("abdomen").hysteresis_percent, 8.5);
+      QCOMPARE(w2.gateSettings().at("abdomen").min_dwell_s, 0.45);
       QVERIFY(w2.gateSettings().at("thorax").mode == GateMode::Off);
       QVERIFY(w2.gateSettings().at("abdomen").mode == GateMode::AmplitudePercent);
       QCOMPARE(w2.gateSettings().at("abdomen").high, 30.0);

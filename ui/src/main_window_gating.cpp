@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "tofgate/gating/gate_json.h"
 #include "tofgate/ui/main_window.h"
 
 namespace tofgate::ui {
@@ -17,11 +18,10 @@ namespace tofgate::ui {
 void MainWindow::setGateConfig(const std::string& roi, const GateConfig& cfg) {
   gate_settings_[roi] = cfg;
   engine_->setGating(gate_settings_);
-  QStringList items;
-  for (auto& [name, c] : gate_settings_)
-    items << QString("%1|%2|%3|%4|%5").arg(QString::fromStdString(name)).arg(toString(c.mode)).arg(c.low, 0, 'g', 10)
-                 .arg(c.high, 0, 'g', 10).arg(c.max_hold_s, 0, 'g', 10);
-  settings_.setValue("gating/rois", items.join(';'));
+  // Every member of every ROI's settings (hysteresis, dwell, jump limits too), in the one
+  // gating JSON format (monitor --gate reads the same).
+  settings_.setValue("gating/json", QString::fromStdString(gateSettingsToJson(gate_settings_).dump()));
+  settings_.remove("gating/rois");  // the old "roi|mode|low|high|hold" list lost the rest
   if (gate_roi_box_->findText(QString::fromStdString(roi)) < 0) {
     if (roi.size() > 3 && roi.compare(roi.size() - 3, 3, "_ap") == 0) gate_marker_channels_.push_back(roi);
     else gate_roi_names_ << QString::fromStdString(roi);

@@ -1,5 +1,6 @@
 // MainWindow's widgets, layout, menus and About box (built once at start-up). Split from
 // main_window.cpp along its responsibilities.
+#include "tofgate/gating/gate_json.h"
 #include "tofgate/ui/main_window.h"
 
 #include <QApplication>
@@ -57,6 +58,7 @@
 namespace tofgate::ui {
 
 void MainWindow::buildUi() {
+  QString gating_note;  // a problem with the saved gating settings, for the status bar
   surface_ = new SurfaceView(this);
   surface_->setObjectName("surfaceView");
   amp_ = new AmplitudeView(this);
@@ -314,9 +316,20 @@ void MainWindow::buildUi() {
   for (auto* b : {gate_low_box_, gate_high_box_, gate_hold_box_})
     connect(b, QOverload<double>::of(&QDoubleSpinBox::valueChanged), this, [this] { updateGateEdited(); });
   {
-    // Gating settings persist ("gating/rois": "roi|mode|low|high|max_hold;..."); the first
-    // start gates exhale on the abdomen, 0-30 % of the breathing range.
-    const QString saved = settings_.value("gating/rois", "abdomen|amplitude-percent|0|30|20").toString();
+    // Gating settings persist as the gating JSON ("gating/json", core/gating/gate_json); the
+    // first start gates exhale on the abdomen, 0-30 % of the breathing range. Settings of an
+    // older version ("gating/rois": "roi|mode|low|high|max_hold;...") are read once.
+    if (settings_.contains("gating/json")) {
+      try {  // (gating_note: shown once the status bar exists)
+        gate_settings_ = gateSettingsFromJson(Json::parse(settings_.value("gating/json").toString().toStdString()));
+      } catch (const JsonError& e) {
+        gate_settings_.clear();
+        gating_note = QString("Saved gating settings unreadable (%1): the default is used").arg(e.what());
+      }
+    }
+    const QString saved = settings_.contains("gating/json") && !gate_settings_.empty()
+                              ? QString()
+                              : settings_.value("gating/rois", "abdomen|amplitude-percent|0|30|20").toString();
     for (const QString& item : saved.split(';', Qt::SkipEmptyParts)) {
       const QStringList f = item.split('|');
       GateConfig c;
@@ -400,7 +413,7 @@ void MainWindow::buildUi() {
   top->setSizes({880, 620});
   main->setSizes({480, 470});
   setCentralWidget(main);
-  statusBar()->showMessage("Ready");
+  statusBar()->showMessage(gating_note.isEmpty() ? QString("Ready") : gating_note, gating_note.isEmpty() ? 0 : 15000);
 }
 
 void MainWindow::buildMenus() {
