@@ -383,7 +383,6 @@ void RecordingWriter::appendDepth16(const Frame& frame, const std::string& stem)
     throw RecordingError(dir_ + ": frame " + std::to_string(count_) + " is not the pinhole image of the recording's "
                          "intrinsics (x or y off by " + formatFixed(1e3 * dev, 3) + " mm): it needs the PCD layout");
   const size_t n = frame.size();
-  std::string err;
   if (amplitude_kind_ != AmplitudeKind::None) {
     png16::Image a;
     a.width = frame.width;
@@ -398,15 +397,7 @@ void RecordingWriter::appendDepth16(const Frame& frame, const std::string& stem)
       a.pixels[i] = v > 0 && std::isfinite(v) ? static_cast<std::uint16_t>(std::min(65535.0, std::lround(v * per) * 1.0)) : 0;
     }
     a.text.emplace_back("tofgate", "amplitude_max=" + formatGeneral(amax, 9));
-    std::string bytes;
-    try {
-      bytes = png16::encode(a, opt_.png_level);
-    } catch (const std::runtime_error& e) {
-      throw RecordingError(dir_ + ": " + e.what());
-    }
-    const std::string path = (fs::path(dir_) / "amplitude" / (stem + ".png")).string();
-    if (!writeFileAtomic(path, bytes, &err)) throw RecordingError(path + ": " + err);
-    bytes_ += bytes.size();
+    writePng16(a, "amplitude", stem);
   }
   png16::Image d;
   d.width = frame.width;
@@ -420,14 +411,18 @@ void RecordingWriter::appendDepth16(const Frame& frame, const std::string& stem)
     else ++clipped_;
   }
   d.text.emplace_back("tofgate", "index=" + std::to_string(frame.index) + " t=" + formatFixed(frame.timestamp_s, 6));
-  std::string bytes;
+  writePng16(d, "depth", stem);
+}
+
+void RecordingWriter::writePng16(const png16::Image& img, const char* subdir, const std::string& stem) {
+  std::string bytes, err;
   try {
-    bytes = png16::encode(d, opt_.png_level);
+    bytes = png16::encode(img, opt_.png_level);
   } catch (const std::runtime_error& e) {
     throw RecordingError(dir_ + ": " + e.what());
   }
-  const std::string path = (fs::path(dir_) / "depth" / (stem + ".png")).string();
-  if (!writeFileAtomic(path, bytes, &err)) throw RecordingError(path + ": " + err);
+  const std::string path = (fs::path(dir_) / subdir / (stem + ".png")).string();
+  if (!writeFileAtomic(path, bytes, &err)) throw RecordingError(path + ": " + err);  // .part, fsync, rename
   bytes_ += bytes.size();
 }
 

@@ -178,7 +178,7 @@ bool MainWindow::startSource(SourceHandle h, const QString& connected) {
   if (tracker_) engine_->attachTracker(tracker_.get());  // the tracker goes on beside the new source
   unplug_action_->setEnabled(static_cast<bool>(source_.set_unplugged));
   seek_slider_->setEnabled(static_cast<bool>(source_.seek_fraction));
-  seek_time_->setText(source_.position_s ? clockText(0) + " / " + clockText(source_.duration_s) : QString("--:-- / --:--"));
+  showSeekTime(0.0);
   play_button_->setChecked(false);
   play_button_->setEnabled(static_cast<bool>(source_.set_paused));
   last_result_wall_ = wallS();
@@ -288,8 +288,13 @@ QString clockText(double seconds) {
 void MainWindow::seekToSlider() {
   if (!source_.seek_fraction) return;
   source_.seek_fraction(seek_slider_->sliderPosition() / 1000.0);
-  if (source_.position_s)
-    seek_time_->setText(clockText(source_.position_s()) + " / " + clockText(source_.duration_s));
+  if (source_.position_s) showSeekTime(source_.position_s());
+}
+
+void MainWindow::showSeekTime(double position_s) {
+  // "position / length" of the recording; dashes for a source without a position.
+  const QString t = source_.position_s ? clockText(position_s) + " / " + clockText(source_.duration_s) : QString("--:-- / --:--");
+  if (seek_time_->text() != t) seek_time_->setText(t);
 }
 
 void MainWindow::setUnplugged(bool u) {
@@ -384,7 +389,7 @@ void MainWindow::updateSimEdited() {
   sim_revert_->setEnabled(edited);
 }
 
-QString MainWindow::sourceStateText() const { return state_label_->text(); }
+QString MainWindow::sourceStateText() const { return state_text_; }
 
 void MainWindow::poll() {
   // Data: every queued result goes into the curves (cheap).
@@ -490,10 +495,7 @@ void MainWindow::poll() {
   updateStatus(engine_->status(), r);
   if (source_.position_fraction && !seek_slider_->isSliderDown()) {
     seek_slider_->setValue(static_cast<int>(1000 * source_.position_fraction()));
-    if (source_.position_s) {
-      const QString t = clockText(source_.position_s()) + " / " + clockText(source_.duration_s);
-      if (seek_time_->text() != t) seek_time_->setText(t);
-    }
+    if (source_.position_s) showSeekTime(source_.position_s());
   }
   if (analysis_running_ && analysis_progress_ / 5 != progress_->value() / 5) progress_->setValue(analysis_progress_);
   last_poll_end_wall_ = wallS();

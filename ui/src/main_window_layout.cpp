@@ -365,8 +365,7 @@ void MainWindow::buildUi() {
       QTimer::singleShot(0, this, [this] { seekToSlider(); });  // after the slider applied it
   });
   connect(seek_slider_, &QSlider::sliderMoved, this, [this](int v) {
-    if (source_.duration_s > 0)
-      seek_time_->setText(clockText(v / 1000.0 * source_.duration_s) + " / " + clockText(source_.duration_s));
+    if (source_.duration_s > 0) showSeekTime(v / 1000.0 * source_.duration_s);  // a preview while dragging
   });
   connect(speed, &QComboBox::currentTextChanged, this, [this](const QString& t) {
     if (source_.set_speed) source_.set_speed(t.left(t.size() - 1).toDouble());

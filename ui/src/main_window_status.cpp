@@ -83,7 +83,10 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
   }
   // A long state (many ROIs settling) is elided at its end - the state word stays in view;
   // the whole text is in the tooltip.
-  const QString shown = state_label_->fontMetrics().elidedText(text, Qt::ElideRight, std::max(40, state_label_->width() - 16));
+  state_text_ = text;
+  const QString shown = state_label_->isVisible()
+                            ? state_label_->fontMetrics().elidedText(text, Qt::ElideRight, std::max(40, state_label_->width() - 16))
+                            : text;  // not laid out yet: its width means nothing
   if (state_label_->text() != shown) {
     state_label_->setText(shown);
     state_label_->setToolTip(shown == text ? QString() : text);

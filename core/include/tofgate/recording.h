@@ -32,6 +32,9 @@
 #include "tofgate/pcd_io.h"
 
 namespace tofgate {
+namespace png16 {
+struct Image;  // core/src/png16.h
+}  // namespace png16
 
 class RecordingError : public std::runtime_error {
  public:
@@ -119,6 +122,8 @@ class RecordingWriter {
  private:
   void writeMetadata();
   void appendDepth16(const Frame& frame, const std::string& stem);
+  /// Encodes and writes SUBDIR/STEM.png atomically (.part, fsync, rename), counting its bytes.
+  void writePng16(const png16::Image& img, const char* subdir, const std::string& stem);
   std::string dir_;
   RecordingWriterOptions opt_;
   RecordingLayout layout_ = RecordingLayout::Pcd;

@@ -59,16 +59,18 @@ void BreathingAnalyzer::restartDetector() {
   seg_.clear();
 }
 
+double BreathingAnalyzer::startupRange() const {
+  double lo = INFINITY, hi = -INFINITY;
+  for (auto& s : startup_) {
+    lo = std::min(lo, s.second);
+    hi = std::max(hi, s.second);
+  }
+  return startup_.empty() ? 0.0 : hi - lo;
+}
+
 double BreathingAnalyzer::hysteresis() const {
   double amp = medianOfDeque(amplitudes_);
-  if (!std::isfinite(amp) && !startup_.empty()) {
-    double lo = INFINITY, hi = -INFINITY;
-    for (auto& s : startup_) {
-      lo = std::min(lo, s.second);
-      hi = std::max(hi, s.second);
-    }
-    amp = hi - lo;
-  }
+  if (!std::isfinite(amp) && !startup_.empty()) amp = startupRange();
   return std::max(p_.min_hysteresis_mm, std::isfinite(amp) ? p_.hysteresis_fraction * amp : 0.0);
 }
 
@@ -183,12 +185,7 @@ const BreathingState& BreathingAnalyzer::update(double t, double v) {
   const double since_event = t - (std::isfinite(last_event_t_) ? last_event_t_ : restart_t_);
   const double stale_s = std::max(0.5 * p_.startup_window_s, std::isfinite(st_.period_s) ? 2 * st_.period_s : 0.0);
   if (!amplitudes_.empty() && since_event > stale_s) {
-    double lo = INFINITY, hi = -INFINITY;
-    for (auto& s : startup_) {
-      lo = std::min(lo, s.second);
-      hi = std::max(hi, s.second);
-    }
-    if (hi - lo < 2 * h) {
+    if (startupRange() < 2 * h) {
       amplitudes_.clear();
       ++st_.scale_relearned;
       h = hysteresis();

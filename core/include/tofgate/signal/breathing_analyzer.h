@@ -87,6 +87,7 @@ class BreathingAnalyzer {
   void recordEvent(BreathEvent e, double t, double v);
   void updateSummary();
   double hysteresis() const;
+  double startupRange() const;  ///< range of the startup window's samples (mm), 0 when empty
   double extremeCentre(double t_ext, double v_ext, double band);
   BreathingAnalyzerParams p_;
   BreathingState st_;

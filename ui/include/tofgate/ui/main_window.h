@@ -286,6 +286,8 @@ class MainWindow : public QMainWindow {
   std::vector<CameraEntry> cameras_;  ///< as listed in the panel, row by row
   QSlider* seek_slider_ = nullptr;
   QLabel* seek_time_ = nullptr;  ///< "position / length" of the recording
+  void showSeekTime(double position_s);
+  QString state_text_;  ///< the state bar's whole text (the bar may show it elided)
   void seekToSlider();
   QPushButton* play_button_ = nullptr;
   QProgressBar* progress_ = nullptr;
