@@ -712,8 +712,9 @@ TEST(EngineGating, ReplugAfterShallowerBreathingSettlesWithinTenSeconds) {
   engine.setGating({{"abdomen", makeGate(GateMode::Amplitude, 0, 1000)}});  // open once settled
   ASSERT_TRUE(engine.start(&cam));
   ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->beam.on; }, 60));
-  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->t_s >= 11.0; }, 30));
-  ASSERT_TRUE(engine.latest()->beam.on);
+  // Gating before the unplug (a condition, not an instant: under ASan a dropped frame holds the
+  // beam for a frame now and then).
+  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->t_s >= 11.0 && r->beam.on; }, 30));
   cam.setUnplugged(true);
   ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->frameless && r->beam.reason == GateReason::SourceLost; }, 10));
   ASSERT_TRUE(test::waitFor([&] { return engine.status().source.state == SourceState::Lost; }, 10));

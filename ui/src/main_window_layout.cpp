@@ -99,7 +99,8 @@ void MainWindow::buildUi() {
   auto* right = new QWidget(this);
   auto* rl = new QVBoxLayout(right);
   rl->setContentsMargins(2, 2, 2, 2);
-  state_label_ = new QLabel("NO SOURCE", status);
+  state_text_ = "NO SOURCE";
+  state_label_ = new QLabel(state_text_, status);
   state_label_->setObjectName("sourceState");
   state_label_->setAlignment(Qt::AlignCenter);
   state_label_->setMinimumHeight(44);
