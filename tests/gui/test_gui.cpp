@@ -480,11 +480,12 @@ class GuiTest : public QObject {
     qInfo("event loop during the job: median %lld ms, p95 %lld ms, worst %lld ms over %lld ms (%zu ticks)",
           gaps[gaps.size() / 2], p95, worst, clock.elapsed(), gaps.size());
     // A late tick is one display pass (the 3-D surface through Mesa's llvmpipe, 25-40 ms here):
-    // with the test alone p95 38-42 ms, worst 56-76 ms (three runs, 2026-12-16); with cli_tests
-    // beside it in a clean-clone rehearsal p95 40-58 ms, worst 64-103 ms. A freeze (the Cancel
-    // that joined the worker) is seconds.
+    // with the test alone p95 38-45 ms, worst 56-76 ms (four runs, 2026-12-16); with cli_tests
+    // beside it in clean-clone rehearsals p95 40-59 ms, worst 64-148 ms (the worst: two display
+    // passes back to back on a loaded machine). A freeze (the Cancel that joined the worker)
+    // is seconds.
     QVERIFY2(p95 < 75, qPrintable(QString("event loop p95 latency %1 ms").arg(p95)));
-    QVERIFY2(worst < 150, qPrintable(QString("event loop stalled %1 ms").arg(worst)));
+    QVERIFY2(worst < 250, qPrintable(QString("event loop stalled %1 ms").arg(worst)));
     QFile out(d + "/signals.csv");
     QVERIFY(out.open(QIODevice::ReadOnly));
     QCOMPARE(out.readAll().count(QByteArray("\n")), 1201);
