@@ -93,16 +93,7 @@ int cmdMonitor(int argc, char** argv) {
   if (a.has("table")) cfg.table_calibration = tableFromEmptyRecording(a.get("table"), 20.0, cfg, "monitor");
   // Gating: the file's settings, else the workstation's first-start default (the abdomen,
   // amplitude 0-30 % of the breathing range).
-  std::map<std::string, GateConfig> gating;
-  if (a.has("gate")) {
-    gating = loadGateSettingsFile(a.get("gate"));
-  } else {
-    GateConfig g;
-    g.mode = GateMode::AmplitudePercent;
-    g.low = 0;
-    g.high = 30;
-    gating["abdomen"] = g;
-  }
+  const std::map<std::string, GateConfig> gating = a.has("gate") ? loadGateSettingsFile(a.get("gate")) : defaultGateSettings();
   std::vector<Roi> rois;
   if (a.has("rois")) {
     rois = loadRoisFile(a.get("rois"));
@@ -168,6 +159,7 @@ int cmdMonitor(int argc, char** argv) {
   engine.stopRecording();
   const EngineStatus st = engine.status();
   engine.stop();
+  const std::string rec_err = st.recording_error.empty() ? before_stop.recording_error : st.recording_error;
   Json j = Json::object();
   j.set("command", "monitor");
   j.set("source", source_arg);
@@ -180,12 +172,11 @@ int cmdMonitor(int argc, char** argv) {
     Json rj = Json::object();
     rj.set("dir", a.get("record"));
     rj.set("frames", static_cast<unsigned long>(std::max(before_stop.recorded_frames, st.recorded_frames)));
-    rj.set("error", st.recording_error.empty() ? before_stop.recording_error : st.recording_error);
+    rj.set("error", rec_err);
     j.set("recording", rj);
   }
   if (stream) j.set("gate_port", stream->port());
   std::printf("%s\n", j.dump().c_str());
-  const std::string rec_err = st.recording_error.empty() ? before_stop.recording_error : st.recording_error;
   return rec_err.empty() ? 0 : 1;
 }
 

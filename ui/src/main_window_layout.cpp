@@ -330,7 +330,7 @@ void MainWindow::buildUi() {
     }
     const QString saved = settings_.contains("gating/json") && !gate_settings_.empty()
                               ? QString()
-                              : settings_.value("gating/rois", "abdomen|amplitude-percent|0|30|20").toString();
+                              : settings_.value("gating/rois").toString();
     for (const QString& item : saved.split(';', Qt::SkipEmptyParts)) {
       const QStringList f = item.split('|');
       GateConfig c;
@@ -340,6 +340,7 @@ void MainWindow::buildUi() {
       c.max_hold_s = f[4].toDouble() > 0 ? f[4].toDouble() : c.max_hold_s;
       gate_settings_[f[0].toStdString()] = c;
     }
+    if (gate_settings_.empty()) gate_settings_ = defaultGateSettings();
     engine_->setGating(gate_settings_);
     // A marker channel still gated from the last session is listed (it holds the beam until
     // its tracker is back or the operator switches it off).

@@ -7,6 +7,14 @@
 
 namespace tofgate {
 
+std::map<std::string, GateConfig> defaultGateSettings() {
+  GateConfig g;
+  g.mode = GateMode::AmplitudePercent;
+  g.low = 0;
+  g.high = 30;
+  return {{"abdomen", g}};
+}
+
 Json gateSettingsToJson(const std::map<std::string, GateConfig>& settings) {
   Json j = Json::object();
   for (const auto& [roi, c] : settings) {

@@ -16,6 +16,9 @@
 
 namespace tofgate {
 
+/// The first-start gating of the workstation and of monitor without --gate: the abdomen,
+/// amplitude 0-30 % of the breathing range (end-exhale).
+std::map<std::string, GateConfig> defaultGateSettings();
 Json gateSettingsToJson(const std::map<std::string, GateConfig>& settings);
 /// Throws JsonError naming the ROI and the member on a malformed or out-of-range entry.
 std::map<std::string, GateConfig> gateSettingsFromJson(const Json& j);
