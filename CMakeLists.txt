@@ -20,10 +20,12 @@ option(TOFGATE_BUILD_GUI "Build the Qt/VTK workstation (ui/ and tofgate)" ON)
 option(TOFGATE_BUILD_TESTS "Build the tests" ON)
 option(TOFGATE_BUILD_BENCH "Build the benchmarks (Google Benchmark, PCL baseline)" ON)
 option(TOFGATE_SANITIZE_TESTS "Also build core/devices tests with ASan+UBSan" ON)
+option(TOFGATE_TSAN_TESTS "Also build the engine, devices and gating tests with ThreadSanitizer" ON)
 option(TOFGATE_WITH_OPENNI2 "Build the OpenNI2 camera backend (PCL io grabber; off when PCL io lacks OpenNI2)" ON)
 
 set(TOFGATE_WARNINGS -Wall -Wextra -Wno-unused-parameter)
 set(TOFGATE_SANITIZER_FLAGS -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+set(TOFGATE_TSAN_FLAGS -fsanitize=thread -fno-omit-frame-pointer)
 set(TOFGATE_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data/real" CACHE PATH "Real data for tests")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -35,6 +37,15 @@ set(TOFGATE_PCL_VERSION "${PCL_VERSION}")
 
 include(CTest)
 enable_testing()
+
+# The git commit in --version and the About box: written at build time (every build checks it;
+# the header changes only when the commit does).
+set(TOFGATE_GENERATED_DIR ${CMAKE_BINARY_DIR}/generated)
+add_custom_target(tofgate_git_commit
+  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${TOFGATE_GENERATED_DIR}/tofgate/git_commit.h
+          -P ${CMAKE_SOURCE_DIR}/cmake/write_git_commit.cmake
+  BYPRODUCTS ${TOFGATE_GENERATED_DIR}/tofgate/git_commit.h
+  COMMENT "git commit for --version")
 
 add_subdirectory(core)
 add_subdirectory(devices)

@@ -10,7 +10,9 @@ XVFB := xvfb-run -a -s "-screen 0 1600x1000x24"
 export CCACHE_BASEDIR ?= $(CURDIR)
 export CCACHE_NOHASHDIR ?= 1
 
-.PHONY: all deps configure build run test bench package clean
+FUZZ_SECONDS ?= 60
+
+.PHONY: all deps configure build run test fuzz bench soak package clean
 
 all: build
 
@@ -36,8 +38,16 @@ run: build
 	  $(BUILD_DIR)/app/tofgate --source sim; \
 	fi
 
+# On a failure the failing assertions once more at the end (a CI log shows its head and tail).
 test: build
-	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) --timeout 1500
+	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) --timeout 1500 || { \
+	  echo "== failed assertions (Testing/Temporary/LastTest.log) =="; \
+	  grep -E -A3 '^FAIL!|: Failure$$' Testing/Temporary/LastTest.log | cut -c1-300 | head -80; exit 1; }
+	bash scripts/fuzz.sh $(BUILD_DIR) test
+
+# libFuzzer targets (clang-14, ASan + UBSan) for every parser, FUZZ_SECONDS each.
+fuzz: build
+	bash scripts/fuzz.sh $(BUILD_DIR) $(FUZZ_SECONDS)
 
 bench: build
 	$(BUILD_DIR)/bench/tofgate_bench --benchmark_min_time=0.5
@@ -48,11 +58,22 @@ bench: build
 	done
 	$(BUILD_DIR)/bench/tofgate_bench_tracker
 	$(BUILD_DIR)/bench/tofgate_bench_recording
+	$(BUILD_DIR)/bench/tofgate_bench_faults
 	@if [ -n "$$DISPLAY" ]; then $(BUILD_DIR)/bench/tofgate_bench_display; \
 	else $(XVFB) $(BUILD_DIR)/bench/tofgate_bench_display; fi
 
+# Soak (issue 16 §5): 60 camera minutes of 30 fps through engine, gating, recorder and gate
+# stream at 2x real time (30 min), then the workstation under Xvfb for 10 minutes.
+SOAK_MINUTES ?= 60
+SOAK_GUI_SECONDS ?= 600
+soak: build
+	$(BUILD_DIR)/tests/tofgate_soak --minutes $(SOAK_MINUTES) --speed 2 --dir $(BUILD_DIR)/soak_recordings
+	bash scripts/soak_gui.sh $(BUILD_DIR) $(SOAK_GUI_SECONDS) 120
+
+# The release .deb and its -dbgsym .ddeb in $(BUILD_DIR), checked by lintian and run from an
+# extracted root (scripts/package_test.sh; ctest runs the same as package_install).
 package: build
-	cd $(BUILD_DIR) && cpack -G DEB
+	bash scripts/package_test.sh $(BUILD_DIR)
 
 clean:
 	rm -rf $(BUILD_DIR)

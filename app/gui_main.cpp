@@ -1,6 +1,6 @@
 // tofgate: the operator workstation. Wires devices/ into the ui/ MainWindow.
 //   tofgate [--source sim|RECORDING_DIR] [--pattern P] [--fps F] [--view3d auto|widget|window]
-//           [--gate-port N] [--screenshot FILE] [--quit-after SECONDS]
+//           [--gate-port N] [--screenshot FILE] [--quit-after SECONDS] [--fault-injection] [--version]
 #include <QApplication>
 #include <QCommandLineParser>
 #include <QDir>
@@ -14,13 +14,14 @@
 #include "tofgate/gating/gate_log.h"
 #include "tofgate/ui/main_window.h"
 #include "tofgate/ui/surface_view.h"
+#include "tofgate/version.h"
 
 int main(int argc, char** argv) {
   QSurfaceFormat::setDefaultFormat(QVTKOpenGLNativeWidget::defaultFormat());
   QApplication app(argc, argv);
   QApplication::setApplicationName("tofgate");
   QApplication::setOrganizationName("tofgate");
-  QApplication::setApplicationVersion(TOFGATE_VERSION);
+  QApplication::setApplicationVersion(QString::fromStdString(tofgate::versionString()));
   QCommandLineParser cl;
   cl.setApplicationDescription("tofgate operator workstation");
   cl.addHelpOption();
@@ -36,7 +37,10 @@ int main(int argc, char** argv) {
                             "child window), auto (window with software GL; default)",
                             "MODE", "auto");
   QCommandLineOption gate_port("gate-port", "stream gate decisions on 127.0.0.1:PORT (off by default)", "PORT");
-  cl.addOptions({source, pattern, fps, view3d, shot, quit_after, gate_port});
+  QCommandLineOption faults("fault-injection",
+                            "commissioning/QA: a Debug menu that injects source faults (stall, NaN frames, drop, "
+                            "clock jump, burst, unplug); the beam must hold with each fault's reason");
+  cl.addOptions({source, pattern, fps, view3d, shot, quit_after, gate_port, faults});
   cl.process(app);
   tofgate::ui::SurfaceView::Backend backend;
   if (!tofgate::ui::SurfaceView::parseBackend(cl.value(view3d), &backend)) {
@@ -70,6 +74,7 @@ int main(int argc, char** argv) {
       return 1;
     }
   }
+  if (cl.isSet(faults)) w.enableFaultInjection();
   w.show();
   bool ok = true;
   if (!cl.isSet(source) && !cl.isSet(pattern) && !cl.isSet(fps)) {

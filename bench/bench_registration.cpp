@@ -6,10 +6,16 @@
 // same input, same process.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <future>
 #include <string>
 #include <map>
+#include <thread>
+#include <vector>
 
 #include "tofgate/registration/nicp.h"
 #include "tofgate/pcd_io.h"
@@ -117,6 +123,31 @@ BENCHMARK(BM_NicpBaselineFreshLDLT)->Unit(benchmark::kMillisecond)->Iterations(3
 BENCHMARK(BM_NicpCoarseToFine)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_NicpNoMarkerField)->Unit(benchmark::kMillisecond)->Iterations(3);
 
+// Issue 13 §2: Cancel -> registerNonRigid returns, for Cancels spread over the run (a twelfth
+// of the default's duration apart), per solver. The GUI's Cancel only sets the flag; this is how
+// long the worker keeps computing afterwards.
+void cancelLatency(const char* name, void (*edit)(NicpParams&), double run_s) {
+  const Pair& p = pair();
+  NicpParams prm;
+  prm.correspondence = Correspondence::DynamicMarkers;
+  edit(prm);
+  std::vector<double> ms;
+  for (int k = 1; k <= 11; ++k) {
+    std::atomic<bool> cancel{false};
+    auto job = std::async(std::launch::async, [&] { return registerNonRigid(p.source, p.target, p.ms, p.mt, prm, nullptr, {}, &cancel); });
+    std::this_thread::sleep_for(std::chrono::duration<double>(run_s * k / 12.0));
+    const auto t = std::chrono::steady_clock::now();
+    cancel = true;
+    const NicpResult r = job.get();
+    if (!r.cancelled) continue;  // it had finished
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  if (ms.empty()) return;
+  std::printf("  cancel -> return, %-16s %zu cancels: median %.1f ms, max %.1f ms\n", name, ms.size(), ms[ms.size() / 2],
+              ms.back());
+}
+
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
@@ -127,5 +158,9 @@ int main(int argc, char** argv) {
   for (auto& [k, sec] : g_seconds)
     std::printf("  %-18s %.3f s  %d factorisations  truth error %.3f mm  previous default/this %.2fx\n", k.c_str(),
                 sec, g_factorisations[k], g_error[k], base / sec);
+  if (g_seconds.count("default")) {
+    cancelLatency("default", [](NicpParams&) {}, g_seconds["default"]);
+    cancelLatency("previous default", previousDefault, g_seconds["default"]);
+  }
   return 0;
 }

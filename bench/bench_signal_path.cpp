@@ -145,13 +145,7 @@ void BM_PclBaseline(benchmark::State& st) {
 // threaded engine (ring buffer, engine thread, pipeline, gating stage), frames replayed at
 // 25 fps. Baseline: the PCL path plus the same gate, called synchronously per frame (no
 // queue at all, so its latency is its processing time - a lower bound for a threaded one).
-GateConfig benchGate() {
-  GateConfig g;
-  g.mode = GateMode::Amplitude;
-  g.low = 0;
-  g.high = 1000;
-  return g;
-}
+GateConfig benchGate() { return GateConfig::window(GateMode::Amplitude, 0, 1000); }
 
 void BM_GateLatencyEngine(benchmark::State& st) {
   const Input& in = input(176, 144);

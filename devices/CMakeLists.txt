@@ -20,6 +20,16 @@ tofgate_add_devices(tofgate_devices tofgate_core)
 if(TOFGATE_BUILD_TESTS AND TOFGATE_SANITIZE_TESTS)
   tofgate_add_devices(tofgate_devices_asan tofgate_core_asan)
 endif()
+if(TOFGATE_BUILD_TESTS AND TOFGATE_TSAN_TESTS)
+  tofgate_add_devices(tofgate_devices_tsan tofgate_core_tsan)
+  # The simulated camera's ray caster is the tests' scenery, not a thread of tofgate's: 25 k rays
+  # x ~30 surface evaluations per frame. Instrumented it rendered 1-2 fps on a loaded 2-core
+  # machine, too few frames per breath for the analysis to settle, and the TSan gating tests
+  # failed on frames, not on races. Its memory accesses are left out of TSan in that library only;
+  # the threads around it (DepthSource's grab loop, the ring, the engine) stay instrumented.
+  set_property(SOURCE src/simulated_patient_camera.cpp APPEND PROPERTY COMPILE_OPTIONS
+    "$<$<STREQUAL:$<TARGET_PROPERTY:NAME>,tofgate_devices_tsan>:-fno-sanitize=thread>")
+endif()
 
 # OpenNI 2 cameras through PCL's grabber: one translation unit in a library of its own, so that
 # only the programs that open cameras (tofgate, tofgate-cli, the interop tests) link PCL io.

@@ -16,6 +16,10 @@ PACKAGES=(
   libopenblas0-serial  # the BLAS under CHOLMOD (registration): optimised, one thread; the reference BLAS is 2.6x slower
   xvfb xauth libgl1-mesa-dri
   locales
+  clang-14 libclang-rt-14-dev  # libFuzzer targets (make fuzz; make test: fixed runs per target)
+  file  # CPack DEB: the ELF files for dpkg-shlibdeps and the -dbgsym split
+  git  # the commit in --version and the About box
+  lintian  # make package / the package test: the .deb has no lintian error
 )
 
 missing=()

@@ -6,7 +6,7 @@ set(TOFGATE_TEST_DATA "${TOFGATE_SHARED_DATA_DIR}")
 set(TOFGATE_CORE_TEST_SOURCES
   test_pcd_io.cpp test_recording.cpp test_json_roi.cpp test_simulator.cpp
   test_plane_detection.cpp test_signals.cpp test_engine.cpp test_traces.cpp test_gating.cpp test_depth_image.cpp
-  test_stereo_geometry.cpp test_tracker_formats.cpp test_tracker_stream.cpp test_simulated_tracker.cpp test_signal_fidelity.cpp test_registration_fidelity.cpp test_main.cpp)
+  test_stereo_geometry.cpp test_tracker_formats.cpp test_tracker_stream.cpp test_simulated_tracker.cpp test_signal_fidelity.cpp test_registration_fidelity.cpp test_jobs.cpp test_main.cpp)
 
 function(tofgate_add_core_tests name devices)
   add_executable(${name} ${TOFGATE_CORE_TEST_SOURCES})
@@ -24,6 +24,28 @@ if(TOFGATE_SANITIZE_TESTS)
   tofgate_add_core_tests(core_tests_asan tofgate_devices_asan)
   set_tests_properties(core_tests_asan PROPERTIES ENVIRONMENT
     "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_core_tests_asan;TOFGATE_TEST_QUICK=1;ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+endif()
+
+# ThreadSanitizer (issue 16 §4): the threaded parts - engine, devices (sources, the tracker
+# stream, the gate stream), gating - in a build of their own; any report fails the test.
+# CHOLMOD's OpenMP (libgomp, not instrumented) synchronises where TSan cannot see it and was
+# reported racing with itself: OMP_NUM_THREADS=1 and tsan.supp (those two libraries only).
+if(TOFGATE_TSAN_TESTS)
+  add_executable(engine_tests_tsan test_engine.cpp test_gating.cpp test_tracker_stream.cpp test_simulator.cpp test_jobs.cpp test_main.cpp)
+  target_link_libraries(engine_tests_tsan PRIVATE tofgate_devices_tsan GTest::gtest)
+  target_compile_options(engine_tests_tsan PRIVATE ${TOFGATE_WARNINGS})
+  target_compile_definitions(engine_tests_tsan PRIVATE TOFGATE_TEST_DATA="${TOFGATE_TEST_DATA}" TOFGATE_CLI="$<TARGET_FILE:tofgate-cli>")
+  # Every test of these files but one: the live tracker tests run since the simulator's ray caster
+  # is left uninstrumented (13 fps here, not 1-2); MarkerChannelGatesWithItsOwnReasons did not see
+  # tracker-lost within its 2 s in the CI rehearsal of stop 26 (its waits are longer now; it runs
+  # in core_tests and the ASan build).
+  add_test(NAME engine_tests_tsan COMMAND engine_tests_tsan --gtest_brief=1
+           --gtest_filter=-EngineTracker.MarkerChannelGatesWithItsOwnReasons)
+  # Alone (RUN_SERIAL): its real-time threads run 10-100x slower instrumented; beside another
+  # test on a 2-core machine the engine fell below the frame rate the gate needs to open (the CI
+  # run of stop 24: the beam never opened in 60 s).
+  set_tests_properties(engine_tests_tsan PROPERTIES RUN_SERIAL TRUE TIMEOUT 1500 ENVIRONMENT
+    "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_engine_tests_tsan;TOFGATE_TEST_QUICK=1;TOFGATE_TEST_NO_TIMING=1;OMP_NUM_THREADS=1;TSAN_OPTIONS=halt_on_error=1:abort_on_error=1:second_deadlock_stack=1:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp")
 endif()
 
 # Interop with PCL: our PCD files open in PCL; PCL's RANSAC agrees with our table.
@@ -62,3 +84,13 @@ set_tests_properties(cli_tests PROPERTIES TIMEOUT 1200 ENVIRONMENT "TOFGATE_TEST
 if(TOFGATE_BUILD_GUI)
   add_subdirectory(gui)
 endif()
+
+# Soak (issue 16 §5): the live path for a long time-compressed run (make soak: 60 camera
+# minutes at 2x real time); the short one here: 2 minutes in real time (the recorder keeps up
+# with 30 fps on a loaded machine too), 1 minute of warm-up, 1-minute recordings.
+add_executable(tofgate_soak soak.cpp)
+target_link_libraries(tofgate_soak PRIVATE tofgate_devices)
+target_compile_options(tofgate_soak PRIVATE ${TOFGATE_WARNINGS})
+add_test(NAME soak_short COMMAND tofgate_soak --minutes 2 --speed 1 --warmup-minutes 1 --segment-minutes 1
+         --dir ${CMAKE_CURRENT_BINARY_DIR}/tmp_soak)
+set_tests_properties(soak_short PROPERTIES TIMEOUT 600)

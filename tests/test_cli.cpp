@@ -14,6 +14,7 @@
 #include "tofgate/pcd_io.h"
 #include "tofgate/registration/nicp.h"
 #include "tofgate/devices/simulated_stereo_rig.h"
+#include "tofgate/version.h"
 #include <algorithm>
 #include <cmath>
 
@@ -57,6 +58,23 @@ std::vector<std::vector<std::string>> readCsv(const std::string& path) {
     rows.push_back(cells);
   }
   return rows;
+}
+
+// Issue 16 §8: the version and the git commit the program was built from (the same text as
+// the library's, which the About box shows).
+TEST(Cli, VersionNamesTheReleaseAndTheGitCommit) {
+  const Result r = cli("--version");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.out, "tofgate-cli " + versionString() + "\n");
+  EXPECT_EQ(versionNumber(), std::string(TOFGATE_VERSION));
+  const std::string commit = gitCommit();
+  ASSERT_FALSE(commit.empty());
+  if (commit != "unknown") {  // built from a git checkout: 12 hex digits, "-modified" if it differed
+    ASSERT_GE(commit.size(), 12u);
+    for (char c : commit.substr(0, 12)) EXPECT_TRUE(std::isxdigit(static_cast<unsigned char>(c))) << commit;
+    EXPECT_TRUE(commit.size() == 12 || commit.substr(12) == "-modified") << commit;
+  }
+  EXPECT_EQ(cli("version").out, r.out);
 }
 
 struct ErrorCase {
@@ -245,6 +263,37 @@ TEST(Cli, MonitorGatesTheSimulatedPatientAndRecordsCompactly) {
   EXPECT_GT(r.last().at("reasons").at("open").number(), 0);
 }
 
+// Issue 16 §1: --inject; each fault's hold with its reason in the summary, the decisions on
+// stdout; a fault that cannot be seen before the end fails the run.
+TEST(Cli, MonitorInjectsFaultsAndReportsEachHold) {
+  Result m = cli("monitor sim --seconds 12 --inject stall@6:0.3 --inject drop@8:2,unplug@9:0.5 --inject clock-jump@10.5:-2");
+  ASSERT_EQ(m.code, 0) << m.err;
+  EXPECT_NE(m.out.find(",0,source-stalled\n"), std::string::npos);
+  EXPECT_NE(m.out.find(",0,clock-jump\n"), std::string::npos);
+  EXPECT_NE(m.out.find(",0,source-lost\n"), std::string::npos);
+  Json j = m.last();
+  // 2 x the measured interval: 80 ms at the simulator's 25 fps (more when a loaded machine
+  // slows it), never the former fixed 250 ms.
+  const double timeout_ms = j.at("stall_timeout_ms").number();
+  EXPECT_GE(timeout_ms, 50);
+  EXPECT_LT(timeout_ms, 250);
+  const auto& faults = j.at("faults").items();
+  ASSERT_EQ(faults.size(), 4u);
+  const char* want[] = {"source-stalled", "frame-dropped", "source-lost", "clock-jump"};
+  for (size_t k = 0; k < 4; ++k) {
+    SCOPED_TRACE(faults[k].at("fault").string());
+    EXPECT_TRUE(faults[k].at("held").boolean());
+    EXPECT_EQ(faults[k].at("reason").string(), want[k]);
+    // stall and unplug: within the timeout of the last frame; drop, clock jump: about a frame.
+    EXPECT_LT(faults[k].at("hold_ms").number(), timeout_ms + 60);
+  }
+  EXPECT_EQ(faults[0].at("amount").number(), 0.3);
+  EXPECT_EQ(faults[1].at("amount").number(), 2);
+  Result late = cli("monitor sim --seconds 2 --inject stall@30");
+  EXPECT_EQ(late.code, 1);
+  EXPECT_NE(late.err.find("did not close the gate"), std::string::npos) << late.err;
+}
+
 TEST(Cli, MonitorRejectsBadInput) {
   const std::string dir = test::freshDir("monitor_bad");
   {
@@ -261,6 +310,10 @@ TEST(Cli, MonitorRejectsBadInput) {
   EXPECT_NE(b.err.find("tolerance"), std::string::npos) << b.err;
   EXPECT_EQ(cli("monitor sim --seconds 0").code, 2);
   EXPECT_EQ(cli("monitor sim --seconds 1 --gate-port 70000").code, 2);
+  Result inj = cli("monitor sim --seconds 1 --inject melt@2");
+  EXPECT_EQ(inj.code, 2);
+  EXPECT_NE(inj.err.find("unknown fault"), std::string::npos) << inj.err;
+  EXPECT_EQ(cli("monitor sim --seconds 1 --inject drop@2:0.5").code, 2);
   Result c = cli("monitor " + dir + "/no_such_recording --seconds 1");
   EXPECT_EQ(c.code, 1);
   EXPECT_NE(c.err.find("no_such_recording"), std::string::npos) << c.err;
@@ -360,6 +413,31 @@ TEST(Cli, GateAddsColumnsAndGatesOffNaNRows) {
   ASSERT_EQ(rel.code, 0) << rel.err;
   EXPECT_EQ(rel.last().stringOr("mode", ""), "amplitude-baseline");
   EXPECT_NEAR(rel.last().numberOr("duty_cycle", -1), duty, 0.03);
+}
+
+// Issue 16 §7: a patient identifier read from a file (the real RPM export's Patient_ID=PT01, the
+// file renamed so its name does not carry it) or given for an export never reaches stdout or
+// stderr (logs, summaries, progress).
+TEST(Cli, PatientIdentifiersStayOutOfTheOutput) {
+  const std::string dir = test::freshDir("pid");
+  std::string bytes, err;
+  ASSERT_TRUE(readWholeFile(test::dataDir() + "/rpm_PT01_PT09-2_13112021.vxp", bytes, &err)) << err;
+  ASSERT_NE(bytes.find("Patient_ID=PT01"), std::string::npos);
+  ASSERT_TRUE(writeFileAtomic(dir + "/ref.vxp", bytes, &err)) << err;
+  const std::string sig = writeSignals(dir, 0);
+  const Result runs[] = {
+      cli("compare " + sig + " " + dir + "/ref.vxp --column abdomen"),
+      cli("simulate " + dir + "/rec --seconds 2 --trace " + dir + "/ref.vxp"),
+      cli("export-vxp " + sig + " --column abdomen --out " + dir + "/out.vxp --patient-id QX7734"),
+  };
+  for (const Result& r : runs) {
+    EXPECT_EQ(r.code, 0) << r.err;
+    for (const char* id : {"PT01", "QX7734"}) {
+      EXPECT_EQ(r.out.find(id), std::string::npos) << id << " on stdout: " << r.out;
+      EXPECT_EQ(r.err.find(id), std::string::npos) << id << " on stderr: " << r.err;
+    }
+  }
+  EXPECT_EQ(readVxp(dir + "/out.vxp").headerValue("Patient_ID"), "QX7734");  // in the file, where it belongs
 }
 
 TEST(Cli, ExportVxpReadsBackAndCompareRecoversLag) {

@@ -1,9 +1,13 @@
 // The threaded engine (issue 3 §3): results per frame, ring-buffer drops counted, ROI changes
 // from the next frame, a lost source, recording through the engine.
+
 #include <chrono>
+#include <filesystem>
 #include <thread>
 
 #include "test_util.h"
+#include "engine_diag.h"
+#include "file_size_limit.h"
 #include "tofgate/devices/frame_list_source.h"
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
@@ -143,6 +147,64 @@ TEST(Engine, RecordsWhatItProcesses) {
   }
   EXPECT_GT(tracking, static_cast<int>(written) - 12);
   EXPECT_EQ(player.status().state, SourceState::Finished);
+}
+
+// Issue 16 §6: the disk fills while recording (RLIMIT_FSIZE: no file may grow past 4 KB from
+// then on; SIGXFSZ ignored, so write() fails with EFBIG as on a full disk with ENOSPC). The
+// recording stops with its reason, every frame written before stays readable, and the live
+// signals and the beam go on.
+TEST(Engine, AWriteErrorStopsTheRecordingNotTheSignalsOrTheBeam) {
+  SimulatedPatientConfig cfg;
+  cfg.realtime = true;
+  cfg.fps = 25;
+  SimulatedPatientCamera cam(cfg);
+  Engine engine;
+  engine.setGating({{"abdomen", GateConfig::window(GateMode::Amplitude, 0, 1000)}});
+  ASSERT_TRUE(engine.start(&cam));
+  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->state == PipelineState::Tracking; }, 30));
+  const std::string dir = test::freshDir("disk_full") + "/session";
+  std::string err;
+  ASSERT_TRUE(engine.startRecording(dir, &err)) << err;
+  ASSERT_TRUE(test::waitFor([&] { return engine.status().recorded_frames >= 20; }, 30));
+  test::FileSizeLimit full(4096);
+  ASSERT_TRUE(full.active());
+  const bool stopped = test::waitFor([&] { return !engine.status().recording_error.empty(); }, 10);
+  full.release();
+  ASSERT_TRUE(stopped);
+  const EngineStatus at = engine.status();
+  EXPECT_NE(at.recording_error.find("recording stopped after"), std::string::npos) << at.recording_error;
+  EXPECT_NE(at.recording_error.find("File too large"), std::string::npos) << at.recording_error;
+  EXPECT_TRUE(at.recording);  // until the operator stops it (the reason stays in view)
+  // The live side goes on: frames, signals, gate decisions; nothing more is written.
+  const unsigned more = test::timingChecks() ? 25 : 8;  // (a few fps under TSan)
+  ASSERT_TRUE(test::waitFor([&] { return engine.status().frames_processed >= at.frames_processed + more; }, 60));
+  const EngineStatus later = engine.status();
+  EXPECT_GE(later.gate_decisions, at.gate_decisions + more);
+  EXPECT_EQ(later.recorded_frames, at.recorded_frames);
+  auto r = engine.latest();
+  ASSERT_TRUE(r && !r->frameless);
+  ASSERT_TRUE(r->sample("abdomen"));
+  EXPECT_TRUE(r->sample("abdomen")->m.valid);
+  // A recorder that blocked the engine would hold the beam for stalls or dropped frames from
+  // then on; frames keep being gated without either (a condition, not an instant: on a loaded
+  // sanitizer run the odd frame is dropped for reasons of its own).
+  const auto fine = test::waitForResult(engine, [](const EngineResult& x) {
+    return !x.frameless && x.beam.reason != GateReason::SourceStalled && x.beam.reason != GateReason::FrameDropped &&
+           x.beam.reason != GateReason::SourceLost;
+  }, 30);
+  EXPECT_TRUE(fine.ok) << fine.why;
+  if (!test::quick()) {  // the plain build at its frame rate: not one frame lost
+    EXPECT_EQ(later.frames_dropped, at.frames_dropped);
+  }
+  engine.stopRecording();
+  engine.stop();
+  // Every completed frame is readable; no partial file is left.
+  RecordingReader rec(dir);
+  EXPECT_GE(rec.size(), at.recorded_frames);
+  EXPECT_LE(rec.size(), at.recorded_frames + 1);  // the last frame's files, if its time line failed
+  for (size_t k = 0; k < rec.size(); ++k) EXPECT_NO_THROW(rec.read(k)) << k;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
+    EXPECT_NE(e.path().extension(), ".part") << e.path();
 }
 
 }  // namespace

@@ -14,7 +14,10 @@
 #include <thread>
 
 #include "test_util.h"
+#include "engine_diag.h"
+#include "tofgate/engine/fault_injection.h"
 #include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/engine/stall_watch.h"
 #include "tofgate/devices/tcp_gate_stream.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/gating/gate.h"
@@ -315,19 +318,11 @@ TEST(BreathingAnalyzer, RealExtmarkerTraces) {
   EXPECT_EQ(files, 27u);
 }
 
-GateConfig makeGate(GateMode m, double lo, double hi) {
-  GateConfig c;
-  c.mode = m;
-  c.low = lo;
-  c.high = hi;
-  return c;
-}
-
 TEST(Gate, AmplitudeWindowMatchesIdeal) {
   Lujan w;
   auto truth = [&](double t) { return w.base + lujan(t, w.A, w.T); };
   // Exhale gating: 0..3 mm above the end-exhale level.
-  GateRun r = runGate(makeGate(GateMode::Amplitude, 179.0, 183.0), truth,
+  GateRun r = runGate(GateConfig::window(GateMode::Amplitude, 179.0, 183.0), truth,
                       [&](double t) { const double v = truth(t); return v >= 179 && v <= 183; }, 80);
   expectGateMatches(r, 0.12, "amplitude 179..183 mm");
 }
@@ -335,11 +330,11 @@ TEST(Gate, AmplitudeWindowMatchesIdeal) {
 TEST(Gate, AmplitudePercentWindowMatchesIdeal) {
   Lujan w;
   auto truth = [&](double t) { return w.base + lujan(t, w.A, w.T); };
-  GateRun r = runGate(makeGate(GateMode::AmplitudePercent, 0, 30), truth,
+  GateRun r = runGate(GateConfig::window(GateMode::AmplitudePercent, 0, 30), truth,
                       [&](double t) { return lujan(t, w.A, w.T) <= 0.3 * w.A; }, 80);
   expectGateMatches(r, 0.12, "amplitude 0..30 %");
   // The percent window follows the patient: the same gate on a signal 20 mm higher.
-  GateRun s = runGate(makeGate(GateMode::AmplitudePercent, 0, 30), [&](double t) { return truth(t) + 20; },
+  GateRun s = runGate(GateConfig::window(GateMode::AmplitudePercent, 0, 30), [&](double t) { return truth(t) + 20; },
                       [&](double t) { return lujan(t, w.A, w.T) <= 0.3 * w.A; }, 80);
   EXPECT_NEAR(s.duty(), r.duty(), 0.01);
 }
@@ -348,7 +343,7 @@ TEST(Gate, AmplitudePercentWindowMatchesIdeal) {
 // gates like the same absolute window around the reference level, and - anchored at the
 // reference, not following the baseline - holds the beam when the patient drifts by 5 mm.
 TEST(Gate, AmplitudeBaselineWindowIsAnchoredAtTheReference) {
-  GateConfig rel = makeGate(GateMode::AmplitudeBaseline, -1, 3);
+  GateConfig rel = GateConfig::window(GateMode::AmplitudeBaseline, -1, 3);
   GatingChannel ch(rel);
   std::mt19937 rng(11);
   std::normal_distribution<double> n(0, 0.1);
@@ -389,12 +384,12 @@ TEST(Gate, PhaseWindowMatchesIdeal) {
   Lujan w;
   auto truth = [&](double t) { return w.base + lujan(t, w.A, w.T); };
   // Late exhale through end-exhale, wrapping through 0: 5.0 rad .. 0.8 rad.
-  GateRun r = runGate(makeGate(GateMode::Phase, 5.0, 0.8), truth, [&](double t) {
+  GateRun r = runGate(GateConfig::window(GateMode::Phase, 5.0, 0.8), truth, [&](double t) {
     const double p = w.phase(t);
     return p >= 5.0 || p <= 0.8;
   }, 80);
   expectGateMatches(r, 0.15, "phase 5.0..0.8 rad");
-  GateRun m = runGate(makeGate(GateMode::Phase, 2.0, 4.0), truth, [&](double t) {
+  GateRun m = runGate(GateConfig::window(GateMode::Phase, 2.0, 4.0), truth, [&](double t) {
     const double p = w.phase(t);
     return p >= 2.0 && p <= 4.0;
   }, 80);
@@ -407,7 +402,7 @@ TEST(Gate, BreathHoldWindowAndTimer) {
     if (t >= 30 && t < 45) return 215.0 + 0.3 * std::sin(t);
     return 200.0 + lujan(t, 8, 4);
   };
-  GateConfig c = makeGate(GateMode::BreathHold, 215, 2.0);
+  GateConfig c = GateConfig::window(GateMode::BreathHold, 215, 2.0);
   c.max_hold_s = 10;
   GatingChannel ch(c);
   double first_open = NAN, last_open = NAN;
@@ -434,7 +429,7 @@ TEST(Gate, BreathHoldWindowAndTimer) {
 // holds the beam ("playback paused") but is not counted, a camera stall is (the patient lay
 // there untreated), and a settings change starts the count again.
 TEST(Gate, DutyCycleExcludesPausesAndRestartsOnNewSettings) {
-  GatingChannel ch(makeGate(GateMode::Amplitude, 150, 250));  // always inside
+  GatingChannel ch(GateConfig::window(GateMode::Amplitude, 150, 250));  // always inside
   auto run = [&](double t0, double t1, auto&& apply) {
     GateDecision d;
     for (double t = t0; t < t1 - 1e-9; t += 0.04) {
@@ -473,7 +468,7 @@ TEST(Gate, DutyCycleExcludesPausesAndRestartsOnNewSettings) {
   });
   EXPECT_LT(d.duty_cycle, 0.8 * before_stall);
   // New settings start the count again.
-  ch.gate().setConfig(makeGate(GateMode::Amplitude, 150, 250.5));
+  ch.gate().setConfig(GateConfig::window(GateMode::Amplitude, 150, 250.5));
   d = run(220, 221, none);
   EXPECT_TRUE(std::isnan(d.duty_cycle) || d.duty_cycle < 0.05) << d.duty_cycle;
 }
@@ -482,11 +477,11 @@ TEST(Gate, DutyCycleExcludesPausesAndRestartsOnNewSettings) {
 // left out, and a bad entry is refused naming the ROI and the member.
 TEST(Gate, SettingsJsonRoundTripsAndRefusesBadEntries) {
   std::map<std::string, GateConfig> s;
-  GateConfig a = makeGate(GateMode::AmplitudePercent, 0, 30);
+  GateConfig a = GateConfig::window(GateMode::AmplitudePercent, 0, 30);
   a.hysteresis_percent = 7.5;
   a.min_dwell_s = 0.35;
   a.require_settled = false;
-  GateConfig b = makeGate(GateMode::BreathHold, 182.5, 2.0);
+  GateConfig b = GateConfig::window(GateMode::BreathHold, 182.5, 2.0);
   b.max_hold_s = 25;
   s["abdomen"] = a;
   s["Marker10_ap"] = b;
@@ -533,7 +528,7 @@ TEST(Gate, EveryFailSafeCauseClosesInTheSameSample) {
       {"outlier jump", GateReason::OutlierJump, [](GateInput& in) { in.value_mm += 12; }},
   };
   for (auto& c : causes) {
-    GatingChannel ch(makeGate(GateMode::Amplitude, 150, 250));  // always inside
+    GatingChannel ch(GateConfig::window(GateMode::Amplitude, 150, 250));  // always inside
     bool was_open = false;
     int k = 0;
     for (; k < 25 * 15; ++k) {
@@ -555,7 +550,7 @@ TEST(Gate, EveryFailSafeCauseClosesInTheSameSample) {
     EXPECT_TRUE(isFailSafe(d.reason)) << c.name;
   }
   // Not settled at the start: closed although inside the window.
-  GatingChannel ch(makeGate(GateMode::Amplitude, 150, 250));
+  GatingChannel ch(GateConfig::window(GateMode::Amplitude, 150, 250));
   GateInput in;
   in.t_s = 0;
   in.value_mm = 200;
@@ -568,7 +563,7 @@ TEST(Gate, EveryFailSafeCauseClosesInTheSameSample) {
 TEST(Gate, HysteresisAndDwellStopChatter) {
   // A noisy signal hovering at the upper window edge.
   auto run = [](double hyst, double dwell, double* min_closed_s) {
-    GateConfig c = makeGate(GateMode::Amplitude, 90, 100);
+    GateConfig c = GateConfig::window(GateMode::Amplitude, 90, 100);
     c.hysteresis_mm = hyst;
     c.min_dwell_s = dwell;
     c.require_settled = false;
@@ -664,7 +659,7 @@ TEST(EngineGating, EndToEndGateTimingOnTheSimulator) {
   SimulatedPatientCamera cam(sc);
   SignalPipeline pipe;
   GatingStage gating;
-  gating.setSettings({{"abdomen", makeGate(GateMode::AmplitudePercent, 0, 40)}});
+  gating.setSettings({{"abdomen", GateConfig::window(GateMode::AmplitudePercent, 0, 40)}});
   std::vector<double> truth_v;
   const int frames = test::quick() ? 25 * 24 : 25 * 40;
   for (int k = 0; k < frames; ++k) truth_v.push_back(cam.truth(k).abdomen_mm);
@@ -709,12 +704,18 @@ TEST(EngineGating, ReplugAfterShallowerBreathingSettlesWithinTenSeconds) {
   sc.breathing.amplitude_scale_after = 0.25;
   SimulatedPatientCamera cam(sc);
   Engine engine;
-  engine.setGating({{"abdomen", makeGate(GateMode::Amplitude, 0, 1000)}});  // open once settled
+  engine.setGating({{"abdomen", GateConfig::window(GateMode::Amplitude, 0, 1000)}});  // open once settled
   ASSERT_TRUE(engine.start(&cam));
-  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->beam.on; }, 60));
+  {
+    const auto w = test::waitForBeamOn(engine, 60);
+    ASSERT_TRUE(w.ok) << w.why;
+  }
   // Gating before the unplug (a condition, not an instant: under ASan a dropped frame holds the
   // beam for a frame now and then).
-  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->t_s >= 11.0 && r->beam.on; }, 30));
+  {
+    const auto w = test::waitForResult(engine, [](const EngineResult& r) { return r.t_s >= 11.0 && r.beam.on; }, 30);
+    ASSERT_TRUE(w.ok) << w.why;
+  }
   cam.setUnplugged(true);
   ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->frameless && r->beam.reason == GateReason::SourceLost; }, 10));
   ASSERT_TRUE(test::waitFor([&] { return engine.status().source.state == SourceState::Lost; }, 10));
@@ -722,7 +723,10 @@ TEST(EngineGating, ReplugAfterShallowerBreathingSettlesWithinTenSeconds) {
   cam.setUnplugged(false);
   ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && !r->frameless && r->t_s > 15.0; }, 10));
   const double t_back = engine.latest()->t_s;
-  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->beam.on; }, 30));
+  {
+    const auto w = test::waitForBeamOn(engine, 30);
+    ASSERT_TRUE(w.ok) << w.why;
+  }
   auto on = engine.latest();
   const RoiGating* g = on->gatingFor("abdomen");
   ASSERT_NE(g, nullptr);
@@ -737,7 +741,7 @@ TEST(EngineGating, ReplugAfterShallowerBreathingSettlesWithinTenSeconds) {
 // edit, and it settles again with the true amplitude. An unchanged outline keeps its analysis.
 TEST(GatingStage, AnRoiEditRestartsItsAnalysis) {
   GatingStage stage;
-  stage.setSettings({{"abdomen", makeGate(GateMode::Amplitude, 0, 1000)}});
+  stage.setSettings({{"abdomen", GateConfig::window(GateMode::Amplitude, 0, 1000)}});
   Roi a = Roi::rect("abdomen", 40, 90, 90, 50), moved = Roi::rect("abdomen", 40, 70, 90, 50);
   std::mt19937 rng(5);
   std::normal_distribution<double> noise(0, 0.1);
@@ -769,6 +773,147 @@ TEST(GatingStage, AnRoiEditRestartsItsAnalysis) {
   EXPECT_NEAR(amp_end, 10.0, 1.0);
 }
 
+// Issue 16 §2: the stall timeout is 2 measured frame intervals (at least 50 ms), so the hold
+// comes within max(2.5 periods, 60 ms) of the last frame.
+TEST(StallWatch, TimeoutFollowsTheMeasuredFrameInterval) {
+  StallWatch w;
+  EXPECT_DOUBLE_EQ(w.timeoutS(), StallWatch::kUnknownS);  // nothing known
+  w.setNominalFps(25);
+  EXPECT_NEAR(w.timeoutS(), 0.080, 1e-12);  // the nominal period until 5 intervals are measured
+  double t = 100;
+  for (int k = 0; k < 40; ++k) w.arrived(t += 0.1);  // the camera runs at 10 fps, not 25
+  EXPECT_NEAR(w.intervalS(), 0.1, 1e-9);
+  EXPECT_NEAR(w.timeoutS(), 0.2, 1e-9);
+  EXPECT_NEAR(w.deadlineS(), t + 0.2, 1e-9);
+  // A burst (frames at once) and one late frame do not move the median.
+  for (int k = 0; k < 6; ++k) w.arrived(t += 0.0001);
+  w.arrived(t += 0.35);
+  EXPECT_NEAR(w.timeoutS(), 0.2, 1e-9);
+  // A fast camera: the floor.
+  StallWatch fast;
+  for (int k = 0; k < 40; ++k) fast.arrived(k / 120.0);
+  EXPECT_DOUBLE_EQ(fast.timeoutS(), StallWatch::kFloorS);
+  // An explicit timeout wins (the bench's baseline: the former fixed 250 ms).
+  fast.setOverride(0.25);
+  EXPECT_DOUBLE_EQ(fast.timeoutS(), 0.25);
+  fast.setOverride(0);
+  EXPECT_DOUBLE_EQ(fast.timeoutS(), StallWatch::kFloorS);
+}
+
+TEST(Gate, ClockJumpClosesAndRestartsTheAnalysis) {
+  GatingChannel ch(GateConfig::window(GateMode::Amplitude, 150, 250));
+  GateDecision d;
+  double t = 0;
+  auto feed = [&](double until, double offset) {
+    for (; t < until; t += 0.04) {
+      GateInput in;
+      in.t_s = t + offset;
+      in.value_mm = 200 + lujan(t, 10, 4);
+      in.roi_points = 500;
+      d = ch.update(in);
+    }
+  };
+  feed(30, 0);
+  ASSERT_TRUE(d.open);
+  ASSERT_TRUE(ch.analysis().settled);
+  GateInput in;
+  in.t_s = t - 5;  // the camera's clock stepped back 5 s
+  in.value_mm = 200 + lujan(t, 10, 4);
+  in.roi_points = 500;
+  in.clock_jump = true;
+  d = ch.update(in);
+  EXPECT_FALSE(d.open);
+  EXPECT_EQ(d.reason, GateReason::ClockJump);
+  EXPECT_STREQ(toString(GateReason::ClockJump), "clock-jump");
+  EXPECT_TRUE(isFailSafe(GateReason::ClockJump));
+  EXPECT_FALSE(ch.analysis().settled) << "the analysis must start again on the new time base";
+  t += 0.04;
+  feed(t + 30, -5);  // settles again on the new time base, and the beam comes back
+  EXPECT_TRUE(ch.analysis().settled);
+  EXPECT_TRUE(d.open) << toString(d.reason);
+  // The analyzer alone: a time earlier than the last sample restarts it as a gap does.
+  BreathingAnalyzer an;
+  for (double u = 0; u < 30; u += 0.04) an.update(u, 200 + lujan(u, 10, 4));
+  ASSERT_TRUE(an.state().settled);
+  an.update(10, 200);
+  EXPECT_FALSE(an.state().settled);
+}
+
+// Issue 16 §1-2: every injected fault closes the gate with its reason: the stall, unplug and
+// burst within the stall timeout of the last frame (80 ms at 25 fps; max(2.5 periods, 60 ms) =
+// 100 ms is the target), the others in the frame that shows them.
+TEST(EngineGating, InjectedFaultsHoldTheBeamWithTheirReason) {
+  SimulatedPatientConfig sc;
+  sc.realtime = true;
+  sc.fps = 25;
+  sc.breathing.irregular = false;
+  sc.breathing.period_s = 2.5;
+  SimulatedPatientCamera cam(sc);
+  auto spec = [](const char* text) {
+    FaultSpec f;
+    std::string why;
+    EXPECT_TRUE(parseFaultSpec(text, &f, &why)) << why;
+    return f;
+  };
+  // In the sanitizer builds the simulator runs at a few fps on a loaded machine (ASan 8 fps beside
+  // core_tests, TSan 2-6): the same faults, longer and further apart, so that each spans several
+  // frames, and no bounds in ms. The CI run of stop 25 (ASan, 0.3 s of NaN = 2 frames there): both
+  // NaN frames came with a load-caused drop, so the gate held for "frame-dropped" (its reason of
+  // higher priority) and never showed the NaN's own. The hold times are the plain build's, and
+  // make bench's (bench_faults, p99 per kind).
+  const bool timed = test::timingChecks() && !test::quick();
+  FaultInjectingSource src(cam, timed ? std::vector<FaultSpec>{spec("stall@8:0.4"), spec("nan@9.5:0.3"), spec("drop@11:3"),
+                                                               spec("clock-jump@12.5:1.5"), spec("clock-jump@14:-3"),
+                                                               spec("burst@15.5:6"), spec("unplug@17:0.6")}
+                                      : std::vector<FaultSpec>{spec("stall@8:2"), spec("nan@12:1.5"), spec("drop@16:3"),
+                                                               spec("clock-jump@20:1.5"), spec("clock-jump@24:-3"),
+                                                               spec("burst@28:4"), spec("unplug@34:3")});
+  Engine engine;
+  engine.setGating({{"abdomen", GateConfig::window(GateMode::Amplitude, 0, 1000)}});
+  auto probe = std::make_shared<FaultHoldProbe>();
+  engine.addGateOutput(probe);
+  ASSERT_TRUE(engine.start(&src));
+  ASSERT_TRUE(test::waitFor([&] { return src.events().size() == 7 && engine.status().source.state == SourceState::Streaming; }, 90));
+  std::this_thread::sleep_for(std::chrono::milliseconds(timed ? 1500 : 6000));
+  const double timeout_ms = engine.status().stall_timeout_ms;
+  engine.stop();
+  // 2 measured intervals: 80 ms when the simulator keeps its 25 fps (alone: 79-81 ms; make bench
+  // has the figures); on a loaded machine under ASan it renders slower and the timeout follows.
+  EXPECT_GE(timeout_ms, StallWatch::kFloorS * 1e3 - 1e-9);
+  const auto results = probe->results(src.events());
+  ASSERT_EQ(results.size(), 7u);
+  for (const auto& r : results) {
+    const FaultKind k = r.event.spec.kind;
+    SCOPED_TRACE(toString(k));
+    EXPECT_TRUE(r.held);
+    const bool waits = k == FaultKind::Stall || k == FaultKind::Unplug || k == FaultKind::Burst;
+    // Within the stall timeout of the last frame, or within about one frame period (half the
+    // timeout) of the frame showing it; 40 ms above each for the scheduling of a loaded test
+    // machine (make bench: p99).
+    const double interval_ms = timeout_ms / 2;
+    if (timed) {
+      EXPECT_LT(r.hold_ms, (waits ? timeout_ms : interval_ms) + 40);
+    }
+    std::printf("  %-10s -> %s after %.1f ms\n", toString(k), toString(r.reason), r.hold_ms);
+  }
+  EXPECT_EQ(results[0].reason, GateReason::SourceStalled);
+  EXPECT_EQ(results[2].reason, GateReason::FrameDropped);
+  EXPECT_EQ(results[3].reason, GateReason::ClockJump);
+  EXPECT_EQ(results[4].reason, GateReason::ClockJump);
+  EXPECT_EQ(results[6].reason, GateReason::SourceLost);
+  // Bad specifications are refused with the reason.
+  FaultSpec f;
+  std::string why;
+  EXPECT_FALSE(parseFaultSpec("stall", &f, &why));
+  EXPECT_FALSE(parseFaultSpec("melt@3", &f, &why));
+  EXPECT_FALSE(parseFaultSpec("drop@3:2.5", &f, &why));
+  EXPECT_NE(why.find("whole number"), std::string::npos) << why;
+  EXPECT_FALSE(parseFaultSpec("stall@-1", &f, &why));
+  EXPECT_FALSE(parseFaultSpec("clock-jump@1:0", &f, &why));
+  EXPECT_TRUE(parseFaultSpec("burst@2", &f, &why));
+  EXPECT_EQ(f.amount, 6);
+}
+
 TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   SimulatedPatientConfig sc;
   sc.realtime = true;
@@ -776,7 +921,7 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   sc.breathing.period_s = 2.5;
   SimulatedPatientCamera cam(sc);
   Engine engine;
-  GateConfig g = makeGate(GateMode::Amplitude, 0, 1000);  // any height: open once settled
+  GateConfig g = GateConfig::window(GateMode::Amplitude, 0, 1000);  // any height: open once settled
   engine.setGating({{"abdomen", g}});
   auto stream = std::make_shared<TcpGateStream>(0);
   engine.addGateOutput(stream);
@@ -788,10 +933,14 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
   ASSERT_TRUE(test::waitFor([&] { return stream->clients() == 1; }, 5));
   ASSERT_TRUE(engine.start(&cam));
-  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->beam.on; }, 60));
+  {
+    const auto w = test::waitForBeamOn(engine, 60);
+    ASSERT_TRUE(w.ok) << w.why;
+  }
   auto on = engine.latest();
   EXPECT_EQ(on->beam.reason, GateReason::Open);
   EXPECT_TRUE(std::isfinite(on->gate_latency_ms));
+  const double timeout_s = engine.status().stall_timeout_ms / 1e3;  // 80 ms at 25 fps
   cam.setUnplugged(true);
   const double t_unplug = steadyNowS();
   ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && !r->beam.on; }, 5));
@@ -802,7 +951,10 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   EXPECT_TRUE(off->beam.reason == GateReason::SourceStalled || off->beam.reason == GateReason::SourceLost)
       << toString(off->beam.reason);
   std::printf("  unplugged: beam off after %.0f ms (%s)\n", 1e3 * closed_after, toString(off->beam.reason));
-  EXPECT_LT(closed_after, 0.25 + 0.2);  // stall timeout + one poll period + margin
+  // The stall timeout follows the frame interval (80 ms at 25 fps; it was a fixed 250 ms).
+  if (test::timingChecks()) {
+    EXPECT_LT(closed_after, 1.5 * timeout_s + 0.080);  // timeout + the last frame's period + margin
+  }
   ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r->frameless && r->beam.reason == GateReason::SourceLost; }, 5));
   // The frameless decisions keep the stream going (10 per second) while the camera is lost.
   ASSERT_TRUE(test::waitFor([&] { return stream->linesSent() > 50; }, 20));
@@ -822,7 +974,9 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   EXPECT_NE(text.find(",abdomen,"), std::string::npos);
   EXPECT_NE(text.find(",1,open\n"), std::string::npos);
   EXPECT_NE(text.find(",0,source-lost\n"), std::string::npos);
-  EXPECT_NE(text.find(",0,not-settled\n"), std::string::npos);
+  if (test::timingChecks()) {  // (at TSan's few fps the analysis may settle while frames count as dropped)
+    EXPECT_NE(text.find(",0,not-settled\n"), std::string::npos);
+  }
   EXPECT_GT(stream->linesSent(), 50u);
 }
 

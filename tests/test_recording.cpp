@@ -2,6 +2,7 @@
 // and a reader that rejects broken recordings with a message naming the file.
 #include <signal.h>
 #include <sys/wait.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -14,6 +15,7 @@
 #include "tofgate/fs_util.h"
 #include "tofgate/engine/pipeline.h"
 #include "tofgate/recording.h"
+#include "tofgate/tracker/tracker_csv.h"
 
 namespace tofgate {
 namespace {
@@ -58,6 +60,52 @@ TEST(Recording, WriteThenReadEveryFrame) {
   std::getline(ts, header);
   EXPECT_EQ(header, "frame,t");
   EXPECT_TRUE(fs::exists(dir + "/frame_000000.pcd"));
+}
+
+// Issue 16 §7: a recording is patient data: its directories 0700 and files 0600, whatever the
+// umask (0: everything would be world-readable; 0277: the owner could not even write).
+TEST(Recording, DirectoriesArePrivateAndFilesOwnerOnlyWhateverTheUmask) {
+  SimulatedPatientConfig sc;
+  sc.realtime = false;
+  SimulatedPatientCamera cam(sc);
+  std::vector<Frame> sim;
+  for (int k = 0; k < 3; ++k) sim.push_back(cam.render(k, true));
+  for (mode_t mask : {mode_t{0}, mode_t{0277}, mode_t{022}}) {
+    for (RecordingLayout layout : {RecordingLayout::Pcd, RecordingLayout::Depth16}) {
+      const std::string top = test::freshDir("rec_modes") + "/new/" + toString(layout);
+      const mode_t old = ::umask(mask);
+      {
+        RecordingWriterOptions o;
+        o.layout = layout;
+        o.intrinsics = sim[0].intrinsics;
+        RecordingWriter w(top, o);
+        for (const Frame& f : sim) w.append(f);
+        TrackerCsvWriter t(top + "/tracker.csv");
+      }
+      ::umask(old);
+      SCOPED_TRACE(std::string(toString(layout)) + " umask " + std::to_string(mask));
+      struct stat st {};
+      ASSERT_EQ(::stat(top.c_str(), &st), 0);
+      EXPECT_EQ(st.st_mode & 07777, 0700u);
+      ASSERT_EQ(::stat(fs::path(top).parent_path().c_str(), &st), 0);  // made by the writer too
+      EXPECT_EQ(st.st_mode & 07777, 0700u);
+      size_t files = 0;
+      for (const auto& e : fs::recursive_directory_iterator(top)) {
+        ASSERT_EQ(::stat(e.path().c_str(), &st), 0);
+        EXPECT_EQ(st.st_mode & 07777, e.is_directory() ? 0700u : 0600u) << e.path();
+        files += e.is_regular_file();
+      }
+      EXPECT_GE(files, 5u);  // 3 frames, timestamps.csv, tofgate.json (+ amplitude), tracker.csv
+      EXPECT_EQ(RecordingReader(top).size(), 3u);
+    }
+  }
+  // A directory the operator made (empty) becomes private when a recording goes into it.
+  const std::string mine = test::freshDir("rec_modes_existing");
+  ::chmod(mine.c_str(), 0755);
+  { RecordingWriter w(mine, {}); }
+  struct stat st {};
+  ASSERT_EQ(::stat(mine.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 07777, 0700u);
 }
 
 TEST(Recording, WriterRefusesToOverwriteAndChecksFrames) {

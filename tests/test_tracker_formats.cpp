@@ -98,6 +98,11 @@ TEST(PlusSequence, BadInputIsAClearError) {
   std::string cut = text;
   cut.replace(pos, 4, "Xeq_");  // a header key, not a frame key: frame 3 has no Timestamp
   expectError(cut, "no Timestamp");
+  // Found by fuzz_plus_sequence (issue 16 §3): a frame number too large for an index was
+  // converted to long (undefined behaviour; UBSan aborts the ASan build on the old code).
+  std::string huge = text;
+  huge.replace(pos, std::string("Seq_Frame0003").size(), "Seq_Frame1e97");
+  expectError(huge, "bad frame key");
   std::string short_tf = text;
   const size_t tf = short_tf.find("Seq_Frame0005_ProbeToTrackerTransform = ");
   short_tf.replace(short_tf.find(" 1\n", tf), 2, "");  // 15 numbers

@@ -312,18 +312,26 @@ TEST(EngineTracker, BothStreamsLive) {
   const double p99 = lat[static_cast<size_t>(0.99 * (lat.size() - 1))];
   std::printf("[ engine+tracker ] %zu tracker results, latency p99 %.3f ms; %zu marker values, worst AP error %.2f mm\n",
               lat.size(), p99, checked, worst_ap);
-  EXPECT_LT(p99, 2.0);
-  EXPECT_GT(checked, 100u);
+  if (test::timingChecks()) {
+    EXPECT_LT(p99, 2.0);  // (TSan: 3.5 ms, instrumented)
+  }
+  EXPECT_GT(checked, test::timingChecks() ? 100u : 20u);
   // Live: between samples (5 Hz) the newest sample stands in, so the error is up to one
   // sample's motion (a few mm/s x 0.2 s); interpolated values (recordings) are in the CLI test.
   EXPECT_LT(worst_ap, 3.0);
   tracker.stop();
-  std::this_thread::sleep_for(std::chrono::milliseconds(800));
-  ResultPtr r = engine.latest();
+  // The next frames say so: every tool stale (a condition: under TSan frames come slower).
+  size_t stale = 0;
+  ResultPtr r;
+  EXPECT_TRUE(test::waitFor([&] {
+    r = engine.latest();
+    stale = 0;
+    if (r)
+      for (const MarkerValue& v : r->markers) stale += !v.valid && v.reason.find("stale") != std::string::npos;
+    return r && r->tracker.state == SourceState::Closed && stale == r->markers.size();
+  }, 20));
   ASSERT_TRUE(r);
   EXPECT_TRUE(r->tracker.state == SourceState::Closed);
-  size_t stale = 0;
-  for (const MarkerValue& v : r->markers) stale += !v.valid && v.reason.find("stale") != std::string::npos;
   EXPECT_EQ(stale, r->markers.size()) << "every tool: tracker stale";
   EXPECT_TRUE(r->state == PipelineState::Tracking) << "the ToF signals keep running";
   engine.stop();
@@ -349,17 +357,14 @@ TEST(EngineTracker, MarkerChannelGatesWithItsOwnReasons) {
   Engine engine;
   const TrackerCalibration cal = tracker.trueCalibration();
   engine.setTrackerCalibration(cal);
-  GateConfig g;
-  g.mode = GateMode::Amplitude;
-  g.low = 0;
-  g.high = 1000;  // mm above the table: always inside
+  GateConfig g = GateConfig::window(GateMode::Amplitude, 0, 1000);  // mm above the table: always inside
   g.require_settled = false;  // no need to wait for the breathing analysis here
   engine.setGating({{"Marker10_ap", g}});
   ASSERT_TRUE(engine.start(&cam));
   ASSERT_TRUE(engine.attachTracker(&tracker));
   auto gateOf = [](const ResultPtr& r) -> const RoiGating* { return r ? r->gatingFor("Marker10_ap") : nullptr; };
   bool opened = false;
-  for (int i = 0; i < 400 && !opened; ++i) {
+  for (int i = 0; i < 3000 && !opened; ++i) {  // (up to 30 s: a loaded sanitizer run)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     ResultPtr r = engine.latest();
     const RoiGating* gr = gateOf(r);
@@ -372,7 +377,7 @@ TEST(EngineTracker, MarkerChannelGatesWithItsOwnReasons) {
                         << (gr ? toString(gr->gate.reason) : "no gating entry") << ", beam "
                         << (r ? toString(r->beam.reason) : "-");
   }
-  for (int i = 0; i < 500; ++i) {  // the ToF ROIs settle (1-3 s)
+  for (int i = 0; i < 3000; ++i) {  // the ToF ROIs settle (1-3 s)
     ResultPtr r = engine.latest();
     const RoiSample* ab = r ? r->sample("abdomen") : nullptr;
     if (ab && ab->m.valid) break;
@@ -380,7 +385,7 @@ TEST(EngineTracker, MarkerChannelGatesWithItsOwnReasons) {
   }
   tracker.stop();
   bool lost = false;
-  for (int i = 0; i < 200 && !lost; ++i) {
+  for (int i = 0; i < 2000 && !lost; ++i) {  // (the CI's TSan run: not within 2 s)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     ResultPtr r = engine.latest();
     const RoiGating* gr = gateOf(r);
@@ -404,10 +409,7 @@ namespace {
 // The marker channel's reasons, one by one (GatingStage on hand-made results).
 TEST(EngineTracker, MarkerChannelReasons) {
   GatingStage stage;
-  GateConfig g;
-  g.mode = GateMode::Amplitude;
-  g.low = 0;
-  g.high = 1000;
+  GateConfig g = GateConfig::window(GateMode::Amplitude, 0, 1000);
   g.require_settled = false;
   stage.setSettings({{"M1_ap", g}});
   struct Case {

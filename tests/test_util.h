@@ -34,6 +34,10 @@ inline std::string dataDir() {
 
 /// Quick mode (sanitizer builds): fewer seeds / shorter runs, same assertions.
 inline bool quick() { return std::getenv("TOFGATE_TEST_QUICK") != nullptr; }
+/// False under ThreadSanitizer (TOFGATE_TEST_NO_TIMING): the simulator renders 5-10x slower
+/// there, far below its 25 fps, so real-time bounds in ms do not apply; what is decided
+/// (reasons, order, nothing missed) is still checked.
+inline bool timingChecks() { return std::getenv("TOFGATE_TEST_NO_TIMING") == nullptr; }
 
 struct Fit {
   double r = NAN, slope = NAN, intercept = NAN;

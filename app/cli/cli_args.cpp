@@ -30,6 +30,7 @@ Args::Args(int argc, char** argv, int first, const std::set<std::string>& value_
           v = argv[++i];
         }
         opts_[k] = v;
+        all_[k].push_back(v);
       } else if (flag_options.count(k) && !inline_value) {
         flags_.insert(k);
       } else {

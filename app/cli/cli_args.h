@@ -33,10 +33,16 @@ class Args {
   std::string get(const std::string& k, const std::string& def = "") const;
   double getDouble(const std::string& k, double def) const;
   long long getInt(const std::string& k, long long def) const;
+  /// Every value of an option given more than once, in order (get() returns the last).
+  std::vector<std::string> getAll(const std::string& k) const {
+    auto it = all_.find(k);
+    return it == all_.end() ? std::vector<std::string>{} : it->second;
+  }
 
  private:
   std::vector<std::string> pos_;
   std::map<std::string, std::string> opts_;
+  std::map<std::string, std::vector<std::string>> all_;
   std::set<std::string> flags_;
 };
 

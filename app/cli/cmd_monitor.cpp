@@ -1,9 +1,11 @@
-// tofgate-cli monitor: the engine and gating without a window (issue 16 §1, in part). The
+// tofgate-cli monitor: the engine and gating without a window (issue 16 §1). The
 // source's frames go through the same Engine as in the workstation; every gate decision is a
 // line on stdout in the gate stream's format (and on 127.0.0.1:N with --gate-port); --record
 // writes the session with the recorder's default layout (compact depth16 for a pinhole
-// camera). The JSON summary is the last stdout line. SIGINT / SIGTERM end the run cleanly (the
-// recording is finalised).
+// camera). --inject FAULT@T[:D] (repeatable) wraps the source in a FaultInjectingSource and the
+// summary reports, per fault, how long the gate took to hold with the fault's reason. The JSON
+// summary is the last stdout line. SIGINT / SIGTERM end the run cleanly (the recording is
+// finalised).
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -17,6 +19,7 @@
 
 #include "cli_args.h"
 #include "commands.h"
+#include "tofgate/engine/fault_injection.h"
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/tcp_gate_stream.h"
@@ -80,7 +83,7 @@ class MonitorLog : public GateOutput {
 }  // namespace
 
 int cmdMonitor(int argc, char** argv) {
-  Args a(argc, argv, 2, {"rois", "gate", "table", "gate-port", "record", "seconds", "head", "fps", "seed", "pattern", "noise-mm"},
+  Args a(argc, argv, 2, {"rois", "gate", "table", "gate-port", "record", "seconds", "head", "fps", "seed", "pattern", "noise-mm", "inject"},
          {});
   if (a.positional().size() != 1) throw UsageError("monitor needs exactly one SOURCE: sim or a recording directory");
   const std::string source_arg = a.positional()[0];
@@ -98,6 +101,19 @@ int cmdMonitor(int argc, char** argv) {
   if (a.has("rois")) {
     rois = loadRoisFile(a.get("rois"));
     if (rois.empty()) throw UsageError("--rois file has no ROIs");
+  }
+
+  std::vector<FaultSpec> faults;
+  for (const std::string& list : a.getAll("inject")) {
+    size_t from = 0;
+    while (from <= list.size()) {
+      const size_t comma = std::min(list.find(',', from), list.size());
+      FaultSpec f;
+      std::string why;
+      if (!parseFaultSpec(list.substr(from, comma - from), &f, &why)) throw UsageError("--inject: " + why);
+      faults.push_back(f);
+      from = comma + 1;
+    }
   }
 
   const long long port = a.getInt("gate-port", -1);
@@ -120,12 +136,18 @@ int cmdMonitor(int argc, char** argv) {
     source = std::make_unique<RecordingPlayer>(source_arg, o);  // throws RecordingError: exit 1
   }
 
+  std::unique_ptr<FaultInjectingSource> injector;
+  if (!faults.empty()) injector = std::make_unique<FaultInjectingSource>(*source, faults);
+  DepthSource* feed = injector ? static_cast<DepthSource*>(injector.get()) : source.get();
+  auto probe = std::make_shared<FaultHoldProbe>();
+
   Engine engine(cfg);
   if (!rois.empty()) engine.setRois(rois);
   engine.setGating(gating);
   auto log = std::make_shared<MonitorLog>();
   std::fputs(gateLineHeader(), stdout);
   engine.addGateOutput(log);
+  if (injector) engine.addGateOutput(probe);
   std::shared_ptr<TcpGateStream> stream;
   if (a.has("gate-port")) {
     stream = std::make_shared<TcpGateStream>(static_cast<int>(port));
@@ -137,7 +159,7 @@ int cmdMonitor(int argc, char** argv) {
   });
   std::signal(SIGINT, onStopSignal);
   std::signal(SIGTERM, onStopSignal);
-  if (!engine.start(source.get())) throw std::runtime_error("monitor: the source did not start: " + source->status().message);
+  if (!engine.start(feed)) throw std::runtime_error("monitor: the source did not start: " + feed->status().message);
   std::string rec_error;
   if (a.has("record") && !engine.startRecording(a.get("record"), &rec_error))
     throw std::runtime_error("monitor: cannot record to " + a.get("record") + ": " + rec_error);
@@ -156,6 +178,7 @@ int cmdMonitor(int argc, char** argv) {
     }
   }
   const EngineStatus before_stop = engine.status();
+  std::this_thread::sleep_for(std::chrono::milliseconds(injector ? 50 : 0));  // the last hold published
   engine.stopRecording();
   const EngineStatus st = engine.status();
   engine.stop();
@@ -167,17 +190,38 @@ int cmdMonitor(int argc, char** argv) {
   j.set("frames", static_cast<unsigned long>(st.frames_processed));
   j.set("dropped", static_cast<unsigned long>(st.frames_dropped));
   j.set("source_state", toString(before_stop.source.state));
+  j.set("stall_timeout_ms", before_stop.stall_timeout_ms);
   log->summarise(j);
+  int not_held = 0;
+  if (injector) {
+    Json fj = Json::array();
+    for (const FaultHoldProbe::Result& r : probe->results(injector->events())) {
+      Json e = Json::object();
+      e.set("fault", toString(r.event.spec.kind));
+      e.set("at_s", r.event.spec.at_s);
+      e.set("amount", r.event.spec.amount);
+      e.set("held", r.held);
+      e.set("reason", r.held ? toString(r.reason) : "");
+      e.set("hold_ms", r.hold_ms);
+      fj.push(e);
+      if (!r.held) ++not_held;
+    }
+    for (size_t k = injector->events().size(); k < faults.size(); ++k) ++not_held;  // never began
+    j.set("faults", fj);
+    if (not_held)
+      std::fprintf(stderr, "monitor: %d injected fault(s) did not close the gate with their reason\n", not_held);
+  }
   if (a.has("record")) {
     Json rj = Json::object();
     rj.set("dir", a.get("record"));
     rj.set("frames", static_cast<unsigned long>(std::max(before_stop.recorded_frames, st.recorded_frames)));
+    rj.set("dropped_frames", static_cast<unsigned long>(std::max(before_stop.recording_dropped_frames, st.recording_dropped_frames)));
     rj.set("error", rec_err);
     j.set("recording", rj);
   }
   if (stream) j.set("gate_port", stream->port());
   std::printf("%s\n", j.dump().c_str());
-  return rec_err.empty() ? 0 : 1;
+  return rec_err.empty() && not_held == 0 ? 0 : 1;
 }
 
 }  // namespace tofgate::cli

@@ -7,11 +7,12 @@
 
 #include "cli_args.h"
 #include "commands.h"
+#include "tofgate/version.h"
 
 namespace {
 void usage(FILE* out) {
   std::fprintf(out,
-               "usage: tofgate-cli COMMAND [ARGS]\n"
+               "usage: tofgate-cli COMMAND [ARGS]      (tofgate-cli --version: the version and git commit)\n"
                "  simulate OUT [--seconds S] [--fps F] [--seed N] [--pattern abdominal|thoracic|mixed|switch]\n"
                "           [--noise-mm SIGMA] [--tilt-deg A] [--height-m H] [--trace FILE] [--markers]\n"
                "           [--static] [--empty-table] [--breathing-scale S] [--tracker]   --tracker: tracker.csv, tracker_truth.csv, calibration_truth.json\n"
@@ -53,6 +54,9 @@ void usage(FILE* out) {
                "           [--gate-port N] [--record DIR] [--head H] [--fps F --seed N --pattern P --noise-mm S (sim)]\n"
                "           engine and gating without a window: each decision a gate-stream line on stdout\n"
                "           (t_s,roi,value_mm,phase_rad,gate,reason), the JSON summary last; --record: depth16 layout\n"
+               "           [--inject FAULT@T[:D]]... (FAULT: stall nan drop clock-jump burst unplug; T s from the first\n"
+               "           frame; D s, frames for drop/burst, jump s): each fault's hold (reason, ms) in the summary;\n"
+               "           exit 1 when one did not close the gate with its reason\n"
                "  calibrate REC --out calibration.json [--every N] [--head H]   ToF-tracker: lag from the ROI signals,\n"
                "           camera_from_tracker from the marker sheets in the amplitude images (Horn), FRE, leave-one-out TRE\n");
 }
@@ -64,6 +68,10 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   std::string cmd = argv[1];
+  if (cmd == "--version" || cmd == "version") {
+    std::printf("tofgate-cli %s\n", tofgate::versionString().c_str());
+    return 0;
+  }
   try {
     if (cmd == "simulate") return tofgate::cli::cmdSimulate(argc, argv);
     if (cmd == "info") return tofgate::cli::cmdInfo(argc, argv);

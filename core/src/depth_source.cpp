@@ -38,7 +38,9 @@ void DepthSource::runLoop() {
     std::string err;
     GrabResult r = doGrab(*f, &err);
     if (r == GrabResult::Frame) {
-      f->capture_steady_s = steadyNowS();
+      // A backend that knows when the frame was produced (a wrapper passing a held-back frame
+      // on) stamps it itself; otherwise the delivery is the capture.
+      if (!std::isfinite(f->capture_steady_s)) f->capture_steady_s = steadyNowS();
       delivered();
       if (sink_) sink_(std::move(f));
     } else if (r == GrabResult::Lost) {

@@ -11,6 +11,11 @@
 namespace tofgate {
 
 namespace {
+// Patient data (issue 16 §7): what tofgate writes is readable by its user only, whatever the
+// umask (the mode is set with fchmod / chmod, which the umask does not filter).
+constexpr mode_t kFileMode = 0600;
+constexpr mode_t kDirMode = 0700;
+
 std::string errnoText(const char* what) { return std::string(what) + ": " + std::strerror(errno); }
 
 bool writeAll(int fd, const char* p, size_t n, std::string* error) {
@@ -53,8 +58,14 @@ bool readWholeFile(const std::string& path, std::string& out, std::string* error
   return true;
 }
 
+int createPrivateFile(const std::string& path, int extra_flags) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC | extra_flags, kFileMode);
+  if (fd >= 0) ::fchmod(fd, kFileMode);
+  return fd;
+}
+
 bool writeWholeFile(const std::string& path, const std::string& bytes, std::string* error) {
-  int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  int fd = createPrivateFile(path, 0);
   if (fd < 0) {
     if (error) *error = errnoText("cannot create");
     return false;
@@ -66,7 +77,7 @@ bool writeWholeFile(const std::string& path, const std::string& bytes, std::stri
 
 bool writeFileAtomic(const std::string& path, const std::string& bytes, std::string* error) {
   std::string tmp = path + ".part";
-  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  int fd = createPrivateFile(tmp, 0);
   if (fd < 0) {
     if (error) *error = errnoText("cannot create");
     return false;
@@ -109,13 +120,24 @@ bool isDirectory(const std::string& path) {
 }
 
 bool makeDirectories(const std::string& path, std::string* error) {
-  std::error_code ec;
-  std::filesystem::create_directories(path, ec);
-  if (ec && !isDirectory(path)) {
-    if (error) *error = "cannot create directory " + path + ": " + ec.message();
+  // Each missing component is made 0700 (mkdir's mode is filtered by the umask: chmod after).
+  std::filesystem::path p;
+  for (const auto& part : std::filesystem::path(path)) {
+    p /= part;
+    if (isDirectory(p.string())) continue;
+    if (::mkdir(p.c_str(), kDirMode) != 0 && errno != EEXIST) {
+      if (error) *error = "cannot create directory " + path + ": " + std::strerror(errno);
+      return false;
+    }
+    ::chmod(p.c_str(), kDirMode);
+  }
+  if (!isDirectory(path)) {
+    if (error) *error = "cannot create directory " + path + ": not a directory";
     return false;
   }
   return true;
 }
+
+bool makePrivate(const std::string& path) { return ::chmod(path.c_str(), kDirMode) == 0; }
 
 }  // namespace tofgate

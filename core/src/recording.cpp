@@ -336,6 +336,8 @@ RecordingWriter::RecordingWriter(const std::string& directory, RecordingWriterOp
   } else if (!makeDirectories(directory, &err)) {
     throw RecordingError(err);
   }
+  // Patient data: the recording is its user's only (0700; files 0600, fs_util).
+  if (!makePrivate(directory)) throw RecordingError(directory + ": cannot restrict its permissions to 0700: " + std::strerror(errno));
   layout_ = opt_.layout;
   intrinsics_ = opt_.intrinsics;
   if (layout_ == RecordingLayout::Depth16 && !intrinsics_.valid())
@@ -343,7 +345,7 @@ RecordingWriter::RecordingWriter(const std::string& directory, RecordingWriterOp
   // Auto decides with the first frame, and writes tofgate.json then.
   if (layout_ != RecordingLayout::Auto) writeMetadata();
   std::string ts_path = (fs::path(dir_) / "timestamps.csv").string();
-  ts_fd_ = ::open(ts_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_APPEND | O_CLOEXEC, 0644);
+  ts_fd_ = createPrivateFile(ts_path, O_APPEND);
   if (ts_fd_ < 0) throw RecordingError(ts_path + ": " + std::strerror(errno));
   if (!appendAndSync(ts_fd_, "frame,t\n", &err)) throw RecordingError(ts_path + ": " + err);
 }

@@ -123,3 +123,23 @@ void readTwoColumnCsv(const std::string& path, std::vector<double>* t, std::vect
 }
 
 }  // namespace tofgate
+
+namespace tofgate {
+
+SignalsCsvWriter::SignalsCsvWriter(const std::vector<Column>& columns) : columns_(columns) {
+  text_ = "t";
+  for (const Column& c : columns_) text_ += "," + c.name;
+  text_ += '\n';
+}
+
+void SignalsCsvWriter::row(double t_s, const std::vector<double>& values) {
+  text_ += formatFixed(t_s, 6);
+  for (size_t k = 0; k < columns_.size(); ++k) {
+    text_ += ',';
+    if (k < values.size() && std::isfinite(values[k])) text_ += formatFixed(values[k], columns_[k].decimals);
+  }
+  text_ += '\n';
+  ++rows_;
+}
+
+}  // namespace tofgate

@@ -75,10 +75,16 @@ VxpFile parseVxp(const std::string& text, const std::string& name) {
       smp.amplitude_cm = num(c[0], "amplitude");
       smp.phase_rad = num(c[1], "phase");
       smp.timestamp_ms = num(c[2], "timestamp");
-      smp.validflag = static_cast<int>(num(c[3], "validflag"));
-      smp.ttlin = static_cast<int>(num(c[4], "ttlin"));
+      // Flags are small integers (found by fuzz_vxp: 1e27 overflowed the conversion to int).
+      auto flag = [&](const std::string& s, const char* col) {
+        const double v = num(s, col);
+        if (!(std::fabs(v) <= 1e6)) throw VxpError(where() + "bad " + col + " '" + s + "'");
+        return static_cast<int>(v);
+      };
+      smp.validflag = flag(c[3], "validflag");
+      smp.ttlin = flag(c[4], "ttlin");
       smp.mark = c[5];
-      smp.ttlout = static_cast<int>(num(c[6], "ttlout"));
+      smp.ttlout = flag(c[6], "ttlout");
       f.samples.push_back(smp);
     } else {
       throw VxpError(name + ": line " + std::to_string(lineno) + ": data before [Header] (not a .vxp file?)");

@@ -4,8 +4,9 @@
 
 namespace tofgate {
 
-FrameListSource::FrameListSource(std::vector<FramePtr> frames, int count, double fps, bool paced)
-    : frames_(std::move(frames)), count_(count), fps_(fps > 0 ? fps : 25.0), paced_(paced) {}
+FrameListSource::FrameListSource(std::vector<FramePtr> frames, int count, double fps, bool paced, double speed)
+    : frames_(std::move(frames)), count_(count), fps_(fps > 0 ? fps : 25.0), speed_(speed > 0 ? speed : 1.0),
+      paced_(paced) {}
 
 FrameListSource::~FrameListSource() { stop(); }
 
@@ -22,13 +23,15 @@ bool FrameListSource::doOpen(std::string* error) {
 }
 
 DepthSource::GrabResult FrameListSource::doGrab(Frame& out, std::string*) {
-  if (k_ >= count_) return GrabResult::End;
-  if (k_ == 0) t0_ = std::chrono::steady_clock::now();
-  else if (paced_) std::this_thread::sleep_until(t0_ + std::chrono::duration<double>(k_ / fps_));
-  out = *frames_[static_cast<size_t>(k_) % frames_.size()];
-  out.index = k_;
-  out.timestamp_s = k_ / fps_;
-  ++k_;
+  const int k = k_;
+  if (k >= count_) return GrabResult::End;
+  if (k == 0) t0_ = std::chrono::steady_clock::now();
+  else if (paced_) std::this_thread::sleep_until(t0_ + std::chrono::duration<double>(k / (fps_ * speed_)));
+  out = *frames_[static_cast<size_t>(k) % frames_.size()];
+  out.index = k;
+  out.timestamp_s = k / fps_;
+  out.capture_steady_s = NAN;  // delivered now (a listed frame may carry an old stamp)
+  k_ = k + 1;
   return GrabResult::Frame;
 }
 

@@ -135,6 +135,10 @@ void IgtlDecoder::decodeOne(const std::uint8_t* msg, std::size_t total, std::vec
     hdr->Unpack();
     m->SetMessageHeader(hdr);
     m->AllocatePack();
+    // The library sizes the body from the header it was given (its version 2 extended header
+    // counts differently): never copy more than it allocated. Found by fuzz_igtl (a heap
+    // buffer overflow in this memcpy).
+    if (static_cast<std::size_t>(m->GetPackBodySize()) != body) return false;
     std::memcpy(m->GetPackBodyPointer(), msg + kHeader, body);
     return (m->Unpack(1) & igtl::MessageHeader::UNPACK_BODY) != 0;
   };

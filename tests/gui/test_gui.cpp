@@ -1,6 +1,7 @@
 // Workstation GUI tests (issue 2 §5, issue 4 §3), QTest under xvfb-run. Widgets are found by
 // objectName; waits are conditions with a timeout (QTRY_*), never fixed sleeps.
 #include <QAction>
+#include <QMenu>
 #include <QApplication>
 #include <algorithm>
 #include <atomic>
@@ -18,6 +19,7 @@
 #include <QWheelEvent>
 #include <QListWidget>
 #include <QProcess>
+#include <QProgressBar>
 #include <QPushButton>
 #include <QRegularExpression>
 #include <QSpinBox>
@@ -37,11 +39,14 @@
 #include <QScrollBar>
 #include <QWindow>
 #include <QCheckBox>
+#include <QMessageBox>
 #include <QStatusBar>
 #include <QtTest/QtTest>
 #include <QSignalSpy>
 
+#include "../file_size_limit.h"
 #include "source_factory.h"
+#include "tofgate/version.h"
 #include "tofgate/devices/frame_list_source.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/simulated_stereo_rig.h"
@@ -420,10 +425,11 @@ class GuiTest : public QObject {
 
   void displayShowsEveryFrameWhenTheLoopKeepsUp() {
     // Issue 4 §2: the views follow the camera - one display pass per new frame - as long as the
-    // event loop keeps up (12 fps here: well within any host's means; the 30 fps figures are
-    // in docs/benchmarks.md). Before, the 3-D view refreshed at most every 100 ms.
+    // event loop keeps up (8 fps here; the 30 fps figures are in docs/benchmarks.md). Before,
+    // the 3-D view refreshed at most every 100 ms. At 12 fps the CI machine (software GL under
+    // Xvfb, a display pass of ~40 ms: the governor keeps passes 2 costs apart) showed 40 of 48.
     const QString d = tmpDir("cadence");
-    writeSimRecording(d + "/rec", 400, 12.0);
+    writeSimRecording(d + "/rec", 400, 8.0);
     QVERIFY(w_->connectRecording(d + "/rec"));
     QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
     QTest::qWait(1000);  // the first draws (shader set-up) are done
@@ -437,7 +443,7 @@ class GuiTest : public QObject {
     const auto st = w_->displayStats();
     qInfo("%.0f frames, %.0f shown in 3-D; display %.1f Hz, GUI thread %.0f %%, GL threads %.0f %% (%s)", frames, shown,
           st.display_hz, 100 * st.gui_cpu_share, 100 * st.gl_cpu_share, st.backend3d);
-    QVERIFY(frames > 30);
+    QVERIFY(frames > 20);
     QVERIFY2(shown >= 0.85 * frames, qPrintable(QString("3-D view showed %1 of %2 frames").arg(shown).arg(frames)));
     QVERIFY(st.view3d_hz > 0 && st.display_hz >= st.view3d_hz);
   }
@@ -489,6 +495,90 @@ class GuiTest : public QObject {
     QFile out(d + "/signals.csv");
     QVERIFY(out.open(QIODevice::ReadOnly));
     QCOMPARE(out.readAll().count(QByteArray("\n")), 1201);
+  }
+
+  void analysisOfARecordingUsesTheOperatorsRois() {
+    // Issue 13 §1/§3: File > Analyse a recording runs the CLI's analysis (analyseRecording) with
+    // the operator's ROI set: a custom ROI gets its column (it wrote thorax and abdomen only).
+    const QString d = tmpDir("analysis_rois");
+    writeSimRecording(d + "/rec", 150);  // 6 s: the ROI references learn in 1-3 s
+    const std::vector<Roi> rois = {Roi::rect("thorax", 40, 20, 100, 50), Roi::rect("sternum", 65, 45, 40, 30)};
+    QSettings().setValue("rois/json", QString::fromStdString(roisToJson(rois).dump()));
+    QSignalSpy done(w_.get(), &ui::MainWindow::analysisFinished);
+    w_->startAnalysis(d + "/rec", d + "/signals.csv");
+    QVERIFY(done.wait(60000));
+    QVERIFY2(done.at(0).at(0).toBool(), qPrintable(done.at(0).at(1).toString()));
+    const SignalsTable t = readSignalsCsv((d + "/signals.csv").toStdString());
+    QCOMPARE(QString::fromStdString(t.header_line), QString("t,thorax_mm,abdomen_mm,sternum_mm"));
+    QCOMPARE(t.rows(), size_t(150));
+    size_t sternum = 0, thorax = 0, abdomen = 0;
+    for (size_t i = 0; i < t.rows(); ++i) {
+      sternum += std::isfinite(t.values[3][i]);
+      thorax += std::isfinite(t.values[1][i]);
+      abdomen += std::isfinite(t.values[2][i]);
+    }
+    QVERIFY2(sternum > 40 && thorax > 40, qPrintable(QString("%1 / %2 valid rows").arg(sternum).arg(thorax)));
+    QCOMPARE(abdomen, size_t(0));  // not in the set: an empty column, as the contract says
+  }
+
+  void settingsKeepEveryKeyInOneClass() {
+    // Issue 13 §1: WorkstationSettings owns the keys. An older version's gating list is read
+    // (mode, window, breath-hold limit); the next save writes the JSON with every member and
+    // drops the list; unreadable JSON is reported, not used; ROIs, simulator and tracker round-trip.
+    w_.reset();  // (no window writing at the same time)
+    QSettings().clear();
+    QSettings().setValue("gating/rois", "abdomen|amplitude|170.5|175.25|12;thorax|phase|1|2|0;bad|nomode|1|2|3");
+    ui::WorkstationSettings s;
+    auto g = s.gating();
+    QCOMPARE(g.size(), size_t(2));
+    QVERIFY(g.at("abdomen").mode == GateMode::Amplitude);
+    QCOMPARE(g.at("abdomen").low, 170.5);
+    QCOMPARE(g.at("abdomen").high, 175.25);
+    QCOMPARE(g.at("abdomen").max_hold_s, 12.0);
+    QCOMPARE(g.at("thorax").max_hold_s, GateConfig{}.max_hold_s);  // 0: the default
+    g.at("abdomen").hysteresis_mm = 0.8;
+    g.at("abdomen").min_dwell_s = 0.35;
+    s.setGating(g);
+    QVERIFY(!QSettings().contains("gating/rois"));
+    QVERIFY(QSettings().contains("gating/json"));
+    const auto back = ui::WorkstationSettings().gating();
+    QCOMPARE(back.at("abdomen").hysteresis_mm, 0.8);  // the old list lost these
+    QCOMPARE(back.at("abdomen").min_dwell_s, 0.35);
+    QSettings().setValue("gating/json", "{\"abdomen\": {\"mode\": ");
+    QString note;
+    QVERIFY(s.gating(&note).empty());
+    QVERIFY2(note.contains("unreadable"), qPrintable(note));
+    // ROIs; an unreadable set gives the automatic ROIs.
+    QVERIFY(s.rois().empty());
+    s.setRois({Roi::rect("sternum", 60, 40, 30, 20)});
+    QCOMPARE(ui::WorkstationSettings().rois().size(), size_t(1));
+    QCOMPARE(QString::fromStdString(ui::WorkstationSettings().rois()[0].name), QString("sternum"));
+    QSettings().setValue("rois/json", "not json");
+    QVERIFY(s.rois().empty());
+    // Simulator and tracker.
+    QCOMPARE(QString::fromStdString(s.simulator().pattern), QString("mixed"));
+    ui::SimSettings sim;
+    sim.pattern = "thoracic";
+    sim.noise_mm = 4.5;
+    sim.fps = 30;
+    s.setSimulator(sim);
+    QCOMPARE(s.sourceKind(), QString("sim"));
+    QCOMPARE(QString::fromStdString(ui::WorkstationSettings().simulator().pattern), QString("thoracic"));
+    QCOMPARE(ui::WorkstationSettings().simulator().noise_mm, 4.5);
+    ui::TrackerChoice tc;
+    tc.kind = "igtl";
+    tc.host = "10.0.0.7";
+    tc.port = 18945;
+    s.setTracker(tc);
+    QCOMPARE(QString::fromStdString(ui::WorkstationSettings().tracker().host), QString("10.0.0.7"));
+    QCOMPARE(ui::WorkstationSettings().tracker().port, 18945);
+    s.setRecordingSource("/data/rec1");
+    QCOMPARE(s.sourceKind(), QString("recording"));
+    QCOMPARE(ui::WorkstationSettings().recordingSource(), QString("/data/rec1"));
+    QVERIFY(ui::WorkstationSettings().registrationStrategy() == Correspondence::DynamicMarkers);
+    s.setRegistrationStrategy(Correspondence::Euclidean);
+    QVERIFY(ui::WorkstationSettings().registrationStrategy() == Correspondence::Euclidean);
+    QSettings().clear();
   }
 
   // Issue 6 §5: the beam indicator, the gating window on the curve, settings per ROI, and the
@@ -964,8 +1054,43 @@ class GuiTest : public QObject {
     QVERIFY(w_->lastRegistration() && w_->showingDistanceMap());
     w_->startRegistration();
     QVERIFY(w_->analysisRunning());
-    w_->cancelAnalysis();
+    // Issue 13 §2: Cancel by mouse in the middle of it. Cancel only asks (the worker stops at
+    // its next check): the row says "cancelling..." and the event loop keeps running - a 5 ms
+    // timer's lateness is measured until the job has ended.
+    auto* cancel = w_->findChild<QPushButton*>("jobCancel");
+    auto* job_row = w_->findChild<QProgressBar*>("jobProgress");
+    QVERIFY(cancel && job_row && cancel->isEnabled());
+    QTRY_VERIFY_WITH_TIMEOUT(job_row->value() > 0 || !w_->analysisRunning(), 60000);
+    const bool asked = w_->analysisRunning();
+    QTest::mouseClick(cancel, Qt::LeftButton);
+    if (asked && done.size() == 1) {  // (not finished before the click)
+      QCOMPARE(job_row->format(), QString("cancelling..."));
+      QVERIFY(!cancel->isEnabled());
+    }
+    QElapsedTimer clock;
+    clock.start();
+    qint64 last = 0;
+    std::vector<qint64> gaps;
+    QTimer tick;
+    connect(&tick, &QTimer::timeout, [&] {
+      gaps.push_back(clock.elapsed() - last);
+      last = clock.elapsed();
+    });
+    tick.start(5);
+    QEventLoop loop;  // (a real loop: QTRY's 10 ms sleeps would add to the lateness)
+    connect(w_.get(), &ui::MainWindow::analysisFinished, &loop, &QEventLoop::quit, Qt::QueuedConnection);
+    QTimer::singleShot(30000, &loop, &QEventLoop::quit);
+    if (done.size() < 2) loop.exec();
+    tick.stop();
     QTRY_VERIFY_WITH_TIMEOUT(done.size() == 2, 30000);
+    std::sort(gaps.begin(), gaps.end());
+    if (!gaps.empty())
+      qInfo("cancel -> end of the job %lld ms; event loop meanwhile: median %lld ms, worst %lld ms (%zu ticks)",
+            clock.elapsed(), gaps[gaps.size() / 2], gaps.back(), gaps.size());
+    // A Cancel that waited for the worker would have frozen the loop for the rest of the
+    // iteration (seconds); one display pass is the expected worst (see the job test above).
+    QVERIFY2(gaps.empty() || gaps.back() < 250, qPrintable(QString("event loop stalled %1 ms").arg(gaps.back())));
+    QTRY_COMPARE_WITH_TIMEOUT(job_row->format(), QString("no background job"), 5000);
     qInfo("second registration: %s", qPrintable(done.at(1).at(1).toString()));
     if (!done.at(1).at(0).toBool()) {  // (a registration may finish before the cancel lands)
       // (the spy hears the worker's signal at once; the window handles it queued)
@@ -1041,6 +1166,40 @@ class GuiTest : public QObject {
     QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 10000);
   }
 
+  void debugMenuInjectsFaultsAndTheBeamHoldsWithTheirReason() {
+    // Issue 16 §1: the workstation uses the monitor's fault injection from a Debug menu, which
+    // exists only when asked for (tofgate --fault-injection).
+    QVERIFY(!w_->findChild<QMenu*>("debugMenu"));
+    QVERIFY(!w_->injectFault(FaultKind::Stall, 1.0));
+    w_->enableFaultInjection();
+    startSim();
+    auto* menu = w_->findChild<QMenu*>("debugMenu");
+    auto* stall = w_->findChild<QAction*>("inject_stall");
+    auto* unplug = w_->findChild<QAction*>("inject_unplug");
+    auto* nan = w_->findChild<QAction*>("inject_nan");
+    QVERIFY(menu && stall && unplug && nan);
+    QVERIFY(w_->faultInjector());
+    auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+    stall->trigger();
+    QVERIFY(w_->statusBar()->currentMessage().contains("Injected fault: stall"));
+    QTRY_COMPARE_WITH_TIMEOUT(beam->reason(), QString(describe(GateReason::SourceStalled)), 3000);
+    QVERIFY(beam->headline() == "BEAM HOLD");
+    w_->screenshot().save(tmpDir("faults") + "/stall.png");
+    // After the second, frames come again.
+    QTRY_VERIFY_WITH_TIMEOUT(!w_->engine().latest()->frameless, 5000);
+    unplug->trigger();
+    QTRY_COMPARE_WITH_TIMEOUT(beam->reason(), QString(describe(GateReason::SourceLost)), 3000);
+    QTRY_VERIFY_WITH_TIMEOUT(!w_->engine().latest()->frameless, 8000);
+    nan->trigger();
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->beam.reason == GateReason::RoiMissing ||
+                                 w_->engine().latest()->beam.reason == GateReason::RoiEmpty ||
+                                 w_->engine().latest()->beam.reason == GateReason::InvalidSample,
+                             3000);
+    const auto events = w_->faultInjector()->events();
+    QCOMPARE(events.size(), size_t{3});
+    QVERIFY(events[0].spec.kind == FaultKind::Stall && events[1].spec.kind == FaultKind::Unplug);
+  }
+
   void pausedPlaybackFreezesTheCurvesAndResumesDrawing() {
     // Issue 17 §3: while playback is paused the curves stand still (they scrolled empty), and
     // after resuming they draw the new frames at once (after a 35 s pause nothing new was
@@ -1100,6 +1259,42 @@ class GuiTest : public QObject {
     QVERIFY(plain().contains("valid"));
     w_->screenshot().save(tmpDir("dock") + "/registration_dock.png");
     dock->hide();
+  }
+
+  void aFullDiskStopsTheRecordingVisiblyAndTheBeamGoesOn() {
+    // Issue 16 §6: the disk fills while recording (RLIMIT_FSIZE: no file may grow past 4 KB;
+    // SIGXFSZ ignored, so writes fail with EFBIG). The REC indicator says it stopped and why,
+    // until the operator presses Record; the curves and the beam go on.
+    startSim();
+    const QString top = tmpDir("disk_full");
+    const QString d = top + "/session";
+    QVERIFY(w_->startRecording(d));
+    auto* ind = w_->findChild<ui::StatusText*>("recordingIndicator");
+    auto* record = w_->findChild<QAction*>("recordAction");
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().recorded_frames >= 10, 20000);
+    test::FileSizeLimit full(4096);
+    QVERIFY(full.active());
+    const bool failed = QTest::qWaitFor([&] { return !w_->engine().status().recording_error.empty(); }, 10000);
+    full.release();
+    QVERIFY(failed);
+    QTRY_VERIFY_WITH_TIMEOUT(ind->text().contains("REC STOPPED"), 3000);
+    QVERIFY2(ind->text().contains("File too large"), qPrintable(ind->text()));
+    const auto kept = w_->engine().status().recorded_frames;
+    const auto processed = w_->engine().status().frames_processed;
+    QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().frames_processed > processed + 25, 10000);
+    QTRY_VERIFY_WITH_TIMEOUT(!w_->engine().latest()->frameless, 3000);  // (not a stall decision)
+    QVERIFY(ind->text().contains("REC STOPPED"));  // stays in view
+    w_->screenshot().save(top + "/rec_stopped.png");
+    QVERIFY(record && record->isChecked());
+    record->trigger();  // the operator acknowledges: the recording is closed
+    QTRY_VERIFY_WITH_TIMEOUT(ind->text() == "not recording", 3000);
+    try {
+      RecordingReader rec(d.toStdString());
+      QVERIFY2(rec.size() >= kept && rec.size() <= kept + 1, qPrintable(QString("%1 frames, %2 kept").arg(rec.size()).arg(kept)));
+      for (size_t k = 0; k < rec.size(); ++k) rec.read(k);  // every kept frame reads
+    } catch (const std::exception& e) {
+      QFAIL(e.what());
+    }
   }
 
   void recordsTheSession() {
@@ -1556,6 +1751,28 @@ class GuiTest : public QObject {
     // The marker channel stays gated with the captured calibration; its window is in the AP's mm.
     QVERIFY2(hi > lo && lo > 50 && hi < 600, qPrintable(QString("%1 .. %2").arg(lo).arg(hi)));
     w_->screenshot().save(d + "/calibrated.png");
+  }
+
+  void aboutBoxNamesTheVersionAndTheGitCommit() {
+    // Issue 16 §8: Help > About, as the operator opens it, shows the release and the commit.
+    QAction* about = nullptr;
+    for (QAction* a : w_->findChildren<QAction*>())
+      if (a->text() == "&About tofgate") about = a;
+    QVERIFY(about);
+    QString shown;
+    QTimer poll;  // until the box is up (then read and close it)
+    connect(&poll, &QTimer::timeout, [&] {
+      if (auto* box = qobject_cast<QMessageBox*>(QApplication::activeModalWidget())) {
+        shown = box->text();
+        poll.stop();
+        box->accept();
+      }
+    });
+    poll.start(50);
+    about->trigger();  // modal: returns when the box is closed
+    QVERIFY2(shown.contains(QString::fromStdString(versionString())), qPrintable(shown));
+    QVERIFY(shown.contains(QString("git ") + gitCommit()));
+    QVERIFY(shown.contains(TOFGATE_VERSION));
   }
 
   void headlessScreenshotIsNotBlank() {

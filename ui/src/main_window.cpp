@@ -119,9 +119,9 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
         }, &err))
       camera_status_->setText(camera_status_->text() + QString::fromStdString(" (no hot-plug: " + err + ")"));
   }
-  restoreGeometry(settings_.value("window/geometry").toByteArray());
-  restoreState(settings_.value("window/state").toByteArray());
-  resize(settings_.contains("window/geometry") ? size() : QSize(1500, 950));
+  restoreGeometry(settings_.windowGeometry());
+  restoreState(settings_.windowState());
+  resize(settings_.hasWindowGeometry() ? size() : QSize(1500, 950));
   connect(this, &MainWindow::analysisFinished, this, [this](bool ok, const QString& msg) {
     progress_->setFormat("no background job");
     progress_->setValue(0);
@@ -150,7 +150,8 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
 }
 
 MainWindow::~MainWindow() {
-  cancelAnalysis();
+  jobs_.cancel();
+  jobs_.wait();  // before the members its work uses go
   disconnectTracker();
   disconnectSource();
 }
@@ -180,7 +181,7 @@ void MainWindow::toggleRecording() {
     stopRecording();
     return;
   }
-  const QString base = settings_.value("recording/dir", QDir::homePath() + "/tofgate-recordings").toString();
+  const QString base = settings_.recordingsDir();
   QDir().mkpath(base);
   startRecording(base + "/" + QDateTime::currentDateTime().toString("yyyyMMdd-HHmmss"));
 }
@@ -192,7 +193,7 @@ void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
   for (auto& r : rois) gate_roi_names_ << QString::fromStdString(r.name);
   if (rois.empty()) gate_roi_names_ = QStringList{"abdomen", "thorax"};
   rebuildGateChannelList();
-  settings_.setValue("rois/json", rois.empty() ? QString() : QString::fromStdString(roisToJson(rois).dump()));
+  settings_.setRois(rois);
   statusBar()->showMessage(rois.empty() ? "Automatic ROIs (thorax / abdomen halves)"
                                         : QString("%1 ROIs, applied from the next frame").arg(rois.size()), 4000);
 }
@@ -324,7 +325,8 @@ void MainWindow::poll() {
     seek_slider_->setValue(static_cast<int>(1000 * source_.position_fraction()));
     if (source_.position_s) showSeekTime(source_.position_s());
   }
-  if (analysis_running_ && analysis_progress_ / 5 != progress_->value() / 5) progress_->setValue(analysis_progress_);
+  const int job_percent = static_cast<int>(100 * jobs_.progress());
+  if (jobs_.running() && job_percent / 5 != progress_->value() / 5) progress_->setValue(job_percent);
   last_poll_end_wall_ = wallS();
   display_cost_s_ = 0.8 * display_cost_s_ + 0.2 * (last_poll_end_wall_ - now);
   ++display_passes_;
@@ -424,14 +426,14 @@ void MainWindow::exportCsvDialog() {
 }
 
 void MainWindow::cancelAnalysis() {
-  analysis_cancel_ = true;
-  if (analysis_thread_.joinable()) analysis_thread_.join();
-  analysis_running_ = false;
+  if (!jobs_.running()) return;
+  jobs_.cancel();  // the worker stops at its next check; analysisFinished follows
+  cancel_button_->setEnabled(false);
+  progress_->setFormat("cancelling...");
 }
 
 void MainWindow::saveSettings() {
-  settings_.setValue("window/geometry", saveGeometry());
-  settings_.setValue("window/state", saveState());
+  settings_.setWindow(saveGeometry(), saveState());
 }
 
 void MainWindow::closeEvent(QCloseEvent* e) {

@@ -18,10 +18,7 @@ namespace tofgate::ui {
 void MainWindow::setGateConfig(const std::string& roi, const GateConfig& cfg) {
   gate_settings_[roi] = cfg;
   engine_->setGating(gate_settings_);
-  // Every member of every ROI's settings (hysteresis, dwell, jump limits too), in the one
-  // gating JSON format (monitor --gate reads the same).
-  settings_.setValue("gating/json", QString::fromStdString(gateSettingsToJson(gate_settings_).dump()));
-  settings_.remove("gating/rois");  // the old "roi|mode|low|high|hold" list lost the rest
+  settings_.setGating(gate_settings_);
   if (gate_roi_box_->findText(QString::fromStdString(roi)) < 0) {
     if (roi.size() > 3 && roi.compare(roi.size() - 3, 3, "_ap") == 0) gate_marker_channels_.push_back(roi);
     else gate_roi_names_ << QString::fromStdString(roi);

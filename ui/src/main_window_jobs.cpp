@@ -1,71 +1,51 @@
 // MainWindow: the background job (offline analysis, registration, calibration - one at a time).
-#include <sys/resource.h>  // setpriority: the worker runs below the GUI
-#include <sys/syscall.h>
-#include <unistd.h>
-
 #include <QProgressBar>
 #include <QPushButton>
 
+#include "tofgate/engine/recording_analysis.h"
 #include "tofgate/fs_util.h"
-#include "tofgate/numbers.h"
-#include "tofgate/recording.h"
 #include "tofgate/ui/main_window.h"
 
 namespace tofgate::ui {
 
-void MainWindow::startJob(Job kind, const QString& progress_format, const QString& name,
+bool MainWindow::startJob(Job kind, const QString& progress_format, const QString& name,
                           std::function<bool(QString* message)> work) {
-  if (analysis_thread_.joinable()) analysis_thread_.join();
-  analysis_cancel_ = false;
-  analysis_progress_ = 0;
-  analysis_running_ = true;
+  if (jobs_.running()) return false;
   job_ = kind;
   progress_->setRange(0, 100);
   progress_->setValue(0);
   progress_->setFormat(progress_format);
   cancel_button_->setEnabled(true);
-  analysis_thread_ = std::thread([this, name, work = std::move(work)] {
-    // A background job yields to the engine and the GUI (Linux: per-thread nice value).
-    setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
-    bool ok = false;
-    QString msg;
-    try {
-      ok = work(&msg);
-    } catch (const std::exception& e) {
-      ok = false;
-      msg = analysis_cancel_ ? name + " cancelled" : name + " failed: " + e.what();
-    }
-    analysis_running_ = false;
-    emit analysisFinished(ok, msg);
-  });
+  return jobs_.start(
+      name.toStdString(),
+      [work = std::move(work)](BackgroundJob&) {
+        QString msg;
+        BackgroundJob::Outcome out;
+        out.ok = work(&msg);
+        out.message = msg.toStdString();
+        return out;
+      },
+      // On the worker: analysisFinished is queued to the GUI thread (a signal across threads).
+      [this](const BackgroundJob::Outcome& out) { emit analysisFinished(out.ok, QString::fromStdString(out.message)); });
 }
 
 void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_csv) {
-  if (analysis_running_) return;
+  if (jobs_.running()) return;
+  RecordingAnalysisOptions opt;
+  opt.rois = settings_.rois();  // the operator's ROIs (empty: automatic); the live pipeline's defaults
+  opt.cancel = jobs_.cancelFlag();
+  opt.progress = [this](double f) { jobs_.setProgress(f); };
   const std::string dir = recording_dir.toStdString(), out = out_csv.toStdString();
-  startJob(Job::Analysis, "analysing %p %", "Analysis", [this, dir, out](QString* msg) {
-    RecordingReader rec(dir);
-    SignalPipeline pipe;
-    std::string csv = "t,thorax_mm,abdomen_mm\n";
-    for (size_t k = 0; k < rec.size() && !analysis_cancel_; ++k) {
-      auto r = pipe.process(std::make_shared<const Frame>(rec.read(k)));
-      const RoiSample* th = r->sample("thorax");
-      const RoiSample* ab = r->sample("abdomen");
-      // formatFixed, not snprintf / std::to_string: those follow the user's LC_NUMERIC here.
-      csv += formatFixed(r->t_s, 6) + ",";
-      if (th && th->m.valid) csv += formatFixed(th->m.height_mm, 6);
-      csv += ",";
-      if (ab && ab->m.valid) csv += formatFixed(ab->m.height_mm, 6);
-      csv += "\n";
-      analysis_progress_ = static_cast<int>(100 * (k + 1) / rec.size());
-    }
-    if (analysis_cancel_) {
+  startJob(Job::Analysis, "analysing %p %", "Analysis", [dir, out, opt](QString* msg) {
+    const RecordingAnalysis a = analyseRecording(dir, opt);
+    if (a.cancelled) {
       *msg = "Analysis cancelled";
       return false;
     }
     std::string err;
-    const bool ok = writeFileAtomic(out, csv, &err);
-    *msg = ok ? "Analysis written to " + QString::fromStdString(out)
+    const bool ok = writeFileAtomic(out, a.csv, &err);
+    *msg = ok ? QString("Analysis written to %1: %2 frames (%3 with a signal), %4 signal columns")
+                    .arg(QString::fromStdString(out)).arg(a.frames).arg(a.valid_frames).arg(a.columns.size())
               : QString::fromStdString("Analysis not written: " + out + ": " + err);
     return ok;
   });

@@ -2,6 +2,7 @@
 // main_window.cpp along its responsibilities.
 #include "tofgate/gating/gate_json.h"
 #include "tofgate/ui/main_window.h"
+#include "tofgate/version.h"
 
 #include <QApplication>
 #include <QCloseEvent>
@@ -137,22 +138,23 @@ void MainWindow::buildUi() {
   pattern_box_ = new QComboBox(src);
   pattern_box_->setObjectName("simPattern");
   pattern_box_->addItems({"mixed", "abdominal", "thoracic", "switch"});
-  pattern_box_->setCurrentText(settings_.value("sim/pattern", "mixed").toString());
+  const SimSettings saved_sim = settings_.simulator();
+  pattern_box_->setCurrentText(QString::fromStdString(saved_sim.pattern));
   // A simulator setting: range, step, unit, the saved value.
-  auto simBox = [&](const char* name, double lo, double hi, double step, const char* suffix, const char* key,
-                    double fallback, const char* tip) {
+  auto simBox = [&](const char* name, double lo, double hi, double step, const char* suffix, double saved,
+                    const char* tip) {
     auto* b = new QDoubleSpinBox(src);
     b->setObjectName(name);
     b->setRange(lo, hi);
     b->setSingleStep(step);
     b->setDecimals(step < 1 ? 1 : 0);
     b->setSuffix(suffix);
-    b->setValue(settings_.value(key, fallback).toDouble());
+    b->setValue(saved);
     b->setToolTip(tip);
     return b;
   };
-  noise_box_ = simBox("simNoise", 0.0, 20.0, 0.5, " mm", "sim/noise_mm", 3.0, "Depth noise sigma along the ray, skin at 1 m");
-  fps_box_ = simBox("simFps", 5.0, 60.0, 1.0, " fps", "sim/fps", 25.0,
+  noise_box_ = simBox("simNoise", 0.0, 20.0, 0.5, " mm", saved_sim.noise_mm, "Depth noise sigma along the ray, skin at 1 m");
+  fps_box_ = simBox("simFps", 5.0, 60.0, 1.0, " fps", saved_sim.fps,
                     "Frame rate of the simulated camera (SR4000-like: 25 fps; Kinect-like: 30 fps)");
   sf->addRow("Simulated pattern", pattern_box_);
   sf->addRow("Simulated noise", noise_box_);
@@ -317,29 +319,10 @@ void MainWindow::buildUi() {
   for (auto* b : {gate_low_box_, gate_high_box_, gate_hold_box_})
     connect(b, QOverload<double>::of(&QDoubleSpinBox::valueChanged), this, [this] { updateGateEdited(); });
   {
-    // Gating settings persist as the gating JSON ("gating/json", core/gating/gate_json); the
-    // first start gates exhale on the abdomen, 0-30 % of the breathing range. Settings of an
-    // older version ("gating/rois": "roi|mode|low|high|max_hold;...") are read once.
-    if (settings_.contains("gating/json")) {
-      try {  // (gating_note: shown once the status bar exists)
-        gate_settings_ = gateSettingsFromJson(Json::parse(settings_.value("gating/json").toString().toStdString()));
-      } catch (const JsonError& e) {
-        gate_settings_.clear();
-        gating_note = QString("Saved gating settings unreadable (%1): the default is used").arg(e.what());
-      }
-    }
-    const QString saved = settings_.contains("gating/json") && !gate_settings_.empty()
-                              ? QString()
-                              : settings_.value("gating/rois").toString();
-    for (const QString& item : saved.split(';', Qt::SkipEmptyParts)) {
-      const QStringList f = item.split('|');
-      GateConfig c;
-      if (f.size() != 5 || !parseGateMode(f[1].toStdString(), &c.mode)) continue;
-      c.low = f[2].toDouble();
-      c.high = f[3].toDouble();
-      c.max_hold_s = f[4].toDouble() > 0 ? f[4].toDouble() : c.max_hold_s;
-      gate_settings_[f[0].toStdString()] = c;
-    }
+    // The saved gating (WorkstationSettings: the gating JSON, or an older version's list); the
+    // first start gates exhale on the abdomen, 0-30 % of the breathing range. (gating_note:
+    // shown once the status bar exists.)
+    gate_settings_ = settings_.gating(&gating_note);
     if (gate_settings_.empty()) gate_settings_ = defaultGateSettings();
     engine_->setGating(gate_settings_);
     // A marker channel still gated from the last session is listed (it holds the beam until
@@ -355,7 +338,7 @@ void MainWindow::buildUi() {
     connectSimulated(simSettingsFromPanel());
   });
   connect(rec_btn, &QPushButton::clicked, this, [this] {
-    const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.value("source/dir").toString());
+    const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.recordingSource());
     if (!dir.isEmpty()) connectRecording(dir);
   });
   connect(disc_btn, &QPushButton::clicked, this, [this] { disconnectSource(); });
@@ -422,7 +405,7 @@ void MainWindow::buildMenus() {
   tb->setObjectName("mainToolbar");
   auto* file = menuBar()->addMenu("&File");
   auto* open = file->addAction("&Open recording...", this, [this] {
-    const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.value("source/dir").toString());
+    const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.recordingSource());
     if (!dir.isEmpty()) connectRecording(dir);
   });
   open->setShortcut(QKeySequence::Open);
@@ -507,8 +490,8 @@ void MainWindow::buildMenus() {
   });
 
   auto* view = menuBar()->addMenu("&View");
-  view->addAction("Colour by &amplitude", this, [this] { surface_->setColoring(SurfaceColoring::Amplitude); settings_.setValue("view/coloring", 0); });
-  view->addAction("Colour by &height above table", this, [this] { surface_->setColoring(SurfaceColoring::Height); settings_.setValue("view/coloring", 1); });
+  view->addAction("Colour by &amplitude", this, [this] { surface_->setColoring(SurfaceColoring::Amplitude); settings_.setColourByHeight(false); });
+  view->addAction("Colour by &height above table", this, [this] { surface_->setColoring(SurfaceColoring::Height); settings_.setColourByHeight(true); });
   view->addSeparator();
   view->addAction("From the &sensor", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Sensor); })->setShortcut(QKeySequence("1"));
   view->addAction("From the s&ide", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Side); })->setShortcut(QKeySequence("2"));
@@ -519,11 +502,11 @@ void MainWindow::buildMenus() {
     const double s = QInputDialog::getDouble(this, "Curve window", "Seconds shown", plots_->windowSeconds(), 5, 600, 0, &ok);
     if (ok) {
       plots_->setWindowSeconds(s);
-      settings_.setValue("plots/window_s", s);
+      settings_.setCurveWindowS(s);
     }
   });
-  surface_->setColoring(settings_.value("view/coloring", 0).toInt() == 1 ? SurfaceColoring::Height : SurfaceColoring::Amplitude);
-  plots_->setWindowSeconds(settings_.value("plots/window_s", 30.0).toDouble());
+  surface_->setColoring(settings_.colourByHeight() ? SurfaceColoring::Height : SurfaceColoring::Amplitude);
+  plots_->setWindowSeconds(settings_.curveWindowS());
 
   auto* reg = menuBar()->addMenu("Re&gistration");
   capture_src_action_ = reg->addAction("Capture &source (exhale) frame", this, [this] { captureRegistrationFrame(false); });
@@ -558,18 +541,19 @@ void MainWindow::buildMenus() {
   tb->addAction(register_action_);
 }
 
-void MainWindow::about() {
-  QMessageBox::about(this, "About tofgate",
-                     QString("<b>tofgate %1</b><br>Markerless multi-ROI respiratory signals from a ToF surface "
-                             "(Schaller et al. 2008), gating and non-rigid surface registration.<br><br>"
-                             "Qt %2<br>VTK %3<br>PCL %4<br>Eigen %5.%6.%7")
-                         .arg(TOFGATE_VERSION)
-                         .arg(qVersion())
-                         .arg(vtkVersion::GetVTKVersion())
-                         .arg(TOFGATE_PCL_VERSION)
-                         .arg(EIGEN_WORLD_VERSION)
-                         .arg(EIGEN_MAJOR_VERSION)
-                         .arg(EIGEN_MINOR_VERSION));
+QString MainWindow::aboutText() const {
+  return QString("<b>tofgate %1</b><br>Markerless multi-ROI respiratory signals from a ToF surface "
+                 "(Schaller et al. 2008), gating and non-rigid surface registration.<br><br>"
+                 "Qt %2<br>VTK %3<br>PCL %4<br>Eigen %5.%6.%7")
+      .arg(QString::fromStdString(versionString()))
+      .arg(qVersion())
+      .arg(vtkVersion::GetVTKVersion())
+      .arg(TOFGATE_PCL_VERSION)
+      .arg(EIGEN_WORLD_VERSION)
+      .arg(EIGEN_MAJOR_VERSION)
+      .arg(EIGEN_MINOR_VERSION);
 }
+
+void MainWindow::about() { QMessageBox::about(this, "About tofgate", aboutText()); }
 
 }  // namespace tofgate::ui

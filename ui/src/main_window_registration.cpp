@@ -57,13 +57,11 @@ void MainWindow::buildRegistrationPanel() {
   reg_dock_->setWidget(reg_panel_);
   addDockWidget(Qt::RightDockWidgetArea, reg_dock_);
   reg_dock_->hide();  // opened from the Registration menu, and when a result arrives
-  Correspondence c = Correspondence::DynamicMarkers;
-  parseCorrespondence(settings_.value("registration/strategy", "dynamic-markers").toString().toStdString(), &c);
-  reg_panel_->setStrategy(c);
+  reg_panel_->setStrategy(settings_.registrationStrategy());
   connect(reg_panel_, &RegistrationPanel::captureRequested, this, [this](bool t) { captureRegistrationFrame(t); });
   connect(reg_panel_, &RegistrationPanel::startRequested, this, [this] { startRegistration(); });
   connect(reg_panel_, &RegistrationPanel::strategyChanged, this, [this] {
-    settings_.setValue("registration/strategy", toString(reg_panel_->strategy()));
+    settings_.setRegistrationStrategy(reg_panel_->strategy());
     updateRegistrationReadiness();
   });
   connect(reg_panel_, &RegistrationPanel::showDistanceMapToggled, this, [this](bool on) { showDistanceMap(on); });
@@ -220,7 +218,7 @@ bool MainWindow::captureFrom(const ResultPtr& r, bool target) {
 }
 
 QString MainWindow::registrationBlocker() const {
-  if (analysis_running_) return "A background job is running";
+  if (jobs_.running()) return "A background job is running";
   if (!reg_have_[0] || !reg_have_[1]) return "Capture or pick a source (exhale) and a target (inhale) frame first";
   const Correspondence c = reg_panel_->strategy();
   if (c != Correspondence::Euclidean) {
@@ -255,8 +253,7 @@ void MainWindow::startRegistration() {
            [this, src = reg_frames_[0], tgt = reg_frames_[1], ms, mt, p](QString* msg) {
              auto res = std::make_unique<NicpResult>(registerNonRigid(
                  src, tgt, ms, mt, p, nullptr,
-                 [this](const NicpProgress& pr) { analysis_progress_ = static_cast<int>(100 * pr.fraction); },
-                 &analysis_cancel_));
+                 [this](const NicpProgress& pr) { jobs_.setProgress(pr.fraction); }, jobs_.cancelFlag()));
              if (res->cancelled) {
                *msg = "Registration cancelled";
                return false;

@@ -6,6 +6,8 @@
 #include <QComboBox>
 #include <QLabel>
 #include <QListWidget>
+#include <QMenu>
+#include <QMenuBar>
 #include <QMessageBox>
 #include <QPushButton>
 #include <QSlider>
@@ -30,17 +32,19 @@ bool MainWindow::startSource(SourceHandle h, const QString& connected) {
   clearRegistrationPicks();  // frames picked from another source are not this one's
   if (source_.source) plots_->setSessionLabel(QString::fromStdString(source_.source->name()));
   // The saved ROI set applies to every source (ROIs persist between runs).
-  const QString rois = settings_.value("rois/json").toString();
-  if (!rois.isEmpty()) {
-    try {
-      engine_->setRois(roisFromJson(Json::parse(rois.toStdString())));
-    } catch (const std::exception&) {
-    }
-  }
+  const std::vector<Roi> rois = settings_.rois();
+  if (!rois.empty()) engine_->setRois(rois);
   if (source_.set_marker_sheets && !tracker_sheets_.empty()) source_.set_marker_sheets(tracker_sheets_);
-  if (!engine_->start(source_.source.get())) {
-    last_start_error_ = QString::fromStdString(source_.source->status().message);
+  DepthSource* feed = source_.source.get();
+  injector_.reset();
+  if (fault_injection_ && feed) {
+    injector_ = std::make_unique<FaultInjectingSource>(*source_.source);
+    feed = injector_.get();
+  }
+  if (!engine_->start(feed)) {
+    last_start_error_ = QString::fromStdString(feed->status().message);
     statusBar()->showMessage("Cannot start " + QString::fromStdString(source_.source->name()) + ": " + last_start_error_);
+    injector_.reset();
     source_ = SourceHandle{};
     return false;
   }
@@ -64,10 +68,7 @@ bool MainWindow::connectSimulated(const SimSettings& s) {
     QMessageBox::warning(this, "Simulated patient", QString::fromStdString(err.empty() ? "not available" : err));
     return false;
   }
-  settings_.setValue("source/kind", "sim");
-  settings_.setValue("sim/pattern", QString::fromStdString(s.pattern));
-  settings_.setValue("sim/noise_mm", s.noise_mm);
-  settings_.setValue("sim/fps", s.fps);
+  settings_.setSimulator(s);
   const bool ok = startSource(std::move(h), "Simulated patient connected");
   if (ok) {
     sim_running_ = s;
@@ -88,29 +89,28 @@ bool MainWindow::connectRecording(const QString& dir) {
     QMessageBox::warning(this, "Open recording", QString::fromStdString(err));
     return false;
   }
-  settings_.setValue("source/kind", "recording");
-  settings_.setValue("source/dir", dir);
+  settings_.setRecordingSource(dir);
   return startSource(std::move(h), "Playing " + dir);
 }
 
 bool MainWindow::connectLastSource() {
   // The source of the last session: a recording that is still there, a camera that is still
   // plugged in (and openable), else the simulated patient with the panel's saved settings.
-  const QString kind = settings_.value("source/kind", "sim").toString();
+  const QString kind = settings_.sourceKind();
   QString note;
   if (kind == "recording") {
-    const QString dir = settings_.value("source/dir").toString();
+    const QString dir = settings_.recordingSource();
     if (!dir.isEmpty() && QDir(dir).exists()) return connectRecording(dir);
     note = "The last recording (" + dir + ") is gone: simulated patient instead";
   } else if (kind == "camera") {
-    const std::string id = settings_.value("source/camera").toString().toStdString();
+    const std::string id = settings_.camera();
     for (const CameraEntry& c : cameras_)
       if (c.id == id && c.openable) return connectCamera(c);
     camera_status_->setText(camera_status_->text() + " - the last camera (" + QString::fromStdString(id) +
                             ") is not connected");
   }
   const bool ok = connectSimulated(simSettingsFromPanel());
-  if (kind != "sim") settings_.setValue("source/kind", kind);  // keep trying it next time
+  if (kind != "sim") settings_.setSourceKind(kind);  // keep trying it next time
   if (!note.isEmpty()) statusBar()->showMessage(note, 10000);
   return ok;
 }
@@ -126,8 +126,7 @@ bool MainWindow::connectCamera(const CameraEntry& c) {
     camera_status_->setText("cannot open " + label + ": " + QString::fromStdString(err));
     return false;
   }
-  settings_.setValue("source/kind", "camera");
-  settings_.setValue("source/camera", QString::fromStdString(c.id));
+  settings_.setCamera(c.id);
   if (!startSource(std::move(h), "Camera connected: " + label)) {
     camera_status_->setText("cannot open " + label + ": " + last_start_error_);
     return false;
@@ -139,11 +138,48 @@ bool MainWindow::connectCamera(const CameraEntry& c) {
 void MainWindow::disconnectSource() {
   stopRecording();
   engine_->stop();
+  injector_.reset();  // stopped with the engine; it wraps source_, so it goes first
   source_ = SourceHandle{};
   sim_running_.reset();
   updateSimEdited();
   std::lock_guard<std::mutex> lk(queue_mu_);
   queue_.clear();
+}
+
+void MainWindow::enableFaultInjection() {
+  if (fault_injection_) return;
+  fault_injection_ = true;
+  debug_menu_ = menuBar()->addMenu("&Debug");
+  debug_menu_->setObjectName("debugMenu");
+  auto* inject = debug_menu_->addMenu("Inject &fault");
+  inject->setToolTip("Commissioning and QA: the stream fails on purpose; the beam must hold with the fault's reason");
+  const struct {
+    FaultKind kind;
+    const char* text;
+  } faults[] = {{FaultKind::Stall, "&Stall (no frames for 1 s)"},     {FaultKind::Nan, "&NaN frames for 1 s"},
+                {FaultKind::Drop, "&Drop 3 frames"},                  {FaultKind::ClockJump, "&Clock jump +1 s"},
+                {FaultKind::Burst, "&Burst (6 frames held, then at once)"}, {FaultKind::Unplug, "&Unplug for 2 s"}};
+  for (const auto& f : faults) {
+    QAction* a = inject->addAction(f.text, this, [this, k = f.kind] { injectFault(k, defaultFaultAmount(k)); });
+    a->setObjectName(QString("inject_") + toString(f.kind));
+  }
+  // The source running now is not wrapped: reconnect it so that the menu acts on it.
+  if (source_.kind == "sim" && sim_running_) connectSimulated(*sim_running_);
+}
+
+bool MainWindow::injectFault(FaultKind kind, double amount) {
+  if (!injector_) {
+    statusBar()->showMessage("Fault injection: no source (or not enabled: tofgate --fault-injection)", 5000);
+    return false;
+  }
+  injector_->injectNow(kind, amount);
+  const bool frames = kind == FaultKind::Drop || kind == FaultKind::Burst;
+  statusBar()->showMessage(QString("Injected fault: %1 %2 %3 - the beam must hold with its reason")
+                               .arg(toString(kind))
+                               .arg(QString::fromStdString(formatGeneral(amount, 3)))
+                               .arg(frames ? "frames" : "s"),
+                           8000);
+  return true;
 }
 
 QString clockText(double seconds) {

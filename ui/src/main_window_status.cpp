@@ -139,14 +139,21 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
   setText(ratio_label_, r && std::isfinite(r->abdominal_ratio)
                             ? QString("Breathing type: %1 % abdominal (last 20 s)").arg(100 * r->abdominal_ratio, 0, 'f', 0)
                             : QString("Breathing type: --"));
-  if (st.recording) {
+  if (st.recording && !st.recording_error.empty()) {
+    // Stopped by a write error (disk full): the reason stays in view until the operator stops.
+    rec_label_->setColor(QColor("#d32f2f"));
+    setText(rec_label_, QString::fromUtf8("\u25a0 REC STOPPED - %1 (press Record to close it)")
+                            .arg(QString::fromStdString(st.recording_error)));
+  } else if (st.recording) {
     const double el = steadyNowS() - rec_started_wall_;
     rec_label_->setColor(QColor("#d32f2f"));
     setText(rec_label_, QString::fromUtf8("\u25cf REC %1:%2  %3 frames%4")
                             .arg(static_cast<int>(el) / 60, 2, 10, QChar('0'))
                             .arg(static_cast<int>(el) % 60, 2, 10, QChar('0'))
                             .arg(st.recorded_frames)
-                            .arg(st.recording_error.empty() ? QString() : " - ERROR: " + QString::fromStdString(st.recording_error)));
+                            .arg(st.recording_dropped_frames
+                                     ? QString(", %1 LOST (disk too slow)").arg(st.recording_dropped_frames)
+                                     : QString()));
   } else {
     rec_label_->setColor(QColor());
     setText(rec_label_, "not recording");

@@ -31,12 +31,7 @@ void MainWindow::buildTrackerPanel() {
   // The tracker is chosen, connected and its state shown in the Source panel, beside the
   // depth source; trajectories and the calibration stay in the dock.
   if (source_form_) source_form_->addRow("Tracker", tracker_panel_->sourceBox());
-  TrackerChoice c;
-  c.kind = settings_.value("tracker/kind", "sim").toString().toStdString();
-  c.path = settings_.value("tracker/path").toString().toStdString();
-  c.host = settings_.value("tracker/host", "127.0.0.1").toString().toStdString();
-  c.port = settings_.value("tracker/port", 18944).toInt();
-  tracker_panel_->setChoice(c);
+  tracker_panel_->setChoice(settings_.tracker());
   connect(tracker_panel_, &TrackerPanel::connectRequested, this, [this](const TrackerChoice& c) { connectTracker(c); });
   connect(tracker_panel_, &TrackerPanel::disconnectRequested, this, [this] { disconnectTracker(); });
   connect(tracker_panel_, &TrackerPanel::calibrationRequested, this,
@@ -59,10 +54,7 @@ bool MainWindow::connectTracker(const TrackerChoice& choice) {
     tracker_panel_->setSource("cannot connect: " + QString::fromStdString(err.empty() ? "no tracker backend" : err), false);
     return false;
   }
-  settings_.setValue("tracker/kind", QString::fromStdString(c.kind));
-  settings_.setValue("tracker/path", QString::fromStdString(c.path));
-  settings_.setValue("tracker/host", QString::fromStdString(c.host));
-  settings_.setValue("tracker/port", c.port);
+  settings_.setTracker(c);
   if (h.calibration) engine_->setTrackerCalibration(h.calibration);
   tracker_ = std::move(h.source);
   tracker_sheets_ = h.sheets;
@@ -121,13 +113,13 @@ bool MainWindow::startCalibrationCapture(int seconds) {
   if (!engine_->running()) why = "start a ToF source first";
   else if (!tracker_) why = "connect a tracker first";
   else if (calibrationCaptureRunning()) why = "a capture is already running";
-  else if (analysis_running_) why = "a background job is running";
+  else if (jobs_.running()) why = "a background job is running";
   else if (engine_->status().recording) why = "stop the recording first (the capture records its own)";
   if (!why.isEmpty()) {
     tracker_panel_->setCaptureText("Not started: " + why);
     return false;
   }
-  const QString base = settings_.value("recording/dir", QDir::homePath() + "/tofgate-recordings").toString();
+  const QString base = settings_.recordingsDir();
   QDir().mkpath(base);
   const QString dir = base + "/calibration-" + QDateTime::currentDateTime().toString("yyyyMMdd-HHmmss");
   if (!startRecording(dir)) {
@@ -170,20 +162,13 @@ void MainWindow::captureProbe(const EngineResult* r) {
                                          .arg(st.recorded_frames).arg(st.recorded_tracker_samples));
       return;
     }
-    if (analysis_thread_.joinable()) analysis_thread_.join();
     CalibrateOptions opt;
-    const QString rois = settings_.value("rois/json").toString();
-    if (!rois.isEmpty()) {
-      try {
-        opt.rois = roisFromJson(Json::parse(rois.toStdString()));
-      } catch (const std::exception&) {
-      }
-    }
+    opt.rois = settings_.rois();
     tracker_panel_->setCaptureText(QString("Calibrating %1 frames, %2 tracker samples...")
                                        .arg(st.recorded_frames).arg(st.recorded_tracker_samples));
-    startJob(Job::Calibration, "calibrating %p %", "Calibration", [this, dir, opt, t0](QString* msg) {
+    const bool started = startJob(Job::Calibration, "calibrating %p %", "Calibration", [this, dir, opt, t0](QString* msg) {
       auto res = std::make_unique<CalibrateResult>(calibrateRecording(
-          dir, opt, &analysis_cancel_, [this](double f) { analysis_progress_ = static_cast<int>(100 * f); }));
+          dir, opt, jobs_.cancelFlag(), [this](double f) { jobs_.setProgress(f); }));
       // The recording's copy in its own time base (its frames start at 0), for `signals DIR
       // --calibration`; the live one is shifted back by the first frame's camera time.
       writeTrackerCalibration(dir + "/calibration_captured.json", res->calibration);
@@ -202,6 +187,11 @@ void MainWindow::captureProbe(const EngineResult* r) {
       calib_pending_ = std::move(res);
       return true;
     });
+    if (!started) {  // the operator started another job during the capture
+      tracker_panel_->setCapturing(false);
+      tracker_panel_->setCaptureText("Captured to " + QString::fromStdString(dir) +
+                                     ", not calibrated: another background job is running (tofgate-cli calibrate DIR)");
+    }
     return;
   }
   if (!r || now - calib_probe_wall_ < 0.5) return;

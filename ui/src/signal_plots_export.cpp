@@ -4,10 +4,8 @@
 #include "tofgate/ui/export_image.h"
 
 #include <QDateTime>
-#include <QFile>
 #include <QGraphicsLayout>
 #include <QGraphicsScene>
-#include <QSaveFile>
 #include <QHBoxLayout>
 #include <QLabel>
 #include <QPainter>
@@ -15,7 +13,6 @@
 #include <QScrollArea>
 #include <QScrollBar>
 #include <QSvgGenerator>
-#include <QTextStream>
 #include <QVBoxLayout>
 #include <QtCharts/QAreaSeries>
 #include <QtCharts/QChart>
@@ -26,7 +23,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include "tofgate/fs_util.h"
 #include "tofgate/signal/breathing_stats.h"
+#include "tofgate/signals_csv.h"
 #include "tofgate/ui/status_text.h"
 
 using namespace QtCharts;
@@ -125,13 +124,7 @@ bool SignalPlots::exportImage(const QString& path, QSize size, QString* error) {
 }
 
 bool SignalPlots::exportCsv(const QString& path, QString* error) const {
-  QSaveFile f(path);
-  if (!f.open(QIODevice::WriteOnly | QIODevice::Text)) {
-    if (error) *error = "cannot write " + path;
-    return false;
-  }
-  QTextStream out(&f);
-  // Contract: t,thorax_mm,abdomen_mm[,<roi>_mm...][,gate]
+  // Contract: t,thorax_mm,abdomen_mm[,<roi>_mm...],gate (core's writer: never the locale).
   std::vector<int> order;
   for (const char* n : {"thorax", "abdomen"}) {
     int idx = -1;
@@ -141,21 +134,23 @@ bool SignalPlots::exportCsv(const QString& path, QString* error) const {
   }
   for (size_t k = 0; k < curves_.size(); ++k)
     if (curves_[k].name != "thorax" && curves_[k].name != "abdomen") order.push_back(static_cast<int>(k));
-  out << "t,thorax_mm,abdomen_mm";
-  for (size_t j = 2; j < order.size(); ++j) out << "," << QString::fromStdString(curves_[order[j]].name) << "_mm";
-  out << ",gate\n";
+  std::vector<SignalsCsvWriter::Column> cols = {{"thorax_mm", 4}, {"abdomen_mm", 4}};
+  for (size_t j = 2; j < order.size(); ++j) cols.push_back({curves_[order[j]].name + "_mm", 4});
+  cols.push_back({"gate", 0});
+  SignalsCsvWriter csv(cols);
   const size_t n = curves_.empty() ? 0 : curves_[0].t.size();
+  std::vector<double> values(cols.size());
   for (size_t i = 0; i < n; ++i) {
-    out << QString::number(curves_[0].t[i], 'f', 6);
-    for (int k : order) {
-      out << ",";
-      if (k >= 0 && i < curves_[k].v.size() && std::isfinite(curves_[k].v[i])) out << QString::number(curves_[k].v[i], 'f', 4);
+    for (size_t j = 0; j < order.size(); ++j) {
+      const int k = order[j];
+      values[j] = k >= 0 && i < curves_[k].v.size() ? curves_[k].v[i] : NAN;
     }
-    out << "," << (i < curves_[0].beam.size() && curves_[0].beam[i] ? 1 : 0) << "\n";
+    values.back() = i < curves_[0].beam.size() && curves_[0].beam[i] ? 1 : 0;
+    csv.row(curves_[0].t[i], values);
   }
-  out.flush();
-  if (!f.commit()) {
-    if (error) *error = "cannot write " + path + ": " + f.errorString();
+  std::string err;
+  if (!writeFileAtomic(path.toStdString(), csv.text(), &err)) {
+    if (error) *error = "cannot write " + path + ": " + QString::fromStdString(err);
     return false;
   }
   return true;

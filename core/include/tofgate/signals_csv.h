@@ -29,6 +29,27 @@ struct SignalsTable {
 /// fields, a non-numeric field, time not strictly increasing, no rows.
 SignalsTable readSignalsCsv(const std::string& path);
 
+/// Writer of the same contract, the one every tool uses (CLI `signals`, the workstation's
+/// analysis and its plots' CSV export): t in s with 6 decimals, the other columns with their own
+/// decimals (signals 4, a 0/1 "gate" 0), an empty field for a NaN; never the locale.
+class SignalsCsvWriter {
+ public:
+  struct Column {
+    std::string name;
+    int decimals = 4;
+  };
+  explicit SignalsCsvWriter(const std::vector<Column>& columns);
+  /// values[k] for columns[k] (missing ones empty).
+  void row(double t_s, const std::vector<double>& values);
+  const std::string& text() const { return text_; }
+  size_t rows() const { return rows_; }
+
+ private:
+  std::vector<Column> columns_;
+  std::string text_;
+  size_t rows_ = 0;
+};
+
 /// A two-column reference CSV "t,value" (header optional; ',' or ';' separated).
 void readTwoColumnCsv(const std::string& path, std::vector<double>* t, std::vector<double>* v);
 

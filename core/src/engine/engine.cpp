@@ -1,5 +1,9 @@
 #include "tofgate/engine/engine.h"
 
+#include <algorithm>
+
+#include "tofgate/engine/stall_watch.h"
+
 namespace tofgate {
 
 using namespace std::chrono_literals;
@@ -155,11 +159,19 @@ void Engine::setResultListener(std::function<void(const ResultPtr&)> fn) {
 void Engine::run() {
   double last_t = NAN;
   double fps_ema = 0;
-  double last_frame_steady = steadyNowS();
+  // Stall detection (issue 16 §2): the timeout follows the measured frame interval, and the
+  // loop waits for a frame only until the deadline, so the hold is published at it.
+  StallWatch watch;  // its override is (re)read at the top of every iteration
+  watch.arrived(steadyNowS());  // the session's start: no frame within the timeout is a stall too
+  bool nominal_set = false;
   double last_stall_publish = -INFINITY;
+  double prev_cam_t = NAN, prev_capture = NAN;
+  StallWatch camera_clock;  // the camera's own frame spacing (playback may run faster or slower)
   std::uint64_t dropped_seen = ring_.dropped();
   while (running_) {
-    auto f = ring_.pop(20ms);
+    watch.setOverride(stall_override_s_);
+    const double wait_s = std::clamp(watch.deadlineS() - steadyNowS(), 0.001, 0.020);
+    auto f = ring_.pop(std::chrono::milliseconds(static_cast<long>(std::ceil(wait_s * 1e3))));
     {
       std::lock_guard<std::mutex> lk(mu_);
       if (pending_rois_) {
@@ -174,18 +186,22 @@ void Engine::run() {
         gating_.setSettings(gate_settings_);
         pending_gating_ = false;
       }
+      stats_.stall_timeout_ms = watch.timeoutS() * 1e3;
     }
     const double now = steadyNowS();
     if (!f) {
       // Fail-safe: frames stopped. Publish a closed gate (and keep re-publishing it, so
       // outputs see a live "beam off" rather than silence).
-      const double stalled_for = now - last_frame_steady;
-      if (stalled_for >= stall_timeout_s_ && now - last_stall_publish >= 0.1) {
+      const double stalled_for = now - watch.lastArrivalS();
+      if (stalled_for >= watch.timeoutS() - 5e-4 && now - last_stall_publish >= 0.1) {
         ResultPtr base = latest();
         EngineResult empty;
         const SourceState st = source_ ? source_->status().state : SourceState::Closed;
         const bool lost = st == SourceState::Lost || st == SourceState::Error || st == SourceState::Finished;
-        const double t = (base ? base->t_s : 0.0) + (base && !base->frameless ? stalled_for : 0.1);
+        // Stamped with the last frame's time: camera time stays non-decreasing on the stream
+        // (with an 80 ms timeout a late frame can arrive after the hold; a time ahead of it made
+        // the stream's t step back). The stall's length is in the next frame's interval.
+        const double t = base ? base->t_s : 0.0;
         const bool paused = source_ && source_->paused();
         auto r = gating_.noFrame(base ? *base : empty, t, lost, paused);
         last_stall_publish = now;
@@ -193,7 +209,14 @@ void Engine::run() {
       }
       continue;
     }
-    last_frame_steady = now;
+    if (!nominal_set && source_) {
+      watch.setNominalFps(source_->nominalFps());
+      nominal_set = true;
+    }
+    // The frame's delivery time at the source (not its arrival here: a slow engine queues).
+    const double capture = std::isfinite((*f)->capture_steady_s) ? (*f)->capture_steady_s : now;
+    const double timeout_before = watch.timeoutS();
+    watch.arrived(capture);
     last_stall_publish = -INFINITY;
     auto r = pipeline_->process(*f);
     r->dropped_frames = ring_.dropped();
@@ -206,10 +229,30 @@ void Engine::run() {
       }
     }
     if (r->has_tracker) r->markers = tracker_stage_.at(r->t_s);
-    const bool dropped = r->dropped_frames != dropped_seen;
+    // A frame older than the stall timeout when it is gated (a burst of held-back frames, an
+    // overloaded engine) describes the past: it holds the beam like a dropped one.
+    const bool late = now - capture > timeout_before;
+    // Frames lost before this one: the ring overflowed, or the camera's times skip more than
+    // 1.8 of its usual spacings (a driver that lost frames; the gate cannot see this itself
+    // when the engine's stall decisions came in between).
+    const double cam_period = camera_clock.intervalS();
+    const bool skipped = std::isfinite(prev_cam_t) && std::isfinite(cam_period) && r->t_s - prev_cam_t > 1.8 * cam_period;
+    camera_clock.arrived(r->t_s);
+    const bool dropped = r->dropped_frames != dropped_seen || late || skipped;
     dropped_seen = r->dropped_frames;
+    // The camera's clock against the delivery clock: a step in the frame times that the
+    // deliveries do not show: backwards, or forwards by more than 3 periods and 250 ms beyond the
+    // delivery interval (a pause, a stall or an unplug lengthen the delivery interval instead).
+    bool clock_jump = false;
+    if (std::isfinite(prev_cam_t) && std::isfinite(prev_capture)) {
+      const double cam_dt = r->t_s - prev_cam_t, wall_dt = capture - prev_capture;
+      const double period = std::isfinite(watch.intervalS()) ? watch.intervalS() : 0.05;
+      clock_jump = cam_dt <= 0 || cam_dt - wall_dt > std::max(3 * period, 0.25);
+    }
+    prev_cam_t = r->t_s;
+    prev_capture = capture;
     const bool lost = source_ && source_->status().state == SourceState::Lost;
-    gating_.process(*r, lost, dropped);
+    gating_.process(*r, lost, dropped, clock_jump);
     if (std::isfinite((*f)->capture_steady_s)) {
       r->gate_latency_ms = (steadyNowS() - (*f)->capture_steady_s) * 1e3;
       r->latency_ms = r->gate_latency_ms;
@@ -246,7 +289,7 @@ bool Engine::startRecording(const std::string& dir, std::string* error) {
     return false;
   }
   // Generous queue (about 20 s at 25 fps): a slow disk delays writing, it does not lose frames
-  // unless it stalls for longer, and then the drop count is shown.
+  // unless it stalls for longer, and then the drop count is shown (recording_dropped_frames).
   rec_ring_ = std::make_unique<DropOldestRing<FramePtr>>(512);
   rec_dir_ = dir;
   tracker_writer_.reset();
@@ -274,6 +317,7 @@ bool Engine::startRecording(const std::string& dir, std::string* error) {
     stats_.recording_dir = dir;
     stats_.recorded_frames = 0;
     stats_.recorded_tracker_samples = 0;
+    stats_.recording_dropped_frames = 0;
     stats_.recording_error.clear();
   }
   rec_running_ = true;
@@ -283,6 +327,8 @@ bool Engine::startRecording(const std::string& dir, std::string* error) {
 
 void Engine::recorderLoop() {
   double first_t = NAN;
+  bool failed = false;
+  double t_offset = 0, last_written = NAN, last_dt = 0.04;
   auto drainTracker = [&] {
     if (!tracker_writer_) return;
     while (auto s = rec_tracker_ring_.pop(0ms)) {
@@ -306,6 +352,7 @@ void Engine::recorderLoop() {
       }
       continue;
     }
+    if (failed) continue;  // stopped by a write error: the queue drains, nothing is written
     try {
       Frame copy = **f;
       if (!std::isfinite(first_t)) {
@@ -322,13 +369,32 @@ void Engine::recorderLoop() {
         }
       }
       copy.timestamp_s -= first_t;  // seconds from the recording's start
+      copy.timestamp_s += t_offset;
+      // A camera clock that stepped back (clock-jump): the recording's time goes on one usual
+      // spacing after its last frame instead of refusing every later frame.
+      if (std::isfinite(last_written) && !(copy.timestamp_s > last_written)) {
+        t_offset += last_written + last_dt - copy.timestamp_s;
+        copy.timestamp_s = last_written + last_dt;
+      }
+      if (std::isfinite(last_written) && copy.timestamp_s - last_written < 1.0) last_dt = copy.timestamp_s - last_written;
+      last_written = copy.timestamp_s;
       copy.index = static_cast<std::int64_t>(writer_->framesWritten());
       writer_->append(copy);
       std::lock_guard<std::mutex> lk(mu_);
       stats_.recorded_frames = writer_->framesWritten();
+      stats_.recording_dropped_frames = rec_ring_->dropped();
     } catch (const std::exception& e) {
+      // A full disk or a write error (issue 16 §6): the recording stops here, every frame
+      // before stays complete (each was written to .part, synced and renamed), and the live
+      // signal and the beam go on - the engine thread never waits for this one.
+      failed = true;
       std::lock_guard<std::mutex> lk(mu_);
-      stats_.recording_error = e.what();
+      // The cause first (what the operator reads when the line is elided), then the file.
+      const std::string what = e.what();
+      const auto colon = what.rfind(": ");
+      const std::string cause = colon == std::string::npos ? what : what.substr(colon + 2);
+      stats_.recording_error = "recording stopped after " + std::to_string(stats_.recorded_frames) + " frames: " + cause +
+                               (cause == what ? "" : " (" + what + ")");
     }
   }
 }

@@ -50,6 +50,7 @@ const char* toString(GateReason r) {
     case GateReason::TrackerLost: return "tracker-lost";
     case GateReason::TrackerStale: return "tracker-stale";
     case GateReason::SourcePaused: return "source-paused";
+    case GateReason::ClockJump: return "clock-jump";
   }
   return "?";
 }
@@ -74,6 +75,7 @@ const char* describe(GateReason r) {
     case GateReason::TrackerLost: return "tracker lost";
     case GateReason::TrackerStale: return "tracker stale (no recent sample)";
     case GateReason::SourcePaused: return "playback paused";
+    case GateReason::ClockJump: return "camera clock jumped";
   }
   return "?";
 }
@@ -165,6 +167,7 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
   else if (in.source_paused) r = GateReason::SourcePaused;
   else if (in.source_lost) r = GateReason::SourceLost;
   else if (in.source_stalled) r = GateReason::SourceStalled;
+  else if (in.clock_jump) r = GateReason::ClockJump;
   else if (in.frame_dropped || gap) r = GateReason::FrameDropped;
   else if (!in.roi_present) r = GateReason::RoiMissing;
   else if (in.roi_points == 0) r = GateReason::RoiEmpty;
@@ -234,6 +237,7 @@ GatingChannel::GatingChannel(GateConfig gate, BreathingAnalyzerParams analysis)
 
 GateDecision GatingChannel::update(const GateInput& in) {
   const bool usable = !in.source_lost && !in.source_stalled && !in.source_paused && in.roi_present;
+  if (in.clock_jump) analyzer_.restart();  // the time base changed: as after a gap
   const BreathingState& a = usable ? analyzer_.update(in.t_s, in.value_mm) : analyzer_.state();
   return gate_.update(in, a);
 }

@@ -8,11 +8,7 @@
 namespace tofgate {
 
 std::map<std::string, GateConfig> defaultGateSettings() {
-  GateConfig g;
-  g.mode = GateMode::AmplitudePercent;
-  g.low = 0;
-  g.high = 30;
-  return {{"abdomen", g}};
+  return {{"abdomen", GateConfig::window(GateMode::AmplitudePercent, 0, 30)}};
 }
 
 Json gateSettingsToJson(const std::map<std::string, GateConfig>& settings) {
@@ -37,7 +33,9 @@ Json gateSettingsToJson(const std::map<std::string, GateConfig>& settings) {
 std::map<std::string, GateConfig> gateSettingsFromJson(const Json& j) {
   if (!j.isObject()) throw JsonError("gating settings: expected an object {\"ROI\": {\"mode\": ...}, ...}");
   std::map<std::string, GateConfig> out;
-  for (const auto& [roi, g] : j.members()) {
+  for (const auto& member : j.members()) {
+    const std::string& roi = member.first;  // (not a structured binding: the lambda below uses it)
+    const Json& g = member.second;
     if (!g.isObject()) throw JsonError("gating settings: \"" + roi + "\" is not an object");
     GateConfig c;
     const Json* mode = g.find("mode");

@@ -10,7 +10,7 @@ namespace {
 bool sameGate(const GateConfig& a, const GateConfig& b) {
   return a.mode == b.mode && a.low == b.low && a.high == b.high && a.hysteresis_mm == b.hysteresis_mm &&
          a.hysteresis_percent == b.hysteresis_percent && a.hysteresis_rad == b.hysteresis_rad &&
-         a.min_dwell_s == b.min_dwell_s && a.max_hold_s == b.max_hold_s && a.stall_timeout_s == b.stall_timeout_s &&
+         a.min_dwell_s == b.min_dwell_s && a.max_hold_s == b.max_hold_s &&
          a.min_roi_points == b.min_roi_points && a.max_jump_mm == b.max_jump_mm &&
          a.max_speed_mm_s == b.max_speed_mm_s && a.outlier_quarantine_s == b.outlier_quarantine_s &&
          a.require_settled == b.require_settled;
@@ -31,7 +31,7 @@ void GatingStage::reset() {
   roi_outlines_.clear();
 }
 
-void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped) {
+void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped, bool clock_jump) {
   r.gating.clear();
   // Gated ROIs that are not in this frame's ROI set still decide the beam: roi-missing.
   auto isMarkerChannel = [&](const std::string& name) {
@@ -47,6 +47,7 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped)
     in.t_s = r.t_s;
     in.source_lost = source_lost;
     in.frame_dropped = frame_dropped;
+    in.clock_jump = clock_jump;
     // A marker channel ("<tool>_ap") with no tracker, or whose tool the tracker does not
     // report: the tracker's own reason, not "ROI missing".
     if (name.size() > 3 && name.compare(name.size() - 3, 3, "_ap") == 0)
@@ -75,6 +76,7 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped)
     in.value_mm = s.m.valid ? s.m.height_mm : NAN;
     in.source_lost = source_lost;
     in.frame_dropped = frame_dropped;
+    in.clock_jump = clock_jump;
     in.roi_present = r.state == PipelineState::Tracking || s.m.valid || s.m.settling;
     in.roi_points = s.m.observed;
     const GateDecision d = ch.update(in);
@@ -95,6 +97,7 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped)
       in.value_mm = v.valid && v.has_channels ? v.ap_mm : NAN;
       in.source_lost = source_lost;
       in.frame_dropped = frame_dropped;
+    in.clock_jump = clock_jump;
       if (tracker_down) in.tracker_fault = GateReason::TrackerLost;
       else if (!v.valid && v.reason.find("stale") != std::string::npos) in.tracker_fault = GateReason::TrackerStale;
       else if (!v.valid) in.tracker_fault = GateReason::MarkerOutOfView;

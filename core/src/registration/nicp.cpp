@@ -182,6 +182,15 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
                         const Frame* initial) {
   const auto t0 = Clock::now();
   NicpParams prm = params;
+  NicpResult res;
+  // Cancel: checked between the stages of an iteration and every 2048 points of the
+  // correspondence search (a few ms each). The one step that cannot stop is a sparse numeric
+  // factorisation (CHOLMOD's has no interrupt): 0.3-0.4 s on the 8.5 k-point bench pair, up to
+  // 3 per registration; make bench measures cancel -> return.
+  auto cancelRequested = [&] {
+    if (cancel && cancel->load(std::memory_order_relaxed)) res.cancelled = true;
+    return res.cancelled;
+  };
   const Cloud src = makeCloud(source), tgt = makeCloud(target);
   if (src.p.size() < 10) throw RegistrationError("the source cloud has fewer than 10 valid points");
   if (tgt.p.size() < 10) throw RegistrationError("the target cloud has fewer than 10 valid points");
@@ -206,7 +215,6 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
   }
   PointGrid sgrid;
   sgrid.build(src.p, 10.0);
-  NicpResult res;
   if (!ms.empty()) {
     std::vector<double> dist(ms.size());
     for (size_t m = 0; m < ms.size(); ++m) {
@@ -335,10 +343,7 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
   for (size_t si = 0; si < prm.stiffness.size(); ++si) {
     const double alpha = prm.stiffness[si];
     for (int it = 0; it < prm.max_inner; ++it, ++step) {
-      if (cancel && *cancel) {
-        res.cancelled = true;
-        break;
-      }
+      if (cancelRequested()) break;
       // Current positions and normals (linear part only, renormalised), in mm.
       for (int i = 0; i < n; ++i) {
         const Eigen::Matrix<double, 4, 3> Xi = X.block<4, 3>(4 * i, 0);
@@ -351,8 +356,9 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
         mvec[m] = prm.correspondence == Correspondence::DynamicMarkers
                       ? Vec3(mt[m] - (cur[lm_vertex[m]] + (ms[m] - src.p[lm_vertex[m]])))
                       : Vec3(mt[m] - ms[m]);
-      // Correspondences and weights.
+      // Correspondences and weights (the cancel flag every 2048 points: a few ms of search).
       for (int i = 0; i < n; ++i) {
+        if ((i & 2047) == 0 && cancelRequested()) break;
         w[i] = 0;
         corr[i] = cur[i];
         Vec3 c;
@@ -413,6 +419,7 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
           corr[i] = c;
         }
       }
+      if (res.cancelled) break;
       res.correspondences = 0;
       for (int i = 0; i < n; ++i) res.correspondences += w[i] > 0;
       if (res.correspondences < std::max<size_t>(10, n / 100))
@@ -452,6 +459,7 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
         B += prm.damping * X;
         for (size_t m = 0; m < ms.size() && b2 > 0; ++m)
           if (lm_vertex[m] >= 0) addData(lm_vertex[m], b2, mt[m] - (ms[m] - src.p[lm_vertex[m]]), addDiag);
+        if (cancelRequested()) break;  // before the factorisation (the one step that cannot stop)
         bool ok = true;
         // Direct solvers: the symbolic analysis of the fixed pattern once, then refactorise -
         // or, with reuse_factorisation, solve by conjugate gradients preconditioned with the
@@ -521,6 +529,7 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
         Xn = ldlt.solve(B);
       }
       res.solve_seconds += secondsSince(ts);
+      if (cancelRequested()) break;
       ++res.iterations;
       // Convergence: largest change of a transformed point (mm).
       double change = 0;
@@ -545,7 +554,11 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
     std::snprintf(name, sizeof name, "alpha %g", alpha);
     recordStage(name);
   }
-  if (progress && !res.cancelled) progress({1.0, "done"});
+  if (res.cancelled) {
+    res.seconds = secondsSince(t0);
+    return res;  // nothing more to compute: the caller throws it away
+  }
+  if (progress) progress({1.0, "done"});
   res.registered = Frame(source.width, source.height);
   res.registered.intrinsics = source.intrinsics;
   for (int i = 0; i < n; ++i) {

@@ -59,6 +59,14 @@ void BreathingAnalyzer::restartDetector() {
   seg_.clear();
 }
 
+void BreathingAnalyzer::restart() {
+  restartDetector();
+  amplitudes_.clear();
+  restart_t_ = NAN;
+  last_valid_t_ = NAN;
+  st_.settled = false;
+}
+
 double BreathingAnalyzer::startupRange() const {
   double lo = INFINITY, hi = -INFINITY;
   for (auto& s : startup_) {
@@ -144,7 +152,7 @@ const BreathingState& BreathingAnalyzer::update(double t, double v) {
   st_.event = BreathEvent::None;
   st_.event_t_s = st_.event_value_mm = NAN;
   st_.valid = std::isfinite(v) && std::isfinite(t);
-  if (std::isfinite(last_valid_t_) && t - last_valid_t_ > p_.max_gap_s) {
+  if (std::isfinite(last_valid_t_) && (t - last_valid_t_ > p_.max_gap_s || t < last_valid_t_)) {
     // After a gap (camera unplugged, patient out of view) the breathing may be another one:
     // the amplitude scale of the hysteresis is re-learnt from the new data, as at the start.
     // (Kept, it held the detector: 25 % of the old 8 mm is more than a new 2 mm breath

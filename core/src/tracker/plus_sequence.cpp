@@ -61,7 +61,9 @@ TrackerRecording parsePlusSequence(const std::string& text, const std::string& n
     long idx = -1;
     {
       double d;
-      if (us == std::string_view::npos || !parseNumber(key.substr(9, us - 9), &d) || d < 0 || d != std::floor(d))
+      // (A frame number beyond 10^9 is refused: found by fuzz_plus_sequence, "Seq_Frame1e97_..."
+      // overflowed the conversion to long.)
+      if (us == std::string_view::npos || !parseNumber(key.substr(9, us - 9), &d) || d < 0 || d > 1e9 || d != std::floor(d))
         throw TrackerFormatError(name + ": line " + std::to_string(line_no) + ": bad frame key '" + std::string(key) + "'");
       idx = static_cast<long>(d);
     }

@@ -159,7 +159,7 @@ void writeTrackerCsv(const std::string& path, const TrackerRecording& rec) {
 }
 
 TrackerCsvWriter::TrackerCsvWriter(const std::string& path) : path_(path) {
-  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  fd_ = createPrivateFile(path, 0);
   if (fd_ < 0) throw TrackerFormatError(path + ": " + std::strerror(errno));
   std::string err;
   if (!appendAndSync(fd_, std::string(kTrackerCsvHeader) + "\n", &err)) throw TrackerFormatError(path + ": " + err);

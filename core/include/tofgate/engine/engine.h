@@ -33,10 +33,17 @@ struct EngineStatus {
   bool recording = false;
   std::string recording_dir;
   std::uint64_t recorded_frames = 0;
+  /// Set when a write error (disk full, EIO, file too large) stopped the recording: no frame
+  /// is written after it, the frames before stay readable; recording stays true until
+  /// stopRecording() (the operator sees the reason, and acknowledges it by stopping).
   std::string recording_error;
   std::uint64_t recorded_tracker_samples = 0;  ///< tracker.csv beside the frames
+  /// Frames of this recording lost because the recorder's queue (512 frames, 20 s at 25 fps)
+  /// overflowed: a disk slower than the camera for that long. Shown, never silent.
+  std::uint64_t recording_dropped_frames = 0;
   /// Camera time of the recording's first frame (its frames are written from t = 0); NaN before.
   double recording_start_camera_s = NAN;
+  double stall_timeout_ms = NAN;   ///< the timeout in force (from the measured frame interval)
   BeamState beam;                  ///< the last gate decision
   std::uint64_t gate_decisions = 0;
   bool has_tracker = false;
@@ -66,8 +73,10 @@ class Engine {
   /// Every gate decision (each frame, and every stall_check_s while frames are missing) is
   /// published to these on the engine thread.
   void addGateOutput(std::shared_ptr<GateOutput> out);
-  /// No frame for this long (steady clock) closes the gate: source-stalled / source-lost.
-  void setStallTimeout(double s) { stall_timeout_s_ = s; }
+  /// A missing frame closes the gate (source-stalled / source-lost) after the stall timeout:
+  /// by default max(2 x the measured frame interval, 50 ms) (StallWatch, issue 16 §2); s > 0
+  /// fixes it instead (the bench's baseline: the former fixed 250 ms). 0: measured again.
+  void setStallTimeout(double s) { stall_override_s_ = s; }
   /// Called on the engine thread with every result; keep it short.
   void setResultListener(std::function<void(const ResultPtr&)> fn);
 
@@ -114,7 +123,7 @@ class Engine {
   std::map<std::string, GateConfig> gate_settings_;
   bool pending_gating_ = false;
   std::vector<std::shared_ptr<GateOutput>> gate_outputs_;
-  std::atomic<double> stall_timeout_s_{0.25};
+  std::atomic<double> stall_override_s_{0};
   void publish(const ResultPtr& r);
   // Recorder.
   std::unique_ptr<RecordingWriter> writer_;

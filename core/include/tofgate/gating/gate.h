@@ -5,8 +5,9 @@
 //
 // Decision rule, evaluated once per sample, in this order (the first that applies wins):
 //   1. fail-safe causes close the gate in the same sample: source lost, source stalled
-//      (no frame for stall_timeout_s), frame dropped (ring overflow or a time gap > 1.8 x the
-//      usual spacing), ROI missing, ROI empty / fewer than min_roi_points, invalid (NaN)
+//      (no frame within the engine's stall timeout, StallWatch: 2 x the measured frame
+//      interval), camera clock jump, frame dropped (ring overflow, a frame gated later than
+//      the stall timeout, or a time gap > 1.8 x the usual spacing), ROI missing, ROI empty / fewer than min_roi_points, invalid (NaN)
 //      value, outlier jump (|dv| > max_jump_mm + max_speed_mm_s * dt; the gate then stays
 //      closed for outlier_quarantine_s), analysis not settled (first breaths, or after a gap);
 //   2. outside the window: closed at once (the beam is never on outside the window);
@@ -57,6 +58,7 @@ enum class GateReason : std::uint8_t {
   TrackerLost,      ///< the tracker stream is lost or stopped
   TrackerStale,     ///< no tracker sample near this frame's time
   SourcePaused,     ///< playback paused by the operator (not counted in the duty cycle)
+  ClockJump,        ///< the camera's frame times stepped (backwards, or ahead of the deliveries)
 };
 /// Short machine name, e.g. "outside-window" (CSV, stream, logs).
 const char* toString(GateReason r);
@@ -72,12 +74,20 @@ struct GateConfig {
   double hysteresis_rad = 0.05;     ///< Phase
   double min_dwell_s = 0.2;         ///< closed at least this long before re-opening
   double max_hold_s = 20.0;         ///< breath-hold timer
-  double stall_timeout_s = 0.25;
   std::size_t min_roi_points = 30;
   double max_jump_mm = 4.0;
   double max_speed_mm_s = 80.0;
   double outlier_quarantine_s = 0.3;
   bool require_settled = true;      ///< also for Amplitude and BreathHold modes
+
+  /// A window in the mode's units, every other setting at its default.
+  static GateConfig window(GateMode m, double lo, double hi) {
+    GateConfig c;
+    c.mode = m;
+    c.low = lo;
+    c.high = hi;
+    return c;
+  }
 };
 
 /// What the gate sees of one sample.
@@ -90,6 +100,9 @@ struct GateInput {
   /// time does not count in the duty cycle (it is not treatment time).
   bool source_paused = false;
   bool frame_dropped = false;
+  /// The camera's clock stepped at this sample (Engine: against the delivery times); the
+  /// analysis restarts as after a gap.
+  bool clock_jump = false;
   bool roi_present = true;
   std::size_t roi_points = std::numeric_limits<std::size_t>::max();  ///< max: not known
   /// A marker channel's own fail-safe reason (MarkerOutOfView, TrackerLost, TrackerStale), or

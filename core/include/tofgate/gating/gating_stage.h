@@ -37,7 +37,7 @@ class GatingStage {
   void setSettings(const std::map<std::string, GateConfig>& s);
   const std::map<std::string, GateConfig>& settings() const { return settings_; }
   /// Runs on a frame's result; frame_dropped: frames were lost before this one.
-  void process(EngineResult& r, bool source_lost, bool frame_dropped);
+  void process(EngineResult& r, bool source_lost, bool frame_dropped, bool clock_jump = false);
   /// A result for "no frame since last.t_s": every channel closed with SourceStalled or
   /// SourceLost at time t_s.
   std::shared_ptr<EngineResult> noFrame(const EngineResult& last, double t_s, bool lost, bool paused = false);

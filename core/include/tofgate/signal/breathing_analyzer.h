@@ -73,8 +73,12 @@ struct BreathingState {
 class BreathingAnalyzer {
  public:
   explicit BreathingAnalyzer(BreathingAnalyzerParams p = {});
-  /// One sample (t strictly increasing; value NaN for an invalid sample).
+  /// One sample (value NaN for an invalid sample). A time earlier than the last valid sample's
+  /// restarts the analysis as after a gap (restart()).
   const BreathingState& update(double t_s, double value_mm);
+  /// Starts the turning points, the filter and the amplitude scale again from the next sample,
+  /// as after a gap (a camera clock jump); the drift alarm's baseline reference is kept.
+  void restart();
   const BreathingState& state() const { return st_; }
   /// The end-exhale level now becomes the reference of the drift alarm.
   void resetBaselineReference();

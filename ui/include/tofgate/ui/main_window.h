@@ -16,10 +16,13 @@
 #include <optional>
 #include <thread>
 
+#include "tofgate/background_job.h"
 #include "tofgate/depth_source.h"
 #include "tofgate/engine/calibrate_recording.h"
 #include "tofgate/engine/engine.h"
+#include "tofgate/engine/fault_injection.h"
 #include "tofgate/ui/tracker_panel.h"
+#include "tofgate/ui/workstation_settings.h"
 #include "tofgate/registration/nicp.h"
 #include "tofgate/stereo/corner_overlay.h"
 
@@ -33,6 +36,7 @@ class QPushButton;
 class QSlider;
 class QDockWidget;
 class QFormLayout;
+class QMenu;
 
 namespace tofgate::ui {
 
@@ -42,14 +46,6 @@ QString gateWindowText(const GateConfig& c);
 class SurfaceView;
 class SignalPlots;
 class AmplitudeView;
-
-struct SimSettings {
-  std::string pattern = "mixed";  ///< abdominal | thoracic | mixed | switch
-  double noise_mm = 3.0;
-  double fps = 25.0;  ///< frame rate (frames per second, paced in wall time)
-  bool markers = true;
-  std::uint64_t seed = 1;
-};
 
 /// A source plus the controls its kind offers (empty functions: not offered).
 struct SourceHandle {
@@ -130,15 +126,25 @@ class MainWindow : public QMainWindow {
   /// Puts the captured calibration in use / writes it (live time base). False without one.
   bool useCapturedCalibration();
   bool saveCapturedCalibration(const QString& path);
-  bool calibrationCaptureRunning() const { return !calib_dir_.isEmpty() || (analysis_running_ && job_ == Job::Calibration); }
+  bool calibrationCaptureRunning() const { return !calib_dir_.isEmpty() || (jobs_.running() && job_ == Job::Calibration); }
   class TrackerPanel* trackerPanel() const { return tracker_panel_; }
   bool startRecording(const QString& dir);
   void stopRecording();
-  /// Offline analysis of a recording on a worker thread (progress bar, cancel).
+  /// Offline analysis of a recording on a worker thread (progress bar, cancel): the signals CSV
+  /// of analyseRecording (as `tofgate-cli signals`) with the operator's ROIs (the custom ones
+  /// get their columns) and the recording's tracker channels when it has a calibration.
   void startAnalysis(const QString& recording_dir, const QString& out_csv);
+  /// Asks the background job to stop and returns at once (the Cancel button).
   void cancelAnalysis();
-  bool analysisRunning() const { return analysis_running_; }
+  bool analysisRunning() const { return jobs_.running(); }
   void setUnplugged(bool u);
+  /// The Debug menu's fault injection (issue 16 §1; `tofgate --fault-injection`, off by
+  /// default): from the next source on, the source is wrapped in a FaultInjectingSource and
+  /// Debug > Inject fault starts stall, nan, drop, clock-jump, burst or unplug at once.
+  void enableFaultInjection();
+  /// False when fault injection is off or no source runs.
+  bool injectFault(FaultKind kind, double amount);
+  const FaultInjectingSource* faultInjector() const { return injector_.get(); }
   /// Registration (issue 5): the latest frame's patient points (and the source's markers, if
   /// it has any) become the exhale source or the inhale target; then NICP runs on a worker
   /// with progress and cancel (dynamic marker vectors with >= 3 markers, else Euclidean).
@@ -185,6 +191,8 @@ class MainWindow : public QMainWindow {
   /// The whole window as shown, the 3-D view included (QWidget::grab() cannot read a native
   /// GL child window: its snapshot is painted in).
   QImage screenshot();
+  /// The About box's text: version and git commit (tofgate/version.h), methods, libraries.
+  QString aboutText() const;
   class BeamIndicator* beamIndicator() const { return beam_; }
   /// Gating settings of one ROI (applied to the engine at once; remembered per ROI).
   void setGateConfig(const std::string& roi, const GateConfig& cfg);
@@ -237,7 +245,10 @@ class MainWindow : public QMainWindow {
   SourceFactory factory_;
   std::unique_ptr<Engine> engine_;
   SourceHandle source_;
-  QSettings settings_;
+  bool fault_injection_ = false;
+  std::unique_ptr<FaultInjectingSource> injector_;  // between source_ and the engine (Debug menu)
+  QMenu* debug_menu_ = nullptr;
+  WorkstationSettings settings_;  ///< every setting kept between sessions
   QTimer timer_;
   std::mutex queue_mu_;
   std::deque<ResultPtr> queue_;
@@ -335,10 +346,12 @@ class MainWindow : public QMainWindow {
   double calib_until_wall_ = 0, calib_probe_wall_ = 0;
   std::unique_ptr<CalibrateResult> calib_pending_;      // from the job (queue_mu_)
   std::optional<TrackerCalibration> calib_found_;          // live time base, not yet in use
-  /// The background job (one at a time): progress and Cancel in the job row, the worker below
-  /// the GUI's priority; work returns ok and sets the message (a throw: "<name> failed: ...",
-  /// or "<name> cancelled" after Cancel); analysisFinished follows on the GUI thread.
-  void startJob(Job kind, const QString& progress_format, const QString& name, std::function<bool(QString* message)> work);
+  /// The background job (one at a time, BackgroundJob): progress and Cancel in the job row, the
+  /// worker below the GUI's priority; work returns ok and sets the message (a throw: "<name>
+  /// failed: ...", or "<name> cancelled" after Cancel); analysisFinished follows on the GUI thread.
+  /// Cancel only asks: the job row says "cancelling" until the worker has stopped.
+  /// False (nothing started) while a job runs.
+  bool startJob(Job kind, const QString& progress_format, const QString& name, std::function<bool(QString* message)> work);
   void captureProbe(const EngineResult* r);  // each display pass; r: a new frame
   void onCalibrationFinished(bool ok, const QString& msg);
   void updateRegistrationReadiness();
@@ -362,10 +375,7 @@ class MainWindow : public QMainWindow {
   bool show_map_ = false;
   QAction* capture_src_action_ = nullptr;
   QAction* capture_tgt_action_ = nullptr;
-  std::thread analysis_thread_;
-  std::atomic<bool> analysis_running_{false};
-  std::atomic<bool> analysis_cancel_{false};
-  std::atomic<int> analysis_progress_{0};
+  BackgroundJob jobs_;  ///< the background job's worker (last member: it stops first)
 };
 
 }  // namespace tofgate::ui

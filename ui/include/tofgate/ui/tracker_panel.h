@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "tofgate/engine/pipeline.h"
+#include "tofgate/ui/workstation_settings.h"
 
 class QComboBox;
 class QLabel;
@@ -24,14 +25,6 @@ class QValueAxis;
 }  // namespace QtCharts
 
 namespace tofgate::ui {
-
-struct TrackerChoice {
-  std::string kind;  ///< "sim", "file" (tracker.csv or .igs.mha), "igtl"
-  std::string path;  ///< file
-  std::string host = "127.0.0.1";
-  int port = 18944;
-  double start_camera_s = 0;  ///< simulated: the camera's time now (the tracker joins it)
-};
 
 class TrackerPanel : public QWidget {
   Q_OBJECT
