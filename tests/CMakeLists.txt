@@ -5,7 +5,8 @@ set(TOFGATE_TEST_DATA "${TOFGATE_SHARED_DATA_DIR}")
 # Core + devices tests: built twice, plain and with ASan+UBSan (one configure).
 set(TOFGATE_CORE_TEST_SOURCES
   test_pcd_io.cpp test_recording.cpp test_json_roi.cpp test_simulator.cpp
-  test_plane_detection.cpp test_signals.cpp test_engine.cpp test_traces.cpp test_gating.cpp test_depth_image.cpp
+  test_plane_detection.cpp test_signals.cpp test_engine.cpp test_traces.cpp test_gating.cpp test_engine_gating.cpp
+  test_breathing.cpp test_registration.cpp test_depth_image.cpp
   test_stereo_geometry.cpp test_tracker_formats.cpp test_tracker_stream.cpp test_simulated_tracker.cpp test_signal_fidelity.cpp test_registration_fidelity.cpp test_jobs.cpp test_main.cpp)
 
 function(tofgate_add_core_tests name devices)
@@ -31,7 +32,8 @@ endif()
 # CHOLMOD's OpenMP (libgomp, not instrumented) synchronises where TSan cannot see it and was
 # reported racing with itself: OMP_NUM_THREADS=1 and tsan.supp (those two libraries only).
 if(TOFGATE_TSAN_TESTS)
-  add_executable(engine_tests_tsan test_engine.cpp test_gating.cpp test_tracker_stream.cpp test_simulator.cpp test_jobs.cpp test_main.cpp)
+  add_executable(engine_tests_tsan test_engine.cpp test_gating.cpp test_engine_gating.cpp test_breathing.cpp
+    test_registration.cpp test_tracker_stream.cpp test_simulator.cpp test_jobs.cpp test_main.cpp)
   target_link_libraries(engine_tests_tsan PRIVATE tofgate_devices_tsan GTest::gtest)
   target_compile_options(engine_tests_tsan PRIVATE ${TOFGATE_WARNINGS})
   target_compile_definitions(engine_tests_tsan PRIVATE TOFGATE_TEST_DATA="${TOFGATE_TEST_DATA}" TOFGATE_CLI="$<TARGET_FILE:tofgate-cli>")
@@ -71,7 +73,7 @@ add_test(NAME stereo_tests COMMAND stereo_tests --gtest_brief=1)
 set_tests_properties(stereo_tests PROPERTIES TIMEOUT 1200 ENVIRONMENT "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_stereo")
 
 # CLI end to end (shell driven by the test binary: see test_cli.cpp).
-add_executable(cli_tests test_cli.cpp test_main.cpp)
+add_executable(cli_tests test_cli.cpp test_cli_gating.cpp test_cli_register.cpp test_cli_stereo.cpp test_cli_tracker.cpp test_main.cpp)
 target_link_libraries(cli_tests PRIVATE tofgate_devices GTest::gtest)
 if(TARGET tofgate_openni2)
   # Only for TOFGATE_HAVE_OPENNI2 (the test checks tofgate-cli reports the backend it was built with).

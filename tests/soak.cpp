@@ -158,8 +158,10 @@ int main(int argc, char** argv) {
 
   std::printf("soak: %.0f camera minutes at %.0f fps, %.1fx real time, warm-up %.1f min, recording segments of %.1f min\n",
               minutes, kFps, speed, warmup_min, segment_min);
-  std::printf("%8s %10s %8s %5s %10s %8s %10s %10s %8s\n", "min", "processed", "dropped", "fds", "rss_mb", "beam_on",
-              "decisions", "client", "rec");
+  // rec: frames of the open segment written; queued: waiting in the recorder's queue; wr_max:
+  // the segment's slowest frame write (ms); rec_drop: the segment's frames the queue dropped.
+  std::printf("%8s %10s %8s %5s %10s %8s %10s %10s %8s %7s %8s %8s\n", "min", "processed", "dropped", "fds", "rss_mb",
+              "beam_on", "decisions", "client", "rec", "queued", "wr_max", "rec_drop");
   int segment = 0;
   std::string seg_dir;
   std::uint64_t seg_start_processed = 0;
@@ -223,11 +225,13 @@ int main(int argc, char** argv) {
         fds_max = std::max(fds_max, fds);
         rss_end = rss;
       }
-      std::printf("%8.1f %10llu %8llu %5d %10.1f %8.2f %10llu %10llu %8llu\n", cam_min,
+      std::printf("%8.1f %10llu %8llu %5d %10.1f %8.2f %10llu %10llu %8llu %7llu %8.1f %8llu\n", cam_min,
                   static_cast<unsigned long long>(st.frames_processed), static_cast<unsigned long long>(st.frames_dropped),
                   fds, rss, seen ? static_cast<double>(beam_on_count) / seen : 0.0,
                   static_cast<unsigned long long>(st.gate_decisions), static_cast<unsigned long long>(client.lines.load()),
-                  static_cast<unsigned long long>(st.recorded_frames));
+                  static_cast<unsigned long long>(st.recorded_frames),
+                  static_cast<unsigned long long>(st.recording_queued_frames), st.recording_write_ms_max,
+                  static_cast<unsigned long long>(st.recording_dropped_frames));
       std::fflush(stdout);
       ++next_minute;
     }

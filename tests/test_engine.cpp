@@ -127,6 +127,9 @@ TEST(Engine, RecordsWhatItProcesses) {
   ASSERT_TRUE(test::waitFor([&] { return engine.status().recorded_frames >= 20; }, 30));
   engine.stopRecording();
   const auto written = engine.status().recorded_frames;
+  // The recorder's load is in view: its slowest write, and an empty queue once drained.
+  EXPECT_GT(engine.status().recording_write_ms_max, 0.0);
+  EXPECT_EQ(engine.status().recording_queued_frames, 0u);
   engine.stop();
   RecordingReader r(dir);
   EXPECT_EQ(r.size(), written);

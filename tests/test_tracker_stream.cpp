@@ -389,9 +389,11 @@ TEST(EngineTracker, MarkerChannelGatesWithItsOwnReasons) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     ResultPtr r = engine.latest();
     const RoiGating* gr = gateOf(r);
-    lost = gr && !gr->gate.open && gr->gate.reason == GateReason::TrackerLost && !r->beam.on;
+    // (the beam's own reason: tracker-lost too, unless a frame the load dropped outranks it in
+    // that one result; the next frames show it)
+    lost = gr && !gr->gate.open && gr->gate.reason == GateReason::TrackerLost && !r->beam.on &&
+           r->beam.reason == GateReason::TrackerLost;
     if (lost) {
-      EXPECT_TRUE(r->beam.reason == GateReason::TrackerLost);
       const RoiSample* ab = r->sample("abdomen");
       EXPECT_TRUE(ab && ab->m.valid) << "the ToF signals keep running";
     }

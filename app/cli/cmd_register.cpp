@@ -117,12 +117,9 @@ int cmdRegister(int argc, char** argv) {
     const TrackerCalibration cal = readTrackerCalibration(a.get("calibration"));
     ms = trackerLandmarks(trk, cal, src.timestamp_s);
     mt = trackerLandmarks(trk, cal, tgt.timestamp_s);
-    std::vector<Marker> both_s, both_t;  // pairs by id: markers seen at both times
-    for (const Marker& m : ms)
-      for (const Marker& n : mt)
-        if (m.id == n.id) both_s.push_back(m), both_t.push_back(n);
-    ms = both_s;
-    mt = both_t;
+    MarkerPairs both = pairMarkersById(ms, mt);  // markers seen at both times
+    ms = std::move(both.source);
+    mt = std::move(both.target);
     std::fprintf(stderr, "register: %zu tracker markers at t = %.3f s and %.3f s\n", ms.size(), src.timestamp_s,
                  tgt.timestamp_s);
   }

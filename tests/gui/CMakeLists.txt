@@ -2,7 +2,8 @@ set(CMAKE_AUTOMOC ON)
 # GUI tests (QTest) under xvfb-run; widgets are found by objectName.
 find_package(Qt5 REQUIRED COMPONENTS Test)
 find_package(VTK REQUIRED COMPONENTS GUISupportQt)
-add_executable(gui_tests test_gui.cpp)
+add_executable(gui_tests gui_test.h test_gui.cpp test_gui_rois.cpp test_gui_jobs.cpp test_gui_gating.cpp test_gui_source.cpp
+  test_gui_panels.cpp)
 target_link_libraries(gui_tests PRIVATE tofgate_app_support Qt5::Test ${VTK_LIBRARIES})
 target_compile_definitions(gui_tests PRIVATE TOFGATE_GUI_BIN="$<TARGET_FILE:tofgate>")
 find_program(XVFB_RUN xvfb-run REQUIRED)

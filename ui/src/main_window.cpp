@@ -2,36 +2,18 @@
 
 #include <QApplication>
 #include <QCloseEvent>
-#include <QComboBox>
-
-#include <QDateTime>
-#include <QDir>
-#include <QDockWidget>
-#include <QDoubleSpinBox>
 #include <QFileDialog>
-#include <QFormLayout>
-#include <QGroupBox>
-#include <QListWidget>
-#include <QPointer>
-#include <QHBoxLayout>
 #include <QInputDialog>
 #include <QLabel>
-#include <QFileInfo>
-#include <QMenuBar>
-#include <QPainter>
+#include <QListWidget>
 #include <QMessageBox>
+#include <QPainter>
+#include <QPointer>
 #include <QProgressBar>
 #include <QPushButton>
 #include <QSlider>
-#include <QScrollArea>
-#include <QSplitter>
 #include <QStatusBar>
-#include <QToolBar>
-#include <QVBoxLayout>
 #include <Eigen/Core>
-#include <cstdio>
-#include <fstream>
-#include <sstream>
 
 #include "tofgate/fs_util.h"
 #include "tofgate/recording.h"
@@ -43,52 +25,13 @@
 #include "tofgate/ui/surface_view.h"
 #include "tofgate/numbers.h"
 #include "tofgate/ui/wheel_guard.h"
-
-#include <sys/resource.h>  // getrusage: the GUI thread's CPU time
-#include <unistd.h>        // sysconf
+#include "tofgate/ui/cpu_time.h"
 
 namespace tofgate::ui {
 
 namespace {
 double wallS() { return steadyNowS(); }
-}  // namespace
-
-namespace {
 constexpr double kPollTickS = 0.008;  ///< the GUI's pull timer
-
-/// CPU time (s) of the software GL rasteriser's worker threads in this process (Mesa names
-/// them llvmpipe-N / softpipe); 0 with a GPU. From /proc/self/task/*/stat (utime + stime).
-double rasteriserCpuS() {
-  double total = 0;
-  QDir tasks("/proc/self/task");
-  const long hz = sysconf(_SC_CLK_TCK);
-  for (const QString& tid : tasks.entryList(QDir::Dirs | QDir::NoDotAndDotDot)) {
-    std::ifstream comm(("/proc/self/task/" + tid + "/comm").toStdString());
-    std::string name;
-    std::getline(comm, name);
-    if (name.rfind("llvmpipe", 0) != 0 && name.rfind("softpipe", 0) != 0) continue;
-    std::ifstream st(("/proc/self/task/" + tid + "/stat").toStdString());
-    std::string line;
-    std::getline(st, line);
-    const size_t close = line.rfind(')');  // the name may hold spaces; fields follow it
-    if (close == std::string::npos) continue;
-    std::istringstream in(line.substr(close + 2));
-    std::string field;
-    unsigned long long utime = 0, stime = 0;
-    for (int k = 3; k <= 15 && in >> field; ++k) {
-      if (k == 14) utime = std::stoull(field);
-      if (k == 15) stime = std::stoull(field);
-    }
-    total += static_cast<double>(utime + stime) / (hz > 0 ? hz : 100);
-  }
-  return total;
-}
-
-double threadCpuS() {
-  rusage u{};
-  getrusage(RUSAGE_THREAD, &u);
-  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
-}
 }  // namespace
 
 MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
@@ -122,31 +65,7 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
   restoreGeometry(settings_.windowGeometry());
   restoreState(settings_.windowState());
   resize(settings_.hasWindowGeometry() ? size() : QSize(1500, 950));
-  connect(this, &MainWindow::analysisFinished, this, [this](bool ok, const QString& msg) {
-    progress_->setFormat("no background job");
-    progress_->setValue(0);
-    cancel_button_->setEnabled(false);
-    statusBar()->showMessage(msg, 10000);
-    bool registered = false;
-    if (ok) {
-      std::lock_guard<std::mutex> lk(queue_mu_);
-      if (reg_pending_) {
-        reg_result_ = std::move(reg_pending_);
-        registered = true;
-      }
-    }
-    if (job_ == Job::Calibration) onCalibrationFinished(ok, msg);
-    else if (registered) onRegistrationFinished(msg);
-    else if (job_ == Job::Registration) {
-      // Cancelled or failed: the previous result is not this registration's - cleared, with
-      // its distance map (it stayed on screen under "Registration cancelled").
-      reg_result_.reset();
-      reg_panel_->setShowDistanceMap(false);
-      showDistanceMap(false);
-      reg_panel_->setResult(nullptr, msg);
-    }
-    updateRegistrationReadiness();
-  });
+  connect(this, &MainWindow::analysisFinished, this, &MainWindow::onJobFinished);
 }
 
 MainWindow::~MainWindow() {
@@ -154,36 +73,6 @@ MainWindow::~MainWindow() {
   jobs_.wait();  // before the members its work uses go
   disconnectTracker();
   disconnectSource();
-}
-
-bool MainWindow::startRecording(const QString& dir) {
-  std::string err;
-  if (!engine_->startRecording(dir.toStdString(), &err)) {
-    statusBar()->showMessage(QString::fromStdString("Recording failed: " + err), 10000);
-    record_action_->setChecked(false);
-    return false;
-  }
-  rec_started_wall_ = wallS();
-  record_action_->setChecked(true);
-  return true;
-}
-
-void MainWindow::stopRecording() {
-  if (!engine_->status().recording) return;
-  engine_->stopRecording();
-  record_action_->setChecked(false);
-  const auto st = engine_->status();
-  statusBar()->showMessage(QString("Recording saved: %1 frames in %2").arg(st.recorded_frames).arg(QString::fromStdString(st.recording_dir)), 10000);
-}
-
-void MainWindow::toggleRecording() {
-  if (engine_->status().recording) {
-    stopRecording();
-    return;
-  }
-  const QString base = settings_.recordingsDir();
-  QDir().mkpath(base);
-  startRecording(base + "/" + QDateTime::currentDateTime().toString("yyyyMMdd-HHmmss"));
 }
 
 void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
@@ -423,13 +312,6 @@ void MainWindow::exportCsvDialog() {
   if (path.isEmpty()) return;
   QString err;
   if (!plots_->exportCsv(path, &err)) QMessageBox::warning(this, "Export", err);
-}
-
-void MainWindow::cancelAnalysis() {
-  if (!jobs_.running()) return;
-  jobs_.cancel();  // the worker stops at its next check; analysisFinished follows
-  cancel_button_->setEnabled(false);
-  progress_->setFormat("cancelling...");
 }
 
 void MainWindow::saveSettings() {

@@ -1,10 +1,14 @@
 // MainWindow: the background job (offline analysis, registration, calibration - one at a time).
 #include <QProgressBar>
 #include <QPushButton>
+#include <QStatusBar>
+
+#include <mutex>
 
 #include "tofgate/engine/recording_analysis.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/ui/main_window.h"
+#include "tofgate/ui/registration_panel.h"
 
 namespace tofgate::ui {
 
@@ -49,6 +53,39 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
               : QString::fromStdString("Analysis not written: " + out + ": " + err);
     return ok;
   });
+}
+
+void MainWindow::cancelAnalysis() {
+  if (!jobs_.running()) return;
+  jobs_.cancel();  // the worker stops at its next check; analysisFinished follows
+  cancel_button_->setEnabled(false);
+  progress_->setFormat("cancelling...");
+}
+
+void MainWindow::onJobFinished(bool ok, const QString& msg) {
+  progress_->setFormat("no background job");
+  progress_->setValue(0);
+  cancel_button_->setEnabled(false);
+  statusBar()->showMessage(msg, 10000);
+  bool registered = false;
+  if (ok) {
+    std::lock_guard<std::mutex> lk(queue_mu_);
+    if (reg_pending_) {
+      reg_result_ = std::move(reg_pending_);
+      registered = true;
+    }
+  }
+  if (job_ == Job::Calibration) onCalibrationFinished(ok, msg);
+  else if (registered) onRegistrationFinished(msg);
+  else if (job_ == Job::Registration) {
+    // Cancelled or failed: the previous result is not this registration's - cleared, with
+    // its distance map (it stayed on screen under "Registration cancelled").
+    reg_result_.reset();
+    reg_panel_->setShowDistanceMap(false);
+    showDistanceMap(false);
+    reg_panel_->setResult(nullptr, msg);
+  }
+  updateRegistrationReadiness();
 }
 
 }  // namespace tofgate::ui

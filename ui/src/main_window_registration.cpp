@@ -223,7 +223,7 @@ QString MainWindow::registrationBlocker() const {
   const Correspondence c = reg_panel_->strategy();
   if (c != Correspondence::Euclidean) {
     // Marker strategies pair markers by id: at least 3 in both frames.
-    const size_t shared = sharedMarkers().first.size();
+    const size_t shared = pairMarkersById(reg_markers_[0], reg_markers_[1]).size();
     if (shared < 3)
       return QString("%1 needs >= 3 markers with the same ids in both frames (%2 shared); place markers or "
                      "choose euclidean").arg(toString(c)).arg(shared);
@@ -248,7 +248,11 @@ void MainWindow::startRegistration() {
   p.correspondence = reg_panel_->strategy();
   if (p.correspondence == Correspondence::Euclidean) p.beta = 0;  // no marker term without markers
   std::vector<Marker> ms, mt;
-  if (p.correspondence != Correspondence::Euclidean) std::tie(ms, mt) = sharedMarkers();
+  if (p.correspondence != Correspondence::Euclidean) {
+    MarkerPairs both = pairMarkersById(reg_markers_[0], reg_markers_[1]);
+    ms = std::move(both.source);
+    mt = std::move(both.target);
+  }
   startJob(Job::Registration, "registering %p %", "Registration",
            [this, src = reg_frames_[0], tgt = reg_frames_[1], ms, mt, p](QString* msg) {
              auto res = std::make_unique<NicpResult>(registerNonRigid(
@@ -268,18 +272,6 @@ void MainWindow::startRegistration() {
              return true;
            });
   updateRegistrationReadiness();
-}
-
-std::pair<std::vector<Marker>, std::vector<Marker>> MainWindow::sharedMarkers() const {
-  // The markers both captured frames have (same id), in the same order.
-  std::pair<std::vector<Marker>, std::vector<Marker>> out;
-  for (auto& a : reg_markers_[0])
-    for (auto& b : reg_markers_[1])
-      if (a.id == b.id) {
-        out.first.push_back(a);
-        out.second.push_back(b);
-      }
-  return out;
 }
 
 void MainWindow::onRegistrationFinished(const QString& summary) {

@@ -1,6 +1,8 @@
 // MainWindow: the source lifecycle - connecting the simulated patient, a recording or a camera,
-// the last session's source, disconnecting; the simulator's pending settings; the seek readout.
+// the last session's source, disconnecting; the simulator's pending settings; the seek readout;
+// recording what the engine processes.
 #include <QAction>
+#include <QDateTime>
 #include <QDir>
 #include <QDoubleSpinBox>
 #include <QComboBox>
@@ -231,6 +233,36 @@ void MainWindow::updateSimEdited() {
   sim_edited_->setVisible(edited);
   sim_apply_->setEnabled(edited);
   sim_revert_->setEnabled(edited);
+}
+
+bool MainWindow::startRecording(const QString& dir) {
+  std::string err;
+  if (!engine_->startRecording(dir.toStdString(), &err)) {
+    statusBar()->showMessage(QString::fromStdString("Recording failed: " + err), 10000);
+    record_action_->setChecked(false);
+    return false;
+  }
+  rec_started_wall_ = wallS();
+  record_action_->setChecked(true);
+  return true;
+}
+
+void MainWindow::stopRecording() {
+  if (!engine_->status().recording) return;
+  engine_->stopRecording();
+  record_action_->setChecked(false);
+  const auto st = engine_->status();
+  statusBar()->showMessage(QString("Recording saved: %1 frames in %2").arg(st.recorded_frames).arg(QString::fromStdString(st.recording_dir)), 10000);
+}
+
+void MainWindow::toggleRecording() {
+  if (engine_->status().recording) {
+    stopRecording();
+    return;
+  }
+  const QString base = settings_.recordingsDir();
+  QDir().mkpath(base);
+  startRecording(base + "/" + QDateTime::currentDateTime().toString("yyyyMMdd-HHmmss"));
 }
 
 }  // namespace tofgate::ui

@@ -153,7 +153,9 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
                             .arg(st.recorded_frames)
                             .arg(st.recording_dropped_frames
                                      ? QString(", %1 LOST (disk too slow)").arg(st.recording_dropped_frames)
-                                     : QString()));
+                                     : st.recording_queued_frames >= 25  // a second or more behind
+                                           ? QString(", disk behind: %1 frames queued").arg(st.recording_queued_frames)
+                                           : QString()));
   } else {
     rec_label_->setColor(QColor());
     setText(rec_label_, "not recording");

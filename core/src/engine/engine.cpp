@@ -1,12 +1,27 @@
 #include "tofgate/engine/engine.h"
 
 #include <algorithm>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include "tofgate/engine/stall_watch.h"
 
 namespace tofgate {
 
 using namespace std::chrono_literals;
+
+namespace {
+
+constexpr size_t kTrimBacklog = 32;  // frames (about 13 MB of SR4000 frames)
+
+void releaseFreeHeap() {
+#if defined(__GLIBC__)
+  ::malloc_trim(0);
+#endif
+}
+
+}  // namespace
 
 Engine::Engine(PipelineConfig cfg, size_t ring_capacity)
     : cfg_(std::move(cfg)), pipeline_(std::make_unique<SignalPipeline>(cfg_)), ring_(ring_capacity) {}
@@ -318,6 +333,8 @@ bool Engine::startRecording(const std::string& dir, std::string* error) {
     stats_.recorded_frames = 0;
     stats_.recorded_tracker_samples = 0;
     stats_.recording_dropped_frames = 0;
+    stats_.recording_queued_frames = 0;
+    stats_.recording_write_ms_max = 0;
     stats_.recording_error.clear();
   }
   rec_running_ = true;
@@ -329,6 +346,7 @@ void Engine::recorderLoop() {
   double first_t = NAN;
   bool failed = false;
   double t_offset = 0, last_written = NAN, last_dt = 0.04;
+  size_t backlog = 0;  // the deepest queue since it was last empty
   auto drainTracker = [&] {
     if (!tracker_writer_) return;
     while (auto s = rec_tracker_ring_.pop(0ms)) {
@@ -379,10 +397,22 @@ void Engine::recorderLoop() {
       if (std::isfinite(last_written) && copy.timestamp_s - last_written < 1.0) last_dt = copy.timestamp_s - last_written;
       last_written = copy.timestamp_s;
       copy.index = static_cast<std::int64_t>(writer_->framesWritten());
+      const auto w0 = std::chrono::steady_clock::now();
       writer_->append(copy);
+      const double write_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
+      const size_t queued = rec_ring_->size();
+      backlog = std::max(backlog, queued);
+      if (queued == 0 && backlog >= kTrimBacklog) {
+        // The disk caught up after a backlog: hand the queue's freed frames back to the system
+        // (glibc keeps freed heap for reuse; the soak saw 190 MB stay resident after a drain).
+        releaseFreeHeap();
+        backlog = 0;
+      }
       std::lock_guard<std::mutex> lk(mu_);
       stats_.recorded_frames = writer_->framesWritten();
       stats_.recording_dropped_frames = rec_ring_->dropped();
+      stats_.recording_queued_frames = queued;
+      stats_.recording_write_ms_max = std::max(stats_.recording_write_ms_max, write_ms);
     } catch (const std::exception& e) {
       // A full disk or a write error (issue 16 §6): the recording stops here, every frame
       // before stays complete (each was written to .part, synced and renamed), and the live

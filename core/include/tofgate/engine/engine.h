@@ -41,6 +41,11 @@ struct EngineStatus {
   /// Frames of this recording lost because the recorder's queue (512 frames, 20 s at 25 fps)
   /// overflowed: a disk slower than the camera for that long. Shown, never silent.
   std::uint64_t recording_dropped_frames = 0;
+  /// Frames waiting in the recorder's queue now (0 when the disk keeps up), and the slowest
+  /// frame write (file, fdatasync, rename) of this recording in ms: a disk falling behind shows
+  /// here before any frame is dropped.
+  std::uint64_t recording_queued_frames = 0;
+  double recording_write_ms_max = 0;
   /// Camera time of the recording's first frame (its frames are written from t = 0); NaN before.
   double recording_start_camera_s = NAN;
   double stall_timeout_ms = NAN;   ///< the timeout in force (from the measured frame interval)

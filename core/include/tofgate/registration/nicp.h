@@ -43,6 +43,14 @@ struct Marker {
   Eigen::Vector3d p{0, 0, 0};  ///< metres, camera frame
 };
 
+/// The markers two frames share (same id), in the first list's order: the one pairing the
+/// registration, the CLI's `register --tracker` and the workstation's readiness all use.
+struct MarkerPairs {
+  std::vector<Marker> source, target;
+  size_t size() const { return source.size(); }
+};
+MarkerPairs pairMarkersById(const std::vector<Marker>& source, const std::vector<Marker>& target);
+
 /// The sparse solver of the normal equations (all with the fixed pattern).
 enum class NicpSolver {
   SimplicialLDLT,  ///< Eigen, AMD ordering, symbolic analysis once (the default without CHOLMOD)

@@ -87,7 +87,8 @@ bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels,
 class PlaneDetector {
  public:
   explicit PlaneDetector(PlaneDetectionParams p = {}) : p_(p) {}
-  /// Detects planes, largest first. Does not choose the table (see TableDetector).
+  /// Detects planes, largest first (the stages: core/src/surface/plane_stages.h). Does not
+  /// choose the table (chooseTable, surface/table.h).
   std::vector<DetectedPlane> detect(const Frame& f);
   const PlaneDetectionParams& params() const { return p_; }
 
@@ -95,12 +96,12 @@ class PlaneDetector {
   PlaneDetectionParams p_;
   Frame grid_;  // decimated analysis grid (unused when the frame is small enough)
   NormalMap normals_;
-  std::vector<int> bin_of_;
-  std::vector<std::int32_t> label_;
-  std::vector<std::uint8_t> link_;
-  std::vector<std::uint32_t> scratch_;  // depth continuity to the right (bit 0) and below (bit 1)
-  std::vector<std::int16_t> lut_;
-  double lut_bin_deg_ = -1;
+  std::vector<int> bin_of_;             // each grid pixel's histogram bin (-1: none)
+  std::vector<std::int32_t> label_;     // plane id per grid pixel (-1: free)
+  std::vector<std::uint8_t> link_;      // depth continuity to the right (bit 0) and below (bit 1)
+  std::vector<std::uint32_t> scratch_;  // the fills' queue
+  std::vector<std::int16_t> lut_;       // compressed tangent -> angle bin
+  double lut_bin_deg_ = -1;             // the bin size lut_ was built for
 };
 
 }  // namespace tofgate

@@ -337,7 +337,6 @@ class MainWindow : public QMainWindow {
   std::function<bool(const QString&)> confirm_;
   bool pick_paused_before_ = false;
   QString registrationBlocker() const;  ///< why registration cannot start now (empty: it can)
-  std::pair<std::vector<Marker>, std::vector<Marker>> sharedMarkers() const;
   enum class Job { Analysis, Registration, Calibration };
   Job job_ = Job::Analysis;  ///< what the background job is
   // The calibration capture (issue 14 §6, §8): recording into calib_dir_ until calib_until_wall_,
@@ -352,6 +351,7 @@ class MainWindow : public QMainWindow {
   /// Cancel only asks: the job row says "cancelling" until the worker has stopped.
   /// False (nothing started) while a job runs.
   bool startJob(Job kind, const QString& progress_format, const QString& name, std::function<bool(QString* message)> work);
+  void onJobFinished(bool ok, const QString& msg);  // analysisFinished, on the GUI thread
   void captureProbe(const EngineResult* r);  // each display pass; r: a new frame
   void onCalibrationFinished(bool ok, const QString& msg);
   void updateRegistrationReadiness();

@@ -1,0 +1,259 @@
+// Workstation GUI tests: the beam indicator and gating panel (band, fail-safe holds, mode
+// switches, refused windows, pending edits), injected faults from the debug menu.
+#include "gui_test.h"
+
+// Issue 6 §5: the beam indicator, the gating window on the curve, settings per ROI, and the
+// fail-safe hold with its reason when the camera is unplugged.
+void GuiTest::beamIndicatorGatingBandAndFailSafeHold() {
+  auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+  QVERIFY(beam);
+  QVERIFY(!beam->beamOn());  // no source: hold
+  startSim();
+  auto* plots = w_->findChild<ui::SignalPlots*>("signalPlots");
+  // Default gating: abdomen, amplitude 0..30 %: the beam opens at end-exhale once settled.
+  QTRY_VERIFY_WITH_TIMEOUT(beam->beamOn(), 60000);
+  const auto names = plots->curveNames();
+  const int ab = static_cast<int>(std::find(names.begin(), names.end(), "abdomen") - names.begin());
+  QVERIFY(ab < plots->curveCount());
+  double lo = 0, hi = 0;
+  QTRY_VERIFY_WITH_TIMEOUT(plots->gateBand(ab, &lo, &hi), 5000);
+  QVERIFY(hi > lo);
+  const int th = 1 - ab;
+  QVERIFY(!plots->gateBand(th, &lo, &hi));  // the thorax is not gated
+  // The beam decision is drawn along the abdomen's curve: stretches of "on", within the
+  // window, where the CSV's gate column says 1; none on the thorax.
+  QTRY_VERIFY_WITH_TIMEOUT(!plots->beamOnSpans(ab).empty(), 5000);
+  QVERIFY(plots->beamOnSpans(th).empty());
+  const double now_s = w_->engine().latest()->t_s;
+  for (auto& [a, b] : plots->beamOnSpans(ab)) QVERIFY(a <= b && a >= now_s - plots->windowSeconds() - 1 && b <= now_s + 1);
+  const QString bd = tmpDir("beam");
+  w_->screenshot().save(bd + "/beam_on.png");
+  // The session's signals CSV carries the beam decision as its gate column.
+  QString err;
+  QVERIFY(plots->exportCsv(bd + "/s.csv", &err));
+  const SignalsTable tab = readSignalsCsv((bd + "/s.csv").toStdString());
+  const int gc = tab.column("gate");
+  QVERIFY(gc > 0);
+  QVERIFY(std::count(tab.values[gc].begin(), tab.values[gc].end(), 1.0) > 0);
+  QVERIFY(std::count(tab.values[gc].begin(), tab.values[gc].end(), 0.0) > 0);
+  {
+    const int tc = tab.column("t");
+    const auto spans = plots->beamOnSpans(ab);
+    for (size_t i = 0; i < tab.values[tc].size(); ++i) {
+      const double t = tab.values[tc][i];
+      bool in = false;
+      for (auto& [a, b] : spans) in |= t >= a && t <= b;
+      if (t >= spans.front().first && t <= spans.back().second) QCOMPARE(in, tab.values[gc][i] == 1.0);
+    }
+  }
+  // Settings per ROI from the panel: an amplitude window that the thorax never reaches, yet
+  // near enough to its signal for Apply to accept it (3-4.5 mm below its end-exhale level; a
+  // window far off, like 900-950 mm, is refused - applyRefusesAnUnreachableWindow...).
+  const ResultPtr th_last = w_->engine().latest();
+  const RoiGating* thg = th_last ? th_last->gatingFor("thorax") : nullptr;
+  QVERIFY(thg && std::isfinite(thg->analysis.end_exhale_mm));
+  const double th_ex = thg->analysis.end_exhale_mm;
+  auto* roi = w_->findChild<QComboBox*>("gateRoi");
+  auto* mode = w_->findChild<QComboBox*>("gateMode");
+  auto* low = w_->findChild<QDoubleSpinBox*>("gateLow");
+  auto* high = w_->findChild<QDoubleSpinBox*>("gateHigh");
+  auto* apply = w_->findChild<QPushButton*>("gateApply");
+  QVERIFY(roi && mode && low && high && apply);
+  roi->setCurrentText("thorax");
+  QCOMPARE(mode->currentText(), QString("off"));
+  mode->setCurrentText("amplitude");
+  low->setValue(th_ex - 4.5);
+  high->setValue(th_ex - 3.0);
+  apply->click();
+  QVERIFY(w_->gateSettings().at("thorax").mode == GateMode::Amplitude);
+  QVERIFY(w_->gateSettings().at("abdomen").mode == GateMode::AmplitudePercent);  // kept
+  QTRY_VERIFY_WITH_TIMEOUT(!beam->beamOn() && beam->reason() == describe(GateReason::OutsideWindow), 5000);
+  QTRY_VERIFY_WITH_TIMEOUT(plots->gateBand(th, &lo, &hi), 5000);
+  roi->setCurrentText("abdomen");
+  QCOMPARE(mode->currentText(), QString("amplitude-percent"));  // its own settings load back
+  roi->setCurrentText("thorax");
+  mode->setCurrentText("off");
+  apply->click();
+  QTRY_VERIFY_WITH_TIMEOUT(beam->beamOn(), 30000);
+  // The settings persist: a new window starts with them - all of them (the gating JSON; the
+  // old "roi|mode|low|high|hold" list lost hysteresis and dwell).
+  {
+    GateConfig ab = w_->gateSettings().at("abdomen");
+    ab.hysteresis_percent = 8.5;
+    ab.min_dwell_s = 0.45;
+    w_->setGateConfig("abdomen", ab);
+  }
+  {
+    ui::MainWindow w2(app::makeSourceFactory());
+    QCOMPARE(w2.gateSettings().at("abdomen").hysteresis_percent, 8.5);
+    QCOMPARE(w2.gateSettings().at("abdomen").min_dwell_s, 0.45);
+    QVERIFY(w2.gateSettings().at("thorax").mode == GateMode::Off);
+    QVERIFY(w2.gateSettings().at("abdomen").mode == GateMode::AmplitudePercent);
+    QCOMPARE(w2.gateSettings().at("abdomen").high, 30.0);
+  }
+  // Unplugged: hold at once, with the reason.
+  w_->setUnplugged(true);
+  QElapsedTimer t;
+  t.start();
+  QTRY_VERIFY_WITH_TIMEOUT(!beam->beamOn(), 2000);
+  QVERIFY2(t.elapsed() < 1000, "beam hold took longer than 1 s after the unplug");
+  QTRY_VERIFY_WITH_TIMEOUT(beam->reason() == describe(GateReason::SourceLost) ||
+                               beam->reason() == describe(GateReason::SourceStalled), 3000);
+  w_->screenshot().save(bd + "/beam_hold.png");
+  w_->setUnplugged(false);
+}
+
+void GuiTest::debugMenuInjectsFaultsAndTheBeamHoldsWithTheirReason() {
+  // Issue 16 §1: the workstation uses the monitor's fault injection from a Debug menu, which
+  // exists only when asked for (tofgate --fault-injection).
+  QVERIFY(!w_->findChild<QMenu*>("debugMenu"));
+  QVERIFY(!w_->injectFault(FaultKind::Stall, 1.0));
+  w_->enableFaultInjection();
+  startSim();
+  auto* menu = w_->findChild<QMenu*>("debugMenu");
+  auto* stall = w_->findChild<QAction*>("inject_stall");
+  auto* unplug = w_->findChild<QAction*>("inject_unplug");
+  auto* nan = w_->findChild<QAction*>("inject_nan");
+  QVERIFY(menu && stall && unplug && nan);
+  QVERIFY(w_->faultInjector());
+  auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+  stall->trigger();
+  QVERIFY(w_->statusBar()->currentMessage().contains("Injected fault: stall"));
+  QTRY_COMPARE_WITH_TIMEOUT(beam->reason(), QString(describe(GateReason::SourceStalled)), 3000);
+  QVERIFY(beam->headline() == "BEAM HOLD");
+  w_->screenshot().save(tmpDir("faults") + "/stall.png");
+  // After the second, frames come again.
+  QTRY_VERIFY_WITH_TIMEOUT(!w_->engine().latest()->frameless, 5000);
+  unplug->trigger();
+  QTRY_COMPARE_WITH_TIMEOUT(beam->reason(), QString(describe(GateReason::SourceLost)), 3000);
+  QTRY_VERIFY_WITH_TIMEOUT(!w_->engine().latest()->frameless, 8000);
+  nan->trigger();
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->beam.reason == GateReason::RoiMissing ||
+                               w_->engine().latest()->beam.reason == GateReason::RoiEmpty ||
+                               w_->engine().latest()->beam.reason == GateReason::InvalidSample,
+                           3000);
+  const auto events = w_->faultInjector()->events();
+  QCOMPARE(events.size(), size_t{3});
+  QVERIFY(events[0].spec.kind == FaultKind::Stall && events[1].spec.kind == FaultKind::Unplug);
+}
+
+void GuiTest::gatingModeSwitchKeepsEachModesLimits() {
+  // Issue 17 §2: 0-30 % must not become 0-30 mm when the mode changes to amplitude.
+  startSim();
+  auto* mode = w_->findChild<QComboBox*>("gateMode");
+  auto* low = w_->findChild<QDoubleSpinBox*>("gateLow");
+  auto* high = w_->findChild<QDoubleSpinBox*>("gateHigh");
+  QVERIFY(mode && low && high);
+  QCOMPARE(mode->currentText(), QString("amplitude-percent"));
+  QCOMPARE(low->value(), 0.0);
+  QCOMPARE(high->value(), 30.0);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && w_->engine().latest()->sample("abdomen") &&
+                               w_->engine().latest()->sample("abdomen")->m.valid,
+                           20000);
+  const double v = w_->engine().latest()->sample("abdomen")->m.height_mm;
+  mode->setCurrentText("amplitude");
+  QCOMPARE(low->suffix(), QString(" mm"));
+  qInfo("amplitude window offered: %.2f .. %.2f mm (signal %.2f mm)", low->value(), high->value(), v);
+  QVERIFY2(low->value() > v - 20 && high->value() < v + 20 && high->value() > low->value(),
+           "the amplitude window is not in the signal's millimetres");
+  low->setValue(v - 1);
+  high->setValue(v + 0.5);
+  mode->setCurrentText("phase");
+  QCOMPARE(low->suffix(), QString(" rad"));
+  QVERIFY(low->value() >= 0 && high->value() <= 2 * M_PI && high->value() > low->value());
+  mode->setCurrentText("amplitude-percent");
+  QCOMPARE(low->value(), 0.0);
+  QCOMPARE(high->value(), 30.0);
+  mode->setCurrentText("amplitude");
+  QCOMPARE(low->value(), std::round((v - 1) * 100) / 100);  // the numbers typed for this mode
+  QCOMPARE(high->value(), std::round((v + 0.5) * 100) / 100);
+}
+
+void GuiTest::applyRefusesAnUnreachableWindowAndTheBeamShowsIt() {
+  // Issue 17 §2: an amplitude window the signal never reaches (0-30 "mm" against a 165-176 mm
+  // signal) is refused and the engine keeps its window; a reachable one applies, and the beam
+  // indicator shows the window in its units.
+  startSim();
+  auto* mode = w_->findChild<QComboBox*>("gateMode");
+  auto* low = w_->findChild<QDoubleSpinBox*>("gateLow");
+  auto* high = w_->findChild<QDoubleSpinBox*>("gateHigh");
+  auto* apply = w_->findChild<QPushButton*>("gateApply");
+  auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+  QVERIFY(mode && low && high && apply && beam);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && w_->engine().latest()->sample("abdomen") &&
+                               w_->engine().latest()->sample("abdomen")->m.valid,
+                           20000);
+  const GateConfig before = w_->gateSettings()["abdomen"];
+  QVERIFY(before.mode == GateMode::AmplitudePercent);
+  QTRY_VERIFY_WITH_TIMEOUT(beam->detail().contains("0-30 %"), 5000);
+  const double v = w_->engine().latest()->sample("abdomen")->m.height_mm;
+  mode->setCurrentText("amplitude");
+  low->setValue(0.0);
+  high->setValue(30.0);
+  QTest::mouseClick(apply, Qt::LeftButton);
+  const GateConfig kept = w_->gateSettings()["abdomen"];
+  QVERIFY(kept.mode == GateMode::AmplitudePercent);
+  QCOMPARE(kept.high, before.high);
+  QVERIFY2(w_->statusBar()->currentMessage().contains("out of reach"),
+           qPrintable(w_->statusBar()->currentMessage()));
+  // high <= low: refused as well.
+  low->setValue(v + 1);
+  high->setValue(v - 1);
+  QTest::mouseClick(apply, Qt::LeftButton);
+  QVERIFY(w_->gateSettings()["abdomen"].mode == GateMode::AmplitudePercent);
+  QVERIFY(w_->statusBar()->currentMessage().contains("must be above"));
+  // Reachable: applied, and the beam shows it in mm.
+  low->setValue(v - 1.0);
+  high->setValue(v + 0.5);
+  QTest::mouseClick(apply, Qt::LeftButton);
+  const GateConfig now = w_->gateSettings()["abdomen"];
+  QVERIFY(now.mode == GateMode::Amplitude);
+  QCOMPARE(now.low, low->value());
+  const QString expect = QString("%1-%2 mm").arg(now.low, 0, 'f', 1).arg(now.high, 0, 'f', 1);
+  QTRY_VERIFY2_WITH_TIMEOUT(beam->detail().contains(expect), qPrintable(beam->detail() + " / " + expect), 5000);
+  w_->screenshot().save(tmpDir("gate_window") + "/beam_window.png");
+}
+
+void GuiTest::gatingPanelShowsEditsUntilAppliedOrReverted() {
+  // Issue 17 §1: the gating group says when its controls differ from what the engine gates
+  // with, and Revert brings back the applied values.
+  startSim();
+  auto* high = w_->findChild<QDoubleSpinBox*>("gateHigh");
+  auto* edited = w_->findChild<QLabel*>("gateEdited");
+  auto* revert = w_->findChild<QPushButton*>("gateRevert");
+  auto* apply = w_->findChild<QPushButton*>("gateApply");
+  QVERIFY(high && edited && revert && apply);
+  w_->findChild<QComboBox*>("gateRoi")->setCurrentText("abdomen");
+  QVERIFY(!edited->isVisible() && !revert->isEnabled());
+  const double applied = high->value();
+  high->setFocus();
+  high->selectAll();
+  QTest::keyClicks(high, QString::number(applied > 20 ? 20 : 25));
+  QVERIFY(std::fabs(high->value() - applied) > 1);
+  QTRY_VERIFY_WITH_TIMEOUT(edited->isVisible(), 2000);
+  QVERIFY2(edited->text().contains("not applied") && edited->text().contains("abdomen"), qPrintable(edited->text()));
+  QVERIFY(revert->isEnabled());
+  w_->grab().save(tmpDir("gate_edited") + "/window.png");  // to look at
+  QTest::mouseClick(revert, Qt::LeftButton);
+  QCOMPARE(high->value(), applied);
+  QVERIFY(!edited->isVisible() && !revert->isEnabled());
+  // Edited again and applied: nothing differs any more.
+  high->setFocus();
+  high->selectAll();
+  QTest::keyClicks(high, QString::number(applied > 20 ? 20 : 25));
+  QTRY_VERIFY_WITH_TIMEOUT(edited->isVisible(), 2000);
+  QTest::mouseClick(apply, Qt::LeftButton);
+  QVERIFY2(!edited->isVisible(), qPrintable(edited->text()));
+  QVERIFY(!revert->isEnabled());
+  // Issue 17 §2: an amplitude window relative to the end-exhale baseline, in mm; the beam
+  // indicator says so.
+  auto* mode = w_->findChild<QComboBox*>("gateMode");
+  mode->setCurrentText("amplitude-baseline");
+  QCOMPARE(high->suffix(), QString(" mm"));
+  QVERIFY(w_->findChild<QDoubleSpinBox*>("gateLow")->value() < 0 && high->value() > 0);  // about end-exhale
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->gatingFor("abdomen")->analysis.settled, 40000);
+  QTest::mouseClick(apply, Qt::LeftButton);
+  QVERIFY2(!edited->isVisible(), qPrintable(edited->text()));
+  auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+  QTRY_VERIFY_WITH_TIMEOUT(beam->detail().contains("from end-exhale"), 3000);
+}

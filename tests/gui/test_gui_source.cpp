@@ -1,0 +1,370 @@
+// Workstation GUI tests: sources (hot-plug, the last session, cameras by double click),
+// playback (seek, pause), unplug and recovery, recording (and a full disk), simulator settings.
+#include "gui_test.h"
+
+// Issue 4 §1: cameras on USB are listed in the source panel and the list follows hot-plug
+// events (a scripted discovery: this machine has no camera); no USB access is a visible state.
+void GuiTest::cameraPanelFollowsHotplugEvents() {
+  auto cams = std::make_shared<std::vector<ui::CameraEntry>>();
+  auto usb_ok = std::make_shared<std::atomic<bool>>(true);
+  auto changed = std::make_shared<std::function<void()>>();
+  ui::SourceFactory f = app::makeSourceFactory();
+  auto mu = std::make_shared<std::mutex>();
+  f.list_cameras = [cams, usb_ok, mu](std::vector<ui::CameraEntry>* out, std::string* err) {
+    if (!*usb_ok) {
+      *err = "no /dev/bus/usb";
+      return false;
+    }
+    std::lock_guard<std::mutex> lk(*mu);
+    *out = *cams;
+    return true;
+  };
+  f.watch_cameras = [changed](std::function<void()> fn, std::string*) {
+    *changed = std::move(fn);
+    return true;
+  };
+  ui::MainWindow w(std::move(f));
+  auto* list = w.findChild<QListWidget*>("cameraList");
+  auto* status = w.findChild<QLabel*>("cameraStatus");
+  QVERIFY(list && status);
+  QCOMPARE(list->count(), 0);
+  QVERIFY(status->text().contains("no known depth camera"));
+  QVERIFY(*changed);
+  {
+    std::lock_guard<std::mutex> lk(*mu);
+    cams->push_back(ui::CameraEntry{"ASUS Xtion PRO LIVE (1d27:0601), bus 1 address 4", "openni2", false});
+  }
+  std::thread([changed] { (*changed)(); }).join();  // the event arrives on the watcher's thread
+  QTRY_COMPARE_WITH_TIMEOUT(list->count(), 1, 5000);
+  QVERIFY(list->item(0)->text().contains("1d27:0601"));
+  QVERIFY(list->item(0)->text().contains("openni2 backend, not built"));
+  QVERIFY(!(list->item(0)->flags() & Qt::ItemIsEnabled));  // cannot be opened: not offered
+  {
+    std::lock_guard<std::mutex> lk(*mu);
+    cams->clear();
+  }
+  std::thread([changed] { (*changed)(); }).join();  // unplugged
+  QTRY_COMPARE_WITH_TIMEOUT(list->count(), 0, 5000);
+  *usb_ok = false;
+  w.findChild<QPushButton*>("rescanCameras")->click();
+  QVERIFY(status->text().contains("USB not accessible: no /dev/bus/usb"));
+}
+
+void GuiTest::reopensTheLastSessionsSource() {
+  // A recording last session: the next window plays it again; once it is gone, the simulated
+  // patient (and the recording is tried again the time after).
+  const QString d = tmpDir("last");
+  writeSimRecording(d + "/rec", 60);
+  QVERIFY(w_->connectRecording(d + "/rec"));
+  w_.reset();
+  {
+    ui::MainWindow w(app::makeSourceFactory());
+    QVERIFY(w.connectLastSource());
+    QTRY_VERIFY_WITH_TIMEOUT(w.engine().status().frames_processed > 5, 20000);
+    QVERIFY(w.engine().status().source.state == SourceState::Streaming ||
+            w.engine().status().source.state == SourceState::Finished);
+    QCOMPARE(QSettings().value("source/kind").toString(), QString("recording"));
+  }
+  QDir(d + "/rec").removeRecursively();
+  {
+    ui::MainWindow w(app::makeSourceFactory());
+    QVERIFY(w.connectLastSource());
+    QTRY_VERIFY_WITH_TIMEOUT(w.sourceStateText() == "TRACKING" || w.sourceStateText().startsWith("SETTLING"), 30000);
+    QVERIFY(w.statusBar()->currentMessage().contains("is gone"));
+    QCOMPARE(QSettings().value("source/kind").toString(), QString("recording"));
+  }
+  init();  // the fixture's window for cleanup()
+}
+
+void GuiTest::aListedCameraConnectsByDoubleClick() {
+  // A camera whose backend is built: double-clicking its entry opens it through the
+  // factory (here a scripted camera delivering simulated frames at 25 fps) and the engine
+  // streams from it; one that cannot be opened says why in the panel, without a dialog.
+  SimulatedPatientConfig cfg;
+  cfg.realtime = false;
+  SimulatedPatientCamera sim(cfg);
+  std::vector<FramePtr> frames;
+  for (int k = 0; k < 50; ++k) frames.push_back(std::make_shared<const Frame>(sim.render(k)));
+  auto opened = std::make_shared<std::vector<std::string>>();
+  ui::SourceFactory f = app::makeSourceFactory();
+  f.list_cameras = [](std::vector<ui::CameraEntry>* out, std::string*) {
+    *out = {ui::CameraEntry{"Orbbec Astra (2bc5:0401), bus 2 address 7", "openni2", true, "2bc5/0401@2/7"},
+            ui::CameraEntry{"Broken camera (1d27:0600), bus 2 address 8", "openni2", true, "1d27/0600@2/8"}};
+    return true;
+  };
+  f.watch_cameras = nullptr;
+  f.camera = [frames, opened](const ui::CameraEntry& c, std::string* err) {
+    opened->push_back(c.id);
+    ui::SourceHandle h;
+    if (c.id == "1d27/0600@2/8") {
+      *err = "OpenNI2: device open failed";
+      return h;
+    }
+    h.kind = "camera";
+    h.source = std::make_unique<FrameListSource>(frames, 100000, 25.0, true);
+    return h;
+  };
+  ui::MainWindow w(std::move(f));
+  w.show();
+  auto* list = w.findChild<QListWidget*>("cameraList");
+  auto* status = w.findChild<QLabel*>("cameraStatus");
+  QCOMPARE(list->count(), 2);
+  QVERIFY(list->item(0)->flags() & Qt::ItemIsEnabled);
+  emit list->itemActivated(list->item(1));  // what a double-click does
+  QCOMPARE(opened->size(), size_t(1));
+  QVERIFY2(status->text().contains("cannot open Broken camera") && status->text().contains("device open failed"),
+           qPrintable(status->text()));
+  QVERIFY(!w.engine().running());
+  emit list->itemActivated(list->item(0));
+  QCOMPARE(opened->back(), std::string("2bc5/0401@2/7"));
+  QTRY_VERIFY_WITH_TIMEOUT(w.sourceStateText() == "TRACKING", 30000);
+  QVERIFY(status->text().contains("streaming from Orbbec Astra"));
+  QTRY_VERIFY_WITH_TIMEOUT(w.plots()->sampleCount(0) > 10, 10000);
+#ifdef TOFGATE_HAVE_OPENNI2
+  // The built OpenNI2 backend, end to end, on a camera that is not there: the panel says
+  // why (OpenNI's own reason), the engine does not run, nothing crashes.
+  w.disconnectSource();
+  ui::SourceFactory g = app::makeSourceFactory();
+  QVERIFY(g.camera);
+  g.list_cameras = [](std::vector<ui::CameraEntry>* out, std::string*) {
+    *out = {ui::CameraEntry{"ASUS Xtion (1d27:0601), bus 250 address 127", "openni2", true, "1d27/0601@250/127"}};
+    return true;
+  };
+  g.watch_cameras = nullptr;
+  ui::MainWindow w2(std::move(g));
+  auto* list2 = w2.findChild<QListWidget*>("cameraList");
+  auto* status2 = w2.findChild<QLabel*>("cameraStatus");
+  QCOMPARE(list2->count(), 1);
+  emit list2->itemActivated(list2->item(0));
+  QVERIFY2(status2->text().contains("cannot open ASUS Xtion") && status2->text().contains("OpenNI2"),
+           qPrintable(status2->text()));
+  QVERIFY(!w2.engine().running());
+  QCOMPARE(w2.sourceStateText(), QString("NO SOURCE"));
+#endif
+}
+
+void GuiTest::seekWhilePlayingByMouseAndKeys() {
+  // Issue 17 §3: seeking works while playing - a drag of the handle (it snapped back on
+  // release), a click on the track, Home/End - with a time readout; the stream time never
+  // runs backwards (the engine and the curves see a new segment after a gap).
+  const QString d = tmpDir("seek");
+  writeSimRecording(d + "/rec", 500);  // 20 s
+  QVERIFY(w_->connectRecording(d + "/rec"));
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+  auto* slider = w_->findChild<QSlider*>("seekSlider");
+  auto* readout = w_->findChild<QLabel*>("seekTime");
+  QVERIFY(slider && readout && slider->isEnabled());
+  QTRY_VERIFY_WITH_TIMEOUT(readout->text().endsWith("/ 0:20.0") || readout->text().endsWith("/ 0:19.9"), 3000);
+  QTRY_VERIFY_WITH_TIMEOUT(slider->value() > 60, 10000);
+  slider->window()->activateWindow();
+  // Drag the handle to 75 % and release, with the button held during the move.
+  QStyleOptionSlider opt;
+  opt.initFrom(slider);
+  opt.orientation = Qt::Horizontal;
+  opt.minimum = slider->minimum();
+  opt.maximum = slider->maximum();
+  opt.sliderPosition = slider->sliderPosition();
+  opt.sliderValue = slider->value();
+  const QRect handle = slider->style()->subControlRect(QStyle::CC_Slider, &opt, QStyle::SC_SliderHandle, slider);
+  const QPoint from = handle.center();
+  const int groove = slider->width() - handle.width();
+  const QPoint to(handle.width() / 2 + static_cast<int>(0.75 * groove), from.y());
+  QTest::mousePress(slider, Qt::LeftButton, Qt::NoModifier, from);
+  for (int i = 1; i <= 10; ++i) {
+    const QPoint p = from + (to - from) * i / 10;
+    QMouseEvent move(QEvent::MouseMove, p, slider->mapToGlobal(p), Qt::NoButton, Qt::LeftButton, Qt::NoModifier);
+    QApplication::sendEvent(slider, &move);
+  }
+  QTest::mouseRelease(slider, Qt::LeftButton, Qt::NoModifier, to);
+  QTRY_VERIFY_WITH_TIMEOUT(slider->value() >= 720 && slider->value() <= 800, 1000);
+  const double t_before = w_->engine().latest()->t_s;
+  QTest::qWait(1500);  // playing on from there, not snapping back
+  QVERIFY2(slider->value() >= 750, qPrintable(QString::number(slider->value())));
+  QVERIFY2(readout->text().startsWith("0:1"), qPrintable(readout->text()));
+  auto after = w_->engine().latest();
+  QVERIFY2(after->t_s > t_before, "the stream time ran backwards after a seek");
+  // Keys with focus: Home goes to the start, while playing.
+  slider->setFocus();
+  QTest::keyClick(slider, Qt::Key_Home);
+  QTRY_VERIFY_WITH_TIMEOUT(readout->text().startsWith("0:0"), 1000);
+  QTest::qWait(300);
+  QVERIFY2(slider->value() < 60, qPrintable(QString::number(slider->value())));
+  const double t_home = w_->engine().latest()->t_s;
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->t_s > t_home + 0.5, 5000);
+  // A click on the track to the right of the handle pages forward (5 %).
+  const int v0 = slider->value();
+  QTest::mouseClick(slider, Qt::LeftButton, Qt::NoModifier, QPoint(slider->width() - 5, slider->height() / 2));
+  QTRY_VERIFY_WITH_TIMEOUT(slider->value() >= v0 + 45, 1000);
+  QTest::qWait(600);
+  QVERIFY2(slider->value() >= v0 + 45, qPrintable(QString::number(slider->value())));
+  // The analysis starts a new segment after the seek and settles again.
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 10000);
+}
+
+void GuiTest::pausedPlaybackFreezesTheCurvesAndResumesDrawing() {
+  // Issue 17 §3: while playback is paused the curves stand still (they scrolled empty), and
+  // after resuming they draw the new frames at once (after a 35 s pause nothing new was
+  // drawn for 15 s: the engine's frameless results had run ahead of the frames' time).
+  const QString d = tmpDir("pause");
+  writeSimRecording(d + "/rec", 400);
+  QVERIFY(w_->connectRecording(d + "/rec"));
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+  auto* play = w_->findChild<QPushButton*>("playPause");
+  QVERIFY(play && play->isEnabled());
+  QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->sampleCount(0) > 50, 10000);
+  QTest::mouseClick(play, Qt::LeftButton);
+  QVERIFY(play->isChecked());
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "PLAYBACK PAUSED", 2000);
+  QTest::qWait(300);
+  const double end0 = w_->plots()->viewEnd();
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->frameless, 3000);  // the engine holds
+  // ... and says why: paused on purpose, not a stalled camera (a pause is not counted in the
+  // duty cycle either - Gate.DutyCycleExcludesPausesAndRestartsOnNewSettings).
+  auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+  QTRY_COMPARE_WITH_TIMEOUT(beam->reason(), QString(describe(GateReason::SourcePaused)), 3000);
+  QVERIFY(w_->engine().latest()->beam.reason == GateReason::SourcePaused);
+  QTest::qWait(3000);
+  QVERIFY2(w_->plots()->viewEnd() < end0 + 0.05, qPrintable(QString("%1 -> %2").arg(end0).arg(w_->plots()->viewEnd())));
+  QTest::mouseClick(play, Qt::LeftButton);
+  QVERIFY(!play->isChecked());
+  // New frames are drawn within a second or two (under load the first redraw may bring
+  // several seconds at once: no upper bound on how far it got).
+  QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->lastDrawnTime(0) > end0 + 1.0, 5000);
+}
+
+void GuiTest::unpluggingShowsLostAndRecovers() {
+  startSim();
+  auto* state = w_->findChild<QLabel*>("sourceState");
+  QVERIFY(state);
+  w_->setUnplugged(true);
+  QTRY_VERIFY_WITH_TIMEOUT(state->text().contains("LOST"), 5000);
+  QVERIFY(state->styleSheet().contains("#c62828"));
+  // Issue 17 §4: the counter counts while the camera is gone, and the rates say "-".
+  QTRY_VERIFY_WITH_TIMEOUT(state->text().contains("no frames for 2.") || state->text().contains("no frames for 3."), 8000);
+  auto* stats = w_->findChild<ui::StatusText*>("sourceStats");
+  QVERIFY(stats);
+  auto plain = [&] { return QString(stats->text()).replace(QChar(0xA0), ' '); };
+  QTRY_VERIFY_WITH_TIMEOUT(plain().startsWith("fps -"), 3000);
+  QVERIFY2(plain().contains("latency - ms"), qPrintable(plain()));
+  w_->setUnplugged(false);
+  QTRY_VERIFY_WITH_TIMEOUT(state->text() == "TRACKING", 10000);
+  // Issue 17 §6: opening the registration dock narrows the side panel; the stats line wraps
+  // between its items instead of being cut.
+  QVERIFY(stats->fits());
+  auto* dock = w_->findChild<QDockWidget*>("registrationDock");
+  QVERIFY(dock);
+  dock->show();
+  QTRY_VERIFY(dock->isVisible());
+  QTest::qWait(300);  // the dock's layout pass
+  QVERIFY2(stats->fits(), qPrintable(QString("stats line cut at %1 px: %2").arg(stats->width()).arg(plain())));
+  QVERIFY(plain().contains("valid"));
+  w_->screenshot().save(tmpDir("dock") + "/registration_dock.png");
+  dock->hide();
+}
+
+void GuiTest::aFullDiskStopsTheRecordingVisiblyAndTheBeamGoesOn() {
+  // Issue 16 §6: the disk fills while recording (RLIMIT_FSIZE: no file may grow past 4 KB;
+  // SIGXFSZ ignored, so writes fail with EFBIG). The REC indicator says it stopped and why,
+  // until the operator presses Record; the curves and the beam go on.
+  startSim();
+  const QString top = tmpDir("disk_full");
+  const QString d = top + "/session";
+  QVERIFY(w_->startRecording(d));
+  auto* ind = w_->findChild<ui::StatusText*>("recordingIndicator");
+  auto* record = w_->findChild<QAction*>("recordAction");
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().recorded_frames >= 10, 20000);
+  test::FileSizeLimit full(4096);
+  QVERIFY(full.active());
+  const bool failed = QTest::qWaitFor([&] { return !w_->engine().status().recording_error.empty(); }, 10000);
+  full.release();
+  QVERIFY(failed);
+  QTRY_VERIFY_WITH_TIMEOUT(ind->text().contains("REC STOPPED"), 3000);
+  QVERIFY2(ind->text().contains("File too large"), qPrintable(ind->text()));
+  const auto kept = w_->engine().status().recorded_frames;
+  const auto processed = w_->engine().status().frames_processed;
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().frames_processed > processed + 25, 10000);
+  QTRY_VERIFY_WITH_TIMEOUT(!w_->engine().latest()->frameless, 3000);  // (not a stall decision)
+  QVERIFY(ind->text().contains("REC STOPPED"));  // stays in view
+  w_->screenshot().save(top + "/rec_stopped.png");
+  QVERIFY(record && record->isChecked());
+  record->trigger();  // the operator acknowledges: the recording is closed
+  QTRY_VERIFY_WITH_TIMEOUT(ind->text() == "not recording", 3000);
+  try {
+    RecordingReader rec(d.toStdString());
+    QVERIFY2(rec.size() >= kept && rec.size() <= kept + 1, qPrintable(QString("%1 frames, %2 kept").arg(rec.size()).arg(kept)));
+    for (size_t k = 0; k < rec.size(); ++k) rec.read(k);  // every kept frame reads
+  } catch (const std::exception& e) {
+    QFAIL(e.what());
+  }
+}
+
+void GuiTest::recordsTheSession() {
+  startSim();
+  const QString d = tmpDir("record") + "/session";
+  QVERIFY(w_->startRecording(d));
+  auto* ind = w_->findChild<ui::StatusText*>("recordingIndicator");
+  QTRY_VERIFY_WITH_TIMEOUT(ind->text().contains("REC"), 5000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().recorded_frames >= 25, 20000);
+  w_->stopRecording();
+  QTRY_VERIFY_WITH_TIMEOUT(!ind->text().contains("REC"), 5000);
+  RecordingReader rec(d.toStdString());
+  QVERIFY(rec.size() >= 25);
+  // And it plays back in the workstation.
+  QVERIFY(w_->connectRecording(d));
+  QTRY_VERIFY2_WITH_TIMEOUT(w_->plots()->sampleCount(0) > 5,
+                            qPrintable(QString("state '%1', frames processed %2, curves %3")
+                                           .arg(w_->sourceStateText())
+                                           .arg(w_->engine().status().frames_processed)
+                                           .arg(w_->plots()->curveCount())),
+                            30000);
+  // Pause: the player stops delivering (no new frames processed); resume: it goes on.
+  auto* play = w_->findChild<QPushButton*>("playPause");
+  QVERIFY(play && play->isEnabled());
+  play->click();
+  QTest::qWait(300);  // let a frame already in flight through
+  const auto frozen = w_->engine().status().frames_processed;
+  QTest::qWait(500);
+  QCOMPARE(w_->engine().status().frames_processed, frozen);
+  QTRY_COMPARE_WITH_TIMEOUT(w_->sourceStateText(), QString("PLAYBACK PAUSED"), 2000);  // not "lost"
+  play->click();
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().frames_processed > frozen + 3, 10000);
+}
+
+void GuiTest::simulatorSettingsShowEditsUntilAppliedOrReverted() {
+  // Issue 17 §1: every settings group says when its values differ from what runs. The
+  // simulator's apply when it (re)starts: edited by keyboard, the Source group says so with
+  // the values in use; Revert restores them; Apply restarts the simulator with the new ones.
+  startSim();
+  auto* fps = w_->findChild<QDoubleSpinBox*>("simFps");
+  auto* pattern = w_->findChild<QComboBox*>("simPattern");
+  auto* edited = w_->findChild<QLabel*>("simEdited");
+  auto* revert = w_->findChild<QPushButton*>("simRevert");
+  auto* apply = w_->findChild<QPushButton*>("simApply");
+  QVERIFY(fps && pattern && edited && revert && apply);
+  QVERIFY(!edited->isVisible() && !apply->isEnabled() && !revert->isEnabled());
+  const double applied = fps->value();
+  fps->setFocus();
+  fps->selectAll();
+  QTest::keyClicks(fps, "15");
+  QCOMPARE(fps->value(), 15.0);
+  QTRY_VERIFY_WITH_TIMEOUT(edited->isVisible(), 2000);
+  QVERIFY2(edited->text().contains("not applied") && edited->text().contains(QString("%1 fps").arg(applied, 0, 'f', 0)),
+           qPrintable(edited->text()));
+  QVERIFY(apply->isEnabled() && revert->isEnabled());
+  QTest::mouseClick(revert, Qt::LeftButton);
+  QCOMPARE(fps->value(), applied);
+  QVERIFY(!edited->isVisible() && !revert->isEnabled());
+  // Edited and applied: the simulator restarts at the new rate, and nothing differs.
+  fps->setFocus();
+  fps->selectAll();
+  QTest::keyClicks(fps, "15");
+  QTRY_VERIFY_WITH_TIMEOUT(edited->isVisible(), 2000);
+  QTest::mouseClick(apply, Qt::LeftButton);
+  QVERIFY2(!edited->isVisible(), qPrintable(edited->text()));
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().fps_measured > 12 && w_->engine().status().fps_measured < 18, 15000);
+  // Disconnected, nothing runs: nothing to differ from.
+  pattern->setCurrentText(pattern->currentText() == "switch" ? "mixed" : "switch");
+  QVERIFY(edited->isVisible());
+  w_->disconnectSource();
+  QVERIFY(!edited->isVisible());
+}
