@@ -18,9 +18,6 @@ namespace {
 
 using test::kPi;
 using test::lujan;
-using test::Lujan;
-using test::transitionErrors;
-using test::transitions;
 
 TEST(BreathingAnalyzer, PhaseAndEventsOnKnownBreathing) {
   const double A = 12, T = 4, base = 180;

@@ -176,11 +176,13 @@ TEST(CliTracker, OpenIgtLinkFaultsAreCountedAndSurvived) {
       {"empty", "malformed", 80, 801, 1, ""},
       {"identity", "identity_poses", 80, 801, 1, ""},
       {"nan", "malformed", 80, 801, 1, ""},
-      // Reconnecting: the sample consumed by the fault and what was in flight while the client
-      // closed the broken stream (a few at most) are lost; the rest arrives.
-      {"oversize", "", 0, 790, 2, "1099511627776 bytes"},
-      {"stall", "", 0, 790, 2, "timeout in the middle of a message"},
-      {"garbage", "", 0, 790, 2, "bad OpenIGTLink header"},
+      // Reconnecting: the sample consumed by the fault and what the server sent while the
+      // client closed the broken stream and reconnected are lost; the rest arrives. The loss is
+      // the reconnect time at 10x the recording's rate (about 100 samples/s): 2-11 samples
+      // alone, 22 with the GUI tests and the fuzzers beside it - bounded at 5 %.
+      {"oversize", "", 0, 760, 2, "1099511627776 bytes"},
+      {"stall", "", 0, 760, 2, "timeout in the middle of a message"},
+      {"garbage", "", 0, 760, 2, "bad OpenIGTLink header"},
   };
   for (const Case& c : cases) {
     const ServeRecord sr = serveAndRecord(plus, "--speed 10 --fault " + c.fault, "", c.fault);

@@ -1,3 +1,4 @@
+#include "tofgate/numbers.h"
 #include "cli_args.h"
 
 #include <cstdio>
@@ -50,9 +51,8 @@ std::string Args::get(const std::string& k, const std::string& def) const {
 double Args::getDouble(const std::string& k, double def) const {
   auto it = opts_.find(k);
   if (it == opts_.end()) return def;
-  char* end = nullptr;
-  double v = std::strtod(it->second.c_str(), &end);
-  if (it->second.empty() || *end != '\0' || !std::isfinite(v))
+  double v = NAN;
+  if (!parseNumber(it->second, &v) || !std::isfinite(v))
     throw UsageError("--" + k + " needs a number, got '" + it->second + "'");
   return v;
 }

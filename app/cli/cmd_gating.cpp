@@ -10,6 +10,7 @@
 #include <map>
 #include <sstream>
 
+#include "tofgate/numbers.h"
 #include "cli_args.h"
 #include "commands.h"
 #include "tofgate/fs_util.h"
@@ -39,13 +40,11 @@ int resolveColumn(const SignalsTable& tab, const std::string& name) {
 
 void parseRange(const std::string& opt, const std::string& s, double* a, double* b) {
   const auto colon = s.find(':');
-  char* e1 = nullptr;
-  char* e2 = nullptr;
   if (colon != std::string::npos) {
-    const std::string l = s.substr(0, colon), r = s.substr(colon + 1);
-    *a = std::strtod(l.c_str(), &e1);
-    *b = std::strtod(r.c_str(), &e2);
-    if (!l.empty() && !r.empty() && *e1 == '\0' && *e2 == '\0' && std::isfinite(*a) && std::isfinite(*b)) return;
+    const std::string_view all(s);
+    if (parseNumber(all.substr(0, colon), a) && parseNumber(all.substr(colon + 1), b) && std::isfinite(*a) &&
+        std::isfinite(*b))
+      return;
   }
   throw UsageError("--" + opt + " needs LOW:HIGH (two numbers), got '" + s + "'");
 }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "tofgate/numbers.h"
 #include "cli_args.h"
 #include "commands.h"
 #include "tofgate/devices/simulated_pair.h"
@@ -87,9 +88,9 @@ int cmdRegister(int argc, char** argv) {
     size_t pos = 0;
     while (pos <= s.size()) {
       const size_t e = s.find(',', pos) == std::string::npos ? s.size() : s.find(',', pos);
-      char* end = nullptr;
-      const double v = std::strtod(s.substr(pos, e - pos).c_str(), &end);
-      if (!(v > 0) || *end != '\0') throw UsageError("--stiffness needs positive numbers, e.g. 50,20,10");
+      double v = NAN;
+      if (!parseNumber(std::string_view(s).substr(pos, e - pos), &v) || !(v > 0))
+        throw UsageError("--stiffness needs positive numbers, e.g. 50,20,10");
       p.stiffness.push_back(v);
       pos = e + 1;
     }

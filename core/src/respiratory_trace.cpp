@@ -1,4 +1,5 @@
 #include "tofgate/respiratory_trace.h"
+
 #include "tofgate/numbers.h"
 
 #include <algorithm>
@@ -6,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "tofgate/stats.h"  // percentileOf: the one percentile
 #include "tofgate/vxp.h"
 
 namespace tofgate {
@@ -25,13 +27,6 @@ double RespiratoryTrace::valueAt(double t) const {
 }
 
 namespace {
-double percentile(std::vector<double> v, double p) {
-  if (v.empty()) return NAN;
-  size_t k = static_cast<size_t>(std::clamp(p, 0.0, 1.0) * (v.size() - 1));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k];
-}
-
 double parseDecimalComma(std::string s, bool* ok) {
   s.erase(std::remove(s.begin(), s.end(), '"'), s.end());
   std::replace(s.begin(), s.end(), ',', '.');
@@ -41,8 +36,8 @@ double parseDecimalComma(std::string s, bool* ok) {
 }
 
 void orientAndShift(RespiratoryTrace& tr) {
-  double p5 = percentile(tr.value_mm, 0.05), p50 = percentile(tr.value_mm, 0.5),
-         p95 = percentile(tr.value_mm, 0.95);
+  double p5 = percentileOf(tr.value_mm, 0.05), p50 = percentileOf(tr.value_mm, 0.5),
+         p95 = percentileOf(tr.value_mm, 0.95);
   double sign = (p50 - p5) <= (p95 - p50) ? 1.0 : -1.0;
   double base = sign > 0 ? p5 : -p95;
   for (auto& v : tr.value_mm) v = sign * v - base;
@@ -87,7 +82,7 @@ RespiratoryTrace loadExtmarkerTrace(const std::string& path) {
       std::vector<double> w;
       for (long j = static_cast<long>(i) - half; j <= static_cast<long>(i) + half; ++j)
         if (j >= 0 && j < static_cast<long>(t.size())) w.push_back(x[k][j]);
-      if (std::fabs(x[k][i] - percentile(w, 0.5)) > 30.0) keep[i] = false;
+      if (std::fabs(x[k][i] - percentileOf(w, 0.5)) > 30.0) keep[i] = false;
     }
   }
   std::vector<double> tt, xx[3];

@@ -58,8 +58,9 @@
 
 namespace tofgate::ui {
 
-void MainWindow::buildUi() {
-  QString gating_note;  // a problem with the saved gating settings, for the status bar
+/// The 3-D view, the amplitude image and the curves, and what the operator does in them (ROIs,
+/// markers placed in the image or picked on the surface).
+void MainWindow::buildViews() {
   surface_ = new SurfaceView(this);
   surface_->setObjectName("surfaceView");
   amp_ = new AmplitudeView(this);
@@ -85,7 +86,11 @@ void MainWindow::buildUi() {
     }
     if (best < 0.02 * 0.02) amp_->addMarker(QPointF(bi % f.width + 0.5, bi / f.width + 0.5));
   });
+}
 
+void MainWindow::buildUi() {
+  QString gating_note;  // a problem with the saved gating settings, for the status bar
+  buildViews();
   // The side column: a fixed status block (source state, beam, recording, background job) that
   // never scrolls out of view, above the scrolling panel of plots, figures and settings.
   auto* side = new QWidget(this);
@@ -132,9 +137,41 @@ void MainWindow::buildUi() {
   stl->addWidget(rec_label_);
   state_label_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Fixed);
 
-  // Source panel.
-  auto* src = new QGroupBox("Source", right);
-  auto* sf = new QFormLayout(src);
+  rl->addWidget(buildSourcePanel(right));
+  rl->addWidget(buildGatingPanel(right, &gating_note));
+  stl->addLayout(buildJobRow(status));
+
+  auto* top = new QSplitter(Qt::Horizontal, this);
+  top->addWidget(surface_);
+  // The side panel scrolls when the window is short, instead of forcing the window taller
+  // than the screen and squeezing the curves.
+  auto* right_scroll = new QScrollArea(side);
+  right_scroll->setObjectName("sidePanel");
+  right_scroll->setWidget(right);
+  right_scroll->setWidgetResizable(true);
+  right_scroll->setFrameShape(QFrame::NoFrame);
+  right_scroll->setHorizontalScrollBarPolicy(Qt::ScrollBarAlwaysOff);
+  right_scroll->setMinimumWidth(right->sizeHint().width() + 16);
+  sl->addWidget(status);
+  sl->addWidget(right_scroll, 1);
+  top->addWidget(side);
+  top->setStretchFactor(0, 3);
+  top->setStretchFactor(1, 2);
+  auto* main = new QSplitter(Qt::Vertical, this);
+  main->setObjectName("mainSplitter");
+  main->addWidget(top);
+  main->addWidget(plots_);
+  main->setStretchFactor(0, 1);
+  main->setStretchFactor(1, 1);
+  top->setSizes({880, 620});
+  main->setSizes({480, 470});
+  setCentralWidget(main);
+  statusBar()->showMessage(gating_note.isEmpty() ? QString("Ready") : gating_note, gating_note.isEmpty() ? 0 : 15000);
+}
+
+/// The simulated patient's settings (pattern, noise, rate) with Apply / Revert: pending until
+/// the simulator restarts, and the group says so while they differ from the running one's.
+void MainWindow::buildSimulatorRows(QWidget* src, QFormLayout* sf) {
   pattern_box_ = new QComboBox(src);
   pattern_box_->setObjectName("simPattern");
   pattern_box_->addItems({"mixed", "abdominal", "thoracic", "switch"});
@@ -187,6 +224,14 @@ void MainWindow::buildUi() {
       connect(b, QOverload<double>::of(&QDoubleSpinBox::valueChanged), this, [this] { updateSimEdited(); });
     updateSimEdited();
   }
+}
+
+/// The Source group: the simulator's settings (pending until applied), the source buttons,
+/// playback (position, pause, speed) and the USB cameras.
+QGroupBox* MainWindow::buildSourcePanel(QWidget* parent) {
+  auto* src = new QGroupBox("Source", parent);
+  auto* sf = new QFormLayout(src);
+  buildSimulatorRows(src, sf);
   auto* buttons = new QHBoxLayout;
   auto* sim_btn = new QPushButton("Simulated patient", src);
   sim_btn->setObjectName("connectSim");
@@ -250,10 +295,36 @@ void MainWindow::buildUi() {
   sf->addRow("Cameras", camera_list_);
   sf->addRow(cam_row);
   source_form_ = sf;  // the tracker's row joins it (buildTrackerPanel)
-  rl->addWidget(src);
+  connect(sim_btn, &QPushButton::clicked, this, [this] {
+    connectSimulated(simSettingsFromPanel());
+  });
+  connect(rec_btn, &QPushButton::clicked, this, [this] {
+    const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.recordingSource());
+    if (!dir.isEmpty()) connectRecording(dir);
+  });
+  connect(disc_btn, &QPushButton::clicked, this, [this] { disconnectSource(); });
+  // Seeking: at the release of a drag, and at once for a click on the track or a key (every
+  // slider action but the drag itself). While dragging the readout previews the time.
+  connect(seek_slider_, &QSlider::sliderReleased, this, [this] { seekToSlider(); });
+  connect(seek_slider_, &QAbstractSlider::actionTriggered, this, [this](int action) {
+    if (action != QAbstractSlider::SliderMove && action != QAbstractSlider::SliderNoAction)
+      QTimer::singleShot(0, this, [this] { seekToSlider(); });  // after the slider applied it
+  });
+  connect(seek_slider_, &QSlider::sliderMoved, this, [this](int v) {
+    if (source_.duration_s > 0) showSeekTime(v / 1000.0 * source_.duration_s);  // a preview while dragging
+  });
+  connect(speed, &QComboBox::currentTextChanged, this, [this](const QString& t) {
+    if (source_.set_speed) source_.set_speed(t.left(t.size() - 1).toDouble());
+  });
 
+  return src;
+}
+
+/// The Gating group: settings per ROI or marker channel (mode, window, breath-hold timer),
+/// applied with Apply; the saved gating restored (a problem with it into gating_note).
+QGroupBox* MainWindow::buildGatingPanel(QWidget* parent, QString* gating_note) {
   // Gating panel: settings per ROI (mode, window, breath-hold timer), applied at once.
-  auto* gate = new QGroupBox("Gating", right);
+  auto* gate = new QGroupBox("Gating", parent);
   auto* gf = new QFormLayout(gate);
   gate_roi_box_ = new QComboBox(gate);
   gate_roi_box_->setObjectName("gateRoi");
@@ -301,7 +372,6 @@ void MainWindow::buildUi() {
     gf->addRow(buttons_row);
   }
   gf->addRow(gate_dirty_);
-  rl->addWidget(gate);
   connect(gate_roi_box_, &QComboBox::currentTextChanged, this, [this] { loadGateControls(); });
   connect(gate_mode_box_, &QComboBox::currentTextChanged, this, [this](const QString& m) {
     // Each mode keeps its own limits: switching never reads the numbers of one mode in the
@@ -322,7 +392,7 @@ void MainWindow::buildUi() {
     // The saved gating (WorkstationSettings: the gating JSON, or an older version's list); the
     // first start gates exhale on the abdomen, 0-30 % of the breathing range. (gating_note:
     // shown once the status bar exists.)
-    gate_settings_ = settings_.gating(&gating_note);
+    gate_settings_ = settings_.gating(gating_note);
     if (gate_settings_.empty()) gate_settings_ = defaultGateSettings();
     engine_->setGating(gate_settings_);
     // A marker channel still gated from the last session is listed (it holds the beam until
@@ -334,28 +404,11 @@ void MainWindow::buildUi() {
     rebuildGateChannelList();
     loadGateControls();
   }
-  connect(sim_btn, &QPushButton::clicked, this, [this] {
-    connectSimulated(simSettingsFromPanel());
-  });
-  connect(rec_btn, &QPushButton::clicked, this, [this] {
-    const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.recordingSource());
-    if (!dir.isEmpty()) connectRecording(dir);
-  });
-  connect(disc_btn, &QPushButton::clicked, this, [this] { disconnectSource(); });
-  // Seeking: at the release of a drag, and at once for a click on the track or a key (every
-  // slider action but the drag itself). While dragging the readout previews the time.
-  connect(seek_slider_, &QSlider::sliderReleased, this, [this] { seekToSlider(); });
-  connect(seek_slider_, &QAbstractSlider::actionTriggered, this, [this](int action) {
-    if (action != QAbstractSlider::SliderMove && action != QAbstractSlider::SliderNoAction)
-      QTimer::singleShot(0, this, [this] { seekToSlider(); });  // after the slider applied it
-  });
-  connect(seek_slider_, &QSlider::sliderMoved, this, [this](int v) {
-    if (source_.duration_s > 0) showSeekTime(v / 1000.0 * source_.duration_s);  // a preview while dragging
-  });
-  connect(speed, &QComboBox::currentTextChanged, this, [this](const QString& t) {
-    if (source_.set_speed) source_.set_speed(t.left(t.size() - 1).toDouble());
-  });
+  return gate;
+}
 
+/// The job row of the status block: the background job's progress and its Cancel.
+QLayout* MainWindow::buildJobRow(QWidget* status) {
   progress_ = new QProgressBar(status);
   progress_->setObjectName("jobProgress");
   // The job row is always laid out (showing or hiding it would resize - and redraw - the 3-D
@@ -370,34 +423,7 @@ void MainWindow::buildUi() {
   auto* job = new QHBoxLayout;
   job->addWidget(progress_, 1);
   job->addWidget(cancel_button_);
-  stl->addLayout(job);
-
-  auto* top = new QSplitter(Qt::Horizontal, this);
-  top->addWidget(surface_);
-  // The side panel scrolls when the window is short, instead of forcing the window taller
-  // than the screen and squeezing the curves.
-  auto* right_scroll = new QScrollArea(side);
-  right_scroll->setObjectName("sidePanel");
-  right_scroll->setWidget(right);
-  right_scroll->setWidgetResizable(true);
-  right_scroll->setFrameShape(QFrame::NoFrame);
-  right_scroll->setHorizontalScrollBarPolicy(Qt::ScrollBarAlwaysOff);
-  right_scroll->setMinimumWidth(right->sizeHint().width() + 16);
-  sl->addWidget(status);
-  sl->addWidget(right_scroll, 1);
-  top->addWidget(side);
-  top->setStretchFactor(0, 3);
-  top->setStretchFactor(1, 2);
-  auto* main = new QSplitter(Qt::Vertical, this);
-  main->setObjectName("mainSplitter");
-  main->addWidget(top);
-  main->addWidget(plots_);
-  main->setStretchFactor(0, 1);
-  main->setStretchFactor(1, 1);
-  top->setSizes({880, 620});
-  main->setSizes({480, 470});
-  setCentralWidget(main);
-  statusBar()->showMessage(gating_note.isEmpty() ? QString("Ready") : gating_note, gating_note.isEmpty() ? 0 : 15000);
+  return job;
 }
 
 void MainWindow::buildMenus() {

@@ -108,6 +108,12 @@ std::vector<GridPlane> growPlanes(const Frame& g, int s, const NormalMap& normal
   scratch.resize(N + 4);  // the fill's queue and the peak's members (grows only)
   std::uint32_t* const queue = scratch.data();
   RegionFill fill(g.width, label, link, queue);
+  // A fill that gave no plane: its pixels are free again but not tried again (nor the seed).
+  auto reject = [&](const std::vector<std::uint32_t>& px, std::int64_t seed) {
+    fill.unlabel(px);
+    for (auto i : px) tried[i] = 1;
+    if (seed >= 0) tried[static_cast<size_t>(seed)] = 1;
+  };
 
   std::vector<std::uint32_t> members, filled;
   int attempts = 0;
@@ -145,15 +151,12 @@ std::vector<GridPlane> growPlanes(const Frame& g, int s, const NormalMap& normal
         return ((n.dot(nref) >= cos_fill) & (dist <= loose)) | (no_normal & (dist <= no_normal_tol));
       }, filled, mark);
       if (static_cast<int>(filled.size()) < prm.min_points) {
-        fill.unlabel(filled);
-        for (auto i : filled) tried[i] = 1;
-        tried[seed] = 1;
+        reject(filled, seed);
         continue;
       }
       Plane pl;
       if (!fitPlaneAmplitudeWeighted(g, filled, &pl)) {
-        fill.unlabel(filled);
-        for (auto i : filled) tried[i] = 1;
+        reject(filled, -1);
         continue;
       }
       double ss = 0;
@@ -175,9 +178,7 @@ std::vector<GridPlane> growPlanes(const Frame& g, int s, const NormalMap& normal
         return (std::fabs(nf.x() * q.x + nf.y() * q.y + nf.z() * q.z + df) <= tightf) & (no_normal | (n.dot(nf) >= cos_loose));
       }, filled, mark);
       if (static_cast<int>(filled.size()) < prm.min_points) {
-        fill.unlabel(filled);
-        for (auto i : filled) tried[i] = 1;
-        tried[seed] = 1;
+        reject(filled, seed);
         continue;
       }
       fitPlaneAmplitudeWeighted(g, filled, &pl);

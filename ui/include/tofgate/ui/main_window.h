@@ -36,6 +36,8 @@ class QPushButton;
 class QSlider;
 class QDockWidget;
 class QFormLayout;
+class QGroupBox;
+class QLayout;
 class QMenu;
 
 namespace tofgate::ui {
@@ -216,6 +218,11 @@ class MainWindow : public QMainWindow {
 
  private:
   void buildUi();
+  void buildViews();
+  QGroupBox* buildSourcePanel(QWidget* parent);
+  void buildSimulatorRows(QWidget* src, QFormLayout* sf);
+  QGroupBox* buildGatingPanel(QWidget* parent, QString* gating_note);
+  QLayout* buildJobRow(QWidget* status);
   void buildMenus();
   void poll();
   void updateStatus(const EngineStatus& st, const ResultPtr& r);
