@@ -402,10 +402,10 @@ void Engine::recorderLoop() {
       const double write_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
       const size_t queued = rec_ring_->size();
       backlog = std::max(backlog, queued);
-      if (queued == 0 && backlog >= kTrimBacklog) {
+      if (queued == 0) {
         // The disk caught up after a backlog: hand the queue's freed frames back to the system
         // (glibc keeps freed heap for reuse; the soak saw 190 MB stay resident after a drain).
-        releaseFreeHeap();
+        if (backlog >= kTrimBacklog) releaseFreeHeap();
         backlog = 0;
       }
       std::lock_guard<std::mutex> lk(mu_);
