@@ -30,7 +30,6 @@
 namespace tofgate::ui {
 
 namespace {
-double wallS() { return steadyNowS(); }
 constexpr double kPollTickS = 0.008;  ///< the GUI's pull timer
 }  // namespace
 
@@ -49,7 +48,7 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
   });
   connect(&timer_, &QTimer::timeout, this, &MainWindow::poll);
   timer_.start(static_cast<int>(kPollTickS * 1000));
-  stats_t0_wall_ = wallS();
+  stats_t0_wall_ = steadyNowS();
   stats_t0_cpu_ = threadCpuS();
   stats_t0_gl_cpu_ = rasteriserCpuS();
   refreshCameras();
@@ -124,7 +123,7 @@ void MainWindow::poll() {
     // engine still publishes (held) decisions on the last frame, which must not reset it.
     if (r->frame_index != last_frame_index_seen_) {
       last_frame_index_seen_ = r->frame_index;
-      last_result_wall_ = wallS();
+      last_result_wall_ = steadyNowS();
     }
   }
   // Display: one pass per new frame - 3-D view, amplitude image, curves and status together,
@@ -134,7 +133,7 @@ void MainWindow::poll() {
   // display takes at most half of the GUI thread), and grows by 25 % whenever this timer fires
   // late (the loop is busy: a job, a resize, a dialog), shrinking by 3 % per on-time tick.
   // Without a new frame (paused, lost, finished) the curves and status still refresh at 5 Hz.
-  const double now = wallS();
+  const double now = steadyNowS();
   const double lag = last_poll_end_wall_ > 0 ? now - last_poll_end_wall_ - kPollTickS : 0.0;
   const double floor_s = std::max(1.0 / 60.0, 2.0 * display_cost_s_);
   if (lag > 0.015) display_interval_s_ = std::min(0.25, display_interval_s_ * 1.25);
@@ -144,7 +143,7 @@ void MainWindow::poll() {
   const bool fresh = r && engine_->running() && r->frame_index != shown_index_;
   const double since = now - last_display_wall_;
   if (since < display_interval_s_ || (!fresh && since < 0.2)) {
-    last_poll_end_wall_ = wallS();
+    last_poll_end_wall_ = steadyNowS();
     return;
   }
   last_display_wall_ = now;
@@ -216,14 +215,14 @@ void MainWindow::poll() {
   }
   const int job_percent = static_cast<int>(100 * jobs_.progress());
   if (jobs_.running() && job_percent / 5 != progress_->value() / 5) progress_->setValue(job_percent);
-  last_poll_end_wall_ = wallS();
+  last_poll_end_wall_ = steadyNowS();
   display_cost_s_ = 0.8 * display_cost_s_ + 0.2 * (last_poll_end_wall_ - now);
   ++display_passes_;
 }
 
 MainWindow::DisplayStats MainWindow::displayStats() const {
   DisplayStats d;
-  d.seconds = wallS() - stats_t0_wall_;
+  d.seconds = steadyNowS() - stats_t0_wall_;
   d.backend3d = SurfaceView::backendName(surface_->backend());
   if (d.seconds <= 0) return d;
   d.gui_cpu_share = (threadCpuS() - stats_t0_cpu_) / d.seconds;  // called on the GUI thread
@@ -237,7 +236,7 @@ MainWindow::DisplayStats MainWindow::displayStats() const {
 }
 
 void MainWindow::resetDisplayStats() {
-  stats_t0_wall_ = wallS();
+  stats_t0_wall_ = steadyNowS();
   stats_t0_cpu_ = threadCpuS();
   stats_t0_gl_cpu_ = rasteriserCpuS();
   renders_t0_ = surface_->rendersShown();

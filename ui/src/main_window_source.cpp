@@ -24,10 +24,6 @@
 
 namespace tofgate::ui {
 
-namespace {
-double wallS() { return steadyNowS(); }
-}  // namespace
-
 bool MainWindow::startSource(SourceHandle h, const QString& connected) {
   source_ = std::move(h);
   plots_->clear();
@@ -56,7 +52,7 @@ bool MainWindow::startSource(SourceHandle h, const QString& connected) {
   showSeekTime(0.0);
   play_button_->setChecked(false);
   play_button_->setEnabled(static_cast<bool>(source_.set_paused));
-  last_result_wall_ = wallS();
+  last_result_wall_ = steadyNowS();
   last_frame_index_seen_ = -1;
   statusBar()->showMessage(connected, 5000);
   return true;
@@ -242,7 +238,7 @@ bool MainWindow::startRecording(const QString& dir) {
     record_action_->setChecked(false);
     return false;
   }
-  rec_started_wall_ = wallS();
+  rec_started_wall_ = steadyNowS();
   record_action_->setChecked(true);
   return true;
 }
