@@ -22,4 +22,23 @@ size_t Frame::validCount() const {
   return n;
 }
 
+const Point3f* Frame::nearestValid(double u, double v, int radius_px) const {
+  if (!(std::isfinite(u) && std::isfinite(v)) || radius_px < 0) return nullptr;
+  const int u0 = static_cast<int>(u), v0 = static_cast<int>(v);
+  int best = -1;
+  const Point3f* bp = nullptr;
+  for (int dv = -radius_px; dv <= radius_px; ++dv)
+    for (int du = -radius_px; du <= radius_px; ++du) {
+      const int c = u0 + du, r = v0 + dv;
+      if (c < 0 || r < 0 || c >= width || r >= height) continue;
+      const Point3f& p = at(c, r);
+      const int d2 = du * du + dv * dv;
+      if (p.valid() && (best < 0 || d2 < best)) {
+        best = d2;
+        bp = &p;
+      }
+    }
+  return bp;
+}
+
 }  // namespace tofgate

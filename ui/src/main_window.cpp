@@ -86,25 +86,6 @@ void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
                                         : QString("%1 ROIs, applied from the next frame").arg(rois.size()), 4000);
 }
 
-std::vector<Eigen::Vector3d> MainWindow::operatorMarkers3d(const Frame& f) const {
-  std::vector<Eigen::Vector3d> out;
-  for (const QPointF& m : operator_markers_px_) {
-    // The valid pixel nearest the marker (within 3 px): markers sit on bright, valid skin.
-    const int u0 = static_cast<int>(m.x()), v0 = static_cast<int>(m.y());
-    double best = 1e9;
-    const Point3f* bp = nullptr;
-    for (int dv = -3; dv <= 3; ++dv)
-      for (int du = -3; du <= 3; ++du) {
-        const int u = u0 + du, v = v0 + dv;
-        if (u < 0 || v < 0 || u >= f.width || v >= f.height) continue;
-        const Point3f& p = f.at(u, v);
-        if (p.valid() && du * du + dv * dv < best) { best = du * du + dv * dv; bp = &p; }
-      }
-    if (bp) out.emplace_back(bp->x, bp->y, bp->z);
-  }
-  return out;
-}
-
 QString MainWindow::sourceStateText() const { return state_text_; }
 
 void MainWindow::poll() {
@@ -153,7 +134,7 @@ void MainWindow::poll() {
       std::vector<Eigen::Vector3d> markers;
       if (source_.markers)
         for (auto& m : source_.markers(r->frame_index)) markers.push_back(m.p);
-      for (auto& m : operatorMarkers3d(*r->frame)) markers.push_back(m);
+      for (auto& m : operatorMarkerPoints(*r->frame, operator_markers_px_)) markers.push_back(m);
       // The tracker's markers through the calibration: those seen now, and the others greyed
       // at their last known position with the reason (out of view, missing, tracker stale).
       std::vector<Eigen::Vector3d> greyed;

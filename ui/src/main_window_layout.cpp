@@ -68,7 +68,8 @@ void MainWindow::buildViews() {
   plots_->setObjectName("signalPlots");
   connect(amp_, &AmplitudeView::roisEdited, this, &MainWindow::onRoisEdited);
   connect(amp_, &AmplitudeView::markersEdited, this, [this](const std::vector<QPointF>& m) {
-    operator_markers_px_ = m;
+    operator_markers_px_.clear();
+    for (const QPointF& px : m) operator_markers_px_.emplace_back(px.x(), px.y());
     shown_index_ = -1;  // redraw the 3-D view with them
   });
   connect(surface_, &SurfaceView::surfacePicked, this, [this](const Eigen::Vector3d& q) {

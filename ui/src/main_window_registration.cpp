@@ -68,7 +68,7 @@ void MainWindow::buildRegistrationPanel() {
   connect(reg_panel_, &RegistrationPanel::pickOnCurvesToggled, this, [this](bool on) {
     if (on == (pick_stage_ != 0)) return;
     pick_stage_ = on ? 1 : 0;
-    plots_->setPickMode(on, history_.empty() ? NAN : history_.front()->t_s);
+    plots_->setPickMode(on, picks_.firstS());
     reg_panel_->setPickStage(pick_stage_);
     // Picking holds the curves still (they scrolled under the pointer) and gives them back as
     // they were when it ends.
@@ -84,7 +84,7 @@ void MainWindow::buildRegistrationPanel() {
     if (pick_stage_ == 0) return;
     if (!captureRegistrationAt(t_s, pick_stage_ == 2)) return;  // stays at this stage: click again
     pick_stage_ = pick_stage_ == 1 ? 2 : 0;
-    plots_->setPickMode(pick_stage_ != 0, history_.empty() ? NAN : history_.front()->t_s);
+    plots_->setPickMode(pick_stage_ != 0, picks_.firstS());
     reg_panel_->setPickStage(pick_stage_);
     if (pick_stage_ == 0) plots_->setPaused(pick_paused_before_);
   });
@@ -96,33 +96,21 @@ void MainWindow::buildRegistrationPanel() {
 }
 
 void MainWindow::keepForPicking(const ResultPtr& r) {
-  // Frames of the curves' window, for picking on the curves: one every history_step_s_ (0.1 s,
-  // more when the frames are large: at most ~256 MB kept), the older ones dropped.
-  if (!r->frame || r->frameless) return;
-  // While picking the kept frames stand still (as the paused curves do): the oldest the view
-  // reaches must not be dropped while the operator scrolls to it.
-  if (pick_stage_ != 0) return;
-  const double frame_mb = r->frame->size() * (sizeof(Point3f) + sizeof(float) + 1) / 1e6;
-  // Two windows' worth: the operator can scroll back one window and still pick.
-  const double keep_s = 2 * plots_->windowSeconds();
-  history_step_s_ = std::max(0.1, keep_s * frame_mb / 256.0);
-  if (!history_.empty() && r->t_s < history_.back()->t_s) history_.clear();  // a new session / a seek back
-  if (history_.empty() || r->t_s - history_.back()->t_s >= history_step_s_ - 1e-6) history_.push_back(r);
-  while (!history_.empty() && history_.front()->t_s < r->t_s - keep_s - 1.0) history_.pop_front();
+  // While picking the kept frames stand still (as the paused curves do).
+  picks_.setFrozen(pick_stage_ != 0);
+  picks_.keep(r, plots_->windowSeconds());
 }
 
 bool MainWindow::captureRegistrationFrame(bool target) { return captureFrom(engine_->latest(), target); }
 
 bool MainWindow::captureRegistrationAt(double t_s, bool target) {
-  // The kept frame nearest t_s (frames of the curves' window are kept every history_step_s_).
-  ResultPtr best;
-  for (const ResultPtr& r : history_)
-    if (!best || std::fabs(r->t_s - t_s) < std::fabs(best->t_s - t_s)) best = r;
-  if (!best || std::fabs(best->t_s - t_s) > std::max(0.25, history_step_s_)) {
-    const QString why = history_.empty()
+  // The kept frame nearest t_s (frames of the curves' window are kept every picks_.stepS()).
+  const ResultPtr best = picks_.nearest(t_s);
+  if (!best) {
+    const QString why = picks_.empty()
                             ? QString("No frame kept to pick from yet")
                             : QString("No frame kept at t = %1 s: frames are kept from %2 to %3 s - pick within them")
-                                  .arg(t_s, 0, 'f', 2).arg(history_.front()->t_s, 0, 'f', 1).arg(history_.back()->t_s, 0, 'f', 1);
+                                  .arg(t_s, 0, 'f', 2).arg(picks_.firstS(), 0, 'f', 1).arg(picks_.lastS(), 0, 'f', 1);
     reg_panel_->setFrameInfo(target, why);  // in the panel, not only the status bar
     statusBar()->showMessage(why, 8000);
     return false;
@@ -130,40 +118,13 @@ bool MainWindow::captureRegistrationAt(double t_s, bool target) {
   return captureFrom(best, target);
 }
 
-QString MainWindow::breathPhaseProblem(const EngineResult& r, bool target) const {
-  // The breathing channel that decides: the one driving the beam, else the ROI breathing the
-  // most. Where the instant lies between its end-exhale and end-inhale levels (0..1).
-  const RoiGating* g = nullptr;
-  if (const RoiGating* b = r.beam.roi.empty() ? nullptr : r.gatingFor(r.beam.roi))
-    if (b->gated && r.sample(b->roi)) g = b;
-  if (!g)
-    for (const RoiGating& o : r.gating)
-      if (r.sample(o.roi) && std::isfinite(o.analysis.amplitude_mm) &&
-          (!g || o.analysis.amplitude_mm > g->analysis.amplitude_mm))
-        g = &o;
-  const RoiSample* s = g ? r.sample(g->roi) : nullptr;
-  const QString want = target ? "an end-inhale" : "an end-exhale";
-  if (!g || !s || !s->m.valid || !std::isfinite(g->analysis.end_exhale_mm) || !std::isfinite(g->analysis.end_inhale_mm) ||
-      !(g->analysis.end_inhale_mm - g->analysis.end_exhale_mm > 0.5))
-    return QString("The breathing phase at t = %1 s is not known (the analysis has not settled), so it cannot be "
-                   "checked that this is %2. Use this frame as the %3 anyway?")
-        .arg(r.t_s, 0, 'f', 2).arg(want, target ? "target" : "source");
-  const double f = (s->m.height_mm - g->analysis.end_exhale_mm) / (g->analysis.end_inhale_mm - g->analysis.end_exhale_mm);
-  if (target ? f >= 0.7 : f <= 0.3) return QString();
-  return QString("At t = %1 s %2 is at %3 % of its breath (0 % end-exhale, 100 % end-inhale): not %4. "
-                 "Use this frame as the %5 anyway?")
-      .arg(r.t_s, 0, 'f', 2).arg(QString::fromStdString(g->roi)).arg(100 * f, 0, 'f', 0).arg(want, target ? "target" : "source");
-}
-
 void MainWindow::clearRegistrationPicks() {
+  reg_session_.clear();
   for (int k = 0; k < 2; ++k) {
-    reg_have_[k] = false;
-    reg_frames_[k] = Frame{};
-    reg_markers_[k].clear();
     reg_panel_->setFrameInfo(k == 1, "not captured");
     plots_->setMark(k, NAN);
   }
-  history_.clear();
+  picks_.clear();
   if (pick_stage_ != 0) {
     pick_stage_ = 0;
     plots_->setPickMode(false);
@@ -173,90 +134,50 @@ void MainWindow::clearRegistrationPicks() {
 }
 
 bool MainWindow::captureFrom(const ResultPtr& r, bool target) {
-  if (!r || !r->frame || !r->patient_mask || r->frameless) {
-    statusBar()->showMessage(r && r->frameless ? "No fresh frame to capture (the camera is stalled)"
-                                               : "No tracked patient to capture yet", 6000);
+  if (const std::string why = RegistrationSession::cannotCapture(r); !why.empty()) {
+    statusBar()->showMessage(QString::fromStdString(why), 6000);
     return false;
   }
   // The phase check: a source near an end-exhale, a target near an end-inhale (an "exhale"
   // that fell in the inhale breath-hold was accepted without a word).
-  const QString problem = breathPhaseProblem(*r, target);
+  const QString problem = QString::fromStdString(RegistrationSession::phaseProblem(*r, target));
   if (!problem.isEmpty() && !(confirm_ && confirm_(problem))) {
     reg_panel_->setFrameInfo(target, "not taken: " + problem.left(problem.indexOf(". Use") + 1));
     statusBar()->showMessage("Frame not taken: wrong breathing phase", 8000);
     return false;
   }
-  Frame f = *r->frame;
-  const auto& mask = *r->patient_mask;
-  for (size_t i = 0; i < f.size(); ++i)
-    if (i >= mask.size() || !mask[i]) f.points[i] = Point3f{};  // patient points only
-  const int k = target ? 1 : 0;
   // Markers of that frame: the source's own (simulated skin markers, by id), the stereo
-  // tracker's, then the operator's (ids from 1001, in placing order, found on that frame's
-  // surface).
-  reg_markers_[k].clear();
-  if (source_.markers) reg_markers_[k] = source_.markers(r->frame_index);
-  // The stereo tracker's markers at that frame's time (issue 14 §6), through the calibration:
-  // ids from 2001 in the tracker's tool order (the same tool keeps its id).
-  if (r->has_tracker)
-    if (const auto cal = engine_->trackerCalibration())
-      for (size_t t = 0; t < r->markers.size(); ++t)
-        if (r->markers[t].valid)
-          reg_markers_[k].push_back(
-              Marker{2001 + static_cast<int>(t), cal->camera_from_tracker * (1e-3 * r->markers[t].p_tracker_mm)});
-  int id = 1001;
-  for (auto& m : operatorMarkers3d(*r->frame)) reg_markers_[k].push_back(Marker{id++, m});
-  reg_frames_[k] = std::move(f);
-  reg_have_[k] = true;
-  const QString info = QString("t = %1 s, %2 patient points, %3 markers")
-                           .arg(r->t_s, 0, 'f', 2).arg(reg_frames_[k].validCount()).arg(reg_markers_[k].size());
+  // tracker's through its calibration (issue 14 §6), then the operator's on that frame.
+  std::vector<Marker> own;
+  if (source_.markers) own = source_.markers(r->frame_index);
+  const auto cal = r->has_tracker ? engine_->trackerCalibration() : std::nullopt;
+  const QString info = QString::fromStdString(
+      reg_session_.capture(*r, target, markersOfResult(*r, std::move(own), cal, operator_markers_px_)));
   reg_panel_->setFrameInfo(target, info);
-  plots_->setMark(k, r->t_s);
+  plots_->setMark(target ? 1 : 0, r->t_s);
   updateRegistrationReadiness();
   statusBar()->showMessage(QString("Captured the %1 frame: %2").arg(target ? "target" : "source").arg(info), 8000);
   return true;
 }
 
-QString MainWindow::registrationBlocker() const {
-  if (jobs_.running()) return "A background job is running";
-  if (!reg_have_[0] || !reg_have_[1]) return "Capture or pick a source (exhale) and a target (inhale) frame first";
-  const Correspondence c = reg_panel_->strategy();
-  if (c != Correspondence::Euclidean) {
-    // Marker strategies pair markers by id: at least 3 in both frames.
-    const size_t shared = pairMarkersById(reg_markers_[0], reg_markers_[1]).size();
-    if (shared < 3)
-      return QString("%1 needs >= 3 markers with the same ids in both frames (%2 shared); place markers or "
-                     "choose euclidean").arg(toString(c)).arg(shared);
-  }
-  return QString();
-}
-
 void MainWindow::updateRegistrationReadiness() {
-  const QString why = registrationBlocker();
+  const QString why = QString::fromStdString(reg_session_.blocker(reg_panel_->strategy(), jobs_.running()));
   register_action_->setEnabled(why.isEmpty());
   register_action_->setToolTip(why.isEmpty() ? "Amberg NICP of the two frames on a worker thread" : why);
   reg_panel_->setCanStart(why.isEmpty(), why);
 }
 
 void MainWindow::startRegistration() {
-  const QString why = registrationBlocker();
-  if (!why.isEmpty()) {
-    statusBar()->showMessage(why, 8000);
+  const Correspondence c = reg_panel_->strategy();
+  if (const std::string why = reg_session_.blocker(c, jobs_.running()); !why.empty()) {
+    statusBar()->showMessage(QString::fromStdString(why), 8000);
     return;
   }
-  NicpParams p;
-  p.correspondence = reg_panel_->strategy();
-  if (p.correspondence == Correspondence::Euclidean) p.beta = 0;  // no marker term without markers
-  std::vector<Marker> ms, mt;
-  if (p.correspondence != Correspondence::Euclidean) {
-    MarkerPairs both = pairMarkersById(reg_markers_[0], reg_markers_[1]);
-    ms = std::move(both.source);
-    mt = std::move(both.target);
-  }
   startJob(Job::Registration, "registering %p %", "Registration",
-           [this, src = reg_frames_[0], tgt = reg_frames_[1], ms, mt, p](QString* msg) {
+           [this, in = std::make_shared<const RegistrationSession::JobInputs>(reg_session_.jobInputs(c))](QString* msg) {
+             const NicpParams& p = in->params;
              auto res = std::make_unique<NicpResult>(registerNonRigid(
-                 src, tgt, ms, mt, p, nullptr,
+                 in->source, in->target, in->source_markers, in->target_markers, p, nullptr,
                  [this](const NicpProgress& pr) { jobs_.setProgress(pr.fraction); }, jobs_.cancelFlag()));
              if (res->cancelled) {
                *msg = "Registration cancelled";

@@ -58,6 +58,11 @@ struct Frame {
   const Point3f& at(int col, int row) const { return points[static_cast<size_t>(row) * width + col]; }
   Point3f& at(int col, int row) { return points[static_cast<size_t>(row) * width + col]; }
   size_t validCount() const;  ///< pixels with a valid point
+  /// The valid pixel nearest image position (u, v) (column, row; pixel centres at integers,
+  /// the position truncated to its pixel), searched within a square of +-radius_px pixels
+  /// by Euclidean pixel distance, the first in row-major order on ties; nullptr when none is
+  /// valid there. The one lookup of an image position on the surface (operator markers).
+  const Point3f* nearestValid(double u, double v, int radius_px) const;
 };
 
 using FramePtr = std::shared_ptr<const Frame>;

@@ -24,6 +24,7 @@
 #include "tofgate/ui/tracker_panel.h"
 #include "tofgate/ui/workstation_settings.h"
 #include "tofgate/registration/nicp.h"
+#include "tofgate/session/registration_session.h"
 #include "tofgate/stereo/corner_overlay.h"
 
 class QLabel;
@@ -166,10 +167,10 @@ class MainWindow : public QMainWindow {
   /// The last finished registration (nullptr if none); GUI thread only.
   const NicpResult* lastRegistration() const { return reg_result_.get(); }
   /// The captured frames (patient points only; empty frames before a capture).
-  const Frame& registrationSource() const { return reg_frames_[0]; }
-  const Frame& registrationTarget() const { return reg_frames_[1]; }
+  const Frame& registrationSource() const { return reg_session_.frame(false); }
+  const Frame& registrationTarget() const { return reg_session_.frame(true); }
   /// The markers captured with the source (false) or target (true) frame.
-  const std::vector<Marker>& registrationMarkers(bool target) const { return reg_markers_[target ? 1 : 0]; }
+  const std::vector<Marker>& registrationMarkers(bool target) const { return reg_session_.markers(target); }
 
   Engine& engine() { return *engine_; }
   SignalPlots* plots() const { return plots_; }
@@ -246,8 +247,6 @@ class MainWindow : public QMainWindow {
   void exportCsvDialog();
   void toggleRecording();
   void about();
-  /// Operator markers (image pixels) as 3-D points on the latest frame.
-  std::vector<Eigen::Vector3d> operatorMarkers3d(const Frame& f) const;
 
   SourceFactory factory_;
   std::unique_ptr<Engine> engine_;
@@ -321,11 +320,9 @@ class MainWindow : public QMainWindow {
   double view_rate_hz_ = 0, view_rate_t0_ = 0;
   std::uint64_t view_rate_n0_ = 0;
   QString state_color_;
-  std::vector<QPointF> operator_markers_px_;
+  std::vector<Eigen::Vector2d> operator_markers_px_;  ///< placed in the amplitude image (column, row)
 
-  Frame reg_frames_[2];
-  std::vector<Marker> reg_markers_[2];
-  bool reg_have_[2] = {false, false};
+  RegistrationSession reg_session_;  ///< the captured source / target frames and markers
   std::unique_ptr<NicpResult> reg_result_;
   stereo::StereoCornerOverlay stereo_corners_;
   std::int64_t last_frame_index_seen_ = -1;
@@ -337,13 +334,9 @@ class MainWindow : public QMainWindow {
   QString stereo_summary_;
   std::unique_ptr<NicpResult> reg_pending_;  ///< written by the worker before it signals
   bool captureFrom(const ResultPtr& r, bool target);
-  /// Empty when r's instant suits the registration's source (end-exhale) or target
-  /// (end-inhale); else why not, for the operator to confirm.
-  QString breathPhaseProblem(const EngineResult& r, bool target) const;
   void clearRegistrationPicks();
   std::function<bool(const QString&)> confirm_;
   bool pick_paused_before_ = false;
-  QString registrationBlocker() const;  ///< why registration cannot start now (empty: it can)
   enum class Job { Analysis, Registration, Calibration };
   Job job_ = Job::Analysis;  ///< what the background job is
   // The calibration capture (issue 14 §6, §8): recording into calib_dir_ until calib_until_wall_,
@@ -376,8 +369,7 @@ class MainWindow : public QMainWindow {
   void keepForPicking(const ResultPtr& r);
   class RegistrationPanel* reg_panel_ = nullptr;
   QDockWidget* reg_dock_ = nullptr;
-  std::deque<ResultPtr> history_;  ///< frames of the curves' window, for picking
-  double history_step_s_ = 0.1;
+  PickHistory picks_;  ///< frames of the curves' window, for picking (frozen while picking)
   int pick_stage_ = 0;             ///< 1: next curve click = source, 2: = target
   bool show_map_ = false;
   QAction* capture_src_action_ = nullptr;

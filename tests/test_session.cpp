@@ -1,0 +1,218 @@
+// The workstation's Qt-free registration session (issue 13 §1): picking history, capture,
+// markers by origin, the breathing-phase check, readiness and the job's inputs - no QApplication.
+#include <gtest/gtest.h>
+
+#include "tofgate/session/registration_session.h"
+
+namespace tofgate {
+namespace {
+
+/// A w x h frame at z = 1 m, every pixel valid, x = column mm, y = row mm.
+std::shared_ptr<Frame> flatFrame(int w, int h) {
+  auto f = std::make_shared<Frame>(w, h);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) f->at(c, r) = Point3f{1e-3f * c, 1e-3f * r, 1.0f};
+  return f;
+}
+
+/// A result at t_s with one ROI "abdomen" at height_mm, its analysis between 10 and 20 mm.
+std::shared_ptr<EngineResult> breathingResult(double t_s, double height_mm, double amplitude_mm = 10) {
+  auto r = std::make_shared<EngineResult>();
+  r->t_s = t_s;
+  r->frame = flatFrame(8, 6);
+  r->patient_mask = std::make_shared<std::vector<std::uint8_t>>(48, 1);
+  RoiSample s;
+  s.name = "abdomen";
+  s.m.valid = true;
+  s.m.height_mm = height_mm;
+  r->samples.push_back(s);
+  RoiGating g;
+  g.roi = "abdomen";
+  g.analysis.amplitude_mm = amplitude_mm;
+  g.analysis.end_exhale_mm = 10;
+  g.analysis.end_inhale_mm = 10 + amplitude_mm;
+  r->gating.push_back(g);
+  return r;
+}
+
+TEST(Session, NearestValidPixelWithinTheRadius) {
+  auto f = flatFrame(10, 10);
+  f->at(4, 4) = Point3f{};  // the marker's own pixel invalid
+  const Point3f* p = f->nearestValid(4.6, 4.2, 3);
+  ASSERT_NE(p, nullptr);
+  // The four 4-neighbours are at distance 1; the first in row-major order is (4, 3).
+  EXPECT_FLOAT_EQ(p->x, 4e-3f);
+  EXPECT_FLOAT_EQ(p->y, 3e-3f);
+  // Nothing valid within the radius: none.
+  for (int r = 0; r < 10; ++r)
+    for (int c = 0; c < 10; ++c)
+      if (std::abs(c - 4) <= 2 && std::abs(r - 4) <= 2) f->at(c, r) = Point3f{};
+  EXPECT_EQ(f->nearestValid(4, 4, 2), nullptr);
+  ASSERT_NE(f->nearestValid(4, 4, 3), nullptr);
+  EXPECT_EQ(f->nearestValid(NAN, 4, 3), nullptr);
+  EXPECT_EQ(f->nearestValid(-20, 4, 3), nullptr);  // outside the image
+  ASSERT_NE(f->nearestValid(-2, 0, 3), nullptr);   // near the edge: the pixels inside count
+  EXPECT_FLOAT_EQ(f->nearestValid(-2, 0, 3)->x, 0.0f);
+}
+
+TEST(Session, BreathPhaseFollowsTheGatedRoiElseTheLargestBreath) {
+  auto r = breathingResult(3.0, 12.0);  // abdomen: 20 % of its breath
+  RoiSample t;
+  t.name = "thorax";
+  t.m.valid = true;
+  t.m.height_mm = 19.0;
+  r->samples.push_back(t);
+  RoiGating tg;
+  tg.roi = "thorax";
+  tg.analysis.amplitude_mm = 4;  // breathes less than the abdomen
+  tg.analysis.end_exhale_mm = 15;
+  tg.analysis.end_inhale_mm = 19;
+  r->gating.push_back(tg);
+  BreathPhase ph = breathPhaseOf(*r);
+  EXPECT_EQ(ph.channel, "abdomen");
+  EXPECT_NEAR(ph.fraction, 0.2, 1e-12);
+  // The thorax drives the beam: its phase decides (100 %).
+  r->beam.roi = "thorax";
+  r->gating[1].gated = true;
+  ph = breathPhaseOf(*r);
+  EXPECT_EQ(ph.channel, "thorax");
+  EXPECT_NEAR(ph.fraction, 1.0, 1e-12);
+  // A breath of 0.5 mm or less has no phase.
+  EXPECT_FALSE(breathPhaseOf(*breathingResult(3.0, 10.2, 0.4)).known());
+  EXPECT_FALSE(breathPhaseOf(EngineResult{}).known());
+}
+
+TEST(Session, PhaseProblemAsksOnlyOutsideItsEndOfBreath) {
+  const auto exhale = breathingResult(12.345, 11.0);  // 10 %
+  EXPECT_EQ(RegistrationSession::phaseProblem(*exhale, false), "");
+  const std::string q = RegistrationSession::phaseProblem(*exhale, true);
+  EXPECT_EQ(q, "At t = 12.35 s abdomen is at 10 % of its breath (0 % end-exhale, 100 % end-inhale): not an "
+               "end-inhale. Use this frame as the target anyway?");
+  EXPECT_EQ(RegistrationSession::phaseProblem(*breathingResult(1, 17.0), true), "");  // 70 %
+  EXPECT_NE(RegistrationSession::phaseProblem(*breathingResult(1, 13.5), false), "");  // 35 %
+  const std::string unknown = RegistrationSession::phaseProblem(*breathingResult(2, 10.1, 0.3), false);
+  EXPECT_NE(unknown.find("is not known"), std::string::npos) << unknown;
+  EXPECT_NE(unknown.find("as the source anyway?"), std::string::npos) << unknown;
+}
+
+TEST(Session, CaptureKeepsPatientPointsAndMarkersByOrigin) {
+  auto r = breathingResult(5.0, 11.0);
+  auto mask = std::make_shared<std::vector<std::uint8_t>>(48, 0);
+  for (int i = 0; i < 20; ++i) (*mask)[i] = 1;
+  r->patient_mask = mask;
+  // Tracker: tool 0 valid at (100, 0, 0) mm, tool 1 lost, tool 2 valid; calibration +1 m in z.
+  r->has_tracker = true;
+  r->markers.resize(3);
+  r->markers[0].valid = true;
+  r->markers[0].p_tracker_mm = Eigen::Vector3d(100, 0, 0);
+  r->markers[2].valid = true;
+  r->markers[2].p_tracker_mm = Eigen::Vector3d(0, 50, 0);
+  TrackerCalibration cal;
+  cal.camera_from_tracker = Eigen::Translation3d(0, 0, 1) * Eigen::Isometry3d::Identity();
+  const std::vector<Eigen::Vector2d> operator_px{{2.2, 1.7}, {-40, -40}};  // the second is off the image
+  const std::vector<Marker> ms = markersOfResult(*r, {Marker{7, Eigen::Vector3d(0.1, 0.2, 0.3)}}, cal, operator_px);
+  ASSERT_EQ(ms.size(), 4u);
+  EXPECT_EQ(ms[0].id, 7);
+  EXPECT_EQ(ms[1].id, kTrackerMarkerId0);
+  EXPECT_TRUE(ms[1].p.isApprox(Eigen::Vector3d(0.1, 0, 1)));
+  EXPECT_EQ(ms[2].id, kTrackerMarkerId0 + 2);  // the same tool keeps its id
+  EXPECT_TRUE(ms[2].p.isApprox(Eigen::Vector3d(0, 0.05, 1)));
+  EXPECT_EQ(ms[3].id, kOperatorMarkerId0);
+  EXPECT_TRUE(ms[3].p.isApprox(Eigen::Vector3d(2e-3, 1e-3, 1), 1e-6));
+  // Without the calibration the tracker's markers have no camera position: left out.
+  EXPECT_EQ(markersOfResult(*r, {}, std::nullopt, {}).size(), 0u);
+
+  RegistrationSession s;
+  EXPECT_EQ(RegistrationSession::cannotCapture(r), "");
+  EXPECT_EQ(s.capture(*r, false, ms), "t = 5.00 s, 20 patient points, 4 markers");
+  EXPECT_TRUE(s.have(false));
+  EXPECT_FALSE(s.have(true));
+  EXPECT_EQ(s.frame(false).validCount(), 20u);
+  EXPECT_EQ(s.markers(false).size(), 4u);
+  EXPECT_DOUBLE_EQ(s.capturedAtS(false), 5.0);
+  EXPECT_EQ(r->frame->validCount(), 48u);  // the result itself is not touched
+  s.clear();
+  EXPECT_FALSE(s.have(false));
+  EXPECT_EQ(s.frame(false).size(), 0u);
+
+  auto stalled = std::make_shared<EngineResult>(*r);
+  stalled->frameless = true;
+  EXPECT_NE(RegistrationSession::cannotCapture(stalled).find("stalled"), std::string::npos);
+  EXPECT_NE(RegistrationSession::cannotCapture(nullptr), "");
+  auto no_patient = std::make_shared<EngineResult>(*r);
+  no_patient->patient_mask.reset();
+  EXPECT_NE(RegistrationSession::cannotCapture(no_patient), "");
+}
+
+TEST(Session, ReadinessAndJobInputsPairMarkersById) {
+  RegistrationSession s;
+  EXPECT_NE(s.blocker(Correspondence::Euclidean, false).find("Capture or pick"), std::string::npos);
+  auto r = breathingResult(1.0, 11.0);
+  auto mk = [](std::initializer_list<int> ids) {
+    std::vector<Marker> v;
+    for (int id : ids) v.push_back(Marker{id, Eigen::Vector3d(id, 0, 0)});
+    return v;
+  };
+  s.capture(*r, false, mk({1, 2, 3, 9}));
+  s.capture(*r, true, mk({3, 1, 4}));
+  EXPECT_EQ(s.blocker(Correspondence::Euclidean, false), "");
+  EXPECT_EQ(s.blocker(Correspondence::Euclidean, true), "A background job is running");
+  const std::string few = s.blocker(Correspondence::DynamicMarkers, false);
+  EXPECT_NE(few.find("(2 shared)"), std::string::npos) << few;
+  EXPECT_NE(s.blocker(Correspondence::Auto, false), "");
+  RegistrationSession::JobInputs e = s.jobInputs(Correspondence::Euclidean);
+  EXPECT_EQ(e.params.beta, 0.0);
+  EXPECT_TRUE(e.source_markers.empty());
+  EXPECT_EQ(e.source.validCount(), 48u);
+  s.capture(*r, true, mk({3, 1, 2}));
+  EXPECT_EQ(s.blocker(Correspondence::DynamicMarkers, false), "");
+  RegistrationSession::JobInputs d = s.jobInputs(Correspondence::DynamicMarkers);
+  EXPECT_EQ(d.params.correspondence, Correspondence::DynamicMarkers);
+  EXPECT_GT(d.params.beta, 0.0);
+  ASSERT_EQ(d.source_markers.size(), 3u);
+  ASSERT_EQ(d.target_markers.size(), 3u);
+  for (size_t i = 0; i < 3; ++i) EXPECT_EQ(d.source_markers[i].id, d.target_markers[i].id);
+  EXPECT_EQ(d.source_markers[0].id, 1);  // the source's order
+}
+
+TEST(Session, PickHistoryKeepsTheWindowAndStandsStillWhilePicking) {
+  PickHistory h;
+  const double window_s = 5;
+  for (int i = 0; i <= 200; ++i) h.keep(breathingResult(0.05 * i, 11), window_s);  // 20 fps, 10 s
+  EXPECT_DOUBLE_EQ(h.stepS(), 0.1);  // small frames
+  EXPECT_NEAR(h.lastS(), 10.0, 1e-9);
+  EXPECT_GE(h.firstS(), 10.0 - 2 * window_s - 1.0 - 1e-9);
+  EXPECT_NEAR(h.firstS(), 0.0, 1e-9);  // 11 s kept: everything so far
+  for (int i = 201; i <= 400; ++i) h.keep(breathingResult(0.05 * i, 11), window_s);
+  EXPECT_NEAR(h.firstS(), 20.0 - 11.0, 0.051);  // older than two windows + 1 s dropped
+  EXPECT_NEAR(h.size(), 111, 1);                // one every 0.1 s
+  ASSERT_NE(h.nearest(15.03), nullptr);
+  EXPECT_NEAR(h.nearest(15.03)->t_s, 15.0, 1e-9);
+  EXPECT_EQ(h.nearest(3.0), nullptr);   // dropped long ago
+  EXPECT_EQ(h.nearest(20.4), nullptr);  // beyond 0.25 s of the newest
+  // Frozen: nothing is kept or dropped.
+  h.setFrozen(true);
+  const size_t n = h.size();
+  const double first = h.firstS();
+  for (int i = 401; i <= 600; ++i) h.keep(breathingResult(0.05 * i, 11), window_s);
+  EXPECT_EQ(h.size(), n);
+  EXPECT_DOUBLE_EQ(h.firstS(), first);
+  h.setFrozen(false);
+  // Frameless results (stalls) are not kept; an earlier time (a seek back) starts over.
+  auto stalled = breathingResult(40, 11);
+  stalled->frameless = true;
+  h.keep(stalled, window_s);
+  EXPECT_NEAR(h.lastS(), 20.0, 1e-9);
+  h.keep(breathingResult(2.0, 11), window_s);
+  EXPECT_EQ(h.size(), 1u);
+  EXPECT_DOUBLE_EQ(h.firstS(), 2.0);
+  // Large frames: kept sparser so that two windows stay near 256 MB.
+  PickHistory big;
+  auto r = std::make_shared<EngineResult>();
+  r->frame = std::make_shared<Frame>(1000, 1000);  // 17 MB a frame
+  big.keep(r, window_s);
+  EXPECT_NEAR(big.stepS(), 10 * 17.0 / 256.0, 1e-9);
+}
+
+}  // namespace
+}  // namespace tofgate
