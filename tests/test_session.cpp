@@ -2,6 +2,8 @@
 // markers by origin, the breathing-phase check, readiness and the job's inputs - no QApplication.
 #include <gtest/gtest.h>
 
+#include "tofgate/gating/gate_json.h"
+#include "tofgate/session/gating_session.h"
 #include "tofgate/session/registration_session.h"
 
 namespace tofgate {
@@ -212,6 +214,102 @@ TEST(Session, PickHistoryKeepsTheWindowAndStandsStillWhilePicking) {
   r->frame = std::make_shared<Frame>(1000, 1000);  // 17 MB a frame
   big.keep(r, window_s);
   EXPECT_NEAR(big.stepS(), 10 * 17.0 / 256.0, 1e-9);
+}
+
+
+TEST(Session, GatingStartsFromTheDefaultAndListsStillGatedMarkers) {
+  GatingSession first;
+  EXPECT_EQ(first.settings().size(), defaultGateSettings().size());
+  EXPECT_EQ(first.config("abdomen").mode, GateMode::AmplitudePercent);
+  EXPECT_EQ(first.config("nowhere").mode, GateMode::Off);
+  EXPECT_EQ(first.channels(), (std::vector<std::string>{"abdomen", "thorax"}));
+  // A marker channel gated in the last session is listed; one switched off is not.
+  GatingSession saved({{"m1_ap", GateConfig::window(GateMode::Amplitude, 1, 2)}, {"m2_ap", GateConfig{}}});
+  EXPECT_EQ(saved.channels(), (std::vector<std::string>{"abdomen", "thorax", "m1_ap"}));
+  EXPECT_TRUE(isMarkerChannel("m1_ap"));
+  EXPECT_FALSE(isMarkerChannel("_ap"));
+  EXPECT_FALSE(isMarkerChannel("abdomen"));
+}
+
+TEST(Session, GatingChannelsFollowRoisAndTheTracker) {
+  GatingSession g;
+  EXPECT_FALSE(g.setRoiNames({}));  // automatic: unchanged
+  EXPECT_TRUE(g.setRoiNames({"sternum"}));
+  EXPECT_EQ(g.channels(), (std::vector<std::string>{"sternum"}));
+  EngineResult r;
+  r.has_tracker = true;
+  r.markers.resize(2);
+  r.markers[0].tool = "m1";
+  r.markers[0].has_channels = true;
+  r.markers[1].tool = "m2";  // no calibration yet: no AP to gate on
+  EXPECT_TRUE(g.noteChannels(r));
+  EXPECT_FALSE(g.noteChannels(r));
+  EXPECT_EQ(g.channels(), (std::vector<std::string>{"sternum", "m1_ap"}));
+  EXPECT_FALSE(g.set("m1_ap", GateConfig::window(GateMode::Amplitude, -1, 1)));  // listed already
+  EXPECT_TRUE(g.set("xiphoid", GateConfig{}));  // a new ROI joins
+  r.markers[1].has_channels = true;
+  EXPECT_TRUE(g.noteChannels(r));
+  // The tracker goes: m2 leaves, m1 stays while gated.
+  r.has_tracker = false;
+  EXPECT_TRUE(g.noteChannels(r));
+  EXPECT_EQ(g.channels(), (std::vector<std::string>{"sternum", "xiphoid", "m1_ap"}));
+  g.set("m1_ap", GateConfig{});
+  EXPECT_TRUE(g.noteChannels(r));
+  EXPECT_EQ(g.channels(), (std::vector<std::string>{"sternum", "xiphoid"}));
+}
+
+TEST(Session, EachGateModeKeepsItsOwnLimits) {
+  GatingSession g;
+  const auto r = breathingResult(30, 12.0, 10);  // abdomen: end-exhale 10, end-inhale 20 mm
+  // First windows in each mode's own units, from the breathing.
+  EXPECT_EQ(g.limitsFor("abdomen", GateMode::Amplitude, r.get()), std::make_pair(9.5, 13.0));
+  EXPECT_EQ(g.limitsFor("abdomen", GateMode::BreathHold, r.get()), std::make_pair(12.0, 2.0));
+  EXPECT_EQ(g.limitsFor("abdomen", GateMode::AmplitudeBaseline, r.get()), std::make_pair(-0.5, 3.0));
+  EXPECT_EQ(g.limitsFor("abdomen", GateMode::Phase, nullptr), std::make_pair(0.0, 1.26));
+  EXPECT_EQ(g.limitsFor("thorax", GateMode::Amplitude, nullptr), std::make_pair(0.0, 0.0));
+  // The applied window for the applied mode; what was typed for a mode, over both.
+  EXPECT_EQ(g.limitsFor("abdomen", GateMode::AmplitudePercent, r.get()),
+            std::make_pair(g.config("abdomen").low, g.config("abdomen").high));
+  g.rememberTyped("abdomen", GateMode::Amplitude, 11, 14);
+  EXPECT_EQ(g.limitsFor("abdomen", GateMode::Amplitude, r.get()), std::make_pair(11.0, 14.0));
+  EXPECT_EQ(g.limitsFor("thorax", GateMode::Amplitude, r.get()), std::make_pair(0.0, 0.0));  // per channel
+}
+
+TEST(Session, GatingRefusesWindowsTheSignalCannotReach) {
+  const auto r = breathingResult(30, 12.0, 10);
+  EXPECT_EQ(GatingSession::refusal("abdomen", GateConfig::window(GateMode::Amplitude, 9.5, 13), r.get()), "");
+  // In mm while the signal is at 10-20 mm: 0-30 "mm" is fine (reaches 10), 160-170 is not.
+  EXPECT_EQ(GatingSession::refusal("abdomen", GateConfig::window(GateMode::Amplitude, 0, 30), r.get()), "");
+  const std::string far = GatingSession::refusal("abdomen", GateConfig::window(GateMode::Amplitude, 160, 170), r.get());
+  EXPECT_EQ(far, "the window 160.0 .. 170.0 mm is out of reach of abdomen's signal (10.0 .. 20.0 mm lately)");
+  EXPECT_EQ(GatingSession::refusal("abdomen", GateConfig::window(GateMode::Amplitude, 160, 170), nullptr), "");
+  EXPECT_EQ(GatingSession::refusal("abdomen", GateConfig::window(GateMode::AmplitudePercent, 30, 30), r.get()),
+            "the window's high (30) must be above its low (30)");
+  EXPECT_NE(GatingSession::refusal("abdomen", GateConfig::window(GateMode::BreathHold, 12, 0), r.get()), "");
+  EXPECT_NE(GatingSession::refusal("abdomen", GateConfig::window(GateMode::BreathHold, 40, 2), r.get()), "");
+  EXPECT_EQ(GatingSession::refusal("abdomen", GateConfig::window(GateMode::Phase, 0, 1.26), r.get()), "");
+}
+
+TEST(Session, GatingEditedAndWindowText) {
+  GatingSession g;
+  GateConfig shown = g.config("abdomen");
+  EXPECT_FALSE(g.edited("abdomen", shown, 0.005));
+  shown.high += 0.004;  // within the controls' rounding
+  EXPECT_FALSE(g.edited("abdomen", shown, 0.005));
+  shown.high += 0.01;
+  EXPECT_TRUE(g.edited("abdomen", shown, 0.005));
+  shown = g.config("abdomen");
+  shown.max_hold_s += 5;  // only breath-hold has a timer
+  EXPECT_FALSE(g.edited("abdomen", shown, 0.005));
+  shown.mode = GateMode::Off;
+  EXPECT_TRUE(g.edited("abdomen", shown, 0.005));
+  EXPECT_FALSE(g.edited("thorax", GateConfig::window(GateMode::Off, 5, 6), 0.005));  // off: limits do not count
+  EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::Amplitude, 9.5, 13)), "9.5-13.0 mm");
+  EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::AmplitudePercent, 0, 30)), "0-30 %");
+  EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::AmplitudeBaseline, -0.5, 3)), "-0.5 .. +3.0 mm from end-exhale");
+  EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::Phase, 0, 1.26)), "0.00-1.26 rad");
+  EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::BreathHold, 170, 2)), "level 170.0 \u00b1 2.0 mm");
+  EXPECT_EQ(gateWindowText(GateConfig{}), "");
 }
 
 }  // namespace

@@ -1,4 +1,5 @@
 #include "tofgate/ui/main_window.h"
+#include "tofgate/ui/gating_panel.h"
 
 #include <QApplication>
 #include <QCloseEvent>
@@ -77,10 +78,9 @@ MainWindow::~MainWindow() {
 void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
   engine_->setRois(rois);
   // The gating ROI list follows the ROI set (settings of vanished ROIs are kept).
-  gate_roi_names_.clear();
-  for (auto& r : rois) gate_roi_names_ << QString::fromStdString(r.name);
-  if (rois.empty()) gate_roi_names_ = QStringList{"abdomen", "thorax"};
-  rebuildGateChannelList();
+  std::vector<std::string> names;
+  for (auto& r : rois) names.push_back(r.name);
+  if (gating_.setRoiNames(std::move(names))) gating_panel_->channelsChanged();
   settings_.setRois(rois);
   statusBar()->showMessage(rois.empty() ? "Automatic ROIs (thorax / abdomen halves)"
                                         : QString("%1 ROIs, applied from the next frame").arg(rois.size()), 4000);
@@ -181,7 +181,7 @@ void MainWindow::poll() {
   plots_->refresh();
   if (fresh) {
     tracker_panel_->addResult(*r);
-    noteGateChannels(*r);
+    if (gating_.noteChannels(*r)) gating_panel_->channelsChanged();
   }
   captureProbe(fresh ? r.get() : nullptr);
   std::uint64_t newest = 0;

@@ -2,6 +2,7 @@
 // main_window.cpp along its responsibilities.
 #include "tofgate/gating/gate_json.h"
 #include "tofgate/ui/main_window.h"
+#include "tofgate/ui/gating_panel.h"
 #include "tofgate/version.h"
 
 #include <QApplication>
@@ -321,91 +322,19 @@ QGroupBox* MainWindow::buildSourcePanel(QWidget* parent) {
   return src;
 }
 
-/// The Gating group: settings per ROI or marker channel (mode, window, breath-hold timer),
-/// applied with Apply; the saved gating restored (a problem with it into gating_note).
+/// The Gating group (GatingPanel over the GatingSession): the saved gating restored (a problem
+/// with it into gating_note), applied to the engine at once.
 QGroupBox* MainWindow::buildGatingPanel(QWidget* parent, QString* gating_note) {
-  // Gating panel: settings per ROI (mode, window, breath-hold timer), applied at once.
-  auto* gate = new QGroupBox("Gating", parent);
-  auto* gf = new QFormLayout(gate);
-  gate_roi_box_ = new QComboBox(gate);
-  gate_roi_box_->setObjectName("gateRoi");
-  gate_roi_box_->addItems({"abdomen", "thorax"});
-  gate_mode_box_ = new QComboBox(gate);
-  gate_mode_box_->setObjectName("gateMode");
-  for (GateMode m : {GateMode::Off, GateMode::Amplitude, GateMode::AmplitudeBaseline, GateMode::AmplitudePercent,
-                     GateMode::Phase, GateMode::BreathHold})
-    gate_mode_box_->addItem(toString(m));
-  gate_low_box_ = new QDoubleSpinBox(gate);
-  gate_low_box_->setObjectName("gateLow");
-  gate_high_box_ = new QDoubleSpinBox(gate);
-  gate_high_box_->setObjectName("gateHigh");
-  for (auto* b : {gate_low_box_, gate_high_box_}) {
-    b->setRange(-1000, 1000);
-    b->setDecimals(2);
-  }
-  gate_hold_box_ = new QDoubleSpinBox(gate);
-  gate_hold_box_->setObjectName("gateHold");
-  gate_hold_box_->setRange(1, 120);
-  gate_hold_box_->setSuffix(" s");
-  gate_hold_box_->setToolTip("Breath-hold: longest hold before the beam is held");
-  auto* gate_apply = new QPushButton("Apply gating", gate);
-  gate_apply->setObjectName("gateApply");
-  gate_revert_ = new QPushButton("Revert", gate);
-  gate_revert_->setObjectName("gateRevert");
-  gate_revert_->setToolTip("Back to the settings the engine gates with");
-  gate_revert_->setEnabled(false);
-  // Shown while the controls differ from what the engine applies: the panel never claims a
-  // setting the beam does not use (it said "off" while the beam still gated).
-  gate_dirty_ = new QLabel(gate);
-  gate_dirty_->setObjectName("gateEdited");
-  gate_dirty_->setWordWrap(true);
-  gate_dirty_->setStyleSheet("color: #e65100; font-weight: bold;");
-  gate_dirty_->hide();
-  gf->addRow("ROI / marker", gate_roi_box_);
-  gf->addRow("Mode", gate_mode_box_);
-  gf->addRow("Low / level", gate_low_box_);
-  gf->addRow("High / tolerance", gate_high_box_);
-  gf->addRow("Max hold", gate_hold_box_);
-  {
-    auto* buttons_row = new QHBoxLayout;
-    buttons_row->addWidget(gate_apply, 1);
-    buttons_row->addWidget(gate_revert_);
-    gf->addRow(buttons_row);
-  }
-  gf->addRow(gate_dirty_);
-  connect(gate_roi_box_, &QComboBox::currentTextChanged, this, [this] { loadGateControls(); });
-  connect(gate_mode_box_, &QComboBox::currentTextChanged, this, [this](const QString& m) {
-    // Each mode keeps its own limits: switching never reads the numbers of one mode in the
-    // units of another (0-30 % became 0-30 mm against a 165-176 mm signal: a beam held forever).
-    if (!loading_gate_controls_) switchGateModeLimits(m);
-    // Units follow the mode.
-    const QString unit = m == "amplitude-percent" ? " %" : m == "phase" ? " rad" : " mm";
-    gate_low_box_->setSuffix(unit);
-    gate_high_box_->setSuffix(unit);
-    gate_hold_box_->setEnabled(m == "breath-hold");
-  });
-  connect(gate_apply, &QPushButton::clicked, this, [this] { applyGateControls(); });
-  connect(gate_revert_, &QPushButton::clicked, this, [this] { loadGateControls(); });
-  connect(gate_mode_box_, &QComboBox::currentTextChanged, this, [this] { updateGateEdited(); });
-  for (auto* b : {gate_low_box_, gate_high_box_, gate_hold_box_})
-    connect(b, QOverload<double>::of(&QDoubleSpinBox::valueChanged), this, [this] { updateGateEdited(); });
-  {
-    // The saved gating (WorkstationSettings: the gating JSON, or an older version's list); the
-    // first start gates exhale on the abdomen, 0-30 % of the breathing range. (gating_note:
-    // shown once the status bar exists.)
-    gate_settings_ = settings_.gating(gating_note);
-    if (gate_settings_.empty()) gate_settings_ = defaultGateSettings();
-    engine_->setGating(gate_settings_);
-    // A marker channel still gated from the last session is listed (it holds the beam until
-    // its tracker is back or the operator switches it off).
-    for (auto& [name, c] : gate_settings_)
-      if (c.mode != GateMode::Off && name.size() > 3 && name.compare(name.size() - 3, 3, "_ap") == 0 &&
-          !gate_roi_names_.contains(QString::fromStdString(name)))
-        gate_marker_channels_.push_back(name);
-    rebuildGateChannelList();
-    loadGateControls();
-  }
-  return gate;
+  // The saved gating (WorkstationSettings: the gating JSON, or an older version's list); the
+  // first start gates exhale on the abdomen, 0-30 % of the breathing range. (gating_note:
+  // shown once the status bar exists.)
+  gating_ = GatingSession(settings_.gating(gating_note));
+  engine_->setGating(gating_.settings());
+  gating_panel_ = new GatingPanel(
+      &gating_, [this] { return engine_->latest(); },
+      [this](const std::string& ch, const GateConfig& c) { setGateConfig(ch, c); }, parent);
+  connect(gating_panel_, &GatingPanel::message, this, [this](const QString& m, int ms) { statusBar()->showMessage(m, ms); });
+  return gating_panel_;
 }
 
 /// The job row of the status block: the background job's progress and its Cancel.

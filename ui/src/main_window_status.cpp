@@ -97,9 +97,10 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
     const BeamState b = live ? r->beam : BeamState{};
     QString detail;
     if (live && !b.roi.empty()) {
-      auto it = gate_settings_.find(b.roi);
-      detail = QString("%1 - %2").arg(QString::fromStdString(b.roi)).arg(it != gate_settings_.end() ? toString(it->second.mode) : "");
-      if (it != gate_settings_.end() && it->second.mode != GateMode::Off) detail += " " + gateWindowText(it->second);
+      auto it = gating_.settings().find(b.roi);
+      const bool known = it != gating_.settings().end();
+      detail = QString("%1 - %2").arg(QString::fromStdString(b.roi)).arg(known ? toString(it->second.mode) : "");
+      if (known && it->second.mode != GateMode::Off) detail += " " + QString::fromStdString(gateWindowText(it->second));
       const RoiGating* g = r->gatingFor(b.roi);
       if (g && std::isfinite(g->gate.duty_cycle)) detail += QString(" - duty %1 %").arg(100 * g->gate.duty_cycle, 0, 'f', 0);
       if (g && g->analysis.baseline_alarm)

@@ -24,6 +24,7 @@
 #include "tofgate/ui/tracker_panel.h"
 #include "tofgate/ui/workstation_settings.h"
 #include "tofgate/registration/nicp.h"
+#include "tofgate/session/gating_session.h"
 #include "tofgate/session/registration_session.h"
 #include "tofgate/stereo/corner_overlay.h"
 
@@ -44,7 +45,6 @@ class QMenu;
 namespace tofgate::ui {
 
 /// The gating window in its units, for the beam indicator ("166.0-168.5 mm", "0-30 %", ...).
-QString gateWindowText(const GateConfig& c);
 
 class SurfaceView;
 class SignalPlots;
@@ -199,7 +199,7 @@ class MainWindow : public QMainWindow {
   class BeamIndicator* beamIndicator() const { return beam_; }
   /// Gating settings of one ROI (applied to the engine at once; remembered per ROI).
   void setGateConfig(const std::string& roi, const GateConfig& cfg);
-  std::map<std::string, GateConfig> gateSettings() const { return gate_settings_; }
+  std::map<std::string, GateConfig> gateSettings() const { return gating_.settings(); }
   /// Triangulated stereo corners (markers CSV, stereo left-camera frame) over the 3-D view,
   /// moved into the ToF camera frame by transform_json's camera_from_stereo (empty: the
   /// corners are taken as already in the camera frame), each coloured by its distance to the
@@ -228,19 +228,6 @@ class MainWindow : public QMainWindow {
   void poll();
   void updateStatus(const EngineStatus& st, const ResultPtr& r);
   void onRoisEdited(const std::vector<Roi>& rois);
-  void loadGateControls();
-  /// The limit boxes for a newly chosen mode: that mode's own numbers (typed before, applied,
-  /// or a first window in its units), never the previous mode's.
-  void switchGateModeLimits(const QString& mode);
-  void applyGateControls();
-  /// Why a window cannot be applied for this ROI (empty: it can): high <= low, or an amplitude
-  /// or breath-hold window that the ROI's recent signal does not come near (issue 17 §2).
-  QString unreachableWindow(const std::string& roi, const GateConfig& c) const;
-  /// The gating panel's channel list: the ROIs, then the tracker's marker AP channels seen since
-  /// it connected (and those still gated after it went), the current choice kept.
-  void rebuildGateChannelList();
-  /// A new frame: adds marker channels the list does not have yet.
-  void noteGateChannels(const EngineResult& r);
   void saveSettings();
   void exportPlotsDialog();
   void export3dDialog();
@@ -276,15 +263,8 @@ class MainWindow : public QMainWindow {
   QAction* register_action_ = nullptr;
   QAction* pause_action_ = nullptr;
   class BeamIndicator* beam_ = nullptr;
-  QComboBox* gate_roi_box_ = nullptr;
-  QComboBox* gate_mode_box_ = nullptr;
-  QDoubleSpinBox* gate_low_box_ = nullptr;
-  QDoubleSpinBox* gate_high_box_ = nullptr;
-  QDoubleSpinBox* gate_hold_box_ = nullptr;
-  QPushButton* gate_revert_ = nullptr;
-  QLabel* gate_dirty_ = nullptr;  ///< "edited - not applied" while the controls differ from the engine's
-  void updateGateEdited();
-  std::map<std::string, GateConfig> gate_settings_;
+  GatingSession gating_;                       ///< the gating settings and channels (core)
+  class GatingPanel* gating_panel_ = nullptr;  ///< shows and edits gating_
   QComboBox* pattern_box_ = nullptr;
   QDoubleSpinBox* noise_box_ = nullptr;
   QDoubleSpinBox* fps_box_ = nullptr;
@@ -326,11 +306,6 @@ class MainWindow : public QMainWindow {
   std::unique_ptr<NicpResult> reg_result_;
   stereo::StereoCornerOverlay stereo_corners_;
   std::int64_t last_frame_index_seen_ = -1;
-  QStringList gate_roi_names_{"abdomen", "thorax"};   // the ROI part of the gating list
-  std::vector<std::string> gate_marker_channels_;     // "<tool>_ap" seen (issue 14 §5)
-  std::map<std::string, std::pair<double, double>> mode_limits_;  // "roi|mode" -> typed low, high
-  QString shown_gate_mode_;           // the mode the limit boxes hold numbers of
-  bool loading_gate_controls_ = false;  // the lost-source counter restarts on a new frame
   QString stereo_summary_;
   std::unique_ptr<NicpResult> reg_pending_;  ///< written by the worker before it signals
   bool captureFrom(const ResultPtr& r, bool target);
