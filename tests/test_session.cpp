@@ -5,6 +5,7 @@
 #include "tofgate/gating/gate_json.h"
 #include "tofgate/session/gating_session.h"
 #include "tofgate/session/registration_session.h"
+#include "tofgate/session/workstation_status.h"
 
 namespace tofgate {
 namespace {
@@ -310,6 +311,83 @@ TEST(Session, GatingEditedAndWindowText) {
   EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::Phase, 0, 1.26)), "0.00-1.26 rad");
   EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::BreathHold, 170, 2)), "level 170.0 \u00b1 2.0 mm");
   EXPECT_EQ(gateWindowText(GateConfig{}), "");
+}
+
+TEST(Session, BannerSaysTheMostImportantStateFirst) {
+  SourceStatus src;
+  src.state = SourceState::Streaming;
+  EngineResult tracking;
+  tracking.state = PipelineState::Tracking;
+  EXPECT_EQ(sourceBanner(false, true, false, src, 0, &tracking).text, "NO SOURCE");
+  EXPECT_EQ(sourceBanner(true, false, false, src, 0, &tracking).text, "NO SOURCE");
+  EXPECT_EQ(sourceBanner(true, true, true, src, 5, &tracking).text, "PLAYBACK PAUSED");  // paused: no frames, not lost
+  EXPECT_EQ(sourceBanner(true, true, false, src, 0.5, &tracking).text, "TRACKING");
+  EXPECT_EQ(sourceBanner(true, true, false, src, 0.5, &tracking).color, "#2e7d32");
+  // Streaming without a new frame for over a second is lost, whatever the source says.
+  const SourceBanner lost = sourceBanner(true, true, false, src, 1.26, &tracking);
+  EXPECT_EQ(lost.text, "SOURCE LOST - no frames for 1.3 s");
+  EXPECT_EQ(lost.color, "#c62828");
+  src.state = SourceState::Lost;
+  EXPECT_EQ(sourceBanner(true, true, false, src, 0.1, &tracking).text, "SOURCE LOST - no frames for 0.1 s");
+  src.state = SourceState::Finished;
+  EXPECT_EQ(sourceBanner(true, true, false, src, 9, &tracking).text, "END OF RECORDING");
+  src.state = SourceState::Error;
+  src.message = "USB transfer failed";
+  EXPECT_EQ(sourceBanner(true, true, false, src, 0, &tracking).text, "SOURCE ERROR: USB transfer failed");
+  src.state = SourceState::Streaming;
+  EngineResult settling;
+  settling.state = PipelineState::NoData;
+  settling.state_message = "frame has 12 valid pixels";
+  EXPECT_EQ(sourceBanner(true, true, false, src, 0, &settling).text, "SETTLING - frame has 12 valid pixels");
+  EXPECT_EQ(sourceBanner(true, true, false, src, 0, nullptr).text, "TRACKING");
+}
+
+TEST(Session, BeamDetailNamesEveryChannelThatDecides) {
+  EngineResult r;
+  EXPECT_EQ(beamDetail(r, {}), "");  // no channel decided
+  r.beam.roi = "abdomen";
+  RoiGating a;
+  a.roi = "abdomen";
+  a.gated = true;
+  a.gate.duty_cycle = 0.347;
+  a.analysis.baseline_alarm = true;
+  a.analysis.baseline_drift_mm = 3.26;
+  RoiGating m;
+  m.roi = "m1_ap";
+  m.gated = true;
+  m.gate.open = false;
+  RoiGating t;
+  t.roi = "thorax";  // analysed, not gated
+  r.gating = {a, m, t};
+  const std::map<std::string, GateConfig> settings{{"abdomen", GateConfig::window(GateMode::AmplitudePercent, 0, 30)}};
+  EXPECT_EQ(beamDetail(r, settings),
+            "abdomen - amplitude-percent 0-30 % - duty 35 % - BASELINE DRIFT 3.3 mm - also gated: m1_ap (holding)");
+  r.beam.roi = "xiphoid";  // no settings known for it
+  EXPECT_EQ(beamDetail(r, settings).rfind("xiphoid - ", 0), 0u);
+}
+
+TEST(Session, RecordingIndicatorWarnsBeforeAFrameIsLost) {
+  EngineStatus st;
+  EXPECT_EQ(recordingIndicator(st, 0).text, "not recording");
+  EXPECT_FALSE(recordingIndicator(st, 0).recording);
+  st.recording = true;
+  st.recorded_frames = 1234;
+  st.fps_measured = 30;
+  EXPECT_EQ(recordingIndicator(st, 125.7).text, "\u25cf REC 02:05  1234 frames");
+  EXPECT_TRUE(recordingIndicator(st, 0).recording);
+  // A second of frames at the measured rate queued: the disk is behind (before any loss).
+  st.recording_queued_frames = 29;
+  EXPECT_EQ(recordingIndicator(st, 1).text, "\u25cf REC 00:01  1234 frames");
+  st.recording_queued_frames = 30;
+  EXPECT_EQ(recordingIndicator(st, 1).text, "\u25cf REC 00:01  1234 frames, disk behind: 30 frames queued");
+  EXPECT_EQ(diskBehindFrames(12.4), 12u);
+  EXPECT_EQ(diskBehindFrames(0), 5u);  // no rate measured yet
+  EXPECT_EQ(diskBehindFrames(NAN), 5u);
+  st.recording_dropped_frames = 7;
+  EXPECT_EQ(recordingIndicator(st, 61).text, "\u25cf REC 01:01  1234 frames, 7 LOST (disk too slow)");
+  st.recording_error = "No space left on device";
+  EXPECT_EQ(recordingIndicator(st, 61).text, "\u25a0 REC STOPPED - No space left on device (press Record to close it)");
+  EXPECT_TRUE(recordingIndicator(st, 61).recording);
 }
 
 }  // namespace

@@ -1,5 +1,7 @@
 #include "tofgate/ui/main_window.h"
 #include "tofgate/ui/gating_panel.h"
+#include "tofgate/ui/source_panel.h"
+#include "tofgate/ui/status_panel.h"
 
 #include <QApplication>
 #include <QCloseEvent>
@@ -36,6 +38,7 @@ constexpr double kPollTickS = 0.008;  ///< the GUI's pull timer
 
 MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
     : QMainWindow(parent), factory_(std::move(factory)), engine_(std::make_unique<Engine>()),
+      sources_(std::make_unique<SourceSession>(*engine_, factory_)),
       settings_() {  // organisation and application names from QApplication
   setObjectName("mainWindow");
   setWindowTitle("tofgate - respiratory surface monitoring");
@@ -60,7 +63,7 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
     if (!factory_.watch_cameras([self] {
           QMetaObject::invokeMethod(qApp, [self] { if (self) self->refreshCameras(); }, Qt::QueuedConnection);
         }, &err))
-      camera_status_->setText(camera_status_->text() + QString::fromStdString(" (no hot-plug: " + err + ")"));
+      source_panel_->setCameraStatus(source_panel_->cameraStatus() + QString::fromStdString(" (no hot-plug: " + err + ")"));
   }
   restoreGeometry(settings_.windowGeometry());
   restoreState(settings_.windowState());
@@ -86,7 +89,7 @@ void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
                                         : QString("%1 ROIs, applied from the next frame").arg(rois.size()), 4000);
 }
 
-QString MainWindow::sourceStateText() const { return state_text_; }
+QString MainWindow::sourceStateText() const { return status_panel_->bannerText(); }
 
 void MainWindow::poll() {
   // Data: every queued result goes into the curves (cheap).
@@ -98,7 +101,7 @@ void MainWindow::poll() {
   for (auto& r : batch) {
     // Playback paused: the curves stand still (the engine's frameless "stalled" results would
     // scroll them empty); a live source that stops still shows the time passing.
-    if (!(r->frameless && play_button_->isChecked())) plots_->addResult(*r);
+    if (!(r->frameless && source_panel_->playbackPaused())) plots_->addResult(*r);
     keepForPicking(r);
     // The lost-source counter runs from the last *new frame*: while the camera is gone the
     // engine still publishes (held) decisions on the last frame, which must not reset it.
@@ -132,8 +135,8 @@ void MainWindow::poll() {
     shown_index_ = r->frame_index;
     if (!show_map_) {  // the live surface (paused while a distance map is shown)
       std::vector<Eigen::Vector3d> markers;
-      if (source_.markers)
-        for (auto& m : source_.markers(r->frame_index)) markers.push_back(m.p);
+      if (sources_->source().markers)
+        for (auto& m : sources_->source().markers(r->frame_index)) markers.push_back(m.p);
       for (auto& m : operatorMarkerPoints(*r->frame, operator_markers_px_)) markers.push_back(m);
       // The tracker's markers through the calibration: those seen now, and the others greyed
       // at their last known position with the reason (out of view, missing, tracker stale).
@@ -190,12 +193,10 @@ void MainWindow::poll() {
   tracker_results_seen_ = newest;
   tracker_panel_->refresh();
   updateStatus(engine_->status(), r);
-  if (source_.position_fraction && !seek_slider_->isSliderDown()) {
-    seek_slider_->setValue(static_cast<int>(1000 * source_.position_fraction()));
-    if (source_.position_s) showSeekTime(source_.position_s());
-  }
+  if (const SourceHandle& src = sources_->source(); src.position_fraction)
+    source_panel_->setPosition(src.position_fraction(), src.position_s ? src.position_s() : NAN);
   const int job_percent = static_cast<int>(100 * jobs_.progress());
-  if (jobs_.running() && job_percent / 5 != progress_->value() / 5) progress_->setValue(job_percent);
+  if (jobs_.running()) status_panel_->jobProgress(job_percent);
   last_poll_end_wall_ = steadyNowS();
   display_cost_s_ = 0.8 * display_cost_s_ + 0.2 * (last_poll_end_wall_ - now);
   ++display_passes_;
@@ -237,26 +238,21 @@ QImage MainWindow::screenshot() {
 }
 
 void MainWindow::refreshCameras() {
-  camera_list_->clear();
   cameras_.clear();
+  source_panel_->setCameras(cameras_);
   if (!factory_.list_cameras) {
-    camera_status_->setText("camera discovery not built");
+    source_panel_->setCameraStatus("camera discovery not built");
     return;
   }
   std::vector<CameraEntry> cams;
   std::string err;
   if (!factory_.list_cameras(&cams, &err)) {
-    camera_status_->setText(QString::fromStdString("USB not accessible: " + err));
+    source_panel_->setCameraStatus(QString::fromStdString("USB not accessible: " + err));
     return;
   }
-  for (const auto& c : cams) {
-    auto* item = new QListWidgetItem(QString::fromStdString(c.label + (c.openable ? "" : "  [needs the " + c.backend + " backend, not built]")));
-    if (!c.openable) item->setFlags(item->flags() & ~Qt::ItemIsEnabled);
-    item->setToolTip(c.openable ? "Double-click to connect" : QString::fromStdString("tofgate was built without the " + c.backend + " backend (see the README: camera backends)"));
-    camera_list_->addItem(item);
-  }
   cameras_ = cams;
-  camera_status_->setText(cams.empty() ? "no known depth camera on USB" : QString("%1 camera(s) on USB").arg(cams.size()));
+  source_panel_->setCameras(cameras_);
+  source_panel_->setCameraStatus(cams.empty() ? "no known depth camera on USB" : QString("%1 camera(s) on USB").arg(cams.size()));
 }
 
 bool MainWindow::exportPlots(const QString& path, QSize size, QString* error) { return plots_->exportImage(path, size, error); }

@@ -9,6 +9,7 @@
 #include "tofgate/fs_util.h"
 #include "tofgate/ui/main_window.h"
 #include "tofgate/ui/registration_panel.h"
+#include "tofgate/ui/status_panel.h"
 
 namespace tofgate::ui {
 
@@ -16,10 +17,7 @@ bool MainWindow::startJob(Job kind, const QString& progress_format, const QStrin
                           std::function<bool(QString* message)> work) {
   if (jobs_.running()) return false;
   job_ = kind;
-  progress_->setRange(0, 100);
-  progress_->setValue(0);
-  progress_->setFormat(progress_format);
-  cancel_button_->setEnabled(true);
+  status_panel_->jobStarted(progress_format);
   return jobs_.start(
       name.toStdString(),
       [work = std::move(work)](BackgroundJob&) {
@@ -58,14 +56,11 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
 void MainWindow::cancelAnalysis() {
   if (!jobs_.running()) return;
   jobs_.cancel();  // the worker stops at its next check; analysisFinished follows
-  cancel_button_->setEnabled(false);
-  progress_->setFormat("cancelling...");
+  status_panel_->jobCancelling();
 }
 
 void MainWindow::onJobFinished(bool ok, const QString& msg) {
-  progress_->setFormat("no background job");
-  progress_->setValue(0);
-  cancel_button_->setEnabled(false);
+  status_panel_->jobIdle();
   statusBar()->showMessage(msg, 10000);
   bool registered = false;
   if (ok) {

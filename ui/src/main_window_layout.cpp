@@ -3,6 +3,8 @@
 #include "tofgate/gating/gate_json.h"
 #include "tofgate/ui/main_window.h"
 #include "tofgate/ui/gating_panel.h"
+#include "tofgate/ui/source_panel.h"
+#include "tofgate/ui/status_panel.h"
 #include "tofgate/version.h"
 
 #include <QApplication>
@@ -100,23 +102,12 @@ void MainWindow::buildUi() {
   auto* sl = new QVBoxLayout(side);
   sl->setContentsMargins(0, 0, 0, 0);
   sl->setSpacing(2);
-  auto* status = new QWidget(side);
-  status->setObjectName("statusBlock");
-  auto* stl = new QVBoxLayout(status);
-  stl->setContentsMargins(2, 2, 2, 2);
+  auto* status = new StatusPanel(side);
+  status_panel_ = status;
+  connect(status, &StatusPanel::cancelRequested, this, [this] { cancelAnalysis(); });
   auto* right = new QWidget(this);
   auto* rl = new QVBoxLayout(right);
   rl->setContentsMargins(2, 2, 2, 2);
-  state_text_ = "NO SOURCE";
-  state_label_ = new QLabel(state_text_, status);
-  state_label_->setObjectName("sourceState");
-  state_label_->setAlignment(Qt::AlignCenter);
-  state_label_->setMinimumHeight(44);
-  state_label_->setStyleSheet("font-size: 18px; font-weight: bold; color: white; background: #555; border-radius: 4px;");
-  stl->addWidget(state_label_);
-  beam_ = new BeamIndicator(status);
-  beam_->setObjectName("beamIndicator");
-  stl->addWidget(beam_);
   rl->addWidget(amp_, 1);
   amp_->setMinimumSize(264, 216);
   // Values that change every refresh are paint-only StatusText widgets: a new value must not
@@ -133,15 +124,9 @@ void MainWindow::buildUi() {
   ratio_label_ = new StatusText(1, right);
   ratio_label_->setObjectName("breathingRatio");
   rl->addWidget(ratio_label_);
-  rec_label_ = new StatusText(1, status);
-  rec_label_->setObjectName("recordingIndicator");
-  rec_label_->setBold(true);
-  stl->addWidget(rec_label_);
-  state_label_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Fixed);
 
   rl->addWidget(buildSourcePanel(right));
   rl->addWidget(buildGatingPanel(right, &gating_note));
-  stl->addLayout(buildJobRow(status));
 
   auto* top = new QSplitter(Qt::Horizontal, this);
   top->addWidget(surface_);
@@ -171,155 +156,32 @@ void MainWindow::buildUi() {
   statusBar()->showMessage(gating_note.isEmpty() ? QString("Ready") : gating_note, gating_note.isEmpty() ? 0 : 15000);
 }
 
-/// The simulated patient's settings (pattern, noise, rate) with Apply / Revert: pending until
-/// the simulator restarts, and the group says so while they differ from the running one's.
-void MainWindow::buildSimulatorRows(QWidget* src, QFormLayout* sf) {
-  pattern_box_ = new QComboBox(src);
-  pattern_box_->setObjectName("simPattern");
-  pattern_box_->addItems({"mixed", "abdominal", "thoracic", "switch"});
-  const SimSettings saved_sim = settings_.simulator();
-  pattern_box_->setCurrentText(QString::fromStdString(saved_sim.pattern));
-  // A simulator setting: range, step, unit, the saved value.
-  auto simBox = [&](const char* name, double lo, double hi, double step, const char* suffix, double saved,
-                    const char* tip) {
-    auto* b = new QDoubleSpinBox(src);
-    b->setObjectName(name);
-    b->setRange(lo, hi);
-    b->setSingleStep(step);
-    b->setDecimals(step < 1 ? 1 : 0);
-    b->setSuffix(suffix);
-    b->setValue(saved);
-    b->setToolTip(tip);
-    return b;
-  };
-  noise_box_ = simBox("simNoise", 0.0, 20.0, 0.5, " mm", saved_sim.noise_mm, "Depth noise sigma along the ray, skin at 1 m");
-  fps_box_ = simBox("simFps", 5.0, 60.0, 1.0, " fps", saved_sim.fps,
-                    "Frame rate of the simulated camera (SR4000-like: 25 fps; Kinect-like: 30 fps)");
-  sf->addRow("Simulated pattern", pattern_box_);
-  sf->addRow("Simulated noise", noise_box_);
-  sf->addRow("Simulated rate", fps_box_);
-  {
-    // The simulator's settings take effect when it (re)starts: while they differ from the
-    // running simulator's, the group says so (as the gating group does).
-    sim_apply_ = new QPushButton("Apply (restart simulator)", src);
-    sim_apply_->setObjectName("simApply");
-    sim_revert_ = new QPushButton("Revert", src);
-    sim_revert_->setObjectName("simRevert");
-    sim_edited_ = new QLabel(src);
-    sim_edited_->setObjectName("simEdited");
-    sim_edited_->setWordWrap(true);
-    sim_edited_->setStyleSheet("color: #e65100; font-weight: bold;");
-    auto* row = new QHBoxLayout;
-    row->addWidget(sim_apply_, 1);
-    row->addWidget(sim_revert_);
-    sf->addRow(row);
-    sf->addRow(sim_edited_);
-    connect(sim_apply_, &QPushButton::clicked, this, [this] { connectSimulated(simSettingsFromPanel()); });
-    connect(sim_revert_, &QPushButton::clicked, this, [this] {
-      if (!sim_running_) return;
-      pattern_box_->setCurrentText(QString::fromStdString(sim_running_->pattern));
-      noise_box_->setValue(sim_running_->noise_mm);
-      fps_box_->setValue(sim_running_->fps);
-    });
-    connect(pattern_box_, &QComboBox::currentTextChanged, this, [this] { updateSimEdited(); });
-    for (auto* b : {noise_box_, fps_box_})
-      connect(b, QOverload<double>::of(&QDoubleSpinBox::valueChanged), this, [this] { updateSimEdited(); });
-    updateSimEdited();
-  }
-}
-
-/// The Source group: the simulator's settings (pending until applied), the source buttons,
-/// playback (position, pause, speed) and the USB cameras.
-QGroupBox* MainWindow::buildSourcePanel(QWidget* parent) {
-  auto* src = new QGroupBox("Source", parent);
-  auto* sf = new QFormLayout(src);
-  buildSimulatorRows(src, sf);
-  auto* buttons = new QHBoxLayout;
-  auto* sim_btn = new QPushButton("Simulated patient", src);
-  sim_btn->setObjectName("connectSim");
-  auto* rec_btn = new QPushButton("Open recording...", src);
-  rec_btn->setObjectName("openRecording");
-  auto* disc_btn = new QPushButton("Disconnect", src);
-  disc_btn->setObjectName("disconnectSource");
-  buttons->addWidget(sim_btn);
-  buttons->addWidget(rec_btn);
-  buttons->addWidget(disc_btn);
-  sf->addRow(buttons);
-  seek_slider_ = new QSlider(Qt::Horizontal, src);
-  seek_slider_->setObjectName("seekSlider");
-  seek_slider_->setRange(0, 1000);
-  seek_slider_->setEnabled(false);
-  seek_slider_->setToolTip("Seek in the recording: drag, click the track, or with focus the arrow keys, "
-                           "Page Up/Down, Home and End - while playing or paused");
-  seek_slider_->setPageStep(50);  // 5 % of the recording per click on the track / Page key
-  seek_time_ = new QLabel("--:-- / --:--", src);
-  seek_time_->setObjectName("seekTime");
-  seek_time_->setToolTip("Recording time of the frame being played / length of the recording");
-  play_button_ = new QPushButton("Pause playback", src);
-  play_button_->setObjectName("playPause");
-  play_button_->setCheckable(true);
-  play_button_->setEnabled(false);
-  play_button_->setToolTip("Pause / resume the recording");
-  {
-    auto* pos_row = new QHBoxLayout;
-    pos_row->addWidget(seek_slider_, 1);
-    pos_row->addWidget(seek_time_);
-    sf->addRow("Position", pos_row);
-  }
-  sf->addRow(play_button_);
-  connect(play_button_, &QPushButton::toggled, this, [this](bool paused) {
-    if (source_.set_paused) source_.set_paused(paused);
-    play_button_->setText(paused ? "Resume playback" : "Pause playback");
-  });
-  auto* speed = new QComboBox(src);
-  speed->setObjectName("playSpeed");
-  speed->addItems({"0.5x", "1x", "2x", "4x"});
-  speed->setCurrentIndex(1);
-  sf->addRow("Speed", speed);
-  // Depth cameras on USB: listed at start and on every hot-plug event.
-  camera_list_ = new QListWidget(src);
-  camera_list_->setObjectName("cameraList");
-  camera_list_->setMaximumHeight(64);
-  camera_list_->setToolTip("Known depth cameras found on USB (vendor:product id) and the driver each needs");
-  camera_status_ = new QLabel(src);
-  camera_status_->setObjectName("cameraStatus");
-  camera_status_->setWordWrap(true);
-  auto* cam_refresh = new QPushButton("Rescan", src);
-  cam_refresh->setObjectName("rescanCameras");
-  connect(cam_refresh, &QPushButton::clicked, this, [this] { refreshCameras(); });
-  connect(camera_list_, &QListWidget::itemActivated, this, [this](QListWidgetItem* item) {
-    const int row = camera_list_->row(item);
-    if (row >= 0 && row < static_cast<int>(cameras_.size())) connectCamera(cameras_[static_cast<size_t>(row)]);
-  });
-  auto* cam_row = new QHBoxLayout;
-  cam_row->addWidget(camera_status_, 1);
-  cam_row->addWidget(cam_refresh);
-  sf->addRow("Cameras", camera_list_);
-  sf->addRow(cam_row);
-  source_form_ = sf;  // the tracker's row joins it (buildTrackerPanel)
-  connect(sim_btn, &QPushButton::clicked, this, [this] {
-    connectSimulated(simSettingsFromPanel());
-  });
-  connect(rec_btn, &QPushButton::clicked, this, [this] {
+/// The Source group (SourcePanel): its requests go to the source lifecycle here.
+QWidget* MainWindow::buildSourcePanel(QWidget* parent) {
+  source_panel_ = new SourcePanel(settings_.simulator(), parent);
+  connect(source_panel_, &SourcePanel::simulatedRequested, this, [this](const SimSettings& s) { connectSimulated(s); });
+  connect(source_panel_, &SourcePanel::recordingRequested, this, [this] {
     const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.recordingSource());
     if (!dir.isEmpty()) connectRecording(dir);
   });
-  connect(disc_btn, &QPushButton::clicked, this, [this] { disconnectSource(); });
-  // Seeking: at the release of a drag, and at once for a click on the track or a key (every
-  // slider action but the drag itself). While dragging the readout previews the time.
-  connect(seek_slider_, &QSlider::sliderReleased, this, [this] { seekToSlider(); });
-  connect(seek_slider_, &QAbstractSlider::actionTriggered, this, [this](int action) {
-    if (action != QAbstractSlider::SliderMove && action != QAbstractSlider::SliderNoAction)
-      QTimer::singleShot(0, this, [this] { seekToSlider(); });  // after the slider applied it
+  connect(source_panel_, &SourcePanel::disconnectRequested, this, [this] { disconnectSource(); });
+  connect(source_panel_, &SourcePanel::rescanRequested, this, [this] { refreshCameras(); });
+  connect(source_panel_, &SourcePanel::cameraRequested, this, [this](int row) {
+    if (row >= 0 && row < static_cast<int>(cameras_.size())) connectCamera(cameras_[static_cast<size_t>(row)]);
   });
-  connect(seek_slider_, &QSlider::sliderMoved, this, [this](int v) {
-    if (source_.duration_s > 0) showSeekTime(v / 1000.0 * source_.duration_s);  // a preview while dragging
+  connect(source_panel_, &SourcePanel::pauseToggled, this, [this](bool paused) {
+    if (sources_->source().set_paused) sources_->source().set_paused(paused);
   });
-  connect(speed, &QComboBox::currentTextChanged, this, [this](const QString& t) {
-    if (source_.set_speed) source_.set_speed(t.left(t.size() - 1).toDouble());
+  connect(source_panel_, &SourcePanel::seekRequested, this, [this](double fraction) {
+    const SourceHandle& s = sources_->source();
+    if (!s.seek_fraction) return;
+    s.seek_fraction(fraction);
+    if (s.position_s) source_panel_->showTime(s.position_s());
   });
-
-  return src;
+  connect(source_panel_, &SourcePanel::speedChanged, this, [this](double factor) {
+    if (sources_->source().set_speed) sources_->source().set_speed(factor);
+  });
+  return source_panel_;
 }
 
 /// The Gating group (GatingPanel over the GatingSession): the saved gating restored (a problem
@@ -337,25 +199,6 @@ QGroupBox* MainWindow::buildGatingPanel(QWidget* parent, QString* gating_note) {
   return gating_panel_;
 }
 
-/// The job row of the status block: the background job's progress and its Cancel.
-QLayout* MainWindow::buildJobRow(QWidget* status) {
-  progress_ = new QProgressBar(status);
-  progress_->setObjectName("jobProgress");
-  // The job row is always laid out (showing or hiding it would resize - and redraw - the 3-D
-  // view at the start and end of every job); it is just idle between jobs.
-  progress_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Fixed);
-  progress_->setFormat("no background job");
-  progress_->setValue(0);
-  cancel_button_ = new QPushButton("Cancel", status);
-  cancel_button_->setObjectName("jobCancel");
-  cancel_button_->setEnabled(false);
-  connect(cancel_button_, &QPushButton::clicked, this, [this] { cancelAnalysis(); });
-  auto* job = new QHBoxLayout;
-  job->addWidget(progress_, 1);
-  job->addWidget(cancel_button_);
-  return job;
-}
-
 void MainWindow::buildMenus() {
   auto* tb = addToolBar("Main");
   tb->setObjectName("mainToolbar");
@@ -366,7 +209,7 @@ void MainWindow::buildMenus() {
   });
   open->setShortcut(QKeySequence::Open);
   auto* sim = file->addAction("&Simulated patient", this, [this] {
-    connectSimulated(simSettingsFromPanel());
+    connectSimulated(source_panel_->simSettings());
   });
   sim->setShortcut(QKeySequence("Ctrl+Shift+S"));
   file->addAction("&Disconnect", this, [this] { disconnectSource(); });

@@ -149,7 +149,7 @@ bool MainWindow::captureFrom(const ResultPtr& r, bool target) {
   // Markers of that frame: the source's own (simulated skin markers, by id), the stereo
   // tracker's through its calibration (issue 14 §6), then the operator's on that frame.
   std::vector<Marker> own;
-  if (source_.markers) own = source_.markers(r->frame_index);
+  if (sources_->source().markers) own = sources_->source().markers(r->frame_index);
   const auto cal = r->has_tracker ? engine_->trackerCalibration() : std::nullopt;
   const QString info = QString::fromStdString(
       reg_session_.capture(*r, target, markersOfResult(*r, std::move(own), cal, operator_markers_px_)));

@@ -17,6 +17,7 @@
 #include "tofgate/tracker/calibrate.h"
 #include "tofgate/tracker/tracker_calibration.h"
 #include "tofgate/ui/main_window.h"
+#include "tofgate/ui/source_panel.h"
 #include "tofgate/ui/tracker_panel.h"
 
 namespace tofgate::ui {
@@ -30,7 +31,7 @@ void MainWindow::buildTrackerPanel() {
   tracker_dock_->hide();  // opened from the Tracker menu
   // The tracker is chosen, connected and its state shown in the Source panel, beside the
   // depth source; trajectories and the calibration stay in the dock.
-  if (source_form_) source_form_->addRow("Tracker", tracker_panel_->sourceBox());
+  source_panel_->form()->addRow("Tracker", tracker_panel_->sourceBox());
   tracker_panel_->setChoice(settings_.tracker());
   connect(tracker_panel_, &TrackerPanel::connectRequested, this, [this](const TrackerChoice& c) { connectTracker(c); });
   connect(tracker_panel_, &TrackerPanel::disconnectRequested, this, [this] { disconnectTracker(); });
@@ -46,39 +47,25 @@ void MainWindow::buildTrackerPanel() {
 
 bool MainWindow::connectTracker(const TrackerChoice& choice) {
   disconnectTracker();
-  TrackerChoice c = choice;
-  if (const ResultPtr r = engine_->latest()) c.start_camera_s = r->t_s;
-  std::string err;
-  TrackerHandle h = factory_.tracker ? factory_.tracker(c, simSettingsFromPanel(), &err) : TrackerHandle{};
-  if (!h.source) {
-    tracker_panel_->setSource("cannot connect: " + QString::fromStdString(err.empty() ? "no tracker backend" : err), false);
-    return false;
-  }
-  settings_.setTracker(c);
-  if (h.calibration) engine_->setTrackerCalibration(h.calibration);
-  tracker_ = std::move(h.source);
-  tracker_sheets_ = h.sheets;
-  if (source_.set_marker_sheets) source_.set_marker_sheets(tracker_sheets_);
-  if (!engine_->attachTracker(tracker_.get())) {
-    tracker_panel_->setSource(QString::fromStdString(h.what) + ": " +
-                                  QString::fromStdString(tracker_->status().message),
+  std::string err, what;
+  const bool ok = sources_->connectTracker(choice, source_panel_->simSettings(), &err, &what);
+  if (!what.empty()) settings_.setTracker(choice);
+  if (!ok) {
+    tracker_panel_->setSource(what.empty() ? "cannot connect: " + QString::fromStdString(err)
+                                           : QString::fromStdString(what + ": " + err),
                               false);
-    tracker_.reset();
     return false;
   }
-  tracker_panel_->setSource(QString::fromStdString(h.what), true);
+  tracker_panel_->setSource(QString::fromStdString(what), true);
   updateTrackerCalibrationText();
-  statusBar()->showMessage("Tracker connected: " + QString::fromStdString(h.what), 5000);
+  statusBar()->showMessage("Tracker connected: " + QString::fromStdString(what), 5000);
   return true;
 }
 
 void MainWindow::disconnectTracker() {
-  if (!tracker_) return;
-  engine_->detachTracker();
-  tracker_.reset();
+  if (!sources_->tracker()) return;
+  sources_->disconnectTracker();
   tracker_last_seen_m_.clear();
-  tracker_sheets_.clear();
-  if (source_.set_marker_sheets) source_.set_marker_sheets({});
   tracker_panel_->setSource("", false);
 }
 
@@ -111,7 +98,7 @@ void MainWindow::updateTrackerCalibrationText() {
 bool MainWindow::startCalibrationCapture(int seconds) {
   QString why;
   if (!engine_->running()) why = "start a ToF source first";
-  else if (!tracker_) why = "connect a tracker first";
+  else if (!sources_->tracker()) why = "connect a tracker first";
   else if (calibrationCaptureRunning()) why = "a capture is already running";
   else if (jobs_.running()) why = "a background job is running";
   else if (engine_->status().recording) why = "stop the recording first (the capture records its own)";

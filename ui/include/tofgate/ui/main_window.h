@@ -26,6 +26,7 @@
 #include "tofgate/registration/nicp.h"
 #include "tofgate/session/gating_session.h"
 #include "tofgate/session/registration_session.h"
+#include "tofgate/session/source_session.h"
 #include "tofgate/stereo/corner_overlay.h"
 
 class QLabel;
@@ -44,64 +45,17 @@ class QMenu;
 
 namespace tofgate::ui {
 
-/// The gating window in its units, for the beam indicator ("166.0-168.5 mm", "0-30 %", ...).
-
 class SurfaceView;
 class SignalPlots;
 class AmplitudeView;
 
-/// A source plus the controls its kind offers (empty functions: not offered).
-struct SourceHandle {
-  std::unique_ptr<DepthSource> source;
-  std::string kind;                          ///< "sim" or "recording"
-  std::function<void(bool)> set_unplugged;   ///< simulated cable pull
-  std::function<void(bool)> set_paused;      ///< players
-  std::function<void(double)> seek_fraction;
-  std::function<double()> position_fraction;
-  std::function<double()> position_s;        ///< recording time of the next frame (s from its start)
-  double duration_s = 0;                     ///< recording length (s)
-  std::function<void(double)> set_speed;
-  /// The source's own markers (tracker / simulated skin markers) at a frame of its stream:
-  /// ids and positions (m, camera frame). Empty function: the source has none.
-  std::function<std::vector<Marker>(std::int64_t frame_index)> markers;
-  /// Simulated patient: sticks printed marker sheets on its skin (world X, Y, radius; m).
-  std::function<void(const std::vector<Eigen::Vector3d>&)> set_marker_sheets;
-};
+// The source lifecycle's types are core's (session/source_session.h).
+using ::tofgate::CameraEntry;
+using ::tofgate::SourceFactory;
+using ::tofgate::SourceHandle;
+using ::tofgate::TrackerHandle;
 
-/// A depth camera found on USB (shown in the source panel; opened only by a built backend).
-struct CameraEntry {
-  std::string label;    ///< "ASUS Xtion PRO LIVE (1d27:0601), bus 1 address 4"
-  std::string backend;  ///< the driver it needs ("openni2", "realsense", ...)
-  bool openable = false;  ///< a backend for it is built into this binary
-  std::string id;       ///< what the backend opens it by (OpenNI2: the device URI)
-};
-
-/// A tracker (issue 14): the source and, for the simulated one, its true calibration.
-struct TrackerHandle {
-  std::unique_ptr<MarkerSource> source;
-  std::string what;  ///< for the panel: "Simulated MicronTracker", the file, host:port
-  std::optional<TrackerCalibration> calibration;
-  /// Simulated tracker: its markers' printed sheets (world X, Y, radius; m) for the simulated
-  /// patient's amplitude image - what a ToF-tracker calibration detects.
-  std::vector<Eigen::Vector3d> sheets;
-};
-
-struct SourceFactory {
-  std::function<SourceHandle(const SimSettings&, std::string* error)> simulated;
-  /// The tracker for a TrackerChoice (the simulated one matches the simulated patient's
-  /// settings); empty handle with *error if not.
-  std::function<TrackerHandle(const TrackerChoice&, const SimSettings&, std::string* error)> tracker;
-  std::function<SourceHandle(const std::string& dir, std::string* error)> recording;
-  /// Opens a listed camera (only entries marked openable); empty handle with *error if not.
-  std::function<SourceHandle(const CameraEntry&, std::string* error)> camera;
-  /// The connected known cameras; false with *error when USB cannot be accessed.
-  std::function<bool(std::vector<CameraEntry>*, std::string* error)> list_cameras;
-  /// Calls changed() from any thread when a known camera is plugged in or removed; false with
-  /// *error when hot-plug is not available (the panel then offers a manual refresh only).
-  std::function<bool(std::function<void()> changed, std::string* error)> watch_cameras;
-};
-
-/// "m:ss.s" (or "h:mm:ss" from an hour) for a recording time in seconds.
+/// "m:ss.s" (or "h:mm:ss" from an hour) for a recording time in seconds (source_panel.h).
 QString clockText(double seconds);
 
 class MainWindow : public QMainWindow {
@@ -147,7 +101,7 @@ class MainWindow : public QMainWindow {
   void enableFaultInjection();
   /// False when fault injection is off or no source runs.
   bool injectFault(FaultKind kind, double amount);
-  const FaultInjectingSource* faultInjector() const { return injector_.get(); }
+  const FaultInjectingSource* faultInjector() const { return sources_->injector(); }
   /// Registration (issue 5): the latest frame's patient points (and the source's markers, if
   /// it has any) become the exhale source or the inhale target; then NICP runs on a worker
   /// with progress and cancel (dynamic marker vectors with >= 3 markers, else Euclidean).
@@ -196,7 +150,7 @@ class MainWindow : public QMainWindow {
   QImage screenshot();
   /// The About box's text: version and git commit (tofgate/version.h), methods, libraries.
   QString aboutText() const;
-  class BeamIndicator* beamIndicator() const { return beam_; }
+  class BeamIndicator* beamIndicator() const;
   /// Gating settings of one ROI (applied to the engine at once; remembered per ROI).
   void setGateConfig(const std::string& roi, const GateConfig& cfg);
   std::map<std::string, GateConfig> gateSettings() const { return gating_.settings(); }
@@ -220,10 +174,8 @@ class MainWindow : public QMainWindow {
  private:
   void buildUi();
   void buildViews();
-  QGroupBox* buildSourcePanel(QWidget* parent);
-  void buildSimulatorRows(QWidget* src, QFormLayout* sf);
+  QWidget* buildSourcePanel(QWidget* parent);
   QGroupBox* buildGatingPanel(QWidget* parent, QString* gating_note);
-  QLayout* buildJobRow(QWidget* status);
   void buildMenus();
   void poll();
   void updateStatus(const EngineStatus& st, const ResultPtr& r);
@@ -237,9 +189,8 @@ class MainWindow : public QMainWindow {
 
   SourceFactory factory_;
   std::unique_ptr<Engine> engine_;
-  SourceHandle source_;
-  bool fault_injection_ = false;
-  std::unique_ptr<FaultInjectingSource> injector_;  // between source_ and the engine (Debug menu)
+  std::unique_ptr<SourceSession> sources_;  ///< the depth source, fault injector and tracker feeding engine_
+  class SourcePanel* source_panel_ = nullptr;  ///< shows sources_ (simulator, playback, cameras)
   QMenu* debug_menu_ = nullptr;
   WorkstationSettings settings_;  ///< every setting kept between sessions
   QTimer timer_;
@@ -251,44 +202,21 @@ class MainWindow : public QMainWindow {
   SurfaceView* surface_ = nullptr;
   SignalPlots* plots_ = nullptr;
   AmplitudeView* amp_ = nullptr;
-  QLabel* state_label_ = nullptr;
   class StatusText* stats_label_ = nullptr;
-  class StatusText* rec_label_ = nullptr;
   class StatusText* ratio_label_ = nullptr;
   class StatusText* display_label_ = nullptr;
-  ::QListWidget* camera_list_ = nullptr;
-  ::QLabel* camera_status_ = nullptr;
   QAction* record_action_ = nullptr;
   QAction* unplug_action_ = nullptr;
   QAction* register_action_ = nullptr;
   QAction* pause_action_ = nullptr;
-  class BeamIndicator* beam_ = nullptr;
+  class StatusPanel* status_panel_ = nullptr;  ///< banner, beam, recording, job row
   GatingSession gating_;                       ///< the gating settings and channels (core)
   class GatingPanel* gating_panel_ = nullptr;  ///< shows and edits gating_
-  QComboBox* pattern_box_ = nullptr;
-  QDoubleSpinBox* noise_box_ = nullptr;
-  QDoubleSpinBox* fps_box_ = nullptr;
-  SimSettings simSettingsFromPanel() const;
-  /// The simulated patient's settings in use (none: no simulator running); while the panel's
-  /// differ, the Source group says so and offers Apply (restart) / Revert.
-  std::optional<SimSettings> sim_running_;
-  QLabel* sim_edited_ = nullptr;
-  QPushButton* sim_apply_ = nullptr;
-  QPushButton* sim_revert_ = nullptr;
-  void updateSimEdited();
   /// Starts the engine on a new source (the saved ROIs applied); false with the reason in
   /// last_start_error_ and the status bar.
-  bool startSource(SourceHandle h, const QString& connected_message);
+  bool startSource(SourceHandle h, const QString& connected_message, std::optional<SimSettings> sim = std::nullopt);
   QString last_start_error_;
   std::vector<CameraEntry> cameras_;  ///< as listed in the panel, row by row
-  QSlider* seek_slider_ = nullptr;
-  QLabel* seek_time_ = nullptr;  ///< "position / length" of the recording
-  void showSeekTime(double position_s);
-  QString state_text_;  ///< the state bar's whole text (the bar may show it elided)
-  void seekToSlider();
-  QPushButton* play_button_ = nullptr;
-  QProgressBar* progress_ = nullptr;
-  QPushButton* cancel_button_ = nullptr;
   double rec_started_wall_ = 0;
   double last_poll_end_wall_ = 0;
   double last_display_wall_ = 0;
@@ -299,7 +227,6 @@ class MainWindow : public QMainWindow {
   std::uint64_t renders_t0_ = 0;
   double view_rate_hz_ = 0, view_rate_t0_ = 0;
   std::uint64_t view_rate_n0_ = 0;
-  QString state_color_;
   std::vector<Eigen::Vector2d> operator_markers_px_;  ///< placed in the amplitude image (column, row)
 
   RegistrationSession reg_session_;  ///< the captured source / target frames and markers
@@ -335,10 +262,7 @@ class MainWindow : public QMainWindow {
   void buildTrackerPanel();
   void updateTrackerCalibrationText();
   class TrackerPanel* tracker_panel_ = nullptr;
-  QFormLayout* source_form_ = nullptr;  // the Source panel's form
   QDockWidget* tracker_dock_ = nullptr;
-  std::unique_ptr<MarkerSource> tracker_;
-  std::vector<Eigen::Vector3d> tracker_sheets_;  // the connected tracker's sheets (simulated)
   std::map<std::string, Eigen::Vector3d> tracker_last_seen_m_;  // camera frame, for the greyed markers
   std::uint64_t tracker_results_seen_ = 0;                      // TrackerStage results drawn so far
   void keepForPicking(const ResultPtr& r);

@@ -15,26 +15,14 @@
 
 #include "tofgate/gating/gate.h"
 #include "tofgate/registration/nicp.h"
+#include "tofgate/session/source_session.h"
 #include "tofgate/signal/roi.h"
 
 namespace tofgate::ui {
 
-/// The simulated patient's panel settings.
-struct SimSettings {
-  std::string pattern = "mixed";  ///< abdominal | thoracic | mixed | switch
-  double noise_mm = 3.0;
-  double fps = 25.0;  ///< frame rate (frames per second, paced in wall time)
-  bool markers = true;
-  std::uint64_t seed = 1;
-};
-
-struct TrackerChoice {
-  std::string kind;  ///< "sim", "file" (tracker.csv or .igs.mha), "igtl"
-  std::string path;  ///< file
-  std::string host = "127.0.0.1";
-  int port = 18944;
-  double start_camera_s = 0;  ///< simulated: the camera's time now (the tracker joins it)
-};
+// The simulated patient's and the tracker's settings are core types (session/source_session.h).
+using ::tofgate::SimSettings;
+using ::tofgate::TrackerChoice;
 
 class WorkstationSettings {
  public:
