@@ -58,6 +58,17 @@ TEST(Session, NearestValidPixelWithinTheRadius) {
   EXPECT_FLOAT_EQ(f->nearestValid(-2, 0, 3)->x, 0.0f);
 }
 
+TEST(Session, PixelNearestAPickedPoint) {
+  auto f = flatFrame(10, 8);  // pixel (c, r) at (c mm, r mm, 1 m)
+  const auto px = pixelNearestPoint(*f, Eigen::Vector3d(3.2e-3, 5.9e-3, 1.001), 0.02);
+  ASSERT_TRUE(px);
+  EXPECT_EQ(*px, Eigen::Vector2d(3.5, 6.5));
+  EXPECT_FALSE(pixelNearestPoint(*f, Eigen::Vector3d(0, 0, 1.05), 0.02));  // 5 cm off the surface
+  f->at(3, 6) = Point3f{};
+  EXPECT_NE(*pixelNearestPoint(*f, Eigen::Vector3d(3.2e-3, 5.9e-3, 1.001), 0.02), Eigen::Vector2d(3.5, 6.5));
+  EXPECT_FALSE(pixelNearestPoint(Frame{}, Eigen::Vector3d(0, 0, 1), 0.02));
+}
+
 TEST(Session, BreathPhaseFollowsTheGatedRoiElseTheLargestBreath) {
   auto r = breathingResult(3.0, 12.0);  // abdomen: 20 % of its breath
   RoiSample t;

@@ -178,14 +178,16 @@ TEST(SourceSession, TrackerJoinsBesideTheSourceWithItsSheetsAndCalibration) {
   Engine engine;
   SourceSession s(engine, factory);
   std::string err, what;
+  TrackerChoice sim_tracker;
+  sim_tracker.kind = "sim";
   ASSERT_TRUE(s.start(s.openSimulated(SimSettings{}, &err), &err)) << err;
-  EXPECT_FALSE(s.connectTracker(TrackerChoice{"sim"}, SimSettings{}, &err, &what));
+  EXPECT_FALSE(s.connectTracker(sim_tracker, SimSettings{}, &err, &what));
   EXPECT_EQ(err, "no such tracker");
   EXPECT_EQ(what, "");
   EXPECT_EQ(s.tracker(), nullptr);
   offer = true;
   err.clear();
-  ASSERT_TRUE(s.connectTracker(TrackerChoice{"sim"}, SimSettings{}, &err, &what)) << err;
+  ASSERT_TRUE(s.connectTracker(sim_tracker, SimSettings{}, &err, &what)) << err;
   EXPECT_NE(s.tracker(), nullptr);
   EXPECT_EQ(what.rfind("Simulated MicronTracker from ", 0), 0u);
   EXPECT_TRUE(engine.trackerCalibration().has_value());

@@ -2,6 +2,7 @@
 // every malformed input ends in a PcdError instead of a partial read; tests check that PCL's
 // own reader opens what we write and that we read PCL's files (the real clouds).
 #include "tofgate/pcd_io.h"
+#include "tofgate/enum_names.h"
 #include "tofgate/numbers.h"
 
 #include <fcntl.h>
@@ -335,13 +336,13 @@ void decodeAscii(Frame& f, const Header& h, const Layout& l, const std::string& 
 
 }  // namespace
 
-const char* toString(PcdEncoding e) {
-  switch (e) {
-    case PcdEncoding::Ascii: return "ascii";
-    case PcdEncoding::Binary: return "binary";
-    default: return "binary_compressed";
-  }
-}
+namespace {
+constexpr EnumName<PcdEncoding> kPcdEncodings[] = {
+    {PcdEncoding::Ascii, "ascii"}, {PcdEncoding::Binary, "binary"}, {PcdEncoding::BinaryCompressed, "binary_compressed"}};
+static_assert(std::size(kPcdEncodings) == static_cast<size_t>(PcdEncoding::BinaryCompressed) + 1);
+}  // namespace
+
+const char* toString(PcdEncoding e) { return enumName(kPcdEncodings, e, "binary_compressed"); }
 
 PcdInfo readPcdInfo(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

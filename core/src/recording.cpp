@@ -1,4 +1,5 @@
 #include "tofgate/recording.h"
+#include "tofgate/enum_names.h"
 #include "tofgate/numbers.h"
 
 #include <fcntl.h>
@@ -76,23 +77,14 @@ png16::Image decodeFile(const std::string& path) {
 }
 }  // namespace
 
-const char* toString(RecordingLayout l) {
-  switch (l) {
-    case RecordingLayout::Pcd: return "pcd";
-    case RecordingLayout::Depth16: return "depth16";
-    case RecordingLayout::Auto: return "auto";
-  }
-  return "?";
-}
+namespace {
+constexpr EnumName<RecordingLayout> kRecordingLayouts[] = {
+    {RecordingLayout::Pcd, "pcd"}, {RecordingLayout::Depth16, "depth16"}, {RecordingLayout::Auto, "auto"}};
+static_assert(std::size(kRecordingLayouts) == static_cast<size_t>(RecordingLayout::Auto) + 1);
+}  // namespace
 
-bool parseRecordingLayout(const std::string& s, RecordingLayout* out) {
-  for (RecordingLayout l : {RecordingLayout::Pcd, RecordingLayout::Depth16, RecordingLayout::Auto})
-    if (s == toString(l)) {
-      *out = l;
-      return true;
-    }
-  return false;
-}
+const char* toString(RecordingLayout l) { return enumName(kRecordingLayouts, l); }
+bool parseRecordingLayout(const std::string& s, RecordingLayout* out) { return parseEnumName(kRecordingLayouts, s, out); }
 
 double pinholeDeviationM(const Frame& f, const CameraIntrinsics& in) {
   if (!in.valid()) return INFINITY;

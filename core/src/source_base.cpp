@@ -1,18 +1,16 @@
 #include "tofgate/source_base.h"
+#include "tofgate/enum_names.h"
 
 namespace tofgate {
 
-const char* toString(SourceState s) {
-  switch (s) {
-    case SourceState::Closed: return "closed";
-    case SourceState::Ready: return "ready";
-    case SourceState::Streaming: return "streaming";
-    case SourceState::Lost: return "lost";
-    case SourceState::Finished: return "finished";
-    case SourceState::Error: return "error";
-  }
-  return "?";
-}
+namespace {
+constexpr EnumName<SourceState> kSourceStates[] = {{SourceState::Closed, "closed"}, {SourceState::Ready, "ready"},
+                                                   {SourceState::Streaming, "streaming"}, {SourceState::Lost, "lost"},
+                                                   {SourceState::Finished, "finished"}, {SourceState::Error, "error"}};
+static_assert(std::size(kSourceStates) == static_cast<size_t>(SourceState::Error) + 1);
+}  // namespace
+
+const char* toString(SourceState s) { return enumName(kSourceStates, s); }
 
 SourceBase::~SourceBase() {
   // Derived classes must call stop() in their destructor; this only joins as a last resort.

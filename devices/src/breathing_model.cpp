@@ -1,4 +1,5 @@
 #include "tofgate/devices/breathing_model.h"
+#include "tofgate/enum_names.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,23 +7,16 @@
 
 namespace tofgate {
 
-bool parseBreathingPattern(const std::string& s, BreathingPattern* out) {
-  if (s == "abdominal") *out = BreathingPattern::Abdominal;
-  else if (s == "thoracic") *out = BreathingPattern::Thoracic;
-  else if (s == "mixed") *out = BreathingPattern::Mixed;
-  else if (s == "switch") *out = BreathingPattern::Switch;
-  else return false;
-  return true;
-}
+namespace {
+constexpr EnumName<BreathingPattern> kBreathingPatterns[] = {{BreathingPattern::Abdominal, "abdominal"},
+                                                             {BreathingPattern::Thoracic, "thoracic"},
+                                                             {BreathingPattern::Mixed, "mixed"},
+                                                             {BreathingPattern::Switch, "switch"}};
+static_assert(std::size(kBreathingPatterns) == static_cast<size_t>(BreathingPattern::Switch) + 1);
+}  // namespace
 
-const char* toString(BreathingPattern p) {
-  switch (p) {
-    case BreathingPattern::Abdominal: return "abdominal";
-    case BreathingPattern::Thoracic: return "thoracic";
-    case BreathingPattern::Mixed: return "mixed";
-    default: return "switch";
-  }
-}
+bool parseBreathingPattern(const std::string& s, BreathingPattern* out) { return parseEnumName(kBreathingPatterns, s, out); }
+const char* toString(BreathingPattern p) { return enumName(kBreathingPatterns, p, "switch"); }
 
 BreathingModel::BreathingModel(BreathingConfig cfg) : cfg_(std::move(cfg)) {
   if (cfg_.switch_time_s < 0) cfg_.switch_time_s = 30.0;

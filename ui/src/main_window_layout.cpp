@@ -79,16 +79,7 @@ void MainWindow::buildViews() {
     // The picked 3-D point becomes a marker at the nearest pixel of the current frame.
     const ResultPtr r = engine_->latest();
     if (!r || !r->frame) return;
-    const Frame& f = *r->frame;
-    double best = 1e300;
-    size_t bi = 0;
-    for (size_t i = 0; i < f.size(); ++i) {
-      const Point3f& p = f.points[i];
-      if (!p.valid()) continue;
-      const double d = (Eigen::Vector3d(p.x, p.y, p.z) - q).squaredNorm();
-      if (d < best) { best = d; bi = i; }
-    }
-    if (best < 0.02 * 0.02) amp_->addMarker(QPointF(bi % f.width + 0.5, bi / f.width + 0.5));
+    if (const auto px = pixelNearestPoint(*r->frame, q, 0.02)) amp_->addMarker(QPointF(px->x(), px->y()));
   });
 }
 

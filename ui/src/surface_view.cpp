@@ -1,4 +1,5 @@
 #include "tofgate/ui/surface_view.h"
+#include "tofgate/enum_names.h"
 
 #include <QOffscreenSurface>
 #include <QOpenGLContext>
@@ -91,23 +92,13 @@ SurfaceView::Backend g_default_backend = SurfaceView::Backend::Auto;
 
 void SurfaceView::setDefaultBackend(Backend b) { g_default_backend = b; }
 
-const char* SurfaceView::backendName(Backend b) {
-  switch (b) {
-    case Backend::Auto: return "auto";
-    case Backend::Widget: return "widget";
-    case Backend::Window: return "window";
-  }
-  return "auto";
-}
+namespace {
+constexpr EnumName<SurfaceView::Backend> kBackends[] = {
+    {SurfaceView::Backend::Auto, "auto"}, {SurfaceView::Backend::Widget, "widget"}, {SurfaceView::Backend::Window, "window"}};
+}  // namespace
 
-bool SurfaceView::parseBackend(const QString& s, Backend* out) {
-  for (Backend b : {Backend::Auto, Backend::Widget, Backend::Window})
-    if (s == backendName(b)) {
-      *out = b;
-      return true;
-    }
-  return false;
-}
+const char* SurfaceView::backendName(Backend b) { return enumName(kBackends, b, "auto"); }
+bool SurfaceView::parseBackend(const QString& s, Backend* out) { return parseEnumName(kBackends, s.toStdString(), out); }
 
 bool SurfaceView::softwareGl(QString* renderer) {
   static int probed = -1;  // GUI thread only

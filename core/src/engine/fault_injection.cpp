@@ -1,4 +1,5 @@
 #include "tofgate/engine/fault_injection.h"
+#include "tofgate/enum_names.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,27 +8,15 @@
 
 namespace tofgate {
 
-const char* toString(FaultKind k) {
-  switch (k) {
-    case FaultKind::Stall: return "stall";
-    case FaultKind::Nan: return "nan";
-    case FaultKind::Drop: return "drop";
-    case FaultKind::ClockJump: return "clock-jump";
-    case FaultKind::Burst: return "burst";
-    case FaultKind::Unplug: return "unplug";
-  }
-  return "?";
-}
+namespace {
+constexpr EnumName<FaultKind> kFaultKinds[] = {{FaultKind::Stall, "stall"},         {FaultKind::Nan, "nan"},
+                                               {FaultKind::Drop, "drop"},           {FaultKind::ClockJump, "clock-jump"},
+                                               {FaultKind::Burst, "burst"},         {FaultKind::Unplug, "unplug"}};
+static_assert(std::size(kFaultKinds) == static_cast<size_t>(FaultKind::Unplug) + 1);
+}  // namespace
 
-bool parseFaultKind(const std::string& s, FaultKind* out) {
-  for (FaultKind k : {FaultKind::Stall, FaultKind::Nan, FaultKind::Drop, FaultKind::ClockJump, FaultKind::Burst,
-                      FaultKind::Unplug})
-    if (s == toString(k)) {
-      *out = k;
-      return true;
-    }
-  return false;
-}
+const char* toString(FaultKind k) { return enumName(kFaultKinds, k); }
+bool parseFaultKind(const std::string& s, FaultKind* out) { return parseEnumName(kFaultKinds, s, out); }
 
 double defaultFaultAmount(FaultKind k) {
   switch (k) {

@@ -1,4 +1,5 @@
 #include "tofgate/engine/pipeline.h"
+#include "tofgate/enum_names.h"
 
 #include <stdexcept>
 
@@ -10,16 +11,16 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-const char* toString(PipelineState s) {
-  switch (s) {
-    case PipelineState::NoData: return "no data";
-    case PipelineState::Settling: return "settling";
-    case PipelineState::NoTable: return "no table";
-    case PipelineState::NoPatient: return "no patient";
-    case PipelineState::Tracking: return "tracking";
-  }
-  return "?";
-}
+namespace {
+constexpr EnumName<PipelineState> kPipelineStates[] = {{PipelineState::NoData, "no data"},
+                                                       {PipelineState::Settling, "settling"},
+                                                       {PipelineState::NoTable, "no table"},
+                                                       {PipelineState::NoPatient, "no patient"},
+                                                       {PipelineState::Tracking, "tracking"}};
+static_assert(std::size(kPipelineStates) == static_cast<size_t>(PipelineState::Tracking) + 1);
+}  // namespace
+
+const char* toString(PipelineState s) { return enumName(kPipelineStates, s); }
 
 SignalPipeline::SignalPipeline(PipelineConfig cfg) : cfg_(std::move(cfg)), detector_(cfg_.planes), ratio_(cfg_.ratio_window_s) {
   if (cfg_.table_calibration) locked_table_ = cfg_.table_calibration;

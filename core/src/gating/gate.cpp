@@ -1,4 +1,5 @@
 #include "tofgate/gating/gate.h"
+#include "tofgate/enum_names.h"
 
 #include <algorithm>
 
@@ -8,77 +9,65 @@ namespace {
 constexpr double kTwoPi = 6.283185307179586;
 }
 
-const char* toString(GateMode m) {
-  switch (m) {
-    case GateMode::Off: return "off";
-    case GateMode::Amplitude: return "amplitude";
-    case GateMode::AmplitudePercent: return "amplitude-percent";
-    case GateMode::Phase: return "phase";
-    case GateMode::BreathHold: return "breath-hold";
-    case GateMode::AmplitudeBaseline: return "amplitude-baseline";
-  }
-  return "?";
-}
+namespace {
+constexpr EnumName<GateMode> kGateModes[] = {{GateMode::Off, "off"},
+                                             {GateMode::Amplitude, "amplitude"},
+                                             {GateMode::AmplitudePercent, "amplitude-percent"},
+                                             {GateMode::Phase, "phase"},
+                                             {GateMode::BreathHold, "breath-hold"},
+                                             {GateMode::AmplitudeBaseline, "amplitude-baseline"}};
+static_assert(std::size(kGateModes) == static_cast<size_t>(GateMode::AmplitudeBaseline) + 1);
+// Machine names (CSV, stream, logs) and operator texts of the reasons.
+constexpr EnumName<GateReason> kGateReasonNames[] = {
+    {GateReason::Open, "open"},
+    {GateReason::Off, "gating-off"},
+    {GateReason::SourceLost, "source-lost"},
+    {GateReason::SourceStalled, "source-stalled"},
+    {GateReason::FrameDropped, "frame-dropped"},
+    {GateReason::RoiMissing, "roi-missing"},
+    {GateReason::RoiEmpty, "roi-empty"},
+    {GateReason::TooFewPoints, "too-few-points"},
+    {GateReason::InvalidSample, "invalid-sample"},
+    {GateReason::OutlierJump, "outlier-jump"},
+    {GateReason::NotSettled, "not-settled"},
+    {GateReason::OutsideWindow, "outside-window"},
+    {GateReason::Reopening, "reopening"},
+    {GateReason::HoldTooLong, "hold-too-long"},
+    {GateReason::MarkerOutOfView, "marker-out-of-view"},
+    {GateReason::TrackerLost, "tracker-lost"},
+    {GateReason::TrackerStale, "tracker-stale"},
+    {GateReason::SourcePaused, "source-paused"},
+    {GateReason::ClockJump, "clock-jump"},
+};
+constexpr EnumName<GateReason> kGateReasonTexts[] = {
+    {GateReason::Open, "beam enabled"},
+    {GateReason::Off, "gating not configured"},
+    {GateReason::SourceLost, "camera lost"},
+    {GateReason::SourceStalled, "camera stalled (no frames)"},
+    {GateReason::FrameDropped, "frame dropped"},
+    {GateReason::RoiMissing, "gating ROI not found"},
+    {GateReason::RoiEmpty, "gating ROI empty"},
+    {GateReason::TooFewPoints, "too few points in the gating ROI"},
+    {GateReason::InvalidSample, "no valid signal"},
+    {GateReason::OutlierJump, "signal jump (outlier)"},
+    {GateReason::NotSettled, "breathing analysis settling"},
+    {GateReason::OutsideWindow, "signal outside the gating window"},
+    {GateReason::Reopening, "re-entering the window (hysteresis)"},
+    {GateReason::HoldTooLong, "breath-hold longer than allowed"},
+    {GateReason::MarkerOutOfView, "gating marker out of view"},
+    {GateReason::TrackerLost, "tracker lost"},
+    {GateReason::TrackerStale, "tracker stale (no recent sample)"},
+    {GateReason::SourcePaused, "playback paused"},
+    {GateReason::ClockJump, "camera clock jumped"},
+};
+static_assert(std::size(kGateReasonNames) == static_cast<size_t>(GateReason::ClockJump) + 1);
+static_assert(std::size(kGateReasonTexts) == std::size(kGateReasonNames));
+}  // namespace
 
-bool parseGateMode(const std::string& s, GateMode* out) {
-  for (GateMode m : {GateMode::Off, GateMode::Amplitude, GateMode::AmplitudePercent, GateMode::Phase,
-                     GateMode::BreathHold, GateMode::AmplitudeBaseline})
-    if (s == toString(m)) {
-      *out = m;
-      return true;
-    }
-  return false;
-}
-
-const char* toString(GateReason r) {
-  switch (r) {
-    case GateReason::Open: return "open";
-    case GateReason::Off: return "gating-off";
-    case GateReason::SourceLost: return "source-lost";
-    case GateReason::SourceStalled: return "source-stalled";
-    case GateReason::FrameDropped: return "frame-dropped";
-    case GateReason::RoiMissing: return "roi-missing";
-    case GateReason::RoiEmpty: return "roi-empty";
-    case GateReason::TooFewPoints: return "too-few-points";
-    case GateReason::InvalidSample: return "invalid-sample";
-    case GateReason::OutlierJump: return "outlier-jump";
-    case GateReason::NotSettled: return "not-settled";
-    case GateReason::OutsideWindow: return "outside-window";
-    case GateReason::Reopening: return "reopening";
-    case GateReason::HoldTooLong: return "hold-too-long";
-    case GateReason::MarkerOutOfView: return "marker-out-of-view";
-    case GateReason::TrackerLost: return "tracker-lost";
-    case GateReason::TrackerStale: return "tracker-stale";
-    case GateReason::SourcePaused: return "source-paused";
-    case GateReason::ClockJump: return "clock-jump";
-  }
-  return "?";
-}
-
-const char* describe(GateReason r) {
-  switch (r) {
-    case GateReason::Open: return "beam enabled";
-    case GateReason::Off: return "gating not configured";
-    case GateReason::SourceLost: return "camera lost";
-    case GateReason::SourceStalled: return "camera stalled (no frames)";
-    case GateReason::FrameDropped: return "frame dropped";
-    case GateReason::RoiMissing: return "gating ROI not found";
-    case GateReason::RoiEmpty: return "gating ROI empty";
-    case GateReason::TooFewPoints: return "too few points in the gating ROI";
-    case GateReason::InvalidSample: return "no valid signal";
-    case GateReason::OutlierJump: return "signal jump (outlier)";
-    case GateReason::NotSettled: return "breathing analysis settling";
-    case GateReason::OutsideWindow: return "signal outside the gating window";
-    case GateReason::Reopening: return "re-entering the window (hysteresis)";
-    case GateReason::HoldTooLong: return "breath-hold longer than allowed";
-    case GateReason::MarkerOutOfView: return "gating marker out of view";
-    case GateReason::TrackerLost: return "tracker lost";
-    case GateReason::TrackerStale: return "tracker stale (no recent sample)";
-    case GateReason::SourcePaused: return "playback paused";
-    case GateReason::ClockJump: return "camera clock jumped";
-  }
-  return "?";
-}
+const char* toString(GateMode m) { return enumName(kGateModes, m); }
+bool parseGateMode(const std::string& s, GateMode* out) { return parseEnumName(kGateModes, s, out); }
+const char* toString(GateReason r) { return enumName(kGateReasonNames, r); }
+const char* describe(GateReason r) { return enumName(kGateReasonTexts, r); }
 
 bool isFailSafe(GateReason r) {
   switch (r) {

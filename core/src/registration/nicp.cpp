@@ -2,6 +2,7 @@
 // asked - and registerImpl, which runs the stiffness schedule over the stages in
 // nicp_stages.h (markers, correspondences, normal equations).
 #include "tofgate/registration/nicp.h"
+#include "tofgate/enum_names.h"
 
 #include <algorithm>
 #include <chrono>
@@ -33,23 +34,19 @@ double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>
 
 }  // namespace
 
-const char* toString(NicpSolver s) {
-  switch (s) {
-    case NicpSolver::SimplicialLDLT: return "ldlt";
-    case NicpSolver::Cholmod: return "cholmod";
-    case NicpSolver::WarmCG: return "warm-cg";
-  }
-  return "?";
-}
+namespace {
+constexpr EnumName<NicpSolver> kNicpSolvers[] = {
+    {NicpSolver::SimplicialLDLT, "ldlt"}, {NicpSolver::Cholmod, "cholmod"}, {NicpSolver::WarmCG, "warm-cg"}};
+constexpr EnumName<Correspondence> kCorrespondences[] = {{Correspondence::Auto, "auto"},
+                                                         {Correspondence::Euclidean, "euclidean"},
+                                                         {Correspondence::NormalShooting, "normal-shooting"},
+                                                         {Correspondence::StaticMarkers, "static-markers"},
+                                                         {Correspondence::DynamicMarkers, "dynamic-markers"}};
+static_assert(std::size(kCorrespondences) == static_cast<size_t>(Correspondence::DynamicMarkers) + 1);
+}  // namespace
 
-bool parseNicpSolver(const std::string& s, NicpSolver* out) {
-  for (auto v : {NicpSolver::SimplicialLDLT, NicpSolver::Cholmod, NicpSolver::WarmCG})
-    if (s == toString(v)) {
-      *out = v;
-      return true;
-    }
-  return false;
-}
+const char* toString(NicpSolver s) { return enumName(kNicpSolvers, s); }
+bool parseNicpSolver(const std::string& s, NicpSolver* out) { return parseEnumName(kNicpSolvers, s, out); }
 
 bool cholmodAvailable() {
 #ifdef TOFGATE_HAVE_CHOLMOD
@@ -59,25 +56,14 @@ bool cholmodAvailable() {
 #endif
 }
 
-const char* toString(Correspondence c) {
-  switch (c) {
-    case Correspondence::Auto: return "auto";
-    case Correspondence::Euclidean: return "euclidean";
-    case Correspondence::NormalShooting: return "normal-shooting";
-    case Correspondence::StaticMarkers: return "static-markers";
-    case Correspondence::DynamicMarkers: return "dynamic-markers";
-  }
-  return "?";
-}
+const char* toString(Correspondence c) { return enumName(kCorrespondences, c); }
 
 bool parseCorrespondence(const std::string& s, Correspondence* out) {
-  for (auto c : {Correspondence::Euclidean, Correspondence::NormalShooting, Correspondence::StaticMarkers,
-                 Correspondence::DynamicMarkers})
-    if (s == toString(c)) {
-      *out = c;
-      return true;
-    }
-  return false;
+  // "auto" is what NICP resolves from the markers it is given, not a strategy to choose by name.
+  Correspondence c = Correspondence::Auto;
+  if (!parseEnumName(kCorrespondences, s, &c) || c == Correspondence::Auto) return false;
+  *out = c;
+  return true;
 }
 
 namespace {

@@ -34,6 +34,22 @@ std::vector<Eigen::Vector3d> operatorMarkerPoints(const Frame& f, const std::vec
   return out;
 }
 
+std::optional<Eigen::Vector2d> pixelNearestPoint(const Frame& f, const Eigen::Vector3d& q, double max_m) {
+  double best = INFINITY;
+  size_t bi = 0;
+  for (size_t i = 0; i < f.size(); ++i) {
+    const Point3f& p = f.points[i];
+    if (!p.valid()) continue;
+    const double d = (Eigen::Vector3d(p.x, p.y, p.z) - q).squaredNorm();
+    if (d < best) {
+      best = d;
+      bi = i;
+    }
+  }
+  if (!(best < max_m * max_m) || f.width <= 0) return std::nullopt;
+  return Eigen::Vector2d(bi % f.width + 0.5, bi / f.width + 0.5);
+}
+
 std::vector<Marker> markersOfResult(const EngineResult& r, std::vector<Marker> markers,
                                     const std::optional<TrackerCalibration>& cal,
                                     const std::vector<Eigen::Vector2d>& operator_pixels) {

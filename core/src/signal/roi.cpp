@@ -1,4 +1,5 @@
 #include "tofgate/signal/roi.h"
+#include "tofgate/enum_names.h"
 
 #include <cstdio>
 
@@ -6,23 +7,14 @@
 
 namespace tofgate {
 
-bool parseHeadDirection(const std::string& s, HeadDirection* out) {
-  if (s == "up") *out = HeadDirection::Up;
-  else if (s == "down") *out = HeadDirection::Down;
-  else if (s == "left") *out = HeadDirection::Left;
-  else if (s == "right") *out = HeadDirection::Right;
-  else return false;
-  return true;
-}
+namespace {
+constexpr EnumName<HeadDirection> kHeadDirections[] = {
+    {HeadDirection::Up, "up"}, {HeadDirection::Down, "down"}, {HeadDirection::Left, "left"}, {HeadDirection::Right, "right"}};
+static_assert(std::size(kHeadDirections) == static_cast<size_t>(HeadDirection::Right) + 1);
+}  // namespace
 
-const char* toString(HeadDirection h) {
-  switch (h) {
-    case HeadDirection::Up: return "up";
-    case HeadDirection::Down: return "down";
-    case HeadDirection::Left: return "left";
-    default: return "right";
-  }
-}
+bool parseHeadDirection(const std::string& s, HeadDirection* out) { return parseEnumName(kHeadDirections, s, out); }
+const char* toString(HeadDirection h) { return enumName(kHeadDirections, h, "right"); }
 
 Roi Roi::rect(const std::string& name, double x, double y, double w, double h) {
   Roi r;

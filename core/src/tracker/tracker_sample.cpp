@@ -1,4 +1,5 @@
 #include "tofgate/tracker/tracker_sample.h"
+#include "tofgate/enum_names.h"
 
 #include <cmath>
 
@@ -9,23 +10,16 @@
 
 namespace tofgate {
 
-const char* toString(ToolStatus s) {
-  switch (s) {
-    case ToolStatus::Ok: return "OK";
-    case ToolStatus::OutOfView: return "OUT_OF_VIEW";
-    case ToolStatus::Missing: return "MISSING";
-  }
-  return "MISSING";
-}
+namespace {
+// The names, then PLUS's other statuses as aliases.
+constexpr EnumName<ToolStatus> kToolStatuses[] = {
+    {ToolStatus::Ok, "OK"},           {ToolStatus::OutOfView, "OUT_OF_VIEW"}, {ToolStatus::Missing, "MISSING"},
+    {ToolStatus::OutOfView, "OUT_OF_VOLUME"}, {ToolStatus::Missing, "INVALID"}, {ToolStatus::Missing, "REQ_TIMEOUT"},
+    {ToolStatus::Missing, "UNKNOWN"}, {ToolStatus::Missing, "DISABLED"}};
+}  // namespace
 
-bool parseToolStatus(const std::string& s, ToolStatus* out) {
-  if (s == "OK") *out = ToolStatus::Ok;
-  else if (s == "OUT_OF_VIEW" || s == "OUT_OF_VOLUME") *out = ToolStatus::OutOfView;
-  else if (s == "MISSING" || s == "INVALID" || s == "REQ_TIMEOUT" || s == "UNKNOWN" || s == "DISABLED")
-    *out = ToolStatus::Missing;
-  else return false;
-  return true;
-}
+const char* toString(ToolStatus s) { return enumName(kToolStatuses, s, "MISSING"); }
+bool parseToolStatus(const std::string& s, ToolStatus* out) { return parseEnumName(kToolStatuses, s, out); }
 
 Eigen::Matrix4d ToolPose::matrix() const {
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();

@@ -43,6 +43,10 @@ constexpr int kOperatorMarkerRadiusPx = 3;
 /// the valid pixel nearest it within kOperatorMarkerRadiusPx; a marker without one is left out.
 std::vector<Eigen::Vector3d> operatorMarkerPoints(const Frame& f, const std::vector<Eigen::Vector2d>& pixels);
 
+/// The pixel (column + 0.5, row + 0.5: its centre) of f's valid point nearest q (camera frame,
+/// m), if that point is within max_m of q: a point picked on the 3-D surface as an image marker.
+std::optional<Eigen::Vector2d> pixelNearestPoint(const Frame& f, const Eigen::Vector3d& q, double max_m);
+
 /// The markers of one result: the source's own, then the tracker's valid ones through the
 /// calibration (tracker mm -> camera m), then the operator's on r's frame - with the ids above.
 std::vector<Marker> markersOfResult(const EngineResult& r, std::vector<Marker> source_markers,
