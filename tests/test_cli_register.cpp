@@ -57,6 +57,11 @@ TEST(Cli, RegisterSimulatedPairMeetsTheAccuracyTargets) {
   ASSERT_EQ(au.code, 0) << au.err;
   EXPECT_EQ(au.last().at("correspondence").string(), "dynamic-markers");
   EXPECT_EQ(au.last().at("correspondence_requested").string(), "auto");
+  // "auto" by name is the same request (the usage text offers it; it was refused).
+  Result au2 = cli("register " + common + " --correspondence auto --out " + p + "reg_a2.pcd");
+  ASSERT_EQ(au2.code, 0) << au2.err;
+  EXPECT_EQ(au2.last().at("correspondence").string(), "dynamic-markers");
+  EXPECT_EQ(au2.last().at("correspondence_requested").string(), "auto");
   Result e = cli("register " + p + "source.pcd " + p + "target.pcd --truth " + p + "source_truth.pcd --out " + p +
                  "reg_e.pcd");
   ASSERT_EQ(e.code, 0) << e.err;

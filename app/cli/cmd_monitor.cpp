@@ -80,6 +80,70 @@ class MonitorLog : public GateOutput {
   std::vector<double> latency_ms_;
 };
 
+/// --inject FAULT@T[:D], repeatable and comma-separated.
+std::vector<FaultSpec> parseFaults(const Args& a) {
+  std::vector<FaultSpec> faults;
+  for (const std::string& list : a.getAll("inject")) {
+    size_t from = 0;
+    while (from <= list.size()) {
+      const size_t comma = std::min(list.find(',', from), list.size());
+      FaultSpec f;
+      std::string why;
+      if (!parseFaultSpec(list.substr(from, comma - from), &f, &why)) throw UsageError("--inject: " + why);
+      faults.push_back(f);
+      from = comma + 1;
+    }
+  }
+  return faults;
+}
+
+/// SOURCE: the simulated patient (real time; --fps, --noise-mm, --seed, --pattern) or a
+/// recording directory played in real time.
+std::unique_ptr<DepthSource> openMonitorSource(const Args& a, const std::string& source_arg) {
+  std::unique_ptr<DepthSource> source;
+  if (source_arg == "sim") {
+    SimulatedPatientConfig sc;
+    sc.realtime = true;
+    sc.fps = a.getDouble("fps", 25.0);
+    if (sc.fps < 1 || sc.fps > 120) throw UsageError("--fps must be within 1..120");
+    sc.noise_mm = a.getDouble("noise-mm", 3.0);
+    sc.breathing.seed = static_cast<std::uint64_t>(a.getInt("seed", 1));
+    if (a.has("pattern") && !parseBreathingPattern(a.get("pattern"), &sc.breathing.pattern))
+      throw UsageError("--pattern must be abdominal, thoracic, mixed or switch");
+    source = std::make_unique<SimulatedPatientCamera>(sc);
+  } else {
+    RecordingPlayerOptions o;
+    o.realtime = true;
+    source = std::make_unique<RecordingPlayer>(source_arg, o);  // throws RecordingError: exit 1
+  }
+  return source;
+}
+
+/// The summary's "faults": per injected fault whether and how fast the gate held with its
+/// reason; returns how many did not (never began counts as not held).
+int summariseFaults(const FaultHoldProbe& probe, const FaultInjectingSource& injector, size_t scheduled, Json& j) {
+  int not_held = 0;
+  {
+    Json fj = Json::array();
+    for (const FaultHoldProbe::Result& r : probe.results(injector.events())) {
+      Json e = Json::object();
+      e.set("fault", toString(r.event.spec.kind));
+      e.set("at_s", r.event.spec.at_s);
+      e.set("amount", r.event.spec.amount);
+      e.set("held", r.held);
+      e.set("reason", r.held ? toString(r.reason) : "");
+      e.set("hold_ms", r.hold_ms);
+      fj.push(e);
+      if (!r.held) ++not_held;
+    }
+    for (size_t k = injector.events().size(); k < scheduled; ++k) ++not_held;  // never began
+    j.set("faults", fj);
+    if (not_held)
+      std::fprintf(stderr, "monitor: %d injected fault(s) did not close the gate with their reason\n", not_held);
+  }
+  return not_held;
+}
+
 }  // namespace
 
 int cmdMonitor(int argc, char** argv) {
@@ -103,38 +167,12 @@ int cmdMonitor(int argc, char** argv) {
     if (rois.empty()) throw UsageError("--rois file has no ROIs");
   }
 
-  std::vector<FaultSpec> faults;
-  for (const std::string& list : a.getAll("inject")) {
-    size_t from = 0;
-    while (from <= list.size()) {
-      const size_t comma = std::min(list.find(',', from), list.size());
-      FaultSpec f;
-      std::string why;
-      if (!parseFaultSpec(list.substr(from, comma - from), &f, &why)) throw UsageError("--inject: " + why);
-      faults.push_back(f);
-      from = comma + 1;
-    }
-  }
+  const std::vector<FaultSpec> faults = parseFaults(a);
 
   const long long port = a.getInt("gate-port", -1);
   if (a.has("gate-port") && (port < 0 || port > 65535))
     throw UsageError("--gate-port needs a port number 1..65535 (0: any free port, named on stderr)");
-  std::unique_ptr<DepthSource> source;
-  if (source_arg == "sim") {
-    SimulatedPatientConfig sc;
-    sc.realtime = true;
-    sc.fps = a.getDouble("fps", 25.0);
-    if (sc.fps < 1 || sc.fps > 120) throw UsageError("--fps must be within 1..120");
-    sc.noise_mm = a.getDouble("noise-mm", 3.0);
-    sc.breathing.seed = static_cast<std::uint64_t>(a.getInt("seed", 1));
-    if (a.has("pattern") && !parseBreathingPattern(a.get("pattern"), &sc.breathing.pattern))
-      throw UsageError("--pattern must be abdominal, thoracic, mixed or switch");
-    source = std::make_unique<SimulatedPatientCamera>(sc);
-  } else {
-    RecordingPlayerOptions o;
-    o.realtime = true;
-    source = std::make_unique<RecordingPlayer>(source_arg, o);  // throws RecordingError: exit 1
-  }
+  std::unique_ptr<DepthSource> source = openMonitorSource(a, source_arg);
 
   std::unique_ptr<FaultInjectingSource> injector;
   if (!faults.empty()) injector = std::make_unique<FaultInjectingSource>(*source, faults);
@@ -192,25 +230,7 @@ int cmdMonitor(int argc, char** argv) {
   j.set("source_state", toString(before_stop.source.state));
   j.set("stall_timeout_ms", before_stop.stall_timeout_ms);
   log->summarise(j);
-  int not_held = 0;
-  if (injector) {
-    Json fj = Json::array();
-    for (const FaultHoldProbe::Result& r : probe->results(injector->events())) {
-      Json e = Json::object();
-      e.set("fault", toString(r.event.spec.kind));
-      e.set("at_s", r.event.spec.at_s);
-      e.set("amount", r.event.spec.amount);
-      e.set("held", r.held);
-      e.set("reason", r.held ? toString(r.reason) : "");
-      e.set("hold_ms", r.hold_ms);
-      fj.push(e);
-      if (!r.held) ++not_held;
-    }
-    for (size_t k = injector->events().size(); k < faults.size(); ++k) ++not_held;  // never began
-    j.set("faults", fj);
-    if (not_held)
-      std::fprintf(stderr, "monitor: %d injected fault(s) did not close the gate with their reason\n", not_held);
-  }
+  const int not_held = injector ? summariseFaults(*probe, *injector, faults.size(), j) : 0;
   if (a.has("record")) {
     Json rj = Json::object();
     rj.set("dir", a.get("record"));

@@ -17,60 +17,14 @@
 namespace tofgate::cli {
 
 namespace {
-std::string writeCsvOrThrow(const std::string& path, const std::string& text) {
+std::string writeTextFileOrThrow(const std::string& path, const std::string& text) {
   std::string err;
   if (!writeFileAtomic(path, text, &err)) throw std::runtime_error(path + ": " + err);
   return path;
 }
-}  // namespace
 
-int cmdSimulatePair(int argc, char** argv) {
-  Args a(argc, argv, 2, {"seed", "noise-mm", "scale"}, {"far", "plain"});
-  if (a.positional().size() != 1) throw UsageError("simulate-pair needs exactly one OUT directory");
-  const std::string out = a.positional()[0];
-  PairConfig pc;
-  pc.seed = static_cast<std::uint64_t>(a.getInt("seed", 1));
-  pc.noise_mm = a.getDouble("noise-mm", 3.0);
-  if (pc.noise_mm < 0 || pc.noise_mm > 50) throw UsageError("--noise-mm must be 0..50");
-  pc.plain = a.has("plain");
-  if (a.has("far") && a.has("scale")) throw UsageError("give --far or --scale, not both");
-  pc.scale = a.has("far") ? (pc.plain ? 2.0 : 1.6) : a.getDouble("scale", 1.0);
-  if (!(pc.scale > 0) || pc.scale > 3) throw UsageError("--scale must be within 0..3");
-  const SimulatedPair sp = simulatePair(pc);
-  std::string err;
-  if (!makeDirectories(out, &err)) throw std::runtime_error(out + ": " + err);
-  writePcd(out + "/source.pcd", sp.source, PcdEncoding::Binary);
-  writePcd(out + "/target.pcd", sp.target, PcdEncoding::Binary);
-  writePcd(out + "/source_truth.pcd", sp.source_truth, PcdEncoding::Binary);
-  writeCsvOrThrow(out + "/markers_source.csv", markersCsv(sp.markers_source));
-  writeCsvOrThrow(out + "/markers_target.csv", markersCsv(sp.markers_target));
-  Json j = Json::object();
-  j.set("command", "simulate-pair");
-  j.set("out", out);
-  j.set("width", sp.source.width);
-  j.set("height", sp.source.height);
-  j.set("source_points", static_cast<unsigned long>(sp.source_points));
-  j.set("target_points", static_cast<unsigned long>(sp.target.validCount()));
-  j.set("max_displacement_mm", sp.max_displacement_mm);
-  j.set("bulge_mm", sp.deformation.bulge_mm);
-  j.set("si_sliding_mm", sp.deformation.si_mm);
-  j.set("lateral_expansion_percent", sp.deformation.lateral_percent);
-  j.set("noise_mm", pc.noise_mm);
-  j.set("scale", pc.scale);
-  j.set("scene", pc.plain ? "plain" : "varied");
-  j.set("far", a.has("far"));
-  j.set("markers", static_cast<unsigned long>(sp.markers_source.size()));
-  std::printf("%s\n", j.dump().c_str());
-  return 0;
-}
-
-int cmdRegister(int argc, char** argv) {
-  Args a(argc, argv, 2,
-         {"out", "source-markers", "target-markers", "correspondence", "radius-percent", "knn-percent", "report",
-          "truth", "beta", "stiffness", "max-inner", "solver", "tracker", "calibration"},
-         {"baseline-solver", "coarse-to-fine", "no-marker-field"});
-  if (a.positional().size() != 2) throw UsageError("register needs SOURCE.pcd and TARGET.pcd");
-  if (!a.has("out")) throw UsageError("register needs --out REGISTERED.pcd");
+/// The NICP options of `register` (Amberg et al. 2007 with the seed paper 001's strategies).
+NicpParams nicpOptions(const Args& a) {
   NicpParams p;
   if (a.has("correspondence") && !parseCorrespondence(a.get("correspondence"), &p.correspondence))
     throw UsageError("--correspondence must be auto, euclidean, normal-shooting, static-markers or dynamic-markers");
@@ -99,6 +53,80 @@ int cmdRegister(int argc, char** argv) {
   if (a.has("solver") && !parseNicpSolver(a.get("solver"), &p.solver))
     throw UsageError("--solver must be ldlt, cholmod or warm-cg");
   if (p.max_inner < 1) throw UsageError("--max-inner must be >= 1");
+  return p;
+}
+
+/// --report: the summary plus the correspondence and distance histograms and the per-stage
+/// truth errors, as indented JSON.
+void writeRegisterReport(const std::string& path, const Json& j, const NicpResult& r) {
+  Json ch = Json::array();
+  for (unsigned c : r.metrics.correspondence_histogram) ch.push(static_cast<unsigned long>(c));
+  Json dh = Json::array();
+  for (unsigned c : r.metrics.distance_histogram) dh.push(static_cast<unsigned long>(c));
+  Json rep = j;
+  rep.set("correspondence_histogram", ch);
+  rep.set("distance_histogram_0p5mm", dh);
+  Json st = Json::array();
+  for (const NicpStage& sg : r.stages) {
+    Json o = Json::object();
+    o.set("stage", sg.name);
+    o.set("truth_mean_mm", sg.truth_mean_mm);
+    o.set("truth_border_mean_mm", sg.truth_border_mean_mm);
+    st.push(o);
+  }
+  rep.set("stages", st);
+  writeTextFileOrThrow(path, rep.dump(2) + "\n");
+}
+}  // namespace
+
+int cmdSimulatePair(int argc, char** argv) {
+  Args a(argc, argv, 2, {"seed", "noise-mm", "scale"}, {"far", "plain"});
+  if (a.positional().size() != 1) throw UsageError("simulate-pair needs exactly one OUT directory");
+  const std::string out = a.positional()[0];
+  PairConfig pc;
+  pc.seed = static_cast<std::uint64_t>(a.getInt("seed", 1));
+  pc.noise_mm = a.getDouble("noise-mm", 3.0);
+  if (pc.noise_mm < 0 || pc.noise_mm > 50) throw UsageError("--noise-mm must be 0..50");
+  pc.plain = a.has("plain");
+  if (a.has("far") && a.has("scale")) throw UsageError("give --far or --scale, not both");
+  pc.scale = a.has("far") ? (pc.plain ? 2.0 : 1.6) : a.getDouble("scale", 1.0);
+  if (!(pc.scale > 0) || pc.scale > 3) throw UsageError("--scale must be within 0..3");
+  const SimulatedPair sp = simulatePair(pc);
+  std::string err;
+  if (!makeDirectories(out, &err)) throw std::runtime_error(out + ": " + err);
+  writePcd(out + "/source.pcd", sp.source, PcdEncoding::Binary);
+  writePcd(out + "/target.pcd", sp.target, PcdEncoding::Binary);
+  writePcd(out + "/source_truth.pcd", sp.source_truth, PcdEncoding::Binary);
+  writeTextFileOrThrow(out + "/markers_source.csv", markersCsv(sp.markers_source));
+  writeTextFileOrThrow(out + "/markers_target.csv", markersCsv(sp.markers_target));
+  Json j = Json::object();
+  j.set("command", "simulate-pair");
+  j.set("out", out);
+  j.set("width", sp.source.width);
+  j.set("height", sp.source.height);
+  j.set("source_points", static_cast<unsigned long>(sp.source_points));
+  j.set("target_points", static_cast<unsigned long>(sp.target.validCount()));
+  j.set("max_displacement_mm", sp.max_displacement_mm);
+  j.set("bulge_mm", sp.deformation.bulge_mm);
+  j.set("si_sliding_mm", sp.deformation.si_mm);
+  j.set("lateral_expansion_percent", sp.deformation.lateral_percent);
+  j.set("noise_mm", pc.noise_mm);
+  j.set("scale", pc.scale);
+  j.set("scene", pc.plain ? "plain" : "varied");
+  j.set("far", a.has("far"));
+  j.set("markers", static_cast<unsigned long>(sp.markers_source.size()));
+  std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
+int cmdRegister(int argc, char** argv) {
+  Args a(argc, argv, 2,
+         {"out", "source-markers", "target-markers", "correspondence", "radius-percent", "knn-percent", "report",
+          "truth", "beta", "stiffness", "max-inner", "solver", "tracker", "calibration"},
+         {"baseline-solver", "coarse-to-fine", "no-marker-field"});
+  if (a.positional().size() != 2) throw UsageError("register needs SOURCE.pcd and TARGET.pcd");
+  if (!a.has("out")) throw UsageError("register needs --out REGISTERED.pcd");
+  NicpParams p = nicpOptions(a);
   if (a.has("source-markers") != a.has("target-markers"))
     throw UsageError("give both --source-markers and --target-markers");
   std::vector<Marker> ms, mt;
@@ -173,25 +201,7 @@ int cmdRegister(int argc, char** argv) {
   }
   j.set("warnings", warn);
   j.set("rigid_fre_mm", r.rigid_fre_mm);
-  Json ch = Json::array();
-  for (unsigned c : r.metrics.correspondence_histogram) ch.push(static_cast<unsigned long>(c));
-  Json dh = Json::array();
-  for (unsigned c : r.metrics.distance_histogram) dh.push(static_cast<unsigned long>(c));
-  if (a.has("report")) {
-    Json rep = j;
-    rep.set("correspondence_histogram", ch);
-    rep.set("distance_histogram_0p5mm", dh);
-    Json st = Json::array();
-    for (const NicpStage& sg : r.stages) {
-      Json o = Json::object();
-      o.set("stage", sg.name);
-      o.set("truth_mean_mm", sg.truth_mean_mm);
-      o.set("truth_border_mean_mm", sg.truth_border_mean_mm);
-      st.push(o);
-    }
-    rep.set("stages", st);
-    writeCsvOrThrow(a.get("report"), rep.dump(2) + "\n");
-  }
+  if (a.has("report")) writeRegisterReport(a.get("report"), j, r);
   std::printf("%s\n", j.dump().c_str());
   return 0;
 }

@@ -15,18 +15,14 @@
 
 namespace tofgate::cli {
 
-int cmdSimulate(int argc, char** argv) {
-  Args a(argc, argv, 2,
-         {"seconds", "fps", "seed", "pattern", "noise-mm", "tilt-deg", "height-m", "trace", "breathing-scale", "layout"},
-         {"markers", "static", "empty-table", "tracker"});
-  if (a.positional().size() != 1) throw UsageError("simulate needs exactly one OUT directory");
-  const std::string out = a.positional()[0];
+namespace {
+
+/// The simulated patient of `simulate` (not real time: frames as fast as they render).
+SimulatedPatientConfig patientOptions(const Args& a, double seconds) {
   SimulatedPatientConfig cfg;
   cfg.realtime = false;
   cfg.fps = a.getDouble("fps", 25.0);
   if (cfg.fps < 1 || cfg.fps > 120) throw UsageError("--fps must be within 1..120");
-  const double seconds = a.getDouble("seconds", 20.0);
-  if (seconds <= 0 || seconds > 3600) throw UsageError("--seconds must be within (0, 3600]");
   cfg.breathing.seed = static_cast<std::uint64_t>(a.getInt("seed", 1));
   if (a.has("pattern") && !parseBreathingPattern(a.get("pattern"), &cfg.breathing.pattern))
     throw UsageError("--pattern must be abdominal, thoracic, mixed or switch");
@@ -47,6 +43,52 @@ int cmdSimulate(int argc, char** argv) {
   cfg.breathing.switch_time_s = seconds / 2;
   if (a.has("trace")) cfg.breathing.trace = std::make_shared<RespiratoryTrace>(loadTrace(a.get("trace")));
 
+  return cfg;
+}
+
+/// The stereo tracker over the same patient (issue 14 §7): its samples (tracker.csv), their
+/// truth (true marker poses at the same tracker times, same layout) and the calibration's
+/// truth. Returns the number of samples.
+unsigned long writeSimulatedTracker(const std::string& out, const SimulatedPatientConfig& cfg,
+                                    const SimulatedTrackerConfig& tc, double seconds) {
+  namespace fs = std::filesystem;
+  SimulatedTracker tracker(cfg, tc);
+  TrackerRecording meas, truth_rec;
+  for (size_t m = 0; m < tracker.templates().size(); ++m) {
+    meas.tools.push_back(tracker.templates().name(m));
+    truth_rec.tools.push_back(tracker.templates().name(m));
+  }
+  TrackerSample s;
+  TrackerTruth tt;
+  for (;;) {
+    tracker.next(&s, &tt);
+    if (tt.t_sim_s >= seconds) break;
+    meas.samples.push_back(s);
+    TrackerSample ts;
+    ts.t_s = s.t_s;
+    for (size_t m = 0; m < tracker.templates().size(); ++m) ts.tools.push_back(tracker.truePose(m, tt.t_sim_s));
+    truth_rec.samples.push_back(ts);
+  }
+  writeTrackerCsv((fs::path(out) / "tracker.csv").string(), meas);
+  writeTrackerCsv((fs::path(out) / "tracker_truth.csv").string(), truth_rec);
+  writeTrackerCalibration((fs::path(out) / "calibration_truth.json").string(), tracker.trueCalibration(), true);
+  if (tracker.wrongIdentities() > 0)
+    throw std::runtime_error("the simulated tracker identified a marker wrongly (a bug): " +
+                             std::to_string(tracker.wrongIdentities()));
+  return meas.samples.size();
+}
+
+}  // namespace
+
+int cmdSimulate(int argc, char** argv) {
+  Args a(argc, argv, 2,
+         {"seconds", "fps", "seed", "pattern", "noise-mm", "tilt-deg", "height-m", "trace", "breathing-scale", "layout"},
+         {"markers", "static", "empty-table", "tracker"});
+  if (a.positional().size() != 1) throw UsageError("simulate needs exactly one OUT directory");
+  const std::string out = a.positional()[0];
+  const double seconds = a.getDouble("seconds", 20.0);
+  if (seconds <= 0 || seconds > 3600) throw UsageError("--seconds must be within (0, 3600]");
+  SimulatedPatientConfig cfg = patientOptions(a, seconds);
   SimulatedTrackerConfig tc;
   tc.seed = cfg.breathing.seed;
   tc.realtime = false;
@@ -92,33 +134,7 @@ int cmdSimulate(int argc, char** argv) {
   }
   // The stereo tracker over the same patient (issue 14 §7): its samples, their truth (true
   // marker poses at the same tracker times, same layout) and the calibration's truth.
-  unsigned long tracker_samples = 0;
-  if (a.has("tracker")) {
-    SimulatedTracker tracker(cfg, tc);
-    TrackerRecording meas, truth_rec;
-    for (size_t m = 0; m < tracker.templates().size(); ++m) {
-      meas.tools.push_back(tracker.templates().name(m));
-      truth_rec.tools.push_back(tracker.templates().name(m));
-    }
-    TrackerSample s;
-    TrackerTruth tt;
-    for (;;) {
-      tracker.next(&s, &tt);
-      if (tt.t_sim_s >= seconds) break;
-      meas.samples.push_back(s);
-      TrackerSample ts;
-      ts.t_s = s.t_s;
-      for (size_t m = 0; m < tracker.templates().size(); ++m) ts.tools.push_back(tracker.truePose(m, tt.t_sim_s));
-      truth_rec.samples.push_back(ts);
-    }
-    writeTrackerCsv((fs::path(out) / "tracker.csv").string(), meas);
-    writeTrackerCsv((fs::path(out) / "tracker_truth.csv").string(), truth_rec);
-    writeTrackerCalibration((fs::path(out) / "calibration_truth.json").string(), tracker.trueCalibration(), true);
-    tracker_samples = meas.samples.size();
-    if (tracker.wrongIdentities() > 0)
-      throw std::runtime_error("the simulated tracker identified a marker wrongly (a bug): " +
-                               std::to_string(tracker.wrongIdentities()));
-  }
+  const unsigned long tracker_samples = a.has("tracker") ? writeSimulatedTracker(out, cfg, tc, seconds) : 0;
   Json j = Json::object();
   j.set("command", "simulate");
   j.set("out", out);

@@ -131,29 +131,33 @@ void checkPcdComplete(const std::string& path) {
   }
 }
 
-RecordingReader::RecordingReader(const std::string& directory, double default_fps) {
-  info_.directory = directory;
-  info_.fps = default_fps;
+namespace {
+
+/// The recording's frames in name order: *.pcd, else depth/*.png (the compact layout).
+void listFrames(RecordingInfo& info, const std::string& directory) {
   if (!isDirectory(directory)) throw RecordingError(directory + ": not a directory");
   std::error_code ec;
   for (auto& e : fs::directory_iterator(directory, ec)) {
     std::string name = e.path().filename().string();
-    if (endsWith(name, ".pcd") && e.is_regular_file()) info_.files.push_back(e.path().string());
+    if (endsWith(name, ".pcd") && e.is_regular_file()) info.files.push_back(e.path().string());
   }
   if (ec) throw RecordingError(directory + ": " + ec.message());
   const fs::path depth_dir = fs::path(directory) / "depth";
-  if (info_.files.empty() && isDirectory(depth_dir.string())) {
-    info_.layout = RecordingLayout::Depth16;
+  if (info.files.empty() && isDirectory(depth_dir.string())) {
+    info.layout = RecordingLayout::Depth16;
     for (auto& e : fs::directory_iterator(depth_dir, ec)) {
       std::string name = e.path().filename().string();
-      if (endsWith(name, ".png") && e.is_regular_file()) info_.files.push_back(e.path().string());
+      if (endsWith(name, ".png") && e.is_regular_file()) info.files.push_back(e.path().string());
     }
     if (ec) throw RecordingError(depth_dir.string() + ": " + ec.message());
   }
-  std::sort(info_.files.begin(), info_.files.end());
-  if (info_.files.empty()) throw RecordingError(directory + ": no .pcd frames (nor depth/*.png) in the recording");
+  std::sort(info.files.begin(), info.files.end());
+  if (info.files.empty()) throw RecordingError(directory + ": no .pcd frames (nor depth/*.png) in the recording");
+}
 
-  // Metadata (optional).
+/// tofgate.json (optional): rate, source, amplitude kind, depth unit, intrinsics; a depth16
+/// recording must have valid intrinsics and unit. True when it gave the rate.
+bool readMetadata(RecordingInfo& info, const std::string& directory, double default_fps) {
   std::string meta_path = (fs::path(directory) / "tofgate.json").string();
   std::string meta_text;
   bool meta_fps = false;
@@ -161,37 +165,41 @@ RecordingReader::RecordingReader(const std::string& directory, double default_fp
     try {
       Json meta = Json::parse(meta_text);
       if (meta.numberOr("fps", 0) > 0) {
-        info_.fps = meta.numberOr("fps", default_fps);
+        info.fps = meta.numberOr("fps", default_fps);
         meta_fps = true;
       }
-      info_.source = meta.stringOr("source", "");
+      info.source = meta.stringOr("source", "");
       const std::string kind = meta.stringOr("amplitude_kind", "tof");
-      info_.amplitude_kind = kind == "none" ? AmplitudeKind::None : kind == "luminance" ? AmplitudeKind::Luminance : AmplitudeKind::Tof;
-      info_.depth_unit_m = meta.numberOr("depth_unit_m", kDepth16UnitM);
+      info.amplitude_kind = kind == "none" ? AmplitudeKind::None : kind == "luminance" ? AmplitudeKind::Luminance : AmplitudeKind::Tof;
+      info.depth_unit_m = meta.numberOr("depth_unit_m", kDepth16UnitM);
       if (const Json* in = meta.find("intrinsics")) {
-        info_.intrinsics = CameraIntrinsics{in->numberOr("fx", 0), in->numberOr("fy", 0),
-                                            in->numberOr("cx", 0), in->numberOr("cy", 0)};
+        info.intrinsics = CameraIntrinsics{in->numberOr("fx", 0), in->numberOr("fy", 0),
+                                           in->numberOr("cx", 0), in->numberOr("cy", 0)};
       }
     } catch (const JsonError& e) {
       throw RecordingError(meta_path + ": " + e.what());
     }
   }
-  if (info_.layout == RecordingLayout::Depth16) {
-    if (!info_.intrinsics.valid())
+  if (info.layout == RecordingLayout::Depth16) {
+    if (!info.intrinsics.valid())
       throw RecordingError(meta_path + ": a depth16 recording needs the camera intrinsics (fx, fy, cx, cy) here");
-    if (!(info_.depth_unit_m > 0 && info_.depth_unit_m < 0.01))
+    if (!(info.depth_unit_m > 0 && info.depth_unit_m < 0.01))
       throw RecordingError(meta_path + ": depth_unit_m must be within (0, 0.01) m");
   }
 
-  // Every frame: complete and of one size.
-  for (const auto& f : info_.files) {
+  return meta_fps;
+}
+
+/// Every frame complete (no half-written file) and of the first frame's size.
+void checkFrames(RecordingInfo& info) {
+  for (const auto& f : info.files) {
     PcdInfo pi;
-    if (info_.layout == RecordingLayout::Depth16) {
+    if (info.layout == RecordingLayout::Depth16) {
       std::string err;
       png16::Header h;
       if (!png16::checkComplete(f, &h, &err)) throw RecordingError(err);
       if (h.bit_depth != 16 || h.color_type != 0) throw RecordingError(f + ": not a 16-bit greyscale PNG");
-      if (info_.amplitude_kind != AmplitudeKind::None) {
+      if (info.amplitude_kind != AmplitudeKind::None) {
         png16::Header ha;
         if (!png16::checkComplete(amplitudePathFor(f), &ha, &err)) throw RecordingError(err);
         if (ha.width != h.width || ha.height != h.height)
@@ -207,17 +215,21 @@ RecordingReader::RecordingReader(const std::string& directory, double default_fp
         throw RecordingError(e.what());
       }
     }
-    if (info_.width == 0) {
-      info_.width = pi.width;
-      info_.height = pi.height;
-    } else if (pi.width != info_.width || pi.height != info_.height) {
+    if (info.width == 0) {
+      info.width = pi.width;
+      info.height = pi.height;
+    } else if (pi.width != info.width || pi.height != info.height) {
       throw RecordingError(f + ": frame is " + std::to_string(pi.width) + "x" +
                            std::to_string(pi.height) + ", the recording's first frame is " +
-                           std::to_string(info_.width) + "x" + std::to_string(info_.height));
+                           std::to_string(info.width) + "x" + std::to_string(info.height));
     }
   }
 
-  // Timestamps.
+}
+
+/// timestamps.csv (frame,t): increasing times, one per frame (a frame renamed before its line
+/// was written takes its header's time); without the file, frames at the nominal rate.
+void readTimestamps(RecordingInfo& info, const std::string& directory, bool meta_fps) {
   std::string ts_path = (fs::path(directory) / "timestamps.csv").string();
   if (fs::exists(ts_path)) {
     std::string text;
@@ -246,30 +258,41 @@ RecordingReader::RecordingReader(const std::string& directory, double default_fp
         throw RecordingError(ts_path + ": line " + std::to_string(lineno) + " is not 'frame,t'");
       if (!ts.empty() && !(t > ts.back()))
         throw RecordingError(ts_path + ": line " + std::to_string(lineno) + ": time " +
-                             std::to_string(t) + " s is not after the previous " +
-                             std::to_string(ts.back()) + " s (timestamps must increase)");
+                             formatFixed(t, 6) + " s is not after the previous " +
+                             formatFixed(ts.back(), 6) + " s (timestamps must increase)");
       ts.push_back(t);
     }
-    if (ts.size() + 1 == info_.files.size()) {
+    if (ts.size() + 1 == info.files.size()) {
       // The writer was stopped between a frame's rename and its timestamp line.
       double t = NAN;
-      if (info_.layout == RecordingLayout::Depth16)
-        t = textNumber(decodeFile(info_.files.back()).textValue("tofgate"), "t");
+      if (info.layout == RecordingLayout::Depth16)
+        t = textNumber(decodeFile(info.files.back()).textValue("tofgate"), "t");
       else
-        t = headerTime(info_.files.back());
+        t = headerTime(info.files.back());
       if (!std::isfinite(t) || (!ts.empty() && !(t > ts.back())))
-        t = (ts.empty() ? 0.0 : ts.back()) + 1.0 / info_.fps;
+        t = (ts.empty() ? 0.0 : ts.back()) + 1.0 / info.fps;
       ts.push_back(t);
     }
-    if (ts.size() != info_.files.size())
+    if (ts.size() != info.files.size())
       throw RecordingError(ts_path + ": has " + std::to_string(ts.size()) +
-                           " timestamps for " + std::to_string(info_.files.size()) + " frames");
-    info_.timestamps_s = ts;
-    info_.has_timestamps = true;
-    if (!meta_fps && ts.size() > 1) info_.fps = (ts.size() - 1) / (ts.back() - ts.front());
+                           " timestamps for " + std::to_string(info.files.size()) + " frames");
+    info.timestamps_s = ts;
+    info.has_timestamps = true;
+    if (!meta_fps && ts.size() > 1) info.fps = (ts.size() - 1) / (ts.back() - ts.front());
   } else {
-    for (size_t i = 0; i < info_.files.size(); ++i) info_.timestamps_s.push_back(i / info_.fps);
+    for (size_t i = 0; i < info.files.size(); ++i) info.timestamps_s.push_back(i / info.fps);
   }
+}
+
+}  // namespace
+
+RecordingReader::RecordingReader(const std::string& directory, double default_fps) {
+  info_.directory = directory;
+  info_.fps = default_fps;
+  listFrames(info_, directory);
+  const bool meta_fps = readMetadata(info_, directory, default_fps);
+  checkFrames(info_);
+  readTimestamps(info_, directory, meta_fps);
 }
 
 Frame RecordingReader::read(size_t k) const {

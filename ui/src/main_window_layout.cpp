@@ -193,6 +193,30 @@ QGroupBox* MainWindow::buildGatingPanel(QWidget* parent, QString* gating_note) {
 void MainWindow::buildMenus() {
   auto* tb = addToolBar("Main");
   tb->setObjectName("mainToolbar");
+  const QList<QAction*> file = buildFileMenu();  // open, simulated, export plots, export 3-D
+  buildAcquisitionMenu();
+  const QList<QAction*> modes = buildRoiMenu();  // select, rectangle, polygon, markers
+  buildViewMenu();
+  buildRegistrationMenu();
+  auto* help = menuBar()->addMenu("&Help");
+  help->addAction("&About tofgate", this, [this] { about(); });
+
+  tb->addAction(file[1]);
+  tb->addAction(file[0]);
+  tb->addAction(record_action_);
+  tb->addAction(pause_action_);
+  tb->addSeparator();
+  tb->addActions(modes);
+  tb->addSeparator();
+  tb->addAction(file[2]);
+  tb->addAction(file[3]);
+  tb->addAction(unplug_action_);
+  tb->addAction(register_action_);
+}
+
+/// File: sources, exports, stereo corners, the offline analysis, quit. Returns the actions the
+/// toolbar shows: open recording, simulated patient, export plots, export 3-D view.
+QList<QAction*> MainWindow::buildFileMenu() {
   auto* file = menuBar()->addMenu("&File");
   auto* open = file->addAction("&Open recording...", this, [this] {
     const QString dir = QFileDialog::getExistingDirectory(this, "Open recording", settings_.recordingSource());
@@ -234,6 +258,11 @@ void MainWindow::buildMenus() {
   auto* quit = file->addAction("&Quit", this, [this] { close(); });
   quit->setShortcut(QKeySequence::Quit);
 
+  return {open, sim, exp_plots, exp3d};
+}
+
+/// Acquisition: record, the simulated cable pull, pausing the curves.
+void MainWindow::buildAcquisitionMenu() {
   auto* acq = menuBar()->addMenu("&Acquisition");
   record_action_ = acq->addAction("&Record", this, [this] { toggleRecording(); });
   record_action_->setObjectName("recordAction");
@@ -248,6 +277,10 @@ void MainWindow::buildMenus() {
   pause_action_->setCheckable(true);
   pause_action_->setShortcut(QKeySequence("Space"));
 
+}
+
+/// ROIs: the amplitude image's modes (returned for the toolbar), automatic ROIs, save / load.
+QList<QAction*> MainWindow::buildRoiMenu() {
   auto* roi = menuBar()->addMenu("&ROIs");
   auto mode = [this](AmplitudeView::Mode m) { return [this, m] { amp_->setMode(m); }; };
   auto* a_sel = roi->addAction("&Select / move", this, mode(AmplitudeView::Mode::Select));
@@ -279,6 +312,11 @@ void MainWindow::buildMenus() {
     }
   });
 
+  return {a_sel, a_rect, a_poly, a_mark};
+}
+
+/// View: surface colouring, camera presets, the curves' window (each remembered).
+void MainWindow::buildViewMenu() {
   auto* view = menuBar()->addMenu("&View");
   view->addAction("Colour by &amplitude", this, [this] { surface_->setColoring(SurfaceColoring::Amplitude); settings_.setColourByHeight(false); });
   view->addAction("Colour by &height above table", this, [this] { surface_->setColoring(SurfaceColoring::Height); settings_.setColourByHeight(true); });
@@ -298,6 +336,10 @@ void MainWindow::buildMenus() {
   surface_->setColoring(settings_.colourByHeight() ? SurfaceColoring::Height : SurfaceColoring::Amplitude);
   plots_->setWindowSeconds(settings_.curveWindowS());
 
+}
+
+/// Registration: capture, run, the registration and tracker docks.
+void MainWindow::buildRegistrationMenu() {
   auto* reg = menuBar()->addMenu("Re&gistration");
   capture_src_action_ = reg->addAction("Capture &source (exhale) frame", this, [this] { captureRegistrationFrame(false); });
   capture_src_action_->setObjectName("captureSource");
@@ -312,23 +354,6 @@ void MainWindow::buildMenus() {
   reg->addAction(reg_dock_->toggleViewAction());
   buildTrackerPanel();
 
-  auto* help = menuBar()->addMenu("&Help");
-  help->addAction("&About tofgate", this, [this] { about(); });
-
-  tb->addAction(sim);
-  tb->addAction(open);
-  tb->addAction(record_action_);
-  tb->addAction(pause_action_);
-  tb->addSeparator();
-  tb->addAction(a_sel);
-  tb->addAction(a_rect);
-  tb->addAction(a_poly);
-  tb->addAction(a_mark);
-  tb->addSeparator();
-  tb->addAction(exp_plots);
-  tb->addAction(exp3d);
-  tb->addAction(unplug_action_);
-  tb->addAction(register_action_);
 }
 
 QString MainWindow::aboutText() const {

@@ -33,8 +33,49 @@ const QColor kColour[3] = {QColor(0x1f, 0x77, 0xb4), QColor(0x2c, 0xa0, 0x2c), Q
 TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   auto* l = new QVBoxLayout(this);
   l->setContentsMargins(0, 0, 0, 0);
-  // The tracker's choice and state: a box of its own, which the MainWindow puts in its Source
-  // panel beside the depth source (the rest of the panel stays in the Tracker dock).
+  l->addWidget(buildSourceBox());
+  // The same state at the top of the dock, which the source box leaves for the Source panel.
+  dock_state_ = new QLabel("NO TRACKER", this);
+  dock_state_->setObjectName("trackerDockState");
+  dock_state_->setWordWrap(true);
+  dock_state_->setStyleSheet("font-weight: bold;");
+  l->addWidget(dock_state_);
+  auto* cl = new QHBoxLayout;
+  calib_ = new QPushButton("Load calibration...", this);
+  calib_->setObjectName("trackerCalibration");
+  calib_label_ = new QLabel("not calibrated", this);
+  calib_label_->setObjectName("trackerCalibrationText");
+  calib_label_->setWordWrap(true);
+  cl->addWidget(calib_);
+  cl->addWidget(calib_label_, 1);
+  l->addLayout(cl);
+  l->addWidget(buildCaptureBox());
+  buildTrajectoryPlot(l);
+
+  connect(connect_, &QPushButton::clicked, this, [this] { emit connectRequested(choice()); });
+  connect(disconnect_, &QPushButton::clicked, this, [this] { emit disconnectRequested(); });
+  connect(calib_, &QPushButton::clicked, this, [this] {
+    const QString f = QFileDialog::getOpenFileName(this, "Tracker calibration", QString(), "calibration (*.json)");
+    if (!f.isEmpty()) emit calibrationRequested(f);
+  });
+  connect(export_, &QPushButton::clicked, this, [this] {
+    const QString f = QFileDialog::getSaveFileName(this, "Export trajectory plot", "trajectory.png",
+                                                   "PNG (*.png);;SVG (*.svg);;PDF (*.pdf)");
+    QString err;
+    if (!f.isEmpty() && !exportImage(f, QSize(1200, 500), &err)) setCaptureText("Not exported: " + err);
+  });
+  connect(capture_, &QPushButton::clicked, this, [this] { emit captureRequested(capture_secs_->value()); });
+  connect(capture_use_, &QPushButton::clicked, this, [this] { emit useCaptureRequested(); });
+  connect(capture_save_, &QPushButton::clicked, this, [this] {
+    const QString f = QFileDialog::getSaveFileName(this, "Save calibration", "calibration.json", "calibration (*.json)");
+    if (!f.isEmpty()) emit saveCaptureRequested(f);
+  });
+  connect(marker_, &QComboBox::currentTextChanged, this, [this] { dirty_ = true; refresh(); });
+}
+
+/// The tracker's choice and state: a box of its own, which the MainWindow puts in its Source
+/// panel beside the depth source (the rest of the panel stays in the Tracker dock).
+QWidget* TrackerPanel::buildSourceBox() {
   source_box_ = new QWidget(this);
   source_box_->setObjectName("trackerSourceBox");
   auto* sl = new QVBoxLayout(source_box_);
@@ -66,24 +107,12 @@ TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   state_->setStyleSheet("font-weight: bold;");
   sl->addWidget(source_);
   sl->addWidget(state_);
-  l->addWidget(source_box_);
-  // The same state at the top of the dock, which the source box leaves for the Source panel.
-  dock_state_ = new QLabel("NO TRACKER", this);
-  dock_state_->setObjectName("trackerDockState");
-  dock_state_->setWordWrap(true);
-  dock_state_->setStyleSheet("font-weight: bold;");
-  l->addWidget(dock_state_);
-  auto* cl = new QHBoxLayout;
-  calib_ = new QPushButton("Load calibration...", this);
-  calib_->setObjectName("trackerCalibration");
-  calib_label_ = new QLabel("not calibrated", this);
-  calib_label_->setObjectName("trackerCalibrationText");
-  calib_label_->setWordWrap(true);
-  cl->addWidget(calib_);
-  cl->addWidget(calib_label_, 1);
-  l->addLayout(cl);
-  // Calibration capture: the ToF stream and the tracker recorded together for N seconds of
-  // breathing, then the calibration of that recording (the CLI's `calibrate`, on a worker).
+  return source_box_;
+}
+
+/// Calibration capture: the ToF stream and the tracker recorded together for N seconds of
+/// breathing, then the calibration of that recording (the CLI's `calibrate`, on a worker).
+QWidget* TrackerPanel::buildCaptureBox() {
   auto* cap = new QGroupBox("Calibrate ToF - tracker", this);
   auto* capl = new QGridLayout(cap);
   capture_secs_ = new QSpinBox(cap);
@@ -107,8 +136,12 @@ TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   capl->addWidget(capture_use_, 0, 2);
   capl->addWidget(capture_save_, 0, 3);
   capl->addWidget(capture_text_, 1, 0, 1, 4);
-  l->addWidget(cap);
   setCaptureResult(false);
+  return cap;
+}
+
+/// The chosen marker's trajectory (AP, SI, RL in the table frame) over the last 30 s.
+void TrackerPanel::buildTrajectoryPlot(QVBoxLayout* l) {
   auto* ml = new QHBoxLayout;
   marker_ = new QComboBox(this);
   marker_->setObjectName("trackerMarker");
@@ -142,25 +175,6 @@ TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   view_->setRenderHint(QPainter::Antialiasing);
   l->addWidget(view_);
 
-  connect(connect_, &QPushButton::clicked, this, [this] { emit connectRequested(choice()); });
-  connect(disconnect_, &QPushButton::clicked, this, [this] { emit disconnectRequested(); });
-  connect(calib_, &QPushButton::clicked, this, [this] {
-    const QString f = QFileDialog::getOpenFileName(this, "Tracker calibration", QString(), "calibration (*.json)");
-    if (!f.isEmpty()) emit calibrationRequested(f);
-  });
-  connect(export_, &QPushButton::clicked, this, [this] {
-    const QString f = QFileDialog::getSaveFileName(this, "Export trajectory plot", "trajectory.png",
-                                                   "PNG (*.png);;SVG (*.svg);;PDF (*.pdf)");
-    QString err;
-    if (!f.isEmpty() && !exportImage(f, QSize(1200, 500), &err)) setCaptureText("Not exported: " + err);
-  });
-  connect(capture_, &QPushButton::clicked, this, [this] { emit captureRequested(capture_secs_->value()); });
-  connect(capture_use_, &QPushButton::clicked, this, [this] { emit useCaptureRequested(); });
-  connect(capture_save_, &QPushButton::clicked, this, [this] {
-    const QString f = QFileDialog::getSaveFileName(this, "Save calibration", "calibration.json", "calibration (*.json)");
-    if (!f.isEmpty()) emit saveCaptureRequested(f);
-  });
-  connect(marker_, &QComboBox::currentTextChanged, this, [this] { dirty_ = true; refresh(); });
 }
 
 TrackerChoice TrackerPanel::choice() const {

@@ -3,6 +3,7 @@
 // nicp_stages.h (markers, correspondences, normal equations).
 #include "tofgate/registration/nicp.h"
 #include "tofgate/enum_names.h"
+#include "tofgate/numbers.h"
 
 #include <algorithm>
 #include <chrono>
@@ -58,13 +59,7 @@ bool cholmodAvailable() {
 
 const char* toString(Correspondence c) { return enumName(kCorrespondences, c); }
 
-bool parseCorrespondence(const std::string& s, Correspondence* out) {
-  // "auto" is what NICP resolves from the markers it is given, not a strategy to choose by name.
-  Correspondence c = Correspondence::Auto;
-  if (!parseEnumName(kCorrespondences, s, &c) || c == Correspondence::Auto) return false;
-  *out = c;
-  return true;
-}
+bool parseCorrespondence(const std::string& s, Correspondence* out) { return parseEnumName(kCorrespondences, s, out); }
 
 namespace {
 NicpResult registerImpl(const Frame& source, const Frame& target, const std::vector<Marker>& source_markers,
@@ -246,6 +241,30 @@ Frame registeredFrame(const Frame& source, const Cloud& src, const Deformation& 
   return out;
 }
 
+/// The landmark term's pairs: the source vertex nearest each source marker (within 200 mm;
+/// -1 in *vertex if none) and where it should go (the target marker minus the vertex's offset).
+std::vector<std::pair<int, Vec3>> landmarksOf(const PointGrid& sgrid, const Cloud& src, const std::vector<Vec3>& ms,
+                                              const std::vector<Vec3>& mt, std::vector<int>* vertex) {
+  std::vector<std::pair<int, Vec3>> landmarks;
+  for (size_t m = 0; m < ms.size(); ++m) {
+    vertex->push_back(sgrid.nearest(ms[m], 200.0));
+    if (vertex->back() >= 0) landmarks.emplace_back(vertex->back(), mt[m] - (ms[m] - src.p[vertex->back()]));
+  }
+  return landmarks;
+}
+
+/// Convergence: the largest change of a transformed source point between X and Xn (mm).
+double largestChangeMm(const Deformation& def, const Eigen::MatrixXd& X, const Eigen::MatrixXd& Xn) {
+  double change = 0;
+  const int n = static_cast<int>(def.v.size());
+  for (int i = 0; i < n; ++i) {
+    const Vec3 a = (def.v[i].transpose() * X.block<4, 3>(4 * i, 0)).transpose();
+    const Vec3 b = (def.v[i].transpose() * Xn.block<4, 3>(4 * i, 0)).transpose();
+    change = std::max(change, (a - b).norm() * kScaleMm);
+  }
+  return change;
+}
+
 NicpResult registerImpl(const Frame& source, const Frame& target, const std::vector<Marker>& source_markers,
                         const std::vector<Marker>& target_markers, const NicpParams& params, const Frame* source_truth,
                         const std::function<void(const NicpProgress&)>& progress, const std::atomic<bool>* cancel,
@@ -280,11 +299,7 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
   const std::vector<std::pair<int, int>> edges = gridEdges(src);
   // Landmarks: the source vertex nearest each source marker, and where it should go.
   std::vector<int> lm_vertex;
-  std::vector<std::pair<int, Vec3>> landmarks;
-  for (size_t m = 0; m < ms.size(); ++m) {
-    lm_vertex.push_back(sgrid.nearest(ms[m], 200.0));
-    if (lm_vertex.back() >= 0) landmarks.emplace_back(lm_vertex.back(), mt[m] - (ms[m] - src.p[lm_vertex.back()]));
-  }
+  const std::vector<std::pair<int, Vec3>> landmarks = landmarksOf(sgrid, src, ms, mt, &lm_vertex);
   PointGrid tgrid;
   const double spacing = medianSpacing(tgt);
   tgrid.build(tgt.p, std::max(2.0, 1.5 * spacing));
@@ -345,28 +360,19 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
       res.solve_seconds += secondsSince(ts);
       if (cancelRequested()) break;
       ++res.iterations;
-      // Convergence: largest change of a transformed point (mm).
-      double change = 0;
-      for (int i = 0; i < n; ++i) {
-        const Vec3 a = (def.v[i].transpose() * X.block<4, 3>(4 * i, 0)).transpose();
-        const Vec3 b = (def.v[i].transpose() * Xn.block<4, 3>(4 * i, 0)).transpose();
-        change = std::max(change, (a - b).norm() * kScaleMm);
-      }
+      const double change = largestChangeMm(def, X, Xn);
       X.swap(Xn);
-      if (progress) {
-        char buf[96];
-        std::snprintf(buf, sizeof buf, "alpha %.3g, iteration %d, change %.3f mm", alpha, it + 1, change);
-        progress({static_cast<double>(step + 1) / total_steps, buf});
-      }
+      if (progress)
+        progress({static_cast<double>(step + 1) / total_steps, "alpha " + formatGeneral(alpha, 3) + ", iteration " +
+                                                                   std::to_string(it + 1) + ", change " +
+                                                                   formatFixed(change, 3) + " mm"});
       if (change < prm.epsilon_mm) {
         step += prm.max_inner - it - 1;
         break;
       }
     }
     if (res.cancelled) break;
-    char name[32];
-    std::snprintf(name, sizeof name, "alpha %g", alpha);
-    truth.record(name, def, frame, res);
+    truth.record("alpha " + formatGeneral(alpha, 6), def, frame, res);
   }
   if (res.cancelled) {
     res.seconds = secondsSince(t0);

@@ -143,6 +143,15 @@ void RoiSignal::updateScale() {
   if (*mid > 0) s2_ = *mid;
 }
 
+/// What the passes of one frame share: the update rates, the table plane (m, camera frame),
+/// the consensus displacement so far, the variance cap, the time, the ROI plane's axes.
+struct RoiSignal::FrameConstants {
+  float alpha, beta;
+  bool tof, have_kappa;
+  float nx, ny, nz, d0, Lp, cap, t_f;
+  float axx, axy, axz, ayx, ayy, ayz;
+};
+
 RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::vector<std::uint8_t>& roi,
                                  const std::vector<std::uint8_t>& usable, double t_s,
                                  const std::vector<float>* kappa) {
@@ -153,25 +162,80 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   const double dt = std::isfinite(last_t_) ? std::max(0.0, t_s - last_t_) : 0.0;
   last_t_ = t_s;
   if (!std::isfinite(t_first_)) t_first_ = t_s;
-  const float alpha = static_cast<float>(std::min(1.0, dt / p_.reference_time_constant_s));
-  const float beta = static_cast<float>(std::min(1.0, dt / p_.variance_time_constant_s));
-  const bool tof = f.amplitude_kind == AmplitudeKind::Tof;
-  const bool have_kappa = kappa && kappa->size() == f.size();
   const Eigen::Vector3d& n = table.normal;
-  const float nx = static_cast<float>(n.x()), ny = static_cast<float>(n.y()), nz = static_cast<float>(n.z());
-  const float d0 = static_cast<float>(table.distance_m);
-  const float Lp = static_cast<float>(L_);
-  const float cap = std::isfinite(s2_) ? static_cast<float>(p_.free_variance_ratio * s2_) : INFINITY;
-  const float t_f = static_cast<float>(t_s);
-
-  // Pass 1 - every usable ROI pixel: height h, contribution u = kappa (h - h0), weight W, and
-  // the bounding box of the observed points on the ROI plane. A pixel seen for the first time
-  // joins at the current consensus (u = L); a pixel whose kappa was recomputed moves its
-  // reference so that its contribution stays.
   const PlaneAxes axes(n);
-  const float axx = float(axes.ax.x()), axy = float(axes.ax.y()), axz = float(axes.ax.z());
-  const float ayx = float(axes.ay.x()), ayy = float(axes.ay.y()), ayz = float(axes.ay.z());
+  FrameConstants c;
+  c.alpha = static_cast<float>(std::min(1.0, dt / p_.reference_time_constant_s));
+  c.beta = static_cast<float>(std::min(1.0, dt / p_.variance_time_constant_s));
+  c.tof = f.amplitude_kind == AmplitudeKind::Tof;
+  c.have_kappa = kappa && kappa->size() == f.size();
+  c.nx = static_cast<float>(n.x());
+  c.ny = static_cast<float>(n.y());
+  c.nz = static_cast<float>(n.z());
+  c.d0 = static_cast<float>(table.distance_m);
+  c.Lp = static_cast<float>(L_);
+  c.cap = std::isfinite(s2_) ? static_cast<float>(p_.free_variance_ratio * s2_) : INFINITY;
+  c.t_f = static_cast<float>(t_s);
+  c.axx = float(axes.ax.x()), c.axy = float(axes.ax.y()), c.axz = float(axes.ax.z());
+  c.ayx = float(axes.ay.x()), c.ayy = float(axes.ay.y()), c.ayz = float(axes.ay.z());
   float flo[2] = {INFINITY, INFINITY}, fhi[2] = {-INFINITY, -INFINITY};
+  observePixels(f, usable, kappa, c, flo, fhi);  // pass 1
+  const Displacement d = displacement(c.Lp);     // passes 2 and 3
+  const ReferenceUpdate ru = updateReferences(d, c);  // pass 4
+  const size_t observed = ru.observed, reference = ru.reference, outliers = ru.outliers;
+  const double sww_var = ru.sww_var, sw_h0 = ru.sw_h0, sw_ref = ru.sw_ref;
+  const double L = d.L, sw = d.sw;
+  const bool measured = sw > 0;
+  m.observed = observed;
+  m.reference = reference;
+  m.outliers = outliers;
+  if (!std::isfinite(last_scale_t_) || t_s - last_scale_t_ >= 0.5) {
+    last_scale_t_ = t_s;
+    updateScale();
+  }
+  if (reference == 0 || static_cast<int>(observed) < p_.min_points ||
+      observed < p_.min_observed_fraction * reference || !measured) {
+    // Nothing to measure on for stale_s although the ROI's pixels are seen (all outliers: the
+    // patient moved by more than the outlier limits): start over.
+    if (std::isfinite(last_valid_t_) && t_s - last_valid_t_ > p_.stale_s && outliers > observed) {
+      std::vector<std::uint8_t> keep(f.size(), 0);
+      for (std::uint32_t i : idx_) keep[i] = 1;
+      rebuild(keep, f.size());
+    }
+    return m;
+  }
+  L_ = L;
+  last_valid_t_ = t_s;
+  // Settling: at least settle_min_s, until 80 % of the used pixels have a variance estimate
+  // (their weights are then final), at most settle_max_s; then the level C is fixed.
+  if (!settled_) {
+    size_t with_var = 0;
+    for (size_t k = 0; k < K; ++k) with_var += std::isfinite(u_[k]) && count_[k] >= 10;
+    const double age = t_s - t_first_;
+    if (sw_ref > 0) C_ = sw_h0 / sw_ref;  // provisional: the weighted mean reference height
+    if (age >= p_.settle_max_s || (age >= p_.settle_min_s && with_var >= 0.8 * observed)) settled_ = true;
+  }
+  const double H = C_ + L;
+  m.valid = settled_;
+  m.settling = !settled_;
+  m.height_mm = H * 1e3;
+  m.statistical_sigma_mm = sww_var > 0 ? 1e3 * std::sqrt(sww_var) / sw : NAN;
+  m.plane.normal = n;
+  m.plane.distance_m = table.distance_m - H;
+  const double lo[2] = {flo[0], flo[1]}, hi[2] = {fhi[0], fhi[1]};
+  axes.boxCorners(m.plane, lo, hi, m.corners);
+  return m;
+}
+
+// Pass 1 - every usable ROI pixel: height h, contribution u = kappa (h - h0), weight W, and
+// the bounding box of the observed points on the ROI plane. A pixel seen for the first time
+// joins at the current consensus (u = L); a pixel whose kappa was recomputed moves its
+// reference so that its contribution stays.
+void RoiSignal::observePixels(const Frame& f, const std::vector<std::uint8_t>& usable, const std::vector<float>* kappa,
+                              const FrameConstants& c, float flo[2], float fhi[2]) {
+  const bool tof = c.tof, have_kappa = c.have_kappa;
+  const float nx = c.nx, ny = c.ny, nz = c.nz, d0 = c.d0, Lp = c.Lp, cap = c.cap, t_f = c.t_f;
+  const float axx = c.axx, axy = c.axy, axz = c.axz, ayx = c.ayx, ayy = c.ayy, ayz = c.ayz;
   auto one = [&](size_t k) {
     const std::uint32_t i = idx_[k];
     const Point3f& p = f.points[i];
@@ -279,8 +343,12 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
 #endif
     for (; j < sp.len; ++j) one(sp.k0 + j);
   }
-  // Passes 2 and 3 - the displacement L: weighted mean of u around the last L (90 mm), then
-  // around that (30 mm).
+}
+
+// Passes 2 and 3 - the displacement L: weighted mean of u around the last L (90 mm), then
+// around that (30 mm).
+RoiSignal::Displacement RoiSignal::displacement(float Lp) const {
+  const size_t K = idx_.size();
   const float outl = static_cast<float>(p_.outlier_mm * 1e-3);
   float centre = Lp, lim = 3 * outl, sel_centre = centre, sel_lim = lim;
   double L = Lp, sw = 0;
@@ -321,9 +389,17 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
     centre = static_cast<float>(L);
     lim = outl;
   }
-  // Pass 4 - counts, the standard error, then the updates: the references move along the
-  // shape only (sum_k W_k kappa_k dh0_k = 0: the level is kept), the variances follow the
-  // residuals; unobserved pixels leave the set after stale_s.
+  return Displacement{L, sw, sel_centre, sel_lim};
+}
+
+// Pass 4 - counts, the standard error, then the updates: the references move along the
+// shape only (sum_k W_k kappa_k dh0_k = 0: the level is kept), the variances follow the
+// residuals; unobserved pixels leave the set after stale_s.
+RoiSignal::ReferenceUpdate RoiSignal::updateReferences(const Displacement& d, const FrameConstants& c) {
+  const size_t K = idx_.size();
+  const float alpha = c.alpha, beta = c.beta, t_f = c.t_f;
+  const double L = d.L, sw = d.sw;
+  const float sel_centre = d.sel_centre, sel_lim = d.sel_lim;
   size_t observed = 0, reference = 0, outliers = 0;
   double sww_var = 0, sw_h0 = 0, sw_ref = 0;
   const float Lf = static_cast<float>(L), s2f = std::isfinite(s2_) ? static_cast<float>(s2_) : NAN;
@@ -427,45 +503,7 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
     const float vk = count_[k] >= 10 && var_[k] > 0 ? var_[k] : s2f / w;
     sww_var += static_cast<double>(w) * w * vk;
   }
-  m.observed = observed;
-  m.reference = reference;
-  m.outliers = outliers;
-  if (!std::isfinite(last_scale_t_) || t_s - last_scale_t_ >= 0.5) {
-    last_scale_t_ = t_s;
-    updateScale();
-  }
-  if (reference == 0 || static_cast<int>(observed) < p_.min_points ||
-      observed < p_.min_observed_fraction * reference || !measured) {
-    // Nothing to measure on for stale_s although the ROI's pixels are seen (all outliers: the
-    // patient moved by more than the outlier limits): start over.
-    if (std::isfinite(last_valid_t_) && t_s - last_valid_t_ > p_.stale_s && outliers > observed) {
-      std::vector<std::uint8_t> keep(f.size(), 0);
-      for (std::uint32_t i : idx_) keep[i] = 1;
-      rebuild(keep, f.size());
-    }
-    return m;
-  }
-  L_ = L;
-  last_valid_t_ = t_s;
-  // Settling: at least settle_min_s, until 80 % of the used pixels have a variance estimate
-  // (their weights are then final), at most settle_max_s; then the level C is fixed.
-  if (!settled_) {
-    size_t with_var = 0;
-    for (size_t k = 0; k < K; ++k) with_var += std::isfinite(u_[k]) && count_[k] >= 10;
-    const double age = t_s - t_first_;
-    if (sw_ref > 0) C_ = sw_h0 / sw_ref;  // provisional: the weighted mean reference height
-    if (age >= p_.settle_max_s || (age >= p_.settle_min_s && with_var >= 0.8 * observed)) settled_ = true;
-  }
-  const double H = C_ + L;
-  m.valid = settled_;
-  m.settling = !settled_;
-  m.height_mm = H * 1e3;
-  m.statistical_sigma_mm = sww_var > 0 ? 1e3 * std::sqrt(sww_var) / sw : NAN;
-  m.plane.normal = n;
-  m.plane.distance_m = table.distance_m - H;
-  const double lo[2] = {flo[0], flo[1]}, hi[2] = {fhi[0], fhi[1]};
-  axes.boxCorners(m.plane, lo, hi, m.corners);
-  return m;
+  return ReferenceUpdate{observed, reference, outliers, sww_var, sw_h0, sw_ref};
 }
 
 }  // namespace tofgate

@@ -81,42 +81,41 @@ std::optional<Plane> TableEstimator::mean() const {
   return out;
 }
 
-PatientMask segmentPatient(const Frame& f, const Plane& table, const PatientSegmentationParams& p) {
-  // Connected components of the candidate pixels (above the table by more than min_height,
-  // below max_height), 4-connected and depth-continuous, labelled by runs: a run is a maximal
-  // horizontal stretch of candidates, each continuous with its left neighbour; runs of
-  // consecutive rows join (union-find over runs) where a pixel is continuous with the one
-  // above. One pass over the pixels; the rest is per run.
-  PatientMask pm;
-  const size_t N = f.size();
-  const int W = f.width, H = f.height;
-  pm.mask.assign(N, 0);
-  if (N == 0) return pm;
-  const float nx = static_cast<float>(table.normal.x()), ny = static_cast<float>(table.normal.y()),
-              nz = static_cast<float>(table.normal.z()), d = static_cast<float>(table.distance_m);
-  const float lo = static_cast<float>(p.min_height_mm * 1e-3), hi = static_cast<float>(p.max_height_mm * 1e-3);
-  const float jump2 = static_cast<float>(std::pow(p.max_depth_jump_mm * 1e-3, 2));
-  struct Run {
-    std::int32_t row, begin, end;  // [begin, end) columns
-    std::int32_t parent;
-  };
-  std::vector<Run> runs;
-  runs.reserve(static_cast<size_t>(H) * 4);
-  auto find = [&](std::int32_t x) {
-    while (runs[x].parent != x) {
-      runs[x].parent = runs[runs[x].parent].parent;
-      x = runs[x].parent;
-    }
-    return x;
-  };
-  auto near = [&](const Point3f& a, const Point3f& b) {
-    const float dx = a.x - b.x, dy = a.y - b.y, dz = a.z - b.z;
-    return dx * dx + dy * dy + dz * dz <= jump2;  // false if either is invalid (NaN)
-  };
-  // Per pixel of a row: bit 0 = candidate, bit 1 = continuous with the left neighbour, bit 2 =
-  // with the one above (SIMD where available, four pixels at a time).
-  std::vector<std::uint8_t> flags(W);
-  auto rowFlags = [&](const Point3f* row, const Point3f* up) {
+namespace {
+
+/// A maximal horizontal stretch of candidate pixels, each continuous with its left neighbour;
+/// parent: union-find over runs (a root is its own parent).
+struct Run {
+  std::int32_t row, begin, end;  // [begin, end) columns
+  std::int32_t parent;
+};
+
+std::int32_t findRoot(std::vector<Run>& runs, std::int32_t x) {
+  while (runs[x].parent != x) {
+    runs[x].parent = runs[runs[x].parent].parent;
+    x = runs[x].parent;
+  }
+  return x;
+}
+
+/// Per pixel of a row: bit 0 = candidate (above the table by more than min_height, below
+/// max_height), bit 1 = continuous in depth with the left neighbour, bit 2 = with the one above
+/// (SIMD where available, four pixels at a time).
+class RowFlags {
+ public:
+  RowFlags(const Plane& table, const PatientSegmentationParams& p, int width)
+      : nx_(static_cast<float>(table.normal.x())), ny_(static_cast<float>(table.normal.y())),
+        nz_(static_cast<float>(table.normal.z())), d_(static_cast<float>(table.distance_m)),
+        lo_(static_cast<float>(p.min_height_mm * 1e-3)), hi_(static_cast<float>(p.max_height_mm * 1e-3)),
+        jump2_(static_cast<float>(std::pow(p.max_depth_jump_mm * 1e-3, 2))), flags(width) {}
+
+  void compute(const Point3f* row, const Point3f* up) {
+    const int W = static_cast<int>(flags.size());
+    const float nx = nx_, ny = ny_, nz = nz_, d = d_, lo = lo_, hi = hi_, jump2 = jump2_;
+    auto near = [&](const Point3f& a, const Point3f& b) {
+      const float dx = a.x - b.x, dy = a.y - b.y, dz = a.z - b.z;
+      return dx * dx + dy * dy + dz * dz <= jump2;  // false if either is invalid (NaN)
+    };
     auto one = [&](int u) {
       const Point3f& q = row[u];
       const float h = nx * q.x + ny * q.y + nz * q.z + d;  // NaN for invalid pixels
@@ -152,12 +151,71 @@ PatientMask segmentPatient(const Frame& f, const Plane& table, const PatientSegm
     }
 #endif
     for (; u < W; ++u) one(u);
-  };
+  }
+
+ private:
+  float nx_, ny_, nz_, d_, lo_, hi_, jump2_;
+
+ public:
+  std::vector<std::uint8_t> flags;
+};
+
+/// The largest component of the runs (ties: the first in scan order) into pm (mask, count,
+/// bounding rows and columns), if it has at least min_points pixels.
+void keepLargestComponent(std::vector<Run>& runs, int W, int H, int min_points, PatientMask& pm) {
+  std::vector<std::uint32_t> size(runs.size(), 0);
+  std::int32_t best = -1;
+  std::uint32_t best_n = 0;
+  for (size_t r = 0; r < runs.size(); ++r) {
+    const std::int32_t root = findRoot(runs, static_cast<std::int32_t>(r));
+    size[root] += static_cast<std::uint32_t>(runs[r].end - runs[r].begin);
+  }
+  for (size_t r = 0; r < runs.size(); ++r)
+    if (size[r] > best_n) {
+      best_n = size[r];
+      best = static_cast<std::int32_t>(r);
+    }
+  if (best < 0 || static_cast<int>(best_n) < min_points) return;
+  int row_min = H, row_max = -1, col_min = W, col_max = -1;
+  for (size_t r = 0; r < runs.size(); ++r) {
+    if (runs[r].parent != best && findRoot(runs, static_cast<std::int32_t>(r)) != best) continue;
+    const Run& run = runs[r];
+    std::fill(pm.mask.begin() + static_cast<long>(run.row) * W + run.begin,
+              pm.mask.begin() + static_cast<long>(run.row) * W + run.end, std::uint8_t{1});
+    row_min = std::min(row_min, run.row);
+    row_max = std::max(row_max, run.row);
+    col_min = std::min(col_min, run.begin);
+    col_max = std::max(col_max, run.end - 1);
+  }
+  pm.count = best_n;
+  pm.row_min = row_min;
+  pm.row_max = row_max;
+  pm.col_min = col_min;
+  pm.col_max = col_max;
+}
+
+}  // namespace
+
+PatientMask segmentPatient(const Frame& f, const Plane& table, const PatientSegmentationParams& p) {
+  // Connected components of the candidate pixels (above the table by more than min_height,
+  // below max_height), 4-connected and depth-continuous, labelled by runs: a run is a maximal
+  // horizontal stretch of candidates, each continuous with its left neighbour; runs of
+  // consecutive rows join (union-find over runs) where a pixel is continuous with the one
+  // above. One pass over the pixels; the rest is per run.
+  PatientMask pm;
+  const size_t N = f.size();
+  const int W = f.width, H = f.height;
+  pm.mask.assign(N, 0);
+  if (N == 0) return pm;
+  std::vector<Run> runs;
+  runs.reserve(static_cast<size_t>(H) * 4);
+  RowFlags rows(table, p, W);
+  const std::vector<std::uint8_t>& flags = rows.flags;
   // Run id of each pixel of the previous and the current row (-1: not a candidate).
   std::vector<std::int32_t> prev(W, -1), cur(W, -1);
   for (int v = 0; v < H; ++v) {
     const Point3f* row = &f.points[static_cast<size_t>(v) * W];
-    rowFlags(row, v > 0 ? row - W : nullptr);
+    rows.compute(row, v > 0 ? row - W : nullptr);
     std::int32_t run = -1, last_up = -1;
     for (int u = 0; u < W; ++u) {
       const std::uint8_t fl = flags[u];
@@ -175,7 +233,7 @@ PatientMask segmentPatient(const Frame& f, const Plane& table, const PatientSegm
       cur[u] = run;
       if ((fl & 4) && prev[u] >= 0 && prev[u] != last_up) {
         last_up = prev[u];  // the rest of this run next to the same upper run: already joined
-        const std::int32_t a = find(run), b = find(prev[u]);
+        const std::int32_t a = findRoot(runs, run), b = findRoot(runs, prev[u]);
         if (a != b) runs[std::max(a, b)].parent = std::min(a, b);
       }
     }
@@ -183,36 +241,7 @@ PatientMask segmentPatient(const Frame& f, const Plane& table, const PatientSegm
     std::swap(prev, cur);
   }
   if (runs.empty()) return pm;
-  // Component sizes at the roots; the largest component (ties: the first in scan order).
-  std::vector<std::uint32_t> size(runs.size(), 0);
-  std::int32_t best = -1;
-  std::uint32_t best_n = 0;
-  for (size_t r = 0; r < runs.size(); ++r) {
-    const std::int32_t root = find(static_cast<std::int32_t>(r));
-    size[root] += static_cast<std::uint32_t>(runs[r].end - runs[r].begin);
-  }
-  for (size_t r = 0; r < runs.size(); ++r)
-    if (size[r] > best_n) {
-      best_n = size[r];
-      best = static_cast<std::int32_t>(r);
-    }
-  if (best < 0 || static_cast<int>(best_n) < p.min_points) return pm;
-  int row_min = H, row_max = -1, col_min = W, col_max = -1;
-  for (size_t r = 0; r < runs.size(); ++r) {
-    if (runs[r].parent != best && find(static_cast<std::int32_t>(r)) != best) continue;
-    const Run& run = runs[r];
-    std::fill(pm.mask.begin() + static_cast<long>(run.row) * W + run.begin,
-              pm.mask.begin() + static_cast<long>(run.row) * W + run.end, std::uint8_t{1});
-    row_min = std::min(row_min, run.row);
-    row_max = std::max(row_max, run.row);
-    col_min = std::min(col_min, run.begin);
-    col_max = std::max(col_max, run.end - 1);
-  }
-  pm.count = best_n;
-  pm.row_min = row_min;
-  pm.row_max = row_max;
-  pm.col_min = col_min;
-  pm.col_max = col_max;
+  keepLargestComponent(runs, W, H, p.min_points, pm);
   return pm;
 }
 

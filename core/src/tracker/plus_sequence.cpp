@@ -28,13 +28,10 @@ struct FrameFields {
   std::map<std::string, std::string> transform, status;  // by tool
 };
 
-}  // namespace
-
-TrackerRecording parsePlusSequence(const std::string& text, const std::string& name) {
-  TrackerRecording rec;
-  std::map<std::string, std::string> header;
-  std::map<long, FrameFields> frames;
-  std::vector<std::string> tool_order;
+/// The metafile's header lines (Key = Value) and its frames' fields up to ElementDataFile;
+/// false when that line never comes (a truncated file).
+bool readFields(const std::string& text, const std::string& name, std::map<std::string, std::string>& header,
+                std::map<long, FrameFields>& frames, std::vector<std::string>& tool_order) {
   size_t pos = 0, line_no = 0;
   bool done = false;
   while (pos < text.size() && !done) {
@@ -82,6 +79,62 @@ TrackerRecording parsePlusSequence(const std::string& text, const std::string& n
       appendIfNew(tool_order, tool);
     }
   }
+  return done;
+}
+
+/// One tool's pose in one frame: its transform (16 numbers, row-major, mm) and status; a
+/// tool absent from the frame is MISSING, an OK matrix that is not rigid is read as MISSING
+/// (and reported).
+ToolPose toolPose(const FrameFields& fr, const std::string& tool, long idx, const std::string& name,
+                  TrackerReadReport& report) {
+  ToolPose p;
+  p.tool = tool;
+  auto tr = fr.transform.find(tool);
+  if (tr == fr.transform.end()) return p;  // not in this frame: MISSING
+  Eigen::Matrix4d m;
+  std::string_view v = tr->second;
+  int k = 0;
+  while (!v.empty() && k <= 16) {
+    v = trim(v);
+    if (v.empty()) break;
+    const size_t sp = v.find(' ');
+    double d;
+    if (!parseNumber(v.substr(0, sp), &d))
+      throw TrackerFormatError(name + ": frame " + std::to_string(idx) + " " + tool + ": not a number in the transform");
+    if (k < 16) m(k / 4, k % 4) = d;
+    ++k;
+    v = sp == std::string_view::npos ? std::string_view() : v.substr(sp + 1);
+  }
+  if (k != 16)
+    throw TrackerFormatError(name + ": frame " + std::to_string(idx) + " " + tool + ": the transform has " +
+                             std::to_string(k) + " numbers, not 16");
+  ToolStatus st = ToolStatus::Ok;
+  if (auto it = fr.status.find(tool); it != fr.status.end() && !parseToolStatus(it->second, &st))
+    throw TrackerFormatError(name + ": frame " + std::to_string(idx) + " " + tool + ": unknown status '" +
+                             it->second + "'");
+  p.status = st;
+  if (st == ToolStatus::Ok && !poseFromMatrix(m, &p.p_mm, &p.q)) {
+    ++report.invalid_poses;
+    if (report.invalid_poses <= 5)
+      report.warnings.push_back("frame " + std::to_string(idx) + " " + tool +
+                                    ": OK with a matrix that is not a rigid transform: read as MISSING");
+    p.status = ToolStatus::Missing;
+  }
+  if (p.status != ToolStatus::Ok) {
+    p.p_mm.setConstant(NAN);
+    p.q = Eigen::Quaterniond::Identity();
+  }
+  return p;
+}
+
+}  // namespace
+
+TrackerRecording parsePlusSequence(const std::string& text, const std::string& name) {
+  TrackerRecording rec;
+  std::map<std::string, std::string> header;
+  std::map<long, FrameFields> frames;
+  std::vector<std::string> tool_order;
+  const bool done = readFields(text, name, header, frames, tool_order);
   if (header.find("ObjectType") == header.end())
     throw TrackerFormatError(name + ": no ObjectType: not a PLUS sequence metafile");
   if (!done) throw TrackerFormatError(name + ": no ElementDataFile line: the file is truncated");
@@ -113,47 +166,7 @@ TrackerRecording parsePlusSequence(const std::string& text, const std::string& n
     TrackerSample s;
     s.t_s = fr.t;
     for (const std::string& tool : tool_order) {
-      ToolPose p;
-      p.tool = tool;
-      auto tr = fr.transform.find(tool);
-      if (tr == fr.transform.end()) {
-        s.tools.push_back(p);  // not in this frame: MISSING
-        continue;
-      }
-      Eigen::Matrix4d m;
-      std::string_view v = tr->second;
-      int k = 0;
-      while (!v.empty() && k <= 16) {
-        v = trim(v);
-        if (v.empty()) break;
-        const size_t sp = v.find(' ');
-        double d;
-        if (!parseNumber(v.substr(0, sp), &d))
-          throw TrackerFormatError(name + ": frame " + std::to_string(idx) + " " + tool + ": not a number in the transform");
-        if (k < 16) m(k / 4, k % 4) = d;
-        ++k;
-        v = sp == std::string_view::npos ? std::string_view() : v.substr(sp + 1);
-      }
-      if (k != 16)
-        throw TrackerFormatError(name + ": frame " + std::to_string(idx) + " " + tool + ": the transform has " +
-                                 std::to_string(k) + " numbers, not 16");
-      ToolStatus st = ToolStatus::Ok;
-      if (auto it = fr.status.find(tool); it != fr.status.end() && !parseToolStatus(it->second, &st))
-        throw TrackerFormatError(name + ": frame " + std::to_string(idx) + " " + tool + ": unknown status '" +
-                                 it->second + "'");
-      p.status = st;
-      if (st == ToolStatus::Ok && !poseFromMatrix(m, &p.p_mm, &p.q)) {
-        ++rec.report.invalid_poses;
-        if (rec.report.invalid_poses <= 5)
-          rec.report.warnings.push_back("frame " + std::to_string(idx) + " " + tool +
-                                        ": OK with a matrix that is not a rigid transform: read as MISSING");
-        p.status = ToolStatus::Missing;
-      }
-      if (p.status != ToolStatus::Ok) {
-        p.p_mm.setConstant(NAN);
-        p.q = Eigen::Quaterniond::Identity();
-      }
-      s.tools.push_back(p);
+      s.tools.push_back(toolPose(fr, tool, idx, name, rec.report));
     }
     rec.samples.push_back(std::move(s));
   }

@@ -120,6 +120,25 @@ class RoiSignal {
  private:
   void rebuild(const std::vector<std::uint8_t>& roi, size_t n);
   void updateScale();
+  // The passes of update(), in order.
+  struct FrameConstants;
+  /// Pass 1: each usable ROI pixel's contribution u = kappa (h - h0) and weight, joining and
+  /// re-referenced pixels; the bounding box of the observed points on the ROI plane.
+  void observePixels(const Frame& f, const std::vector<std::uint8_t>& usable, const std::vector<float>* kappa,
+                     const FrameConstants& c, float flo[2], float fhi[2]);
+  /// Passes 2 and 3: the displacement L (m) and its weight sum; the window of its inliers.
+  struct Displacement {
+    double L, sw;
+    float sel_centre, sel_lim;
+  };
+  Displacement displacement(float previous_L) const;
+  /// Pass 4: counts, the standard error's sum, the level's sums; the references, variances
+  /// and the reference set updated.
+  struct ReferenceUpdate {
+    size_t observed, reference, outliers;
+    double sww_var, sw_h0, sw_ref;
+  };
+  ReferenceUpdate updateReferences(const Displacement& d, const FrameConstants& c);
 
   RoiSignalParams p_;
   std::vector<std::uint32_t> idx_;  // ROI pixels

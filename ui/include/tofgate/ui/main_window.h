@@ -4,6 +4,7 @@
 // latest for the views, all of them queued by the engine thread's listener for the curves),
 // long jobs run on worker threads with progress and cancel.
 // ui/ links core only: sources are made by a SourceFactory that app/ fills with devices/.
+#include <QList>
 #include <QMainWindow>
 #include <QSettings>
 #include <QTimer>
@@ -177,6 +178,11 @@ class MainWindow : public QMainWindow {
   QWidget* buildSourcePanel(QWidget* parent);
   QGroupBox* buildGatingPanel(QWidget* parent, QString* gating_note);
   void buildMenus();
+  QList<QAction*> buildFileMenu();
+  void buildAcquisitionMenu();
+  QList<QAction*> buildRoiMenu();
+  void buildViewMenu();
+  void buildRegistrationMenu();
   void poll();
   void updateStatus(const EngineStatus& st, const ResultPtr& r);
   void onRoisEdited(const std::vector<Roi>& rois);

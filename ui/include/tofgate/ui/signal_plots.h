@@ -128,6 +128,18 @@ class SignalPlots : public QWidget {
     std::vector<std::pair<double, double>> beam_spans;
   };
   void fitValueAxis(Curve& c);
+  // The steps of refresh(), per curve.
+  struct WindowSamples {
+    size_t i0 = 0;                                 ///< first sample of the window in the curve
+    std::vector<std::pair<size_t, size_t>> segs;  ///< [begin, end) into t / v
+    std::vector<double> t, v;
+    std::vector<std::uint32_t> seg;
+    double vmin = INFINITY, vmax = -INFINITY;
+  };
+  static WindowSamples windowSamples(const Curve& c, double t0, double t1);
+  void drawSegments(Curve& c, WindowSamples& w, double off);
+  void drawGateBand(Curve& c, double t0, double t1, double off);
+  void drawBeamAndMarks(Curve& c, size_t i0, double t0, double t1, double off);
   void updateScrollRange();
   double pickable_from_s_ = NAN;
   void rebuild(const EngineResult& r);

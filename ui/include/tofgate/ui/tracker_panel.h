@@ -18,6 +18,7 @@ class QLabel;
 class QLineEdit;
 class QPushButton;
 class QSpinBox;
+class QVBoxLayout;
 namespace QtCharts {
 class QChartView;
 class QLineSeries;
@@ -70,6 +71,9 @@ class TrackerPanel : public QWidget {
 
  private:
   void renderTo(QPainter& p, const QRect& r);
+  QWidget* buildSourceBox();
+  QWidget* buildCaptureBox();
+  void buildTrajectoryPlot(QVBoxLayout* l);
   void setState(const QString& text, const QString& style);  // both state lines
   QWidget* source_box_ = nullptr;
   QComboBox* kind_ = nullptr;
