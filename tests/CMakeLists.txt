@@ -33,16 +33,14 @@ endif()
 # reported racing with itself: OMP_NUM_THREADS=1 and tsan.supp (those two libraries only).
 if(TOFGATE_TSAN_TESTS)
   add_executable(engine_tests_tsan test_engine.cpp test_gating.cpp test_engine_gating.cpp test_breathing.cpp
-    test_registration.cpp test_tracker_stream.cpp test_simulator.cpp test_jobs.cpp test_main.cpp)
+    test_registration.cpp test_tracker_stream.cpp test_simulator.cpp test_jobs.cpp test_source_session.cpp test_main.cpp)
   target_link_libraries(engine_tests_tsan PRIVATE tofgate_devices_tsan GTest::gtest)
   target_compile_options(engine_tests_tsan PRIVATE ${TOFGATE_WARNINGS})
   target_compile_definitions(engine_tests_tsan PRIVATE TOFGATE_TEST_DATA="${TOFGATE_TEST_DATA}" TOFGATE_CLI="$<TARGET_FILE:tofgate-cli>")
-  # Every test of these files but one: the live tracker tests run since the simulator's ray caster
-  # is left uninstrumented (13 fps here, not 1-2); MarkerChannelGatesWithItsOwnReasons did not see
-  # tracker-lost within its 2 s in the CI rehearsal of stop 26 (its waits are longer now; it runs
-  # in core_tests and the ASan build).
-  add_test(NAME engine_tests_tsan COMMAND engine_tests_tsan --gtest_brief=1
-           --gtest_filter=-EngineTracker.MarkerChannelGatesWithItsOwnReasons)
+  # Every test of these files (the live tracker tests run since the simulator's ray caster is left
+  # uninstrumented: 13 fps here, not 1-2), and the workstation's source lifecycle (start, stop,
+  # fault injector, tracker attach and detach with the engine's threads running).
+  add_test(NAME engine_tests_tsan COMMAND engine_tests_tsan --gtest_brief=1)
   # Alone (RUN_SERIAL): its real-time threads run 10-100x slower instrumented; beside another
   # test on a 2-core machine the engine fell below the frame rate the gate needs to open (the CI
   # run of stop 24: the beam never opened in 60 s).
