@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include "test_util.h"
@@ -14,6 +15,7 @@
 #include "tofgate/devices/usb_discovery.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/engine/ring_buffer.h"
+#include "tofgate/recording.h"
 
 namespace tofgate {
 namespace {
@@ -150,6 +152,66 @@ TEST(Engine, RecordsWhatItProcesses) {
   }
   EXPECT_GT(tracking, static_cast<int>(written) - 12);
   EXPECT_EQ(player.status().state, SourceState::Finished);
+}
+
+// Issue 16 §5: a disk slower than the camera for a while. The recorder's queue takes the frames
+// (none lost, "disk behind" visible in recording_queued_frames) and, once it has drained, the
+// memory the backlog held goes back to the system: the 60-minute soak of stop 26 kept 190 MB
+// resident after such a backlog drained (glibc keeps freed heap), which is what this guards.
+TEST(Engine, ASlowDiskQueuesFramesAndReturnsTheirMemoryWhenItCatchesUp) {
+  auto rssMb = [] {
+    std::ifstream in("/proc/self/status");
+    std::string line;
+    while (std::getline(in, line))
+      if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+    return double(NAN);
+  };
+  SimulatedPatientConfig cfg;
+  cfg.realtime = false;
+  SimulatedPatientCamera sim(cfg);
+  std::vector<FramePtr> frames;
+  for (int k = 0; k < 8; ++k) frames.push_back(std::make_shared<Frame>(sim.render(k)));
+  const double frame_mb = frames[0]->size() * (sizeof(Point3f) + sizeof(float)) / 1e6;
+  FrameListSource src(frames, 1000000, 20.0, true);  // paced at 20 fps: a slow disk's drain keeps up
+  Engine engine;
+  ASSERT_TRUE(engine.start(&src));
+  const std::string dir = test::freshDir("slow_disk") + "/session";
+  std::string err;
+  ASSERT_TRUE(engine.startRecording(dir, &err)) << err;
+  ASSERT_TRUE(test::waitFor([&] { return engine.status().recorded_frames >= 20; }, 60));
+  const double rss0 = rssMb();
+  // The disk slows down: 100 ms more per frame (500 under a sanitizer, whose engine is slower),
+  // until the queue holds more than the 32 frames from which the heap is handed back.
+  const size_t backlog = test::quick() ? 40 : 100;
+  engine.setRecorderWriteDelay(test::quick() ? 500 : 100);
+  ASSERT_TRUE(test::waitFor([&] { return engine.status().recording_queued_frames >= backlog; }, 90))
+      << "queued " << engine.status().recording_queued_frames;
+  const double rss_backlog = rssMb();
+  engine.setRecorderWriteDelay(0);
+  ASSERT_TRUE(test::waitFor([&] {
+    const EngineStatus st = engine.status();
+    return st.recording_queued_frames == 0 && st.recording_heap_returns >= 1;
+  }, 90)) << "queued " << engine.status().recording_queued_frames;
+  const double rss_after = rssMb();
+  const EngineStatus st = engine.status();
+  engine.stopRecording();  // drains what came since: every frame is written
+  const std::uint64_t written = engine.status().recorded_frames;
+  engine.stop();
+  std::printf("[ slow disk ] %zu+ frames queued (%.1f MB each): RSS %.1f -> %.1f MB with the backlog -> %.1f MB after "
+              "it drained; %llu heap returns, %llu dropped\n",
+              backlog, frame_mb, rss0, rss_backlog, rss_after, (unsigned long long)st.recording_heap_returns,
+              (unsigned long long)st.recording_dropped_frames);
+  EXPECT_EQ(st.recording_dropped_frames, 0u);  // 512 frames of queue: nothing lost
+  EXPECT_TRUE(st.recording_error.empty()) << st.recording_error;
+  // Every frame the engine processed while recording is in the directory and reads back.
+  RecordingReader rr(dir);
+  EXPECT_EQ(rr.size(), written);
+  EXPECT_GE(written, st.recorded_frames);
+  if (!test::quick()) {
+    // (Sanitizer allocators keep their own heap: malloc_trim does not apply there.)
+    EXPECT_GT(rss_backlog - rss0, 0.5 * backlog * frame_mb) << "the backlog did not hold the frames' memory";
+    EXPECT_LT(rss_after - rss0, 5.0) << "the drained backlog stayed resident";
+  }
 }
 
 // Issue 16 §6: the disk fills while recording (RLIMIT_FSIZE: no file may grow past 4 KB from

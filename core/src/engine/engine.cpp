@@ -335,6 +335,7 @@ bool Engine::startRecording(const std::string& dir, std::string* error) {
     stats_.recording_dropped_frames = 0;
     stats_.recording_queued_frames = 0;
     stats_.recording_write_ms_max = 0;
+    stats_.recording_heap_returns = 0;
     stats_.recording_error.clear();
   }
   rec_running_ = true;
@@ -399,14 +400,21 @@ void Engine::recorderLoop() {
       copy.index = static_cast<std::int64_t>(writer_->framesWritten());
       const auto w0 = std::chrono::steady_clock::now();
       writer_->append(copy);
+      if (const double delay = rec_write_delay_ms_.load(); delay > 0)
+        std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(delay));  // a slow disk (QA)
       const double write_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
       const size_t queued = rec_ring_->size();
       backlog = std::max(backlog, queued);
       if (queued == 0) {
         // The disk caught up after a backlog: hand the queue's freed frames back to the system
         // (glibc keeps freed heap for reuse; the soak saw 190 MB stay resident after a drain).
-        if (backlog >= kTrimBacklog) releaseFreeHeap();
+        const bool trim = backlog >= kTrimBacklog;
+        if (trim) releaseFreeHeap();
         backlog = 0;
+        if (trim) {
+          std::lock_guard<std::mutex> lk(mu_);
+          ++stats_.recording_heap_returns;
+        }
       }
       std::lock_guard<std::mutex> lk(mu_);
       stats_.recorded_frames = writer_->framesWritten();

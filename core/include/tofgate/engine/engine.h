@@ -46,6 +46,9 @@ struct EngineStatus {
   /// here before any frame is dropped.
   std::uint64_t recording_queued_frames = 0;
   double recording_write_ms_max = 0;
+  /// Times this recording handed the heap back to the system after a backlog of 32+ queued
+  /// frames drained (glibc keeps freed memory for reuse: a drained backlog stayed resident).
+  std::uint64_t recording_heap_returns = 0;
   /// Camera time of the recording's first frame (its frames are written from t = 0); NaN before.
   double recording_start_camera_s = NAN;
   double stall_timeout_ms = NAN;   ///< the timeout in force (from the measured frame interval)
@@ -105,6 +108,9 @@ class Engine {
   /// frames are the pinhole image of the camera's intrinsics, the PCD layout otherwise.
   void setRecordingLayout(RecordingLayout layout) { recording_layout_ = layout; }
   void stopRecording();
+  /// QA and tests (issue 16 §5, §6): every recorded frame's write takes `ms` longer - a slow
+  /// disk, to see the queue grow, "disk behind", and the heap returned when it drains. 0: off.
+  void setRecorderWriteDelay(double ms) { rec_write_delay_ms_ = ms; }
 
  private:
   void run();
@@ -140,6 +146,7 @@ class Engine {
   std::string rec_dir_;
   std::thread rec_thread_;
   std::atomic<bool> rec_running_{false};
+  std::atomic<double> rec_write_delay_ms_{0};
 };
 
 }  // namespace tofgate
