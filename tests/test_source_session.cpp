@@ -87,12 +87,22 @@ FramePtr simulatedFrame() {
   return std::make_shared<Frame>(sim.render(0));
 }
 
-TEST(SourceSession, StartsStopsAndForgetsASourceThatCannotStart) {
+/// The fake devices, their factory, an engine and the session over them.
+struct SessionRig {
   FakeDevices dev;
-  dev.frame = simulatedFrame();
-  const SourceFactory factory = dev.factory();
+  SourceFactory factory;
   Engine engine;
-  SourceSession s(engine, factory);
+  SessionRig() {
+    dev.frame = simulatedFrame();
+    factory = dev.factory();
+  }
+};
+
+TEST(SourceSession, StartsStopsAndForgetsASourceThatCannotStart) {
+  SessionRig rig;
+  FakeDevices& dev = rig.dev;
+  Engine& engine = rig.engine;
+  SourceSession s(engine, rig.factory);
   std::string err;
   EXPECT_FALSE(s.openRecording("/nowhere", &err).source);
   EXPECT_EQ(err, "recordings cannot be played in this build");
@@ -127,10 +137,9 @@ TEST(SourceSession, StartsStopsAndForgetsASourceThatCannotStart) {
 }
 
 TEST(SourceSession, FaultInjectorWrapsEverySourceStartedAfterItIsEnabled) {
-  FakeDevices dev;
-  dev.frame = simulatedFrame();
-  const SourceFactory factory = dev.factory();
-  Engine engine;
+  SessionRig rig;
+  const SourceFactory& factory = rig.factory;
+  Engine& engine = rig.engine;
   SourceSession s(engine, factory);
   std::string err;
   EXPECT_FALSE(s.enableFaultInjection());  // no source yet: nothing to restart

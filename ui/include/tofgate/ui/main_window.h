@@ -56,8 +56,6 @@ using ::tofgate::SourceFactory;
 using ::tofgate::SourceHandle;
 using ::tofgate::TrackerHandle;
 
-/// "m:ss.s" (or "h:mm:ss" from an hour) for a recording time in seconds (source_panel.h).
-QString clockText(double seconds);
 
 class MainWindow : public QMainWindow {
   Q_OBJECT
