@@ -1,12 +1,12 @@
 // tofgate: the operator workstation. Wires devices/ into the ui/ MainWindow.
 //   tofgate [--source sim|RECORDING_DIR] [--pattern P] [--fps F] [--view3d auto|widget|window]
 //           [--gate-port N] [--screenshot FILE] [--quit-after SECONDS] [--fault-injection] [--version]
+#include <QVTKOpenGLNativeWidget.h>
 #include <QApplication>
 #include <QCommandLineParser>
 #include <QDir>
 #include <QSurfaceFormat>
 #include <QTimer>
-#include <QVTKOpenGLNativeWidget.h>
 #include <cstdio>
 
 #include "source_factory.h"
@@ -102,10 +102,10 @@ int main(int argc, char** argv) {
         std::printf("tofgate: screenshot saved to %s (%dx%d)\n", qPrintable(file), img.width(), img.height());
       }
       const auto d = w.displayStats();
-      std::printf("tofgate: display over %.1f s: GUI thread %.0f %% of one core, GL rasteriser threads %.0f %%, "
-                  "3-D view %.1f Hz (%s; mesh build %.2f ms, GL draw %.1f ms per refresh)\n",
-                  d.seconds, 100 * d.gui_cpu_share, 100 * d.gl_cpu_share, d.view3d_hz, d.backend3d, d.build_ms,
-                  d.draw_ms);
+      std::printf(
+          "tofgate: display over %.1f s: GUI thread %.0f %% of one core, GL rasteriser threads %.0f %%, "
+          "3-D view %.1f Hz (%s; mesh build %.2f ms, GL draw %.1f ms per refresh)\n",
+          d.seconds, 100 * d.gui_cpu_share, 100 * d.gl_cpu_share, d.view3d_hz, d.backend3d, d.build_ms, d.draw_ms);
       w.close();
       QApplication::exit(0);
     });

@@ -3,9 +3,9 @@
 
 #include "tofgate/devices/openigtlink.h"
 #include "tofgate/devices/recording_player.h"
+#include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/simulated_tracker.h"
 #include "tofgate/devices/tracker_player.h"
-#include "tofgate/devices/simulated_patient_camera.h"
 #ifdef TOFGATE_HAVE_OPENNI2
 #include "tofgate/devices/openni2_camera.h"
 #endif
@@ -98,7 +98,9 @@ ui::SourceHandle openRecording(const std::string& dir, std::string* error) {
     h.kind = "recording";
     h.set_paused = [raw](bool v) { raw->setPaused(v); };
     h.seek_fraction = [raw](double x) { raw->seek(static_cast<size_t>(x * (raw->info().files.size() - 1))); };
-    h.position_fraction = [raw] { return raw->info().files.size() > 1 ? double(raw->position()) / (raw->info().files.size() - 1) : 0.0; };
+    h.position_fraction = [raw] {
+      return raw->info().files.size() > 1 ? double(raw->position()) / (raw->info().files.size() - 1) : 0.0;
+    };
     h.position_s = [raw] { return raw->positionS(); };
     h.duration_s = raw->durationS();
     h.set_speed = [raw](double s) { raw->setSpeed(s); };
@@ -159,6 +161,5 @@ tofgate::ui::SourceFactory makeSourceFactory() {
   };
   return f;
 }
-
 
 }  // namespace tofgate::app

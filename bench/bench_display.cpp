@@ -10,13 +10,13 @@
 // second, CPU of the GUI thread and of the GL rasteriser's threads (share of one core), the
 // event loop's latency (how late a 5 ms timer fires: p50 / p99 / worst).
 //   tofgate_bench_display [--seconds S] [--fps F]      (under xvfb-run when there is no display)
+#include <QVTKOpenGLNativeWidget.h>
 #include <QApplication>
 #include <QElapsedTimer>
 #include <QEventLoop>
 #include <QSettings>
 #include <QSurfaceFormat>
 #include <QTimer>
-#include <QVTKOpenGLNativeWidget.h>
 #include <algorithm>
 #include <climits>
 #include <cstdio>
@@ -116,12 +116,13 @@ int main(int argc, char** argv) {
     rows.push_back(r);
     w.disconnectSource();
   }
-  std::printf("\n| 3-D view | camera fps | 3-D view Hz | display passes/s | GUI thread %% | GL threads %% | "
-              "GUI+GL %% of one core | loop latency p50 / p99 / worst ms | mesh build ms | GL draw ms |\n");
+  std::printf(
+      "\n| 3-D view | camera fps | 3-D view Hz | display passes/s | GUI thread %% | GL threads %% | "
+      "GUI+GL %% of one core | loop latency p50 / p99 / worst ms | mesh build ms | GL draw ms |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Row& r : rows)
-    std::printf("| %s | %.1f | %.1f | %.1f | %.0f | %.0f | %.0f | %.1f / %.1f / %.1f | %.2f | %.1f |\n", r.name, r.fps_in,
-                r.st.view3d_hz, r.st.display_hz, 100 * r.st.gui_cpu_share, 100 * r.st.gl_cpu_share,
+    std::printf("| %s | %.1f | %.1f | %.1f | %.0f | %.0f | %.0f | %.1f / %.1f / %.1f | %.2f | %.1f |\n", r.name,
+                r.fps_in, r.st.view3d_hz, r.st.display_hz, 100 * r.st.gui_cpu_share, 100 * r.st.gl_cpu_share,
                 100 * (r.st.gui_cpu_share + r.st.gl_cpu_share), r.p50_ms, r.p99_ms, r.worst_ms, r.st.build_ms,
                 r.st.draw_ms);
   return 0;

@@ -16,9 +16,9 @@
 #include <thread>
 #include <vector>
 
-#include "tofgate/engine/fault_injection.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/engine/engine.h"
+#include "tofgate/engine/fault_injection.h"
 #include "tofgate/stats.h"
 
 namespace {
@@ -30,7 +30,8 @@ struct Row {
   int missed = 0;
 };
 
-std::map<FaultKind, Row> runFaults(const std::vector<FaultKind>& kinds, double fixed_timeout_s, int per_kind, double* timeout_ms) {
+std::map<FaultKind, Row> runFaults(const std::vector<FaultKind>& kinds, double fixed_timeout_s, int per_kind,
+                                   double* timeout_ms) {
   SimulatedPatientConfig sc;
   sc.realtime = true;
   sc.fps = 25;
@@ -42,8 +43,12 @@ std::map<FaultKind, Row> runFaults(const std::vector<FaultKind>& kinds, double f
       FaultSpec f;
       f.kind = k;
       f.at_s = t;
-      f.amount = k == FaultKind::Stall ? 0.15 : k == FaultKind::Nan ? 0.1 : k == FaultKind::Unplug ? 0.25
-               : k == FaultKind::ClockJump ? (i % 2 ? -1.0 : 1.0) : k == FaultKind::Drop ? 2 : 6;
+      f.amount = k == FaultKind::Stall       ? 0.15
+                 : k == FaultKind::Nan       ? 0.1
+                 : k == FaultKind::Unplug    ? 0.25
+                 : k == FaultKind::ClockJump ? (i % 2 ? -1.0 : 1.0)
+                 : k == FaultKind::Drop      ? 2
+                                             : 6;
       schedule.push_back(f);
       t += 0.45;
     }
@@ -72,8 +77,8 @@ void print(const char* who, double timeout_ms, const std::map<FaultKind, Row>& r
   for (const auto& [k, row] : rows) {
     std::vector<double> v = row.hold_ms;
     const double worst = v.empty() ? NAN : *std::max_element(v.begin(), v.end());
-    std::printf("%-28s %-10s %6.1f %4zu %6d %8.1f %8.1f %8.1f\n", who, row.name.c_str(), timeout_ms, v.size(), row.missed,
-                v.empty() ? NAN : percentileOf(v, 0.5), v.empty() ? NAN : percentileOf(v, 0.99), worst);
+    std::printf("%-28s %-10s %6.1f %4zu %6d %8.1f %8.1f %8.1f\n", who, row.name.c_str(), timeout_ms, v.size(),
+                row.missed, v.empty() ? NAN : percentileOf(v, 0.5), v.empty() ? NAN : percentileOf(v, 0.99), worst);
   }
 }
 }  // namespace
@@ -81,9 +86,12 @@ void print(const char* who, double timeout_ms, const std::map<FaultKind, Row>& r
 int main() {
   const int n = 50;
   std::printf("fault -> HOLD (ms), 25 fps, %d faults per kind; target stall <= 100 ms (AlignRT 131-149 ms)\n", n);
-  std::printf("%-28s %-10s %6s %4s %6s %8s %8s %8s\n", "stall timeout", "fault", "T(ms)", "held", "missed", "p50", "p99", "worst");
+  std::printf("%-28s %-10s %6s %4s %6s %8s %8s %8s\n", "stall timeout", "fault", "T(ms)", "held", "missed", "p50",
+              "p99", "worst");
   double tm = NAN;
-  auto ours = runFaults({FaultKind::Stall, FaultKind::Nan, FaultKind::Drop, FaultKind::ClockJump, FaultKind::Burst, FaultKind::Unplug}, 0, n, &tm);
+  auto ours = runFaults(
+      {FaultKind::Stall, FaultKind::Nan, FaultKind::Drop, FaultKind::ClockJump, FaultKind::Burst, FaultKind::Unplug}, 0,
+      n, &tm);
   print("measured (tofgate)", tm, ours);
   double tb = NAN;
   auto base = runFaults({FaultKind::Stall, FaultKind::Burst, FaultKind::Unplug}, 0.25, n, &tb);

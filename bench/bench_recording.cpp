@@ -5,10 +5,10 @@
 // Counters: bytes per frame, GB per hour at 25 fps, and the share of one core at 25 fps.
 #include <benchmark/benchmark.h>
 
+#include <unistd.h>
 #include <filesystem>
 #include <memory>
 #include <string>
-#include <unistd.h>
 
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/recording.h"

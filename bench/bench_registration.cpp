@@ -12,13 +12,13 @@
 #include <cmath>
 #include <cstdio>
 #include <future>
-#include <string>
 #include <map>
+#include <string>
 #include <thread>
 #include <vector>
 
-#include "tofgate/registration/nicp.h"
 #include "tofgate/pcd_io.h"
+#include "tofgate/registration/nicp.h"
 
 namespace {
 
@@ -84,7 +84,9 @@ void previousDefault(NicpParams& p) {
   p.solver = NicpSolver::SimplicialLDLT;
   p.reuse_factorisation = false;
 }
-void BM_NicpTofgate(benchmark::State& st) { run(st, "default", [](NicpParams&) {}); }
+void BM_NicpTofgate(benchmark::State& st) {
+  run(st, "default", [](NicpParams&) {});
+}
 void BM_NicpPreviousDefault(benchmark::State& st) { run(st, "previous default", previousDefault); }
 void BM_NicpLdltReuse(benchmark::State& st) {
   run(st, "ldlt+reuse", [](NicpParams& p) { p.solver = NicpSolver::SimplicialLDLT; });
@@ -134,7 +136,8 @@ void cancelLatency(const char* name, void (*edit)(NicpParams&), double run_s) {
   std::vector<double> ms;
   for (int k = 1; k <= 11; ++k) {
     std::atomic<bool> cancel{false};
-    auto job = std::async(std::launch::async, [&] { return registerNonRigid(p.source, p.target, p.ms, p.mt, prm, nullptr, {}, &cancel); });
+    auto job = std::async(std::launch::async,
+                          [&] { return registerNonRigid(p.source, p.target, p.ms, p.mt, prm, nullptr, {}, &cancel); });
     std::this_thread::sleep_for(std::chrono::duration<double>(run_s * k / 12.0));
     const auto t = std::chrono::steady_clock::now();
     cancel = true;
@@ -144,8 +147,8 @@ void cancelLatency(const char* name, void (*edit)(NicpParams&), double run_s) {
   }
   std::sort(ms.begin(), ms.end());
   if (ms.empty()) return;
-  std::printf("  cancel -> return, %-16s %zu cancels: median %.1f ms, max %.1f ms\n", name, ms.size(), ms[ms.size() / 2],
-              ms.back());
+  std::printf("  cancel -> return, %-16s %zu cancels: median %.1f ms, max %.1f ms\n", name, ms.size(),
+              ms[ms.size() / 2], ms.back());
 }
 
 int main(int argc, char** argv) {
@@ -156,10 +159,11 @@ int main(int argc, char** argv) {
               pair().source.width, pair().source.height);
   const double base = g_seconds.count("previous default") ? g_seconds["previous default"] : NAN;
   for (auto& [k, sec] : g_seconds)
-    std::printf("  %-18s %.3f s  %d factorisations  truth error %.3f mm  previous default/this %.2fx\n", k.c_str(),
-                sec, g_factorisations[k], g_error[k], base / sec);
+    std::printf("  %-18s %.3f s  %d factorisations  truth error %.3f mm  previous default/this %.2fx\n", k.c_str(), sec,
+                g_factorisations[k], g_error[k], base / sec);
   if (g_seconds.count("default")) {
-    cancelLatency("default", [](NicpParams&) {}, g_seconds["default"]);
+    cancelLatency(
+        "default", [](NicpParams&) {}, g_seconds["default"]);
     cancelLatency("previous default", previousDefault, g_seconds["default"]);
   }
   return 0;

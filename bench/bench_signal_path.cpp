@@ -15,14 +15,14 @@
 #include <map>
 #include <memory>
 
+#include <atomic>
+#include <mutex>
+#include <thread>
 #include "tofgate/devices/frame_list_source.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/engine/pipeline.h"
 #include "tofgate/stats.h"
-#include <atomic>
-#include <mutex>
-#include <thread>
 
 namespace {
 
@@ -112,14 +112,17 @@ struct PclPath {
     for (size_t i = 1; i < inliers.size(); ++i)
       if (inliers[i].indices.size() > inliers[best].indices.size()) best = i;
     Eigen::Vector4f t(0, 0, -1, 1.2f);
-    if (!coeffs.empty()) t = Eigen::Vector4f(coeffs[best].values[0], coeffs[best].values[1], coeffs[best].values[2], coeffs[best].values[3]);
+    if (!coeffs.empty())
+      t = Eigen::Vector4f(coeffs[best].values[0], coeffs[best].values[1], coeffs[best].values[2],
+                          coeffs[best].values[3]);
     if (t[3] < 0) t = -t;
     double signal = NAN;
     for (auto& m : masks) {
       pcl::Indices idx;
       for (size_t i = 0; i < cloud->size(); ++i) {
         const auto& p = (*cloud)[i];
-        if (m[i] && std::isfinite(p.z) && t.head<3>().dot(p.getVector3fMap()) + t[3] > 0.03f) idx.push_back(static_cast<int>(i));
+        if (m[i] && std::isfinite(p.z) && t.head<3>().dot(p.getVector3fMap()) + t[3] > 0.03f)
+          idx.push_back(static_cast<int>(i));
       }
       Eigen::Matrix3f cov;
       Eigen::Vector4f c;
@@ -170,9 +173,10 @@ void BM_GateLatencyEngine(benchmark::State& st) {
   st.counters["p50_ms"] = percentileOf(lat, 0.5);
   st.counters["p99_ms"] = percentileOf(lat, 0.99);
   st.counters["max_ms"] = percentileOf(lat, 1.0);
-  std::printf("Gate decision latency (capture -> decision), threaded engine, 176x144 at 25 fps, %zu frames:"
-              " p50 %.3f ms  p99 %.3f ms  max %.3f ms\n", lat.size(), percentileOf(lat, 0.5),
-              percentileOf(lat, 0.99), percentileOf(lat, 1.0));
+  std::printf(
+      "Gate decision latency (capture -> decision), threaded engine, 176x144 at 25 fps, %zu frames:"
+      " p50 %.3f ms  p99 %.3f ms  max %.3f ms\n",
+      lat.size(), percentileOf(lat, 0.5), percentileOf(lat, 0.99), percentileOf(lat, 1.0));
 }
 
 void BM_GateLatencyPclBaseline(benchmark::State& st) {
@@ -217,8 +221,9 @@ class RatioReporter : public benchmark::ConsoleReporter {
                     every, a->second, b->second, b->second / a->second);
       }
     }
-    std::printf("  (each figure: median over 5 repetitions of the mean time per frame; with planes every 10th\n"
-                "   frame that mean includes the detection frames)\n");
+    std::printf(
+        "  (each figure: median over 5 repetitions of the mean time per frame; with planes every 10th\n"
+        "   frame that mean includes the detection frames)\n");
   }
 
  private:
@@ -227,8 +232,20 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
 }  // namespace
 
-BENCHMARK(BM_Tofgate)->Args({176, 144, 1})->Args({640, 480, 1})->Args({176, 144, 10})->Args({640, 480, 10})->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
-BENCHMARK(BM_PclBaseline)->Args({176, 144})->Args({640, 480})->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+BENCHMARK(BM_Tofgate)
+    ->Args({176, 144, 1})
+    ->Args({640, 480, 1})
+    ->Args({176, 144, 10})
+    ->Args({640, 480, 10})
+    ->Unit(benchmark::kMillisecond)
+    ->Repetitions(5)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BM_PclBaseline)
+    ->Args({176, 144})
+    ->Args({640, 480})
+    ->Unit(benchmark::kMillisecond)
+    ->Repetitions(5)
+    ->ReportAggregatesOnly(true);
 BENCHMARK(BM_GateLatencyEngine)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GateLatencyPclBaseline)->Iterations(1)->Unit(benchmark::kMillisecond);
 

@@ -14,10 +14,10 @@
 #include <igtlMessageHeader.h>
 #include <igtlTransformMessage.h>
 
+#include <algorithm>
 #include "tofgate/devices/openigtlink.h"
 #include "tofgate/devices/simulated_tracker.h"
 #include "tofgate/engine/engine.h"
-#include <algorithm>
 
 namespace {
 using namespace tofgate;
@@ -41,7 +41,8 @@ void BM_IgtlDecoder(benchmark::State& st) {
   for (auto _ : st) {
     IgtlDecoder d;
     out.clear();
-    for (std::size_t off = 0; off < s.size(); off += 65536) d.feed(s.data() + off, std::min<std::size_t>(65536, s.size() - off), &out);
+    for (std::size_t off = 0; off < s.size(); off += 65536)
+      d.feed(s.data() + off, std::min<std::size_t>(65536, s.size() - off), &out);
     benchmark::DoNotOptimize(out.data());
   }
   st.counters["messages_per_s"] = benchmark::Counter(10000.0 * st.iterations(), benchmark::Counter::kIsRate);

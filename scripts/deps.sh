@@ -17,6 +17,7 @@ PACKAGES=(
   xvfb xauth libgl1-mesa-dri
   locales
   clang-14 libclang-rt-14-dev  # libFuzzer targets (make fuzz; make test: fixed runs per target)
+  clang-format-14  # the code style check of make test (scripts/check_format.sh, .clang-format)
   file  # CPack DEB: the ELF files for dpkg-shlibdeps and the -dbgsym split
   git  # the commit in --version and the About box
   lintian  # make package / the package test: the .deb has no lintian error

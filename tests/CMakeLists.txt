@@ -94,3 +94,8 @@ target_compile_options(tofgate_soak PRIVATE ${TOFGATE_WARNINGS})
 add_test(NAME soak_short COMMAND tofgate_soak --minutes 2 --speed 1 --warmup-minutes 1 --segment-minutes 1
          --dir ${CMAKE_CURRENT_BINARY_DIR}/tmp_soak)
 set_tests_properties(soak_short PROPERTIES TIMEOUT 600)
+
+# Code style (issue 13 §6): every C++ file as .clang-format says (clang-format-14), and the
+# check itself fails a misformatted file.
+add_test(NAME format_check COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_format.sh)
+add_test(NAME format_check_self_test COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_format.sh --self-test)

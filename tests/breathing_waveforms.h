@@ -33,7 +33,8 @@ inline std::vector<Transition> transitions(const std::vector<double>& t, const s
 
 // Each ideal transition is matched with the nearest actual transition of the same direction;
 // returns actual - ideal (s).
-inline std::vector<double> transitionErrors(const std::vector<Transition>& ideal, const std::vector<Transition>& actual) {
+inline std::vector<double> transitionErrors(const std::vector<Transition>& ideal,
+                                            const std::vector<Transition>& actual) {
   std::vector<double> err;
   for (auto& i : ideal) {
     double best = INFINITY;

@@ -6,9 +6,9 @@
 #include <map>
 #include <string>
 
+#include "test_util.h"  // waitFor
 #include "tofgate/engine/engine.h"
 #include "tofgate/gating/gate.h"
-#include "test_util.h"  // waitFor
 
 namespace tofgate::test {
 
@@ -22,14 +22,16 @@ EngineWait waitForResult(const Engine& engine, Pred p, double seconds) {
   EngineWait w;
   std::map<std::string, unsigned> seen;
   const EngineResult* last = nullptr;
-  w.ok = waitFor([&] {
-    ResultPtr r = engine.latest();
-    if (r && r.get() != last) {
-      last = r.get();
-      ++seen[toString(r->beam.reason)];
-    }
-    return r && p(*r);
-  }, seconds);
+  w.ok = waitFor(
+      [&] {
+        ResultPtr r = engine.latest();
+        if (r && r.get() != last) {
+          last = r.get();
+          ++seen[toString(r->beam.reason)];
+        }
+        return r && p(*r);
+      },
+      seconds);
   if (w.ok) return w;
   const EngineStatus s = engine.status();
   char buf[256];
@@ -45,7 +47,8 @@ EngineWait waitForResult(const Engine& engine, Pred p, double seconds) {
 }
 
 inline EngineWait waitForBeamOn(const Engine& engine, double seconds) {
-  return waitForResult(engine, [](const EngineResult& r) { return r.beam.on; }, seconds);
+  return waitForResult(
+      engine, [](const EngineResult& r) { return r.beam.on; }, seconds);
 }
 
 }  // namespace tofgate::test

@@ -156,8 +156,9 @@ int main(int argc, char** argv) {
     return 1;
   }
 
-  std::printf("soak: %.0f camera minutes at %.0f fps, %.1fx real time, warm-up %.1f min, recording segments of %.1f min\n",
-              minutes, kFps, speed, warmup_min, segment_min);
+  std::printf(
+      "soak: %.0f camera minutes at %.0f fps, %.1fx real time, warm-up %.1f min, recording segments of %.1f min\n",
+      minutes, kFps, speed, warmup_min, segment_min);
   // rec: frames of the open segment written; queued: waiting in the recorder's queue; wr_max:
   // the segment's slowest frame write (ms); rec_drop: the segment's frames the queue dropped.
   std::printf("%8s %10s %8s %5s %10s %8s %10s %10s %8s %7s %8s %8s\n", "min", "processed", "dropped", "fds", "rss_mb",
@@ -179,13 +180,15 @@ int main(int argc, char** argv) {
     const EngineStatus st = engine.status();
     RecordingReader rec(seg_dir);
     if (rec.size() != st.recorded_frames)
-      problems += seg_dir + ": " + std::to_string(rec.size()) + " frames on disk, " + std::to_string(st.recorded_frames) + " counted; ";
+      problems += seg_dir + ": " + std::to_string(rec.size()) + " frames on disk, " +
+                  std::to_string(st.recorded_frames) + " counted; ";
     if (!st.recording_error.empty()) problems += seg_dir + ": " + st.recording_error + "; ";
     // Frames the engine processed while recording went to the recorder (one more may be in flight).
     const std::uint64_t given = given_before - seg_start_processed;
     const std::uint64_t accounted = st.recorded_frames + st.recording_dropped_frames;
     if (accounted + 2 < given || accounted > given + 2)
-      problems += seg_dir + ": " + std::to_string(given) + " frames given, " + std::to_string(accounted) + " recorded or counted dropped; ";
+      problems += seg_dir + ": " + std::to_string(given) + " frames given, " + std::to_string(accounted) +
+                  " recorded or counted dropped; ";
     recorded_total += st.recorded_frames;
     rec_dropped_total += st.recording_dropped_frames;
     std::filesystem::remove_all(seg_dir);  // a session archived elsewhere: the disk stays bounded
@@ -207,7 +210,8 @@ int main(int argc, char** argv) {
     }
     const EngineStatus st = engine.status();
     const double cam_min = st.frames_processed / kFps / 60.0;
-    const bool done = st.source.state == SourceState::Finished && st.frames_processed + st.frames_dropped >= static_cast<std::uint64_t>(total);
+    const bool done = st.source.state == SourceState::Finished &&
+                      st.frames_processed + st.frames_dropped >= static_cast<std::uint64_t>(total);
     if (cam_min >= next_segment && !done) {
       endSegment();
       startSegment();
@@ -225,13 +229,14 @@ int main(int argc, char** argv) {
         fds_max = std::max(fds_max, fds);
         rss_end = rss;
       }
-      std::printf("%8.1f %10llu %8llu %5d %10.1f %8.2f %10llu %10llu %8llu %7llu %8.1f %8llu\n", cam_min,
-                  static_cast<unsigned long long>(st.frames_processed), static_cast<unsigned long long>(st.frames_dropped),
-                  fds, rss, seen ? static_cast<double>(beam_on_count) / seen : 0.0,
-                  static_cast<unsigned long long>(st.gate_decisions), static_cast<unsigned long long>(client.lines.load()),
-                  static_cast<unsigned long long>(st.recorded_frames),
-                  static_cast<unsigned long long>(st.recording_queued_frames), st.recording_write_ms_max,
-                  static_cast<unsigned long long>(st.recording_dropped_frames));
+      std::printf(
+          "%8.1f %10llu %8llu %5d %10.1f %8.2f %10llu %10llu %8llu %7llu %8.1f %8llu\n", cam_min,
+          static_cast<unsigned long long>(st.frames_processed), static_cast<unsigned long long>(st.frames_dropped), fds,
+          rss, seen ? static_cast<double>(beam_on_count) / seen : 0.0,
+          static_cast<unsigned long long>(st.gate_decisions), static_cast<unsigned long long>(client.lines.load()),
+          static_cast<unsigned long long>(st.recorded_frames),
+          static_cast<unsigned long long>(st.recording_queued_frames), st.recording_write_ms_max,
+          static_cast<unsigned long long>(st.recording_dropped_frames));
       std::fflush(stdout);
       ++next_minute;
     }
@@ -249,26 +254,30 @@ int main(int argc, char** argv) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const std::uint64_t sent = stream->linesSent(), sdrop = stream->linesDropped(), got = client.lines.load();
   if (st.frames_processed + st.frames_dropped != st.source.frames_delivered)
-    problems += std::to_string(st.source.frames_delivered) + " frames delivered, " + std::to_string(st.frames_processed) +
-                " processed + " + std::to_string(st.frames_dropped) + " dropped; ";
-  if (got != sent) problems += "client received " + std::to_string(got) + " of " + std::to_string(sent) + " lines sent; ";
+    problems += std::to_string(st.source.frames_delivered) + " frames delivered, " +
+                std::to_string(st.frames_processed) + " processed + " + std::to_string(st.frames_dropped) +
+                " dropped; ";
+  if (got != sent)
+    problems += "client received " + std::to_string(got) + " of " + std::to_string(sent) + " lines sent; ";
   if (sent + sdrop < st.gate_decisions)
     problems += std::to_string(st.gate_decisions) + " decisions, " + std::to_string(sent) + " lines sent + " +
                 std::to_string(sdrop) + " dropped; ";
   const double growth = rss_max - rss_warm;
   if (!(growth <= max_growth_mb)) problems += "RSS grew " + std::to_string(growth) + " MB after the warm-up; ";
-  if (fds_max > fds_warm) problems += "open files grew from " + std::to_string(fds_warm) + " to " + std::to_string(fds_max) + "; ";
+  if (fds_max > fds_warm)
+    problems += "open files grew from " + std::to_string(fds_warm) + " to " + std::to_string(fds_max) + "; ";
   if (beam_on_count == 0) problems += "the beam never opened; ";
-  std::printf("{\"soak\":\"engine\",\"camera_minutes\":%.1f,\"wall_s\":%.1f,\"frames_delivered\":%llu,\"processed\":%llu,"
-              "\"ring_dropped\":%llu,\"recorded\":%llu,\"recording_dropped\":%llu,\"segments\":%d,\"decisions\":%llu,"
-              "\"lines_sent\":%llu,\"lines_dropped\":%llu,\"client_lines\":%llu,\"rss_warm_mb\":%.2f,\"rss_max_mb\":%.2f,"
-              "\"rss_end_mb\":%.2f,\"rss_growth_mb\":%.2f,\"fds_warm\":%d,\"fds_max\":%d,\"ok\":%s}\n",
-              st.frames_processed / kFps / 60.0, wall_s, static_cast<unsigned long long>(st.source.frames_delivered),
-              static_cast<unsigned long long>(st.frames_processed), static_cast<unsigned long long>(st.frames_dropped),
-              static_cast<unsigned long long>(recorded_total), static_cast<unsigned long long>(rec_dropped_total), segment,
-              static_cast<unsigned long long>(st.gate_decisions), static_cast<unsigned long long>(sent),
-              static_cast<unsigned long long>(sdrop), static_cast<unsigned long long>(got), rss_warm, rss_max, rss_end,
-              growth, fds_warm, fds_max, problems.empty() ? "true" : "false");
+  std::printf(
+      "{\"soak\":\"engine\",\"camera_minutes\":%.1f,\"wall_s\":%.1f,\"frames_delivered\":%llu,\"processed\":%llu,"
+      "\"ring_dropped\":%llu,\"recorded\":%llu,\"recording_dropped\":%llu,\"segments\":%d,\"decisions\":%llu,"
+      "\"lines_sent\":%llu,\"lines_dropped\":%llu,\"client_lines\":%llu,\"rss_warm_mb\":%.2f,\"rss_max_mb\":%.2f,"
+      "\"rss_end_mb\":%.2f,\"rss_growth_mb\":%.2f,\"fds_warm\":%d,\"fds_max\":%d,\"ok\":%s}\n",
+      st.frames_processed / kFps / 60.0, wall_s, static_cast<unsigned long long>(st.source.frames_delivered),
+      static_cast<unsigned long long>(st.frames_processed), static_cast<unsigned long long>(st.frames_dropped),
+      static_cast<unsigned long long>(recorded_total), static_cast<unsigned long long>(rec_dropped_total), segment,
+      static_cast<unsigned long long>(st.gate_decisions), static_cast<unsigned long long>(sent),
+      static_cast<unsigned long long>(sdrop), static_cast<unsigned long long>(got), rss_warm, rss_max, rss_end, growth,
+      fds_warm, fds_max, problems.empty() ? "true" : "false");
   if (!problems.empty()) {
     std::fprintf(stderr, "soak: FAILED: %s\n", problems.c_str());
     return 1;

@@ -29,8 +29,7 @@ TEST(BreathingAnalyzer, PhaseAndEventsOnKnownBreathing) {
     const double t = k / 25.0;
     const auto& s = an.update(t, base + lujan(t, A, T) + n(rng));
     if (s.event == BreathEvent::EndExhale) ee_err.push_back(s.event_t_s - T * std::round(s.event_t_s / T));
-    if (s.event == BreathEvent::EndInhale)
-      ei_err.push_back(s.event_t_s - (T * std::floor(s.event_t_s / T) + T / 2));
+    if (s.event == BreathEvent::EndInhale) ei_err.push_back(s.event_t_s - (T * std::floor(s.event_t_s / T) + T / 2));
     if (t > 15) {
       ASSERT_TRUE(s.settled) << t;
       ph_err.push_back(std::fabs(phaseDifference(s.phase_rad, wrapPhase(2 * kPi * t / T))));
@@ -146,7 +145,8 @@ TEST(BreathingAnalyzer, RealRpmPhaseAndEndInhaleMarks) {
     if (getenv("TOFGATE_DEBUG_GATE") && s.event != BreathEvent::None)
       std::printf("event %s at %.2f (detected %.2f) v %.2f h\n", s.event == BreathEvent::EndExhale ? "EE" : "EI",
                   s.event_t_s, t[i], s.event_value_mm);
-    if (getenv("TOFGATE_DEBUG_GATE") && f.samples[i].mark != "") std::printf("mark %s at %.2f\n", f.samples[i].mark.c_str(), t[i]);
+    if (getenv("TOFGATE_DEBUG_GATE") && f.samples[i].mark != "")
+      std::printf("mark %s at %.2f\n", f.samples[i].mark.c_str(), t[i]);
     if (std::isfinite(s.phase_rad)) {
       ph_err.push_back(std::fabs(phaseDifference(s.phase_rad, file_phase[i])));
       if (std::isfinite(prev_phase) && prev_phase < M_PI && s.phase_rad >= M_PI) pi_cross.push_back(t[i]);
@@ -167,13 +167,17 @@ TEST(BreathingAnalyzer, RealRpmPhaseAndEndInhaleMarks) {
   size_t missed_ei = 0, missed_pi = 0;
   auto ei_err = nearest(p_marks, ei, &missed_ei);
   auto pi_err = nearest(p_marks, pi_cross, &missed_pi);
-  auto absOf = [](std::vector<double> v) { for (auto& x : v) x = std::fabs(x); return v; };
-  std::printf("  RPM export: %zu P marks. Detected end-inhale - P: mean %+.0f ms, |e| p95 %.0f ms (%zu unmatched)."
-              " Our phase = pi - P: mean %+.0f ms, |e| mean %.0f ms, p95 %.0f ms (%zu unmatched)."
-              " Phase vs the file's phase column: |e| mean %.3f rad, p95 %.3f rad over %zu of %zu samples\n",
-              p_marks.size(), 1e3 * meanOf(ei_err), 1e3 * percentileOf(absOf(ei_err), 0.95), missed_ei,
-              1e3 * meanOf(pi_err), 1e3 * meanOf(absOf(pi_err)), 1e3 * percentileOf(absOf(pi_err), 0.95), missed_pi,
-              meanOf(ph_err), percentileOf(ph_err, 0.95), ph_err.size(), t.size());
+  auto absOf = [](std::vector<double> v) {
+    for (auto& x : v) x = std::fabs(x);
+    return v;
+  };
+  std::printf(
+      "  RPM export: %zu P marks. Detected end-inhale - P: mean %+.0f ms, |e| p95 %.0f ms (%zu unmatched)."
+      " Our phase = pi - P: mean %+.0f ms, |e| mean %.0f ms, p95 %.0f ms (%zu unmatched)."
+      " Phase vs the file's phase column: |e| mean %.3f rad, p95 %.3f rad over %zu of %zu samples\n",
+      p_marks.size(), 1e3 * meanOf(ei_err), 1e3 * percentileOf(absOf(ei_err), 0.95), missed_ei, 1e3 * meanOf(pi_err),
+      1e3 * meanOf(absOf(pi_err)), 1e3 * percentileOf(absOf(pi_err), 0.95), missed_pi, meanOf(ph_err),
+      percentileOf(ph_err, 0.95), ph_err.size(), t.size());
   // Retrospective phase (binTrace: linear between detected end-exhales) against the column.
   const BinnedTrace b = binTrace(t, mm, 10);
   std::vector<double> retro_err;

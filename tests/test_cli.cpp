@@ -16,15 +16,13 @@
 #include "tofgate/pcd_io.h"
 #include "tofgate/recording.h"
 #include "tofgate/registration/nicp.h"
-#include "tofgate/vxp.h"
 #include "tofgate/version.h"
+#include "tofgate/vxp.h"
 
 namespace tofgate {
 namespace {
 
-
 using namespace clitest;
-
 
 // Issue 16 §8: the version and the git commit the program was built from (the same text as
 // the library's, which the About box shows).
@@ -91,12 +89,13 @@ TEST(Cli, SimulateInfoSignalsEndToEnd) {
   std::string err;
   writeWholeFile(dir + "/rois.json",
                  R"({"rois":[{"name":"abdomen","type":"rect","x":40,"y":90,"w":90,"h":50},)"
-                 R"({"name":"left_chest","type":"polygon","points":[[40,5],[85,5],[85,60],[40,60]]}]})", &err);
+                 R"({"name":"left_chest","type":"polygon","points":[[40,5],[85,5],[85,60],[40,60]]}]})",
+                 &err);
   Result c = cli("signals " + dir + "/rec --rois " + dir + "/rois.json --out " + dir + "/sig2.csv");
   ASSERT_EQ(c.code, 0) << c.err;
   auto sig2 = readCsv(dir + "/sig2.csv");
   EXPECT_EQ(sig2[0], (std::vector<std::string>{"t", "thorax_mm", "abdomen_mm", "left_chest_mm"}));
-  EXPECT_TRUE(sig2[100][1].empty());   // no thorax ROI
+  EXPECT_TRUE(sig2[100][1].empty());  // no thorax ROI
   EXPECT_FALSE(sig2[100][2].empty());
   EXPECT_FALSE(sig2[100][3].empty());
 }
@@ -216,7 +215,8 @@ TEST(Cli, MonitorGatesTheSimulatedPatientAndRecordsCompactly) {
 // Issue 16 §1: --inject; each fault's hold with its reason in the summary, the decisions on
 // stdout; a fault that cannot be seen before the end fails the run.
 TEST(Cli, MonitorInjectsFaultsAndReportsEachHold) {
-  Result m = cli("monitor sim --seconds 12 --inject stall@6:0.3 --inject drop@8:2,unplug@9:0.5 --inject clock-jump@10.5:-2");
+  Result m =
+      cli("monitor sim --seconds 12 --inject stall@6:0.3 --inject drop@8:2,unplug@9:0.5 --inject clock-jump@10.5:-2");
   ASSERT_EQ(m.code, 0) << m.err;
   EXPECT_NE(m.out.find(",0,source-stalled\n"), std::string::npos);
   EXPECT_NE(m.out.find(",0,clock-jump\n"), std::string::npos);
@@ -285,7 +285,8 @@ TEST(Cli, PlanesOnARealCloud) {
 TEST(Cli, ErrorsAreOneLineWithExitCodes) {
   const std::string dir = test::freshDir("errors");
   std::string err;
-  writeWholeFile(dir + "/bad.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 3\nHEIGHT 1\nDATA binary\n12", &err);
+  writeWholeFile(dir + "/bad.pcd",
+                 "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 3\nHEIGHT 1\nDATA binary\n12", &err);
   std::filesystem::create_directories(dir + "/norec");
   const std::vector<ErrorCase> cases = {
       {"", 2, "usage"},

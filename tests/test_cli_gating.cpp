@@ -115,7 +115,7 @@ TEST(Cli, ExportVxpReadsBackAndCompareRecoversLag) {
   EXPECT_EQ(f.headerValue("CRC"), std::to_string(vxpDataCrc(f)));
   ASSERT_EQ(f.samples.size(), 25u * 60);
   EXPECT_NEAR(f.samples[50].amplitude_cm, 19.0, 1e-4);  // t = 2 s: end-inhale, 190 mm
-  EXPECT_EQ(f.samples[1002].validflag, -1);              // the NaN rows
+  EXPECT_EQ(f.samples[1002].validflag, -1);             // the NaN rows
   EXPECT_EQ(f.samples[50].timestamp_ms, 2000);
   // Marks: P at the end-inhales (t = 2 + 4k), Z at the end-exhales (4k).
   for (size_t i = 0; i < f.samples.size(); ++i) {

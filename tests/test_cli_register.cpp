@@ -30,13 +30,16 @@ TEST(Cli, RegisterSimulatedPairMeetsTheAccuracyTargets) {
   EXPECT_GT(s.last().numberOr("source_points", 0), 8000);
   EXPECT_GT(s.last().numberOr("max_displacement_mm", 0), 10);
   const std::string p = dir + "/p/";
-  const std::string common = p + "source.pcd " + p + "target.pcd --source-markers " + p + "markers_source.csv --target-markers " +
-                             p + "markers_target.csv --truth " + p + "source_truth.pcd";
-  Result d = cli("register " + common + " --correspondence dynamic-markers --out " + p + "reg.pcd --report " + p + "rep.json");
+  const std::string common = p + "source.pcd " + p + "target.pcd --source-markers " + p +
+                             "markers_source.csv --target-markers " + p + "markers_target.csv --truth " + p +
+                             "source_truth.pcd";
+  Result d =
+      cli("register " + common + " --correspondence dynamic-markers --out " + p + "reg.pcd --report " + p + "rep.json");
   ASSERT_EQ(d.code, 0) << d.err;
   Json j = d.last();
-  std::printf("  dynamic markers: truth mean %.2f mm p95 %.2f mm (before %.2f mm), %.2f s\n", j.numberOr("truth_mean_mm", -1),
-              j.numberOr("truth_p95_mm", -1), j.numberOr("before_truth_mean_mm", -1), j.numberOr("seconds", -1));
+  std::printf("  dynamic markers: truth mean %.2f mm p95 %.2f mm (before %.2f mm), %.2f s\n",
+              j.numberOr("truth_mean_mm", -1), j.numberOr("truth_p95_mm", -1), j.numberOr("before_truth_mean_mm", -1),
+              j.numberOr("seconds", -1));
   EXPECT_LE(j.numberOr("truth_mean_mm", 99), 2.0);
   EXPECT_LE(j.numberOr("truth_p95_mm", 99), 4.0);
   EXPECT_GT(j.numberOr("before_truth_mean_mm", 0), 2 * j.numberOr("truth_mean_mm", 99));
@@ -84,16 +87,21 @@ TEST(Cli, RegisterRejectsDegenerateInput) {
       {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --correspondence dynamic-markers", 1,
        "at least 3 marker"},
       {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --source-markers " + dir +
-           "/two.csv --target-markers " + dir + "/two.csv --correspondence static-markers", 1, "at least 3 marker"},
+           "/two.csv --target-markers " + dir + "/two.csv --correspondence static-markers",
+       1, "at least 3 marker"},
       {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --source-markers " + dir +
-           "/line_s.csv --target-markers " + dir + "/line_t.csv --correspondence static-markers", 1, "collinear"},
+           "/line_s.csv --target-markers " + dir + "/line_t.csv --correspondence static-markers",
+       1, "collinear"},
       {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --source-markers " + dir +
-           "/mm.csv --target-markers " + dir + "/mm.csv", 1, "metres"},
+           "/mm.csv --target-markers " + dir + "/mm.csv",
+       1, "metres"},
       {"register " + dir + "/empty.pcd " + p + "target.pcd --out " + dir + "/o.pcd", 1, "fewer than 10"},
       {"register " + p + "source.pcd " + dir + "/missing.pcd --out " + dir + "/o.pcd", 1, "missing.pcd"},
-      {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --correspondence nearest", 2, "--correspondence"},
+      {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --correspondence nearest", 2,
+       "--correspondence"},
       {"register " + p + "source.pcd " + p + "target.pcd", 2, "--out"},
-      {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --radius-percent 5 --knn-percent 5", 2, "not both"},
+      {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --radius-percent 5 --knn-percent 5", 2,
+       "not both"},
   };
   expectErrors(cases);
   EXPECT_FALSE(std::ifstream(dir + "/o.pcd").good());

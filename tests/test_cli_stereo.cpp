@@ -11,13 +11,13 @@
 
 #include "cli_test_util.h"
 #include "test_util.h"
+#include "tofgate/devices/simulated_stereo_rig.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
 #include "tofgate/pcd_io.h"
 #include "tofgate/recording.h"
 #include "tofgate/registration/nicp.h"
 #include "tofgate/vxp.h"
-#include "tofgate/devices/simulated_stereo_rig.h"
 
 namespace tofgate {
 namespace {
@@ -38,8 +38,8 @@ TEST(CliStereo, CalibrateAndTriangulateTheRealPairs) {
   ASSERT_EQ(jc.at("mono_rms_px").items().size(), 2u);
   EXPECT_EQ(jc.at("units").string(), "squares");
   EXPECT_GT(jc.at("baseline").number(), 1.0);  // squares
-  Result t = cli("triangulate " + dir + "/stereo.json " + real + "/left03.jpg " + real + "/right03.jpg --board 9x6 --out " +
-                 dir + "/corners.csv");
+  Result t = cli("triangulate " + dir + "/stereo.json " + real + "/left03.jpg " + real +
+                 "/right03.jpg --board 9x6 --out " + dir + "/corners.csv");
   ASSERT_EQ(t.code, 0) << t.err;
   Json jt = t.last();
   EXPECT_EQ(jt.at("corners").number(), 54);
@@ -60,12 +60,13 @@ TEST(CliStereo, CalibrateAndTriangulateTheRealPairs) {
       {"stereo-calibrate " + dir + "/lonely --board 9x6 --out " + dir + "/x.json", 1, "left01.jpg"},
       {"stereo-calibrate " + real + " --board 9y6 --out " + dir + "/x.json", 2, "--board"},
       {"stereo-calibrate " + real + " --board 10x7 --out " + dir + "/x.json", 1, "10x7"},
-      {"triangulate " + dir + "/stereo.json " + dir + "/not_an_image.png " + real + "/right01.jpg --out " + dir + "/c.csv", 1,
-       "not_an_image.png"},
+      {"triangulate " + dir + "/stereo.json " + dir + "/not_an_image.png " + real + "/right01.jpg --out " + dir +
+           "/c.csv",
+       1, "not_an_image.png"},
       {"triangulate " + dir + "/stereo.json " + real + "/left01.jpg " + dir + "/missing.png --out " + dir + "/c.csv", 1,
        "missing.png"},
-      {"triangulate " + dir + "/corners.csv " + real + "/left01.jpg " + real + "/right01.jpg --out " + dir + "/c.csv", 1,
-       "corners.csv"},
+      {"triangulate " + dir + "/corners.csv " + real + "/left01.jpg " + real + "/right01.jpg --out " + dir + "/c.csv",
+       1, "corners.csv"},
       {"simulate-stereo " + dir + "/s --phase exhaled", 2, "--phase"},
       {"align-points " + dir + "/corners.csv " + dir + "/missing.csv --out " + dir + "/t.json", 1, "missing.csv"},
   });
@@ -83,8 +84,8 @@ TEST(CliStereo, SimulatedProjectedBoardAgainstItsTruth) {
                         "calib/left01.png", "calib/right06.png"})
     EXPECT_TRUE(std::filesystem::exists(dir + "/sim/" + f)) << f;
   // Triangulated with the true rig: every visible corner, within the target at 0.1 px.
-  Result t = cli("triangulate " + dir + "/sim/rig_truth.json " + dir + "/sim/left.png " + dir + "/sim/right.png --out " +
-                 dir + "/corners.csv --truth " + dir + "/sim/corners_truth.csv");
+  Result t = cli("triangulate " + dir + "/sim/rig_truth.json " + dir + "/sim/left.png " + dir +
+                 "/sim/right.png --out " + dir + "/corners.csv --truth " + dir + "/sim/corners_truth.csv");
   ASSERT_EQ(t.code, 0) << t.err;
   Json jt = t.last();
   EXPECT_EQ(jt.at("units").string(), "m");
@@ -108,8 +109,8 @@ TEST(CliStereo, SimulatedProjectedBoardAgainstItsTruth) {
     pgm.append(reinterpret_cast<const char*>(img.pixels.data()), img.pixels.size());
     std::string e;
     ASSERT_TRUE(writeWholeFile(dir + "/hidden_left.pgm", pgm, &e));
-    Result h = cli("triangulate " + dir + "/sim/rig_truth.json " + dir + "/hidden_left.pgm " + dir + "/sim/right.png --out " +
-                   dir + "/hidden.csv --truth " + dir + "/sim/corners_truth.csv");
+    Result h = cli("triangulate " + dir + "/sim/rig_truth.json " + dir + "/hidden_left.pgm " + dir +
+                   "/sim/right.png --out " + dir + "/hidden.csv --truth " + dir + "/sim/corners_truth.csv");
     ASSERT_EQ(h.code, 0) << h.err;
     Json jh = h.last();
     EXPECT_FALSE(jh.at("board_found").boolean());
@@ -120,8 +121,8 @@ TEST(CliStereo, SimulatedProjectedBoardAgainstItsTruth) {
   }
   // A calibration of this 1024x768 rig refused for the 640x480 real images.
   const std::string real = test::dataDir() + "/stereo-chessboard";
-  Result wrong = cli("triangulate " + dir + "/stereo.json " + real + "/left01.jpg " + real + "/right01.jpg --out " + dir +
-                     "/w.csv");
+  Result wrong = cli("triangulate " + dir + "/stereo.json " + real + "/left01.jpg " + real + "/right01.jpg --out " +
+                     dir + "/w.csv");
   EXPECT_EQ(wrong.code, 1);
   EXPECT_NE(wrong.err.find("another rig"), std::string::npos) << wrong.err;
   // align-points recovers camera_from_stereo from the corners and their ToF-frame positions.

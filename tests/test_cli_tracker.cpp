@@ -9,22 +9,22 @@
 #include <fstream>
 #include <sstream>
 
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 #include "cli_test_util.h"
 #include "test_util.h"
+#include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
 #include "tofgate/pcd_io.h"
 #include "tofgate/recording.h"
 #include "tofgate/registration/nicp.h"
-#include "tofgate/vxp.h"
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
-#include "tofgate/tracker/tracker_sample.h"
-#include "tofgate/tracker/tracker_calibration.h"
-#include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/signals_csv.h"
 #include "tofgate/tracker/marker_channels.h"
+#include "tofgate/tracker/tracker_calibration.h"
+#include "tofgate/tracker/tracker_sample.h"
+#include "tofgate/vxp.h"
 
 namespace tofgate {
 namespace {
@@ -46,7 +46,7 @@ TEST(CliTracker, TrackerInfoOnTheRealPlusRecording) {
   const Json& stylus = j.at("per_tool").at("Stylus");
   EXPECT_EQ(stylus.at("ok_frames").number(), 801);
   EXPECT_NEAR(stylus.at("mean_mm").items()[0].number(), 505.46, 0.01);
-  for (const Json& s : stylus.at("std_mm").items()) EXPECT_LT(s.number(), 0.1);  // a tool standing still
+  for (const Json& s : stylus.at("std_mm").items()) EXPECT_LT(s.number(), 0.1);   // a tool standing still
   EXPECT_GT(j.at("per_tool").at("Probe").at("std_mm").items()[2].number(), 5.0);  // moved along z
 
   const std::string dir = test::freshDir("trk");
@@ -70,8 +70,6 @@ TEST(CliTracker, TrackerInfoOnTheRealPlusRecording) {
 
 }  // namespace
 }  // namespace tofgate
-
-
 
 namespace tofgate {
 namespace {
@@ -194,7 +192,8 @@ TEST(CliTracker, OpenIgtLinkFaultsAreCountedAndSurvived) {
     EXPECT_EQ(ig.at("connections").number(), c.connections) << c.fault;
     if (!c.problem.empty()) {
       bool found = false;
-      for (const Json& p : sr.record.at("problems").items()) found = found || p.string().find(c.problem) != std::string::npos;
+      for (const Json& p : sr.record.at("problems").items())
+        found = found || p.string().find(c.problem) != std::string::npos;
       EXPECT_TRUE(found) << c.fault << ": " << sr.record.dump();
     }
     // Whatever arrived is valid: the recording reads, every OK pose is a real one.
@@ -214,7 +213,6 @@ TEST(CliTracker, OpenIgtLinkFaultsAreCountedAndSurvived) {
 
 }  // namespace
 }  // namespace tofgate
-
 
 namespace tofgate {
 namespace {
@@ -265,7 +263,6 @@ TEST(CliTracker, SimulateWritesTheTrackerStreamAndItsTruth) {
 }  // namespace
 }  // namespace tofgate
 
-
 namespace tofgate {
 namespace {
 
@@ -277,7 +274,8 @@ TEST(CliTracker, MarkerChannelsAgainstTheTruth) {
   const std::string dir = test::freshDir("channels");
   Result r = cli("simulate " + dir + " --seconds 20 --tracker --seed 2");
   ASSERT_EQ(r.code, 0) << r.err;
-  r = cli("signals " + dir + " --out " + dir + "/signals.csv --fps 25 --calibration " + dir + "/calibration_truth.json");
+  r = cli("signals " + dir + " --out " + dir + "/signals.csv --fps 25 --calibration " + dir +
+          "/calibration_truth.json");
   ASSERT_EQ(r.code, 0) << r.err;
   const SignalsTable sig = readSignalsCsv(dir + "/signals.csv");
   const TrackerRecording truth = readTrackerFile(dir + "/tracker_truth.csv");
@@ -350,7 +348,9 @@ TEST(CliTracker, CalibrateRecoversTheTruth) {
     std::string extra;
     double lag_limit_ms;
   };
-  std::vector<Case> cases = {{1, "--seconds 20", 5.0}, {2, "--seconds 20", 5.0}, {3, "--seconds 20", 5.0},
+  std::vector<Case> cases = {{1, "--seconds 20", 5.0},
+                             {2, "--seconds 20", 5.0},
+                             {3, "--seconds 20", 5.0},
                              {2, "--seconds 60 --breathing-scale 0.2", 8.0}};
   if (test::quick()) cases.resize(1);
   for (const Case& c : cases) {
@@ -364,12 +364,14 @@ TEST(CliTracker, CalibrateRecoversTheTruth) {
     const TrackerCalibration truth = readTrackerCalibration(dir + "/calibration_truth.json");
     const Eigen::Isometry3d d = truth.camera_from_tracker.inverse() * est.camera_from_tracker;
     const double rot_deg = 180 / M_PI * Eigen::AngleAxisd(d.linear()).angle();
-    const double trans_mm = 1e3 * (est.camera_from_tracker.translation() - truth.camera_from_tracker.translation()).norm();
+    const double trans_mm =
+        1e3 * (est.camera_from_tracker.translation() - truth.camera_from_tracker.translation()).norm();
     const double lag_ms = 1e3 * (est.lag_s - truth.lag_s);
-    std::printf("[ calibrate ] seed %llu %s: rotation %.3f deg, translation %.2f mm, lag %+.2f ms, FRE %.2f mm, "
-                "TRE %.2f mm, %d markers, %g pairs\n",
-                (unsigned long long)c.seed, c.extra.c_str(), rot_deg, trans_mm, lag_ms, est.fre_mm, est.tre_mm,
-                est.markers_used, j.at("pairs").number());
+    std::printf(
+        "[ calibrate ] seed %llu %s: rotation %.3f deg, translation %.2f mm, lag %+.2f ms, FRE %.2f mm, "
+        "TRE %.2f mm, %d markers, %g pairs\n",
+        (unsigned long long)c.seed, c.extra.c_str(), rot_deg, trans_mm, lag_ms, est.fre_mm, est.tre_mm,
+        est.markers_used, j.at("pairs").number());
     EXPECT_LE(rot_deg, 0.2) << c.seed;
     EXPECT_LE(trans_mm, 1.0) << c.seed;
     EXPECT_LE(std::fabs(lag_ms), c.lag_limit_ms) << c.seed << " " << c.extra;

@@ -21,9 +21,9 @@ TEST(DepthImage, BackProjectsWithThePinholeModel) {
       depth[v * W + u] = static_cast<std::uint16_t>(900 + u + 2 * v);  // mm
       ir[v * W + u] = static_cast<std::uint16_t>(u * 3 + v);
     }
-  depth[5] = 0;                 // no measurement
-  depth[W * 10 + 7] = 60000;    // beyond the range (60 m)
-  depth[W * 20 + 9] = 100;      // nearer than 0.2 m
+  depth[5] = 0;               // no measurement
+  depth[W * 10 + 7] = 60000;  // beyond the range (60 m)
+  depth[W * 20 + 9] = 100;    // nearer than 0.2 m
   DepthImageView img{depth.data(), ir.data(), W, H};
   Frame f;
   std::string err;

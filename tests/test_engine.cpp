@@ -6,9 +6,9 @@
 #include <fstream>
 #include <thread>
 
-#include "test_util.h"
 #include "engine_diag.h"
 #include "file_size_limit.h"
+#include "test_util.h"
 #include "tofgate/devices/frame_list_source.h"
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
@@ -38,13 +38,15 @@ TEST(Engine, LiveSimulatedPatientProducesSignals) {
   std::atomic<int> results{0};
   engine.setResultListener([&](const ResultPtr&) { ++results; });
   ASSERT_TRUE(engine.start(&cam));
-  ASSERT_TRUE(test::waitFor([&] {
-    auto r = engine.latest();
-    // Valid once the ROIs have settled (1-3 s after the table locked).
-    // (A frame's own result: a stall under load publishes frameless ones, without a latency.)
-    return r && !r->frameless && r->state == PipelineState::Tracking && results > 30 && !r->samples.empty() &&
-           r->samples[0].m.valid;
-  }, 60));
+  ASSERT_TRUE(test::waitFor(
+      [&] {
+        auto r = engine.latest();
+        // Valid once the ROIs have settled (1-3 s after the table locked).
+        // (A frame's own result: a stall under load publishes frameless ones, without a latency.)
+        return r && !r->frameless && r->state == PipelineState::Tracking && results > 30 && !r->samples.empty() &&
+               r->samples[0].m.valid;
+      },
+      60));
   auto r = engine.latest();
   ASSERT_EQ(r->samples.size(), 2u);
   EXPECT_TRUE(r->samples[0].m.valid);
@@ -56,7 +58,12 @@ TEST(Engine, LiveSimulatedPatientProducesSignals) {
   // ROI change applies from the next frame.
   const auto v0 = r->roi_version;
   engine.setRois({Roi::rect("left", 10, 10, 60, 120), Roi::rect("right", 100, 10, 60, 120)});
-  ASSERT_TRUE(test::waitFor([&] { auto l = engine.latest(); return l && l->roi_version > v0; }, 10));
+  ASSERT_TRUE(test::waitFor(
+      [&] {
+        auto l = engine.latest();
+        return l && l->roi_version > v0;
+      },
+      10));
   auto l = engine.latest();
   ASSERT_EQ(l->rois.size(), 2u);
   EXPECT_EQ(l->rois[0].name, "left");
@@ -85,10 +92,12 @@ TEST(Engine, SlowConsumerDropsOldestCounted) {
   ASSERT_TRUE(engine.start(&cam));
   ASSERT_TRUE(test::waitFor([&] { return cam.status().state == SourceState::Finished; }, 60));
   // Every frame is either processed or counted as dropped: none vanishes.
-  ASSERT_TRUE(test::waitFor([&] {
-    const auto s = engine.status();
-    return s.frames_processed + s.frames_dropped == 100u;
-  }, 30));
+  ASSERT_TRUE(test::waitFor(
+      [&] {
+        const auto s = engine.status();
+        return s.frames_processed + s.frames_dropped == 100u;
+      },
+      30));
   EXPECT_GT(engine.status().frames_dropped, 0u);
   engine.stop();
 }
@@ -188,19 +197,23 @@ TEST(Engine, ASlowDiskQueuesFramesAndReturnsTheirMemoryWhenItCatchesUp) {
       << "queued " << engine.status().recording_queued_frames;
   const double rss_backlog = rssMb();
   engine.setRecorderWriteDelay(0);
-  ASSERT_TRUE(test::waitFor([&] {
-    const EngineStatus st = engine.status();
-    return st.recording_queued_frames == 0 && st.recording_heap_returns >= 1;
-  }, 90)) << "queued " << engine.status().recording_queued_frames;
+  ASSERT_TRUE(test::waitFor(
+      [&] {
+        const EngineStatus st = engine.status();
+        return st.recording_queued_frames == 0 && st.recording_heap_returns >= 1;
+      },
+      90))
+      << "queued " << engine.status().recording_queued_frames;
   const double rss_after = rssMb();
   const EngineStatus st = engine.status();
   engine.stopRecording();  // drains what came since: every frame is written
   const std::uint64_t written = engine.status().recorded_frames;
   engine.stop();
-  std::printf("[ slow disk ] %zu+ frames queued (%.1f MB each): RSS %.1f -> %.1f MB with the backlog -> %.1f MB after "
-              "it drained; %llu heap returns, %llu dropped\n",
-              backlog, frame_mb, rss0, rss_backlog, rss_after, (unsigned long long)st.recording_heap_returns,
-              (unsigned long long)st.recording_dropped_frames);
+  std::printf(
+      "[ slow disk ] %zu+ frames queued (%.1f MB each): RSS %.1f -> %.1f MB with the backlog -> %.1f MB after "
+      "it drained; %llu heap returns, %llu dropped\n",
+      backlog, frame_mb, rss0, rss_backlog, rss_after, (unsigned long long)st.recording_heap_returns,
+      (unsigned long long)st.recording_dropped_frames);
   EXPECT_EQ(st.recording_dropped_frames, 0u);  // 512 frames of queue: nothing lost
   EXPECT_TRUE(st.recording_error.empty()) << st.recording_error;
   // Every frame the engine processed while recording is in the directory and reads back.
@@ -226,7 +239,12 @@ TEST(Engine, AWriteErrorStopsTheRecordingNotTheSignalsOrTheBeam) {
   Engine engine;
   engine.setGating({{"abdomen", GateConfig::window(GateMode::Amplitude, 0, 1000)}});
   ASSERT_TRUE(engine.start(&cam));
-  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->state == PipelineState::Tracking; }, 30));
+  ASSERT_TRUE(test::waitFor(
+      [&] {
+        auto r = engine.latest();
+        return r && r->state == PipelineState::Tracking;
+      },
+      30));
   const std::string dir = test::freshDir("disk_full") + "/session";
   std::string err;
   ASSERT_TRUE(engine.startRecording(dir, &err)) << err;
@@ -253,10 +271,13 @@ TEST(Engine, AWriteErrorStopsTheRecordingNotTheSignalsOrTheBeam) {
   // A recorder that blocked the engine would hold the beam for stalls or dropped frames from
   // then on; frames keep being gated without either (a condition, not an instant: on a loaded
   // sanitizer run the odd frame is dropped for reasons of its own).
-  const auto fine = test::waitForResult(engine, [](const EngineResult& x) {
-    return !x.frameless && x.beam.reason != GateReason::SourceStalled && x.beam.reason != GateReason::FrameDropped &&
-           x.beam.reason != GateReason::SourceLost;
-  }, 30);
+  const auto fine = test::waitForResult(
+      engine,
+      [](const EngineResult& x) {
+        return !x.frameless && x.beam.reason != GateReason::SourceStalled &&
+               x.beam.reason != GateReason::FrameDropped && x.beam.reason != GateReason::SourceLost;
+      },
+      30);
   EXPECT_TRUE(fine.ok) << fine.why;
   if (!test::quick()) {  // the plain build at its frame rate: not one frame lost
     EXPECT_EQ(later.frames_dropped, at.frames_dropped);
@@ -274,7 +295,6 @@ TEST(Engine, AWriteErrorStopsTheRecordingNotTheSignalsOrTheBeam) {
 
 }  // namespace
 }  // namespace tofgate
-
 
 namespace tofgate {
 namespace {

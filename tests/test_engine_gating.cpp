@@ -25,9 +25,9 @@
 namespace tofgate {
 namespace {
 
+using test::GateRun;
 using test::transitionErrors;
 using test::transitions;
-using test::GateRun;
 
 TEST(EngineGating, EndToEndGateTimingOnTheSimulator) {
   // Regular breathing (no variation) with known phase: the engine's pipeline and gating
@@ -61,10 +61,11 @@ TEST(EngineGating, EndToEndGateTimingOnTheSimulator) {
   auto err = transitionErrors(ideal, actual);
   std::vector<double> open_err, close_err;
   for (size_t i = 0; i < ideal.size(); ++i) (ideal[i].opening ? open_err : close_err).push_back(err[i]);
-  std::printf("  end to end (simulated SR4000, 25 fps, 0-40 %% window): duty %.3f (ideal %.3f); opening delay "
-              "mean %+.0f ms sd %.0f ms; closing delay mean %+.0f ms sd %.0f ms (%zu transitions)\n",
-              r.duty(), r.dutyIdeal(), 1e3 * meanOf(open_err), 1e3 * stddevOf(open_err), 1e3 * meanOf(close_err),
-              1e3 * stddevOf(close_err), ideal.size());
+  std::printf(
+      "  end to end (simulated SR4000, 25 fps, 0-40 %% window): duty %.3f (ideal %.3f); opening delay "
+      "mean %+.0f ms sd %.0f ms; closing delay mean %+.0f ms sd %.0f ms (%zu transitions)\n",
+      r.duty(), r.dutyIdeal(), 1e3 * meanOf(open_err), 1e3 * stddevOf(open_err), 1e3 * meanOf(close_err),
+      1e3 * stddevOf(close_err), ideal.size());
   ASSERT_GE(ideal.size(), test::quick() ? 4u : 8u);
   EXPECT_LE(actual.size(), ideal.size() + 1);
   for (double e : err) EXPECT_LT(std::fabs(e), 0.1);  // AAPM TG-142: gate timing within 100 ms
@@ -94,15 +95,26 @@ TEST(EngineGating, ReplugAfterShallowerBreathingSettlesWithinTenSeconds) {
   // Gating before the unplug (a condition, not an instant: under ASan a dropped frame holds the
   // beam for a frame now and then).
   {
-    const auto w = test::waitForResult(engine, [](const EngineResult& r) { return r.t_s >= 11.0 && r.beam.on; }, 30);
+    const auto w = test::waitForResult(
+        engine, [](const EngineResult& r) { return r.t_s >= 11.0 && r.beam.on; }, 30);
     ASSERT_TRUE(w.ok) << w.why;
   }
   cam.setUnplugged(true);
-  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && r->frameless && r->beam.reason == GateReason::SourceLost; }, 10));
+  ASSERT_TRUE(test::waitFor(
+      [&] {
+        auto r = engine.latest();
+        return r && r->frameless && r->beam.reason == GateReason::SourceLost;
+      },
+      10));
   ASSERT_TRUE(test::waitFor([&] { return engine.status().source.state == SourceState::Lost; }, 10));
   std::this_thread::sleep_for(std::chrono::seconds(5));  // the outage itself (sim time goes on)
   cam.setUnplugged(false);
-  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && !r->frameless && r->t_s > 15.0; }, 10));
+  ASSERT_TRUE(test::waitFor(
+      [&] {
+        auto r = engine.latest();
+        return r && !r->frameless && r->t_s > 15.0;
+      },
+      10));
   const double t_back = engine.latest()->t_s;
   {
     const auto w = test::waitForBeamOn(engine, 30);
@@ -140,18 +152,20 @@ TEST(EngineGating, InjectedFaultsHoldTheBeamWithTheirReason) {
   // higher priority) and never showed the NaN's own. The hold times are the plain build's, and
   // make bench's (bench_faults, p99 per kind).
   const bool timed = test::timingChecks() && !test::quick();
-  FaultInjectingSource src(cam, timed ? std::vector<FaultSpec>{spec("stall@8:0.4"), spec("nan@9.5:0.3"), spec("drop@11:3"),
-                                                               spec("clock-jump@12.5:1.5"), spec("clock-jump@14:-3"),
-                                                               spec("burst@15.5:6"), spec("unplug@17:0.6")}
-                                      : std::vector<FaultSpec>{spec("stall@8:2"), spec("nan@12:1.5"), spec("drop@16:3"),
-                                                               spec("clock-jump@20:1.5"), spec("clock-jump@24:-3"),
-                                                               spec("burst@28:4"), spec("unplug@34:3")});
+  FaultInjectingSource src(
+      cam, timed ? std::vector<FaultSpec>{spec("stall@8:0.4"), spec("nan@9.5:0.3"), spec("drop@11:3"),
+                                          spec("clock-jump@12.5:1.5"), spec("clock-jump@14:-3"), spec("burst@15.5:6"),
+                                          spec("unplug@17:0.6")}
+                 : std::vector<FaultSpec>{spec("stall@8:2"), spec("nan@12:1.5"), spec("drop@16:3"),
+                                          spec("clock-jump@20:1.5"), spec("clock-jump@24:-3"), spec("burst@28:4"),
+                                          spec("unplug@34:3")});
   Engine engine;
   engine.setGating({{"abdomen", GateConfig::window(GateMode::Amplitude, 0, 1000)}});
   auto probe = std::make_shared<FaultHoldProbe>();
   engine.addGateOutput(probe);
   ASSERT_TRUE(engine.start(&src));
-  ASSERT_TRUE(test::waitFor([&] { return src.events().size() == 7 && engine.status().source.state == SourceState::Streaming; }, 90));
+  ASSERT_TRUE(test::waitFor(
+      [&] { return src.events().size() == 7 && engine.status().source.state == SourceState::Streaming; }, 90));
   std::this_thread::sleep_for(std::chrono::milliseconds(timed ? 1500 : 6000));
   const double timeout_ms = engine.status().stall_timeout_ms;
   engine.stop();
@@ -213,11 +227,14 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   ASSERT_TRUE(engine.start(&cam));
   ResultPtr on;
   {
-    const auto w = test::waitForResult(engine, [&](const EngineResult& r) {
-      if (!r.beam.on) return false;
-      on = engine.latest();  // (this result or a newer one: checked below)
-      return on && on->beam.on;
-    }, 60);
+    const auto w = test::waitForResult(
+        engine,
+        [&](const EngineResult& r) {
+          if (!r.beam.on) return false;
+          on = engine.latest();  // (this result or a newer one: checked below)
+          return on && on->beam.on;
+        },
+        60);
     ASSERT_TRUE(w.ok) << w.why;
   }
   EXPECT_EQ(on->beam.reason, GateReason::Open);
@@ -225,7 +242,12 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   const double timeout_s = engine.status().stall_timeout_ms / 1e3;  // 80 ms at 25 fps
   cam.setUnplugged(true);
   const double t_unplug = steadyNowS();
-  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r && !r->beam.on; }, 5));
+  ASSERT_TRUE(test::waitFor(
+      [&] {
+        auto r = engine.latest();
+        return r && !r->beam.on;
+      },
+      5));
   const double closed_after = steadyNowS() - t_unplug;
   const GateReason first_off = engine.latest()->beam.reason;
   // The beam closes on the engine's frameless stall decision, or on a frame still queued when the
@@ -233,9 +255,12 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   // dropped just before the unplug can close it first, for frame-dropped; the stall or the loss
   // must follow with the beam still off, and the frameless decisions keep coming.
   {
-    const auto w = test::waitForResult(engine, [](const EngineResult& r) {
-      return !r.beam.on && (r.beam.reason == GateReason::SourceStalled || r.beam.reason == GateReason::SourceLost);
-    }, 5);
+    const auto w = test::waitForResult(
+        engine,
+        [](const EngineResult& r) {
+          return !r.beam.on && (r.beam.reason == GateReason::SourceStalled || r.beam.reason == GateReason::SourceLost);
+        },
+        5);
     ASSERT_TRUE(w.ok) << "first closed for " << toString(first_off) << "; " << w.why;
   }
   std::printf("  unplugged: beam off after %.0f ms (%s)\n", 1e3 * closed_after, toString(first_off));
@@ -243,7 +268,12 @@ TEST(EngineGating, StallAndLossCloseTheBeamAndTheStreamSaysSo) {
   if (test::timingChecks()) {
     EXPECT_LT(closed_after, 1.5 * timeout_s + 0.080);  // timeout + the last frame's period + margin
   }
-  ASSERT_TRUE(test::waitFor([&] { auto r = engine.latest(); return r->frameless && r->beam.reason == GateReason::SourceLost; }, 5));
+  ASSERT_TRUE(test::waitFor(
+      [&] {
+        auto r = engine.latest();
+        return r->frameless && r->beam.reason == GateReason::SourceLost;
+      },
+      5));
   // The frameless decisions keep the stream going (10 per second) while the camera is lost.
   ASSERT_TRUE(test::waitFor([&] { return stream->linesSent() > 50; }, 20));
   engine.stop();

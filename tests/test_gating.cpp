@@ -21,17 +21,16 @@
 namespace tofgate {
 namespace {
 
+using test::GateRun;
 using test::kPi;
 using test::lujan;
 using test::Lujan;
 using test::transitionErrors;
 using test::transitions;
-using test::GateRun;
 
 // Runs a channel on a noisy waveform from t_from (after settling) and compares with the ideal.
 GateRun runGate(const GateConfig& cfg, const std::function<double(double)>& truth,
-                const std::function<bool(double)>& ideal, double seconds, double noise_mm = 0.1,
-                double fps = 25) {
+                const std::function<bool(double)>& ideal, double seconds, double noise_mm = 0.1, double fps = 25) {
   GatingChannel ch(cfg);
   std::mt19937 rng(7);
   std::normal_distribution<double> n(0, noise_mm);
@@ -74,20 +73,27 @@ TEST(Gate, AmplitudeWindowMatchesIdeal) {
   Lujan w;
   auto truth = [&](double t) { return w.base + lujan(t, w.A, w.T); };
   // Exhale gating: 0..3 mm above the end-exhale level.
-  GateRun r = runGate(GateConfig::window(GateMode::Amplitude, 179.0, 183.0), truth,
-                      [&](double t) { const double v = truth(t); return v >= 179 && v <= 183; }, 80);
+  GateRun r = runGate(
+      GateConfig::window(GateMode::Amplitude, 179.0, 183.0), truth,
+      [&](double t) {
+        const double v = truth(t);
+        return v >= 179 && v <= 183;
+      },
+      80);
   expectGateMatches(r, 0.12, "amplitude 179..183 mm");
 }
 
 TEST(Gate, AmplitudePercentWindowMatchesIdeal) {
   Lujan w;
   auto truth = [&](double t) { return w.base + lujan(t, w.A, w.T); };
-  GateRun r = runGate(GateConfig::window(GateMode::AmplitudePercent, 0, 30), truth,
-                      [&](double t) { return lujan(t, w.A, w.T) <= 0.3 * w.A; }, 80);
+  GateRun r = runGate(
+      GateConfig::window(GateMode::AmplitudePercent, 0, 30), truth,
+      [&](double t) { return lujan(t, w.A, w.T) <= 0.3 * w.A; }, 80);
   expectGateMatches(r, 0.12, "amplitude 0..30 %");
   // The percent window follows the patient: the same gate on a signal 20 mm higher.
-  GateRun s = runGate(GateConfig::window(GateMode::AmplitudePercent, 0, 30), [&](double t) { return truth(t) + 20; },
-                      [&](double t) { return lujan(t, w.A, w.T) <= 0.3 * w.A; }, 80);
+  GateRun s = runGate(
+      GateConfig::window(GateMode::AmplitudePercent, 0, 30), [&](double t) { return truth(t) + 20; },
+      [&](double t) { return lujan(t, w.A, w.T) <= 0.3 * w.A; }, 80);
   EXPECT_NEAR(s.duty(), r.duty(), 0.01);
 }
 
@@ -124,9 +130,10 @@ TEST(Gate, AmplitudeBaselineWindowIsAnchoredAtTheReference) {
       open_drifted += d.open;
     }
   }
-  const double duty_before = double(open_before) / samples_before, duty_drifted = double(open_drifted) / samples_drifted;
-  std::printf("  amplitude-baseline -1..+3 mm: duty %.2f before, %.2f after a 5 mm drift (%d mismatches)\n", duty_before,
-              duty_drifted, mismatches);
+  const double duty_before = double(open_before) / samples_before,
+               duty_drifted = double(open_drifted) / samples_drifted;
+  std::printf("  amplitude-baseline -1..+3 mm: duty %.2f before, %.2f after a 5 mm drift (%d mismatches)\n",
+              duty_before, duty_drifted, mismatches);
   EXPECT_GT(duty_before, 0.3);
   EXPECT_EQ(mismatches, 0);
   EXPECT_LT(duty_drifted, 0.02);  // the drifted exhale (185 mm) is out of the window: beam held
@@ -136,15 +143,21 @@ TEST(Gate, PhaseWindowMatchesIdeal) {
   Lujan w;
   auto truth = [&](double t) { return w.base + lujan(t, w.A, w.T); };
   // Late exhale through end-exhale, wrapping through 0: 5.0 rad .. 0.8 rad.
-  GateRun r = runGate(GateConfig::window(GateMode::Phase, 5.0, 0.8), truth, [&](double t) {
-    const double p = w.phase(t);
-    return p >= 5.0 || p <= 0.8;
-  }, 80);
+  GateRun r = runGate(
+      GateConfig::window(GateMode::Phase, 5.0, 0.8), truth,
+      [&](double t) {
+        const double p = w.phase(t);
+        return p >= 5.0 || p <= 0.8;
+      },
+      80);
   expectGateMatches(r, 0.15, "phase 5.0..0.8 rad");
-  GateRun m = runGate(GateConfig::window(GateMode::Phase, 2.0, 4.0), truth, [&](double t) {
-    const double p = w.phase(t);
-    return p >= 2.0 && p <= 4.0;
-  }, 80);
+  GateRun m = runGate(
+      GateConfig::window(GateMode::Phase, 2.0, 4.0), truth,
+      [&](double t) {
+        const double p = w.phase(t);
+        return p >= 2.0 && p <= 4.0;
+      },
+      80);
   expectGateMatches(m, 0.15, "phase 2.0..4.0 rad");
 }
 
@@ -172,8 +185,8 @@ TEST(Gate, BreathHoldWindowAndTimer) {
       EXPECT_FALSE(d.open) << t;
     }
   }
-  EXPECT_NEAR(first_open, 30.0, 0.25);     // opens once inside the window (dwell 0.2 s)
-  EXPECT_NEAR(last_open, 40.0, 0.1);       // the 10 s hold timer closes it
+  EXPECT_NEAR(first_open, 30.0, 0.25);  // opens once inside the window (dwell 0.2 s)
+  EXPECT_NEAR(last_open, 40.0, 0.1);    // the 10 s hold timer closes it
   EXPECT_EQ(after_timer, GateReason::HoldTooLong);
 }
 
@@ -249,8 +262,9 @@ TEST(Gate, SettingsJsonRoundTripsAndRefusesBadEntries) {
   EXPECT_EQ(back.at("Marker10_ap").max_hold_s, 25);
   const auto d = gateSettingsFromJson(Json::parse(R"({"thorax": {"mode": "phase", "low": 5.5, "high": 0.8}})"));
   EXPECT_EQ(d.at("thorax").hysteresis_rad, GateConfig{}.hysteresis_rad);
-  for (const char* bad : {R"([1, 2])", R"({"abdomen": {"low": 0}})", R"({"abdomen": {"mode": "amplitude", "low": "x"}})",
-                          R"({"abdomen": {"mode": "amplitude", "min_dwell_s": -1}})"}) {
+  for (const char* bad :
+       {R"([1, 2])", R"({"abdomen": {"low": 0}})", R"({"abdomen": {"mode": "amplitude", "low": "x"}})",
+        R"({"abdomen": {"mode": "amplitude", "min_dwell_s": -1}})"}) {
     try {
       gateSettingsFromJson(Json::parse(bad));
       ADD_FAILURE() << "accepted " << bad;
@@ -343,8 +357,8 @@ TEST(Gate, HysteresisAndDwellStopChatter) {
   double min_closed_plain, min_closed;
   const int plain = run(0, 0, &min_closed_plain);
   const int damped = run(0.5, 0.5, &min_closed);
-  std::printf("  transitions in 60 s at the window edge: %d without, %d with hysteresis 0.5 mm + dwell 0.5 s\n",
-              plain, damped);
+  std::printf("  transitions in 60 s at the window edge: %d without, %d with hysteresis 0.5 mm + dwell 0.5 s\n", plain,
+              damped);
   EXPECT_GT(plain, 200);
   EXPECT_LT(damped, plain / 5);
   EXPECT_GE(min_closed, 0.5 - 1e-9);
@@ -470,8 +484,9 @@ TEST(GateLog, LogsEveryTransitionWithItsReasonOnce) {
   }
   std::string text, err;
   ASSERT_TRUE(readWholeFile(dir + "/gate_log.csv", text, &err));
-  EXPECT_EQ(text, "t_s,beam,reason,roi\n0.000000,0,not-settled,abdomen\n0.120000,1,open,abdomen\n"
-                  "0.280000,0,source-stalled,abdomen\n");
+  EXPECT_EQ(text,
+            "t_s,beam,reason,roi\n0.000000,0,not-settled,abdomen\n0.120000,1,open,abdomen\n"
+            "0.280000,0,source-stalled,abdomen\n");
   std::rewind(mem);
   char buf[512] = {};
   const size_t n = std::fread(buf, 1, sizeof buf - 1, mem);

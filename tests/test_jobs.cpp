@@ -55,12 +55,17 @@ TEST(BackgroundJob, CancelAsksAndReturnsWhileTheWorkGoesOn) {
   inside.wait();
   EXPECT_TRUE(job.running());
   EXPECT_DOUBLE_EQ(job.progress(), 0.25);
-  EXPECT_FALSE(job.start("Second", [](BackgroundJob&) { return BackgroundJob::Outcome{true, ""}; }, {}))
+  EXPECT_FALSE(job.start("Second",
+                         [](BackgroundJob&) {
+                           return BackgroundJob::Outcome{true, ""};
+                         },
+                         {}))
       << "one job at a time";
   // cancel() on another thread: it must return although the work is blocked (a Cancel that
   // joined the worker would never return here).
   auto cancelled = std::async(std::launch::async, [&] { job.cancel(); });
-  ASSERT_EQ(cancelled.wait_for(std::chrono::seconds(10)), std::future_status::ready) << "cancel() waited for the worker";
+  ASSERT_EQ(cancelled.wait_for(std::chrono::seconds(10)), std::future_status::ready)
+      << "cancel() waited for the worker";
   EXPECT_TRUE(job.cancelRequested());
   EXPECT_TRUE(job.running()) << "the work has not returned yet";
   EXPECT_TRUE(*job.cancelFlag());
@@ -75,7 +80,8 @@ TEST(BackgroundJob, CancelAsksAndReturnsWhileTheWorkGoesOn) {
   // The next job starts afresh: no cancel, progress 0; a throw is its failure with the reason.
   std::promise<BackgroundJob::Outcome> second;
   ASSERT_TRUE(job.start(
-      "Analysis", [](BackgroundJob& j) -> BackgroundJob::Outcome {
+      "Analysis",
+      [](BackgroundJob& j) -> BackgroundJob::Outcome {
         if (j.cancelRequested() || j.progress() != 0) return {true, "stale state"};
         throw std::runtime_error("disk full");
       },
@@ -116,12 +122,13 @@ TEST(BackgroundJob, RegistrationStopsPartWayWhenCancelled) {
   p.correspondence = Correspondence::DynamicMarkers;
   std::atomic<bool> cancel{false};
   int reports = 0;
-  const NicpResult r = registerNonRigid(sp.source, sp.target, sp.markers_source, sp.markers_target, p, nullptr,
-                                        [&](const NicpProgress& pr) {
-                                          if (++reports == 2) cancel = true;  // after two iterations
-                                          (void)pr;
-                                        },
-                                        &cancel);
+  const NicpResult r = registerNonRigid(
+      sp.source, sp.target, sp.markers_source, sp.markers_target, p, nullptr,
+      [&](const NicpProgress& pr) {
+        if (++reports == 2) cancel = true;  // after two iterations
+        (void)pr;
+      },
+      &cancel);
   EXPECT_TRUE(r.cancelled);
   EXPECT_LE(r.iterations, 2);
   EXPECT_EQ(reports, 2) << "no iteration after the cancel";

@@ -52,9 +52,11 @@ TEST(Roi, JsonFileRoundTripAndErrors) {
   EXPECT_EQ(back[2].color_rgb, 0x123456u);
   EXPECT_THROW(roisFromJson(Json::parse(R"({"rois": [{"type": "rect", "w": 1, "h": 1}]})")), JsonError);
   EXPECT_THROW(roisFromJson(Json::parse(R"({"rois": [{"name": "a", "type": "rect", "w": 0, "h": 1}]})")), JsonError);
-  EXPECT_THROW(roisFromJson(Json::parse(R"({"rois": [{"name": "a", "type": "polygon", "points": [[0,0]]}]})")), JsonError);
+  EXPECT_THROW(roisFromJson(Json::parse(R"({"rois": [{"name": "a", "type": "polygon", "points": [[0,0]]}]})")),
+               JsonError);
   EXPECT_THROW(roisFromJson(Json::parse(R"({"rois": [{"name": "a,b", "w": 1, "h": 1}]})")), JsonError);
-  EXPECT_THROW(roisFromJson(Json::parse(R"({"rois": [{"name": "a", "w": 1, "h": 1}, {"name": "a", "w": 1, "h": 1}]})")), JsonError);
+  EXPECT_THROW(roisFromJson(Json::parse(R"({"rois": [{"name": "a", "w": 1, "h": 1}, {"name": "a", "w": 1, "h": 1}]})")),
+               JsonError);
   const std::string dir = test::freshDir("roi");
   std::string err;
   writeWholeFile(dir + "/bad.json", "{not json", &err);

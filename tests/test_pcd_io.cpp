@@ -131,7 +131,8 @@ TEST(PcdRead, AsciiRgbIsLuminance) {
   char buf[512];
   std::snprintf(buf, sizeof buf,
                 "VERSION 0.7\nFIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 2\nHEIGHT 1\n"
-                "POINTS 2\nDATA ascii\n0 0 1 %.9g\nnan nan nan %.9g\n", fr, fw);
+                "POINTS 2\nDATA ascii\n0 0 1 %.9g\nnan nan nan %.9g\n",
+                fr, fw);
   std::string err;
   ASSERT_TRUE(writeWholeFile(dir + "/c.pcd", buf, &err));
   Frame f = readPcd(dir + "/c.pcd");
@@ -168,13 +169,13 @@ TEST(PcdRead, CorruptHeadersAndDataAreRejected) {
   const std::vector<std::string> bad = {
       "",
       "garbage\n",
-      head + "WIDTH 2\nHEIGHT 2\nPOINTS 5\nDATA ascii\n",           // POINTS != W*H
-      head + "WIDTH -1\nHEIGHT 2\nDATA ascii\n",                     // negative width
-      "VERSION 0.7\nFIELDS x y\nSIZE 4 4\nTYPE F F\nWIDTH 1\nHEIGHT 1\nDATA ascii\n0 0\n",  // no z
+      head + "WIDTH 2\nHEIGHT 2\nPOINTS 5\nDATA ascii\n",                                         // POINTS != W*H
+      head + "WIDTH -1\nHEIGHT 2\nDATA ascii\n",                                                  // negative width
+      "VERSION 0.7\nFIELDS x y\nSIZE 4 4\nTYPE F F\nWIDTH 1\nHEIGHT 1\nDATA ascii\n0 0\n",        // no z
       "VERSION 0.7\nFIELDS x y z\nSIZE 4 4\nTYPE F F F\nWIDTH 1\nHEIGHT 1\nDATA ascii\n0 0 0\n",  // SIZE short
-      head + "WIDTH 1\nHEIGHT 1\nDATA lzma\n",                       // unknown encoding
-      head + "WIDTH 1\nHEIGHT 1\nDATA ascii\n0 zero 1\n",            // bad number
-      head + "WIDTH 100000\nHEIGHT 100000\nDATA binary\n",           // absurd size, no data
+      head + "WIDTH 1\nHEIGHT 1\nDATA lzma\n",                                                    // unknown encoding
+      head + "WIDTH 1\nHEIGHT 1\nDATA ascii\n0 zero 1\n",                                         // bad number
+      head + "WIDTH 100000\nHEIGHT 100000\nDATA binary\n",  // absurd size, no data
   };
   for (size_t k = 0; k < bad.size(); ++k) {
     const std::string path = dir + "/bad_" + std::to_string(k) + ".pcd";

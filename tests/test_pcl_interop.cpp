@@ -37,10 +37,14 @@ TEST(PclInterop, PclReadsWhatWeWrite) {
     for (size_t i = 0; i < f.size(); ++i) {
       const auto& q = cloud.points[i];
       const Point3f& p = f.points[i];
-      if (p.valid() != std::isfinite(q.z)) { ++mismatches; continue; }
+      if (p.valid() != std::isfinite(q.z)) {
+        ++mismatches;
+        continue;
+      }
       if (!p.valid()) continue;
       const float tol = enc == PcdEncoding::Ascii ? 1e-6f : 0.f;
-      if (std::fabs(q.x - p.x) > tol || std::fabs(q.z - p.z) > tol || std::fabs(q.intensity - f.amplitude[i]) > tol * 1e4f)
+      if (std::fabs(q.x - p.x) > tol || std::fabs(q.z - p.z) > tol ||
+          std::fabs(q.intensity - f.amplitude[i]) > tol * 1e4f)
         ++mismatches;
     }
     EXPECT_EQ(mismatches, 0u) << toString(enc);
@@ -48,9 +52,9 @@ TEST(PclInterop, PclReadsWhatWeWrite) {
 }
 
 TEST(PclInterop, RealCloudsMatchPclsReader) {
-  for (const char* name : {"table_scene_mug_stereo_textured.pcd", "milk_cartoon_all_small_clorox.pcd",
-                           "frame_20121214T142255.814212.pcd", "frame_20121214T142256.068683.pcd",
-                           "frame_20121214T142256.332395.pcd"}) {
+  for (const char* name :
+       {"table_scene_mug_stereo_textured.pcd", "milk_cartoon_all_small_clorox.pcd", "frame_20121214T142255.814212.pcd",
+        "frame_20121214T142256.068683.pcd", "frame_20121214T142256.332395.pcd"}) {
     const std::string path = test::dataDir() + "/pcl/" + name;
     pcl::PointCloud<pcl::PointXYZRGBA> cloud;
     ASSERT_EQ(pcl::io::loadPCDFile(path, cloud), 0);
@@ -70,9 +74,9 @@ TEST(PclInterop, RealCloudsMatchPclsReader) {
 }
 
 TEST(PclInterop, TableAgreesWithRansacOnRealClouds) {
-  for (const char* name : {"table_scene_mug_stereo_textured.pcd", "milk_cartoon_all_small_clorox.pcd",
-                           "frame_20121214T142255.814212.pcd", "frame_20121214T142256.068683.pcd",
-                           "frame_20121214T142256.332395.pcd"}) {
+  for (const char* name :
+       {"table_scene_mug_stereo_textured.pcd", "milk_cartoon_all_small_clorox.pcd", "frame_20121214T142255.814212.pcd",
+        "frame_20121214T142256.068683.pcd", "frame_20121214T142256.332395.pcd"}) {
     const std::string path = test::dataDir() + "/pcl/" + name;
     pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
     ASSERT_EQ(pcl::io::loadPCDFile(path, *cloud), 0);

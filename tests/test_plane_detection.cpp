@@ -175,7 +175,6 @@ TEST(PlaneDetection, RealCloudsHaveTheirTable) {
   }
 }
 
-
 // The SIMD passes against straightforward references on a noisy curved surface with holes,
 // depth edges and non-finite values (any lane mix: 4-pixel groups see holes at every offset).
 Frame roughSurface(int w, int h, unsigned seed) {

@@ -1,8 +1,8 @@
 // Recordings (issue 2 §2): the DESIGN.md layout, a writer killed with SIGKILL mid-recording,
 // and a reader that rejects broken recordings with a message naming the file.
 #include <signal.h>
-#include <sys/wait.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -12,8 +12,8 @@
 
 #include "test_util.h"
 #include "tofgate/devices/simulated_patient_camera.h"
-#include "tofgate/fs_util.h"
 #include "tofgate/engine/pipeline.h"
+#include "tofgate/fs_util.h"
 #include "tofgate/recording.h"
 #include "tofgate/tracker/tracker_csv.h"
 
@@ -115,13 +115,14 @@ TEST(Recording, WriterRefusesToOverwriteAndChecksFrames) {
   EXPECT_THROW(RecordingWriter(dir, {}), RecordingError);  // not empty
   Frame other(8, 8);
   other.timestamp_s = 1;
-  EXPECT_THROW(w.append(other), RecordingError);            // size changed
-  EXPECT_THROW(w.append(smallFrame(0)), RecordingError);    // time not increasing
+  EXPECT_THROW(w.append(other), RecordingError);          // size changed
+  EXPECT_THROW(w.append(smallFrame(0)), RecordingError);  // time not increasing
 }
 
 TEST(Recording, PlainDirectoryWithoutTimestampsUsesFps) {
   const std::string dir = test::freshDir("plain");
-  for (int k = 0; k < 5; ++k) writePcd(dir + "/cloud_" + std::to_string(k) + ".pcd", smallFrame(k), PcdEncoding::Binary);
+  for (int k = 0; k < 5; ++k)
+    writePcd(dir + "/cloud_" + std::to_string(k) + ".pcd", smallFrame(k), PcdEncoding::Binary);
   RecordingReader r(dir, 10.0);
   ASSERT_EQ(r.size(), 5u);
   EXPECT_FALSE(r.info().has_timestamps);
@@ -232,7 +233,8 @@ TEST(Recording, CompactDepth16LayoutRoundTrip) {
       worst_amp = std::max(worst_amp, std::fabs(double(g.amplitude[i]) - f.amplitude[i]) / amax);
     }
   }
-  std::printf("  depth16 round trip: worst 3-D error %.4f mm, worst amplitude error %.2e of the maximum\n", worst_mm, worst_amp);
+  std::printf("  depth16 round trip: worst 3-D error %.4f mm, worst amplitude error %.2e of the maximum\n", worst_mm,
+              worst_amp);
   EXPECT_LE(worst_mm, 0.06);
   EXPECT_LE(worst_amp, 1e-4);
 

@@ -25,7 +25,8 @@ TEST(Horn, RecoversARigidTransformAndRejectsDegenerateSets) {
   for (auto& p : a) m.push_back(Eigen::Vector3d(-p.x(), p.y(), p.z()));
   EXPECT_NEAR(hornRigid(a, m).R.determinant(), 1.0, 1e-12);
   EXPECT_THROW(hornRigid({a[0], a[1]}, {b[0], b[1]}), RegistrationError);
-  EXPECT_THROW(hornRigid({{0, 0, 1}, {0.1, 0, 1}, {0.2, 0, 1}}, {{0, 0, 1}, {0.1, 0, 1}, {0.2, 0, 1}}), RegistrationError);
+  EXPECT_THROW(hornRigid({{0, 0, 1}, {0.1, 0, 1}, {0.2, 0, 1}}, {{0, 0, 1}, {0.1, 0, 1}, {0.2, 0, 1}}),
+               RegistrationError);
   EXPECT_THROW(hornRigid(a, {b[0], b[1], b[2]}), RegistrationError);
 }
 

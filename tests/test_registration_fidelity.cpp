@@ -39,12 +39,13 @@ TEST(RegistrationFidelity, MarkersCarryTheSlidingToTheSurface) {
       const SimulatedPair sp = simulatePair(pc);
       const NicpResult r = registerPair(sp);
       const NicpMetrics& m = r.metrics;
-      std::printf("[ nicp ] scale %.1f seed %llu (bulge %.1f mm, SI %.1f mm, lateral %.1f %%): true error mean %.2f "
-                  "p95 %.2f mm (before %.2f), border %.2f (before %.2f), interior %.2f, markers %.2f mm, %.2f s\n",
-                  pc.scale, (unsigned long long)seed, sp.deformation.bulge_mm, sp.deformation.si_mm,
-                  sp.deformation.lateral_percent, m.truth_mean_mm, m.truth_p95_mm, m.before_truth_mean_mm,
-                  m.truth_border_mean_mm, m.before_truth_border_mean_mm, m.truth_interior_mean_mm,
-                  m.marker_error_mm, r.seconds);
+      std::printf(
+          "[ nicp ] scale %.1f seed %llu (bulge %.1f mm, SI %.1f mm, lateral %.1f %%): true error mean %.2f "
+          "p95 %.2f mm (before %.2f), border %.2f (before %.2f), interior %.2f, markers %.2f mm, %.2f s\n",
+          pc.scale, (unsigned long long)seed, sp.deformation.bulge_mm, sp.deformation.si_mm,
+          sp.deformation.lateral_percent, m.truth_mean_mm, m.truth_p95_mm, m.before_truth_mean_mm,
+          m.truth_border_mean_mm, m.before_truth_border_mean_mm, m.truth_interior_mean_mm, m.marker_error_mm,
+          r.seconds);
       EXPECT_EQ(r.correspondence, Correspondence::DynamicMarkers) << "auto with 9 markers";
       EXPECT_TRUE(r.marker_field);
       EXPECT_EQ(r.markers_used, 9u);
@@ -61,8 +62,8 @@ TEST(RegistrationFidelity, MarkersCarryTheSlidingToTheSurface) {
       fig[si].worst_p95 = std::max(fig[si].worst_p95, m.truth_p95_mm);
     }
   }
-  std::printf("[ nicp ] worst seed: scale 1 mean %.2f p95 %.2f mm; scale 1.6 mean %.2f p95 %.2f mm\n", fig[0].worst_mean,
-              fig[0].worst_p95, fig[1].worst_mean, fig[1].worst_p95);
+  std::printf("[ nicp ] worst seed: scale 1 mean %.2f p95 %.2f mm; scale 1.6 mean %.2f p95 %.2f mm\n",
+              fig[0].worst_mean, fig[0].worst_p95, fig[1].worst_mean, fig[1].worst_p95);
 }
 
 // The markers' field is what carries the sliding: without it (the earlier method) the same
@@ -101,9 +102,9 @@ TEST(MarkerFieldTest, SlidingCarriesAcrossTheBodyTheBulgeStaysLocal) {
   f.fit(from, to);
   EXPECT_NEAR(f.slidingDirection().y(), -1.0, 1e-6);
   for (size_t i = 0; i < from.size(); ++i) EXPECT_LT((from[i] + f.at(from[i]) - to[i]).norm(), 0.1);
-  const double lateral = f.at({200.0, 0.0, 1000.0}).y();          // 130 mm beyond the outer column
-  const double flank = f.at({200.0, 0.0, 920.0}).y();             // and 80 mm down the flank
-  const double along = f.at({0.0, 200.0, 1000.0}).y();            // 130 mm beyond the last row
+  const double lateral = f.at({200.0, 0.0, 1000.0}).y();  // 130 mm beyond the outer column
+  const double flank = f.at({200.0, 0.0, 920.0}).y();     // and 80 mm down the flank
+  const double along = f.at({0.0, 200.0, 1000.0}).y();    // 130 mm beyond the last row
   std::printf("[ field ] sliding -10 mm: lateral %.2f, flank %.2f, along %.2f mm\n", lateral, flank, along);
   EXPECT_LT(lateral, -7.0);
   EXPECT_NEAR(flank, lateral, 1e-9) << "no decay along the normal for the sliding";
@@ -146,7 +147,8 @@ TEST(RegistrationFidelity, BadMarkersGetAnErrorOrAWarning) {
   // Two ids swapped (markers 1 and 9, 230 mm apart): both dropped with a warning, the rest used.
   std::vector<Marker> swapped = sp.markers_target;
   std::swap(swapped.front().id, swapped.back().id);
-  const NicpResult r = registerNonRigid(sp.source, sp.target, sp.markers_source, swapped, NicpParams{}, &sp.source_truth);
+  const NicpResult r =
+      registerNonRigid(sp.source, sp.target, sp.markers_source, swapped, NicpParams{}, &sp.source_truth);
   EXPECT_EQ(r.markers_used, 7u);
   ASSERT_EQ(r.warnings.size(), 2u);
   EXPECT_NE(r.warnings[0].find("swapped ids"), std::string::npos) << r.warnings[0];
@@ -175,8 +177,9 @@ TEST(RegistrationSolvers, ReusedFactorisationAndCholmodGiveTheSameRegistration) 
     bool reuse;
     int max_cg;
   };
-  std::vector<Case> cases{{"ldlt + reuse", NicpSolver::SimplicialLDLT, true, 40},
-                          {"ldlt + reuse, CG limit 0 (falls back to refactorising)", NicpSolver::SimplicialLDLT, true, 0}};
+  std::vector<Case> cases{
+      {"ldlt + reuse", NicpSolver::SimplicialLDLT, true, 40},
+      {"ldlt + reuse, CG limit 0 (falls back to refactorising)", NicpSolver::SimplicialLDLT, true, 0}};
   if (cholmodAvailable()) {
     cases.push_back({"cholmod + reuse (default)", NicpSolver::Cholmod, true, 40});
     if (!test::quick()) cases.push_back({"cholmod", NicpSolver::Cholmod, false, 40});
@@ -188,10 +191,11 @@ TEST(RegistrationSolvers, ReusedFactorisationAndCholmodGiveTheSameRegistration) 
     p.reuse_factorisation = c.reuse;
     p.reuse_max_cg = c.max_cg;
     const NicpResult r = registerPair(sp, p);
-    std::printf("[ nicp ] %s: %d iterations, %d factorisations, %d CG steps, %.2f s (previous default %.2f s), "
-                "true error %.4f mm (%.4f)\n",
-                c.name, r.iterations, r.factorisations, r.cg_iterations, r.seconds, ref.seconds,
-                r.metrics.truth_mean_mm, ref.metrics.truth_mean_mm);
+    std::printf(
+        "[ nicp ] %s: %d iterations, %d factorisations, %d CG steps, %.2f s (previous default %.2f s), "
+        "true error %.4f mm (%.4f)\n",
+        c.name, r.iterations, r.factorisations, r.cg_iterations, r.seconds, ref.seconds, r.metrics.truth_mean_mm,
+        ref.metrics.truth_mean_mm);
     EXPECT_EQ(r.iterations, ref.iterations) << c.name;
     if (c.reuse && c.max_cg > 0) {
       // One factorisation per stage; the second iteration of each took a few CG steps.

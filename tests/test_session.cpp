@@ -100,9 +100,10 @@ TEST(Session, PhaseProblemAsksOnlyOutsideItsEndOfBreath) {
   const auto exhale = breathingResult(12.345, 11.0);  // 10 %
   EXPECT_EQ(RegistrationSession::phaseProblem(*exhale, false), "");
   const std::string q = RegistrationSession::phaseProblem(*exhale, true);
-  EXPECT_EQ(q, "At t = 12.35 s abdomen is at 10 % of its breath (0 % end-exhale, 100 % end-inhale): not an "
-               "end-inhale. Use this frame as the target anyway?");
-  EXPECT_EQ(RegistrationSession::phaseProblem(*breathingResult(1, 17.0), true), "");  // 70 %
+  EXPECT_EQ(q,
+            "At t = 12.35 s abdomen is at 10 % of its breath (0 % end-exhale, 100 % end-inhale): not an "
+            "end-inhale. Use this frame as the target anyway?");
+  EXPECT_EQ(RegistrationSession::phaseProblem(*breathingResult(1, 17.0), true), "");   // 70 %
   EXPECT_NE(RegistrationSession::phaseProblem(*breathingResult(1, 13.5), false), "");  // 35 %
   const std::string unknown = RegistrationSession::phaseProblem(*breathingResult(2, 10.1, 0.3), false);
   EXPECT_NE(unknown.find("is not known"), std::string::npos) << unknown;
@@ -193,7 +194,7 @@ TEST(Session, PickHistoryKeepsTheWindowAndStandsStillWhilePicking) {
   PickHistory h;
   const double window_s = 5;
   for (int i = 0; i <= 200; ++i) h.keep(breathingResult(0.05 * i, 11), window_s);  // 20 fps, 10 s
-  EXPECT_DOUBLE_EQ(h.stepS(), 0.1);  // small frames
+  EXPECT_DOUBLE_EQ(h.stepS(), 0.1);                                                // small frames
   EXPECT_NEAR(h.lastS(), 10.0, 1e-9);
   EXPECT_GE(h.firstS(), 10.0 - 2 * window_s - 1.0 - 1e-9);
   EXPECT_NEAR(h.firstS(), 0.0, 1e-9);  // 11 s kept: everything so far
@@ -228,7 +229,6 @@ TEST(Session, PickHistoryKeepsTheWindowAndStandsStillWhilePicking) {
   EXPECT_NEAR(big.stepS(), 10 * 17.0 / 256.0, 1e-9);
 }
 
-
 TEST(Session, GatingStartsFromTheDefaultAndListsStillGatedMarkers) {
   GatingSession first;
   EXPECT_EQ(first.settings().size(), defaultGateSettings().size());
@@ -258,7 +258,7 @@ TEST(Session, GatingChannelsFollowRoisAndTheTracker) {
   EXPECT_FALSE(g.noteChannels(r));
   EXPECT_EQ(g.channels(), (std::vector<std::string>{"sternum", "m1_ap"}));
   EXPECT_FALSE(g.set("m1_ap", GateConfig::window(GateMode::Amplitude, -1, 1)));  // listed already
-  EXPECT_TRUE(g.set("xiphoid", GateConfig{}));  // a new ROI joins
+  EXPECT_TRUE(g.set("xiphoid", GateConfig{}));                                   // a new ROI joins
   r.markers[1].has_channels = true;
   EXPECT_TRUE(g.noteChannels(r));
   // The tracker goes: m2 leaves, m1 stays while gated.
@@ -318,7 +318,8 @@ TEST(Session, GatingEditedAndWindowText) {
   EXPECT_FALSE(g.edited("thorax", GateConfig::window(GateMode::Off, 5, 6), 0.005));  // off: limits do not count
   EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::Amplitude, 9.5, 13)), "9.5-13.0 mm");
   EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::AmplitudePercent, 0, 30)), "0-30 %");
-  EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::AmplitudeBaseline, -0.5, 3)), "-0.5 .. +3.0 mm from end-exhale");
+  EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::AmplitudeBaseline, -0.5, 3)),
+            "-0.5 .. +3.0 mm from end-exhale");
   EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::Phase, 0, 1.26)), "0.00-1.26 rad");
   EXPECT_EQ(gateWindowText(GateConfig::window(GateMode::BreathHold, 170, 2)), "level 170.0 \u00b1 2.0 mm");
   EXPECT_EQ(gateWindowText(GateConfig{}), "");

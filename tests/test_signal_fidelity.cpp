@@ -44,7 +44,7 @@ SceneRun runScene(const SimulatedPatientConfig& c, double seconds, bool limits =
     r.ab_true.push_back(t.abdomen_mm);
     if (limits && res->table && res->patient_mask && !res->rois.empty())
       r.th_limit.push_back(test::statisticalLimitMm(cam, *f, *res->table, res->rois[0].rasterize(f->width, f->height),
-                                              *res->patient_mask));
+                                                    *res->patient_mask));
   }
   return r;
 }
@@ -155,8 +155,13 @@ TEST(SignalFidelity, StepAndDriftReadTrue) {
         const double y = roi == 0 ? rs.th[i] : rs.ab[i];
         if (!std::isfinite(y)) continue;
         const double e = es[k++];
-        if (rs.t[i] < 5.0) { before += e; ++nb; }
-        else if (rs.t[i] > 5.1) { after += e; ++na; }
+        if (rs.t[i] < 5.0) {
+          before += e;
+          ++nb;
+        } else if (rs.t[i] > 5.1) {
+          after += e;
+          ++na;
+        }
       }
       ASSERT_GT(nb, 10u);
       ASSERT_GT(na, 10u);
@@ -172,10 +177,11 @@ TEST(SignalFidelity, StepAndDriftReadTrue) {
         ++k2;
       }
       const double ma_step = maxAbs(movingAverage(es_out, 20)), ma_drift = maxAbs(movingAverage(ed, 20));
-      std::printf("[ dc ] seed %llu %s: step 3 mm read %+.4f mm off, 1 s average max |err| %.3f mm (frames %.3f, RMS "
-                  "%.3f); drift 5 mm/60 s: 1 s average max |err| %.3f mm (frames %.3f, RMS %.3f), slope %+.6f mm/frame\n",
-                  (unsigned long long)seed, name, jump, ma_step, maxAbs(es), test::rms(es), ma_drift, maxAbs(ed),
-                  test::rms(ed), slopePerFrame(ed));
+      std::printf(
+          "[ dc ] seed %llu %s: step 3 mm read %+.4f mm off, 1 s average max |err| %.3f mm (frames %.3f, RMS "
+          "%.3f); drift 5 mm/60 s: 1 s average max |err| %.3f mm (frames %.3f, RMS %.3f), slope %+.6f mm/frame\n",
+          (unsigned long long)seed, name, jump, ma_step, maxAbs(es), test::rms(es), ma_drift, maxAbs(ed), test::rms(ed),
+          slopePerFrame(ed));
       worst_step = std::max(worst_step, std::fabs(jump));
       worst_drift = std::max(worst_drift, ma_drift);
       EXPECT_LT(std::fabs(jump), 0.05) << "seed " << seed << " " << name;

@@ -79,17 +79,18 @@ TEST_P(SignalAccuracy, CorrelationAndGainAgainstTruth) {
     EXPECT_GE(fit.r, 0.99);
     EXPECT_GE(fit.slope, 0.95);
     EXPECT_LE(fit.slope, 1.05);
-    std::printf("[ accuracy ] %s seed %llu tilt %.0f table %d %s: r=%.5f gain=%.4f n=%zu\n",
-                toString(c.pattern), (unsigned long long)c.seed, c.tilt_deg, c.table,
-                roi == 0 ? "thorax" : "abdomen", fit.r, fit.slope, fit.n);
+    std::printf("[ accuracy ] %s seed %llu tilt %.0f table %d %s: r=%.5f gain=%.4f n=%zu\n", toString(c.pattern),
+                (unsigned long long)c.seed, c.tilt_deg, c.table, roi == 0 ? "thorax" : "abdomen", fit.r, fit.slope,
+                fit.n);
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    PatternsSeedsTilts, SignalAccuracy,
-    ::testing::Values(Case{BreathingPattern::Mixed, 1, 0.0, false}, Case{BreathingPattern::Abdominal, 2, 0.0, true},
-                      Case{BreathingPattern::Thoracic, 3, 10.0, false}, Case{BreathingPattern::Mixed, 4, -8.0, true},
-                      Case{BreathingPattern::Switch, 5, 5.0, false}));
+INSTANTIATE_TEST_SUITE_P(PatternsSeedsTilts, SignalAccuracy,
+                         ::testing::Values(Case{BreathingPattern::Mixed, 1, 0.0, false},
+                                           Case{BreathingPattern::Abdominal, 2, 0.0, true},
+                                           Case{BreathingPattern::Thoracic, 3, 10.0, false},
+                                           Case{BreathingPattern::Mixed, 4, -8.0, true},
+                                           Case{BreathingPattern::Switch, 5, 5.0, false}));
 
 TEST(SignalNoise, StaticPhantomReachesStatisticalLimit) {
   SimulatedPatientConfig cfg;

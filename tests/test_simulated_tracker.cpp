@@ -94,9 +94,10 @@ TEST(SimulatedTrackerTest, NoiseRateClockAndVisibility) {
   }
   const double rms = std::sqrt(err2 / n), axial = std::sqrt(axial2 / n), lateral = std::sqrt((err2 - axial2) / n / 2);
   const double rate = (frames - 1) / (t_last - t_first);
-  std::printf("[ tracker ] %zu frames, %.2f markers OK per frame, rate %.2f Hz, position RMS %.3f mm (axial %.3f, "
-              "lateral %.3f per axis), clock offset %.3f s\n",
-              frames, double(ok_total) / frames, rate, rms, axial, lateral, t_last - sim_last);
+  std::printf(
+      "[ tracker ] %zu frames, %.2f markers OK per frame, rate %.2f Hz, position RMS %.3f mm (axial %.3f, "
+      "lateral %.3f per axis), clock offset %.3f s\n",
+      frames, double(ok_total) / frames, rate, rms, axial, lateral, t_last - sim_last);
   EXPECT_NEAR(rms, 0.2, 0.03);
   EXPECT_GT(axial, 1.7 * lateral) << "larger along the viewing ray";
   EXPECT_GT(double(ok_total) / frames, 10.0) << "most of the 13 markers in view";
@@ -140,10 +141,11 @@ TEST(SimulatedTrackerTest, NoWrongIdentityInTenMinutesWithOcclusions) {
       for (bool v : truth.visible) occluded += !v;
       if (truth.t_sim_s > (test::quick() ? 60.0 : 600.0)) break;
     }
-    std::printf("[ tracker ] seed %llu: %zu frames, %zu marker-frames out of view, %llu ambiguous rejections, "
-                "%llu wrong identities\n",
-                (unsigned long long)seed, frames, occluded, (unsigned long long)tr.ambiguousRejections(),
-                (unsigned long long)tr.wrongIdentities());
+    std::printf(
+        "[ tracker ] seed %llu: %zu frames, %zu marker-frames out of view, %llu ambiguous rejections, "
+        "%llu wrong identities\n",
+        (unsigned long long)seed, frames, occluded, (unsigned long long)tr.ambiguousRejections(),
+        (unsigned long long)tr.wrongIdentities());
     EXPECT_GT(occluded, 0u) << "occlusions happened";
     EXPECT_EQ(tr.wrongIdentities(), 0u);
   }

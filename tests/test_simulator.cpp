@@ -91,10 +91,10 @@ TEST(MaskOps, ErosionAndBorderRing) {
       EXPECT_EQ(e[y * 10 + x], inside && !near_hole ? 1 : 0) << x << "," << y;
     }
   const std::vector<std::uint8_t> ring = borderMask(f, 2);
-  EXPECT_EQ(ring[0], 1);                // image corner
-  EXPECT_EQ(ring[4 * 10 + 4], 1);       // 2 px from the hole
-  EXPECT_EQ(ring[4 * 10 + 6], 0);       // the hole itself is not valid
-  EXPECT_EQ(ring[3 * 10 + 2], 0);       // 2 px from the edge, 4 from the hole: erosion by 2 keeps it
+  EXPECT_EQ(ring[0], 1);           // image corner
+  EXPECT_EQ(ring[4 * 10 + 4], 1);  // 2 px from the hole
+  EXPECT_EQ(ring[4 * 10 + 6], 0);  // the hole itself is not valid
+  EXPECT_EQ(ring[3 * 10 + 2], 0);  // 2 px from the edge, 4 from the hole: erosion by 2 keeps it
 }
 
 TEST(Simulator, DepthNoiseMatchesConfiguredSigma) {
@@ -238,8 +238,10 @@ TEST(Simulator, PatternsAndSwitch) {
     double th_lo = 1e9, th_hi = -1e9, ab_lo = 1e9, ab_hi = -1e9;
     for (double t = t0; t < t1; t += 0.04) {
       auto s = m.at(t);
-      th_lo = std::min(th_lo, s.thorax_mm); th_hi = std::max(th_hi, s.thorax_mm);
-      ab_lo = std::min(ab_lo, s.abdomen_mm); ab_hi = std::max(ab_hi, s.abdomen_mm);
+      th_lo = std::min(th_lo, s.thorax_mm);
+      th_hi = std::max(th_hi, s.thorax_mm);
+      ab_lo = std::min(ab_lo, s.abdomen_mm);
+      ab_hi = std::max(ab_hi, s.abdomen_mm);
     }
     *th = th_hi - th_lo;
     *ab = ab_hi - ab_lo;

@@ -137,8 +137,7 @@ TEST(StereoSimulated, CalibrationRecoversTheTrueRig) {
     const SimSet s = simulateAndCalibrate(seed, test::freshDir("seed" + std::to_string(seed)));
     EXPECT_EQ(s.calibrated.pairs_used, s.calibrated.pairs);
     EXPECT_LE(s.calibrated.stereo_rms_px, 0.25);
-    const double rot_deg =
-        Eigen::AngleAxisd(s.calibrated.R * s.truth.R.transpose()).angle() * 180.0 / M_PI;
+    const double rot_deg = Eigen::AngleAxisd(s.calibrated.R * s.truth.R.transpose()).angle() * 180.0 / M_PI;
     EXPECT_LT(rot_deg, 0.05);
     EXPECT_LT((s.calibrated.T - s.truth.T).norm(), 1.0);  // mm of a 350 mm baseline
     EXPECT_NEAR(s.calibrated.left.fx, s.truth.left.fx, 0.003 * s.truth.left.fx);
@@ -250,8 +249,9 @@ TEST(StereoBadInput, ClearErrorsNamingTheFile) {
   expectError([&] { calibrateStereo(findStereoPairs(realDir()), wrong, "squares"); }, "10x7");
   // A calibration from another rig (1024x768) used on 640x480 images.
   SimulatedStereoRig sim;
-  expectError([&] { detectBoardPair(sim.trueRig(), realDir() + "/left01.jpg", realDir() + "/right01.jpg", BoardSpec{}); },
-              "left01.jpg");
+  expectError(
+      [&] { detectBoardPair(sim.trueRig(), realDir() + "/left01.jpg", realDir() + "/right01.jpg", BoardSpec{}); },
+      "left01.jpg");
 }
 
 }  // namespace

@@ -142,7 +142,8 @@ TEST(StereoFiles, StereoJsonRoundTripAndBadFilesNameThemselves) {
   EXPECT_LT((back.right.ray(px) - rig.right.ray(px)).norm(), 1e-12);
 
   std::string err;
-  ASSERT_TRUE(writeWholeFile(dir + "/broken.json", "{\"left\": {\"K\": [1,2]}, \"right\": 3, \"right_from_left\": []}", &err));
+  ASSERT_TRUE(
+      writeWholeFile(dir + "/broken.json", "{\"left\": {\"K\": [1,2]}, \"right\": 3, \"right_from_left\": []}", &err));
   try {
     readStereoRig(dir + "/broken.json");
     FAIL() << "a broken calibration was accepted";
@@ -162,8 +163,8 @@ TEST(StereoFiles, RigidTransformRoundTripAndNonRigidRefused) {
   EXPECT_LT((B.matrix() - T.matrix()).norm(), 1e-9);
   EXPECT_THROW(readRigidJson(dir + "/t.json", "other_key"), StereoError);
   std::string err;
-  ASSERT_TRUE(writeWholeFile(dir + "/scaled.json",
-                             "{\"camera_from_stereo\": [2,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]}", &err));
+  ASSERT_TRUE(
+      writeWholeFile(dir + "/scaled.json", "{\"camera_from_stereo\": [2,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]}", &err));
   EXPECT_THROW(readRigidJson(dir + "/scaled.json", "camera_from_stereo"), StereoError);
 }
 

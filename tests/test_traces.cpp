@@ -6,8 +6,8 @@
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/respiratory_trace.h"
-#include "tofgate/vxp.h"
 #include "tofgate/signal/breathing_ratio.h"
+#include "tofgate/vxp.h"
 
 namespace tofgate {
 namespace {
@@ -23,7 +23,7 @@ TEST(Traces, EveryExtmarkerFileLoads) {
     rejected += t.rejected_rows;
     EXPECT_GT(t.durationS(), 60) << e.path();
     const double range = robustRangeMm(t.value_mm);
-    EXPECT_GT(range, 1.0) << e.path();   // breathing motion, mm
+    EXPECT_GT(range, 1.0) << e.path();  // breathing motion, mm
     EXPECT_LT(range, 60.0) << e.path();
     for (size_t i = 1; i < t.t_s.size(); ++i) ASSERT_GT(t.t_s[i], t.t_s[i - 1]);
   }

@@ -39,9 +39,11 @@ TEST(PlusSequence, TheRealRecordingReadsExactly) {
   EXPECT_DOUBLE_EQ(probe->p_mm.z(), 5.69268);
   // The rotation: the nearest one to the file's matrix, which is orthonormal to 1.4e-4 only.
   const Eigen::Matrix4d m = probe->matrix();
-  const double file_r[9] = {0.0087153, -0.161504, 0.986973, 0.127109, 0.979214, 0.159142, -0.991883, 0.124029, 0.0291359};
+  const double file_r[9] = {0.0087153, -0.161504, 0.986973, 0.127109, 0.979214,
+                            0.159142,  -0.991883, 0.124029, 0.0291359};
   for (int k = 0; k < 9; ++k) EXPECT_NEAR(m(k / 3, k % 3), file_r[k], 2e-4) << k;
-  EXPECT_LT((m.topLeftCorner<3, 3>().transpose() * m.topLeftCorner<3, 3>() - Eigen::Matrix3d::Identity()).norm(), 1e-12);
+  EXPECT_LT((m.topLeftCorner<3, 3>().transpose() * m.topLeftCorner<3, 3>() - Eigen::Matrix3d::Identity()).norm(),
+            1e-12);
   const ToolPose* stylus = rec.samples.back().find("Stylus");
   EXPECT_DOUBLE_EQ(stylus->p_mm.x(), 505.532);
   EXPECT_DOUBLE_EQ(stylus->p_mm.z(), 77.7999);
@@ -93,7 +95,7 @@ TEST(PlusSequence, BadInputIsAClearError) {
       EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
     }
   };
-  expectError(text.substr(0, text.size() / 2), "truncated");                   // cut mid-file
+  expectError(text.substr(0, text.size() / 2), "truncated");  // cut mid-file
   const size_t pos = text.find("Seq_Frame0003_Timestamp");
   std::string cut = text;
   cut.replace(pos, 4, "Xeq_");  // a header key, not a frame key: frame 3 has no Timestamp
@@ -144,8 +146,9 @@ TEST(TrackerCsv, BadLinesAreReportedNotUsed) {
   } catch (const TrackerFormatError& e) {
     EXPECT_NE(std::string(e.what()).find("line 2"), std::string::npos) << e.what();
   }
-  for (const std::string& bad : {std::string("t,tool\n"), h + "0.1,M1,WOBBLY,,,,,,,\n", h + "0.1,M 1,OK,1,2,3,1,0,0,0\n",
-                                 h + "0.1,M1,OK,1,2,3,1,0,0,0\n0.1,M1,OK,1,2,3,1,0,0,0\n"}) {
+  for (const std::string& bad :
+       {std::string("t,tool\n"), h + "0.1,M1,WOBBLY,,,,,,,\n", h + "0.1,M 1,OK,1,2,3,1,0,0,0\n",
+        h + "0.1,M1,OK,1,2,3,1,0,0,0\n0.1,M1,OK,1,2,3,1,0,0,0\n"}) {
     EXPECT_THROW(parseTrackerCsv(bad, "t.csv"), TrackerFormatError) << bad;
   }
   // Time going back: dropped and counted; NaN / non-unit quaternion with OK: MISSING, counted;

@@ -13,7 +13,8 @@ namespace {
 
 Eigen::Matrix4d poseMatrix(double x, double angle_deg) {
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
-  m.topLeftCorner<3, 3>() = Eigen::AngleAxisd(angle_deg * M_PI / 180, Eigen::Vector3d(0.3, 0.8, 0.5).normalized()).toRotationMatrix();
+  m.topLeftCorner<3, 3>() =
+      Eigen::AngleAxisd(angle_deg * M_PI / 180, Eigen::Vector3d(0.3, 0.8, 0.5).normalized()).toRotationMatrix();
   m.topRightCorner<3, 1>() = Eigen::Vector3d(x, -20.5, 1200.25);
   return m;
 }
@@ -21,7 +22,8 @@ Eigen::Matrix4d poseMatrix(double x, double angle_deg) {
 TEST(IgtlDecoder, AnySplitOfTheStreamDecodesTheSame) {
   std::vector<std::uint8_t> stream;
   for (int i = 0; i < 20; ++i) {
-    auto a = igtlTransformMessage("Marker" + std::to_string(i % 4) + "ToTracker", poseMatrix(i, 10 * i), 100.0 + 0.05 * i);
+    auto a =
+        igtlTransformMessage("Marker" + std::to_string(i % 4) + "ToTracker", poseMatrix(i, 10 * i), 100.0 + 0.05 * i);
     auto s = igtlStatusMessage(0);
     stream.insert(stream.end(), a.begin(), a.end());
     if (i % 3 == 0) stream.insert(stream.end(), s.begin(), s.end());
@@ -205,8 +207,8 @@ TEST(MarkerSourceTest, StaleTrackerIsLostThenReconnects) {
 
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/simulated_tracker.h"
-#include "tofgate/tracker/marker_channels.h"
 #include "tofgate/engine/engine.h"
+#include "tofgate/tracker/marker_channels.h"
 
 namespace tofgate {
 namespace {
@@ -310,8 +312,9 @@ TEST(EngineTracker, BothStreamsLive) {
   ASSERT_GT(lat.size(), 10u);
   std::sort(lat.begin(), lat.end());
   const double p99 = lat[static_cast<size_t>(0.99 * (lat.size() - 1))];
-  std::printf("[ engine+tracker ] %zu tracker results, latency p99 %.3f ms; %zu marker values, worst AP error %.2f mm\n",
-              lat.size(), p99, checked, worst_ap);
+  std::printf(
+      "[ engine+tracker ] %zu tracker results, latency p99 %.3f ms; %zu marker values, worst AP error %.2f mm\n",
+      lat.size(), p99, checked, worst_ap);
   if (test::timingChecks()) {
     EXPECT_LT(p99, 2.0);  // (TSan: 3.5 ms, instrumented)
   }
@@ -323,13 +326,15 @@ TEST(EngineTracker, BothStreamsLive) {
   // The next frames say so: every tool stale (a condition: under TSan frames come slower).
   size_t stale = 0;
   ResultPtr r;
-  EXPECT_TRUE(test::waitFor([&] {
-    r = engine.latest();
-    stale = 0;
-    if (r)
-      for (const MarkerValue& v : r->markers) stale += !v.valid && v.reason.find("stale") != std::string::npos;
-    return r && r->tracker.state == SourceState::Closed && stale == r->markers.size();
-  }, 20));
+  EXPECT_TRUE(test::waitFor(
+      [&] {
+        r = engine.latest();
+        stale = 0;
+        if (r)
+          for (const MarkerValue& v : r->markers) stale += !v.valid && v.reason.find("stale") != std::string::npos;
+        return r && r->tracker.state == SourceState::Closed && stale == r->markers.size();
+      },
+      20));
   ASSERT_TRUE(r);
   EXPECT_TRUE(r->tracker.state == SourceState::Closed);
   EXPECT_EQ(stale, r->markers.size()) << "every tool: tracker stale";
@@ -358,7 +363,7 @@ TEST(EngineTracker, MarkerChannelGatesWithItsOwnReasons) {
   const TrackerCalibration cal = tracker.trueCalibration();
   engine.setTrackerCalibration(cal);
   GateConfig g = GateConfig::window(GateMode::Amplitude, 0, 1000);  // mm above the table: always inside
-  g.require_settled = false;  // no need to wait for the breathing analysis here
+  g.require_settled = false;                                        // no need to wait for the breathing analysis here
   engine.setGating({{"Marker10_ap", g}});
   ASSERT_TRUE(engine.start(&cam));
   ASSERT_TRUE(engine.attachTracker(&tracker));
@@ -420,12 +425,12 @@ TEST(EngineTracker, MarkerChannelReasons) {
     SourceState state;
     GateReason expect;
   };
-  const std::vector<Case> cases = {{true, "", SourceState::Streaming, GateReason::Open},
-                                   {false, "M1 out of view", SourceState::Streaming, GateReason::MarkerOutOfView},
-                                   {false, "M1 missing", SourceState::Streaming, GateReason::MarkerOutOfView},
-                                   {false, "tracker stale: no sample within 500 ms", SourceState::Streaming,
-                                    GateReason::TrackerStale},
-                                   {true, "", SourceState::Lost, GateReason::TrackerLost}};
+  const std::vector<Case> cases = {
+      {true, "", SourceState::Streaming, GateReason::Open},
+      {false, "M1 out of view", SourceState::Streaming, GateReason::MarkerOutOfView},
+      {false, "M1 missing", SourceState::Streaming, GateReason::MarkerOutOfView},
+      {false, "tracker stale: no sample within 500 ms", SourceState::Streaming, GateReason::TrackerStale},
+      {true, "", SourceState::Lost, GateReason::TrackerLost}};
   double t = 0;
   for (const Case& c : cases) {
     for (int k = 0; k < 3; ++k) {  // a few frames each (re-opening waits for the dwell)
@@ -495,10 +500,12 @@ TEST(EngineTracker, RecordsTheTrackerBesideTheFrames) {
   std::string err;
   ASSERT_TRUE(engine.startRecording(dir, &err)) << err;
   // Enough of both streams recorded (a condition: under ASan on a loaded host 3.5 s gave 20 frames).
-  ASSERT_TRUE(test::waitFor([&] {
-    const EngineStatus s = engine.status();
-    return s.recorded_frames > 30 && s.recorded_tracker_samples >= 10;
-  }, 60));
+  ASSERT_TRUE(test::waitFor(
+      [&] {
+        const EngineStatus s = engine.status();
+        return s.recorded_frames > 30 && s.recorded_tracker_samples >= 10;
+      },
+      60));
   engine.stopRecording();
   const EngineStatus st = engine.status();
   engine.stop();

@@ -4,10 +4,10 @@
 
 #include <chrono>
 #include <cmath>
-#include <thread>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace tofgate::test {
@@ -51,7 +51,11 @@ inline Fit linearFit(const std::vector<double>& x, const std::vector<double>& y)
   for (size_t i = 0; i < x.size() && i < y.size(); ++i) {
     if (!std::isfinite(x[i]) || !std::isfinite(y[i])) continue;
     ++n;
-    sx += x[i]; sy += y[i]; sxx += x[i] * x[i]; syy += y[i] * y[i]; sxy += x[i] * y[i];
+    sx += x[i];
+    sy += y[i];
+    sxx += x[i] * x[i];
+    syy += y[i] * y[i];
+    sxy += x[i] * y[i];
   }
   Fit f;
   f.n = n;
@@ -77,10 +81,15 @@ bool waitFor(Pred p, double seconds) {
 inline double rms(const std::vector<double>& v) {
   double m = 0, s = 0;
   size_t n = 0;
-  for (double a : v) if (std::isfinite(a)) { m += a; ++n; }
+  for (double a : v)
+    if (std::isfinite(a)) {
+      m += a;
+      ++n;
+    }
   if (n < 2) return NAN;
   m /= n;
-  for (double a : v) if (std::isfinite(a)) s += (a - m) * (a - m);
+  for (double a : v)
+    if (std::isfinite(a)) s += (a - m) * (a - m);
   return std::sqrt(s / (n - 1));
 }
 

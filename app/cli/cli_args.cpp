@@ -1,5 +1,5 @@
-#include "tofgate/numbers.h"
 #include "cli_args.h"
+#include "tofgate/numbers.h"
 
 #include <cstdio>
 #include <memory>
@@ -62,8 +62,7 @@ long long Args::getInt(const std::string& k, long long def) const {
   if (it == opts_.end()) return def;
   char* end = nullptr;
   long long v = std::strtoll(it->second.c_str(), &end, 10);
-  if (it->second.empty() || *end != '\0')
-    throw UsageError("--" + k + " needs an integer, got '" + it->second + "'");
+  if (it->second.empty() || *end != '\0') throw UsageError("--" + k + " needs an integer, got '" + it->second + "'");
   return v;
 }
 

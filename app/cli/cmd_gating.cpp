@@ -10,12 +10,12 @@
 #include <map>
 #include <sstream>
 
-#include "tofgate/numbers.h"
 #include "cli_args.h"
 #include "commands.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/gating/gate.h"
 #include "tofgate/json.h"
+#include "tofgate/numbers.h"
 #include "tofgate/signal/binning.h"
 #include "tofgate/signal/trace_compare.h"
 #include "tofgate/signals_csv.h"
@@ -87,8 +87,8 @@ std::string fmt(const char* f, double v) {
 
 int cmdGate(int argc, char** argv) {
   Args a(argc, argv, 2,
-         {"column", "amplitude", "amplitude-baseline", "amplitude-percent", "phase", "breath-hold", "out", "hysteresis-mm",
-          "hysteresis-percent", "hysteresis-rad", "min-dwell-s", "max-hold-s", "max-jump-mm"},
+         {"column", "amplitude", "amplitude-baseline", "amplitude-percent", "phase", "breath-hold", "out",
+          "hysteresis-mm", "hysteresis-percent", "hysteresis-rad", "min-dwell-s", "max-hold-s", "max-jump-mm"},
          {"no-settle"});
   if (a.positional().size() != 1) throw UsageError("gate needs exactly one SIGNALS.csv");
   if (!a.has("out")) throw UsageError("gate needs --out GATED.csv");
@@ -106,8 +106,9 @@ int cmdGate(int argc, char** argv) {
       parseRange(opt, a.get(opt), &cfg.low, &cfg.high);
     }
   if (modes != 1)
-    throw UsageError("gate needs exactly one of --amplitude LOW:HIGH, --amplitude-baseline LOW:HIGH, --amplitude-percent LOW:HIGH, "
-                     "--phase FROM:TO (rad), --breath-hold LEVEL:TOL");
+    throw UsageError(
+        "gate needs exactly one of --amplitude LOW:HIGH, --amplitude-baseline LOW:HIGH, --amplitude-percent LOW:HIGH, "
+        "--phase FROM:TO (rad), --breath-hold LEVEL:TOL");
   if (cfg.mode == GateMode::BreathHold && cfg.high <= 0) throw UsageError("--breath-hold tolerance must be > 0");
   cfg.hysteresis_mm = a.getDouble("hysteresis-mm", cfg.hysteresis_mm);
   cfg.hysteresis_percent = a.getDouble("hysteresis-percent", cfg.hysteresis_percent);
@@ -182,8 +183,8 @@ int cmdBin(int argc, char** argv) {
   std::vector<unsigned long> per_bin(bins, 0);
   unsigned long unbinned = 0;
   for (size_t i = 0; i < tab.rows(); ++i) {
-    out << tab.raw_rows[i] << ',' << fmt("%.4f", b.phase_rad[i]) << ',' << b.phase_bin[i] << ','
-        << b.amplitude_bin[i] << ',' << b.inhale[i] << '\n';
+    out << tab.raw_rows[i] << ',' << fmt("%.4f", b.phase_rad[i]) << ',' << b.phase_bin[i] << ',' << b.amplitude_bin[i]
+        << ',' << b.inhale[i] << '\n';
     if (b.phase_bin[i] >= 0) ++per_bin[b.phase_bin[i]];
     else ++unbinned;
   }
@@ -263,8 +264,10 @@ int cmdExportVxp(int argc, char** argv) {
   j.set("column", tab.columns[col]);
   j.set("out", a.get("out"));
   j.set("samples", static_cast<unsigned long>(f.samples.size()));
-  j.set("end_exhale_marks", static_cast<unsigned long>(std::count_if(marks.begin(), marks.end(), [](auto& m) { return m.second == "Z"; })));
-  j.set("end_inhale_marks", static_cast<unsigned long>(std::count_if(marks.begin(), marks.end(), [](auto& m) { return m.second == "P"; })));
+  j.set("end_exhale_marks",
+        static_cast<unsigned long>(std::count_if(marks.begin(), marks.end(), [](auto& m) { return m.second == "Z"; })));
+  j.set("end_inhale_marks",
+        static_cast<unsigned long>(std::count_if(marks.begin(), marks.end(), [](auto& m) { return m.second == "P"; })));
   j.set("gate_column", gate_col > 0);
   std::printf("%s\n", j.dump().c_str());
   return 0;

@@ -107,7 +107,8 @@ int cmdExportPcd(int argc, char** argv) {
     if (!e.is_regular_file() || name == "tofgate.json" || name == "timestamps.csv") continue;
     if (name.size() > 4 && name.compare(name.size() - 4, 4, ".pcd") == 0) continue;
     std::string bytes, err;
-    if (!readWholeFile(e.path().string(), bytes, &err) || !writeFileAtomic((fs::path(out) / name).string(), bytes, &err))
+    if (!readWholeFile(e.path().string(), bytes, &err) ||
+        !writeFileAtomic((fs::path(out) / name).string(), bytes, &err))
       throw std::runtime_error(name + ": " + err);
     ++copied;
   }

@@ -19,11 +19,11 @@
 
 #include "cli_args.h"
 #include "commands.h"
-#include "tofgate/engine/fault_injection.h"
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/tcp_gate_stream.h"
 #include "tofgate/engine/engine.h"
+#include "tofgate/engine/fault_injection.h"
 #include "tofgate/gating/gate_json.h"
 #include "tofgate/gating/gate_output.h"
 #include "tofgate/json.h"
@@ -147,7 +147,9 @@ int summariseFaults(const FaultHoldProbe& probe, const FaultInjectingSource& inj
 }  // namespace
 
 int cmdMonitor(int argc, char** argv) {
-  Args a(argc, argv, 2, {"rois", "gate", "table", "gate-port", "record", "seconds", "head", "fps", "seed", "pattern", "noise-mm", "inject"},
+  Args a(argc, argv, 2,
+         {"rois", "gate", "table", "gate-port", "record", "seconds", "head", "fps", "seed", "pattern", "noise-mm",
+          "inject"},
          {});
   if (a.positional().size() != 1) throw UsageError("monitor needs exactly one SOURCE: sim or a recording directory");
   const std::string source_arg = a.positional()[0];
@@ -160,7 +162,8 @@ int cmdMonitor(int argc, char** argv) {
   if (a.has("table")) cfg.table_calibration = tableFromEmptyRecording(a.get("table"), 20.0, cfg, "monitor");
   // Gating: the file's settings, else the workstation's first-start default (the abdomen,
   // amplitude 0-30 % of the breathing range).
-  const std::map<std::string, GateConfig> gating = a.has("gate") ? loadGateSettingsFile(a.get("gate")) : defaultGateSettings();
+  const std::map<std::string, GateConfig> gating =
+      a.has("gate") ? loadGateSettingsFile(a.get("gate")) : defaultGateSettings();
   std::vector<Roi> rois;
   if (a.has("rois")) {
     rois = loadRoisFile(a.get("rois"));
@@ -201,7 +204,8 @@ int cmdMonitor(int argc, char** argv) {
   std::string rec_error;
   if (a.has("record") && !engine.startRecording(a.get("record"), &rec_error))
     throw std::runtime_error("monitor: cannot record to " + a.get("record") + ": " + rec_error);
-  std::fprintf(stderr, "monitor: %s%s\n", source->name().c_str(), a.has("record") ? (", recording to " + a.get("record")).c_str() : "");
+  std::fprintf(stderr, "monitor: %s%s\n", source->name().c_str(),
+               a.has("record") ? (", recording to " + a.get("record")).c_str() : "");
 
   using clock = std::chrono::steady_clock;
   const auto t0 = clock::now();
@@ -235,7 +239,8 @@ int cmdMonitor(int argc, char** argv) {
     Json rj = Json::object();
     rj.set("dir", a.get("record"));
     rj.set("frames", static_cast<unsigned long>(std::max(before_stop.recorded_frames, st.recorded_frames)));
-    rj.set("dropped_frames", static_cast<unsigned long>(std::max(before_stop.recording_dropped_frames, st.recording_dropped_frames)));
+    rj.set("dropped_frames",
+           static_cast<unsigned long>(std::max(before_stop.recording_dropped_frames, st.recording_dropped_frames)));
     rj.set("error", rec_err);
     j.set("recording", rj);
   }

@@ -3,12 +3,12 @@
 #include <cmath>
 #include <cstdio>
 
-#include "tofgate/numbers.h"
 #include "cli_args.h"
 #include "commands.h"
 #include "tofgate/devices/simulated_pair.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
+#include "tofgate/numbers.h"
 #include "tofgate/pcd_io.h"
 #include "tofgate/registration/nicp.h"
 #include "tofgate/tracker/marker_channels.h"
@@ -29,10 +29,12 @@ NicpParams nicpOptions(const Args& a) {
   if (a.has("correspondence") && !parseCorrespondence(a.get("correspondence"), &p.correspondence))
     throw UsageError("--correspondence must be auto, euclidean, normal-shooting, static-markers or dynamic-markers");
   p.marker_field = !a.has("no-marker-field");
-  if (a.has("radius-percent") && a.has("knn-percent")) throw UsageError("give --radius-percent or --knn-percent, not both");
+  if (a.has("radius-percent") && a.has("knn-percent"))
+    throw UsageError("give --radius-percent or --knn-percent, not both");
   p.marker_radius_percent = a.getDouble("radius-percent", 0);
   p.marker_knn_percent = a.getDouble("knn-percent", 0);
-  if (p.marker_radius_percent < 0 || p.marker_radius_percent > 100 || p.marker_knn_percent < 0 || p.marker_knn_percent > 100)
+  if (p.marker_radius_percent < 0 || p.marker_radius_percent > 100 || p.marker_knn_percent < 0 ||
+      p.marker_knn_percent > 100)
     throw UsageError("--radius-percent / --knn-percent must be 0..100");
   p.fixed_pattern = !a.has("baseline-solver");
   p.coarse_to_fine = a.has("coarse-to-fine");

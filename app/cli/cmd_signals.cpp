@@ -19,7 +19,8 @@ int cmdSignals(int argc, char** argv) {
   opt.fps = a.getDouble("fps", 20.0);
   if (a.has("head") && !parseHeadDirection(a.get("head"), &opt.pipeline.head))
     throw UsageError("--head must be up, down, left or right");
-  if (a.has("table")) opt.pipeline.table_calibration = tableFromEmptyRecording(a.get("table"), opt.fps, opt.pipeline, "signals");
+  if (a.has("table"))
+    opt.pipeline.table_calibration = tableFromEmptyRecording(a.get("table"), opt.fps, opt.pipeline, "signals");
   if (a.has("rois")) {
     opt.rois = loadRoisFile(a.get("rois"));
     if (opt.rois.empty()) throw UsageError("--rois file has no ROIs");

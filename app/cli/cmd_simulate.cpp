@@ -7,11 +7,11 @@
 #include "commands.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/simulated_tracker.h"
-#include "tofgate/tracker/tracker_calibration.h"
-#include "tofgate/tracker/tracker_csv.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
 #include "tofgate/recording.h"
+#include "tofgate/tracker/tracker_calibration.h"
+#include "tofgate/tracker/tracker_csv.h"
 
 namespace tofgate::cli {
 
@@ -31,8 +31,7 @@ SimulatedPatientConfig patientOptions(const Args& a, double seconds) {
   cfg.tilt_deg = a.getDouble("tilt-deg", 0.0);
   if (std::fabs(cfg.tilt_deg) > 30) throw UsageError("--tilt-deg must be within -30..30");
   cfg.camera_height_m = a.getDouble("height-m", 1.2);
-  if (cfg.camera_height_m < 0.8 || cfg.camera_height_m > 2.0)
-    throw UsageError("--height-m must be within 0.8..2.0");
+  if (cfg.camera_height_m < 0.8 || cfg.camera_height_m > 2.0) throw UsageError("--height-m must be within 0.8..2.0");
   cfg.breathing.amplitude_scale = a.getDouble("breathing-scale", 1.0);
   if (!(cfg.breathing.amplitude_scale >= 0 && cfg.breathing.amplitude_scale <= 5))
     throw UsageError("--breathing-scale must be within 0..5");
@@ -81,9 +80,10 @@ unsigned long writeSimulatedTracker(const std::string& out, const SimulatedPatie
 }  // namespace
 
 int cmdSimulate(int argc, char** argv) {
-  Args a(argc, argv, 2,
-         {"seconds", "fps", "seed", "pattern", "noise-mm", "tilt-deg", "height-m", "trace", "breathing-scale", "layout"},
-         {"markers", "static", "empty-table", "tracker"});
+  Args a(
+      argc, argv, 2,
+      {"seconds", "fps", "seed", "pattern", "noise-mm", "tilt-deg", "height-m", "trace", "breathing-scale", "layout"},
+      {"markers", "static", "empty-table", "tracker"});
   if (a.positional().size() != 1) throw UsageError("simulate needs exactly one OUT directory");
   const std::string out = a.positional()[0];
   const double seconds = a.getDouble("seconds", 20.0);

@@ -35,9 +35,7 @@ void writeText(const std::string& path, const std::string& text) {
   if (!writeFileAtomic(path, text, &err)) throw std::runtime_error(path + ": " + err);
 }
 
-std::string twoDigits(int k) {
-  return (k < 10 ? "0" : "") + std::to_string(k);
-}
+std::string twoDigits(int k) { return (k < 10 ? "0" : "") + std::to_string(k); }
 
 }  // namespace
 
@@ -57,7 +55,8 @@ int cmdSimulateStereo(int argc, char** argv) {
   cfg.calib_poses = static_cast<int>(a.getInt("calib-poses", cfg.calib_poses));
   if (cfg.calib_poses < 3 || cfg.calib_poses > 99) throw UsageError("--calib-poses must be within 3..99");
   cfg.calib_square_mm = a.getDouble("calib-square-mm", cfg.calib_square_mm);
-  if (!(cfg.calib_square_mm >= 5 && cfg.calib_square_mm <= 100)) throw UsageError("--calib-square-mm must be within 5..100");
+  if (!(cfg.calib_square_mm >= 5 && cfg.calib_square_mm <= 100))
+    throw UsageError("--calib-square-mm must be within 5..100");
   const stereo::BoardSpec board = boardFrom(a);
   cfg.board_cols = board.cols;
   cfg.board_rows = board.rows;
@@ -72,14 +71,17 @@ int cmdSimulateStereo(int argc, char** argv) {
   for (int k = 0; k < cfg.calib_poses; ++k) {
     std::fprintf(stderr, "simulate-stereo: calibration pose %d/%d\n", k + 1, cfg.calib_poses);
     const std::string n = twoDigits(k + 1);
-    stereo::writeGreyImagePng((fs::path(out) / "calib" / ("left" + n + ".png")).string(), rig.renderCalibration(k, false));
-    stereo::writeGreyImagePng((fs::path(out) / "calib" / ("right" + n + ".png")).string(), rig.renderCalibration(k, true));
+    stereo::writeGreyImagePng((fs::path(out) / "calib" / ("left" + n + ".png")).string(),
+                              rig.renderCalibration(k, false));
+    stereo::writeGreyImagePng((fs::path(out) / "calib" / ("right" + n + ".png")).string(),
+                              rig.renderCalibration(k, true));
   }
   const stereo::StereoRig truth_rig = rig.trueRig();
   stereo::writeStereoRig((fs::path(out) / "rig_truth.json").string(), truth_rig);
   stereo::writeRigidJson((fs::path(out) / "camera_from_stereo.json").string(), "camera_from_stereo",
-                         rig.tofCameraFromLeft(), "simulate-stereo: true pose of the left stereo camera in the "
-                                                  "ToF simulator's camera frame (default simulated patient)");
+                         rig.tofCameraFromLeft(),
+                         "simulate-stereo: true pose of the left stereo camera in the "
+                         "ToF simulator's camera frame (default simulated patient)");
   Json j = Json::object();
   j.set("command", "simulate-stereo");
   j.set("out", out);
@@ -119,8 +121,8 @@ int cmdStereoCalibrate(int argc, char** argv) {
   Json j = Json::object();
   j.set("command", "stereo-calibrate");
   j.set("out", a.get("out"));
-  for (const char* k : {"pairs", "pairs_used", "skipped", "mono_rms_px", "stereo_rms_px", "epipolar_mean_px", "baseline",
-                        "units"})
+  for (const char* k :
+       {"pairs", "pairs_used", "skipped", "mono_rms_px", "stereo_rms_px", "epipolar_mean_px", "baseline", "units"})
     j.set(k, full.at(k));
   j.set("image_size", std::to_string(rig.left.width) + "x" + std::to_string(rig.left.height));
   std::printf("%s\n", j.dump().c_str());
@@ -154,11 +156,14 @@ int cmdTriangulate(int argc, char** argv) {
     sigma += p.sigma;
   }
   if (rig.units != "mm")
-    std::fprintf(stderr, "triangulate: the calibration is in board squares: %s holds squares, not metres "
-                         "(calibrate with --square-mm for metric corners)\n", a.get("out").c_str());
+    std::fprintf(stderr,
+                 "triangulate: the calibration is in board squares: %s holds squares, not metres "
+                 "(calibrate with --square-mm for metric corners)\n",
+                 a.get("out").c_str());
   if (det.ids.empty())
     std::fprintf(stderr, "triangulate: the %dx%d board was not found in %s (left: %s, right: %s); no corners\n",
-                 board.cols, board.rows, det.left_method == "not found" ? a.positional()[1].c_str() : a.positional()[2].c_str(),
+                 board.cols, board.rows,
+                 det.left_method == "not found" ? a.positional()[1].c_str() : a.positional()[2].c_str(),
                  det.left_method.c_str(), det.right_method.c_str());
   writeText(a.get("out"), markersCsv(corners));
   const auto g = stereo::gridFigures(pts, board.cols, board.rows);
@@ -227,7 +232,8 @@ int cmdAlignPoints(int argc, char** argv) {
   iso.linear() = T.R;
   iso.translation() = T.t;
   const std::string key = a.get("name", "camera_from_stereo");
-  stereo::writeRigidJson(a.get("out"), key, iso, "align-points: Horn from " + std::to_string(src.size()) + " shared ids");
+  stereo::writeRigidJson(a.get("out"), key, iso,
+                         "align-points: Horn from " + std::to_string(src.size()) + " shared ids");
   Json j = Json::object();
   j.set("command", "align-points");
   j.set("out", a.get("out"));

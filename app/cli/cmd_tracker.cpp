@@ -1,19 +1,19 @@
 // Tracker recordings and OpenIGTLink (issue 14 §3, §4, §7): tracker-info, igtl-serve, igtl-record.
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <memory>
-#include <chrono>
-#include <cstdio>
 #include <thread>
 
 #include "cli_args.h"
 #include "commands.h"
 #include "tofgate/devices/openigtlink.h"
 #include "tofgate/engine/calibrate_recording.h"
-#include "tofgate/tracker/tracker_calibration.h"
 #include "tofgate/json.h"
 #include "tofgate/numbers.h"
+#include "tofgate/tracker/tracker_calibration.h"
 #include "tofgate/tracker/tracker_csv.h"
 #include "tofgate/tracker/tracker_sample.h"
 
@@ -117,7 +117,9 @@ bool injectFault(const std::string& fault, unsigned long n, IgtlServer& server, 
     server.sendRaw(m);
   } else if (fault == "identity") {
     for (ToolPose& p : s.tools)
-      if (p.tool == "Stylus" && n % 10 == 5) server.sendRaw(igtlTransformMessage("StylusToTracker", Eigen::Matrix4d::Identity(), s.t_s)), p.status = ToolStatus::Missing;
+      if (p.tool == "Stylus" && n % 10 == 5)
+        server.sendRaw(igtlTransformMessage("StylusToTracker", Eigen::Matrix4d::Identity(), s.t_s)),
+            p.status = ToolStatus::Missing;
   } else if (fault == "nan" && n % 10 == 5) {
     if (ToolPose* p = firstOk()) {
       Eigen::Matrix4d m = p->matrix();
@@ -164,8 +166,8 @@ int cmdIgtlServe(int argc, char** argv) {
   if (!(speed > 0)) throw UsageError("--speed must be > 0");
   const bool loop = a.has("loop");
   const std::string fault = a.get("fault", "");
-  static const char* const kFaults[] = {"", "crc", "unknown", "empty", "identity", "nan", "time-back", "rename",
-                                        "oversize", "stall", "garbage"};
+  static const char* const kFaults[] = {"",          "crc",    "unknown",  "empty", "identity", "nan",
+                                        "time-back", "rename", "oversize", "stall", "garbage"};
   bool known_fault = false;
   for (const char* f : kFaults) known_fault = known_fault || fault == f;
   if (!known_fault)
@@ -183,13 +185,15 @@ int cmdIgtlServe(int argc, char** argv) {
       if (!server.waitForClient(wait)) break;
       ++clients;
     }
-    const double t0 = nowS() - (rec.samples[k].t_s - rec.samples.front().t_s + pass * (rec.durationS() + spacing)) / speed;
+    const double t0 =
+        nowS() - (rec.samples[k].t_s - rec.samples.front().t_s + pass * (rec.durationS() + spacing)) / speed;
     while (server.connected() && (limit <= 0 || nowS() - start < limit)) {
       TrackerSample s = rec.samples[k];
       s.t_s += pass * (rec.durationS() + spacing);
       const double due = t0 + (s.t_s - rec.samples.front().t_s) / speed;
-      while (nowS() < due && server.idle()) std::this_thread::sleep_for(std::chrono::microseconds(
-          static_cast<long>(std::min(2000.0, std::max(0.0, (due - nowS()) * 1e6)))));
+      while (nowS() < due && server.idle())
+        std::this_thread::sleep_for(
+            std::chrono::microseconds(static_cast<long>(std::min(2000.0, std::max(0.0, (due - nowS()) * 1e6)))));
       const bool normal = fault.empty() || injectFault(fault, sent, server, s);
       if (normal && !server.send(s)) break;
       ++sent;
@@ -245,7 +249,8 @@ int cmdIgtlRecord(int argc, char** argv) {
         std::fprintf(stderr, "igtl-record: %s\n", st.message.c_str());
         problems.push_back(st.message);
       }
-      if (a.has("until-closed") && writer.samples() > 0 && st.message.find("closed the connection") != std::string::npos)
+      if (a.has("until-closed") && writer.samples() > 0 &&
+          st.message.find("closed the connection") != std::string::npos)
         break;
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
       continue;

@@ -123,8 +123,14 @@ struct Parser {
             unsigned v = std::strtoul(t.substr(p, 4).c_str(), nullptr, 16);
             p += 4;
             if (v < 0x80) out += static_cast<char>(v);
-            else if (v < 0x800) { out += char(0xC0 | (v >> 6)); out += char(0x80 | (v & 0x3f)); }
-            else { out += char(0xE0 | (v >> 12)); out += char(0x80 | ((v >> 6) & 0x3f)); out += char(0x80 | (v & 0x3f)); }
+            else if (v < 0x800) {
+              out += char(0xC0 | (v >> 6));
+              out += char(0x80 | (v & 0x3f));
+            } else {
+              out += char(0xE0 | (v >> 12));
+              out += char(0x80 | ((v >> 6) & 0x3f));
+              out += char(0x80 | (v & 0x3f));
+            }
             break;
           }
           default: out += e;
@@ -146,7 +152,10 @@ struct Parser {
       ++p;
       Json o = Json::object();
       ws();
-      if (p < t.size() && t[p] == '}') { ++p; return o; }
+      if (p < t.size() && t[p] == '}') {
+        ++p;
+        return o;
+      }
       while (true) {
         ws();
         if (p >= t.size()) err("unexpected end in object");
@@ -156,8 +165,14 @@ struct Parser {
         ++p;
         o.set(k, value(depth + 1));
         ws();
-        if (p < t.size() && t[p] == ',') { ++p; continue; }
-        if (p < t.size() && t[p] == '}') { ++p; return o; }
+        if (p < t.size() && t[p] == ',') {
+          ++p;
+          continue;
+        }
+        if (p < t.size() && t[p] == '}') {
+          ++p;
+          return o;
+        }
         err("expected ',' or '}'");
       }
     }
@@ -165,12 +180,21 @@ struct Parser {
       ++p;
       Json a = Json::array();
       ws();
-      if (p < t.size() && t[p] == ']') { ++p; return a; }
+      if (p < t.size() && t[p] == ']') {
+        ++p;
+        return a;
+      }
       while (true) {
         a.push(value(depth + 1));
         ws();
-        if (p < t.size() && t[p] == ',') { ++p; continue; }
-        if (p < t.size() && t[p] == ']') { ++p; return a; }
+        if (p < t.size() && t[p] == ',') {
+          ++p;
+          continue;
+        }
+        if (p < t.size() && t[p] == ']') {
+          ++p;
+          return a;
+        }
         err("expected ',' or ']'");
       }
     }
@@ -200,7 +224,10 @@ void Json::dumpTo(std::string& out, int indent, int level) const {
     case Type::Null: out += "null"; break;
     case Type::Bool: out += b_ ? "true" : "false"; break;
     case Type::Number: {
-      if (!std::isfinite(d_)) { out += "null"; break; }
+      if (!std::isfinite(d_)) {
+        out += "null";
+        break;
+      }
       // The C locale's %.0f / %.10g whatever the process locale.
       out += d_ == std::floor(d_) && std::fabs(d_) < 1e15 ? formatFixed(d_, 0) : formatGeneral(d_, 10);
       break;

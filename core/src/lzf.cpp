@@ -39,8 +39,7 @@ std::string compress(const std::uint8_t* in, size_t n) {
     std::uint32_t h = hash3(in + i);
     std::int64_t ref = table[h];
     table[h] = static_cast<std::int64_t>(i);
-    if (ref >= 0 && i - static_cast<size_t>(ref) <= kMaxOffset &&
-        std::memcmp(in + ref, in + i, 3) == 0) {
+    if (ref >= 0 && i - static_cast<size_t>(ref) <= kMaxOffset && std::memcmp(in + ref, in + i, 3) == 0) {
       size_t off = i - static_cast<size_t>(ref) - 1;
       size_t maxlen = std::min(kMaxRef, n - i);
       size_t len = 3;

@@ -43,9 +43,7 @@ struct Header {
   int amplitude_kind = -1;  ///< from our comment (amplitude=tof|luminance|none), or -1
 };
 
-[[noreturn]] void fail(const std::string& name, const std::string& what) {
-  throw PcdError(name + ": " + what);
-}
+[[noreturn]] void fail(const std::string& name, const std::string& what) { throw PcdError(name + ": " + what); }
 
 std::vector<std::string> splitWs(const std::string& s) {
   std::istringstream is(s);
@@ -144,8 +142,7 @@ Header parseHeader(const std::string& bytes, const std::string& name) {
   if (h.fields.empty()) fail(name, "no FIELDS");
   if (sizes.size() != h.fields.size() || types.size() != h.fields.size())
     fail(name, "FIELDS, SIZE and TYPE have different lengths");
-  if (!counts.empty() && counts.size() != h.fields.size())
-    fail(name, "FIELDS and COUNT have different lengths");
+  if (!counts.empty() && counts.size() != h.fields.size()) fail(name, "FIELDS and COUNT have different lengths");
   size_t off = 0;
   for (size_t i = 0; i < h.fields.size(); ++i) {
     Field& f = h.fields[i];
@@ -154,8 +151,7 @@ Header parseHeader(const std::string& bytes, const std::string& name) {
       fail(name, "bad TYPE '" + types[i] + "'");
     f.type = types[i][0];
     f.count = counts.empty() ? 1 : static_cast<int>(toInt(counts[i], name, "COUNT"));
-    if (!(f.size == 1 || f.size == 2 || f.size == 4 || f.size == 8) || f.count < 1 ||
-        f.count > 4096)
+    if (!(f.size == 1 || f.size == 2 || f.size == 4 || f.size == 8) || f.count < 1 || f.count > 4096)
       fail(name, "bad SIZE or COUNT for field " + f.name);
     if (f.type == 'F' && f.size != 4 && f.size != 8) fail(name, "float field of size " + sizes[i]);
     f.offset = off;
@@ -168,8 +164,7 @@ Header parseHeader(const std::string& bytes, const std::string& name) {
     fail(name, "bad WIDTH x HEIGHT " + std::to_string(h.width) + "x" + std::to_string(h.height));
   size_t wh = static_cast<size_t>(h.width) * h.height;
   if (h.points == 0) h.points = wh;
-  if (h.points != wh)
-    fail(name, "POINTS " + std::to_string(h.points) + " != WIDTH*HEIGHT " + std::to_string(wh));
+  if (h.points != wh) fail(name, "POINTS " + std::to_string(h.points) + " != WIDTH*HEIGHT " + std::to_string(wh));
   return h;
 }
 
@@ -182,21 +177,52 @@ int findField(const Header& h, const char* n) {
 double readScalar(const std::uint8_t* p, const Field& f) {
   switch (f.type) {
     case 'F':
-      if (f.size == 4) { float v; std::memcpy(&v, p, 4); return v; }
-      else { double v; std::memcpy(&v, p, 8); return v; }
+      if (f.size == 4) {
+        float v;
+        std::memcpy(&v, p, 4);
+        return v;
+      } else {
+        double v;
+        std::memcpy(&v, p, 8);
+        return v;
+      }
     case 'U':
       switch (f.size) {
         case 1: return *p;
-        case 2: { std::uint16_t v; std::memcpy(&v, p, 2); return v; }
-        case 4: { std::uint32_t v; std::memcpy(&v, p, 4); return v; }
-        default: { std::uint64_t v; std::memcpy(&v, p, 8); return static_cast<double>(v); }
+        case 2: {
+          std::uint16_t v;
+          std::memcpy(&v, p, 2);
+          return v;
+        }
+        case 4: {
+          std::uint32_t v;
+          std::memcpy(&v, p, 4);
+          return v;
+        }
+        default: {
+          std::uint64_t v;
+          std::memcpy(&v, p, 8);
+          return static_cast<double>(v);
+        }
       }
     default:
       switch (f.size) {
         case 1: return static_cast<std::int8_t>(*p);
-        case 2: { std::int16_t v; std::memcpy(&v, p, 2); return v; }
-        case 4: { std::int32_t v; std::memcpy(&v, p, 4); return v; }
-        default: { std::int64_t v; std::memcpy(&v, p, 8); return static_cast<double>(v); }
+        case 2: {
+          std::int16_t v;
+          std::memcpy(&v, p, 2);
+          return v;
+        }
+        case 4: {
+          std::int32_t v;
+          std::memcpy(&v, p, 4);
+          return v;
+        }
+        default: {
+          std::int64_t v;
+          std::memcpy(&v, p, 8);
+          return static_cast<double>(v);
+        }
       }
   }
 }
@@ -226,8 +252,7 @@ Layout layoutOf(const Header& h, const std::string& name) {
 }
 
 void finishFrame(Frame& f, const Header& h, const Layout& l) {
-  f.amplitude_kind = l.iint >= 0 ? AmplitudeKind::Tof
-                     : l.irgb >= 0 ? AmplitudeKind::Luminance : AmplitudeKind::None;
+  f.amplitude_kind = l.iint >= 0 ? AmplitudeKind::Tof : l.irgb >= 0 ? AmplitudeKind::Luminance : AmplitudeKind::None;
   if (l.iint < 0 && l.irgb < 0) std::fill(f.amplitude.begin(), f.amplitude.end(), 1.0f);
   // tofgate writes every amplitude as `intensity`; its comment says what the values mean (an
   // infrared or luminance image must not come back as a ToF noise weight).
@@ -250,14 +275,12 @@ struct Accessor {
     if (!soa) return base + i * h.record_size + f.offset;
     // SoA: field blocks one after another, each points*size*count bytes.
     size_t block = 0;
-    for (int k = 0; k < fi; ++k)
-      block += h.points * static_cast<size_t>(h.fields[k].size) * h.fields[k].count;
+    for (int k = 0; k < fi; ++k) block += h.points * static_cast<size_t>(h.fields[k].size) * h.fields[k].count;
     return base + block + i * static_cast<size_t>(f.size) * f.count;
   }
 };
 
-void decodeBinary(Frame& f, const Header& h, const Layout& l, const std::uint8_t* data,
-                  bool soa) {
+void decodeBinary(Frame& f, const Header& h, const Layout& l, const std::uint8_t* data, bool soa) {
   Accessor a{h, data, soa};
   // Precompute block bases once (SoA) for speed.
   auto fieldBase = [&](int fi) { return a.ptr(fi, 0); };
@@ -283,8 +306,7 @@ void decodeBinary(Frame& f, const Header& h, const Layout& l, const std::uint8_t
   }
 }
 
-void decodeAscii(Frame& f, const Header& h, const Layout& l, const std::string& bytes,
-                 const std::string& name) {
+void decodeAscii(Frame& f, const Header& h, const Layout& l, const std::string& bytes, const std::string& name) {
   size_t pos = h.data_offset;
   size_t values_per_point = 0;
   for (auto& fl : h.fields) values_per_point += fl.count;
@@ -294,8 +316,8 @@ void decodeAscii(Frame& f, const Header& h, const Layout& l, const std::string& 
     std::string line;
     do {
       if (pos >= bytes.size())
-        fail(name, "ascii data ends after " + std::to_string(i) + " of " +
-                       std::to_string(h.points) + " points (truncated)");
+        fail(name,
+             "ascii data ends after " + std::to_string(i) + " of " + std::to_string(h.points) + " points (truncated)");
       size_t eol = bytes.find('\n', pos);
       if (eol == std::string::npos) eol = bytes.size();
       line = bytes.substr(pos, eol - pos);
@@ -303,8 +325,8 @@ void decodeAscii(Frame& f, const Header& h, const Layout& l, const std::string& 
       tok = splitWs(line);
     } while (tok.empty());
     if (tok.size() < values_per_point)
-      fail(name, "ascii point " + std::to_string(i) + " has " + std::to_string(tok.size()) +
-                     " values, expected " + std::to_string(values_per_point));
+      fail(name, "ascii point " + std::to_string(i) + " has " + std::to_string(tok.size()) + " values, expected " +
+                     std::to_string(values_per_point));
     auto valueIndex = [&](int fi) {
       size_t k = 0;
       for (int j = 0; j < fi; ++j) k += h.fields[j].count;
@@ -316,8 +338,7 @@ void decodeAscii(Frame& f, const Header& h, const Layout& l, const std::string& 
       if (parseNumberPrefix(s, &v) == 0) fail(name, "bad number '" + s + "' at point " + std::to_string(i));
       return v;
     };
-    f.points[i] = Point3f{static_cast<float>(num(l.ix)), static_cast<float>(num(l.iy)),
-                          static_cast<float>(num(l.iz))};
+    f.points[i] = Point3f{static_cast<float>(num(l.ix)), static_cast<float>(num(l.iy)), static_cast<float>(num(l.iz))};
     if (l.iint >= 0) {
       f.amplitude[i] = static_cast<float>(num(l.iint));
     } else if (l.irgb >= 0) {
@@ -337,8 +358,9 @@ void decodeAscii(Frame& f, const Header& h, const Layout& l, const std::string& 
 }  // namespace
 
 namespace {
-constexpr EnumName<PcdEncoding> kPcdEncodings[] = {
-    {PcdEncoding::Ascii, "ascii"}, {PcdEncoding::Binary, "binary"}, {PcdEncoding::BinaryCompressed, "binary_compressed"}};
+constexpr EnumName<PcdEncoding> kPcdEncodings[] = {{PcdEncoding::Ascii, "ascii"},
+                                                   {PcdEncoding::Binary, "binary"},
+                                                   {PcdEncoding::BinaryCompressed, "binary_compressed"}};
 static_assert(std::size(kPcdEncodings) == static_cast<size_t>(PcdEncoding::BinaryCompressed) + 1);
 }  // namespace
 
@@ -371,19 +393,18 @@ Frame parsePcd(const std::string& bytes, const std::string& name) {
   // one byte per 264 of output (LZF's longest back reference).
   size_t values = 0;
   for (auto& fl : h.fields) values += static_cast<size_t>(fl.count);
-  const size_t min_bytes = h.encoding == PcdEncoding::Ascii ? h.points * values * 2
-                           : h.encoding == PcdEncoding::Binary ? need : need / 264;
+  const size_t min_bytes = h.encoding == PcdEncoding::Ascii    ? h.points * values * 2
+                           : h.encoding == PcdEncoding::Binary ? need
+                                                               : need / 264;
   if (avail < min_bytes || h.points > (size_t(1) << 27))
     fail(name, "data section too short for " + std::to_string(h.points) + " points (truncated or corrupt)");
   Frame f(h.width, h.height);
   switch (h.encoding) {
-    case PcdEncoding::Ascii:
-      decodeAscii(f, h, l, bytes, name);
-      break;
+    case PcdEncoding::Ascii: decodeAscii(f, h, l, bytes, name); break;
     case PcdEncoding::Binary:
       if (avail < need)
-        fail(name, "binary data has " + std::to_string(avail) + " bytes, expected " +
-                       std::to_string(need) + " (truncated)");
+        fail(name,
+             "binary data has " + std::to_string(avail) + " bytes, expected " + std::to_string(need) + " (truncated)");
       decodeBinary(f, h, l, data, false);
       break;
     case PcdEncoding::BinaryCompressed: {
@@ -392,11 +413,11 @@ Frame parsePcd(const std::string& bytes, const std::string& name) {
       std::memcpy(&csize, data, 4);
       std::memcpy(&usize, data + 4, 4);
       if (usize != need)
-        fail(name, "binary_compressed uncompressed size " + std::to_string(usize) +
-                       " != expected " + std::to_string(need));
+        fail(name,
+             "binary_compressed uncompressed size " + std::to_string(usize) + " != expected " + std::to_string(need));
       if (avail - 8 < csize)
-        fail(name, "binary_compressed data has " + std::to_string(avail - 8) +
-                       " bytes, header says " + std::to_string(csize) + " (truncated)");
+        fail(name, "binary_compressed data has " + std::to_string(avail - 8) + " bytes, header says " +
+                       std::to_string(csize) + " (truncated)");
       std::vector<std::uint8_t> raw(need);
       if (need > 0 && !lzf::decompress(data + 8, csize, raw.data(), need))
         fail(name, "binary_compressed data is corrupt (LZF decode failed)");
@@ -416,22 +437,20 @@ Frame readPcd(const std::string& path) {
 }
 
 std::string serializePcd(const Frame& frame, PcdEncoding encoding) {
-  if (frame.width <= 0 || frame.height <= 0 ||
-      frame.points.size() != static_cast<size_t>(frame.width) * frame.height)
+  if (frame.width <= 0 || frame.height <= 0 || frame.points.size() != static_cast<size_t>(frame.width) * frame.height)
     throw PcdError("serializePcd: frame has inconsistent size");
   std::ostringstream hs;
   hs.precision(17);
   hs << "# .PCD v0.7 - Point Cloud Data file format\n";
   hs << "# TOFGATE index=" << frame.index << " t=" << frame.timestamp_s;
   if (frame.intrinsics.valid())
-    hs << " fx=" << frame.intrinsics.fx << " fy=" << frame.intrinsics.fy
-       << " cx=" << frame.intrinsics.cx << " cy=" << frame.intrinsics.cy;
+    hs << " fx=" << frame.intrinsics.fx << " fy=" << frame.intrinsics.fy << " cx=" << frame.intrinsics.cx
+       << " cy=" << frame.intrinsics.cy;
   if (frame.amplitude_kind == AmplitudeKind::Luminance) hs << " amplitude=luminance";
   else if (frame.amplitude_kind == AmplitudeKind::None) hs << " amplitude=none";
   hs << "\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n";
-  hs << "WIDTH " << frame.width << "\nHEIGHT " << frame.height
-     << "\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << frame.size() << "\nDATA " << toString(encoding)
-     << "\n";
+  hs << "WIDTH " << frame.width << "\nHEIGHT " << frame.height << "\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << frame.size()
+     << "\nDATA " << toString(encoding) << "\n";
   std::string out = hs.str();
   const size_t n = frame.size();
   auto amp = [&](size_t i) { return i < frame.amplitude.size() ? frame.amplitude[i] : 0.0f; };
@@ -465,8 +484,7 @@ std::string serializePcd(const Frame& frame, PcdEncoding encoding) {
       std::memcpy(&soa[3 * n * 4 + i * 4], &a, 4);
     }
     std::string c = lzf::compress(soa.data(), soa.size());
-    std::uint32_t sizes[2] = {static_cast<std::uint32_t>(c.size()),
-                              static_cast<std::uint32_t>(soa.size())};
+    std::uint32_t sizes[2] = {static_cast<std::uint32_t>(c.size()), static_cast<std::uint32_t>(soa.size())};
     out.append(reinterpret_cast<const char*>(sizes), 8);
     out += c;
   }

@@ -81,8 +81,7 @@ std::uint32_t be32(const unsigned char* p) {
 }
 
 std::string encode(const Image& image, int zlib_level) {
-  if (image.width <= 0 || image.height <= 0 ||
-      image.pixels.size() != static_cast<size_t>(image.width) * image.height)
+  if (image.width <= 0 || image.height <= 0 || image.pixels.size() != static_cast<size_t>(image.width) * image.height)
     throw std::runtime_error("png16: image size does not match its pixels");
   std::string out;
   out.reserve(image.pixels.size());
@@ -97,7 +96,8 @@ std::string encode(const Image& image, int zlib_level) {
     texts[i].text_length = image.text[i].second.size();
   }
   if (!encodeRaw(&image, zlib_level, texts.data(), static_cast<int>(texts.size()), &wb, &sink))
-    throw std::runtime_error("png16: cannot encode: " + (sink.message.empty() ? std::string("out of memory") : sink.message));
+    throw std::runtime_error("png16: cannot encode: " +
+                             (sink.message.empty() ? std::string("out of memory") : sink.message));
   return out;
 }
 

@@ -84,7 +84,9 @@ static_assert(std::size(kRecordingLayouts) == static_cast<size_t>(RecordingLayou
 }  // namespace
 
 const char* toString(RecordingLayout l) { return enumName(kRecordingLayouts, l); }
-bool parseRecordingLayout(const std::string& s, RecordingLayout* out) { return parseEnumName(kRecordingLayouts, s, out); }
+bool parseRecordingLayout(const std::string& s, RecordingLayout* out) {
+  return parseEnumName(kRecordingLayouts, s, out);
+}
 
 double pinholeDeviationM(const Frame& f, const CameraIntrinsics& in) {
   if (!in.valid()) return INFINITY;
@@ -123,8 +125,8 @@ void checkPcdComplete(const std::string& path) {
     std::uint32_t csize = 0;
     std::memcpy(&csize, head.data() + offset, 4);
     if (file_size < offset + 8 + csize)
-      throw PcdError(path + ": truncated (" + std::to_string(file_size - offset - 8) + " of " +
-                     std::to_string(csize) + " compressed bytes)");
+      throw PcdError(path + ": truncated (" + std::to_string(file_size - offset - 8) + " of " + std::to_string(csize) +
+                     " compressed bytes)");
   } else {
     // Record size is needed: decode fully, binary is cheap to check this way.
     (void)readPcd(path);
@@ -170,11 +172,13 @@ bool readMetadata(RecordingInfo& info, const std::string& directory, double defa
       }
       info.source = meta.stringOr("source", "");
       const std::string kind = meta.stringOr("amplitude_kind", "tof");
-      info.amplitude_kind = kind == "none" ? AmplitudeKind::None : kind == "luminance" ? AmplitudeKind::Luminance : AmplitudeKind::Tof;
+      info.amplitude_kind = kind == "none"        ? AmplitudeKind::None
+                            : kind == "luminance" ? AmplitudeKind::Luminance
+                                                  : AmplitudeKind::Tof;
       info.depth_unit_m = meta.numberOr("depth_unit_m", kDepth16UnitM);
       if (const Json* in = meta.find("intrinsics")) {
-        info.intrinsics = CameraIntrinsics{in->numberOr("fx", 0), in->numberOr("fy", 0),
-                                           in->numberOr("cx", 0), in->numberOr("cy", 0)};
+        info.intrinsics = CameraIntrinsics{in->numberOr("fx", 0), in->numberOr("fy", 0), in->numberOr("cx", 0),
+                                           in->numberOr("cy", 0)};
       }
     } catch (const JsonError& e) {
       throw RecordingError(meta_path + ": " + e.what());
@@ -219,12 +223,11 @@ void checkFrames(RecordingInfo& info) {
       info.width = pi.width;
       info.height = pi.height;
     } else if (pi.width != info.width || pi.height != info.height) {
-      throw RecordingError(f + ": frame is " + std::to_string(pi.width) + "x" +
-                           std::to_string(pi.height) + ", the recording's first frame is " +
-                           std::to_string(info.width) + "x" + std::to_string(info.height));
+      throw RecordingError(f + ": frame is " + std::to_string(pi.width) + "x" + std::to_string(pi.height) +
+                           ", the recording's first frame is " + std::to_string(info.width) + "x" +
+                           std::to_string(info.height));
     }
   }
-
 }
 
 /// timestamps.csv (frame,t): increasing times, one per frame (a frame renamed before its line
@@ -257,9 +260,9 @@ void readTimestamps(RecordingInfo& info, const std::string& directory, bool meta
           !std::isfinite(t))
         throw RecordingError(ts_path + ": line " + std::to_string(lineno) + " is not 'frame,t'");
       if (!ts.empty() && !(t > ts.back()))
-        throw RecordingError(ts_path + ": line " + std::to_string(lineno) + ": time " +
-                             formatFixed(t, 6) + " s is not after the previous " +
-                             formatFixed(ts.back(), 6) + " s (timestamps must increase)");
+        throw RecordingError(ts_path + ": line " + std::to_string(lineno) + ": time " + formatFixed(t, 6) +
+                             " s is not after the previous " + formatFixed(ts.back(), 6) +
+                             " s (timestamps must increase)");
       ts.push_back(t);
     }
     if (ts.size() + 1 == info.files.size()) {
@@ -267,15 +270,13 @@ void readTimestamps(RecordingInfo& info, const std::string& directory, bool meta
       double t = NAN;
       if (info.layout == RecordingLayout::Depth16)
         t = textNumber(decodeFile(info.files.back()).textValue("tofgate"), "t");
-      else
-        t = headerTime(info.files.back());
-      if (!std::isfinite(t) || (!ts.empty() && !(t > ts.back())))
-        t = (ts.empty() ? 0.0 : ts.back()) + 1.0 / info.fps;
+      else t = headerTime(info.files.back());
+      if (!std::isfinite(t) || (!ts.empty() && !(t > ts.back()))) t = (ts.empty() ? 0.0 : ts.back()) + 1.0 / info.fps;
       ts.push_back(t);
     }
     if (ts.size() != info.files.size())
-      throw RecordingError(ts_path + ": has " + std::to_string(ts.size()) +
-                           " timestamps for " + std::to_string(info.files.size()) + " frames");
+      throw RecordingError(ts_path + ": has " + std::to_string(ts.size()) + " timestamps for " +
+                           std::to_string(info.files.size()) + " frames");
     info.timestamps_s = ts;
     info.has_timestamps = true;
     if (!meta_fps && ts.size() > 1) info.fps = (ts.size() - 1) / (ts.back() - ts.front());
@@ -299,7 +300,8 @@ Frame RecordingReader::read(size_t k) const {
   if (k >= info_.files.size()) throw RecordingError("frame index out of range");
   if (info_.layout == RecordingLayout::Depth16) {
     const png16::Image d = decodeFile(info_.files[k]);
-    if (d.width != info_.width || d.height != info_.height) throw RecordingError(info_.files[k] + ": frame size changed");
+    if (d.width != info_.width || d.height != info_.height)
+      throw RecordingError(info_.files[k] + ": frame size changed");
     Frame f(d.width, d.height);
     const CameraIntrinsics& in = info_.intrinsics;
     for (int v = 0; v < d.height; ++v) {
@@ -308,7 +310,8 @@ Frame RecordingReader::read(size_t k) const {
         const size_t i = static_cast<size_t>(v) * d.width + u;
         if (d.pixels[i] == 0) continue;  // invalid (NaN)
         const double z = d.pixels[i] * info_.depth_unit_m;
-        f.points[i] = Point3f{static_cast<float>(z * (u - in.cx) / in.fx), static_cast<float>(z * sy), static_cast<float>(z)};
+        f.points[i] =
+            Point3f{static_cast<float>(z * (u - in.cx) / in.fx), static_cast<float>(z * sy), static_cast<float>(z)};
       }
     }
     f.amplitude_kind = info_.amplitude_kind;
@@ -352,7 +355,8 @@ RecordingWriter::RecordingWriter(const std::string& directory, RecordingWriterOp
     throw RecordingError(err);
   }
   // Patient data: the recording is its user's only (0700; files 0600, fs_util).
-  if (!makePrivate(directory)) throw RecordingError(directory + ": cannot restrict its permissions to 0700: " + std::strerror(errno));
+  if (!makePrivate(directory))
+    throw RecordingError(directory + ": cannot restrict its permissions to 0700: " + std::strerror(errno));
   layout_ = opt_.layout;
   intrinsics_ = opt_.intrinsics;
   if (layout_ == RecordingLayout::Depth16 && !intrinsics_.valid())
@@ -383,11 +387,13 @@ void RecordingWriter::writeMetadata() {
   meta.set("frame_frame", "camera (x right, y down, z forward), metres");
   if (layout_ == RecordingLayout::Depth16) {
     meta.set("depth_unit_m", kDepth16UnitM);
-    meta.set("depth", "depth/<frame>.png: 16-bit grey, z along the optical axis in depth_unit_m, 0 = invalid; "
-                      "x = z (u - cx) / fx, y = z (v - cy) / fy");
+    meta.set("depth",
+             "depth/<frame>.png: 16-bit grey, z along the optical axis in depth_unit_m, 0 = invalid; "
+             "x = z (u - cx) / fx, y = z (v - cy) / fy");
     meta.set("amplitude_kind", amplitudeKindName(amplitude_kind_));
     if (amplitude_kind_ != AmplitudeKind::None)
-      meta.set("amplitude", "amplitude/<frame>.png: 16-bit grey, value = count * amplitude_max / 65535 (tEXt 'tofgate')");
+      meta.set("amplitude",
+               "amplitude/<frame>.png: 16-bit grey, value = count * amplitude_max / 65535 (tEXt 'tofgate')");
   }
   std::string err;
   if (!writeFileAtomic((fs::path(dir_) / "tofgate.json").string(), meta.dump(2) + "\n", &err))
@@ -397,8 +403,10 @@ void RecordingWriter::writeMetadata() {
 void RecordingWriter::appendDepth16(const Frame& frame, const std::string& stem) {
   const double dev = pinholeDeviationM(frame, intrinsics_);
   if (!(dev <= 1e-5))
-    throw RecordingError(dir_ + ": frame " + std::to_string(count_) + " is not the pinhole image of the recording's "
-                         "intrinsics (x or y off by " + formatFixed(1e3 * dev, 3) + " mm): it needs the PCD layout");
+    throw RecordingError(dir_ + ": frame " + std::to_string(count_) +
+                         " is not the pinhole image of the recording's "
+                         "intrinsics (x or y off by " +
+                         formatFixed(1e3 * dev, 3) + " mm): it needs the PCD layout");
   const size_t n = frame.size();
   if (amplitude_kind_ != AmplitudeKind::None) {
     png16::Image a;
@@ -411,7 +419,8 @@ void RecordingWriter::appendDepth16(const Frame& frame, const std::string& stem)
     const double per = amax > 0 ? 65535.0 / amax : 0.0;
     for (size_t i = 0; i < n; ++i) {
       const float v = i < frame.amplitude.size() ? frame.amplitude[i] : 0.0f;
-      a.pixels[i] = v > 0 && std::isfinite(v) ? static_cast<std::uint16_t>(std::min(65535.0, std::lround(v * per) * 1.0)) : 0;
+      a.pixels[i] =
+          v > 0 && std::isfinite(v) ? static_cast<std::uint16_t>(std::min(65535.0, std::lround(v * per) * 1.0)) : 0;
     }
     a.text.emplace_back("tofgate", "amplitude_max=" + formatGeneral(amax, 9));
     writePng16(a, "amplitude", stem);
@@ -458,11 +467,10 @@ void RecordingWriter::append(const Frame& frame) {
     width_ = frame.width;
     height_ = frame.height;
   } else if (frame.width != width_ || frame.height != height_) {
-    throw RecordingError(dir_ + ": frame size " + std::to_string(frame.width) + "x" +
-                         std::to_string(frame.height) + " differs from the recording's");
+    throw RecordingError(dir_ + ": frame size " + std::to_string(frame.width) + "x" + std::to_string(frame.height) +
+                         " differs from the recording's");
   }
-  if (!(frame.timestamp_s > last_t_))
-    throw RecordingError(dir_ + ": frame timestamp does not increase");
+  if (!(frame.timestamp_s > last_t_)) throw RecordingError(dir_ + ": frame timestamp does not increase");
   std::string err;
   if (count_ == 0) {
     if (!intrinsics_.valid()) intrinsics_ = frame.intrinsics;

@@ -101,7 +101,10 @@ RespiratoryTrace loadExtmarkerTrace(const std::string& path) {
     for (double a : xx[k]) m += a;
     m /= xx[k].size();
     for (double a : xx[k]) v += (a - m) * (a - m);
-    if (v > best_var) { best_var = v; best = k; }
+    if (v > best_var) {
+      best_var = v;
+      best = k;
+    }
   }
   double t0 = tt.front();
   for (auto& a : tt) a -= t0;

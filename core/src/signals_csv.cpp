@@ -83,10 +83,8 @@ SignalsTable readSignalsCsv(const std::string& path) {
         throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": column '" + tab.columns[c] +
                               "' is not a number: '" + f[c] + "'");
       if (c == 0) {
-        if (!std::isfinite(v))
-          throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": missing time");
-        if (v <= prev_t)
-          throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": time is not increasing");
+        if (!std::isfinite(v)) throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": missing time");
+        if (v <= prev_t) throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": time is not increasing");
         prev_t = v;
       }
       tab.values[c].push_back(v);

@@ -4,9 +4,9 @@
 namespace tofgate {
 
 namespace {
-constexpr EnumName<SourceState> kSourceStates[] = {{SourceState::Closed, "closed"}, {SourceState::Ready, "ready"},
-                                                   {SourceState::Streaming, "streaming"}, {SourceState::Lost, "lost"},
-                                                   {SourceState::Finished, "finished"}, {SourceState::Error, "error"}};
+constexpr EnumName<SourceState> kSourceStates[] = {
+    {SourceState::Closed, "closed"}, {SourceState::Ready, "ready"},       {SourceState::Streaming, "streaming"},
+    {SourceState::Lost, "lost"},     {SourceState::Finished, "finished"}, {SourceState::Error, "error"}};
 static_assert(std::size(kSourceStates) == static_cast<size_t>(SourceState::Error) + 1);
 }  // namespace
 

@@ -52,8 +52,14 @@ VxpFile parseVxp(const std::string& text, const std::string& name) {
     ++lineno;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty()) continue;
-    if (line == "[Header]") { section = Header; continue; }
-    if (line == "[Data]") { section = Data; continue; }
+    if (line == "[Header]") {
+      section = Header;
+      continue;
+    }
+    if (line == "[Data]") {
+      section = Data;
+      continue;
+    }
     auto where = [&] { return name + ": line " + std::to_string(lineno) + ": "; };
     if (section == Header) {
       auto eq = line.find('=');
@@ -106,8 +112,8 @@ std::string serializeRows(const VxpFile& f) {
   std::string out;
   for (auto& s : f.samples) {
     out += shortestDecimal(s.amplitude_cm) + "," + shortestDecimal(s.phase_rad) + "," +
-           shortestDecimal(s.timestamp_ms) + "," + std::to_string(s.validflag) + "," +
-           std::to_string(s.ttlin) + "," + s.mark + "," + std::to_string(s.ttlout) + eol;
+           shortestDecimal(s.timestamp_ms) + "," + std::to_string(s.validflag) + "," + std::to_string(s.ttlin) + "," +
+           s.mark + "," + std::to_string(s.ttlout) + eol;
   }
   return out;
 }

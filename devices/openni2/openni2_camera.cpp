@@ -89,8 +89,9 @@ struct OpenNI2Camera::Impl {
             [this](const pcl::io::IRImage::Ptr& i, const pcl::io::DepthImage::Ptr& d, float) { onFrame(d, i); };
         grabber->registerCallback(cb);
       } else {
-        std::function<Grabber::sig_cb_openni_depth_image> cb =
-            [this](const pcl::io::DepthImage::Ptr& d) { onFrame(d, nullptr); };
+        std::function<Grabber::sig_cb_openni_depth_image> cb = [this](const pcl::io::DepthImage::Ptr& d) {
+          onFrame(d, nullptr);
+        };
         grabber->registerCallback(cb);
       }
       grabber->start();
@@ -102,7 +103,8 @@ struct OpenNI2Camera::Impl {
       const size_t colon = msg.rfind(" : ");
       if (colon != std::string::npos) msg = msg.substr(colon + 3);
       if (error)
-        *error = "OpenNI2: cannot open " + (opt.device.empty() ? std::string("the first device") : opt.device) + ": " + msg;
+        *error =
+            "OpenNI2: cannot open " + (opt.device.empty() ? std::string("the first device") : opt.device) + ": " + msg;
       return false;
     }
     return true;
@@ -122,9 +124,21 @@ struct OpenNI2Camera::Impl {
 OpenNI2Camera::OpenNI2Camera(OpenNI2Options options) : impl_(std::make_unique<Impl>()) {
   impl_->opt = std::move(options);
   switch (impl_->opt.mode) {
-    case OpenNI2Options::Mode::VGA_30Hz: impl_->w = 640; impl_->h = 480; impl_->fps = 30; break;
-    case OpenNI2Options::Mode::QVGA_60Hz: impl_->w = 320; impl_->h = 240; impl_->fps = 60; break;
-    case OpenNI2Options::Mode::QVGA_30Hz: impl_->w = 320; impl_->h = 240; impl_->fps = 30; break;
+    case OpenNI2Options::Mode::VGA_30Hz:
+      impl_->w = 640;
+      impl_->h = 480;
+      impl_->fps = 30;
+      break;
+    case OpenNI2Options::Mode::QVGA_60Hz:
+      impl_->w = 320;
+      impl_->h = 240;
+      impl_->fps = 60;
+      break;
+    case OpenNI2Options::Mode::QVGA_30Hz:
+      impl_->w = 320;
+      impl_->h = 240;
+      impl_->fps = 30;
+      break;
   }
 }
 
@@ -149,7 +163,8 @@ DepthSource::GrabResult OpenNI2Camera::doGrab(Frame& out, std::string* error) {
   if (!m.cv.wait_for(lk, std::chrono::duration<double>(m.opt.lost_after_s), [&] { return m.fresh; })) {
     lk.unlock();
     m.close();  // reopened on the next call
-    if (error) *error = m.device_name + ": no frame for " + std::to_string(m.opt.lost_after_s).substr(0, 3) + " s (unplugged?)";
+    if (error)
+      *error = m.device_name + ": no frame for " + std::to_string(m.opt.lost_after_s).substr(0, 3) + " s (unplugged?)";
     return GrabResult::Lost;
   }
   m.fresh = false;
@@ -164,7 +179,8 @@ DepthSource::GrabResult OpenNI2Camera::doGrab(Frame& out, std::string* error) {
   v.width = m.w;
   v.height = m.h;
   v.intensity_kind = AmplitudeKind::Luminance;
-  const double t_s = m.t_base + (m.device_us >= m.first_us ? 1e-6 * static_cast<double>(m.device_us - m.first_us) : 0.0);
+  const double t_s =
+      m.t_base + (m.device_us >= m.first_us ? 1e-6 * static_cast<double>(m.device_us - m.first_us) : 0.0);
   if (!depthImageToFrame(v, m.k, m.index, t_s, &out, error)) return GrabResult::Lost;
   m.last_t = t_s;
   ++m.index;

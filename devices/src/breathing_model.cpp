@@ -15,7 +15,9 @@ constexpr EnumName<BreathingPattern> kBreathingPatterns[] = {{BreathingPattern::
 static_assert(std::size(kBreathingPatterns) == static_cast<size_t>(BreathingPattern::Switch) + 1);
 }  // namespace
 
-bool parseBreathingPattern(const std::string& s, BreathingPattern* out) { return parseEnumName(kBreathingPatterns, s, out); }
+bool parseBreathingPattern(const std::string& s, BreathingPattern* out) {
+  return parseEnumName(kBreathingPatterns, s, out);
+}
 const char* toString(BreathingPattern p) { return enumName(kBreathingPatterns, p, "switch"); }
 
 BreathingModel::BreathingModel(BreathingConfig cfg) : cfg_(std::move(cfg)) {
@@ -53,8 +55,8 @@ BreathingModel::BreathingModel(BreathingConfig cfg) : cfg_(std::move(cfg)) {
 
 BreathingSample BreathingModel::at(double t_s) const {
   BreathingSample s = breathingAt(t_s);
-  const double scale =
-      cfg_.amplitude_change_s >= 0 && t_s >= cfg_.amplitude_change_s ? cfg_.amplitude_scale_after : cfg_.amplitude_scale;
+  const double scale = cfg_.amplitude_change_s >= 0 && t_s >= cfg_.amplitude_change_s ? cfg_.amplitude_scale_after
+                                                                                      : cfg_.amplitude_scale;
   s.thorax_mm *= scale;
   s.abdomen_mm *= scale;
   const double step = (cfg_.step_mm != 0 && t_s >= cfg_.step_time_s) ? cfg_.step_mm : 0.0;
@@ -66,9 +68,18 @@ BreathingSample BreathingModel::at(double t_s) const {
 void BreathingModel::patternAmplitudes(double t_s, double* th, double* ab) const {
   auto set = [&](BreathingPattern p, double* a, double* b) {
     switch (p) {
-      case BreathingPattern::Abdominal: *a = 2.0; *b = 10.0; break;
-      case BreathingPattern::Thoracic: *a = 8.0; *b = 2.0; break;
-      default: *a = 5.0; *b = 8.0; break;
+      case BreathingPattern::Abdominal:
+        *a = 2.0;
+        *b = 10.0;
+        break;
+      case BreathingPattern::Thoracic:
+        *a = 8.0;
+        *b = 2.0;
+        break;
+      default:
+        *a = 5.0;
+        *b = 8.0;
+        break;
     }
   };
   if (cfg_.pattern != BreathingPattern::Switch) {
@@ -103,12 +114,13 @@ BreathingSample BreathingModel::breathingAt(double t_s) const {
     s.abdomen_mm = ab_amp * va;
     return s;
   }
-  double period_total = cycles_.back().start_s + cycles_.back().period_s + cycles_.back().hold_s -
-                        cycles_.front().start_s;
+  double period_total =
+      cycles_.back().start_s + cycles_.back().period_s + cycles_.back().hold_s - cycles_.front().start_s;
   double tt = t_s;
-  if (tt >= cycles_.back().start_s) tt = std::fmod(tt - cycles_.front().start_s, period_total) + cycles_.front().start_s;
-  auto it = std::upper_bound(cycles_.begin(), cycles_.end(), tt,
-                             [](double v, const Cycle& c) { return v < c.start_s; });
+  if (tt >= cycles_.back().start_s)
+    tt = std::fmod(tt - cycles_.front().start_s, period_total) + cycles_.front().start_s;
+  auto it =
+      std::upper_bound(cycles_.begin(), cycles_.end(), tt, [](double v, const Cycle& c) { return v < c.start_s; });
   const Cycle& c = *(it == cycles_.begin() ? it : it - 1);
   double local = tt - c.start_s;
   // Inhale half, optional hold at the top, then exhale half.

@@ -4,8 +4,8 @@
 
 namespace tofgate {
 
-bool depthImageToFrame(const DepthImageView& img, const CameraIntrinsics& k, std::int64_t index, double t_s,
-                       Frame* out, std::string* error) {
+bool depthImageToFrame(const DepthImageView& img, const CameraIntrinsics& k, std::int64_t index, double t_s, Frame* out,
+                       std::string* error) {
   auto fail = [&](const std::string& m) {
     if (error) *error = m;
     return false;

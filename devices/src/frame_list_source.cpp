@@ -5,7 +5,10 @@
 namespace tofgate {
 
 FrameListSource::FrameListSource(std::vector<FramePtr> frames, int count, double fps, bool paced, double speed)
-    : frames_(std::move(frames)), count_(count), fps_(fps > 0 ? fps : 25.0), speed_(speed > 0 ? speed : 1.0),
+    : frames_(std::move(frames)),
+      count_(count),
+      fps_(fps > 0 ? fps : 25.0),
+      speed_(speed > 0 ? speed : 1.0),
       paced_(paced) {}
 
 FrameListSource::~FrameListSource() { stop(); }

@@ -25,7 +25,7 @@ namespace tofgate {
 
 namespace {
 
-constexpr std::size_t kHeader = 58;  // IGTL_HEADER_SIZE: version 2, type 12, name 20, time 8, size 8, crc 8
+constexpr std::size_t kHeader = 58;        // IGTL_HEADER_SIZE: version 2, type 12, name 20, time 8, size 8, crc 8
 constexpr std::size_t kTdataElement = 70;  // name 20, type 1, reserved 1, 12 floats
 
 std::uint64_t be64(const std::uint8_t* p) {
@@ -65,9 +65,7 @@ std::vector<std::uint8_t> packed(igtl::MessageBase* msg) {
   return std::vector<std::uint8_t>(p, p + msg->GetPackSize());
 }
 
-double nowS() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+double nowS() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 }  // namespace
 
@@ -321,8 +319,7 @@ bool IgtlTracker::connectNow(std::string* error) {
     if (::poll(&p, 1, static_cast<int>(cfg_.timeout_s * 1000)) == 1 &&
         getsockopt(fd_, SOL_SOCKET, SO_ERROR, &err, &len) == 0 && err == 0)
       rc = 0;
-    else
-      errno = err ? err : ETIMEDOUT;
+    else errno = err ? err : ETIMEDOUT;
   }
   if (rc != 0) {
     *error = name() + ": " + std::strerror(errno);
@@ -416,9 +413,10 @@ MarkerSource::GrabResult IgtlTracker::doGrab(TrackerSample& out, std::string* er
     }
     if (!pending_.empty() && nowS() - last_byte_s_ > 0.05 && takeSample(true)) return GrabResult::Sample;
     if (nowS() - last_byte_s_ > cfg_.timeout_s) {
-      *error = name() + (dec_.midMessage() ? ": timeout in the middle of a message (stream desynchronised); reconnecting"
-                                           : ": no data (not even a STATUS keep-alive) for " +
-                                                 std::to_string(static_cast<int>(cfg_.timeout_s * 1000)) + " ms");
+      *error =
+          name() + (dec_.midMessage() ? ": timeout in the middle of a message (stream desynchronised); reconnecting"
+                                      : ": no data (not even a STATUS keep-alive) for " +
+                                            std::to_string(static_cast<int>(cfg_.timeout_s * 1000)) + " ms");
       publish();
       closeSocket();
       return GrabResult::Lost;

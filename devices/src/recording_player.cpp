@@ -62,7 +62,8 @@ DepthSource::GrabResult RecordingPlayer::doGrab(Frame& out, std::string* error) 
       anchor_t_ = t;
       reanchor_ = false;
     }
-    const auto due = anchor_wall_ + duration_cast<steady_clock::duration>(duration<double>((t - anchor_t_) / opt_.speed));
+    const auto due =
+        anchor_wall_ + duration_cast<steady_clock::duration>(duration<double>((t - anchor_t_) / opt_.speed));
     // Paced in slices: a seek, a pause or stop() during the wait takes effect now (the wait
     // ignored them and then overwrote a seek's position: seeking while playing snapped back).
     for (auto now = steady_clock::now(); now < due; now = steady_clock::now()) {

@@ -10,11 +10,11 @@ namespace tofgate {
 namespace {
 constexpr double kSpeedOfLight = 299792458.0;
 constexpr double kSkinAlbedo = 0.5, kTableAlbedo = 0.4, kFloorAlbedo = 0.3, kMarkerAlbedo = 2.5;
-constexpr double kAmplitudeScale = 10000.0;  // output counts per unit of albedo*cos/r^2
+constexpr double kAmplitudeScale = 10000.0;    // output counts per unit of albedo*cos/r^2
 constexpr double kRefAmplitude = kSkinAlbedo;  // skin at 1 m, normal incidence
 constexpr double kMinAmplitudeFraction = 0.06;
 constexpr double kTableHalfWidth = 0.25, kFloorDepth = 0.8, kTorsoHalfLength = 1.0;
-constexpr double kTorsoTopBound = 0.27;  // no surface point is higher than this (m)
+constexpr double kTorsoTopBound = 0.27;      // no surface point is higher than this (m)
 constexpr double kTorsoLateralBound = 0.32;  // nor further from X = 0 (any offset and yaw)
 constexpr double kMarkerRadius = 0.0075;
 constexpr double kShapeStep = 0.00025;  // m, body-shape table spacing along Y
@@ -72,8 +72,7 @@ SimulatedPatientCamera::SimulatedPatientCamera(SimulatedPatientConfig cfg)
   intr_.cy = (cfg_.height - 1) / 2.0;
   const double t = cfg_.tilt_deg * M_PI / 180.0, H = cfg_.camera_height_m;
   // Columns of R: camera x, y, z axes expressed in the world frame.
-  const double xc[3] = {1, 0, 0}, yc[3] = {0, -std::cos(t), -std::sin(t)},
-               zc[3] = {0, std::sin(t), -std::cos(t)};
+  const double xc[3] = {1, 0, 0}, yc[3] = {0, -std::cos(t), -std::sin(t)}, zc[3] = {0, std::sin(t), -std::cos(t)};
   for (int i = 0; i < 3; ++i) {
     R_[i][0] = xc[i];
     R_[i][1] = yc[i];
@@ -103,7 +102,8 @@ SimulatedPatientCamera::SimulatedPatientCamera(SimulatedPatientConfig cfg)
   const double bw = std::max(1e-4, sc.boundary_width_m);
   for (size_t j = 0; j < rows; ++j) {
     const double yb = -kTorsoHalfLength + j * kShapeStep;
-    shape_[j] = ShapeRow{torsoHalfWidth(sc, yb), torsoThickness(sc, yb), 0.5 * (1.0 + std::tanh((yb - y_boundary_) / bw))};
+    shape_[j] =
+        ShapeRow{torsoHalfWidth(sc, yb), torsoThickness(sc, yb), 0.5 * (1.0 + std::tanh((yb - y_boundary_) / bw))};
   }
   ray_dirs_.resize(static_cast<size_t>(cfg_.width) * cfg_.height * 3);
   for (int v = 0; v < cfg_.height; ++v)
@@ -160,15 +160,15 @@ double SimulatedPatientCamera::markerCoverage(double X, double Y, double footpri
   if (!near) return 0.0;
   int in = 0;
   for (int a = 0; a < 4; ++a)
-    for (int b = 0; b < 4; ++b) in += onMarker(X + footprint_m * ((a + 0.5) / 4 - 0.5), Y + footprint_m * ((b + 0.5) / 4 - 0.5));
+    for (int b = 0; b < 4; ++b)
+      in += onMarker(X + footprint_m * ((a + 0.5) / 4 - 0.5), Y + footprint_m * ((b + 0.5) / 4 - 0.5));
   return in / 16.0;
 }
 
 bool SimulatedPatientCamera::onMarker(double X, double Y) const {
   if (!own_markers_off_.load(std::memory_order_relaxed))
     for (auto& m : marker_xy_)
-      if ((X - m.first) * (X - m.first) + (Y - m.second) * (Y - m.second) < kMarkerRadius * kMarkerRadius)
-        return true;
+      if ((X - m.first) * (X - m.first) + (Y - m.second) * (Y - m.second) < kMarkerRadius * kMarkerRadius) return true;
   for (auto& d : cfg_.marker_discs)
     if ((X - d.X) * (X - d.X) + (Y - d.Y) * (Y - d.Y) < d.r * d.r) return true;
   return false;
@@ -187,8 +187,7 @@ SimulatedPatientCamera::Hit SimulatedPatientCamera::castRay(const double d[3], d
   };
   // Torso: march down from the bounding height to the table in 8 mm steps, then bisect.
   const double s_top = (H - kTorsoTopBound) / -d[2], s_table = H / -d[2];
-  bool torso_possible = !cfg_.empty_table &&
-                        std::min(std::fabs(X(s_top)), std::fabs(X(s_table))) < kTorsoLateralBound;
+  bool torso_possible = !cfg_.empty_table && std::min(std::fabs(X(s_top)), std::fabs(X(s_table))) < kTorsoLateralBound;
   if (torso_possible) {
     const double ds = 0.008 / -d[2];
     double s_prev = s_top, s = s_top;
@@ -235,8 +234,8 @@ SimulatedPatientCamera::Hit SimulatedPatientCamera::castRay(const double d[3], d
       double zy1 = surfaceZ(hx, hy + e, b), zy0 = surfaceZ(hx, hy - e, b);
       double z0 = surfaceZ(hx, hy, b);
       if (std::isnan(z0)) z0 = 0;
-      double fx = (std::isnan(zx1) || std::isnan(zx0))
-                      ? (std::isnan(zx1) ? (z0 - zx0) / e : (zx1 - z0) / e) : (zx1 - zx0) / (2 * e);
+      double fx = (std::isnan(zx1) || std::isnan(zx0)) ? (std::isnan(zx1) ? (z0 - zx0) / e : (zx1 - z0) / e)
+                                                       : (zx1 - zx0) / (2 * e);
       double fy = (std::isnan(zy1) || std::isnan(zy0)) ? 0.0 : (zy1 - zy0) / (2 * e);
       if (!std::isfinite(fx)) fx = 50;
       double nn = std::sqrt(fx * fx + fy * fy + 1.0);
@@ -250,7 +249,8 @@ SimulatedPatientCamera::Hit SimulatedPatientCamera::castRay(const double d[3], d
   if (std::fabs(X(s_table)) < kTableHalfWidth) {
     hit.r = s_table;
     hit.cos_inc = -d[2];
-    hit.albedo = kTableAlbedo + (kMarkerAlbedo - kTableAlbedo) * markerCoverage(X(s_table), Y(s_table), s_table / intr_.fx);
+    hit.albedo =
+        kTableAlbedo + (kMarkerAlbedo - kTableAlbedo) * markerCoverage(X(s_table), Y(s_table), s_table / intr_.fx);
     return hit;
   }
   hit.r = (H + kFloorDepth) / -d[2];
@@ -285,8 +285,7 @@ Frame SimulatedPatientCamera::render(std::int64_t k, bool noise) const {
       for (int u = 0; u + 1 < W; ++u) {
         size_t i = static_cast<size_t>(v) * W + u;
         for (size_t j : {i + 1, i + static_cast<size_t>(W)}) {
-          if (std::isfinite(r0[i]) && std::isfinite(r0[j]) && std::fabs(r0[i] - r0[j]) > edge &&
-              uni(rng) < 0.5) {
+          if (std::isfinite(r0[i]) && std::isfinite(r0[j]) && std::fabs(r0[i] - r0[j]) > edge && uni(rng) < 0.5) {
             double a = uni(rng);
             range[i] = a * r0[i] + (1 - a) * r0[j];
             amp[i] = a * a0[i] + (1 - a) * a0[j];
@@ -314,8 +313,7 @@ Frame SimulatedPatientCamera::render(std::int64_t k, bool noise) const {
     r = std::fmod(r, ambiguity);  // phase wrap past c/2f
     if (r < 0) r += ambiguity;
     const double* dc = &ray_dirs_[i * 3];
-    f.points[i] = Point3f{static_cast<float>(r * dc[0]), static_cast<float>(r * dc[1]),
-                          static_cast<float>(r * dc[2])};
+    f.points[i] = Point3f{static_cast<float>(r * dc[0]), static_cast<float>(r * dc[1]), static_cast<float>(r * dc[2])};
   }
   return f;
 }
@@ -403,8 +401,8 @@ DepthSource::GrabResult SimulatedPatientCamera::doGrab(Frame& out, std::string* 
   const double t_s = k / cfg_.fps;
   if (cfg_.duration_s > 0 && t_s >= cfg_.duration_s) return GrabResult::End;
   if (cfg_.realtime) {
-    std::this_thread::sleep_until(t0_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                            std::chrono::duration<double>(t_s)));
+    std::this_thread::sleep_until(
+        t0_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(t_s)));
   }
   ++next_index_;
   if (unplugged_) {

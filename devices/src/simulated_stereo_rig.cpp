@@ -10,12 +10,12 @@ namespace tofgate {
 namespace {
 constexpr double kTorsoTopBoundM = 0.30;  // above every torso point (ToF simulator: 0.27 m)
 constexpr double kTableHalfWidthM = 0.25, kFloorDepthM = 0.8;
-constexpr double kMarchStepZ = 0.003;     // vertical step of the ray march (m)
+constexpr double kMarchStepZ = 0.003;  // vertical step of the ray march (m)
 constexpr double kSkinAlbedo = 0.75, kTableAlbedo = 0.5, kFloorAlbedo = 0.3;
-constexpr double kRoomLight = 0.12;       // share of the projector's white level
-constexpr double kSlideDark = 0.30;       // dark squares: leakage of the projector
+constexpr double kRoomLight = 0.12;  // share of the projector's white level
+constexpr double kSlideDark = 0.30;  // dark squares: leakage of the projector
 constexpr double kPaperDark = 0.08, kPaperWhite = 0.90, kWall = 0.35;
-constexpr int kSuper = 4;                 // supersamples per pixel and axis
+constexpr int kSuper = 4;  // supersamples per pixel and axis
 
 std::uint64_t mix(std::uint64_t a, std::uint64_t b) {
   std::uint64_t z = a * 0x9E3779B97F4A7C15ull ^ (b + 0x632BE59BD9B4E019ull + (a << 6) + (a >> 2));
@@ -170,7 +170,7 @@ bool SimulatedStereoRig::litByProjector(const Eigen::Vector3d& W) const {
   const Eigen::Vector3d L = (projector_.C - W).normalized();
   if (L.z() <= 0) return false;
   const double dt = kMarchStepZ / L.z();
-  for (double t = 0.002 / L.z(); ; t += dt) {
+  for (double t = 0.002 / L.z();; t += dt) {
     const Eigen::Vector3d p = W + t * L;
     if (p.z() > kTorsoTopBoundM) return true;
     const double z = height(p.x(), p.y());
@@ -258,8 +258,10 @@ stereo::GreyImage SimulatedStereoRig::render(bool right, const Sampler& sample,
             amb = bl(s00.amb, s10.amb, s01.amb, s11.amb);
             // Footprint of this sub-sample in pattern coordinates (half-widths).
             const double h = 0.5 / kSuper;
-            wa = h * (std::abs(0.5 * (s10.a - s00.a + s11.a - s01.a)) + std::abs(0.5 * (s01.a - s00.a + s11.a - s10.a)));
-            wb = h * (std::abs(0.5 * (s10.b - s00.b + s11.b - s01.b)) + std::abs(0.5 * (s01.b - s00.b + s11.b - s10.b)));
+            wa =
+                h * (std::abs(0.5 * (s10.a - s00.a + s11.a - s01.a)) + std::abs(0.5 * (s01.a - s00.a + s11.a - s10.a)));
+            wb =
+                h * (std::abs(0.5 * (s10.b - s00.b + s11.b - s01.b)) + std::abs(0.5 * (s01.b - s00.b + s11.b - s10.b)));
           } else {  // a silhouette: the nearest pixel corner
             const RaySample& s = fx < 0.5 ? (fy < 0.5 ? s00 : s01) : (fy < 0.5 ? s10 : s11);
             a = s.a;
@@ -342,12 +344,21 @@ std::vector<Marker> SimulatedStereoRig::projectedCornersTruth() const {
       for (bool right : {false, true}) {
         const Pose& ps = pose(right);
         const Eigen::Vector3d pc = ps.R.transpose() * (h.W - ps.C);
-        if (pc.z() <= 0) { seen = false; break; }
+        if (pc.z() <= 0) {
+          seen = false;
+          break;
+        }
         const Eigen::Vector2d px = camera(right).project(pc);
-        if (px.x() < 5 || px.y() < 5 || px.x() > cfg_.width - 6 || px.y() > cfg_.height - 6) { seen = false; break; }
+        if (px.x() < 5 || px.y() < 5 || px.x() > cfg_.width - 6 || px.y() > cfg_.height - 6) {
+          seen = false;
+          break;
+        }
         // The camera's own ray must reach this point first (not hidden behind the body).
         const Hit v = castScene(ps.C, (h.W - ps.C).normalized());
-        if (!v.ok || (v.W - h.W).norm() > 1e-3) { seen = false; break; }
+        if (!v.ok || (v.W - h.W).norm() > 1e-3) {
+          seen = false;
+          break;
+        }
       }
       if (!seen) continue;
       Marker m;
@@ -372,8 +383,8 @@ SimulatedStereoRig::Pose SimulatedStereoRig::calibrationBoardPose(int k) const {
   for (int attempt = 0; attempt < 200; ++attempt) {
     const double dist = 0.7 + 0.3 * (1 + u(rng));
     const double half_w = dist * std::tan(cfg_.hfov_deg * M_PI / 360.0);
-    const Eigen::Vector3d centre = mid + dist * view + pose_l_.R.col(0) * 0.6 * half_w * u(rng) +
-                                   pose_l_.R.col(1) * 0.45 * half_w * u(rng);
+    const Eigen::Vector3d centre =
+        mid + dist * view + pose_l_.R.col(0) * 0.6 * half_w * u(rng) + pose_l_.R.col(1) * 0.45 * half_w * u(rng);
     // Board axes: start facing the rig (normal towards it), then tilt and turn.
     Eigen::Matrix3d R0 = lookAt(mid, centre);  // columns x, y, z (z from the rig to the board)
     const Eigen::AngleAxisd tilt_x(0.75 * u(rng), R0.col(0)), tilt_y(0.75 * u(rng), R0.col(1));

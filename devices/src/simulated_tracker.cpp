@@ -10,9 +10,7 @@ using Vec3 = Eigen::Vector3d;
 
 namespace {
 double deg(double rad) { return rad * 180.0 / M_PI; }
-double angleDeg(const Vec3& a, const Vec3& b) {
-  return deg(std::atan2(a.cross(b).norm(), a.dot(b)));
-}
+double angleDeg(const Vec3& a, const Vec3& b) { return deg(std::atan2(a.cross(b).norm(), a.dot(b))); }
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -44,7 +42,8 @@ bool MarkerTemplates::add(const std::string& name, const FacetTemplate& f, std::
     return out;
   };
   auto alike = [&](const FacetTemplate& a, const FacetTemplate& b) {
-    return std::fabs(a.long_mm - b.long_mm) <= 2 * length_tol_mm && std::fabs(a.short_mm - b.short_mm) <= 2 * length_tol_mm &&
+    return std::fabs(a.long_mm - b.long_mm) <= 2 * length_tol_mm &&
+           std::fabs(a.short_mm - b.short_mm) <= 2 * length_tol_mm &&
            std::fabs(a.angle_deg - b.angle_deg) <= 2 * angle_tol_deg;
   };
   const std::vector<FacetTemplate> mine = readings(f);  // mine[0] is f itself

@@ -101,7 +101,8 @@ bool UsbHotplugWatcher::start(std::function<void(const UsbCameraInfo&, bool)> fn
     return false;
   }
   rc = libusb_hotplug_register_callback(
-      impl_->ctx, static_cast<libusb_hotplug_event>(LIBUSB_HOTPLUG_EVENT_DEVICE_ARRIVED | LIBUSB_HOTPLUG_EVENT_DEVICE_LEFT),
+      impl_->ctx,
+      static_cast<libusb_hotplug_event>(LIBUSB_HOTPLUG_EVENT_DEVICE_ARRIVED | LIBUSB_HOTPLUG_EVENT_DEVICE_LEFT),
       LIBUSB_HOTPLUG_NO_FLAGS, LIBUSB_HOTPLUG_MATCH_ANY, LIBUSB_HOTPLUG_MATCH_ANY, LIBUSB_HOTPLUG_MATCH_ANY,
       &Impl::callback, impl_.get(), &impl_->handle);
   if (rc != LIBUSB_SUCCESS) {

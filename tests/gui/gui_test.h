@@ -1,70 +1,68 @@
 #pragma once
 // Workstation GUI tests (issue 2 §5, issue 4 §3), QTest under xvfb-run. Widgets are found by
 // objectName; waits are conditions with a timeout (QTRY_*), never fixed sleeps.
+#include <QVTKOpenGLNativeWidget.h>
+#include <QVTKOpenGLStereoWidget.h>
+#include <QVTKOpenGLWindow.h>
 #include <QAction>
-#include <QMenu>
 #include <QApplication>
-#include <algorithm>
-#include <atomic>
-#include <mutex>
-#include <thread>
+#include <QCheckBox>
+#include <QComboBox>
 #include <QDir>
 #include <QDockWidget>
-#include <QFileInfo>
-#include <QComboBox>
+#include <QDoubleSpinBox>
 #include <QElapsedTimer>
 #include <QFile>
+#include <QFileInfo>
 #include <QLabel>
 #include <QLineEdit>
-#include <QScrollArea>
-#include <QWheelEvent>
 #include <QListWidget>
+#include <QMenu>
+#include <QMessageBox>
 #include <QProcess>
 #include <QProgressBar>
 #include <QPushButton>
 #include <QRegularExpression>
-#include <QSpinBox>
+#include <QScrollArea>
+#include <QScrollBar>
 #include <QSet>
 #include <QSettings>
+#include <QSignalSpy>
 #include <QSlider>
+#include <QSpinBox>
+#include <QStatusBar>
 #include <QStyle>
 #include <QStyleOptionSlider>
 #include <QSurfaceFormat>
 #include <QTimer>
-#include <QVTKOpenGLNativeWidget.h>
-#include <QVTKOpenGLStereoWidget.h>
-#include <QVTKOpenGLWindow.h>
+#include <QWheelEvent>
+#include <QWindow>
 #include <QtCharts/QChartView>
 #include <QtCharts/QLineSeries>
 #include <QtCharts/QValueAxis>
-#include <QScrollBar>
-#include <QWindow>
-#include <QCheckBox>
-#include <QMessageBox>
-#include <QStatusBar>
 #include <QtTest/QtTest>
-#include <QSignalSpy>
+#include <algorithm>
+#include <atomic>
+#include <mutex>
+#include <thread>
 #include "../file_size_limit.h"
 #include "source_factory.h"
-#include "tofgate/version.h"
 #include "tofgate/devices/frame_list_source.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/simulated_stereo_rig.h"
 #include "tofgate/fs_util.h"
-#include "tofgate/stereo/rigid_json.h"
 #include "tofgate/recording.h"
 #include "tofgate/signals_csv.h"
+#include "tofgate/stereo/rigid_json.h"
+#include "tofgate/tracker/tracker_calibration.h"
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/beam_indicator.h"
 #include "tofgate/ui/registration_panel.h"
-#include <QComboBox>
-#include <QDoubleSpinBox>
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
 #include "tofgate/ui/tracker_panel.h"
-#include "tofgate/tracker/tracker_calibration.h"
-
+#include "tofgate/version.h"
 
 using namespace tofgate;
 Q_DECLARE_METATYPE(Eigen::Vector3d)
@@ -93,8 +91,7 @@ inline void writeSimRecording(const QString& dir, int frames, double fps = 25.0)
 inline void clickSurface(ui::SurfaceView* sv, QPoint pos) {
   if (auto* st = qobject_cast<QVTKOpenGLStereoWidget*>(sv->vtkWidget()))
     QTest::mouseClick(st->embeddedOpenGLWindow(), Qt::LeftButton, Qt::NoModifier, pos);
-  else
-    QTest::mouseClick(sv->vtkWidget(), Qt::LeftButton, Qt::NoModifier, pos);
+  else QTest::mouseClick(sv->vtkWidget(), Qt::LeftButton, Qt::NoModifier, pos);
 }
 
 inline int distinctColours(const QImage& img) {

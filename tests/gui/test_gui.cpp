@@ -117,15 +117,16 @@ void GuiTest::surfaceViewIsNotBlankAndShowsRoiColours() {
   QVERIFY(sv);
   // Under Xvfb (Mesa llvmpipe) the window picks the native-window backend; the composited
   // widget must draw the same scene: both are checked on the same frame.
-  QCOMPARE(sv->backend(), ui::SurfaceView::softwareGl() ? ui::SurfaceView::Backend::Window
-                                                        : ui::SurfaceView::Backend::Widget);
-  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && w_->engine().latest()->samples.size() == 2 &&
-                               w_->engine().latest()->samples[0].m.valid, 20000);
+  QCOMPARE(sv->backend(),
+           ui::SurfaceView::softwareGl() ? ui::SurfaceView::Backend::Window : ui::SurfaceView::Backend::Widget);
+  QTRY_VERIFY_WITH_TIMEOUT(
+      w_->engine().latest() && w_->engine().latest()->samples.size() == 2 && w_->engine().latest()->samples[0].m.valid,
+      20000);
   const QString d = tmpDir("surface");
   w_->engine().stop();  // freeze the last result
   auto r = w_->engine().latest();
   ui::SurfaceView other(nullptr, sv->backend() == ui::SurfaceView::Backend::Window ? ui::SurfaceView::Backend::Widget
-                                                                                    : ui::SurfaceView::Backend::Window);
+                                                                                   : ui::SurfaceView::Backend::Window);
   other.resize(sv->size());
   other.show();
   QVERIFY(QTest::qWaitForWindowExposed(&other));
@@ -151,8 +152,15 @@ void GuiTest::surfaceViewIsNotBlankAndShowsRoiColours() {
         const QColor a = with.pixelColor(x, y), b = without.pixelColor(x, y);
         if (a == b) continue;
         const double dr = a.red() - b.red(), db = a.blue() - b.blue();
-        if (y < with.height() / 2) { dr_top += dr; db_top += db; ++n_top; }
-        else { dr_bot += dr; db_bot += db; ++n_bot; }
+        if (y < with.height() / 2) {
+          dr_top += dr;
+          db_top += db;
+          ++n_top;
+        } else {
+          dr_bot += dr;
+          db_bot += db;
+          ++n_bot;
+        }
       }
     QVERIFY2(n_top > 500 && n_bot > 500, qPrintable(name));
     QVERIFY2(dr_top / n_top - db_top / n_top > 20, qPrintable("thorax plane not orange: " + name));  // head at the top
@@ -203,7 +211,8 @@ void GuiTest::cameraPresetsFrameThePatient() {
   for (auto p : {ui::SurfaceView::Preset::Sensor, ui::SurfaceView::Preset::Side, ui::SurfaceView::Preset::Feet}) {
     sv->setCameraPreset(p);
     const QRectF r = sv->patientInView();
-    qInfo("preset %d: patient at x %.2f..%.2f, y %.2f..%.2f of the view", int(p), r.left(), r.right(), r.top(), r.bottom());
+    qInfo("preset %d: patient at x %.2f..%.2f, y %.2f..%.2f of the view", int(p), r.left(), r.right(), r.top(),
+          r.bottom());
     QVERIFY(r.left() > -0.03 && r.right() < 1.03 && r.top() > -0.03 && r.bottom() < 1.03);
     QVERIFY(std::max(r.width(), r.height()) > 0.45);
   }
@@ -286,7 +295,8 @@ class TimingApp : public QApplication {
     const int type = e->type();
     const bool r = QApplication::notify(o, e);
     if (t.elapsed() > 12)
-      qInfo("slow event %d to %s '%s': %lld ms", type, o->metaObject()->className(), qPrintable(o->objectName()), t.elapsed());
+      qInfo("slow event %d to %s '%s': %lld ms", type, o->metaObject()->className(), qPrintable(o->objectName()),
+            t.elapsed());
     return r;
   }
 };

@@ -25,7 +25,8 @@ void GuiTest::beamIndicatorGatingBandAndFailSafeHold() {
   QTRY_VERIFY_WITH_TIMEOUT(!plots->beamOnSpans(ab).empty(), 5000);
   QVERIFY(plots->beamOnSpans(th).empty());
   const double now_s = w_->engine().latest()->t_s;
-  for (auto& [a, b] : plots->beamOnSpans(ab)) QVERIFY(a <= b && a >= now_s - plots->windowSeconds() - 1 && b <= now_s + 1);
+  for (auto& [a, b] : plots->beamOnSpans(ab))
+    QVERIFY(a <= b && a >= now_s - plots->windowSeconds() - 1 && b <= now_s + 1);
   const QString bd = tmpDir("beam");
   w_->screenshot().save(bd + "/beam_on.png");
   // The session's signals CSV carries the beam decision as its gate column.
@@ -97,8 +98,9 @@ void GuiTest::beamIndicatorGatingBandAndFailSafeHold() {
   t.start();
   QTRY_VERIFY_WITH_TIMEOUT(!beam->beamOn(), 2000);
   QVERIFY2(t.elapsed() < 1000, "beam hold took longer than 1 s after the unplug");
-  QTRY_VERIFY_WITH_TIMEOUT(beam->reason() == describe(GateReason::SourceLost) ||
-                               beam->reason() == describe(GateReason::SourceStalled), 3000);
+  QTRY_VERIFY_WITH_TIMEOUT(
+      beam->reason() == describe(GateReason::SourceLost) || beam->reason() == describe(GateReason::SourceStalled),
+      3000);
   w_->screenshot().save(bd + "/beam_hold.png");
   w_->setUnplugged(false);
 }
@@ -194,8 +196,7 @@ void GuiTest::applyRefusesAnUnreachableWindowAndTheBeamShowsIt() {
   const GateConfig kept = w_->gateSettings()["abdomen"];
   QVERIFY(kept.mode == GateMode::AmplitudePercent);
   QCOMPARE(kept.high, before.high);
-  QVERIFY2(w_->statusBar()->currentMessage().contains("out of reach"),
-           qPrintable(w_->statusBar()->currentMessage()));
+  QVERIFY2(w_->statusBar()->currentMessage().contains("out of reach"), qPrintable(w_->statusBar()->currentMessage()));
   // high <= low: refused as well.
   low->setValue(v + 1);
   high->setValue(v - 1);

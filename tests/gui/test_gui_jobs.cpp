@@ -140,7 +140,7 @@ void GuiTest::registrationFramesPickedOnTheCurves() {
   QVERIFY2(src_info->text().startsWith("t = "), qPrintable(src_info->text()));
   const double got_s = src_info->text().mid(4).section(' ', 0, 0).toDouble();
   QVERIFY2(std::fabs(got_s - ts) < 0.2, qPrintable(src_info->text()));  // the kept frame nearest the click
-  QVERIFY(w_->plots()->pickMode());  // now the target
+  QVERIFY(w_->plots()->pickMode());                                     // now the target
   QTest::mouseClick(view->viewport(), Qt::LeftButton, Qt::NoModifier, w_->plots()->viewportPosOfTime(ab, tt));
   const double got_t = tgt_info->text().mid(4).section(' ', 0, 0).toDouble();
   QVERIFY2(std::fabs(got_t - tt) < 0.2, qPrintable(tgt_info->text()));
@@ -169,7 +169,8 @@ void GuiTest::pickingScrollsBackOnlyOverKeptFrames() {
   pick->click();
   QVERIFY(w_->plots()->paused() && w_->plots()->pickMode());
   const auto [lo, hi] = w_->plots()->scrollRangeS();
-  QVERIFY2(lo - 4 > now_s - 8 - 2.5, qPrintable(QString("the view reaches back to %1 s at %2 s").arg(lo - 4).arg(now_s)));
+  QVERIFY2(lo - 4 > now_s - 8 - 2.5,
+           qPrintable(QString("the view reaches back to %1 s at %2 s").arg(lo - 4).arg(now_s)));
   QVERIFY(hi >= lo);
   // Scroll to the oldest view by keyboard (Home on the focused scroll bar) and wait: live
   // frames keep coming, the kept ones must not move.
@@ -199,9 +200,9 @@ void GuiTest::registrationPickingPausesMarksChecksThePhaseAndClears() {
   // lie near an end-exhale and a target near an end-inhale (else the operator is asked);
   // Cancel clears the previous result; another source clears the picks.
   startSim();
-  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->gatingFor("abdomen") &&
-                               w_->engine().latest()->gatingFor("abdomen")->analysis.settled,
-                           40000);
+  QTRY_VERIFY_WITH_TIMEOUT(
+      w_->engine().latest()->gatingFor("abdomen") && w_->engine().latest()->gatingFor("abdomen")->analysis.settled,
+      40000);
   // Watch the abdomen for two breaths: instants near its end-exhale and end-inhale levels.
   std::vector<std::pair<double, double>> seen;  // (t, height)
   QElapsedTimer watch;
@@ -209,7 +210,8 @@ void GuiTest::registrationPickingPausesMarksChecksThePhaseAndClears() {
   while (watch.elapsed() < 9000) {
     auto r = w_->engine().latest();
     const RoiSample* smp = r->sample("abdomen");
-    if (smp && smp->m.valid && (seen.empty() || r->t_s > seen.back().first)) seen.emplace_back(r->t_s, smp->m.height_mm);
+    if (smp && smp->m.valid && (seen.empty() || r->t_s > seen.back().first))
+      seen.emplace_back(r->t_s, smp->m.height_mm);
     QTest::qWait(20);
   }
   const BreathingState an = w_->engine().latest()->gatingFor("abdomen")->analysis;
@@ -305,7 +307,8 @@ void GuiTest::registrationPickingPausesMarksChecksThePhaseAndClears() {
     // (the spy hears the worker's signal at once; the window handles it queued)
     QTRY_VERIFY_WITH_TIMEOUT(!w_->lastRegistration(), 5000);
     QVERIFY(!w_->showingDistanceMap());
-    QVERIFY(panel->findChild<QCheckBox*>("showDistanceMap") && !panel->findChild<QCheckBox*>("showDistanceMap")->isEnabled());
+    QVERIFY(panel->findChild<QCheckBox*>("showDistanceMap") &&
+            !panel->findChild<QCheckBox*>("showDistanceMap")->isEnabled());
   }
   // Another source: the picks of this one are gone.
   ui::SimSettings s2;

@@ -146,8 +146,8 @@ void GuiTest::trackerPanelConnectsPlotsAndExports() {
   QVERIFY(w_->findChild<QPushButton*>("connectSim")->parentWidget() == source_box->parentWidget());
   dock->show();
   QTest::mouseClick(connect_btn, Qt::LeftButton);
-  QTRY_VERIFY_WITH_TIMEOUT(panel->stateText().startsWith("TRACKING") || panel->stateText().startsWith("MARKER OUT OF VIEW"),
-                           15000);
+  QTRY_VERIFY_WITH_TIMEOUT(
+      panel->stateText().startsWith("TRACKING") || panel->stateText().startsWith("MARKER OUT OF VIEW"), 15000);
   QVERIFY2(!panel->stateText().startsWith("TRACKING: 0"), qPrintable(panel->stateText()));
   // The dock repeats the state the Source panel shows.
   auto* dock_state = w_->findChild<QLabel*>("trackerDockState");
@@ -206,8 +206,8 @@ void GuiTest::trackerCalibrationCaptureGatingAndGreyedMarkers() {
   dock->show();
   auto* panel = w_->trackerPanel();
   QTest::mouseClick(w_->findChild<QPushButton*>("trackerConnect"), Qt::LeftButton);
-  QTRY_VERIFY_WITH_TIMEOUT(panel->stateText().startsWith("TRACKING") || panel->stateText().startsWith("MARKER OUT OF VIEW"),
-                           15000);
+  QTRY_VERIFY_WITH_TIMEOUT(
+      panel->stateText().startsWith("TRACKING") || panel->stateText().startsWith("MARKER OUT OF VIEW"), 15000);
   const auto truth = w_->engine().trackerCalibration();  // the simulator's, in use until Use
   QVERIFY(truth.has_value());
   auto* use = w_->findChild<QPushButton*>("trackerCaptureUse");
@@ -253,11 +253,12 @@ void GuiTest::trackerCalibrationCaptureGatingAndGreyedMarkers() {
   auto* sv = w_->surface();
   QTRY_VERIFY_WITH_TIMEOUT(sv->greyedMarkerCount() > 0, 60000);
   const QString label = QString::fromStdString(sv->greyedLabels().front());
-  QVERIFY2(label.startsWith("Marker") && (label.contains("out of view") || label.contains("missing")), qPrintable(label));
+  QVERIFY2(label.startsWith("Marker") && (label.contains("out of view") || label.contains("missing")),
+           qPrintable(label));
   w_->screenshot().save(d + "/greyed_marker.png");
   // The capture ends by itself and calibrates on the background job.
-  QTRY_VERIFY_WITH_TIMEOUT(panel->captureText().startsWith("Calibrated") || panel->captureText().startsWith("Calibration failed"),
-                           120000);
+  QTRY_VERIFY_WITH_TIMEOUT(
+      panel->captureText().startsWith("Calibrated") || panel->captureText().startsWith("Calibration failed"), 120000);
   QVERIFY2(panel->captureText().startsWith("Calibrated"), qPrintable(panel->captureText()));
   QVERIFY(use->isEnabled());
   QVERIFY(w_->engine().trackerCalibration()->lag_s == truth->lag_s);  // not in use before Use
@@ -266,16 +267,19 @@ void GuiTest::trackerCalibrationCaptureGatingAndGreyedMarkers() {
   QVERIFY(found && found->fre_mm >= 0);
   const Eigen::Isometry3d delta = truth->camera_from_tracker.inverse() * found->camera_from_tracker;
   const double rot_deg = Eigen::AngleAxisd(delta.linear()).angle() * 180.0 / M_PI;
-  const double trans_mm = 1e3 * (found->camera_from_tracker.translation() - truth->camera_from_tracker.translation()).norm();
+  const double trans_mm =
+      1e3 * (found->camera_from_tracker.translation() - truth->camera_from_tracker.translation()).norm();
   const double lag_ms = 1e3 * (found->lag_s - truth->lag_s);
-  std::fprintf(stderr, "live calibration capture: rotation %.3f deg, translation %.2f mm, lag %+.2f ms, FRE %.2f TRE %.2f\n",
+  std::fprintf(stderr,
+               "live calibration capture: rotation %.3f deg, translation %.2f mm, lag %+.2f ms, FRE %.2f TRE %.2f\n",
                rot_deg, trans_mm, lag_ms, found->fre_mm, found->tre_mm);
   QVERIFY2(rot_deg <= 0.2, qPrintable(QString::number(rot_deg)));
   QVERIFY2(trans_mm <= 1.0, qPrintable(QString::number(trans_mm)));
   QVERIFY2(std::abs(lag_ms) <= 5.0, qPrintable(QString::number(lag_ms)));  // the live time base, not the recording's
   // The patient's own skin markers come off when the tracker's sheets go on: merged with them
   // they gave FRE 2.07 mm, TRE 2.45 mm.
-  QVERIFY2(found->fre_mm < 0.6 && found->tre_mm < 1.0, qPrintable(QString("FRE %1 TRE %2").arg(found->fre_mm).arg(found->tre_mm)));
+  QVERIFY2(found->fre_mm < 0.6 && found->tre_mm < 1.0,
+           qPrintable(QString("FRE %1 TRE %2").arg(found->fre_mm).arg(found->tre_mm)));
   QVERIFY2(w_->trackerPanel()->calibrationText().startsWith("FRE"), qPrintable(w_->trackerPanel()->calibrationText()));
   QVERIFY(QFileInfo::exists(d) && !QDir(d).entryList({"calibration-*"}, QDir::Dirs).isEmpty());
   const QString rec = d + "/" + QDir(d).entryList({"calibration-*"}, QDir::Dirs).front();

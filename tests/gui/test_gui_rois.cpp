@@ -17,7 +17,8 @@ void GuiTest::drawingAnRoiChangesTheEngineRoiSet() {
   auto r = w_->engine().latest();
   QCOMPARE(QString::fromStdString(r->rois[2].name), QString("roi1"));
   QVERIFY(std::fabs(r->rois[2].polygon[0].x() - 30) < 1.5);
-  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->samples.size() == 3 && w_->engine().latest()->samples[2].m.valid, 10000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->samples.size() == 3 && w_->engine().latest()->samples[2].m.valid,
+                           10000);
   // Issue 17 §6: three curves (and five) keep their axes readable - tick labels under each,
   // the time axis titled under the lowest; more than fit scroll instead of being squeezed.
   auto* plots = w_->findChild<ui::SignalPlots*>("signalPlots");
@@ -143,7 +144,8 @@ void GuiTest::stereoCornersOverTheToFSurface() {
   SimulatedStereoRig rig;
   std::string err;
   QVERIFY(writeWholeFile((d + "/corners.csv").toStdString(), markersCsv(rig.projectedCornersTruth()), &err));
-  stereo::writeRigidJson((d + "/camera_from_stereo.json").toStdString(), "camera_from_stereo", rig.tofCameraFromLeft(), "test");
+  stereo::writeRigidJson((d + "/camera_from_stereo.json").toStdString(), "camera_from_stereo", rig.tofCameraFromLeft(),
+                         "test");
   QVERIFY(writeWholeFile((d + "/bad.json").toStdString(), "{\"camera_from_stereo\": [1, 2]}", &err));
   startSim();
   QString error;

@@ -240,7 +240,8 @@ void GuiTest::unpluggingShowsLostAndRecovers() {
   QTRY_VERIFY_WITH_TIMEOUT(state->text().contains("LOST"), 5000);
   QVERIFY(state->styleSheet().contains("#c62828"));
   // Issue 17 §4: the counter counts while the camera is gone, and the rates say "-".
-  QTRY_VERIFY_WITH_TIMEOUT(state->text().contains("no frames for 2.") || state->text().contains("no frames for 3."), 8000);
+  QTRY_VERIFY_WITH_TIMEOUT(state->text().contains("no frames for 2.") || state->text().contains("no frames for 3."),
+                           8000);
   auto* stats = w_->findChild<ui::StatusText*>("sourceStats");
   QVERIFY(stats);
   auto plain = [&] { return QString(stats->text()).replace(QChar(0xA0), ' '); };
@@ -284,14 +285,15 @@ void GuiTest::aFullDiskStopsTheRecordingVisiblyAndTheBeamGoesOn() {
   const auto processed = w_->engine().status().frames_processed;
   QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().frames_processed > processed + 25, 10000);
   QTRY_VERIFY_WITH_TIMEOUT(!w_->engine().latest()->frameless, 3000);  // (not a stall decision)
-  QVERIFY(ind->text().contains("REC STOPPED"));  // stays in view
+  QVERIFY(ind->text().contains("REC STOPPED"));                       // stays in view
   w_->screenshot().save(top + "/rec_stopped.png");
   QVERIFY(record && record->isChecked());
   record->trigger();  // the operator acknowledges: the recording is closed
   QTRY_VERIFY_WITH_TIMEOUT(ind->text() == "not recording", 3000);
   try {
     RecordingReader rec(d.toStdString());
-    QVERIFY2(rec.size() >= kept && rec.size() <= kept + 1, qPrintable(QString("%1 frames, %2 kept").arg(rec.size()).arg(kept)));
+    QVERIFY2(rec.size() >= kept && rec.size() <= kept + 1,
+             qPrintable(QString("%1 frames, %2 kept").arg(rec.size()).arg(kept)));
     for (size_t k = 0; k < rec.size(); ++k) rec.read(k);  // every kept frame reads
   } catch (const std::exception& e) {
     QFAIL(e.what());

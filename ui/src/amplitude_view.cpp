@@ -26,8 +26,9 @@ AmplitudeView::AmplitudeView(QWidget* parent) : QWidget(parent) {
   setAttribute(Qt::WA_OpaquePaintEvent);  // paints every pixel: the panel behind is not repainted
   setFocusPolicy(Qt::StrongFocus);
   setMouseTracking(false);
-  setToolTip("Amplitude image. Draw ROIs (rectangle: drag; polygon: click vertices, double-click to close), "
-             "select and drag to move, drag a corner to resize, Delete to remove; marker mode: click to place.");
+  setToolTip(
+      "Amplitude image. Draw ROIs (rectangle: drag; polygon: click vertices, double-click to close), "
+      "select and drag to move, drag a corner to resize, Delete to remove; marker mode: click to place.");
 }
 
 void AmplitudeView::setFrame(const Frame& f) {

@@ -149,7 +149,8 @@ void GatingPanel::switchModeLimits(const QString& mode) {
   const std::string ch = channel();
   // Keep what the operator had typed for the mode being left.
   GateMode left = GateMode::Off, gm = GateMode::Off;
-  if (parseGateMode(shown_mode_.toStdString(), &left)) session_->rememberTyped(ch, left, low_box_->value(), high_box_->value());
+  if (parseGateMode(shown_mode_.toStdString(), &left))
+    session_->rememberTyped(ch, left, low_box_->value(), high_box_->value());
   shown_mode_ = mode;
   parseGateMode(mode.toStdString(), &gm);
   const ResultPtr r = latest_ ? latest_() : nullptr;
@@ -172,8 +173,9 @@ void GatingPanel::applyControls() {
   updateEdited();
   std::fprintf(stderr, "tofgate: gating %s: %s %s..%s\n", ch.c_str(), toString(c.mode), formatFixed(c.low, 2).c_str(),
                formatFixed(c.high, 2).c_str());
-  emit message(QString("Gating on %1: %2 %3 .. %4").arg(QString::fromStdString(ch), toString(c.mode)).arg(c.low).arg(c.high),
-               8000);
+  emit message(
+      QString("Gating on %1: %2 %3 .. %4").arg(QString::fromStdString(ch), toString(c.mode)).arg(c.low).arg(c.high),
+      8000);
 }
 
 }  // namespace tofgate::ui

@@ -3,6 +3,7 @@
 #include "tofgate/ui/source_panel.h"
 #include "tofgate/ui/status_panel.h"
 
+#include <Eigen/Core>
 #include <QApplication>
 #include <QCloseEvent>
 #include <QFileDialog>
@@ -16,19 +17,18 @@
 #include <QPushButton>
 #include <QSlider>
 #include <QStatusBar>
-#include <Eigen/Core>
 
 #include "tofgate/fs_util.h"
+#include "tofgate/numbers.h"
 #include "tofgate/recording.h"
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/beam_indicator.h"
+#include "tofgate/ui/cpu_time.h"
 #include "tofgate/ui/registration_panel.h"
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
-#include "tofgate/numbers.h"
 #include "tofgate/ui/wheel_guard.h"
-#include "tofgate/ui/cpu_time.h"
 
 namespace tofgate::ui {
 
@@ -37,7 +37,9 @@ constexpr double kPollTickS = 0.008;  ///< the GUI's pull timer
 }  // namespace
 
 MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
-    : QMainWindow(parent), factory_(std::move(factory)), engine_(std::make_unique<Engine>()),
+    : QMainWindow(parent),
+      factory_(std::move(factory)),
+      engine_(std::make_unique<Engine>()),
       sources_(std::make_unique<SourceSession>(*engine_, factory_)),
       settings_() {  // organisation and application names from QApplication
   setObjectName("mainWindow");
@@ -60,10 +62,18 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
     std::string err;
     // The watcher's thread posts to the GUI thread; the window outlives the factory's watcher.
     QPointer<MainWindow> self(this);
-    if (!factory_.watch_cameras([self] {
-          QMetaObject::invokeMethod(qApp, [self] { if (self) self->refreshCameras(); }, Qt::QueuedConnection);
-        }, &err))
-      source_panel_->setCameraStatus(source_panel_->cameraStatus() + QString::fromStdString(" (no hot-plug: " + err + ")"));
+    if (!factory_.watch_cameras(
+            [self] {
+              QMetaObject::invokeMethod(
+                  qApp,
+                  [self] {
+                    if (self) self->refreshCameras();
+                  },
+                  Qt::QueuedConnection);
+            },
+            &err))
+      source_panel_->setCameraStatus(source_panel_->cameraStatus() +
+                                     QString::fromStdString(" (no hot-plug: " + err + ")"));
   }
   restoreGeometry(settings_.windowGeometry());
   restoreState(settings_.windowState());
@@ -86,7 +96,8 @@ void MainWindow::onRoisEdited(const std::vector<Roi>& rois) {
   if (gating_.setRoiNames(std::move(names))) gating_panel_->channelsChanged();
   settings_.setRois(rois);
   statusBar()->showMessage(rois.empty() ? "Automatic ROIs (thorax / abdomen halves)"
-                                        : QString("%1 ROIs, applied from the next frame").arg(rois.size()), 4000);
+                                        : QString("%1 ROIs, applied from the next frame").arg(rois.size()),
+                           4000);
 }
 
 QString MainWindow::sourceStateText() const { return status_panel_->bannerText(); }
@@ -164,11 +175,11 @@ void MainWindow::poll() {
         const auto s = stereo::StereoCornerOverlay::summarise(d);
         // The bar's title carries the median, rounded to 0.5 mm so that it is not re-rendered
         // on every frame.
-        surface_->setOverlayPoints(stereo_corners_.cameraPoints(), d,
-                                   std::isfinite(s.median_mm)
-                                       ? QString::asprintf("stereo - ToF mm\nmedian %+.1f", std::round(2 * s.median_mm) / 2)
-                                             .toStdString()
-                                       : std::string("stereo - ToF mm"));
+        surface_->setOverlayPoints(
+            stereo_corners_.cameraPoints(), d,
+            std::isfinite(s.median_mm)
+                ? QString::asprintf("stereo - ToF mm\nmedian %+.1f", std::round(2 * s.median_mm) / 2).toStdString()
+                : std::string("stereo - ToF mm"));
         stereo_summary_ = QString("%1 stereo corners: median %2 mm beyond the ToF surface (%3 on it)")
                               .arg(s.corners)
                               .arg(std::isfinite(s.median_mm) ? QString::asprintf("%+.1f", s.median_mm) : QString("-"))
@@ -252,10 +263,13 @@ void MainWindow::refreshCameras() {
   }
   cameras_ = cams;
   source_panel_->setCameras(cameras_);
-  source_panel_->setCameraStatus(cams.empty() ? "no known depth camera on USB" : QString("%1 camera(s) on USB").arg(cams.size()));
+  source_panel_->setCameraStatus(cams.empty() ? "no known depth camera on USB"
+                                              : QString("%1 camera(s) on USB").arg(cams.size()));
 }
 
-bool MainWindow::exportPlots(const QString& path, QSize size, QString* error) { return plots_->exportImage(path, size, error); }
+bool MainWindow::exportPlots(const QString& path, QSize size, QString* error) {
+  return plots_->exportImage(path, size, error);
+}
 
 bool MainWindow::export3d(const QString& path, QSize size, QString* error) {
   QImage img = surface_->snapshot(size.width(), size.height());
@@ -267,13 +281,15 @@ bool MainWindow::export3d(const QString& path, QSize size, QString* error) {
 }
 
 void MainWindow::exportPlotsDialog() {
-  const QString path = QFileDialog::getSaveFileName(this, "Export plots", "signals.png", "PNG (*.png);;SVG (*.svg);;PDF (*.pdf)");
+  const QString path =
+      QFileDialog::getSaveFileName(this, "Export plots", "signals.png", "PNG (*.png);;SVG (*.svg);;PDF (*.pdf)");
   if (path.isEmpty()) return;
   bool ok = false;
   const int w = QInputDialog::getInt(this, "Export plots", "Width (px)", 1600, 200, 10000, 100, &ok);
   if (!ok) return;
   QString err;
-  if (!exportPlots(path, QSize(w, w * 3 / 8 * std::max(1, plots_->curveCount())), &err)) QMessageBox::warning(this, "Export", err);
+  if (!exportPlots(path, QSize(w, w * 3 / 8 * std::max(1, plots_->curveCount())), &err))
+    QMessageBox::warning(this, "Export", err);
 }
 
 void MainWindow::export3dDialog() {
@@ -290,9 +306,7 @@ void MainWindow::exportCsvDialog() {
   if (!plots_->exportCsv(path, &err)) QMessageBox::warning(this, "Export", err);
 }
 
-void MainWindow::saveSettings() {
-  settings_.setWindow(saveGeometry(), saveState());
-}
+void MainWindow::saveSettings() { settings_.setWindow(saveGeometry(), saveState()); }
 
 void MainWindow::closeEvent(QCloseEvent* e) {
   saveSettings();

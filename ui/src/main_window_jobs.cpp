@@ -28,7 +28,9 @@ bool MainWindow::startJob(Job kind, const QString& progress_format, const QStrin
         return out;
       },
       // On the worker: analysisFinished is queued to the GUI thread (a signal across threads).
-      [this](const BackgroundJob::Outcome& out) { emit analysisFinished(out.ok, QString::fromStdString(out.message)); });
+      [this](const BackgroundJob::Outcome& out) {
+        emit analysisFinished(out.ok, QString::fromStdString(out.message));
+      });
 }
 
 void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_csv) {
@@ -47,7 +49,10 @@ void MainWindow::startAnalysis(const QString& recording_dir, const QString& out_
     std::string err;
     const bool ok = writeFileAtomic(out, a.csv, &err);
     *msg = ok ? QString("Analysis written to %1: %2 frames (%3 with a signal), %4 signal columns")
-                    .arg(QString::fromStdString(out)).arg(a.frames).arg(a.valid_frames).arg(a.columns.size())
+                    .arg(QString::fromStdString(out))
+                    .arg(a.frames)
+                    .arg(a.valid_frames)
+                    .arg(a.columns.size())
               : QString::fromStdString("Analysis not written: " + out + ": " + err);
     return ok;
   });

@@ -1,50 +1,51 @@
 // MainWindow's widgets, layout, menus and About box (built once at start-up). Split from
 // main_window.cpp along its responsibilities.
 #include "tofgate/gating/gate_json.h"
-#include "tofgate/ui/main_window.h"
 #include "tofgate/ui/gating_panel.h"
+#include "tofgate/ui/main_window.h"
 #include "tofgate/ui/source_panel.h"
 #include "tofgate/ui/status_panel.h"
 #include "tofgate/version.h"
 
+#include <sys/syscall.h>
+#include <unistd.h>
 #include <QApplication>
 #include <QCloseEvent>
 #include <QComboBox>
-#include <sys/syscall.h>
-#include <unistd.h>
 
+#include <vtkVersion.h>
+#include <Eigen/Core>
 #include <QDateTime>
 #include <QDir>
 #include <QDockWidget>
 #include <QDoubleSpinBox>
 #include <QFileDialog>
+#include <QFileInfo>
 #include <QFormLayout>
 #include <QGroupBox>
-#include <QListWidget>
-#include <QPointer>
 #include <QHBoxLayout>
 #include <QInputDialog>
 #include <QLabel>
-#include <QFileInfo>
+#include <QListWidget>
 #include <QMenuBar>
-#include <QPainter>
 #include <QMessageBox>
+#include <QPainter>
+#include <QPointer>
 #include <QProgressBar>
 #include <QPushButton>
-#include <QSlider>
 #include <QScrollArea>
+#include <QSlider>
 #include <QSplitter>
 #include <QStatusBar>
 #include <QTimer>
 #include <QToolBar>
 #include <QVBoxLayout>
-#include <Eigen/Core>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
-#include <vtkVersion.h>
 
 #include "tofgate/fs_util.h"
+#include "tofgate/numbers.h"
 #include "tofgate/recording.h"
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/beam_indicator.h"
@@ -52,7 +53,6 @@
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
-#include "tofgate/numbers.h"
 #include "tofgate/ui/wheel_guard.h"
 
 #ifndef TOFGATE_PCL_VERSION
@@ -186,7 +186,8 @@ QGroupBox* MainWindow::buildGatingPanel(QWidget* parent, QString* gating_note) {
   gating_panel_ = new GatingPanel(
       &gating_, [this] { return engine_->latest(); },
       [this](const std::string& ch, const GateConfig& c) { setGateConfig(ch, c); }, parent);
-  connect(gating_panel_, &GatingPanel::message, this, [this](const QString& m, int ms) { statusBar()->showMessage(m, ms); });
+  connect(gating_panel_, &GatingPanel::message, this,
+          [this](const QString& m, int ms) { statusBar()->showMessage(m, ms); });
   return gating_panel_;
 }
 
@@ -223,9 +224,7 @@ QList<QAction*> MainWindow::buildFileMenu() {
     if (!dir.isEmpty()) connectRecording(dir);
   });
   open->setShortcut(QKeySequence::Open);
-  auto* sim = file->addAction("&Simulated patient", this, [this] {
-    connectSimulated(source_panel_->simSettings());
-  });
+  auto* sim = file->addAction("&Simulated patient", this, [this] { connectSimulated(source_panel_->simSettings()); });
   sim->setShortcut(QKeySequence("Ctrl+Shift+S"));
   file->addAction("&Disconnect", this, [this] { disconnectSource(); });
   file->addSeparator();
@@ -237,7 +236,8 @@ QList<QAction*> MainWindow::buildFileMenu() {
   file->addAction("Export &signals (CSV)...", this, [this] { exportCsvDialog(); });
   file->addSeparator();
   auto* corners = file->addAction("Load stereo &corners (CSV)...", this, [this] {
-    const QString csv = QFileDialog::getOpenFileName(this, "Triangulated corners (markers CSV)", QString(), "CSV (*.csv)");
+    const QString csv =
+        QFileDialog::getOpenFileName(this, "Triangulated corners (markers CSV)", QString(), "CSV (*.csv)");
     if (csv.isEmpty()) return;
     // The transform is optional: without it the corners must already be in the camera frame.
     const QString tf = QFileDialog::getOpenFileName(this, "camera_from_stereo transform (Cancel: none)",
@@ -276,7 +276,6 @@ void MainWindow::buildAcquisitionMenu() {
   pause_action_ = acq->addAction("&Pause curves", this, [this](bool on) { plots_->setPaused(on); });
   pause_action_->setCheckable(true);
   pause_action_->setShortcut(QKeySequence("Space"));
-
 }
 
 /// ROIs: the amplitude image's modes (returned for the toolbar), automatic ROIs, save / load.
@@ -318,16 +317,26 @@ QList<QAction*> MainWindow::buildRoiMenu() {
 /// View: surface colouring, camera presets, the curves' window (each remembered).
 void MainWindow::buildViewMenu() {
   auto* view = menuBar()->addMenu("&View");
-  view->addAction("Colour by &amplitude", this, [this] { surface_->setColoring(SurfaceColoring::Amplitude); settings_.setColourByHeight(false); });
-  view->addAction("Colour by &height above table", this, [this] { surface_->setColoring(SurfaceColoring::Height); settings_.setColourByHeight(true); });
+  view->addAction("Colour by &amplitude", this, [this] {
+    surface_->setColoring(SurfaceColoring::Amplitude);
+    settings_.setColourByHeight(false);
+  });
+  view->addAction("Colour by &height above table", this, [this] {
+    surface_->setColoring(SurfaceColoring::Height);
+    settings_.setColourByHeight(true);
+  });
   view->addSeparator();
-  view->addAction("From the &sensor", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Sensor); })->setShortcut(QKeySequence("1"));
-  view->addAction("From the s&ide", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Side); })->setShortcut(QKeySequence("2"));
-  view->addAction("From the &feet", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Feet); })->setShortcut(QKeySequence("3"));
+  view->addAction("From the &sensor", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Sensor); })
+      ->setShortcut(QKeySequence("1"));
+  view->addAction("From the s&ide", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Side); })
+      ->setShortcut(QKeySequence("2"));
+  view->addAction("From the &feet", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Feet); })
+      ->setShortcut(QKeySequence("3"));
   view->addSeparator();
   view->addAction("Curve &window...", this, [this] {
     bool ok = false;
-    const double s = QInputDialog::getDouble(this, "Curve window", "Seconds shown", plots_->windowSeconds(), 5, 600, 0, &ok);
+    const double s =
+        QInputDialog::getDouble(this, "Curve window", "Seconds shown", plots_->windowSeconds(), 5, 600, 0, &ok);
     if (ok) {
       plots_->setWindowSeconds(s);
       settings_.setCurveWindowS(s);
@@ -335,15 +344,16 @@ void MainWindow::buildViewMenu() {
   });
   surface_->setColoring(settings_.colourByHeight() ? SurfaceColoring::Height : SurfaceColoring::Amplitude);
   plots_->setWindowSeconds(settings_.curveWindowS());
-
 }
 
 /// Registration: capture, run, the registration and tracker docks.
 void MainWindow::buildRegistrationMenu() {
   auto* reg = menuBar()->addMenu("Re&gistration");
-  capture_src_action_ = reg->addAction("Capture &source (exhale) frame", this, [this] { captureRegistrationFrame(false); });
+  capture_src_action_ =
+      reg->addAction("Capture &source (exhale) frame", this, [this] { captureRegistrationFrame(false); });
   capture_src_action_->setObjectName("captureSource");
-  capture_tgt_action_ = reg->addAction("Capture &target (inhale) frame", this, [this] { captureRegistrationFrame(true); });
+  capture_tgt_action_ =
+      reg->addAction("Capture &target (inhale) frame", this, [this] { captureRegistrationFrame(true); });
   capture_tgt_action_->setObjectName("captureTarget");
   register_action_ = reg->addAction("&Non-rigid registration of the two frames", this, [this] { startRegistration(); });
   register_action_->setObjectName("registerAction");
@@ -353,13 +363,13 @@ void MainWindow::buildRegistrationMenu() {
   buildRegistrationPanel();
   reg->addAction(reg_dock_->toggleViewAction());
   buildTrackerPanel();
-
 }
 
 QString MainWindow::aboutText() const {
-  return QString("<b>tofgate %1</b><br>Markerless multi-ROI respiratory signals from a ToF surface "
-                 "(Schaller et al. 2008), gating and non-rigid surface registration.<br><br>"
-                 "Qt %2<br>VTK %3<br>PCL %4<br>Eigen %5.%6.%7")
+  return QString(
+             "<b>tofgate %1</b><br>Markerless multi-ROI respiratory signals from a ToF surface "
+             "(Schaller et al. 2008), gating and non-rigid surface registration.<br><br>"
+             "Qt %2<br>VTK %3<br>PCL %4<br>Eigen %5.%6.%7")
       .arg(QString::fromStdString(versionString()))
       .arg(qVersion())
       .arg(vtkVersion::GetVTKVersion())

@@ -2,41 +2,42 @@
 // job and its result on the 3-D view. Split from main_window.cpp along its responsibilities.
 #include "tofgate/ui/main_window.h"
 
+#include <unistd.h>
 #include <QApplication>
 #include <QCloseEvent>
 #include <QComboBox>
-#include <unistd.h>
 
+#include <Eigen/Core>
 #include <QDateTime>
 #include <QDir>
 #include <QDockWidget>
 #include <QDoubleSpinBox>
 #include <QFileDialog>
+#include <QFileInfo>
 #include <QFormLayout>
 #include <QGroupBox>
-#include <QListWidget>
-#include <QPointer>
 #include <QHBoxLayout>
 #include <QInputDialog>
 #include <QLabel>
-#include <QFileInfo>
+#include <QListWidget>
 #include <QMenuBar>
-#include <QPainter>
 #include <QMessageBox>
+#include <QPainter>
+#include <QPointer>
 #include <QProgressBar>
 #include <QPushButton>
-#include <QSlider>
 #include <QScrollArea>
+#include <QSlider>
 #include <QSplitter>
 #include <QStatusBar>
 #include <QToolBar>
 #include <QVBoxLayout>
-#include <Eigen/Core>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 
 #include "tofgate/fs_util.h"
+#include "tofgate/numbers.h"
 #include "tofgate/recording.h"
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/beam_indicator.h"
@@ -44,9 +45,7 @@
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
 #include "tofgate/ui/surface_view.h"
-#include "tofgate/numbers.h"
 #include "tofgate/ui/wheel_guard.h"
-
 
 namespace tofgate::ui {
 
@@ -110,7 +109,9 @@ bool MainWindow::captureRegistrationAt(double t_s, bool target) {
     const QString why = picks_.empty()
                             ? QString("No frame kept to pick from yet")
                             : QString("No frame kept at t = %1 s: frames are kept from %2 to %3 s - pick within them")
-                                  .arg(t_s, 0, 'f', 2).arg(picks_.firstS(), 0, 'f', 1).arg(picks_.lastS(), 0, 'f', 1);
+                                  .arg(t_s, 0, 'f', 2)
+                                  .arg(picks_.firstS(), 0, 'f', 1)
+                                  .arg(picks_.lastS(), 0, 'f', 1);
     reg_panel_->setFrameInfo(target, why);  // in the panel, not only the status bar
     statusBar()->showMessage(why, 8000);
     return false;
@@ -173,25 +174,29 @@ void MainWindow::startRegistration() {
     statusBar()->showMessage(QString::fromStdString(why), 8000);
     return;
   }
-  startJob(Job::Registration, "registering %p %", "Registration",
-           [this, in = std::make_shared<const RegistrationSession::JobInputs>(reg_session_.jobInputs(c))](QString* msg) {
-             const NicpParams& p = in->params;
-             auto res = std::make_unique<NicpResult>(registerNonRigid(
-                 in->source, in->target, in->source_markers, in->target_markers, p, nullptr,
-                 [this](const NicpProgress& pr) { jobs_.setProgress(pr.fraction); }, jobs_.cancelFlag()));
-             if (res->cancelled) {
-               *msg = "Registration cancelled";
-               return false;
-             }
-             *msg = QString("Registration (%1): distance to target mean %2 mm, p95 %3 mm, %4 iterations, %5 s")
-                        .arg(toString(p.correspondence)).arg(res->metrics.distance_mean_mm, 0, 'f', 2)
-                        .arg(res->metrics.distance_p95_mm, 0, 'f', 2).arg(res->iterations).arg(res->seconds, 0, 'f', 2);
-             if (std::isfinite(res->metrics.marker_error_mm))
-               *msg += QString(", marker error %1 mm").arg(res->metrics.marker_error_mm, 0, 'f', 2);
-             std::lock_guard<std::mutex> lk(queue_mu_);
-             reg_pending_ = std::move(res);
-             return true;
-           });
+  startJob(
+      Job::Registration, "registering %p %", "Registration",
+      [this, in = std::make_shared<const RegistrationSession::JobInputs>(reg_session_.jobInputs(c))](QString* msg) {
+        const NicpParams& p = in->params;
+        auto res = std::make_unique<NicpResult>(registerNonRigid(
+            in->source, in->target, in->source_markers, in->target_markers, p, nullptr,
+            [this](const NicpProgress& pr) { jobs_.setProgress(pr.fraction); }, jobs_.cancelFlag()));
+        if (res->cancelled) {
+          *msg = "Registration cancelled";
+          return false;
+        }
+        *msg = QString("Registration (%1): distance to target mean %2 mm, p95 %3 mm, %4 iterations, %5 s")
+                   .arg(toString(p.correspondence))
+                   .arg(res->metrics.distance_mean_mm, 0, 'f', 2)
+                   .arg(res->metrics.distance_p95_mm, 0, 'f', 2)
+                   .arg(res->iterations)
+                   .arg(res->seconds, 0, 'f', 2);
+        if (std::isfinite(res->metrics.marker_error_mm))
+          *msg += QString(", marker error %1 mm").arg(res->metrics.marker_error_mm, 0, 'f', 2);
+        std::lock_guard<std::mutex> lk(queue_mu_);
+        reg_pending_ = std::move(res);
+        return true;
+      });
   updateRegistrationReadiness();
 }
 
@@ -200,7 +205,7 @@ void MainWindow::onRegistrationFinished(const QString& summary) {
   if (!reg_result_) return;
   reg_dock_->show();
   if (reg_panel_->showDistanceMap()) showDistanceMap(true);  // a new result replaces the shown one
-  else reg_panel_->setShowDistanceMap(true);                  // shows it (toggled signal)
+  else reg_panel_->setShowDistanceMap(true);                 // shows it (toggled signal)
 }
 
 void MainWindow::showDistanceMap(bool on) {

@@ -2,10 +2,10 @@
 // the last session's source, disconnecting; the simulator's pending settings; the seek readout;
 // recording what the engine processes.
 #include <QAction>
+#include <QComboBox>
 #include <QDateTime>
 #include <QDir>
 #include <QDoubleSpinBox>
-#include <QComboBox>
 #include <QLabel>
 #include <QListWidget>
 #include <QMenu>
@@ -19,8 +19,8 @@
 #include "tofgate/numbers.h"
 #include "tofgate/ui/beam_indicator.h"
 #include "tofgate/ui/main_window.h"
-#include "tofgate/ui/source_panel.h"
 #include "tofgate/ui/signal_plots.h"
+#include "tofgate/ui/source_panel.h"
 #include "tofgate/ui/surface_view.h"
 
 namespace tofgate::ui {
@@ -129,9 +129,12 @@ void MainWindow::enableFaultInjection() {
   const struct {
     FaultKind kind;
     const char* text;
-  } faults[] = {{FaultKind::Stall, "&Stall (no frames for 1 s)"},     {FaultKind::Nan, "&NaN frames for 1 s"},
-                {FaultKind::Drop, "&Drop 3 frames"},                  {FaultKind::ClockJump, "&Clock jump +1 s"},
-                {FaultKind::Burst, "&Burst (6 frames held, then at once)"}, {FaultKind::Unplug, "&Unplug for 2 s"}};
+  } faults[] = {{FaultKind::Stall, "&Stall (no frames for 1 s)"},
+                {FaultKind::Nan, "&NaN frames for 1 s"},
+                {FaultKind::Drop, "&Drop 3 frames"},
+                {FaultKind::ClockJump, "&Clock jump +1 s"},
+                {FaultKind::Burst, "&Burst (6 frames held, then at once)"},
+                {FaultKind::Unplug, "&Unplug for 2 s"}};
   for (const auto& f : faults) {
     QAction* a = inject->addAction(f.text, this, [this, k = f.kind] { injectFault(k, defaultFaultAmount(k)); });
     a->setObjectName(QString("inject_") + toString(f.kind));
@@ -177,7 +180,9 @@ void MainWindow::stopRecording() {
   engine_->stopRecording();
   record_action_->setChecked(false);
   const auto st = engine_->status();
-  statusBar()->showMessage(QString("Recording saved: %1 frames in %2").arg(st.recorded_frames).arg(QString::fromStdString(st.recording_dir)), 10000);
+  statusBar()->showMessage(
+      QString("Recording saved: %1 frames in %2").arg(st.recorded_frames).arg(QString::fromStdString(st.recording_dir)),
+      10000);
 }
 
 void MainWindow::toggleRecording() {

@@ -19,7 +19,8 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
   auto setText = [](StatusText* l, const QString& t) { l->setText(t); };
   const double stale_s = steadyNowS() - last_result_wall_;
   const bool running = engine_->running(), has_source = sources_->hasSource();
-  status_panel_->setBanner(sourceBanner(running, has_source, source_panel_->playbackPaused(), st.source, stale_s, r.get()));
+  status_panel_->setBanner(
+      sourceBanner(running, has_source, source_panel_->playbackPaused(), st.source, stale_s, r.get()));
   // The beam: only a live engine result can turn it on; no engine / no source = hold.
   const bool live = running && has_source && r;
   const BeamState b = live ? r->beam : BeamState{};
@@ -42,15 +43,19 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
   // Without frames for over a second, rates and per-frame costs are not numbers to show.
   const bool frames_flowing = engine_->running() && sources_->hasSource() && stale_s <= 1.0;
   auto num = [&](double v, int decimals) { return frames_flowing ? QString::number(v, 'f', decimals) : QString("-"); };
-  setText(stats_label_, QString::fromUtf8("fps\u00a0%1   dropped\u00a0%2   processing\u00a0%3\u00a0ms   latency\u00a0%4\u00a0ms   valid\u00a0%5\u00a0%")
-                            .arg(num(st.fps_measured, 1))
-                            .arg(st.frames_dropped)
-                            .arg(num(st.processing_ms_last, 2))
-                            .arg(num(st.latency_ms_last, 1))
-                            .arg(num(r ? 100.0 * r->valid_fraction : 0.0, 1)));
-  setText(ratio_label_, r && std::isfinite(r->abdominal_ratio)
-                            ? QString("Breathing type: %1 % abdominal (last 20 s)").arg(100 * r->abdominal_ratio, 0, 'f', 0)
-                            : QString("Breathing type: --"));
+  setText(
+      stats_label_,
+      QString::fromUtf8(
+          "fps\u00a0%1   dropped\u00a0%2   processing\u00a0%3\u00a0ms   latency\u00a0%4\u00a0ms   valid\u00a0%5\u00a0%")
+          .arg(num(st.fps_measured, 1))
+          .arg(st.frames_dropped)
+          .arg(num(st.processing_ms_last, 2))
+          .arg(num(st.latency_ms_last, 1))
+          .arg(num(r ? 100.0 * r->valid_fraction : 0.0, 1)));
+  setText(ratio_label_,
+          r && std::isfinite(r->abdominal_ratio)
+              ? QString("Breathing type: %1 % abdominal (last 20 s)").arg(100 * r->abdominal_ratio, 0, 'f', 0)
+              : QString("Breathing type: --"));
   status_panel_->setRecording(recordingIndicator(st, steadyNowS() - rec_started_wall_));
 }
 

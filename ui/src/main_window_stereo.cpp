@@ -15,7 +15,8 @@ bool MainWindow::loadStereoCorners(const QString& corners_csv, const QString& tr
     return false;
   }
   surface_->setOverlayPoints(stereo_corners_.cameraPoints(), {});
-  stereo_summary_ = QString("%1 stereo corners loaded%2").arg(stereo_corners_.cameraPoints().size())
+  stereo_summary_ = QString("%1 stereo corners loaded%2")
+                        .arg(stereo_corners_.cameraPoints().size())
                         .arg(transform_json.isEmpty() ? " (no transform: taken as camera frame)" : "");
   statusBar()->showMessage(stereo_summary_, 10000);
   return true;

@@ -51,9 +51,9 @@ bool MainWindow::connectTracker(const TrackerChoice& choice) {
   const bool ok = sources_->connectTracker(choice, source_panel_->simSettings(), &err, &what);
   if (!what.empty()) settings_.setTracker(choice);
   if (!ok) {
-    tracker_panel_->setSource(what.empty() ? "cannot connect: " + QString::fromStdString(err)
-                                           : QString::fromStdString(what + ": " + err),
-                              false);
+    tracker_panel_->setSource(
+        what.empty() ? "cannot connect: " + QString::fromStdString(err) : QString::fromStdString(what + ": " + err),
+        false);
     return false;
   }
   tracker_panel_->setSource(QString::fromStdString(what), true);
@@ -146,34 +146,43 @@ void MainWindow::captureProbe(const EngineResult* r) {
     if (!std::isfinite(t0) || st.recorded_tracker_samples < 10) {
       tracker_panel_->setCapturing(false);
       tracker_panel_->setCaptureText(QString("Capture failed: %1 frames, %2 tracker samples recorded")
-                                         .arg(st.recorded_frames).arg(st.recorded_tracker_samples));
+                                         .arg(st.recorded_frames)
+                                         .arg(st.recorded_tracker_samples));
       return;
     }
     CalibrateOptions opt;
     opt.rois = settings_.rois();
     tracker_panel_->setCaptureText(QString("Calibrating %1 frames, %2 tracker samples...")
-                                       .arg(st.recorded_frames).arg(st.recorded_tracker_samples));
-    const bool started = startJob(Job::Calibration, "calibrating %p %", "Calibration", [this, dir, opt, t0](QString* msg) {
-      auto res = std::make_unique<CalibrateResult>(calibrateRecording(
-          dir, opt, jobs_.cancelFlag(), [this](double f) { jobs_.setProgress(f); }));
-      // The recording's copy in its own time base (its frames start at 0), for `signals DIR
-      // --calibration`; the live one is shifted back by the first frame's camera time.
-      writeTrackerCalibration(dir + "/calibration_captured.json", res->calibration);
-      res->calibration.lag_s += t0;
-      *msg = QString("Calibrated: FRE %1 mm, TRE %2 mm, lag %3 s %4 %5 ms (r %6), %7 markers, %8 pairs in %9 frames")
-                 .arg(res->spatial.fre_mm, 0, 'f', 2).arg(res->spatial.tre_mm, 0, 'f', 2)
-                 .arg(res->calibration.lag_s, 0, 'f', 4).arg(QChar(0x00b1)).arg(1e3 * res->lag.sigma_s, 0, 'f', 1)
-                 .arg(res->lag.r, 0, 'f', 3)
-                 .arg(res->spatial.markers_used).arg(res->spatial.pairs).arg(res->frames_used);
-      if (!(res->lag.sigma_s <= 0.0025))
-        *msg += " - the lag is uncertain (shallow breathing?): capture longer for +-2.5 ms";
-      if (res->spatial.tre_mm > 1.0)
-        *msg += " - TRE above 1 mm: check the marker sheets (overlapping, soiled, off the skin)";
-      if (!res->lag_refined_by_roi) *msg += " (lag not refined: " + QString::fromStdString(res->lag_note) + ")";
-      std::lock_guard<std::mutex> lk(queue_mu_);
-      calib_pending_ = std::move(res);
-      return true;
-    });
+                                       .arg(st.recorded_frames)
+                                       .arg(st.recorded_tracker_samples));
+    const bool started =
+        startJob(Job::Calibration, "calibrating %p %", "Calibration", [this, dir, opt, t0](QString* msg) {
+          auto res = std::make_unique<CalibrateResult>(
+              calibrateRecording(dir, opt, jobs_.cancelFlag(), [this](double f) { jobs_.setProgress(f); }));
+          // The recording's copy in its own time base (its frames start at 0), for `signals DIR
+          // --calibration`; the live one is shifted back by the first frame's camera time.
+          writeTrackerCalibration(dir + "/calibration_captured.json", res->calibration);
+          res->calibration.lag_s += t0;
+          *msg =
+              QString("Calibrated: FRE %1 mm, TRE %2 mm, lag %3 s %4 %5 ms (r %6), %7 markers, %8 pairs in %9 frames")
+                  .arg(res->spatial.fre_mm, 0, 'f', 2)
+                  .arg(res->spatial.tre_mm, 0, 'f', 2)
+                  .arg(res->calibration.lag_s, 0, 'f', 4)
+                  .arg(QChar(0x00b1))
+                  .arg(1e3 * res->lag.sigma_s, 0, 'f', 1)
+                  .arg(res->lag.r, 0, 'f', 3)
+                  .arg(res->spatial.markers_used)
+                  .arg(res->spatial.pairs)
+                  .arg(res->frames_used);
+          if (!(res->lag.sigma_s <= 0.0025))
+            *msg += " - the lag is uncertain (shallow breathing?): capture longer for +-2.5 ms";
+          if (res->spatial.tre_mm > 1.0)
+            *msg += " - TRE above 1 mm: check the marker sheets (overlapping, soiled, off the skin)";
+          if (!res->lag_refined_by_roi) *msg += " (lag not refined: " + QString::fromStdString(res->lag_note) + ")";
+          std::lock_guard<std::mutex> lk(queue_mu_);
+          calib_pending_ = std::move(res);
+          return true;
+        });
     if (!started) {  // the operator started another job during the capture
       tracker_panel_->setCapturing(false);
       tracker_panel_->setCaptureText("Captured to " + QString::fromStdString(dir) +
@@ -186,12 +195,14 @@ void MainWindow::captureProbe(const EngineResult* r) {
   const size_t sheets = r->frame ? detectMarkerSheets(*r->frame).size() : 0;
   int seen = 0;
   for (const MarkerValue& v : r->markers) seen += v.valid;
-  tracker_panel_->setCaptureText(QString("Capturing: %1 s left; %2 marker sheets in the ToF image, %3 tracker markers seen; "
-                                         "%4 frames, %5 tracker samples recorded")
-                                     .arg(std::max(0.0, calib_until_wall_ - now), 0, 'f', 0)
-                                     .arg(sheets).arg(seen)
-                                     .arg(engine_->status().recorded_frames)
-                                     .arg(engine_->status().recorded_tracker_samples));
+  tracker_panel_->setCaptureText(
+      QString("Capturing: %1 s left; %2 marker sheets in the ToF image, %3 tracker markers seen; "
+              "%4 frames, %5 tracker samples recorded")
+          .arg(std::max(0.0, calib_until_wall_ - now), 0, 'f', 0)
+          .arg(sheets)
+          .arg(seen)
+          .arg(engine_->status().recorded_frames)
+          .arg(engine_->status().recorded_tracker_samples));
 }
 
 void MainWindow::onCalibrationFinished(bool ok, const QString& msg) {

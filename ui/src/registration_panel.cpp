@@ -44,8 +44,9 @@ RegistrationPanel::RegistrationPanel(QWidget* parent) : QWidget(parent) {
   pick_ = new QPushButton("Pick on curves", this);
   pick_->setObjectName("regPickOnCurves");
   pick_->setCheckable(true);
-  pick_->setToolTip("Click a curve twice: first the source (e.g. an exhale), then the target (an inhale); "
-                    "frames of the curves' window are kept for it");
+  pick_->setToolTip(
+      "Click a curve twice: first the source (e.g. an exhale), then the target (an inhale); "
+      "frames of the curves' window are kept for it");
   row->addWidget(cap_s);
   row->addWidget(cap_t);
   row->addWidget(pick_);
@@ -60,8 +61,9 @@ RegistrationPanel::RegistrationPanel(QWidget* parent) : QWidget(parent) {
   for (Correspondence c : {Correspondence::DynamicMarkers, Correspondence::StaticMarkers, Correspondence::Euclidean,
                            Correspondence::NormalShooting})
     strategy_->addItem(toString(c), static_cast<int>(c));
-  strategy_->setToolTip("Correspondences (Amberg NICP, docs/registration.md): marker strategies need >= 3 markers "
-                        "with the same ids in both frames; dynamic markers measured best");
+  strategy_->setToolTip(
+      "Correspondences (Amberg NICP, docs/registration.md): marker strategies need >= 3 markers "
+      "with the same ids in both frames; dynamic markers measured best");
   connect(strategy_, QOverload<int>::of(&QComboBox::currentIndexChanged), this, [this] { emit strategyChanged(); });
   start_ = new QPushButton("Register", this);
   start_->setObjectName("regStart");
@@ -114,7 +116,9 @@ RegistrationPanel::RegistrationPanel(QWidget* parent) : QWidget(parent) {
   lay->addStretch(1);
 }
 
-void RegistrationPanel::setFrameInfo(bool target, const QString& text) { (target ? tgt_info_ : src_info_)->setText(text); }
+void RegistrationPanel::setFrameInfo(bool target, const QString& text) {
+  (target ? tgt_info_ : src_info_)->setText(text);
+}
 
 Correspondence RegistrationPanel::strategy() const {
   return static_cast<Correspondence>(strategy_->currentData().toInt());

@@ -5,11 +5,12 @@
 #include <QFile>
 #include <QGraphicsLayout>
 #include <QGraphicsScene>
-#include <QSaveFile>
 #include <QHBoxLayout>
 #include <QLabel>
+#include <QMouseEvent>
 #include <QPainter>
 #include <QPdfWriter>
+#include <QSaveFile>
 #include <QScrollArea>
 #include <QScrollBar>
 #include <QSvgGenerator>
@@ -20,7 +21,6 @@
 #include <QtCharts/QChartView>
 #include <QtCharts/QLineSeries>
 #include <QtCharts/QValueAxis>
-#include <QMouseEvent>
 #include <algorithm>
 #include <cmath>
 
@@ -144,10 +144,13 @@ void SignalPlots::rebuild(const EngineResult& r) {
     }
     c.view = new QChartView(chart, row);
     // A resize (more curves, the splitter) refits the height ticks at once, not at the next sample.
-    connect(chart, &QChart::plotAreaChanged, this, [this, chart] {
-      for (auto& cc : curves_)
-        if (cc.view && cc.view->chart() == chart) fitValueAxis(cc);
-    }, Qt::QueuedConnection);
+    connect(
+        chart, &QChart::plotAreaChanged, this,
+        [this, chart] {
+          for (auto& cc : curves_)
+            if (cc.view && cc.view->chart() == chart) fitValueAxis(cc);
+        },
+        Qt::QueuedConnection);
     c.view->viewport()->installEventFilter(this);
     c.view->setObjectName(QString::fromStdString("curve_" + s.name));
     c.view->setRenderHint(QPainter::Antialiasing);
@@ -294,7 +297,8 @@ double SignalPlots::lastDrawnTime(int k) const {
   const Curve& c = curves_[k];
   double last = NAN;
   auto consider = [&](const QLineSeries* s) {
-    if (s && s->count() > 0) last = std::isnan(last) ? s->at(s->count() - 1).x() : std::max(last, s->at(s->count() - 1).x());
+    if (s && s->count() > 0)
+      last = std::isnan(last) ? s->at(s->count() - 1).x() : std::max(last, s->at(s->count() - 1).x());
   };
   consider(c.series);
   for (auto* s : c.extra) consider(s);
@@ -490,8 +494,8 @@ void SignalPlots::drawGateBand(Curve& c, double t0, double t1, double off) {
                     !(std::isnan(c.gate_lo) || std::isnan(c.gate_hi));
   if (band) {
     const double blo = std::max(c.gate_lo, c.ay->min()), bhi = std::min(c.gate_hi, c.ay->max());
-    if (blo != c.shown_lo || bhi != c.shown_hi || !c.band->isVisible() ||
-        c.band_lo->count() == 0 || c.band_lo->at(0).x() != t0 - off) {
+    if (blo != c.shown_lo || bhi != c.shown_hi || !c.band->isVisible() || c.band_lo->count() == 0 ||
+        c.band_lo->at(0).x() != t0 - off) {
       c.band_lo->replace(QVector<QPointF>{QPointF(t0 - off, blo), QPointF(t1 - off, blo)});
       c.band_hi->replace(QVector<QPointF>{QPointF(t0 - off, bhi), QPointF(t1 - off, bhi)});
       c.shown_lo = blo;
@@ -519,7 +523,8 @@ void SignalPlots::drawBeamAndMarks(Curve& c, size_t i0, double t0, double t1, do
   for (auto& [a, b] : c.beam_spans)
     steps << QPointF(a - off, ylo) << QPointF(a - off, yhi) << QPointF(b - off, yhi) << QPointF(b - off, ylo);
   c.beam_hi->replace(steps);
-  if (c.beam_lo->count() != 2 || c.beam_lo->at(0) != QPointF(t0 - off, ylo) || c.beam_lo->at(1) != QPointF(t1 - off, ylo))
+  if (c.beam_lo->count() != 2 || c.beam_lo->at(0) != QPointF(t0 - off, ylo) ||
+      c.beam_lo->at(1) != QPointF(t1 - off, ylo))
     c.beam_lo->replace(QVector<QPointF>{QPointF(t0 - off, ylo), QPointF(t1 - off, ylo)});
   if (c.beam_area->isVisible() != !steps.isEmpty()) c.beam_area->setVisible(!steps.isEmpty());
   for (int m = 0; m < 2; ++m) {

@@ -1,13 +1,14 @@
 // SignalPlots: exports - the plots as PNG, SVG or PDF with a header and per-panel legends, and the
 // signals CSV.
-#include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/export_image.h"
+#include "tofgate/ui/signal_plots.h"
 
 #include <QDateTime>
 #include <QGraphicsLayout>
 #include <QGraphicsScene>
 #include <QHBoxLayout>
 #include <QLabel>
+#include <QMouseEvent>
 #include <QPainter>
 #include <QPdfWriter>
 #include <QScrollArea>
@@ -19,7 +20,6 @@
 #include <QtCharts/QChartView>
 #include <QtCharts/QLineSeries>
 #include <QtCharts/QValueAxis>
-#include <QMouseEvent>
 #include <algorithm>
 #include <cmath>
 
@@ -52,7 +52,8 @@ void SignalPlots::renderTo(QPainter& p, const QRect& target) {
   p.drawText(QRect(target.left() + 8, target.top() + 4, target.width() - 16, line), Qt::AlignLeft | Qt::AlignVCenter,
              "tofgate respiratory signals - " + (session_label_.isEmpty() ? QString("session") : session_label_));
   p.setFont(head);
-  p.drawText(QRect(target.left() + 8, target.top() + 4 + line, target.width() - 16, line), Qt::AlignLeft | Qt::AlignVCenter,
+  p.drawText(QRect(target.left() + 8, target.top() + 4 + line, target.width() - 16, line),
+             Qt::AlignLeft | Qt::AlignVCenter,
              QString("exported %1   session time %2 - %3 s   height above the table (mm), anterior positive")
                  .arg(QDateTime::currentDateTime().toString("yyyy-MM-dd HH:mm:ss"))
                  .arg(t0, 0, 'f', 1)
@@ -111,16 +112,23 @@ bool SignalPlots::exportImage(const QString& path, QSize size, QString* error) {
   // Exports carry session time on the axis; the live view returns to "seconds before now" after.
   struct AbsoluteAxis {
     SignalPlots* p;
-    explicit AbsoluteAxis(SignalPlots* q) : p(q) { p->absolute_axis_ = true; p->dirty_ = true; p->refresh(); }
-    ~AbsoluteAxis() { p->absolute_axis_ = false; p->dirty_ = true; }
+    explicit AbsoluteAxis(SignalPlots* q) : p(q) {
+      p->absolute_axis_ = true;
+      p->dirty_ = true;
+      p->refresh();
+    }
+    ~AbsoluteAxis() {
+      p->absolute_axis_ = false;
+      p->dirty_ = true;
+    }
   } absolute(this);
   if (curves_.empty()) {
     if (error) *error = "no curves to export yet";
     return false;
   }
   if (size.isEmpty()) size = QSize(1200, 300 * static_cast<int>(curves_.size()));
-  return exportPainted(path, size, "tofgate respiratory signals",
-                       [this](QPainter& p, const QRect& r) { renderTo(p, r); }, error);
+  return exportPainted(
+      path, size, "tofgate respiratory signals", [this](QPainter& p, const QRect& r) { renderTo(p, r); }, error);
 }
 
 bool SignalPlots::exportCsv(const QString& path, QString* error) const {

@@ -18,7 +18,10 @@ QString clockText(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "--:--";
   const int whole = static_cast<int>(seconds);
   if (whole >= 3600)
-    return QString("%1:%2:%3").arg(whole / 3600).arg(whole / 60 % 60, 2, 10, QChar('0')).arg(whole % 60, 2, 10, QChar('0'));
+    return QString("%1:%2:%3")
+        .arg(whole / 3600)
+        .arg(whole / 60 % 60, 2, 10, QChar('0'))
+        .arg(whole % 60, 2, 10, QChar('0'));
   return QString("%1:%2").arg(whole / 60).arg(seconds - 60 * (whole / 60), 4, 'f', 1, QChar('0'));
 }
 
@@ -44,8 +47,9 @@ SourcePanel::SourcePanel(const SimSettings& saved, QWidget* parent) : QGroupBox(
   seek_slider_->setObjectName("seekSlider");
   seek_slider_->setRange(0, 1000);
   seek_slider_->setEnabled(false);
-  seek_slider_->setToolTip("Seek in the recording: drag, click the track, or with focus the arrow keys, "
-                           "Page Up/Down, Home and End - while playing or paused");
+  seek_slider_->setToolTip(
+      "Seek in the recording: drag, click the track, or with focus the arrow keys, "
+      "Page Up/Down, Home and End - while playing or paused");
   seek_slider_->setPageStep(50);  // 5 % of the recording per click on the track / Page key
   seek_time_ = new QLabel("--:-- / --:--", this);
   seek_time_->setObjectName("seekTime");

@@ -58,10 +58,10 @@ void StatusPanel::setBanner(const SourceBanner& b) {
     state_label_->setStyleSheet(bannerStyle(color));
   }
   banner_text_ = QString::fromStdString(b.text);
-  const QString shown =
-      state_label_->isVisible()
-          ? state_label_->fontMetrics().elidedText(banner_text_, Qt::ElideRight, std::max(40, state_label_->width() - 16))
-          : banner_text_;  // not laid out yet: its width means nothing
+  const QString shown = state_label_->isVisible()
+                            ? state_label_->fontMetrics().elidedText(banner_text_, Qt::ElideRight,
+                                                                     std::max(40, state_label_->width() - 16))
+                            : banner_text_;  // not laid out yet: its width means nothing
   if (state_label_->text() != shown) {
     state_label_->setText(shown);
     state_label_->setToolTip(shown == banner_text_ ? QString() : banner_text_);

@@ -1,19 +1,15 @@
 #include "tofgate/ui/surface_view.h"
 #include "tofgate/enum_names.h"
 
-#include <QOffscreenSurface>
-#include <QOpenGLContext>
-#include <QOpenGLFunctions>
-#include <QVBoxLayout>
 #include <QVTKOpenGLNativeWidget.h>
 #include <QVTKOpenGLStereoWidget.h>
 #include <QVTKOpenGLWindow.h>
 #include <vtkActor.h>
 #include <vtkBillboardTextActor3D.h>
-#include <QMouseEvent>
 #include <vtkCamera.h>
-#include <vtkCellPicker.h>
 #include <vtkCellArray.h>
+#include <vtkCellPicker.h>
+#include <vtkCubeSource.h>
 #include <vtkFloatArray.h>
 #include <vtkGenericOpenGLRenderWindow.h>
 #include <vtkGlyph3D.h>
@@ -27,22 +23,26 @@
 #include <vtkRenderer.h>
 #include <vtkScalarBarActor.h>
 #include <vtkSmartPointer.h>
-#include <vtkCubeSource.h>
 #include <vtkSphereSource.h>
 #include <vtkTextProperty.h>
+#include <QMouseEvent>
+#include <QOffscreenSurface>
+#include <QOpenGLContext>
+#include <QOpenGLFunctions>
+#include <QVBoxLayout>
 
 #include <vtkIdTypeArray.h>
 #include <vtkImageData.h>
-#include <vtkWindowToImageFilter.h>
 #include <vtkRenderStepsPass.h>
 #include <vtkTranslucentPass.h>
+#include <vtkWindowToImageFilter.h>
 
 #include "surface_view_pipeline.h"
 
 #include <algorithm>
 #include <chrono>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 
 namespace tofgate::ui {
@@ -93,12 +93,15 @@ SurfaceView::Backend g_default_backend = SurfaceView::Backend::Auto;
 void SurfaceView::setDefaultBackend(Backend b) { g_default_backend = b; }
 
 namespace {
-constexpr EnumName<SurfaceView::Backend> kBackends[] = {
-    {SurfaceView::Backend::Auto, "auto"}, {SurfaceView::Backend::Widget, "widget"}, {SurfaceView::Backend::Window, "window"}};
+constexpr EnumName<SurfaceView::Backend> kBackends[] = {{SurfaceView::Backend::Auto, "auto"},
+                                                        {SurfaceView::Backend::Widget, "widget"},
+                                                        {SurfaceView::Backend::Window, "window"}};
 }  // namespace
 
 const char* SurfaceView::backendName(Backend b) { return enumName(kBackends, b, "auto"); }
-bool SurfaceView::parseBackend(const QString& s, Backend* out) { return parseEnumName(kBackends, s.toStdString(), out); }
+bool SurfaceView::parseBackend(const QString& s, Backend* out) {
+  return parseEnumName(kBackends, s.toStdString(), out);
+}
 
 bool SurfaceView::softwareGl(QString* renderer) {
   static int probed = -1;  // GUI thread only
@@ -113,8 +116,7 @@ bool SurfaceView::softwareGl(QString* renderer) {
       const auto* r = reinterpret_cast<const char*>(ctx.functions()->glGetString(GL_RENDERER));
       name = r ? QString::fromLatin1(r) : QString();
       const QString l = name.toLower();
-      probed = l.contains("llvmpipe") || l.contains("softpipe") || l.contains("swrast") ||
-               l.contains("software");
+      probed = l.contains("llvmpipe") || l.contains("softpipe") || l.contains("swrast") || l.contains("software");
       ctx.doneCurrent();
     }
   }
@@ -321,8 +323,12 @@ void buildMesh(vtkPolyData* mesh, const Frame& f, ScalarOf scalar_of, std::vecto
       if (!f.points[a].valid() || !f.points[b].valid() || !f.points[cc].valid() || !f.points[d].valid()) continue;
       if (!ok(a, b) || !ok(a, cc) || !ok(b, d) || !ok(cc, d)) continue;
       vtkIdType* q = t + 3 * nt;
-      q[0] = static_cast<vtkIdType>(a); q[1] = static_cast<vtkIdType>(cc); q[2] = static_cast<vtkIdType>(b);
-      q[3] = static_cast<vtkIdType>(b); q[4] = static_cast<vtkIdType>(cc); q[5] = static_cast<vtkIdType>(d);
+      q[0] = static_cast<vtkIdType>(a);
+      q[1] = static_cast<vtkIdType>(cc);
+      q[2] = static_cast<vtkIdType>(b);
+      q[3] = static_cast<vtkIdType>(b);
+      q[4] = static_cast<vtkIdType>(cc);
+      q[5] = static_cast<vtkIdType>(d);
       nt += 2;
     }
   conn->SetNumberOfValues(3 * nt);
@@ -350,11 +356,12 @@ void SurfaceView::showResult(const EngineResult& r) {
   const float tnx = height ? float(r.table->normal.x()) : 0.f, tny = height ? float(r.table->normal.y()) : 0.f,
               tnz = height ? float(r.table->normal.z()) : 0.f, td = height ? float(r.table->distance_m) : 0.f;
   std::vector<float>& vals = scratch_;
-  buildMesh(p_->mesh, f,
-            [&](size_t i, const Point3f& p, bool ok) {
-              return height && ok ? 1e3f * (tnx * p.x + tny * p.y + tnz * p.z + td) : f.amplitude[i];
-            },
-            &vals);
+  buildMesh(
+      p_->mesh, f,
+      [&](size_t i, const Point3f& p, bool ok) {
+        return height && ok ? 1e3f * (tnx * p.x + tny * p.y + tnz * p.z + td) : f.amplitude[i];
+      },
+      &vals);
   if (!vals.empty()) {
     // Colour range: the 1st and 99th percentiles (partial selection, not a sort).
     const size_t i1 = vals.size() / 100, i99 = vals.size() * 99 / 100;
@@ -425,7 +432,8 @@ void SurfaceView::showDistanceMap(const Frame& surface, const std::vector<float>
   if (distance_mm.size() != surface.size()) return;
   distance_map_ = true;
   std::vector<float>& vals = scratch_;
-  buildMesh(p_->mesh, surface, [&](size_t i, const Point3f&, bool) { return distance_mm[i]; }, &vals);
+  buildMesh(
+      p_->mesh, surface, [&](size_t i, const Point3f&, bool) { return distance_mm[i]; }, &vals);
   // 0 mm to the 95th percentile (at least 2 mm): the bar reads as "how far from the target".
   double hi = 2.0;
   if (!vals.empty()) {

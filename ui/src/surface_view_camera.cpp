@@ -1,6 +1,5 @@
 // SurfaceView: the camera presets framing the patient, the patient's extent in the view,
 // picking on the surface (pick mode) and the snapshot read back from VTK's framebuffer.
-#include <QMouseEvent>
 #include <QVTKOpenGLNativeWidget.h>
 #include <QVTKOpenGLStereoWidget.h>
 #include <QVTKOpenGLWindow.h>
@@ -8,6 +7,7 @@
 #include <vtkCellPicker.h>
 #include <vtkImageData.h>
 #include <vtkWindowToImageFilter.h>
+#include <QMouseEvent>
 
 #include <algorithm>
 #include <cmath>
@@ -63,8 +63,22 @@ void SurfaceView::setCameraPreset(Preset preset) {
   double dir[3] = {0, 0, -1}, up[3] = {0, -1, 0};
   switch (preset) {
     case Preset::Sensor: break;
-    case Preset::Side: dir[0] = 1; dir[1] = 0; dir[2] = -0.45; up[0] = 0; up[1] = 0; up[2] = -1; break;
-    case Preset::Feet: dir[0] = 0; dir[1] = 1; dir[2] = -0.45; up[0] = 0; up[1] = 0; up[2] = -1; break;
+    case Preset::Side:
+      dir[0] = 1;
+      dir[1] = 0;
+      dir[2] = -0.45;
+      up[0] = 0;
+      up[1] = 0;
+      up[2] = -1;
+      break;
+    case Preset::Feet:
+      dir[0] = 0;
+      dir[1] = 1;
+      dir[2] = -0.45;
+      up[0] = 0;
+      up[1] = 0;
+      up[2] = -1;
+      break;
   }
   const double dn = std::sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
   cam->SetFocalPoint(c);
@@ -130,7 +144,8 @@ QImage SurfaceView::snapshot(int width, int height) {
   QImage img(dims[0], dims[1], QImage::Format_RGB888);
   const auto* src = static_cast<const unsigned char*>(im->GetScalarPointer());
   for (int y = 0; y < dims[1]; ++y)  // VTK rows run bottom to top
-    std::memcpy(img.scanLine(dims[1] - 1 - y), src + static_cast<size_t>(y) * dims[0] * 3, static_cast<size_t>(dims[0]) * 3);
+    std::memcpy(img.scanLine(dims[1] - 1 - y), src + static_cast<size_t>(y) * dims[0] * 3,
+                static_cast<size_t>(dims[0]) * 3);
   if (width > 0 && height > 0) img = img.scaled(width, height, Qt::KeepAspectRatio, Qt::SmoothTransformation);
   return img;
 }

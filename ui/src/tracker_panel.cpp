@@ -3,11 +3,11 @@
 #include <QComboBox>
 #include <QFileDialog>
 #include <QGridLayout>
+#include <QGroupBox>
 #include <QHBoxLayout>
 #include <QLabel>
 #include <QLineEdit>
 #include <QPainter>
-#include <QGroupBox>
 #include <QPushButton>
 #include <QSpinBox>
 #include <QVBoxLayout>
@@ -67,10 +67,14 @@ TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   connect(capture_, &QPushButton::clicked, this, [this] { emit captureRequested(capture_secs_->value()); });
   connect(capture_use_, &QPushButton::clicked, this, [this] { emit useCaptureRequested(); });
   connect(capture_save_, &QPushButton::clicked, this, [this] {
-    const QString f = QFileDialog::getSaveFileName(this, "Save calibration", "calibration.json", "calibration (*.json)");
+    const QString f =
+        QFileDialog::getSaveFileName(this, "Save calibration", "calibration.json", "calibration (*.json)");
     if (!f.isEmpty()) emit saveCaptureRequested(f);
   });
-  connect(marker_, &QComboBox::currentTextChanged, this, [this] { dirty_ = true; refresh(); });
+  connect(marker_, &QComboBox::currentTextChanged, this, [this] {
+    dirty_ = true;
+    refresh();
+  });
 }
 
 /// The tracker's choice and state: a box of its own, which the MainWindow puts in its Source
@@ -174,7 +178,6 @@ void TrackerPanel::buildTrajectoryPlot(QVBoxLayout* l) {
   view_->setMinimumHeight(200);
   view_->setRenderHint(QPainter::Antialiasing);
   l->addWidget(view_);
-
 }
 
 TrackerChoice TrackerPanel::choice() const {
@@ -338,8 +341,9 @@ bool TrackerPanel::exportImage(const QString& path, QSize size, QString* error) 
     if (error) *error = "no trajectory to export yet";
     return false;
   }
-  return exportPainted(path, size, "tofgate marker trajectory " + marker_->currentText(),
-                       [this](QPainter& p, const QRect& r) { renderTo(p, r); }, error);
+  return exportPainted(
+      path, size, "tofgate marker trajectory " + marker_->currentText(),
+      [this](QPainter& p, const QRect& r) { renderTo(p, r); }, error);
 }
 
 }  // namespace tofgate::ui

@@ -41,10 +41,10 @@ struct Frame {
   std::vector<Point3f> points;   ///< width*height, row-major, metres, camera frame
   std::vector<float> amplitude;  ///< width*height, arbitrary units (>= 0)
   AmplitudeKind amplitude_kind = AmplitudeKind::None;
-  std::int64_t index = 0;        ///< frame number in the stream / recording
-  double timestamp_s = 0.0;      ///< seconds from the stream's start
-  CameraIntrinsics intrinsics;   ///< may be invalid
-  double capture_steady_s = NAN; ///< steady-clock time the device delivered it (latency), or NaN
+  std::int64_t index = 0;         ///< frame number in the stream / recording
+  double timestamp_s = 0.0;       ///< seconds from the stream's start
+  CameraIntrinsics intrinsics;    ///< may be invalid
+  double capture_steady_s = NAN;  ///< steady-clock time the device delivered it (latency), or NaN
 
   Frame() = default;
   Frame(int w, int h) { resize(w, h); }

@@ -29,8 +29,16 @@ class Json {
   Json(unsigned long long i) : type_(Type::Number), d_(static_cast<double>(i)) {}
   Json(const char* s) : type_(Type::String), s_(s) {}
   Json(std::string s) : type_(Type::String), s_(std::move(s)) {}
-  static Json array() { Json j; j.type_ = Type::Array; return j; }
-  static Json object() { Json j; j.type_ = Type::Object; return j; }
+  static Json array() {
+    Json j;
+    j.type_ = Type::Array;
+    return j;
+  }
+  static Json object() {
+    Json j;
+    j.type_ = Type::Object;
+    return j;
+  }
 
   Type type() const { return type_; }
   bool isNull() const { return type_ == Type::Null; }
@@ -49,10 +57,10 @@ class Json {
   double numberOr(const std::string& key, double fallback) const;
   std::string stringOr(const std::string& key, const std::string& fallback) const;
 
-  Json& push(Json v);                              ///< array append
-  Json& set(const std::string& key, Json v);       ///< object insert/replace
+  Json& push(Json v);                         ///< array append
+  Json& set(const std::string& key, Json v);  ///< object insert/replace
 
-  std::string dump(int indent = -1) const;  ///< -1: one line
+  std::string dump(int indent = -1) const;     ///< -1: one line
   static Json parse(const std::string& text);  ///< throws JsonError with position
   /// Reads and parses a file; JsonError's message starts with the path.
   static Json parseFile(const std::string& path);

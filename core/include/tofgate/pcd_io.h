@@ -42,8 +42,8 @@ std::string serializePcd(const Frame& frame, PcdEncoding encoding);
 
 /// Writes a PCD. With atomic, writes "<path>.part", fsyncs, and renames over path, so a
 /// reader (or a crash) never sees a half-written file.
-void writePcd(const std::string& path, const Frame& frame,
-              PcdEncoding encoding = PcdEncoding::BinaryCompressed, bool atomic = true);
+void writePcd(const std::string& path, const Frame& frame, PcdEncoding encoding = PcdEncoding::BinaryCompressed,
+              bool atomic = true);
 
 const char* toString(PcdEncoding e);
 

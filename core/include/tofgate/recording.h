@@ -62,18 +62,16 @@ double pinholeDeviationM(const Frame& frame, const CameraIntrinsics& in);
 struct RecordingInfo {
   std::string directory;
   RecordingLayout layout = RecordingLayout::Pcd;
-  std::vector<std::string> files;   ///< full paths, in time order (depth16: the depth images)
-  std::vector<double> timestamps_s; ///< one per file
+  std::vector<std::string> files;    ///< full paths, in time order (depth16: the depth images)
+  std::vector<double> timestamps_s;  ///< one per file
   int width = 0, height = 0;
-  double fps = 20.0;                ///< nominal (metadata, --fps, or from timestamps)
+  double fps = 20.0;  ///< nominal (metadata, --fps, or from timestamps)
   bool has_timestamps = false;
-  CameraIntrinsics intrinsics;      ///< from tofgate.json when present
-  std::string source;               ///< from tofgate.json when present
+  CameraIntrinsics intrinsics;                        ///< from tofgate.json when present
+  std::string source;                                 ///< from tofgate.json when present
   AmplitudeKind amplitude_kind = AmplitudeKind::Tof;  ///< depth16: from tofgate.json
   double depth_unit_m = kDepth16UnitM;                ///< depth16: from tofgate.json
-  double durationS() const {
-    return timestamps_s.empty() ? 0.0 : timestamps_s.back() - timestamps_s.front();
-  }
+  double durationS() const { return timestamps_s.empty() ? 0.0 : timestamps_s.back() - timestamps_s.front(); }
 };
 
 /// Opens and validates a recording directory: every PCD's header is read and checked for size
@@ -95,7 +93,7 @@ struct RecordingWriterOptions {
   double fps = 20.0;
   RecordingLayout layout = RecordingLayout::Pcd;
   PcdEncoding encoding = PcdEncoding::BinaryCompressed;  ///< PCD layout
-  int png_level = 1;                                      ///< depth16: zlib level 0..9 (1: 4 % larger than 6, 1.6x faster)
+  int png_level = 1;  ///< depth16: zlib level 0..9 (1: 4 % larger than 6, 1.6x faster)
   std::string source = "unknown";
   CameraIntrinsics intrinsics;
 };

@@ -15,9 +15,9 @@ class SignalsCsvError : public std::runtime_error {
 
 struct SignalsTable {
   std::string header_line;
-  std::vector<std::string> columns;          ///< including "t"
-  std::vector<std::string> raw_rows;         ///< row text without the line ending
-  std::vector<std::vector<double>> values;   ///< values[column][row]; NaN for an empty field
+  std::vector<std::string> columns;         ///< including "t"
+  std::vector<std::string> raw_rows;        ///< row text without the line ending
+  std::vector<std::vector<double>> values;  ///< values[column][row]; NaN for an empty field
   size_t rows() const { return raw_rows.size(); }
   /// Index of a column or -1.
   int column(const std::string& name) const;

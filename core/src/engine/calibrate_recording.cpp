@@ -10,8 +10,8 @@
 
 namespace tofgate {
 
-CalibrateResult calibrateRecording(const std::string& dir, const CalibrateOptions& opt,
-                                   const std::atomic<bool>* cancel, const std::function<void(double)>& progress) {
+CalibrateResult calibrateRecording(const std::string& dir, const CalibrateOptions& opt, const std::atomic<bool>* cancel,
+                                   const std::function<void(double)>& progress) {
   if (opt.every < 1) throw std::invalid_argument("every must be >= 1");
   const std::string tpath = (std::filesystem::path(dir) / "tracker.csv").string();
   if (!std::filesystem::exists(tpath)) throw std::runtime_error(dir + ": no tracker.csv (nothing to calibrate)");

@@ -176,7 +176,7 @@ void Engine::run() {
   double fps_ema = 0;
   // Stall detection (issue 16 §2): the timeout follows the measured frame interval, and the
   // loop waits for a frame only until the deadline, so the hold is published at it.
-  StallWatch watch;  // its override is (re)read at the top of every iteration
+  StallWatch watch;             // its override is (re)read at the top of every iteration
   watch.arrived(steadyNowS());  // the session's start: no frame within the timeout is a stall too
   bool nominal_set = false;
   double last_stall_publish = -INFINITY;
@@ -251,7 +251,8 @@ void Engine::run() {
     // 1.8 of its usual spacings (a driver that lost frames; the gate cannot see this itself
     // when the engine's stall decisions came in between).
     const double cam_period = camera_clock.intervalS();
-    const bool skipped = std::isfinite(prev_cam_t) && std::isfinite(cam_period) && r->t_s - prev_cam_t > 1.8 * cam_period;
+    const bool skipped =
+        std::isfinite(prev_cam_t) && std::isfinite(cam_period) && r->t_s - prev_cam_t > 1.8 * cam_period;
     camera_clock.arrived(r->t_s);
     const bool dropped = r->dropped_frames != dropped_seen || late || skipped;
     dropped_seen = r->dropped_frames;
@@ -395,7 +396,8 @@ void Engine::recorderLoop() {
         t_offset += last_written + last_dt - copy.timestamp_s;
         copy.timestamp_s = last_written + last_dt;
       }
-      if (std::isfinite(last_written) && copy.timestamp_s - last_written < 1.0) last_dt = copy.timestamp_s - last_written;
+      if (std::isfinite(last_written) && copy.timestamp_s - last_written < 1.0)
+        last_dt = copy.timestamp_s - last_written;
       last_written = copy.timestamp_s;
       copy.index = static_cast<std::int64_t>(writer_->framesWritten());
       const auto w0 = std::chrono::steady_clock::now();
@@ -431,8 +433,8 @@ void Engine::recorderLoop() {
       const std::string what = e.what();
       const auto colon = what.rfind(": ");
       const std::string cause = colon == std::string::npos ? what : what.substr(colon + 2);
-      stats_.recording_error = "recording stopped after " + std::to_string(stats_.recorded_frames) + " frames: " + cause +
-                               (cause == what ? "" : " (" + what + ")");
+      stats_.recording_error = "recording stopped after " + std::to_string(stats_.recorded_frames) +
+                               " frames: " + cause + (cause == what ? "" : " (" + what + ")");
     }
   }
 }

@@ -9,9 +9,9 @@
 namespace tofgate {
 
 namespace {
-constexpr EnumName<FaultKind> kFaultKinds[] = {{FaultKind::Stall, "stall"},         {FaultKind::Nan, "nan"},
-                                               {FaultKind::Drop, "drop"},           {FaultKind::ClockJump, "clock-jump"},
-                                               {FaultKind::Burst, "burst"},         {FaultKind::Unplug, "unplug"}};
+constexpr EnumName<FaultKind> kFaultKinds[] = {{FaultKind::Stall, "stall"}, {FaultKind::Nan, "nan"},
+                                               {FaultKind::Drop, "drop"},   {FaultKind::ClockJump, "clock-jump"},
+                                               {FaultKind::Burst, "burst"}, {FaultKind::Unplug, "unplug"}};
 static_assert(std::size(kFaultKinds) == static_cast<size_t>(FaultKind::Unplug) + 1);
 }  // namespace
 
@@ -30,7 +30,8 @@ double defaultFaultAmount(FaultKind k) {
 std::vector<GateReason> expectedReasons(FaultKind k) {
   switch (k) {
     case FaultKind::Stall: return {GateReason::SourceStalled};
-    case FaultKind::Nan: return {GateReason::RoiEmpty, GateReason::TooFewPoints, GateReason::InvalidSample, GateReason::RoiMissing};
+    case FaultKind::Nan:
+      return {GateReason::RoiEmpty, GateReason::TooFewPoints, GateReason::InvalidSample, GateReason::RoiMissing};
     case FaultKind::Drop: return {GateReason::FrameDropped};
     case FaultKind::ClockJump: return {GateReason::ClockJump};
     case FaultKind::Burst: return {GateReason::SourceStalled, GateReason::FrameDropped};
@@ -41,7 +42,9 @@ std::vector<GateReason> expectedReasons(FaultKind k) {
 
 bool parseFaultSpec(const std::string& text, FaultSpec* out, std::string* error) {
   auto fail = [&](const std::string& why) {
-    if (error) *error = "fault '" + text + "': " + why + " (FAULT@T[:D], FAULT one of stall, nan, drop, clock-jump, burst, unplug)";
+    if (error)
+      *error =
+          "fault '" + text + "': " + why + " (FAULT@T[:D], FAULT one of stall, nan, drop, clock-jump, burst, unplug)";
     return false;
   };
   const auto at = text.find('@');
@@ -66,7 +69,8 @@ bool parseFaultSpec(const std::string& text, FaultSpec* out, std::string* error)
 
 FaultInjectingSource::FaultInjectingSource(DepthSource& inner, std::vector<FaultSpec> schedule)
     : inner_(inner), schedule_(std::move(schedule)) {
-  std::stable_sort(schedule_.begin(), schedule_.end(), [](const FaultSpec& a, const FaultSpec& b) { return a.at_s < b.at_s; });
+  std::stable_sort(schedule_.begin(), schedule_.end(),
+                   [](const FaultSpec& a, const FaultSpec& b) { return a.at_s < b.at_s; });
 }
 
 FaultInjectingSource::~FaultInjectingSource() { stop(); }
@@ -183,9 +187,8 @@ void FaultInjectingSource::onInnerFrame(FramePtr f) {
 
 DepthSource::GrabResult FaultInjectingSource::doGrab(Frame& out, std::string* error) {
   std::unique_lock<std::mutex> lk(fmu_);
-  cv_.wait_for(lk, std::chrono::milliseconds(100), [&] {
-    return !queue_.empty() || steadyNowS() < unplug_until_ || stopping();
-  });
+  cv_.wait_for(lk, std::chrono::milliseconds(100),
+               [&] { return !queue_.empty() || steadyNowS() < unplug_until_ || stopping(); });
   const double now = steadyNowS();
   poll(now);
   if (now < unplug_until_) {
@@ -248,7 +251,8 @@ void FaultHoldProbe::publish(const GateSample& s) {
   log_.push_back(Entry{now, s.beam_on, s.reason});
 }
 
-std::vector<FaultHoldProbe::Result> FaultHoldProbe::results(const std::vector<FaultEvent>& events, double window_s) const {
+std::vector<FaultHoldProbe::Result> FaultHoldProbe::results(const std::vector<FaultEvent>& events,
+                                                            double window_s) const {
   std::lock_guard<std::mutex> lk(mu_);
   std::vector<Result> out;
   for (const FaultEvent& e : events) {

@@ -22,7 +22,8 @@ static_assert(std::size(kPipelineStates) == static_cast<size_t>(PipelineState::T
 
 const char* toString(PipelineState s) { return enumName(kPipelineStates, s); }
 
-SignalPipeline::SignalPipeline(PipelineConfig cfg) : cfg_(std::move(cfg)), detector_(cfg_.planes), ratio_(cfg_.ratio_window_s) {
+SignalPipeline::SignalPipeline(PipelineConfig cfg)
+    : cfg_(std::move(cfg)), detector_(cfg_.planes), ratio_(cfg_.ratio_window_s) {
   if (cfg_.table_calibration) locked_table_ = cfg_.table_calibration;
 }
 
@@ -82,8 +83,8 @@ std::shared_ptr<EngineResult> SignalPipeline::process(const FramePtr& frame) {
   }
   // Planes (eq. 3-5 + flood fill + fit).
   auto t0 = clock::now();
-  const bool detect = !locked_table_ || (cfg_.plane_detect_interval > 0 &&
-                                          ++frames_since_planes_ >= cfg_.plane_detect_interval);
+  const bool detect =
+      !locked_table_ || (cfg_.plane_detect_interval > 0 && ++frames_since_planes_ >= cfg_.plane_detect_interval);
   if (detect) {
     r->planes = detector_.detect(*frame);
     frames_since_planes_ = 0;
@@ -117,10 +118,9 @@ std::shared_ptr<EngineResult> SignalPipeline::process(const FramePtr& frame) {
   r->timings.table_ms = msSince(t0);
   if (!locked_table_) {
     r->state = table_est_.count() > 0 ? PipelineState::Settling : PipelineState::NoTable;
-    r->state_message = table_est_.count() > 0
-                           ? "locking the table plane (" + std::to_string(table_est_.count()) + "/" +
-                                 std::to_string(cfg_.table_settle_frames) + " frames)"
-                           : "no table plane found";
+    r->state_message = table_est_.count() > 0 ? "locking the table plane (" + std::to_string(table_est_.count()) + "/" +
+                                                    std::to_string(cfg_.table_settle_frames) + " frames)"
+                                              : "no table plane found";
     invalidSamples();
     r->timings.total_ms = msSince(t_start);
     return r;

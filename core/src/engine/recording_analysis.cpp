@@ -35,7 +35,8 @@ RecordingAnalysis analyseRecording(const std::string& dir, const RecordingAnalys
   std::unique_ptr<TrackerSync> sync;
   TrackerCalibration cal;
   std::string cal_path = opt.calibration;
-  if (cal_path.empty() && fs::exists(fs::path(dir) / "calibration.json")) cal_path = (fs::path(dir) / "calibration.json").string();
+  if (cal_path.empty() && fs::exists(fs::path(dir) / "calibration.json"))
+    cal_path = (fs::path(dir) / "calibration.json").string();
   if (fs::exists(tracker_path)) {
     if (cal_path.empty()) {
       log(dir + " has a tracker stream but no calibration: no marker channels (give --calibration calibration.json)");
@@ -92,7 +93,8 @@ RecordingAnalysis analyseRecording(const std::string& dir, const RecordingAnalys
     out.valid_frames += any;
     if (std::isfinite(r->abdominal_ratio)) out.abdominal_ratio = r->abdominal_ratio;
     out.last_state = toString(r->state);
-    if (k % 200 == 0) log("frame " + std::to_string(k) + "/" + std::to_string(rec.size()) + " (" + out.last_state + ")");
+    if (k % 200 == 0)
+      log("frame " + std::to_string(k) + "/" + std::to_string(rec.size()) + " (" + out.last_state + ")");
     if (opt.progress) opt.progress(static_cast<double>(k + 1) / rec.size());
   }
   out.csv = csv.text();

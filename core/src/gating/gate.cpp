@@ -74,10 +74,8 @@ bool isFailSafe(GateReason r) {
     case GateReason::Open:
     case GateReason::OutsideWindow:
     case GateReason::Reopening:
-    case GateReason::HoldTooLong:
-      return false;
-    default:
-      return true;
+    case GateReason::HoldTooLong: return false;
+    default: return true;
   }
 }
 
@@ -119,8 +117,7 @@ bool GateController::windowFor(const BreathingState& a, double* lo, double* hi) 
       *lo = cfg_.low - std::fabs(cfg_.high);
       *hi = cfg_.low + std::fabs(cfg_.high);
       return true;
-    default:
-      return false;
+    default: return false;
   }
 }
 
@@ -185,8 +182,9 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
       }
     } else {
       margin = std::min(in.value_mm - lo, hi - in.value_mm);
-      hyst = cfg_.mode == GateMode::AmplitudePercent ? cfg_.hysteresis_percent / 100.0 * (a.end_inhale_mm - a.end_exhale_mm)
-                                                     : cfg_.hysteresis_mm;
+      hyst = cfg_.mode == GateMode::AmplitudePercent
+                 ? cfg_.hysteresis_percent / 100.0 * (a.end_inhale_mm - a.end_exhale_mm)
+                 : cfg_.hysteresis_mm;
       hyst = std::min(std::fabs(hyst), (hi - lo) / 4);
     }
     if (r == GateReason::Open) {
@@ -221,8 +219,7 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
   return d;
 }
 
-GatingChannel::GatingChannel(GateConfig gate, BreathingAnalyzerParams analysis)
-    : analyzer_(analysis), gate_(gate) {}
+GatingChannel::GatingChannel(GateConfig gate, BreathingAnalyzerParams analysis) : analyzer_(analysis), gate_(gate) {}
 
 GateDecision GatingChannel::update(const GateInput& in) {
   const bool usable = !in.source_lost && !in.source_stalled && !in.source_paused && in.roi_present;

@@ -40,7 +40,8 @@ std::map<std::string, GateConfig> gateSettingsFromJson(const Json& j) {
     GateConfig c;
     const Json* mode = g.find("mode");
     if (!mode || !mode->isString() || !parseGateMode(mode->string(), &c.mode))
-      throw JsonError("gating settings: \"" + roi + "\": \"mode\" must be one of off, amplitude, amplitude-percent, "
+      throw JsonError("gating settings: \"" + roi +
+                      "\": \"mode\" must be one of off, amplitude, amplitude-percent, "
                       "amplitude-baseline, phase, breath-hold");
     auto num = [&](const char* key, double fallback, double lo, double hi) {
       const Json* v = g.find(key);

@@ -10,10 +10,9 @@ namespace {
 bool sameGate(const GateConfig& a, const GateConfig& b) {
   return a.mode == b.mode && a.low == b.low && a.high == b.high && a.hysteresis_mm == b.hysteresis_mm &&
          a.hysteresis_percent == b.hysteresis_percent && a.hysteresis_rad == b.hysteresis_rad &&
-         a.min_dwell_s == b.min_dwell_s && a.max_hold_s == b.max_hold_s &&
-         a.min_roi_points == b.min_roi_points && a.max_jump_mm == b.max_jump_mm &&
-         a.max_speed_mm_s == b.max_speed_mm_s && a.outlier_quarantine_s == b.outlier_quarantine_s &&
-         a.require_settled == b.require_settled;
+         a.min_dwell_s == b.min_dwell_s && a.max_hold_s == b.max_hold_s && a.min_roi_points == b.min_roi_points &&
+         a.max_jump_mm == b.max_jump_mm && a.max_speed_mm_s == b.max_speed_mm_s &&
+         a.outlier_quarantine_s == b.outlier_quarantine_s && a.require_settled == b.require_settled;
 }
 }  // namespace
 
@@ -52,8 +51,7 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped,
     // report: the tracker's own reason, not "ROI missing".
     if (name.size() > 3 && name.compare(name.size() - 3, 3, "_ap") == 0)
       in.tracker_fault = r.has_tracker ? GateReason::MarkerOutOfView : GateReason::TrackerLost;
-    else
-      in.roi_present = false;
+    else in.roi_present = false;
     const GateDecision d = ch.update(in);
     r.gating.push_back(RoiGating{name, ch.analysis(), d, true});
   }
@@ -97,7 +95,7 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped,
       in.value_mm = v.valid && v.has_channels ? v.ap_mm : NAN;
       in.source_lost = source_lost;
       in.frame_dropped = frame_dropped;
-    in.clock_jump = clock_jump;
+      in.clock_jump = clock_jump;
       if (tracker_down) in.tracker_fault = GateReason::TrackerLost;
       else if (!v.valid && v.reason.find("stale") != std::string::npos) in.tracker_fault = GateReason::TrackerStale;
       else if (!v.valid) in.tracker_fault = GateReason::MarkerOutOfView;

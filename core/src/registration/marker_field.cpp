@@ -134,9 +134,9 @@ std::vector<bool> screenMarkerPairs(const std::vector<int>& ids, const std::vect
         ca /= static_cast<double>(a.size());
         const double move = (T.apply(ca) - ca).norm();
         if (angle > 20.0 || move > 60.0)
-          throw RegistrationError("the marker pairs imply a rigid motion of " + formatFixed(angle, 0) + " deg and " +
-                                  formatFixed(move, 0) +
-                                  " mm between the phases, not breathing: are the marker ids or their order mismatched?");
+          throw RegistrationError(
+              "the marker pairs imply a rigid motion of " + formatFixed(angle, 0) + " deg and " + formatFixed(move, 0) +
+              " mm between the phases, not breathing: are the marker ids or their order mismatched?");
       }
     }
   }

@@ -30,7 +30,8 @@ std::vector<Marker> readMarkersCsv(const std::string& path) {
       if (lineno == 1 && out.empty()) continue;  // header "id,x,y,z"
       throw RegistrationError(path + ":" + std::to_string(lineno) + ": expected 'id,x,y,z' (metres)");
     }
-    if (m.p.norm() > 20.0) throw RegistrationError(path + ":" + std::to_string(lineno) + ": coordinates must be metres");
+    if (m.p.norm() > 20.0)
+      throw RegistrationError(path + ":" + std::to_string(lineno) + ": coordinates must be metres");
     out.push_back(m);
   }
   return out;
@@ -40,7 +41,8 @@ std::string markersCsv(const std::vector<Marker>& ms) {
   std::ostringstream o;
   o << "id,x,y,z\n";
   for (auto& m : ms)  // a '.' decimal point whatever the locale
-    o << m.id << ',' << formatFixed(m.p.x(), 6) << ',' << formatFixed(m.p.y(), 6) << ',' << formatFixed(m.p.z(), 6) << '\n';
+    o << m.id << ',' << formatFixed(m.p.x(), 6) << ',' << formatFixed(m.p.y(), 6) << ',' << formatFixed(m.p.z(), 6)
+      << '\n';
   return o.str();
 }
 

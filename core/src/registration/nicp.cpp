@@ -23,10 +23,10 @@ namespace {
 using Vec3 = Eigen::Vector3d;
 using nicp_detail::Cloud;
 using nicp_detail::Influence;
-using nicp_detail::PointGrid;
 using nicp_detail::makeCloud;
 using nicp_detail::markerInfluence;
 using nicp_detail::medianSpacing;
+using nicp_detail::PointGrid;
 using nicp_detail::SolverFrame;
 using Clock = std::chrono::steady_clock;
 constexpr double kScaleMm = SolverFrame::kScaleMm;  // solver units: 100 mm
@@ -80,9 +80,8 @@ MarkerPairs pairMarkersById(const std::vector<Marker>& source, const std::vector
 }
 
 NicpResult registerNonRigid(const Frame& source, const Frame& target, const std::vector<Marker>& source_markers,
-                            const std::vector<Marker>& target_markers, const NicpParams& prm,
-                            const Frame* source_truth, const std::function<void(const NicpProgress&)>& progress,
-                            const std::atomic<bool>* cancel) {
+                            const std::vector<Marker>& target_markers, const NicpParams& prm, const Frame* source_truth,
+                            const std::function<void(const NicpProgress&)>& progress, const std::atomic<bool>* cancel) {
   const size_t fine = std::clamp<size_t>(prm.fine_stages, 1, prm.stiffness.size());
   if (!prm.coarse_to_fine || prm.stiffness.size() <= fine || source.width < 40 || source.height < 40)
     return registerImpl(source, target, source_markers, target_markers, prm, source_truth, progress, cancel, nullptr);
@@ -101,7 +100,8 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
       if (progress) progress({lo + (hi - lo) * p.fraction, p.stage});
     };
   };
-  NicpResult c = registerImpl(coarse, target, source_markers, target_markers, cp, nullptr, part(0, 0.5), cancel, nullptr);
+  NicpResult c =
+      registerImpl(coarse, target, source_markers, target_markers, cp, nullptr, part(0, 0.5), cancel, nullptr);
   if (c.cancelled) return c;
   Frame init(source.width, source.height);
   for (int v = 0; v < source.height; ++v)
@@ -113,7 +113,8 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
   NicpParams fp = prm;
   fp.coarse_to_fine = false;
   fp.stiffness.assign(prm.stiffness.end() - fine, prm.stiffness.end());
-  NicpResult f = registerImpl(source, target, source_markers, target_markers, fp, source_truth, part(0.5, 1.0), cancel, &init);
+  NicpResult f =
+      registerImpl(source, target, source_markers, target_markers, fp, source_truth, part(0.5, 1.0), cancel, &init);
   f.iterations += c.iterations;
   f.solve_seconds += c.solve_seconds;
   f.rigid_fre_mm = c.rigid_fre_mm;
@@ -141,7 +142,9 @@ struct Deformation {
   std::vector<Eigen::Vector4d> v;
   Eigen::MatrixXd X;
   /// Source point i transformed (mm).
-  Vec3 at(const SolverFrame& f, int i) const { return f.fromSolver((v[i].transpose() * X.block<4, 3>(4 * i, 0)).transpose()); }
+  Vec3 at(const SolverFrame& f, int i) const {
+    return f.fromSolver((v[i].transpose() * X.block<4, 3>(4 * i, 0)).transpose());
+  }
 };
 
 /// Initial X: identity, or Horn's rigid alignment from the markers (normal shooting), plus
@@ -286,7 +289,8 @@ NicpResult registerImpl(const Frame& source, const Frame& target, const std::vec
   PointGrid sgrid;
   sgrid.build(src.p, 10.0);
   // Marker pairs by id, screened (markers off the surface, implausible motions); Auto resolved.
-  const nicp_detail::RegistrationMarkers mk = nicp_detail::prepareMarkers(sgrid, source_markers, target_markers, prm, res);
+  const nicp_detail::RegistrationMarkers mk =
+      nicp_detail::prepareMarkers(sgrid, source_markers, target_markers, prm, res);
   const std::vector<Vec3>&ms = mk.source_mm, &mt = mk.target_mm;
   const bool marker_strategy = prm.correspondence != Correspondence::Euclidean;
   if (prm.stiffness.empty()) throw RegistrationError("empty stiffness schedule");

@@ -112,7 +112,8 @@ double medianSpacing(const Cloud& c) {
   std::vector<double> d;
   for (size_t k = 0; k < c.p.size(); k += 7) {
     const int i = c.pixel[k];
-    if ((i + 1) % c.width != 0 && c.index_of_pixel[i + 1] >= 0) d.push_back((c.p[c.index_of_pixel[i + 1]] - c.p[k]).norm());
+    if ((i + 1) % c.width != 0 && c.index_of_pixel[i + 1] >= 0)
+      d.push_back((c.p[c.index_of_pixel[i + 1]] - c.p[k]).norm());
   }
   return d.empty() ? 5.0 : medianOf(d);
 }
@@ -153,9 +154,9 @@ Influence markerInfluence(const Cloud& src, const std::vector<Vec3>& markers_mm,
 using nicp_detail::PointGrid;
 using nicp_detail::Vec3;
 
-NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target, const std::vector<Marker>& source_markers,
-                                 const std::vector<Marker>& target_markers, const Frame& source,
-                                 const Frame* source_truth) {
+NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target,
+                                 const std::vector<Marker>& source_markers, const std::vector<Marker>& target_markers,
+                                 const Frame& source, const Frame* source_truth) {
   NicpMetrics m;
   std::vector<Vec3> tp;
   for (auto& q : target.points)

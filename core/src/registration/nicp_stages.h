@@ -66,7 +66,7 @@ std::unique_ptr<CorrespondenceStrategy> makeCorrespondence(const NicpParams& prm
 struct DataTerms {
   const std::vector<Eigen::Vector4d>& v;  ///< source points (solver coordinates, homogeneous)
   const std::vector<double>& w;
-  const std::vector<Vec3>& corr;  ///< mm
+  const std::vector<Vec3>& corr;                       ///< mm
   const std::vector<std::pair<int, Vec3>>& landmarks;  ///< (vertex, its target in mm)
   const SolverFrame& frame;
 };
@@ -98,8 +98,7 @@ class NormalEquationSolver {
   void solveFixed(const Eigen::SparseMatrix<double>& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& X,
                   double alpha, Eigen::MatrixXd& Xn, NicpResult& res);
   /// The baseline: a fresh factorisation of A.
-  void solveFresh(const Eigen::SparseMatrix<double>& A, const Eigen::MatrixXd& B, Eigen::MatrixXd& Xn,
-                  NicpResult& res);
+  void solveFresh(const Eigen::SparseMatrix<double>& A, const Eigen::MatrixXd& B, Eigen::MatrixXd& Xn, NicpResult& res);
 
  private:
   struct Impl;

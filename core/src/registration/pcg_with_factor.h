@@ -12,8 +12,8 @@ namespace tofgate::nicp_detail {
 // iterations used, or -1 when some column's residual is still above tol * |b| after max_it
 // (then the caller factorises A itself).
 template <class Factor>
-int pcgWithFactor(const Eigen::SparseMatrix<double>& A, const Factor& M, const Eigen::MatrixXd& B,
-                  Eigen::MatrixXd& X, double tol, int max_it) {
+int pcgWithFactor(const Eigen::SparseMatrix<double>& A, const Factor& M, const Eigen::MatrixXd& B, Eigen::MatrixXd& X,
+                  double tol, int max_it) {
   const int nc = static_cast<int>(B.cols());
   Eigen::MatrixXd R = B;
   R.noalias() -= A * X;

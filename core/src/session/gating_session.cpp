@@ -42,7 +42,8 @@ GatingSession::GatingSession(std::map<std::string, GateConfig> settings) : setti
   // A marker channel still gated from the last session is listed (it holds the beam until its
   // tracker is back or the operator switches it off).
   for (auto& [name, c] : settings_)
-    if (c.mode != GateMode::Off && isMarkerChannel(name) && !contains(roi_names_, name)) marker_channels_.push_back(name);
+    if (c.mode != GateMode::Off && isMarkerChannel(name) && !contains(roi_names_, name))
+      marker_channels_.push_back(name);
 }
 
 GateConfig GatingSession::config(const std::string& channel) const {
@@ -120,15 +121,19 @@ std::pair<double, double> GatingSession::limitsFor(const std::string& channel, G
 
 std::string GatingSession::refusal(const std::string& channel, const GateConfig& c, const EngineResult* r) {
   if (c.mode == GateMode::BreathHold && c.high <= 0) return "breath-hold needs a tolerance > 0 mm";
-  if ((c.mode == GateMode::Amplitude || c.mode == GateMode::AmplitudePercent || c.mode == GateMode::AmplitudeBaseline) &&
+  if ((c.mode == GateMode::Amplitude || c.mode == GateMode::AmplitudePercent ||
+       c.mode == GateMode::AmplitudeBaseline) &&
       !(c.high > c.low))
-    return "the window's high (" + formatGeneral(c.high, 6) + ") must be above its low (" + formatGeneral(c.low, 6) + ")";
-  if (c.mode != GateMode::Amplitude && c.mode != GateMode::BreathHold && c.mode != GateMode::AmplitudeBaseline) return {};
+    return "the window's high (" + formatGeneral(c.high, 6) + ") must be above its low (" + formatGeneral(c.low, 6) +
+           ")";
+  if (c.mode != GateMode::Amplitude && c.mode != GateMode::BreathHold && c.mode != GateMode::AmplitudeBaseline)
+    return {};
   // In the signal's millimetres: the window must overlap what the channel has recently done.
   // Without a signal there is nothing to check against.
   const RoiGating* g = r ? r->gatingFor(channel) : nullptr;
   double lo = INFINITY, hi = -INFINITY;
-  for (double v : {g ? g->analysis.end_exhale_mm : NAN, g ? g->analysis.end_inhale_mm : NAN, gateChannelNowMm(r, channel)})
+  for (double v :
+       {g ? g->analysis.end_exhale_mm : NAN, g ? g->analysis.end_inhale_mm : NAN, gateChannelNowMm(r, channel)})
     if (std::isfinite(v)) {
       lo = std::min(lo, v);
       hi = std::max(hi, v);

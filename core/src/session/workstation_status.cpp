@@ -30,7 +30,8 @@ std::string beamDetail(const EngineResult& r, const std::map<std::string, GateCo
   if (known && it->second.mode != GateMode::Off) d += " " + gateWindowText(it->second);
   const RoiGating* g = r.gatingFor(b.roi);
   if (g && std::isfinite(g->gate.duty_cycle)) d += " - duty " + formatFixed(100 * g->gate.duty_cycle, 0) + " %";
-  if (g && g->analysis.baseline_alarm) d += " - BASELINE DRIFT " + formatFixed(g->analysis.baseline_drift_mm, 1) + " mm";
+  if (g && g->analysis.baseline_alarm)
+    d += " - BASELINE DRIFT " + formatFixed(g->analysis.baseline_drift_mm, 1) + " mm";
   // Every other channel that also decides the beam (all must be open): named, so that an ROI
   // and a marker gated together are both in view.
   std::string others;
@@ -51,9 +52,9 @@ RecordingIndicator recordingIndicator(const EngineStatus& st, double elapsed_s) 
     return {"\u25a0 REC STOPPED - " + st.recording_error + " (press Record to close it)", true};
   const int el = std::max(0, static_cast<int>(elapsed_s));
   auto two = [](int v) { return (v < 10 ? "0" : "") + std::to_string(v); };
-  std::string t = "\u25cf REC " + two(el / 60) + ":" + two(el % 60) + "  " + std::to_string(st.recorded_frames) + " frames";
-  if (st.recording_dropped_frames)
-    t += ", " + std::to_string(st.recording_dropped_frames) + " LOST (disk too slow)";
+  std::string t =
+      "\u25cf REC " + two(el / 60) + ":" + two(el % 60) + "  " + std::to_string(st.recorded_frames) + " frames";
+  if (st.recording_dropped_frames) t += ", " + std::to_string(st.recording_dropped_frames) + " LOST (disk too slow)";
   else if (st.recording_queued_frames >= diskBehindFrames(st.fps_measured))
     t += ", disk behind: " + std::to_string(st.recording_queued_frames) + " frames queued";
   return {t, true};

@@ -199,11 +199,18 @@ const BreathingState& BreathingAnalyzer::update(double t, double v) {
       h = hysteresis();
     }
   }
-  if (y > max_v_) { max_v_ = y; max_t_ = t; }
-  if (y < min_v_) { min_v_ = y; min_t_ = t; }
+  if (y > max_v_) {
+    max_v_ = y;
+    max_t_ = t;
+  }
+  if (y < min_v_) {
+    min_v_ = y;
+    min_t_ = t;
+  }
   // Shortest accepted half cycle: a fixed floor, or a fraction of the recent period (a
   // double-humped breath must not count as two).
-  const double min_half = std::max(p_.min_half_cycle_s, std::isfinite(st_.period_s) ? p_.min_half_cycle_fraction * st_.period_s : 0.0);
+  const double min_half =
+      std::max(p_.min_half_cycle_s, std::isfinite(st_.period_s) ? p_.min_half_cycle_fraction * st_.period_s : 0.0);
   auto longEnough = [&](double te) { return !std::isfinite(last_event_t_) || te - last_event_t_ >= min_half; };
   seg_.emplace_back(t, y);
   while (seg_.size() > 2 && t - seg_.front().first > 60.0) seg_.pop_front();

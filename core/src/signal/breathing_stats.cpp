@@ -13,7 +13,10 @@ BreathingStats breathingStats(const std::vector<double>& t, const std::vector<do
   double m = 0;
   size_t n = 0;
   for (double x : v)
-    if (std::isfinite(x)) { m += x; ++n; }
+    if (std::isfinite(x)) {
+      m += x;
+      ++n;
+    }
   if (n == 0 || !std::isfinite(s.amplitude_mm)) {
     s.amplitude_mm = NAN;
     s.mean_mm = NAN;

@@ -8,8 +8,10 @@
 namespace tofgate {
 
 namespace {
-constexpr EnumName<HeadDirection> kHeadDirections[] = {
-    {HeadDirection::Up, "up"}, {HeadDirection::Down, "down"}, {HeadDirection::Left, "left"}, {HeadDirection::Right, "right"}};
+constexpr EnumName<HeadDirection> kHeadDirections[] = {{HeadDirection::Up, "up"},
+                                                       {HeadDirection::Down, "down"},
+                                                       {HeadDirection::Left, "left"},
+                                                       {HeadDirection::Right, "right"}};
 static_assert(std::size(kHeadDirections) == static_cast<size_t>(HeadDirection::Right) + 1);
 }  // namespace
 
@@ -29,8 +31,7 @@ bool Roi::contains(double x, double y) const {
   const size_t n = polygon.size();
   for (size_t i = 0, j = n - 1; i < n; j = i++) {
     const auto &a = polygon[i], &b = polygon[j];
-    if ((a.y() > y) != (b.y() > y) && x < (b.x() - a.x()) * (y - a.y()) / (b.y() - a.y()) + a.x())
-      in = !in;
+    if ((a.y() > y) != (b.y() > y) && x < (b.x() - a.x()) * (y - a.y()) / (b.y() - a.y()) + a.x()) in = !in;
   }
   return in;
 }
@@ -40,11 +41,15 @@ std::vector<std::uint8_t> Roi::rasterize(int width, int height) const {
   if (polygon.size() < 3) return m;
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
   for (auto& p : polygon) {
-    x0 = std::min(x0, p.x()); x1 = std::max(x1, p.x());
-    y0 = std::min(y0, p.y()); y1 = std::max(y1, p.y());
+    x0 = std::min(x0, p.x());
+    x1 = std::max(x1, p.x());
+    y0 = std::min(y0, p.y());
+    y1 = std::max(y1, p.y());
   }
-  const int v0 = std::max(0, static_cast<int>(std::floor(y0))), v1 = std::min(height - 1, static_cast<int>(std::ceil(y1)));
-  const int u0 = std::max(0, static_cast<int>(std::floor(x0))), u1 = std::min(width - 1, static_cast<int>(std::ceil(x1)));
+  const int v0 = std::max(0, static_cast<int>(std::floor(y0))),
+            v1 = std::min(height - 1, static_cast<int>(std::ceil(y1)));
+  const int u0 = std::max(0, static_cast<int>(std::floor(x0))),
+            u1 = std::min(width - 1, static_cast<int>(std::ceil(x1)));
   for (int v = v0; v <= v1; ++v)
     for (int u = u0; u <= u1; ++u)
       if (contains(u + 0.5, v + 0.5)) m[static_cast<size_t>(v) * width + u] = 1;
@@ -102,7 +107,8 @@ std::vector<Roi> roisFromJson(const Json& j) {
     for (auto& prev : out)
       if (prev.name == r.name) throw JsonError("duplicate ROI name '" + r.name + "'");
     for (char c : r.name)
-      if (c == ',' || c == '"' || c == '\n') throw JsonError("ROI name '" + r.name + "' has a character not allowed in a CSV header");
+      if (c == ',' || c == '"' || c == '\n')
+        throw JsonError("ROI name '" + r.name + "' has a character not allowed in a CSV header");
     std::string type = o.stringOr("type", "rect");
     if (type == "rect") {
       double w = o.numberOr("w", -1), h = o.numberOr("h", -1);
@@ -121,8 +127,8 @@ std::vector<Roi> roisFromJson(const Json& j) {
       throw JsonError("ROI '" + r.name + "': unknown type '" + type + "'");
     }
     std::string col = o.stringOr("color", "");
-    r.color_rgb = col.size() == 7 && col[0] == '#' ? std::stoul(col.substr(1), nullptr, 16)
-                                                    : defaultRoiColor(r.name, out.size());
+    r.color_rgb =
+        col.size() == 7 && col[0] == '#' ? std::stoul(col.substr(1), nullptr, 16) : defaultRoiColor(r.name, out.size());
     out.push_back(r);
   }
   return out;

@@ -77,7 +77,8 @@ void ReferenceSurface::update(const Frame& f, const std::vector<std::uint8_t>& p
       load4(&ref_.points[i], rx, ry, rz);
       const __m128 obs = _mm_and_ps(pat, validMask4(px, py, pz)), known = validMask4(rx, ry, rz);
       const __m128 first = _mm_andnot_ps(known, obs), upd = _mm_and_ps(known, obs);
-      const __m128 cnt = _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&count_[i])), zero));
+      const __m128 cnt =
+          _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&count_[i])), zero));
       const __m128 inc = _mm_min_ps(_mm_add_ps(cnt, one4), vmax);
       const __m128 a = _mm_max_ps(vamin, _mm_div_ps(one4, inc));
       rx = select4(first, px, select4(upd, _mm_add_ps(rx, _mm_mul_ps(a, _mm_sub_ps(px, rx))), rx));
@@ -153,8 +154,7 @@ struct RoiSignal::FrameConstants {
 };
 
 RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::vector<std::uint8_t>& roi,
-                                 const std::vector<std::uint8_t>& usable, double t_s,
-                                 const std::vector<float>* kappa) {
+                                 const std::vector<std::uint8_t>& usable, double t_s, const std::vector<float>* kappa) {
   RoiMeasurement m;
   m.plane = table;
   if (idx_.empty() || idx_.back() >= f.size() || roi.size() != f.size()) rebuild(roi, f.size());
@@ -179,8 +179,8 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
   c.axx = float(axes.ax.x()), c.axy = float(axes.ax.y()), c.axz = float(axes.ax.z());
   c.ayx = float(axes.ay.x()), c.ayy = float(axes.ay.y()), c.ayz = float(axes.ay.z());
   float flo[2] = {INFINITY, INFINITY}, fhi[2] = {-INFINITY, -INFINITY};
-  observePixels(f, usable, kappa, c, flo, fhi);  // pass 1
-  const Displacement d = displacement(c.Lp);     // passes 2 and 3
+  observePixels(f, usable, kappa, c, flo, fhi);       // pass 1
+  const Displacement d = displacement(c.Lp);          // passes 2 and 3
   const ReferenceUpdate ru = updateReferences(d, c);  // pass 4
   const size_t observed = ru.observed, reference = ru.reference, outliers = ru.outliers;
   const double sww_var = ru.sww_var, sw_h0 = ru.sw_h0, sw_ref = ru.sw_ref;
@@ -193,8 +193,8 @@ RoiMeasurement RoiSignal::update(const Frame& f, const Plane& table, const std::
     last_scale_t_ = t_s;
     updateScale();
   }
-  if (reference == 0 || static_cast<int>(observed) < p_.min_points ||
-      observed < p_.min_observed_fraction * reference || !measured) {
+  if (reference == 0 || static_cast<int>(observed) < p_.min_points || observed < p_.min_observed_fraction * reference ||
+      !measured) {
     // Nothing to measure on for stale_s although the ROI's pixels are seen (all outliers: the
     // patient moved by more than the outlier limits): start over.
     if (std::isfinite(last_valid_t_) && t_s - last_valid_t_ > p_.stale_s && outliers > observed) {
@@ -268,8 +268,10 @@ void RoiSignal::observePixels(const Frame& f, const std::vector<std::uint8_t>& u
     u_[k] = kap * (h - h0_[k]);
     last_seen_[k] = t_f;
     const float bx = p.x * axx + p.y * axy + p.z * axz, by = p.x * ayx + p.y * ayy + p.z * ayz;
-    flo[0] = std::min(flo[0], bx); fhi[0] = std::max(fhi[0], bx);
-    flo[1] = std::min(flo[1], by); fhi[1] = std::max(fhi[1], by);
+    flo[0] = std::min(flo[0], bx);
+    fhi[0] = std::max(fhi[0], bx);
+    flo[1] = std::min(flo[1], by);
+    fhi[1] = std::max(fhi[1], by);
   };
   for (const Span& sp : spans_) {
     size_t j = 0;
@@ -315,7 +317,8 @@ void RoiSignal::observePixels(const Frame& f, const std::vector<std::uint8_t>& u
       _mm_storeu_ps(&inv_kap0_[k], select4(obs, ik, ik0));
       storeByteMask4(&in_ref_[k], _mm_or_ps(inref, obs));
       // Variance cap once a pixel has 10 samples (a joining pixel has none).
-      const __m128 cnt = _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&count_[k])), zi));
+      const __m128 cnt =
+          _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&count_[k])), zi));
       const __m128 var = _mm_loadu_ps(&var_[k]);
       const __m128 capm = _mm_andnot_ps(join, _mm_and_ps(_mm_cmpge_ps(cnt, ten), _mm_cmpgt_ps(var, zero)));
       w = select4(capm, _mm_min_ps(w, _mm_div_ps(vcap, var)), w);
@@ -335,10 +338,15 @@ void RoiSignal::observePixels(const Frame& f, const std::vector<std::uint8_t>& u
           }
     }
     alignas(16) float mm[4][4];
-    _mm_store_ps(mm[0], l0); _mm_store_ps(mm[1], h0m); _mm_store_ps(mm[2], l1); _mm_store_ps(mm[3], h1m);
+    _mm_store_ps(mm[0], l0);
+    _mm_store_ps(mm[1], h0m);
+    _mm_store_ps(mm[2], l1);
+    _mm_store_ps(mm[3], h1m);
     for (int q = 0; q < 4; ++q) {
-      flo[0] = std::min(flo[0], mm[0][q]); fhi[0] = std::max(fhi[0], mm[1][q]);
-      flo[1] = std::min(flo[1], mm[2][q]); fhi[1] = std::max(fhi[1], mm[3][q]);
+      flo[0] = std::min(flo[0], mm[0][q]);
+      fhi[0] = std::max(fhi[0], mm[1][q]);
+      flo[1] = std::min(flo[1], mm[2][q]);
+      fhi[1] = std::max(fhi[1], mm[3][q]);
     }
 #endif
     for (; j < sp.len; ++j) one(sp.k0 + j);
@@ -433,7 +441,8 @@ RoiSignal::ReferenceUpdate RoiSignal::updateReferences(const Displacement& d, co
       const __m128 w = _mm_loadu_ps(&w_[k]);
       const __m128 wref = select4(inl, w, _mm_loadu_ps(&wref_[k]));
       _mm_storeu_ps(&wref_[k], wref);
-      const __m128 cnt = _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&count_[k])), zi));
+      const __m128 cnt =
+          _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&count_[k])), zi));
       __m128 h0 = _mm_loadu_ps(&h0_[k]);
       // The level over the reference set (before this frame's update, as in the scalar loop).
       const __m128 lvl = _mm_and_ps(act, _mm_or_ps(inl, _mm_cmpgt_ps(cnt, zero)));
@@ -450,7 +459,8 @@ RoiSignal::ReferenceUpdate RoiSignal::updateReferences(const Displacement& d, co
       _mm_storeu_ps(&h0_[k], h0);
       const __m128 b = _mm_max_ps(vb, _mm_div_ps(one4, _mm_max_ps(cnt, one4)));
       __m128 var = _mm_loadu_ps(&var_[k]);
-      var = select4(_mm_and_ps(inl, _mm_cmpgt_ps(cnt, zero)), _mm_add_ps(var, _mm_mul_ps(b, _mm_sub_ps(_mm_mul_ps(res, res), var))), var);
+      var = select4(_mm_and_ps(inl, _mm_cmpgt_ps(cnt, zero)),
+                    _mm_add_ps(var, _mm_mul_ps(b, _mm_sub_ps(_mm_mul_ps(res, res), var))), var);
       _mm_storeu_ps(&var_[k], var);
       const __m128 cnt2 = select4(inl, _mm_min_ps(_mm_add_ps(cnt, one4), vmax), cnt);
       const __m128i c32 = _mm_cvttps_epi32(cnt2);

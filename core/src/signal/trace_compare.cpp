@@ -22,7 +22,11 @@ double correlationAt(const std::vector<double>& a, const std::vector<double>& b,
   for (long k = std::max(0L, -shift); k < na && k + shift < nb; ++k) {
     const double x = a[k], y = b[k + shift];
     if (!std::isfinite(x) || !std::isfinite(y)) continue;
-    sa += x; sb += y; saa += x * x; sbb += y * y; sab += x * y;
+    sa += x;
+    sb += y;
+    saa += x * x;
+    sbb += y * y;
+    sab += x * y;
     ++n;
   }
   if (n_out) *n_out = n;
@@ -79,7 +83,11 @@ TraceComparison compareTraces(const std::vector<double>& sig_t, const std::vecto
   for (size_t i = 0; i < sig_t.size(); ++i) {
     const double x = sig_v[i], y = interpolateAt(ref_t, ref_v, sig_t[i] + lag);
     if (!std::isfinite(x) || !std::isfinite(y)) continue;
-    sa += x; sb += y; saa += x * x; sbb += y * y; sab += x * y;
+    sa += x;
+    sb += y;
+    saa += x * x;
+    sbb += y * y;
+    sab += x * y;
     d.push_back(x - y);
   }
   const size_t n = d.size();

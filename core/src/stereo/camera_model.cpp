@@ -64,8 +64,8 @@ double epipolarDistancePx(const StereoRig& rig, const Eigen::Vector2d& left_px, 
   const Eigen::Vector2d nl = rig.left.undistortPixel(left_px), nr = rig.right.undistortPixel(right_px);
   const Eigen::Vector3d ul = KL * Eigen::Vector3d(nl.x(), nl.y(), 1.0);
   const Eigen::Vector3d ur = KR * Eigen::Vector3d(nr.x(), nr.y(), 1.0);
-  const Eigen::Vector3d line_r = F * ul;               // in the right image
-  const Eigen::Vector3d line_l = F.transpose() * ur;   // in the left image
+  const Eigen::Vector3d line_r = F * ul;              // in the right image
+  const Eigen::Vector3d line_l = F.transpose() * ur;  // in the left image
   const double dr = std::abs(ur.dot(line_r)) / line_r.head<2>().norm();
   const double dl = std::abs(ul.dot(line_l)) / line_l.head<2>().norm();
   return 0.5 * (dr + dl);

@@ -92,11 +92,14 @@ void computeNormals(const Frame& f, int step, double max_jump_mm, NormalMap& out
       const Point3f &a = f.points[i - step], &b = f.points[i + step], &cu = f.points[i - sW], &cd = f.points[i + sW];
       fast = (d2(a, c) <= jump2) & (d2(b, c) <= jump2) & (d2(cu, c) <= jump2) & (d2(cd, c) <= jump2);
       if (fast) {
-        pl = vec(a); pr = vec(b); pu = vec(cu); pd = vec(cd);
+        pl = vec(a);
+        pr = vec(b);
+        pu = vec(cu);
+        pd = vec(cd);
       }
     }
-    if (!fast && (!pick(u, v, -1, 0, pc, &pl) || !pick(u, v, 1, 0, pc, &pr) ||
-                  !pick(u, v, 0, -1, pc, &pu) || !pick(u, v, 0, 1, pc, &pd)))
+    if (!fast && (!pick(u, v, -1, 0, pc, &pl) || !pick(u, v, 1, 0, pc, &pr) || !pick(u, v, 0, -1, pc, &pu) ||
+                  !pick(u, v, 0, 1, pc, &pd)))
       return;
     const Eigen::Vector3f h = pr - pl, vv = pd - pu;  // eq. 3
     const Eigen::Vector3f n = h.cross(vv);
@@ -184,8 +187,16 @@ bool fitPlaneImpl(const Frame& f, const std::uint32_t* pixels, size_t n, Weight&
       const float x = p.x - ox, y = p.y - oy, z = p.z - oz;
       const float wx = w * x, wy = w * y, wz = w * z;
       if (!(w > 0)) continue;  // also keeps NaN coordinates out
-      s[0] += w; s[1] += wx; s[2] += wy; s[3] += wz;
-      s[4] += wx * x; s[5] += wx * y; s[6] += wx * z; s[7] += wy * y; s[8] += wy * z; s[9] += wz * z;
+      s[0] += w;
+      s[1] += wx;
+      s[2] += wy;
+      s[3] += wz;
+      s[4] += wx * x;
+      s[5] += wx * y;
+      s[6] += wx * z;
+      s[7] += wy * y;
+      s[8] += wy * z;
+      s[9] += wz * z;
     }
     for (int j = 0; j < 10; ++j) S[j] += s[j];
   }
@@ -193,9 +204,8 @@ bool fitPlaneImpl(const Frame& f, const std::uint32_t* pixels, size_t n, Weight&
   if (!(sw > 0)) return false;
   const double mx = S[1] / sw, my = S[2] / sw, mz = S[3] / sw;
   Eigen::Matrix3d cov;
-  cov << S[4] / sw - mx * mx, S[5] / sw - mx * my, S[6] / sw - mx * mz,
-         S[5] / sw - mx * my, S[7] / sw - my * my, S[8] / sw - my * mz,
-         S[6] / sw - mx * mz, S[8] / sw - my * mz, S[9] / sw - mz * mz;
+  cov << S[4] / sw - mx * mx, S[5] / sw - mx * my, S[6] / sw - mx * mz, S[5] / sw - mx * my, S[7] / sw - my * my,
+      S[8] / sw - my * mz, S[6] / sw - mx * mz, S[8] / sw - my * mz, S[9] / sw - mz * mz;
   const Eigen::Vector3d c(mx + ox, my + oy, mz + oz);
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
   es.computeDirect(cov);
@@ -213,14 +223,18 @@ bool fitPlaneImpl(const Frame& f, const std::uint32_t* pixels, size_t n, Weight&
 
 namespace plane_stages {
 bool fitPlaneAmplitudeWeighted(const Frame& g, const std::vector<std::uint32_t>& px, Plane* out) {
-  return fitPlaneImpl(g, px.data(), px.size(), [&](size_t k) { return weightOf(g, px[k]); }, out, nullptr);
+  return fitPlaneImpl(
+      g, px.data(), px.size(), [&](size_t k) { return weightOf(g, px[k]); }, out, nullptr);
 }
 }  // namespace plane_stages
 
-bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels,
-              const std::vector<float>* weights, Plane* out, Eigen::Vector3d* centroid_out) {
-  if (weights) return fitPlaneImpl(f, pixels.data(), pixels.size(), [&](size_t k) { return (*weights)[k]; }, out, centroid_out);
-  return fitPlaneImpl(f, pixels.data(), pixels.size(), [](size_t) { return 1.0f; }, out, centroid_out);
+bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels, const std::vector<float>* weights, Plane* out,
+              Eigen::Vector3d* centroid_out) {
+  if (weights)
+    return fitPlaneImpl(
+        f, pixels.data(), pixels.size(), [&](size_t k) { return (*weights)[k]; }, out, centroid_out);
+  return fitPlaneImpl(
+      f, pixels.data(), pixels.size(), [](size_t) { return 1.0f; }, out, centroid_out);
 }
 
 PlaneAxes::PlaneAxes(const Eigen::Vector3d& n) {
@@ -270,7 +284,8 @@ bool binNormals(const Frame& g, const NormalMap& normals, double bin_deg, std::v
     for (int k = 0; k < kLut; ++k) {
       const double q = -1.0 + (k + 0.5) * 2.0 / kLut;
       const double t = q / (1.0 - std::fabs(q));
-      lut[k] = static_cast<std::int16_t>(std::clamp(static_cast<int>((std::atan(t) * 180 / M_PI + 90.0) / bin_deg), 0, nb - 1));
+      lut[k] = static_cast<std::int16_t>(
+          std::clamp(static_cast<int>((std::atan(t) * 180 / M_PI + 90.0) / bin_deg), 0, nb - 1));
     }
     lut_bin_deg = bin_deg;
   }
@@ -314,10 +329,8 @@ bool binNormals(const Frame& g, const NormalMap& normals, double bin_deg, std::v
       _mm_store_si128(reinterpret_cast<__m128i*>(ix), _mm_cvttps_epi32(_mm_mul_ps(_mm_add_ps(qx, one), half)));
       _mm_store_si128(reinterpret_cast<__m128i*>(iy), _mm_cvttps_epi32(_mm_mul_ps(_mm_add_ps(qy, one), half)));
       for (int j = 0; j < 4; ++j) {
-        if (ok >> j & 1)
-          addPixel(i0 + j, std::clamp(ix[j], 0, kLut - 1), std::clamp(iy[j], 0, kLut - 1));
-        else
-          bin_of[i0 + j] = -1;
+        if (ok >> j & 1) addPixel(i0 + j, std::clamp(ix[j], 0, kLut - 1), std::clamp(iy[j], 0, kLut - 1));
+        else bin_of[i0 + j] = -1;
       }
     }
   }
@@ -364,7 +377,10 @@ std::vector<int> histogramPeaks(const NormalBins& bins, double peak_fraction) {
           int x = bx + dx, y = by + dy;
           if ((dx || dy) && x >= 0 && y >= 0 && x < nb && y < nb) {
             double o = hist[y * nb + x];
-            if (o > v || (o == v && (y * nb + x) < (by * nb + bx))) { is_max = false; break; }
+            if (o > v || (o == v && (y * nb + x) < (by * nb + bx))) {
+              is_max = false;
+              break;
+            }
           }
         }
       if (is_max) peaks.push_back(by * nb + bx);

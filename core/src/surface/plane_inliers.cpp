@@ -23,7 +23,10 @@ struct InlierAcc {
   double ss = 0, cx = 0, cy = 0, cz = 0;     // all rows
   size_t n = 0;
   void flushRow() {
-    ss += rss; cx += rcx; cy += rcy; cz += rcz;
+    ss += rss;
+    cx += rcx;
+    cy += rcy;
+    cz += rcz;
     rss = rcx = rcy = rcz = 0;
   }
 
@@ -42,7 +45,8 @@ struct InlierAcc {
     for (; u + 4 <= count; u += 4) {
       __m128 X, Y, Z;
       load4(p + u, X, Y, Z);
-      const __m128 h = _mm_add_ps(_mm_add_ps(_mm_mul_ps(vnx, X), _mm_mul_ps(vny, Y)), _mm_add_ps(_mm_mul_ps(vnz, Z), vd));
+      const __m128 h =
+          _mm_add_ps(_mm_add_ps(_mm_mul_ps(vnx, X), _mm_mul_ps(vny, Y)), _mm_add_ps(_mm_mul_ps(vnz, Z), vd));
       const __m128 in = _mm_cmple_ps(_mm_and_ps(h, vabs), vtight);  // false for NaN
       static constexpr std::uint8_t kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
       n += kBits[_mm_movemask_ps(in)];
@@ -58,12 +62,23 @@ struct InlierAcc {
       h1 = _mm_max_ps(h1, _mm_or_ps(_mm_and_ps(in, py), _mm_andnot_ps(in, vninf)));
     }
     alignas(16) float b[4][4], mm[4][4];
-    _mm_store_ps(b[0], sh); _mm_store_ps(b[1], sx); _mm_store_ps(b[2], sy); _mm_store_ps(b[3], sz);
-    _mm_store_ps(mm[0], l0); _mm_store_ps(mm[1], h0); _mm_store_ps(mm[2], l1); _mm_store_ps(mm[3], h1);
+    _mm_store_ps(b[0], sh);
+    _mm_store_ps(b[1], sx);
+    _mm_store_ps(b[2], sy);
+    _mm_store_ps(b[3], sz);
+    _mm_store_ps(mm[0], l0);
+    _mm_store_ps(mm[1], h0);
+    _mm_store_ps(mm[2], l1);
+    _mm_store_ps(mm[3], h1);
     for (int j = 0; j < 4; ++j) {
-      rss += b[0][j]; rcx += b[1][j]; rcy += b[2][j]; rcz += b[3][j];
-      lo0 = std::min(lo0, mm[0][j]); hi0 = std::max(hi0, mm[1][j]);
-      lo1 = std::min(lo1, mm[2][j]); hi1 = std::max(hi1, mm[3][j]);
+      rss += b[0][j];
+      rcx += b[1][j];
+      rcy += b[2][j];
+      rcz += b[3][j];
+      lo0 = std::min(lo0, mm[0][j]);
+      hi0 = std::max(hi0, mm[1][j]);
+      lo1 = std::min(lo1, mm[2][j]);
+      hi1 = std::max(hi1, mm[3][j]);
     }
 #endif
     for (; u < count; ++u) {
@@ -76,8 +91,10 @@ struct InlierAcc {
       rcx += in ? q.x : 0.0f;
       rcy += in ? q.y : 0.0f;
       rcz += in ? q.z : 0.0f;
-      lo0 = std::min(lo0, in ? x : INFINITY); hi0 = std::max(hi0, in ? x : -INFINITY);
-      lo1 = std::min(lo1, in ? y : INFINITY); hi1 = std::max(hi1, in ? y : -INFINITY);
+      lo0 = std::min(lo0, in ? x : INFINITY);
+      hi0 = std::max(hi0, in ? x : -INFINITY);
+      lo1 = std::min(lo1, in ? y : INFINITY);
+      hi1 = std::max(hi1, in ? y : -INFINITY);
     }
   }
   bool isInlier(const Point3f& q) const { return std::fabs(nx * q.x + ny * q.y + nz * q.z + d) <= tight; }
@@ -106,11 +123,17 @@ std::vector<DetectedPlane> measureInliers(const Frame& f, const Frame& g, int s,
     axes.emplace_back(dps[k].plane.normal);
     InlierAcc& a = acc[k];
     const Eigen::Vector3d& n = dps[k].plane.normal;
-    a.nx = float(n.x()); a.ny = float(n.y()); a.nz = float(n.z());
+    a.nx = float(n.x());
+    a.ny = float(n.y());
+    a.nz = float(n.z());
     a.d = float(dps[k].plane.distance_m);
     a.tight = float(std::max(prm.fill_tight_sigma * planes[k].rms, prm.fill_tight_min_mm * 1e-3));
-    a.axx = float(axes[k].ax.x()); a.axy = float(axes[k].ax.y()); a.axz = float(axes[k].ax.z());
-    a.ayx = float(axes[k].ay.x()); a.ayy = float(axes[k].ay.y()); a.ayz = float(axes[k].ay.z());
+    a.axx = float(axes[k].ax.x());
+    a.axy = float(axes[k].ax.y());
+    a.axz = float(axes[k].ax.z());
+    a.ayx = float(axes[k].ay.x());
+    a.ayy = float(axes[k].ay.y());
+    a.ayz = float(axes[k].ay.z());
   }
   label.assign(N, -1);
   for (size_t k = 0; k < P; ++k)

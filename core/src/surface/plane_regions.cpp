@@ -136,7 +136,10 @@ std::vector<GridPlane> growPlanes(const Frame& g, int s, const NormalMap& normal
       float best = INFINITY;
       for (auto i : members) {
         float d = (vec(g.points[i]) - mean).squaredNorm();
-        if (d < best) { best = d; seed = i; }
+        if (d < best) {
+          best = d;
+          seed = i;
+        }
       }
       const Eigen::Vector3f ps = vec(g.points[seed]);
       const int mark = static_cast<int>(gplanes.size());
@@ -144,12 +147,15 @@ std::vector<GridPlane> growPlanes(const Frame& g, int s, const NormalMap& normal
       const float loose = static_cast<float>(prm.fill_loose_mm * 1e-3);
       // Pixels without a normal (next to holes) may join if close to the seed plane.
       const float no_normal_tol = static_cast<float>(prm.fill_tight_min_mm * 1e-3);
-      fill.grow(seed, [&](std::uint32_t j) {
-        const Eigen::Vector3f& n = normals.normals[j];
-        const float dist = std::fabs(nref.dot(vec(g.points[j]) - ps));
-        const bool no_normal = !(n.z() == n.z());  // missing normals are NaN in all components
-        return ((n.dot(nref) >= cos_fill) & (dist <= loose)) | (no_normal & (dist <= no_normal_tol));
-      }, filled, mark);
+      fill.grow(
+          seed,
+          [&](std::uint32_t j) {
+            const Eigen::Vector3f& n = normals.normals[j];
+            const float dist = std::fabs(nref.dot(vec(g.points[j]) - ps));
+            const bool no_normal = !(n.z() == n.z());  // missing normals are NaN in all components
+            return ((n.dot(nref) >= cos_fill) & (dist <= loose)) | (no_normal & (dist <= no_normal_tol));
+          },
+          filled, mark);
       if (static_cast<int>(filled.size()) < prm.min_points) {
         reject(filled, seed);
         continue;
@@ -171,12 +177,16 @@ std::vector<GridPlane> growPlanes(const Frame& g, int s, const NormalMap& normal
       const Eigen::Vector3f nf = pl.normal.cast<float>();
       const float cos_loose = static_cast<float>(std::cos(deg2rad(std::min(60.0, 1.5 * prm.fill_normal_deg))));
       const float tightf = static_cast<float>(tight), df = static_cast<float>(pl.distance_m);
-      fill.grow(seed, [&](std::uint32_t j) {
-        const Point3f& q = g.points[j];
-        const Eigen::Vector3f& n = normals.normals[j];
-        const bool no_normal = !(n.z() == n.z());
-        return (std::fabs(nf.x() * q.x + nf.y() * q.y + nf.z() * q.z + df) <= tightf) & (no_normal | (n.dot(nf) >= cos_loose));
-      }, filled, mark);
+      fill.grow(
+          seed,
+          [&](std::uint32_t j) {
+            const Point3f& q = g.points[j];
+            const Eigen::Vector3f& n = normals.normals[j];
+            const bool no_normal = !(n.z() == n.z());
+            return (std::fabs(nf.x() * q.x + nf.y() * q.y + nf.z() * q.z + df) <= tightf) &
+                   (no_normal | (n.dot(nf) >= cos_loose));
+          },
+          filled, mark);
       if (static_cast<int>(filled.size()) < prm.min_points) {
         reject(filled, seed);
         continue;

@@ -27,9 +27,9 @@ bool fitPlaneAmplitudeWeighted(const Frame& g, const std::vector<std::uint32_t>&
 /// Step 2: the 2-D histogram of the normals' angles (alpha_x, alpha_y) in bins of delta_B,
 /// each normal adding its weight, and the grid's pixels bucketed by bin.
 struct NormalBins {
-  int nb = 0;                          ///< bins per angle (180 degrees / delta_B)
-  std::vector<double> hist;            ///< nb x nb, index alpha_y bin * nb + alpha_x bin
-  double total = 0;                    ///< the histogram's total weight
+  int nb = 0;                            ///< bins per angle (180 degrees / delta_B)
+  std::vector<double> hist;              ///< nb x nb, index alpha_y bin * nb + alpha_x bin
+  double total = 0;                      ///< the histogram's total weight
   std::vector<std::uint32_t> bin_start;  ///< pixels of bin b: bin_px[bin_start[b] .. bin_start[b + 1])
   std::vector<std::uint32_t> bin_px;
 };

@@ -104,10 +104,14 @@ std::int32_t findRoot(std::vector<Run>& runs, std::int32_t x) {
 class RowFlags {
  public:
   RowFlags(const Plane& table, const PatientSegmentationParams& p, int width)
-      : nx_(static_cast<float>(table.normal.x())), ny_(static_cast<float>(table.normal.y())),
-        nz_(static_cast<float>(table.normal.z())), d_(static_cast<float>(table.distance_m)),
-        lo_(static_cast<float>(p.min_height_mm * 1e-3)), hi_(static_cast<float>(p.max_height_mm * 1e-3)),
-        jump2_(static_cast<float>(std::pow(p.max_depth_jump_mm * 1e-3, 2))), flags(width) {}
+      : nx_(static_cast<float>(table.normal.x())),
+        ny_(static_cast<float>(table.normal.y())),
+        nz_(static_cast<float>(table.normal.z())),
+        d_(static_cast<float>(table.distance_m)),
+        lo_(static_cast<float>(p.min_height_mm * 1e-3)),
+        hi_(static_cast<float>(p.max_height_mm * 1e-3)),
+        jump2_(static_cast<float>(std::pow(p.max_depth_jump_mm * 1e-3, 2))),
+        flags(width) {}
 
   void compute(const Point3f* row, const Point3f* up) {
     const int W = static_cast<int>(flags.size());

@@ -136,7 +136,8 @@ double lagSigma(const std::vector<const ToolTrace*>& who, const std::vector<std:
       const double t = tt[j] + lag;
       while (i + 1 < tc.size() && tc[i + 1] < t) ++i;
       if (!std::isfinite(x[j]) || i == 0 || i + 2 >= tc.size() || tc[i] > t || tc[i + 1] - tc[i] > 0.1) continue;
-      if (!std::isfinite(sig[i - 1]) || !std::isfinite(sig[i]) || !std::isfinite(sig[i + 1]) || !std::isfinite(sig[i + 2]))
+      if (!std::isfinite(sig[i - 1]) || !std::isfinite(sig[i]) || !std::isfinite(sig[i + 1]) ||
+          !std::isfinite(sig[i + 2]))
         continue;
       const double w = (t - tc[i]) / (tc[i + 1] - tc[i]);
       const double d0 = (sig[i + 1] - sig[i - 1]) / (tc[i + 1] - tc[i - 1]);

@@ -80,7 +80,8 @@ std::vector<Marker> trackerLandmarks(const TrackerRecording& rec, const TrackerC
   std::vector<Marker> out;
   for (size_t k = 0; k < rec.tools.size(); ++k) {
     Eigen::Vector3d p;
-    if (sync.at(rec.tools[k], t, &p)) out.push_back(Marker{static_cast<int>(k) + 1, cal.camera_from_tracker * (1e-3 * p)});
+    if (sync.at(rec.tools[k], t, &p))
+      out.push_back(Marker{static_cast<int>(k) + 1, cal.camera_from_tracker * (1e-3 * p)});
   }
   return out;
 }

@@ -89,7 +89,8 @@ struct SheetSurface {
     for (int it = 0; it < 6; ++it) {
       const Vec3 d = t * ray - c;
       const double x1 = e1.dot(d), x2 = e2.dot(d);
-      const double g = n.dot(d) - (coef(0) + coef(1) * x1 + coef(2) * x2 + coef(3) * x1 * x1 + coef(4) * x1 * x2 + coef(5) * x2 * x2);
+      const double g = n.dot(d) - (coef(0) + coef(1) * x1 + coef(2) * x2 + coef(3) * x1 * x1 + coef(4) * x1 * x2 +
+                                   coef(5) * x2 * x2);
       const double dg = n.dot(ray) - ((coef(1) + 2 * coef(3) * x1 + coef(4) * x2) * e1.dot(ray) +
                                       (coef(2) + coef(4) * x1 + 2 * coef(5) * x2) * e2.dot(ray));
       if (std::fabs(dg) < 1e-9) break;

@@ -7,7 +7,6 @@
 
 namespace tofgate {
 
-
 void TrackerSampleFilter::reset() {
   last_t_ = -1e300;
   last_update_.clear();

@@ -43,7 +43,8 @@ bool readFields(const std::string& text, const std::string& name, std::map<std::
     if (trim(line).empty()) continue;
     const size_t eq = line.find(" = ");
     if (eq == std::string_view::npos)
-      throw TrackerFormatError(name + ": line " + std::to_string(line_no) + ": not 'Key = Value' (not a metafile header)");
+      throw TrackerFormatError(name + ": line " + std::to_string(line_no) +
+                               ": not 'Key = Value' (not a metafile header)");
     const std::string_view key = trim(line.substr(0, eq)), value = trim(line.substr(eq + 3));
     if (key == "ElementDataFile") {
       done = true;  // the (absent) image data follows
@@ -60,8 +61,10 @@ bool readFields(const std::string& text, const std::string& name, std::map<std::
       double d;
       // (A frame number beyond 10^9 is refused: found by fuzz_plus_sequence, "Seq_Frame1e97_..."
       // overflowed the conversion to long.)
-      if (us == std::string_view::npos || !parseNumber(key.substr(9, us - 9), &d) || d < 0 || d > 1e9 || d != std::floor(d))
-        throw TrackerFormatError(name + ": line " + std::to_string(line_no) + ": bad frame key '" + std::string(key) + "'");
+      if (us == std::string_view::npos || !parseNumber(key.substr(9, us - 9), &d) || d < 0 || d > 1e9 ||
+          d != std::floor(d))
+        throw TrackerFormatError(name + ": line " + std::to_string(line_no) + ": bad frame key '" + std::string(key) +
+                                 "'");
       idx = static_cast<long>(d);
     }
     const std::string_view field = key.substr(us + 1);
@@ -100,7 +103,8 @@ ToolPose toolPose(const FrameFields& fr, const std::string& tool, long idx, cons
     const size_t sp = v.find(' ');
     double d;
     if (!parseNumber(v.substr(0, sp), &d))
-      throw TrackerFormatError(name + ": frame " + std::to_string(idx) + " " + tool + ": not a number in the transform");
+      throw TrackerFormatError(name + ": frame " + std::to_string(idx) + " " + tool +
+                               ": not a number in the transform");
     if (k < 16) m(k / 4, k % 4) = d;
     ++k;
     v = sp == std::string_view::npos ? std::string_view() : v.substr(sp + 1);
@@ -110,14 +114,14 @@ ToolPose toolPose(const FrameFields& fr, const std::string& tool, long idx, cons
                              std::to_string(k) + " numbers, not 16");
   ToolStatus st = ToolStatus::Ok;
   if (auto it = fr.status.find(tool); it != fr.status.end() && !parseToolStatus(it->second, &st))
-    throw TrackerFormatError(name + ": frame " + std::to_string(idx) + " " + tool + ": unknown status '" +
-                             it->second + "'");
+    throw TrackerFormatError(name + ": frame " + std::to_string(idx) + " " + tool + ": unknown status '" + it->second +
+                             "'");
   p.status = st;
   if (st == ToolStatus::Ok && !poseFromMatrix(m, &p.p_mm, &p.q)) {
     ++report.invalid_poses;
     if (report.invalid_poses <= 5)
       report.warnings.push_back("frame " + std::to_string(idx) + " " + tool +
-                                    ": OK with a matrix that is not a rigid transform: read as MISSING");
+                                ": OK with a matrix that is not a rigid transform: read as MISSING");
     p.status = ToolStatus::Missing;
   }
   if (p.status != ToolStatus::Ok) {
@@ -183,7 +187,8 @@ std::string serializePlusSequence(const TrackerRecording& rec) {
   std::string out =
       "ObjectType = Image\nNDims = 3\nAnatomicalOrientation = RAI\nBinaryData = True\n"
       "BinaryDataByteOrderMSB = False\nCenterOfRotation = 0 0 0\nCompressedData = False\n"
-      "DimSize = 0 0 " + std::to_string(rec.samples.size()) +
+      "DimSize = 0 0 " +
+      std::to_string(rec.samples.size()) +
       "\nKinds = domain domain list\nElementSpacing = 1 1 1\nElementType = MET_OTHER\nOffset = 0 0 0\n"
       "TransformMatrix = 1 0 0 0 1 0 0 0 1\nUltrasoundImageOrientation = XX\nUltrasoundImageType = XX\n";
   char idx[24];

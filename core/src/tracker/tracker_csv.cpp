@@ -62,7 +62,8 @@ TrackerRecording parseTrackerCsv(const std::string& text, const std::string& nam
     auto bad = [&](const std::string& why) -> TrackerRecording {
       if (!complete) {  // the writer was killed mid-line: every completed line is kept
         ++rec.report.truncated_lines;
-        rec.report.warnings.push_back("line " + std::to_string(line_no) + " is incomplete (recording interrupted): dropped");
+        rec.report.warnings.push_back("line " + std::to_string(line_no) +
+                                      " is incomplete (recording interrupted): dropped");
         return rec;
       }
       throw TrackerFormatError(name + ": line " + std::to_string(line_no) + ": " + why);
@@ -85,7 +86,8 @@ TrackerRecording parseTrackerCsv(const std::string& text, const std::string& nam
       if (!p.p_mm.allFinite() || !std::isfinite(qn) || std::fabs(qn - 1.0) > 1e-3) {
         ++rec.report.invalid_poses;
         if (rec.report.invalid_poses <= 5)
-          rec.report.warnings.push_back("line " + std::to_string(line_no) + ": OK with an invalid pose (NaN or a non-unit quaternion): read as MISSING");
+          rec.report.warnings.push_back("line " + std::to_string(line_no) +
+                                        ": OK with an invalid pose (NaN or a non-unit quaternion): read as MISSING");
         p.status = ToolStatus::Missing;
         p.p_mm.setConstant(NAN);
         p.q = Eigen::Quaterniond::Identity();
@@ -108,8 +110,8 @@ TrackerRecording parseTrackerCsv(const std::string& text, const std::string& nam
     if (t < last_t) {
       ++rec.report.time_reversals;
       if (rec.report.time_reversals <= 5)
-        rec.report.warnings.push_back("line " + std::to_string(line_no) + ": time goes back from " + formatFixed(last_t, 6) +
-                                      " to " + formatFixed(t, 6) + " s: dropped");
+        rec.report.warnings.push_back("line " + std::to_string(line_no) + ": time goes back from " +
+                                      formatFixed(last_t, 6) + " to " + formatFixed(t, 6) + " s: dropped");
       continue;
     }
     last_t = t;

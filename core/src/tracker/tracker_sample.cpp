@@ -13,8 +13,9 @@ namespace tofgate {
 namespace {
 // The names, then PLUS's other statuses as aliases.
 constexpr EnumName<ToolStatus> kToolStatuses[] = {
-    {ToolStatus::Ok, "OK"},           {ToolStatus::OutOfView, "OUT_OF_VIEW"}, {ToolStatus::Missing, "MISSING"},
-    {ToolStatus::OutOfView, "OUT_OF_VOLUME"}, {ToolStatus::Missing, "INVALID"}, {ToolStatus::Missing, "REQ_TIMEOUT"},
+    {ToolStatus::Ok, "OK"},           {ToolStatus::OutOfView, "OUT_OF_VIEW"},
+    {ToolStatus::Missing, "MISSING"}, {ToolStatus::OutOfView, "OUT_OF_VOLUME"},
+    {ToolStatus::Missing, "INVALID"}, {ToolStatus::Missing, "REQ_TIMEOUT"},
     {ToolStatus::Missing, "UNKNOWN"}, {ToolStatus::Missing, "DISABLED"}};
 }  // namespace
 

@@ -61,7 +61,8 @@ cv::Mat asMat(const GreyImage& img) {
 
 // Mean grey level around the centre of the quad of corners (r, c), (r, c+1), (r+1, c), (r+1, c+1).
 double quadMean(const cv::Mat& m, const std::vector<cv::Point2f>& p, int cols, int r, int c) {
-  const cv::Point2f q = (p[r * cols + c] + p[r * cols + c + 1] + p[(r + 1) * cols + c] + p[(r + 1) * cols + c + 1]) * 0.25f;
+  const cv::Point2f q =
+      (p[r * cols + c] + p[r * cols + c + 1] + p[(r + 1) * cols + c] + p[(r + 1) * cols + c + 1]) * 0.25f;
   double s = 0;
   int n = 0;
   for (int dy = -2; dy <= 2; ++dy)
@@ -246,7 +247,8 @@ StereoRig calibrateStereo(const std::vector<StereoPairFiles>& pairs, const Board
     const GreyImage L = readGreyImage(pf.left), R = readGreyImage(pf.right);
     if (L.width != R.width || L.height != R.height)
       throw StereoError(pf.right + ": image size " + std::to_string(R.width) + "x" + std::to_string(R.height) +
-                        " differs from " + pf.left + " (" + std::to_string(L.width) + "x" + std::to_string(L.height) + ")");
+                        " differs from " + pf.left + " (" + std::to_string(L.width) + "x" + std::to_string(L.height) +
+                        ")");
     if (size.width == 0) {
       size = cv::Size(L.width, L.height);
       size_file = pf.left;
@@ -257,7 +259,8 @@ StereoRig calibrateStereo(const std::vector<StereoPairFiles>& pairs, const Board
     }
     const BoardDetection dl = detectBoard(L, board), dr = detectBoard(R, board);
     if (!dl.found || !dr.found) {
-      const std::string which = !dl.found && !dr.found ? pf.left + " and " + pf.right : (!dl.found ? pf.left : pf.right);
+      const std::string which =
+          !dl.found && !dr.found ? pf.left + " and " + pf.right : (!dl.found ? pf.left : pf.right);
       rig.skipped.push_back(fs::path(pf.left).filename().string() + ": board " + std::to_string(board.cols) + "x" +
                             std::to_string(board.rows) + " not found in " + which);
       continue;

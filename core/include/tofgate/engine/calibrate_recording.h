@@ -23,16 +23,16 @@ namespace tofgate {
 struct CalibrateOptions {
   double fps = 20.0;  ///< for recordings without timestamps.csv
   HeadDirection head = HeadDirection::Up;
-  int every = 5;  ///< every N-th frame's sheets are paired (the lag uses every frame)
-  std::vector<Roi> rois;             ///< empty: the automatic thorax / abdomen ROIs
-  std::optional<Plane> table;        ///< an empty-table calibration, if the operator has one
+  int every = 5;               ///< every N-th frame's sheets are paired (the lag uses every frame)
+  std::vector<Roi> rois;       ///< empty: the automatic thorax / abdomen ROIs
+  std::optional<Plane> table;  ///< an empty-table calibration, if the operator has one
 };
 
 struct CalibrateResult {
   TrackerCalibration calibration;  ///< camera_from_tracker, lag_s, fre_mm, tre_mm, markers_used
   LagEstimate lag;                 ///< the lag used (refined when lag_refined_by_roi)
   bool lag_refined_by_roi = false;
-  std::string lag_note;            ///< why it was not refined
+  std::string lag_note;  ///< why it was not refined
   SpatialEstimate spatial;
   size_t frames = 0, frames_used = 0;  ///< all frames; frames whose sheets were paired
 };

@@ -51,8 +51,8 @@ struct EngineStatus {
   std::uint64_t recording_heap_returns = 0;
   /// Camera time of the recording's first frame (its frames are written from t = 0); NaN before.
   double recording_start_camera_s = NAN;
-  double stall_timeout_ms = NAN;   ///< the timeout in force (from the measured frame interval)
-  BeamState beam;                  ///< the last gate decision
+  double stall_timeout_ms = NAN;  ///< the timeout in force (from the measured frame interval)
+  BeamState beam;                 ///< the last gate decision
   std::uint64_t gate_decisions = 0;
   bool has_tracker = false;
   SourceStatus tracker;
@@ -102,7 +102,8 @@ class Engine {
   }
   /// Starts writing every processed frame to a new recording directory (DESIGN.md layout) on
   /// a writer thread; with a tracker attached also tracker.csv (every sample, fsynced) and,
-  /// when calibrated, calibration.json with the lag to the recording's time base. Returns false with *error on failure (e.g. directory not empty).
+  /// when calibrated, calibration.json with the lag to the recording's time base. Returns false with *error on failure
+  /// (e.g. directory not empty).
   bool startRecording(const std::string& dir, std::string* error);
   /// Layout of the next recordings: Auto (default) writes the compact depth16 layout when the
   /// frames are the pinhole image of the camera's intrinsics, the PCD layout otherwise.

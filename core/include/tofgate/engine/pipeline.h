@@ -59,27 +59,27 @@ struct EngineResult {
   double t_s = 0;
   PipelineState state = PipelineState::NoData;
   std::string state_message;
-  std::vector<DetectedPlane> planes;   ///< without pixel lists (dropped to keep results light)
+  std::vector<DetectedPlane> planes;  ///< without pixel lists (dropped to keep results light)
   std::optional<Plane> table;
   std::shared_ptr<const std::vector<std::uint8_t>> patient_mask;
   size_t patient_points = 0;
-  std::vector<Roi> rois;               ///< the ROI set used for this frame
+  std::vector<Roi> rois;  ///< the ROI set used for this frame
   std::uint64_t roi_version = 0;
-  std::vector<RoiSample> samples;      ///< one per ROI, same order
-  double abdominal_ratio = NAN;        ///< 0..1 over the last 20 s
+  std::vector<RoiSample> samples;  ///< one per ROI, same order
+  double abdominal_ratio = NAN;    ///< 0..1 over the last 20 s
   double valid_fraction = 0;
   StageTimings timings;
-  double latency_ms = NAN;             ///< capture (device) to result, when known
-  std::uint64_t dropped_frames = 0;    ///< by the engine's ring buffer so far
+  double latency_ms = NAN;           ///< capture (device) to result, when known
+  std::uint64_t dropped_frames = 0;  ///< by the engine's ring buffer so far
   // The tracker at this frame's time (filled by the engine when a MarkerSource is attached).
   bool has_tracker = false;
-  SourceStatus tracker;                ///< the tracker's state (TRACKING = Streaming, Lost, ...)
-  std::vector<MarkerValue> markers;    ///< one per tool seen so far
+  SourceStatus tracker;              ///< the tracker's state (TRACKING = Streaming, Lost, ...)
+  std::vector<MarkerValue> markers;  ///< one per tool seen so far
   // Gating (filled by the engine's GatingStage; empty when the pipeline runs alone).
-  std::vector<RoiGating> gating;       ///< one per ROI, same order as samples
+  std::vector<RoiGating> gating;  ///< one per ROI, same order as samples
   BeamState beam;
-  bool frameless = false;              ///< published because frames stopped (stall / loss)
-  double gate_latency_ms = NAN;        ///< frame capture to gate decision, when known
+  bool frameless = false;        ///< published because frames stopped (stall / loss)
+  double gate_latency_ms = NAN;  ///< frame capture to gate decision, when known
   const RoiGating* gatingFor(const std::string& name) const {
     for (auto& g : gating)
       if (g.roi == name) return &g;

@@ -21,10 +21,10 @@
 namespace tofgate {
 
 struct RecordingAnalysisOptions {
-  PipelineConfig pipeline;      ///< head direction, table calibration (an empty-table capture)
-  std::vector<Roi> rois;        ///< empty: the automatic thorax / abdomen ROIs
-  double fps = 20.0;            ///< for recordings without timestamps.csv
-  std::string calibration;      ///< tracker calibration JSON; empty: <dir>/calibration.json if any
+  PipelineConfig pipeline;                    ///< head direction, table calibration (an empty-table capture)
+  std::vector<Roi> rois;                      ///< empty: the automatic thorax / abdomen ROIs
+  double fps = 20.0;                          ///< for recordings without timestamps.csv
+  std::string calibration;                    ///< tracker calibration JSON; empty: <dir>/calibration.json if any
   const std::atomic<bool>* cancel = nullptr;  ///< polled per frame (a few ms each)
   /// 0..1 after every frame, from the calling thread.
   std::function<void(double fraction)> progress;
@@ -36,15 +36,15 @@ struct RecordingAnalysis {
   std::vector<std::string> columns;  ///< after "t": thorax_mm, abdomen_mm, <roi>_mm..., marker columns
   std::string csv;                   ///< the signals CSV, header and one row per frame
   size_t frames = 0;
-  size_t valid_frames = 0;           ///< frames with at least one valid ROI signal
+  size_t valid_frames = 0;               ///< frames with at least one valid ROI signal
   double median_ms = NAN, p99_ms = NAN;  ///< the pipeline's time per frame
-  double abdominal_ratio = NAN;      ///< the last valid one
+  double abdominal_ratio = NAN;          ///< the last valid one
   std::string last_state;
-  std::optional<Plane> last_table;   ///< camera frame, metres (the marker channels' table frame)
-  std::string calibration;           ///< the tracker calibration used ("": no marker channels)
-  std::vector<std::string> tools;    ///< the tracker's tools, in the columns' order
+  std::optional<Plane> last_table;                 ///< camera frame, metres (the marker channels' table frame)
+  std::string calibration;                         ///< the tracker calibration used ("": no marker channels)
+  std::vector<std::string> tools;                  ///< the tracker's tools, in the columns' order
   std::vector<unsigned long> marker_valid_frames;  ///< per tool
-  bool cancelled = false;            ///< csv is then incomplete: do not write it
+  bool cancelled = false;                          ///< csv is then incomplete: do not write it
 };
 
 /// Throws RecordingError (unreadable recording or frame), std::runtime_error (a calibration

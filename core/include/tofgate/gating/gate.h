@@ -7,9 +7,9 @@
 //   1. fail-safe causes close the gate in the same sample: source lost, source stalled
 //      (no frame within the engine's stall timeout, StallWatch: 2 x the measured frame
 //      interval), camera clock jump, frame dropped (ring overflow, a frame gated later than
-//      the stall timeout, or a time gap > 1.8 x the usual spacing), ROI missing, ROI empty / fewer than min_roi_points, invalid (NaN)
-//      value, outlier jump (|dv| > max_jump_mm + max_speed_mm_s * dt; the gate then stays
-//      closed for outlier_quarantine_s), analysis not settled (first breaths, or after a gap);
+//      the stall timeout, or a time gap > 1.8 x the usual spacing), ROI missing, ROI empty / fewer than min_roi_points,
+//      invalid (NaN) value, outlier jump (|dv| > max_jump_mm + max_speed_mm_s * dt; the gate then stays closed for
+//      outlier_quarantine_s), analysis not settled (first breaths, or after a gap);
 //   2. outside the window: closed at once (the beam is never on outside the window);
 //   3. inside the window but closed: it opens only when the sample is at least the
 //      hysteresis margin inside the window and the gate has been closed for min_dwell_s;
@@ -39,8 +39,8 @@ const char* toString(GateMode m);
 bool parseGateMode(const std::string& s, GateMode* out);
 
 enum class GateReason : std::uint8_t {
-  Open,             ///< beam enabled
-  Off,              ///< gating not configured for this ROI
+  Open,  ///< beam enabled
+  Off,   ///< gating not configured for this ROI
   SourceLost,
   SourceStalled,
   FrameDropped,
@@ -51,7 +51,7 @@ enum class GateReason : std::uint8_t {
   OutlierJump,
   NotSettled,
   OutsideWindow,
-  Reopening,        ///< back inside, waiting for the hysteresis margin / minimum dwell
+  Reopening,  ///< back inside, waiting for the hysteresis margin / minimum dwell
   HoldTooLong,
   // A marker channel (issue 14 §5: a tracker marker's AP channel gated like an ROI).
   MarkerOutOfView,  ///< the marker is not seen (out of view, occluded, not identified)
@@ -78,7 +78,7 @@ struct GateConfig {
   double max_jump_mm = 4.0;
   double max_speed_mm_s = 80.0;
   double outlier_quarantine_s = 0.3;
-  bool require_settled = true;      ///< also for Amplitude and BreathHold modes
+  bool require_settled = true;  ///< also for Amplitude and BreathHold modes
 
   /// A window in the mode's units, every other setting at its default.
   static GateConfig window(GateMode m, double lo, double hi) {

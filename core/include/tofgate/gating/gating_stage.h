@@ -25,7 +25,7 @@ struct RoiGating {
 struct BeamState {
   bool on = false;
   GateReason reason = GateReason::Off;
-  std::string roi;     ///< the ROI that decided (the first closed one, or the gating ROI)
+  std::string roi;  ///< the ROI that decided (the first closed one, or the gating ROI)
   double value_mm = NAN, phase_rad = NAN;
 };
 

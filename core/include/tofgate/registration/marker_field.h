@@ -63,7 +63,6 @@ class MarkerField {
 ///    backwards is a 180 deg turn - is not breathing).
 std::vector<bool> screenMarkerPairs(const std::vector<int>& ids, const std::vector<Eigen::Vector3d>& from_mm,
                                     const std::vector<Eigen::Vector3d>& to_mm,
-                                    const std::vector<double>& surface_distance_mm,
-                                    std::vector<std::string>* warnings);
+                                    const std::vector<double>& surface_distance_mm, std::vector<std::string>* warnings);
 
 }  // namespace tofgate

@@ -58,7 +58,7 @@ enum class NicpSolver {
   /// optimised serial BLAS that scripts/deps.sh installs, libopenblas0-serial, it factorises
   /// 2.3-2.9x faster than SimplicialLDLT here; with the reference BLAS it is slower)
   Cholmod,
-  WarmCG,          ///< conjugate gradients (Jacobi preconditioner) warm-started from the last X
+  WarmCG,  ///< conjugate gradients (Jacobi preconditioner) warm-started from the last X
 };
 const char* toString(NicpSolver s);
 bool parseNicpSolver(const std::string& s, NicpSolver* out);
@@ -67,10 +67,10 @@ bool cholmodAvailable();
 
 struct NicpParams {
   std::vector<double> stiffness{50, 20, 10};  ///< alpha schedule (decreasing; measured best at sigma 3 mm)
-  double gamma = 1.0;               ///< weight of the translation in the stiffness term
-  double beta = 1.0;                ///< landmark weight (markers), 0 = no landmark term
-  double epsilon_mm = 0.05;         ///< inner loop: largest point change below this
-  double damping = 1e-3;            ///< eps ||X - X_prev||^2 (solver units): keeps flat patches regular
+  double gamma = 1.0;                         ///< weight of the translation in the stiffness term
+  double beta = 1.0;                          ///< landmark weight (markers), 0 = no landmark term
+  double epsilon_mm = 0.05;                   ///< inner loop: largest point change below this
+  double damping = 1e-3;                      ///< eps ||X - X_prev||^2 (solver units): keeps flat patches regular
   int max_inner = 2;
   double max_distance_mm = 25.0;
   double max_normal_angle_deg = 45.0;
@@ -84,9 +84,9 @@ struct NicpParams {
   /// source points nearest each marker. Both 0: radius 10 %.
   double marker_radius_percent = 0;
   double marker_knn_percent = 0;
-  bool fixed_pattern = true;        ///< false: the baseline (fresh factorisation every iteration)
+  bool fixed_pattern = true;  ///< false: the baseline (fresh factorisation every iteration)
   NicpSolver solver = cholmodAvailable() ? NicpSolver::Cholmod : NicpSolver::SimplicialLDLT;
-  double cg_tolerance = 1e-6;       ///< WarmCG relative residual
+  double cg_tolerance = 1e-6;  ///< WarmCG relative residual
   /// Direct solvers: within a stiffness stage the matrix changes only where correspondences
   /// switch on or off, so the later iterations solve by conjugate gradients preconditioned
   /// with the stage's factorisation (refactorising when that needs more than reuse_max_cg
@@ -116,10 +116,10 @@ struct NicpMetrics {
   // Correspondence map: how many registered source points have each target point as their
   // nearest; histogram[k] = target points chosen k times (k = 1 is ideal).
   std::vector<unsigned> correspondence_histogram;
-  double marker_error_mm = NAN;         ///< registered position at each source marker vs its target marker
-  double marker_assignment_error_mm = NAN;  ///< mean over the 9 source points nearest each marker
+  double marker_error_mm = NAN;                    ///< registered position at each source marker vs its target marker
+  double marker_assignment_error_mm = NAN;         ///< mean over the 9 source points nearest each marker
   double truth_mean_mm = NAN, truth_p95_mm = NAN;  ///< against source_truth, when given
-  double before_truth_mean_mm = NAN;    ///< |source - truth| before registration
+  double before_truth_mean_mm = NAN;               ///< |source - truth| before registration
   /// The same within 3 pixels of the source's outline or the image edge (the border) and
   /// inside it: where the target is missing the registration must not drag the source.
   double truth_border_mean_mm = NAN, truth_interior_mean_mm = NAN, before_truth_border_mean_mm = NAN;
@@ -134,20 +134,20 @@ struct NicpStage {
 };
 
 struct NicpResult {
-  Frame registered;                     ///< same size as the source; NaN where not registered
+  Frame registered;  ///< same size as the source; NaN where not registered
   NicpMetrics metrics;
   int iterations = 0;
   double seconds = 0;
   double solve_seconds = 0;
-  int factorisations = 0;               ///< numeric factorisations (direct solvers)
-  int cg_iterations = 0;                ///< conjugate-gradient steps on a reused factorisation
+  int factorisations = 0;  ///< numeric factorisations (direct solvers)
+  int cg_iterations = 0;   ///< conjugate-gradient steps on a reused factorisation
   bool cancelled = false;
-  double rigid_fre_mm = NAN;            ///< normal shooting: Horn FRE of the markers
-  size_t correspondences = 0;           ///< weighted correspondences in the last iteration
+  double rigid_fre_mm = NAN;                                  ///< normal shooting: Horn FRE of the markers
+  size_t correspondences = 0;                                 ///< weighted correspondences in the last iteration
   Correspondence correspondence = Correspondence::Euclidean;  ///< the strategy used (Auto resolved)
-  size_t markers_used = 0;              ///< marker pairs after screening
-  bool marker_field = false;            ///< started from the markers' displacement field
-  std::vector<std::string> warnings;    ///< markers dropped by the screening, ...
+  size_t markers_used = 0;                                    ///< marker pairs after screening
+  bool marker_field = false;                                  ///< started from the markers' displacement field
+  std::vector<std::string> warnings;                          ///< markers dropped by the screening, ...
   std::vector<NicpStage> stages;
 };
 
@@ -161,9 +161,9 @@ NicpResult registerNonRigid(const Frame& source, const Frame& target, const std:
                             const std::atomic<bool>* cancel = nullptr);
 
 /// Evaluation of any registered cloud against the target (and the truth when given).
-NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target, const std::vector<Marker>& source_markers,
-                                 const std::vector<Marker>& target_markers, const Frame& source,
-                                 const Frame* source_truth);
+NicpMetrics evaluateRegistration(const Frame& registered, const Frame& target,
+                                 const std::vector<Marker>& source_markers, const std::vector<Marker>& target_markers,
+                                 const Frame& source, const Frame* source_truth);
 
 /// Markers CSV "id,x,y,z" (metres, header optional). Errors name the file and line.
 std::vector<Marker> readMarkersCsv(const std::string& path);

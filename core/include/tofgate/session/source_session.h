@@ -47,13 +47,13 @@ struct TrackerChoice {
 /// A source plus the controls its kind offers (empty functions: not offered).
 struct SourceHandle {
   std::unique_ptr<DepthSource> source;
-  std::string kind;                          ///< "sim", "recording" or "camera"
-  std::function<void(bool)> set_unplugged;   ///< simulated cable pull
-  std::function<void(bool)> set_paused;      ///< players
+  std::string kind;                         ///< "sim", "recording" or "camera"
+  std::function<void(bool)> set_unplugged;  ///< simulated cable pull
+  std::function<void(bool)> set_paused;     ///< players
   std::function<void(double)> seek_fraction;
   std::function<double()> position_fraction;
-  std::function<double()> position_s;        ///< recording time of the next frame (s from its start)
-  double duration_s = 0;                     ///< recording length (s)
+  std::function<double()> position_s;  ///< recording time of the next frame (s from its start)
+  double duration_s = 0;               ///< recording length (s)
   std::function<void(double)> set_speed;
   /// The source's own markers (tracker / simulated skin markers) at a frame of its stream:
   /// ids and positions (m, camera frame). Empty function: the source has none.

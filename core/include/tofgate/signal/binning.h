@@ -15,10 +15,10 @@
 namespace tofgate {
 
 struct BinnedTrace {
-  std::vector<double> phase_rad;      ///< NaN where undefined
-  std::vector<int> phase_bin;         ///< -1 where undefined
-  std::vector<int> amplitude_bin;     ///< -1 for a NaN value
-  std::vector<int> inhale;            ///< 1 inhale, 0 exhale, -1 undefined
+  std::vector<double> phase_rad;   ///< NaN where undefined
+  std::vector<int> phase_bin;      ///< -1 where undefined
+  std::vector<int> amplitude_bin;  ///< -1 for a NaN value
+  std::vector<int> inhale;         ///< 1 inhale, 0 exhale, -1 undefined
   std::vector<double> end_exhale_t_s, end_inhale_t_s;
 };
 

@@ -33,15 +33,15 @@
 namespace tofgate {
 
 struct BreathingAnalyzerParams {
-  double filter_window_s = 0.2;       ///< causal moving average (delay = half of it)
-  double min_hysteresis_mm = 0.3;     ///< smallest excursion accepted as a breath extreme
-  double hysteresis_fraction = 0.25;  ///< of the recent breath amplitude
-  double min_half_cycle_s = 0.4;      ///< shortest accepted inhale or exhale ...
+  double filter_window_s = 0.2;          ///< causal moving average (delay = half of it)
+  double min_hysteresis_mm = 0.3;        ///< smallest excursion accepted as a breath extreme
+  double hysteresis_fraction = 0.25;     ///< of the recent breath amplitude
+  double min_half_cycle_s = 0.4;         ///< shortest accepted inhale or exhale ...
   double min_half_cycle_fraction = 0.0;  ///< ... or this fraction of the recent period
-  double startup_window_s = 8.0;      ///< range used for h before the first breath is seen
-  int history = 5;                    ///< breaths kept for the medians and CVs
-  double max_gap_s = 1.0;             ///< a longer gap restarts the extreme detector
-  double baseline_tolerance_mm = 3.0; ///< drift of the end-exhale level that raises the alarm
+  double startup_window_s = 8.0;         ///< range used for h before the first breath is seen
+  int history = 5;                       ///< breaths kept for the medians and CVs
+  double max_gap_s = 1.0;                ///< a longer gap restarts the extreme detector
+  double baseline_tolerance_mm = 3.0;    ///< drift of the end-exhale level that raises the alarm
 };
 
 enum class BreathEvent { None, EndExhale, EndInhale };
@@ -51,23 +51,23 @@ struct BreathingState {
   double value_mm = NAN;     ///< raw input (NaN: invalid sample)
   double filtered_mm = NAN;  ///< causal moving average
   bool valid = false;
-  bool settled = false;      ///< two end-inhales and two end-exhales seen since the last restart
-  double phase_rad = NAN;    ///< [0, 2pi), NaN until settled or after a gap
+  bool settled = false;                   ///< two end-inhales and two end-exhales seen since the last restart
+  double phase_rad = NAN;                 ///< [0, 2pi), NaN until settled or after a gap
   BreathEvent event = BreathEvent::None;  ///< detected with this sample
   double event_t_s = NAN;                 ///< when the extreme happened (earlier than t_s)
   double event_value_mm = NAN;
-  double period_s = NAN;          ///< median of the recent cycles
-  double amplitude_mm = NAN;      ///< median peak-to-trough of the recent half cycles
-  double period_cv = NAN;         ///< coefficient of variation (regularity: small is regular)
+  double period_s = NAN;      ///< median of the recent cycles
+  double amplitude_mm = NAN;  ///< median peak-to-trough of the recent half cycles
+  double period_cv = NAN;     ///< coefficient of variation (regularity: small is regular)
   double amplitude_cv = NAN;
-  double inhale_fraction = NAN;   ///< inhale time / period
-  double end_exhale_mm = NAN;     ///< median recent end-exhale level (the baseline)
-  double end_inhale_mm = NAN;     ///< median recent end-inhale level
+  double inhale_fraction = NAN;        ///< inhale time / period
+  double end_exhale_mm = NAN;          ///< median recent end-exhale level (the baseline)
+  double end_inhale_mm = NAN;          ///< median recent end-inhale level
   double baseline_reference_mm = NAN;  ///< end-exhale level when the analysis settled
   double baseline_drift_mm = NAN;
-  bool baseline_alarm = false;    ///< |drift| > baseline_tolerance_mm
-  int breaths = 0;                ///< end-exhales seen so far
-  int scale_relearned = 0;        ///< times the amplitude scale was re-learnt without a gap
+  bool baseline_alarm = false;  ///< |drift| > baseline_tolerance_mm
+  int breaths = 0;              ///< end-exhales seen so far
+  int scale_relearned = 0;      ///< times the amplitude scale was re-learnt without a gap
 };
 
 class BreathingAnalyzer {

@@ -18,7 +18,9 @@ class BreathingRatio {
   void reset() { s_.clear(); }
 
  private:
-  struct S { double t, th, ab; };
+  struct S {
+    double t, th, ab;
+  };
   double window_s_;
   std::deque<S> s_;
 };

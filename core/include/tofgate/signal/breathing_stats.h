@@ -8,7 +8,7 @@ namespace tofgate {
 
 struct BreathingStats {
   double amplitude_mm = 0;
-  double rate_bpm = 0;   ///< NaN when fewer than two cycles are in the window
+  double rate_bpm = 0;  ///< NaN when fewer than two cycles are in the window
   double mean_mm = 0;
 };
 

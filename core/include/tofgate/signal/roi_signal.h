@@ -57,25 +57,25 @@ namespace tofgate {
 struct RoiSignalParams {
   double reference_time_constant_s = 10.0;  ///< per-pixel shape reference (never the level)
   double variance_time_constant_s = 5.0;    ///< per-pixel residual variance
-  double outlier_mm = 30.0;           ///< |u - L| beyond this: not this surface
-  double min_observed_fraction = 0.3; ///< of the reference set; fewer: sample invalid
+  double outlier_mm = 30.0;                 ///< |u - L| beyond this: not this surface
+  double min_observed_fraction = 0.3;       ///< of the reference set; fewer: sample invalid
   int min_points = 20;
-  double stale_s = 10.0;              ///< unobserved this long: leaves the reference set
-  double settle_min_s = 1.0;          ///< settling lasts at least ...
-  double settle_max_s = 3.0;          ///< ... and at most this long
-  double free_variance_ratio = 2.0;   ///< residual variance up to this x the model's: full weight
+  double stale_s = 10.0;             ///< unobserved this long: leaves the reference set
+  double settle_min_s = 1.0;         ///< settling lasts at least ...
+  double settle_max_s = 3.0;         ///< ... and at most this long
+  double free_variance_ratio = 2.0;  ///< residual variance up to this x the model's: full weight
 };
 
 struct RoiMeasurement {
   bool valid = false;
-  bool settling = false;         ///< still learning the ROI (height_mm provisional, not valid)
-  double height_mm = NAN;        ///< the signal: ROI plane height above the table
+  bool settling = false;              ///< still learning the ROI (height_mm provisional, not valid)
+  double height_mm = NAN;             ///< the signal: ROI plane height above the table
   double statistical_sigma_mm = NAN;  ///< standard error of height_mm from the pixels' variances
-  size_t observed = 0;           ///< pixels used this frame (inliers)
-  size_t reference = 0;          ///< pixels in the reference set
+  size_t observed = 0;                ///< pixels used this frame (inliers)
+  size_t reference = 0;               ///< pixels in the reference set
   size_t outliers = 0;
-  Plane plane;                   ///< the ROI plane (parallel to the table)
-  Eigen::Vector3d corners[4];    ///< bounding box of the ROI points on the ROI plane
+  Plane plane;                 ///< the ROI plane (parallel to the table)
+  Eigen::Vector3d corners[4];  ///< bounding box of the ROI points on the ROI plane
 };
 
 /// The slowly updated (time constant 10 s) reference surface of the patient, shared by all
@@ -108,8 +108,7 @@ class RoiSignal {
   /// (ReferenceSurface::interior(), or the patient mask). kappa: per-pixel gain correction
   /// (width*height, 0 = do not use) or nullptr (all 1).
   RoiMeasurement update(const Frame& f, const Plane& table, const std::vector<std::uint8_t>& roi_mask,
-                        const std::vector<std::uint8_t>& usable, double t_s,
-                        const std::vector<float>* kappa = nullptr);
+                        const std::vector<std::uint8_t>& usable, double t_s, const std::vector<float>* kappa = nullptr);
   /// The reference set (read-only, for inspection): ROI pixel indices in order and each one's
   /// reference height above the table at zero displacement (m); meaningful where joined.
   const std::vector<std::uint32_t>& referencePixels() const { return idx_; }
@@ -152,9 +151,9 @@ class RoiSignal {
   std::vector<std::uint16_t> count_;
   std::vector<std::uint8_t> in_ref_;
   std::vector<float> u_, w_, scratch_;  // per-frame: contribution (NaN: unused), weight
-  double L_ = 0;            // displacement (m) since the first frame
-  double C_ = NAN;          // reference height (m), fixed at settling
-  double s2_ = NAN;         // median of var_k * w_k: the model's variance scale
+  double L_ = 0;                        // displacement (m) since the first frame
+  double C_ = NAN;                      // reference height (m), fixed at settling
+  double s2_ = NAN;                     // median of var_k * w_k: the model's variance scale
   double t_first_ = NAN, last_t_ = NAN, last_scale_t_ = NAN, last_valid_t_ = NAN;
   bool settled_ = false;
 };

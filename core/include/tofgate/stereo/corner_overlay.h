@@ -13,7 +13,7 @@
 namespace tofgate::stereo {
 
 struct CornerDistanceSummary {
-  int corners = 0, on_surface = 0;   ///< all, and those with a surface under them
+  int corners = 0, on_surface = 0;  ///< all, and those with a surface under them
   double median_mm = NAN, max_abs_mm = NAN;
 };
 

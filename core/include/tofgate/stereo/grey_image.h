@@ -10,8 +10,7 @@ struct GreyImage {
   std::vector<std::uint8_t> pixels;  ///< width * height, row 0 first
 
   GreyImage() = default;
-  GreyImage(int w, int h, std::uint8_t fill = 0)
-      : width(w), height(h), pixels(static_cast<size_t>(w) * h, fill) {}
+  GreyImage(int w, int h, std::uint8_t fill = 0) : width(w), height(h), pixels(static_cast<size_t>(w) * h, fill) {}
   std::uint8_t at(int x, int y) const { return pixels[static_cast<size_t>(y) * width + x]; }
   std::uint8_t& at(int x, int y) { return pixels[static_cast<size_t>(y) * width + x]; }
 };

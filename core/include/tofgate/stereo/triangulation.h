@@ -18,19 +18,19 @@
 namespace tofgate::stereo {
 
 struct TriangulationOptions {
-  double pixel_sigma = 0.1;   ///< corner localisation noise (px, per axis) for the covariance
-  double max_ray_gap = 2.0;   ///< rig units; rays farther apart are rejected
+  double pixel_sigma = 0.1;  ///< corner localisation noise (px, per axis) for the covariance
+  double max_ray_gap = 2.0;  ///< rig units; rays farther apart are rejected
   int max_iterations = 20;
 };
 
 struct TriangulatedPoint {
   int id = 0;
-  Eigen::Vector3d X = Eigen::Vector3d::Constant(NAN);  ///< left camera frame, rig units
-  double reprojection_rms_px = NAN;  ///< RMS over the 4 residual components (both images)
-  double ray_gap = NAN;              ///< closest distance of the two rays, rig units
+  Eigen::Vector3d X = Eigen::Vector3d::Constant(NAN);           ///< left camera frame, rig units
+  double reprojection_rms_px = NAN;                             ///< RMS over the 4 residual components (both images)
+  double ray_gap = NAN;                                         ///< closest distance of the two rays, rig units
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Constant(NAN);  ///< rig units^2
-  double sigma = NAN;                ///< sqrt(trace(covariance)), rig units
-  bool accepted = false;             ///< false: ray gap too large or behind a camera
+  double sigma = NAN;                                           ///< sqrt(trace(covariance)), rig units
+  bool accepted = false;                                        ///< false: ray gap too large or behind a camera
 };
 
 /// One correspondence. Never throws; a rejected point has accepted == false.

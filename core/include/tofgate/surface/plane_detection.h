@@ -26,19 +26,19 @@
 namespace tofgate {
 
 struct PlaneDetectionParams {
-  int normal_step_px = 4;          ///< half-baseline of the central differences (full-res px)
-  double max_depth_jump_mm = 50;   ///< neighbours farther apart than this: no normal / no fill
-  double bin_deg = 5.0;            ///< delta_B, histogram bin size
-  double peak_fraction = 0.01;     ///< delta_H as a fraction of the histogram's total weight
-  double fill_normal_deg = 30.0;   ///< flood fill: max angle between a normal and the reference
-  double fill_loose_mm = 40.0;     ///< first fill: max distance to the seed plane
-  double fill_tight_sigma = 4.0;   ///< refined fill: max distance in units of the fit's RMS ...
-  double fill_tight_min_mm = 12.0; ///< ... but at least this
-  double merge_deg = 10.0;         ///< merge candidates: normals within this, offsets within
-  double merge_mm = 25.0;          ///< 2x this, and the union's fit RMS <= 1.2x the worse patch's
-  int min_points = 60;             ///< smallest plane (analysis-grid points)
+  int normal_step_px = 4;           ///< half-baseline of the central differences (full-res px)
+  double max_depth_jump_mm = 50;    ///< neighbours farther apart than this: no normal / no fill
+  double bin_deg = 5.0;             ///< delta_B, histogram bin size
+  double peak_fraction = 0.01;      ///< delta_H as a fraction of the histogram's total weight
+  double fill_normal_deg = 30.0;    ///< flood fill: max angle between a normal and the reference
+  double fill_loose_mm = 40.0;      ///< first fill: max distance to the seed plane
+  double fill_tight_sigma = 4.0;    ///< refined fill: max distance in units of the fit's RMS ...
+  double fill_tight_min_mm = 12.0;  ///< ... but at least this
+  double merge_deg = 10.0;          ///< merge candidates: normals within this, offsets within
+  double merge_mm = 25.0;           ///< 2x this, and the union's fit RMS <= 1.2x the worse patch's
+  int min_points = 60;              ///< smallest plane (analysis-grid points)
   int max_planes = 6;
-  bool keep_pixels = false;        ///< fill DetectedPlane::pixels (full resolution)
+  bool keep_pixels = false;           ///< fill DetectedPlane::pixels (full resolution)
   int target_analysis_points = 7000;  ///< frames are decimated to about this many for the search
 };
 
@@ -62,8 +62,8 @@ struct PlaneAxes {
 
 struct DetectedPlane {
   Plane plane;
-  size_t inliers = 0;            ///< full-resolution pixels of the plane
-  double rms_mm = 0;             ///< RMS distance of the inliers to the plane
+  size_t inliers = 0;  ///< full-resolution pixels of the plane
+  double rms_mm = 0;   ///< RMS distance of the inliers to the plane
   Eigen::Vector3d centroid{0, 0, 0};
   Eigen::Vector3d bbox_corners[4];  ///< projected points' bounding box in the plane (camera frame)
   double bbox_size_m[2] = {0, 0};   ///< extent along the box's two in-plane axes
@@ -81,8 +81,8 @@ void computeNormals(const Frame& f, int step_px, double max_depth_jump_mm, Norma
 
 /// Weighted least-squares plane (PCA) through the given pixels; weights may be empty (uniform).
 /// Returns false if fewer than 3 valid points or degenerate.
-bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels,
-              const std::vector<float>* weights, Plane* out, Eigen::Vector3d* centroid = nullptr);
+bool fitPlane(const Frame& f, const std::vector<std::uint32_t>& pixels, const std::vector<float>* weights, Plane* out,
+              Eigen::Vector3d* centroid = nullptr);
 
 class PlaneDetector {
  public:

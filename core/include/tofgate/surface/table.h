@@ -25,8 +25,7 @@ struct TableDetectionParams {
 };
 
 /// Index of the table among planes (and sets its is_table), or -1.
-int chooseTable(std::vector<DetectedPlane>& planes, size_t valid_pixels,
-                const TableDetectionParams& p = {});
+int chooseTable(std::vector<DetectedPlane>& planes, size_t valid_pixels, const TableDetectionParams& p = {});
 
 /// Averages per-frame table estimates into one locked plane (calibration from an empty-table
 /// recording, or the first frames of a session). Robust to frames where something else won
@@ -47,8 +46,8 @@ class TableEstimator {
 };
 
 struct PatientSegmentationParams {
-  double min_height_mm = 30.0;    ///< above the table
-  double max_height_mm = 600.0;   ///< anything higher is not the patient (a gantry, a hand)
+  double min_height_mm = 30.0;   ///< above the table
+  double max_height_mm = 600.0;  ///< anything higher is not the patient (a gantry, a hand)
   double max_depth_jump_mm = 40.0;
   int min_points = 200;
 };

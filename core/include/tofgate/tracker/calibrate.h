@@ -88,7 +88,8 @@ struct SpatialEstimate {
   std::string why;
 };
 /// frames: ToF frames with their camera times; the tracker is synchronised with lag_s.
-SpatialEstimate estimateCameraFromTracker(const std::vector<const Frame*>& frames, const std::vector<double>& t_camera_s,
-                                          const TrackerRecording& rec, double lag_s);
+SpatialEstimate estimateCameraFromTracker(const std::vector<const Frame*>& frames,
+                                          const std::vector<double>& t_camera_s, const TrackerRecording& rec,
+                                          double lag_s);
 
 }  // namespace tofgate

@@ -48,9 +48,9 @@ struct TrackerSample {
 
 /// What a reader left out and why (bad input is reported, never silently used).
 struct TrackerReadReport {
-  size_t truncated_lines = 0;   ///< an incomplete last line (the writer was killed mid-line)
-  size_t time_reversals = 0;    ///< samples whose time went back: dropped
-  size_t invalid_poses = 0;     ///< OK with a NaN, non-unit or non-rotation pose: read as MISSING
+  size_t truncated_lines = 0;  ///< an incomplete last line (the writer was killed mid-line)
+  size_t time_reversals = 0;   ///< samples whose time went back: dropped
+  size_t invalid_poses = 0;    ///< OK with a NaN, non-unit or non-rotation pose: read as MISSING
   std::vector<std::string> warnings;
 };
 

@@ -30,9 +30,9 @@ namespace tofgate {
 struct MarkerValue {
   std::string tool;
   bool valid = false;
-  std::string reason;          ///< why not valid
+  std::string reason;  ///< why not valid
   Eigen::Vector3d p_tracker_mm = Eigen::Vector3d::Constant(NAN);
-  bool has_channels = false;   ///< calibration and table known
+  bool has_channels = false;  ///< calibration and table known
   double ap_mm = NAN, si_mm = NAN, rl_mm = NAN;
 };
 

@@ -22,15 +22,15 @@ const char* toString(BreathingPattern p);
 struct BreathingConfig {
   BreathingPattern pattern = BreathingPattern::Mixed;
   std::uint64_t seed = 1;
-  bool irregular = true;      ///< period/amplitude variation, drift, coughs, breath-holds
-  bool breathing = true;      ///< false: static patient (no motion at all)
+  bool irregular = true;  ///< period/amplitude variation, drift, coughs, breath-holds
+  bool breathing = true;  ///< false: static patient (no motion at all)
   double period_s = 4.0;
   double amplitude_scale = 1.0;  ///< scales the breathing (not the drift or the step): shallow breathing
   /// From this time on (s; < 0: never) the breathing is scaled by amplitude_scale_after instead:
   /// a patient who switches to shallower (or deeper) breathing, e.g. while the camera is unplugged.
   double amplitude_change_s = -1;
   double amplitude_scale_after = 1.0;
-  double switch_time_s = -1;  ///< Switch pattern: time of the change (default: 30 s)
+  double switch_time_s = -1;                      ///< Switch pattern: time of the change (default: 30 s)
   std::shared_ptr<const RespiratoryTrace> trace;  ///< drives the waveform when set
   /// Drives the abdomen when set (then `trace` drives the thorax only): two real markers of one
   /// session, each with its own slow drift.

@@ -12,7 +12,7 @@
 namespace tofgate {
 
 struct DepthImageView {
-  const std::uint16_t* depth = nullptr;  ///< row-major, width x height
+  const std::uint16_t* depth = nullptr;      ///< row-major, width x height
   const std::uint16_t* intensity = nullptr;  ///< optional: IR / amplitude, same size; null = none
   int width = 0, height = 0;
   double depth_unit_m = 1e-3;  ///< metres per depth count (OpenNI2 PIXEL_FORMAT_DEPTH_1_MM: 1 mm)
@@ -27,7 +27,7 @@ struct DepthImageView {
 /// from the intensity channel (1 when there is none), intrinsics set, index and timestamp as
 /// given. False with *error on inconsistent input (sizes, intrinsics, unit) - never a partly
 /// written frame.
-bool depthImageToFrame(const DepthImageView& img, const CameraIntrinsics& k, std::int64_t index, double t_s,
-                       Frame* out, std::string* error);
+bool depthImageToFrame(const DepthImageView& img, const CameraIntrinsics& k, std::int64_t index, double t_s, Frame* out,
+                       std::string* error);
 
 }  // namespace tofgate

@@ -14,8 +14,7 @@ namespace tofgate {
 
 class FrameListSource : public DepthSource {
  public:
-  FrameListSource(std::vector<FramePtr> frames, int count, double fps = 25.0, bool paced = true,
-                  double speed = 1.0);
+  FrameListSource(std::vector<FramePtr> frames, int count, double fps = 25.0, bool paced = true, double speed = 1.0);
   ~FrameListSource() override;
   std::string name() const override { return "frame list"; }
   int width() const override;

@@ -24,7 +24,7 @@ struct OpenNI2Options {
   /// such as "1d27/0601@1/4" (openni2Uri()).
   std::string device;
   enum class Mode { QVGA_30Hz, VGA_30Hz, QVGA_60Hz } mode = Mode::QVGA_30Hz;
-  bool infrared = true;  ///< stream IR with depth (amplitude channel); false: depth only
+  bool infrared = true;       ///< stream IR with depth (amplitude channel); false: depth only
   double lost_after_s = 1.0;  ///< no frame for this long = Lost
 };
 

@@ -3,9 +3,9 @@
 // either paced by its timestamps (real time x speed) or as fast as possible. Supports pause,
 // seek and looping; a frame that fails to load is reported (status message) and skipped.
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
-#include <chrono>
 #include <memory>
 #include <mutex>
 

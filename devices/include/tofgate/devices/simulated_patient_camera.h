@@ -73,8 +73,8 @@ struct SimulatedPatientConfig {
   };
   std::vector<MarkerDisc> marker_discs;
   bool empty_table = false;
-  bool realtime = true;          ///< pace frames at fps in wall time (threaded use)
-  double duration_s = 0.0;       ///< > 0: the stream ends (GrabResult::End) after this time
+  bool realtime = true;     ///< pace frames at fps in wall time (threaded use)
+  double duration_s = 0.0;  ///< > 0: the stream ends (GrabResult::End) after this time
   BreathingConfig breathing;
   SimulatedScene scene;
 };
@@ -177,8 +177,8 @@ class SimulatedPatientCamera : public DepthSource {
   SimulatedPatientConfig cfg_;
   CameraIntrinsics intr_;
   BreathingModel breathing_;
-  double R_[3][3];  // columns: camera axes in world
-  double C_[3];     // camera centre in world
+  double R_[3][3];         // columns: camera axes in world
+  double C_[3];            // camera centre in world
   double y_boundary_ = 0;  // body coordinate of the thorax/abdomen boundary
   double cos_yaw_ = 1, sin_yaw_ = 0;
   std::vector<std::pair<double, double>> marker_xy_;

@@ -38,9 +38,9 @@ namespace tofgate {
 struct SimulatedStereoConfig {
   std::uint64_t seed = 1;
   bool inhale = false;
-  double noise_px = 0.1;      ///< RMS 2-D displacement of each projected corner in each image
+  double noise_px = 0.1;         ///< RMS 2-D displacement of each projected corner in each image
   double calib_noise_px = 0.05;  ///< the same for the printed board (high contrast, flat)
-  double grey_noise = 1.5;    ///< sensor noise, grey levels (sigma)
+  double grey_noise = 1.5;       ///< sensor noise, grey levels (sigma)
   int width = 1024, height = 768;
   double hfov_deg = 26.0;
   double skin_distance_m = 1.2;  ///< rig centre to the torso top
@@ -92,10 +92,10 @@ class SimulatedStereoRig {
   // Renders with a per-pixel-corner sampler returning a grey value in [0, 1] for a camera ray;
   // corners_px: the true image positions of the corners to displace.
   template <class Sampler>
-  stereo::GreyImage render(bool right, const Sampler& sample, const std::vector<Eigen::Vector2d>& corners_px, double noise_px,
-                           std::uint64_t noise_key) const;
+  stereo::GreyImage render(bool right, const Sampler& sample, const std::vector<Eigen::Vector2d>& corners_px,
+                           double noise_px, std::uint64_t noise_key) const;
   Pose calibrationBoardPose(int k) const;
-  Hit slideCornerHit(int r, int c) const;                       // projector ray of a slide corner
+  Hit slideCornerHit(int r, int c) const;                              // projector ray of a slide corner
   Eigen::Vector3d boardCorner(const Pose& board, int r, int c) const;  // printed board, world
 
   SimulatedStereoConfig cfg_;

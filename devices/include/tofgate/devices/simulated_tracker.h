@@ -51,7 +51,7 @@ class MarkerTemplates {
   const FacetTemplate& facet(size_t i) const { return facets_[i]; }
 
   struct Identified {
-    size_t marker;       ///< template index
+    size_t marker;        ///< template index
     int base, lng, shrt;  ///< XPoint indices
   };
   struct Result {
@@ -68,8 +68,8 @@ class MarkerTemplates {
 
 struct SimulatedTrackerConfig {
   std::uint64_t seed = 1;
-  int skin_markers = 12;          ///< on a grid over chest and abdomen
-  bool reference_marker = true;   ///< "Reference", fixed to the table beside the patient
+  int skin_markers = 12;                                  ///< on a grid over chest and abdomen
+  bool reference_marker = true;                           ///< "Reference", fixed to the table beside the patient
   double noise_lateral_mm = 0.08, noise_axial_mm = 0.17;  ///< per XPoint (0.2 mm RMS)
   double fov_half_deg_x = 20.0, fov_half_deg_y = 15.0;
   double max_tilt_deg = 60.0;
@@ -123,9 +123,9 @@ class SimulatedTracker : public MarkerSource {
 
  private:
   struct SkinMarker {
-    double X, Y;           // world position on the table plane (m); skin: Z from the surface
+    double X, Y;  // world position on the table plane (m); skin: Z from the surface
     bool on_table = false;
-    double spin_rad = 0;   // orientation of the facet about the surface normal
+    double spin_rad = 0;  // orientation of the facet about the surface normal
   };
   void facetWorld(size_t m, double t, Eigen::Vector3d* base, Eigen::Vector3d* lng, Eigen::Vector3d* shrt,
                   Eigen::Vector3d* normal) const;

@@ -4,8 +4,8 @@
 // resizes (drag a rectangle's corner) and deletes (Delete key) ROIs, and places or drags
 // markers (marker mode: click). Edits are emitted as a complete new ROI set; the engine uses
 // it from its next frame. Coordinates: image pixels of the organized frame.
-#include <QImage>
 #include <QElapsedTimer>
+#include <QImage>
 #include <QWidget>
 #include <optional>
 #include <vector>

@@ -11,9 +11,9 @@
 #include <atomic>
 #include <deque>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
-#include <map>
 #include <optional>
 #include <thread>
 
@@ -22,13 +22,13 @@
 #include "tofgate/engine/calibrate_recording.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/engine/fault_injection.h"
-#include "tofgate/ui/tracker_panel.h"
-#include "tofgate/ui/workstation_settings.h"
 #include "tofgate/registration/nicp.h"
 #include "tofgate/session/gating_session.h"
 #include "tofgate/session/registration_session.h"
 #include "tofgate/session/source_session.h"
 #include "tofgate/stereo/corner_overlay.h"
+#include "tofgate/ui/tracker_panel.h"
+#include "tofgate/ui/workstation_settings.h"
 
 class QLabel;
 class QListWidget;
@@ -56,7 +56,6 @@ using ::tofgate::SourceFactory;
 using ::tofgate::SourceHandle;
 using ::tofgate::TrackerHandle;
 
-
 class MainWindow : public QMainWindow {
   Q_OBJECT
  public:
@@ -82,8 +81,12 @@ class MainWindow : public QMainWindow {
   /// Puts the captured calibration in use / writes it (live time base). False without one.
   bool useCapturedCalibration();
   bool saveCapturedCalibration(const QString& path);
-  bool calibrationCaptureRunning() const { return !calib_dir_.isEmpty() || (jobs_.running() && job_ == Job::Calibration); }
-  class TrackerPanel* trackerPanel() const { return tracker_panel_; }
+  bool calibrationCaptureRunning() const {
+    return !calib_dir_.isEmpty() || (jobs_.running() && job_ == Job::Calibration);
+  }
+  class TrackerPanel* trackerPanel() const {
+    return tracker_panel_;
+  }
   bool startRecording(const QString& dir);
   void stopRecording();
   /// Offline analysis of a recording on a worker thread (progress bar, cancel): the signals CSV
@@ -111,7 +114,9 @@ class MainWindow : public QMainWindow {
   /// Asks the operator a yes/no question (a picked instant in the wrong breathing phase);
   /// the default shows a QMessageBox. Tests replace it.
   void setConfirmHandler(std::function<bool(const QString& question)> h) { confirm_ = std::move(h); }
-  class RegistrationPanel* registrationPanel() const { return reg_panel_; }
+  class RegistrationPanel* registrationPanel() const {
+    return reg_panel_;
+  }
   /// The 3-D view shows the last registration's distance map (true) or the live surface.
   void showDistanceMap(bool on);
   bool showingDistanceMap() const { return show_map_; }
@@ -137,8 +142,7 @@ class MainWindow : public QMainWindow {
   /// GPU), display passes per second, the 3-D view's refresh rate (Hz), its mean mesh build and
   /// GL draw costs (ms) per refresh, and the 3-D backend in use ("widget" / "window").
   struct DisplayStats {
-    double gui_cpu_share = 0, gl_cpu_share = 0, display_hz = 0, view3d_hz = 0, build_ms = 0, draw_ms = 0,
-           seconds = 0;
+    double gui_cpu_share = 0, gl_cpu_share = 0, display_hz = 0, view3d_hz = 0, build_ms = 0, draw_ms = 0, seconds = 0;
     const char* backend3d = "";
   };
   DisplayStats displayStats() const;
@@ -193,7 +197,7 @@ class MainWindow : public QMainWindow {
 
   SourceFactory factory_;
   std::unique_ptr<Engine> engine_;
-  std::unique_ptr<SourceSession> sources_;  ///< the depth source, fault injector and tracker feeding engine_
+  std::unique_ptr<SourceSession> sources_;     ///< the depth source, fault injector and tracker feeding engine_
   class SourcePanel* source_panel_ = nullptr;  ///< shows sources_ (simulator, playback, cameras)
   QMenu* debug_menu_ = nullptr;
   WorkstationSettings settings_;  ///< every setting kept between sessions
@@ -249,16 +253,17 @@ class MainWindow : public QMainWindow {
   // then calibrateRecording() as the background job.
   QString calib_dir_;
   double calib_until_wall_ = 0, calib_probe_wall_ = 0;
-  std::unique_ptr<CalibrateResult> calib_pending_;      // from the job (queue_mu_)
-  std::optional<TrackerCalibration> calib_found_;          // live time base, not yet in use
+  std::unique_ptr<CalibrateResult> calib_pending_;  // from the job (queue_mu_)
+  std::optional<TrackerCalibration> calib_found_;   // live time base, not yet in use
   /// The background job (one at a time, BackgroundJob): progress and Cancel in the job row, the
   /// worker below the GUI's priority; work returns ok and sets the message (a throw: "<name>
   /// failed: ...", or "<name> cancelled" after Cancel); analysisFinished follows on the GUI thread.
   /// Cancel only asks: the job row says "cancelling" until the worker has stopped.
   /// False (nothing started) while a job runs.
-  bool startJob(Job kind, const QString& progress_format, const QString& name, std::function<bool(QString* message)> work);
+  bool startJob(Job kind, const QString& progress_format, const QString& name,
+                std::function<bool(QString* message)> work);
   void onJobFinished(bool ok, const QString& msg);  // analysisFinished, on the GUI thread
-  void captureProbe(const EngineResult* r);  // each display pass; r: a new frame
+  void captureProbe(const EngineResult* r);         // each display pass; r: a new frame
   void onCalibrationFinished(bool ok, const QString& msg);
   void updateRegistrationReadiness();
   void onRegistrationFinished(const QString& summary);
@@ -272,8 +277,8 @@ class MainWindow : public QMainWindow {
   void keepForPicking(const ResultPtr& r);
   class RegistrationPanel* reg_panel_ = nullptr;
   QDockWidget* reg_dock_ = nullptr;
-  PickHistory picks_;  ///< frames of the curves' window, for picking (frozen while picking)
-  int pick_stage_ = 0;             ///< 1: next curve click = source, 2: = target
+  PickHistory picks_;   ///< frames of the curves' window, for picking (frozen while picking)
+  int pick_stage_ = 0;  ///< 1: next curve click = source, 2: = target
   bool show_map_ = false;
   QAction* capture_src_action_ = nullptr;
   QAction* capture_tgt_action_ = nullptr;

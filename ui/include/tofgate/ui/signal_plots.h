@@ -106,7 +106,7 @@ class SignalPlots : public QWidget {
     /// edited and across gaps (> 0.5 s without a valid sample: a seek, an unplug, settling).
     std::vector<QtCharts::QLineSeries*> extra;
     QtCharts::QLineSeries* marks[2] = {nullptr, nullptr};  ///< registration source / target instants
-    std::vector<std::uint32_t> seg;  ///< segment number of each sample (new at an ROI edit)
+    std::vector<std::uint32_t> seg;                        ///< segment number of each sample (new at an ROI edit)
     std::uint32_t cur_seg = 0;
     std::vector<std::pair<double, double>> outline;  ///< the ROI's outline (pixels) at the last sample
     int segments_shown = 0;
@@ -118,8 +118,8 @@ class SignalPlots : public QWidget {
     QtCharts::QLineSeries* band_hi = nullptr;
     bool gated = false;
     bool gate_open = false;
-    double duty = NAN;  ///< the gate's duty cycle (gated ROIs)
-    double gate_lo = NAN, gate_hi = NAN;    ///< the window now (may be +-inf)
+    double duty = NAN;                    ///< the gate's duty cycle (gated ROIs)
+    double gate_lo = NAN, gate_hi = NAN;  ///< the window now (may be +-inf)
     double shown_lo = NAN, shown_hi = NAN;
     QtCharts::QAreaSeries* beam_area = nullptr;  ///< the beam-on strip
     QtCharts::QLineSeries* beam_lo = nullptr;
@@ -130,7 +130,7 @@ class SignalPlots : public QWidget {
   void fitValueAxis(Curve& c);
   // The steps of refresh(), per curve.
   struct WindowSamples {
-    size_t i0 = 0;                                 ///< first sample of the window in the curve
+    size_t i0 = 0;                                ///< first sample of the window in the curve
     std::vector<std::pair<size_t, size_t>> segs;  ///< [begin, end) into t / v
     std::vector<double> t, v;
     std::vector<std::uint32_t> seg;

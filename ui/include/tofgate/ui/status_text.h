@@ -34,7 +34,7 @@ class StatusText : public QWidget {
     setFont(f);
   }
 
- /// The whole text shows: it fits the widget's lines, wrapped at spaces if need be (text that
+  /// The whole text shows: it fits the widget's lines, wrapped at spaces if need be (text that
   /// does not fit is drawn elided with "...", never cut at the edge).
   bool fits() const { return wrappedFits(); }
 

@@ -99,10 +99,10 @@ class SurfaceView : public QWidget {
 
  private:
   void setColourRange(double lo, double hi);  ///< mapper and colour bar together
-  void ensureCamera();                         ///< the sensor preset before the first draw
+  void ensureCamera();                        ///< the sensor preset before the first draw
   struct Pipeline;
   std::unique_ptr<Pipeline> p_;
-  QVTKOpenGLNativeWidget* native_ = nullptr;   // Backend::Widget
+  QVTKOpenGLNativeWidget* native_ = nullptr;    // Backend::Widget
   QVTKOpenGLStereoWidget* windowed_ = nullptr;  // Backend::Window
   QWidget* shown_ = nullptr;
   Backend backend_ = Backend::Widget;

@@ -79,7 +79,8 @@ class TrackerPanel : public QWidget {
   QComboBox* kind_ = nullptr;
   QLineEdit* where_ = nullptr;
   QPushButton *connect_ = nullptr, *disconnect_ = nullptr, *calib_ = nullptr, *export_ = nullptr;
-  QLabel *state_ = nullptr, *dock_state_ = nullptr, *source_ = nullptr, *calib_label_ = nullptr, *capture_text_ = nullptr;
+  QLabel *state_ = nullptr, *dock_state_ = nullptr, *source_ = nullptr, *calib_label_ = nullptr,
+         *capture_text_ = nullptr;
   QSpinBox* capture_secs_ = nullptr;
   QPushButton *capture_ = nullptr, *capture_use_ = nullptr, *capture_save_ = nullptr;
   QComboBox* marker_ = nullptr;

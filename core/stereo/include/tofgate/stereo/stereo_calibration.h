@@ -54,13 +54,12 @@ struct StereoPairFiles {
 std::vector<StereoPairFiles> findStereoPairs(const std::string& dir);
 
 /// Calibrates both cameras and the rig from the pairs: per-camera intrinsics and distortion
-/// (radial k1 k2; k3 and tangential p1 p2 fixed at 0), then all parameters refined jointly (stereoCalibrate). Pairs whose board
-/// is not found in one of the images are listed in StereoRig::skipped. units: "mm" when
-/// board.square is in mm, "squares" when the square size is unknown (board.square = 1).
-/// Throws StereoError (naming the file) for unreadable images, images of different sizes, or
-/// fewer than 3 usable pairs (e.g. a board size that does not match the images).
-StereoRig calibrateStereo(const std::vector<StereoPairFiles>& pairs, const BoardSpec& board,
-                          const std::string& units);
+/// (radial k1 k2; k3 and tangential p1 p2 fixed at 0), then all parameters refined jointly (stereoCalibrate). Pairs
+/// whose board is not found in one of the images are listed in StereoRig::skipped. units: "mm" when board.square is in
+/// mm, "squares" when the square size is unknown (board.square = 1). Throws StereoError (naming the file) for
+/// unreadable images, images of different sizes, or fewer than 3 usable pairs (e.g. a board size that does not match
+/// the images).
+StereoRig calibrateStereo(const std::vector<StereoPairFiles>& pairs, const BoardSpec& board, const std::string& units);
 
 /// Corners found in both images of a pair, by id, and triangulated (see triangulation.h).
 struct BoardPairCorners {
