@@ -9,13 +9,19 @@
 // 1500x950 window, 3 s to settle, then S seconds measured: display passes and 3-D refreshes per
 // second, CPU of the GUI thread and of the GL rasteriser's threads (share of one core), the
 // event loop's latency (how late a 5 ms timer fires: p50 / p99 / worst).
+// Then, with tofgate's backend and the same camera, the event loop while a background job runs
+// beside the live view (issue 13 §2, §8: measured here, not asserted in the GUI tests): the
+// offline analysis of a 1200-frame recording, and registrations cancelled part-way (Cancel ->
+// the job's end on the GUI thread).
 //   tofgate_bench_display [--seconds S] [--fps F]      (under xvfb-run when there is no display)
 #include <QVTKOpenGLNativeWidget.h>
 #include <QApplication>
+#include <QComboBox>
 #include <QElapsedTimer>
 #include <QEventLoop>
 #include <QSettings>
 #include <QSurfaceFormat>
+#include <QTemporaryDir>
 #include <QTimer>
 #include <algorithm>
 #include <climits>
@@ -26,6 +32,7 @@
 
 #include "tofgate/devices/frame_list_source.h"
 #include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/recording.h"
 #include "tofgate/ui/main_window.h"
 #include "tofgate/ui/surface_view.h"
 
@@ -36,6 +43,125 @@ void runFor(double seconds) {
   QEventLoop loop;
   QTimer::singleShot(static_cast<int>(seconds * 1000), &loop, &QEventLoop::quit);
   loop.exec();
+}
+
+// Quantile q of sorted latenesses (0 with none), never below 0.
+double quantileOf(const std::vector<double>& sorted, double q) {
+  if (sorted.empty()) return 0;
+  return std::max(0.0, sorted[std::min(sorted.size() - 1, static_cast<size_t>(q * sorted.size()))]);
+}
+
+// How late a 5 ms timer fires, every time, between start() and stop() (ms beyond its 5 ms).
+class LoopProbe {
+ public:
+  void start() {
+    gaps_.clear();
+    clock_.start();
+    last_ = clock_.nsecsElapsed();
+    tick_.setTimerType(Qt::PreciseTimer);
+    QObject::connect(&tick_, &QTimer::timeout, [this] {
+      const qint64 now = clock_.nsecsElapsed();
+      gaps_.push_back(1e-6 * (now - last_) - 5.0);
+      last_ = now;
+    });
+    tick_.start(5);
+  }
+  void stop() {
+    tick_.stop();
+    QObject::disconnect(&tick_, nullptr, nullptr, nullptr);
+    std::sort(gaps_.begin(), gaps_.end());
+  }
+  double elapsedS() const { return 1e-9 * clock_.nsecsElapsed(); }
+  double quantile(double q) const { return quantileOf(gaps_, q); }
+  const std::vector<double>& gaps() const { return gaps_; }
+
+ private:
+  QElapsedTimer clock_;
+  qint64 last_ = 0;
+  std::vector<double> gaps_;
+  QTimer tick_;
+};
+
+// Runs the event loop until the window's background job has finished (or timeout_s).
+bool waitForJob(ui::MainWindow& w, double timeout_s) {
+  if (!w.analysisRunning()) return true;
+  QEventLoop loop;
+  QObject::connect(&w, &ui::MainWindow::analysisFinished, &loop, &QEventLoop::quit, Qt::QueuedConnection);
+  QTimer::singleShot(static_cast<int>(timeout_s * 1000), &loop, &QEventLoop::quit);
+  loop.exec();
+  return !w.analysisRunning();
+}
+
+struct JobRow {
+  std::string name;
+  int runs = 0;
+  double duration_s_min = 1e9, duration_s_max = 0;
+  std::vector<double> gaps;  // every run's lateness
+};
+
+void addRun(JobRow& row, const LoopProbe& probe, double duration_s) {
+  ++row.runs;
+  row.duration_s_min = std::min(row.duration_s_min, duration_s);
+  row.duration_s_max = std::max(row.duration_s_max, duration_s);
+  row.gaps.insert(row.gaps.end(), probe.gaps().begin(), probe.gaps().end());
+}
+
+// Part 2: background jobs beside the live view (the window already shows the camera).
+std::vector<JobRow> measureJobs(ui::MainWindow& w) {
+  std::vector<JobRow> rows;
+  w.setConfirmHandler([](const QString&) { return true; });  // a picked phase question: go on
+  // The frames carry no skin markers: the Euclidean correspondence (the marker strategies
+  // need >= 3 markers).
+  if (auto* strategy = w.findChild<QComboBox*>("regStrategy")) strategy->setCurrentText("euclidean");
+  QTemporaryDir tmp;
+  const QString rec = tmp.path() + "/rec";
+  {
+    SimulatedPatientConfig cfg;
+    cfg.realtime = false;
+    SimulatedPatientCamera cam(cfg);
+    RecordingWriter wr(rec.toStdString(), {});
+    for (int k = 0; k < 1200; ++k) wr.append(cam.render(k));
+  }
+  JobRow analysis{"offline analysis of a 1200-frame recording (the whole job)"};
+  for (int run = 0; run < 2; ++run) {
+    LoopProbe probe;
+    w.startAnalysis(rec, tmp.path() + "/signals.csv");
+    probe.start();
+    const bool ended = waitForJob(w, 300);
+    probe.stop();
+    if (ended) addRun(analysis, probe, probe.elapsedS());
+    std::fprintf(stderr, "analysis run %d: %s after %.2f s\n", run + 1, ended ? "ended" : "still running",
+                 probe.elapsedS());
+  }
+  rows.push_back(analysis);
+
+  JobRow cancelled{"registration, Cancel part-way (Cancel -> the job's end)"};
+  for (int run = 0; run < 8; ++run) {
+    runFor(0.2);
+    const bool source = w.captureRegistrationFrame(false);
+    runFor(1.8);  // another breathing phase
+    if (!source || !w.captureRegistrationFrame(true)) {
+      std::fprintf(stderr, "registration %d: no frame to capture\n", run + 1);
+      continue;
+    }
+    w.startRegistration();
+    runFor(0.15 + 0.15 * run);  // Cancels spread over a registration (1.2-1.5 s here)
+    if (!w.analysisRunning()) {
+      std::fprintf(stderr, "registration %d: %s before the Cancel\n", run + 1,
+                   w.lastRegistration() ? "finished" : "not running");
+      continue;
+    }
+    LoopProbe probe;
+    probe.start();
+    w.cancelAnalysis();
+    const bool ended = waitForJob(w, 60);
+    probe.stop();
+    if (ended) addRun(cancelled, probe, probe.elapsedS());
+    std::fprintf(stderr, "registration %d: cancelled, %s %.3f s after the Cancel\n", run + 1,
+                 ended ? "ended" : "still running", probe.elapsedS());
+  }
+  rows.push_back(cancelled);
+  return rows;
 }
 
 struct Row {
@@ -78,6 +204,7 @@ int main(int argc, char** argv) {
               frames[0]->width, frames[0]->height, fps, seconds, qPrintable(renderer), sw ? "software" : "hardware");
 
   std::vector<Row> rows;
+  std::vector<JobRow> jobs;
   for (auto backend : {ui::SurfaceView::Backend::Widget, ui::SurfaceView::Backend::Window}) {
     ui::SurfaceView::setDefaultBackend(backend);
     ui::MainWindow w(factory);
@@ -90,30 +217,20 @@ int main(int argc, char** argv) {
     runFor(3.0);
     const auto f0 = w.engine().status().frames_processed;
     w.resetDisplayStats();
-    QElapsedTimer clock;
-    clock.start();
-    qint64 last = clock.nsecsElapsed();
-    std::vector<double> gaps;
-    QTimer tick;
-    tick.setTimerType(Qt::PreciseTimer);
-    QObject::connect(&tick, &QTimer::timeout, [&] {
-      const qint64 now = clock.nsecsElapsed();
-      gaps.push_back(1e-6 * (now - last) - 5.0);
-      last = now;
-    });
-    tick.start(5);
+    LoopProbe probe;
+    probe.start();
     runFor(seconds);
-    tick.stop();
+    probe.stop();
     Row r;
     r.st = w.displayStats();
     r.name = backend == ui::SurfaceView::Backend::Widget ? "baseline: QVTKOpenGLNativeWidget (composited)"
                                                          : "tofgate: native GL child window";
     r.fps_in = (w.engine().status().frames_processed - f0) / r.st.seconds;
-    std::sort(gaps.begin(), gaps.end());
-    r.p50_ms = gaps.empty() ? 0 : std::max(0.0, gaps[gaps.size() / 2]);
-    r.p99_ms = gaps.empty() ? 0 : std::max(0.0, gaps[gaps.size() * 99 / 100]);
-    r.worst_ms = gaps.empty() ? 0 : std::max(0.0, gaps.back());
+    r.p50_ms = probe.quantile(0.5);
+    r.p99_ms = probe.quantile(0.99);
+    r.worst_ms = probe.quantile(1.0);
     rows.push_back(r);
+    if (backend == ui::SurfaceView::Backend::Window) jobs = measureJobs(w);
     w.disconnectSource();
   }
   std::printf(
@@ -125,5 +242,14 @@ int main(int argc, char** argv) {
                 r.fps_in, r.st.view3d_hz, r.st.display_hz, 100 * r.st.gui_cpu_share, 100 * r.st.gl_cpu_share,
                 100 * (r.st.gui_cpu_share + r.st.gl_cpu_share), r.p50_ms, r.p99_ms, r.worst_ms, r.st.build_ms,
                 r.st.draw_ms);
+  std::printf(
+      "\n| background job beside the live view (tofgate's backend) | runs | duration s | "
+      "loop latency p50 / p99 / worst ms | ticks |\n|---|---|---|---|---|\n");
+  for (JobRow& j : jobs) {
+    std::sort(j.gaps.begin(), j.gaps.end());
+    auto q = [&](double f) { return quantileOf(j.gaps, f); };
+    std::printf("| %s | %d | %.2f-%.2f | %.1f / %.1f / %.1f | %zu |\n", j.name.c_str(), j.runs,
+                j.runs ? j.duration_s_min : 0.0, j.duration_s_max, q(0.5), q(0.99), q(1.0), j.gaps.size());
+  }
   return 0;
 }

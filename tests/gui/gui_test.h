@@ -111,6 +111,26 @@ class GuiTest : public QObject {
   QStringList questions_;
   bool answer_ = true;
 
+  // Waits on the system's own progress, never a fixed sleep (issue 13 §8). A check that
+  // something does *not* change ("paused: no frame", "seeked: no snap-back") waits for the
+  // engine to have done a number of things in between - frames processed, or gate decisions
+  // (published for every frame and, without frames, every 100 ms as the fail-safe hold) - so the
+  // check covers that much of the engine's work however fast or slow the machine is.
+  bool waitFramesProcessed(std::uint64_t more, int timeout_ms = 30000) {
+    const std::uint64_t from = w_->engine().status().frames_processed;
+    return QTest::qWaitFor([&] { return w_->engine().status().frames_processed >= from + more; }, timeout_ms);
+  }
+  bool waitGateDecisions(std::uint64_t more, int timeout_ms = 30000) {
+    const std::uint64_t from = w_->engine().status().gate_decisions;
+    return QTest::qWaitFor([&] { return w_->engine().status().gate_decisions >= from + more; }, timeout_ms);
+  }
+  // The 3-D view has drawn `more` new frames (its first draws set up the shaders: a test that
+  // measures the display waits for them instead of a second of sleep).
+  bool waitRendersShown(std::uint64_t more, int timeout_ms = 30000) {
+    const std::uint64_t from = w_->surface()->rendersShown();
+    return QTest::qWaitFor([&] { return w_->surface()->rendersShown() >= from + more; }, timeout_ms);
+  }
+
   void startSim() {
     ui::SimSettings s;
     s.pattern = "mixed";

@@ -186,12 +186,12 @@ void GuiTest::displayShowsEveryFrameWhenTheLoopKeepsUp() {
   writeSimRecording(d + "/rec", 400, 8.0);
   QVERIFY(w_->connectRecording(d + "/rec"));
   QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
-  QTest::qWait(1000);  // the first draws (shader set-up) are done
+  QVERIFY(waitRendersShown(5));  // the first draws (shader set-up) are done
   auto* sv = w_->surface();
   const auto frames0 = w_->engine().status().frames_processed;
   const auto shown0 = sv->rendersShown();
   w_->resetDisplayStats();
-  QTest::qWait(4000);
+  QVERIFY(waitFramesProcessed(32));  // 4 s of the recording's 8 fps
   const double frames = double(w_->engine().status().frames_processed - frames0);
   const double shown = double(sv->rendersShown() - shown0);
   const auto st = w_->displayStats();

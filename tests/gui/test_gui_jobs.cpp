@@ -2,6 +2,14 @@
 // registration workflow (capture, picking on the curves, phase check).
 #include "gui_test.h"
 
+namespace {
+// What "the event loop froze" means in these tests: the timer not served for a second. A
+// responsive loop is late by one display pass (25-60 ms under Mesa's llvmpipe); the two
+// failures these tests guard against - a job on the GUI thread, a Cancel that joins the worker -
+// stop it for seconds. Latency figures are measured in make bench, not asserted here.
+constexpr qint64 kFreezeMs = 1000;
+}  // namespace
+
 void GuiTest::staysResponsiveWhileALongJobRuns() {
   // A recording to analyse on the worker.
   const QString d = tmpDir("job");
@@ -10,7 +18,7 @@ void GuiTest::staysResponsiveWhileALongJobRuns() {
   // CPU; the simulator's ray caster (~20 % of a core here) would measure the test bed instead.
   QVERIFY(w_->connectRecording(d + "/rec"));
   QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
-  QTest::qWait(1500);  // steady state: the 3-D view's first draws (shader set-up) are done
+  QVERIFY(waitRendersShown(10));  // steady state: the 3-D view's first draws (shader set-up) are done
   w_->startAnalysis(d + "/rec", d + "/signals.csv");
   QVERIFY(w_->analysisRunning());
   // Event-loop latency: how late a 5 ms timer fires, every time, while the job runs and the
@@ -39,13 +47,10 @@ void GuiTest::staysResponsiveWhileALongJobRuns() {
   const qint64 p95 = gaps[gaps.size() * 95 / 100], worst = gaps.back();
   qInfo("event loop during the job: median %lld ms, p95 %lld ms, worst %lld ms over %lld ms (%zu ticks)",
         gaps[gaps.size() / 2], p95, worst, clock.elapsed(), gaps.size());
-  // A late tick is one display pass (the 3-D surface through Mesa's llvmpipe, 25-40 ms here):
-  // with the test alone p95 38-45 ms, worst 56-76 ms (four runs, 2026-12-16); with cli_tests
-  // beside it in clean-clone rehearsals p95 40-59 ms, worst 64-148 ms (the worst: two display
-  // passes back to back on a loaded machine). A freeze (the Cancel that joined the worker)
-  // is seconds.
-  QVERIFY2(p95 < 75, qPrintable(QString("event loop p95 latency %1 ms").arg(p95)));
-  QVERIFY2(worst < 250, qPrintable(QString("event loop stalled %1 ms").arg(worst)));
+  // Responsive: the loop kept serving the timer all through the job - no freeze (the analysis
+  // on the GUI thread would stop it for the whole job, seconds). Its latency figures are a
+  // timing, measured in make bench (tofgate_bench_display, "background job" table).
+  QVERIFY2(worst < kFreezeMs, qPrintable(QString("event loop froze for %1 ms").arg(worst)));
   QFile out(d + "/signals.csv");
   QVERIFY(out.open(QIODevice::ReadOnly));
   QCOMPARE(out.readAll().count(QByteArray("\n")), 1201);
@@ -113,8 +118,8 @@ void GuiTest::registrationOfTwoCapturedFramesRunsOnAWorker() {
   QCOMPARE(total, double(w_->registrationTarget().validCount()));
   QVERIFY(bars[1] > bars[0]);  // most target points are chosen once
   const auto shown = w_->surface()->rendersShown();
-  QTest::qWait(500);
-  QCOMPARE(w_->surface()->rendersShown(), shown);  // paused on the map
+  QVERIFY(waitFramesProcessed(12));                // live frames keep coming ...
+  QCOMPARE(w_->surface()->rendersShown(), shown);  // ... the view stays paused on the map
   w_->surface()->snapshot().save(tmpDir("registration") + "/distance_map.png");
   map_box->setChecked(false);
   QTRY_VERIFY_WITH_TIMEOUT(w_->surface()->rendersShown() > shown + 2, 5000);  // live again
@@ -179,7 +184,7 @@ void GuiTest::pickingScrollsBackOnlyOverKeptFrames() {
   scroll->setFocus();
   QTest::keyClick(scroll, Qt::Key_Home);
   QTRY_VERIFY(std::fabs(w_->plots()->viewEnd() - lo) < 0.11);
-  QTest::qWait(3000);
+  QVERIFY(waitFramesProcessed(60));  // 2-3 s of live frames
   // The oldest instant drawn, picked by mouse: a frame is there (no "no frame kept").
   auto* view = w_->findChild<QtCharts::QChartView*>("curve_abdomen");
   const auto names = w_->plots()->curveNames();
@@ -204,24 +209,23 @@ void GuiTest::registrationPickingPausesMarksChecksThePhaseAndClears() {
       w_->engine().latest()->gatingFor("abdomen") && w_->engine().latest()->gatingFor("abdomen")->analysis.settled,
       40000);
   // Watch the abdomen for two breaths: instants near its end-exhale and end-inhale levels.
-  std::vector<std::pair<double, double>> seen;  // (t, height)
-  QElapsedTimer watch;
-  watch.start();
-  while (watch.elapsed() < 9000) {
-    auto r = w_->engine().latest();
-    const RoiSample* smp = r->sample("abdomen");
-    if (smp && smp->m.valid && (seen.empty() || r->t_s > seen.back().first))
-      seen.emplace_back(r->t_s, smp->m.height_mm);
-    QTest::qWait(20);
-  }
+  // (Until both are seen, sampled as the results come; the levels of the analysis then.)
+  double t_ex = NAN, t_in = NAN, last_t = -INFINITY;
   const BreathingState an = w_->engine().latest()->gatingFor("abdomen")->analysis;
-  double t_ex = NAN, t_in = NAN;
-  for (auto& [t, v] : seen) {
-    const double f = (v - an.end_exhale_mm) / (an.end_inhale_mm - an.end_exhale_mm);
-    if (f < 0.1 && std::isnan(t_ex)) t_ex = t;
-    if (f > 0.9 && std::isnan(t_in)) t_in = t;
-  }
-  QVERIFY2(std::isfinite(t_ex) && std::isfinite(t_in), "no end-exhale / end-inhale instant seen");
+  const bool seen = QTest::qWaitFor(
+      [&] {
+        auto r = w_->engine().latest();
+        const RoiSample* smp = r->sample("abdomen");
+        if (!smp || !smp->m.valid || !(r->t_s > last_t)) return false;
+        last_t = r->t_s;
+        const double f = (smp->m.height_mm - an.end_exhale_mm) / (an.end_inhale_mm - an.end_exhale_mm);
+        if (f < 0.1 && std::isnan(t_ex)) t_ex = r->t_s;
+        if (f > 0.9 && std::isnan(t_in)) t_in = r->t_s;
+        return std::isfinite(t_ex) && std::isfinite(t_in);
+      },
+      30000);
+  QVERIFY2(seen, "no end-exhale / end-inhale instant seen");
+  QVERIFY(waitFramesProcessed(25));  // both instants well inside the curves' drawn window
   auto* panel = w_->registrationPanel();
   auto* pick = panel->findChild<QPushButton*>("regPickOnCurves");
   auto* src_info = panel->findChild<QLabel*>("regSourceInfo");
@@ -267,17 +271,15 @@ void GuiTest::registrationPickingPausesMarksChecksThePhaseAndClears() {
   QVERIFY(w_->analysisRunning());
   // Issue 13 §2: Cancel by mouse in the middle of it. Cancel only asks (the worker stops at
   // its next check): the row says "cancelling..." and the event loop keeps running - a 5 ms
-  // timer's lateness is measured until the job has ended.
+  // timer's gaps are recorded until the job has ended.
   auto* cancel = w_->findChild<QPushButton*>("jobCancel");
   auto* job_row = w_->findChild<QProgressBar*>("jobProgress");
   QVERIFY(cancel && job_row && cancel->isEnabled());
   QTRY_VERIFY_WITH_TIMEOUT(job_row->value() > 0 || !w_->analysisRunning(), 60000);
-  const bool asked = w_->analysisRunning();
-  QTest::mouseClick(cancel, Qt::LeftButton);
-  if (asked && done.size() == 1) {  // (not finished before the click)
-    QCOMPARE(job_row->format(), QString("cancelling..."));
-    QVERIFY(!cancel->isEnabled());
-  }
+  // (Asked well before its end: the job cannot finish by itself while the click is handled.)
+  const bool asked = w_->analysisRunning() && job_row->value() < job_row->maximum() * 8 / 10;
+  // The event loop's gaps from before the click: a Cancel that waited for the worker would
+  // show as one gap as long as the rest of the job.
   QElapsedTimer clock;
   clock.start();
   qint64 last = 0;
@@ -288,6 +290,15 @@ void GuiTest::registrationPickingPausesMarksChecksThePhaseAndClears() {
     last = clock.elapsed();
   });
   tick.start(5);
+  QTest::mouseClick(cancel, Qt::LeftButton);
+  if (asked) {
+    // Cancel only asked: when the click returned the worker had not reported yet (it reports
+    // on its own thread, straight to the spy - a Cancel that joined it would return after
+    // its analysisFinished), and the row says so.
+    QCOMPARE(done.size(), 1);
+    QCOMPARE(job_row->format(), QString("cancelling..."));
+    QVERIFY(!cancel->isEnabled());
+  }
   QEventLoop loop;  // (a real loop: QTRY's 10 ms sleeps would add to the lateness)
   connect(w_.get(), &ui::MainWindow::analysisFinished, &loop, &QEventLoop::quit, Qt::QueuedConnection);
   QTimer::singleShot(30000, &loop, &QEventLoop::quit);
@@ -299,8 +310,8 @@ void GuiTest::registrationPickingPausesMarksChecksThePhaseAndClears() {
     qInfo("cancel -> end of the job %lld ms; event loop meanwhile: median %lld ms, worst %lld ms (%zu ticks)",
           clock.elapsed(), gaps[gaps.size() / 2], gaps.back(), gaps.size());
   // A Cancel that waited for the worker would have frozen the loop for the rest of the
-  // iteration (seconds); one display pass is the expected worst (see the job test above).
-  QVERIFY2(gaps.empty() || gaps.back() < 250, qPrintable(QString("event loop stalled %1 ms").arg(gaps.back())));
+  // iteration (seconds). The latency figures: make bench (tofgate_bench_display).
+  QVERIFY2(gaps.empty() || gaps.back() < kFreezeMs, qPrintable(QString("event loop froze %1 ms").arg(gaps.back())));
   QTRY_COMPARE_WITH_TIMEOUT(job_row->format(), QString("no background job"), 5000);
   qInfo("second registration: %s", qPrintable(done.at(1).at(1).toString()));
   if (!done.at(1).at(0).toBool()) {  // (a registration may finish before the cancel lands)

@@ -236,7 +236,6 @@ void GuiTest::trackerCalibrationCaptureGatingAndGreyedMarkers() {
   roi->setCurrentIndex(roi->findText("Marker10_ap"));
   auto* mode = w_->findChild<QComboBox*>("gateMode");
   mode->setCurrentText("amplitude");
-  QTest::qWait(300);
   QTest::mouseClick(w_->findChild<QPushButton*>("gateApply"), Qt::LeftButton);
   QVERIFY(w_->gateSettings().count("Marker10_ap") && w_->gateSettings().at("Marker10_ap").mode == GateMode::Amplitude);
   const double lo = w_->gateSettings().at("Marker10_ap").low, hi = w_->gateSettings().at("Marker10_ap").high;

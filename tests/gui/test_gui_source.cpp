@@ -178,7 +178,7 @@ void GuiTest::seekWhilePlayingByMouseAndKeys() {
   QTest::mouseRelease(slider, Qt::LeftButton, Qt::NoModifier, to);
   QTRY_VERIFY_WITH_TIMEOUT(slider->value() >= 720 && slider->value() <= 800, 1000);
   const double t_before = w_->engine().latest()->t_s;
-  QTest::qWait(1500);  // playing on from there, not snapping back
+  QVERIFY(waitFramesProcessed(30));  // playing on from there, not snapping back
   QVERIFY2(slider->value() >= 750, qPrintable(QString::number(slider->value())));
   QVERIFY2(readout->text().startsWith("0:1"), qPrintable(readout->text()));
   auto after = w_->engine().latest();
@@ -187,7 +187,7 @@ void GuiTest::seekWhilePlayingByMouseAndKeys() {
   slider->setFocus();
   QTest::keyClick(slider, Qt::Key_Home);
   QTRY_VERIFY_WITH_TIMEOUT(readout->text().startsWith("0:0"), 1000);
-  QTest::qWait(300);
+  QVERIFY(waitFramesProcessed(6));
   QVERIFY2(slider->value() < 60, qPrintable(QString::number(slider->value())));
   const double t_home = w_->engine().latest()->t_s;
   QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->t_s > t_home + 0.5, 5000);
@@ -195,7 +195,7 @@ void GuiTest::seekWhilePlayingByMouseAndKeys() {
   const int v0 = slider->value();
   QTest::mouseClick(slider, Qt::LeftButton, Qt::NoModifier, QPoint(slider->width() - 5, slider->height() / 2));
   QTRY_VERIFY_WITH_TIMEOUT(slider->value() >= v0 + 45, 1000);
-  QTest::qWait(600);
+  QVERIFY(waitFramesProcessed(12));
   QVERIFY2(slider->value() >= v0 + 45, qPrintable(QString::number(slider->value())));
   // The analysis starts a new segment after the seek and settles again.
   QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 10000);
@@ -215,15 +215,16 @@ void GuiTest::pausedPlaybackFreezesTheCurvesAndResumesDrawing() {
   QTest::mouseClick(play, Qt::LeftButton);
   QVERIFY(play->isChecked());
   QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "PLAYBACK PAUSED", 2000);
-  QTest::qWait(300);
-  const double end0 = w_->plots()->viewEnd();
   QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->frameless, 3000);  // the engine holds
+  // (a frame that was in flight has been drawn)
+  QVERIFY(waitGateDecisions(3));
+  const double end0 = w_->plots()->viewEnd();
   // ... and says why: paused on purpose, not a stalled camera (a pause is not counted in the
   // duty cycle either - Gate.DutyCycleExcludesPausesAndRestartsOnNewSettings).
   auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
   QTRY_COMPARE_WITH_TIMEOUT(beam->reason(), QString(describe(GateReason::SourcePaused)), 3000);
   QVERIFY(w_->engine().latest()->beam.reason == GateReason::SourcePaused);
-  QTest::qWait(3000);
+  QVERIFY(waitGateDecisions(30));  // 3 s of the engine's holds (one per 100 ms without frames)
   QVERIFY2(w_->plots()->viewEnd() < end0 + 0.05, qPrintable(QString("%1 -> %2").arg(end0).arg(w_->plots()->viewEnd())));
   QTest::mouseClick(play, Qt::LeftButton);
   QVERIFY(!play->isChecked());
@@ -254,9 +255,10 @@ void GuiTest::unpluggingShowsLostAndRecovers() {
   QVERIFY(stats->fits());
   auto* dock = w_->findChild<QDockWidget*>("registrationDock");
   QVERIFY(dock);
+  const int stats_width = stats->width();
   dock->show();
   QTRY_VERIFY(dock->isVisible());
-  QTest::qWait(300);  // the dock's layout pass
+  QTRY_VERIFY(stats->width() < stats_width);  // the dock's layout pass narrowed the panel
   QVERIFY2(stats->fits(), qPrintable(QString("stats line cut at %1 px: %2").arg(stats->width()).arg(plain())));
   QVERIFY(plain().contains("valid"));
   w_->screenshot().save(tmpDir("dock") + "/registration_dock.png");
@@ -323,9 +325,9 @@ void GuiTest::recordsTheSession() {
   auto* play = w_->findChild<QPushButton*>("playPause");
   QVERIFY(play && play->isEnabled());
   play->click();
-  QTest::qWait(300);  // let a frame already in flight through
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->frameless, 3000);  // a frame in flight is through
   const auto frozen = w_->engine().status().frames_processed;
-  QTest::qWait(500);
+  QVERIFY(waitGateDecisions(5));  // half a second of the engine's holds
   QCOMPARE(w_->engine().status().frames_processed, frozen);
   QTRY_COMPARE_WITH_TIMEOUT(w_->sourceStateText(), QString("PLAYBACK PAUSED"), 2000);  // not "lost"
   play->click();
