@@ -7,7 +7,7 @@ set(TOFGATE_CORE_TEST_SOURCES
   test_pcd_io.cpp test_recording.cpp test_json_roi.cpp test_simulator.cpp
   test_plane_detection.cpp test_signals.cpp test_engine.cpp test_traces.cpp test_gating.cpp test_engine_gating.cpp
   test_breathing.cpp test_registration.cpp test_depth_image.cpp
-  test_stereo_geometry.cpp test_tracker_formats.cpp test_tracker_stream.cpp test_simulated_tracker.cpp test_signal_fidelity.cpp test_registration_fidelity.cpp test_jobs.cpp test_session.cpp test_source_session.cpp test_main.cpp)
+  test_stereo_geometry.cpp test_tracker_formats.cpp test_tracker_stream.cpp test_simulated_tracker.cpp test_signal_fidelity.cpp test_registration_fidelity.cpp test_jobs.cpp test_text_lines.cpp test_locale.cpp test_session.cpp test_source_session.cpp test_main.cpp)
 
 function(tofgate_add_core_tests name devices)
   add_executable(${name} ${TOFGATE_CORE_TEST_SOURCES})

@@ -110,7 +110,7 @@ TEST(SignalFidelity, StaticSceneHasNoStartUpCreep) {
     ASSERT_TRUE(std::isfinite(r.settled_s)) << "seed " << seed << " never settled";
     for (int roi = 0; roi < 2; ++roi) {
       const auto e = levelError(roi == 0 ? r.th : r.ab, roi == 0 ? r.th_true : r.ab_true);
-      const double rms = test::rms(e), slope = slopePerFrame(e);
+      const double rms = test::stdDev(e), slope = slopePerFrame(e);
       std::printf("[ static ] seed %llu %s: settled at %.2f s, RMS %.4f mm, slope %+.6f mm/frame, first %+.3f mm",
                   (unsigned long long)seed, roi == 0 ? "thorax" : "abdomen", r.settled_s, rms, slope,
                   e.empty() ? NAN : e.front());
@@ -180,15 +180,15 @@ TEST(SignalFidelity, StepAndDriftReadTrue) {
       std::printf(
           "[ dc ] seed %llu %s: step 3 mm read %+.4f mm off, 1 s average max |err| %.3f mm (frames %.3f, RMS "
           "%.3f); drift 5 mm/60 s: 1 s average max |err| %.3f mm (frames %.3f, RMS %.3f), slope %+.6f mm/frame\n",
-          (unsigned long long)seed, name, jump, ma_step, maxAbs(es), test::rms(es), ma_drift, maxAbs(ed), test::rms(ed),
-          slopePerFrame(ed));
+          (unsigned long long)seed, name, jump, ma_step, maxAbs(es), test::stdDev(es), ma_drift, maxAbs(ed),
+          test::stdDev(ed), slopePerFrame(ed));
       worst_step = std::max(worst_step, std::fabs(jump));
       worst_drift = std::max(worst_drift, ma_drift);
       EXPECT_LT(std::fabs(jump), 0.05) << "seed " << seed << " " << name;
       EXPECT_LT(ma_step, 0.1) << "seed " << seed << " " << name;
-      EXPECT_LT(maxAbs(es_out), 5 * test::rms(es_out)) << "seed " << seed << " " << name;
+      EXPECT_LT(maxAbs(es_out), 5 * test::stdDev(es_out)) << "seed " << seed << " " << name;
       EXPECT_LT(ma_drift, 0.2) << "seed " << seed << " " << name;
-      EXPECT_LT(maxAbs(ed), 5 * test::rms(ed)) << "seed " << seed << " " << name;
+      EXPECT_LT(maxAbs(ed), 5 * test::stdDev(ed)) << "seed " << seed << " " << name;
       EXPECT_LT(std::fabs(slopePerFrame(ed)), 0.0005) << "seed " << seed << " " << name;
     }
   }

@@ -99,7 +99,7 @@ TEST(SignalNoise, StaticPhantomReachesStatisticalLimit) {
   SimRun r = runSim(cfg, test::quick() ? 6.0 : 12.0, false, true);
   // Skip the settling frames.
   std::vector<double> th(r.th.begin() + 20, r.th.end()), lim(r.th_limit_mm.begin() + 10, r.th_limit_mm.end());
-  const double measured = test::rms(th);
+  const double measured = test::stdDev(th);
   double limit = 0;
   for (double l : lim) limit += l;
   limit /= lim.size();

@@ -269,7 +269,7 @@ TEST(Simulator, PatternsAndSwitch) {
   ASSERT_GT(starts.size(), 10u);
   std::vector<double> periods;
   for (size_t i = 1; i < starts.size(); ++i) periods.push_back(starts[i] - starts[i - 1]);
-  EXPECT_GT(test::rms(periods), 0.05);
+  EXPECT_GT(test::stdDev(periods), 0.05);
 }
 
 TEST(Simulator, UnplugShowsLostAndReplugRecovers) {

@@ -78,7 +78,9 @@ bool waitFor(Pred p, double seconds) {
   return p();
 }
 
-inline double rms(const std::vector<double>& v) {
+/// The sample standard deviation of the finite values (about their mean, n - 1); NaN for
+/// fewer than two. (The "static RMS" of the docs is this: the spread about the level.)
+inline double stdDev(const std::vector<double>& v) {
   double m = 0, s = 0;
   size_t n = 0;
   for (double a : v)

@@ -14,10 +14,12 @@
 #include "commands.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/gating/gate.h"
+#include "tofgate/gating/gate_replay.h"
 #include "tofgate/json.h"
 #include "tofgate/numbers.h"
 #include "tofgate/signal/binning.h"
 #include "tofgate/signal/trace_compare.h"
+#include "tofgate/signal/vxp_export.h"
 #include "tofgate/signals_csv.h"
 #include "tofgate/stats.h"
 #include "tofgate/vxp.h"
@@ -76,12 +78,8 @@ std::vector<std::string> rowsWithout(const SignalsTable& tab, const std::vector<
   return rows;
 }
 
-std::string fmt(const char* f, double v) {
-  if (!std::isfinite(v)) return "";
-  char buf[48];
-  std::snprintf(buf, sizeof buf, f, v);
-  return buf;
-}
+// A CSV cell: the number with `decimals` places, empty when missing (never the locale).
+std::string cell(double v, int decimals) { return std::isfinite(v) ? formatFixed(v, decimals) : ""; }
 
 }  // namespace
 
@@ -123,29 +121,12 @@ int cmdGate(int argc, char** argv) {
   std::string header;
   // Re-gating a gated file replaces its gate columns.
   const auto rows = rowsWithout(tab, {"phase_rad", "gate", "reason"}, &header);
-  GatingChannel ch(cfg);
+  const GateReplay g = replayGate(cfg, tab.t(), tab.values[col]);
   std::ostringstream out;
   out << header << ",phase_rad,gate,reason\n";
-  std::map<std::string, unsigned long> reasons;
-  unsigned long open_rows = 0, transitions = 0;
-  bool prev_open = false;
-  double first_open = NAN, open_s = 0;
-  const auto& t = tab.t();
-  const auto& v = tab.values[col];
-  for (size_t i = 0; i < tab.rows(); ++i) {
-    GateInput in;
-    in.t_s = t[i];
-    in.value_mm = v[i];
-    const GateDecision d = ch.update(in);
-    out << rows[i] << ',' << fmt("%.4f", ch.analysis().phase_rad) << ',' << (d.open ? 1 : 0) << ','
-        << toString(d.reason) << '\n';
-    ++reasons[toString(d.reason)];
-    open_rows += d.open;
-    if (d.open != prev_open) ++transitions;
-    if (d.open && !std::isfinite(first_open)) first_open = t[i];
-    if (prev_open && i > 0) open_s += t[i] - t[i - 1];
-    prev_open = d.open;
-  }
+  for (size_t i = 0; i < tab.rows(); ++i)
+    out << rows[i] << ',' << cell(g.phase_rad[i], 4) << ',' << (g.decisions[i].open ? 1 : 0) << ','
+        << toString(g.decisions[i].reason) << '\n';
   std::string err;
   if (!writeFileAtomic(a.get("out"), out.str(), &err)) throw std::runtime_error(a.get("out") + ": " + err);
   Json j = Json::object();
@@ -157,13 +138,12 @@ int cmdGate(int argc, char** argv) {
   j.set("high", cfg.high);
   j.set("out", a.get("out"));
   j.set("rows", static_cast<unsigned long>(tab.rows()));
-  j.set("open_rows", open_rows);
-  const double span = t.back() - t.front();
-  j.set("duty_cycle", span > 0 ? open_s / span : NAN);
-  j.set("transitions", transitions);
-  j.set("first_open_s", first_open);
+  j.set("open_rows", g.open_rows);
+  j.set("duty_cycle", g.duty_cycle);
+  j.set("transitions", g.transitions);
+  j.set("first_open_s", g.first_open_s);
   Json rj = Json::object();
-  for (auto& [k, n] : reasons) rj.set(k, n);
+  for (auto& [k, n] : g.reasons) rj.set(k, n);
   j.set("reasons", rj);
   std::printf("%s\n", j.dump().c_str());
   return 0;
@@ -183,7 +163,7 @@ int cmdBin(int argc, char** argv) {
   std::vector<unsigned long> per_bin(bins, 0);
   unsigned long unbinned = 0;
   for (size_t i = 0; i < tab.rows(); ++i) {
-    out << tab.raw_rows[i] << ',' << fmt("%.4f", b.phase_rad[i]) << ',' << b.phase_bin[i] << ',' << b.amplitude_bin[i]
+    out << tab.raw_rows[i] << ',' << cell(b.phase_rad[i], 4) << ',' << b.phase_bin[i] << ',' << b.amplitude_bin[i]
         << ',' << b.inhale[i] << '\n';
     if (b.phase_bin[i] >= 0) ++per_bin[b.phase_bin[i]];
     else ++unbinned;
@@ -213,35 +193,6 @@ int cmdExportVxp(int argc, char** argv) {
   const SignalsTable tab = readSignalsCsv(a.positional()[0]);
   const int col = resolveColumn(tab, a.get("column"));
   const int gate_col = tab.column("gate");
-  const auto& t = tab.t();
-  const auto& v = tab.values[col];
-  VxpFile f;
-  f.crlf = true;
-  BreathingAnalyzer an;
-  std::vector<std::pair<double, std::string>> marks;
-  for (size_t i = 0; i < tab.rows(); ++i) {
-    const auto& s = an.update(t[i], v[i]);
-    VxpSample x;
-    const bool ok = std::isfinite(v[i]);
-    x.amplitude_cm = ok ? std::round(v[i] * 1e4) / 1e5 : 0.0;  // mm -> cm, 0.1 um resolution
-    x.phase_rad = std::isfinite(s.phase_rad) ? std::round(s.phase_rad * 1e4) / 1e4 : 0.0;
-    x.timestamp_ms = std::round((t[i] - t.front()) * 1e3);
-    x.validflag = ok ? 0 : -1;
-    x.ttlin = 0;
-    x.ttlout = gate_col > 0 && tab.values[gate_col][i] == 1.0 ? 1 : 0;
-    f.samples.push_back(x);
-    if (s.event == BreathEvent::EndExhale) marks.emplace_back(s.event_t_s, "Z");
-    if (s.event == BreathEvent::EndInhale) marks.emplace_back(s.event_t_s, "P");
-  }
-  // Marks go on the row nearest each extreme (detected later, placed where it happened).
-  for (auto& [te, m] : marks) {
-    size_t best = 0;
-    for (size_t i = 0; i < t.size(); ++i)
-      if (std::fabs(t[i] - te) < std::fabs(t[best] - te)) best = i;
-    f.samples[best].mark = m;
-  }
-  std::vector<double> dts;
-  for (size_t i = 1; i < t.size(); ++i) dts.push_back(t[i] - t[i - 1]);
   std::string date = a.get("date");
   if (date.empty()) {
     std::time_t now = std::time(nullptr);
@@ -249,25 +200,17 @@ int cmdExportVxp(int argc, char** argv) {
     std::strftime(buf, sizeof buf, "%m-%d-%Y", std::localtime(&now));
     date = buf;
   }
-  f.setHeader("CRC", "0");
-  f.setHeader("Version", "1.6");
-  f.setHeader("Data_layout", "amplitude,phase,timestamp,validflag,ttlin,mark,ttlout");
-  f.setHeader("Patient_ID", a.get("patient-id", "tofgate"));
-  f.setHeader("Date", date);
-  f.setHeader("Total_study_time", fmt("%.3f", t.back() - t.front()));
-  f.setHeader("Samples_per_second", dts.empty() ? "0" : std::to_string(std::lround(1.0 / medianOf(dts))));
-  f.setHeader("Scale_factor", "10.0");
-  f.setHeader("CRC", std::to_string(vxpDataCrc(f)));
-  writeVxp(a.get("out"), f);
+  const VxpExport x =
+      vxpFromSignal(tab.t(), tab.values[col], gate_col > 0 ? tab.values[gate_col] : std::vector<double>{},
+                    a.get("patient-id", "tofgate"), date);
+  writeVxp(a.get("out"), x.file);
   Json j = Json::object();
   j.set("command", "export-vxp");
   j.set("column", tab.columns[col]);
   j.set("out", a.get("out"));
-  j.set("samples", static_cast<unsigned long>(f.samples.size()));
-  j.set("end_exhale_marks",
-        static_cast<unsigned long>(std::count_if(marks.begin(), marks.end(), [](auto& m) { return m.second == "Z"; })));
-  j.set("end_inhale_marks",
-        static_cast<unsigned long>(std::count_if(marks.begin(), marks.end(), [](auto& m) { return m.second == "P"; })));
+  j.set("samples", static_cast<unsigned long>(x.file.samples.size()));
+  j.set("end_exhale_marks", x.end_exhale_marks);
+  j.set("end_inhale_marks", x.end_inhale_marks);
   j.set("gate_column", gate_col > 0);
   std::printf("%s\n", j.dump().c_str());
   return 0;

@@ -13,6 +13,7 @@
 #include <cstring>
 #include <fstream>
 #include <iterator>
+#include <locale>
 #include <sstream>
 #include <vector>
 
@@ -47,6 +48,7 @@ struct Header {
 
 std::vector<std::string> splitWs(const std::string& s) {
   std::istringstream is(s);
+  is.imbue(std::locale::classic());  // (the process may run under any locale: the bytes never depend on it)
   return {std::istream_iterator<std::string>(is), std::istream_iterator<std::string>()};
 }
 
@@ -440,6 +442,7 @@ std::string serializePcd(const Frame& frame, PcdEncoding encoding) {
   if (frame.width <= 0 || frame.height <= 0 || frame.points.size() != static_cast<size_t>(frame.width) * frame.height)
     throw PcdError("serializePcd: frame has inconsistent size");
   std::ostringstream hs;
+  hs.imbue(std::locale::classic());  // '.' and no digit grouping, whatever the process's locale
   hs.precision(17);
   hs << "# .PCD v0.7 - Point Cloud Data file format\n";
   hs << "# TOFGATE index=" << frame.index << " t=" << frame.timestamp_s;
@@ -456,6 +459,7 @@ std::string serializePcd(const Frame& frame, PcdEncoding encoding) {
   auto amp = [&](size_t i) { return i < frame.amplitude.size() ? frame.amplitude[i] : 0.0f; };
   if (encoding == PcdEncoding::Ascii) {
     std::ostringstream ds;
+    ds.imbue(std::locale::classic());
     ds.precision(9);
     for (size_t i = 0; i < n; ++i) {
       const Point3f& p = frame.points[i];

@@ -17,6 +17,7 @@
 #include "png16.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
+#include "tofgate/text_lines.h"
 
 namespace fs = std::filesystem;
 
@@ -237,27 +238,22 @@ void readTimestamps(RecordingInfo& info, const std::string& directory, bool meta
   if (fs::exists(ts_path)) {
     std::string text;
     if (!readWholeFile(ts_path, text, nullptr)) throw RecordingError(ts_path + ": cannot read");
-    std::istringstream is(text);
-    std::string line;
     bool header = true;
     std::vector<double> ts;
-    size_t lineno = 0;
-    size_t consumed = 0;
-    while (std::getline(is, line)) {
-      ++lineno;
-      consumed += line.size() + 1;
-      bool complete = consumed <= text.size();  // false: last line without '\n' (crash)
-      if (!line.empty() && line.back() == '\r') line.pop_back();
+    TextLines lines(text);
+    TextLine tl;
+    while (lines.next(&tl)) {
+      const std::string_view line = tl.text;
+      const size_t lineno = tl.number;
       if (line.empty()) continue;
       if (header) {
         header = false;
         if (line.rfind("frame", 0) == 0) continue;
       }
-      if (!complete) break;  // a partial final line from an interrupted writer
+      if (!tl.complete) break;  // a partial final line from an interrupted writer
       auto comma = line.find(',');
       double t = NAN;
-      if (comma == std::string::npos || parseNumberPrefix(std::string_view(line).substr(comma + 1), &t) == 0 ||
-          !std::isfinite(t))
+      if (comma == std::string::npos || parseNumberPrefix(line.substr(comma + 1), &t) == 0 || !std::isfinite(t))
         throw RecordingError(ts_path + ": line " + std::to_string(lineno) + " is not 'frame,t'");
       if (!ts.empty() && !(t > ts.back()))
         throw RecordingError(ts_path + ": line " + std::to_string(lineno) + ": time " + formatFixed(t, 6) +
@@ -384,7 +380,8 @@ void RecordingWriter::writeMetadata() {
     in.set("cy", intrinsics_.cy);
     meta.set("intrinsics", in);
   }
-  meta.set("frame_frame", "camera (x right, y down, z forward), metres");
+  // (Written as "frame_frame" before; no reader ever used the key: old recordings open as before.)
+  meta.set("coordinate_frame", "camera (x right, y down, z forward), metres");
   if (layout_ == RecordingLayout::Depth16) {
     meta.set("depth_unit_m", kDepth16UnitM);
     meta.set("depth",

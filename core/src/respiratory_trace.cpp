@@ -4,10 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
-#include <sstream>
-
+#include "tofgate/fs_util.h"
 #include "tofgate/stats.h"  // percentileOf: the one percentile
+#include "tofgate/text_lines.h"
 #include "tofgate/vxp.h"
 
 namespace tofgate {
@@ -27,7 +26,8 @@ double RespiratoryTrace::valueAt(double t) const {
 }
 
 namespace {
-double parseDecimalComma(std::string s, bool* ok) {
+double parseDecimalComma(std::string_view cell, bool* ok) {
+  std::string s(cell);
   s.erase(std::remove(s.begin(), s.end(), '"'), s.end());
   std::replace(s.begin(), s.end(), ',', '.');
   double v = NAN;
@@ -45,24 +45,22 @@ void orientAndShift(RespiratoryTrace& tr) {
 }  // namespace
 
 RespiratoryTrace loadExtmarkerTrace(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw TraceError(path + ": cannot open");
-  std::string line;
+  std::string text;
+  if (!readWholeFile(path, text, nullptr)) throw TraceError(path + ": cannot open");
   std::vector<double> t, x[3];
   RespiratoryTrace tr;
   tr.source = path;
   bool first = true;
-  while (std::getline(in, line)) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
+  TextLines lines(text);
+  TextLine tl;
+  while (lines.next(&tl)) {
+    const std::string_view line = tl.text;
     if (line.empty()) continue;
     if (first) {
       first = false;
       if (line.find("Frame") != std::string::npos) continue;
     }
-    std::vector<std::string> c;
-    std::string cell;
-    std::istringstream ls(line);
-    while (std::getline(ls, cell, ';')) c.push_back(cell);
+    const std::vector<std::string_view> c = splitCells(line, ';');
     bool ok = c.size() >= 5;
     double v[4] = {0, 0, 0, 0};
     for (int k = 0; ok && k < 4; ++k) v[k] = parseDecimalComma(c[k + 1], &ok);

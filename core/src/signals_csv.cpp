@@ -4,45 +4,33 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
-#include <fstream>
 #include <sstream>
+
+#include "tofgate/fs_util.h"
+#include "tofgate/text_lines.h"
 
 namespace tofgate {
 
 namespace {
-std::vector<std::string> split(const std::string& s, char sep) {
-  std::vector<std::string> out;
-  std::string cur;
-  for (char c : s) {
-    if (c == sep) {
-      out.push_back(cur);
-      cur.clear();
-    } else if (c != '\r') {
-      cur += c;
-    }
-  }
-  out.push_back(cur);
-  return out;
-}
-
-bool parseCell(const std::string& f, double* v) {
-  size_t b = f.find_first_not_of(" \t"), e = f.find_last_not_of(" \t");
-  if (b == std::string::npos) {
+// A number cell: spaces around it ignored; empty or "nan" is a missing value (NaN).
+bool parseCell(std::string_view f, double* v) {
+  const size_t b = f.find_first_not_of(" \t"), e = f.find_last_not_of(" \t");
+  if (b == std::string_view::npos) {
     *v = NAN;
     return true;
   }
-  std::string s = f.substr(b, e - b + 1);
+  const std::string_view s = f.substr(b, e - b + 1);
   if (s == "nan" || s == "NaN" || s == "NAN") {
     *v = NAN;
     return true;
   }
-  return tofgate::parseNumber(std::string_view(s), v);
+  return tofgate::parseNumber(s, v);
 }
 
-std::ifstream openOrThrow(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw SignalsCsvError(path + ": cannot open");
-  return in;
+std::string readOrThrow(const std::string& path) {
+  std::string text;
+  if (!readWholeFile(path, text, nullptr)) throw SignalsCsvError(path + ": cannot open");
+  return text;
 }
 }  // namespace
 
@@ -53,23 +41,22 @@ int SignalsTable::column(const std::string& name) const {
 }
 
 SignalsTable readSignalsCsv(const std::string& path) {
-  auto in = openOrThrow(path);
+  const std::string text = readOrThrow(path);
+  TextLines lines(text);
+  TextLine tl;
   SignalsTable tab;
-  std::string line;
-  if (!std::getline(in, line)) throw SignalsCsvError(path + ": empty file");
-  if (!line.empty() && line.back() == '\r') line.pop_back();
-  tab.header_line = line;
-  tab.columns = split(line, ',');
+  if (!lines.next(&tl)) throw SignalsCsvError(path + ": empty file");
+  tab.header_line = std::string(tl.text);
+  for (std::string_view c : splitCells(tl.text, ',')) tab.columns.emplace_back(c);
   if (tab.columns.empty() || tab.columns[0] != "t")
     throw SignalsCsvError(path + ":1: not a signals CSV (the first column must be 't')");
   tab.values.assign(tab.columns.size(), {});
-  size_t lineno = 1;
   double prev_t = -INFINITY;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
+  while (lines.next(&tl)) {
+    const std::string_view line = tl.text;
+    const size_t lineno = tl.number;
     if (line.empty()) continue;
-    auto f = split(line, ',');
+    const std::vector<std::string_view> f = splitCells(line, ',');
     if (f.size() != tab.columns.size())
       throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": " + std::to_string(f.size()) +
                             " fields, the header has " + std::to_string(tab.columns.size()));
@@ -81,7 +68,7 @@ SignalsTable readSignalsCsv(const std::string& path) {
       }
       if (!parseCell(f[c], &v))
         throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": column '" + tab.columns[c] +
-                              "' is not a number: '" + f[c] + "'");
+                              "' is not a number: '" + std::string(f[c]) + "'");
       if (c == 0) {
         if (!std::isfinite(v)) throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": missing time");
         if (v <= prev_t) throw SignalsCsvError(path + ":" + std::to_string(lineno) + ": time is not increasing");
@@ -89,23 +76,23 @@ SignalsTable readSignalsCsv(const std::string& path) {
       }
       tab.values[c].push_back(v);
     }
-    tab.raw_rows.push_back(line);
+    tab.raw_rows.emplace_back(line);
   }
   if (tab.raw_rows.empty()) throw SignalsCsvError(path + ": no data rows");
   return tab;
 }
 
 void readTwoColumnCsv(const std::string& path, std::vector<double>* t, std::vector<double>* v) {
-  auto in = openOrThrow(path);
+  const std::string text = readOrThrow(path);
   t->clear();
   v->clear();
-  std::string line;
-  size_t lineno = 0;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
+  TextLines lines(text);
+  TextLine tl;
+  while (lines.next(&tl)) {
+    const std::string_view line = tl.text;
+    const size_t lineno = tl.number;
     if (line.empty() || line[0] == '#') continue;
-    auto f = split(line, line.find(';') != std::string::npos ? ';' : ',');
+    const std::vector<std::string_view> f = splitCells(line, line.find(';') != std::string_view::npos ? ';' : ',');
     double a, b;
     if (f.size() < 2 || !parseCell(f[0], &a) || !parseCell(f[1], &b)) {
       if (lineno == 1) continue;  // header

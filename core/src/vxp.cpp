@@ -4,9 +4,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <sstream>
 
 #include "tofgate/fs_util.h"
+#include "tofgate/text_lines.h"
 
 namespace tofgate {
 
@@ -44,13 +44,12 @@ std::string shortestDecimal(double v) {
 VxpFile parseVxp(const std::string& text, const std::string& name) {
   VxpFile f;
   f.crlf = text.find("\r\n") != std::string::npos;
-  std::istringstream is(text);
-  std::string line;
   enum { None, Header, Data } section = None;
-  size_t lineno = 0;
-  while (std::getline(is, line)) {
-    ++lineno;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
+  TextLines lines(text);
+  TextLine tl;
+  while (lines.next(&tl)) {
+    const std::string_view line = tl.text;
+    const size_t lineno = tl.number;
     if (line.empty()) continue;
     if (line == "[Header]") {
       section = Header;
@@ -64,17 +63,13 @@ VxpFile parseVxp(const std::string& text, const std::string& name) {
     if (section == Header) {
       auto eq = line.find('=');
       if (eq == std::string::npos) throw VxpError(where() + "header line without '='");
-      f.header.emplace_back(line.substr(0, eq), line.substr(eq + 1));
+      f.header.emplace_back(std::string(line.substr(0, eq)), std::string(line.substr(eq + 1)));
     } else if (section == Data) {
-      std::vector<std::string> c;
-      std::string cell;
-      std::istringstream ls(line);
-      while (std::getline(ls, cell, ',')) c.push_back(cell);
-      if (line.back() == ',') c.push_back("");
+      const std::vector<std::string_view> c = splitCells(line, ',');
       if (c.size() != 7) throw VxpError(where() + "expected 7 columns, got " + std::to_string(c.size()));
-      auto num = [&](const std::string& s, const char* col) {
+      auto num = [&](std::string_view s, const char* col) {
         double v = NAN;
-        if (!parseNumber(s, &v)) throw VxpError(where() + "bad " + col + " '" + s + "'");
+        if (!parseNumber(s, &v)) throw VxpError(where() + "bad " + col + " '" + std::string(s) + "'");
         return v;
       };
       VxpSample smp;
@@ -82,14 +77,14 @@ VxpFile parseVxp(const std::string& text, const std::string& name) {
       smp.phase_rad = num(c[1], "phase");
       smp.timestamp_ms = num(c[2], "timestamp");
       // Flags are small integers (found by fuzz_vxp: 1e27 overflowed the conversion to int).
-      auto flag = [&](const std::string& s, const char* col) {
+      auto flag = [&](std::string_view s, const char* col) {
         const double v = num(s, col);
-        if (!(std::fabs(v) <= 1e6)) throw VxpError(where() + "bad " + col + " '" + s + "'");
+        if (!(std::fabs(v) <= 1e6)) throw VxpError(where() + "bad " + col + " '" + std::string(s) + "'");
         return static_cast<int>(v);
       };
       smp.validflag = flag(c[3], "validflag");
       smp.ttlin = flag(c[4], "ttlin");
-      smp.mark = c[5];
+      smp.mark = std::string(c[5]);
       smp.ttlout = flag(c[6], "ttlout");
       f.samples.push_back(smp);
     } else {

@@ -60,25 +60,17 @@ void SurfaceView::setCameraPreset(Preset preset) {
   const double dist = 1.1 * radius / std::sin(20.0 * M_PI / 180.0);
   // Directions from the patient to the eye (camera frame: the sensor looks along +z, so the
   // side facing it is -z; x to the patient's side, y along the body, +y the feet by default).
+  // Side and feet: from the patient's side or feet, the eye raised 24 deg towards the sensor.
   double dir[3] = {0, 0, -1}, up[3] = {0, -1, 0};
+  auto lookFrom = [&](double x, double y) {
+    const double d[3] = {x, y, -0.45}, u[3] = {0, 0, -1};
+    std::copy(d, d + 3, dir);
+    std::copy(u, u + 3, up);
+  };
   switch (preset) {
     case Preset::Sensor: break;
-    case Preset::Side:
-      dir[0] = 1;
-      dir[1] = 0;
-      dir[2] = -0.45;
-      up[0] = 0;
-      up[1] = 0;
-      up[2] = -1;
-      break;
-    case Preset::Feet:
-      dir[0] = 0;
-      dir[1] = 1;
-      dir[2] = -0.45;
-      up[0] = 0;
-      up[1] = 0;
-      up[2] = -1;
-      break;
+    case Preset::Side: lookFrom(1, 0); break;
+    case Preset::Feet: lookFrom(0, 1); break;
   }
   const double dn = std::sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
   cam->SetFocalPoint(c);

@@ -1,31 +1,30 @@
 // Markers CSV "id,x,y,z" (metres, camera frame; DESIGN.md "Markers"): the one reader and
 // writer, declared in registration/nicp.h. Numbers never through the locale (numbers.h).
-#include <fstream>
+#include <locale>
 #include <sstream>
 
+#include "tofgate/fs_util.h"
 #include "tofgate/numbers.h"
 #include "tofgate/registration/nicp.h"
+#include "tofgate/text_lines.h"
 
 namespace tofgate {
 
 std::vector<Marker> readMarkersCsv(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw RegistrationError(path + ": cannot open");
+  std::string text;
+  if (!readWholeFile(path, text, nullptr)) throw RegistrationError(path + ": cannot open");
   std::vector<Marker> out;
-  std::string line;
-  size_t lineno = 0;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
+  TextLines lines(text);
+  TextLine tl;
+  while (lines.next(&tl)) {
+    const std::string_view line = tl.text;
+    const size_t lineno = tl.number;
     if (line.empty() || line[0] == '#') continue;
-    std::istringstream ls(line);
-    std::string f[4];
-    int k = 0;
-    while (k < 4 && std::getline(ls, f[k], ',')) ++k;
+    const std::vector<std::string_view> f = splitCells(line, ',');  // (cells after the 4th ignored)
     Marker m;
     // Never the locale (the workstation runs under the user's LC_NUMERIC).
-    const bool ok = k == 4 && parseNumber(f[0], &m.id) && parseNumber(f[1], &m.p.x()) && parseNumber(f[2], &m.p.y()) &&
-                    parseNumber(f[3], &m.p.z()) && m.p.allFinite();
+    const bool ok = f.size() >= 4 && parseNumber(f[0], &m.id) && parseNumber(f[1], &m.p.x()) &&
+                    parseNumber(f[2], &m.p.y()) && parseNumber(f[3], &m.p.z()) && m.p.allFinite();
     if (!ok) {
       if (lineno == 1 && out.empty()) continue;  // header "id,x,y,z"
       throw RegistrationError(path + ":" + std::to_string(lineno) + ": expected 'id,x,y,z' (metres)");
@@ -39,10 +38,11 @@ std::vector<Marker> readMarkersCsv(const std::string& path) {
 
 std::string markersCsv(const std::vector<Marker>& ms) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());  // (every number below is formatted without the locale anyway)
   o << "id,x,y,z\n";
-  for (auto& m : ms)  // a '.' decimal point whatever the locale
-    o << m.id << ',' << formatFixed(m.p.x(), 6) << ',' << formatFixed(m.p.y(), 6) << ',' << formatFixed(m.p.z(), 6)
-      << '\n';
+  for (auto& m : ms)  // a '.' decimal point and no digit grouping whatever the locale
+    o << std::to_string(m.id) << ',' << formatFixed(m.p.x(), 6) << ',' << formatFixed(m.p.y(), 6) << ','
+      << formatFixed(m.p.z(), 6) << '\n';
   return o.str();
 }
 

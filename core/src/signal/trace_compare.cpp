@@ -14,14 +14,11 @@ double interpolateAt(const std::vector<double>& t, const std::vector<double>& v,
 }
 
 namespace {
-// Normalised correlation of a[k] and b[k + shift] over the pairs where both are finite.
-double correlationAt(const std::vector<double>& a, const std::vector<double>& b, long shift, size_t* n_out) {
+// The sums of Pearson's r over (x, y) pairs.
+struct PairSums {
   double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
   size_t n = 0;
-  const long na = static_cast<long>(a.size()), nb = static_cast<long>(b.size());
-  for (long k = std::max(0L, -shift); k < na && k + shift < nb; ++k) {
-    const double x = a[k], y = b[k + shift];
-    if (!std::isfinite(x) || !std::isfinite(y)) continue;
+  void add(double x, double y) {
     sa += x;
     sb += y;
     saa += x * x;
@@ -29,10 +26,22 @@ double correlationAt(const std::vector<double>& a, const std::vector<double>& b,
     sab += x * y;
     ++n;
   }
-  if (n_out) *n_out = n;
-  if (n < 10) return NAN;
-  const double cov = sab - sa * sb / n, va = saa - sa * sa / n, vb = sbb - sb * sb / n;
-  return va > 0 && vb > 0 ? cov / std::sqrt(va * vb) : NAN;
+  double pearson() const {
+    const double cov = sab - sa * sb / n, va = saa - sa * sa / n, vb = sbb - sb * sb / n;
+    return va > 0 && vb > 0 ? cov / std::sqrt(va * vb) : NAN;
+  }
+};
+
+// Normalised correlation of a[k] and b[k + shift] over the pairs where both are finite.
+double correlationAt(const std::vector<double>& a, const std::vector<double>& b, long shift, size_t* n_out) {
+  PairSums p;
+  const long na = static_cast<long>(a.size()), nb = static_cast<long>(b.size());
+  for (long k = std::max(0L, -shift); k < na && k + shift < nb; ++k) {
+    const double x = a[k], y = b[k + shift];
+    if (std::isfinite(x) && std::isfinite(y)) p.add(x, y);
+  }
+  if (n_out) *n_out = p.n;
+  return p.n < 10 ? NAN : p.pearson();
 }
 }  // namespace
 
@@ -79,22 +88,17 @@ TraceComparison compareTraces(const std::vector<double>& sig_t, const std::vecto
   out.lag_s = lag;
   // Pearson and Bland-Altman on the signal's own samples against the shifted reference.
   std::vector<double> d;
-  double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+  PairSums p;
   for (size_t i = 0; i < sig_t.size(); ++i) {
     const double x = sig_v[i], y = interpolateAt(ref_t, ref_v, sig_t[i] + lag);
     if (!std::isfinite(x) || !std::isfinite(y)) continue;
-    sa += x;
-    sb += y;
-    saa += x * x;
-    sbb += y * y;
-    sab += x * y;
+    p.add(x, y);
     d.push_back(x - y);
   }
   const size_t n = d.size();
   out.pairs = n;
   if (n < 3) return out;
-  const double cov = sab - sa * sb / n, va = saa - sa * sa / n, vb = sbb - sb * sb / n;
-  out.pearson_r = va > 0 && vb > 0 ? cov / std::sqrt(va * vb) : NAN;
+  out.pearson_r = p.pearson();
   double mean = 0;
   for (double x : d) mean += x;
   mean /= n;

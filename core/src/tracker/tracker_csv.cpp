@@ -11,24 +11,13 @@
 
 #include "tofgate/fs_util.h"
 #include "tofgate/numbers.h"
+#include "tofgate/text_lines.h"
 
 namespace tofgate {
 
 const char* const kTrackerCsvHeader = "t,tool,status,x_mm,y_mm,z_mm,qw,qx,qy,qz";
 
 namespace {
-
-std::vector<std::string_view> splitComma(std::string_view s) {
-  std::vector<std::string_view> out;
-  size_t a = 0;
-  for (;;) {
-    const size_t b = s.find(',', a);
-    out.push_back(s.substr(a, b == std::string_view::npos ? std::string_view::npos : b - a));
-    if (b == std::string_view::npos) break;
-    a = b + 1;
-  }
-  return out;
-}
 
 bool validToolName(std::string_view s) {
   if (s.empty()) return false;
@@ -41,17 +30,14 @@ bool validToolName(std::string_view s) {
 
 TrackerRecording parseTrackerCsv(const std::string& text, const std::string& name) {
   TrackerRecording rec;
-  size_t pos = 0, line_no = 0;
   bool header = false;
   double last_t = -INFINITY;
-  while (pos < text.size()) {
-    size_t end = text.find('\n', pos);
-    const bool complete = end != std::string::npos;
-    if (!complete) end = text.size();
-    std::string_view line(text.data() + pos, end - pos);
-    pos = end + 1;
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  TextLines lines(text);
+  TextLine tl;
+  while (lines.next(&tl)) {
+    const std::string_view line = tl.text;
+    const size_t line_no = tl.number;
+    const bool complete = tl.complete;
     if (!header) {
       if (line != kTrackerCsvHeader)
         throw TrackerFormatError(name + ": line 1: expected the header '" + std::string(kTrackerCsvHeader) + "'");
@@ -68,7 +54,7 @@ TrackerRecording parseTrackerCsv(const std::string& text, const std::string& nam
       }
       throw TrackerFormatError(name + ": line " + std::to_string(line_no) + ": " + why);
     };
-    const auto f = splitComma(line);
+    const auto f = splitCells(line, ',');
     if (f.size() != 10) return bad("expected 10 fields, got " + std::to_string(f.size()));
     double t;
     if (!parseNumber(f[0], &t) || !std::isfinite(t)) return bad("t is not a finite number");

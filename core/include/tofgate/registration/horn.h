@@ -1,8 +1,9 @@
 #pragma once
 // Rigid paired-point registration, Horn's closed form (seed paper 001, initial alignment of
-// normal shooting; also camera-to-tracker calibration): the rotation from the SVD of the
-// cross-covariance of the centred point sets, with the reflection fix (det = -1 -> flip the
-// smallest singular direction), then t = mean(dst) - R mean(src).
+// normal shooting; also camera-to-tracker calibration): Eigen::umeyama without scale - the
+// rotation from the SVD of the cross-covariance of the centred point sets, with the reflection
+// fix (det = -1 -> flip the smallest singular direction), then t = mean(dst) - R mean(src). The
+// input checks (counts, collinearity) and the FRE are ours.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <stdexcept>
