@@ -17,7 +17,7 @@ find_library(TOFGATE_IGTL_LIBRARY NAMES ${OpenIGTLink_LIBRARIES} OpenIGTLink HIN
 set(ROOT ${CMAKE_CURRENT_SOURCE_DIR}/..)
 set(SAN -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1)
 add_library(tofgate_fuzzed STATIC
-  ${ROOT}/core/src/frame.cpp ${ROOT}/core/src/numbers.cpp ${ROOT}/core/src/lzf.cpp ${ROOT}/core/src/fs_util.cpp
+  ${ROOT}/core/src/frame.cpp ${ROOT}/core/src/numbers.cpp ${ROOT}/core/src/text_lines.cpp ${ROOT}/core/src/lzf.cpp ${ROOT}/core/src/fs_util.cpp
   ${ROOT}/core/src/pcd_io.cpp ${ROOT}/core/src/json.cpp ${ROOT}/core/src/png16.cpp ${ROOT}/core/src/recording.cpp
   ${ROOT}/core/src/vxp.cpp ${ROOT}/core/src/signals_csv.cpp ${ROOT}/core/src/respiratory_trace.cpp
   ${ROOT}/core/src/registration/markers_csv.cpp ${ROOT}/core/src/signal/roi.cpp ${ROOT}/core/src/gating/gate_json.cpp
