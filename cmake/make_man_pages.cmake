@@ -1,10 +1,10 @@
 # Builds the man pages into OUT_DIR (gzip -9n, as Debian installs them): tofgate.1 from its
 # source, tofgate-cli.1 from its template with the command list the program itself prints
-# (tofgate-cli --help), so the page and the program cannot disagree.
+# (tofgate-cli --help-all, CLI11's help from the declarations), so the page and the program cannot disagree.
 # Usage: cmake -DCLI=<tofgate-cli> -DMAN_DIR=<packaging/man> -DOUT_DIR=<dir> -DVERSION=<x.y.z> -P make_man_pages.cmake
-execute_process(COMMAND ${CLI} --help OUTPUT_VARIABLE usage RESULT_VARIABLE rc)
+execute_process(COMMAND ${CLI} --help-all OUTPUT_VARIABLE usage RESULT_VARIABLE rc)
 if(NOT rc EQUAL 0)
-  message(FATAL_ERROR "${CLI} --help failed (${rc})")
+  message(FATAL_ERROR "${CLI} --help-all failed (${rc})")
 endif()
 # roff: a backslash is \e, a line may not start with a control character, a minus is \-.
 string(REPLACE "\\" "\\e" usage "${usage}")

@@ -8,12 +8,15 @@ find_library(CHOLMOD_LIBRARY cholmod)
 # libpng: the compact recording layout's 16-bit depth and amplitude images.
 find_package(PNG REQUIRED)
 
+# nlohmann/json (header-only): JSON parsing and serialisation behind tofgate/json.h.
+find_package(nlohmann_json 3.10 REQUIRED)
+
 # tofgate_add_core(NAME [SANITIZER FLAGS...]): the library, once per instrumentation.
 function(tofgate_add_core name)
   add_library(${name} STATIC ${TOFGATE_CORE_SOURCES})
   target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
   target_link_libraries(${name} PUBLIC Eigen3::Eigen Threads::Threads)
-  target_link_libraries(${name} PRIVATE PNG::PNG)
+  target_link_libraries(${name} PRIVATE PNG::PNG nlohmann_json::nlohmann_json)
   if(CHOLMOD_INCLUDE_DIR AND CHOLMOD_LIBRARY)
     target_include_directories(${name} PRIVATE ${CHOLMOD_INCLUDE_DIR})
     target_link_libraries(${name} PUBLIC ${CHOLMOD_LIBRARY})

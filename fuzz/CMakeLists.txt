@@ -11,6 +11,7 @@ if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
 endif()
 find_package(Threads REQUIRED)
 find_package(PNG REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenIGTLink REQUIRED HINTS /usr/lib/openigtlink)
 find_library(TOFGATE_IGTL_LIBRARY NAMES ${OpenIGTLink_LIBRARIES} OpenIGTLink HINTS ${OpenIGTLink_LIBRARY_DIRS} REQUIRED)
 
@@ -29,7 +30,7 @@ target_include_directories(tofgate_fuzzed PUBLIC ${ROOT}/core/include ${ROOT}/de
 target_include_directories(tofgate_fuzzed SYSTEM PUBLIC ${OpenIGTLink_INCLUDE_DIRS} /usr/include/eigen3)
 target_compile_options(tofgate_fuzzed PUBLIC ${SAN} -fsanitize=fuzzer-no-link)
 target_compile_definitions(tofgate_fuzzed PUBLIC TOFGATE_VERSION="fuzz")
-target_link_libraries(tofgate_fuzzed PUBLIC PNG::PNG ${TOFGATE_IGTL_LIBRARY} Threads::Threads)
+target_link_libraries(tofgate_fuzzed PUBLIC PNG::PNG nlohmann_json::nlohmann_json ${TOFGATE_IGTL_LIBRARY} Threads::Threads)
 
 set(TOFGATE_FUZZ_TARGETS pcd recording vxp signals_csv markers_csv roi_json tracker_csv plus_sequence igtl)
 foreach(t ${TOFGATE_FUZZ_TARGETS})

@@ -11,6 +11,8 @@ PACKAGES=(
   libpcl-dev libeigen3-dev libboost-dev
   libusb-1.0-0-dev libopenigtlink-dev libsuitesparse-dev
   libpng-dev  # compact recordings: 16-bit depth and amplitude PNGs
+  nlohmann-json3-dev  # JSON parsing and writing (core/src/json.cpp), header-only
+  libcli11-dev  # tofgate-cli's command line (app/cli), header-only
   libgtest-dev libgmock-dev libbenchmark-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev
   libopenblas0-serial  # the BLAS under CHOLMOD (registration): optimised, one thread; the reference BLAS is 2.6x slower

@@ -12,7 +12,9 @@
 #include "cli_test_util.h"
 #include "test_util.h"
 #include "tofgate/fs_util.h"
+#include "tofgate/gating/gate.h"
 #include "tofgate/json.h"
+#include "tofgate/numbers.h"
 #include "tofgate/pcd_io.h"
 #include "tofgate/recording.h"
 #include "tofgate/registration/nicp.h"
@@ -48,7 +50,16 @@ TEST(Cli, SimulateInfoSignalsEndToEnd) {
   Json js = s.last();
   EXPECT_EQ(js.at("frames").number(), 300);
   EXPECT_TRUE(std::filesystem::exists(dir + "/rec/truth.csv"));
-  EXPECT_TRUE(std::filesystem::exists(dir + "/rec/markers.csv"));
+  // markers.csv in the markers CSV of register (frame 0's markers), the same as frame 0 of markers_truth.csv
+  const std::vector<Marker> m0 = readMarkersCsv(dir + "/rec/markers.csv");
+  const auto mt = readCsv(dir + "/rec/markers_truth.csv");
+  ASSERT_GE(m0.size(), 3u);
+  ASSERT_GT(mt.size(), m0.size());
+  for (size_t k = 0; k < m0.size(); ++k) {
+    EXPECT_EQ(mt[k + 1][0], "0");
+    EXPECT_EQ(std::stoi(mt[k + 1][2]), m0[k].id);
+    EXPECT_NEAR(std::stod(mt[k + 1][5]), m0[k].p.z(), 1e-6);
+  }
   auto truth = readCsv(dir + "/rec/truth.csv");
   ASSERT_EQ(truth.size(), 301u);
   EXPECT_EQ(truth[0], (std::vector<std::string>{"frame", "t", "thorax_mm", "abdomen_mm"}));
@@ -280,6 +291,70 @@ TEST(Cli, PlanesOnARealCloud) {
   EXPECT_GT(t.at("inliers").number(), 50000);
   EXPECT_EQ(t.at("normal").items().size(), 3u);
   EXPECT_EQ(t.at("bbox_corners_m").items().size(), 4u);
+}
+
+// Issue 13 §5: the help is CLI11's, generated from each command's declarations - every option a
+// command reads is declared (reading an undeclared one is a logic error), so none can be left
+// out of the help as --hysteresis-percent, --max-jump-mm and --beta were.
+TEST(Cli, HelpIsGeneratedFromTheDeclarations) {
+  const Result top = cli("--help");
+  ASSERT_EQ(top.code, 0) << top.err;
+  const std::vector<std::string> commands = {
+      "simulate",    "info",          "export-pcd",   "devices",         "planes",
+      "signals",     "gate",          "bin",          "export-vxp",      "compare",
+      "monitor",     "simulate-pair", "register",     "simulate-stereo", "stereo-calibrate",
+      "triangulate", "align-points",  "tracker-info", "igtl-serve",      "igtl-record",
+      "calibrate"};
+  for (const std::string& c : commands) {
+    EXPECT_NE(top.out.find("  " + c + " "), std::string::npos) << c << " is not listed:\n" << top.out;
+    const Result h = cli(c + " --help");
+    EXPECT_EQ(h.code, 0) << c << "\n" << h.err;
+    EXPECT_NE(h.out.find("tofgate-cli " + c), std::string::npos) << h.out;
+  }
+  // The gate's tuning options with the engine's defaults (GateConfig), as the usage text lacked.
+  const Result gate = cli("gate --help");
+  const GateConfig d;
+  for (auto [opt, v] : {std::pair<const char*, double>{"--hysteresis-mm", d.hysteresis_mm},
+                        {"--hysteresis-percent", d.hysteresis_percent},
+                        {"--hysteresis-rad", d.hysteresis_rad},
+                        {"--min-dwell-s", d.min_dwell_s},
+                        {"--max-hold-s", d.max_hold_s},
+                        {"--max-jump-mm", d.max_jump_mm}}) {
+    const size_t at = gate.out.find(opt);
+    ASSERT_NE(at, std::string::npos) << opt << " missing:\n" << gate.out;
+    const std::string line = gate.out.substr(at, gate.out.find('\n', at) - at);
+    EXPECT_NE(line.find("=" + formatGeneral(v, 6) + " "), std::string::npos) << line;
+  }
+  EXPECT_NE(cli("register --help").out.find("--beta"), std::string::npos);
+  const Result all = cli("--help-all");
+  EXPECT_EQ(all.code, 0) << all.err;
+  EXPECT_NE(all.out.find("--max-jump-mm"), std::string::npos);
+  EXPECT_NE(all.out.find("--calib-square-mm"), std::string::npos);
+}
+
+// CLI11's parse: usage errors exit 2 with one line naming the problem; a negative number is a
+// value, --key=value works, a repeated option collects each value.
+TEST(Cli, UsageErrorsOfTheParser) {
+  const std::string dir = test::freshDir("usage");
+  const std::vector<ErrorCase> cases = {
+      {"register a.pcd b.pcd", 2, "--out"},                                 // a required option
+      {"info", 2, "PATH"},                                                  // a required positional
+      {"info a b", 2, "not expected"},                                      // one too many
+      {"simulate-pair " + dir + "/p --far --scale 2", 2, "excludes"},       // exclusive options
+      {"simulate " + dir + "/x --seconds=abc", 2, "--seconds"},             // --key=value, not a number
+      {"simulate " + dir + "/x --seed 1.5", 2, "--seed"},                   // not an integer
+      {"gate s.csv --column a --out o.csv --amplitude", 2, "--amplitude"},  // a value missing
+  };
+  for (const ErrorCase& c : cases) {
+    const Result r = cli(c.args);
+    EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.err;
+    EXPECT_NE(r.err.find(c.needle), std::string::npos) << c.args << "\n" << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "not one line:\n" << r.err;
+  }
+  const Result neg = cli("simulate " + dir + "/neg --seconds=0.2 --fps 10 --tilt-deg -5 --noise-mm 0");
+  ASSERT_EQ(neg.code, 0) << neg.err;
+  EXPECT_DOUBLE_EQ(neg.last().at("tilt_deg").number(), -5);
+  EXPECT_DOUBLE_EQ(neg.last().at("seconds").number(), 0.2);
 }
 
 TEST(Cli, ErrorsAreOneLineWithExitCodes) {

@@ -101,7 +101,7 @@ TEST(Cli, RegisterRejectsDegenerateInput) {
        "--correspondence"},
       {"register " + p + "source.pcd " + p + "target.pcd", 2, "--out"},
       {"register " + p + "source.pcd " + p + "target.pcd --out " + dir + "/o.pcd --radius-percent 5 --knn-percent 5", 2,
-       "not both"},
+       "--radius-percent excludes --knn-percent"},
   };
   expectErrors(cases);
   EXPECT_FALSE(std::ifstream(dir + "/o.pcd").good());

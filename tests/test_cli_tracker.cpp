@@ -65,7 +65,7 @@ TEST(CliTracker, TrackerInfoOnTheRealPlusRecording) {
   expectErrors(std::vector<ErrorCase>{{"tracker-info " + dir + "/cut.igs.mha", 1, "truncated"},
                                       {"tracker-info " + dir + "/nothing.csv", 1, "nothing.csv"},
                                       {"tracker-info " + dir + "/x.txt", 1, "not a tracker recording"},
-                                      {"tracker-info", 2, "exactly one FILE"}});
+                                      {"tracker-info", 2, "FILE is required"}});
 }
 
 }  // namespace

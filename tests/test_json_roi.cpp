@@ -20,6 +20,41 @@ TEST(Json, ParseDumpRoundTrip) {
   EXPECT_EQ(Json(NAN).dump(), "null");
 }
 
+// nlohmann/json parses (issue 13 §5): the cases the own parser got wrong or let through.
+TEST(Json, StrictRfc8259Parsing) {
+  // A surrogate pair is one code point (U+1F600, 4 UTF-8 bytes), not two 3-byte sequences.
+  EXPECT_EQ(Json::parse(R"("\ud83d\ude00")").string(), "\xf0\x9f\x98\x80");
+  EXPECT_THROW(Json::parse(R"("\ud83d")"), JsonError);             // a lone high surrogate
+  EXPECT_THROW(Json::parse("\"a\x01\""), JsonError);               // an unescaped control character
+  EXPECT_THROW(Json::parse("01"), JsonError);                      // a leading zero
+  EXPECT_THROW(Json::parse("[1,]"), JsonError);                    // a trailing comma
+  EXPECT_THROW(Json::parse("1e999"), JsonError);                   // out of the double range
+  EXPECT_THROW(Json::parse(std::string(100000, '[')), JsonError);  // no stack overflow
+  try {
+    Json::parse("{\n  \"a\": 1,\n  \"b\": trux\n}");
+    FAIL() << "accepted an invalid literal";
+  } catch (const JsonError& e) {
+    EXPECT_NE(std::string(e.what()).find("line 3"), std::string::npos) << e.what();
+  }
+  // Duplicate keys: the last value wins, at the first one's place; member order is kept.
+  EXPECT_EQ(Json::parse(R"({"z": 1, "a": 2, "z": 3})").dump(), R"({"z":3,"a":2})");
+}
+
+TEST(Json, NumberPolicyOnOutput) {
+  Json j = Json::object();
+  j.set("int", 42);
+  j.set("neg_zero", -0.0);
+  j.set("mm", 173.38081234567);
+  j.set("small", 1.5e-5);
+  j.set("t_s", 1700000371.2);
+  j.set("big", 2.5e18);
+  j.set("nan", NAN);
+  EXPECT_EQ(j.dump(), R"({"int":42,"neg_zero":0,"mm":173.3808123,"small":1.5e-05,"t_s":1700000371,)"
+                      R"("big":2.5e+18,"nan":null})");
+  EXPECT_EQ(Json::parse(R"([1, 2])").dump(2), "[\n  1,\n  2\n]");
+  EXPECT_EQ(Json(std::string("a\xff")).dump(), "\"a\xef\xbf\xbd\"");  // invalid UTF-8 -> U+FFFD
+}
+
 TEST(Roi, RectAndPolygonMasks) {
   Roi r = Roi::rect("a", 2, 3, 4, 2);
   auto m = r.rasterize(10, 10);

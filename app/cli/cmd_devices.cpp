@@ -2,7 +2,7 @@
 // reported in the JSON (usb_error), not a failure: exit 0.
 #include <cstdio>
 
-#include "cli_args.h"
+#include "command.h"
 #include "commands.h"
 #include "tofgate/devices/usb_discovery.h"
 #ifdef TOFGATE_HAVE_OPENNI2
@@ -33,11 +33,8 @@ Json cameraJson(std::uint16_t vid, std::uint16_t pid, const std::string& name, c
   o.set("backend_built", backendBuilt(backend));
   return o;
 }
-}  // namespace
 
-int cmdDevices(int argc, char** argv) {
-  Args a(argc, argv, 2, {}, {"known"});
-  if (!a.positional().empty()) throw UsageError("devices takes no arguments");
+int runDevices(const Command& a) {
   Json j = Json::object();
   j.set("command", "devices");
   std::vector<UsbCameraInfo> cams;
@@ -69,6 +66,13 @@ int cmdDevices(int argc, char** argv) {
   if (!ok) std::fprintf(stderr, "devices: %s\n", err.c_str());
   std::printf("%s\n", j.dump().c_str());
   return 0;
+}
+
+}  // namespace
+
+void addDevices(Commands& cli) {
+  cli.add("devices", "The known depth cameras on USB (libusb); no USB access is reported, not a failure", runDevices)
+      .flag("--known", "also list every camera tofgate knows");
 }
 
 }  // namespace tofgate::cli

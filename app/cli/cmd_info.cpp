@@ -1,9 +1,10 @@
+// info: what a recording directory or one PCD holds (frames, size, rate, layout, depth range).
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <limits>
 
-#include "cli_args.h"
+#include "command.h"
 #include "commands.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
@@ -29,18 +30,15 @@ struct Stats {
     ++frames;
   }
 };
-}  // namespace
 
-int cmdInfo(int argc, char** argv) {
-  Args a(argc, argv, 2, {"fps"}, {});
-  if (a.positional().size() != 1) throw UsageError("info needs exactly one PATH");
+int runInfo(const Command& a) {
   const std::string path = a.positional()[0];
   Json j = Json::object();
   j.set("command", "info");
   j.set("path", path);
   Stats st;
   if (isDirectory(path)) {
-    RecordingReader rec(path, a.getDouble("fps", 20.0));
+    RecordingReader rec(path, a.getDouble("fps"));
     const auto& info = rec.info();
     for (size_t k = 0; k < rec.size(); ++k) st.add(rec.read(k));
     j.set("kind", "recording");
@@ -71,58 +69,12 @@ int cmdInfo(int argc, char** argv) {
   return 0;
 }
 
-// The compact layout back into the PCD layout of DESIGN.md (organized x y z intensity floats,
-// the same names and timestamps) that pcl_viewer and CloudCompare read; files beside the frames
-// (tracker.csv, calibration.json, truth, markers) are copied. A PCD recording converts too.
-int cmdExportPcd(int argc, char** argv) {
-  Args a(argc, argv, 2, {"encoding", "fps"}, {});
-  if (a.positional().size() != 2) throw UsageError("export-pcd needs REC and OUT");
-  const std::string in = a.positional()[0], out = a.positional()[1];
-  PcdEncoding enc = PcdEncoding::BinaryCompressed;
-  if (a.has("encoding")) {
-    const std::string e = a.get("encoding");
-    if (e == "ascii") enc = PcdEncoding::Ascii;
-    else if (e == "binary") enc = PcdEncoding::Binary;
-    else if (e == "binary_compressed") enc = PcdEncoding::BinaryCompressed;
-    else throw UsageError("--encoding must be ascii, binary or binary_compressed");
-  }
-  RecordingReader rec(in, a.getDouble("fps", 20.0));
-  RecordingWriterOptions wo;
-  wo.layout = RecordingLayout::Pcd;
-  wo.encoding = enc;
-  wo.fps = rec.info().fps;
-  wo.intrinsics = rec.info().intrinsics;
-  wo.source = rec.info().source.empty() ? std::string("export-pcd of ") + in : rec.info().source;
-  RecordingWriter w(out, wo);
-  for (size_t k = 0; k < rec.size(); ++k) {
-    Frame f = rec.read(k);
-    w.append(f);
-    if (k % 250 == 0) std::fprintf(stderr, "export-pcd: frame %zu/%zu\n", k, rec.size());
-  }
-  w.close();
-  namespace fs = std::filesystem;
-  unsigned long copied = 0;
-  for (auto& e : fs::directory_iterator(in)) {
-    const std::string name = e.path().filename().string();
-    if (!e.is_regular_file() || name == "tofgate.json" || name == "timestamps.csv") continue;
-    if (name.size() > 4 && name.compare(name.size() - 4, 4, ".pcd") == 0) continue;
-    std::string bytes, err;
-    if (!readWholeFile(e.path().string(), bytes, &err) ||
-        !writeFileAtomic((fs::path(out) / name).string(), bytes, &err))
-      throw std::runtime_error(name + ": " + err);
-    ++copied;
-  }
-  Json j = Json::object();
-  j.set("command", "export-pcd");
-  j.set("in", in);
-  j.set("in_layout", toString(rec.info().layout));
-  j.set("out", out);
-  j.set("frames", static_cast<unsigned long>(w.framesWritten()));
-  j.set("encoding", toString(enc));
-  j.set("bytes", static_cast<unsigned long>(w.bytesWritten()));
-  j.set("files_copied", copied);
-  std::printf("%s\n", j.dump().c_str());
-  return 0;
+}  // namespace
+
+void addInfo(Commands& cli) {
+  cli.add("info", "What a recording directory or one PCD holds: frames, size, rate, layout, depth range", runInfo)
+      .positional("PATH", "a recording directory or one .pcd file")
+      .option("--fps", "F", "the frame rate of a recording that does not state one, Hz", "20");
 }
 
 }  // namespace tofgate::cli

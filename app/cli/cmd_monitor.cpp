@@ -17,7 +17,7 @@
 #include <thread>
 #include <vector>
 
-#include "cli_args.h"
+#include "command.h"
 #include "commands.h"
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
@@ -81,7 +81,7 @@ class MonitorLog : public GateOutput {
 };
 
 /// --inject FAULT@T[:D], repeatable and comma-separated.
-std::vector<FaultSpec> parseFaults(const Args& a) {
+std::vector<FaultSpec> parseFaults(const Command& a) {
   std::vector<FaultSpec> faults;
   for (const std::string& list : a.getAll("inject")) {
     size_t from = 0;
@@ -99,16 +99,16 @@ std::vector<FaultSpec> parseFaults(const Args& a) {
 
 /// SOURCE: the simulated patient (real time; --fps, --noise-mm, --seed, --pattern) or a
 /// recording directory played in real time.
-std::unique_ptr<DepthSource> openMonitorSource(const Args& a, const std::string& source_arg) {
+std::unique_ptr<DepthSource> openMonitorSource(const Command& a, const std::string& source_arg) {
   std::unique_ptr<DepthSource> source;
   if (source_arg == "sim") {
     SimulatedPatientConfig sc;
     sc.realtime = true;
-    sc.fps = a.getDouble("fps", 25.0);
+    sc.fps = a.getDouble("fps");
     if (sc.fps < 1 || sc.fps > 120) throw UsageError("--fps must be within 1..120");
-    sc.noise_mm = a.getDouble("noise-mm", 3.0);
-    sc.breathing.seed = static_cast<std::uint64_t>(a.getInt("seed", 1));
-    if (a.has("pattern") && !parseBreathingPattern(a.get("pattern"), &sc.breathing.pattern))
+    sc.noise_mm = a.getDouble("noise-mm");
+    sc.breathing.seed = static_cast<std::uint64_t>(a.getInt("seed"));
+    if (!parseBreathingPattern(a.get("pattern"), &sc.breathing.pattern))
       throw UsageError("--pattern must be abdominal, thoracic, mixed or switch");
     source = std::make_unique<SimulatedPatientCamera>(sc);
   } else {
@@ -144,14 +144,7 @@ int summariseFaults(const FaultHoldProbe& probe, const FaultInjectingSource& inj
   return not_held;
 }
 
-}  // namespace
-
-int cmdMonitor(int argc, char** argv) {
-  Args a(argc, argv, 2,
-         {"rois", "gate", "table", "gate-port", "record", "seconds", "head", "fps", "seed", "pattern", "noise-mm",
-          "inject"},
-         {});
-  if (a.positional().size() != 1) throw UsageError("monitor needs exactly one SOURCE: sim or a recording directory");
+int runMonitor(const Command& a) {
   const std::string source_arg = a.positional()[0];
   const double seconds = a.getDouble("seconds", source_arg == "sim" ? 30.0 : 0.0);
   if (!(seconds >= 0 && seconds <= 24 * 3600)) throw UsageError("--seconds must be within 0..86400 (0: to the end)");
@@ -247,6 +240,31 @@ int cmdMonitor(int argc, char** argv) {
   if (stream) j.set("gate_port", stream->port());
   std::printf("%s\n", j.dump().c_str());
   return rec_err.empty() && not_held == 0 ? 0 : 1;
+}
+
+}  // namespace
+
+void addMonitor(Commands& cli) {
+  cli.add("monitor",
+          "The engine and gating without a window: each decision a gate-stream line on stdout "
+          "(t_s,roi,value_mm,phase_rad,gate,reason), the JSON summary last; exit 1 when an injected fault did not "
+          "close the gate with its reason",
+          runMonitor)
+      .positional("SOURCE", "sim (the simulated patient, real time) or a recording directory (played in real time)")
+      .option("--seconds", "S", "run this long, s (default 30 for sim; 0: to the end of a recording)")
+      .option("--gate", "GATE.json", "the gating settings (default: the abdomen, amplitude 0-30 % of the range)")
+      .option("--rois", "ROIS.json", "the ROI set (default: thorax and abdomen found on the patient)")
+      .option("--table", "EMPTY_TABLE_REC", "calibrate the table plane from an empty-table recording")
+      .option("--gate-port", "N", "also serve the gate stream on 127.0.0.1:N (0: any free port, named on stderr)")
+      .option("--record", "DIR", "record the session (depth16 layout for a pinhole camera), finalised on exit")
+      .option("--head", "up|down|left|right", "where the patient's head is in the image", "up")
+      .option("--fps", "F", "sim: frame rate, Hz (1..120)", "25")
+      .option("--seed", "N", "sim: random seed", "1")
+      .option("--pattern", "abdominal|thoracic|mixed|switch", "sim: breathing pattern", "mixed")
+      .option("--noise-mm", "S", "sim: depth noise at the reference range, mm", "3")
+      .repeated("--inject", "FAULT@T[:D]",
+                "inject a fault (stall nan drop clock-jump burst unplug) T s after the first frame, for D s (frames "
+                "for drop and burst, s of jump); repeatable, or comma-separated: the summary reports each hold");
 }
 
 }  // namespace tofgate::cli

@@ -1,8 +1,10 @@
+// planes: the planes of one cloud, the table marked (core/surface/plane_detection.h).
 #include <cstdio>
 
-#include "cli_args.h"
+#include "command.h"
 #include "commands.h"
 #include "tofgate/json.h"
+#include "tofgate/numbers.h"
 #include "tofgate/pcd_io.h"
 #include "tofgate/surface/plane_detection.h"
 #include "tofgate/surface/table.h"
@@ -17,15 +19,12 @@ Json vec3(const Eigen::Vector3d& v) {
   a.push(v.z());
   return a;
 }
-}  // namespace
 
-int cmdPlanes(int argc, char** argv) {
-  Args a(argc, argv, 2, {"bin-deg", "min-points"}, {});
-  if (a.positional().size() != 1) throw UsageError("planes needs exactly one CLOUD.pcd");
+int runPlanes(const Command& a) {
   Frame f = readPcd(a.positional()[0]);
   PlaneDetectionParams p;
-  p.bin_deg = a.getDouble("bin-deg", p.bin_deg);
-  p.min_points = static_cast<int>(a.getInt("min-points", p.min_points));
+  p.bin_deg = a.getDouble("bin-deg");
+  p.min_points = static_cast<int>(a.getInt("min-points"));
   PlaneDetector det(p);
   auto planes = det.detect(f);
   const int ti = chooseTable(planes, f.validCount());
@@ -62,6 +61,16 @@ int cmdPlanes(int argc, char** argv) {
   j.set("planes", arr);
   std::printf("%s\n", j.dump().c_str());
   return 0;
+}
+
+}  // namespace
+
+void addPlanes(Commands& cli) {
+  const PlaneDetectionParams d;
+  cli.add("planes", "The planes of one cloud (normal histogram, plane fits), the table marked", runPlanes)
+      .positional("CLOUD.pcd", "an organized cloud")
+      .option("--bin-deg", "DEG", "normal histogram bin, degrees", formatGeneral(d.bin_deg, 6))
+      .option("--min-points", "N", "the smallest plane, points", std::to_string(d.min_points));
 }
 
 }  // namespace tofgate::cli

@@ -1,12 +1,10 @@
-// simulate-pair: an exhale/inhale surface pair with known deformation (ground truth).
 // register: Amberg NICP with the seed paper 001's correspondence strategies (core/registration).
 #include <cmath>
 #include <cstdio>
+#include <memory>
 
-#include "cli_args.h"
+#include "command.h"
 #include "commands.h"
-#include "tofgate/devices/simulated_pair.h"
-#include "tofgate/fs_util.h"
 #include "tofgate/json.h"
 #include "tofgate/numbers.h"
 #include "tofgate/pcd_io.h"
@@ -17,20 +15,13 @@
 namespace tofgate::cli {
 
 namespace {
-std::string writeTextFileOrThrow(const std::string& path, const std::string& text) {
-  std::string err;
-  if (!writeFileAtomic(path, text, &err)) throw std::runtime_error(path + ": " + err);
-  return path;
-}
 
 /// The NICP options of `register` (Amberg et al. 2007 with the seed paper 001's strategies).
-NicpParams nicpOptions(const Args& a) {
+NicpParams nicpOptions(const Command& a) {
   NicpParams p;
   if (a.has("correspondence") && !parseCorrespondence(a.get("correspondence"), &p.correspondence))
     throw UsageError("--correspondence must be auto, euclidean, normal-shooting, static-markers or dynamic-markers");
   p.marker_field = !a.has("no-marker-field");
-  if (a.has("radius-percent") && a.has("knn-percent"))
-    throw UsageError("give --radius-percent or --knn-percent, not both");
   p.marker_radius_percent = a.getDouble("radius-percent", 0);
   p.marker_knn_percent = a.getDouble("knn-percent", 0);
   if (p.marker_radius_percent < 0 || p.marker_radius_percent > 100 || p.marker_knn_percent < 0 ||
@@ -51,7 +42,7 @@ NicpParams nicpOptions(const Args& a) {
       pos = e + 1;
     }
   }
-  p.max_inner = static_cast<int>(a.getInt("max-inner", p.max_inner));
+  p.max_inner = static_cast<int>(a.getInt("max-inner"));
   if (a.has("solver") && !parseNicpSolver(a.get("solver"), &p.solver))
     throw UsageError("--solver must be ldlt, cholmod or warm-cg");
   if (p.max_inner < 1) throw UsageError("--max-inner must be >= 1");
@@ -77,57 +68,10 @@ void writeRegisterReport(const std::string& path, const Json& j, const NicpResul
     st.push(o);
   }
   rep.set("stages", st);
-  writeTextFileOrThrow(path, rep.dump(2) + "\n");
-}
-}  // namespace
-
-int cmdSimulatePair(int argc, char** argv) {
-  Args a(argc, argv, 2, {"seed", "noise-mm", "scale"}, {"far", "plain"});
-  if (a.positional().size() != 1) throw UsageError("simulate-pair needs exactly one OUT directory");
-  const std::string out = a.positional()[0];
-  PairConfig pc;
-  pc.seed = static_cast<std::uint64_t>(a.getInt("seed", 1));
-  pc.noise_mm = a.getDouble("noise-mm", 3.0);
-  if (pc.noise_mm < 0 || pc.noise_mm > 50) throw UsageError("--noise-mm must be 0..50");
-  pc.plain = a.has("plain");
-  if (a.has("far") && a.has("scale")) throw UsageError("give --far or --scale, not both");
-  pc.scale = a.has("far") ? (pc.plain ? 2.0 : 1.6) : a.getDouble("scale", 1.0);
-  if (!(pc.scale > 0) || pc.scale > 3) throw UsageError("--scale must be within 0..3");
-  const SimulatedPair sp = simulatePair(pc);
-  std::string err;
-  if (!makeDirectories(out, &err)) throw std::runtime_error(out + ": " + err);
-  writePcd(out + "/source.pcd", sp.source, PcdEncoding::Binary);
-  writePcd(out + "/target.pcd", sp.target, PcdEncoding::Binary);
-  writePcd(out + "/source_truth.pcd", sp.source_truth, PcdEncoding::Binary);
-  writeTextFileOrThrow(out + "/markers_source.csv", markersCsv(sp.markers_source));
-  writeTextFileOrThrow(out + "/markers_target.csv", markersCsv(sp.markers_target));
-  Json j = Json::object();
-  j.set("command", "simulate-pair");
-  j.set("out", out);
-  j.set("width", sp.source.width);
-  j.set("height", sp.source.height);
-  j.set("source_points", static_cast<unsigned long>(sp.source_points));
-  j.set("target_points", static_cast<unsigned long>(sp.target.validCount()));
-  j.set("max_displacement_mm", sp.max_displacement_mm);
-  j.set("bulge_mm", sp.deformation.bulge_mm);
-  j.set("si_sliding_mm", sp.deformation.si_mm);
-  j.set("lateral_expansion_percent", sp.deformation.lateral_percent);
-  j.set("noise_mm", pc.noise_mm);
-  j.set("scale", pc.scale);
-  j.set("scene", pc.plain ? "plain" : "varied");
-  j.set("far", a.has("far"));
-  j.set("markers", static_cast<unsigned long>(sp.markers_source.size()));
-  std::printf("%s\n", j.dump().c_str());
-  return 0;
+  writeTextOrThrow(path, rep.dump(2) + "\n");
 }
 
-int cmdRegister(int argc, char** argv) {
-  Args a(argc, argv, 2,
-         {"out", "source-markers", "target-markers", "correspondence", "radius-percent", "knn-percent", "report",
-          "truth", "beta", "stiffness", "max-inner", "solver", "tracker", "calibration"},
-         {"baseline-solver", "coarse-to-fine", "no-marker-field"});
-  if (a.positional().size() != 2) throw UsageError("register needs SOURCE.pcd and TARGET.pcd");
-  if (!a.has("out")) throw UsageError("register needs --out REGISTERED.pcd");
+int runRegister(const Command& a) {
   NicpParams p = nicpOptions(a);
   if (a.has("source-markers") != a.has("target-markers"))
     throw UsageError("give both --source-markers and --target-markers");
@@ -206,6 +150,37 @@ int cmdRegister(int argc, char** argv) {
   if (a.has("report")) writeRegisterReport(a.get("report"), j, r);
   std::printf("%s\n", j.dump().c_str());
   return 0;
+}
+
+}  // namespace
+
+void addRegister(Commands& cli) {
+  const NicpParams d;
+  cli.add("register",
+          "Non-rigid ICP of SOURCE onto TARGET (Amberg 2007 with the seed paper 001's correspondence strategies); "
+          "writes the registered source (same grid, camera frame, metres)",
+          runRegister)
+      .positional("SOURCE.pcd", "the organized cloud to deform")
+      .positional("TARGET.pcd", "the cloud to deform it onto")
+      .required("--out", "REGISTERED.pcd", "the registered source")
+      .option("--source-markers", "S.csv", "landmarks on the source (markers CSV: id,x,y,z, m)")
+      .option("--target-markers", "T.csv", "the same landmarks on the target")
+      .option("--tracker", "TRACKER.csv", "landmarks from the tracker at each cloud's time (needs --calibration)")
+      .option("--calibration", "CALIBRATION.json", "camera_from_tracker of tofgate-cli calibrate")
+      .option("--correspondence", "auto|euclidean|normal-shooting|static-markers|dynamic-markers",
+              "closest points; auto: dynamic-markers with >= 3 shared markers, else euclidean", "auto")
+      .option("--beta", "B", "landmark weight (default " + formatGeneral(d.beta, 6) + " with markers, 0 without)")
+      .flag("--no-marker-field", "no displacement field interpolated from the markers")
+      .option("--radius-percent", "P", "marker neighbourhood as a radius, % of the cloud's extent (0..100)")
+      .option("--knn-percent", "P", "marker neighbourhood as nearest neighbours, % of the points (0..100)")
+      .exclusive({"--radius-percent", "--knn-percent"})
+      .option("--truth", "SOURCE_TRUTH.pcd", "the source's true positions: truth errors in the summary")
+      .option("--report", "REPORT.json", "the summary with histograms and per-stage truth errors")
+      .option("--stiffness", "A,B,C", "the stiffness schedule (positive, decreasing)")
+      .option("--max-inner", "N", "iterations per stiffness", std::to_string(d.max_inner))
+      .option("--solver", "ldlt|cholmod|warm-cg", "the normal equations' solver", toString(d.solver))
+      .flag("--coarse-to-fine", "register a subsampled grid first")
+      .flag("--baseline-solver", "a fresh LDLT factorisation every iteration (the benchmark's baseline)");
 }
 
 }  // namespace tofgate::cli

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "cli_args.h"
+#include "command.h"
 #include "commands.h"
 #include "tofgate/engine/recording_analysis.h"
 #include "tofgate/fs_util.h"
@@ -11,13 +11,12 @@
 
 namespace tofgate::cli {
 
-int cmdSignals(int argc, char** argv) {
-  Args a(argc, argv, 2, {"out", "table", "head", "rois", "fps", "calibration"}, {});
-  if (a.positional().size() != 1) throw UsageError("signals needs exactly one RECORDING");
-  if (!a.has("out")) throw UsageError("signals needs --out SIGNALS.csv");
+namespace {
+
+int runSignals(const Command& a) {
   RecordingAnalysisOptions opt;
-  opt.fps = a.getDouble("fps", 20.0);
-  if (a.has("head") && !parseHeadDirection(a.get("head"), &opt.pipeline.head))
+  opt.fps = a.getDouble("fps");
+  if (!parseHeadDirection(a.get("head"), &opt.pipeline.head))
     throw UsageError("--head must be up, down, left or right");
   if (a.has("table"))
     opt.pipeline.table_calibration = tableFromEmptyRecording(a.get("table"), opt.fps, opt.pipeline, "signals");
@@ -29,8 +28,7 @@ int cmdSignals(int argc, char** argv) {
   opt.log = [](const std::string& line) { std::fprintf(stderr, "signals: %s\n", line.c_str()); };
   const std::string dir = a.positional()[0];
   const RecordingAnalysis r = analyseRecording(dir, opt);
-  std::string err;
-  if (!writeFileAtomic(a.get("out"), r.csv, &err)) throw std::runtime_error(a.get("out") + ": " + err);
+  writeTextOrThrow(a.get("out"), r.csv);
   Json j = Json::object();
   j.set("command", "signals");
   j.set("recording", dir);
@@ -60,6 +58,23 @@ int cmdSignals(int argc, char** argv) {
   j.set("columns", cols);
   std::printf("%s\n", j.dump().c_str());
   return 0;
+}
+
+}  // namespace
+
+void addSignals(Commands& cli) {
+  cli.add("signals",
+          "The respiratory signals of a recording (the workstation's offline analysis): SIGNALS.csv with t_s and "
+          "one <roi>_mm column per ROI",
+          runSignals)
+      .positional("RECORDING", "a recording directory")
+      .required("--out", "SIGNALS.csv", "the signals CSV to write")
+      .option("--table", "EMPTY_TABLE_RECORDING", "calibrate the table plane from an empty-table recording")
+      .option("--head", "up|down|left|right", "where the patient's head is in the image", "up")
+      .option("--rois", "ROIS.json", "the ROI set (default: thorax and abdomen found on the patient)")
+      .option("--fps", "F", "the frame rate of a recording that does not state one, Hz", "20")
+      .option("--calibration", "CALIBRATION.json",
+              "with REC/tracker.csv: <tool>_ap_mm, _si_mm, _rl_mm columns of the markers, table frame");
 }
 
 }  // namespace tofgate::cli

@@ -3,13 +3,14 @@
 #include <memory>
 #include <sstream>
 
-#include "cli_args.h"
+#include "command.h"
 #include "commands.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/simulated_tracker.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
 #include "tofgate/recording.h"
+#include "tofgate/registration/nicp.h"
 #include "tofgate/tracker/tracker_calibration.h"
 #include "tofgate/tracker/tracker_csv.h"
 
@@ -18,21 +19,21 @@ namespace tofgate::cli {
 namespace {
 
 /// The simulated patient of `simulate` (not real time: frames as fast as they render).
-SimulatedPatientConfig patientOptions(const Args& a, double seconds) {
+SimulatedPatientConfig patientOptions(const Command& a, double seconds) {
   SimulatedPatientConfig cfg;
   cfg.realtime = false;
-  cfg.fps = a.getDouble("fps", 25.0);
+  cfg.fps = a.getDouble("fps");
   if (cfg.fps < 1 || cfg.fps > 120) throw UsageError("--fps must be within 1..120");
-  cfg.breathing.seed = static_cast<std::uint64_t>(a.getInt("seed", 1));
-  if (a.has("pattern") && !parseBreathingPattern(a.get("pattern"), &cfg.breathing.pattern))
+  cfg.breathing.seed = static_cast<std::uint64_t>(a.getInt("seed"));
+  if (!parseBreathingPattern(a.get("pattern"), &cfg.breathing.pattern))
     throw UsageError("--pattern must be abdominal, thoracic, mixed or switch");
-  cfg.noise_mm = a.getDouble("noise-mm", 3.0);
+  cfg.noise_mm = a.getDouble("noise-mm");
   if (cfg.noise_mm < 0 || cfg.noise_mm > 50) throw UsageError("--noise-mm must be within 0..50");
-  cfg.tilt_deg = a.getDouble("tilt-deg", 0.0);
+  cfg.tilt_deg = a.getDouble("tilt-deg");
   if (std::fabs(cfg.tilt_deg) > 30) throw UsageError("--tilt-deg must be within -30..30");
-  cfg.camera_height_m = a.getDouble("height-m", 1.2);
+  cfg.camera_height_m = a.getDouble("height-m");
   if (cfg.camera_height_m < 0.8 || cfg.camera_height_m > 2.0) throw UsageError("--height-m must be within 0.8..2.0");
-  cfg.breathing.amplitude_scale = a.getDouble("breathing-scale", 1.0);
+  cfg.breathing.amplitude_scale = a.getDouble("breathing-scale");
   if (!(cfg.breathing.amplitude_scale >= 0 && cfg.breathing.amplitude_scale <= 5))
     throw UsageError("--breathing-scale must be within 0..5");
   cfg.markers = a.has("markers");
@@ -77,16 +78,9 @@ unsigned long writeSimulatedTracker(const std::string& out, const SimulatedPatie
   return meas.samples.size();
 }
 
-}  // namespace
-
-int cmdSimulate(int argc, char** argv) {
-  Args a(
-      argc, argv, 2,
-      {"seconds", "fps", "seed", "pattern", "noise-mm", "tilt-deg", "height-m", "trace", "breathing-scale", "layout"},
-      {"markers", "static", "empty-table", "tracker"});
-  if (a.positional().size() != 1) throw UsageError("simulate needs exactly one OUT directory");
+int runSimulate(const Command& a) {
   const std::string out = a.positional()[0];
-  const double seconds = a.getDouble("seconds", 20.0);
+  const double seconds = a.getDouble("seconds");
   if (seconds <= 0 || seconds > 3600) throw UsageError("--seconds must be within (0, 3600]");
   SimulatedPatientConfig cfg = patientOptions(a, seconds);
   SimulatedTrackerConfig tc;
@@ -99,7 +93,7 @@ int cmdSimulate(int argc, char** argv) {
   wo.source = std::string("tofgate-cli simulate (") + toString(cfg.breathing.pattern) + ")";
   wo.intrinsics = cam.intrinsics();
   // The PCD layout by default (DESIGN.md: opens in pcl_viewer/CloudCompare); depth16 on request.
-  if (a.has("layout") && (!parseRecordingLayout(a.get("layout"), &wo.layout) || wo.layout == RecordingLayout::Auto))
+  if (!parseRecordingLayout(a.get("layout"), &wo.layout) || wo.layout == RecordingLayout::Auto)
     throw UsageError("--layout must be pcd or depth16");
   RecordingWriter writer(out, wo);
   const auto frames = static_cast<std::int64_t>(std::llround(seconds * cfg.fps));
@@ -118,19 +112,13 @@ int cmdSimulate(int argc, char** argv) {
     if (k % 100 == 0) std::fprintf(stderr, "simulate: frame %lld/%lld\n", (long long)k, (long long)frames);
   }
   writer.close();
-  std::string err;
   namespace fs = std::filesystem;
-  if (!writeFileAtomic((fs::path(out) / "truth.csv").string(), truth.str(), &err))
-    throw std::runtime_error("truth.csv: " + err);
+  writeTextOrThrow((fs::path(out) / "truth.csv").string(), truth.str());
   if (cfg.markers) {
-    if (!writeFileAtomic((fs::path(out) / "markers_truth.csv").string(), markers.str(), &err))
-      throw std::runtime_error("markers_truth.csv: " + err);
-    std::ostringstream m0;
-    m0 << "id,x,y,z\n";
-    m0.precision(7);
-    for (auto& m : cam.truth(0).markers) m0 << m.id << ',' << m.x << ',' << m.y << ',' << m.z << '\n';
-    if (!writeFileAtomic((fs::path(out) / "markers.csv").string(), m0.str(), &err))
-      throw std::runtime_error("markers.csv: " + err);
+    writeTextOrThrow((fs::path(out) / "markers_truth.csv").string(), markers.str());
+    std::vector<Marker> first;  // frame 0's markers in the markers CSV of register (one writer)
+    for (auto& m : cam.truth(0).markers) first.push_back(Marker{m.id, Eigen::Vector3d(m.x, m.y, m.z)});
+    writeTextOrThrow((fs::path(out) / "markers.csv").string(), markersCsv(first));
   }
   // The stereo tracker over the same patient (issue 14 §7): its samples, their truth (true
   // marker poses at the same tracker times, same layout) and the calibration's truth.
@@ -153,6 +141,28 @@ int cmdSimulate(int argc, char** argv) {
   if (a.has("tracker")) j.set("tracker_samples", tracker_samples);
   std::printf("%s\n", j.dump().c_str());
   return 0;
+}
+
+}  // namespace
+
+void addSimulate(Commands& cli) {
+  cli.add("simulate", "Record the simulated patient: a depth recording with its breathing truth", runSimulate)
+      .positional("OUT", "the recording directory to write")
+      .option("--seconds", "S", "length, s (0..3600]", "20")
+      .option("--fps", "F", "frame rate, Hz (1..120)", "25")
+      .option("--seed", "N", "random seed of the breathing and the noise", "1")
+      .option("--pattern", "abdominal|thoracic|mixed|switch",
+              "breathing pattern (switch: thoracic to abdominal half-way)", "mixed")
+      .option("--noise-mm", "SIGMA", "depth noise at the reference range, mm (0..50)", "3")
+      .option("--tilt-deg", "A", "camera tilt about the patient's left-right axis, degrees (-30..30)", "0")
+      .option("--height-m", "H", "camera height above the table, m (0.8..2.0)", "1.2")
+      .option("--breathing-scale", "S", "breathing amplitude factor (0..5)", "1")
+      .option("--trace", "FILE", "breathe this t,value trace (CSV, s and mm) instead of the model")
+      .option("--layout", "pcd|depth16", "pcd: one PCD per frame; depth16: 16-bit depth and amplitude PNGs", "pcd")
+      .flag("--markers", "skin markers: markers.csv (frame 0) and markers_truth.csv (every frame)")
+      .flag("--static", "no breathing")
+      .flag("--empty-table", "the table without the patient (for --table of signals and monitor)")
+      .flag("--tracker", "the stereo tracker too: tracker.csv, tracker_truth.csv, calibration_truth.json");
 }
 
 }  // namespace tofgate::cli

@@ -1,26 +1,27 @@
 #pragma once
-// tofgate-cli commands. Each prints progress on stderr and, as its last stdout line, one JSON
-// object summarising the run; returns the process exit code.
+// tofgate-cli's commands, one file each (cmd_<command>.cpp). Each add function declares its
+// command - positionals, options, help - on the program's Commands; main.cpp adds them all.
 namespace tofgate::cli {
-int cmdSimulate(int argc, char** argv);
-int cmdInfo(int argc, char** argv);
-int cmdExportPcd(int argc, char** argv);
-int cmdPlanes(int argc, char** argv);
-int cmdSignals(int argc, char** argv);
-int cmdGate(int argc, char** argv);
-int cmdBin(int argc, char** argv);
-int cmdExportVxp(int argc, char** argv);
-int cmdCompare(int argc, char** argv);
-int cmdSimulatePair(int argc, char** argv);
-int cmdRegister(int argc, char** argv);
-int cmdDevices(int argc, char** argv);
-int cmdSimulateStereo(int argc, char** argv);
-int cmdStereoCalibrate(int argc, char** argv);
-int cmdTriangulate(int argc, char** argv);
-int cmdAlignPoints(int argc, char** argv);
-int cmdTrackerInfo(int argc, char** argv);
-int cmdIgtlServe(int argc, char** argv);
-int cmdIgtlRecord(int argc, char** argv);
-int cmdCalibrate(int argc, char** argv);
-int cmdMonitor(int argc, char** argv);
+class Commands;
+void addSimulate(Commands& cli);
+void addInfo(Commands& cli);
+void addExportPcd(Commands& cli);
+void addDevices(Commands& cli);
+void addPlanes(Commands& cli);
+void addSignals(Commands& cli);
+void addGate(Commands& cli);
+void addBin(Commands& cli);
+void addExportVxp(Commands& cli);
+void addCompare(Commands& cli);
+void addSimulatePair(Commands& cli);
+void addRegister(Commands& cli);
+void addSimulateStereo(Commands& cli);
+void addStereoCalibrate(Commands& cli);
+void addTriangulate(Commands& cli);
+void addAlignPoints(Commands& cli);
+void addTrackerInfo(Commands& cli);
+void addIgtlServe(Commands& cli);
+void addIgtlRecord(Commands& cli);
+void addMonitor(Commands& cli);
+void addCalibrate(Commands& cli);
 }  // namespace tofgate::cli

@@ -4,8 +4,9 @@
 #include "tofgate/numbers.h"
 
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
+#include <cstdint>
+
+#include <nlohmann/json.hpp>
 
 namespace tofgate {
 
@@ -64,204 +65,117 @@ Json& Json::set(const std::string& key, Json v) {
 }
 
 namespace {
-void escapeTo(std::string& out, const std::string& s) {
-  out += '"';
-  for (unsigned char c : s) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\r': out += "\\r"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (c < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          out += buf;
-        } else {
-          out += static_cast<char>(c);
-        }
-    }
-  }
-  out += '"';
-}
+// Parsing and serialisation are nlohmann/json's (RFC 8259: surrogate pairs, strict literals and
+// escapes, numbers independent of the process locale). Json stays the value type the code uses:
+// object members in insertion order and tofgate's number policy on output (integers below 1e15
+// as integers, everything else to 10 significant digits).
 
-struct Parser {
-  const std::string& t;
-  size_t p = 0;
-  [[noreturn]] void err(const std::string& what) {
-    throw JsonError("JSON parse error at offset " + std::to_string(p) + ": " + what);
+/// Builds a Json tree straight from nlohmann's SAX events (no intermediate document).
+class TreeBuilder {
+ public:
+  using nl = nlohmann::json;
+  static constexpr size_t kMaxDepth = 200;  // Json's destructor recurses: bound the nesting
+
+  bool null() { return add(Json()); }
+  bool boolean(bool v) { return add(Json(v)); }
+  bool number_integer(nl::number_integer_t v) { return add(Json(static_cast<long long>(v))); }
+  bool number_unsigned(nl::number_unsigned_t v) { return add(Json(static_cast<unsigned long long>(v))); }
+  bool number_float(nl::number_float_t v, const nl::string_t&) {
+    if (!std::isfinite(v)) return fail("number out of range");
+    return add(Json(v));
   }
-  void ws() {
-    while (p < t.size() && (t[p] == ' ' || t[p] == '\n' || t[p] == '\t' || t[p] == '\r')) ++p;
+  bool string(nl::string_t& v) { return add(Json(std::move(v))); }
+  bool binary(nl::binary_t&) { return fail("binary value"); }
+  bool start_object(std::size_t) { return open(Json::object()); }
+  bool key(nl::string_t& k) {
+    key_ = std::move(k);
+    return true;
   }
-  bool lit(const char* s) {
-    size_t n = std::char_traits<char>::length(s);
-    if (t.compare(p, n, s) == 0) {
-      p += n;
-      return true;
-    }
+  bool end_object() { return close(); }
+  bool start_array(std::size_t) { return open(Json::array()); }
+  bool end_array() { return close(); }
+  bool parse_error(std::size_t position, const std::string&, const nlohmann::detail::exception& ex) {
+    // ex.what() is "[json.exception.parse_error.101] parse error at line L, column C: ...".
+    std::string what = ex.what();
+    const auto at = what.find("] ");
+    error_ = "JSON parse error at offset " + std::to_string(position) + ": " +
+             (at == std::string::npos ? what : what.substr(at + 2));
     return false;
   }
-  std::string str() {
-    if (t[p] != '"') err("expected string");
-    ++p;
-    std::string out;
-    while (p < t.size() && t[p] != '"') {
-      char c = t[p++];
-      if (c == '\\') {
-        if (p >= t.size()) err("bad escape");
-        char e = t[p++];
-        switch (e) {
-          case 'n': out += '\n'; break;
-          case 't': out += '\t'; break;
-          case 'r': out += '\r'; break;
-          case 'b': out += '\b'; break;
-          case 'f': out += '\f'; break;
-          case 'u': {
-            if (p + 4 > t.size()) err("bad \\u escape");
-            unsigned v = std::strtoul(t.substr(p, 4).c_str(), nullptr, 16);
-            p += 4;
-            if (v < 0x80) out += static_cast<char>(v);
-            else if (v < 0x800) {
-              out += char(0xC0 | (v >> 6));
-              out += char(0x80 | (v & 0x3f));
-            } else {
-              out += char(0xE0 | (v >> 12));
-              out += char(0x80 | ((v >> 6) & 0x3f));
-              out += char(0x80 | (v & 0x3f));
-            }
-            break;
-          }
-          default: out += e;
-        }
-      } else {
-        out += c;
-      }
-    }
-    if (p >= t.size()) err("unterminated string");
-    ++p;
-    return out;
+
+  Json take() { return std::move(root_); }
+  const std::string& error() const { return error_; }
+
+ private:
+  bool fail(const std::string& what) {
+    if (error_.empty()) error_ = "JSON parse error: " + what;
+    return false;
   }
-  Json value(int depth) {
-    if (depth > 200) err("nesting too deep");
-    ws();
-    if (p >= t.size()) err("unexpected end");
-    char c = t[p];
-    if (c == '{') {
-      ++p;
-      Json o = Json::object();
-      ws();
-      if (p < t.size() && t[p] == '}') {
-        ++p;
-        return o;
-      }
-      while (true) {
-        ws();
-        if (p >= t.size()) err("unexpected end in object");
-        std::string k = str();
-        ws();
-        if (p >= t.size() || t[p] != ':') err("expected ':'");
-        ++p;
-        o.set(k, value(depth + 1));
-        ws();
-        if (p < t.size() && t[p] == ',') {
-          ++p;
-          continue;
-        }
-        if (p < t.size() && t[p] == '}') {
-          ++p;
-          return o;
-        }
-        err("expected ',' or '}'");
-      }
+  Json* place(Json v) {
+    if (path_.empty()) {
+      root_ = std::move(v);
+      return &root_;
     }
-    if (c == '[') {
-      ++p;
-      Json a = Json::array();
-      ws();
-      if (p < t.size() && t[p] == ']') {
-        ++p;
-        return a;
-      }
-      while (true) {
-        a.push(value(depth + 1));
-        ws();
-        if (p < t.size() && t[p] == ',') {
-          ++p;
-          continue;
-        }
-        if (p < t.size() && t[p] == ']') {
-          ++p;
-          return a;
-        }
-        err("expected ',' or ']'");
-      }
-    }
-    if (c == '"') return Json(str());
-    if (lit("true")) return Json(true);
-    if (lit("false")) return Json(false);
-    if (lit("null")) return Json();
-    // std::from_chars: JSON numbers never depend on the locale (strtod read "0.5" as 0 under
-    // de_DE, whose LC_NUMERIC the workstation inherits through QApplication).
-    const char* start = t.c_str() + p;
-    double d = 0;
-    const size_t used = parseNumberPrefix(std::string_view(start, t.size() - p), &d);
-    if (used == 0 || start[0] == ' ' || start[0] == '+') err("unexpected character");
-    p += used;
-    return Json(d);
+    Json& parent = *path_.back();
+    return parent.isArray() ? &parent.push(std::move(v)) : &parent.set(key_, std::move(v));
   }
+  bool add(Json v) {
+    place(std::move(v));
+    return true;
+  }
+  bool open(Json container) {
+    if (path_.size() >= kMaxDepth) return fail("nesting too deep");
+    // Only the open containers are on the path; a sibling is added after its elder closed, so
+    // no pointer on the path is ever invalidated by a vector growing.
+    path_.push_back(place(std::move(container)));
+    return true;
+  }
+  bool close() {
+    path_.pop_back();
+    return true;
+  }
+
+  Json root_;
+  std::vector<Json*> path_;
+  std::string key_;
+  std::string error_;
 };
+
+nlohmann::ordered_json toNlohmann(const Json& j) {
+  switch (j.type()) {
+    case Json::Type::Null: return nullptr;
+    case Json::Type::Bool: return j.boolean();
+    case Json::Type::Number: {
+      const double d = j.number();
+      if (!std::isfinite(d)) return nullptr;
+      // 10 significant digits: the double nearest to the rounded decimal, whose shortest
+      // round-trip form nlohmann prints is that decimal. Whole numbers below 1e15 (also those
+      // the rounding made whole: 1700000371.2 s) are written as integers, without ".0".
+      double rounded = d;
+      if (d != std::floor(d) || std::fabs(d) >= 1e15) parseNumber(formatGeneral(d, 10), &rounded);
+      if (rounded == std::floor(rounded) && std::fabs(rounded) < 1e15) return static_cast<std::int64_t>(rounded);
+      return rounded;
+    }
+    case Json::Type::String: return j.string();
+    case Json::Type::Array: {
+      auto out = nlohmann::ordered_json::array();
+      for (const Json& e : j.items()) out.push_back(toNlohmann(e));
+      return out;
+    }
+    case Json::Type::Object: {
+      auto out = nlohmann::ordered_json::object();
+      for (const auto& [k, v] : j.members()) out[k] = toNlohmann(v);
+      return out;
+    }
+  }
+  return nullptr;
+}
 }  // namespace
 
-void Json::dumpTo(std::string& out, int indent, int level) const {
-  auto nl = [&](int l) {
-    if (indent < 0) return;
-    out += '\n';
-    out.append(static_cast<size_t>(indent * l), ' ');
-  };
-  switch (type_) {
-    case Type::Null: out += "null"; break;
-    case Type::Bool: out += b_ ? "true" : "false"; break;
-    case Type::Number: {
-      if (!std::isfinite(d_)) {
-        out += "null";
-        break;
-      }
-      // The C locale's %.0f / %.10g whatever the process locale.
-      out += d_ == std::floor(d_) && std::fabs(d_) < 1e15 ? formatFixed(d_, 0) : formatGeneral(d_, 10);
-      break;
-    }
-    case Type::String: escapeTo(out, s_); break;
-    case Type::Array:
-      out += '[';
-      for (size_t i = 0; i < a_.size(); ++i) {
-        if (i) out += indent < 0 ? "," : ",";
-        nl(level + 1);
-        a_[i].dumpTo(out, indent, level + 1);
-      }
-      if (!a_.empty()) nl(level);
-      out += ']';
-      break;
-    case Type::Object:
-      out += '{';
-      for (size_t i = 0; i < o_.size(); ++i) {
-        if (i) out += ",";
-        nl(level + 1);
-        escapeTo(out, o_[i].first);
-        out += indent < 0 ? ":" : ": ";
-        o_[i].second.dumpTo(out, indent, level + 1);
-      }
-      if (!o_.empty()) nl(level);
-      out += '}';
-      break;
-  }
-}
-
 std::string Json::dump(int indent) const {
-  std::string out;
-  dumpTo(out, indent, 0);
-  return out;
+  // Invalid UTF-8 in a string (a file name in a foreign encoding) becomes U+FFFD instead of an
+  // exception half-way through a report.
+  return toNlohmann(*this).dump(indent, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
 }
 
 Json Json::parseFile(const std::string& path) {
@@ -275,11 +189,9 @@ Json Json::parseFile(const std::string& path) {
 }
 
 Json Json::parse(const std::string& text) {
-  Parser ps{text};
-  Json v = ps.value(0);
-  ps.ws();
-  if (ps.p != text.size()) ps.err("trailing characters");
-  return v;
+  TreeBuilder builder;
+  if (!nlohmann::json::sax_parse(text, &builder)) throw JsonError(builder.error());
+  return builder.take();
 }
 
 }  // namespace tofgate

@@ -129,10 +129,7 @@ Header parseHeader(const std::string& bytes, const std::string& name) {
       h.points = static_cast<size_t>(toInt(rest[0], name, "POINTS"));
     } else if (key == "DATA") {
       if (rest.empty()) fail(name, "DATA without an encoding");
-      if (rest[0] == "ascii") h.encoding = PcdEncoding::Ascii;
-      else if (rest[0] == "binary") h.encoding = PcdEncoding::Binary;
-      else if (rest[0] == "binary_compressed") h.encoding = PcdEncoding::BinaryCompressed;
-      else fail(name, "unknown DATA encoding '" + rest[0] + "'");
+      if (!parsePcdEncoding(rest[0], &h.encoding)) fail(name, "unknown DATA encoding '" + rest[0] + "'");
       have_data = true;
       break;
     } else {
@@ -367,6 +364,7 @@ static_assert(std::size(kPcdEncodings) == static_cast<size_t>(PcdEncoding::Binar
 }  // namespace
 
 const char* toString(PcdEncoding e) { return enumName(kPcdEncodings, e, "binary_compressed"); }
+bool parsePcdEncoding(const std::string& s, PcdEncoding* out) { return parseEnumName(kPcdEncodings, s, out); }
 
 PcdInfo readPcdInfo(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

@@ -117,11 +117,13 @@ SignalsCsvWriter::SignalsCsvWriter(const std::vector<Column>& columns) : columns
   text_ += '\n';
 }
 
+std::string signalsCell(double v, int decimals) { return std::isfinite(v) ? formatFixed(v, decimals) : ""; }
+
 void SignalsCsvWriter::row(double t_s, const std::vector<double>& values) {
   text_ += formatFixed(t_s, 6);
   for (size_t k = 0; k < columns_.size(); ++k) {
     text_ += ',';
-    if (k < values.size() && std::isfinite(values[k])) text_ += formatFixed(values[k], columns_[k].decimals);
+    if (k < values.size()) text_ += signalsCell(values[k], columns_[k].decimals);
   }
   text_ += '\n';
   ++rows_;

@@ -1,6 +1,9 @@
 #pragma once
-// Minimal JSON value, parser and writer (enough for ROI files, recording metadata and the CLI's
-// one-line summaries). Numbers are doubles; object keys keep insertion order.
+// The JSON value of ROI files, gate configurations, recording metadata, reports and the CLI's
+// one-line summaries. Parsing and serialisation are nlohmann/json's (core/src/json.cpp; RFC 8259,
+// locale-independent); this type keeps what tofgate's files need on top: numbers are doubles,
+// object members keep their insertion order, and output writes whole numbers below 1e15 as
+// integers and every other number with 10 significant digits.
 #include <map>
 #include <memory>
 #include <stdexcept>
@@ -66,7 +69,6 @@ class Json {
   static Json parseFile(const std::string& path);
 
  private:
-  void dumpTo(std::string& out, int indent, int level) const;
   Type type_ = Type::Null;
   bool b_ = false;
   double d_ = 0;

@@ -46,5 +46,7 @@ void writePcd(const std::string& path, const Frame& frame, PcdEncoding encoding 
               bool atomic = true);
 
 const char* toString(PcdEncoding e);
+/// "ascii", "binary" or "binary_compressed" (the words of the DATA line); false otherwise.
+bool parsePcdEncoding(const std::string& s, PcdEncoding* out);
 
 }  // namespace tofgate

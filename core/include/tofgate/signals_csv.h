@@ -29,6 +29,10 @@ struct SignalsTable {
 /// fields, a non-numeric field, time not strictly increasing, no rows.
 SignalsTable readSignalsCsv(const std::string& path);
 
+/// One cell of the contract: `decimals` places, an empty field for a NaN or an infinity, never
+/// the locale (the writer below, and the columns the CLI's gate and bin append).
+std::string signalsCell(double v, int decimals);
+
 /// Writer of the same contract, the one every tool uses (CLI `signals`, the workstation's
 /// analysis and its plots' CSV export): t in s with 6 decimals, the other columns with their own
 /// decimals (signals 4, a 0/1 "gate" 0), an empty field for a NaN; never the locale.

@@ -14,24 +14,6 @@ double interpolateAt(const std::vector<double>& t, const std::vector<double>& v,
 }
 
 namespace {
-// The sums of Pearson's r over (x, y) pairs.
-struct PairSums {
-  double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
-  size_t n = 0;
-  void add(double x, double y) {
-    sa += x;
-    sb += y;
-    saa += x * x;
-    sbb += y * y;
-    sab += x * y;
-    ++n;
-  }
-  double pearson() const {
-    const double cov = sab - sa * sb / n, va = saa - sa * sa / n, vb = sbb - sb * sb / n;
-    return va > 0 && vb > 0 ? cov / std::sqrt(va * vb) : NAN;
-  }
-};
-
 // Normalised correlation of a[k] and b[k + shift] over the pairs where both are finite.
 double correlationAt(const std::vector<double>& a, const std::vector<double>& b, long shift, size_t* n_out) {
   PairSums p;

@@ -8,6 +8,7 @@
 #include <Eigen/Dense>
 
 #include "tofgate/registration/horn.h"
+#include "tofgate/signal/trace_compare.h"
 #include "tofgate/tracker/marker_channels.h"
 
 namespace tofgate {
@@ -64,25 +65,19 @@ std::vector<double> mainMotion(const ToolTrace& tr, double* range_mm) {
 // (shallow breathing: lag errors up to 9.6 ms over seeds 1-6; see docs/tracker.md).
 double correlationAt(const std::vector<double>& tt, const std::vector<double>& x, const std::vector<double>& tc,
                      const std::vector<double>& sig, double lag) {
-  double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
-  size_t n = 0, k = 0;
+  PairSums p;
+  size_t k = 0;
   for (size_t j = 0; j < tt.size(); ++j) {
     const double t = tt[j] + lag;
     while (k + 1 < tc.size() && tc[k + 1] < t) ++k;
     if (!std::isfinite(x[j]) || k + 1 >= tc.size() || tc[k] > t || tc[k + 1] - tc[k] > 0.1) continue;
     if (!std::isfinite(sig[k]) || !std::isfinite(sig[k + 1])) continue;
     const double w = (t - tc[k]) / (tc[k + 1] - tc[k]);
-    const double a = x[j], b = (1 - w) * sig[k] + w * sig[k + 1];
-    sa += a;
-    sb += b;
-    saa += a * a;
-    sbb += b * b;
-    sab += a * b;
-    ++n;
+    p.add(x[j], (1 - w) * sig[k] + w * sig[k + 1]);
   }
-  if (n < 20) return 0;
-  const double cov = sab / n - sa / n * sb / n, va = saa / n - sa / n * sa / n, vb = sbb / n - sb / n * sb / n;
-  return va > 0 && vb > 0 ? cov / std::sqrt(va * vb) : 0;
+  if (p.n < 20) return 0;
+  const double r = p.pearson();
+  return std::isfinite(r) ? r : 0;
 }
 
 }  // namespace

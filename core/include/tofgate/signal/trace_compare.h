@@ -9,9 +9,30 @@
 // parabola through its neighbours. Breathing is nearly periodic, so of the local maxima
 // within 0.02 of the highest the one with the smallest |lag| is taken (no period slips).
 #include <cmath>
+#include <cstddef>
 #include <vector>
 
 namespace tofgate {
+
+/// The running sums of Pearson's r over (a, b) pairs (the lag searches of compareTraces and of
+/// the ToF-tracker calibration).
+struct PairSums {
+  double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+  size_t n = 0;
+  void add(double a, double b) {
+    sa += a;
+    sb += b;
+    saa += a * a;
+    sbb += b * b;
+    sab += a * b;
+    ++n;
+  }
+  /// NaN when either side has no variance (or no pairs).
+  double pearson() const {
+    const double cov = sab - sa * sb / n, va = saa - sa * sa / n, vb = sbb - sb * sb / n;
+    return va > 0 && vb > 0 ? cov / std::sqrt(va * vb) : NAN;
+  }
+};
 
 struct TraceComparison {
   double lag_s = NAN;
