@@ -11,6 +11,7 @@
 #include <locale>
 #include <map>
 
+#include "stereo_test_rig.h"
 #include "test_util.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/engine/recording_analysis.h"
@@ -41,17 +42,15 @@ namespace {
 // Switches the process to de_DE.UTF-8 (generated with localedef where missing); false when no
 // German locale can be had here.
 bool switchToGerman() {
-  for (int attempt = 0; attempt < 2; ++attempt) {
-    for (const char* n : {"de_DE.UTF-8", "de_DE.utf8"}) {
-      if (std::setlocale(LC_ALL, n) == nullptr) continue;
-      try {
-        std::locale::global(std::locale(n));
-      } catch (const std::exception&) {
-        continue;
-      }
-      return true;
+  if (!test::ensureGermanLocale()) return false;
+  for (const char* n : {"de_DE.UTF-8", "de_DE.utf8"}) {
+    if (std::setlocale(LC_ALL, n) == nullptr) continue;
+    try {
+      std::locale::global(std::locale(n));
+    } catch (const std::exception&) {
+      continue;
     }
-    if (attempt == 0 && std::system("localedef -i de_DE -f UTF-8 de_DE.UTF-8 >/dev/null 2>&1") != 0) break;
+    return true;
   }
   std::setlocale(LC_ALL, "C");
   return false;
@@ -165,17 +164,8 @@ std::map<std::string, std::string> writeEverything(const std::string& dir) {
   out["read:calibration.json"] = formatGeneral(cal_back.lag_s, 17) + " " + formatGeneral(cal_back.fre_mm, 17) + " " +
                                  formatGeneral(cal_back.camera_from_tracker.translation().x(), 17);
   // Stereo: the rig and a rigid transform.
-  StereoRig rig;
-  for (auto* c : {&rig.left, &rig.right}) {
-    c->width = 640;
-    c->height = 480;
-    c->fx = 612.5;
-    c->fy = 611.25;
-    c->cx = 319.5;
-    c->cy = 239.75;
-    c->dist = {-0.09, 0.03, 0.0005, -0.0003, 0.001, 0, 0, 0};
-  }
-  rig.R = Eigen::AngleAxisd(-0.28, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  StereoRig rig = test::stereoRig();
+  rig.left.cx = 511.5;  // fractions: every number below has a decimal point to get wrong
   rig.T = Eigen::Vector3d(-340.5, 4.25, 48.125);
   writeStereoRig(dir + "/stereo.json", rig);
   out["read:stereo.json"] = stereoRigJson(readStereoRig(dir + "/stereo.json"));

@@ -3,6 +3,7 @@
 #include <clocale>
 #include <random>
 
+#include "stereo_test_rig.h"
 #include "test_util.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/gating/gate_output.h"
@@ -17,26 +18,8 @@
 namespace tofgate::stereo {
 namespace {
 
-StereoRig testRig() {
-  StereoRig rig;
-  for (auto* c : {&rig.left, &rig.right}) {
-    c->width = 1024;
-    c->height = 768;
-    c->fx = 2200;
-    c->fy = 2201;
-    c->cx = 515;
-    c->cy = 380;
-    c->dist = {-0.09, 0.03, 0.0005, -0.0003, 0.001, 0, 0, 0};
-  }
-  rig.right.fx = 2190;
-  rig.R = Eigen::AngleAxisd(-0.28, Eigen::Vector3d::UnitY()).toRotationMatrix() *
-          Eigen::AngleAxisd(0.01, Eigen::Vector3d::UnitX()).toRotationMatrix();
-  rig.T = Eigen::Vector3d(-340, 4, 48);  // mm
-  return rig;
-}
-
 TEST(StereoCamera, UndistortInvertsDistortAcrossTheImage) {
-  const StereoRig rig = testRig();
+  const StereoRig rig = test::stereoRig();
   double worst = 0;
   for (double x = -0.25; x <= 0.25; x += 0.01)
     for (double y = -0.18; y <= 0.18; y += 0.01) {
@@ -52,7 +35,7 @@ TEST(StereoCamera, UndistortInvertsDistortAcrossTheImage) {
 }
 
 TEST(StereoTriangulation, RecoversExactPointsAndRejectsMismatches) {
-  const StereoRig rig = testRig();
+  const StereoRig rig = test::stereoRig();
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-1, 1);
   double worst = 0;
@@ -75,7 +58,7 @@ TEST(StereoTriangulation, RecoversExactPointsAndRejectsMismatches) {
 }
 
 TEST(StereoTriangulation, CovarianceMatchesMonteCarloAndRefinementBeatsTheLinearStart) {
-  const StereoRig rig = testRig();
+  const StereoRig rig = test::stereoRig();
   const Eigen::Vector3d X(40, -30, 1200);
   const Eigen::Vector2d l = rig.left.project(X), r = rig.right.project(rig.R * X + rig.T);
   TriangulationOptions opt;
@@ -97,7 +80,7 @@ TEST(StereoTriangulation, CovarianceMatchesMonteCarloAndRefinementBeatsTheLinear
 }
 
 TEST(StereoTriangulation, GridFiguresOfAFlatAndABentBoard) {
-  const StereoRig rig = testRig();
+  const StereoRig rig = test::stereoRig();
   std::vector<TriangulatedPoint> flat, bent;
   for (int r = 0; r < 6; ++r)
     for (int c = 0; c < 9; ++c) {
@@ -120,7 +103,7 @@ TEST(StereoTriangulation, GridFiguresOfAFlatAndABentBoard) {
 }
 
 TEST(StereoFiles, StereoJsonRoundTripAndBadFilesNameThemselves) {
-  StereoRig rig = testRig();
+  StereoRig rig = test::stereoRig();
   rig.mono_rms_px[0] = 0.21;
   rig.mono_rms_px[1] = 0.23;
   rig.stereo_rms_px = 0.3;
@@ -173,15 +156,14 @@ TEST(StereoFiles, RigidTransformRoundTripAndNonRigidRefused) {
 TEST(StereoFiles, NumbersInJsonAndMarkersIgnoreTheLocale) {
   const char* names[] = {"de_DE.UTF-8", "de_DE.utf8"};
   bool have = false;
-  for (const char* n : names) have = have || std::setlocale(LC_NUMERIC, n) != nullptr;
-  if (!have && std::system("localedef -i de_DE -f UTF-8 de_DE.UTF-8 >/dev/null 2>&1") == 0)
+  if (test::ensureGermanLocale())
     for (const char* n : names) have = have || std::setlocale(LC_NUMERIC, n) != nullptr;
   if (!have) GTEST_SKIP() << "no de_DE.UTF-8 locale here and localedef could not make one: locale check not run";
   char probe[16];
   std::snprintf(probe, sizeof probe, "%.1f", 0.5);
   ASSERT_STREQ(probe, "0,5") << "the locale is in force";
   const std::string dir = test::freshDir("locale");
-  StereoRig rig = testRig();
+  StereoRig rig = test::stereoRig();
   writeStereoRig(dir + "/stereo.json", rig);
   const StereoRig back = readStereoRig(dir + "/stereo.json");
   Json j = Json::parse("{\"a\": 0.5, \"b\": -1.25e-3}");

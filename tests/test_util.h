@@ -95,4 +95,19 @@ inline double stdDev(const std::vector<double>& v) {
   return std::sqrt(s / (n - 1));
 }
 
+/// Makes sure de_DE.UTF-8 exists on this machine, generating it with localedef where it is
+/// missing; true when it exists. Call before this process asks for the locale at all: glibc
+/// remembers a missing locale archive at the first setlocale() that needs it, so a locale made
+/// after a failed setlocale() is not seen by the same process (on a fresh Debian machine every
+/// locale test would then skip). The check itself runs in a child (`locale -a`).
+inline bool ensureGermanLocale() {
+  static const bool have = [] {
+    const char* probe = "locale -a 2>/dev/null | grep -qiE '^de_DE\\.utf-?8$'";
+    if (std::system(probe) == 0) return true;
+    if (std::system("localedef -i de_DE -f UTF-8 de_DE.UTF-8 >/dev/null 2>&1") != 0) return false;
+    return std::system(probe) == 0;
+  }();
+  return have;
+}
+
 }  // namespace tofgate::test
