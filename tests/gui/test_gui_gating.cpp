@@ -195,6 +195,12 @@ void GuiTest::applyRefusesAnUnreachableWindowAndTheBeamShowsIt() {
   QVERIFY(kept.mode == GateMode::AmplitudePercent);
   QCOMPARE(kept.high, before.high);
   QVERIFY2(w_->statusBar()->currentMessage().contains("out of reach"), qPrintable(w_->statusBar()->currentMessage()));
+  // The reason also stands in the panel, beside the button (the status bar is far from it).
+  auto* edited = w_->findChild<QLabel*>("gateEdited");
+  QVERIFY(edited);
+  QVERIFY2(edited->isVisible() && edited->text().contains("out of reach") &&
+               edited->text().contains("abdomen gates with: amplitude-percent"),
+           qPrintable(edited->text()));
   // high <= low: refused as well.
   low->setValue(v + 1);
   high->setValue(v - 1);

@@ -248,8 +248,22 @@ void GuiTest::unpluggingShowsLostAndRecovers() {
   auto plain = [&] { return QString(stats->text()).replace(QChar(0xA0), ' '); };
   QTRY_VERIFY_WITH_TIMEOUT(plain().startsWith("fps -"), 3000);
   QVERIFY2(plain().contains("latency - ms"), qPrintable(plain()));
+  // The curves show the time passing (they froze at "now" with the last breaths, the rate and
+  // the amplitude still shown, for as long as the camera was gone): the view moves on past the
+  // last frame, nothing is drawn after it, and rate and amplitude say "--".
+  const double last_frame_t = w_->engine().latest()->t_s;  // frameless: stamped with the last frame's time
+  QVERIFY(w_->engine().latest()->frameless);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->viewEnd() > last_frame_t + 1.5, 5000);
+  QVERIFY(w_->plots()->lastDrawnTime(0) <= last_frame_t + 1e-6);
+  auto* info = w_->findChild<ui::StatusText*>("curveInfo_abdomen");
+  QVERIFY(info);
+  QTRY_VERIFY_WITH_TIMEOUT(QString(info->text()).contains("rate -- /min"), 3000);
+  QVERIFY2(QString(info->text()).contains("amplitude -- mm"), qPrintable(QString(info->text())));
+  w_->screenshot().save(tmpDir("unplugged") + "/unplugged.png");
   w_->setUnplugged(false);
   QTRY_VERIFY_WITH_TIMEOUT(state->text() == "TRACKING", 10000);
+  // Frames again: a rate once the new segment holds a breath (the curve re-learns after a gap).
+  QTRY_VERIFY_WITH_TIMEOUT(!QString(info->text()).contains("rate --"), 20000);
   // Issue 17 §6: opening the registration dock narrows the side panel; the stats line wraps
   // between its items instead of being cut.
   QVERIFY(stats->fits());

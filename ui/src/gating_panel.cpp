@@ -135,14 +135,16 @@ void GatingPanel::updateEdited() {
   const std::string ch = channel();
   const bool edited = session_->edited(ch, shown(), kTolerance);
   revert_->setEnabled(edited);
-  if (edited) {
-    const GateConfig c = session_->config(ch);
-    const QString applied = c.mode == GateMode::Off
-                                ? QString("off")
-                                : QString("%1 %2").arg(toString(c.mode), QString::fromStdString(gateWindowText(c)));
-    edited_->setText(QString("Edited - not applied. %1 gates with: %2").arg(QString::fromStdString(ch), applied));
-  }
+  if (edited) edited_->setText(QString("Edited - not applied. %1").arg(appliedText(ch)));
   edited_->setVisible(edited);
+}
+
+QString GatingPanel::appliedText(const std::string& ch) const {
+  const GateConfig c = session_->config(ch);
+  const QString applied = c.mode == GateMode::Off
+                              ? QString("off")
+                              : QString("%1 %2").arg(toString(c.mode), QString::fromStdString(gateWindowText(c)));
+  return QString("%1 gates with: %2").arg(QString::fromStdString(ch), applied);
 }
 
 void GatingPanel::switchModeLimits(const QString& mode) {
@@ -164,8 +166,11 @@ void GatingPanel::applyControls() {
   const GateConfig c = shown();
   const ResultPtr r = latest_ ? latest_() : nullptr;
   if (const std::string why = GatingSession::refusal(ch, c, r.get()); !why.empty()) {
-    // Refused: the engine keeps the window it has.
+    // Refused: the engine keeps the window it has. The reason stands in the panel, beside the
+    // button just pressed, until the next edit (and in the status bar).
     emit message("Not applied: " + QString::fromStdString(why), 15000);
+    edited_->setText(QString("Not applied: %1. %2").arg(QString::fromStdString(why), appliedText(ch)));
+    edited_->setVisible(true);
     std::fprintf(stderr, "tofgate: gating %s not applied: %s\n", ch.c_str(), why.c_str());
     return;
   }

@@ -111,14 +111,22 @@ void MainWindow::poll() {
   }
   for (auto& r : batch) {
     // Playback paused: the curves stand still (the engine's frameless "stalled" results would
-    // scroll them empty); a live source that stops still shows the time passing.
-    if (!(r->frameless && source_panel_->playbackPaused())) plots_->addResult(*r);
+    // scroll them empty). A live source that stops shows the time passing: its frameless
+    // results (stamped by the engine with the last frame's time) are drawn at that time plus
+    // the wall time since the last frame came. A recording that stalls or ends stands still.
+    if (!r->frameless) plots_->addResult(*r);
+    else if (!source_panel_->playbackPaused()) {
+      const bool live = sources_->hasSource() && sources_->source().kind != "recording";
+      plots_->addResult(
+          *r, live && std::isfinite(last_frame_t_s_) ? last_frame_t_s_ + (steadyNowS() - last_result_wall_) : NAN);
+    }
     keepForPicking(r);
     // The lost-source counter runs from the last *new frame*: while the camera is gone the
     // engine still publishes (held) decisions on the last frame, which must not reset it.
     if (r->frame_index != last_frame_index_seen_) {
       last_frame_index_seen_ = r->frame_index;
       last_result_wall_ = steadyNowS();
+      if (!r->frameless) last_frame_t_s_ = r->t_s;
     }
   }
   // Display: one pass per new frame - 3-D view, amplitude image, curves and status together,

@@ -47,6 +47,7 @@ bool MainWindow::startSource(SourceHandle h, const QString& connected, std::opti
                              static_cast<bool>(s.position_s), s.duration_s);
   last_result_wall_ = steadyNowS();
   last_frame_index_seen_ = -1;
+  last_frame_t_s_ = NAN;
   statusBar()->showMessage(connected, 5000);
   return true;
 }

@@ -234,17 +234,19 @@ bool SignalPlots::axesReadable(QString* why) const {
   return true;
 }
 
-void SignalPlots::addResult(const EngineResult& r) {
+void SignalPlots::addResult(const EngineResult& r, double display_t_s) {
   if (r.roi_version != roi_version_ || curves_.size() != r.samples.size()) rebuild(r);
+  no_frames_ = r.frameless && std::isfinite(display_t_s);
+  const double t = no_frames_ ? std::max(display_t_s, r.t_s) : r.t_s;
   // Frameless results ("no frame since ...") advance their time with the wall clock; a frame
   // that then arrives with an earlier time (a player resumed or slowed down, a camera's own
   // clock) replaces those placeholders, so every curve's time stays sorted (out of order, the
   // drawing stopped at the first placeholder: after a 35 s pause nothing new was drawn).
   if (!r.frameless) {
-    while (!t_all_.empty() && t_all_.back() >= r.t_s) {
+    while (!t_all_.empty() && t_all_.back() >= t) {
       t_all_.pop_back();
       for (auto& c : curves_)
-        if (!c.t.empty() && c.t.back() >= r.t_s) {
+        if (!c.t.empty() && c.t.back() >= t) {
           c.t.pop_back();
           c.v.pop_back();
           c.beam.pop_back();
@@ -252,7 +254,7 @@ void SignalPlots::addResult(const EngineResult& r) {
         }
     }
   }
-  t_all_.push_back(r.t_s);
+  t_all_.push_back(t);
   for (size_t k = 0; k < curves_.size() && k < r.samples.size(); ++k) {
     // An edited ROI (moved, resized, redrawn) is another signal: a new segment of its curve.
     for (const Roi& roi : r.rois) {
@@ -263,7 +265,7 @@ void SignalPlots::addResult(const EngineResult& r) {
       curves_[k].outline = std::move(outline);
     }
     curves_[k].seg.push_back(curves_[k].cur_seg);
-    curves_[k].t.push_back(r.t_s);
+    curves_[k].t.push_back(t);
     curves_[k].v.push_back(r.samples[k].m.valid && !r.frameless ? r.samples[k].m.height_mm : NAN);
     curves_[k].beam.push_back(r.beam.on ? 1 : 0);
     curves_[k].drives_beam = r.beam.roi == curves_[k].name;
@@ -276,7 +278,7 @@ void SignalPlots::addResult(const EngineResult& r) {
       curves_[k].duty = g->gated ? g->gate.duty_cycle : NAN;
     }
   }
-  if (!paused_) view_end_s_ = r.t_s;
+  if (!paused_) view_end_s_ = t;
   dirty_ = true;
 }
 
@@ -401,12 +403,14 @@ void SignalPlots::refresh() {
     drawBeamAndMarks(c, w.i0, t0, t1, off);
     const BreathingStats st = breathingStats(wt, wv);
     const double cur = c.v.empty() ? NAN : c.v.back();
-    c.info->setText(QString("%1%5\n%2 mm\nrate %3 /min\namplitude %4 mm")
-                        .arg(QString::fromStdString(c.name))
-                        .arg(std::isfinite(cur) ? QString::number(cur, 'f', 1) : QString("--"))
-                        .arg(std::isfinite(st.rate_bpm) ? QString::number(st.rate_bpm, 'f', 1) : QString("--"))
-                        .arg(std::isfinite(st.amplitude_mm) ? QString::number(st.amplitude_mm, 'f', 1) : QString("--"))
-                        .arg(c.gated ? (c.gate_open ? " [open]" : " [hold]") : ""));
+    c.info->setText(
+        QString("%1%5\n%2 mm\nrate %3 /min\namplitude %4 mm")
+            .arg(QString::fromStdString(c.name))
+            .arg(std::isfinite(cur) ? QString::number(cur, 'f', 1) : QString("--"))
+            .arg(std::isfinite(st.rate_bpm) && !no_frames_ ? QString::number(st.rate_bpm, 'f', 1) : QString("--"))
+            .arg(std::isfinite(st.amplitude_mm) && !no_frames_ ? QString::number(st.amplitude_mm, 'f', 1)
+                                                               : QString("--"))
+            .arg(c.gated ? (c.gate_open ? " [open]" : " [hold]") : ""));
   }
 }
 

@@ -43,6 +43,7 @@ class GatingPanel : public QGroupBox {
   void loadControls();
   void switchModeLimits(const QString& mode);
   void updateEdited();
+  QString appliedText(const std::string& channel) const;  ///< "<channel> gates with: <mode> <window>"
   GateConfig shown() const;
 
   GatingSession* session_;

@@ -241,6 +241,7 @@ class MainWindow : public QMainWindow {
   std::unique_ptr<NicpResult> reg_result_;
   stereo::StereoCornerOverlay stereo_corners_;
   std::int64_t last_frame_index_seen_ = -1;
+  double last_frame_t_s_ = NAN;  ///< the time of the newest frame (s; the lost-source curves go on from it)
   QString stereo_summary_;
   std::unique_ptr<NicpResult> reg_pending_;  ///< written by the worker before it signals
   bool captureFrom(const ResultPtr& r, bool target);

@@ -28,7 +28,10 @@ class SignalPlots : public QWidget {
  public:
   explicit SignalPlots(QWidget* parent = nullptr);
   /// Appends the result's samples (one per ROI); a new ROI set starts new curves.
-  void addResult(const EngineResult& r);
+  /// display_t_s (finite): the time to draw a frameless result at instead of its own (the
+  /// engine stamps those with the last frame's time): a live source that stopped shows the time
+  /// passing - the curves move on, empty, and rate and amplitude read "--".
+  void addResult(const EngineResult& r, double display_t_s = NAN);
   /// Redraws the visible window (called on the GUI timer, coalesced).
   void refresh();
   void setWindowSeconds(double s);
@@ -151,6 +154,7 @@ class SignalPlots : public QWidget {
   double window_s_ = 30.0;
   bool paused_ = false;
   bool absolute_axis_ = false;
+  bool no_frames_ = false;  ///< the newest result is a frameless one of a live source (drawn at display_t_s)
   QString session_label_;
   double marks_[2] = {NAN, NAN};  ///< session time on the axis even when live (exports)
   double view_end_s_ = 0;
