@@ -63,6 +63,11 @@ void GuiTest::startsOnSimulatedPatientAndEveryCurveFills() {
 void GuiTest::exportsWriteValidPngSvgPdf() {
   startSim();
   QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->sampleCount(0) > 30, 30000);
+  // The default gating (abdomen, amplitude-percent 0-30 %) has its window: open below.
+  const auto names = w_->plots()->curveNames();
+  const int ab = static_cast<int>(std::find(names.begin(), names.end(), "abdomen") - names.begin());
+  double band_lo = NAN, band_hi = NAN;
+  QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->gateBand(ab, &band_lo, &band_hi), 30000);
   const QString d = tmpDir("export");
   QString err;
   QVERIFY2(w_->exportPlots(d + "/p.png", QSize(1200, 600), &err), qPrintable(err));
@@ -90,6 +95,8 @@ void GuiTest::exportsWriteValidPngSvgPdf() {
   QVERIFY(s.contains(QDate::currentDate().toString("yyyy-MM-dd").toUtf8()));
   QVERIFY(s.contains("thorax") && s.contains("abdomen"));
   QVERIFY(s.contains("not gated") || s.contains("gating window"));
+  QVERIFY2(s.contains("gating window below") && !s.contains("inf .."),
+           "the open end of the abdomen's gating window not in words");
   QVERIFY(s.contains("t (s)") && !s.contains("t - now"));
   // The PNG uses the whole canvas: its bottom fifth has the last chart's drawing in it.
   {

@@ -75,9 +75,12 @@ void SignalPlots::renderTo(QPainter& p, const QRect& target) {
     if (!c.gated) {
       legend += "   not gated";
     } else if (std::isfinite(c.gate_lo) || std::isfinite(c.gate_hi)) {
-      const QString lo = std::isfinite(c.gate_lo) ? QString::number(c.gate_lo, 'f', 1) : QString("-inf");
-      const QString hi = std::isfinite(c.gate_hi) ? QString::number(c.gate_hi, 'f', 1) : QString("+inf");
-      legend += QString("   gating window %1 .. %2 mm").arg(lo, hi);
+      // An open end (amplitude-percent from 0 %: everything below the 30 % level) as words, not
+      // "-inf .. 168.5 mm".
+      const QString lo = QString::number(c.gate_lo, 'f', 1), hi = QString::number(c.gate_hi, 'f', 1);
+      if (!std::isfinite(c.gate_lo)) legend += QString("   gating window below %1 mm").arg(hi);
+      else if (!std::isfinite(c.gate_hi)) legend += QString("   gating window above %1 mm").arg(lo);
+      else legend += QString("   gating window %1 .. %2 mm").arg(lo, hi);
     } else {
       legend += "   gated (no height window: phase, or not settled)";
     }
