@@ -11,6 +11,8 @@ export CCACHE_BASEDIR ?= $(CURDIR)
 export CCACHE_NOHASHDIR ?= 1
 
 FUZZ_SECONDS ?= 60
+# The real data beside the checkout (../shared/data/real), as CMake's TOFGATE_SHARED_DATA_DIR.
+TOFGATE_SHARED_DATA ?= $(abspath $(CURDIR)/../shared/data/real)
 
 .PHONY: all deps configure build run test fuzz bench soak package clean
 
@@ -57,6 +59,7 @@ bench: build
 	    $(BUILD_DIR)/bench/tofgate_bench_registration || exit 1; \
 	done
 	$(BUILD_DIR)/bench/tofgate_bench_tracker
+	OMP_NUM_THREADS=1 $(BUILD_DIR)/bench/tofgate_bench_prediction $(TOFGATE_SHARED_DATA)/extmarker
 	$(BUILD_DIR)/bench/tofgate_bench_recording
 	$(BUILD_DIR)/bench/tofgate_bench_faults
 	@if [ -n "$$DISPLAY" ]; then $(BUILD_DIR)/bench/tofgate_bench_display; \

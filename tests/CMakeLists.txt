@@ -7,7 +7,7 @@ set(TOFGATE_CORE_TEST_SOURCES
   test_pcd_io.cpp test_recording.cpp test_json_roi.cpp test_simulator.cpp
   test_plane_detection.cpp test_signals.cpp test_engine.cpp test_traces.cpp test_gating.cpp test_engine_gating.cpp
   test_breathing.cpp test_registration.cpp test_depth_image.cpp
-  test_stereo_geometry.cpp test_tracker_formats.cpp test_tracker_stream.cpp test_simulated_tracker.cpp test_signal_fidelity.cpp test_registration_fidelity.cpp test_jobs.cpp test_text_lines.cpp test_locale.cpp test_session.cpp test_source_session.cpp test_main.cpp)
+  test_stereo_geometry.cpp test_tracker_formats.cpp test_tracker_stream.cpp test_simulated_tracker.cpp test_signal_fidelity.cpp test_registration_fidelity.cpp test_jobs.cpp test_text_lines.cpp test_locale.cpp test_session.cpp test_source_session.cpp test_prediction.cpp test_main.cpp)
 
 function(tofgate_add_core_tests name devices)
   add_executable(${name} ${TOFGATE_CORE_TEST_SOURCES})
@@ -71,7 +71,7 @@ add_test(NAME stereo_tests COMMAND stereo_tests --gtest_brief=1)
 set_tests_properties(stereo_tests PROPERTIES TIMEOUT 1200 ENVIRONMENT "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_stereo")
 
 # CLI end to end (shell driven by the test binary: see test_cli.cpp).
-add_executable(cli_tests test_cli.cpp test_cli_gating.cpp test_cli_register.cpp test_cli_stereo.cpp test_cli_tracker.cpp test_main.cpp)
+add_executable(cli_tests test_cli.cpp test_cli_gating.cpp test_cli_register.cpp test_cli_stereo.cpp test_cli_tracker.cpp test_cli_predict.cpp test_main.cpp)
 target_link_libraries(cli_tests PRIVATE tofgate_devices GTest::gtest)
 if(TARGET tofgate_openni2)
   # Only for TOFGATE_HAVE_OPENNI2 (the test checks tofgate-cli reports the backend it was built with).

@@ -13,6 +13,7 @@ void addGate(Commands& cli);
 void addBin(Commands& cli);
 void addExportVxp(Commands& cli);
 void addCompare(Commands& cli);
+void addPredict(Commands& cli);
 void addSimulatePair(Commands& cli);
 void addRegister(Commands& cli);
 void addSimulateStereo(Commands& cli);

@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
   addBin(cli);
   addExportVxp(cli);
   addCompare(cli);
+  addPredict(cli);
   addMonitor(cli);
   // Registration
   addSimulatePair(cli);

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <filesystem>
 #include "tofgate/fs_util.h"
 #include "tofgate/stats.h"  // percentileOf: the one percentile
 #include "tofgate/text_lines.h"
@@ -44,12 +46,13 @@ void orientAndShift(RespiratoryTrace& tr) {
 }
 }  // namespace
 
-RespiratoryTrace loadExtmarkerTrace(const std::string& path) {
+namespace {
+/// Each data row of an extmarker CSV: f(ok, timestamp ms, x, y, z) - ok false for a row that
+/// does not parse. The header row ("Frame";...) is skipped.
+template <class F>
+void forEachExtmarkerRow(const std::string& path, F&& f) {
   std::string text;
   if (!readWholeFile(path, text, nullptr)) throw TraceError(path + ": cannot open");
-  std::vector<double> t, x[3];
-  RespiratoryTrace tr;
-  tr.source = path;
   bool first = true;
   TextLines lines(text);
   TextLine tl;
@@ -64,13 +67,68 @@ RespiratoryTrace loadExtmarkerTrace(const std::string& path) {
     bool ok = c.size() >= 5;
     double v[4] = {0, 0, 0, 0};
     for (int k = 0; ok && k < 4; ++k) v[k] = parseDecimalComma(c[k + 1], &ok);
+    f(ok, v);
+  }
+}
+}  // namespace
+
+std::vector<std::array<double, 3>> readExtmarkerXyz(const std::string& path) {
+  std::vector<std::array<double, 3>> rows;
+  size_t bad = 0;
+  bool last_zero = false;
+  forEachExtmarkerRow(path, [&](bool ok, const double* v) {
+    if (!ok) {
+      ++bad;
+      return;
+    }
+    rows.push_back({v[1], v[2], v[3]});
+    last_zero = v[0] == 0 && v[1] == 0 && v[2] == 0 && v[3] == 0;
+  });
+  if (bad > 0)
+    throw TraceError(path + ": " + std::to_string(bad) + " rows are not 'frame;ms;x;y;z' (not an extmarker CSV?)");
+  if (last_zero) rows.pop_back();  // the closing all-zero row is not a sample
+  if (rows.size() < 20) throw TraceError(path + ": fewer than 20 rows (not an extmarker CSV?)");
+  return rows;
+}
+
+std::vector<std::vector<std::vector<double>>> extmarkerProtocolSequences(const std::string& dir) {
+  std::vector<std::string> names;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+    if (e.path().extension() == ".csv") names.push_back(e.path().string());
+  if (ec) throw TraceError(dir + ": " + ec.message());
+  std::sort(names.begin(), names.end());
+  if (names.size() != 27)
+    throw TraceError(dir + ": " + std::to_string(names.size()) + " CSV files, the ExtMarker set has 27");
+  std::vector<std::vector<std::vector<double>>> seqs;
+  for (size_t s = 0; s < 9; ++s) {
+    std::vector<std::array<double, 3>> m[3];
+    size_t n = SIZE_MAX;
+    for (size_t i = 0; i < 3; ++i) {
+      m[i] = readExtmarkerXyz(names[3 * s + i]);
+      n = std::min(n, m[i].size());
+    }
+    std::vector<std::vector<double>> rows(n, std::vector<double>(9));
+    for (size_t t = 0; t < n; ++t)
+      for (size_t i = 0; i < 3; ++i)
+        for (size_t c = 0; c < 3; ++c) rows[t][3 * i + c] = m[i][t][c];
+    seqs.push_back(std::move(rows));
+  }
+  return seqs;
+}
+
+RespiratoryTrace loadExtmarkerTrace(const std::string& path) {
+  std::vector<double> t, x[3];
+  RespiratoryTrace tr;
+  tr.source = path;
+  forEachExtmarkerRow(path, [&](bool ok, const double* v) {
     if (!ok || (!t.empty() && !(v[0] / 1000.0 > t.back()))) {
       ++tr.rejected_rows;
-      continue;
+      return;
     }
     t.push_back(v[0] / 1000.0);
     for (int k = 0; k < 3; ++k) x[k].push_back(v[k + 1]);
-  }
+  });
   if (t.size() < 20) throw TraceError(path + ": fewer than 20 valid rows (not an extmarker CSV?)");
   // Drop glitch rows: far from the median of their neighbourhood on any axis.
   std::vector<bool> keep(t.size(), true);

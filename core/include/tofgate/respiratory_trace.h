@@ -2,6 +2,7 @@
 // A 1-D respiratory trace (time in s, displacement in mm, anterior positive) loaded from the
 // real recordings in ../shared/data/real: the extmarker CSVs ("Frame";"Timestamp";"x";"y";"z",
 // ms and mm with decimal commas, ~10 Hz) or a Varian RPM .vxp (amplitude in cm).
+#include <array>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -27,6 +28,16 @@ struct RespiratoryTrace {
 /// (exhale dwells longer, so the median sits nearer the exhale end), relative to its 5th
 /// percentile. Glitch rows (jumps > 30 mm from the running median) are dropped and counted.
 RespiratoryTrace loadExtmarkerTrace(const std::string& path);
+
+/// Extmarker CSV as recorded: x, y, z (mm) of every row, in file order, the closing all-zero
+/// row dropped (it is not a sample). TraceError for a row that does not parse.
+std::vector<std::array<double, 3>> readExtmarkerXyz(const std::string& path);
+
+/// The prediction protocol of Pohl et al. 2022 on the ExtMarker set in dir: the 27 files sorted
+/// by name make 9 sequences of three markers; each sequence is rows (10 Hz by index) of 9
+/// columns, marker-major x y z (mm), cut to its shortest marker. TraceError unless dir holds
+/// exactly 27 CSV files.
+std::vector<std::vector<std::vector<double>>> extmarkerProtocolSequences(const std::string& dir);
 
 /// RPM .vxp: vxpSeries (amplitude cm -> mm, s from the file's first row, validflag -1 rows
 /// dropped), then oriented and shifted like an extmarker trace.

@@ -1,0 +1,242 @@
+// Respiratory motion prediction (core/signal/prediction.h): causality, accuracy on the real
+// ExtMarker sequences on the published protocol (first minute to train, the rest to test),
+// irregular sampling, gaps and parameter checks.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "test_util.h"
+#include "tofgate/respiratory_trace.h"
+#include "tofgate/signal/prediction.h"
+
+namespace tofgate {
+namespace {
+
+/// Sequence k (0..8) of the protocol (respiratory_trace.h), or empty without the data.
+std::vector<std::vector<double>> extmarkerSequence(int k) {
+  static const auto seqs = [] {
+    try {
+      return extmarkerProtocolSequences(test::dataDir() + "/extmarker");
+    } catch (const TraceError&) {
+      return std::vector<std::vector<std::vector<double>>>{};
+    }
+  }();
+  return seqs.empty() ? std::vector<std::vector<double>>{} : seqs[static_cast<size_t>(k)];
+}
+
+std::vector<double> indexTimes(size_t n) {
+  std::vector<double> t(n);
+  for (size_t i = 0; i < n; ++i) t[i] = 0.1 * static_cast<double>(i);
+  return t;
+}
+
+/// The protocol's figure: per marker, the RMS over the test part (targets from 60 s on) of the
+/// 3-D error, averaged over the three markers.
+double protocolRms(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& pred, int h_steps,
+                   size_t* missing = nullptr) {
+  double sum = 0;
+  size_t miss = 0;
+  for (int mk = 0; mk < 3; ++mk) {
+    double sse = 0;
+    size_t cnt = 0;
+    for (size_t tt = 600; tt < x.size(); ++tt) {
+      const size_t o = tt - static_cast<size_t>(h_steps);
+      double e2 = 0;
+      for (int c = 0; c < 3; ++c) {
+        const double e = pred[o][static_cast<size_t>(3 * mk + c)] - x[tt][static_cast<size_t>(3 * mk + c)];
+        e2 += e * e;
+      }
+      if (!std::isfinite(e2)) {
+        ++miss;
+        continue;
+      }
+      sse += e2;
+      ++cnt;
+    }
+    sum += std::sqrt(sse / static_cast<double>(cnt)) / 3;
+  }
+  if (missing) *missing = miss;
+  return sum;
+}
+
+std::vector<std::vector<double>> run(const std::vector<std::vector<double>>& x, PredictionMethod m, double h_s,
+                                     PredictionMethod* chosen = nullptr) {
+  PredictionParams p;
+  p.method = m;
+  p.horizon_s = h_s;
+  return predictSeries(indexTimes(x.size()), x, static_cast<int>(x.front().size()), p, chosen);
+}
+
+TEST(Prediction, MethodNamesRoundTrip) {
+  for (PredictionMethod m :
+       {PredictionMethod::Hold, PredictionMethod::Lms, PredictionMethod::Rls, PredictionMethod::Knn,
+        PredictionMethod::Ensemble, PredictionMethod::Offline, PredictionMethod::Auto}) {
+    PredictionMethod back = PredictionMethod::Hold;
+    ASSERT_TRUE(parsePredictionMethod(toString(m), &back)) << toString(m);
+    EXPECT_EQ(back, m);
+  }
+  PredictionMethod untouched = PredictionMethod::Rls;
+  EXPECT_FALSE(parsePredictionMethod("rnn", &untouched));
+  EXPECT_EQ(untouched, PredictionMethod::Rls);
+}
+
+TEST(Prediction, BadParametersAreRefusedByName) {
+  auto refused = [](PredictionParams p, const char* what) {
+    try {
+      MotionPredictor m(1, p);
+      ADD_FAILURE() << what << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  PredictionParams p;
+  p.horizon_s = 0;
+  refused(p, "horizon_s");
+  p = {};
+  p.horizon_s = NAN;
+  refused(p, "horizon_s");
+  p = {};
+  p.grid_s = 0;
+  refused(p, "grid_s");
+  p = {};
+  p.rls_lambda = 1.5;
+  refused(p, "rls_lambda");
+  EXPECT_THROW(MotionPredictor(0, PredictionParams{}), std::invalid_argument);
+}
+
+// Causal: cutting the future off leaves every earlier prediction unchanged (bitwise), for
+// every method, on a real sequence.
+TEST(Prediction, CuttingTheFutureOffChangesNoEarlierPrediction) {
+  auto x = extmarkerSequence(6);  // the shortest sequence (72 s)
+  if (x.empty()) GTEST_SKIP() << "ExtMarker data not found";
+  const size_t cut = 650;
+  const std::vector<std::vector<double>> head(x.begin(), x.begin() + cut);
+  for (PredictionMethod m : {PredictionMethod::Lms, PredictionMethod::Rls, PredictionMethod::Knn,
+                             PredictionMethod::Ensemble, PredictionMethod::Offline, PredictionMethod::Auto}) {
+    const auto full = run(x, m, 0.5);
+    const auto part = run(head, m, 0.5);
+    size_t made = 0;
+    for (size_t i = 0; i < cut; ++i)
+      for (size_t c = 0; c < 9; ++c) {
+        if (std::isnan(full[i][c])) {
+          EXPECT_TRUE(std::isnan(part[i][c])) << toString(m) << " row " << i;
+          continue;
+        }
+        ++made;
+        ASSERT_EQ(full[i][c], part[i][c]) << toString(m) << " row " << i << " column " << c;
+      }
+    EXPECT_GT(made, 9u * 40) << toString(m) << " made almost no predictions";
+  }
+}
+
+// Accuracy on the published protocol for three sequences: the prediction beats the last value
+// held by a wide margin at every horizon, and the online methods beat the offline linear
+// regression fitted on the first minute at the short horizons (Pohl et al. 2022 found offline
+// regression best there).
+TEST(Prediction, BeatsHoldAndOfflineRegressionOnRealSequences) {
+  if (extmarkerSequence(0).empty()) GTEST_SKIP() << "ExtMarker data not found";
+  const std::vector<int> seqs = test::quick() ? std::vector<int>{3} : std::vector<int>{0, 3, 8};
+  for (int h : {1, 3, 10}) {
+    double sum_best = 0, sum_hold = 0;
+    for (int k : seqs) {
+      const auto x = extmarkerSequence(k);
+      const double hold = protocolRms(x, run(x, PredictionMethod::Hold, 0.1 * h), h);
+      PredictionMethod chosen = PredictionMethod::Auto;
+      size_t missing = 0;
+      const double best = protocolRms(x, run(x, PredictionMethod::Auto, 0.1 * h, &chosen), h, &missing);
+      EXPECT_EQ(missing, 0u) << "auto gave no prediction for part of the test period";
+      EXPECT_NE(chosen, PredictionMethod::Auto);
+      EXPECT_NE(chosen, PredictionMethod::Hold);
+      std::printf("sequence %d horizon %.1f s: %s %.3f mm, hold %.3f mm\n", k + 1, 0.1 * h, toString(chosen), best,
+                  hold);
+      EXPECT_LT(best, 0.9 * hold) << "sequence " << k + 1 << " horizon " << 0.1 * h << " s";
+      if (h <= 3) {
+        const double offline = protocolRms(x, run(x, PredictionMethod::Offline, 0.1 * h), h);
+        EXPECT_LT(best, offline) << "sequence " << k + 1 << " horizon " << 0.1 * h << " s";
+      }
+      sum_best += best;
+      sum_hold += hold;
+    }
+    EXPECT_LT(sum_best, 0.8 * sum_hold) << "horizon " << 0.1 * h << " s, over the sequences";
+  }
+}
+
+// Irregular sampling (jittered ToF frames at ~25 fps) of a breathing-like signal with a slow
+// change of rate: the prediction 0.3 s ahead is far better than holding the last value.
+TEST(Prediction, IrregularSamplingOfOneChannel) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> jitter(0.025, 0.055);
+  std::normal_distribution<double> noise(0, 0.05);
+  auto truth = [](double t) {
+    const double phase = 2 * M_PI * (t / 4.0 + 0.002 * t * t / 4.0);
+    return 5.0 * std::pow(0.5 - 0.5 * std::cos(phase), 1.5);
+  };
+  PredictionParams p;
+  p.method = PredictionMethod::Rls;
+  p.horizon_s = 0.3;
+  MotionPredictor pred(1, p);
+  PredictionParams ph = p;
+  ph.method = PredictionMethod::Hold;
+  MotionPredictor hold(1, ph);
+  double sse = 0, sse_hold = 0;
+  int n = 0;
+  for (double t = 0; t < 120; t += jitter(rng)) {
+    const double v = truth(t) + noise(rng);
+    pred.add(t, &v);
+    hold.add(t, &v);
+    double out = NAN, out_hold = NAN;
+    if (!pred.predict(&out) || !hold.predict(&out_hold) || t < 60) continue;
+    sse += std::pow(out - truth(t + 0.3), 2);
+    sse_hold += std::pow(out_hold - truth(t + 0.3), 2);
+    ++n;
+  }
+  ASSERT_GT(n, 1000);
+  EXPECT_LT(std::sqrt(sse / n), 0.3 * std::sqrt(sse_hold / n));
+  EXPECT_LT(pred.recentRmsError(), 0.3 * std::sqrt(sse_hold / n));
+}
+
+// A gap longer than max_gap_s restarts the history: no prediction right after it, then
+// predictions again once the regressor's history has refilled; NaN samples are skipped.
+TEST(Prediction, GapsRestartTheHistoryAndNaNIsSkipped) {
+  PredictionParams p;
+  p.method = PredictionMethod::Rls;
+  p.horizon_s = 0.2;
+  MotionPredictor pred(1, p);
+  auto wave = [](double t) { return 4 * std::sin(2 * M_PI * t / 4); };
+  for (double t = 0; t < 30; t += 0.1) {
+    const double v = wave(t);
+    pred.add(t, &v);
+  }
+  double out = NAN;
+  ASSERT_TRUE(pred.predict(&out));
+  EXPECT_NEAR(out, wave(29.9 + 0.2), 0.2);
+  const double nan = NAN;
+  pred.add(30.0, &nan);  // skipped: still the prediction from 29.9
+  double again = NAN;
+  EXPECT_TRUE(pred.predict(&again));
+  EXPECT_EQ(again, out);
+  const double after = wave(33);
+  pred.add(33.0, &after);  // 3.1 s after the last sample: a new segment
+  EXPECT_FALSE(pred.predict(&out));
+  EXPECT_TRUE(std::isnan(out));
+  double t = 33.1;
+  for (; t < 45 && !pred.ready(); t += 0.1) {
+    const double v = wave(t);
+    pred.add(t, &v);
+  }
+  EXPECT_TRUE(pred.ready());
+  EXPECT_LT(t, 38.0) << "the history should refill within the regressor's span";
+  ASSERT_TRUE(pred.predict(&out));
+  EXPECT_NEAR(out, wave(t - 0.1 + 0.2), 0.3) << "the learnt weights are kept across the gap";
+}
+
+}  // namespace
+}  // namespace tofgate
