@@ -22,7 +22,7 @@ add_library(tofgate_fuzzed STATIC
   ${ROOT}/core/src/pcd_io.cpp ${ROOT}/core/src/json.cpp ${ROOT}/core/src/png16.cpp ${ROOT}/core/src/recording.cpp
   ${ROOT}/core/src/vxp.cpp ${ROOT}/core/src/signals_csv.cpp ${ROOT}/core/src/respiratory_trace.cpp
   ${ROOT}/core/src/registration/markers_csv.cpp ${ROOT}/core/src/signal/roi.cpp ${ROOT}/core/src/gating/gate_json.cpp
-  ${ROOT}/core/src/gating/gate.cpp ${ROOT}/core/src/signal/breathing_analyzer.cpp ${ROOT}/core/src/stats.cpp
+  ${ROOT}/core/src/gating/gate.cpp ${ROOT}/core/src/signal/breathing_analyzer.cpp ${ROOT}/core/src/signal/prediction.cpp ${ROOT}/core/src/stats.cpp
   ${ROOT}/core/src/tracker/plus_sequence.cpp ${ROOT}/core/src/tracker/tracker_csv.cpp
   ${ROOT}/core/src/tracker/tracker_sample.cpp ${ROOT}/core/src/source_base.cpp ${ROOT}/core/src/depth_source.cpp
   ${ROOT}/core/src/tracker/marker_source.cpp ${ROOT}/devices/src/openigtlink.cpp)
@@ -32,7 +32,7 @@ target_compile_options(tofgate_fuzzed PUBLIC ${SAN} -fsanitize=fuzzer-no-link)
 target_compile_definitions(tofgate_fuzzed PUBLIC TOFGATE_VERSION="fuzz")
 target_link_libraries(tofgate_fuzzed PUBLIC PNG::PNG nlohmann_json::nlohmann_json ${TOFGATE_IGTL_LIBRARY} Threads::Threads)
 
-set(TOFGATE_FUZZ_TARGETS pcd recording vxp signals_csv markers_csv roi_json tracker_csv plus_sequence igtl)
+set(TOFGATE_FUZZ_TARGETS pcd recording vxp signals_csv markers_csv roi_json tracker_csv plus_sequence igtl prediction)
 foreach(t ${TOFGATE_FUZZ_TARGETS})
   add_executable(fuzz_${t} fuzz_${t}.cpp)
   target_link_libraries(fuzz_${t} PRIVATE tofgate_fuzzed)

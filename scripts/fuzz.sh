@@ -26,7 +26,7 @@ cmake --build "$FUZZ_BUILD" -j "$(nproc)"
 # encodings, both recording layouts' metadata, signals, markers, ROIs, gating, tracker).
 SEEDS=$FUZZ_BUILD/seeds
 rm -rf "$SEEDS"
-mkdir -p "$SEEDS"/{pcd,recording,vxp,signals_csv,markers_csv,roi_json,tracker_csv,plus_sequence,igtl}
+mkdir -p "$SEEDS"/{pcd,recording,vxp,signals_csv,markers_csv,roi_json,tracker_csv,plus_sequence,igtl,prediction}
 W=$FUZZ_BUILD/work
 rm -rf "$W" && mkdir -p "$W"
 "$CLI" simulate "$W/rec" --seconds 0.2 --markers --tracker >/dev/null 2>&1
@@ -44,6 +44,10 @@ cp "$DATA"/*.vxp "$SEEDS/vxp/"
 "$CLI" signals "$W/rec" --out "$SEEDS/signals_csv/signals.csv" >/dev/null 2>&1 || true
 head -c 20000 "$(ls "$DATA"/extmarker/*.csv | head -1)" >"$SEEDS/signals_csv/extmarker.csv"
 printf 't,thorax_mm,abdomen_mm,gate\n0.00,170.5,180.25,1\n0.04,,180.5,0\n' >"$SEEDS/signals_csv/small.csv"
+# The predictor: the simulator's signals and a breathing table with a gap and extreme values.
+cp "$SEEDS/signals_csv/signals.csv" "$SEEDS/signals_csv/small.csv" "$SEEDS/prediction/" 2>/dev/null || true
+awk 'BEGIN { print "t,a_mm,b_mm"; for (i = 0; i < 400; i++) { t = i * 0.04; if (i >= 200 && i < 240) continue;
+  printf "%.2f,%.4f,%.4f\n", t, 5 * sin(t * 1.57) ^ 2, (i == 300 ? 1e308 : 2 * sin(t * 1.57)) } }' >"$SEEDS/prediction/wave.csv"
 [ -f "$W/rec/markers.csv" ] && cp "$W/rec/markers.csv" "$SEEDS/markers_csv/"
 printf 'id,x,y,z\n1,0.01,0.02,1.1\n2,-0.05,0.03,1.2\n3,0.1,0.1,1.05\n' >"$SEEDS/markers_csv/small.csv"
 printf '{"rois":[{"name":"thorax","polygon":[[0.1,0.1],[0.5,0.1],[0.5,0.4]]},{"name":"abdomen","polygon":[[0.1,0.5],[0.5,0.5],[0.5,0.9],[0.1,0.9]]}]}' >"$SEEDS/roi_json/rois.json"
@@ -63,14 +67,14 @@ for d in "$ROOT"/fuzz/regressions/*/; do
 done
 
 status=0
-for t in pcd recording vxp signals_csv markers_csv roi_json tracker_csv plus_sequence igtl; do
+for t in pcd recording vxp signals_csv markers_csv roi_json tracker_csv plus_sequence igtl prediction; do
   corpus=$FUZZ_BUILD/corpus/$t
   if [ "$SECONDS_EACH" = test ]; then corpus=$FUZZ_BUILD/corpus_test/$t; rm -rf "$corpus"; fi  # same start everywhere
   mkdir -p "$corpus"
   log=$FUZZ_BUILD/$t.log
   if [ "$SECONDS_EACH" = test ]; then
     case $t in
-      pcd) n=1000 ;; recording|plus_sequence) n=3000 ;; vxp) n=6000 ;; signals_csv) n=15000 ;;
+      pcd) n=1000 ;; recording|plus_sequence|prediction) n=3000 ;; vxp) n=6000 ;; signals_csv) n=15000 ;;
       markers_csv) n=30000 ;; igtl) n=80000 ;; tracker_csv) n=100000 ;; *) n=150000 ;;
     esac
     budget=(-seed=1 -runs=$n)

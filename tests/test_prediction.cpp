@@ -1,6 +1,7 @@
 // Respiratory motion prediction (core/signal/prediction.h): causality, accuracy on the real
 // ExtMarker sequences on the published protocol (first minute to train, the rest to test),
-// irregular sampling, gaps and parameter checks.
+// irregular sampling, gaps and parameter checks; the gate on the predicted signal
+// (GateConfig::predict: latency compensation, the confidence rule, settings, stream line).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -14,6 +15,10 @@
 #include <vector>
 
 #include "test_util.h"
+#include "tofgate/devices/breathing_model.h"
+#include "tofgate/gating/gate.h"
+#include "tofgate/gating/gate_json.h"
+#include "tofgate/gating/gate_output.h"
 #include "tofgate/respiratory_trace.h"
 #include "tofgate/signal/prediction.h"
 
@@ -143,7 +148,7 @@ TEST(Prediction, CuttingTheFutureOffChangesNoEarlierPrediction) {
 // regression best there).
 TEST(Prediction, BeatsHoldAndOfflineRegressionOnRealSequences) {
   if (extmarkerSequence(0).empty()) GTEST_SKIP() << "ExtMarker data not found";
-  const std::vector<int> seqs = test::quick() ? std::vector<int>{3} : std::vector<int>{0, 3, 8};
+  const std::vector<int> seqs = {0, 3, 8};  // also in quick mode: ~4 s under ASan
   for (int h : {1, 3, 10}) {
     double sum_best = 0, sum_hold = 0;
     for (int k : seqs) {
@@ -236,6 +241,134 @@ TEST(Prediction, GapsRestartTheHistoryAndNaNIsSkipped) {
   EXPECT_LT(t, 38.0) << "the history should refill within the regressor's span";
   ASSERT_TRUE(pred.predict(&out));
   EXPECT_NEAR(out, wave(t - 0.1 + 0.2), 0.3) << "the learnt weights are kept across the gap";
+}
+
+}  // namespace
+}  // namespace tofgate
+
+namespace tofgate {
+namespace {
+
+/// The simulated patient's abdomen (the workstation's BreathingModel, with its variation,
+/// drift, coughs and breath holds) at 25 fps with 0.1 mm noise; gated by an exhale window
+/// (amplitude, up to `top`) with the decision reaching the beam `latency_s` later. Returns the
+/// beam-on time while the true signal is outside the window, after the first 60 s.
+struct LatencyRun {
+  double outside_s = 0, on_s = 0, scored_s = 0;
+  unsigned long on_prediction = 0, unreliable = 0, decisions = 0;
+};
+LatencyRun gateWithLatency(std::uint64_t seed, bool predict, double latency_s, double max_error_mm = 1.0) {
+  BreathingConfig bc;
+  bc.seed = seed;
+  bc.pattern = BreathingPattern::Abdominal;
+  const BreathingModel model(bc);
+  std::mt19937 rng(static_cast<unsigned>(seed));
+  std::normal_distribution<double> noise(0, 0.1);
+  const double fps = 25, dt = 1 / fps, duration = test::quick() ? 150 : 240;
+  // The window: the lower 30 % of the first minute's range.
+  std::vector<double> head;
+  for (double t = 0; t < 60; t += dt) head.push_back(model.at(t).abdomen_mm);
+  std::sort(head.begin(), head.end());
+  const double lo = head[head.size() / 20], hi = head[head.size() * 19 / 20];
+  GateConfig cfg = GateConfig::window(GateMode::Amplitude, lo - 100, lo + 0.3 * (hi - lo));
+  cfg.predict = predict;
+  cfg.predict_max_error_mm = max_error_mm;
+  GatingChannel ch(cfg, BreathingAnalyzerParams{}, latency_s);
+  LatencyRun r;
+  for (double t = 0; t < duration; t += dt) {
+    GateInput in;
+    in.t_s = t;
+    in.value_mm = model.at(t).abdomen_mm + noise(rng);
+    const GateDecision d = ch.update(in);
+    if (t < 60) continue;
+    ++r.decisions;
+    r.on_prediction += d.on_prediction;
+    r.unreliable += d.reason == GateReason::PredictionUnreliable;
+    const bool outside_then = model.at(t + latency_s).abdomen_mm > cfg.high;  // when the beam acts
+    r.outside_s += (d.open && outside_then) * dt;
+    r.on_s += d.open * dt;
+    r.scored_s += dt;
+  }
+  return r;
+}
+
+// Latency compensation in the gate itself (hysteresis, dwell and the fail-safe checks as
+// live): at 150 ms latency the beam-on time outside the window is at least halved, the duty
+// cycle stays, over 10 seeds.
+TEST(PredictedGating, HalvesTheBeamOnTimeOutsideTheWindowAt150ms) {
+  double measured = 0, predicted = 0, on_m = 0, on_p = 0;
+  const int seeds = test::quick() ? 3 : 10;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    const LatencyRun m = gateWithLatency(static_cast<std::uint64_t>(seed), false, 0.15);
+    const LatencyRun p = gateWithLatency(static_cast<std::uint64_t>(seed), true, 0.15);
+    EXPECT_EQ(m.on_prediction, 0u);
+    EXPECT_GT(p.on_prediction, p.decisions * 8 / 10) << "seed " << seed << ": the prediction was not trusted";
+    EXPECT_LT(p.outside_s, 0.7 * m.outside_s) << "seed " << seed;
+    measured += m.outside_s;
+    predicted += p.outside_s;
+    on_m += m.on_s;
+    on_p += p.on_s;
+  }
+  std::printf("beam on outside the window: measured %.2f s, predicted %.2f s (%.0f %%); on %.1f / %.1f s\n", measured,
+              predicted, 100 * predicted / measured, on_m, on_p);
+  EXPECT_LT(predicted, 0.5 * measured);
+  EXPECT_NEAR(on_p / on_m, 1.0, 0.15) << "the prediction must not buy accuracy by closing the beam";
+}
+
+// The confidence rule: with a limit no prediction meets, the window is tested on the measured
+// signal and a closed gate says prediction-unreliable; with a generous one the prediction
+// decides. Either way the decision carries the prediction.
+TEST(PredictedGating, AnUnreliablePredictionFallsBackToTheMeasuredSignalAndSaysSo) {
+  const LatencyRun strict = gateWithLatency(3, true, 0.15, 0.01);
+  EXPECT_EQ(strict.on_prediction, 0u);
+  EXPECT_GT(strict.unreliable, strict.decisions / 3) << "closed decisions name the unreliable prediction";
+  const LatencyRun measured = gateWithLatency(3, false, 0.15);
+  EXPECT_NEAR(strict.on_s, measured.on_s, 1e-9) << "the fallback gates exactly as the measured signal does";
+  EXPECT_NEAR(strict.outside_s, measured.outside_s, 1e-9);
+  const LatencyRun loose = gateWithLatency(3, true, 0.15, 100);
+  EXPECT_EQ(loose.unreliable, 0u);
+  EXPECT_GT(loose.on_prediction, loose.decisions * 9 / 10);
+  EXPECT_FALSE(isFailSafe(GateReason::PredictionUnreliable));
+  EXPECT_STREQ(toString(GateReason::PredictionUnreliable), "prediction-unreliable");
+}
+
+TEST(PredictedGating, SettingsRoundTripAndBadValuesAreRefused) {
+  GateConfig c = GateConfig::window(GateMode::AmplitudePercent, 0, 30);
+  c.predict = true;
+  c.predict_max_error_mm = 0.75;
+  const auto back = gateSettingsFromJson(Json::parse(gateSettingsToJson({{"abdomen", c}}).dump()));
+  EXPECT_TRUE(back.at("abdomen").predict);
+  EXPECT_EQ(back.at("abdomen").predict_max_error_mm, 0.75);
+  EXPECT_FALSE(
+      gateSettingsFromJson(Json::parse(R"({"a": {"mode": "amplitude", "low": 1, "high": 2}})")).at("a").predict)
+      << "off by default";
+  for (const char* bad : {R"({"a": {"mode": "amplitude", "predict": 1}})",
+                          R"({"a": {"mode": "amplitude", "predict": true, "predict_max_error_mm": 0}})"}) {
+    try {
+      gateSettingsFromJson(Json::parse(bad));
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const JsonError& e) {
+      EXPECT_NE(std::string(e.what()).find("predict"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(PredictedGating, TheStreamLineGainsThePrediction) {
+  GateSample s;
+  s.t_s = 12.34;
+  s.roi = "abdomen";
+  s.value_mm = 183.251;
+  s.phase_rad = 1.2345;
+  s.beam_on = true;
+  s.reason = GateReason::Open;
+  EXPECT_EQ(formatGateLine(s), "12.340000,abdomen,183.2510,1.2345,1,open\n");
+  s.predicting = true;
+  s.predicted_mm = 183.9012;
+  EXPECT_EQ(formatGateLine(s), "12.340000,abdomen,183.2510,1.2345,1,open,183.9012\n");
+  s.predicted_mm = NAN;
+  EXPECT_EQ(formatGateLine(s), "12.340000,abdomen,183.2510,1.2345,1,open,\n");
+  EXPECT_STREQ(gateLineHeader(), "# t_s,roi,value_mm,phase_rad,gate,reason\n");
+  EXPECT_STREQ(gateLineHeader(true), "# t_s,roi,value_mm,phase_rad,gate,reason,pred_mm\n");
 }
 
 }  // namespace

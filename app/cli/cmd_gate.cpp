@@ -81,18 +81,32 @@ int runGate(const Command& a) {
   cfg.max_hold_s = a.getDouble("max-hold-s");
   cfg.max_jump_mm = a.getDouble("max-jump-mm");
   if (a.has("no-settle")) cfg.require_settled = false;
+  double horizon_s = GatingChannel::kDefaultPredictionHorizonS;
+  if (a.has("predict-s")) {
+    horizon_s = a.getDouble("predict-s");
+    if (!(horizon_s > 0 && horizon_s <= 10)) throw UsageError("--predict-s must be in (0, 10] s");
+    cfg.predict = true;
+    cfg.predict_max_error_mm = a.getDouble("predict-max-error-mm");
+    if (!(cfg.predict_max_error_mm > 0)) throw UsageError("--predict-max-error-mm must be > 0");
+  }
 
   const SignalsTable tab = readSignalsCsv(a.positional()[0]);
   const int col = signalsColumn(tab, a.get("column"));
   std::string header;
   // Re-gating a gated file replaces its gate columns.
-  const auto rows = rowsWithout(tab, {"phase_rad", "gate", "reason"}, &header);
-  const GateReplay g = replayGate(cfg, tab.t(), tab.values[col]);
+  std::string base = tab.columns[col];
+  if (base.size() > 3 && base.compare(base.size() - 3, 3, "_mm") == 0) base.resize(base.size() - 3);
+  const std::string pred_column = base + "_pred_mm";
+  const auto rows = rowsWithout(tab, {"phase_rad", "gate", "reason", pred_column}, &header);
+  const GateReplay g = replayGate(cfg, tab.t(), tab.values[col], horizon_s);
   std::ostringstream out;
-  out << header << ",phase_rad,gate,reason\n";
-  for (size_t i = 0; i < tab.rows(); ++i)
-    out << rows[i] << ',' << signalsCell(g.phase_rad[i], 4) << ',' << (g.decisions[i].open ? 1 : 0) << ','
+  out << header << (cfg.predict ? "," + pred_column : "") << ",phase_rad,gate,reason\n";
+  for (size_t i = 0; i < tab.rows(); ++i) {
+    out << rows[i];
+    if (cfg.predict) out << ',' << signalsCell(g.predicted_mm[i], 4);
+    out << ',' << signalsCell(g.phase_rad[i], 4) << ',' << (g.decisions[i].open ? 1 : 0) << ','
         << toString(g.decisions[i].reason) << '\n';
+  }
   writeTextOrThrow(a.get("out"), out.str());
   Json j = Json::object();
   j.set("command", "gate");
@@ -107,6 +121,12 @@ int runGate(const Command& a) {
   j.set("duty_cycle", g.duty_cycle);
   j.set("transitions", g.transitions);
   j.set("first_open_s", g.first_open_s);
+  j.set("predict", cfg.predict);
+  if (cfg.predict) {
+    j.set("predict_s", horizon_s);
+    j.set("predicted_column", pred_column);
+    j.set("on_prediction_rows", g.on_prediction_rows);
+  }
   Json rj = Json::object();
   for (auto& [k, n] : g.reasons) rj.set(k, n);
   j.set("reasons", rj);
@@ -136,7 +156,14 @@ void addGate(Commands& cli) {
       .option("--min-dwell-s", "S", "closed at least this long before re-opening, s", num(d.min_dwell_s))
       .option("--max-hold-s", "S", "breath-hold: close when the hold has lasted this long, s", num(d.max_hold_s))
       .option("--max-jump-mm", "MM", "an outlier jump closes the gate: |dv| > MM + max speed x dt", num(d.max_jump_mm))
-      .flag("--no-settle", "gate before the signal has settled (the engine waits for it)");
+      .flag("--no-settle", "gate before the signal has settled (the engine waits for it)")
+      .option("--predict-s", "H",
+              "latency compensation: test the window on the signal predicted H s ahead (the system latency); adds "
+              "<column>_pred_mm")
+      .option("--predict-max-error-mm", "MM",
+              "with --predict-s: above this recent RMS prediction error the measured signal decides "
+              "(prediction-unreliable)",
+              num(d.predict_max_error_mm));
 }
 
 }  // namespace tofgate::cli

@@ -178,8 +178,13 @@ int runMonitor(const Command& a) {
   Engine engine(cfg);
   if (!rois.empty()) engine.setRois(rois);
   engine.setGating(gating);
+  const double beam_latency_ms = a.getDouble("beam-latency-ms");
+  if (!(beam_latency_ms >= 0 && beam_latency_ms <= 2000)) throw UsageError("--beam-latency-ms must be in [0, 2000]");
+  engine.setBeamLatency(beam_latency_ms);
   auto log = std::make_shared<MonitorLog>();
-  std::fputs(gateLineHeader(), stdout);
+  bool predicting = false;
+  for (const auto& [roi, g] : gating) predicting = predicting || (g.predict && g.mode != GateMode::Off);
+  std::fputs(gateLineHeader(predicting), stdout);
   engine.addGateOutput(log);
   if (injector) engine.addGateOutput(probe);
   std::shared_ptr<TcpGateStream> stream;
@@ -226,6 +231,9 @@ int runMonitor(const Command& a) {
   j.set("dropped", static_cast<unsigned long>(st.frames_dropped));
   j.set("source_state", toString(before_stop.source.state));
   j.set("stall_timeout_ms", before_stop.stall_timeout_ms);
+  j.set("beam_latency_ms", beam_latency_ms);
+  j.set("prediction", predicting);
+  j.set("prediction_horizon_ms", predicting ? before_stop.prediction_horizon_ms : NAN);
   log->summarise(j);
   const int not_held = injector ? summariseFaults(*probe, *injector, faults.size(), j) : 0;
   if (a.has("record")) {
@@ -258,6 +266,10 @@ void addMonitor(Commands& cli) {
       .option("--gate-port", "N", "also serve the gate stream on 127.0.0.1:N (0: any free port, named on stderr)")
       .option("--record", "DIR", "record the session (depth16 layout for a pinhole camera), finalised on exit")
       .option("--head", "up|down|left|right", "where the patient's head is in the image", "up")
+      .option("--beam-latency-ms", "MS",
+              "the linac's beam latency, ms: with the measured frame-to-gate latency the horizon of a ROI gated on "
+              "its predicted signal (\"predict\": true in GATE.json)",
+              "100")
       .option("--fps", "F", "sim: frame rate, Hz (1..120)", "25")
       .option("--seed", "N", "sim: random seed", "1")
       .option("--pattern", "abdominal|thoracic|mixed|switch", "sim: breathing pattern", "mixed")

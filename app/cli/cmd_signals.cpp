@@ -25,6 +25,11 @@ int runSignals(const Command& a) {
     if (opt.rois.empty()) throw UsageError("--rois file has no ROIs");
   }
   opt.calibration = a.get("calibration", "");
+  if (a.has("predict-s")) {
+    opt.predict_horizon_s = a.getDouble("predict-s");
+    if (!(opt.predict_horizon_s > 0 && opt.predict_horizon_s <= 10))
+      throw UsageError("--predict-s must be in (0, 10] s");
+  }
   opt.log = [](const std::string& line) { std::fprintf(stderr, "signals: %s\n", line.c_str()); };
   const std::string dir = a.positional()[0];
   const RecordingAnalysis r = analyseRecording(dir, opt);
@@ -74,7 +79,10 @@ void addSignals(Commands& cli) {
       .option("--rois", "ROIS.json", "the ROI set (default: thorax and abdomen found on the patient)")
       .option("--fps", "F", "the frame rate of a recording that does not state one, Hz", "20")
       .option("--calibration", "CALIBRATION.json",
-              "with REC/tracker.csv: <tool>_ap_mm, _si_mm, _rl_mm columns of the markers, table frame");
+              "with REC/tracker.csv: <tool>_ap_mm, _si_mm, _rl_mm columns of the markers, table frame")
+      .option("--predict-s", "H",
+              "also <roi>_pred_mm per ROI: its prediction for t + H s made at t (the system latency; the predictor of "
+              "a gate on the predicted signal)");
 }
 
 }  // namespace tofgate::cli

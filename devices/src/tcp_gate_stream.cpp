@@ -54,7 +54,7 @@ void TcpGateStream::acceptLoop() {
     if (::poll(&p, 1, 100) <= 0) continue;
     const int c = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
     if (c < 0) continue;
-    const char* h = gateLineHeader();
+    const char* h = gateLineHeader(with_prediction_);
     ::send(c, h, std::strlen(h), MSG_DONTWAIT | MSG_NOSIGNAL);
     std::lock_guard<std::mutex> lk(mu_);
     clients_.push_back(c);
@@ -63,6 +63,7 @@ void TcpGateStream::acceptLoop() {
 
 void TcpGateStream::publish(const GateSample& s) {
   const std::string line = formatGateLine(s);
+  with_prediction_ = s.predicting;
   std::lock_guard<std::mutex> lk(mu_);
   for (size_t i = 0; i < clients_.size();) {
     const ssize_t n = ::send(clients_[i], line.data(), line.size(), MSG_DONTWAIT | MSG_NOSIGNAL);

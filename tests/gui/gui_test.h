@@ -176,6 +176,7 @@ class GuiTest : public QObject {
   void applyRefusesAnUnreachableWindowAndTheBeamShowsIt();
   void simulatorSettingsShowEditsUntilAppliedOrReverted();
   void gatingPanelShowsEditsUntilAppliedOrReverted();
+  void gatingOnThePredictedSignalFromThePanel();
   void wheelOverTheSidePanelChangesNoSetting();
   void statusStaysInViewWhileThePanelScrolls();
   void trackerPanelConnectsPlotsAndExports();

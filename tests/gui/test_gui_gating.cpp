@@ -262,3 +262,73 @@ void GuiTest::gatingPanelShowsEditsUntilAppliedOrReverted() {
   auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
   QTRY_VERIFY_WITH_TIMEOUT(beam->detail().contains("from end-exhale"), 3000);
 }
+
+void GuiTest::gatingOnThePredictedSignalFromThePanel() {
+  // Issue 35 §3: the gating panel's "Gate on the predicted signal" (latency compensation) -
+  // an edit until applied, then the engine gates the abdomen on its prediction, the curve
+  // draws the prediction dashed ahead of now by the horizon (beam latency 100 ms + the measured
+  // frame-to-gate latency), the signals CSV gains abdomen_pred_mm, and the setting persists.
+  startSim();
+  auto* roi = w_->findChild<QComboBox*>("gateRoi");
+  auto* predict = w_->findChild<QCheckBox*>("gatePredict");
+  auto* edited = w_->findChild<QLabel*>("gateEdited");
+  auto* apply = w_->findChild<QPushButton*>("gateApply");
+  QVERIFY(roi && predict && edited && apply);
+  roi->setCurrentText("abdomen");
+  QVERIFY(!predict->isChecked());                 // off by default
+  const QPoint on_box(8, predict->height() / 2);  // the indicator, where an operator clicks
+  QTest::mouseClick(predict, Qt::LeftButton, Qt::NoModifier, on_box);
+  QVERIFY(predict->isChecked());
+  QTRY_VERIFY_WITH_TIMEOUT(edited->isVisible(), 2000);  // not applied yet
+  QVERIFY(!w_->gateSettings().at("abdomen").predict);
+  QTest::mouseClick(apply, Qt::LeftButton);
+  QVERIFY2(!edited->isVisible(), qPrintable(edited->text()));
+  QVERIFY(w_->gateSettings().at("abdomen").predict);
+  QVERIFY(w_->engine().gating().at("abdomen").predict);
+  // The engine's decisions carry the prediction once the predictor has history, and trust it.
+  QTRY_VERIFY_WITH_TIMEOUT(
+      [&] {
+        const ResultPtr r = w_->engine().latest();
+        const RoiGating* g = r ? r->gatingFor("abdomen") : nullptr;
+        return g && g->gate.predicting && std::isfinite(g->gate.predicted_mm) && g->gate.on_prediction;
+      }(),
+      40000);
+  const double horizon_s = w_->engine().status().prediction_horizon_ms / 1e3;
+  QVERIFY2(horizon_s >= 0.099 && horizon_s <= 0.3, qPrintable(QString::number(horizon_s)));
+  auto* plots = w_->findChild<ui::SignalPlots*>("signalPlots");
+  const auto names = plots->curveNames();
+  const int ab = static_cast<int>(std::find(names.begin(), names.end(), "abdomen") - names.begin());
+  const int th = 1 - ab;
+  QTRY_VERIFY_WITH_TIMEOUT(std::isfinite(plots->predictionLeadS(ab)), 5000);
+  QVERIFY2(std::fabs(plots->predictionLeadS(ab) - horizon_s) < 0.05,
+           qPrintable(QString::number(plots->predictionLeadS(ab))));
+  QVERIFY(!std::isfinite(plots->predictionLeadS(th)));  // the thorax does not predict
+  const QString dir = tmpDir("predict");
+  w_->screenshot().save(dir + "/predicted_curve.png");  // to look at
+  // The signals CSV export: the prediction made at each frame beside the measured value (a
+  // second of predictions at least).
+  SignalsTable tab;
+  int pc = -1;
+  QTRY_VERIFY_WITH_TIMEOUT(
+      [&] {
+        QString err;
+        if (!plots->exportCsv(dir + "/s.csv", &err)) return false;
+        tab = readSignalsCsv((dir + "/s.csv").toStdString());
+        pc = tab.column("abdomen_pred_mm");
+        return pc > 0 && std::count_if(tab.values[pc].begin(), tab.values[pc].end(),
+                                       [](double v) { return std::isfinite(v); }) > 25;
+      }(),
+      10000);
+  QVERIFY(tab.column("thorax_pred_mm") < 0);
+  QCOMPARE(tab.columns.back(), std::string("gate"));
+  {
+    ui::MainWindow w2(app::makeSourceFactory());
+    QVERIFY(w2.gateSettings().at("abdomen").predict);  // saved with the gating
+  }
+  // Off again: the dashed line goes.
+  QTest::mouseClick(predict, Qt::LeftButton, Qt::NoModifier, on_box);
+  QVERIFY(!predict->isChecked());
+  QTest::mouseClick(apply, Qt::LeftButton);
+  QVERIFY(!w_->gateSettings().at("abdomen").predict);
+  QTRY_VERIFY_WITH_TIMEOUT(!std::isfinite(plots->predictionLeadS(ab)), 5000);
+}

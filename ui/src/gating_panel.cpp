@@ -1,5 +1,6 @@
 #include "tofgate/ui/gating_panel.h"
 
+#include <QCheckBox>
 #include <QComboBox>
 #include <QDoubleSpinBox>
 #include <QFormLayout>
@@ -45,6 +46,13 @@ GatingPanel::GatingPanel(GatingSession* session, std::function<ResultPtr()> late
   hold_box_->setDecimals(kDecimals);
   hold_box_->setSuffix(" s");
   hold_box_->setToolTip("Breath-hold: longest hold before the beam is held");
+  predict_box_ = new QCheckBox("Gate on the predicted signal", this);
+  predict_box_->setObjectName("gatePredict");
+  predict_box_->setToolTip(
+      "Latency compensation: the window is tested on the signal predicted the system latency ahead (beam latency + "
+      "the measured frame-to-gate latency), so the beam switches when the patient crosses the window, not one "
+      "latency later. While the prediction is unreliable (irregular breathing, a cough) the measured signal decides "
+      "and the beam indicator says so (prediction-unreliable).");
   auto* apply_btn = new QPushButton("Apply gating", this);
   apply_btn->setObjectName("gateApply");
   revert_ = new QPushButton("Revert", this);
@@ -63,6 +71,7 @@ GatingPanel::GatingPanel(GatingSession* session, std::function<ResultPtr()> late
   gf->addRow("Low / level", low_box_);
   gf->addRow("High / tolerance", high_box_);
   gf->addRow("Max hold", hold_box_);
+  gf->addRow(predict_box_);
   auto* buttons_row = new QHBoxLayout;
   buttons_row->addWidget(apply_btn, 1);
   buttons_row->addWidget(revert_);
@@ -85,6 +94,7 @@ GatingPanel::GatingPanel(GatingSession* session, std::function<ResultPtr()> late
   connect(revert_, &QPushButton::clicked, this, [this] { loadControls(); });
   for (auto* b : {low_box_, high_box_, hold_box_})
     connect(b, QOverload<double>::of(&QDoubleSpinBox::valueChanged), this, [this] { updateEdited(); });
+  connect(predict_box_, &QCheckBox::toggled, this, [this] { updateEdited(); });
   channelsChanged();
   loadControls();
 }
@@ -118,6 +128,7 @@ void GatingPanel::loadControls() {
   low_box_->setValue(c.low);
   high_box_->setValue(c.high);
   hold_box_->setValue(c.max_hold_s);
+  predict_box_->setChecked(c.predict);
   shown_mode_ = toString(c.mode);
   updateEdited();
 }
@@ -128,6 +139,7 @@ GateConfig GatingPanel::shown() const {
   c.low = low_box_->value();
   c.high = high_box_->value();
   c.max_hold_s = hold_box_->value();
+  c.predict = predict_box_->isChecked();
   return c;
 }
 
@@ -143,7 +155,8 @@ QString GatingPanel::appliedText(const std::string& ch) const {
   const GateConfig c = session_->config(ch);
   const QString applied = c.mode == GateMode::Off
                               ? QString("off")
-                              : QString("%1 %2").arg(toString(c.mode), QString::fromStdString(gateWindowText(c)));
+                              : QString("%1 %2%3").arg(toString(c.mode), QString::fromStdString(gateWindowText(c)),
+                                                       c.predict ? QString(", on the predicted signal") : QString());
   return QString("%1 gates with: %2").arg(QString::fromStdString(ch), applied);
 }
 

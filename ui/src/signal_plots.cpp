@@ -124,6 +124,11 @@ void SignalPlots::rebuild(const EngineResult& r) {
     pen.setWidthF(2.0);
     c.series->setPen(pen);
     chart->addSeries(c.series);
+    c.pred_series = new QLineSeries;
+    c.pred_series->setName("predicted");
+    QPen dashed(QColor::fromRgb(s.color_rgb).darker(140), 2.0, Qt::DashLine);
+    c.pred_series->setPen(dashed);
+    chart->addSeries(c.pred_series);
     c.ax = new QValueAxis;
     c.ax->setTitleText("t (s)");
     c.ax->setLabelFormat("%.0f");
@@ -134,6 +139,8 @@ void SignalPlots::rebuild(const EngineResult& r) {
     chart->addAxis(c.ay, Qt::AlignLeft);
     c.series->attachAxis(c.ax);
     c.series->attachAxis(c.ay);
+    c.pred_series->attachAxis(c.ax);
+    c.pred_series->attachAxis(c.ay);
     c.band->attachAxis(c.ax);
     c.band->attachAxis(c.ay);
     c.beam_area->attachAxis(c.ax);
@@ -251,6 +258,7 @@ void SignalPlots::addResult(const EngineResult& r, double display_t_s) {
           c.v.pop_back();
           c.beam.pop_back();
           c.seg.pop_back();
+          c.pred.pop_back();
         }
     }
   }
@@ -271,6 +279,10 @@ void SignalPlots::addResult(const EngineResult& r, double display_t_s) {
     curves_[k].drives_beam = r.beam.roi == curves_[k].name;
     const RoiGating* g = r.gatingFor(curves_[k].name);
     curves_[k].gated = g && g->gated;
+    curves_[k].predicting = curves_[k].gated && g->gate.predicting;
+    curves_[k].pred.push_back(curves_[k].predicting && !r.frameless ? g->gate.predicted_mm : NAN);
+    if (curves_[k].predicting && std::isfinite(g->gate.prediction_horizon_s))
+      curves_[k].horizon_s = g->gate.prediction_horizon_s;
     if (g) {
       curves_[k].gate_lo = g->gate.window_low_mm;
       curves_[k].gate_hi = g->gate.window_high_mm;
@@ -382,7 +394,9 @@ void SignalPlots::refresh() {
       wt.erase(wt.begin(), wt.begin() + first);
       wv.erase(wv.begin(), wv.begin() + first);
     }
-    if (c.ax->min() != t0 - off || c.ax->max() != t1 - off) c.ax->setRange(t0 - off, t1 - off);
+    // A channel gated on its prediction: the axis reaches the horizon past now.
+    const double ahead = c.predicting && std::isfinite(c.horizon_s) ? c.horizon_s : 0.0;
+    if (c.ax->min() != t0 - off || c.ax->max() != t1 + ahead - off) c.ax->setRange(t0 - off, t1 + ahead - off);
     if (c.ax->tickType() != QValueAxis::TicksDynamic || c.ax->tickInterval() != step) {
       c.ax->setTickType(QValueAxis::TicksDynamic);
       c.ax->setTickAnchor(0.0);
@@ -401,6 +415,7 @@ void SignalPlots::refresh() {
     }
     drawGateBand(c, t0, t1, off);
     drawBeamAndMarks(c, w.i0, t0, t1, off);
+    drawPrediction(c, t1, off);
     const BreathingStats st = breathingStats(wt, wv);
     const double cur = c.v.empty() ? NAN : c.v.back();
     c.info->setText(
@@ -591,6 +606,25 @@ bool SignalPlots::gateBand(int k, double* lo, double* hi) const {
   *lo = curves_[k].shown_lo;
   *hi = curves_[k].shown_hi;
   return true;
+}
+
+/// The predictions made in the last second, each at the time it is for: the dashed line
+/// overlaps the measured curve for a second (how well it predicted) and runs on to now + horizon.
+void SignalPlots::drawPrediction(Curve& c, double t1, double off) {
+  QVector<QPointF> pts;
+  if (c.predicting && std::isfinite(c.horizon_s)) {
+    const auto from = std::lower_bound(c.t.begin(), c.t.end(), t1 - 1.0) - c.t.begin();
+    for (size_t i = static_cast<size_t>(from); i < c.t.size() && c.t[i] <= t1; ++i)
+      if (std::isfinite(c.pred[i])) pts.append(QPointF(c.t[i] + c.horizon_s - off, c.pred[i]));
+  }
+  if (!(pts.isEmpty() && c.pred_series->count() == 0)) c.pred_series->replace(pts);
+}
+
+double SignalPlots::predictionLeadS(int k) const {
+  if (k < 0 || k >= curveCount()) return NAN;
+  const Curve& c = curves_[k];
+  if (!c.pred_series || c.pred_series->count() == 0 || c.t.empty()) return NAN;
+  return axisToSession(c.pred_series->at(c.pred_series->count() - 1).x()) - c.t.back();
 }
 
 }  // namespace tofgate::ui

@@ -135,7 +135,9 @@ bool SignalPlots::exportImage(const QString& path, QSize size, QString* error) {
 }
 
 bool SignalPlots::exportCsv(const QString& path, QString* error) const {
-  // Contract: t,thorax_mm,abdomen_mm[,<roi>_mm...],gate (core's writer: never the locale).
+  // Contract: t,thorax_mm,abdomen_mm[,<roi>_mm...][,<roi>_pred_mm...],gate (core's writer: never
+  // the locale); a _pred_mm column for each ROI that gated on its predicted signal: the
+  // prediction made at t, for t + the system latency.
   std::vector<int> order;
   for (const char* n : {"thorax", "abdomen"}) {
     int idx = -1;
@@ -147,6 +149,13 @@ bool SignalPlots::exportCsv(const QString& path, QString* error) const {
     if (curves_[k].name != "thorax" && curves_[k].name != "abdomen") order.push_back(static_cast<int>(k));
   std::vector<SignalsCsvWriter::Column> cols = {{"thorax_mm", 4}, {"abdomen_mm", 4}};
   for (size_t j = 2; j < order.size(); ++j) cols.push_back({curves_[order[j]].name + "_mm", 4});
+  std::vector<int> predicted;
+  for (int k : order)
+    if (k >= 0 &&
+        std::any_of(curves_[k].pred.begin(), curves_[k].pred.end(), [](double v) { return std::isfinite(v); })) {
+      predicted.push_back(k);
+      cols.push_back({curves_[k].name + "_pred_mm", 4});
+    }
   cols.push_back({"gate", 0});
   SignalsCsvWriter csv(cols);
   const size_t n = curves_.empty() ? 0 : curves_[0].t.size();
@@ -155,6 +164,10 @@ bool SignalPlots::exportCsv(const QString& path, QString* error) const {
     for (size_t j = 0; j < order.size(); ++j) {
       const int k = order[j];
       values[j] = k >= 0 && i < curves_[k].v.size() ? curves_[k].v[i] : NAN;
+    }
+    for (size_t j = 0; j < predicted.size(); ++j) {
+      const auto& p = curves_[predicted[j]].pred;
+      values[order.size() + j] = i < p.size() ? p[i] : NAN;
     }
     values.back() = i < curves_[0].beam.size() && curves_[0].beam[i] ? 1 : 0;
     csv.row(curves_[0].t[i], values);

@@ -1,6 +1,7 @@
 #include "tofgate/engine/engine.h"
 
 #include <algorithm>
+#include <cmath>
 #if defined(__GLIBC__)
 #include <malloc.h>
 #endif
@@ -161,6 +162,8 @@ void Engine::publish(const ResultPtr& cr) {
     g.phase_rad = cr->beam.phase_rad;
     g.beam_on = cr->beam.on;
     g.reason = cr->beam.reason;
+    g.predicting = cr->beam.predicting;
+    g.predicted_mm = cr->beam.predicted_mm;
     for (auto& o : outs) o->publish(g);
   }
   if (listener) listener(cr);
@@ -174,6 +177,7 @@ void Engine::setResultListener(std::function<void(const ResultPtr&)> fn) {
 void Engine::run() {
   double last_t = NAN;
   double fps_ema = 0;
+  double gate_latency_ema_ms = NAN;  // frame capture to gate decision, smoothed
   // Stall detection (issue 16 §2): the timeout follows the measured frame interval, and the
   // loop waits for a frame only until the deadline, so the hold is published at it.
   StallWatch watch;             // its override is (re)read at the top of every iteration
@@ -268,10 +272,21 @@ void Engine::run() {
     prev_cam_t = r->t_s;
     prev_capture = capture;
     const bool lost = source_ && source_->status().state == SourceState::Lost;
+    // The prediction horizon of the channels gated on the predicted signal: the system latency
+    // = the beam's (configured) + frame capture to gate decision (measured), to 10 ms.
+    const double horizon_s =
+        std::round(100 * (beam_latency_ms_.load() + (std::isfinite(gate_latency_ema_ms) ? gate_latency_ema_ms : 0)) /
+                   1e3) /
+        100;
+    if (horizon_s > 0 && std::fabs(horizon_s - gating_.predictionHorizonS()) > 0.0195)
+      gating_.setPredictionHorizon(horizon_s);
     gating_.process(*r, lost, dropped, clock_jump);
     if (std::isfinite((*f)->capture_steady_s)) {
       r->gate_latency_ms = (steadyNowS() - (*f)->capture_steady_s) * 1e3;
       r->latency_ms = r->gate_latency_ms;
+      gate_latency_ema_ms = std::isfinite(gate_latency_ema_ms)
+                                ? 0.95 * gate_latency_ema_ms + 0.05 * std::min(r->gate_latency_ms, 1000.0)
+                                : r->gate_latency_ms;
     }
     if (std::isfinite(last_t) && r->t_s > last_t) {
       const double inst = 1.0 / (r->t_s - last_t);
@@ -282,6 +297,7 @@ void Engine::run() {
     {
       std::lock_guard<std::mutex> lk(mu_);
       stats_.fps_measured = fps_ema;
+      stats_.prediction_horizon_ms = gating_.predictionHorizonS() * 1e3;
     }
     publish(r);
   }

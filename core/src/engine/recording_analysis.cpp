@@ -5,6 +5,7 @@
 #include <memory>
 #include <stdexcept>
 
+#include "tofgate/gating/gate.h"
 #include "tofgate/recording.h"
 #include "tofgate/signals_csv.h"
 #include "tofgate/stats.h"
@@ -55,6 +56,13 @@ RecordingAnalysis analyseRecording(const std::string& dir, const RecordingAnalys
   for (const std::string& n : names) cols.push_back({n + "_mm", 4});
   for (const std::string& tool : out.tools)
     for (const std::string& c : markerChannelColumns(tool)) cols.push_back({c, 4});
+  const size_t pred_at = cols.size();
+  std::vector<MotionPredictor> predictors;
+  if (opt.predict_horizon_s > 0)
+    for (const std::string& n : names) {
+      cols.push_back({n + "_pred_mm", 4});
+      predictors.emplace_back(1, gatePredictionParams(opt.predict_horizon_s));
+    }
   for (const auto& c : cols) out.columns.push_back(c.name);
   SignalsCsvWriter csv(cols);
   out.marker_valid_frames.assign(out.tools.size(), 0);
@@ -88,6 +96,11 @@ RecordingAnalysis analyseRecording(const std::string& dir, const RecordingAnalys
           ++out.marker_valid_frames[ti];
         }
       }
+    }
+    for (size_t j = 0; j < predictors.size(); ++j) {
+      if (!std::isfinite(values[j])) continue;  // a gap: nothing predicted from it
+      predictors[j].add(r->t_s, &values[j]);
+      predictors[j].predict(&values[pred_at + j]);
     }
     csv.row(r->t_s, values);
     out.valid_frames += any;

@@ -38,6 +38,7 @@ constexpr EnumName<GateReason> kGateReasonNames[] = {
     {GateReason::TrackerStale, "tracker-stale"},
     {GateReason::SourcePaused, "source-paused"},
     {GateReason::ClockJump, "clock-jump"},
+    {GateReason::PredictionUnreliable, "prediction-unreliable"},
 };
 constexpr EnumName<GateReason> kGateReasonTexts[] = {
     {GateReason::Open, "beam enabled"},
@@ -59,8 +60,9 @@ constexpr EnumName<GateReason> kGateReasonTexts[] = {
     {GateReason::TrackerStale, "tracker stale (no recent sample)"},
     {GateReason::SourcePaused, "playback paused"},
     {GateReason::ClockJump, "camera clock jumped"},
+    {GateReason::PredictionUnreliable, "prediction unreliable: gating on the measured signal"},
 };
-static_assert(std::size(kGateReasonNames) == static_cast<size_t>(GateReason::ClockJump) + 1);
+static_assert(std::size(kGateReasonNames) == static_cast<size_t>(GateReason::PredictionUnreliable) + 1);
 static_assert(std::size(kGateReasonTexts) == std::size(kGateReasonNames));
 }  // namespace
 
@@ -74,7 +76,8 @@ bool isFailSafe(GateReason r) {
     case GateReason::Open:
     case GateReason::OutsideWindow:
     case GateReason::Reopening:
-    case GateReason::HoldTooLong: return false;
+    case GateReason::HoldTooLong:
+    case GateReason::PredictionUnreliable: return false;  // a window decision, on the measured signal
     default: return true;
   }
 }
@@ -166,22 +169,29 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
     r = GateReason::NotSettled;
   else if (cfg_.mode != GateMode::Phase && !have_window) r = GateReason::NotSettled;
 
+  // The window is tested on the predicted value (phase) when the channel gives one.
+  const double wv = std::isfinite(in.window_value_mm) ? in.window_value_mm : in.value_mm;
+  const double wphase = std::isfinite(in.window_phase_rad) ? in.window_phase_rad : a.phase_rad;
+  d.predicted_mm = in.predicted_mm;
+  d.predicting = cfg_.predict;
+  d.prediction_horizon_s = in.prediction_horizon_s;
+  d.on_prediction = std::isfinite(in.window_value_mm) || std::isfinite(in.window_phase_rad);
   if (r == GateReason::Open) {
     // Window test; margin = how far inside the window the sample is (negative: outside).
     double margin, hyst;
     if (cfg_.mode == GateMode::Phase) {
-      if (!std::isfinite(a.phase_rad)) {
+      if (!std::isfinite(wphase)) {
         r = GateReason::NotSettled;
         margin = hyst = 0;
       } else {
         const double from = wrapPhase(cfg_.low), to = wrapPhase(cfg_.high);
         const double width = wrapPhase(to - from);
-        const double into = wrapPhase(a.phase_rad - from);
+        const double into = wrapPhase(wphase - from);
         margin = into <= width ? std::min(into, width - into) : -1.0;
         hyst = std::min(cfg_.hysteresis_rad, width / 4);
       }
     } else {
-      margin = std::min(in.value_mm - lo, hi - in.value_mm);
+      margin = std::min(wv - lo, hi - wv);
       hyst = cfg_.mode == GateMode::AmplitudePercent
                  ? cfg_.hysteresis_percent / 100.0 * (a.end_inhale_mm - a.end_exhale_mm)
                  : cfg_.hysteresis_mm;
@@ -198,7 +208,7 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
 
   // Breath-hold timer: runs while the value is inside the window.
   if (cfg_.mode == GateMode::BreathHold) {
-    const bool inside = value_ok && in.value_mm >= lo && in.value_mm <= hi;
+    const bool inside = value_ok && wv >= lo && wv <= hi;
     if (!inside) {
       hold_start_ = NAN;
       hold_expired_ = false;
@@ -210,6 +220,8 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
     if (hold_expired_ && (r == GateReason::Open || r == GateReason::Reopening)) r = GateReason::HoldTooLong;
   }
 
+  if (in.prediction_unreliable && (r == GateReason::OutsideWindow || r == GateReason::Reopening))
+    r = GateReason::PredictionUnreliable;
   d.reason = r;
   d.open = r == GateReason::Open;
   if (!d.open && (last_.open || !std::isfinite(closed_since_))) closed_since_ = in.t_s;
@@ -219,18 +231,75 @@ GateDecision GateController::update(const GateInput& in, const BreathingState& a
   return d;
 }
 
-GatingChannel::GatingChannel(GateConfig gate, BreathingAnalyzerParams analysis) : analyzer_(analysis), gate_(gate) {}
+PredictionParams gatePredictionParams(double horizon_s) {
+  PredictionParams p;
+  p.method = PredictionMethod::Ensemble;  // ready after ~5 s (auto would need its training minute)
+  p.horizon_s = std::min(horizon_s, 10.0);
+  p.grid_s = 0.04;  // the frame rates of ToF cameras (25-30 fps)
+  return p;
+}
+
+GatingChannel::GatingChannel(GateConfig gate, BreathingAnalyzerParams analysis, double prediction_horizon_s)
+    : analyzer_(analysis), gate_(gate), horizon_s_(prediction_horizon_s) {
+  makePredictor();
+}
+
+void GatingChannel::makePredictor() {
+  reliable_ = false;
+  if (!gate_.config().predict || !(horizon_s_ > 0)) {
+    predictor_.reset();
+    return;
+  }
+  predictor_ = std::make_unique<MotionPredictor>(1, gatePredictionParams(horizon_s_));
+}
+
+void GatingChannel::setConfig(const GateConfig& cfg) {
+  const bool predictor_changes = cfg.predict != gate_.config().predict;
+  gate_.setConfig(cfg);
+  if (predictor_changes) makePredictor();
+}
+
+void GatingChannel::setPredictionHorizon(double s) {
+  if (s == horizon_s_) return;
+  horizon_s_ = s;
+  makePredictor();
+}
 
 GateDecision GatingChannel::update(const GateInput& in) {
   const bool usable = !in.source_lost && !in.source_stalled && !in.source_paused && in.roi_present;
-  if (in.clock_jump) analyzer_.restart();  // the time base changed: as after a gap
+  if (in.clock_jump) {
+    analyzer_.restart();  // the time base changed: as after a gap
+    if (predictor_) predictor_->reset();
+  }
   const BreathingState& a = usable ? analyzer_.update(in.t_s, in.value_mm) : analyzer_.state();
-  return gate_.update(in, a);
+  if (!predictor_) return gate_.update(in, a);
+  GateInput g = in;
+  double pred = NAN;
+  const bool sample = usable && std::isfinite(in.value_mm) && std::isfinite(in.t_s);
+  if (sample) predictor_->add(in.t_s, &in.value_mm);
+  if (sample && predictor_->predict(&pred)) {
+    const double err = predictor_->recentRmsError();
+    const double limit = gate_.config().predict_max_error_mm;
+    reliable_ = std::isfinite(err) && (reliable_ ? err <= limit : err <= 0.8 * limit);
+  } else {
+    reliable_ = false;
+  }
+  g.predicted_mm = pred;
+  g.prediction_horizon_s = horizon_s_;
+  g.prediction_unreliable = !reliable_;
+  if (reliable_) {
+    g.window_value_mm = pred;
+    // The phase advances by the horizon at the current breathing rate.
+    if (std::isfinite(a.phase_rad) && std::isfinite(a.period_s) && a.period_s > 0)
+      g.window_phase_rad = wrapPhase(a.phase_rad + kTwoPi * horizon_s_ / a.period_s);
+  }
+  return gate_.update(g, a);
 }
 
 void GatingChannel::reset() {
   analyzer_.reset();
   gate_.reset();
+  makePredictor();
 }
 
 }  // namespace tofgate

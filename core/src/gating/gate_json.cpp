@@ -25,6 +25,8 @@ Json gateSettingsToJson(const std::map<std::string, GateConfig>& settings) {
     g.set("max_hold_s", c.max_hold_s);
     g.set("max_jump_mm", c.max_jump_mm);
     g.set("require_settled", c.require_settled);
+    g.set("predict", c.predict);
+    g.set("predict_max_error_mm", c.predict_max_error_mm);
     j.set(roi, g);
   }
   return j;
@@ -59,7 +61,16 @@ std::map<std::string, GateConfig> gateSettingsFromJson(const Json& j) {
     c.min_dwell_s = num("min_dwell_s", c.min_dwell_s, 0, 60);
     c.max_hold_s = num("max_hold_s", c.max_hold_s, 0.1, 3600);
     c.max_jump_mm = num("max_jump_mm", c.max_jump_mm, 0.01, 1000);
-    if (const Json* s = g.find("require_settled")) c.require_settled = s->boolean();
+    auto flag = [&](const char* key, bool fallback) {
+      const Json* v = g.find(key);
+      if (!v) return fallback;
+      if (v->isNull() || v->isNumber() || v->isString() || v->isArray() || v->isObject())
+        throw JsonError("gating settings: \"" + roi + "\": \"" + key + "\" must be true or false");
+      return v->boolean();
+    };
+    c.require_settled = flag("require_settled", c.require_settled);
+    c.predict = flag("predict", c.predict);
+    c.predict_max_error_mm = num("predict_max_error_mm", c.predict_max_error_mm, 0.01, 100);
     if (c.mode == GateMode::BreathHold && c.high <= 0)
       throw JsonError("gating settings: \"" + roi + "\": breath-hold needs \"high\" (the tolerance, mm) > 0");
     out[roi] = c;

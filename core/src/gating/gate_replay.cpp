@@ -4,9 +4,10 @@
 
 namespace tofgate {
 
-GateReplay replayGate(const GateConfig& cfg, const std::vector<double>& t, const std::vector<double>& v) {
+GateReplay replayGate(const GateConfig& cfg, const std::vector<double>& t, const std::vector<double>& v,
+                      double prediction_horizon_s) {
   GateReplay r;
-  GatingChannel ch(cfg);
+  GatingChannel ch(cfg, BreathingAnalyzerParams{}, prediction_horizon_s);
   bool prev_open = false;
   for (size_t i = 0; i < t.size(); ++i) {
     GateInput in;
@@ -15,6 +16,8 @@ GateReplay replayGate(const GateConfig& cfg, const std::vector<double>& t, const
     const GateDecision d = ch.update(in);
     r.decisions.push_back(d);
     r.phase_rad.push_back(ch.analysis().phase_rad);
+    r.predicted_mm.push_back(d.predicted_mm);
+    r.on_prediction_rows += d.on_prediction;
     ++r.reasons[toString(d.reason)];
     r.open_rows += d.open;
     if (d.open != prev_open) ++r.transitions;

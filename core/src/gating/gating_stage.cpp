@@ -12,7 +12,8 @@ bool sameGate(const GateConfig& a, const GateConfig& b) {
          a.hysteresis_percent == b.hysteresis_percent && a.hysteresis_rad == b.hysteresis_rad &&
          a.min_dwell_s == b.min_dwell_s && a.max_hold_s == b.max_hold_s && a.min_roi_points == b.min_roi_points &&
          a.max_jump_mm == b.max_jump_mm && a.max_speed_mm_s == b.max_speed_mm_s &&
-         a.outlier_quarantine_s == b.outlier_quarantine_s && a.require_settled == b.require_settled;
+         a.outlier_quarantine_s == b.outlier_quarantine_s && a.require_settled == b.require_settled &&
+         a.predict == b.predict && a.predict_max_error_mm == b.predict_max_error_mm;
 }
 }  // namespace
 
@@ -20,9 +21,19 @@ void GatingStage::setSettings(const std::map<std::string, GateConfig>& s) {
   // Only a ROI whose settings changed restarts its gate (timers, duty cycle).
   for (auto& [name, ch] : channels_) {
     const GateConfig next = s.count(name) ? s.at(name) : GateConfig{};
-    if (!sameGate(next, ch.gate().config())) ch.gate().setConfig(next);
+    if (!sameGate(next, ch.gate().config())) ch.setConfig(next);
   }
   settings_ = s;
+}
+
+void GatingStage::setPredictionHorizon(double s) {
+  if (s == horizon_s_) return;
+  horizon_s_ = s;
+  for (auto& [name, ch] : channels_) ch.setPredictionHorizon(s);
+}
+
+GatingChannel& GatingStage::channel(const std::string& name, const GateConfig& cfg) {
+  return channels_.try_emplace(name, cfg, BreathingAnalyzerParams{}, horizon_s_).first->second;
 }
 
 void GatingStage::reset() {
@@ -41,7 +52,7 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped,
   };
   for (auto& [name, cfg] : settings_) {
     if (cfg.mode == GateMode::Off || r.sample(name) || isMarkerChannel(name)) continue;
-    auto& ch = channels_.try_emplace(name, cfg).first->second;
+    auto& ch = channel(name, cfg);
     GateInput in;
     in.t_s = r.t_s;
     in.source_lost = source_lost;
@@ -68,7 +79,7 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped,
   for (auto& s : r.samples) {
     auto cfg_it = settings_.find(s.name);
     const GateConfig cfg = cfg_it != settings_.end() ? cfg_it->second : GateConfig{};
-    auto& ch = channels_.try_emplace(s.name, cfg).first->second;
+    auto& ch = channel(s.name, cfg);
     GateInput in;
     in.t_s = r.t_s;
     in.value_mm = s.m.valid ? s.m.height_mm : NAN;
@@ -89,7 +100,7 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped,
       const std::string name = v.tool + "_ap";
       auto cfg_it = settings_.find(name);
       if (cfg_it == settings_.end() || cfg_it->second.mode == GateMode::Off) continue;
-      auto& ch = channels_.try_emplace(name, cfg_it->second).first->second;
+      auto& ch = channel(name, cfg_it->second);
       GateInput in;
       in.t_s = r.t_s;
       in.value_mm = v.valid && v.has_channels ? v.ap_mm : NAN;
@@ -124,7 +135,7 @@ std::shared_ptr<EngineResult> GatingStage::noFrame(const EngineResult& last, dou
   decideBeam(*r);
   if (!r->beam.on && r->beam.reason == GateReason::Off && !settings_.empty())
     r->beam.reason = lost ? GateReason::SourceLost : paused ? GateReason::SourcePaused : GateReason::SourceStalled;
-  r->beam.value_mm = r->beam.phase_rad = NAN;  // no measurement behind this decision
+  r->beam.value_mm = r->beam.phase_rad = r->beam.predicted_mm = NAN;  // no measurement behind this decision
   return r;
 }
 
@@ -137,6 +148,8 @@ void GatingStage::decideBeam(EngineResult& r) const {
       b.roi = g.roi;
       b.value_mm = g.analysis.value_mm;
       b.phase_rad = g.analysis.phase_rad;
+      b.predicting = g.gate.predicting;
+      b.predicted_mm = g.gate.predicted_mm;
     }
     any = true;
     if (!g.gate.open && all_open) {
@@ -145,6 +158,8 @@ void GatingStage::decideBeam(EngineResult& r) const {
       b.roi = g.roi;
       b.value_mm = g.analysis.value_mm;
       b.phase_rad = g.analysis.phase_rad;
+      b.predicting = g.gate.predicting;
+      b.predicted_mm = g.gate.predicted_mm;
     }
   }
   b.on = any && all_open;

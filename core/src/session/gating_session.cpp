@@ -157,7 +157,8 @@ bool GatingSession::edited(const std::string& channel, const GateConfig& shown, 
   auto differs = [tol](double a, double b) { return std::fabs(a - b) > tol; };
   return shown.mode != c.mode ||
          (shown.mode != GateMode::Off && (differs(shown.low, c.low) || differs(shown.high, c.high))) ||
-         (shown.mode == GateMode::BreathHold && differs(shown.max_hold_s, c.max_hold_s));
+         (shown.mode == GateMode::BreathHold && differs(shown.max_hold_s, c.max_hold_s)) ||
+         (shown.mode != GateMode::Off && shown.predict != c.predict);
 }
 
 }  // namespace tofgate

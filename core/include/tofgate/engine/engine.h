@@ -52,7 +52,10 @@ struct EngineStatus {
   /// Camera time of the recording's first frame (its frames are written from t = 0); NaN before.
   double recording_start_camera_s = NAN;
   double stall_timeout_ms = NAN;  ///< the timeout in force (from the measured frame interval)
-  BeamState beam;                 ///< the last gate decision
+  /// The horizon of the predicted-signal gating (GateConfig::predict): beam latency + the
+  /// measured frame-to-gate latency, ms.
+  double prediction_horizon_ms = NAN;
+  BeamState beam;  ///< the last gate decision
   std::uint64_t gate_decisions = 0;
   bool has_tracker = false;
   SourceStatus tracker;
@@ -85,6 +88,10 @@ class Engine {
   /// by default max(2 x the measured frame interval, 50 ms) (StallWatch, issue 16 §2); s > 0
   /// fixes it instead (the bench's baseline: the former fixed 250 ms). 0: measured again.
   void setStallTimeout(double s) { stall_override_s_ = s; }
+  /// The linac's beam-on/off latency, ms (default 100): with the measured frame-to-gate latency
+  /// it is the horizon a channel gated on the predicted signal looks ahead.
+  void setBeamLatency(double ms) { beam_latency_ms_ = ms; }
+  double beamLatencyMs() const { return beam_latency_ms_; }
   /// Called on the engine thread with every result; keep it short.
   void setResultListener(std::function<void(const ResultPtr&)> fn);
 
@@ -136,6 +143,7 @@ class Engine {
   bool pending_gating_ = false;
   std::vector<std::shared_ptr<GateOutput>> gate_outputs_;
   std::atomic<double> stall_override_s_{0};
+  std::atomic<double> beam_latency_ms_{100.0};
   void publish(const ResultPtr& r);
   // Recorder.
   std::unique_ptr<RecordingWriter> writer_;

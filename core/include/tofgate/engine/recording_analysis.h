@@ -21,10 +21,13 @@
 namespace tofgate {
 
 struct RecordingAnalysisOptions {
-  PipelineConfig pipeline;                    ///< head direction, table calibration (an empty-table capture)
-  std::vector<Roi> rois;                      ///< empty: the automatic thorax / abdomen ROIs
-  double fps = 20.0;                          ///< for recordings without timestamps.csv
-  std::string calibration;                    ///< tracker calibration JSON; empty: <dir>/calibration.json if any
+  PipelineConfig pipeline;  ///< head direction, table calibration (an empty-table capture)
+  std::vector<Roi> rois;    ///< empty: the automatic thorax / abdomen ROIs
+  double fps = 20.0;        ///< for recordings without timestamps.csv
+  std::string calibration;  ///< tracker calibration JSON; empty: <dir>/calibration.json if any
+  /// > 0: a <roi>_pred_mm column per ROI after the others - the prediction made at each frame
+  /// for t + this horizon (s), by the predictor of a channel gated on its prediction.
+  double predict_horizon_s = 0;
   const std::atomic<bool>* cancel = nullptr;  ///< polled per frame (a few ms each)
   /// 0..1 after every frame, from the calling thread.
   std::function<void(double fraction)> progress;
@@ -33,8 +36,9 @@ struct RecordingAnalysisOptions {
 };
 
 struct RecordingAnalysis {
-  std::vector<std::string> columns;  ///< after "t": thorax_mm, abdomen_mm, <roi>_mm..., marker columns
-  std::string csv;                   ///< the signals CSV, header and one row per frame
+  std::vector<std::string>
+      columns;      ///< after "t": thorax_mm, abdomen_mm, <roi>_mm..., marker columns[, <roi>_pred_mm...]
+  std::string csv;  ///< the signals CSV, header and one row per frame
   size_t frames = 0;
   size_t valid_frames = 0;               ///< frames with at least one valid ROI signal
   double median_ms = NAN, p99_ms = NAN;  ///< the pipeline's time per frame

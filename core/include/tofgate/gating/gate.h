@@ -24,9 +24,11 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <string>
 
 #include "tofgate/signal/breathing_analyzer.h"
+#include "tofgate/signal/prediction.h"
 
 namespace tofgate {
 
@@ -59,6 +61,10 @@ enum class GateReason : std::uint8_t {
   TrackerStale,     ///< no tracker sample near this frame's time
   SourcePaused,     ///< playback paused by the operator (not counted in the duty cycle)
   ClockJump,        ///< the camera's frame times stepped (backwards, or ahead of the deliveries)
+  /// Gating on the predicted signal, but the recent prediction error is above the channel's
+  /// limit (irregular breathing, a cough): the window is tested on the measured signal, and a
+  /// closed gate gives this reason instead of outside-window / reopening.
+  PredictionUnreliable,
 };
 /// Short machine name, e.g. "outside-window" (CSV, stream, logs).
 const char* toString(GateReason r);
@@ -79,6 +85,15 @@ struct GateConfig {
   double max_speed_mm_s = 80.0;
   double outlier_quarantine_s = 0.3;
   bool require_settled = true;  ///< also for Amplitude and BreathHold modes
+  /// Latency compensation: the window is tested on the signal predicted the system latency
+  /// ahead (GatingChannel's horizon; prediction.h, ensemble method) instead of the measured
+  /// one - the beam then switches when the patient's signal crosses the window, not one
+  /// latency later. Fail-safe checks (jumps, gaps, settling) stay on the measured signal.
+  bool predict = false;
+  /// The confidence rule: while the prediction's recent RMS error (5 s) is above this (mm),
+  /// or the predictor is not ready, the measured signal decides (reason prediction-unreliable
+  /// when that holds the beam); it is trusted again below 80 % of it.
+  double predict_max_error_mm = 1.0;
 
   /// A window in the mode's units, every other setting at its default.
   static GateConfig window(GateMode m, double lo, double hi) {
@@ -108,6 +123,15 @@ struct GateInput {
   /// A marker channel's own fail-safe reason (MarkerOutOfView, TrackerLost, TrackerStale), or
   /// Open when the marker's value is there.
   GateReason tracker_fault = GateReason::Open;
+  /// Latency compensation (GatingChannel fills these): the value, or phase, the window is
+  /// tested on instead of value_mm / the analysis' phase (NaN: the measured ones); the
+  /// channel's prediction for t + horizon (NaN: none); the prediction is asked for but not
+  /// trusted now.
+  double window_value_mm = NAN;
+  double window_phase_rad = NAN;
+  double predicted_mm = NAN;
+  double prediction_horizon_s = NAN;
+  bool prediction_unreliable = false;
 };
 
 struct GateDecision {
@@ -117,6 +141,10 @@ struct GateDecision {
   double window_low_mm = NAN, window_high_mm = NAN;  ///< the window in signal units now
   double hold_s = 0;                                 ///< breath-hold: time inside so far
   double duty_cycle = NAN;                           ///< open fraction since the last reset
+  double predicted_mm = NAN;                         ///< the channel's prediction for t + horizon (NaN: none)
+  bool on_prediction = false;                        ///< the window was tested on the predicted signal
+  bool predicting = false;            ///< the channel gates on the predicted signal (GateConfig::predict)
+  double prediction_horizon_s = NAN;  ///< how far ahead predicted_mm is, s
 };
 
 class GateController {
@@ -141,21 +169,38 @@ class GateController {
   double open_time_ = 0, total_time_ = 0;
 };
 
-/// One ROI's analysis and gate together (what the engine, the CLI and the tests run).
+/// The predictor a channel gated on its predicted signal uses (ensemble, 0.04 s grid: ready
+/// after ~5 s, no training minute), horizon_s ahead; also the signals CSV's <roi>_pred_mm.
+PredictionParams gatePredictionParams(double horizon_s);
+
+/// One ROI's analysis and gate together (what the engine, the CLI and the tests run); with
+/// GateConfig::predict, also the channel's predictor (prediction_horizon_s ahead).
 class GatingChannel {
  public:
-  explicit GatingChannel(GateConfig gate = {}, BreathingAnalyzerParams analysis = {});
+  explicit GatingChannel(GateConfig gate = {}, BreathingAnalyzerParams analysis = {},
+                         double prediction_horizon_s = kDefaultPredictionHorizonS);
   /// in.value_mm is fed to the analyzer (NaN when the sample is invalid or absent).
   GateDecision update(const GateInput& in);
   const BreathingState& analysis() const { return analyzer_.state(); }
   BreathingAnalyzer& analyzer() { return analyzer_; }
   GateController& gate() { return gate_; }
   const GateDecision& last() const { return gate_.last(); }
+  /// New gate settings (restarts the gate; the predictor is made or dropped with `predict`).
+  void setConfig(const GateConfig& cfg);
+  /// The prediction's horizon, s (the system latency); a change restarts the predictor.
+  void setPredictionHorizon(double s);
+  double predictionHorizonS() const { return horizon_s_; }
   void reset();
+  /// 100 ms: the beam latency the clinics configure by default.
+  static constexpr double kDefaultPredictionHorizonS = 0.1;
 
  private:
+  void makePredictor();
   BreathingAnalyzer analyzer_;
   GateController gate_;
+  double horizon_s_;
+  std::unique_ptr<MotionPredictor> predictor_;
+  bool reliable_ = false;
 };
 
 }  // namespace tofgate

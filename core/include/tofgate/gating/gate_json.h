@@ -4,7 +4,10 @@
 // marker channel "<tool>_ap"):
 //   {"abdomen": {"mode": "amplitude-percent", "low": 0, "high": 30,
 //                "hysteresis_mm": 0.5, "hysteresis_percent": 5, "hysteresis_rad": 0.05,
-//                "min_dwell_s": 0.2, "max_hold_s": 20, "max_jump_mm": 4, "require_settled": true}}
+//                "min_dwell_s": 0.2, "max_hold_s": 20, "max_jump_mm": 4, "require_settled": true,
+//                "predict": false, "predict_max_error_mm": 1}}
+// "predict": gate on the signal predicted the system latency ahead (gate.h, latency
+// compensation); "predict_max_error_mm": its confidence limit.
 // "mode" is required (toString(GateMode)); every other member falls back to GateConfig's
 // default. Units as in gate.h: mm for amplitude / amplitude-baseline / breath-hold, % of the
 // breathing range for amplitude-percent, rad for phase.

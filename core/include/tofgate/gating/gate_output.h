@@ -18,6 +18,8 @@ struct GateSample {
   double phase_rad = NAN;  ///< RPM convention, [0, 2pi)
   bool beam_on = false;
   GateReason reason = GateReason::Off;
+  bool predicting = false;    ///< the ROI gates on its predicted signal: the line gains pred_mm
+  double predicted_mm = NAN;  ///< its prediction for t + the system latency
 };
 
 class GateOutput {
@@ -28,9 +30,12 @@ class GateOutput {
 };
 
 /// The stream's line format: "t_s,roi,value_mm,phase_rad,gate,reason\n", e.g.
-/// "12.340000,abdomen,183.2510,1.2345,1,open" (NaN values are empty fields).
+/// "12.340000,abdomen,183.2510,1.2345,1,open" (NaN values are empty fields). While the ROI
+/// gates on its predicted signal (latency compensation) a seventh field follows: pred_mm, its
+/// prediction for t + the system latency ("...,1,open,183.9012").
 std::string formatGateLine(const GateSample& s);
-/// The header line the stream sends first: "# t_s,roi,value_mm,phase_rad,gate,reason".
-const char* gateLineHeader();
+/// The header line the stream sends first: "# t_s,roi,value_mm,phase_rad,gate,reason", with
+/// ",pred_mm" when the gating ROI predicts.
+const char* gateLineHeader(bool with_prediction = false);
 
 }  // namespace tofgate

@@ -27,6 +27,8 @@ struct BeamState {
   GateReason reason = GateReason::Off;
   std::string roi;  ///< the ROI that decided (the first closed one, or the gating ROI)
   double value_mm = NAN, phase_rad = NAN;
+  bool predicting = false;    ///< the deciding ROI gates on its predicted signal
+  double predicted_mm = NAN;  ///< its prediction for t + horizon
 };
 
 class GatingStage {
@@ -36,6 +38,10 @@ class GatingStage {
   /// next sample; changing a ROI's settings restarts its gate, not its analysis.
   void setSettings(const std::map<std::string, GateConfig>& s);
   const std::map<std::string, GateConfig>& settings() const { return settings_; }
+  /// The horizon of the channels that gate on the predicted signal (GateConfig::predict): the
+  /// system latency, s. A change restarts their predictors.
+  void setPredictionHorizon(double s);
+  double predictionHorizonS() const { return horizon_s_; }
   /// Runs on a frame's result; frame_dropped: frames were lost before this one.
   void process(EngineResult& r, bool source_lost, bool frame_dropped, bool clock_jump = false);
   /// A result for "no frame since last.t_s": every channel closed with SourceStalled or
@@ -45,6 +51,8 @@ class GatingStage {
 
  private:
   void decideBeam(EngineResult& r) const;
+  GatingChannel& channel(const std::string& name, const GateConfig& cfg);
+  double horizon_s_ = GatingChannel::kDefaultPredictionHorizonS;
   std::map<std::string, GateConfig> settings_;
   std::map<std::string, GatingChannel> channels_;
   /// Each ROI's outline when its channel last saw it: a moved or resized ROI is another

@@ -67,8 +67,8 @@ class GatingSession {
   /// wrong units, and a window never reached would hold the beam for good.
   static std::string refusal(const std::string& channel, const GateConfig& c, const EngineResult* latest);
 
-  /// Whether the shown controls (mode, low, high, hold) differ from what the channel gates
-  /// with, each number within `tolerance` (the controls' rounding) counting as the same.
+  /// Whether the shown controls (mode, low, high, hold, gating on the predicted signal) differ from what the channel
+  /// gates with, each number within `tolerance` (the controls' rounding) counting as the same.
   bool edited(const std::string& channel, const GateConfig& shown, double tolerance) const;
 
  private:

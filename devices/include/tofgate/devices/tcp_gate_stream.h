@@ -36,6 +36,7 @@ class TcpGateStream : public GateOutput {
   int listen_fd_ = -1;
   int port_ = 0;
   std::atomic<bool> stop_{false};
+  std::atomic<bool> with_prediction_{false};  ///< the last line had pred_mm: new clients' header says so
   std::thread thread_;
   mutable std::mutex mu_;
   std::vector<int> clients_;

@@ -11,6 +11,7 @@
 
 #include "tofgate/session/gating_session.h"
 
+class QCheckBox;
 class QComboBox;
 class QDoubleSpinBox;
 class QLabel;
@@ -54,6 +55,7 @@ class GatingPanel : public QGroupBox {
   QDoubleSpinBox* low_box_ = nullptr;
   QDoubleSpinBox* high_box_ = nullptr;
   QDoubleSpinBox* hold_box_ = nullptr;
+  QCheckBox* predict_box_ = nullptr;  ///< GateConfig::predict (latency compensation)
   QPushButton* revert_ = nullptr;
   QLabel* edited_ = nullptr;  ///< "Edited - not applied" while the controls differ from the engine's
   QString shown_mode_;        ///< the mode the limit boxes hold numbers of

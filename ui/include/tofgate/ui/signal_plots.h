@@ -60,6 +60,10 @@ class SignalPlots : public QWidget {
   /// The beam-on stretches drawn on curve k (session time, s; first and last sample of each
   /// run) within the visible window; empty unless that ROI drives the beam.
   std::vector<std::pair<double, double>> beamOnSpans(int k) const;
+  /// Curve k's channel gates on its predicted signal: the predictions are drawn dashed at the
+  /// times they are for, ahead of now by the horizon. How far the dashed line reaches past the
+  /// newest sample (s; NaN when none is drawn).
+  double predictionLeadS(int k) const;
 
   bool exportImage(const QString& path, QSize size, QString* error);  ///< .png .svg .pdf
   /// Names the session in exports (the source: "Simulated patient", a recording's folder).
@@ -128,6 +132,10 @@ class SignalPlots : public QWidget {
     QtCharts::QLineSeries* beam_lo = nullptr;
     QtCharts::QLineSeries* beam_hi = nullptr;
     bool drives_beam = false;  ///< this ROI's gating decides the beam
+    std::vector<double> pred;  ///< the prediction made at each sample, for t + horizon_s (NaN: none)
+    double horizon_s = NAN;
+    bool predicting = false;                       ///< the channel gates on its predicted signal
+    QtCharts::QLineSeries* pred_series = nullptr;  ///< the predictions, dashed, ahead of now
     std::vector<std::pair<double, double>> beam_spans;
   };
   void fitValueAxis(Curve& c);
@@ -143,6 +151,7 @@ class SignalPlots : public QWidget {
   void drawSegments(Curve& c, WindowSamples& w, double off);
   void drawGateBand(Curve& c, double t0, double t1, double off);
   void drawBeamAndMarks(Curve& c, size_t i0, double t0, double t1, double off);
+  void drawPrediction(Curve& c, double t1, double off);
   void updateScrollRange();
   double pickable_from_s_ = NAN;
   void rebuild(const EngineResult& r);
