@@ -118,17 +118,19 @@ void SignalPlots::rebuild(const EngineResult& r) {
       c.marks[m]->setPen(QPen(QColor(m == 0 ? "#1565c0" : "#c62828"), 2.0, Qt::DashLine));
       chart->addSeries(c.marks[m]);
     }
+    // The predictions (a channel gated on its predicted signal), under the measured curve: the
+    // measured series stays the chart's last, drawn on top.
+    c.pred_series = new QLineSeries;
+    c.pred_series->setName("predicted");
+    QPen dashed(QColor::fromRgb(s.color_rgb).darker(140), 2.0, Qt::DashLine);
+    c.pred_series->setPen(dashed);
+    chart->addSeries(c.pred_series);
     c.series = new QLineSeries;
     c.series->setUseOpenGL(false);
     QPen pen(QColor::fromRgb(s.color_rgb));
     pen.setWidthF(2.0);
     c.series->setPen(pen);
     chart->addSeries(c.series);
-    c.pred_series = new QLineSeries;
-    c.pred_series->setName("predicted");
-    QPen dashed(QColor::fromRgb(s.color_rgb).darker(140), 2.0, Qt::DashLine);
-    c.pred_series->setPen(dashed);
-    chart->addSeries(c.pred_series);
     c.ax = new QValueAxis;
     c.ax->setTitleText("t (s)");
     c.ax->setLabelFormat("%.0f");
