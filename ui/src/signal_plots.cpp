@@ -122,7 +122,7 @@ void SignalPlots::rebuild(const EngineResult& r) {
     // measured series stays the chart's last, drawn on top.
     c.pred_series = new QLineSeries;
     c.pred_series->setName("predicted");
-    QPen dashed(QColor::fromRgb(s.color_rgb).darker(140), 2.0, Qt::DashLine);
+    QPen dashed(QColor(38, 50, 56), 3.0, Qt::DashLine);  // dark grey, wider: it shows beside the curve
     c.pred_series->setPen(dashed);
     chart->addSeries(c.pred_series);
     c.series = new QLineSeries;
@@ -610,12 +610,13 @@ bool SignalPlots::gateBand(int k, double* lo, double* hi) const {
   return true;
 }
 
-/// The predictions made in the last second, each at the time it is for: the dashed line
-/// overlaps the measured curve for a second (how well it predicted) and runs on to now + horizon.
+/// The predictions made in the last two seconds, each at the time it is for: the dashed line
+/// lies along the measured curve where it predicted well, shows beside it where not, and runs on
+/// to now + horizon.
 void SignalPlots::drawPrediction(Curve& c, double t1, double off) {
   QVector<QPointF> pts;
   if (c.predicting && std::isfinite(c.horizon_s)) {
-    const auto from = std::lower_bound(c.t.begin(), c.t.end(), t1 - 1.0) - c.t.begin();
+    const auto from = std::lower_bound(c.t.begin(), c.t.end(), t1 - 2.0) - c.t.begin();
     for (size_t i = static_cast<size_t>(from); i < c.t.size() && c.t[i] <= t1; ++i)
       if (std::isfinite(c.pred[i])) pts.append(QPointF(c.t[i] + c.horizon_s - off, c.pred[i]));
   }
