@@ -172,7 +172,6 @@ class KnnComponent : public Component {
     cap_ = memory_ + 8;
     feat_.assign(static_cast<size_t>(cap_ * F_), 0.f);
     origin_.assign(static_cast<size_t>(cap_), kNone);
-    q_.resize(F_);
     acc_.resize(d_);
   }
   int span() const { return W_ * S_; }
@@ -225,7 +224,7 @@ class KnnComponent : public Component {
   }
   int d_, W_, S_, k_, F_;
   std::int64_t memory_, cap_;
-  std::vector<float> feat_, q_;
+  std::vector<float> feat_;
   std::vector<std::int64_t> origin_;
   std::vector<std::pair<float, std::int64_t>> cand_;
   std::vector<double> acc_;
@@ -253,12 +252,15 @@ class ErrorTracker {
     mse_ = std::isnan(mse_) ? e2 / d_ : (1 - alpha_) * mse_ + alpha_ * e2 / d_;
     return e2;
   }
-  void store(std::int64_t o, const double* value) {
+  /// The method's step at g.last(): its prediction (the newest value + delta) kept to be
+  /// scored, or - when it made none (ok false) - nothing kept for that origin.
+  void record(const Grid& g, bool ok, const double* delta) {
+    const std::int64_t o = g.last();
     const size_t slot = static_cast<size_t>(o % cap_);
-    origin_[slot] = o;
-    std::copy(value, value + d_, &pred_[slot * d_]);
+    origin_[slot] = ok ? o : kNone;
+    if (ok)
+      for (int c = 0; c < d_; ++c) pred_[slot * d_ + c] = g.at(o)[c] + delta[c];
   }
-  void forget(std::int64_t o) { origin_[static_cast<size_t>(o % cap_)] = kNone; }
   double mse() const { return mse_; }
 
  private:
@@ -279,7 +281,6 @@ class EnsembleComponent : public Component {
       errors_.emplace_back(d, Kt, alpha);
       deltas_.emplace_back(d, 0.0);
     }
-    tmp_.resize(d);
   }
   bool step(const Grid& g, const Horizon& h, double* delta) override {
     double wsum = 0;
@@ -288,12 +289,8 @@ class EnsembleComponent : public Component {
     for (size_t i = 0; i < parts_.size(); ++i) {
       errors_[i].score(g, h);
       const bool ok = parts_[i]->step(g, h, deltas_[i].data());
-      if (!ok) {
-        errors_[i].forget(g.last());
-        continue;
-      }
-      for (int c = 0; c < g.d; ++c) tmp_[c] = g.at(g.last())[c] + deltas_[i][c];
-      errors_[i].store(g.last(), tmp_.data());
+      errors_[i].record(g, ok, deltas_[i].data());
+      if (!ok) continue;
       const double mse = errors_[i].mse();
       if (std::isnan(mse)) continue;  // not scored yet: no vote
       const double w = 1.0 / (mse + 1e-6);
@@ -310,7 +307,6 @@ class EnsembleComponent : public Component {
   std::vector<std::unique_ptr<Component>> parts_;
   std::vector<ErrorTracker> errors_;
   std::vector<std::vector<double>> deltas_;
-  std::vector<double> tmp_;
 };
 
 }  // namespace
@@ -344,9 +340,7 @@ struct MotionPredictor::Impl {
   double first_t = NAN;   ///< the first sample (the training period runs from it)
   double origin_t = NAN;  ///< the time of grid index 0 (re-anchored at each new segment)
   double last_t = NAN;
-  std::vector<double> last_v, delta, tmp, point;
-  bool have_delta = false;
-  std::int64_t delta_origin = kNone;
+  std::vector<double> last_v, point;
   struct Candidate {
     PredictionMethod method;
     std::unique_ptr<Component> comp;
@@ -370,8 +364,6 @@ struct MotionPredictor::Impl {
     grid.x.assign(static_cast<size_t>(grid.cap * d), 0.0);
     grid.lvl = grid.x;
     last_v.assign(d, NAN);
-    delta.assign(d, 0.0);
-    tmp.assign(d, 0.0);
     point.assign(d, 0.0);
     // Offline and auto decide once the targets of the training part are in and the first
     // prediction whose target lies past it is due: at train_s - horizon_s.
@@ -433,21 +425,16 @@ struct MotionPredictor::Impl {
         ++c.count;
       }
       c.ok = c.comp->step(g, horizon, c.delta.data());
-      if (c.ok) {
-        for (int k = 0; k < g.d; ++k) tmp[k] = g.at(g.last())[k] + c.delta[k];
-        c.errors.store(g.last(), tmp.data());
-      } else {
-        c.errors.forget(g.last());
-      }
+      c.errors.record(g, c.ok, c.delta.data());
     }
     if (choosing && since_first >= p.train_s - p.horizon_s - 1e-9 * p.grid_s) choose();
-    have_delta = false;
-    for (Candidate& c : cands)
-      if (c.method == chosen && c.ok) {
-        delta = c.delta;
-        have_delta = true;
-        delta_origin = g.last();
-      }
+  }
+
+  /// The method in use when it predicted from the newest grid point (nullptr: no prediction).
+  const Candidate* active() const {
+    for (const Candidate& c : cands)
+      if (c.method == chosen) return c.ok ? &c : nullptr;
+    return nullptr;
   }
 
   void choose() {
@@ -502,15 +489,16 @@ MotionPredictor& MotionPredictor::operator=(MotionPredictor&&) noexcept = defaul
 
 void MotionPredictor::add(double t_s, const double* values) { impl_->add(t_s, values); }
 
-bool MotionPredictor::ready() const { return impl_->have_delta; }
+bool MotionPredictor::ready() const { return impl_->active() != nullptr; }
 
 bool MotionPredictor::predict(double* out) const {
-  if (!impl_->have_delta) {
+  const Impl::Candidate* a = impl_->active();
+  if (!a) {
     std::fill(out, out + dims_, NAN);
     return false;
   }
   // The displacement predicted from the newest grid point, added to the newest input sample.
-  for (int c = 0; c < dims_; ++c) out[c] = impl_->last_v[c] + impl_->delta[c];
+  for (int c = 0; c < dims_; ++c) out[c] = impl_->last_v[c] + a->delta[c];
   return true;
 }
 
