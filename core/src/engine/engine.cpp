@@ -274,10 +274,8 @@ void Engine::run() {
     const bool lost = source_ && source_->status().state == SourceState::Lost;
     // The prediction horizon of the channels gated on the predicted signal: the system latency
     // = the beam's (configured) + frame capture to gate decision (measured), to 10 ms.
-    const double horizon_s =
-        std::round(100 * (beam_latency_ms_.load() + (std::isfinite(gate_latency_ema_ms) ? gate_latency_ema_ms : 0)) /
-                   1e3) /
-        100;
+    const double latency_ms = beam_latency_ms_ + (std::isfinite(gate_latency_ema_ms) ? gate_latency_ema_ms : 0);
+    const double horizon_s = std::round(latency_ms / 10) / 100;
     if (horizon_s > 0 && std::fabs(horizon_s - gating_.predictionHorizonS()) > 0.0195)
       gating_.setPredictionHorizon(horizon_s);
     gating_.process(*r, lost, dropped, clock_jump);
