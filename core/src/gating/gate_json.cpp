@@ -64,8 +64,7 @@ std::map<std::string, GateConfig> gateSettingsFromJson(const Json& j) {
     auto flag = [&](const char* key, bool fallback) {
       const Json* v = g.find(key);
       if (!v) return fallback;
-      if (v->isNull() || v->isNumber() || v->isString() || v->isArray() || v->isObject())
-        throw JsonError("gating settings: \"" + roi + "\": \"" + key + "\" must be true or false");
+      if (!v->isBool()) throw JsonError("gating settings: \"" + roi + "\": \"" + key + "\" must be true or false");
       return v->boolean();
     };
     c.require_settled = flag("require_settled", c.require_settled);
