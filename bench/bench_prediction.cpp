@@ -32,34 +32,17 @@ struct Score {
 };
 
 Score protocol(const Rows& x, PredictionMethod m, int h_steps) {
-  std::vector<double> t(x.size());
-  for (size_t i = 0; i < x.size(); ++i) t[i] = 0.1 * static_cast<double>(i);
   PredictionParams p;
   p.method = m;
   p.horizon_s = 0.1 * h_steps;
   const auto t0 = std::chrono::steady_clock::now();
-  const Rows pred = predictSeries(t, x, 9, p);
+  const Rows pred = predictSeries(extmarkerProtocolTimes(x.size()), x, 9, p);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  Score sc;
-  sc.us_per_step = 1e6 * s / static_cast<double>(x.size());
-  for (int mk = 0; mk < 3; ++mk) {
-    double sse = 0;
-    size_t n = 0;
-    for (size_t tt = 600; tt < x.size(); ++tt) {
-      const size_t o = tt - static_cast<size_t>(h_steps);
-      double e2 = 0;
-      for (int c = 0; c < 3; ++c) {
-        const double e = pred[o][static_cast<size_t>(3 * mk + c)] - x[tt][static_cast<size_t>(3 * mk + c)];
-        e2 += e * e;
-      }
-      if (!std::isfinite(e2)) e2 = 0;  // never: every method predicts from the test part on (checked in tests)
-      sse += e2;
-      ++n;
-      sc.max = std::max(sc.max, std::sqrt(e2));
-    }
-    sc.rms += std::sqrt(sse / static_cast<double>(n)) / 3;
-  }
-  return sc;
+  const ExtmarkerProtocolError e = extmarkerProtocolError(x, pred, h_steps);
+  if (e.missing > 0)
+    std::printf("(%s at %.1f s: %zu test targets without a prediction, left out)\n", toString(m), 0.1 * h_steps,
+                e.missing);
+  return {e.rms_mm, e.max_mm, 1e6 * s / static_cast<double>(x.size())};
 }
 
 void protocolTable(const std::string& dir) {

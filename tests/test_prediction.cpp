@@ -21,6 +21,7 @@
 #include "tofgate/gating/gate_output.h"
 #include "tofgate/respiratory_trace.h"
 #include "tofgate/signal/prediction.h"
+#include "tofgate/stats.h"
 
 namespace tofgate {
 namespace {
@@ -37,39 +38,12 @@ std::vector<std::vector<double>> extmarkerSequence(int k) {
   return seqs.empty() ? std::vector<std::vector<double>>{} : seqs[static_cast<size_t>(k)];
 }
 
-std::vector<double> indexTimes(size_t n) {
-  std::vector<double> t(n);
-  for (size_t i = 0; i < n; ++i) t[i] = 0.1 * static_cast<double>(i);
-  return t;
-}
-
-/// The protocol's figure: per marker, the RMS over the test part (targets from 60 s on) of the
-/// 3-D error, averaged over the three markers.
+/// The protocol's figure (respiratory_trace.h): the RMS 3-D error per marker over the test part.
 double protocolRms(const std::vector<std::vector<double>>& x, const std::vector<std::vector<double>>& pred, int h_steps,
                    size_t* missing = nullptr) {
-  double sum = 0;
-  size_t miss = 0;
-  for (int mk = 0; mk < 3; ++mk) {
-    double sse = 0;
-    size_t cnt = 0;
-    for (size_t tt = 600; tt < x.size(); ++tt) {
-      const size_t o = tt - static_cast<size_t>(h_steps);
-      double e2 = 0;
-      for (int c = 0; c < 3; ++c) {
-        const double e = pred[o][static_cast<size_t>(3 * mk + c)] - x[tt][static_cast<size_t>(3 * mk + c)];
-        e2 += e * e;
-      }
-      if (!std::isfinite(e2)) {
-        ++miss;
-        continue;
-      }
-      sse += e2;
-      ++cnt;
-    }
-    sum += std::sqrt(sse / static_cast<double>(cnt)) / 3;
-  }
-  if (missing) *missing = miss;
-  return sum;
+  const ExtmarkerProtocolError e = extmarkerProtocolError(x, pred, h_steps);
+  if (missing) *missing = e.missing;
+  return e.rms_mm;
 }
 
 std::vector<std::vector<double>> run(const std::vector<std::vector<double>>& x, PredictionMethod m, double h_s,
@@ -77,7 +51,7 @@ std::vector<std::vector<double>> run(const std::vector<std::vector<double>>& x, 
   PredictionParams p;
   p.method = m;
   p.horizon_s = h_s;
-  return predictSeries(indexTimes(x.size()), x, static_cast<int>(x.front().size()), p, chosen);
+  return predictSeries(extmarkerProtocolTimes(x.size()), x, static_cast<int>(x.front().size()), p, chosen);
 }
 
 TEST(Prediction, MethodNamesRoundTrip) {
@@ -268,8 +242,7 @@ LatencyRun gateWithLatency(std::uint64_t seed, bool predict, double latency_s, d
   // The window: the lower 30 % of the first minute's range.
   std::vector<double> head;
   for (double t = 0; t < 60; t += dt) head.push_back(model.at(t).abdomen_mm);
-  std::sort(head.begin(), head.end());
-  const double lo = head[head.size() / 20], hi = head[head.size() * 19 / 20];
+  const double lo = percentileOf(head, 0.05), hi = percentileOf(head, 0.95);
   GateConfig cfg = GateConfig::window(GateMode::Amplitude, lo - 100, lo + 0.3 * (hi - lo));
   cfg.predict = predict;
   cfg.predict_max_error_mm = max_error_mm;

@@ -117,6 +117,39 @@ std::vector<std::vector<std::vector<double>>> extmarkerProtocolSequences(const s
   return seqs;
 }
 
+std::vector<double> extmarkerProtocolTimes(size_t rows) {
+  std::vector<double> t(rows);
+  for (size_t i = 0; i < rows; ++i) t[i] = 0.1 * static_cast<double>(i);
+  return t;
+}
+
+ExtmarkerProtocolError extmarkerProtocolError(const std::vector<std::vector<double>>& x,
+                                              const std::vector<std::vector<double>>& pred, int h_steps,
+                                              size_t first_target) {
+  ExtmarkerProtocolError out;
+  const size_t h = static_cast<size_t>(std::max(h_steps, 0));
+  for (size_t mk = 0; mk < 3; ++mk) {
+    double sse = 0;
+    size_t n = 0;
+    for (size_t tt = std::max(first_target, h); tt < x.size() && tt < pred.size() + h; ++tt) {
+      double e2 = 0;
+      for (size_t c = 3 * mk; c < 3 * mk + 3; ++c) {
+        const double e = pred[tt - h][c] - x[tt][c];
+        e2 += e * e;
+      }
+      if (!std::isfinite(e2)) {
+        ++out.missing;
+        continue;
+      }
+      sse += e2;
+      ++n;
+      out.max_mm = std::max(out.max_mm, std::sqrt(e2));
+    }
+    out.rms_mm += (n ? std::sqrt(sse / static_cast<double>(n)) : NAN) / 3;
+  }
+  return out;
+}
+
 RespiratoryTrace loadExtmarkerTrace(const std::string& path) {
   std::vector<double> t, x[3];
   RespiratoryTrace tr;

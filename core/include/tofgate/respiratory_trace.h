@@ -39,6 +39,21 @@ std::vector<std::array<double, 3>> readExtmarkerXyz(const std::string& path);
 /// exactly 27 CSV files.
 std::vector<std::vector<std::vector<double>>> extmarkerProtocolSequences(const std::string& dir);
 
+/// The protocol's time base: row i at 0.1 i s (10 Hz by index; the files' timestamps jump).
+std::vector<double> extmarkerProtocolTimes(size_t rows);
+
+/// The protocol's error of predictions for one sequence x: pred has x's shape, pred[o] is the
+/// prediction made at row o for row o + h_steps. Over the test part (targets from row
+/// first_target: 60 s): per marker the RMS of the 3-D error, averaged over the three markers
+/// (mm); the largest 3-D error (mm); and the targets with no prediction (NaN), left out.
+struct ExtmarkerProtocolError {
+  double rms_mm = 0, max_mm = 0;
+  size_t missing = 0;
+};
+ExtmarkerProtocolError extmarkerProtocolError(const std::vector<std::vector<double>>& x,
+                                              const std::vector<std::vector<double>>& pred, int h_steps,
+                                              size_t first_target = 600);
+
 /// RPM .vxp: vxpSeries (amplitude cm -> mm, s from the file's first row, validflag -1 rows
 /// dropped), then oriented and shifted like an extmarker trace.
 RespiratoryTrace loadVxpTrace(const std::string& path);
