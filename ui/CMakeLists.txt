@@ -6,7 +6,7 @@ find_package(VTK REQUIRED COMPONENTS
   GUISupportQt InteractionStyle RenderingCore RenderingOpenGL2 RenderingAnnotation RenderingFreeType)
 
 add_library(tofgate_ui STATIC
-  src/surface_view.cpp src/surface_view_camera.cpp src/signal_plots.cpp src/signal_plots_export.cpp src/amplitude_view.cpp src/main_window.cpp src/main_window_source.cpp src/main_window_gating.cpp src/main_window_stereo.cpp
+  src/surface_view.cpp src/surface_view_camera.cpp src/signal_plots.cpp src/signal_plots_draw.cpp src/signal_plots_export.cpp src/amplitude_view.cpp src/main_window.cpp src/main_window_source.cpp src/main_window_gating.cpp src/main_window_stereo.cpp
   src/main_window_layout.cpp src/main_window_registration.cpp src/main_window_status.cpp
   src/registration_panel.cpp src/wheel_guard.cpp src/tracker_panel.cpp src/main_window_tracker.cpp src/main_window_jobs.cpp src/export_image.cpp src/workstation_settings.cpp src/cpu_time.cpp src/gating_panel.cpp src/source_panel.cpp src/status_panel.cpp
   include/tofgate/ui/surface_view.h include/tofgate/ui/signal_plots.h
