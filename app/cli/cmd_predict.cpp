@@ -11,6 +11,7 @@
 #include "tofgate/json.h"
 #include "tofgate/numbers.h"
 #include "tofgate/signal/prediction.h"
+#include "tofgate/signal/trace_compare.h"
 #include "tofgate/signals_csv.h"
 
 namespace tofgate::cli {
@@ -33,16 +34,6 @@ std::vector<int> predictedColumns(const SignalsTable& tab, const Command& a) {
   }
   if (cols.empty()) throw UsageError("no numeric column to predict in " + a.positional()[0]);
   return cols;
-}
-
-/// The input's value at time t by linear interpolation between rows (NaN outside or at a gap).
-double valueAt(const std::vector<double>& t, const std::vector<double>& v, double at) {
-  if (at < t.front() || at > t.back()) return NAN;
-  const size_t hi = static_cast<size_t>(std::lower_bound(t.begin(), t.end(), at) - t.begin());
-  if (t[hi] == at) return v[hi];
-  const size_t lo = hi - 1;
-  const double a = (at - t[lo]) / (t[hi] - t[lo]);
-  return v[lo] + a * (v[hi] - v[lo]);
 }
 
 int runPredict(const Command& a) {
@@ -104,7 +95,7 @@ int runPredict(const Command& a) {
     for (size_t r = 0; r < n; ++r) {
       if (!std::isfinite(pred[k][r])) continue;
       ++made;
-      const double truth = valueAt(tab.t(), v, tab.t()[r] + p.horizon_s);
+      const double truth = interpolateAt(tab.t(), v, tab.t()[r] + p.horizon_s);
       if (!std::isfinite(truth)) continue;
       const double e = pred[k][r] - truth;
       sse += e * e;
