@@ -103,6 +103,8 @@ ui::SourceHandle openRecording(const std::string& dir, std::string* error) {
     };
     h.position_s = [raw] { return raw->positionS(); };
     h.duration_s = raw->durationS();
+    h.recording_dir = dir;
+    h.recorded_unix_s = raw->info().recorded_unix_s;
     h.set_speed = [raw](double s) { raw->setSpeed(s); };
     h.source = std::move(p);
   } catch (const std::exception& e) {

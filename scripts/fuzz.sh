@@ -29,7 +29,7 @@ rm -rf "$SEEDS"
 mkdir -p "$SEEDS"/{pcd,recording,vxp,signals_csv,markers_csv,roi_json,tracker_csv,plus_sequence,igtl,prediction}
 W=$FUZZ_BUILD/work
 rm -rf "$W" && mkdir -p "$W"
-"$CLI" simulate "$W/rec" --seconds 0.2 --markers --tracker >/dev/null 2>&1
+"$CLI" simulate "$W/rec" --seconds 0.2 --markers --tracker --layout pcd >/dev/null 2>&1
 for enc in ascii binary binary_compressed; do
   "$CLI" export-pcd "$W/rec" "$W/pcd_$enc" --encoding "$enc" >/dev/null 2>&1
   cp "$(ls "$W/pcd_$enc"/*.pcd | head -1)" "$SEEDS/pcd/sim_$enc.pcd"

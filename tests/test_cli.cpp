@@ -49,6 +49,10 @@ TEST(Cli, SimulateInfoSignalsEndToEnd) {
   ASSERT_EQ(s.code, 0) << s.err;
   Json js = s.last();
   EXPECT_EQ(js.at("frames").number(), 300);
+  // The compact layout by default, as every recording tofgate writes (issue 30, DESIGN.md).
+  EXPECT_EQ(js.at("layout").string(), "depth16");
+  EXPECT_TRUE(std::filesystem::exists(dir + "/rec/depth/frame_000299.png"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/rec/frame_000000.pcd"));
   EXPECT_TRUE(std::filesystem::exists(dir + "/rec/truth.csv"));
   // markers.csv in the markers CSV of register (frame 0's markers), the same as frame 0 of markers_truth.csv
   const std::vector<Marker> m0 = readMarkersCsv(dir + "/rec/markers.csv");

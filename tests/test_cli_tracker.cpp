@@ -222,7 +222,7 @@ namespace {
 // by camera_from_tracker, lies on the ToF surface at that pixel).
 TEST(CliTracker, SimulateWritesTheTrackerStreamAndItsTruth) {
   const std::string dir = test::freshDir("sim");
-  Result r = cli("simulate " + dir + " --seconds 8 --noise-mm 0 --tracker --seed 4");
+  Result r = cli("simulate " + dir + " --seconds 8 --noise-mm 0 --tracker --seed 4 --layout pcd");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(r.last().at("tracker").boolean());
   const TrackerRecording meas = readTrackerFile(dir + "/tracker.csv");
@@ -404,7 +404,7 @@ namespace {
 // cloud's time, are the registration's landmarks.
 TEST(CliTracker, RegisterWithTrackerLandmarks) {
   const std::string dir = test::freshDir("reglm");
-  Result r = cli("simulate " + dir + " --seconds 12 --tracker --seed 2");
+  Result r = cli("simulate " + dir + " --seconds 12 --tracker --seed 2 --layout pcd");
   ASSERT_EQ(r.code, 0) << r.err;
   // Exhale and inhale frames from the truth (abdomen minimum and maximum after 3 s).
   const auto truth = readCsv(dir + "/truth.csv");

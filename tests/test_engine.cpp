@@ -1,6 +1,7 @@
 // The threaded engine (issue 3 §3): results per frame, ring-buffer drops counted, ROI changes
 // from the next frame, a lost source, recording through the engine.
 
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -301,6 +302,57 @@ TEST(Engine, AWriteErrorStopsTheRecordingNotTheSignalsOrTheBeam) {
 
 namespace tofgate {
 namespace {
+
+// Issue 30 §5: a seek while paused shows the frame there at once (once: the player waits
+// again), and the loop back to the start is a new segment (a gap in stream time, as a seek),
+// not a step inside the curves.
+TEST(RecordingPlayer, ASeekWhilePausedShowsThatFrameOnceAndTheLoopIsANewSegment) {
+  const std::string dir = test::freshDir("player_seek") + "/rec";
+  SimulatedPatientConfig cfg;
+  cfg.realtime = false;
+  SimulatedPatientCamera sim(cfg);
+  {
+    RecordingWriterOptions wo;
+    wo.fps = cfg.fps;
+    wo.intrinsics = sim.intrinsics();
+    RecordingWriter w(dir, wo);
+    for (int k = 0; k < 40; ++k) w.append(sim.render(k));
+  }
+  RecordingPlayerOptions o;
+  o.loop = true;
+  o.realtime = false;
+  RecordingPlayer p(dir, o);
+  double last = NAN;
+  for (int i = 0; i < 45; ++i) {
+    FramePtr f = p.grabNow();
+    ASSERT_TRUE(f);
+    if (i == 40) EXPECT_GE(f->timestamp_s - last, RecordingPlayer::kSeekGapS) << "the loop is not a new segment";
+    else if (i > 0) EXPECT_NEAR(f->timestamp_s - last, 1.0 / cfg.fps, 1e-3) << i;
+    last = f->timestamp_s;
+  }
+  const Frame want = RecordingReader(dir).read(20);
+  size_t px = 0;
+  while (px < want.size() && !want.points[px].valid()) ++px;
+  ASSERT_LT(px, want.size());
+  p.setPaused(true);
+  p.seek(20);
+  FramePtr f = p.grabNow();  // paused, yet the sought frame comes at once
+  ASSERT_TRUE(f);
+  EXPECT_FLOAT_EQ(f->points[px].z, want.points[px].z);
+  EXPECT_GE(f->timestamp_s - last, RecordingPlayer::kSeekGapS);
+  // On the device thread: nothing while paused; one frame per seek; all again on play.
+  std::atomic<int> n{0};
+  ASSERT_TRUE(p.start([&](FramePtr) { ++n; }));
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  EXPECT_EQ(n.load(), 0) << "a paused player delivered frames";
+  p.seek(5);
+  ASSERT_TRUE(test::waitFor([&] { return n.load() >= 1; }, 5));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_EQ(n.load(), 1);
+  p.setPaused(false);
+  ASSERT_TRUE(test::waitFor([&] { return n.load() > 10; }, 10));
+  p.stop();
+}
 
 TEST(UsbDiscovery, MatchesKnownCamerasOnlyAndNeverCrashesWithoutUsb) {
   ASSERT_NE(matchCamera(0x1d27, 0x0601), nullptr);

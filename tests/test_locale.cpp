@@ -81,6 +81,7 @@ std::map<std::string, std::string> writeEverything(const std::string& dir) {
     wo.fps = 12.5;
     wo.layout = layout;
     wo.source = "simulated";
+    wo.recorded_unix_s = 1798165510;  // both runs the same date (tofgate.json's recorded_utc)
     wo.intrinsics = cam.intrinsics();
     RecordingWriter w(dir + "/rec_" + toString(layout), wo);
     for (int k = 0; k < 30; ++k) w.append(cam.render(k));

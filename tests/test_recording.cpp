@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <fstream>
 #include <thread>
 
@@ -14,6 +15,7 @@
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/engine/pipeline.h"
 #include "tofgate/fs_util.h"
+#include "tofgate/numbers.h"
 #include "tofgate/recording.h"
 #include "tofgate/tracker/tracker_csv.h"
 
@@ -60,6 +62,36 @@ TEST(Recording, WriteThenReadEveryFrame) {
   std::getline(ts, header);
   EXPECT_EQ(header, "frame,t");
   EXPECT_TRUE(fs::exists(dir + "/frame_000000.pcd"));
+  // When it was recorded (issue 30 §1: the playback banner shows it): tofgate.json's
+  // recorded_utc, the writer's start, within the seconds this test took.
+  const auto now = static_cast<std::int64_t>(std::time(nullptr));
+  EXPECT_LE(r.info().recorded_unix_s, now);
+  EXPECT_GE(r.info().recorded_unix_s, now - 60);
+  std::string meta;
+  ASSERT_TRUE(readWholeFile(dir + "/tofgate.json", meta, nullptr));
+  EXPECT_NE(meta.find("\"recorded_utc\": \"" + formatUtcIso(r.info().recorded_unix_s) + "\""), std::string::npos)
+      << meta;
+}
+
+TEST(Recording, UtcDatesRoundTripAndRejectWhatIsNotOne) {
+  EXPECT_EQ(formatUtcIso(0), "1970-01-01T00:00:00Z");
+  EXPECT_EQ(formatUtcIso(1798165510), "2026-12-25T02:25:10Z");
+  EXPECT_EQ(formatUtcIso(951782400), "2000-02-29T00:00:00Z");  // a leap day
+  for (std::int64_t t :
+       {std::int64_t(0), std::int64_t(951782399), std::int64_t(1798165510), std::int64_t(4102444800)}) {
+    std::int64_t back = -1;
+    ASSERT_TRUE(parseUtcIso(formatUtcIso(t), &back)) << t;
+    EXPECT_EQ(back, t);
+  }
+  std::int64_t x = 0;
+  for (const char* bad : {"", "2026-12-25 02:25:10Z", "2026-12-25T02:25:10", "2026-02-30T00:00:00Z",
+                          "2026-13-01T00:00:00Z", "2026-12-25T24:00:00Z", "2026-1a-25T02:25:10Z"})
+    EXPECT_FALSE(parseUtcIso(bad, &x)) << bad;
+  // A PCD directory of another tool (no tofgate.json): its first frame file's time.
+  const std::string d = test::freshDir("rec_undated");
+  writePcd(d + "/a.pcd", smallFrame(0), PcdEncoding::Binary);
+  const auto now = static_cast<std::int64_t>(std::time(nullptr));
+  EXPECT_NEAR(static_cast<double>(RecordingReader(d).info().recorded_unix_s), static_cast<double>(now), 60.0);
 }
 
 // Issue 16 §7: a recording is patient data: its directories 0700 and files 0600, whatever the

@@ -354,6 +354,63 @@ TEST(Session, BannerSaysTheMostImportantStateFirst) {
   EXPECT_EQ(sourceBanner(true, true, false, src, 0, nullptr).text, "TRACKING");
 }
 
+// Issue 30 §1: a recording's every state says PLAYBACK with its name and date, in the playback
+// colour (errors stay red); the title and the beam detail say so too.
+TEST(Session, PlaybackNeverPassesForALivePatient) {
+  SourceStatus src;
+  src.state = SourceState::Streaming;
+  EngineResult tracking;
+  tracking.state = PipelineState::Tracking;
+  const PlaybackInfo p{"session_0412", "2026-12-24 14:03"};
+  SourceBanner b = sourceBanner(true, true, false, src, 0.2, &tracking, &p);
+  EXPECT_EQ(b.text, "PLAYBACK - TRACKING - session_0412, recorded 2026-12-24 14:03");
+  EXPECT_EQ(b.color, kPlaybackColor);
+  EXPECT_EQ(sourceBanner(true, true, true, src, 5, &tracking, &p).text,
+            "PLAYBACK PAUSED - session_0412, recorded 2026-12-24 14:03");
+  src.state = SourceState::Finished;
+  EXPECT_EQ(sourceBanner(true, true, false, src, 9, &tracking, &p).text,
+            "PLAYBACK - END OF RECORDING - session_0412, recorded 2026-12-24 14:03");
+  src.state = SourceState::Error;
+  src.message = "frame_000007.png is truncated";
+  b = sourceBanner(true, true, false, src, 0, &tracking, &p);
+  EXPECT_EQ(b.text, "PLAYBACK - SOURCE ERROR: frame_000007.png is truncated - session_0412, recorded 2026-12-24 14:03");
+  EXPECT_EQ(b.color, "#c62828");
+  EXPECT_EQ(sourceBanner(false, true, false, src, 0, &tracking, &p).text, "NO SOURCE");
+  const PlaybackInfo undated{"x", ""};
+  src.state = SourceState::Streaming;
+  EXPECT_EQ(sourceBanner(true, true, false, src, 0.2, &tracking, &undated).text, "PLAYBACK - TRACKING - x");
+  for (const std::string& live : {"TRACKING", "NO SOURCE"}) EXPECT_NE(live.find("PLAYBACK"), 0u);
+  EXPECT_EQ(workstationTitle(nullptr), "tofgate - respiratory surface monitoring");
+  EXPECT_EQ(workstationTitle(&p),
+            "tofgate - PLAYBACK of session_0412 (recorded 2026-12-24 14:03) - not a live patient");
+  EXPECT_EQ(playbackBeamDetail("abdomen - amplitude-percent 0-30 %"),
+            "PLAYBACK: the recording's beam decision, no beam is controlled - abdomen - amplitude-percent 0-30 %");
+}
+
+// Issue 30 §3: quitting asks only when it would end live gating or a recording, and says which.
+TEST(Session, QuitQuestionNamesWhatQuittingEnds) {
+  EngineStatus st;
+  EngineResult r;
+  EXPECT_EQ(quitQuestion(st, &r, true), "");  // nothing gated, nothing recorded
+  RoiGating g;
+  g.roi = "abdomen";
+  g.gated = true;
+  r.gating.push_back(g);
+  r.beam.on = true;
+  EXPECT_EQ(quitQuestion(st, &r, true), "Quit tofgate? This stops gating on abdomen (beam ON now).");
+  EXPECT_EQ(quitQuestion(st, &r, false), "");  // a recording's gating controls no beam
+  EXPECT_EQ(quitQuestion(st, nullptr, true), "");
+  st.recording = true;
+  st.recorded_frames = 101;
+  st.recording_dir = "/data/rec1";
+  r.beam.on = false;
+  EXPECT_EQ(quitQuestion(st, &r, true),
+            "Quit tofgate? This stops gating on abdomen (beam HOLD now) and the recording (101 frames in /data/rec1, "
+            "closed intact).");
+  EXPECT_EQ(quitQuestion(st, &r, false),
+            "Quit tofgate? This stops the recording (101 frames in /data/rec1, closed intact).");
+}
+
 TEST(Session, BeamDetailNamesEveryChannelThatDecides) {
   EngineResult r;
   EXPECT_EQ(beamDetail(r, {}), "");  // no channel decided

@@ -1,4 +1,6 @@
 // Accuracy of the respiratory signals against the simulator's ground truth (issue 3 §5).
+#include <algorithm>
+#include <cmath>
 #include <memory>
 
 #include "sim_limits.h"
@@ -51,6 +53,55 @@ SimRun runSim(SimulatedPatientConfig cfg, double seconds, bool calibrate_table, 
     }
   }
   return r;
+}
+
+// Issue 30 §2: a new ROI set keeps the signal of every ROI whose name and outline it keeps -
+// the abdomen's samples stay valid and continuous through an ROI drawn and one moved elsewhere -
+// while the ROI that changed (the thorax, moved) starts afresh (it settles again).
+TEST(Signals, AnRoiEditRestartsOnlyTheRoisItChanged) {
+  SimulatedPatientConfig cfg;
+  cfg.realtime = false;
+  cfg.breathing.seed = 7;
+  SimulatedPatientCamera cam(cfg);
+  SignalPipeline pipe;
+  int k = 0;
+  std::shared_ptr<EngineResult> res;
+  auto step = [&] { return res = pipe.process(std::make_shared<const Frame>(cam.render(k++))); };
+  auto valid = [&](const char* n) {
+    const RoiSample* s = res->sample(n);
+    return s && s->m.valid;
+  };
+  while (k < 200 && !(step(), valid("abdomen") && valid("thorax"))) {
+  }
+  ASSERT_TRUE(valid("abdomen") && valid("thorax")) << "no valid signals after " << k << " frames";
+  for (int i = 0; i < 25; ++i) step();
+  std::vector<Roi> rois = res->rois;
+  ASSERT_EQ(rois.size(), 2u);
+  const std::uint64_t v0 = res->roi_version;
+  // Draw a third ROI: thorax and abdomen go on.
+  rois.push_back(Roi::rect("roi1", 30, 30, 40, 30));
+  double last_ab = res->sample("abdomen")->m.height_mm;
+  pipe.setRois(rois);
+  for (int i = 0; i < 5; ++i) {
+    step();
+    ASSERT_TRUE(valid("abdomen") && valid("thorax")) << "frame " << i << " after drawing roi1";
+    EXPECT_LT(std::fabs(res->sample("abdomen")->m.height_mm - last_ab), 3.0);  // continuous (25 fps)
+    last_ab = res->sample("abdomen")->m.height_mm;
+  }
+  EXPECT_GT(res->roi_version, v0);
+  EXPECT_FALSE(valid("roi1"));  // the new one learns its surface first
+  // Move the thorax by 3 px: it restarts, the abdomen does not.
+  const auto th = std::find_if(rois.begin(), rois.end(), [](const Roi& r) { return r.name == "thorax"; });
+  ASSERT_NE(th, rois.end());
+  for (auto& p : th->polygon) p.y() += 3;
+  pipe.setRois(rois);
+  step();
+  EXPECT_FALSE(valid("thorax")) << "the moved ROI kept its old signal";
+  EXPECT_TRUE(valid("abdomen"));
+  EXPECT_LT(std::fabs(res->sample("abdomen")->m.height_mm - last_ab), 3.0);
+  // Within a few seconds every ROI measures again.
+  for (int i = 0; i < 150 && !(valid("thorax") && valid("roi1")); ++i) step();
+  EXPECT_TRUE(valid("thorax") && valid("roi1") && valid("abdomen"));
 }
 
 struct Case {

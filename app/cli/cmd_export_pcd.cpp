@@ -27,6 +27,7 @@ int runExportPcd(const Command& a) {
   wo.encoding = enc;
   wo.fps = rec.info().fps;
   wo.intrinsics = rec.info().intrinsics;
+  wo.recorded_unix_s = rec.info().recorded_unix_s;  // the export is the same session
   wo.source = rec.info().source.empty() ? std::string("export-pcd of ") + in : rec.info().source;
   RecordingWriter w(out, wo);
   for (size_t k = 0; k < rec.size(); ++k) {

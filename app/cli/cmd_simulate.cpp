@@ -92,7 +92,8 @@ int runSimulate(const Command& a) {
   wo.fps = cfg.fps;
   wo.source = std::string("tofgate-cli simulate (") + toString(cfg.breathing.pattern) + ")";
   wo.intrinsics = cam.intrinsics();
-  // The PCD layout by default (DESIGN.md: opens in pcl_viewer/CloudCompare); depth16 on request.
+  // The compact layout by default, as every recording tofgate writes (DESIGN.md); `--layout pcd`
+  // for pcl_viewer and CloudCompare (or `export-pcd` afterwards).
   if (!parseRecordingLayout(a.get("layout"), &wo.layout) || wo.layout == RecordingLayout::Auto)
     throw UsageError("--layout must be pcd or depth16");
   RecordingWriter writer(out, wo);
@@ -158,7 +159,8 @@ void addSimulate(Commands& cli) {
       .option("--height-m", "H", "camera height above the table, m (0.8..2.0)", "1.2")
       .option("--breathing-scale", "S", "breathing amplitude factor (0..5)", "1")
       .option("--trace", "FILE", "breathe this t,value trace (CSV, s and mm) instead of the model")
-      .option("--layout", "pcd|depth16", "pcd: one PCD per frame; depth16: 16-bit depth and amplitude PNGs", "pcd")
+      .option("--layout", "pcd|depth16", "depth16: 16-bit depth and amplitude PNGs (compact); pcd: one PCD per frame",
+              "depth16")
       .flag("--markers", "skin markers: markers.csv (frame 0) and markers_truth.csv (every frame)")
       .flag("--static", "no breathing")
       .flag("--empty-table", "the table without the patient (for --table of signals and monitor)")

@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -172,6 +173,8 @@ bool readMetadata(RecordingInfo& info, const std::string& directory, double defa
         meta_fps = true;
       }
       info.source = meta.stringOr("source", "");
+      std::int64_t rec = 0;
+      if (parseUtcIso(meta.stringOr("recorded_utc", ""), &rec)) info.recorded_unix_s = rec;
       const std::string kind = meta.stringOr("amplitude_kind", "tof");
       info.amplitude_kind = kind == "none"        ? AmplitudeKind::None
                             : kind == "luminance" ? AmplitudeKind::Luminance
@@ -289,6 +292,10 @@ RecordingReader::RecordingReader(const std::string& directory, double default_fp
   listFrames(info_, directory);
   const bool meta_fps = readMetadata(info_, directory, default_fps);
   checkFrames(info_);
+  // Another tool's recording (no recorded_utc): its first frame file's time.
+  struct stat st {};
+  if (info_.recorded_unix_s == 0 && ::stat(info_.files.front().c_str(), &st) == 0)
+    info_.recorded_unix_s = static_cast<std::int64_t>(st.st_mtime);
   readTimestamps(info_, directory, meta_fps);
 }
 
@@ -341,7 +348,9 @@ Frame RecordingReader::read(size_t k) const {
 }
 
 RecordingWriter::RecordingWriter(const std::string& directory, RecordingWriterOptions options)
-    : dir_(directory), opt_(std::move(options)) {
+    : dir_(directory),
+      opt_(std::move(options)),
+      started_unix_s_(opt_.recorded_unix_s > 0 ? opt_.recorded_unix_s : static_cast<std::int64_t>(std::time(nullptr))) {
   std::string err;
   if (isDirectory(directory)) {
     std::error_code ec;
@@ -372,6 +381,7 @@ void RecordingWriter::writeMetadata() {
   meta.set("layout", toString(layout_));
   meta.set("fps", opt_.fps);
   meta.set("source", opt_.source);
+  meta.set("recorded_utc", formatUtcIso(started_unix_s_));
   if (intrinsics_.valid()) {
     Json in = Json::object();
     in.set("fx", intrinsics_.fx);

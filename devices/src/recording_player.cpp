@@ -14,6 +14,7 @@ RecordingPlayer::~RecordingPlayer() { stop(); }
 std::string RecordingPlayer::name() const { return "Recording " + reader_.info().directory; }
 
 void RecordingPlayer::setPaused(bool p) {
+  if (p) paused_gen_ = seek_gen_.load();  // pausing alone shows nothing new
   paused_ = p;
   reanchor_ = true;
 }
@@ -43,20 +44,31 @@ bool RecordingPlayer::doOpen(std::string* error) {
 
 DepthSource::GrabResult RecordingPlayer::doGrab(Frame& out, std::string* error) {
   using namespace std::chrono;
+  // Paused: nothing, unless a seek came since - its frame is shown once, unpaced.
+  bool step = false;
   if (paused_) {
-    pause(milliseconds(20));
-    return GrabResult::Again;
+    const std::uint64_t g = seek_gen_;
+    if (g == paused_gen_) {
+      pause(milliseconds(20));
+      return GrabResult::Again;
+    }
+    paused_gen_ = g;
+    step = true;
   }
   const std::uint64_t gen = seek_gen_;
   size_t k = pos_;
   if (k >= reader_.size()) {
     if (!opt_.loop) return GrabResult::End;
-    time_offset_s_ += reader_.info().durationS() + 1.0 / reader_.info().fps;
+    // Back to the start: a new segment after a gap, as a seek (time never runs backwards).
+    const double t0 = reader_.info().timestamps_s.front();
+    time_offset_s_ = std::isfinite(last_out_t_)
+                         ? last_out_t_ + kSeekGapS - t0
+                         : time_offset_s_ + reader_.info().durationS() + 1.0 / reader_.info().fps;
     pos_ = k = 0;
     reanchor_ = true;
   }
   const double t = reader_.info().timestamps_s[k];
-  if (opt_.realtime) {
+  if (opt_.realtime && !step) {
     if (reanchor_) {
       anchor_wall_ = steady_clock::now();
       anchor_t_ = t;

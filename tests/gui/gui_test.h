@@ -51,7 +51,9 @@
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/simulated_stereo_rig.h"
 #include "tofgate/fs_util.h"
+#include "tofgate/gating/gate_output.h"
 #include "tofgate/recording.h"
+#include "tofgate/session/workstation_status.h"
 #include "tofgate/signals_csv.h"
 #include "tofgate/stereo/rigid_json.h"
 #include "tofgate/tracker/tracker_calibration.h"
@@ -183,4 +185,10 @@ class GuiTest : public QObject {
   void trackerCalibrationCaptureGatingAndGreyedMarkers();
   void aboutBoxNamesTheVersionAndTheGitCommit();
   void headlessScreenshotIsNotBlank();
+  void playbackIsUnmistakableEverywhere();
+  void editingAnotherRoiDoesNotHoldTheGatedRoisBeam();
+  void aSeekWhilePausedMovesViewCurvesAndReadoutTogether();
+  void quitAsksWhileRecordingAndKeepsTheRecordingOnNo();
+  void aSecondStartRaisesTheFirstWorkstation();
+  void helpAndVersionAnswerWithoutADisplay();
 };

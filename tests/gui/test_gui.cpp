@@ -2,6 +2,8 @@
 // and its presets, exports, shortcuts, the About box, the headless screenshot; main().
 #include "gui_test.h"
 
+#include <sys/stat.h>
+
 void GuiTest::init() {
   QSettings().clear();  // every test starts from default settings
   w_ = std::make_unique<ui::MainWindow>(app::makeSourceFactory());
@@ -116,6 +118,32 @@ void GuiTest::exportsWriteValidPngSvgPdf() {
   QFile csv(d + "/s.csv");
   QVERIFY(csv.open(QIODevice::ReadOnly));
   QCOMPARE(csv.readLine().trimmed(), QByteArray("t,thorax_mm,abdomen_mm,gate"));
+  // Issue 30 §7: the 3-D view's PNG says what it shows - the session, the date and the colour
+  // legend in a strip above the view.
+  QVERIFY2(w_->export3d(d + "/v.png", QSize(640, 480), &err), qPrintable(err));
+  const QImage v(d + "/v.png");
+  QCOMPARE(v.width(), 640);
+  QVERIFY2(v.height() > 44 + 200, qPrintable(QString("%1 px high").arg(v.height())));  // the view under the strip
+  int dark = 0;
+  for (int y = 0; y < 44; ++y)
+    for (int x = 0; x < v.width(); ++x) dark += qGray(v.pixel(x, y)) < 100;
+  QVERIFY2(dark > 300, qPrintable(QString("%1 dark pixels of text above the view").arg(dark)));
+  // Every export is patient data, owner-only as the recordings are, whatever the umask (they
+  // were 0644).
+  const mode_t before = ::umask(022);
+  for (const char* f : {"p.png", "p.svg", "p.pdf", "s.csv", "v.png"}) QFile::remove(d + "/" + f);
+  QVERIFY(w_->exportPlots(d + "/p.png", QSize(600, 300), &err));
+  QVERIFY(w_->exportPlots(d + "/p.svg", QSize(600, 300), &err));
+  QVERIFY(w_->exportPlots(d + "/p.pdf", QSize(600, 300), &err));
+  QVERIFY(w_->plots()->exportCsv(d + "/s.csv", &err));
+  QVERIFY(w_->export3d(d + "/v.png", QSize(320, 240), &err));
+  ::umask(before);
+  for (const char* f : {"p.png", "p.svg", "p.pdf", "s.csv", "v.png"}) {
+    struct stat st {};
+    QCOMPARE(::stat(qPrintable(d + "/" + f), &st), 0);
+    QVERIFY2((st.st_mode & 0777) == 0600, qPrintable(QString("%1: %2").arg(f).arg(st.st_mode & 0777, 0, 8)));
+  }
+  QVERIFY(!QFile::exists(d + "/p.png.part"));
 }
 
 void GuiTest::surfaceViewIsNotBlankAndShowsRoiColours() {
@@ -192,7 +220,7 @@ void GuiTest::displayShowsEveryFrameWhenTheLoopKeepsUp() {
   const QString d = tmpDir("cadence");
   writeSimRecording(d + "/rec", 400, 8.0);
   QVERIFY(w_->connectRecording(d + "/rec"));
-  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK - TRACKING"), 30000);
   QVERIFY(waitRendersShown(5));  // the first draws (shader set-up) are done
   auto* sv = w_->surface();
   const auto frames0 = w_->engine().status().frames_processed;

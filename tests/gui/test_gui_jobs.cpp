@@ -17,7 +17,7 @@ void GuiTest::staysResponsiveWhileALongJobRuns() {
   // Live source: the recording played back in real time. A real camera costs the host little
   // CPU; the simulator's ray caster (~20 % of a core here) would measure the test bed instead.
   QVERIFY(w_->connectRecording(d + "/rec"));
-  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK - TRACKING"), 30000);
   QVERIFY(waitRendersShown(10));  // steady state: the 3-D view's first draws (shader set-up) are done
   w_->startAnalysis(d + "/rec", d + "/signals.csv");
   QVERIFY(w_->analysisRunning());

@@ -117,7 +117,7 @@ void GuiTest::markersPlacedInTheImageAndPickedOnTheSurface() {
   const QString d = tmpDir("markers");
   writeSimRecording(d + "/rec", 100);
   QVERIFY(w_->connectRecording(d + "/rec"));
-  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK - TRACKING"), 30000);
   auto* amp = w_->findChild<ui::AmplitudeView*>("amplitudeView");
   auto* sv = w_->findChild<ui::SurfaceView*>("surfaceView");
   QTRY_VERIFY_WITH_TIMEOUT(sv->markerCount() == 0, 5000);
@@ -173,4 +173,87 @@ void GuiTest::stereoCornersOverTheToFSurface() {
   shot.save(d + "/window_with_corners.png");
   w_->clearStereoCorners();
   QTRY_COMPARE_WITH_TIMEOUT(sv->overlayCount(), size_t(0), 5000);
+}
+
+namespace {
+/// Every gate decision of one ROI, from the engine thread.
+class DecisionLog : public GateOutput {
+ public:
+  explicit DecisionLog(std::string roi) : roi_(std::move(roi)) {}
+  std::string name() const override { return "test log"; }
+  void publish(const GateSample& s) override {
+    if (s.roi != roi_) return;
+    std::lock_guard<std::mutex> lk(mu_);
+    all_.push_back(s);
+  }
+  std::vector<GateSample> since(double t0) const {
+    std::lock_guard<std::mutex> lk(mu_);
+    std::vector<GateSample> out;
+    for (const GateSample& s : all_)
+      if (s.t_s >= t0) out.push_back(s);
+    return out;
+  }
+  bool everOn() const {
+    std::lock_guard<std::mutex> lk(mu_);
+    return std::any_of(all_.begin(), all_.end(), [](const GateSample& s) { return s.beam_on; });
+  }
+
+ private:
+  std::string roi_;
+  mutable std::mutex mu_;
+  std::vector<GateSample> all_;
+};
+}  // namespace
+
+// Issue 30 §2: drawing, moving and deleting another ROI restarts only that ROI's signal - the
+// gated abdomen's signal never breaks and its beam never holds for "no valid signal" or
+// "settling" (each edit held it for 6-7.5 s: every ROI's signal restarted).
+void GuiTest::editingAnotherRoiDoesNotHoldTheGatedRoisBeam() {
+  startSim();
+  auto log = std::make_shared<DecisionLog>("abdomen");
+  w_->engine().addGateOutput(log);
+  QTRY_VERIFY_WITH_TIMEOUT(log->everOn(), 60000);  // the abdomen's analysis has settled: the beam opens
+  auto* amp = w_->findChild<ui::AmplitudeView*>("amplitudeView");
+  QTRY_VERIFY_WITH_TIMEOUT(amp->rois().size() == 2, 10000);
+  const double t_edit = w_->engine().latest()->t_s;
+  auto drag = [&](QPointF p0, QPointF p1) {
+    const QPoint u = amp->toWidget(p0).toPoint(), v = amp->toWidget(p1).toPoint();
+    QTest::mousePress(amp, Qt::LeftButton, Qt::NoModifier, u);
+    QTest::mouseMove(amp, (u + v) / 2);
+    QTest::mouseMove(amp, v);
+    QTest::mouseRelease(amp, Qt::LeftButton, Qt::NoModifier, v);
+  };
+  // Draw roi1, wait until its own signal is valid.
+  amp->setMode(ui::AmplitudeView::Mode::DrawRect);
+  drag(QPointF(30, 30), QPointF(70, 60));
+  auto roi1Valid = [&] {
+    auto r = w_->engine().latest();
+    const RoiSample* s = r ? r->sample("roi1") : nullptr;
+    return s && s->m.valid;
+  };
+  QTRY_VERIFY_WITH_TIMEOUT(roi1Valid(), 15000);
+  // Move it (a drag inside it in Select mode), then delete it.
+  amp->setMode(ui::AmplitudeView::Mode::Select);
+  const std::uint64_t v_before_move = w_->engine().latest()->roi_version;
+  drag(QPointF(50, 45), QPointF(58, 50));
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->roi_version > v_before_move, 5000);
+  QTRY_VERIFY_WITH_TIMEOUT(roi1Valid(), 15000);
+  amp->setFocus();
+  QTest::keyClick(amp, Qt::Key_Delete);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->rois.size() == 2, 5000);
+  QVERIFY(waitFramesProcessed(50));  // 2 s on the simulated patient after the last edit
+  const std::vector<GateSample> after = log->since(t_edit);
+  QVERIFY2(after.size() > 50, qPrintable(QString("%1 decisions").arg(after.size())));  // > 2 s at 25 fps
+  int broken = 0;
+  QString first;
+  for (const GateSample& s : after) {
+    const bool bad = !std::isfinite(s.value_mm) || s.reason == GateReason::NotSettled ||
+                     s.reason == GateReason::InvalidSample || s.reason == GateReason::RoiMissing ||
+                     s.reason == GateReason::RoiEmpty || s.reason == GateReason::TooFewPoints;
+    if (bad && broken++ == 0) first = QString("t %1 s: %2").arg(s.t_s, 0, 'f', 2).arg(describe(s.reason));
+  }
+  QVERIFY2(broken == 0, qPrintable(QString("%1 of %2 abdomen decisions broken after the edits, first %3")
+                                       .arg(broken)
+                                       .arg(after.size())
+                                       .arg(first)));
 }

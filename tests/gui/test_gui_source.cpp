@@ -150,7 +150,7 @@ void GuiTest::seekWhilePlayingByMouseAndKeys() {
   const QString d = tmpDir("seek");
   writeSimRecording(d + "/rec", 500);  // 20 s
   QVERIFY(w_->connectRecording(d + "/rec"));
-  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK - TRACKING"), 30000);
   auto* slider = w_->findChild<QSlider*>("seekSlider");
   auto* readout = w_->findChild<QLabel*>("seekTime");
   QVERIFY(slider && readout && slider->isEnabled());
@@ -191,14 +191,14 @@ void GuiTest::seekWhilePlayingByMouseAndKeys() {
   QVERIFY2(slider->value() < 60, qPrintable(QString::number(slider->value())));
   const double t_home = w_->engine().latest()->t_s;
   QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->t_s > t_home + 0.5, 5000);
-  // A click on the track to the right of the handle pages forward (5 %).
-  const int v0 = slider->value();
-  QTest::mouseClick(slider, Qt::LeftButton, Qt::NoModifier, QPoint(slider->width() - 5, slider->height() / 2));
-  QTRY_VERIFY_WITH_TIMEOUT(slider->value() >= v0 + 45, 1000);
+  // A click on the track jumps there (issue 30 §5: it paged by 5 %).
+  QTest::mouseClick(slider, Qt::LeftButton, Qt::NoModifier, QPoint(slider->width() / 2, slider->height() / 2));
+  QTRY_VERIFY_WITH_TIMEOUT(slider->value() >= 420 && slider->value() <= 600, 1000);
   QVERIFY(waitFramesProcessed(12));
-  QVERIFY2(slider->value() >= v0 + 45, qPrintable(QString::number(slider->value())));
+  QVERIFY2(slider->value() >= 420 && slider->value() <= 700, qPrintable(QString::number(slider->value())));
+  QVERIFY2(readout->text().startsWith("0:09") || readout->text().startsWith("0:1"), qPrintable(readout->text()));
   // The analysis starts a new segment after the seek and settles again.
-  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 10000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK - TRACKING"), 10000);
 }
 
 void GuiTest::pausedPlaybackFreezesTheCurvesAndResumesDrawing() {
@@ -208,13 +208,13 @@ void GuiTest::pausedPlaybackFreezesTheCurvesAndResumesDrawing() {
   const QString d = tmpDir("pause");
   writeSimRecording(d + "/rec", 400);
   QVERIFY(w_->connectRecording(d + "/rec"));
-  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "TRACKING", 30000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK - TRACKING"), 30000);
   auto* play = w_->findChild<QPushButton*>("playPause");
   QVERIFY(play && play->isEnabled());
   QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->sampleCount(0) > 50, 10000);
   QTest::mouseClick(play, Qt::LeftButton);
   QVERIFY(play->isChecked());
-  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText() == "PLAYBACK PAUSED", 2000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK PAUSED - rec"), 2000);
   QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->frameless, 3000);  // the engine holds
   // (a frame that was in flight has been drawn)
   QVERIFY(waitGateDecisions(3));
@@ -343,7 +343,7 @@ void GuiTest::recordsTheSession() {
   const auto frozen = w_->engine().status().frames_processed;
   QVERIFY(waitGateDecisions(5));  // half a second of the engine's holds
   QCOMPARE(w_->engine().status().frames_processed, frozen);
-  QTRY_COMPARE_WITH_TIMEOUT(w_->sourceStateText(), QString("PLAYBACK PAUSED"), 2000);  // not "lost"
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK PAUSED - "), 2000);  // not "lost"
   play->click();
   QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().frames_processed > frozen + 3, 10000);
 }
@@ -385,4 +385,174 @@ void GuiTest::simulatorSettingsShowEditsUntilAppliedOrReverted() {
   QVERIFY(edited->isVisible());
   w_->disconnectSource();
   QVERIFY(!edited->isVisible());
+}
+
+// Issue 30 §1: a recording that plays can never pass for the patient on the couch - the state
+// bar says PLAYBACK with the recording's name and date in its own colour, the window title
+// says so, and the beam indicator says its decision is the recording's; back to live, none of it.
+void GuiTest::playbackIsUnmistakableEverywhere() {
+  const QString d = tmpDir("playback");
+  writeSimRecording(d + "/session_0412", 300);
+  QVERIFY(w_->connectRecording(d + "/session_0412"));
+  const QString today = QDate::currentDate().toString("yyyy-MM-dd");
+  QTRY_VERIFY2_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK - TRACKING - session_0412, recorded " + today),
+                            qPrintable(w_->sourceStateText()), 30000);
+  auto* state = w_->findChild<QLabel*>("sourceState");
+  QVERIFY(state->styleSheet().contains(kPlaybackColor));
+  QVERIFY2(w_->windowTitle().contains("PLAYBACK of session_0412") && w_->windowTitle().contains("not a live patient"),
+           qPrintable(w_->windowTitle()));
+  auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+  QVERIFY(beam->playback());
+  QVERIFY2(beam->headline().startsWith("PLAYBACK: BEAM "), qPrintable(beam->headline()));
+  QTRY_VERIFY_WITH_TIMEOUT(beam->detail().startsWith("PLAYBACK: the recording's beam decision"), 5000);
+  // Paused: still the recording's name.
+  auto* play = w_->findChild<QPushButton*>("playPause");
+  QTest::mouseClick(play, Qt::LeftButton);
+  QTRY_VERIFY2_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK PAUSED - session_0412"),
+                            qPrintable(w_->sourceStateText()), 3000);
+  w_->screenshot().save(d + "/playback.png");  // to look at
+  // Live again: no trace of playback.
+  startSim();
+  QVERIFY2(!w_->windowTitle().contains("PLAYBACK"), qPrintable(w_->windowTitle()));
+  QVERIFY(!beam->playback());
+  QVERIFY(!beam->headline().contains("PLAYBACK"));
+  QVERIFY(!state->styleSheet().contains(kPlaybackColor));
+}
+
+// Issue 30 §3: File > Quit (Ctrl+Q) while recording asks, with what it would end; "No" keeps
+// the window and the recording going, "Yes" quits with the recording closed intact. Without
+// gating or recording it quits at once.
+void GuiTest::quitAsksWhileRecordingAndKeepsTheRecordingOnNo() {
+  startSim();
+  QAction* quit = w_->findChild<QAction*>("quitAction");
+  QVERIFY(quit);
+  const QString d = tmpDir("quit") + "/rec";
+  QVERIFY(w_->startRecording(d));
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().recorded_frames >= 10, 20000);
+  answer_ = false;
+  quit->trigger();
+  QCOMPARE(questions_.size(), 1);
+  QVERIFY2(questions_[0].startsWith("Quit tofgate? This stops") && questions_[0].contains("the recording (") &&
+               questions_[0].contains(d),
+           qPrintable(questions_[0]));
+  QVERIFY(w_->isVisible());
+  const auto frames = w_->engine().status().recorded_frames;
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().recorded_frames > frames + 5, 10000);  // goes on
+  answer_ = true;
+  quit->trigger();
+  QCOMPARE(questions_.size(), 2);
+  QVERIFY(!w_->isVisible());
+  QVERIFY(!w_->engine().status().recording);
+  RecordingReader rec(d.toStdString());  // closed intact: every frame opens
+  QVERIFY(rec.size() > frames + 5);
+  // Nothing running that matters: no question.
+  w_->show();
+  QVERIFY(QTest::qWaitForWindowExposed(w_.get()));
+  quit->trigger();
+  QCOMPARE(questions_.size(), 2);
+  QVERIFY(!w_->isVisible());
+}
+
+namespace {
+QProcessEnvironment guiEnv(const QString& runtime_dir) {
+  QProcessEnvironment env = QProcessEnvironment::systemEnvironment();
+  env.insert("XDG_RUNTIME_DIR", runtime_dir);
+  return env;
+}
+}  // namespace
+
+// Issue 30 §3: a second start on the same login does not open a second workstation that gates
+// on its own: it raises the first one's window and exits, naming its pid.
+void GuiTest::aSecondStartRaisesTheFirstWorkstation() {
+  const QString run = tmpDir("instance");
+  QFile::setPermissions(run, QFile::ReadOwner | QFile::WriteOwner | QFile::ExeOwner);
+  QProcess first;
+  first.setProcessEnvironment(guiEnv(run));
+  first.start(TOFGATE_GUI_BIN, {"--source", "sim", "--quit-after", "60"});
+  QVERIFY(first.waitForStarted(10000));
+  QTRY_VERIFY_WITH_TIMEOUT(QFile::exists(run + "/tofgate-workstation.socket"), 30000);
+  QProcess second;
+  second.setProcessEnvironment(guiEnv(run));
+  second.start(TOFGATE_GUI_BIN, {"--source", "sim"});
+  QVERIFY(second.waitForFinished(20000));
+  const QString said = QString::fromUtf8(second.readAllStandardError());
+  QCOMPARE(second.exitCode(), 0);
+  QVERIFY2(said.contains(QString("already running (pid %1)").arg(first.processId())) && said.contains("raised"),
+           qPrintable(said));
+  QString first_err;
+  QTRY_VERIFY_WITH_TIMEOUT(
+      (first_err += QString::fromUtf8(first.readAllStandardError())).contains("a second start raised this window"),
+      10000);
+  QCOMPARE(first.state(), QProcess::Running);  // the first one goes on
+  first.terminate();
+  QVERIFY(first.waitForFinished(20000));
+  // Its lock went with it: a new start is the workstation again (it runs until told to quit).
+  QProcess third;
+  third.setProcessEnvironment(guiEnv(run));
+  third.start(TOFGATE_GUI_BIN, {"--source", "sim", "--quit-after", "2"});
+  QVERIFY(third.waitForFinished(60000));
+  QCOMPARE(third.exitCode(), 0);
+  QVERIFY(!QString::fromUtf8(third.readAllStandardError()).contains("already running"));
+}
+
+// Issue 30 §10: --help and --version answer without a display (over ssh, in a script); a start
+// without one says so in one line and exits 1 (it aborted with SIGABRT, exit 134).
+void GuiTest::helpAndVersionAnswerWithoutADisplay() {
+  QProcessEnvironment env = guiEnv(tmpDir("nodisplay"));
+  for (const char* v : {"DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM"}) env.remove(v);
+  auto run = [&](const QStringList& args, int* code, QString* out, QString* err) {
+    QProcess p;
+    p.setProcessEnvironment(env);
+    p.start(TOFGATE_GUI_BIN, args);
+    QVERIFY(p.waitForFinished(20000));
+    QCOMPARE(p.exitStatus(), QProcess::NormalExit);
+    *code = p.exitCode();
+    *out = QString::fromUtf8(p.readAllStandardOutput());
+    *err = QString::fromUtf8(p.readAllStandardError());
+  };
+  int code = -1;
+  QString out, err;
+  run({"--help"}, &code, &out, &err);
+  QCOMPARE(code, 0);
+  QVERIFY2(out.contains("--source") && out.contains("--quit-after"), qPrintable(out + err));
+  run({"--version"}, &code, &out, &err);
+  QCOMPARE(code, 0);
+  QVERIFY2(out.contains(QString::fromStdString(versionString())), qPrintable(out + err));
+  run({"--source", "sim"}, &code, &out, &err);
+  QCOMPARE(code, 1);
+  QVERIFY2(err.startsWith("tofgate: no display") && err.count('\n') == 1, qPrintable(err));
+}
+
+// Issue 30 §5: a seek while paused moves the 3-D view, the curves and the readout together (the
+// readout moved, view and curves stayed until play): the player shows the sought frame once -
+// a new segment - and waits again.
+void GuiTest::aSeekWhilePausedMovesViewCurvesAndReadoutTogether() {
+  const QString d = tmpDir("seek_paused");
+  writeSimRecording(d + "/rec", 500);  // 20 s
+  QVERIFY(w_->connectRecording(d + "/rec"));
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK - TRACKING"), 30000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->sampleCount(0) > 50, 10000);
+  auto* play = w_->findChild<QPushButton*>("playPause");
+  auto* slider = w_->findChild<QSlider*>("seekSlider");
+  auto* readout = w_->findChild<QLabel*>("seekTime");
+  QTest::mouseClick(play, Qt::LeftButton);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->sourceStateText().startsWith("PLAYBACK PAUSED"), 3000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest()->frameless, 3000);
+  QVERIFY(waitGateDecisions(3));
+  const auto n0 = w_->engine().status().frames_processed;
+  const double end0 = w_->plots()->viewEnd();
+  const auto renders0 = w_->surface()->rendersShown();
+  const QString before = readout->text();
+  QTest::mouseClick(slider, Qt::LeftButton, Qt::NoModifier,
+                    QPoint(slider->width() * 3 / 4, slider->height() / 2));  // 0:15 of 0:20
+  QTRY_VERIFY2_WITH_TIMEOUT(readout->text().startsWith("0:1"), qPrintable(before + " -> " + readout->text()), 2000);
+  QTRY_COMPARE_WITH_TIMEOUT(w_->engine().status().frames_processed, n0 + 1, 5000);  // that frame, once
+  QTRY_VERIFY2_WITH_TIMEOUT(w_->plots()->viewEnd() > end0 + 1.0,
+                            qPrintable(QString("curves end %1 -> %2").arg(end0).arg(w_->plots()->viewEnd())), 5000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->surface()->rendersShown() > renders0, 5000);
+  QVERIFY(waitGateDecisions(10));  // a second of the engine's holds: still paused, no more frames
+  QCOMPARE(w_->engine().status().frames_processed, n0 + 1);
+  QVERIFY(w_->sourceStateText().startsWith("PLAYBACK PAUSED"));
+  QTest::mouseClick(play, Qt::LeftButton);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().status().frames_processed > n0 + 10, 10000);
 }

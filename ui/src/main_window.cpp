@@ -6,7 +6,9 @@
 #include <Eigen/Core>
 #include <QApplication>
 #include <QCloseEvent>
+#include <QDateTime>
 #include <QFileDialog>
+#include <QFileInfo>
 #include <QInputDialog>
 #include <QLabel>
 #include <QListWidget>
@@ -24,6 +26,7 @@
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/beam_indicator.h"
 #include "tofgate/ui/cpu_time.h"
+#include "tofgate/ui/export_image.h"
 #include "tofgate/ui/registration_panel.h"
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
@@ -43,7 +46,7 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
       sources_(std::make_unique<SourceSession>(*engine_, factory_)),
       settings_() {  // organisation and application names from QApplication
   setObjectName("mainWindow");
-  setWindowTitle("tofgate - respiratory surface monitoring");
+  setWindowTitle(QString::fromStdString(workstationTitle(nullptr)));
   buildUi();
   buildMenus();
   (new WheelGuard(this))->install(this);  // the wheel scrolls the panel, never a setting
@@ -280,43 +283,90 @@ bool MainWindow::exportPlots(const QString& path, QSize size, QString* error) {
 }
 
 bool MainWindow::export3d(const QString& path, QSize size, QString* error) {
-  QImage img = surface_->snapshot(size.width(), size.height());
-  if (img.isNull() || !img.save(path)) {
-    if (error) *error = "cannot write " + path;
+  const QImage view = surface_->snapshot(size.width(), size.height());
+  if (view.isNull()) {
+    if (error) *error = "cannot write " + path + ": the 3-D view gave no image";
     return false;
   }
-  return true;
+  // What the image shows, above it (issue 30 §7: the PNG had no date, session or legend).
+  QImage img(view.width(), view.height() + 44, QImage::Format_RGB32);
+  img.fill(Qt::white);
+  {
+    QPainter p(&img);
+    p.drawImage(0, 44, view);
+    QFont f = font();
+    f.setPixelSize(14);
+    f.setBold(true);
+    p.setFont(f);
+    p.setPen(Qt::black);
+    const QRect line1(8, 2, img.width() - 16, 20), line2(8, 22, img.width() - 16, 20);
+    const QString source =
+        sources_->hasSource() ? QString::fromStdString(sources_->source().source->name()) : "no source";
+    p.drawText(line1, Qt::AlignLeft | Qt::AlignVCenter,
+               p.fontMetrics().elidedText("tofgate 3-D view - " + source, Qt::ElideMiddle, line1.width()));
+    f.setBold(false);
+    p.setFont(f);
+    p.drawText(line2, Qt::AlignLeft | Qt::AlignVCenter,
+               p.fontMetrics().elidedText(QDateTime::currentDateTime().toString("yyyy-MM-dd HH:mm:ss") +
+                                              "   colour: " + surface_->colourLegend() +
+                                              "   camera frame (x right, y down, z away from the camera)",
+                                          Qt::ElideRight, line2.width()));
+  }
+  return saveImagePrivate(img, path, error);
+}
+
+QString MainWindow::exportPath(const QString& title, const QString& file_name, const QString& filter) {
+  return QFileDialog::getSaveFileName(this, title, settings_.exportDir() + "/" + file_name, filter);
+}
+
+void MainWindow::exported(bool ok, const QString& path, const QString& err) {
+  if (!ok) {
+    QMessageBox::warning(this, "Export", err);
+    return;
+  }
+  settings_.setExportDir(QFileInfo(path).absolutePath());  // the next export starts there
+  statusBar()->showMessage("Exported " + path + " (owner-only, 0600)", 15000);
 }
 
 void MainWindow::exportPlotsDialog() {
-  const QString path =
-      QFileDialog::getSaveFileName(this, "Export plots", "signals.png", "PNG (*.png);;SVG (*.svg);;PDF (*.pdf)");
+  const QString path = exportPath("Export plots", "signals.png", "PNG (*.png);;SVG (*.svg);;PDF (*.pdf)");
   if (path.isEmpty()) return;
   bool ok = false;
   const int w = QInputDialog::getInt(this, "Export plots", "Width (px)", 1600, 200, 10000, 100, &ok);
   if (!ok) return;
   QString err;
-  if (!exportPlots(path, QSize(w, w * 3 / 8 * std::max(1, plots_->curveCount())), &err))
-    QMessageBox::warning(this, "Export", err);
+  exported(exportPlots(path, QSize(w, w * 3 / 8 * std::max(1, plots_->curveCount())), &err), path, err);
 }
 
 void MainWindow::export3dDialog() {
-  const QString path = QFileDialog::getSaveFileName(this, "Export 3-D view", "surface.png", "PNG (*.png)");
+  const QString path = exportPath("Export 3-D view", "surface.png", "PNG (*.png)");
   if (path.isEmpty()) return;
   QString err;
-  if (!export3d(path, QSize(), &err)) QMessageBox::warning(this, "Export", err);
+  exported(export3d(path, QSize(), &err), path, err);
 }
 
 void MainWindow::exportCsvDialog() {
-  const QString path = QFileDialog::getSaveFileName(this, "Export signals", "signals.csv", "CSV (*.csv)");
+  const QString path = exportPath("Export signals", "signals.csv", "CSV (*.csv)");
   if (path.isEmpty()) return;
   QString err;
-  if (!plots_->exportCsv(path, &err)) QMessageBox::warning(this, "Export", err);
+  exported(plots_->exportCsv(path, &err), path, err);
 }
 
 void MainWindow::saveSettings() { settings_.setWindow(saveGeometry(), saveState()); }
 
 void MainWindow::closeEvent(QCloseEvent* e) {
+  // The operator's quit (the window's close button, File > Quit) while gating or recording asks
+  // first; a programmatic close (--quit-after, tests) does not.
+  if (e->spontaneous() || operator_close_) {
+    const bool live = sources_->hasSource() && sources_->source().kind != "recording";
+    const ResultPtr r = engine_->latest();
+    const std::string q = quitQuestion(engine_->status(), engine_->running() ? r.get() : nullptr, live);
+    if (!q.empty() && !(confirm_ && confirm_(QString::fromStdString(q)))) {
+      e->ignore();
+      statusBar()->showMessage("Not quit: gating and recording go on", 5000);
+      return;
+    }
+  }
   saveSettings();
   disconnectSource();
   e->accept();

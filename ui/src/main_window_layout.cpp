@@ -255,7 +255,12 @@ QList<QAction*> MainWindow::buildFileMenu() {
     if (!out.isEmpty()) startAnalysis(dir, out);
   });
   file->addSeparator();
-  auto* quit = file->addAction("&Quit", this, [this] { close(); });
+  auto* quit = file->addAction("&Quit", this, [this] {
+    operator_close_ = true;  // asks first while gating or recording (closeEvent)
+    close();
+    operator_close_ = false;
+  });
+  quit->setObjectName("quitAction");
   quit->setShortcut(QKeySequence::Quit);
 
   return {open, sim, exp_plots, exp3d};

@@ -88,7 +88,7 @@ void MainWindow::buildRegistrationPanel() {
     if (pick_stage_ == 0) plots_->setPaused(pick_paused_before_);
   });
   confirm_ = [this](const QString& q) {
-    return QMessageBox::question(this, "Registration frame", q, QMessageBox::Yes | QMessageBox::No, QMessageBox::No) ==
+    return QMessageBox::question(this, "Please confirm", q, QMessageBox::Yes | QMessageBox::No, QMessageBox::No) ==
            QMessageBox::Yes;
   };
   updateRegistrationReadiness();

@@ -6,6 +6,7 @@
 #include <QDateTime>
 #include <QDir>
 #include <QDoubleSpinBox>
+#include <QFileInfo>
 #include <QLabel>
 #include <QListWidget>
 #include <QMenu>
@@ -42,6 +43,15 @@ bool MainWindow::startSource(SourceHandle h, const QString& connected, std::opti
     return false;
   }
   const SourceHandle& s = sources_->source();
+  playback_.reset();
+  if (s.kind == "recording") {
+    PlaybackInfo p;
+    p.name = QFileInfo(QString::fromStdString(s.recording_dir)).fileName().toStdString();
+    if (s.recorded_unix_s > 0)
+      p.recorded = QDateTime::fromSecsSinceEpoch(s.recorded_unix_s).toString("yyyy-MM-dd HH:mm").toStdString();
+    playback_ = p;
+  }
+  setWindowTitle(QString::fromStdString(workstationTitle(playback_ ? &*playback_ : nullptr)));
   unplug_action_->setEnabled(static_cast<bool>(s.set_unplugged));
   source_panel_->setPlayback(static_cast<bool>(s.seek_fraction), static_cast<bool>(s.set_paused),
                              static_cast<bool>(s.position_s), s.duration_s);
@@ -115,6 +125,8 @@ bool MainWindow::connectCamera(const CameraEntry& c) {
 void MainWindow::disconnectSource() {
   stopRecording();
   sources_->stop();
+  playback_.reset();
+  setWindowTitle(QString::fromStdString(workstationTitle(nullptr)));
   source_panel_->setSimulatorRunning(std::nullopt);
   std::lock_guard<std::mutex> lk(queue_mu_);
   queue_.clear();

@@ -19,13 +19,17 @@ void MainWindow::updateStatus(const EngineStatus& st, const ResultPtr& r) {
   auto setText = [](StatusText* l, const QString& t) { l->setText(t); };
   const double stale_s = steadyNowS() - last_result_wall_;
   const bool running = engine_->running(), has_source = sources_->hasSource();
+  const PlaybackInfo* playing = playback_ ? &*playback_ : nullptr;
   status_panel_->setBanner(
-      sourceBanner(running, has_source, source_panel_->playbackPaused(), st.source, stale_s, r.get()));
+      sourceBanner(running, has_source, source_panel_->playbackPaused(), st.source, stale_s, r.get(), playing));
   // The beam: only a live engine result can turn it on; no engine / no source = hold.
   const bool live = running && has_source && r;
   const BeamState b = live ? r->beam : BeamState{};
+  std::string detail = live ? beamDetail(*r, gating_.settings()) : std::string();
+  if (live && playing) detail = playbackBeamDetail(detail);
+  status_panel_->beam()->setPlayback(playing != nullptr);
   status_panel_->beam()->setState(live && b.on, live ? describe(b.reason) : "no source",
-                                  live ? QString::fromStdString(beamDetail(*r, gating_.settings())) : QString());
+                                  QString::fromStdString(detail));
   {
     const double now = steadyNowS();
     if (now - view_rate_t0_ >= 1.0) {

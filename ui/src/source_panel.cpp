@@ -7,12 +7,26 @@
 #include <QHBoxLayout>
 #include <QLabel>
 #include <QListWidget>
+#include <QProxyStyle>
 #include <QPushButton>
 #include <QSlider>
 #include <QTimer>
 #include <cmath>
 
 namespace tofgate::ui {
+
+namespace {
+/// A click on the seek track jumps there (issue 30 §5: it paged by 5 %, 1.2 s of a 23 s
+/// recording, where the operator clicked further on).
+class ClickJumpsStyle : public QProxyStyle {
+ public:
+  int styleHint(StyleHint hint, const QStyleOption* option = nullptr, const QWidget* widget = nullptr,
+                QStyleHintReturn* ret = nullptr) const override {
+    if (hint == QStyle::SH_Slider_AbsoluteSetButtons) return Qt::LeftButton;
+    return QProxyStyle::styleHint(hint, option, widget, ret);
+  }
+};
+}  // namespace
 
 QString clockText(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "--:--";
@@ -47,10 +61,13 @@ SourcePanel::SourcePanel(const SimSettings& saved, QWidget* parent) : QGroupBox(
   seek_slider_->setObjectName("seekSlider");
   seek_slider_->setRange(0, 1000);
   seek_slider_->setEnabled(false);
+  auto* jump = new ClickJumpsStyle;  // the application's style, but a click jumps
+  jump->setParent(seek_slider_);
+  seek_slider_->setStyle(jump);
   seek_slider_->setToolTip(
-      "Seek in the recording: drag, click the track, or with focus the arrow keys, "
+      "Seek in the recording: drag, click the track (it jumps there), or with focus the arrow keys, "
       "Page Up/Down, Home and End - while playing or paused");
-  seek_slider_->setPageStep(50);  // 5 % of the recording per click on the track / Page key
+  seek_slider_->setPageStep(50);  // 5 % of the recording per Page key
   seek_time_ = new QLabel("--:-- / --:--", this);
   seek_time_->setObjectName("seekTime");
   seek_time_->setToolTip("Recording time of the frame being played / length of the recording");

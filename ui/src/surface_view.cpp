@@ -490,4 +490,9 @@ size_t SurfaceView::markerCount() const {
   return p_->marker_points->GetPoints() ? static_cast<size_t>(p_->marker_points->GetNumberOfPoints()) : 0;
 }
 
+QString SurfaceView::colourLegend() const {
+  const char* t = p_->bar->GetTitle();
+  return t ? QString::fromUtf8(t) : QString();
+}
+
 }  // namespace tofgate::ui

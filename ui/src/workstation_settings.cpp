@@ -42,6 +42,8 @@ QString WorkstationSettings::recordingsDir() const {
   return s_.value("recording/dir", QDir::homePath() + "/tofgate-recordings").toString();
 }
 
+QString WorkstationSettings::exportDir() const { return s_.value("export/dir", QDir::homePath()).toString(); }
+
 std::vector<Roi> WorkstationSettings::rois() const {
   const QString json = s_.value("rois/json").toString();
   if (json.isEmpty()) return {};

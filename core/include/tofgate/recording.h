@@ -12,7 +12,8 @@
 //    `tofgate-cli export-pcd` turns it into the PCD layout.
 // Both have optional timestamps.csv (`frame,t`, t in seconds from the recording's start);
 // without it, frames are spaced by 1/fps. tofgate also writes tofgate.json (layout, fps,
-// size, intrinsics, source); other tools may ignore it.
+// size, intrinsics, source, recorded_utc: when the writer started, ISO 8601 UTC); other tools
+// may ignore it.
 //
 // The writer is crash-safe: each frame file is written to "<name>.part", fsynced and renamed
 // (depth16: the amplitude image first, then the depth image, which makes the frame exist),
@@ -71,6 +72,9 @@ struct RecordingInfo {
   std::string source;                                 ///< from tofgate.json when present
   AmplitudeKind amplitude_kind = AmplitudeKind::Tof;  ///< depth16: from tofgate.json
   double depth_unit_m = kDepth16UnitM;                ///< depth16: from tofgate.json
+  /// When it was recorded (s since 1970 UTC): tofgate.json's recorded_utc, else the first frame
+  /// file's modification time; 0 when neither is known.
+  std::int64_t recorded_unix_s = 0;
   double durationS() const { return timestamps_s.empty() ? 0.0 : timestamps_s.back() - timestamps_s.front(); }
 };
 
@@ -96,6 +100,9 @@ struct RecordingWriterOptions {
   int png_level = 1;  ///< depth16: zlib level 0..9 (1: 4 % larger than 6, 1.6x faster)
   std::string source = "unknown";
   CameraIntrinsics intrinsics;
+  /// tofgate.json's recorded_utc (s since 1970 UTC); 0: when the writer starts. export-pcd keeps
+  /// the original's.
+  std::int64_t recorded_unix_s = 0;
 };
 
 class RecordingWriter {
@@ -124,6 +131,7 @@ class RecordingWriter {
   void writePng16(const png16::Image& img, const char* subdir, const std::string& stem);
   std::string dir_;
   RecordingWriterOptions opt_;
+  std::int64_t started_unix_s_ = 0;  ///< tofgate.json's recorded_utc
   RecordingLayout layout_ = RecordingLayout::Pcd;
   CameraIntrinsics intrinsics_;
   AmplitudeKind amplitude_kind_ = AmplitudeKind::Tof;

@@ -39,12 +39,46 @@ void SignalPipeline::reset() {
   frames_since_planes_ = 0;
 }
 
+namespace {
+/// The same ROI: name, kind and outline (to 1e-6 px: a set that went through the settings' JSON).
+bool sameRoi(const Roi& a, const Roi& b) {
+  if (a.name != b.name || a.is_rect != b.is_rect || a.polygon.size() != b.polygon.size()) return false;
+  for (size_t i = 0; i < a.polygon.size(); ++i)
+    if ((a.polygon[i] - b.polygon[i]).cwiseAbs().maxCoeff() > 1e-6) return false;
+  return true;
+}
+}  // namespace
+
 void SignalPipeline::setRois(std::vector<Roi> rois) {
   auto_rois_ = rois.empty();
+  // Unchanged ROIs keep their mask and signal; the others start afresh (the masks are drawn at
+  // the next frame's size if none were made yet).
+  const bool have_masks = !rois_.empty() && roi_masks_.size() == rois_.size() && signals_.size() == rois_.size();
+  std::vector<std::vector<std::uint8_t>> masks;
+  std::vector<RoiSignal> sigs;
+  bool ratio_inputs_changed = !have_masks;
+  if (have_masks) {
+    for (const Roi& roi : rois) {
+      size_t j = 0;
+      while (j < rois_.size() && !sameRoi(rois_[j], roi)) ++j;
+      if (j < rois_.size()) {
+        masks.push_back(std::move(roi_masks_[j]));
+        sigs.push_back(std::move(signals_[j]));
+        rois_[j].name.clear();  // taken (two equal ROIs in the new set: the second starts afresh)
+      } else {
+        masks.push_back(roi.rasterize(mask_w_, mask_h_));
+        sigs.emplace_back(cfg_.roi_signal);
+        ratio_inputs_changed |= roi.name == "thorax" || roi.name == "abdomen";
+      }
+    }
+    for (const Roi& old : rois_)  // a thorax or abdomen that went: the ratio's inputs changed
+      ratio_inputs_changed |= old.name == "thorax" || old.name == "abdomen";
+  }
   rois_ = std::move(rois);
-  roi_masks_.clear();
-  signals_.clear();
-  ratio_.reset();
+  roi_masks_ = std::move(masks);
+  signals_ = std::move(sigs);
+  if (rois_.empty()) roi_masks_.clear(), signals_.clear();
+  if (ratio_inputs_changed) ratio_.reset();
   ++roi_version_;
 }
 

@@ -8,9 +8,47 @@
 
 namespace tofgate {
 
+namespace {
+SourceBanner liveBanner(bool paused, const SourceStatus& src, double stale_s, const EngineResult* r);
+}  // namespace
+
 SourceBanner sourceBanner(bool running, bool has_source, bool paused, const SourceStatus& src, double stale_s,
-                          const EngineResult* r) {
+                          const EngineResult* r, const PlaybackInfo* playback) {
   if (!running || !has_source) return {"NO SOURCE", "#555555"};
+  const SourceBanner live = liveBanner(paused, src, stale_s, r);
+  if (!playback) return live;
+  const std::string what = playback->name + (playback->recorded.empty() ? "" : ", recorded " + playback->recorded);
+  const bool error = live.color == "#c62828";
+  if (paused) return {"PLAYBACK PAUSED - " + what, kPlaybackColor};
+  return {"PLAYBACK - " + live.text + " - " + what, error ? live.color : kPlaybackColor};
+}
+
+std::string workstationTitle(const PlaybackInfo* p) {
+  if (!p) return "tofgate - respiratory surface monitoring";
+  return "tofgate - PLAYBACK of " + p->name + (p->recorded.empty() ? "" : " (recorded " + p->recorded + ")") +
+         " - not a live patient";
+}
+
+std::string playbackBeamDetail(const std::string& detail) {
+  return "PLAYBACK: the recording's beam decision, no beam is controlled" + (detail.empty() ? "" : " - " + detail);
+}
+
+std::string quitQuestion(const EngineStatus& st, const EngineResult* r, bool live_source) {
+  std::string gating;
+  if (live_source && r)
+    for (const RoiGating& g : r->gating)
+      if (g.gated) gating += (gating.empty() ? "" : ", ") + g.roi;
+  if (gating.empty() && !st.recording) return {};
+  std::string q = "Quit tofgate? This stops ";
+  if (!gating.empty()) q += "gating on " + gating + " (beam " + (r->beam.on ? "ON" : "HOLD") + " now)";
+  if (!gating.empty() && st.recording) q += " and ";
+  if (st.recording)
+    q += "the recording (" + std::to_string(st.recorded_frames) + " frames in " + st.recording_dir + ", closed intact)";
+  return q + ".";
+}
+
+namespace {
+SourceBanner liveBanner(bool paused, const SourceStatus& src, double stale_s, const EngineResult* r) {
   if (paused) return {"PLAYBACK PAUSED", "#6d4c41"};
   if (src.state == SourceState::Lost || (src.state == SourceState::Streaming && stale_s > 1.0))
     return {"SOURCE LOST - no frames for " + formatFixed(stale_s, 1) + " s", "#c62828"};
@@ -20,6 +58,7 @@ SourceBanner sourceBanner(bool running, bool has_source, bool paused, const Sour
     return {"SETTLING - " + (r->state_message.empty() ? std::string(toString(r->state)) : r->state_message), "#ef6c00"};
   return {"TRACKING", "#2e7d32"};
 }
+}  // namespace
 
 std::string beamDetail(const EngineResult& r, const std::map<std::string, GateConfig>& settings) {
   const BeamState& b = r.beam;

@@ -97,7 +97,10 @@ class SignalPipeline {
  public:
   explicit SignalPipeline(PipelineConfig cfg = {});
   std::shared_ptr<EngineResult> process(const FramePtr& frame);
-  /// Replaces the ROI set (empty: automatic). Applies from the next frame.
+  /// Replaces the ROI set (empty: automatic). Applies from the next frame. An ROI whose name and
+  /// outline are unchanged keeps its signal (its reference surface, its history): an edit
+  /// restarts only the ROIs it drew, moved, resized or renamed (issue 30 §2 - editing one ROI
+  /// held the beam on the gated one for 6-7.5 s).
   void setRois(std::vector<Roi> rois);
   std::vector<Roi> rois() const { return rois_; }
   std::uint64_t roiVersion() const { return roi_version_; }

@@ -54,6 +54,8 @@ struct SourceHandle {
   std::function<double()> position_fraction;
   std::function<double()> position_s;  ///< recording time of the next frame (s from its start)
   double duration_s = 0;               ///< recording length (s)
+  std::string recording_dir;           ///< a recording: its directory (shown while it plays)
+  std::int64_t recorded_unix_s = 0;    ///< a recording: when it was recorded (0: unknown)
   std::function<void(double)> set_speed;
   /// The source's own markers (tracker / simulated skin markers) at a frame of its stream:
   /// ids and positions (m, camera frame). Empty function: the source has none.

@@ -17,12 +17,34 @@ struct SourceBanner {
   std::string text;
   std::string color;
 };
+/// A recording played back instead of the patient on the couch (issue 30 §1).
+struct PlaybackInfo {
+  std::string name;      ///< the recording's directory name
+  std::string recorded;  ///< when it was recorded, as the operator reads it ("2026-12-24 14:03"); may be empty
+};
 /// In this order: "NO SOURCE" (engine stopped or no source), "PLAYBACK PAUSED", "SOURCE LOST -
 /// no frames for X.X s" (lost, or streaming without a new frame for over 1 s), "END OF
 /// RECORDING", "SOURCE ERROR: <message>", "SETTLING - <why>" (the latest result not tracking),
 /// "TRACKING". stale_s: seconds since the last new frame.
+/// With `playback` (a recording plays) every state but NO SOURCE reads "PLAYBACK - <state> -
+/// <name>, recorded <date>" ("PLAYBACK PAUSED - <name>, ..." when paused) in the playback
+/// colour (purple, kPlaybackColor), errors in red: a recording never passes for the patient.
 SourceBanner sourceBanner(bool running, bool has_source, bool playback_paused, const SourceStatus& source,
-                          double stale_s, const EngineResult* latest);
+                          double stale_s, const EngineResult* latest, const PlaybackInfo* playback = nullptr);
+/// The playback banner's colour: no live state uses it.
+inline constexpr const char* kPlaybackColor = "#6a1b9a";
+/// The window title: "tofgate - respiratory surface monitoring", or "tofgate - PLAYBACK of
+/// <name> (recorded <date>) - not a live patient" while a recording plays.
+std::string workstationTitle(const PlaybackInfo* playback);
+/// What a beam decision on a recording means, for the beam indicator's detail: "PLAYBACK - the
+/// beam decision of the recording, no beam is controlled"... prefixed to `detail`.
+std::string playbackBeamDetail(const std::string& detail);
+
+/// What quitting would end, as a question for the operator (issue 30 §3): empty when nothing
+/// runs that matters (no live gating - a beam channel gated on a live source - and no
+/// recording); else "Quit tofgate? This stops gating on <roi> (beam ON now) and the recording
+/// (N frames in DIR, closed intact)."
+std::string quitQuestion(const EngineStatus& st, const EngineResult* latest, bool live_source);
 
 /// The beam indicator's detail: "<channel> - <mode> <window> - duty N % - BASELINE DRIFT X mm -
 /// also gated: <others> (holding)"; empty when no channel decided.

@@ -36,6 +36,10 @@ class RecordingPlayer : public DepthSource {
   bool paused() const override { return paused_; }
   /// Moves to a frame, while playing or paused: the next delivered frame is that one. The
   /// stream time stays monotonic: it continues kSeekGapS after the last delivered frame.
+  /// Paused, the player delivers that one frame and waits again: view, curves and readout move
+  /// to the seek together (issue 30 §5: they stayed at the old position until play).
+  /// A loop back to the start is a discontinuity too: the stream time goes on kSeekGapS after
+  /// the last frame (the curves and the analysis start a new segment, no step inside a curve).
   void seek(size_t frame);
   size_t position() const { return pos_; }
   /// Recording time of the next frame, from the recording's first frame (s).
@@ -61,6 +65,7 @@ class RecordingPlayer : public DepthSource {
   double last_out_t_ = NAN;
   std::atomic<std::uint64_t> seek_gen_{0};
   std::uint64_t delivered_gen_ = 0;
+  std::atomic<std::uint64_t> paused_gen_{0};  ///< the seek whose frame a paused player has shown
 };
 
 }  // namespace tofgate

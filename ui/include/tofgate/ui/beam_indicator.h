@@ -1,6 +1,8 @@
 #pragma once
 // BeamIndicator: the beam state as a large, unambiguous, paint-only block: green "BEAM ON"
-// or red "BEAM HOLD" with the closure reason underneath (and the gating ROI and mode).
+// or red "BEAM HOLD" with the closure reason underneath (and the gating ROI and mode). While a
+// recording plays it says "PLAYBACK: BEAM ON/HOLD" inside a purple frame: the decision of the
+// recording, no beam controlled (issue 30 §1).
 // Paint-only like StatusText: a new state never re-lays out the window.
 #include <QPainter>
 #include <QWidget>
@@ -22,10 +24,16 @@ class BeamIndicator : public QWidget {
     setToolTip(detail.isEmpty() ? reason : reason + "\n" + detail);
     update();
   }
+  void setPlayback(bool playback) {
+    if (playback == playback_) return;
+    playback_ = playback;
+    update();
+  }
+  bool playback() const { return playback_; }
   bool beamOn() const { return on_; }
   const QString& reason() const { return reason_; }
   const QString& detail() const { return detail_; }
-  QString headline() const { return on_ ? "BEAM ON" : "BEAM HOLD"; }
+  QString headline() const { return QString(playback_ ? "PLAYBACK: " : "") + (on_ ? "BEAM ON" : "BEAM HOLD"); }
 
  protected:
   void paintEvent(QPaintEvent*) override {
@@ -33,7 +41,13 @@ class BeamIndicator : public QWidget {
     p.setRenderHint(QPainter::Antialiasing);
     p.setPen(Qt::NoPen);
     p.setBrush(on_ ? QColor("#2e7d32") : QColor("#c62828"));
-    p.drawRoundedRect(rect().adjusted(1, 1, -1, -1), 6, 6);
+    if (playback_) {
+      p.setPen(QPen(QColor("#6a1b9a"), 6));  // kPlaybackColor (session/workstation_status.h)
+      p.drawRoundedRect(rect().adjusted(3, 3, -3, -3), 6, 6);
+      p.setPen(Qt::NoPen);
+    } else {
+      p.drawRoundedRect(rect().adjusted(1, 1, -1, -1), 6, 6);
+    }
     p.setPen(Qt::white);
     QFont f = font();
     f.setBold(true);
@@ -60,6 +74,7 @@ class BeamIndicator : public QWidget {
   }
 
   bool on_ = false;
+  bool playback_ = false;
   QString reason_ = "gating not configured";
   QString detail_;
 };

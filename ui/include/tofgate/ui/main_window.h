@@ -26,6 +26,7 @@
 #include "tofgate/session/gating_session.h"
 #include "tofgate/session/registration_session.h"
 #include "tofgate/session/source_session.h"
+#include "tofgate/session/workstation_status.h"
 #include "tofgate/stereo/corner_overlay.h"
 #include "tofgate/ui/tracker_panel.h"
 #include "tofgate/ui/workstation_settings.h"
@@ -222,10 +223,19 @@ class MainWindow : public QMainWindow {
   class GatingPanel* gating_panel_ = nullptr;  ///< shows and edits gating_
   /// Starts the engine on a new source (the saved ROIs applied); false with the reason in
   /// last_start_error_ and the status bar.
+  /// The save dialog of an export, starting in the last export's folder.
+  QString exportPath(const QString& title, const QString& file_name, const QString& filter);
+  /// After an export: its path in the status bar and the folder kept, or the error in a box.
+  void exported(bool ok, const QString& path, const QString& err);
   bool startSource(SourceHandle h, const QString& connected_message, std::optional<SimSettings> sim = std::nullopt);
   QString last_start_error_;
   std::vector<CameraEntry> cameras_;  ///< as listed in the panel, row by row
   double rec_started_wall_ = 0;
+  /// The recording that plays (issue 30 §1: banner, title and beam indicator say so); none: live.
+  std::optional<PlaybackInfo> playback_;
+  /// Quit (File > Quit, Ctrl+Q) and the window's close button ask first when gating or
+  /// recording (quitQuestion); a programmatic close() does not.
+  bool operator_close_ = false;
   double last_poll_end_wall_ = 0;
   double last_display_wall_ = 0;
   double display_interval_s_ = 1.0 / 60.0;  ///< governor: time between display passes

@@ -77,6 +77,8 @@ class SurfaceView : public QWidget {
   bool pickAt(const QPoint& widget_pos, Eigen::Vector3d* out);
 
   QImage snapshot(int width = 0, int height = 0);
+  /// What the surface's colours show: its colour bar's title ("height above table mm", ...).
+  QString colourLegend() const;
   /// The widget that shows the render window (a QVTKOpenGLNativeWidget or a
   /// QVTKOpenGLStereoWidget, after backend()).
   QWidget* vtkWidget() const { return shown_; }

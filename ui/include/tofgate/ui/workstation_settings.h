@@ -44,6 +44,10 @@ class WorkstationSettings {
 
   /// Where Record writes its session directories (default ~/tofgate-recordings).
   QString recordingsDir() const;
+  /// The folder of the last export (plots, 3-D view, signals): the next export's dialog starts
+  /// there (default: the home directory).
+  QString exportDir() const;
+  void setExportDir(const QString& dir) { s_.setValue("export/dir", dir); }
 
   /// The operator's ROI set; empty: the automatic thorax / abdomen halves (also when the saved
   /// set is unreadable).
