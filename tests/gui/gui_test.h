@@ -35,6 +35,7 @@
 #include <QStyleOptionSlider>
 #include <QSurfaceFormat>
 #include <QTimer>
+#include <QToolBar>
 #include <QWheelEvent>
 #include <QWindow>
 #include <QtCharts/QChartView>
@@ -188,6 +189,7 @@ class GuiTest : public QObject {
   void playbackIsUnmistakableEverywhere();
   void editingAnotherRoiDoesNotHoldTheGatedRoisBeam();
   void aSeekWhilePausedMovesViewCurvesAndReadoutTogether();
+  void layoutFitsA1280ScreenWithTheDocksOpen();
   void quitAsksWhileRecordingAndKeepsTheRecordingOnNo();
   void aSecondStartRaisesTheFirstWorkstation();
   void helpAndVersionAnswerWithoutADisplay();

@@ -291,3 +291,38 @@ void GuiTest::trackerCalibrationCaptureGatingAndGreyedMarkers() {
   QVERIFY2(hi > lo && lo > 50 && hi < 600, qPrintable(QString("%1 .. %2").arg(lo).arg(hi)));
   w_->screenshot().save(d + "/calibrated.png");
 }
+
+// Issue 30 §4 and §6: at 1280x800 the window fits the screen with the registration dock open
+// and a long refusal in it (the text wraps; the window grew to 1628 px on a 1600 px screen),
+// and every toolbar button is on the toolbar (its overflow menu opened behind the 3-D view).
+void GuiTest::layoutFitsA1280ScreenWithTheDocksOpen() {
+  startSim();
+  w_->resize(1280, 800);
+  auto* dock = w_->findChild<QDockWidget*>("registrationDock");
+  QVERIFY(dock);
+  dock->show();
+  w_->registrationPanel()->setFrameInfo(
+      false,
+      "not taken: the source should be near an end-exhale; this frame is 62 % of the way up the inhale "
+      "(abdomen 171.4 mm, its last end-exhale 168.1 mm, end-inhale 174.0 mm, 1.3 s ago).");
+  QTRY_VERIFY2_WITH_TIMEOUT(
+      w_->width() <= 1280 && w_->minimumSizeHint().width() <= 1280,
+      qPrintable(QString("window %1 px, its minimum %2 px").arg(w_->width()).arg(w_->minimumSizeHint().width())), 3000);
+  QVERIFY2(dock->width() <= 460, qPrintable(QString("dock %1 px").arg(dock->width())));
+  // The refusal wraps onto lines inside the dock (it was cut after "should be near an").
+  auto* info = w_->findChild<QLabel*>("regSourceInfo");
+  QTRY_VERIFY2_WITH_TIMEOUT(info->height() >= 3 * info->fontMetrics().height() &&
+                                info->mapTo(dock, QPoint(info->width(), 0)).x() <= dock->width(),
+                            qPrintable(QString("%1x%2 px").arg(info->width()).arg(info->height())), 3000);
+  auto* tb = w_->findChild<QToolBar*>("mainToolbar");
+  QVERIFY(tb);
+  for (QAction* a : tb->actions()) {
+    if (a->isSeparator()) continue;
+    QWidget* b = tb->widgetForAction(a);
+    QVERIFY2(b && b->isVisible() && b->geometry().right() <= tb->width(),
+             qPrintable("toolbar button '" + a->iconText() + "' is in the overflow menu"));
+    QVERIFY2(!a->toolTip().isEmpty() && a->toolTip() != a->iconText() || a->iconText().size() > 10,
+             qPrintable("'" + a->iconText() + "' has no tooltip with its full name"));
+  }
+  w_->screenshot().save(tmpDir("layout1280") + "/docks_open.png");  // to look at
+}

@@ -9,6 +9,7 @@
 #include <QDateTime>
 #include <QFileDialog>
 #include <QFileInfo>
+#include <QGuiApplication>
 #include <QInputDialog>
 #include <QLabel>
 #include <QListWidget>
@@ -17,6 +18,7 @@
 #include <QPointer>
 #include <QProgressBar>
 #include <QPushButton>
+#include <QScreen>
 #include <QSlider>
 #include <QStatusBar>
 
@@ -80,7 +82,12 @@ MainWindow::MainWindow(SourceFactory factory, QWidget* parent)
   }
   restoreGeometry(settings_.windowGeometry());
   restoreState(settings_.windowState());
-  resize(settings_.hasWindowGeometry() ? size() : QSize(1500, 950));
+  // Never larger than the screen (a first start at 1280x800 opened 1500x950; a geometry saved
+  // on a larger screen the same).
+  QSize want = settings_.hasWindowGeometry() ? size() : QSize(1500, 950);
+  if (const QScreen* sc = screen() ? screen() : QGuiApplication::primaryScreen())
+    want = want.boundedTo(sc->availableGeometry().size());
+  resize(want);
   connect(this, &MainWindow::analysisFinished, this, &MainWindow::onJobFinished);
 }
 

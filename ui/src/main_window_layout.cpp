@@ -202,17 +202,36 @@ void MainWindow::buildMenus() {
   auto* help = menuBar()->addMenu("&Help");
   help->addAction("&About tofgate", this, [this] { about(); });
 
-  tb->addAction(file[1]);
-  tb->addAction(file[0]);
-  tb->addAction(record_action_);
-  tb->addAction(pause_action_);
-  tb->addSeparator();
-  tb->addActions(modes);
-  tb->addSeparator();
-  tb->addAction(file[2]);
-  tb->addAction(file[3]);
-  tb->addAction(unplug_action_);
-  tb->addAction(register_action_);
+  // Short button texts (the menus keep the full ones, the tooltips too): the whole toolbar fits
+  // a 1280 px screen. Its overflow menu opened behind the native 3-D window there (issue 30 §6)
+  // and "Simulate cable unplug" was reachable from the menu only.
+  const struct {
+    QAction* a;
+    const char* text;
+  } buttons[] = {{file[1], "Simulate"},
+                 {file[0], "Open"},
+                 {record_action_, "Record"},
+                 {pause_action_, "Pause curves"},
+                 {nullptr, nullptr},
+                 {modes[0], "Select"},
+                 {modes[1], "Rectangle"},
+                 {modes[2], "Polygon"},
+                 {modes[3], "Markers"},
+                 {nullptr, nullptr},
+                 {file[2], "Export plots"},
+                 {file[3], "Export 3-D"},
+                 {unplug_action_, "Unplug (sim)"},
+                 {register_action_, "Register"}};
+  for (const auto& b : buttons) {
+    if (!b.a) {
+      tb->addSeparator();
+      continue;
+    }
+    if (b.a->toolTip().isEmpty() || b.a->toolTip() == b.a->iconText())
+      b.a->setToolTip(QString(b.a->text()).remove('&'));
+    b.a->setIconText(b.text);
+    tb->addAction(b.a);
+  }
 }
 
 /// File: sources, exports, stereo corners, the offline analysis, quit. Returns the actions the

@@ -54,6 +54,7 @@ void MainWindow::buildRegistrationPanel() {
   reg_dock_ = new QDockWidget("Registration", this);
   reg_dock_->setObjectName("registrationDock");
   reg_dock_->setWidget(reg_panel_);
+  reg_dock_->setMaximumWidth(460);  // a dock never pushes the window past the screen
   addDockWidget(Qt::RightDockWidgetArea, reg_dock_);
   reg_dock_->hide();  // opened from the Registration menu, and when a result arrives
   reg_panel_->setStrategy(settings_.registrationStrategy());

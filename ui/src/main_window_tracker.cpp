@@ -27,6 +27,7 @@ void MainWindow::buildTrackerPanel() {
   tracker_dock_ = new QDockWidget("Tracker", this);
   tracker_dock_->setObjectName("trackerDock");
   tracker_dock_->setWidget(tracker_panel_);
+  tracker_dock_->setMaximumWidth(520);
   addDockWidget(Qt::RightDockWidgetArea, tracker_dock_);
   tracker_dock_->hide();  // opened from the Tracker menu
   // The tracker is chosen, connected and its state shown in the Source panel, beside the

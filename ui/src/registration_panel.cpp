@@ -31,6 +31,9 @@ RegistrationPanel::RegistrationPanel(QWidget* parent) : QWidget(parent) {
   src_info_->setObjectName("regSourceInfo");
   tgt_info_ = new QLabel("not captured", this);
   tgt_info_->setObjectName("regTargetInfo");
+  // Long texts (a refusal with its numbers) wrap: the dock never widens the window past the
+  // screen (issue 30 §4: 1628 px on a 1600 px screen).
+  for (QLabel* l : {src_info_, tgt_info_}) l->setWordWrap(true);
   form->addRow("Source (exhale)", src_info_);
   form->addRow("Target (inhale)", tgt_info_);
   lay->addLayout(form);
