@@ -411,6 +411,34 @@ TEST(Session, QuitQuestionNamesWhatQuittingEnds) {
             "Quit tofgate? This stops the recording (101 frames in /data/rec1, closed intact).");
 }
 
+// Issue 30 §8: the tracker calibration in the operator's terms - no clock offset, its date and
+// age, and a warning once it is older than a day.
+TEST(Session, TrackerCalibrationTextSaysWhatAndHowOld) {
+  EXPECT_EQ(trackerCalibrationText(nullptr, "", 0), "not calibrated");
+  TrackerCalibration truth;
+  truth.lag_s = -1234.5;
+  EXPECT_EQ(trackerCalibrationText(&truth, "", 0), "the simulated tracker's exact calibration (no capture needed)");
+  TrackerCalibration c;
+  c.fre_mm = 0.421;
+  c.tre_mm = 0.613;
+  c.markers_used = 12;
+  c.lag_s = -1234.5;
+  EXPECT_EQ(trackerCalibrationText(&c, "", 0), "FRE 0.42 mm, TRE 0.61 mm, 12 markers");
+  EXPECT_EQ(trackerCalibrationText(&c, "2026-12-24 14:03", 3 * 3600 + 100),
+            "FRE 0.42 mm, TRE 0.61 mm, 12 markers, calibrated 2026-12-24 14:03 (3 h ago)");
+  EXPECT_EQ(trackerCalibrationText(&c, "2026-12-20 09:00", 4.2 * 86400),
+            "FRE 0.42 mm, TRE 0.61 mm, 12 markers, calibrated 2026-12-20 09:00 (4 days ago) - OLDER THAN A DAY: "
+            "capture again");
+  EXPECT_EQ(trackerCalibrationText(&c, "x", 86400 + 1).find("OLDER THAN A DAY") != std::string::npos, true);
+  EXPECT_EQ(trackerCalibrationText(&c, "x", 86399).find("OLDER"), std::string::npos);
+  EXPECT_EQ(ageText(59.9), "59 s");
+  EXPECT_EQ(ageText(61), "1 min");
+  EXPECT_EQ(ageText(7200), "2 h");
+  EXPECT_EQ(ageText(47 * 3600), "47 h");
+  EXPECT_EQ(ageText(3 * 86400), "3 days");
+  EXPECT_EQ(ageText(NAN), "0 s");
+}
+
 TEST(Session, BeamDetailNamesEveryChannelThatDecides) {
   EngineResult r;
   EXPECT_EQ(beamDetail(r, {}), "");  // no channel decided

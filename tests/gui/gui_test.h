@@ -190,6 +190,8 @@ class GuiTest : public QObject {
   void editingAnotherRoiDoesNotHoldTheGatedRoisBeam();
   void aSeekWhilePausedMovesViewCurvesAndReadoutTogether();
   void layoutFitsA1280ScreenWithTheDocksOpen();
+  void pausedCurvesSayTheyArePaused();
+  void theRateCountsFromTheLastSeek();
   void quitAsksWhileRecordingAndKeepsTheRecordingOnNo();
   void aSecondStartRaisesTheFirstWorkstation();
   void helpAndVersionAnswerWithoutADisplay();

@@ -50,7 +50,7 @@ void GuiTest::startsOnSimulatedPatientAndEveryCurveFills() {
   QCOMPARE(ax->min(), -5.0);
   plots->setPaused(true);
   const double end_s = w_->engine().latest()->t_s;
-  QCOMPARE(ax->titleText(), QString("t (s)"));
+  QVERIFY2(ax->titleText().startsWith("CURVES PAUSED - t (s)"), qPrintable(ax->titleText()));  // session time
   qInfo("paused: axis %.2f..%.2f, latest %.2f", ax->min(), ax->max(), end_s);
   QVERIFY(std::fabs(ax->max() - end_s) < 1.0 && end_s > 1.0);
   auto* scroll = plots->findChild<QScrollBar*>("signalScroll");
@@ -343,4 +343,70 @@ int main(int argc, char** argv) {
   qRegisterMetaType<Eigen::Vector3d>();
   GuiTest t;
   return QTest::qExec(&t, argc, argv);
+}
+
+// Issue 30 §9: paused curves say so - the charts tinted, the time axis titled "CURVES PAUSED" on
+// every chart, the readouts beside them marked live (they froze while the numbers went on).
+void GuiTest::pausedCurvesSayTheyArePaused() {
+  startSim();
+  QTRY_VERIFY_WITH_TIMEOUT(w_->plots()->curveCount() == 2 && w_->plots()->sampleCount(0) > 30, 30000);
+  auto* view = w_->findChild<QtCharts::QChartView*>("curve_thorax");
+  auto* info = w_->findChild<ui::StatusText*>("curveInfo_thorax");
+  auto axisTitle = [&] {
+    for (QtCharts::QAbstractAxis* a : view->chart()->axes(Qt::Horizontal))
+      if (a->isTitleVisible()) return a->titleText();
+    return QString();
+  };
+  QCOMPARE(view->chart()->backgroundBrush().color(), QColor(Qt::white));
+  QAction* pause = nullptr;
+  for (QAction* a : w_->findChildren<QAction*>())
+    if (a->text() == "&Pause curves") pause = a;
+  QVERIFY(pause);
+  pause->trigger();
+  QTRY_VERIFY_WITH_TIMEOUT(view->chart()->backgroundBrush().color() == QColor("#fff3cd"), 3000);
+  QVERIFY2(axisTitle().startsWith("CURVES PAUSED"), qPrintable(axisTitle()));  // the upper chart too
+  QTRY_VERIFY_WITH_TIMEOUT(QString(info->text()).startsWith("thorax (live)"), 3000);
+  w_->screenshot().save(tmpDir("paused_curves") + "/paused.png");  // to look at
+  pause->trigger();
+  QTRY_VERIFY_WITH_TIMEOUT(view->chart()->backgroundBrush().color() == QColor(Qt::white), 3000);
+  QVERIFY(!axisTitle().contains("PAUSED"));
+  QTRY_VERIFY_WITH_TIMEOUT(!QString(info->text()).contains("(live)"), 3000);
+}
+
+// Issue 30 §5: the rate counts from the stream's last break (a seek, a loop): after a drag the
+// rate read 12.1 /min instead of 15.5 - the break and the phase jump were counted as breathing.
+// Until the newest stretch holds two breaths the rate says "--", then the true one.
+void GuiTest::theRateCountsFromTheLastSeek() {
+  ui::SignalPlots plots;
+  plots.resize(900, 400);
+  plots.show();
+  QVERIFY(QTest::qWaitForWindowExposed(&plots));
+  const double f_hz = 15.0 / 60.0;
+  auto feed = [&](double t0, double t1, double phase) {
+    for (double t = t0; t < t1; t += 0.04) {
+      EngineResult r;
+      r.t_s = t;
+      r.state = PipelineState::Tracking;
+      RoiSample s{"abdomen", 0x1f77b4, {}};
+      s.m.valid = true;
+      s.m.height_mm = 170 + 5 * std::sin(2 * M_PI * f_hz * t + phase);
+      r.samples.push_back(s);
+      plots.addResult(r);
+    }
+    plots.refresh();
+  };
+  auto rate = [&] {
+    const QString text = plots.findChild<ui::StatusText*>("curveInfo_abdomen")->text();
+    const QRegularExpressionMatch m = QRegularExpression("rate (\\S+) /min").match(text);
+    return m.hasMatch() ? m.captured(1) : QString("?");
+  };
+  feed(0, 20, 0);
+  QCOMPARE(rate(), QString("15.0"));
+  // Three seeks, 1.5 s of stream time each, landing at other phases (as a drag does).
+  feed(21.5, 23, 2.0);
+  feed(24.5, 27, 4.1);
+  feed(28.5, 33, 1.3);  // 4.5 s since the last break: one breath
+  QCOMPARE(rate(), QString("--"));
+  feed(33, 40, 1.3);  // 11.5 s since it
+  QCOMPARE(rate(), QString("15.0"));
 }

@@ -96,6 +96,9 @@ void GuiTest::registrationOfTwoCapturedFramesRunsOnAWorker() {
   QSignalSpy done(w_.get(), &ui::MainWindow::analysisFinished);
   reg->trigger();
   QVERIFY(w_->analysisRunning());
+  // Issue 30 §9: the dock says what runs now (it said "Registration cancelled" from before).
+  auto* result = w_->findChild<QLabel*>("regResult");
+  QVERIFY2(result->text().startsWith("Registering (dynamic-markers)"), qPrintable(result->text()));
   QVERIFY(done.wait(120000));
   QVERIFY2(done.at(0).at(0).toBool(), qPrintable(done.at(0).at(1).toString()));
   const NicpResult* r = w_->lastRegistration();

@@ -139,21 +139,24 @@ void GuiTest::trackerPanelConnectsPlotsAndExports() {
   QVERIFY(kind && kind->currentData().toString() == "sim");
   auto* connect_btn = w_->findChild<QPushButton*>("trackerConnect");
   QVERIFY(connect_btn);
-  // The tracker is chosen in the Source panel beside the depth source, dock closed.
-  QVERIFY(!dock->isVisible() && !dock->isAncestorOf(connect_btn));
-  auto* source_box = w_->findChild<QWidget*>("trackerSourceBox");
-  QVERIFY(source_box && source_box->isVisible() && source_box->isAncestorOf(connect_btn));
-  QVERIFY(w_->findChild<QPushButton*>("connectSim")->parentWidget() == source_box->parentWidget());
-  dock->show();
+  // Issue 30 §8: the tracker is chosen and connected in its own dock; the Source panel shows its
+  // state in one line beside the depth source and a button that opens the dock.
+  QVERIFY(!dock->isVisible() && dock->isAncestorOf(connect_btn));
+  auto* summary = w_->findChild<QWidget*>("trackerSummaryBox");
+  QVERIFY(summary && summary->isVisible() && !dock->isAncestorOf(summary));
+  QVERIFY(w_->findChild<QPushButton*>("connectSim")->parentWidget() == summary->parentWidget());
+  QTest::mouseClick(w_->findChild<QPushButton*>("openTrackerDock"), Qt::LeftButton);
+  QTRY_VERIFY_WITH_TIMEOUT(dock->isVisible() && connect_btn->isVisible(), 3000);
   QTest::mouseClick(connect_btn, Qt::LeftButton);
   QTRY_VERIFY_WITH_TIMEOUT(
       panel->stateText().startsWith("TRACKING") || panel->stateText().startsWith("MARKER OUT OF VIEW"), 15000);
   QVERIFY2(!panel->stateText().startsWith("TRACKING: 0"), qPrintable(panel->stateText()));
-  // The dock repeats the state the Source panel shows.
-  auto* dock_state = w_->findChild<QLabel*>("trackerDockState");
-  QVERIFY(dock_state && dock->isAncestorOf(dock_state));
-  QTRY_COMPARE(dock_state->text(), panel->stateText());
-  QVERIFY2(panel->calibrationText().contains("true calibration"), qPrintable(panel->calibrationText()));
+  // The Source panel repeats the state the dock shows.
+  auto* summary_state = w_->findChild<QLabel*>("trackerSummary");
+  QVERIFY(summary_state && summary->isAncestorOf(summary_state));
+  QTRY_COMPARE(summary_state->text(), panel->stateText());
+  // In the operator's terms: no clock offset in seconds since 1970 or the simulator's epoch.
+  QCOMPARE(panel->calibrationText(), QString("the simulated tracker's exact calibration (no capture needed)"));
   QTRY_VERIFY_WITH_TIMEOUT(panel->selectMarker("Marker10"), 10000);
   // > 8 s of the marker at 5 Hz: more than one breath, each point a tracker sample at its own
   // time (not the value held over the ToF frames between samples: no staircase).
@@ -279,7 +282,11 @@ void GuiTest::trackerCalibrationCaptureGatingAndGreyedMarkers() {
   // they gave FRE 2.07 mm, TRE 2.45 mm.
   QVERIFY2(found->fre_mm < 0.6 && found->tre_mm < 1.0,
            qPrintable(QString("FRE %1 TRE %2").arg(found->fre_mm).arg(found->tre_mm)));
-  QVERIFY2(w_->trackerPanel()->calibrationText().startsWith("FRE"), qPrintable(w_->trackerPanel()->calibrationText()));
+  QVERIFY2(
+      w_->trackerPanel()->calibrationText().startsWith("FRE") &&
+          w_->trackerPanel()->calibrationText().contains("calibrated " + QDate::currentDate().toString("yyyy-MM-dd")) &&
+          !w_->trackerPanel()->calibrationText().contains("lag"),
+      qPrintable(w_->trackerPanel()->calibrationText()));
   QVERIFY(QFileInfo::exists(d) && !QDir(d).entryList({"calibration-*"}, QDir::Dirs).isEmpty());
   const QString rec = d + "/" + QDir(d).entryList({"calibration-*"}, QDir::Dirs).front();
   QVERIFY(QFileInfo::exists(rec + "/tracker.csv") && QFileInfo::exists(rec + "/calibration_captured.json"));
@@ -290,6 +297,24 @@ void GuiTest::trackerCalibrationCaptureGatingAndGreyedMarkers() {
   // The marker channel stays gated with the captured calibration; its window is in the AP's mm.
   QVERIFY2(hi > lo && lo > 50 && hi < 600, qPrintable(QString("%1 .. %2").arg(lo).arg(hi)));
   w_->screenshot().save(d + "/calibrated.png");
+  // Issue 30 §8: the calibration in use outlives a restart - a new session says so before the
+  // tracker connects and puts it back in use (not the simulator's truth) when the same one does.
+  w_.reset();
+  w_ = std::make_unique<ui::MainWindow>(app::makeSourceFactory());
+  w_->show();
+  QVERIFY(QTest::qWaitForWindowExposed(w_.get()));
+  QVERIFY2(w_->trackerPanel()->calibrationText().contains("is kept for sim"),
+           qPrintable(w_->trackerPanel()->calibrationText()));
+  startSim();
+  w_->findChild<QDockWidget*>("trackerDock")->show();
+  QTest::mouseClick(w_->findChild<QPushButton*>("trackerConnect"), Qt::LeftButton);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().trackerCalibration().has_value(), 15000);
+  const auto kept = w_->engine().trackerCalibration();
+  QVERIFY(kept->fre_mm >= 0 && std::abs(kept->lag_s - found->lag_s) < 1e-6);
+  QVERIFY(kept->camera_from_tracker.isApprox(found->camera_from_tracker, 1e-8));
+  QVERIFY2(w_->trackerPanel()->calibrationText().startsWith("FRE") &&
+               w_->trackerPanel()->calibrationText().contains(" ago)"),
+           qPrintable(w_->trackerPanel()->calibrationText()));
 }
 
 // Issue 30 §4 and §6: at 1280x800 the window fits the screen with the registration dock open

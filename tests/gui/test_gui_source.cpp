@@ -471,15 +471,17 @@ void GuiTest::aSecondStartRaisesTheFirstWorkstation() {
   first.start(TOFGATE_GUI_BIN, {"--source", "sim", "--quit-after", "60"});
   QVERIFY(first.waitForStarted(10000));
   QTRY_VERIFY_WITH_TIMEOUT(QFile::exists(run + "/tofgate-workstation.socket"), 30000);
+  // Up: its engine decides (the audit trail on stderr), its event loop answers next.
+  QString first_err;
+  QTRY_VERIFY_WITH_TIMEOUT((first_err += QString::fromUtf8(first.readAllStandardError())).contains("beam HOLD"), 30000);
   QProcess second;
   second.setProcessEnvironment(guiEnv(run));
-  second.start(TOFGATE_GUI_BIN, {"--source", "sim"});
-  QVERIFY(second.waitForFinished(20000));
+  second.start(TOFGATE_GUI_BIN, {"--source", "sim", "--quit-after", "30"});  // no refusal box in a test
+  QVERIFY(second.waitForFinished(30000));
   const QString said = QString::fromUtf8(second.readAllStandardError());
   QCOMPARE(second.exitCode(), 0);
   QVERIFY2(said.contains(QString("already running (pid %1)").arg(first.processId())) && said.contains("raised"),
            qPrintable(said));
-  QString first_err;
   QTRY_VERIFY_WITH_TIMEOUT(
       (first_err += QString::fromUtf8(first.readAllStandardError())).contains("a second start raised this window"),
       10000);

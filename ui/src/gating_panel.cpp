@@ -191,9 +191,10 @@ void GatingPanel::applyControls() {
   updateEdited();
   std::fprintf(stderr, "tofgate: gating %s: %s %s..%s\n", ch.c_str(), toString(c.mode), formatFixed(c.low, 2).c_str(),
                formatFixed(c.high, 2).c_str());
-  emit message(
-      QString("Gating on %1: %2 %3 .. %4").arg(QString::fromStdString(ch), toString(c.mode)).arg(c.low).arg(c.high),
-      8000);
+  // In the panel's words ("breath-hold level 173.7 ± 2.0 mm"; it read "173.7 .. 2" like a range).
+  emit message(QString("Gating on %1: %2 %3")
+                   .arg(QString::fromStdString(ch), toString(c.mode), QString::fromStdString(gateWindowText(c))),
+               8000);
 }
 
 }  // namespace tofgate::ui

@@ -11,7 +11,9 @@
 namespace tofgate::ui {
 
 namespace {
-constexpr int kAnswerMs = 2000;  ///< how long a second start waits for the first to answer
+/// How long a second start waits for the first to answer: the first answers from its event loop,
+/// which runs once its window is built and its source started (seconds on a loaded machine).
+constexpr int kAnswerMs = 8000;
 const char kRaise[] = "raise\n";
 const char kRaised[] = "raised\n";
 }  // namespace

@@ -198,6 +198,10 @@ void MainWindow::startRegistration() {
         reg_pending_ = std::move(res);
         return true;
       });
+  // The dock says what runs now (issue 30 §9: it still said "Registration cancelled").
+  if (jobs_.running() && job_ == Job::Registration)
+    reg_panel_->setResult(reg_result_.get(),
+                          QString("Registering (%1)... progress and Cancel under the beam indicator").arg(toString(c)));
   updateRegistrationReadiness();
 }
 

@@ -3,6 +3,7 @@
 #include <QDateTime>
 #include <QDir>
 #include <QDockWidget>
+#include <QFileInfo>
 #include <QFormLayout>
 #include <QMenuBar>
 #include <QProgressBar>
@@ -13,6 +14,7 @@
 
 #include "tofgate/engine/calibrate_recording.h"
 #include "tofgate/json.h"
+#include "tofgate/session/workstation_status.h"
 #include "tofgate/signal/roi.h"
 #include "tofgate/tracker/calibrate.h"
 #include "tofgate/tracker/tracker_calibration.h"
@@ -30,9 +32,13 @@ void MainWindow::buildTrackerPanel() {
   tracker_dock_->setMaximumWidth(520);
   addDockWidget(Qt::RightDockWidgetArea, tracker_dock_);
   tracker_dock_->hide();  // opened from the Tracker menu
-  // The tracker is chosen, connected and its state shown in the Source panel, beside the
-  // depth source; trajectories and the calibration stay in the dock.
-  source_panel_->form()->addRow("Tracker", tracker_panel_->sourceBox());
+  // The tracker is chosen and connected in its dock; the Source panel shows its state in one
+  // line beside the depth source, with a button that opens the dock.
+  source_panel_->form()->addRow("Tracker", tracker_panel_->summaryBox());
+  connect(tracker_panel_, &TrackerPanel::dockRequested, this, [this] {
+    tracker_dock_->show();
+    tracker_dock_->raise();
+  });
   tracker_panel_->setChoice(settings_.tracker());
   connect(tracker_panel_, &TrackerPanel::connectRequested, this, [this](const TrackerChoice& c) { connectTracker(c); });
   connect(tracker_panel_, &TrackerPanel::disconnectRequested, this, [this] { disconnectTracker(); });
@@ -44,6 +50,29 @@ void MainWindow::buildTrackerPanel() {
           [this](const QString& path) { saveCapturedCalibration(path); });
   auto* menu = menuBar()->addMenu("&Tracker");
   menu->addAction(tracker_dock_->toggleViewAction());
+  updateTrackerCalibrationText();  // a calibration kept from the last session says so
+}
+
+std::optional<TrackerCalibration> MainWindow::keptTrackerCalibration(const TrackerChoice& c) const {
+  if (settings_.trackerCalibrationUtc() <= 0 || settings_.trackerCalibrationFor() != WorkstationSettings::trackerKey(c))
+    return std::nullopt;
+  try {
+    return readTrackerCalibration(settings_.trackerCalibrationFile().toStdString());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tofgate: the kept tracker calibration is not used: %s\n", e.what());
+    return std::nullopt;
+  }
+}
+
+void MainWindow::keepTrackerCalibration(const TrackerCalibration& c, std::int64_t made_utc) {
+  calib_in_use_utc_ = made_utc;
+  try {
+    writeTrackerCalibration(settings_.trackerCalibrationFile().toStdString(), c);
+    settings_.setTrackerCalibrationKept(made_utc, WorkstationSettings::trackerKey(tracker_panel_->choice()));
+  } catch (const std::exception& e) {
+    statusBar()->showMessage(QString("The calibration is in use but not kept for the next session: ") + e.what(),
+                             10000);
+  }
 }
 
 bool MainWindow::connectTracker(const TrackerChoice& choice) {
@@ -58,6 +87,18 @@ bool MainWindow::connectTracker(const TrackerChoice& choice) {
     return false;
   }
   tracker_panel_->setSource(QString::fromStdString(what), true);
+  // The calibration kept from the last session for this tracker goes back in use (issue 30 §8:
+  // after a restart the dock said "not calibrated" although a captured one had been in use).
+  calib_in_use_utc_ = 0;
+  if (const auto kept = keptTrackerCalibration(choice)) {
+    engine_->setTrackerCalibration(kept);
+    calib_in_use_utc_ = settings_.trackerCalibrationUtc();
+    statusBar()->showMessage("Tracker connected: " + QString::fromStdString(what) +
+                                 " - the calibration kept from the last session is in use",
+                             8000);
+    updateTrackerCalibrationText();
+    return true;
+  }
   updateTrackerCalibrationText();
   statusBar()->showMessage("Tracker connected: " + QString::fromStdString(what), 5000);
   return true;
@@ -71,29 +112,37 @@ void MainWindow::disconnectTracker() {
 }
 
 bool MainWindow::loadTrackerCalibration(const QString& path) {
+  TrackerCalibration c;
   try {
-    engine_->setTrackerCalibration(readTrackerCalibration(path.toStdString()));
+    c = readTrackerCalibration(path.toStdString());
   } catch (const std::exception& e) {
     tracker_panel_->setCalibrationText("not loaded: " + QString::fromStdString(e.what()));
     return false;
   }
+  engine_->setTrackerCalibration(c);
+  // Made when its file was written; kept for the next session.
+  keepTrackerCalibration(c, QFileInfo(path).lastModified().toSecsSinceEpoch());
   updateTrackerCalibrationText();
   return true;
 }
 
 void MainWindow::updateTrackerCalibrationText() {
   const auto c = engine_->trackerCalibration();
-  if (!c) {
-    tracker_panel_->setCalibrationText("not calibrated");
+  const std::int64_t now = QDateTime::currentSecsSinceEpoch();
+  auto local = [](std::int64_t t) {
+    return QDateTime::fromSecsSinceEpoch(t).toString("yyyy-MM-dd HH:mm").toStdString();
+  };
+  if (!c && settings_.trackerCalibrationUtc() > 0) {
+    const std::int64_t t = settings_.trackerCalibrationUtc();
+    tracker_panel_->setCalibrationText(QString::fromStdString(
+        "not calibrated - a calibration of " + local(t) + " (" + ageText(static_cast<double>(now - t)) +
+        " ago) is kept for " + settings_.trackerCalibrationFor().toStdString() + ": in use when it connects"));
     return;
   }
+  const bool dated = c && calib_in_use_utc_ > 0;
   tracker_panel_->setCalibrationText(
-      c->fre_mm >= 0 ? QString("FRE %1 mm, TRE %2 mm, lag %3 s, %4 markers")
-                           .arg(c->fre_mm, 0, 'f', 2)
-                           .arg(c->tre_mm, 0, 'f', 2)
-                           .arg(c->lag_s, 0, 'f', 4)
-                           .arg(c->markers_used)
-                     : QString("the simulator's true calibration (lag %1 s)").arg(c->lag_s, 0, 'f', 4));
+      QString::fromStdString(trackerCalibrationText(c ? &*c : nullptr, dated ? local(calib_in_use_utc_) : std::string(),
+                                                    dated ? static_cast<double>(now - calib_in_use_utc_) : 0.0)));
 }
 
 bool MainWindow::startCalibrationCapture(int seconds) {
@@ -222,6 +271,7 @@ void MainWindow::onCalibrationFinished(bool ok, const QString& msg) {
 bool MainWindow::useCapturedCalibration() {
   if (!calib_found_) return false;
   engine_->setTrackerCalibration(calib_found_);
+  keepTrackerCalibration(*calib_found_, QDateTime::currentSecsSinceEpoch());  // for the next session too
   updateTrackerCalibrationText();
   tracker_panel_->setCaptureText(tracker_panel_->captureText().replace(" - not in use yet: Use or Save", " - in use"));
   statusBar()->showMessage("The captured calibration is in use", 5000);

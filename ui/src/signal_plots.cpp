@@ -378,11 +378,21 @@ void SignalPlots::refresh() {
   // 20 % of a core at 30 Hz that way). Paused, and in exports, the axis shows session time.
   const bool relative = liveAxis();
   const double off = axisOffset();
-  const QString title = relative ? "t - now (s)" : "t (s)";
+  // Paused curves say so (issue 30 §9: they froze while the readouts beside them went on): the
+  // charts tinted, the time axis titled PAUSED, the readouts marked live.
+  const bool shows_paused = paused_ && !absolute_axis_;
+  const QString title = relative       ? "t - now (s)"
+                        : shows_paused ? "CURVES PAUSED - t (s); the values on the right are live"
+                                       : "t (s)";
   // Ticks on whole steps of 1, 2 or 5 x 10^n s, about six per window, anchored at 0 (now).
   const double raw = (t1 - t0) / 6.0, mag = std::pow(10.0, std::floor(std::log10(raw)));
   const double step = raw / mag < 1.5 ? mag : raw / mag < 3.5 ? 2 * mag : raw / mag < 7.5 ? 5 * mag : 10 * mag;
   for (auto& c : curves_) {
+    const QBrush bg(shows_paused ? QColor("#fff3cd") : QColor(Qt::white));
+    if (c.view->chart()->backgroundBrush() != bg) c.view->chart()->setBackgroundBrush(bg);
+    if (shows_paused && !c.ax->isTitleVisible()) c.ax->setTitleVisible(true);
+    else if (!shows_paused && c.ax->isTitleVisible() != (&c == &curves_.back()))
+      c.ax->setTitleVisible(&c == &curves_.back());
     WindowSamples w = windowSamples(c, t0, t1);
     drawSegments(c, w, off);
     auto& wt = w.t;
@@ -395,6 +405,18 @@ void SignalPlots::refresh() {
       const auto first = std::find(wseg.begin(), wseg.end(), wseg.back()) - wseg.begin();
       wt.erase(wt.begin(), wt.begin() + first);
       wv.erase(wv.begin(), wv.begin() + first);
+    }
+    // ... and since the stream's last break - a second without any frame: a seek, the loop of a
+    // recording, a stall - where the breathing before and after are not one curve (issue 30 §5:
+    // after a drag the rate read 12.1 /min instead of 15.5: the break counted as breathing time).
+    const auto end = static_cast<size_t>(std::upper_bound(c.t.begin(), c.t.end(), t1) - c.t.begin());
+    for (size_t j = end; j-- > w.i0 + 1;) {
+      if (c.t[j] - c.t[j - 1] > kStreamBreakS) {
+        const auto cut = std::lower_bound(wt.begin(), wt.end(), c.t[j]) - wt.begin();
+        wt.erase(wt.begin(), wt.begin() + cut);
+        wv.erase(wv.begin(), wv.begin() + cut);
+        break;
+      }
     }
     // A channel gated on its prediction: the axis reaches the horizon past now.
     const double ahead = c.predicting && std::isfinite(c.horizon_s) ? c.horizon_s : 0.0;
@@ -422,7 +444,7 @@ void SignalPlots::refresh() {
     const double cur = c.v.empty() ? NAN : c.v.back();
     c.info->setText(
         QString("%1%5\n%2 mm\nrate %3 /min\namplitude %4 mm")
-            .arg(QString::fromStdString(c.name))
+            .arg(QString::fromStdString(c.name) + (shows_paused ? " (live)" : ""))
             .arg(std::isfinite(cur) ? QString::number(cur, 'f', 1) : QString("--"))
             .arg(std::isfinite(st.rate_bpm) && !no_frames_ ? QString::number(st.rate_bpm, 'f', 1) : QString("--"))
             .arg(std::isfinite(st.amplitude_mm) && !no_frames_ ? QString::number(st.amplitude_mm, 'f', 1)

@@ -33,13 +33,23 @@ const QColor kColour[3] = {QColor(0x1f, 0x77, 0xb4), QColor(0x2c, 0xa0, 0x2c), Q
 TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   auto* l = new QVBoxLayout(this);
   l->setContentsMargins(0, 0, 0, 0);
+  // The tracker is chosen, connected and its state shown here, in the dock (issue 30 §8: Connect
+  // sat in the side panel); the Source panel shows the state in one line (summaryBox).
   l->addWidget(buildSourceBox());
-  // The same state at the top of the dock, which the source box leaves for the Source panel.
-  dock_state_ = new QLabel("NO TRACKER", this);
-  dock_state_->setObjectName("trackerDockState");
+  summary_box_ = new QWidget(this);
+  summary_box_->setObjectName("trackerSummaryBox");
+  auto* sum = new QHBoxLayout(summary_box_);
+  sum->setContentsMargins(0, 0, 0, 0);
+  dock_state_ = new QLabel("NO TRACKER", summary_box_);
+  dock_state_->setObjectName("trackerSummary");
   dock_state_->setWordWrap(true);
   dock_state_->setStyleSheet("font-weight: bold;");
-  l->addWidget(dock_state_);
+  auto* open_dock = new QPushButton("Tracker...", summary_box_);
+  open_dock->setObjectName("openTrackerDock");
+  open_dock->setToolTip("The Tracker dock: connect a tracker, its calibration, a marker's trajectory");
+  connect(open_dock, &QPushButton::clicked, this, [this] { emit dockRequested(); });
+  sum->addWidget(dock_state_, 1);
+  sum->addWidget(open_dock);
   auto* cl = new QHBoxLayout;
   calib_ = new QPushButton("Load calibration...", this);
   calib_->setObjectName("trackerCalibration");
@@ -77,8 +87,7 @@ TrackerPanel::TrackerPanel(QWidget* parent) : QWidget(parent) {
   });
 }
 
-/// The tracker's choice and state: a box of its own, which the MainWindow puts in its Source
-/// panel beside the depth source (the rest of the panel stays in the Tracker dock).
+/// The tracker's choice, Connect / Disconnect and state, at the top of the dock.
 QWidget* TrackerPanel::buildSourceBox() {
   source_box_ = new QWidget(this);
   source_box_->setObjectName("trackerSourceBox");

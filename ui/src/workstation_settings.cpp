@@ -1,6 +1,7 @@
 #include "tofgate/ui/workstation_settings.h"
 
 #include <QDir>
+#include <QFileInfo>
 #include <QStringList>
 
 #include "tofgate/gating/gate_json.h"
@@ -93,6 +94,22 @@ Correspondence WorkstationSettings::registrationStrategy() const {
   Correspondence c = Correspondence::DynamicMarkers;
   parseCorrespondence(s_.value("registration/strategy", "dynamic-markers").toString().toStdString(), &c);
   return c;
+}
+
+QString WorkstationSettings::trackerCalibrationFile() const {
+  return QFileInfo(s_.fileName()).absolutePath() + "/tracker_calibration.json";
+}
+
+void WorkstationSettings::setTrackerCalibrationKept(std::int64_t utc, const QString& for_tracker) {
+  s_.setValue("tracker/calibration_utc", static_cast<qlonglong>(utc));
+  s_.setValue("tracker/calibration_for", for_tracker);
+}
+
+QString WorkstationSettings::trackerKey(const TrackerChoice& c) {
+  const QString kind = QString::fromStdString(c.kind);
+  if (c.kind == "file") return kind + "|" + QString::fromStdString(c.path);
+  if (c.kind == "igtl") return kind + "|" + QString::fromStdString(c.host) + ":" + QString::number(c.port);
+  return kind;
 }
 
 TrackerChoice WorkstationSettings::tracker() const {

@@ -33,6 +33,24 @@ std::string playbackBeamDetail(const std::string& detail) {
   return "PLAYBACK: the recording's beam decision, no beam is controlled" + (detail.empty() ? "" : " - " + detail);
 }
 
+std::string ageText(double s) {
+  if (!(s >= 0)) s = 0;
+  if (s < 60) return std::to_string(static_cast<long long>(s)) + " s";
+  if (s < 3600) return std::to_string(static_cast<long long>(s / 60)) + " min";
+  if (s < 86400 * 2) return std::to_string(static_cast<long long>(s / 3600)) + " h";
+  return std::to_string(static_cast<long long>(s / 86400)) + " days";
+}
+
+std::string trackerCalibrationText(const TrackerCalibration* c, const std::string& made, double age_s) {
+  if (!c) return "not calibrated";
+  if (c->fre_mm < 0) return "the simulated tracker's exact calibration (no capture needed)";
+  std::string t = "FRE " + formatFixed(c->fre_mm, 2) + " mm, TRE " + formatFixed(c->tre_mm, 2) + " mm, " +
+                  std::to_string(c->markers_used) + " markers";
+  if (!made.empty()) t += ", calibrated " + made + " (" + ageText(age_s) + " ago)";
+  if (!made.empty() && age_s > 86400) t += " - OLDER THAN A DAY: capture again";
+  return t;
+}
+
 std::string quitQuestion(const EngineStatus& st, const EngineResult* r, bool live_source) {
   std::string gating;
   if (live_source && r)

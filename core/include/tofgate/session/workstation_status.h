@@ -9,6 +9,7 @@
 
 #include "tofgate/engine/engine.h"
 #include "tofgate/gating/gate.h"
+#include "tofgate/tracker/tracker_calibration.h"
 
 namespace tofgate {
 
@@ -39,6 +40,15 @@ std::string workstationTitle(const PlaybackInfo* playback);
 /// What a beam decision on a recording means, for the beam indicator's detail: "PLAYBACK - the
 /// beam decision of the recording, no beam is controlled"... prefixed to `detail`.
 std::string playbackBeamDetail(const std::string& detail);
+
+/// The tracker calibration as the operator reads it (issue 30 §8: "the simulator's true
+/// calibration (lag -1234.5000 s)" meant nothing): "not calibrated"; "the simulated tracker's
+/// exact calibration (no capture needed)" for a truth (fre_mm < 0); else "FRE 0.42 mm, TRE
+/// 0.61 mm, 12 markers", then ", calibrated <made> (<age> ago)" when its date is known and
+/// " - OLDER THAN A DAY: capture again" past 24 h. made: the date as the operator reads it.
+std::string trackerCalibrationText(const TrackerCalibration* c, const std::string& made, double age_s);
+/// "40 s", "12 min", "3 h", "2 days" (whole units, rounded down).
+std::string ageText(double seconds);
 
 /// What quitting would end, as a question for the operator (issue 30 §3): empty when nothing
 /// runs that matters (no live gating - a beam channel gated on a live source - and no

@@ -4,7 +4,7 @@
 // one window while the other said "BEAM HOLD". The first start holds a lock file in the user's
 // runtime directory (XDG_RUNTIME_DIR: per user, gone at logout; a crashed holder's lock is taken
 // over, its pid being dead) and listens on a local socket beside it. A second start asks the
-// first to raise its window and exits; when the first does not answer within 2 s (hung), the
+// first to raise its window and exits; when the first does not answer within 8 s (hung), the
 // second refuses with the holder's pid.
 #include <QLockFile>
 #include <QObject>

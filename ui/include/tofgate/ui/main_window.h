@@ -265,7 +265,12 @@ class MainWindow : public QMainWindow {
   QString calib_dir_;
   double calib_until_wall_ = 0, calib_probe_wall_ = 0;
   std::unique_ptr<CalibrateResult> calib_pending_;  // from the job (queue_mu_)
-  std::optional<TrackerCalibration> calib_found_;   // live time base, not yet in use
+  /// The calibration this tracker had in the last session (same tracker), if kept.
+  std::optional<TrackerCalibration> keptTrackerCalibration(const TrackerChoice& c) const;
+  /// Writes the calibration put in use beside the settings, for the next session.
+  void keepTrackerCalibration(const TrackerCalibration& c, std::int64_t made_utc);
+  std::int64_t calib_in_use_utc_ = 0;              ///< when the calibration in use was made (0: a truth, or unknown)
+  std::optional<TrackerCalibration> calib_found_;  // live time base, not yet in use
   /// The background job (one at a time, BackgroundJob): progress and Cancel in the job row, the
   /// worker below the GUI's priority; work returns ok and sets the message (a throw: "<name>
   /// failed: ...", or "<name> cancelled" after Cancel); analysisFinished follows on the GUI thread.

@@ -54,6 +54,9 @@ class SignalPlots : public QWidget {
   bool axesReadable(QString* why = nullptr) const;
   /// Minimum height of one curve (px): a plot, its tick labels and the time axis title.
   static constexpr int kCurveMinHeightPx = 125;
+  /// A second without any frame (a seek, a recording's loop, a stall): the rate and amplitude
+  /// count from after it.
+  static constexpr double kStreamBreakS = 1.0;
   /// The gating window drawn on curve k (signal units, as shown: open-ended bounds clipped
   /// to the axis); false when that ROI is not gated.
   bool gateBand(int k, double* lo, double* hi) const;

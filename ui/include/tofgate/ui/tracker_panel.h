@@ -54,9 +54,11 @@ class TrackerPanel : public QWidget {
   /// False when that tool has not been seen yet.
   bool selectMarker(const QString& tool);
   bool exportImage(const QString& path, QSize size, QString* error);
-  /// The tracker's kind, where, Connect / Disconnect and state line, as one widget (the
-  /// MainWindow shows it in its Source panel; it is this panel's child until reparented).
+  /// The tracker's kind, where, Connect / Disconnect and state line, at the top of the dock.
   QWidget* sourceBox() const { return source_box_; }
+  /// The tracker's state in one line and a button that opens the dock, for the Source panel
+  /// (this panel's child until reparented).
+  QWidget* summaryBox() const { return summary_box_; }
   /// The choice the controls describe (for Connect).
   TrackerChoice choice() const;
   void setChoice(const TrackerChoice& c);
@@ -68,6 +70,7 @@ class TrackerPanel : public QWidget {
   void captureRequested(int seconds);
   void useCaptureRequested();
   void saveCaptureRequested(const QString& path);
+  void dockRequested();
 
  private:
   void renderTo(QPainter& p, const QRect& r);
@@ -76,6 +79,7 @@ class TrackerPanel : public QWidget {
   void buildTrajectoryPlot(QVBoxLayout* l);
   void setState(const QString& text, const QString& style);  // both state lines
   QWidget* source_box_ = nullptr;
+  QWidget* summary_box_ = nullptr;
   QComboBox* kind_ = nullptr;
   QLineEdit* where_ = nullptr;
   QPushButton *connect_ = nullptr, *disconnect_ = nullptr, *calib_ = nullptr, *export_ = nullptr;

@@ -71,6 +71,15 @@ class WorkstationSettings {
   /// The tracker of the last session (start_camera_s is not kept).
   TrackerChoice tracker() const;
   void setTracker(const TrackerChoice& c);
+  /// The tracker calibration last put in use (captured and used, or loaded), kept for the next
+  /// session (issue 30 §8): its file beside the settings (calibration.json format), when it was
+  /// made (s since 1970 UTC; 0: none kept) and the tracker it is for (trackerKey).
+  QString trackerCalibrationFile() const;
+  std::int64_t trackerCalibrationUtc() const { return s_.value("tracker/calibration_utc", 0).toLongLong(); }
+  QString trackerCalibrationFor() const { return s_.value("tracker/calibration_for").toString(); }
+  void setTrackerCalibrationKept(std::int64_t utc, const QString& for_tracker);
+  /// "sim", "file|<path>", "igtl|<host>:<port>": which tracker a calibration belongs to.
+  static QString trackerKey(const TrackerChoice& c);
 
  private:
   mutable QSettings s_;
