@@ -1,5 +1,8 @@
 #include "tofgate/ui/status_panel.h"
 
+#include <algorithm>
+
+#include <QFontMetrics>
 #include <QHBoxLayout>
 #include <QLabel>
 #include <QProgressBar>
@@ -12,8 +15,10 @@
 namespace tofgate::ui {
 
 namespace {
-QString bannerStyle(const QString& color) {
-  return QString("font-size: 18px; font-weight: bold; color: white; background: %1; border-radius: 4px;").arg(color);
+QString bannerStyle(const QString& color, int px = 18) {
+  return QString("font-size: %2px; font-weight: bold; color: white; background: %1; border-radius: 4px;")
+      .arg(color)
+      .arg(px);
 }
 }  // namespace
 
@@ -53,14 +58,25 @@ StatusPanel::StatusPanel(QWidget* parent) : QWidget(parent) {
 void StatusPanel::setBanner(const SourceBanner& b) {
   const QString color = QString::fromStdString(b.color);
   // Style sheets re-polish the widget: only touch them when the state changes.
-  if (color != banner_color_) {
-    banner_color_ = color;
-    state_label_->setStyleSheet(bannerStyle(color));
-  }
   banner_text_ = QString::fromStdString(b.text);
+  // A long state (a recording's name and date) is set smaller, down to 12 px, before it is cut.
+  const int room = std::max(40, state_label_->width() - 16);
+  int px = 18;
+  if (state_label_->isVisible()) {
+    QFont f = state_label_->font();
+    f.setBold(true);
+    for (; px > 12; px -= 2) {
+      f.setPixelSize(px);
+      if (QFontMetrics(f).horizontalAdvance(banner_text_) <= room) break;
+    }
+  }
+  if (color != banner_color_ || px != banner_px_) {
+    banner_color_ = color;
+    banner_px_ = px;
+    state_label_->setStyleSheet(bannerStyle(color, px));
+  }
   const QString shown = state_label_->isVisible()
-                            ? state_label_->fontMetrics().elidedText(banner_text_, Qt::ElideRight,
-                                                                     std::max(40, state_label_->width() - 16))
+                            ? state_label_->fontMetrics().elidedText(banner_text_, Qt::ElideRight, room)
                             : banner_text_;  // not laid out yet: its width means nothing
   if (state_label_->text() != shown) {
     state_label_->setText(shown);

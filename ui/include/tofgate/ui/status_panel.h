@@ -42,6 +42,7 @@ class StatusPanel : public QWidget {
   QLabel* state_label_ = nullptr;
   QString banner_text_ = "NO SOURCE";
   QString banner_color_;
+  int banner_px_ = 18;
   BeamIndicator* beam_ = nullptr;
   StatusText* rec_label_ = nullptr;
   QProgressBar* progress_ = nullptr;
