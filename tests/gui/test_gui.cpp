@@ -97,8 +97,12 @@ void GuiTest::exportsWriteValidPngSvgPdf() {
   QVERIFY(s.contains(QDate::currentDate().toString("yyyy-MM-dd").toUtf8()));
   QVERIFY(s.contains("thorax") && s.contains("abdomen"));
   QVERIFY(s.contains("not gated") || s.contains("gating window"));
-  QVERIFY2(s.contains("gating window below") && !s.contains("inf .."),
+  QVERIFY2(s.contains("now below") && !s.contains("inf .."),
            "the open end of the abdomen's gating window not in words");
+  // Issue 30 §7: the window as configured, then where it is now; the height axis titled with
+  // the ROI's name, and axis text readable at the export's size.
+  QVERIFY2(s.contains("gating amplitude-percent 0-30 %, now below"), "the configured window is not in the legend");
+  QVERIFY(s.contains("abdomen (mm)") && s.contains("thorax (mm)"));
   QVERIFY(s.contains("t (s)") && !s.contains("t - now"));
   // The PNG uses the whole canvas: its bottom fifth has the last chart's drawing in it.
   {

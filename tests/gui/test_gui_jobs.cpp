@@ -314,7 +314,10 @@ void GuiTest::registrationPickingPausesMarksChecksThePhaseAndClears() {
           clock.elapsed(), gaps[gaps.size() / 2], gaps.back(), gaps.size());
   // A Cancel that waited for the worker would have frozen the loop for the rest of the
   // iteration (seconds). The latency figures: make bench (tofgate_bench_display).
-  QVERIFY2(gaps.empty() || gaps.back() < kFreezeMs, qPrintable(QString("event loop froze %1 ms").arg(gaps.back())));
+  // (The message is built even when the check holds: no gaps.back() of an empty vector - the
+  // job may have ended before the first tick; that crashed the test with SIGSEGV.)
+  const qint64 worst_gap = gaps.empty() ? 0 : gaps.back();
+  QVERIFY2(worst_gap < kFreezeMs, qPrintable(QString("event loop froze %1 ms").arg(worst_gap)));
   QTRY_COMPARE_WITH_TIMEOUT(job_row->format(), QString("no background job"), 5000);
   qInfo("second registration: %s", qPrintable(done.at(1).at(1).toString()));
   if (!done.at(1).at(0).toBool()) {  // (a registration may finish before the cancel lands)

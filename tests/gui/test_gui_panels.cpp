@@ -323,6 +323,23 @@ void GuiTest::trackerCalibrationCaptureGatingAndGreyedMarkers() {
 void GuiTest::layoutFitsA1280ScreenWithTheDocksOpen() {
   startSim();
   w_->resize(1280, 800);
+  // The Gating panel - what decides the beam - is in view without scrolling (it needed
+  // scrolling in a ~200 px panel).
+  auto* side = w_->findChild<QScrollArea*>("sidePanel");
+  auto* gating = w_->findChild<QWidget*>("gatingPanel");
+  QVERIFY(side && gating);
+  QTRY_VERIFY_WITH_TIMEOUT(side->viewport()->height() > 300, 3000);
+  side->verticalScrollBar()->setValue(0);
+  {
+    const QRect g(gating->mapTo(side->viewport(), QPoint(0, 0)), gating->size());
+    QVERIFY2(side->viewport()->rect().contains(g),
+             qPrintable(QString("gating panel at y %1..%2, the side panel shows 0..%3")
+                            .arg(g.top())
+                            .arg(g.bottom())
+                            .arg(side->viewport()->height())));
+  }
+  const QString shots = tmpDir("layout1280");
+  w_->screenshot().save(shots + "/no_docks.png");  // to look at
   auto* dock = w_->findChild<QDockWidget*>("registrationDock");
   QVERIFY(dock);
   dock->show();
@@ -349,5 +366,5 @@ void GuiTest::layoutFitsA1280ScreenWithTheDocksOpen() {
     QVERIFY2(!a->toolTip().isEmpty() && a->toolTip() != a->iconText() || a->iconText().size() > 10,
              qPrintable("'" + a->iconText() + "' has no tooltip with its full name"));
   }
-  w_->screenshot().save(tmpDir("layout1280") + "/docks_open.png");  // to look at
+  w_->screenshot().save(shots + "/docks_open.png");  // to look at
 }

@@ -399,9 +399,10 @@ void GuiTest::playbackIsUnmistakableEverywhere() {
                             qPrintable(w_->sourceStateText()), 30000);
   auto* state = w_->findChild<QLabel*>("sourceState");
   QVERIFY(state->styleSheet().contains(kPlaybackColor));
-  // At 1280 px the name and the date are still in the bar (set smaller before anything is cut).
+  // At 1280 px the name and the date are still in the bar (set smaller, then on two lines,
+  // before anything is cut).
   w_->resize(1280, 800);
-  QTRY_VERIFY2_WITH_TIMEOUT(state->text() == w_->sourceStateText(),
+  QTRY_VERIFY2_WITH_TIMEOUT(QString(state->text()).replace('\n', " - ") == w_->sourceStateText(),
                             qPrintable(state->text() + " | " + w_->sourceStateText()), 5000);
   QVERIFY2(w_->windowTitle().contains("PLAYBACK of session_0412") && w_->windowTitle().contains("not a live patient"),
            qPrintable(w_->windowTitle()));

@@ -2,6 +2,7 @@
 // session and the saved settings at once; the panel (GatingPanel) shows and edits them.
 #include "tofgate/ui/gating_panel.h"
 #include "tofgate/ui/main_window.h"
+#include "tofgate/ui/signal_plots.h"
 
 namespace tofgate::ui {
 
@@ -9,6 +10,7 @@ void MainWindow::setGateConfig(const std::string& channel, const GateConfig& cfg
   const bool listed = gating_.set(channel, cfg);
   engine_->setGating(gating_.settings());
   settings_.setGating(gating_.settings());
+  plots_->setGateSettings(gating_.settings());
   if (listed) gating_panel_->channelsChanged();
   gating_panel_->configChanged(channel);
 }

@@ -111,16 +111,24 @@ void MainWindow::buildUi() {
   display_label_->setObjectName("displayStats");
   display_label_->setFont(QFont("monospace"));
   display_label_->setToolTip("3-D view refresh rate and the cost of its last redraw (mesh build, OpenGL draw)");
-  rl->addWidget(display_label_);
   ratio_label_ = new StatusText(1, right);
   ratio_label_->setObjectName("breathingRatio");
-  rl->addWidget(ratio_label_);
 
-  rl->addWidget(buildSourcePanel(right));
+  // Gating right under the image and the stream's figures: what decides the beam is in view at
+  // 1280x800 without scrolling (issue 30 §6); the source (chosen once per session), the
+  // breathing type and the 3-D view's costs below it.
+  QWidget* source_group = buildSourcePanel(right);
   rl->addWidget(buildGatingPanel(right, &gating_note));
+  rl->addWidget(source_group);
+  rl->addWidget(ratio_label_);
+  rl->addWidget(display_label_);
 
-  auto* top = new QSplitter(Qt::Horizontal, this);
-  top->addWidget(surface_);
+  // The side column spans the window's height, beside the 3-D view over the curves (issue 30
+  // §6: under the views' half only, its scrolling part was ~200 px at 1280x800 and the Gating
+  // panel needed scrolling).
+  auto* views = new QSplitter(Qt::Vertical, this);
+  views->setObjectName("mainSplitter");
+  views->addWidget(surface_);
   // The side panel scrolls when the window is short, instead of forcing the window taller
   // than the screen and squeezing the curves.
   auto* right_scroll = new QScrollArea(side);
@@ -132,17 +140,17 @@ void MainWindow::buildUi() {
   right_scroll->setMinimumWidth(right->sizeHint().width() + 16);
   sl->addWidget(status);
   sl->addWidget(right_scroll, 1);
-  top->addWidget(side);
-  top->setStretchFactor(0, 3);
-  top->setStretchFactor(1, 2);
-  auto* main = new QSplitter(Qt::Vertical, this);
-  main->setObjectName("mainSplitter");
-  main->addWidget(top);
-  main->addWidget(plots_);
-  main->setStretchFactor(0, 1);
+  views->addWidget(plots_);
+  views->setStretchFactor(0, 1);
+  views->setStretchFactor(1, 1);
+  views->setSizes({480, 470});
+  auto* main = new QSplitter(Qt::Horizontal, this);
+  main->setObjectName("sideSplitter");
+  main->addWidget(views);
+  main->addWidget(side);
+  main->setStretchFactor(0, 3);
   main->setStretchFactor(1, 1);
-  top->setSizes({880, 620});
-  main->setSizes({480, 470});
+  main->setSizes({1050, 450});
   setCentralWidget(main);
   statusBar()->showMessage(gating_note.isEmpty() ? QString("Ready") : gating_note, gating_note.isEmpty() ? 0 : 15000);
 }
@@ -183,6 +191,7 @@ QGroupBox* MainWindow::buildGatingPanel(QWidget* parent, QString* gating_note) {
   // shown once the status bar exists.)
   gating_ = GatingSession(settings_.gating(gating_note));
   engine_->setGating(gating_.settings());
+  plots_->setGateSettings(gating_.settings());
   gating_panel_ = new GatingPanel(
       &gating_, [this] { return engine_->latest(); },
       [this](const std::string& ch, const GateConfig& c) { setGateConfig(ch, c); }, parent);

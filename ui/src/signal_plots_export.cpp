@@ -24,6 +24,7 @@
 #include <cmath>
 
 #include "tofgate/fs_util.h"
+#include "tofgate/session/gating_session.h"
 #include "tofgate/signal/breathing_stats.h"
 #include "tofgate/signals_csv.h"
 #include "tofgate/ui/status_text.h"
@@ -66,23 +67,49 @@ void SignalPlots::renderTo(QPainter& p, const QRect& target) {
     const QRect r(body.left(), body.top() + static_cast<int>(k) * h, body.width(), h);
     QChart* chart = c.view->chart();
     const QSizeF old = chart->size();
+    // Axes readable at the export's size (issue 30 §7: about 9 px on a 1600 px image, the
+    // height axis titled only "mm"): fonts scaled to the canvas, the ROI's name on its axis.
+    const QFont labels0 = c.ax->labelsFont(), titles0 = c.ax->titleFont();
+    const QString ay_title0 = c.ay->titleText();
+    QFont labels = labels0, titles = titles0;
+    labels.setPixelSize(std::clamp(target.width() / 110, 9, 22));
+    titles.setPixelSize(std::clamp(target.width() / 100, 10, 24));
+    for (QValueAxis* a : {c.ax, c.ay}) {
+      a->setLabelsFont(labels);
+      a->setTitleFont(titles);
+    }
+    c.ay->setTitleText(QString::fromStdString(c.name + " (mm)"));
     chart->resize(r.size());
     if (chart->layout()) chart->layout()->activate();
     c.view->scene()->render(&p, QRectF(r), QRectF(chart->pos(), QSizeF(r.size())), Qt::IgnoreAspectRatio);
+    for (QValueAxis* a : {c.ax, c.ay}) {
+      a->setLabelsFont(labels0);
+      a->setTitleFont(titles0);
+    }
+    c.ay->setTitleText(ay_title0);
     chart->resize(old);
     // The legend of this panel, top right inside the plot area.
     QString legend = QString::fromStdString(c.name);
+    // The window as configured (issue 30 §7: it read "gating window below 171.4 mm" for
+    // "amplitude-percent 0-30 %"), then where it lies now in mm.
+    const auto cfg = gate_settings_.find(c.name);
+    const QString configured =
+        cfg != gate_settings_.end() && cfg->second.mode != GateMode::Off
+            ? QString("   gating %1 %2")
+                  .arg(toString(cfg->second.mode), QString::fromStdString(gateWindowText(cfg->second)))
+            : QString("   gating");
     if (!c.gated) {
       legend += "   not gated";
     } else if (std::isfinite(c.gate_lo) || std::isfinite(c.gate_hi)) {
       // An open end (amplitude-percent from 0 %: everything below the 30 % level) as words, not
       // "-inf .. 168.5 mm".
       const QString lo = QString::number(c.gate_lo, 'f', 1), hi = QString::number(c.gate_hi, 'f', 1);
-      if (!std::isfinite(c.gate_lo)) legend += QString("   gating window below %1 mm").arg(hi);
-      else if (!std::isfinite(c.gate_hi)) legend += QString("   gating window above %1 mm").arg(lo);
-      else legend += QString("   gating window %1 .. %2 mm").arg(lo, hi);
+      legend += configured;
+      if (!std::isfinite(c.gate_lo)) legend += QString(", now below %1 mm").arg(hi);
+      else if (!std::isfinite(c.gate_hi)) legend += QString(", now above %1 mm").arg(lo);
+      else legend += QString(", now %1 .. %2 mm").arg(lo, hi);
     } else {
-      legend += "   gated (no height window: phase, or not settled)";
+      legend += configured + " (no height window now: phase, or not settled)";
     }
     if (c.gated && std::isfinite(c.duty)) legend += QString("   duty %1 %").arg(100 * c.duty, 0, 'f', 0);
     p.save();

@@ -7,6 +7,7 @@
 #include <QLabel>
 #include <QProgressBar>
 #include <QPushButton>
+#include <QStringList>
 #include <QVBoxLayout>
 
 #include "tofgate/ui/beam_indicator.h"
@@ -59,25 +60,39 @@ void StatusPanel::setBanner(const SourceBanner& b) {
   const QString color = QString::fromStdString(b.color);
   // Style sheets re-polish the widget: only touch them when the state changes.
   banner_text_ = QString::fromStdString(b.text);
-  // A long state (a recording's name and date) is set smaller, down to 12 px, before it is cut.
+  // A long state (a recording's name and date) is set smaller, down to 14 px, then on two lines
+  // (the state, then what it is about: split at its last " - ") down to 11 px, before it is cut.
   const int room = std::max(40, state_label_->width() - 16);
   int px = 18;
+  QString shown = banner_text_;
   if (state_label_->isVisible()) {
     QFont f = state_label_->font();
     f.setBold(true);
-    for (; px > 12; px -= 2) {
-      f.setPixelSize(px);
-      if (QFontMetrics(f).horizontalAdvance(banner_text_) <= room) break;
+    auto fits = [&](const QString& t, int size) {
+      f.setPixelSize(size);
+      const QFontMetrics fm(f);
+      for (const QString& line : t.split('\n'))
+        if (fm.horizontalAdvance(line) > room) return false;
+      return true;
+    };
+    while (px > 14 && !fits(shown, px)) px -= 2;
+    const int split = banner_text_.lastIndexOf(" - ");
+    if (!fits(shown, px) && split > 0) {
+      shown = banner_text_.left(split) + "\n" + banner_text_.mid(split + 3);
+      for (px = 14; px > 11 && !fits(shown, px); --px) {
+      }
     }
+    f.setPixelSize(px);
+    const QFontMetrics fm(f);
+    QStringList lines = shown.split('\n');
+    for (QString& line : lines) line = fm.elidedText(line, Qt::ElideRight, room);
+    shown = lines.join('\n');
   }
   if (color != banner_color_ || px != banner_px_) {
     banner_color_ = color;
     banner_px_ = px;
     state_label_->setStyleSheet(bannerStyle(color, px));
   }
-  const QString shown = state_label_->isVisible()
-                            ? state_label_->fontMetrics().elidedText(banner_text_, Qt::ElideRight, room)
-                            : banner_text_;  // not laid out yet: its width means nothing
   if (state_label_->text() != shown) {
     state_label_->setText(shown);
     state_label_->setToolTip(shown == banner_text_ ? QString() : banner_text_);

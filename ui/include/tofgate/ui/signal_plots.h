@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "tofgate/engine/pipeline.h"
+#include "tofgate/gating/gate.h"
 
 class QVBoxLayout;
 class QScrollBar;
@@ -71,6 +72,9 @@ class SignalPlots : public QWidget {
   bool exportImage(const QString& path, QSize size, QString* error);  ///< .png .svg .pdf
   /// Names the session in exports (the source: "Simulated patient", a recording's folder).
   void setSessionLabel(const QString& label);
+  /// The configured gating per channel: an export's legend says the window as configured
+  /// ("amplitude-percent 0-30 %"), then where that puts it now in mm.
+  void setGateSettings(const std::map<std::string, GateConfig>& settings) { gate_settings_ = settings; }
   /// The signals CSV contract with the beam decision as the trailing `gate` column; written to
   /// a temporary file and renamed (never half-written).
   bool exportCsv(const QString& path, QString* error) const;
@@ -172,6 +176,7 @@ class SignalPlots : public QWidget {
   double view_end_s_ = 0;
   QVBoxLayout* layout_ = nullptr;  ///< the curve rows, inside rows_scroll_
   QScrollArea* rows_scroll_ = nullptr;
+  std::map<std::string, GateConfig> gate_settings_;
   QScrollBar* scroll_ = nullptr;
   bool dirty_ = false;
 };
