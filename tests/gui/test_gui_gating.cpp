@@ -201,6 +201,20 @@ void GuiTest::applyRefusesAnUnreachableWindowAndTheBeamShowsIt() {
   QVERIFY2(edited->isVisible() && edited->text().contains("out of reach") &&
                edited->text().contains("abdomen gates with: amplitude-percent"),
            qPrintable(edited->text()));
+  // Issue 30 §9: all of it is shown - wrapped onto as many lines as it needs, none cut (it
+  // ended in "(168.1 .." at 1280 px).
+  w_->resize(1280, 800);
+  QTRY_VERIFY2_WITH_TIMEOUT(
+      edited->height() >= edited->heightForWidth(edited->width()),
+      qPrintable(
+          QString("%1 px high for %2 px of text").arg(edited->height()).arg(edited->heightForWidth(edited->width()))),
+      3000);
+  // ... and in view: Apply again, the panel scrolls to the reason.
+  QTest::mouseClick(apply, Qt::LeftButton);
+  auto* side = w_->findChild<QScrollArea*>("sidePanel");
+  QTRY_VERIFY_WITH_TIMEOUT(
+      side->viewport()->rect().contains(QRect(edited->mapTo(side->viewport(), QPoint(0, 0)), edited->size())), 3000);
+  w_->screenshot().save(tmpDir("refusal") + "/refusal_1280.png");  // to look at
   // high <= low: refused as well.
   low->setValue(v + 1);
   high->setValue(v - 1);

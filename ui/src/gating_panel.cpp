@@ -7,6 +7,8 @@
 #include <QHBoxLayout>
 #include <QLabel>
 #include <QPushButton>
+#include <QScrollArea>
+#include <QTimer>
 #include <cmath>
 #include <cstdio>
 
@@ -184,6 +186,14 @@ void GatingPanel::applyControls() {
     emit message("Not applied: " + QString::fromStdString(why), 15000);
     edited_->setText(QString("Not applied: %1. %2").arg(QString::fromStdString(why), appliedText(ch)));
     edited_->setVisible(true);
+    // Scrolled into view once laid out: the reason is not left below the panel's fold.
+    QTimer::singleShot(0, this, [this] {
+      for (QWidget* p = parentWidget(); p; p = p->parentWidget())
+        if (auto* area = qobject_cast<QScrollArea*>(p)) {
+          area->ensureWidgetVisible(edited_, 0, 4);
+          break;
+        }
+    });
     std::fprintf(stderr, "tofgate: gating %s not applied: %s\n", ch.c_str(), why.c_str());
     return;
   }

@@ -168,6 +168,13 @@ SurfaceView::SurfaceView(QWidget* parent, Backend backend) : QWidget(parent), p_
   p_->bar->SetWidth(0.08);
   p_->bar->SetHeight(0.6);
   p_->bar->GetLabelTextProperty()->SetFontSize(12);
+  // As the overlay's bar: the title clear of the top label (issue 30 §7: it covered it in the
+  // 3-D PNG), upright, readable at any bar width; labels as numbers, not "4.95e+03".
+  p_->bar->GetTitleTextProperty()->SetFontSize(13);
+  p_->bar->GetTitleTextProperty()->ItalicOff();
+  p_->bar->UnconstrainedFontSizeOn();
+  p_->bar->SetVerticalTitleSeparation(8);
+  p_->bar->SetLabelFormat("%.4g");
   p_->bar->SetTitle("amplitude (a.u.)");
   p_->renderer->AddActor2D(p_->bar);
   vtkNew<vtkSphereSource> sphere;
