@@ -89,18 +89,13 @@ bool MainWindow::connectTracker(const TrackerChoice& choice) {
   tracker_panel_->setSource(QString::fromStdString(what), true);
   // The calibration kept from the last session for this tracker goes back in use (issue 30 §8:
   // after a restart the dock said "not calibrated" although a captured one had been in use).
-  calib_in_use_utc_ = 0;
-  if (const auto kept = keptTrackerCalibration(choice)) {
-    engine_->setTrackerCalibration(kept);
-    calib_in_use_utc_ = settings_.trackerCalibrationUtc();
-    statusBar()->showMessage("Tracker connected: " + QString::fromStdString(what) +
-                                 " - the calibration kept from the last session is in use",
-                             8000);
-    updateTrackerCalibrationText();
-    return true;
-  }
+  const auto kept = keptTrackerCalibration(choice);
+  if (kept) engine_->setTrackerCalibration(kept);
+  calib_in_use_utc_ = kept ? settings_.trackerCalibrationUtc() : 0;
   updateTrackerCalibrationText();
-  statusBar()->showMessage("Tracker connected: " + QString::fromStdString(what), 5000);
+  statusBar()->showMessage("Tracker connected: " + QString::fromStdString(what) +
+                               (kept ? " - the calibration kept from the last session is in use" : ""),
+                           kept ? 8000 : 5000);
   return true;
 }
 

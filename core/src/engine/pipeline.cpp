@@ -57,27 +57,28 @@ void SignalPipeline::setRois(std::vector<Roi> rois) {
   std::vector<std::vector<std::uint8_t>> masks;
   std::vector<RoiSignal> sigs;
   bool ratio_inputs_changed = !have_masks;
+  auto ratioInput = [](const Roi& r) { return r.name == "thorax" || r.name == "abdomen"; };
   if (have_masks) {
+    std::vector<bool> kept(rois_.size(), false);  // (two equal ROIs in the new set: the second starts afresh)
     for (const Roi& roi : rois) {
       size_t j = 0;
-      while (j < rois_.size() && !sameRoi(rois_[j], roi)) ++j;
+      while (j < rois_.size() && (kept[j] || !sameRoi(rois_[j], roi))) ++j;
       if (j < rois_.size()) {
         masks.push_back(std::move(roi_masks_[j]));
         sigs.push_back(std::move(signals_[j]));
-        rois_[j].name.clear();  // taken (two equal ROIs in the new set: the second starts afresh)
+        kept[j] = true;
       } else {
         masks.push_back(roi.rasterize(mask_w_, mask_h_));
         sigs.emplace_back(cfg_.roi_signal);
-        ratio_inputs_changed |= roi.name == "thorax" || roi.name == "abdomen";
+        ratio_inputs_changed |= ratioInput(roi);
       }
     }
-    for (const Roi& old : rois_)  // a thorax or abdomen that went: the ratio's inputs changed
-      ratio_inputs_changed |= old.name == "thorax" || old.name == "abdomen";
+    for (size_t j = 0; j < rois_.size(); ++j)  // a thorax or abdomen that went: the ratio's inputs changed
+      ratio_inputs_changed |= !kept[j] && ratioInput(rois_[j]);
   }
   rois_ = std::move(rois);
   roi_masks_ = std::move(masks);
   signals_ = std::move(sigs);
-  if (rois_.empty()) roi_masks_.clear(), signals_.clear();
   if (ratio_inputs_changed) ratio_.reset();
   ++roi_version_;
 }

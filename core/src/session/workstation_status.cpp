@@ -9,7 +9,18 @@
 namespace tofgate {
 
 namespace {
-SourceBanner liveBanner(bool paused, const SourceStatus& src, double stale_s, const EngineResult* r);
+constexpr const char* kAlarmColor = "#c62828";  ///< lost, error
+
+SourceBanner liveBanner(bool paused, const SourceStatus& src, double stale_s, const EngineResult* r) {
+  if (paused) return {"PLAYBACK PAUSED", "#6d4c41"};
+  if (src.state == SourceState::Lost || (src.state == SourceState::Streaming && stale_s > 1.0))
+    return {"SOURCE LOST - no frames for " + formatFixed(stale_s, 1) + " s", kAlarmColor};
+  if (src.state == SourceState::Finished) return {"END OF RECORDING", "#6d4c41"};
+  if (src.state == SourceState::Error) return {"SOURCE ERROR: " + src.message, kAlarmColor};
+  if (r && r->state != PipelineState::Tracking)
+    return {"SETTLING - " + (r->state_message.empty() ? std::string(toString(r->state)) : r->state_message), "#ef6c00"};
+  return {"TRACKING", "#2e7d32"};
+}
 }  // namespace
 
 SourceBanner sourceBanner(bool running, bool has_source, bool paused, const SourceStatus& src, double stale_s,
@@ -18,9 +29,8 @@ SourceBanner sourceBanner(bool running, bool has_source, bool paused, const Sour
   const SourceBanner live = liveBanner(paused, src, stale_s, r);
   if (!playback) return live;
   const std::string what = playback->name + (playback->recorded.empty() ? "" : ", recorded " + playback->recorded);
-  const bool error = live.color == "#c62828";
   if (paused) return {"PLAYBACK PAUSED - " + what, kPlaybackColor};
-  return {"PLAYBACK - " + live.text + " - " + what, error ? live.color : kPlaybackColor};
+  return {"PLAYBACK - " + live.text + " - " + what, live.color == kAlarmColor ? live.color : kPlaybackColor};
 }
 
 std::string workstationTitle(const PlaybackInfo* p) {
@@ -64,19 +74,6 @@ std::string quitQuestion(const EngineStatus& st, const EngineResult* r, bool liv
     q += "the recording (" + std::to_string(st.recorded_frames) + " frames in " + st.recording_dir + ", closed intact)";
   return q + ".";
 }
-
-namespace {
-SourceBanner liveBanner(bool paused, const SourceStatus& src, double stale_s, const EngineResult* r) {
-  if (paused) return {"PLAYBACK PAUSED", "#6d4c41"};
-  if (src.state == SourceState::Lost || (src.state == SourceState::Streaming && stale_s > 1.0))
-    return {"SOURCE LOST - no frames for " + formatFixed(stale_s, 1) + " s", "#c62828"};
-  if (src.state == SourceState::Finished) return {"END OF RECORDING", "#6d4c41"};
-  if (src.state == SourceState::Error) return {"SOURCE ERROR: " + src.message, "#c62828"};
-  if (r && r->state != PipelineState::Tracking)
-    return {"SETTLING - " + (r->state_message.empty() ? std::string(toString(r->state)) : r->state_message), "#ef6c00"};
-  return {"TRACKING", "#2e7d32"};
-}
-}  // namespace
 
 std::string beamDetail(const EngineResult& r, const std::map<std::string, GateConfig>& settings) {
   const BeamState& b = r.beam;
