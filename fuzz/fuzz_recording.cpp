@@ -1,6 +1,7 @@
 // Recording directory metadata: tofgate.json and timestamps.csv from the input (split at the
 // first NUL byte) beside two valid depth16 frames, then the reader and every frame.
 #include <filesystem>
+#include <system_error>
 
 #include "fuzz_util.h"
 #include "tofgate/recording.h"
@@ -32,6 +33,18 @@ const std::string& templateDir() {
   }();
   return dir;
 }
+/// fs::copy / copy_file, again when a signal interrupted the copy (libFuzzer's timers do: the
+/// harness died on "cannot copy: Interrupted system call"); other errors throw as before.
+template <typename Copy>
+void copyRetrying(Copy copy) {
+  std::error_code ec;
+  for (int attempt = 0; attempt < 20; ++attempt) {
+    ec.clear();
+    copy(ec);
+    if (ec != std::errc::interrupted) break;
+  }
+  if (ec) throw fs::filesystem_error("fuzz harness copy", ec);
+}
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -39,12 +52,20 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const auto nul = in.find('\0');
   const std::string meta = in.substr(0, nul), ts = nul == std::string::npos ? std::string() : in.substr(nul + 1);
   const std::string dir = tofgate::fuzz::scratchDir() + "_rec";
-  fs::remove_all(dir);
-  fs::copy(templateDir(), dir, fs::copy_options::recursive);
+  copyRetrying([&](std::error_code& ec) {
+    fs::remove_all(dir, ec);
+    if (!ec) fs::copy(templateDir(), dir, fs::copy_options::recursive, ec);
+  });
   tofgate::fuzz::scratchFile(meta, "meta");
-  fs::copy_file(tofgate::fuzz::scratchDir() + "_meta", dir + "/tofgate.json", fs::copy_options::overwrite_existing);
+  copyRetrying([&](std::error_code& ec) {
+    fs::copy_file(tofgate::fuzz::scratchDir() + "_meta", dir + "/tofgate.json", fs::copy_options::overwrite_existing,
+                  ec);
+  });
   tofgate::fuzz::scratchFile(ts, "ts");
-  fs::copy_file(tofgate::fuzz::scratchDir() + "_ts", dir + "/timestamps.csv", fs::copy_options::overwrite_existing);
+  copyRetrying([&](std::error_code& ec) {
+    fs::copy_file(tofgate::fuzz::scratchDir() + "_ts", dir + "/timestamps.csv", fs::copy_options::overwrite_existing,
+                  ec);
+  });
   try {
     tofgate::RecordingReader r(dir);
     for (std::size_t k = 0; k < r.size(); ++k) {
