@@ -60,6 +60,7 @@ bench: build
 	done
 	$(BUILD_DIR)/bench/tofgate_bench_tracker
 	OMP_NUM_THREADS=1 $(BUILD_DIR)/bench/tofgate_bench_prediction $(TOFGATE_SHARED_DATA)/extmarker
+	OMP_NUM_THREADS=1 $(BUILD_DIR)/bench/tofgate_bench_setup
 	$(BUILD_DIR)/bench/tofgate_bench_recording
 	$(BUILD_DIR)/bench/tofgate_bench_faults
 	@if [ -n "$$DISPLAY" ]; then $(BUILD_DIR)/bench/tofgate_bench_display; \

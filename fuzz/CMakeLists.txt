@@ -13,6 +13,7 @@ find_package(Threads REQUIRED)
 find_package(PNG REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenIGTLink REQUIRED HINTS /usr/lib/openigtlink)
+find_package(DCMTK REQUIRED CONFIG)
 find_library(TOFGATE_IGTL_LIBRARY NAMES ${OpenIGTLink_LIBRARIES} OpenIGTLink HINTS ${OpenIGTLink_LIBRARY_DIRS} REQUIRED)
 
 set(ROOT ${CMAKE_CURRENT_SOURCE_DIR}/..)
@@ -25,14 +26,18 @@ add_library(tofgate_fuzzed STATIC
   ${ROOT}/core/src/gating/gate.cpp ${ROOT}/core/src/signal/breathing_analyzer.cpp ${ROOT}/core/src/signal/prediction.cpp ${ROOT}/core/src/stats.cpp
   ${ROOT}/core/src/tracker/plus_sequence.cpp ${ROOT}/core/src/tracker/tracker_csv.cpp
   ${ROOT}/core/src/tracker/tracker_sample.cpp ${ROOT}/core/src/source_base.cpp ${ROOT}/core/src/depth_source.cpp
-  ${ROOT}/core/src/tracker/marker_source.cpp ${ROOT}/devices/src/openigtlink.cpp)
-target_include_directories(tofgate_fuzzed PUBLIC ${ROOT}/core/include ${ROOT}/devices/include ${ROOT}/core/src)
-target_include_directories(tofgate_fuzzed SYSTEM PUBLIC ${OpenIGTLink_INCLUDE_DIRS} /usr/include/eigen3)
+  ${ROOT}/core/src/tracker/marker_source.cpp ${ROOT}/devices/src/openigtlink.cpp
+  ${ROOT}/core/planning/src/dicom_rt.cpp ${ROOT}/core/src/setup/room_frame.cpp ${ROOT}/core/src/setup/mesh.cpp
+  ${ROOT}/core/src/setup/setup_registration.cpp ${ROOT}/core/src/setup/setup_files.cpp ${ROOT}/core/src/stereo/rigid_json.cpp)
+target_include_directories(tofgate_fuzzed PUBLIC ${ROOT}/core/include ${ROOT}/core/planning/include ${ROOT}/devices/include ${ROOT}/core/src)
+target_include_directories(tofgate_fuzzed SYSTEM PUBLIC ${OpenIGTLink_INCLUDE_DIRS} /usr/include/eigen3 ${DCMTK_INCLUDE_DIRS})
 target_compile_options(tofgate_fuzzed PUBLIC ${SAN} -fsanitize=fuzzer-no-link)
 target_compile_definitions(tofgate_fuzzed PUBLIC TOFGATE_VERSION="fuzz")
-target_link_libraries(tofgate_fuzzed PUBLIC PNG::PNG nlohmann_json::nlohmann_json ${TOFGATE_IGTL_LIBRARY} Threads::Threads)
+target_link_libraries(tofgate_fuzzed PUBLIC PNG::PNG nlohmann_json::nlohmann_json ${TOFGATE_IGTL_LIBRARY} Threads::Threads
+  DCMTK::dcmdata DCMTK::oflog DCMTK::ofstd)
 
-set(TOFGATE_FUZZ_TARGETS pcd recording vxp signals_csv markers_csv roi_json tracker_csv plus_sequence igtl prediction)
+set(TOFGATE_FUZZ_TARGETS pcd recording vxp signals_csv markers_csv roi_json tracker_csv plus_sequence igtl prediction
+  dicom_rt setup_json)
 foreach(t ${TOFGATE_FUZZ_TARGETS})
   add_executable(fuzz_${t} fuzz_${t}.cpp)
   target_link_libraries(fuzz_${t} PRIVATE tofgate_fuzzed)
@@ -41,3 +46,6 @@ endforeach()
 add_executable(fuzz_igtl_seeds fuzz_igtl_seeds.cpp)
 target_link_libraries(fuzz_igtl_seeds PRIVATE tofgate_fuzzed)
 target_link_options(fuzz_igtl_seeds PRIVATE ${SAN})
+add_executable(fuzz_dicom_seeds fuzz_dicom_seeds.cpp)
+target_link_libraries(fuzz_dicom_seeds PRIVATE tofgate_fuzzed)
+target_link_options(fuzz_dicom_seeds PRIVATE ${SAN})

@@ -15,6 +15,7 @@ PACKAGES=(
   libcli11-dev  # tofgate-cli's command line (app/cli), header-only
   libgtest-dev libgmock-dev libbenchmark-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev
+  libdcmtk-dev  # DICOM RT structure sets and plans (core/planning, dcmdata)
   libopenblas0-serial  # the BLAS under CHOLMOD (registration): optimised, one thread; the reference BLAS is 2.6x slower
   xvfb xauth libgl1-mesa-dri
   locales

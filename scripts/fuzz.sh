@@ -26,7 +26,7 @@ cmake --build "$FUZZ_BUILD" -j "$(nproc)"
 # encodings, both recording layouts' metadata, signals, markers, ROIs, gating, tracker).
 SEEDS=$FUZZ_BUILD/seeds
 rm -rf "$SEEDS"
-mkdir -p "$SEEDS"/{pcd,recording,vxp,signals_csv,markers_csv,roi_json,tracker_csv,plus_sequence,igtl,prediction}
+mkdir -p "$SEEDS"/{pcd,recording,vxp,signals_csv,markers_csv,roi_json,tracker_csv,plus_sequence,igtl,prediction,dicom_rt,setup_json}
 W=$FUZZ_BUILD/work
 rm -rf "$W" && mkdir -p "$W"
 "$CLI" simulate "$W/rec" --seconds 0.2 --markers --tracker --layout pcd >/dev/null 2>&1
@@ -60,6 +60,14 @@ printf 't_s,tool,status,x_mm,y_mm,z_mm,qw,qx,qy,qz,rms_mm\n0.000,Probe,ok,1.5,2.
 # OpenIGTLink: TRANSFORM, STATUS and TDATA messages as igtl-serve sends them (fuzz_igtl_seeds,
 # built with OpenIGTLink's own message classes).
 "$FUZZ_BUILD/fuzz_igtl_seeds" "$SEEDS/igtl"
+# DICOM RT: a small structure set and plan (fuzz_dicom_seeds, DCMTK) and the head of the real plan;
+# room.json / setup.json as simulate and setup write them.
+"$FUZZ_BUILD/fuzz_dicom_seeds" "$SEEDS/dicom_rt"
+head -c 4096 "$DATA/dicom/rtplan.dcm" >"$SEEDS/dicom_rt/rtplan_head.dcm"
+"$CLI" simulate "$W/setup" --structure "$DATA/dicom/rtss.dcm" --plan "$DATA/dicom/rtplan.dcm" --seconds 0.5 \
+  --shift-mm 3,-2,1 --rotate-deg 0.5,0,-1 >/dev/null 2>&1 || true
+cp "$W/setup/room.json" "$W/setup/setup_truth.json" "$SEEDS/setup_json/" 2>/dev/null || true
+printf '{"camera_from_room":[1,0,0,0,0,-1,0,0,0,0,-1,1.3,0,0,0,1],"residual_mm":0.2}' >"$SEEDS/setup_json/room_small.json"
 
 # Inputs that once found a bug (fuzz/regressions/<target>/) stay in the seeds.
 for d in "$ROOT"/fuzz/regressions/*/; do
@@ -67,7 +75,7 @@ for d in "$ROOT"/fuzz/regressions/*/; do
 done
 
 status=0
-for t in pcd recording vxp signals_csv markers_csv roi_json tracker_csv plus_sequence igtl prediction; do
+for t in pcd recording vxp signals_csv markers_csv roi_json tracker_csv plus_sequence igtl prediction dicom_rt setup_json; do
   corpus=$FUZZ_BUILD/corpus/$t
   if [ "$SECONDS_EACH" = test ]; then corpus=$FUZZ_BUILD/corpus_test/$t; rm -rf "$corpus"; fi  # same start everywhere
   mkdir -p "$corpus"
@@ -75,7 +83,7 @@ for t in pcd recording vxp signals_csv markers_csv roi_json tracker_csv plus_seq
   if [ "$SECONDS_EACH" = test ]; then
     case $t in
       pcd) n=1000 ;; recording|plus_sequence|prediction) n=3000 ;; vxp) n=6000 ;; signals_csv) n=15000 ;;
-      markers_csv) n=30000 ;; igtl) n=80000 ;; tracker_csv) n=100000 ;; *) n=150000 ;;
+      markers_csv|dicom_rt) n=30000 ;; setup_json) n=50000 ;; igtl) n=80000 ;; tracker_csv) n=100000 ;; *) n=150000 ;;
     esac
     budget=(-seed=1 -runs=$n)
   else

@@ -71,7 +71,7 @@ add_test(NAME stereo_tests COMMAND stereo_tests --gtest_brief=1)
 set_tests_properties(stereo_tests PROPERTIES TIMEOUT 1200 ENVIRONMENT "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_stereo")
 
 # CLI end to end (shell driven by the test binary: see test_cli.cpp).
-add_executable(cli_tests test_cli.cpp test_cli_gating.cpp test_cli_register.cpp test_cli_stereo.cpp test_cli_tracker.cpp test_cli_predict.cpp test_main.cpp)
+add_executable(cli_tests test_cli.cpp test_cli_gating.cpp test_cli_register.cpp test_cli_stereo.cpp test_cli_tracker.cpp test_cli_predict.cpp test_cli_setup.cpp test_main.cpp)
 target_link_libraries(cli_tests PRIVATE tofgate_devices GTest::gtest)
 if(TARGET tofgate_openni2)
   # Only for TOFGATE_HAVE_OPENNI2 (the test checks tofgate-cli reports the backend it was built with).
@@ -99,3 +99,12 @@ set_tests_properties(soak_short PROPERTIES TIMEOUT 600)
 # check itself fails a misformatted file.
 add_test(NAME format_check COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_format.sh)
 add_test(NAME format_check_self_test COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_format.sh --self-test)
+
+# Patient setup (issue 33): DICOM RT import (DCMTK), reference meshes (VTK), the room frame and
+# the setup registration on simulated patients made from the real structure set.
+add_executable(setup_tests test_setup.cpp test_main.cpp)
+target_link_libraries(setup_tests PRIVATE tofgate_planning tofgate_stereo tofgate_devices GTest::gtest)
+target_compile_options(setup_tests PRIVATE ${TOFGATE_WARNINGS})
+target_compile_definitions(setup_tests PRIVATE TOFGATE_TEST_DATA="${TOFGATE_TEST_DATA}")
+add_test(NAME setup_tests COMMAND setup_tests --gtest_brief=1)
+set_tests_properties(setup_tests PROPERTIES TIMEOUT 1200 ENVIRONMENT "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_setup")

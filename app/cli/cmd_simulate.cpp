@@ -79,6 +79,7 @@ unsigned long writeSimulatedTracker(const std::string& out, const SimulatedPatie
 }
 
 int runSimulate(const Command& a) {
+  if (a.has("structure") || a.has("board")) return runSimulateSetup(a);
   const std::string out = a.positional()[0];
   const double seconds = a.getDouble("seconds");
   if (seconds <= 0 || seconds > 3600) throw UsageError("--seconds must be within (0, 3600]");
@@ -164,7 +165,17 @@ void addSimulate(Commands& cli) {
       .flag("--markers", "skin markers: markers.csv (frame 0) and markers_truth.csv (every frame)")
       .flag("--static", "no breathing")
       .flag("--empty-table", "the table without the patient (for --table of signals and monitor)")
-      .flag("--tracker", "the stereo tracker too: tracker.csv, tracker_truth.csv, calibration_truth.json");
+      .flag("--tracker", "the stereo tracker too: tracker.csv, tracker_truth.csv, calibration_truth.json")
+      .option("--structure", "FILE",
+              "patient setup (issue 33): this RT Structure Set's external contour on the couch (with --plan); "
+              "writes room.json and setup_truth.json")
+      .option("--plan", "FILE", "the RT Plan: isocentre and patient position (with --structure)")
+      .option("--shift-mm", "X,Y,Z", "with --structure: the patient's displacement lat,long,vert, mm (IEC 61217)",
+              "0,0,0")
+      .option("--rotate-deg", "P,R,Y", "with --structure: pitch,roll,yaw about the isocentre, degrees", "0,0,0")
+      .flag("--board",
+            "the room calibration's 8x5 chessboard (50 mm squares, first corner at -175,-100,0 mm) at the isocentre: a "
+            "recording and its true room.json");
 }
 
 }  // namespace tofgate::cli

@@ -25,4 +25,9 @@ void addIgtlServe(Commands& cli);
 void addIgtlRecord(Commands& cli);
 void addMonitor(Commands& cli);
 void addCalibrate(Commands& cli);
+void addSetup(Commands& cli);
+class Command;
+/// simulate --structure (cmd_simulate_setup.cpp): the patient of patient setup.
+int runSimulateSetup(const Command& a);
+void addRoomCalibrate(Commands& cli);
 }  // namespace tofgate::cli

@@ -16,8 +16,9 @@ int main(int argc, char** argv) {
   using namespace tofgate::cli;
   Commands cli(
       "tofgate-cli: the engine without a window - simulated and recorded depth streams, respiratory\n"
-      "signals, gating, 4D-CT binning, RPM export, non-rigid registration, the stereo chessboard and\n"
-      "the optical tracker. Units: m in clouds and calibrations, mm in signals, s, rad in phase.\n"
+      "signals, gating, 4D-CT binning, RPM export, non-rigid registration, the stereo chessboard,\n"
+      "the optical tracker and patient setup against the planning CT (DICOM RT, IEC 61217).\n"
+      "Units: m in clouds and calibrations, mm in signals and setup, degrees in setup, s, rad in phase.\n"
       "tofgate-cli --version: the version and the git commit.");
   // Recordings and clouds
   addSimulate(cli);
@@ -46,5 +47,8 @@ int main(int argc, char** argv) {
   addIgtlServe(cli);
   addIgtlRecord(cli);
   addCalibrate(cli);
+  // Patient setup against the planning CT
+  addRoomCalibrate(cli);
+  addSetup(cli);
   return cli.main(argc, argv);
 }

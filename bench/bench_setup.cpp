@@ -1,0 +1,180 @@
+// Benchmark (issue 33, targets): patient setup from 10 frames on one core - averaging, the live
+// surface and the robust point-to-plane registration onto the real BODY contour (306,208
+// vertices) - against PCL's IterativeClosestPointWithNormals (point-to-plane, the same live
+// points and reference normals, the same 60 mm first gate), same input, same process. Input:
+// simulated patients (SimulatedSetupScene) displaced within +-20 mm and +-3 degrees, sigma
+// 3 mm noise and flying pixels, seeds 1..6. The table at the end: time per setup and the
+// error of the recovered displacement at the isocentre (mm) and of its rotation (degrees).
+#include <benchmark/benchmark.h>
+
+#include <pcl/point_types.h>
+#include <pcl/registration/icp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "tofgate/devices/simulated_setup_scene.h"
+#include "tofgate/planning/dicom_rt.h"
+#include "tofgate/setup/room_frame.h"
+#include "tofgate/setup/setup_registration.h"
+
+namespace {
+
+using namespace tofgate;
+using namespace tofgate::setup;
+
+struct Case {
+  std::vector<Frame> frames;
+  Eigen::Isometry3d camera_from_room, truth;
+};
+
+struct Input {
+  planning::Reference body;
+  SetupReference ref;
+  std::vector<Case> cases;
+  pcl::PointCloud<pcl::PointNormal>::Ptr target;
+};
+
+const Input& input() {
+  static const Input in = [] {
+    Input q;
+    const std::string dir = std::string(TOFGATE_BENCH_DATA) + "/dicom";
+    const planning::Plan plan = planning::readPlan(dir + "/rtplan.dcm");
+    q.body = planning::loadReference(dir + "/rtss.dcm", &plan);
+    q.ref = planning::setupReference(q.body);
+    planning::ContourMeshOptions o;
+    o.spacing_mm = 0.8;
+    o.origin_shift_mm = 0.37;
+    const TriangleMesh scene_body = planning::loadReference(dir + "/rtss.dcm", &plan, o).mesh;
+    for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+      std::mt19937_64 rng(seed * 31 + 5);
+      std::uniform_real_distribution<double> U(-1, 1);
+      Pose6 p;
+      p.lat_mm = 20 * U(rng);
+      p.long_mm = 20 * U(rng);
+      p.vert_mm = 20 * U(rng);
+      p.pitch_deg = 3 * U(rng);
+      p.roll_deg = 3 * U(rng);
+      p.yaw_deg = 3 * U(rng);
+      SetupSceneConfig cfg;
+      cfg.seed = seed;
+      cfg.breathing = false;
+      cfg.patient_from_reference = fromPose6(p);
+      SimulatedSetupScene scene(scene_body, cfg);
+      Case c;
+      for (int k = 0; k < 10; ++k) c.frames.push_back(scene.render(k));
+      c.camera_from_room = scene.cameraFromRoom();
+      c.truth = cfg.patient_from_reference;
+      q.cases.push_back(std::move(c));
+    }
+    // PCL's target: the usable reference vertices with their normals (the same rule).
+    q.target.reset(new pcl::PointCloud<pcl::PointNormal>);
+    for (size_t i = 0; i < q.ref.points.size(); ++i) {
+      if (!q.ref.usable[i]) continue;
+      pcl::PointNormal pn;
+      pn.x = static_cast<float>(q.ref.points[i].x());
+      pn.y = static_cast<float>(q.ref.points[i].y());
+      pn.z = static_cast<float>(q.ref.points[i].z());
+      pn.normal_x = static_cast<float>(q.ref.normals[i].x());
+      pn.normal_y = static_cast<float>(q.ref.normals[i].y());
+      pn.normal_z = static_cast<float>(q.ref.normals[i].z());
+      q.target->push_back(pn);
+    }
+    return q;
+  }();
+  return in;
+}
+
+struct Tally {
+  double seconds = 0, worst_mm = 0, worst_deg = 0, sum_mm = 0;
+  int runs = 0;
+};
+std::map<std::string, Tally> g_tally;
+
+void record(const std::string& key, double s, const Eigen::Isometry3d& estimate, const Eigen::Isometry3d& truth) {
+  const Eigen::Isometry3d E = estimate.inverse() * truth;
+  Tally& t = g_tally[key];
+  t.seconds += s;
+  t.worst_mm = std::max(t.worst_mm, E.translation().norm());
+  t.worst_deg = std::max(t.worst_deg, rotationAngleDeg(E));
+  t.sum_mm += E.translation().norm();
+  ++t.runs;
+}
+
+// tofgate: the whole setup from the 10 frames (average, live surface, registration).
+void BM_SetupTofgate(benchmark::State& st) {
+  const Input& in = input();
+  size_t k = 0;
+  for (auto _ : st) {
+    const Case& c = in.cases[k++ % in.cases.size()];
+    const auto t0 = std::chrono::steady_clock::now();
+    const LiveSurface live = liveSurface(averageFrames(c.frames), c.camera_from_room);
+    const SetupResult r = registerSetup(live, in.ref);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    record("tofgate (robust point-to-plane)", s, r.patient_from_reference, c.truth);
+    benchmark::DoNotOptimize(r.rms_mm);
+  }
+}
+
+// PCL: the same averaged live surface, subsampled to the same 6,000 points, with its normals;
+// IterativeClosestPointWithNormals (point-to-plane LLS), 60 mm correspondence gate, 50
+// iterations, transformation epsilon 1e-8. The target's k-d tree is built in every run (as
+// tofgate builds its own): setInputTarget per run.
+void BM_SetupPclPointToPlane(benchmark::State& st) {
+  const Input& in = input();
+  size_t k = 0;
+  for (auto _ : st) {
+    const Case& c = in.cases[k++ % in.cases.size()];
+    const auto t0 = std::chrono::steady_clock::now();
+    const LiveSurface live = liveSurface(averageFrames(c.frames), c.camera_from_room);
+    pcl::PointCloud<pcl::PointNormal>::Ptr src(new pcl::PointCloud<pcl::PointNormal>);
+    const size_t step = std::max<size_t>(1, live.points.size() / 6000);
+    for (size_t i = 0; i < live.points.size(); i += step) {
+      pcl::PointNormal pn;
+      pn.x = static_cast<float>(live.points[i].x());
+      pn.y = static_cast<float>(live.points[i].y());
+      pn.z = static_cast<float>(live.points[i].z());
+      pn.normal_x = static_cast<float>(live.normals[i].x());
+      pn.normal_y = static_cast<float>(live.normals[i].y());
+      pn.normal_z = static_cast<float>(live.normals[i].z());
+      src->push_back(pn);
+    }
+    pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
+    icp.setInputSource(src);
+    icp.setInputTarget(in.target);
+    icp.setMaxCorrespondenceDistance(60.0);
+    icp.setMaximumIterations(50);
+    icp.setTransformationEpsilon(1e-8);
+    pcl::PointCloud<pcl::PointNormal> aligned;
+    icp.align(aligned);
+    // PCL's result takes the live surface onto the reference: reference_from_patient.
+    Eigen::Isometry3d ref_from_live(icp.getFinalTransformation().cast<double>());
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    record("PCL IterativeClosestPointWithNormals", s, ref_from_live.inverse(), c.truth);
+    benchmark::DoNotOptimize(aligned.size());
+  }
+}
+
+BENCHMARK(BM_SetupTofgate)->Unit(benchmark::kMillisecond)->Iterations(12);
+BENCHMARK(BM_SetupPclPointToPlane)->Unit(benchmark::kMillisecond)->Iterations(6);
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  input();  // the reference and the scenes outside the timing
+  benchmark::RunSpecifiedBenchmarks();
+  std::printf("\npatient setup from 10 frames, 176x144, real BODY (%zu vertices), +-20 mm / +-3 deg, sigma 3 mm, one core\n",
+              input().ref.points.size());
+  std::printf("%-40s %10s %12s %12s %12s\n", "method", "s/setup", "mean mm", "worst mm", "worst deg");
+  for (auto& [key, t] : g_tally)
+    std::printf("%-40s %10.3f %12.3f %12.3f %12.3f\n", key.c_str(), t.seconds / t.runs, t.sum_mm / t.runs, t.worst_mm,
+                t.worst_deg);
+  benchmark::Shutdown();
+  return 0;
+}

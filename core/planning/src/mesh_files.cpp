@@ -1,0 +1,110 @@
+// Reference meshes from files (issue 33 §1): STL, PLY, OBJ and legacy VTK polydata through
+// VTK's readers; binary STL written here.
+#include <vtkCellArray.h>
+#include <vtkCleanPolyData.h>
+#include <vtkOBJReader.h>
+#include <vtkPLYReader.h>
+#include <vtkPolyData.h>
+#include <vtkPolyDataReader.h>
+#include <vtkSTLReader.h>
+#include <vtkSmartPointer.h>
+#include <vtkTriangleFilter.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+
+#include "tofgate/fs_util.h"
+#include "tofgate/planning/dicom_rt.h"
+
+namespace tofgate::planning {
+
+setup::TriangleMesh readMeshFile(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) throw PlanningError(path + ": no such file");
+  std::string ext = fs::path(path).extension().string();
+  for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  vtkSmartPointer<vtkAlgorithm> reader;
+  if (ext == ".stl") {
+    auto r = vtkSmartPointer<vtkSTLReader>::New();
+    r->SetFileName(path.c_str());
+    r->MergingOn();
+    reader = r;
+  } else if (ext == ".ply") {
+    auto r = vtkSmartPointer<vtkPLYReader>::New();
+    r->SetFileName(path.c_str());
+    reader = r;
+  } else if (ext == ".obj") {
+    auto r = vtkSmartPointer<vtkOBJReader>::New();
+    r->SetFileName(path.c_str());
+    reader = r;
+  } else if (ext == ".vtk") {
+    auto r = vtkSmartPointer<vtkPolyDataReader>::New();
+    r->SetFileName(path.c_str());
+    reader = r;
+  } else {
+    throw PlanningError(path + ": not a mesh file tofgate reads (.stl, .ply, .obj, .vtk)");
+  }
+  vtkObject::GlobalWarningDisplayOff();
+  auto tri = vtkSmartPointer<vtkTriangleFilter>::New();
+  tri->SetInputConnection(reader->GetOutputPort());
+  tri->PassVertsOff();
+  tri->PassLinesOff();
+  auto clean = vtkSmartPointer<vtkCleanPolyData>::New();  // merges coincident points
+  clean->SetInputConnection(tri->GetOutputPort());
+  clean->PointMergingOn();
+  clean->SetTolerance(0.0);
+  clean->Update();
+  vtkPolyData* pd = clean->GetOutput();
+  setup::TriangleMesh m;
+  for (vtkIdType i = 0; i < pd->GetNumberOfPoints(); ++i) {
+    double p[3];
+    pd->GetPoint(i, p);
+    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+      throw PlanningError(path + ": vertex " + std::to_string(i) + " is not a finite number");
+    m.vertices.emplace_back(p[0], p[1], p[2]);
+  }
+  vtkCellArray* polys = pd->GetPolys();
+  polys->InitTraversal();
+  vtkIdType npts;
+  const vtkIdType* ids;
+  while (polys->GetNextCell(npts, ids))
+    if (npts == 3 && ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2])
+      m.triangles.push_back({static_cast<int>(ids[0]), static_cast<int>(ids[1]), static_cast<int>(ids[2])});
+  if (m.empty()) throw PlanningError(path + ": no triangles (empty, or not a " + ext.substr(1) + " file)");
+  const size_t open = m.openEdgeCount();
+  if (open > 0)
+    throw PlanningError(path + ": the mesh is not closed (" + std::to_string(open) +
+                        " edges not shared by exactly two triangles): a reference surface must be a closed body");
+  m.orientOutward();
+  return m;
+}
+
+void writeStlFile(const std::string& path, const setup::TriangleMesh& mesh) {
+  std::string b(80, '\0');
+  const char head[] = "tofgate reference surface, mm";
+  std::memcpy(&b[0], head, sizeof head - 1);
+  const auto n = static_cast<std::uint32_t>(mesh.triangles.size());
+  b.append(reinterpret_cast<const char*>(&n), 4);
+  auto put = [&](const Eigen::Vector3d& v) {
+    const float f[3] = {static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())};
+    b.append(reinterpret_cast<const char*>(f), 12);
+  };
+  for (auto& t : mesh.triangles) {
+    const Eigen::Vector3d a = mesh.vertices[t[0]], c1 = mesh.vertices[t[1]], c2 = mesh.vertices[t[2]];
+    Eigen::Vector3d nn = (c1 - a).cross(c2 - a);
+    if (nn.norm() > 0) nn.normalize();
+    put(nn);
+    put(a);
+    put(c1);
+    put(c2);
+    b.append(2, '\0');
+  }
+  std::string err;
+  if (!writeFileAtomic(path, b, &err)) throw PlanningError(path + ": " + err);
+}
+
+}  // namespace tofgate::planning
