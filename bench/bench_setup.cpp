@@ -169,8 +169,9 @@ int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   input();  // the reference and the scenes outside the timing
   benchmark::RunSpecifiedBenchmarks();
-  std::printf("\npatient setup from 10 frames, 176x144, real BODY (%zu vertices), +-20 mm / +-3 deg, sigma 3 mm, one core\n",
-              input().ref.points.size());
+  std::printf(
+      "\npatient setup from 10 frames, 176x144, real BODY (%zu vertices), +-20 mm / +-3 deg, sigma 3 mm, one core\n",
+      input().ref.points.size());
   std::printf("%-40s %10s %12s %12s %12s\n", "method", "s/setup", "mean mm", "worst mm", "worst deg");
   for (auto& [key, t] : g_tally)
     std::printf("%-40s %10.3f %12.3f %12.3f %12.3f\n", key.c_str(), t.seconds / t.runs, t.sum_mm / t.runs, t.worst_mm,

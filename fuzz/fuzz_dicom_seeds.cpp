@@ -54,8 +54,8 @@ int main(int argc, char** argv) {
       for (int z = 0; z < 2; ++z) {
         const double s = r == 0 ? 100 : 20, zz = -3.0 + 3 * z;
         char buf[256];
-        std::snprintf(buf, sizeof buf, "%g\\%g\\%g\\%g\\%g\\%g\\%g\\%g\\%g\\%g\\%g\\%g", -s, -s, zz, s, -s, zz, s, s, zz,
-                      -s, s, zz);
+        std::snprintf(buf, sizeof buf, "%g\\%g\\%g\\%g\\%g\\%g\\%g\\%g\\%g\\%g\\%g\\%g", -s, -s, zz, s, -s, zz, s, s,
+                      zz, -s, s, zz);
         DcmItem* c = add(rc, DCM_ContourSequence);
         put(c, DCM_ContourGeometricType, "CLOSED_PLANAR");
         put(c, DCM_NumberOfContourPoints, "4");

@@ -44,7 +44,9 @@ TEST(CliSetup, SimulateRoomCalibrateAndSetUpAgainstTheRealStructureSet) {
               1e3 * dr.translation().norm(), setup::rotationAngleDeg(dr), room.residual_mm);
   EXPECT_LT(1e3 * room.camera_from_room_m.inverse().translation().z(), 1600);
   EXPECT_LT(1e3 * (room.camera_from_room_m.inverse() * Eigen::Vector3d::Zero() -
-                   truth_room.camera_from_room_m.inverse() * Eigen::Vector3d::Zero()).norm(), 0.8);
+                   truth_room.camera_from_room_m.inverse() * Eigen::Vector3d::Zero())
+                      .norm(),
+            0.8);
   EXPECT_LT(setup::rotationAngleDeg(dr), 0.15);
 
   // Setup against the structure set with the calibrated room.
@@ -52,8 +54,8 @@ TEST(CliSetup, SimulateRoomCalibrateAndSetUpAgainstTheRealStructureSet) {
                  "/room.json --frames 10 --out " + dir + "/setup.json");
   ASSERT_EQ(r.code, 0) << r.err;
   const Json j = r.last();
-  for (const char* key : {"patient_from_reference_mm", "translation_mm", "rotation_deg", "couch_correction", "rms_mm",
-                          "overlap"})
+  for (const char* key :
+       {"patient_from_reference_mm", "translation_mm", "rotation_deg", "couch_correction", "rms_mm", "overlap"})
     EXPECT_NE(j.find(key), nullptr) << key;
   const Eigen::Isometry3d T = setup::readSetupJson(dir + "/setup.json");
   const Eigen::Isometry3d truth = setup::readSetupJson(rec + "/setup_truth.json");
@@ -94,8 +96,8 @@ TEST(CliSetup, BadInputGetsOneClearError) {
       {"setup " + rec + " --reference " + kRtss + " --plan " + kRtss + " --room " + rec + "/room.json", 1, "rtss.dcm"},
       {"setup " + rec + " --reference " + kRtss + " --plan " + kPlan + " --room " + rec + "/room.json --frames 0", 2,
        "--frames"},
-      {"setup " + rec + " --reference " + kRtss + " --plan " + kPlan + " --room " + rec + "/room.json --phase deep",
-       2, "--phase"},
+      {"setup " + rec + " --reference " + kRtss + " --plan " + kPlan + " --room " + rec + "/room.json --phase deep", 2,
+       "--phase"},
       {"simulate " + dir + "/x --structure " + kRtss + " --shift-mm 1,2", 2, "--plan"},
       {"simulate " + dir + "/y --structure " + kRtss + " --plan " + kPlan + " --shift-mm 1,2", 2, "--shift-mm"},
       {"room-calibrate " + rec + " --out " + dir + "/room.json", 1, "chessboard"},  // a patient, not a board

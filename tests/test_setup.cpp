@@ -12,10 +12,10 @@
 
 #include "test_util.h"
 #include "tofgate/devices/simulated_setup_scene.h"
-#include "tofgate/planning/dicom_rt.h"
-#include "tofgate/setup/setup_files.h"
 #include "tofgate/fs_util.h"
+#include "tofgate/planning/dicom_rt.h"
 #include "tofgate/setup/room_calibration.h"
+#include "tofgate/setup/setup_files.h"
 #include "tofgate/setup/setup_registration.h"
 #include "tofgate/stereo/amplitude_board.h"
 
@@ -140,8 +140,9 @@ TEST(Dicom, TheBodySurfaceIsClosedAndWithinHalfAMillimetreOfTheContourPoints) {
   EXPECT_EQ(m.openEdgeCount(), 0u);
   EXPECT_GT(m.signedVolumeMm3(), 0);
   const auto fit = planning::contourFit(m, body);
-  std::printf("BODY mesh: %zu vertices, %zu triangles, volume %.3f l; contour points to mesh RMS %.3f mm, max %.3f mm\n",
-              m.vertices.size(), m.triangles.size(), m.signedVolumeMm3() * 1e-6, fit.rms_mm, fit.max_mm);
+  std::printf(
+      "BODY mesh: %zu vertices, %zu triangles, volume %.3f l; contour points to mesh RMS %.3f mm, max %.3f mm\n",
+      m.vertices.size(), m.triangles.size(), m.signedVolumeMm3() * 1e-6, fit.rms_mm, fit.max_mm);
   EXPECT_EQ(fit.points, 51846u);
   EXPECT_LE(fit.rms_mm, 0.5);
   // A coarser grid is worse but still closed: the measurement can tell surfaces apart.
@@ -154,8 +155,8 @@ TEST(Dicom, TheBodySurfaceIsClosedAndWithinHalfAMillimetreOfTheContourPoints) {
 TEST(RoomFrame, HeadFirstSupineIsTheDesignMappingAndEveryPositionIsARotation) {
   const Eigen::Vector3d iso(72.5, -304.3, -9.3), p(100, -350, 20);
   const Eigen::Vector3d r = roomFromPatient(PatientPosition::HFS, iso) * p;
-  EXPECT_NEAR(r.x(), p.x() - iso.x(), 1e-9);   // patient left
-  EXPECT_NEAR(r.y(), p.z() - iso.z(), 1e-9);   // superior, towards the gantry
+  EXPECT_NEAR(r.x(), p.x() - iso.x(), 1e-9);     // patient left
+  EXPECT_NEAR(r.y(), p.z() - iso.z(), 1e-9);     // superior, towards the gantry
   EXPECT_NEAR(r.z(), -(p.y() - iso.y()), 1e-9);  // anterior, up
   for (auto pos : {PatientPosition::HFS, PatientPosition::HFP, PatientPosition::FFS, PatientPosition::FFP,
                    PatientPosition::HFDL, PatientPosition::HFDR, PatientPosition::FFDL, PatientPosition::FFDR}) {
@@ -237,9 +238,10 @@ TEST(ReferenceMesh, FilesRoundTripAndOpenOrEmptyMeshesAreRefused) {
   // The same body as OBJ and PLY (ASCII, written here by hand).
   std::ofstream(dir + "/tet.obj") << "v 0 0 0\nv 100 0 0\nv 0 100 0\nv 0 0 100\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
   EXPECT_NEAR(planning::readMeshFile(dir + "/tet.obj").signedVolumeMm3(), 1e6 / 6, 1.0);
-  std::ofstream(dir + "/tet.ply") << "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
-                                     "property float z\nelement face 4\nproperty list uchar int vertex_indices\n"
-                                     "end_header\n0 0 0\n100 0 0\n0 100 0\n0 0 100\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
+  std::ofstream(dir + "/tet.ply")
+      << "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+         "property float z\nelement face 4\nproperty list uchar int vertex_indices\n"
+         "end_header\n0 0 0\n100 0 0\n0 100 0\n0 0 100\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
   EXPECT_NEAR(planning::readMeshFile(dir + "/tet.ply").signedVolumeMm3(), 1e6 / 6, 1.0);
   TriangleMesh open = tet;
   open.triangles.pop_back();
@@ -313,7 +315,8 @@ TEST(SetupRegistration, ConvergesFromThirtyMillimetresAndFiveDegreesInEverySeed)
     EXPECT_LE(t.err_mm, 0.5) << "seed " << seed;
     EXPECT_LE(t.err_deg, 0.2) << "seed " << seed;
   }
-  std::printf("worst of 10 seeds from +-30 mm / +-5 deg: %.3f mm, %.3f deg, %d iterations\n", worst_mm, worst_deg, worst_it);
+  std::printf("worst of 10 seeds from +-30 mm / +-5 deg: %.3f mm, %.3f deg, %d iterations\n", worst_mm, worst_deg,
+              worst_it);
 }
 
 TEST(SetupRegistration, BreathingPatientRegistersAtEndExhaleWithinHalfAMillimetre) {
@@ -386,9 +389,9 @@ TEST(RoomCalibration, TheChessboardAtTheIsocentreGivesTheCameraPoseInEverySeed) 
     // The error where it matters: the isocentre and the room's axes, seen from the camera.
     const Eigen::Isometry3d D = scene.cameraFromRoom().inverse() * fit.room.camera_from_room_m;
     const double e_mm = 1e3 * D.translation().norm(), e_deg = rotationAngleDeg(D);
-    std::printf("board seed %2llu: isocentre %.3f mm, axes %.3f deg; corners RMS %.2f mm (max %.2f), plane RMS %.2f mm\n",
-                (unsigned long long)seed, e_mm, e_deg, fit.room.residual_mm, fit.max_corner_residual_mm,
-                fit.plane_rms_mm);
+    std::printf(
+        "board seed %2llu: isocentre %.3f mm, axes %.3f deg; corners RMS %.2f mm (max %.2f), plane RMS %.2f mm\n",
+        (unsigned long long)seed, e_mm, e_deg, fit.room.residual_mm, fit.max_corner_residual_mm, fit.plane_rms_mm);
     worst_mm = std::max(worst_mm, e_mm);
     worst_deg = std::max(worst_deg, e_deg);
     EXPECT_LE(e_mm, 0.8) << "seed " << seed;
@@ -396,7 +399,8 @@ TEST(RoomCalibration, TheChessboardAtTheIsocentreGivesTheCameraPoseInEverySeed) 
     // A wrong origin offset moves the room by exactly that offset (the board is the reference).
     BoardPlacement wrong = b;
     wrong.origin_room_mm.x() += 10;
-    const Eigen::Isometry3d W = scene.cameraFromRoom().inverse() * roomFromBoard(f, d.corners, wrong).room.camera_from_room_m;
+    const Eigen::Isometry3d W =
+        scene.cameraFromRoom().inverse() * roomFromBoard(f, d.corners, wrong).room.camera_from_room_m;
     EXPECT_NEAR(1e3 * W.translation().norm(), 10, 1.0) << "seed " << seed;
   }
   std::printf("room calibration, worst of 10 seeds: %.3f mm, %.3f deg\n", worst_mm, worst_deg);

@@ -54,9 +54,9 @@ int runRoomCalibrate(const Command& a) {
     }
     if (poses.empty())
       throw std::runtime_error(a.get("tracker") + ": the tool '" + a.get("tool") + "' is never seen (status OK)");
-    room = setup::roomFromTrackedTool(cal.camera_from_tracker, poses,
-                                      a.has("origin-mm") ? parseTriple(a.get("origin-mm"), "--origin-mm")
-                                                         : Eigen::Vector3d::Zero());
+    room = setup::roomFromTrackedTool(
+        cal.camera_from_tracker, poses,
+        a.has("origin-mm") ? parseTriple(a.get("origin-mm"), "--origin-mm") : Eigen::Vector3d::Zero());
     j.set("samples", static_cast<unsigned long>(poses.size()));
   } else {
     if (a.positional().empty()) throw UsageError("room-calibrate needs REC (the board recording) or --tracker");
@@ -72,7 +72,8 @@ int runRoomCalibrate(const Command& a) {
     if (n < 1 || n > 200) throw UsageError("--frames must be within 1..200");
     RecordingReader reader(a.positional()[0]);
     std::vector<Frame> frames;
-    for (size_t k = 0; k < reader.size() && frames.size() < static_cast<size_t>(n); ++k) frames.push_back(reader.read(k));
+    for (size_t k = 0; k < reader.size() && frames.size() < static_cast<size_t>(n); ++k)
+      frames.push_back(reader.read(k));
     if (frames.empty()) throw std::runtime_error(a.positional()[0] + ": the recording has no frames");
     const Frame f = setup::averageFrames(frames);
     const stereo::BoardDetection d = stereo::detectBoardInAmplitude(f, spec);

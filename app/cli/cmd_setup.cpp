@@ -68,7 +68,8 @@ int runSetup(const Command& a) {
     j.set("out", a.get("out"));
   }
   std::printf("%s\n", j.dump().c_str());
-  std::fprintf(stderr, "setup: couch correction (IEC 61217):\n%s", setup::couchCorrectionText(r.couch_correction).c_str());
+  std::fprintf(stderr, "setup: couch correction (IEC 61217):\n%s",
+               setup::couchCorrectionText(r.couch_correction).c_str());
   if (!r.converged) {
     std::fprintf(stderr, "setup: the registration did not converge in %d iterations - do not apply this correction\n",
                  r.iterations);

@@ -95,18 +95,18 @@ int runSimulateSetup(const Command& a) {
   writeRoomJson((fs::path(out) / "room.json").string(), room);
   Json j = Json::object();
   if (!board) {
-  setup::SetupResult truth;
-  truth.patient_from_reference = cfg.patient_from_reference;
-  truth.translation_rotation = setup::toPose6(cfg.patient_from_reference);
-  truth.couch_correction = setup::toPose6(cfg.patient_from_reference.inverse());
-  truth.converged = true;
-  Json tj = setup::setupToJson(truth, body.description, a.get("plan"));
-  tj.set("command", "simulate");
-  tj.set("truth", true);
-  setup::writeSetupJson((fs::path(out) / "setup_truth.json").string(), tj);
-  j.set("truth", (fs::path(out) / "setup_truth.json").string());
-  j.set("translation_mm", tj.at("translation_mm"));
-  j.set("rotation_deg", tj.at("rotation_deg"));
+    setup::SetupResult truth;
+    truth.patient_from_reference = cfg.patient_from_reference;
+    truth.translation_rotation = setup::toPose6(cfg.patient_from_reference);
+    truth.couch_correction = setup::toPose6(cfg.patient_from_reference.inverse());
+    truth.converged = true;
+    Json tj = setup::setupToJson(truth, body.description, a.get("plan"));
+    tj.set("command", "simulate");
+    tj.set("truth", true);
+    setup::writeSetupJson((fs::path(out) / "setup_truth.json").string(), tj);
+    j.set("truth", (fs::path(out) / "setup_truth.json").string());
+    j.set("translation_mm", tj.at("translation_mm"));
+    j.set("rotation_deg", tj.at("rotation_deg"));
   }
   j.set("command", "simulate");
   j.set("out", out);

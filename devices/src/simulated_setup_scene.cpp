@@ -92,10 +92,13 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
     y_caudal_end_ = lo.y();
     couch_z = lo.z() - 1.0;
     tris.reserve(body.triangles.size() + 1000);
-    for (auto& t : body.triangles) tris.push_back({body.vertices[t[0]], body.vertices[t[1]], body.vertices[t[2]], kSkin});
+    for (auto& t : body.triangles)
+      tris.push_back({body.vertices[t[0]], body.vertices[t[1]], body.vertices[t[2]], kSkin});
     double xc, a, zt;
-    if (crossSection(body, lo.y() + 5, &xc, &a, &zt)) ellipticCylinder(xc, couch_z, a, zt - couch_z, lo.y() - 300, lo.y() + 2, &tris);
-    if (crossSection(body, hi.y() - 5, &xc, &a, &zt)) ellipticCylinder(xc, couch_z, a, zt - couch_z, hi.y() - 2, hi.y() + 150, &tris);
+    if (crossSection(body, lo.y() + 5, &xc, &a, &zt))
+      ellipticCylinder(xc, couch_z, a, zt - couch_z, lo.y() - 300, lo.y() + 2, &tris);
+    if (crossSection(body, hi.y() - 5, &xc, &a, &zt))
+      ellipticCylinder(xc, couch_z, a, zt - couch_z, hi.y() - 2, hi.y() + 150, &tris);
   }
   const Eigen::Isometry3d& T = cfg.patient_from_reference;
   for (auto& t : tris) {
@@ -125,7 +128,9 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
   for (auto& t : tris) {
     const Vec3 A = cam_mm * t.a, B = cam_mm * t.b, C = cam_mm * t.c;
     if (A.z() < 50 || B.z() < 50 || C.z() < 50) continue;
-    auto proj = [&](const Vec3& p) { return Eigen::Vector2d(intr_.fx * p.x() / p.z() + intr_.cx, intr_.fy * p.y() / p.z() + intr_.cy); };
+    auto proj = [&](const Vec3& p) {
+      return Eigen::Vector2d(intr_.fx * p.x() / p.z() + intr_.cx, intr_.fy * p.y() / p.z() + intr_.cy);
+    };
     const Eigen::Vector2d a2 = proj(A), b2 = proj(B), c2 = proj(C);
     const int u0 = std::max(0, static_cast<int>(std::ceil(std::min({a2.x(), b2.x(), c2.x()}))));
     const int u1 = std::min(W - 1, static_cast<int>(std::floor(std::max({a2.x(), b2.x(), c2.x()}))));
@@ -171,7 +176,8 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
     double sum = 0;
     for (int sv = 0; sv < 4; ++sv)
       for (int su = 0; su < 4; ++su) {
-        const Vec3 dir_cam((u - 0.375 + 0.25 * su - intr_.cx) / intr_.fx, (v - 0.375 + 0.25 * sv - intr_.cy) / intr_.fy, 1);
+        const Vec3 dir_cam((u - 0.375 + 0.25 * su - intr_.cx) / intr_.fx, (v - 0.375 + 0.25 * sv - intr_.cy) / intr_.fy,
+                           1);
         const Vec3 o = room_from_cam.translation(), d = room_from_cam.linear() * dir_cam;
         if (std::fabs(d.z()) < 1e-12) continue;
         const Vec3 q = o + d * ((bd.origin_room_mm.z() - o.z()) / d.z());

@@ -3,9 +3,9 @@ set(CMAKE_AUTOMOC ON)
 find_package(Qt5 REQUIRED COMPONENTS Test)
 find_package(VTK REQUIRED COMPONENTS GUISupportQt)
 add_executable(gui_tests gui_test.h test_gui.cpp test_gui_rois.cpp test_gui_jobs.cpp test_gui_gating.cpp test_gui_source.cpp
-  test_gui_panels.cpp)
+  test_gui_panels.cpp test_gui_plan.cpp)
 target_link_libraries(gui_tests PRIVATE tofgate_app_support Qt5::Test ${VTK_LIBRARIES})
-target_compile_definitions(gui_tests PRIVATE TOFGATE_GUI_BIN="$<TARGET_FILE:tofgate>")
+target_compile_definitions(gui_tests PRIVATE TOFGATE_GUI_BIN="$<TARGET_FILE:tofgate>" TOFGATE_TEST_DATA="${TOFGATE_TEST_DATA}")
 find_program(XVFB_RUN xvfb-run REQUIRED)
 add_test(NAME gui_tests COMMAND ${XVFB_RUN} -a -s "-screen 0 1600x1000x24" $<TARGET_FILE:gui_tests>)
 set_tests_properties(gui_tests PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE

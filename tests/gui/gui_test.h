@@ -195,4 +195,5 @@ class GuiTest : public QObject {
   void quitAsksWhileRecordingAndKeepsTheRecordingOnNo();
   void aSecondStartRaisesTheFirstWorkstation();
   void helpAndVersionAnswerWithoutADisplay();
+  void patientSetupFromThePlanPanel();
 };

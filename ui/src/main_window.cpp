@@ -131,6 +131,7 @@ void MainWindow::poll() {
           *r, live && std::isfinite(last_frame_t_s_) ? last_frame_t_s_ + (steadyNowS() - last_result_wall_) : NAN);
     }
     keepForPicking(r);
+    if (!r->frameless && r->frame) setup_.keep(r->frame, r->t_s);  // the setup's end-exhale window
     // The lost-source counter runs from the last *new frame*: while the camera is gone the
     // engine still publishes (held) decisions on the last frame, which must not reset it.
     if (r->frame_index != last_frame_index_seen_) {
@@ -139,6 +140,8 @@ void MainWindow::poll() {
       if (!r->frameless) last_frame_t_s_ = r->t_s;
     }
   }
+  updateSetupReadiness();  // frames kept for the setup: the button follows (text set only on a change)
+
   // Display: one pass per new frame - 3-D view, amplitude image, curves and status together,
   // so a frame is shown everywhere at once and within one tick of its arrival. A governor
   // keeps the event loop responsive on any hardware: passes are at least display_interval_s_

@@ -75,7 +75,8 @@ void MainWindow::onJobFinished(bool ok, const QString& msg) {
       registered = true;
     }
   }
-  if (job_ == Job::Calibration) onCalibrationFinished(ok, msg);
+  if (job_ == Job::Reference || job_ == Job::Setup) onPlanJobFinished(ok, msg);
+  else if (job_ == Job::Calibration) onCalibrationFinished(ok, msg);
   else if (registered) onRegistrationFinished(msg);
   else if (job_ == Job::Registration) {
     // Cancelled or failed: the previous result is not this registration's - cleared, with
@@ -86,6 +87,7 @@ void MainWindow::onJobFinished(bool ok, const QString& msg) {
     reg_panel_->setResult(nullptr, msg);
   }
   updateRegistrationReadiness();
+  updateSetupReadiness();
 }
 
 }  // namespace tofgate::ui

@@ -396,6 +396,7 @@ void MainWindow::buildRegistrationMenu() {
   buildRegistrationPanel();
   reg->addAction(reg_dock_->toggleViewAction());
   buildTrackerPanel();
+  buildPlanPanel(menuBar()->addMenu("&Plan"));
 }
 
 QString MainWindow::aboutText() const {

@@ -83,7 +83,11 @@ bool MainWindow::connectRecording(const QString& dir) {
     return false;
   }
   settings_.setRecordingSource(dir);
-  return startSource(std::move(h), "Playing " + dir);
+  const bool ok = startSource(std::move(h), "Playing " + dir);
+  // A room calibration beside the recording (simulate --structure writes it; a recording made
+  // in a calibrated room keeps it) is the one the recording was made with: put it in use.
+  if (ok && QFileInfo::exists(dir + "/room.json")) loadRoomCalibration(dir + "/room.json");
+  return ok;
 }
 
 bool MainWindow::connectLastSource() {

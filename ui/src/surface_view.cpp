@@ -162,6 +162,7 @@ SurfaceView::SurfaceView(QWidget* parent, Backend backend) : QWidget(parent), p_
   p_->mesh_actor->SetMapper(p_->mesh_mapper);
   p_->renderer->AddActor(p_->mesh_actor);
   p_->lut->SetHueRange(0.667, 0.0);
+  p_->lut->SetNanColor(0.45, 0.45, 0.45, 1.0);  // no value (beyond the reference's distance field)
   p_->lut->Build();
   p_->bar->SetLookupTable(p_->lut);
   p_->bar->SetNumberOfLabels(5);
@@ -240,6 +241,14 @@ SurfaceView::SurfaceView(QWidget* parent, Backend backend) : QWidget(parent), p_
   p_->overlay_bar->SetTitle("stereo - ToF mm");
   p_->overlay_bar->VisibilityOff();
   p_->renderer->AddActor2D(p_->overlay_bar);
+  p_->reference_mapper->SetInputData(p_->reference_points);
+  p_->reference_mapper->ScalarVisibilityOff();
+  p_->reference_actor->SetMapper(p_->reference_mapper);
+  p_->reference_actor->GetProperty()->SetColor(0.85, 0.85, 0.6);
+  p_->reference_actor->GetProperty()->SetPointSize(2);
+  p_->reference_actor->GetProperty()->SetOpacity(0.6);
+  p_->reference_actor->VisibilityOff();
+  p_->renderer->AddActor(p_->reference_actor);
   setMinimumSize(320, 240);
 }
 
@@ -248,7 +257,31 @@ SurfaceView::~SurfaceView() = default;
 void SurfaceView::setColoring(SurfaceColoring c) {
   coloring_ = c;
   range_[0] = range_[1] = 0;  // a new quantity: a new range
-  p_->bar->SetTitle(c == SurfaceColoring::Amplitude ? "amplitude (a.u.)" : "height above table mm");
+  p_->bar->SetTitle(c == SurfaceColoring::Height                              ? "height above table mm"
+                    : c == SurfaceColoring::ReferenceDistance && distance_fn_ ? "to reference mm (+ in front)"
+                                                                              : "amplitude (a.u.)");
+}
+
+void SurfaceView::setReferencePoints(const std::vector<Eigen::Vector3d>& pts_m) {
+  vtkNew<vtkPoints> pts;
+  vtkNew<vtkCellArray> verts;
+  for (auto& q : pts_m) {
+    const vtkIdType id = pts->InsertNextPoint(q.x(), q.y(), q.z());
+    verts->InsertNextCell(1, &id);
+  }
+  p_->reference_points->SetPoints(pts);
+  p_->reference_points->SetVerts(verts);
+  p_->reference_points->Modified();
+  p_->reference_actor->SetVisibility(!pts_m.empty());
+}
+
+size_t SurfaceView::referencePointCount() const {
+  return p_->reference_points->GetPoints() ? static_cast<size_t>(p_->reference_points->GetNumberOfPoints()) : 0;
+}
+
+void SurfaceView::setDistanceColouring(std::function<float(const Point3f&)> fn) {
+  distance_fn_ = std::move(fn);
+  setColoring(coloring_);  // the bar's title
 }
 
 void SurfaceView::setMarkers(const std::vector<Eigen::Vector3d>& m) {
@@ -357,19 +390,28 @@ void SurfaceView::showResult(const EngineResult& r) {
     p_->greyed_actor->VisibilityOn();
     for (size_t i = 0; i < p_->greyed_text.size(); ++i) p_->greyed_text[i]->SetVisibility(i < greyed_labels_.size());
     for (auto& a : p_->plane_actors) a->VisibilityOn();
+    p_->reference_actor->SetVisibility(p_->reference_points->GetNumberOfPoints() > 0);
   }
   const Frame& f = *r.frame;
   const bool height = coloring_ == SurfaceColoring::Height && r.table.has_value();
+  const bool to_reference = coloring_ == SurfaceColoring::ReferenceDistance && distance_fn_;
   const float tnx = height ? float(r.table->normal.x()) : 0.f, tny = height ? float(r.table->normal.y()) : 0.f,
               tnz = height ? float(r.table->normal.z()) : 0.f, td = height ? float(r.table->distance_m) : 0.f;
   std::vector<float>& vals = scratch_;
   buildMesh(
       p_->mesh, f,
       [&](size_t i, const Point3f& p, bool ok) {
+        if (to_reference) return ok ? distance_fn_(p) : NAN;
         return height && ok ? 1e3f * (tnx * p.x + tny * p.y + tnz * p.z + td) : f.amplitude[i];
       },
       &vals);
-  if (!vals.empty()) {
+  if (to_reference) {
+    if (range_[0] != -10.0 || range_[1] != 10.0) {  // a fixed, symmetric scale: 0 is "on the reference"
+      range_[0] = -10.0;
+      range_[1] = 10.0;
+      setColourRange(-10.0, 10.0);
+    }
+  } else if (!vals.empty()) {
     // Colour range: the 1st and 99th percentiles (partial selection, not a sort).
     const size_t i1 = vals.size() / 100, i99 = vals.size() * 99 / 100;
     std::nth_element(vals.begin(), vals.begin() + i99, vals.end());
@@ -455,6 +497,7 @@ void SurfaceView::showDistanceMap(const Frame& surface, const std::vector<float>
   p_->greyed_actor->VisibilityOff();
   for (auto& t : p_->greyed_text) t->VisibilityOff();
   for (auto& a : p_->plane_actors) a->VisibilityOff();
+  p_->reference_actor->VisibilityOff();
   ensureCamera();
   p_->window->Render();
 }

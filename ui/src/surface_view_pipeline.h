@@ -44,6 +44,10 @@ struct SurfaceView::Pipeline {
   vtkNew<vtkLookupTable> overlay_lut;
   vtkNew<vtkScalarBarActor> overlay_bar;
   vtkNew<vtkRenderer> overlay_renderer;  // layer 1, the surface's camera: never hidden by it
+  // The patient-setup reference surface as points.
+  vtkNew<vtkPolyData> reference_points;
+  vtkNew<vtkPolyDataMapper> reference_mapper;
+  vtkNew<vtkActor> reference_actor;
 };
 
 }  // namespace tofgate::ui

@@ -1,9 +1,9 @@
 // A structure's planar contours as a closed surface (issue 33 §1): in-plane signed distance,
 // interpolated between planes (shape-based interpolation), zero level set by VTK's flying
 // edges (Schroeder et al. 2015).
-#include <vtkFlyingEdges3D.h>
 #include <vtkCellArray.h>
 #include <vtkFloatArray.h>
+#include <vtkFlyingEdges3D.h>
 #include <vtkImageData.h>
 #include <vtkPointData.h>
 #include <vtkPoints.h>
@@ -26,8 +26,8 @@ using Vec3 = Eigen::Vector3d;
 
 // The signed distance (mm, negative inside) of one plane's contours on the grid, clamped to
 // +-band: exact within band of an edge, the even-odd inside test elsewhere.
-void planeDistance(const std::vector<const Contour*>& cs, double x0, double y0, double s, int nx, int ny,
-                   double band, float* out) {
+void planeDistance(const std::vector<const Contour*>& cs, double x0, double y0, double s, int nx, int ny, double band,
+                   float* out) {
   std::vector<float> d(static_cast<size_t>(nx) * ny, static_cast<float>(band));
   for (const Contour* c : cs) {
     const size_t n = c->xy.size();
@@ -130,7 +130,7 @@ setup::TriangleMesh meshFromContours(const Structure& s, const ContourMeshOption
   auto scalars = vtkSmartPointer<vtkFloatArray>::New();
   scalars->SetNumberOfTuples(static_cast<vtkIdType>(slice * nz));
   float* v = scalars->GetPointer(0);
-  std::fill(v, v + slice, static_cast<float>(band));                       // outside, before the first plane
+  std::fill(v, v + slice, static_cast<float>(band));                          // outside, before the first plane
   std::fill(v + slice * (nz - 1), v + slice * nz, static_cast<float>(band));  // and after the last
   for (int g = 0; g < nplanes_grid; ++g) {
     const double z = zs.front() + g * dz;

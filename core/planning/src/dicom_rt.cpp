@@ -251,7 +251,8 @@ Plan readPlan(const std::string& path) {
     DcmItem* cp0 = nullptr;
     if (it->findAndGetSequenceItem(DCM_ControlPointSequence, cp0, 0).bad() || !cp0 ||
         !decimals(str(cp0, DCM_IsocenterPosition), &v) || v.size() != 3)
-      throw PlanningError(path + ": beam " + beamName(b) + " has no isocentre (Isocenter Position of its first control point)");
+      throw PlanningError(path + ": beam " + beamName(b) +
+                          " has no isocentre (Isocenter Position of its first control point)");
     b.isocentre_lps_mm = Eigen::Vector3d(v[0], v[1], v[2]);
     int ref = -1;
     std::string pos;
@@ -275,8 +276,7 @@ Plan readPlan(const std::string& path) {
                           fmt(b.isocentre_lps_mm) + ": a plan with several isocentres is not supported");
     }
   plan.isocentre_lps_mm = plan.beams.front().isocentre_lps_mm;
-  if (position.empty())
-    throw PlanningError(path + ": the RT Plan gives no patient position (Patient Setup Sequence)");
+  if (position.empty()) throw PlanningError(path + ": the RT Plan gives no patient position (Patient Setup Sequence)");
   const auto p = setup::parsePatientPosition(position);
   if (!p)
     throw PlanningError(path + ": patient position '" + position +

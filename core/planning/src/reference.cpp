@@ -25,16 +25,17 @@ Reference loadReference(const std::string& spec, const Plan* plan, const Contour
   }
   Reference r;
   std::error_code ec;
-  const bool dicom = isDicomName(file) || (std::filesystem::path(file).extension().empty() &&
-                                           std::filesystem::is_regular_file(file, ec));
+  const bool dicom = isDicomName(file) ||
+                     (std::filesystem::path(file).extension().empty() && std::filesystem::is_regular_file(file, ec));
   if (!dicom) {
     r.mesh = readMeshFile(file);
     r.description = file + ": mesh, " + std::to_string(r.mesh.vertices.size()) + " vertices (room, mm)";
     return r;
   }
   if (!plan)
-    throw PlanningError(file + ": a structure set needs the plan (--plan rtplan.dcm) for the isocentre and the "
-                               "patient position");
+    throw PlanningError(file +
+                        ": a structure set needs the plan (--plan rtplan.dcm) for the isocentre and the "
+                        "patient position");
   r.structures = readStructureSet(file);
   const Structure& s = chooseStructure(r.structures, roi);
   r.mesh = meshFromContours(s, opt);

@@ -158,11 +158,11 @@ BoardRoomFit roomFromBoard(const Frame& f, const std::vector<Eigen::Vector2d>& c
     out.room.residual_mm = rms;
     out.max_corner_residual_mm = worst;
   }
-  if (!any_above)
-    throw SetupError("room calibration: no order of the corners puts the camera above the board");
+  if (!any_above) throw SetupError("room calibration: no order of the corners puts the camera above the board");
   if (best == 1e300)
-    throw SetupError("room calibration: the board's first corner cannot be told from its last (the square outside "
-                     "the first corner must be black and the one outside the last white; amplitude too flat?)");
+    throw SetupError(
+        "room calibration: the board's first corner cannot be told from its last (the square outside "
+        "the first corner must be black and the one outside the last white; amplitude too flat?)");
   out.room.method = "chessboard " + std::to_string(b.cols) + "x" + std::to_string(b.rows) + " inner corners, " +
                     std::to_string(b.square_mm) + " mm squares, in the ToF amplitude; board plane from the depth";
   return out;

@@ -31,8 +31,8 @@ struct BoardPlacement {
 };
 
 struct BoardRoomFit {
-  RoomCalibration room;               ///< residual_mm: RMS of the corners after the fit
-  double plane_rms_mm = 0;            ///< the depth's RMS about the fitted board plane
+  RoomCalibration room;     ///< residual_mm: RMS of the corners after the fit
+  double plane_rms_mm = 0;  ///< the depth's RMS about the fitted board plane
   size_t plane_pixels = 0;
   double max_corner_residual_mm = 0;
 };

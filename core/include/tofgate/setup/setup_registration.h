@@ -67,25 +67,25 @@ LiveSurface liveSurface(const Frame& f, const Eigen::Isometry3d& camera_from_roo
 
 struct SetupParams {
   int max_iterations = 60;
-  int max_live_points = 6000;          ///< a regular subsample of the live points
-  double gate_start_mm = 60.0;         ///< first distance gate (covers +-30 mm and +-5 degrees)
+  int max_live_points = 6000;   ///< a regular subsample of the live points
+  double gate_start_mm = 60.0;  ///< first distance gate (covers +-30 mm and +-5 degrees)
   double gate_min_mm = 4.0;
   double max_normal_angle_deg = 50.0;
-  double converged_mm = 0.005;         ///< step below this at 100 mm from the isocentre
+  double converged_mm = 0.005;  ///< step below this at 100 mm from the isocentre
 };
 
 struct SetupResult {
   Eigen::Isometry3d patient_from_reference = Eigen::Isometry3d::Identity();  ///< room, mm
-  Pose6 translation_rotation;  ///< of patient_from_reference
-  Pose6 couch_correction;      ///< of its inverse
-  double rms_mm = 0;           ///< point-to-plane RMS of the final inliers
+  Pose6 translation_rotation;                                                ///< of patient_from_reference
+  Pose6 couch_correction;                                                    ///< of its inverse
+  double rms_mm = 0;  ///< point-to-plane RMS of the final inliers
   /// The share of the whole live surface matched: inliers / points used, times the share of
   /// the live points that started within the first gate of a usable reference vertex.
   double overlap = 0;
   size_t live_points = 0, inliers = 0;  ///< live points used (the subsample of the candidates)
   int iterations = 0;
   bool converged = false;
-  double seconds = 0;          ///< wall time of the registration
+  double seconds = 0;  ///< wall time of the registration
 };
 
 /// Registers the live surface onto the reference. init: a start for patient_from_reference
@@ -94,7 +94,6 @@ struct SetupResult {
 /// no correspondence survives.
 SetupResult registerSetup(const LiveSurface& live, const SetupReference& ref, const SetupParams& prm = {},
                           const Eigen::Isometry3d& init = Eigen::Isometry3d::Identity(),
-                          const std::atomic<bool>* cancel = nullptr,
-                          const std::function<void(double)>& progress = {});
+                          const std::atomic<bool>* cancel = nullptr, const std::function<void(double)>& progress = {});
 
 }  // namespace tofgate::setup

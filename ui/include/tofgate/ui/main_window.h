@@ -22,6 +22,7 @@
 #include "tofgate/engine/calibrate_recording.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/engine/fault_injection.h"
+#include "tofgate/planning/setup_session.h"
 #include "tofgate/registration/nicp.h"
 #include "tofgate/session/gating_session.h"
 #include "tofgate/session/registration_session.h"
@@ -166,6 +167,24 @@ class MainWindow : public QMainWindow {
   void clearStereoCorners();
   /// "54 stereo corners: median +1.2 mm beyond the ToF surface (52 on it)", empty if none.
   QString stereoCornerSummary() const { return stereo_summary_; }
+  /// Patient setup (issue 33 §5, the Plan panel). The reference: "rtss.dcm[:ROI]" with its
+  /// plan, or a mesh file (plan empty); loaded on the background job (progress, Cancel), then
+  /// shown in the 3-D view and the live surface coloured by its distance to it. False (the
+  /// reason in the status bar) when a job runs.
+  bool loadSetupReference(const QString& spec, const QString& plan, const QString& region = QString());
+  /// The live surface (kept frames averaged, the patient mask) as the reference.
+  bool captureSetupReference();
+  /// room.json in use; false with *error.
+  bool loadRoomCalibration(const QString& path, QString* error = nullptr);
+  /// The chessboard at the isocentre in the last frames (8x5, 50 mm, first corner at
+  /// -175,-100,0 mm); the result is in use and kept beside the settings. False with *error.
+  bool calibrateRoomFromBoard(QString* error = nullptr);
+  /// "Compute setup" on the background job; false with the reason when it cannot start.
+  bool startSetup();
+  const planning::SetupSession& setupSession() const { return setup_; }
+  class PlanPanel* planPanel() const {
+    return plan_panel_;
+  }
   bool exportPlots(const QString& path, QSize size, QString* error);
   bool export3d(const QString& path, QSize size, QString* error);
 
@@ -258,7 +277,7 @@ class MainWindow : public QMainWindow {
   void clearRegistrationPicks();
   std::function<bool(const QString&)> confirm_;
   bool pick_paused_before_ = false;
-  enum class Job { Analysis, Registration, Calibration };
+  enum class Job { Analysis, Registration, Calibration, Reference, Setup };
   Job job_ = Job::Analysis;  ///< what the background job is
   // The calibration capture (issue 14 §6, §8): recording into calib_dir_ until calib_until_wall_,
   // then calibrateRecording() as the background job.
@@ -298,6 +317,18 @@ class MainWindow : public QMainWindow {
   bool show_map_ = false;
   QAction* capture_src_action_ = nullptr;
   QAction* capture_tgt_action_ = nullptr;
+  // Patient setup (main_window_plan.cpp).
+  void buildPlanPanel(QMenu* menu);
+  void updateSetupReadiness();
+  void applySetupReference();  ///< the reference and the distance colouring on the 3-D view
+  void onPlanJobFinished(bool ok, const QString& msg);
+  planning::SetupSession setup_;
+  class PlanPanel* plan_panel_ = nullptr;
+  QDockWidget* plan_dock_ = nullptr;
+  planning::LoadedReferencePtr plan_pending_ref_;    ///< from the job (queue_mu_)
+  std::optional<setup::SetupResult> setup_pending_;  ///< from the job (queue_mu_)
+  QString plan_spec_, plan_plan_;                    ///< the structure set / plan in use (region reloads)
+  QString setup_blocker_shown_ = "-";
   BackgroundJob jobs_;  ///< the background job's worker (last member: it stops first)
 };
 

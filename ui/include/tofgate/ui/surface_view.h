@@ -17,6 +17,7 @@
 // Auto picks Window when the GL renderer is a software rasteriser, Widget otherwise.
 #include <QRectF>
 #include <QWidget>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -27,7 +28,8 @@ class QVTKOpenGLStereoWidget;
 
 namespace tofgate::ui {
 
-enum class SurfaceColoring { Amplitude, Height };
+/// ReferenceDistance: the signed distance to the patient-setup reference (setDistanceColouring).
+enum class SurfaceColoring { Amplitude, Height, ReferenceDistance };
 
 class SurfaceView : public QWidget {
   Q_OBJECT
@@ -42,6 +44,14 @@ class SurfaceView : public QWidget {
   void showDistanceMap(const Frame& surface, const std::vector<float>& distance_mm);
   bool showingDistanceMap() const { return distance_map_; }
   void setColoring(SurfaceColoring c);
+  /// Patient setup (issue 33 §5): the reference surface beside the live one, as points
+  /// (camera frame, m; empty: hidden), and the live surface's colour by its signed distance to
+  /// it (fn: mm for a camera point, NaN unknown; colour bar -10..+10 mm, + in front of the
+  /// reference). Colouring takes effect with setColoring(ReferenceDistance); without fn that
+  /// colouring shows amplitude.
+  void setReferencePoints(const std::vector<Eigen::Vector3d>& pts_m);
+  size_t referencePointCount() const;
+  void setDistanceColouring(std::function<float(const Point3f& p_camera_m)> fn);
   SurfaceColoring coloring() const { return coloring_; }
   void setMarkers(const std::vector<Eigen::Vector3d>& markers_m);
   /// Markers not seen now (a tracker marker out of view, missing or stale) at their last known
@@ -125,6 +135,7 @@ class SurfaceView : public QWidget {
   std::vector<std::string> greyed_labels_;
   std::string overlay_title_;
   bool pick_mode_ = false;
+  std::function<float(const Point3f&)> distance_fn_;
 };
 
 }  // namespace tofgate::ui

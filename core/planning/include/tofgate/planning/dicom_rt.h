@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "tofgate/setup/mesh.h"
-#include "tofgate/setup/setup_registration.h"
 #include "tofgate/setup/room_frame.h"
+#include "tofgate/setup/setup_registration.h"
 
 namespace tofgate::planning {
 

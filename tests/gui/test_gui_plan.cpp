@@ -1,0 +1,118 @@
+// The Plan panel (issue 33 §5): a patient displaced on the couch (the real structure set's BODY,
+// simulated), the room calibration beside the recording, the structure set and plan loaded on
+// the background job, "Compute setup" clicked, the couch correction in six numbers against the
+// truth, the reference and the distance colouring in the 3-D view.
+#include <QDir>
+
+#include "gui_test.h"
+#include "tofgate/devices/simulated_setup_scene.h"
+#include "tofgate/planning/dicom_rt.h"
+#include "tofgate/setup/setup_files.h"
+#include "tofgate/ui/main_window.h"
+#include "tofgate/ui/plan_panel.h"
+
+namespace {
+
+const QString kDicom = QString(TOFGATE_TEST_DATA) + "/dicom";
+
+}  // namespace
+
+void GuiTest::patientSetupFromThePlanPanel() {
+  // The patient: displaced by lat,long,vert 8,-6,4 mm and pitch,roll,yaw 1,-1.5,2 degrees,
+  // breathing; 12 s at 20 fps; the room calibration (the simulated camera's pose) beside it.
+  const QString dir = tmpDir("plan") + "/rec";
+  setup::Pose6 truth;
+  truth.lat_mm = 8;
+  truth.long_mm = -6;
+  truth.vert_mm = 4;
+  truth.pitch_deg = 1;
+  truth.roll_deg = -1.5;
+  truth.yaw_deg = 2;
+  {
+    const planning::Plan plan = planning::readPlan((kDicom + "/rtplan.dcm").toStdString());
+    planning::ContourMeshOptions mo;
+    mo.spacing_mm = 0.8;
+    mo.origin_shift_mm = 0.37;
+    const planning::Reference body = planning::loadReference((kDicom + "/rtss.dcm").toStdString(), &plan, mo);
+    SetupSceneConfig cfg;
+    cfg.seed = 4;
+    cfg.patient_from_reference = setup::fromPose6(truth);
+    SimulatedSetupScene scene(body.mesh, cfg);
+    RecordingWriterOptions wo;
+    wo.fps = cfg.fps;
+    wo.intrinsics = scene.intrinsics();
+    wo.layout = RecordingLayout::Depth16;
+    RecordingWriter wr(dir.toStdString(), wo);
+    for (int k = 0; k < 240; ++k) wr.append(scene.render(k));
+    wr.close();
+    setup::RoomCalibration room;
+    room.camera_from_room_m = scene.cameraFromRoom();
+    room.method = "simulated (truth)";
+    setup::writeRoomJson((dir + "/room.json").toStdString(), room);
+  }
+  auto* panel = w_->planPanel();
+  QVERIFY(panel);
+  auto* compute = w_->findChild<QPushButton*>("planCompute");
+  auto* why = w_->findChild<QLabel*>("planWhyNot");
+  QVERIFY(compute && why);
+  QVERIFY(!compute->isEnabled());
+  QVERIFY2(why->text().contains("no reference"), qPrintable(why->text()));
+
+  QVERIFY(w_->connectRecording(dir));
+  auto* room_text = w_->findChild<QLabel*>("planRoomText");
+  QTRY_VERIFY2_WITH_TIMEOUT(room_text->text().contains("simulated (truth)"), qPrintable(room_text->text()), 5000);
+  // A file that is not DICOM: one clear line in the panel, the workstation goes on.
+  const QString bad = tmpDir("plan_bad") + "/not.dcm";
+  QFile f(bad);
+  QVERIFY(f.open(QIODevice::WriteOnly));
+  f.write("not DICOM at all\n");
+  f.close();
+  QVERIFY(w_->loadSetupReference(bad, kDicom + "/rtplan.dcm"));
+  auto* ref_text = w_->findChild<QLabel*>("planReferenceText");
+  QTRY_VERIFY2_WITH_TIMEOUT(ref_text->text().contains("not.dcm") && ref_text->text().startsWith("none"),
+                            qPrintable(ref_text->text()), 30000);
+  QVERIFY(!w_->setupSession().reference());
+
+  QTRY_VERIFY_WITH_TIMEOUT(!w_->analysisRunning(), 10000);
+  QVERIFY(w_->loadSetupReference(kDicom + "/rtss.dcm", kDicom + "/rtplan.dcm"));
+  QTRY_VERIFY_WITH_TIMEOUT(w_->setupSession().reference() != nullptr, 60000);
+  QVERIFY2(ref_text->text().contains("BODY"), qPrintable(ref_text->text()));
+  // The reference beside the live surface, the live one coloured by its distance to it.
+  QVERIFY(w_->surface()->referencePointCount() > 1000);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->surface()->colourLegend().contains("to reference mm"), 5000);
+  auto* region = w_->findChild<QComboBox*>("planRegion");
+  QVERIFY(region && region->findText("Breast") >= 0);
+
+  // Frames of the last seconds kept: the button comes on; clicked, the setup runs on the job.
+  QTRY_VERIFY_WITH_TIMEOUT(w_->setupSession().keptFrames() >= 25, 30000);
+  QTRY_VERIFY_WITH_TIMEOUT(compute->isEnabled(), 5000);
+  QTest::mouseClick(compute, Qt::LeftButton);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->setupSession().result().has_value(), 60000);
+  const setup::SetupResult& r = *w_->setupSession().result();
+  const Eigen::Isometry3d E = r.patient_from_reference.inverse() * setup::fromPose6(truth);
+  QVERIFY2(E.translation().norm() <= 0.5 && setup::rotationAngleDeg(E) <= 0.2,
+           qPrintable(QString("%1 mm, %2 deg from the truth").arg(E.translation().norm()).arg(setup::rotationAngleDeg(E))));
+  // The six numbers are the couch correction (the inverse of the displacement), with their signs.
+  const setup::Pose6 couch = setup::toPose6(setup::fromPose6(truth).inverse());
+  const QStringList shown = panel->shownNumbers();
+  const double expect[6] = {couch.lat_mm, couch.long_mm, couch.vert_mm, couch.pitch_deg, couch.roll_deg, couch.yaw_deg};
+  for (int k = 0; k < 6; ++k)
+    QVERIFY2(std::fabs(shown[k].toDouble() - expect[k]) <= (k < 3 ? 0.6 : 0.25),
+             qPrintable(QString("number %1: shown %2, truth %3").arg(k).arg(shown[k]).arg(expect[k])));
+  auto* quality = w_->findChild<QLabel*>("planQuality");
+  QVERIFY2(quality->text().contains("RMS") && quality->text().contains("overlap"), qPrintable(quality->text()));
+  auto* lat = w_->findChild<QLabel*>("planValueLAT");
+  QVERIFY(lat && lat->text().startsWith("-"));  // the patient lies 8 mm towards +X: the couch goes -X
+  auto* dock = w_->findChild<QDockWidget*>("planDock");
+  QVERIFY(dock && dock->isVisible());
+  const QString shots = tmpDir("plan_shots");
+  QVERIFY(waitRendersShown(3));
+  w_->screenshot().save(shots + "/plan_panel.png");  // to look at
+  const QImage view = w_->surface()->snapshot(640, 480);
+  QVERIFY(distinctColours(view) > 20);
+
+  // Colouring off: the live surface goes back to its own colours; the reference stays shown.
+  panel->setColourByDistance(false);
+  QTRY_VERIFY_WITH_TIMEOUT(!w_->surface()->colourLegend().contains("to reference"), 5000);
+  QVERIFY(w_->surface()->referencePointCount() > 1000);
+}

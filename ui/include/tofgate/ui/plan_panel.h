@@ -1,0 +1,64 @@
+#pragma once
+// PlanPanel (issue 33 §5): patient setup against the planning CT in the workstation. The
+// reference (structure set and plan, a mesh file, or the live surface captured), a region of
+// the structure set, the room calibration (room.json or the chessboard at the isocentre), and
+// "Compute setup" (the window's background job: progress and Cancel under the beam indicator).
+// The result: the couch correction in six large numbers (lat / long / vert in mm, pitch / roll
+// / yaw in degrees, IEC 61217) with the direction each one moves the couch, and the quality
+// (RMS residual, overlap). The session model is planning::SetupSession (Qt-free).
+#include <QWidget>
+
+#include "tofgate/setup/setup_registration.h"
+
+class QCheckBox;
+class QComboBox;
+class QLabel;
+class QPushButton;
+class QSpinBox;
+
+namespace tofgate::ui {
+
+class PlanPanel : public QWidget {
+  Q_OBJECT
+ public:
+  explicit PlanPanel(QWidget* parent = nullptr);
+  void setReferenceText(const QString& text);
+  /// The structure set's ROIs for the region choice (empty: the whole reference only).
+  void setRegions(const QStringList& rois, const QString& current);
+  QString region() const;  ///< "" = the whole reference
+  void setRoomText(const QString& text);
+  int framesAveraged() const;
+  void setCanCompute(bool can, const QString& why_not);
+  /// The result (nullptr: none) and a line under the numbers (the quality, or what failed).
+  void setResult(const setup::SetupResult* r, const QString& line);
+  /// The six numbers as shown ("-12.0"), lat long vert pitch roll yaw; for tests.
+  QStringList shownNumbers() const;
+  bool colourByDistance() const;
+  void setColourByDistance(bool on);
+
+ signals:
+  void openStructureSetRequested();
+  void openMeshRequested();
+  void captureReferenceRequested();
+  void regionChanged(const QString& region);
+  void openRoomRequested();
+  void calibrateRoomRequested();
+  void computeRequested();
+  void saveRequested();
+  void colourByDistanceToggled(bool on);
+
+ private:
+  QLabel* ref_text_ = nullptr;
+  QComboBox* region_ = nullptr;
+  QLabel* room_text_ = nullptr;
+  QSpinBox* frames_ = nullptr;
+  QPushButton* compute_ = nullptr;
+  QPushButton* save_ = nullptr;
+  QLabel* why_ = nullptr;
+  QLabel* value_[6] = {};
+  QLabel* direction_[6] = {};
+  QLabel* quality_ = nullptr;
+  QCheckBox* colour_ = nullptr;
+};
+
+}  // namespace tofgate::ui
