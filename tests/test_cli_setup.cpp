@@ -71,12 +71,32 @@ TEST(CliSetup, SimulateRoomCalibrateAndSetUpAgainstTheRealStructureSet) {
   EXPECT_NE(r.err.find("couch towards -X (observer's left facing the gantry)"), std::string::npos) << r.err;
 
   // With the true room: the registration alone, within the target.
+  // Its live surface captured as the reference of the next fraction.
   Result r2 = cli("setup " + rec + " --reference " + kRtss + ":BODY --plan " + kPlan + " --room " + rec +
-                  "/room.json --out " + dir + "/setup2.json");
+                  "/room.json --out " + dir + "/setup2.json --capture-reference " + dir + "/captured.stl");
   ASSERT_EQ(r2.code, 0) << r2.err;
   const Eigen::Isometry3d E2 = setup::readSetupJson(dir + "/setup2.json").inverse() * truth;
   EXPECT_LE(E2.translation().norm(), 0.5);
   EXPECT_LE(setup::rotationAngleDeg(E2), 0.2);
+  EXPECT_GT(r2.last().at("captured_vertices").number(), 2000);
+
+  // The next fraction: the patient elsewhere (same room and camera); against the captured
+  // surface the result is the displacement since the capture, B A^-1.
+  const std::string rec2 = dir + "/fraction2";
+  ASSERT_EQ(cli("simulate " + rec2 + " --structure " + kRtss + " --plan " + kPlan +
+                " --shift-mm 2,3,-1 --rotate-deg 0,0.5,-0.5 --seconds 8 --fps 20 --seed 7")
+                .code,
+            0);
+  Result r3 = cli("setup " + rec2 + " --reference " + dir + "/captured.stl --room " + rec + "/room.json --out " + dir +
+                  "/setup3.json");
+  ASSERT_EQ(r3.code, 0) << r3.err;
+  EXPECT_NE(r3.last().at("reference").string().find("captured surface"), std::string::npos);
+  const Eigen::Isometry3d B = setup::readSetupJson(rec2 + "/setup_truth.json");
+  const Eigen::Isometry3d E3 = setup::readSetupJson(dir + "/setup3.json").inverse() * (B * truth.inverse());
+  std::printf("fraction 2 against the captured reference: %.3f mm, %.3f deg from B A^-1\n", E3.translation().norm(),
+              setup::rotationAngleDeg(E3));
+  EXPECT_LE(E3.translation().norm(), 0.5);
+  EXPECT_LE(setup::rotationAngleDeg(E3), 0.2);
 }
 
 TEST(CliSetup, BadInputGetsOneClearError) {

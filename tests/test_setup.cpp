@@ -4,6 +4,8 @@
 // camera pose, the noise and the flying pixels).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -14,6 +16,7 @@
 #include "tofgate/devices/simulated_setup_scene.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/planning/dicom_rt.h"
+#include "tofgate/setup/reference_surface.h"
 #include "tofgate/setup/room_calibration.h"
 #include "tofgate/setup/setup_files.h"
 #include "tofgate/setup/setup_registration.h"
@@ -253,6 +256,14 @@ TEST(ReferenceMesh, FilesRoundTripAndOpenOrEmptyMeshesAreRefused) {
   std::ofstream(dir + "/junk.ply") << "this is not a ply file\n";
   EXPECT_NE(errorOf([&] { planning::readMeshFile(dir + "/junk.ply"); }).find("junk.ply: "), std::string::npos);
   EXPECT_NE(errorOf([&] { planning::readMeshFile(dir + "/tet.xyz"); }).find("no such file"), std::string::npos);
+  // A captured live surface is open by nature: written as such, it is read without the
+  // closed-body check (and only then).
+  planning::writeStlFile(dir + "/captured.stl", open, true);
+  bool captured = false;
+  EXPECT_EQ(planning::readMeshFile(dir + "/captured.stl", &captured).triangles.size(), 3u);
+  EXPECT_TRUE(captured);
+  planning::readMeshFile(dir + "/tet.stl", &captured);
+  EXPECT_FALSE(captured);
 }
 
 TEST(SetupFiles, RoomAndSetupJsonRoundTripAndMillimetresAreRefused) {
@@ -465,4 +476,102 @@ TEST(RoomCalibration, ATrackedToolAtTheIsocentreGivesTheRoomThroughTheTrackerCal
   const Eigen::Vector3d iso = 1e3 * (r2.camera_from_room_m.inverse() * (camera_from_room * Eigen::Vector3d::Zero()));
   EXPECT_NEAR(iso.y(), 30, 0.3);  // the true isocentre is the tool origin: room (0, 30, 0)
   EXPECT_THROW(roomFromTrackedTool(camera_from_tracker, {}), SetupError);
+}
+
+TEST(ReferenceSurface, TheDistanceFieldGivesTheSignedDistanceNearTheBody) {
+  // Points offset along the BODY's outward normals by d in -5..+5 mm, away from the CT's ends
+  // (its caps) by 20 mm: the field reads d (the colour of the live surface in the Plan panel).
+  const SetupReference ref = planning::setupReference(realBody());
+  const auto t0 = std::chrono::steady_clock::now();
+  const ReferenceDistanceField field(ref);
+  const double build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = -lo;
+  for (auto& p : ref.points) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  std::mt19937_64 rng(3);
+  std::uniform_int_distribution<size_t> pick(0, ref.points.size() - 1);
+  std::uniform_real_distribution<double> off(-5, 5);
+  std::vector<double> err;
+  while (err.size() < 3000) {
+    const size_t i = pick(rng);
+    if (!ref.usable[i] || ref.points[i].y() < lo.y() + 20 || ref.points[i].y() > hi.y() - 20) continue;
+    const double d = off(rng);
+    const float v = field.at(ref.points[i] + d * ref.normals[i]);
+    ASSERT_TRUE(std::isfinite(v));
+    err.push_back(std::fabs(v - d));
+  }
+  std::sort(err.begin(), err.end());
+  const double p50 = err[err.size() / 2], p95 = err[err.size() * 95 / 100];
+  std::printf(
+      "distance field (4 mm voxels, %zu voxels, built in %.2f s): |error| median %.3f mm, p95 %.3f mm, "
+      "max %.3f mm over %zu points within 5 mm\n",
+      field.voxels(), build_s, p50, p95, err.back(), err.size());
+  EXPECT_LE(p50, 0.15);
+  EXPECT_LE(p95, 1.0);                                             // the display's ±10 mm colour scale
+  EXPECT_TRUE(std::isnan(field.at(Eigen::Vector3d(0, 0, 2000))));  // beyond the grid
+}
+
+TEST(ReferenceSurface, ACapturedReferenceGivesTheDisplacementSinceTheCapture) {
+  // Fraction 1: the patient as set up (a displacement A), its surface captured as the reference.
+  // Fraction 2: the patient elsewhere (B). Registered onto the captured reference the result is
+  // the displacement from A to B: B * A^-1.
+  for (std::uint64_t seed = 301; seed <= 310; ++seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> U(-1, 1);
+    auto pose = [&](double mm, double deg) {
+      Pose6 p;
+      p.lat_mm = mm * U(rng);
+      p.long_mm = mm * U(rng);
+      p.vert_mm = mm * U(rng);
+      p.pitch_deg = deg * U(rng);
+      p.roll_deg = deg * U(rng);
+      p.yaw_deg = deg * U(rng);
+      return fromPose6(p);
+    };
+    const Eigen::Isometry3d A = pose(5, 1), B = pose(15, 2);
+    SetupSceneConfig ca;
+    ca.seed = seed;
+    ca.breathing = false;
+    ca.patient_from_reference = A;
+    SimulatedSetupScene sa(sceneBody(), ca);
+    std::vector<Frame> fa;
+    for (int k = 0; k < 10; ++k) fa.push_back(sa.render(k));
+    // The patient's skin only: the pixels within 5 mm of the BODY at A (as `setup
+    // --capture-reference` takes them; the couch beside the body moves with the couch, not the
+    // patient, and must not be in the reference).
+    const Frame avg = averageFrames(fa);
+    std::vector<std::uint8_t> mask(avg.size(), 0);
+    static const ReferenceDistanceField planned(planning::setupReference(realBody()));
+    const Eigen::Isometry3d room_from_cam = sa.cameraFromRoom().inverse();
+    for (size_t i = 0; i < avg.size(); ++i) {
+      const Point3f& p = avg.points[i];
+      if (!p.valid()) continue;
+      const float d = planned.at(A.inverse() * (1e3 * (room_from_cam * Eigen::Vector3d(p.x, p.y, p.z))));
+      mask[i] = std::isfinite(d) && std::fabs(d) < 5;
+    }
+    const TriangleMesh captured = surfaceMesh(avg, sa.cameraFromRoom(), &mask);
+    EXPECT_EQ(captured.openEdgeCount() > 0, true);
+    const SetupReference ref = capturedReference(captured);
+    EXPECT_LT(ref.usableCount(), ref.points.size());  // its border is not used
+    SetupSceneConfig cb = ca;
+    cb.seed = seed + 1000;  // other noise
+    cb.camera_given = true;
+    cb.camera_from_room_m = sa.cameraFromRoom();
+    cb.patient_from_reference = B;
+    SimulatedSetupScene sb(sceneBody(), cb);
+    std::vector<Frame> fb;
+    for (int k = 0; k < 10; ++k) fb.push_back(sb.render(k));
+    const SetupResult r = registerSetup(liveSurface(averageFrames(fb), sb.cameraFromRoom()), ref);
+    const Eigen::Isometry3d E = r.patient_from_reference.inverse() * (B * A.inverse());
+    std::printf(
+        "captured reference seed %llu: %.3f mm (%+.2f %+.2f %+.2f), %.3f deg from B A^-1 (%.1f mm, %.1f deg); %zu "
+        "vertices, %zu usable, rms %.2f, overlap %.2f, %d it\n",
+        (unsigned long long)seed, E.translation().norm(), E.translation().x(), E.translation().y(), E.translation().z(),
+        rotationAngleDeg(E), (B * A.inverse()).translation().norm(), rotationAngleDeg(B * A.inverse()),
+        ref.points.size(), ref.usableCount(), r.rms_mm, r.overlap, r.iterations);
+    EXPECT_LE(E.translation().norm(), 0.5) << "seed " << seed;
+    EXPECT_LE(rotationAngleDeg(E), 0.2) << "seed " << seed;
+  }
 }

@@ -3,12 +3,14 @@
 // (an RT Structure Set's ROI or a mesh in room coordinates); the displacement and the couch
 // correction in IEC 61217 couch coordinates (DESIGN.md "Room and plan").
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "command.h"
 #include "commands.h"
 #include "tofgate/planning/dicom_rt.h"
 #include "tofgate/recording.h"
+#include "tofgate/setup/reference_surface.h"
 #include "tofgate/setup/setup_files.h"
 #include "tofgate/setup/setup_registration.h"
 
@@ -52,7 +54,8 @@ int runSetup(const Command& a) {
     for (size_t k = 0; k < window.size(); ++k) idx.push_back(k);
   }
   for (size_t k : idx) chosen.push_back(window[k]);
-  const setup::LiveSurface live = setup::liveSurface(setup::averageFrames(chosen), room.camera_from_room_m);
+  const Frame averaged = setup::averageFrames(chosen);
+  const setup::LiveSurface live = setup::liveSurface(averaged, room.camera_from_room_m);
   const setup::SetupResult r = setup::registerSetup(live, sref);
 
   Json j = setup::setupToJson(r, ref.description, have_plan ? a.get("plan") : "");
@@ -63,6 +66,26 @@ int runSetup(const Command& a) {
   Json frames = Json::array();
   for (size_t k : idx) frames.push(static_cast<unsigned long>(window[k].index));
   j.set("frames_averaged", frames);
+  if (a.has("capture-reference")) {
+    // The live surface where it lies within 5 mm of the registered reference's skin (the
+    // patient: not the couch beside the body, not the staff), as a captured reference for the
+    // next fractions.
+    if (!r.converged) throw std::runtime_error("not converged: no reference captured");
+    const setup::ReferenceDistanceField field(sref);
+    const Eigen::Isometry3d room_from_cam = room.camera_from_room_m.inverse();
+    const Eigen::Isometry3d ref_from_patient = r.patient_from_reference.inverse();
+    std::vector<std::uint8_t> mask(averaged.size(), 0);
+    for (size_t i = 0; i < averaged.size(); ++i) {
+      const Point3f& p = averaged.points[i];
+      if (!p.valid()) continue;
+      const float d = field.at(ref_from_patient * (1e3 * (room_from_cam * Eigen::Vector3d(p.x, p.y, p.z))));
+      mask[i] = std::isfinite(d) && std::fabs(d) < 5.f;
+    }
+    const setup::TriangleMesh captured = setup::surfaceMesh(averaged, room.camera_from_room_m, &mask);
+    planning::writeStlFile(a.get("capture-reference"), captured, true);
+    j.set("captured_reference", a.get("capture-reference"));
+    j.set("captured_vertices", static_cast<unsigned long>(captured.vertices.size()));
+  }
   if (a.has("out")) {
     setup::writeSetupJson(a.get("out"), j);
     j.set("out", a.get("out"));
@@ -95,7 +118,10 @@ void addSetup(Commands& cli) {
               "exhale")
       .option("--window-s", "S", "the part of the recording searched for end-exhale, s (0..60]", "8")
       .option("--region", "ROI", "register on this structure of the structure set only (e.g. Breast)")
-      .option("--out", "FILE", "setup.json to write (the summary line's content, indented)");
+      .option("--out", "FILE", "setup.json to write (the summary line's content, indented)")
+      .option("--capture-reference", "FILE.stl",
+              "after the setup, write the live surface (within 5 mm of the registered reference) as a captured "
+              "reference for later fractions (binary STL, room mm)");
 }
 
 }  // namespace tofgate::cli

@@ -90,8 +90,9 @@ void GuiTest::patientSetupFromThePlanPanel() {
   QTRY_VERIFY_WITH_TIMEOUT(w_->setupSession().result().has_value(), 60000);
   const setup::SetupResult& r = *w_->setupSession().result();
   const Eigen::Isometry3d E = r.patient_from_reference.inverse() * setup::fromPose6(truth);
-  QVERIFY2(E.translation().norm() <= 0.5 && setup::rotationAngleDeg(E) <= 0.2,
-           qPrintable(QString("%1 mm, %2 deg from the truth").arg(E.translation().norm()).arg(setup::rotationAngleDeg(E))));
+  QVERIFY2(
+      E.translation().norm() <= 0.5 && setup::rotationAngleDeg(E) <= 0.2,
+      qPrintable(QString("%1 mm, %2 deg from the truth").arg(E.translation().norm()).arg(setup::rotationAngleDeg(E))));
   // The six numbers are the couch correction (the inverse of the displacement), with their signs.
   const setup::Pose6 couch = setup::toPose6(setup::fromPose6(truth).inverse());
   const QStringList shown = panel->shownNumbers();
@@ -115,4 +116,21 @@ void GuiTest::patientSetupFromThePlanPanel() {
   panel->setColourByDistance(false);
   QTRY_VERIFY_WITH_TIMEOUT(!w_->surface()->colourLegend().contains("to reference"), 5000);
   QVERIFY(w_->surface()->referencePointCount() > 1000);
+
+  // Capture reference (by mouse): the live surface becomes the reference, kept for the next
+  // fraction; the same patient set up against it is (almost) where it was - breathing moves
+  // the capture's chest by up to its 2 mm amplitude.
+  QTest::mouseClick(w_->findChild<QPushButton*>("planCaptureReference"), Qt::LeftButton);
+  QTRY_VERIFY2_WITH_TIMEOUT(ref_text->text().startsWith("captured live surface") && !w_->analysisRunning(),
+                            qPrintable(ref_text->text()), 60000);
+  QVERIFY2(ref_text->text().contains("kept in"), qPrintable(ref_text->text()));
+  QVERIFY(!w_->setupSession().result().has_value());  // a new reference clears the old result
+  QTRY_VERIFY_WITH_TIMEOUT(compute->isEnabled(), 10000);
+  QTest::mouseClick(compute, Qt::LeftButton);
+  QTRY_VERIFY_WITH_TIMEOUT(w_->setupSession().result().has_value(), 60000);
+  const Eigen::Isometry3d C = w_->setupSession().result()->patient_from_reference;
+  QVERIFY2(
+      C.translation().norm() <= 2.5 && setup::rotationAngleDeg(C) <= 1.0,
+      qPrintable(
+          QString("%1 mm, %2 deg against the capture").arg(C.translation().norm()).arg(setup::rotationAngleDeg(C))));
 }

@@ -46,7 +46,8 @@ void MainWindow::buildPlanPanel(QMenu* menu) {
   plan_dock_->hide();  // from the Plan menu
   menu->addAction(plan_dock_->toggleViewAction());
   auto open_ss = [this] {
-    const QString ss = QFileDialog::getOpenFileName(this, "RT Structure Set", QString(), "DICOM (*.dcm);;All files (*)");
+    const QString ss =
+        QFileDialog::getOpenFileName(this, "RT Structure Set", QString(), "DICOM (*.dcm);;All files (*)");
     if (ss.isEmpty()) return;
     const QString plan = QFileDialog::getOpenFileName(this, "RT Plan (isocentre, patient position)",
                                                       QFileInfo(ss).absolutePath(), "DICOM (*.dcm);;All files (*)");
@@ -108,15 +109,14 @@ bool MainWindow::loadSetupReference(const QString& spec, const QString& plan, co
   plan_dock_->show();
   plan_panel_->setReferenceText("loading " + spec + (region.isEmpty() ? QString() : " (region " + region + ")") +
                                 "...");
-  const bool started = startJob(Job::Reference, "loading the reference %p %", "Loading the reference",
-                                [this, s, p, r](QString* msg) {
-                                  auto ref = SetupSession::load(s, p, r, jobs_.cancelFlag(),
-                                                                [this](double f) { jobs_.setProgress(f); });
-                                  *msg = QString::fromStdString("Reference: " + ref->reference.description);
-                                  std::lock_guard<std::mutex> lk(queue_mu_);
-                                  plan_pending_ref_ = std::move(ref);
-                                  return true;
-                                });
+  const bool started =
+      startJob(Job::Reference, "loading the reference %p %", "Loading the reference", [this, s, p, r](QString* msg) {
+        auto ref = SetupSession::load(s, p, r, jobs_.cancelFlag(), [this](double f) { jobs_.setProgress(f); });
+        *msg = QString::fromStdString("Reference: " + ref->reference.description);
+        std::lock_guard<std::mutex> lk(queue_mu_);
+        plan_pending_ref_ = std::move(ref);
+        return true;
+      });
   if (started) {
     plan_spec_ = plan.isEmpty() ? QString() : spec;  // regions: structure sets only
     plan_plan_ = plan;
@@ -131,35 +131,53 @@ bool MainWindow::captureSetupReference() {
                              8000);
     return false;
   }
+  if (jobs_.running()) {
+    statusBar()->showMessage("Capture reference: a job runs; capture when it has finished", 8000);
+    return false;
+  }
   const ResultPtr latest = engine_->latest();
   if (!latest || !latest->frame || setup_.keptFrames() == 0) {
     statusBar()->showMessage("Capture reference: no frame yet", 8000);
     return false;
   }
-  try {
-    // The last second's kept frames averaged (the patient holding still), the patient mask of
-    // the latest frame.
-    const auto in = setup_.jobInputs(5);
-    std::vector<Frame> frames;
-    for (size_t k = in.frames.size() > 5 ? in.frames.size() - 5 : 0; k < in.frames.size(); ++k)
-      frames.push_back(*in.frames[k]);
-    const Frame avg = setup::averageFrames(frames);
-    const std::vector<std::uint8_t>* mask =
-        latest->patient_mask && latest->patient_mask->size() == avg.size() ? latest->patient_mask.get() : nullptr;
-    setup_.setReference(SetupSession::capture(avg, mask, *setup_.room()));
-  } catch (const std::exception& e) {
-    statusBar()->showMessage(QString("Capture reference: ") + e.what(), 10000);
-    return false;
+  // The last second's kept frames (the patient holding still) and the latest patient mask go to
+  // the job: averaging, the mesh, its samples and distance field take a few seconds.
+  const auto in = setup_.jobInputs(5);
+  auto frames = std::make_shared<std::vector<FramePtr>>(
+      in.frames.end() - static_cast<std::ptrdiff_t>(std::min<size_t>(5, in.frames.size())), in.frames.end());
+  const auto mask = latest->patient_mask;
+  const setup::RoomCalibration room = *setup_.room();
+  std::string kept = settings_.trackerCalibrationFile().toStdString();
+  kept = kept.substr(0, kept.rfind('/') + 1) + "captured_reference.stl";
+  plan_dock_->show();
+  plan_panel_->setReferenceText("capturing the live surface...");
+  const bool started =
+      startJob(Job::Reference, "capturing the reference %p %", "Capturing the reference",
+               [this, frames, mask, room, kept](QString* msg) {
+                 std::vector<Frame> fs;
+                 for (auto& f : *frames) fs.push_back(*f);
+                 const Frame avg = setup::averageFrames(fs);
+                 jobs_.setProgress(0.2);
+                 auto ref = SetupSession::capture(avg, mask && mask->size() == avg.size() ? mask.get() : nullptr, room);
+                 auto out = std::make_shared<LoadedReference>(*ref);
+                 // Kept beside the settings for the next fractions (Mesh... opens it).
+                 try {
+                   planning::writeStlFile(kept, out->reference.mesh, true);
+                   out->setup.description += " - kept in " + kept;
+                 } catch (const std::exception& e) {
+                   out->setup.description += std::string(" - not kept: ") + e.what();
+                 }
+                 *msg = QString::fromStdString("Reference captured: " + out->setup.description);
+                 std::lock_guard<std::mutex> lk(queue_mu_);
+                 plan_pending_ref_ = std::move(out);
+                 return true;
+               });
+  if (started) {
+    plan_spec_.clear();
+    plan_plan_.clear();
   }
-  plan_spec_.clear();
-  plan_plan_.clear();
-  plan_panel_->setRegions({}, QString());
-  plan_panel_->setReferenceText(QString::fromStdString(setup_.reference()->reference.description));
-  plan_panel_->setResult(nullptr, "no setup computed");
-  applySetupReference();
   updateSetupReadiness();
-  statusBar()->showMessage("Reference captured from the live surface", 8000);
-  return true;
+  return started;
 }
 
 bool MainWindow::loadRoomCalibration(const QString& path, QString* error) {
@@ -195,8 +213,9 @@ bool MainWindow::calibrateRoomFromBoard(QString* error) {
     spec.rows = 5;
     const stereo::BoardDetection d = stereo::detectBoardInAmplitude(f, spec);
     if (!d.found)
-      return fail("no 8x5 chessboard in the amplitude image - every inner corner must be seen (lay the board at the "
-                  "isocentre, aligned with the lasers)");
+      return fail(
+          "no 8x5 chessboard in the amplitude image - every inner corner must be seen (lay the board at the "
+          "isocentre, aligned with the lasers)");
     const setup::BoardRoomFit fit = setup::roomFromBoard(f, d.corners, setup::BoardPlacement{});
     setup_.setRoom(fit.room);
     std::string kept = settings_.trackerCalibrationFile().toStdString();
@@ -260,10 +279,9 @@ void MainWindow::onPlanJobFinished(bool ok, const QString& msg) {
       plan_panel_->setResult(nullptr, "no setup computed");
       applySetupReference();
     } else {
-      plan_panel_->setReferenceText(setup_.reference()
-                                        ? QString::fromStdString(setup_.reference()->setup.description) +
-                                              " (kept; the new one failed: " + msg + ")"
-                                        : "none - " + msg);
+      plan_panel_->setReferenceText(setup_.reference() ? QString::fromStdString(setup_.reference()->setup.description) +
+                                                             " (kept; the new one failed: " + msg + ")"
+                                                       : "none - " + msg);
     }
   } else {
     if (ok && res) {

@@ -49,7 +49,8 @@ PlanPanel::PlanPanel(QWidget* parent) : QWidget(parent) {
   auto* rrow = new QHBoxLayout;
   auto* open_ss = new QPushButton("Structure set + plan...", refbox);
   open_ss->setObjectName("planOpenStructureSet");
-  open_ss->setToolTip("An RT Structure Set (its external contour, or a ROI) and the RT Plan (isocentre, patient position)");
+  open_ss->setToolTip(
+      "An RT Structure Set (its external contour, or a ROI) and the RT Plan (isocentre, patient position)");
   auto* open_mesh = new QPushButton("Mesh...", refbox);
   open_mesh->setObjectName("planOpenMesh");
   open_mesh->setToolTip("A reference surface in room coordinates (mm): STL, PLY, OBJ or VTK");

@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 
@@ -21,7 +22,22 @@
 
 namespace tofgate::planning {
 
-setup::TriangleMesh readMeshFile(const std::string& path) {
+namespace {
+// A binary STL's 80-byte header naming a captured live surface: open by nature (the camera sees
+// one side), so the closed-body check does not apply and its border is not used.
+constexpr char kCapturedHeader[] = "tofgate captured surface (open), mm";
+
+bool capturedStl(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return false;
+  char head[sizeof kCapturedHeader - 1] = {};
+  const bool ok = std::fread(head, 1, sizeof head, f) == sizeof head;
+  std::fclose(f);
+  return ok && std::memcmp(head, kCapturedHeader, sizeof head) == 0;
+}
+}  // namespace
+
+setup::TriangleMesh readMeshFile(const std::string& path, bool* captured) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) throw PlanningError(path + ": no such file");
@@ -75,6 +91,9 @@ setup::TriangleMesh readMeshFile(const std::string& path) {
     if (npts == 3 && ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2])
       m.triangles.push_back({static_cast<int>(ids[0]), static_cast<int>(ids[1]), static_cast<int>(ids[2])});
   if (m.empty()) throw PlanningError(path + ": no triangles (empty, or not a " + ext.substr(1) + " file)");
+  const bool is_captured = ext == ".stl" && capturedStl(path);
+  if (captured) *captured = is_captured;
+  if (is_captured) return m;  // its triangles face the camera as written
   const size_t open = m.openEdgeCount();
   if (open > 0)
     throw PlanningError(path + ": the mesh is not closed (" + std::to_string(open) +
@@ -83,10 +102,11 @@ setup::TriangleMesh readMeshFile(const std::string& path) {
   return m;
 }
 
-void writeStlFile(const std::string& path, const setup::TriangleMesh& mesh) {
+void writeStlFile(const std::string& path, const setup::TriangleMesh& mesh, bool captured) {
   std::string b(80, '\0');
   const char head[] = "tofgate reference surface, mm";
-  std::memcpy(&b[0], head, sizeof head - 1);
+  if (captured) std::memcpy(&b[0], kCapturedHeader, sizeof kCapturedHeader - 1);
+  else std::memcpy(&b[0], head, sizeof head - 1);
   const auto n = static_cast<std::uint32_t>(mesh.triangles.size());
   b.append(reinterpret_cast<const char*>(&n), 4);
   auto put = [&](const Eigen::Vector3d& v) {

@@ -2,6 +2,7 @@
 #include <filesystem>
 
 #include "tofgate/planning/dicom_rt.h"
+#include "tofgate/setup/reference_surface.h"
 
 namespace tofgate::planning {
 
@@ -28,8 +29,9 @@ Reference loadReference(const std::string& spec, const Plan* plan, const Contour
   const bool dicom = isDicomName(file) ||
                      (std::filesystem::path(file).extension().empty() && std::filesystem::is_regular_file(file, ec));
   if (!dicom) {
-    r.mesh = readMeshFile(file);
-    r.description = file + ": mesh, " + std::to_string(r.mesh.vertices.size()) + " vertices (room, mm)";
+    r.mesh = readMeshFile(file, &r.captured);
+    r.description = file + (r.captured ? ": captured surface, " : ": mesh, ") + std::to_string(r.mesh.vertices.size()) +
+                    " vertices (room, mm)";
     return r;
   }
   if (!plan)
@@ -60,7 +62,8 @@ std::vector<Eigen::Vector3d> regionPoints(const Reference& ref, const std::strin
 }
 
 setup::SetupReference setupReference(const Reference& ref, const std::string& region, double region_radius_mm) {
-  setup::SetupReference r = setup::makeReference(ref.mesh, ref.from_ct);
+  setup::SetupReference r =
+      ref.captured ? setup::capturedReference(ref.mesh) : setup::makeReference(ref.mesh, ref.from_ct);
   r.description = ref.description;
   if (!region.empty()) {
     setup::restrictReference(r, regionPoints(ref, region), region_radius_mm, region);

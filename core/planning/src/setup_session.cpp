@@ -15,9 +15,8 @@ std::vector<Eigen::Vector3d> displayPoints(const setup::SetupReference& r) {
 
 }  // namespace
 
-LoadedReferencePtr SetupSession::load(const std::string& spec, const std::string& plan_path,
-                                      const std::string& region, const std::atomic<bool>* cancel,
-                                      const std::function<void(double)>& progress) {
+LoadedReferencePtr SetupSession::load(const std::string& spec, const std::string& plan_path, const std::string& region,
+                                      const std::atomic<bool>* cancel, const std::function<void(double)>& progress) {
   auto out = std::make_shared<LoadedReference>();
   Plan plan;
   const bool have_plan = !plan_path.empty();
@@ -39,8 +38,9 @@ LoadedReferencePtr SetupSession::capture(const Frame& averaged, const std::vecto
                                          const setup::RoomCalibration& room) {
   auto out = std::make_shared<LoadedReference>();
   out->reference.mesh = setup::surfaceMesh(averaged, room.camera_from_room_m, mask);
-  out->reference.description = "captured live surface, " + std::to_string(out->reference.mesh.vertices.size()) +
-                               " vertices (room, mm)";
+  out->reference.captured = true;
+  out->reference.description =
+      "captured live surface, " + std::to_string(out->reference.mesh.vertices.size()) + " vertices (room, mm)";
   out->setup = setup::capturedReference(out->reference.mesh);
   out->setup.description = out->reference.description;
   out->field = setup::ReferenceDistanceField(out->setup);
@@ -97,10 +97,9 @@ setup::SetupResult SetupSession::compute(const JobInputs& in, const std::atomic<
     chosen.push_back(frames[k]);
   if (progress) progress(0.1);
   const setup::LiveSurface live = setup::liveSurface(setup::averageFrames(chosen), in.room.camera_from_room_m);
-  return setup::registerSetup(live, in.reference->setup, {}, Eigen::Isometry3d::Identity(), cancel,
-                              [&](double f) {
-                                if (progress) progress(0.1 + 0.9 * f);
-                              });
+  return setup::registerSetup(live, in.reference->setup, {}, Eigen::Isometry3d::Identity(), cancel, [&](double f) {
+    if (progress) progress(0.1 + 0.9 * f);
+  });
 }
 
 }  // namespace tofgate::planning

@@ -32,8 +32,8 @@ class KdTree {
  private:
   static constexpr int kLeaf = 8;
   struct Node {
-    int lo, hi;        // idx_ range
-    int axis = -1;     // -1: leaf
+    int lo, hi;     // idx_ range
+    int axis = -1;  // -1: leaf
     double split = 0;
     int left = -1, right = -1;
   };

@@ -1,5 +1,6 @@
 #include "tofgate/setup/reference_surface.h"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <utility>
@@ -10,6 +11,7 @@ namespace tofgate::setup {
 
 namespace {
 using Vec3 = Eigen::Vector3d;
+const double kCosGrazing = std::cos(65.0 * 3.14159265358979323846 / 180.0);
 }  // namespace
 
 TriangleMesh surfaceMesh(const Frame& f, const Eigen::Isometry3d& camera_from_room_m,
@@ -17,9 +19,7 @@ TriangleMesh surfaceMesh(const Frame& f, const Eigen::Isometry3d& camera_from_ro
   const Eigen::Isometry3d room_from_camera = camera_from_room_m.inverse();
   TriangleMesh m;
   std::vector<int> vid(f.size(), -1);
-  auto ok = [&](size_t i) {
-    return f.points[i].valid() && (!mask || (i < mask->size() && (*mask)[i]));
-  };
+  auto ok = [&](size_t i) { return f.points[i].valid() && (!mask || (i < mask->size() && (*mask)[i])); };
   auto vertex = [&](size_t i) {
     if (vid[i] < 0) {
       const Point3f& p = f.points[i];
@@ -36,6 +36,12 @@ TriangleMesh surfaceMesh(const Frame& f, const Eigen::Isometry3d& camera_from_ro
       const float z[4] = {f.points[a].z, f.points[b].z, f.points[c].z, f.points[d].z};
       const float lo = std::min({z[0], z[1], z[2], z[3]}), hi = std::max({z[0], z[1], z[2], z[3]});
       if (hi - lo > step) continue;
+      // Seen at a grazing angle (> 65 degrees from the ray) a ToF surface is noisy and mixed with
+      // what lies behind it (the body's flanks against the couch): not a reference.
+      const Vec3 pa(f.points[a].x, f.points[a].y, f.points[a].z), pb(f.points[b].x, f.points[b].y, f.points[b].z),
+          pc(f.points[c].x, f.points[c].y, f.points[c].z);
+      const Vec3 n = (pc - pa).cross(pb - pa);
+      if (!(n.norm() > 0) || std::fabs(n.normalized().dot(pa.normalized())) < kCosGrazing) continue;
       // Image x right, y down, z away: (a, c, b) is counter-clockwise seen from the camera.
       m.triangles.push_back({vertex(a), vertex(c), vertex(b)});
       m.triangles.push_back({vertex(b), vertex(c), vertex(d)});
@@ -47,7 +53,7 @@ TriangleMesh surfaceMesh(const Frame& f, const Eigen::Isometry3d& camera_from_ro
 }
 
 SetupReference capturedReference(const TriangleMesh& mesh) {
-  SetupReference r = makeReference(mesh, false);
+  const SetupReference v = makeReference(mesh, false);  // vertex normals
   std::map<std::pair<int, int>, int> edges;
   for (auto& t : mesh.triangles)
     for (int k = 0; k < 3; ++k) {
@@ -60,8 +66,34 @@ SetupReference capturedReference(const TriangleMesh& mesh) {
   std::vector<char> ring = border;  // and their neighbours
   for (auto& t : mesh.triangles)
     if (border[t[0]] || border[t[1]] || border[t[2]]) ring[t[0]] = ring[t[1]] = ring[t[2]] = 1;
-  for (size_t i = 0; i < ring.size(); ++i)
-    if (ring[i]) r.usable[i] = 0;
+  // A live surface has a vertex per pixel (~6 mm apart at 1.2 m); ICP's nearest-vertex
+  // correspondences want them about as dense as a CT contour's mesh (1 mm): each triangle is
+  // sampled on a barycentric grid of ~1.5 mm with its vertex normals interpolated. A sample is
+  // usable when its triangle's three vertices are (not on or next to the border).
+  SetupReference r;
+  r.description = v.description;
+  const double spacing = 1.5;
+  for (auto& t : mesh.triangles) {
+    const Vec3 &A = mesh.vertices[t[0]], &B = mesh.vertices[t[1]], &C = mesh.vertices[t[2]];
+    const double longest = std::max({(B - A).norm(), (C - B).norm(), (A - C).norm()});
+    const int n = std::clamp(static_cast<int>(std::ceil(longest / spacing)), 1, 16);
+    const bool use = !ring[t[0]] && !ring[t[1]] && !ring[t[2]];
+    for (int i = 0; i <= n; ++i)
+      for (int j = 0; i + j <= n; ++j) {
+        // Each edge's samples once: the grid's own edges i == 0 and j == 0 belong to this
+        // triangle only for its first two edges' owners; duplicates do no harm to ICP but cost
+        // time, so skip the third edge (i + j == n) except at the corners' own triangle.
+        if (i + j == n && i != 0 && j != 0 && n > 1) continue;
+        const double wa = static_cast<double>(n - i - j) / n, wb = static_cast<double>(i) / n,
+                     wc = static_cast<double>(j) / n;
+        Vec3 nn = wa * v.normals[t[0]] + wb * v.normals[t[1]] + wc * v.normals[t[2]];
+        if (!(nn.norm() > 1e-9)) continue;
+        r.points.push_back(wa * A + wb * B + wc * C);
+        r.normals.push_back(nn.normalized());
+        r.usable.push_back(use ? 1 : 0);
+      }
+  }
+  if (r.points.empty()) throw SetupError("the captured surface has no triangles");
   if (r.usableCount() == 0) throw SetupError("the captured surface is all border");
   return r;
 }
@@ -85,22 +117,46 @@ ReferenceDistanceField::ReferenceDistanceField(const SetupReference& ref, double
   if (static_cast<double>(nx_) * ny_ * nz_ > 4e7) throw SetupError("the distance field would exceed 40 million voxels");
   d_.assign(static_cast<size_t>(nx_) * ny_ * nz_, NAN);
   detail::KdTree tree(ref.points);
+  // A coarse lattice (every 4th voxel) of unbounded nearest distances: a voxel whose coarse
+  // node is farther than margin + the node's reach has no vertex within margin (exact cull).
+  const int cs = 4;
+  const int cx = (nx_ + cs - 1) / cs + 1, cy = (ny_ + cs - 1) / cs + 1, cz = (nz_ + cs - 1) / cs + 1;
+  std::vector<float> coarse(static_cast<size_t>(cx) * cy * cz);
+  for (int z = 0; z < cz; ++z)
+    for (int y = 0; y < cy; ++y)
+      for (int x = 0; x < cx; ++x) {
+        double d2;
+        tree.nearest(origin_ + voxel_mm * cs * Vec3(x, y, z), 1e9, &d2);
+        coarse[(static_cast<size_t>(z) * cy + y) * cx + x] = static_cast<float>(std::sqrt(d2));
+      }
+  const double reach = 0.5 * cs * voxel_mm * std::sqrt(3.0) + 1e-6;
   for (int z = 0; z < nz_; ++z) {
     if (cancel && cancel->load()) {
       d_.clear();
       throw SetupError("cancelled");
     }
     if (progress) progress(static_cast<double>(z) / nz_);
-    for (int y = 0; y < ny_; ++y)
+    for (int y = 0; y < ny_; ++y) {
+      // Along a row the nearest vertex's distance changes by at most one voxel: the previous
+      // voxel's distance + one voxel bounds the search (exact, and far fewer leaves visited).
+      double prev = NAN;
       for (int x = 0; x < nx_; ++x) {
         const Vec3 c = origin_ + voxel_mm * Vec3(x, y, z);
+        const int qx = (x + cs / 2) / cs, qy = (y + cs / 2) / cs, qz = (z + cs / 2) / cs;
+        if (coarse[(static_cast<size_t>(qz) * cy + qy) * cx + qx] - reach > margin_mm) {
+          prev = NAN;
+          continue;
+        }
         double d2;
-        const int j = tree.nearest(c, margin_mm, &d2);
+        const double bound = prev == prev ? std::min(margin_mm, prev + voxel_mm * 1.0001) : margin_mm;
+        const int j = tree.nearest(c, bound, &d2);
+        prev = j >= 0 ? std::sqrt(d2) : NAN;
         if (j < 0) continue;
         const Vec3& n = ref.normals[static_cast<size_t>(j)];
         const double s = n.squaredNorm() > 0.5 ? (c - ref.points[static_cast<size_t>(j)]).dot(n) : std::sqrt(d2);
         d_[(static_cast<size_t>(z) * ny_ + y) * nx_ + x] = static_cast<float>(s);
       }
+    }
   }
 }
 

@@ -20,9 +20,11 @@ namespace tofgate::setup {
 TriangleMesh surfaceMesh(const Frame& f, const Eigen::Isometry3d& camera_from_room_m,
                          const std::vector<std::uint8_t>* mask = nullptr);
 
-/// A captured surface as a setup reference: every vertex usable except those on the mesh's
-/// open edges and their neighbours (the surface's border is where the camera's view ended, not
-/// where the body does - Amberg et al. 2007's border rule). Throws SetupError for an empty mesh.
+/// A captured surface as a setup reference: its triangles sampled every ~1.5 mm (a live
+/// surface has a vertex per pixel, ~6 mm apart) with interpolated vertex normals; samples of
+/// triangles touching the mesh's open edges or their neighbours are not used (the surface's
+/// border is where the camera's view ended, not where the body does - Amberg et al. 2007's
+/// border rule). Throws SetupError for an empty mesh.
 SetupReference capturedReference(const TriangleMesh& mesh);
 
 /// The signed distance (mm) to a reference surface on a voxel grid around it (voxel_mm, the

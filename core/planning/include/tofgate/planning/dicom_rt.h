@@ -98,9 +98,11 @@ SurfaceFit contourFit(const setup::TriangleMesh& mesh, const Structure& s);
 /// A reference mesh file in room coordinates (mm): STL (ASCII or binary), PLY, OBJ or legacy
 /// VTK polydata, by extension. Throws PlanningError when it cannot be read, is empty, or is
 /// not closed (open edges counted).
-setup::TriangleMesh readMeshFile(const std::string& path);
-/// Binary STL (mm), atomically. Throws PlanningError.
-void writeStlFile(const std::string& path, const setup::TriangleMesh& mesh);
+/// A binary STL written by writeStlFile(..., captured = true) is a captured live surface: open,
+/// its triangles facing the camera, accepted without the closed-body check (*captured = true).
+setup::TriangleMesh readMeshFile(const std::string& path, bool* captured = nullptr);
+/// Binary STL (mm), atomically; captured: a live surface (its header says so). Throws PlanningError.
+void writeStlFile(const std::string& path, const setup::TriangleMesh& mesh, bool captured = false);
 
 }  // namespace tofgate::planning
 
@@ -110,6 +112,7 @@ namespace tofgate::planning {
 struct Reference {
   setup::TriangleMesh mesh;  ///< room, mm
   bool from_ct = false;      ///< a CT contour: open where the scan ends (the room's Y ends)
+  bool captured = false;     ///< a captured live surface (open; its border not used)
   std::string description;   ///< "rtss.dcm: BODY (EXTERNAL), 98 planes -> 301234 vertices"
   StructureSet structures;   ///< the structure set (from_ct), for regions
   setup::PatientPosition position = setup::PatientPosition::HFS;
