@@ -7,6 +7,7 @@
 // error of the recovered displacement at the isocentre (mm) and of its rotation (degrees).
 #include <benchmark/benchmark.h>
 
+#include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/point_types.h>
 #include <pcl/registration/icp.h>
 
@@ -122,19 +123,20 @@ void BM_SetupTofgate(benchmark::State& st) {
 }
 
 // PCL: the same averaged live surface, subsampled to the same 6,000 points, with its normals;
-// IterativeClosestPointWithNormals (point-to-plane LLS), 60 mm correspondence gate, 50
-// iterations, transformation epsilon 1e-8. The target's k-d tree is built in every run (as
-// tofgate builds its own): setInputTarget per run.
-void BM_SetupPclPointToPlane(benchmark::State& st) {
+// IterativeClosestPointWithNormals (point-to-plane LLS), 60 mm correspondence distance (the
+// start tofgate's gate has), 50 iterations, transformation epsilon 1e-8. The target's k-d tree
+// is built in every run (as tofgate builds its own). prefilter: only the live points within 60
+// mm of the reference at the start take part (tofgate's candidate rule, with PCL's k-d tree) -
+// what plain ICP needs to keep the couch and the floor out.
+void runPcl(benchmark::State& st, bool prefilter) {
   const Input& in = input();
   size_t k = 0;
   for (auto _ : st) {
     const Case& c = in.cases[k++ % in.cases.size()];
     const auto t0 = std::chrono::steady_clock::now();
     const LiveSurface live = liveSurface(averageFrames(c.frames), c.camera_from_room);
-    pcl::PointCloud<pcl::PointNormal>::Ptr src(new pcl::PointCloud<pcl::PointNormal>);
-    const size_t step = std::max<size_t>(1, live.points.size() / 6000);
-    for (size_t i = 0; i < live.points.size(); i += step) {
+    pcl::PointCloud<pcl::PointNormal>::Ptr all(new pcl::PointCloud<pcl::PointNormal>);
+    for (size_t i = 0; i < live.points.size(); ++i) {
       pcl::PointNormal pn;
       pn.x = static_cast<float>(live.points[i].x());
       pn.y = static_cast<float>(live.points[i].y());
@@ -142,8 +144,22 @@ void BM_SetupPclPointToPlane(benchmark::State& st) {
       pn.normal_x = static_cast<float>(live.normals[i].x());
       pn.normal_y = static_cast<float>(live.normals[i].y());
       pn.normal_z = static_cast<float>(live.normals[i].z());
-      src->push_back(pn);
+      all->push_back(pn);
     }
+    pcl::PointCloud<pcl::PointNormal>::Ptr cand(new pcl::PointCloud<pcl::PointNormal>);
+    if (prefilter) {
+      pcl::KdTreeFLANN<pcl::PointNormal> kd;
+      kd.setInputCloud(in.target);
+      pcl::Indices idx(1);
+      std::vector<float> d2(1);
+      for (auto& p : *all)
+        if (kd.nearestKSearch(p, 1, idx, d2) == 1 && d2[0] < 60.f * 60.f) cand->push_back(p);
+    } else {
+      cand = all;
+    }
+    pcl::PointCloud<pcl::PointNormal>::Ptr src(new pcl::PointCloud<pcl::PointNormal>);
+    const size_t step = std::max<size_t>(1, (cand->size() + 5999) / 6000);
+    for (size_t i = 0; i < cand->size(); i += step) src->push_back((*cand)[i]);
     pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
     icp.setInputSource(src);
     icp.setInputTarget(in.target);
@@ -155,13 +171,18 @@ void BM_SetupPclPointToPlane(benchmark::State& st) {
     // PCL's result takes the live surface onto the reference: reference_from_patient.
     Eigen::Isometry3d ref_from_live(icp.getFinalTransformation().cast<double>());
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    record("PCL IterativeClosestPointWithNormals", s, ref_from_live.inverse(), c.truth);
+    record(prefilter ? "PCL ICPWithNormals, tofgate's candidates" : "PCL IterativeClosestPointWithNormals", s,
+           ref_from_live.inverse(), c.truth);
     benchmark::DoNotOptimize(aligned.size());
   }
 }
 
+void BM_SetupPclPointToPlane(benchmark::State& st) { runPcl(st, false); }
+void BM_SetupPclPointToPlanePrefiltered(benchmark::State& st) { runPcl(st, true); }
+
 BENCHMARK(BM_SetupTofgate)->Unit(benchmark::kMillisecond)->Iterations(12);
 BENCHMARK(BM_SetupPclPointToPlane)->Unit(benchmark::kMillisecond)->Iterations(6);
+BENCHMARK(BM_SetupPclPointToPlanePrefiltered)->Unit(benchmark::kMillisecond)->Iterations(6);
 
 }  // namespace
 
@@ -172,9 +193,9 @@ int main(int argc, char** argv) {
   std::printf(
       "\npatient setup from 10 frames, 176x144, real BODY (%zu vertices), +-20 mm / +-3 deg, sigma 3 mm, one core\n",
       input().ref.points.size());
-  std::printf("%-40s %10s %12s %12s %12s\n", "method", "s/setup", "mean mm", "worst mm", "worst deg");
+  std::printf("%-42s %10s %12s %12s %12s\n", "method", "s/setup", "mean mm", "worst mm", "worst deg");
   for (auto& [key, t] : g_tally)
-    std::printf("%-40s %10.3f %12.3f %12.3f %12.3f\n", key.c_str(), t.seconds / t.runs, t.sum_mm / t.runs, t.worst_mm,
+    std::printf("%-42s %10.3f %12.3f %12.3f %12.3f\n", key.c_str(), t.seconds / t.runs, t.sum_mm / t.runs, t.worst_mm,
                 t.worst_deg);
   benchmark::Shutdown();
   return 0;

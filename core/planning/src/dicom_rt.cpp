@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <mutex>
 
@@ -34,13 +35,37 @@ std::string trim(const std::string& s) {
 }
 
 /// Loads a DICOM file (Part 10 or a bare dataset) and checks its SOP Class.
-DcmDataset* load(DcmFileFormat& ff, const std::string& path, const char* want_uid, const char* want_name) {
+/// *lengths_ok (optional): set once no element claims more bytes than the file has - only then
+/// may a caller read the (partial) dataset of a failed load.
+DcmDataset* load(DcmFileFormat& ff, const std::string& path, const char* want_uid, const char* want_name,
+                 bool* lengths_ok = nullptr) {
+  if (lengths_ok) *lengths_ok = false;
   quietDcmtk();
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw PlanningError(path + ": no such file");
   const OFCondition st = ff.loadFile(path.c_str());
   if (st.bad()) throw PlanningError(path + ": not a readable DICOM file (" + std::string(st.text()) + ")");
   DcmDataset* ds = ff.getDataset();
+  // DCMTK loads long values when they are first read and allocates what the element declares:
+  // a corrupt length (4 GB in a file of a few KB) would allocate it (found by fuzz_dicom_rt).
+  // No element may claim more bytes than the file has - checked before any value is read
+  // (getLengthField: getLength() itself loads a string's value).
+  const auto file_bytes = static_cast<unsigned long long>(std::filesystem::file_size(path, ec));
+  if (ds) {
+    DcmStack stack;
+    while (ds->nextObject(stack, OFTrue).good()) {
+      DcmObject* o = stack.top();
+      if (!o || !o->isLeaf()) continue;
+      const unsigned long long len = o->getLengthField();
+      if (len > file_bytes) {
+        char tag[16];
+        std::snprintf(tag, sizeof tag, "(%04x,%04x)", o->getGTag(), o->getETag());
+        throw PlanningError(path + ": element " + tag + " claims " + std::to_string(len) + " bytes in a file of " +
+                            std::to_string(file_bytes) + ": truncated or corrupt");
+      }
+    }
+  }
+  if (lengths_ok) *lengths_ok = true;
   OFString sop, modality;
   if (!ds || ds->findAndGetOFString(DCM_SOPClassUID, sop).bad() || sop.empty()) {
     if (ds) ds->findAndGetOFString(DCM_Modality, modality);
@@ -214,11 +239,12 @@ const Structure& chooseStructure(const StructureSet& ss, const std::string& name
 Plan readPlan(const std::string& path) {
   DcmFileFormat ff;
   DcmDataset* ds;
+  bool lengths_ok = false;
   try {
-    ds = load(ff, path, UID_RTPlanStorage, "RT Plan");
+    ds = load(ff, path, UID_RTPlanStorage, "RT Plan", &lengths_ok);
   } catch (const PlanningError& e) {
     OFString sop;
-    if (ff.getDataset() && ff.getDataset()->findAndGetOFString(DCM_SOPClassUID, sop).good() &&
+    if (lengths_ok && ff.getDataset() && ff.getDataset()->findAndGetOFString(DCM_SOPClassUID, sop).good() &&
         sop == UID_RTIonPlanStorage)
       throw PlanningError(path + ": an RT Ion Plan: ion plans are not supported (an RT Plan is)");
     throw;
