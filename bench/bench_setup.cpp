@@ -34,6 +34,17 @@ struct Case {
   Eigen::Isometry3d camera_from_room, truth;
 };
 
+pcl::PointNormal pointNormal(const Eigen::Vector3d& p, const Eigen::Vector3d& n) {
+  pcl::PointNormal pn;
+  pn.x = static_cast<float>(p.x());
+  pn.y = static_cast<float>(p.y());
+  pn.z = static_cast<float>(p.z());
+  pn.normal_x = static_cast<float>(n.x());
+  pn.normal_y = static_cast<float>(n.y());
+  pn.normal_z = static_cast<float>(n.z());
+  return pn;
+}
+
 struct Input {
   planning::Reference body;
   SetupReference ref;
@@ -75,17 +86,8 @@ const Input& input() {
     }
     // PCL's target: the usable reference vertices with their normals (the same rule).
     q.target.reset(new pcl::PointCloud<pcl::PointNormal>);
-    for (size_t i = 0; i < q.ref.points.size(); ++i) {
-      if (!q.ref.usable[i]) continue;
-      pcl::PointNormal pn;
-      pn.x = static_cast<float>(q.ref.points[i].x());
-      pn.y = static_cast<float>(q.ref.points[i].y());
-      pn.z = static_cast<float>(q.ref.points[i].z());
-      pn.normal_x = static_cast<float>(q.ref.normals[i].x());
-      pn.normal_y = static_cast<float>(q.ref.normals[i].y());
-      pn.normal_z = static_cast<float>(q.ref.normals[i].z());
-      q.target->push_back(pn);
-    }
+    for (size_t i = 0; i < q.ref.points.size(); ++i)
+      if (q.ref.usable[i]) q.target->push_back(pointNormal(q.ref.points[i], q.ref.normals[i]));
     return q;
   }();
   return in;
@@ -136,16 +138,7 @@ void runPcl(benchmark::State& st, bool prefilter) {
     const auto t0 = std::chrono::steady_clock::now();
     const LiveSurface live = liveSurface(averageFrames(c.frames), c.camera_from_room);
     pcl::PointCloud<pcl::PointNormal>::Ptr all(new pcl::PointCloud<pcl::PointNormal>);
-    for (size_t i = 0; i < live.points.size(); ++i) {
-      pcl::PointNormal pn;
-      pn.x = static_cast<float>(live.points[i].x());
-      pn.y = static_cast<float>(live.points[i].y());
-      pn.z = static_cast<float>(live.points[i].z());
-      pn.normal_x = static_cast<float>(live.normals[i].x());
-      pn.normal_y = static_cast<float>(live.normals[i].y());
-      pn.normal_z = static_cast<float>(live.normals[i].z());
-      all->push_back(pn);
-    }
+    for (size_t i = 0; i < live.points.size(); ++i) all->push_back(pointNormal(live.points[i], live.normals[i]));
     pcl::PointCloud<pcl::PointNormal>::Ptr cand(new pcl::PointCloud<pcl::PointNormal>);
     if (prefilter) {
       pcl::KdTreeFLANN<pcl::PointNormal> kd;

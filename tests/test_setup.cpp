@@ -73,23 +73,28 @@ struct Trial {
 
 /// One simulated setup: displacement drawn from the seed within +-shift_mm per axis and
 /// +-rot_deg per angle, 10 frames averaged, registered from the planned position.
+/// A displacement within +-mm per axis and +-deg per angle.
+Eigen::Isometry3d randomDisplacement(std::mt19937_64& rng, double mm, double deg) {
+  std::uniform_real_distribution<double> U(-1, 1);
+  Pose6 p;
+  p.lat_mm = mm * U(rng);
+  p.long_mm = mm * U(rng);
+  p.vert_mm = mm * U(rng);
+  p.pitch_deg = deg * U(rng);
+  p.roll_deg = deg * U(rng);
+  p.yaw_deg = deg * U(rng);
+  return fromPose6(p);
+}
+
 /// first_frame >= 0: 10 consecutive frames from it; < 0: the 10 nearest end-exhale of 8 s.
-/// region: restrict the reference to within 15 mm of that structure's contour points.
+/// region: restrict the reference to within 30 mm of that structure's contour points.
 Trial runTrial(std::uint64_t seed, double shift_mm, double rot_deg, bool breathing, int first_frame = 0,
                const std::string& region = "") {
   std::mt19937_64 rng(seed * 31 + 5);
-  std::uniform_real_distribution<double> U(-1, 1);
-  Pose6 p;
-  p.lat_mm = shift_mm * U(rng);
-  p.long_mm = shift_mm * U(rng);
-  p.vert_mm = shift_mm * U(rng);
-  p.pitch_deg = rot_deg * U(rng);
-  p.roll_deg = rot_deg * U(rng);
-  p.yaw_deg = rot_deg * U(rng);
   SetupSceneConfig cfg;
   cfg.seed = seed;
   cfg.breathing = breathing;
-  cfg.patient_from_reference = fromPose6(p);
+  cfg.patient_from_reference = randomDisplacement(rng, shift_mm, rot_deg);
   SimulatedSetupScene scene(sceneBody(), cfg);
   std::vector<Frame> frames;
   if (first_frame >= 0) {
@@ -519,18 +524,8 @@ TEST(ReferenceSurface, ACapturedReferenceGivesTheDisplacementSinceTheCapture) {
   // the displacement from A to B: B * A^-1.
   for (std::uint64_t seed = 301; seed <= 310; ++seed) {
     std::mt19937_64 rng(seed);
-    std::uniform_real_distribution<double> U(-1, 1);
-    auto pose = [&](double mm, double deg) {
-      Pose6 p;
-      p.lat_mm = mm * U(rng);
-      p.long_mm = mm * U(rng);
-      p.vert_mm = mm * U(rng);
-      p.pitch_deg = deg * U(rng);
-      p.roll_deg = deg * U(rng);
-      p.yaw_deg = deg * U(rng);
-      return fromPose6(p);
-    };
-    const Eigen::Isometry3d A = pose(5, 1), B = pose(15, 2);
+    const Eigen::Isometry3d A = randomDisplacement(rng, 5, 1);
+    const Eigen::Isometry3d B = randomDisplacement(rng, 15, 2);
     SetupSceneConfig ca;
     ca.seed = seed;
     ca.breathing = false;

@@ -129,6 +129,7 @@ void GuiTest::patientSetupFromThePlanPanel() {
   QTest::mouseClick(compute, Qt::LeftButton);
   QTRY_VERIFY_WITH_TIMEOUT(w_->setupSession().result().has_value(), 60000);
   const Eigen::Isometry3d C = w_->setupSession().result()->patient_from_reference;
+  qInfo("setup against the captured reference: %.3f mm, %.3f deg", C.translation().norm(), setup::rotationAngleDeg(C));
   QVERIFY2(
       C.translation().norm() <= 2.5 && setup::rotationAngleDeg(C) <= 1.0,
       qPrintable(

@@ -140,11 +140,13 @@ bool MainWindow::captureSetupReference() {
     statusBar()->showMessage("Capture reference: no frame yet", 8000);
     return false;
   }
-  // The last second's kept frames (the patient holding still) and the latest patient mask go to
-  // the job: averaging, the mesh, its samples and distance field take a few seconds.
-  const auto in = setup_.jobInputs(5);
-  auto frames = std::make_shared<std::vector<FramePtr>>(
-      in.frames.end() - static_cast<std::ptrdiff_t>(std::min<size_t>(5, in.frames.size())), in.frames.end());
+  // The kept frames of the last seconds and the latest patient mask go to the job: the frames
+  // nearest end-exhale are averaged - the phase the setup itself uses, or the breathing
+  // abdomen would bias every later setup against this reference -, then the mesh, its samples
+  // and the distance field (a few seconds).
+  const auto in = setup_.jobInputs(plan_panel_->framesAveraged());
+  auto frames = std::make_shared<std::vector<FramePtr>>(in.frames);
+  const size_t n_avg = static_cast<size_t>(in.frames_averaged);
   const auto mask = latest->patient_mask;
   const setup::RoomCalibration room = *setup_.room();
   std::string kept = settings_.trackerCalibrationFile().toStdString();
@@ -153,10 +155,11 @@ bool MainWindow::captureSetupReference() {
   plan_panel_->setReferenceText("capturing the live surface...");
   const bool started =
       startJob(Job::Reference, "capturing the reference %p %", "Capturing the reference",
-               [this, frames, mask, room, kept](QString* msg) {
-                 std::vector<Frame> fs;
+               [this, frames, mask, room, kept, n_avg](QString* msg) {
+                 std::vector<Frame> fs, chosen;
                  for (auto& f : *frames) fs.push_back(*f);
-                 const Frame avg = setup::averageFrames(fs);
+                 for (size_t k : setup::exhaleFrames(fs, room.camera_from_room_m, n_avg)) chosen.push_back(fs[k]);
+                 const Frame avg = setup::averageFrames(chosen);
                  jobs_.setProgress(0.2);
                  auto ref = SetupSession::capture(avg, mask && mask->size() == avg.size() ? mask.get() : nullptr, room);
                  auto out = std::make_shared<LoadedReference>(*ref);

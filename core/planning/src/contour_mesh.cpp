@@ -16,6 +16,7 @@
 #include <numeric>
 
 #include "tofgate/planning/dicom_rt.h"
+#include "vtk_mesh.h"
 
 namespace tofgate::planning {
 
@@ -152,21 +153,7 @@ setup::TriangleMesh meshFromContours(const Structure& s, const ContourMeshOption
   fe->ComputeGradientsOff();
   fe->ComputeScalarsOff();
   fe->Update();
-  vtkPolyData* pd = fe->GetOutput();
-  setup::TriangleMesh m;
-  m.vertices.resize(static_cast<size_t>(pd->GetNumberOfPoints()));
-  for (vtkIdType i = 0; i < pd->GetNumberOfPoints(); ++i) {
-    double p[3];
-    pd->GetPoint(i, p);
-    m.vertices[static_cast<size_t>(i)] = Vec3(p[0], p[1], p[2]);
-  }
-  vtkCellArray* polys = pd->GetPolys();
-  polys->InitTraversal();
-  vtkIdType npts;
-  const vtkIdType* ids;
-  while (polys->GetNextCell(npts, ids))
-    if (npts == 3 && ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2])
-      m.triangles.push_back({static_cast<int>(ids[0]), static_cast<int>(ids[1]), static_cast<int>(ids[2])});
+  setup::TriangleMesh m = detail::meshOf(fe->GetOutput(), "ROI '" + s.name + "'");
   if (m.empty()) throw PlanningError("ROI '" + s.name + "' gives no surface");
   m.orientOutward();
   return m;

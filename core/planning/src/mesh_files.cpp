@@ -19,6 +19,7 @@
 
 #include "tofgate/fs_util.h"
 #include "tofgate/planning/dicom_rt.h"
+#include "vtk_mesh.h"
 
 namespace tofgate::planning {
 
@@ -74,22 +75,7 @@ setup::TriangleMesh readMeshFile(const std::string& path, bool* captured) {
   clean->PointMergingOn();
   clean->SetTolerance(0.0);
   clean->Update();
-  vtkPolyData* pd = clean->GetOutput();
-  setup::TriangleMesh m;
-  for (vtkIdType i = 0; i < pd->GetNumberOfPoints(); ++i) {
-    double p[3];
-    pd->GetPoint(i, p);
-    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
-      throw PlanningError(path + ": vertex " + std::to_string(i) + " is not a finite number");
-    m.vertices.emplace_back(p[0], p[1], p[2]);
-  }
-  vtkCellArray* polys = pd->GetPolys();
-  polys->InitTraversal();
-  vtkIdType npts;
-  const vtkIdType* ids;
-  while (polys->GetNextCell(npts, ids))
-    if (npts == 3 && ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2])
-      m.triangles.push_back({static_cast<int>(ids[0]), static_cast<int>(ids[1]), static_cast<int>(ids[2])});
+  setup::TriangleMesh m = detail::meshOf(clean->GetOutput(), path);
   if (m.empty()) throw PlanningError(path + ": no triangles (empty, or not a " + ext.substr(1) + " file)");
   const bool is_captured = ext == ".stl" && capturedStl(path);
   if (captured) *captured = is_captured;

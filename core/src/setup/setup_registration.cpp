@@ -201,7 +201,19 @@ SetupResult registerSetup(const LiveSurface& live, const SetupReference& ref, co
   res.live_points = sample.size();
   struct Corr {
     Vec3 q, n;
-    double r;
+    double r = 0;
+  };
+  // Live point i's correspondence under A: the nearest reference vertex within the gate,
+  // usable (region, border) and with a normal within max_normal_angle_deg; the point-to-plane
+  // residual r.
+  auto correspond = [&](int i, Corr* c, double* d2) {
+    c->q = A * live.points[static_cast<size_t>(i)];
+    const int j = tree.nearest(c->q, gate, d2);
+    if (j < 0 || !ref.usable[static_cast<size_t>(j)]) return false;
+    c->n = ref.normals[static_cast<size_t>(j)];
+    if ((A.linear() * live.normals[static_cast<size_t>(i)]).dot(c->n) < cos_max) return false;
+    c->r = (c->q - ref.points[static_cast<size_t>(j)]).dot(c->n);
+    return true;
   };
   std::vector<Corr> corr;
   std::vector<double> absr, dist;
@@ -213,14 +225,11 @@ SetupResult registerSetup(const LiveSurface& live, const SetupReference& ref, co
     absr.clear();
     dist.clear();
     for (int i : sample) {
-      const Vec3 q = A * live.points[i];
+      Corr c;
       double d2;
-      const int j = tree.nearest(q, gate, &d2);
-      if (j < 0 || !ref.usable[j]) continue;
-      if ((A.linear() * live.normals[i]).dot(ref.normals[j]) < cos_max) continue;
-      const double r = (q - ref.points[j]).dot(ref.normals[j]);
-      corr.push_back(Corr{q, ref.normals[j], r});
-      absr.push_back(std::fabs(r));
+      if (!correspond(i, &c, &d2)) continue;
+      corr.push_back(c);
+      absr.push_back(std::fabs(c.r));
       dist.push_back(std::sqrt(d2));
     }
     if (corr.size() < 20)
@@ -266,14 +275,10 @@ SetupResult registerSetup(const LiveSurface& live, const SetupReference& ref, co
   double ss = 0;
   size_t inl = 0;
   for (int i : sample) {
-    const Vec3 q = A * live.points[i];
+    Corr c;
     double d2;
-    const int j = tree.nearest(q, gate, &d2);
-    if (j < 0 || !ref.usable[j]) continue;
-    if ((A.linear() * live.normals[i]).dot(ref.normals[j]) < cos_max) continue;
-    const double r = (q - ref.points[j]).dot(ref.normals[j]);
-    if (std::fabs(r) > 3 * sigma) continue;
-    ss += r * r;
+    if (!correspond(i, &c, &d2) || std::fabs(c.r) > 3 * sigma) continue;
+    ss += c.r * c.r;
     ++inl;
   }
   res.inliers = inl;
