@@ -89,11 +89,12 @@ Eigen::Isometry3d randomDisplacement(std::mt19937_64& rng, double mm, double deg
 /// first_frame >= 0: 10 consecutive frames from it; < 0: the 10 nearest end-exhale of 8 s.
 /// region: restrict the reference to within 30 mm of that structure's contour points.
 Trial runTrial(std::uint64_t seed, double shift_mm, double rot_deg, bool breathing, int first_frame = 0,
-               const std::string& region = "") {
+               const std::string& region = "", bool hand = false) {
   std::mt19937_64 rng(seed * 31 + 5);
   SetupSceneConfig cfg;
   cfg.seed = seed;
   cfg.breathing = breathing;
+  cfg.hand = hand;
   cfg.patient_from_reference = randomDisplacement(rng, shift_mm, rot_deg);
   SimulatedSetupScene scene(sceneBody(), cfg);
   std::vector<Frame> frames;
@@ -357,6 +358,24 @@ TEST(SetupRegistration, BreathingPatientRegistersAtEndExhaleWithinHalfAMillimetr
   }
   std::printf("breathing, worst of 10 seeds at end-exhale: %.3f mm\n", worst_exhale);
   EXPECT_GT(sum_mid / 4, 2 * (sum_exhale / 10));
+}
+
+TEST(SetupRegistration, AnOperatorsHandOverThePatientDoesNotMoveTheResult) {
+  // A forearm-sized box 70 mm above the body over the chest (in the room, not moving with the
+  // patient) hides part of the surface and offers points the CT does not have.
+  double worst_mm = 0, worst_deg = 0;
+  for (std::uint64_t seed = 401; seed <= 410; ++seed) {
+    const Trial t = runTrial(seed, 20, 3, false, 0, "", true);
+    const Trial bare = runTrial(seed, 20, 3, false, 0, "", false);
+    std::printf("hand seed %3llu: error %.3f mm %.3f deg, overlap %.3f (without the hand %.3f)\n",
+                (unsigned long long)seed, t.err_mm, t.err_deg, t.res.overlap, bare.res.overlap);
+    worst_mm = std::max(worst_mm, t.err_mm);
+    worst_deg = std::max(worst_deg, t.err_deg);
+    EXPECT_LE(t.err_mm, 0.5) << "seed " << seed;
+    EXPECT_LE(t.err_deg, 0.2) << "seed " << seed;
+    EXPECT_LT(t.res.overlap, bare.res.overlap) << "seed " << seed;  // the hand hid part of the patient
+  }
+  std::printf("hand over the patient, worst of 10 seeds: %.3f mm, %.3f deg\n", worst_mm, worst_deg);
 }
 
 TEST(SetupRegistration, ARegionOfTheStructureSetRegistersTheBreastAlone) {

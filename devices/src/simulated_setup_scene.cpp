@@ -113,6 +113,17 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
     tris.push_back({A + shift, C + shift, D + shift, l});
   };
   if (bd.enabled) quad(b_lo.x(), b_hi.x(), b_lo.y(), b_hi.y(), bd.origin_room_mm.z(), kBoard);
+  if (cfg.hand && !bd.enabled) {  // the operator's forearm: a box in the room frame
+    const double hx = 80 * U(rng), hy = 0.5 * (lo.y() + hi.y()) + 60 * U(rng), hz = hi.z() + 70;
+    const Vec3 c0(hx - 45, hy - 110, hz), c1(hx + 45, hy + 110, hz + 45);
+    Vec3 v[8];
+    for (int k = 0; k < 8; ++k) v[k] = Vec3(k & 1 ? c1.x() : c0.x(), k & 2 ? c1.y() : c0.y(), k & 4 ? c1.z() : c0.z());
+    const int f[6][4] = {{0, 1, 3, 2}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 3, 7, 5}};
+    for (auto& q : f) {
+      tris.push_back({v[q[0]], v[q[1]], v[q[2]], kCouch});
+      tris.push_back({v[q[0]], v[q[2]], v[q[3]], kCouch});
+    }
+  }
   quad(-265, 265, -2000, 2000, couch_z, kCouch);
   quad(-3000, 3000, -3000, 3000, -1100, kFloor);
 

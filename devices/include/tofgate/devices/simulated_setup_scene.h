@@ -52,6 +52,9 @@ struct SetupSceneConfig {
   /// +-100 mm laterally and longitudinally, aimed within 60 mm of the isocentre.
   bool camera_given = false;
   SetupBoardConfig board;  ///< enabled: the board on the couch, no patient
+  /// An operator's forearm and hand over the patient (in the room, not moved with the patient):
+  /// a 90 x 220 x 45 mm box 70 mm above the body's highest point, over the chest, placed per seed.
+  bool hand = false;
   Eigen::Isometry3d camera_from_room_m = Eigen::Isometry3d::Identity();
 };
 
