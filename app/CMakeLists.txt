@@ -6,7 +6,7 @@ add_executable(tofgate-cli
   cli/cmd_export_pcd.cpp cli/cmd_export_vxp.cpp cli/cmd_gate.cpp cli/cmd_igtl_record.cpp cli/cmd_igtl_serve.cpp
   cli/cmd_info.cpp cli/cmd_monitor.cpp cli/cmd_planes.cpp cli/cmd_predict.cpp cli/cmd_register.cpp cli/cmd_room_calibrate.cpp
   cli/cmd_setup.cpp cli/cmd_signals.cpp cli/cmd_simulate.cpp cli/cmd_simulate_setup.cpp cli/cmd_simulate_pair.cpp cli/cmd_simulate_stereo.cpp cli/cmd_stereo_calibrate.cpp
-  cli/cmd_tracker_info.cpp cli/cmd_triangulate.cpp cli/command.cpp cli/main.cpp cli/signals_column.cpp)
+  cli/cmd_tracker_info.cpp cli/cmd_triangulate.cpp cli/command.cpp cli/main.cpp cli/monitor_options.cpp cli/signals_column.cpp)
 target_link_libraries(tofgate-cli PRIVATE tofgate_devices tofgate_planning tofgate_stereo tofgate_core CLI11::CLI11)
 if(TARGET tofgate_openni2)
   target_link_libraries(tofgate-cli PRIVATE tofgate_openni2)

@@ -102,7 +102,7 @@ add_test(NAME format_check_self_test COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/
 
 # Patient setup (issue 33): DICOM RT import (DCMTK), reference meshes (VTK), the room frame and
 # the setup registration on simulated patients made from the real structure set.
-add_executable(setup_tests test_setup.cpp test_main.cpp)
+add_executable(setup_tests test_setup.cpp test_monitor.cpp test_main.cpp)
 target_link_libraries(setup_tests PRIVATE tofgate_planning tofgate_stereo tofgate_devices GTest::gtest)
 target_compile_options(setup_tests PRIVATE ${TOFGATE_WARNINGS})
 target_compile_definitions(setup_tests PRIVATE TOFGATE_TEST_DATA="${TOFGATE_TEST_DATA}")

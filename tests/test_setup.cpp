@@ -12,6 +12,7 @@
 #include <fstream>
 #include <random>
 
+#include "setup_fixtures.h"
 #include "test_util.h"
 #include "tofgate/devices/simulated_setup_scene.h"
 #include "tofgate/fs_util.h"
@@ -26,36 +27,15 @@ using namespace tofgate;
 using namespace tofgate::setup;
 using tofgate::planning::PlanningError;
 using tofgate::test::freshDir;
+using tofgate::test::kDicom;
+using tofgate::test::kPlan;
+using tofgate::test::kRtss;
+using tofgate::test::realBody;
+using tofgate::test::realPlan;
+using tofgate::test::sceneBody;
 namespace fs = std::filesystem;
 
 namespace {
-
-const std::string kDicom = std::string(TOFGATE_TEST_DATA) + "/dicom";
-const std::string kRtss = kDicom + "/rtss.dcm";
-const std::string kPlan = kDicom + "/rtplan.dcm";
-
-const planning::Plan& realPlan() {
-  static const planning::Plan p = planning::readPlan(kPlan);
-  return p;
-}
-
-/// The real BODY in the room (built once per test binary: ~2 s).
-const planning::Reference& realBody() {
-  static const planning::Reference r = planning::loadReference(kRtss, &realPlan());
-  return r;
-}
-
-/// The simulator's own body surface: the same contours on a finer, shifted grid (0.8 mm, +0.37
-/// mm), so that the scene is not the reference's triangles.
-const TriangleMesh& sceneBody() {
-  static const TriangleMesh m = [] {
-    planning::ContourMeshOptions o;
-    o.spacing_mm = 0.8;
-    o.origin_shift_mm = 0.37;
-    return planning::loadReference(kRtss, &realPlan(), o).mesh;
-  }();
-  return m;
-}
 
 std::string errorOf(const std::function<void()>& f) {
   try {

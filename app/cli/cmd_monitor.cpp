@@ -19,14 +19,17 @@
 
 #include "command.h"
 #include "commands.h"
+#include "monitor_options.h"
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
+#include "tofgate/devices/simulated_setup_scene.h"
 #include "tofgate/devices/tcp_gate_stream.h"
 #include "tofgate/engine/engine.h"
 #include "tofgate/engine/fault_injection.h"
 #include "tofgate/gating/gate_json.h"
 #include "tofgate/gating/gate_output.h"
 #include "tofgate/json.h"
+#include "tofgate/planning/dicom_rt.h"
 #include "tofgate/stats.h"
 
 namespace tofgate::cli {
@@ -99,9 +102,25 @@ std::vector<FaultSpec> parseFaults(const Command& a) {
 
 /// SOURCE: the simulated patient (real time; --fps, --noise-mm, --seed, --pattern) or a
 /// recording directory played in real time.
-std::unique_ptr<DepthSource> openMonitorSource(const Command& a, const std::string& source_arg) {
+std::unique_ptr<DepthSource> openMonitorSource(const Command& a, const std::string& source_arg,
+                                               const setup::MonitorSetup* monitor) {
   std::unique_ptr<DepthSource> source;
-  if (source_arg == "sim") {
+  if (source_arg == "sim" && monitor) {
+    // The patient of patient setup at the plan's position, breathing, seen from the room's
+    // camera (room.json), in real time.
+    SetupSceneConfig sc;
+    sc.fps = a.getDouble("fps");
+    if (sc.fps < 1 || sc.fps > 60) throw UsageError("--fps must be within 1..60 with --reference");
+    sc.noise_mm = a.getDouble("noise-mm");
+    sc.seed = static_cast<std::uint64_t>(a.getInt("seed"));
+    sc.camera_given = true;
+    sc.camera_from_room_m = monitor->camera_from_room_m;
+    sc.patient_from_reference = monitor->start;
+    planning::Plan plan;
+    if (a.has("plan")) plan = planning::readPlan(a.get("plan"));
+    source = std::make_unique<SimulatedSetupCamera>(
+        planning::loadReference(a.get("reference"), a.has("plan") ? &plan : nullptr).mesh, sc);
+  } else if (source_arg == "sim") {
     SimulatedPatientConfig sc;
     sc.realtime = true;
     sc.fps = a.getDouble("fps");
@@ -153,10 +172,15 @@ int runMonitor(const Command& a) {
   if (a.has("head") && !parseHeadDirection(a.get("head"), &cfg.head))
     throw UsageError("--head must be up, down, left or right");
   if (a.has("table")) cfg.table_calibration = tableFromEmptyRecording(a.get("table"), 20.0, cfg, "monitor");
+  // Motion monitoring against a planning reference (issue 34): its tolerances gate by default.
+  const std::optional<MonitorOptions> mon = monitorOptions(a);
+  if (mon) cfg.monitor = mon->setup;
   // Gating: the file's settings, else the workstation's first-start default (the abdomen,
-  // amplitude 0-30 % of the breathing range).
-  const std::map<std::string, GateConfig> gating =
-      a.has("gate") ? loadGateSettingsFile(a.get("gate")) : defaultGateSettings();
+  // amplitude 0-30 % of the breathing range) - with a reference the tolerances alone unless
+  // --gate is given.
+  const std::map<std::string, GateConfig> gating = a.has("gate") ? loadGateSettingsFile(a.get("gate"))
+                                                   : mon         ? std::map<std::string, GateConfig>{}
+                                                                 : defaultGateSettings();
   std::vector<Roi> rois;
   if (a.has("rois")) {
     rois = loadRoisFile(a.get("rois"));
@@ -168,7 +192,7 @@ int runMonitor(const Command& a) {
   const long long port = a.getInt("gate-port", -1);
   if (a.has("gate-port") && (port < 0 || port > 65535))
     throw UsageError("--gate-port needs a port number 1..65535 (0: any free port, named on stderr)");
-  std::unique_ptr<DepthSource> source = openMonitorSource(a, source_arg);
+  std::unique_ptr<DepthSource> source = openMonitorSource(a, source_arg, mon ? mon->setup.get() : nullptr);
 
   std::unique_ptr<FaultInjectingSource> injector;
   if (!faults.empty()) injector = std::make_unique<FaultInjectingSource>(*source, faults);
@@ -178,6 +202,7 @@ int runMonitor(const Command& a) {
   Engine engine(cfg);
   if (!rois.empty()) engine.setRois(rois);
   engine.setGating(gating);
+  if (mon) engine.setTolerances(mon->tolerances);
   const double beam_latency_ms = a.getDouble("beam-latency-ms");
   if (!(beam_latency_ms >= 0 && beam_latency_ms <= 2000)) throw UsageError("--beam-latency-ms must be in [0, 2000]");
   engine.setBeamLatency(beam_latency_ms);
@@ -235,6 +260,14 @@ int runMonitor(const Command& a) {
   j.set("prediction", predicting);
   j.set("prediction_horizon_ms", predicting ? before_stop.prediction_horizon_ms : NAN);
   log->summarise(j);
+  if (mon) {
+    Json m = Json::object();
+    m.set("reference", mon->setup->description);
+    m.set("site", mon->tolerances.site);
+    m.set("gating", mon->tolerances.enabled);
+    m.set("dibh", mon->tolerances.dibh);
+    j.set("monitor", m);
+  }
   const int not_held = injector ? summariseFaults(*probe, *injector, faults.size(), j) : 0;
   if (a.has("record")) {
     Json rj = Json::object();
@@ -253,30 +286,33 @@ int runMonitor(const Command& a) {
 }  // namespace
 
 void addMonitor(Commands& cli) {
-  cli.add("monitor",
-          "The engine and gating without a window: each decision a gate-stream line on stdout "
-          "(t_s,roi,value_mm,phase_rad,gate,reason), the JSON summary last; exit 1 when an injected fault did not "
-          "close the gate with its reason",
-          runMonitor)
-      .positional("SOURCE", "sim (the simulated patient, real time) or a recording directory (played in real time)")
-      .option("--seconds", "S", "run this long, s (default 30 for sim; 0: to the end of a recording)")
-      .option("--gate", "GATE.json", "the gating settings (default: the abdomen, amplitude 0-30 % of the range)")
-      .option("--rois", "ROIS.json", "the ROI set (default: thorax and abdomen found on the patient)")
-      .option("--table", "EMPTY_TABLE_REC", "calibrate the table plane from an empty-table recording")
-      .option("--gate-port", "N", "also serve the gate stream on 127.0.0.1:N (0: any free port, named on stderr)")
-      .option("--record", "DIR", "record the session (depth16 layout for a pinhole camera), finalised on exit")
-      .option("--head", "up|down|left|right", "where the patient's head is in the image", "up")
-      .option("--beam-latency-ms", "MS",
-              "the linac's beam latency, ms: with the measured frame-to-gate latency the horizon of a ROI gated on "
-              "its predicted signal (\"predict\": true in GATE.json)",
-              "100")
-      .option("--fps", "F", "sim: frame rate, Hz (1..120)", "25")
-      .option("--seed", "N", "sim: random seed", "1")
-      .option("--pattern", "abdominal|thoracic|mixed|switch", "sim: breathing pattern", "mixed")
-      .option("--noise-mm", "S", "sim: depth noise at the reference range, mm", "3")
-      .repeated("--inject", "FAULT@T[:D]",
-                "inject a fault (stall nan drop clock-jump burst unplug) T s after the first frame, for D s (frames "
-                "for drop and burst, s of jump); repeatable, or comma-separated: the summary reports each hold");
+  Command& c =
+      cli.add("monitor",
+              "The engine and gating without a window: each decision a gate-stream line on stdout "
+              "(t_s,roi,value_mm,phase_rad,gate,reason), the JSON summary last; exit 1 when an injected fault did not "
+              "close the gate with its reason",
+              runMonitor)
+          .positional("SOURCE", "sim (the simulated patient, real time) or a recording directory (played in real time)")
+          .option("--seconds", "S", "run this long, s (default 30 for sim; 0: to the end of a recording)")
+          .option("--gate", "GATE.json", "the gating settings (default: the abdomen, amplitude 0-30 % of the range)")
+          .option("--rois", "ROIS.json", "the ROI set (default: thorax and abdomen found on the patient)")
+          .option("--table", "EMPTY_TABLE_REC", "calibrate the table plane from an empty-table recording")
+          .option("--gate-port", "N", "also serve the gate stream on 127.0.0.1:N (0: any free port, named on stderr)")
+          .option("--record", "DIR", "record the session (depth16 layout for a pinhole camera), finalised on exit")
+          .option("--head", "up|down|left|right", "where the patient's head is in the image", "up")
+          .option("--beam-latency-ms", "MS",
+                  "the linac's beam latency, ms: with the measured frame-to-gate latency the horizon of a ROI gated on "
+                  "its predicted signal (\"predict\": true in GATE.json)",
+                  "100")
+          .option("--fps", "F", "sim: frame rate, Hz (1..120)", "25")
+          .option("--seed", "N", "sim: random seed", "1")
+          .option("--pattern", "abdominal|thoracic|mixed|switch", "sim: breathing pattern", "mixed")
+          .option("--noise-mm", "S", "sim: depth noise at the reference range, mm", "3")
+          .repeated(
+              "--inject", "FAULT@T[:D]",
+              "inject a fault (stall nan drop clock-jump burst unplug) T s after the first frame, for D s (frames "
+              "for drop and burst, s of jump); repeatable, or comma-separated: the summary reports each hold");
+  addMonitorOptions(c);
 }
 
 }  // namespace tofgate::cli

@@ -19,19 +19,8 @@ namespace tofgate::cli {
 namespace {
 
 Eigen::Vector3d parseTriple(const std::string& s, const char* option) {
-  Eigen::Vector3d v;
-  size_t pos = 0;
-  for (int k = 0; k < 3; ++k) {
-    const size_t e = s.find(',', pos);
-    const size_t end = (k < 2) ? e : s.size();
-    double x = NAN;
-    if ((k < 2 && e == std::string::npos) || !parseNumber(std::string_view(s).substr(pos, end - pos), &x) ||
-        !std::isfinite(x))
-      throw UsageError(std::string(option) + " needs three numbers X,Y,Z, e.g. -175,-100,0");
-    v[k] = x;
-    pos = end + 1;
-  }
-  return v;
+  const std::vector<double> v = numberList(s, 3, option, "-175,-100,0 (X,Y,Z mm)");
+  return Eigen::Vector3d(v[0], v[1], v[2]);
 }
 
 int runRoomCalibrate(const Command& a) {

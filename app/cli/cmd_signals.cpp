@@ -5,6 +5,7 @@
 
 #include "command.h"
 #include "commands.h"
+#include "monitor_options.h"
 #include "tofgate/engine/recording_analysis.h"
 #include "tofgate/fs_util.h"
 #include "tofgate/json.h"
@@ -29,6 +30,11 @@ int runSignals(const Command& a) {
     opt.predict_horizon_s = a.getDouble("predict-s");
     if (!(opt.predict_horizon_s > 0 && opt.predict_horizon_s <= 10))
       throw UsageError("--predict-s must be in (0, 10] s");
+  }
+  const std::optional<MonitorOptions> mon = monitorOptions(a);
+  if (mon) {
+    opt.pipeline.monitor = mon->setup;
+    opt.tolerances = mon->tolerances;
   }
   opt.log = [](const std::string& line) { std::fprintf(stderr, "signals: %s\n", line.c_str()); };
   const std::string dir = a.positional()[0];
@@ -60,6 +66,23 @@ int runSignals(const Command& a) {
     j.set("marker_valid_frames", mv);
     j.set("calibration", r.calibration);
   }
+  if (mon) {  // the motion monitor (issue 34)
+    Json m = Json::object();
+    m.set("reference", mon->setup->description);
+    m.set("valid_frames", static_cast<unsigned long>(r.deviation_valid_frames));
+    m.set("median_ms", r.monitor_median_ms);
+    m.set("p99_ms", r.monitor_p99_ms);
+    m.set("max_mag_mm", std::isfinite(r.max_mag_mm) ? Json(r.max_mag_mm) : Json());
+    m.set("last_message", r.monitor_last_message);
+    if (mon->tolerances.enabled) {
+      m.set("site", mon->tolerances.site);
+      m.set("duty_cycle", std::isfinite(r.tolerance_duty) ? Json(r.tolerance_duty) : Json());
+      Json rs = Json::object();
+      for (auto& [k, n] : r.tolerance_reasons) rs.set(k, n);
+      m.set("reasons", rs);
+    }
+    j.set("monitor", m);
+  }
   j.set("columns", cols);
   std::printf("%s\n", j.dump().c_str());
   return 0;
@@ -68,21 +91,24 @@ int runSignals(const Command& a) {
 }  // namespace
 
 void addSignals(Commands& cli) {
-  cli.add("signals",
-          "The respiratory signals of a recording (the workstation's offline analysis): SIGNALS.csv with t_s and "
-          "one <roi>_mm column per ROI",
-          runSignals)
-      .positional("RECORDING", "a recording directory")
-      .required("--out", "SIGNALS.csv", "the signals CSV to write")
-      .option("--table", "EMPTY_TABLE_RECORDING", "calibrate the table plane from an empty-table recording")
-      .option("--head", "up|down|left|right", "where the patient's head is in the image", "up")
-      .option("--rois", "ROIS.json", "the ROI set (default: thorax and abdomen found on the patient)")
-      .option("--fps", "F", "the frame rate of a recording that does not state one, Hz", "20")
-      .option("--calibration", "CALIBRATION.json",
-              "with REC/tracker.csv: <tool>_ap_mm, _si_mm, _rl_mm columns of the markers, table frame")
-      .option("--predict-s", "H",
+  Command& c =
+      cli.add("signals",
+              "The respiratory signals of a recording (the workstation's offline analysis): SIGNALS.csv with t_s and "
+              "one <roi>_mm column per ROI",
+              runSignals)
+          .positional("RECORDING", "a recording directory")
+          .required("--out", "SIGNALS.csv", "the signals CSV to write")
+          .option("--table", "EMPTY_TABLE_RECORDING", "calibrate the table plane from an empty-table recording")
+          .option("--head", "up|down|left|right", "where the patient's head is in the image", "up")
+          .option("--rois", "ROIS.json", "the ROI set (default: thorax and abdomen found on the patient)")
+          .option("--fps", "F", "the frame rate of a recording that does not state one, Hz", "20")
+          .option("--calibration", "CALIBRATION.json",
+                  "with REC/tracker.csv: <tool>_ap_mm, _si_mm, _rl_mm columns of the markers, table frame")
+          .option(
+              "--predict-s", "H",
               "also <roi>_pred_mm per ROI: its prediction for t + H s made at t (the system latency; the predictor of "
               "a gate on the predicted signal)");
+  addMonitorOptions(c);
 }
 
 }  // namespace tofgate::cli

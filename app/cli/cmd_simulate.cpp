@@ -173,6 +173,15 @@ void addSimulate(Commands& cli) {
       .option("--shift-mm", "X,Y,Z", "with --structure: the patient's displacement lat,long,vert, mm (IEC 61217)",
               "0,0,0")
       .option("--rotate-deg", "P,R,Y", "with --structure: pitch,roll,yaw about the isocentre, degrees", "0,0,0")
+      .option(
+          "--drift-mm", "X,Y,Z",
+          "with --structure: intrafraction drift lat,long,vert reached linearly at --drift-s (writes motion_truth.csv)")
+      .option("--drift-deg", "P,R,Y", "with --structure: the drift's pitch,roll,yaw, degrees")
+      .option("--drift-s", "S", "with --structure: the drift's duration, s (default: the recording's)")
+      .option("--step-mm", "X,Y,Z", "with --structure: a sudden shift lat,long,vert at --step-at over --step-s")
+      .option("--step-deg", "P,R,Y", "with --structure: the sudden shift's rotation, degrees")
+      .option("--step-at", "S", "with --structure: when the sudden shift starts, s", "5")
+      .option("--step-s", "S", "with --structure: how long the sudden shift takes, s (raised cosine)", "0.2")
       .flag("--board",
             "the room calibration's 8x5 chessboard (50 mm squares, first corner at -175,-100,0 mm) at the isocentre: a "
             "recording and its true room.json");

@@ -20,18 +20,8 @@ namespace tofgate::cli {
 namespace {
 
 Eigen::Vector3d tripleOption(const Command& a, const char* key, const char* example) {
-  const std::string s = a.get(key, "0,0,0");
-  Eigen::Vector3d v;
-  size_t pos = 0;
-  for (int k = 0; k < 3; ++k) {
-    const size_t e = k < 2 ? s.find(',', pos) : s.size();
-    double x = NAN;
-    if (e == std::string::npos || !parseNumber(std::string_view(s).substr(pos, e - pos), &x) || !std::isfinite(x))
-      throw UsageError(std::string("--") + key + " needs three numbers, e.g. " + example);
-    v[k] = x;
-    pos = e + 1;
-  }
-  return v;
+  const std::vector<double> v = numberList(a.get(key, "0,0,0"), 3, std::string("--") + key, example);
+  return Eigen::Vector3d(v[0], v[1], v[2]);
 }
 
 }  // namespace
@@ -74,6 +64,33 @@ int runSimulateSetup(const Command& a) {
   p.yaw_deg = rot.z();
   cfg.patient_from_reference = setup::fromPose6(p);
   cfg.board.enabled = board;
+  // Intrafraction motion (issue 34): a drift and a sudden shift on top of the displacement.
+  const bool moving = a.has("drift-mm") || a.has("drift-deg") || a.has("step-mm") || a.has("step-deg");
+  SetupMotion motion;
+  if (moving) {
+    if (board) throw UsageError("--drift-* and --step-* need --structure, not --board");
+    auto pose = [&](const char* mm, const char* deg) {
+      const Eigen::Vector3d t = tripleOption(a, mm, "0,2,0 (lat,long,vert mm)");
+      const Eigen::Vector3d r = tripleOption(a, deg, "0,1,0 (pitch,roll,yaw degrees)");
+      if (t.cwiseAbs().maxCoeff() > 50 || r.cwiseAbs().maxCoeff() > 10)
+        throw UsageError(std::string("--") + mm + " / --" + deg + " must be within +-50 mm and +-10 degrees");
+      setup::Pose6 q;
+      q.lat_mm = t.x(), q.long_mm = t.y(), q.vert_mm = t.z();
+      q.pitch_deg = r.x(), q.roll_deg = r.y(), q.yaw_deg = r.z();
+      return q;
+    };
+    motion.drift = pose("drift-mm", "drift-deg");
+    motion.drift_s = a.getDouble("drift-s", seconds);
+    if (!(motion.drift_s > 0)) throw UsageError("--drift-s must be > 0");
+    if (a.has("step-mm") || a.has("step-deg")) {
+      motion.step = pose("step-mm", "step-deg");
+      motion.step_at_s = a.getDouble("step-at");
+      motion.step_s = a.getDouble("step-s");
+      if (!(motion.step_at_s >= 0 && motion.step_s >= 0 && motion.step_s <= 10))
+        throw UsageError("--step-at must be >= 0 and --step-s within 0..10 s");
+    }
+    cfg.motion = [motion](double t) { return motion.transform(t); };
+  }
   SimulatedSetupScene scene(body.mesh, cfg);
 
   RecordingWriterOptions wo;
@@ -85,8 +102,22 @@ int runSimulateSetup(const Command& a) {
     throw UsageError("--layout must be pcd or depth16");
   RecordingWriter writer(out, wo);
   const auto frames = static_cast<std::int64_t>(std::llround(seconds * cfg.fps));
-  for (std::int64_t k = 0; k < frames; ++k) writer.append(scene.render(k));
+  // The truth of every frame when the patient moves: motion_truth.csv, t in s and the six numbers
+  // of patient_from_reference (room, mm and degrees), the dev_* channels' truth.
+  std::string truth_csv = "t,lat_mm,long_mm,vert_mm,pitch_deg,roll_deg,yaw_deg\n";
+  for (std::int64_t k = 0; k < frames; ++k) {
+    const Frame f = scene.render(k);
+    if (moving) {
+      const setup::Pose6 q = setup::toPose6(scene.truthAt(f.timestamp_s));
+      truth_csv += formatFixed(f.timestamp_s, 6);
+      for (double v : {q.lat_mm, q.long_mm, q.vert_mm, q.pitch_deg, q.roll_deg, q.yaw_deg})
+        truth_csv += "," + formatFixed(v, 4);
+      truth_csv += "\n";
+    }
+    writer.append(f);
+  }
   writer.close();
+  if (moving) writeTextOrThrow((fs::path(out) / "motion_truth.csv").string(), truth_csv);
 
   setup::RoomCalibration room;
   room.camera_from_room_m = scene.cameraFromRoom();
@@ -119,6 +150,7 @@ int runSimulateSetup(const Command& a) {
   j.set("noise_mm", cfg.noise_mm);
   j.set("board", cfg.board.enabled);
   j.set("room", (fs::path(out) / "room.json").string());
+  if (moving) j.set("motion_truth", (fs::path(out) / "motion_truth.csv").string());
   std::printf("%s\n", j.dump().c_str());
   return 0;
 }

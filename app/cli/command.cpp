@@ -208,4 +208,21 @@ Plane tableFromEmptyRecording(const std::string& dir, double fps, const Pipeline
   return p;
 }
 
+std::vector<double> numberList(const std::string& text, size_t n, const std::string& option,
+                               const std::string& example) {
+  std::vector<double> v;
+  size_t pos = 0;
+  for (size_t k = 0; k < n; ++k) {
+    const size_t comma = text.find(',', pos);
+    const size_t end = k + 1 < n ? comma : text.size();
+    double x = NAN;
+    if (end == std::string::npos || (k + 1 == n && comma != std::string::npos && comma >= pos) ||
+        !parseNumber(std::string_view(text).substr(pos, end - pos), &x) || !std::isfinite(x))
+      throw UsageError(option + " needs " + std::to_string(n) + " numbers, e.g. " + example);
+    v.push_back(x);
+    pos = end + 1;
+  }
+  return v;
+}
+
 }  // namespace tofgate::cli

@@ -111,4 +111,9 @@ void writeTextOrThrow(const std::string& path, const std::string& text);
 /// monitor --table); reported on stderr under the command's name.
 Plane tableFromEmptyRecording(const std::string& dir, double fps, const PipelineConfig& cfg, const char* command);
 
+/// n comma-separated finite numbers ("3,-5,2"); UsageError "<option> needs n numbers, e.g.
+/// <example>" otherwise (the CLI's triples and pairs: --shift-mm, --origin-mm, --dibh ...).
+std::vector<double> numberList(const std::string& text, size_t n, const std::string& option,
+                               const std::string& example);
+
 }  // namespace tofgate::cli

@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <random>
 #include <stdexcept>
+#include <thread>
 
 namespace tofgate {
 
@@ -15,10 +17,7 @@ constexpr double kPi = 3.14159265358979323846;
 
 enum Label : char { kNone = 0, kSkin = 1, kCouch = 2, kFloor = 3, kBoard = 4 };
 
-struct Tri {
-  Vec3 a, b, c;  // room, mm
-  Label label;
-};
+using Tri = SimulatedSetupScene::Tri;
 
 /// Upper half of an elliptic cylinder along Y from y0 to y1 (room, mm) as triangles.
 void ellipticCylinder(double xc, double zb, double a, double b, double y0, double y1, std::vector<Tri>* out) {
@@ -77,11 +76,8 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
   }
   // The scene in the reference frame, then moved by the truth.
   const SetupBoardConfig& bd = cfg.board;
-  const double margin = 20;
-  const Vec3 b_lo = bd.origin_room_mm - Vec3(bd.square_mm + margin, bd.square_mm + margin, 0);
-  const Vec3 b_hi = bd.origin_room_mm + Vec3(bd.cols * bd.square_mm + margin, bd.rows * bd.square_mm + margin, 0);
+  const Vec3 b_lo = bd.origin_room_mm - Vec3(bd.square_mm + 20, bd.square_mm + 20, 0);
   Vec3 lo, hi;
-  std::vector<Tri> tris;
   double couch_z = 0;
   if (bd.enabled) {
     couch_z = bd.origin_room_mm.z() - 5.0;  // a 5 mm board on the couch
@@ -91,21 +87,38 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
     if (!(lo.x() <= hi.x())) throw std::invalid_argument("SimulatedSetupScene: an empty body mesh");
     y_caudal_end_ = lo.y();
     couch_z = lo.z() - 1.0;
-    tris.reserve(body.triangles.size() + 1000);
+    tris_.reserve(body.triangles.size() + 1000);
     for (auto& t : body.triangles)
-      tris.push_back({body.vertices[t[0]], body.vertices[t[1]], body.vertices[t[2]], kSkin});
+      tris_.push_back({body.vertices[t[0]], body.vertices[t[1]], body.vertices[t[2]], kSkin});
     double xc, a, zt;
     if (crossSection(body, lo.y() + 5, &xc, &a, &zt))
-      ellipticCylinder(xc, couch_z, a, zt - couch_z, lo.y() - 300, lo.y() + 2, &tris);
+      ellipticCylinder(xc, couch_z, a, zt - couch_z, lo.y() - 300, lo.y() + 2, &tris_);
     if (crossSection(body, hi.y() - 5, &xc, &a, &zt))
-      ellipticCylinder(xc, couch_z, a, zt - couch_z, hi.y() - 2, hi.y() + 150, &tris);
+      ellipticCylinder(xc, couch_z, a, zt - couch_z, hi.y() - 2, hi.y() + 150, &tris_);
   }
-  const Eigen::Isometry3d& T = cfg.patient_from_reference;
-  for (auto& t : tris) {
-    t.a = T * t.a;
-    t.b = T * t.b;
-    t.c = T * t.c;
+  couch_z_ = couch_z;
+  if (cfg.hand && !bd.enabled) {  // the operator's forearm: a box in the room frame, placed per seed
+    const double hx = 80 * U(rng), hy = 0.5 * (lo.y() + hi.y()) + 60 * U(rng), hz = hi.z() + 70;
+    hand_lo_ = Vec3(hx - 45, hy - 110, hz);
+    hand_hi_ = Vec3(hx + 45, hy + 110, hz + 45);
   }
+  raster_ = rasterise(cfg.patient_from_reference);
+  raster_pose_ = cfg.patient_from_reference;
+}
+
+Eigen::Isometry3d SimulatedSetupScene::truthAt(double t_s) const {
+  return cfg_.motion ? cfg_.motion(t_s) * cfg_.patient_from_reference : cfg_.patient_from_reference;
+}
+
+std::shared_ptr<const SimulatedSetupScene::Raster> SimulatedSetupScene::rasterise(const Eigen::Isometry3d& T) const {
+  const int W = cfg_.width, H = cfg_.height;
+  const SetupBoardConfig& bd = cfg_.board;
+  const double margin = 20;
+  const Vec3 b_lo = bd.origin_room_mm - Vec3(bd.square_mm + margin, bd.square_mm + margin, 0);
+  const Vec3 b_hi = bd.origin_room_mm + Vec3(bd.cols * bd.square_mm + margin, bd.rows * bd.square_mm + margin, 0);
+  const double couch_z = couch_z_;
+  std::vector<Tri> tris;  // in the room: the couch, the floor, the board, the hand (after the body)
+  auto R = std::make_shared<Raster>();
   const Vec3 shift = T.translation();
   auto quad = [&](double x0, double x1, double y0, double y1, double z, Label l) {
     const Vec3 A(x0, y0, z), B(x1, y0, z), C(x1, y1, z), D(x0, y1, z);
@@ -113,9 +126,8 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
     tris.push_back({A + shift, C + shift, D + shift, l});
   };
   if (bd.enabled) quad(b_lo.x(), b_hi.x(), b_lo.y(), b_hi.y(), bd.origin_room_mm.z(), kBoard);
-  if (cfg.hand && !bd.enabled) {  // the operator's forearm: a box in the room frame
-    const double hx = 80 * U(rng), hy = 0.5 * (lo.y() + hi.y()) + 60 * U(rng), hz = hi.z() + 70;
-    const Vec3 c0(hx - 45, hy - 110, hz), c1(hx + 45, hy + 110, hz + 45);
+  if (cfg_.hand && !bd.enabled) {  // the operator's forearm: a box in the room frame
+    const Vec3 c0 = hand_lo_, c1 = hand_hi_;
     Vec3 v[8];
     for (int k = 0; k < 8; ++k) v[k] = Vec3(k & 1 ? c1.x() : c0.x(), k & 2 ? c1.y() : c0.y(), k & 4 ? c1.z() : c0.z());
     const int f[6][4] = {{0, 1, 3, 2}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 3, 7, 5}};
@@ -129,15 +141,21 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
 
   // Rasterise: the nearest triangle per pixel centre, depth exact on its plane.
   const size_t N = static_cast<size_t>(W) * H;
-  z_mm_.assign(N, std::numeric_limits<double>::infinity());
-  normal_cam_.assign(N, Vec3::Zero());
-  ref_point_.assign(N, Vec3::Zero());
-  skin_.assign(N, 0);
+  R->z_mm.assign(N, std::numeric_limits<double>::infinity());
+  R->normal_cam.assign(N, Vec3::Zero());
+  R->ref_point.assign(N, Vec3::Zero());
+  R->skin.assign(N, 0);
   std::vector<char> label(N, kNone);
   Eigen::Isometry3d cam_mm = camera_from_room_;
   cam_mm.translation() *= 1e3;
-  for (auto& t : tris) {
-    const Vec3 A = cam_mm * t.a, B = cam_mm * t.b, C = cam_mm * t.c;
+  // The body moved by T, then the room's triangles, each at its place in the camera.
+  const size_t n_body = tris_.size();
+  for (size_t ti = 0; ti < n_body + tris.size(); ++ti) {
+    const bool body_tri = ti < n_body;
+    const Tri& t = body_tri ? tris_[ti] : tris[ti - n_body];
+    const Vec3 A = body_tri ? Vec3(cam_mm * (T * t.a)) : Vec3(cam_mm * t.a);
+    const Vec3 B = body_tri ? Vec3(cam_mm * (T * t.b)) : Vec3(cam_mm * t.b);
+    const Vec3 C = body_tri ? Vec3(cam_mm * (T * t.c)) : Vec3(cam_mm * t.c);
     if (A.z() < 50 || B.z() < 50 || C.z() < 50) continue;
     auto proj = [&](const Vec3& p) {
       return Eigen::Vector2d(intr_.fx * p.x() / p.z() + intr_.cx, intr_.fy * p.y() / p.z() + intr_.cy);
@@ -163,9 +181,9 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
         if (std::fabs(den) < 1e-12) continue;
         const double z = n.dot(A) / den;
         const size_t i = static_cast<size_t>(v) * W + u;
-        if (!(z > 0) || z >= z_mm_[i]) continue;
-        z_mm_[i] = z;
-        normal_cam_[i] = (den > 0 ? -n : n).normalized();
+        if (!(z > 0) || z >= R->z_mm[i]) continue;
+        R->z_mm[i] = z;
+        R->normal_cam[i] = (den > 0 ? -n : n).normalized();
         label[i] = t.label;
       }
   }
@@ -174,14 +192,14 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
   for (size_t i = 0; i < N; ++i) {
     if (label[i] == kNone) continue;
     const int u = static_cast<int>(i % W), v = static_cast<int>(i / W);
-    const Vec3 p = z_mm_[i] * Vec3((u - intr_.cx) / intr_.fx, (v - intr_.cy) / intr_.fy, 1.0);
-    ref_point_[i] = ref_from_room * (room_from_cam * p);
-    skin_[i] = label[i] == kSkin;
+    const Vec3 p = R->z_mm[i] * Vec3((u - intr_.cx) / intr_.fx, (v - intr_.cy) / intr_.fy, 1.0);
+    R->ref_point[i] = ref_from_room * (room_from_cam * p);
+    R->skin[i] = label[i] == kSkin;
   }
   // Reflectance: skin 0.5, couch and floor 0.3, the board's squares integrated over the pixel.
-  reflectance_.assign(N, 0.3);
+  R->reflectance.assign(N, 0.3);
   for (size_t i = 0; i < N; ++i) {
-    if (label[i] == kSkin) reflectance_[i] = 0.5;
+    if (label[i] == kSkin) R->reflectance[i] = 0.5;
     if (label[i] != kBoard) continue;
     const int u = static_cast<int>(i % W), v = static_cast<int>(i / W);
     double sum = 0;
@@ -201,8 +219,9 @@ SimulatedSetupScene::SimulatedSetupScene(const setup::TriangleMesh& body, const 
         }
         sum += white ? 0.9 : 0.08;
       }
-    reflectance_[i] = sum / 16;
+    R->reflectance[i] = sum / 16;
   }
+  return R;
 }
 
 Frame SimulatedSetupScene::render(std::int64_t k) const {
@@ -216,23 +235,34 @@ Frame SimulatedSetupScene::render(std::int64_t k) const {
   std::normal_distribution<double> G(0, 1);
   std::uniform_real_distribution<double> U(0, 1);
   const double s = cfg_.breathing ? std::pow(std::sin(kPi * f.timestamp_s / cfg_.period_s), 2) : 0.0;
+  const Eigen::Isometry3d pose = truthAt(f.timestamp_s);
+  std::shared_ptr<const Raster> raster;
+  {
+    std::lock_guard<std::mutex> lk(raster_mu_);
+    if (!pose.isApprox(raster_pose_, 1e-12)) {
+      raster_ = rasterise(pose);
+      raster_pose_ = pose;
+    }
+    raster = raster_;
+  }
+  const Raster& ras = *raster;
   Eigen::Isometry3d cam_mm = camera_from_room_;
   cam_mm.translation() *= 1e3;
   // The patient's anterior axis in the camera frame.
-  const Vec3 anterior_cam = cam_mm.linear() * (cfg_.patient_from_reference.linear() * Vec3::UnitZ());
+  const Vec3 anterior_cam = cam_mm.linear() * (pose.linear() * Vec3::UnitZ());
   std::vector<double> range(static_cast<size_t>(W) * H, NAN);
   for (int v = 0; v < H; ++v)
     for (int u = 0; u < W; ++u) {
       const size_t i = static_cast<size_t>(v) * W + u;
-      if (!std::isfinite(z_mm_[i])) continue;
+      if (!std::isfinite(ras.z_mm[i])) continue;
       const Vec3 r((u - intr_.cx) / intr_.fx, (v - intr_.cy) / intr_.fy, 1.0);
-      double z = z_mm_[i];
-      if (skin_[i] && s > 0) {
-        const double y = ref_point_[i].y();
+      double z = ras.z_mm[i];
+      if (ras.skin[i] && s > 0) {
+        const double y = ras.ref_point[i].y();
         // chest_mm over the CT, abdomen_mm 40 mm beyond its caudal end, linear between.
         const double q = std::clamp((y_caudal_end_ + 40 - y) / 80.0, 0.0, 1.0);
         const double amp = (1 - q) * cfg_.chest_mm + q * cfg_.abdomen_mm;
-        const Vec3& n = normal_cam_[i];
+        const Vec3& n = ras.normal_cam[i];
         const double up = std::max(0.0, n.dot(cam_mm.linear() * Vec3::UnitZ()));  // anterior-facing
         const Vec3 d = amp * s * up * anterior_cam;
         const Vec3 p = z * r + d;
@@ -266,10 +296,38 @@ Frame SimulatedSetupScene::render(std::int64_t k) const {
       const Vec3 r((u - intr_.cx) / intr_.fx, (v - intr_.cy) / intr_.fy, 1.0);
       const Vec3 p = (out[i] / r.norm()) * r * 1e-3;
       f.points[i] = Point3f{static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())};
-      const double cosi = std::fabs(normal_cam_[i].dot(r.normalized()));
-      f.amplitude[i] = static_cast<float>(reflectance_[i] * cosi * 1e6 / (out[i] * out[i]) * 1e3);
+      const double cosi = std::fabs(ras.normal_cam[i].dot(r.normalized()));
+      f.amplitude[i] = static_cast<float>(ras.reflectance[i] * cosi * 1e6 / (out[i] * out[i]) * 1e3);
     }
   return f;
+}
+
+}  // namespace tofgate
+
+namespace tofgate {
+
+DepthSource::GrabResult SimulatedSetupCamera::doGrab(Frame& out, std::string*) {
+  if (k_ == 0) t0_ = std::chrono::steady_clock::now();
+  else std::this_thread::sleep_until(t0_ + std::chrono::duration<double>(k_ / scene_.config().fps));
+  out = scene_.render(k_);
+  out.capture_steady_s = NAN;
+  ++k_;
+  return GrabResult::Frame;
+}
+
+setup::Pose6 SetupMotion::at(double t_s) const {
+  const double f = drift_s > 0 ? std::clamp(t_s / drift_s, 0.0, 1.0) : 1.0;
+  double g = 0;
+  if (step_at_s >= 0 && t_s > step_at_s)
+    g = step_s > 0 && t_s < step_at_s + step_s ? 0.5 - 0.5 * std::cos(kPi * (t_s - step_at_s) / step_s) : 1.0;
+  setup::Pose6 p;
+  p.lat_mm = f * drift.lat_mm + g * step.lat_mm;
+  p.long_mm = f * drift.long_mm + g * step.long_mm;
+  p.vert_mm = f * drift.vert_mm + g * step.vert_mm;
+  p.pitch_deg = f * drift.pitch_deg + g * step.pitch_deg;
+  p.roll_deg = f * drift.roll_deg + g * step.roll_deg;
+  p.yaw_deg = f * drift.yaw_deg + g * step.yaw_deg;
+  return p;
 }
 
 }  // namespace tofgate

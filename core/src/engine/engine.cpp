@@ -128,6 +128,12 @@ void Engine::setGating(std::map<std::string, GateConfig> settings) {
   pending_gating_ = true;
 }
 
+void Engine::setTolerances(const ToleranceConfig& t) {
+  std::lock_guard<std::mutex> lk(mu_);
+  tolerances_ = t;
+  pending_tolerances_ = true;
+}
+
 std::map<std::string, GateConfig> Engine::gating() const {
   std::lock_guard<std::mutex> lk(mu_);
   return gate_settings_;
@@ -204,6 +210,10 @@ void Engine::run() {
       if (pending_gating_) {
         gating_.setSettings(gate_settings_);
         pending_gating_ = false;
+      }
+      if (pending_tolerances_) {
+        gating_.setTolerances(tolerances_);
+        pending_tolerances_ = false;
       }
       stats_.stall_timeout_ms = watch.timeoutS() * 1e3;
     }

@@ -25,7 +25,10 @@ const char* toString(PipelineState s) { return enumName(kPipelineStates, s); }
 SignalPipeline::SignalPipeline(PipelineConfig cfg)
     : cfg_(std::move(cfg)), detector_(cfg_.planes), ratio_(cfg_.ratio_window_s) {
   if (cfg_.table_calibration) locked_table_ = cfg_.table_calibration;
+  if (cfg_.monitor) monitor_ = std::make_unique<setup::MotionMonitor>(*cfg_.monitor);
 }
+
+SignalPipeline::~SignalPipeline() = default;
 
 void SignalPipeline::reset() {
   table_est_.reset();
@@ -37,6 +40,7 @@ void SignalPipeline::reset() {
   ratio_.reset();
   last_planes_.clear();
   frames_since_planes_ = 0;
+  if (monitor_) monitor_->reset();
 }
 
 namespace {
@@ -95,6 +99,18 @@ void SignalPipeline::setTableCalibration(std::optional<Plane> table) {
 std::optional<Plane> SignalPipeline::table() const { return locked_table_; }
 
 std::shared_ptr<EngineResult> SignalPipeline::process(const FramePtr& frame) {
+  auto r = processSignals(frame);
+  if (monitor_) {
+    // The 6-DoF deviation against the planning reference (issue 34 §1), whatever the ROI
+    // signals' state: it needs neither the table nor the ROIs.
+    r->deviation = monitor_->process(*frame);
+    r->timings.monitor_ms = r->deviation->ms;
+    r->timings.total_ms += r->deviation->ms;
+  }
+  return r;
+}
+
+std::shared_ptr<EngineResult> SignalPipeline::processSignals(const FramePtr& frame) {
   using clock = std::chrono::steady_clock;
   const auto t_start = clock::now();
   auto r = std::make_shared<EngineResult>();

@@ -6,7 +6,9 @@
 #include <stdexcept>
 
 #include "tofgate/gating/gate.h"
+#include "tofgate/gating/tolerance_gate.h"
 #include "tofgate/recording.h"
+#include "tofgate/setup/motion_monitor.h"
 #include "tofgate/signals_csv.h"
 #include "tofgate/stats.h"
 #include "tofgate/tracker/marker_channels.h"
@@ -56,6 +58,14 @@ RecordingAnalysis analyseRecording(const std::string& dir, const RecordingAnalys
   for (const std::string& n : names) cols.push_back({n + "_mm", 4});
   for (const std::string& tool : out.tools)
     for (const std::string& c : markerChannelColumns(tool)) cols.push_back({c, 4});
+  const size_t dev_at = cols.size();
+  const bool monitoring = static_cast<bool>(opt.pipeline.monitor);
+  if (monitoring)
+    for (const std::string& c : setup::deviationColumns()) cols.push_back({c, 4});
+  const bool tol_gate = monitoring && opt.tolerances.enabled;
+  if (tol_gate) cols.push_back({"dev_gate", 0});
+  ToleranceGate tolerance(opt.tolerances);
+  std::vector<double> mon_ms;
   const size_t pred_at = cols.size();
   std::vector<MotionPredictor> predictors;
   if (opt.predict_horizon_s > 0)
@@ -97,6 +107,22 @@ RecordingAnalysis analyseRecording(const std::string& dir, const RecordingAnalys
         }
       }
     }
+    if (monitoring && r->deviation) {
+      const setup::DeviationSample& d = *r->deviation;
+      for (int c = 0; c < 7; ++c) values[dev_at + static_cast<size_t>(c)] = setup::deviationValue(d, c);
+      mon_ms.push_back(d.ms);
+      if (d.valid) {
+        ++out.deviation_valid_frames;
+        out.max_mag_mm = std::isfinite(out.max_mag_mm) ? std::max(out.max_mag_mm, d.mag_mm) : d.mag_mm;
+      }
+      if (!d.message.empty()) out.monitor_last_message = d.message;
+      if (tol_gate) {
+        const ToleranceDecision g = tolerance.update(r->t_s, &d, false, false, false);
+        values[dev_at + 7] = g.open ? 1.0 : 0.0;
+        ++out.tolerance_reasons[toString(g.reason)];
+        out.tolerance_duty = g.duty_cycle;
+      }
+    }
     for (size_t j = 0; j < predictors.size(); ++j) {
       if (!std::isfinite(values[j])) continue;  // a gap: nothing predicted from it
       predictors[j].add(r->t_s, &values[j]);
@@ -112,6 +138,10 @@ RecordingAnalysis analyseRecording(const std::string& dir, const RecordingAnalys
   }
   out.csv = csv.text();
   out.median_ms = percentileOf(ms, 0.5);
+  if (!mon_ms.empty()) {
+    out.monitor_median_ms = percentileOf(mon_ms, 0.5);
+    out.monitor_p99_ms = percentileOf(mon_ms, 0.99);
+  }
   out.p99_ms = percentileOf(ms, 0.99);
   return out;
 }

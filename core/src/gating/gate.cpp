@@ -39,6 +39,8 @@ constexpr EnumName<GateReason> kGateReasonNames[] = {
     {GateReason::SourcePaused, "source-paused"},
     {GateReason::ClockJump, "clock-jump"},
     {GateReason::PredictionUnreliable, "prediction-unreliable"},
+    {GateReason::PositionOutOfTolerance, "position-out-of-tolerance"},
+    {GateReason::SurfaceNotMatched, "surface-not-matched"},
 };
 constexpr EnumName<GateReason> kGateReasonTexts[] = {
     {GateReason::Open, "beam enabled"},
@@ -61,8 +63,10 @@ constexpr EnumName<GateReason> kGateReasonTexts[] = {
     {GateReason::SourcePaused, "playback paused"},
     {GateReason::ClockJump, "camera clock jumped"},
     {GateReason::PredictionUnreliable, "prediction unreliable: gating on the measured signal"},
+    {GateReason::PositionOutOfTolerance, "patient position out of tolerance"},
+    {GateReason::SurfaceNotMatched, "surface does not match the reference"},
 };
-static_assert(std::size(kGateReasonNames) == static_cast<size_t>(GateReason::PredictionUnreliable) + 1);
+static_assert(std::size(kGateReasonNames) == static_cast<size_t>(GateReason::SurfaceNotMatched) + 1);
 static_assert(std::size(kGateReasonTexts) == std::size(kGateReasonNames));
 }  // namespace
 

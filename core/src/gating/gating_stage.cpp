@@ -39,7 +39,24 @@ GatingChannel& GatingStage::channel(const std::string& name, const GateConfig& c
 void GatingStage::reset() {
   channels_.clear();
   roi_outlines_.clear();
+  tol_.reset();
 }
+
+void GatingStage::setTolerances(const ToleranceConfig& t) { tol_.setConfig(t); }
+
+namespace {
+RoiGating toleranceGating(const ToleranceDecision& d) {
+  RoiGating g;
+  g.roi = d.channel;
+  g.analysis.value_mm = d.value;
+  g.gate.t_s = NAN;
+  g.gate.open = d.open;
+  g.gate.reason = d.reason;
+  g.gate.duty_cycle = d.duty_cycle;
+  g.gated = true;
+  return g;
+}
+}  // namespace
 
 void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped, bool clock_jump) {
   r.gating.clear();
@@ -113,6 +130,14 @@ void GatingStage::process(EngineResult& r, bool source_lost, bool frame_dropped,
       r.gating.push_back(RoiGating{name, ch.analysis(), ch.update(in), true});
     }
   }
+  if (tol_.config().enabled) {
+    const ToleranceDecision d =
+        tol_.update(r.t_s, r.deviation ? &*r.deviation : nullptr, source_lost, frame_dropped, clock_jump);
+    r.tolerance = d;
+    RoiGating g = toleranceGating(d);
+    g.gate.t_s = r.t_s;
+    r.gating.push_back(g);
+  }
   decideBeam(r);
 }
 
@@ -132,8 +157,15 @@ std::shared_ptr<EngineResult> GatingStage::noFrame(const EngineResult& last, dou
     const bool gated = settings_.count(name) && settings_.at(name).mode != GateMode::Off;
     r->gating.push_back(RoiGating{name, ch.analysis(), ch.update(in), gated});
   }
+  if (tol_.config().enabled) {
+    const ToleranceDecision d = tol_.noFrame(t_s, lost, paused);
+    r->tolerance = d;
+    RoiGating g = toleranceGating(d);
+    g.gate.t_s = t_s;
+    r->gating.push_back(g);
+  }
   decideBeam(*r);
-  if (!r->beam.on && r->beam.reason == GateReason::Off && !settings_.empty())
+  if (!r->beam.on && r->beam.reason == GateReason::Off && (!settings_.empty() || tol_.config().enabled))
     r->beam.reason = lost ? GateReason::SourceLost : paused ? GateReason::SourcePaused : GateReason::SourceStalled;
   r->beam.value_mm = r->beam.phase_rad = r->beam.predicted_mm = NAN;  // no measurement behind this decision
   return r;

@@ -1,12 +1,11 @@
 #include "tofgate/setup/setup_registration.h"
 
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <numeric>
 
-#include "kd_tree.h"
+#include "icp_core.h"
 #include "tofgate/surface/plane_detection.h"
 
 namespace tofgate::setup {
@@ -15,14 +14,8 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 using detail::KdTree;
+using detail::medianOf;
 constexpr double kPi = 3.14159265358979323846;
-
-double medianOf(std::vector<double> v) {
-  if (v.empty()) return 0;
-  auto m = v.begin() + v.size() / 2;
-  std::nth_element(v.begin(), m, v.end());
-  return *m;
-}
 
 Pose6 pose6(const Eigen::Isometry3d& T) { return toPose6(T); }
 
@@ -199,21 +192,10 @@ SetupResult registerSetup(const LiveSurface& live, const SetupReference& ref, co
   double gate = prm.gate_start_mm;
   SetupResult res;
   res.live_points = sample.size();
-  struct Corr {
-    Vec3 q, n;
-    double r = 0;
-  };
-  // Live point i's correspondence under A: the nearest reference vertex within the gate,
-  // usable (region, border) and with a normal within max_normal_angle_deg; the point-to-plane
-  // residual r.
+  using Corr = detail::Correspondence;
   auto correspond = [&](int i, Corr* c, double* d2) {
-    c->q = A * live.points[static_cast<size_t>(i)];
-    const int j = tree.nearest(c->q, gate, d2);
-    if (j < 0 || !ref.usable[static_cast<size_t>(j)]) return false;
-    c->n = ref.normals[static_cast<size_t>(j)];
-    if ((A.linear() * live.normals[static_cast<size_t>(i)]).dot(c->n) < cos_max) return false;
-    c->r = (c->q - ref.points[static_cast<size_t>(j)]).dot(c->n);
-    return true;
+    return detail::correspond(tree, ref, A, live.points[static_cast<size_t>(i)], live.normals[static_cast<size_t>(i)],
+                              gate, cos_max, c, d2);
   };
   std::vector<Corr> corr;
   std::vector<double> absr, dist;
@@ -237,22 +219,9 @@ SetupResult registerSetup(const LiveSurface& live, const SetupReference& ref, co
                        " correspondences within " + std::to_string(static_cast<int>(gate)) +
                        " mm): is the patient within 30 mm and 5 degrees of the plan?");
     sigma = std::max(1.4826 * medianOf(absr), 0.2);
-    const double k = 1.345 * sigma;
-    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
-    Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
-    for (auto& c : corr) {
-      const double w = std::fabs(c.r) <= k ? 1.0 : k / std::fabs(c.r);
-      Eigen::Matrix<double, 6, 1> J;
-      J.head<3>() = c.q.cross(c.n);
-      J.tail<3>() = c.n;
-      H.noalias() += w * J * J.transpose();
-      g.noalias() += w * c.r * J;
-    }
-    const Eigen::Matrix<double, 6, 1> x = -H.ldlt().solve(g);
-    Eigen::Isometry3d dA = Eigen::Isometry3d::Identity();
+    Eigen::Matrix<double, 6, 1> x;
+    const Eigen::Isometry3d dA = detail::robustStep(corr, sigma, &x);
     const Vec3 w = x.head<3>();
-    if (w.norm() > 0) dA.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
-    dA.translation() = x.tail<3>();
     A = dA * A;
     res.iterations = it + 1;
     // The next gate: 3 robust sigmas of the distances to the nearest vertex (plus the vertex

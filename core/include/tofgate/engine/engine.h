@@ -80,6 +80,9 @@ class Engine {
   void setTableCalibration(std::optional<Plane> table);
   /// Gate settings per ROI name (see GatingStage); applies from the next frame.
   void setGating(std::map<std::string, GateConfig> settings);
+  /// The position tolerances on the motion monitor's deviation (PipelineConfig::monitor); from
+  /// the next frame.
+  void setTolerances(const ToleranceConfig& t);
   std::map<std::string, GateConfig> gating() const;
   /// Every gate decision (each frame, and every stall_check_s while frames are missing) is
   /// published to these on the engine thread.
@@ -140,6 +143,8 @@ class Engine {
   std::optional<Plane> pending_table_;
   GatingStage gating_;
   std::map<std::string, GateConfig> gate_settings_;
+  ToleranceConfig tolerances_;
+  bool pending_tolerances_ = false;
   bool pending_gating_ = false;
   std::vector<std::shared_ptr<GateOutput>> gate_outputs_;
   std::atomic<double> stall_override_s_{0};

@@ -13,6 +13,8 @@
 
 #include "tofgate/frame.h"
 #include "tofgate/gating/gating_stage.h"
+#include "tofgate/gating/tolerance_gate.h"
+#include "tofgate/setup/motion_monitor.h"
 #include "tofgate/signal/breathing_ratio.h"
 #include "tofgate/signal/roi.h"
 #include "tofgate/signal/roi_signal.h"
@@ -35,6 +37,9 @@ struct PipelineConfig {
   /// the display of the planes): it runs on every N-th frame (1 = every frame, 0 = never);
   /// the other frames carry the last detected planes.
   int plane_detect_interval = 10;
+  /// Intrafraction motion monitoring (issue 34): with a reference, every frame's 6-DoF deviation
+  /// (EngineResult::deviation) by a MotionMonitor, after the signals.
+  std::shared_ptr<const setup::MonitorSetup> monitor;
 };
 
 /// Settling: the table is being locked, or the ROI signals are learning their references
@@ -49,7 +54,7 @@ struct RoiSample {
 };
 
 struct StageTimings {
-  double planes_ms = 0, table_ms = 0, patient_ms = 0, signals_ms = 0, total_ms = 0;
+  double planes_ms = 0, table_ms = 0, patient_ms = 0, signals_ms = 0, monitor_ms = 0, total_ms = 0;
 };
 
 /// One immutable engine result per frame.
@@ -80,6 +85,10 @@ struct EngineResult {
   BeamState beam;
   bool frameless = false;        ///< published because frames stopped (stall / loss)
   double gate_latency_ms = NAN;  ///< frame capture to gate decision, when known
+  /// The patient's 6-DoF deviation from the planning reference (PipelineConfig::monitor).
+  std::optional<setup::DeviationSample> deviation;
+  /// The tolerance gate's decision on it (GatingStage, when tolerances are set).
+  std::optional<ToleranceDecision> tolerance;
   const RoiGating* gatingFor(const std::string& name) const {
     for (auto& g : gating)
       if (g.roi == name) return &g;
@@ -96,6 +105,9 @@ using ResultPtr = std::shared_ptr<const EngineResult>;
 class SignalPipeline {
  public:
   explicit SignalPipeline(PipelineConfig cfg = {});
+  ~SignalPipeline();
+  SignalPipeline(const SignalPipeline&) = delete;
+  SignalPipeline& operator=(const SignalPipeline&) = delete;
   std::shared_ptr<EngineResult> process(const FramePtr& frame);
   /// Replaces the ROI set (empty: automatic). Applies from the next frame. An ROI whose name and
   /// outline are unchanged keeps its signal (its reference surface, its history): an edit
@@ -124,6 +136,8 @@ class SignalPipeline {
   std::int64_t frames_since_planes_ = 0;
   ReferenceSurface reference_;
   BreathingRatio ratio_;
+  std::unique_ptr<setup::MotionMonitor> monitor_;
+  std::shared_ptr<EngineResult> processSignals(const FramePtr& frame);
 };
 
 /// Table plane from an empty-table recording: the table detected in every frame, averaged.

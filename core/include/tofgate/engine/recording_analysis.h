@@ -11,6 +11,7 @@
 // lag) in the table frame (AP, SI, RL mm; tofgate/tracker/marker_channels.h).
 #include <atomic>
 #include <functional>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -28,6 +29,9 @@ struct RecordingAnalysisOptions {
   /// > 0: a <roi>_pred_mm column per ROI after the others - the prediction made at each frame
   /// for t + this horizon (s), by the predictor of a channel gated on its prediction.
   double predict_horizon_s = 0;
+  /// With pipeline.monitor: the tolerance gate on the deviation (enabled: a dev_gate 0/1 column
+  /// after the deviation columns).
+  ToleranceConfig tolerances;
   const std::atomic<bool>* cancel = nullptr;  ///< polled per frame (a few ms each)
   /// 0..1 after every frame, from the calling thread.
   std::function<void(double fraction)> progress;
@@ -48,7 +52,14 @@ struct RecordingAnalysis {
   std::string calibration;                         ///< the tracker calibration used ("": no marker channels)
   std::vector<std::string> tools;                  ///< the tracker's tools, in the columns' order
   std::vector<unsigned long> marker_valid_frames;  ///< per tool
-  bool cancelled = false;                          ///< csv is then incomplete: do not write it
+  // The motion monitor (with pipeline.monitor): dev_lat_mm ... dev_mag_mm after the marker columns.
+  size_t deviation_valid_frames = 0;
+  double monitor_median_ms = NAN, monitor_p99_ms = NAN;
+  double max_mag_mm = NAN;                                 ///< the largest valid dev_mag_mm
+  double tolerance_duty = NAN;                             ///< the tolerance gate's open fraction
+  std::map<std::string, unsigned long> tolerance_reasons;  ///< decisions per reason
+  std::string monitor_last_message;
+  bool cancelled = false;  ///< csv is then incomplete: do not write it
 };
 
 /// Throws RecordingError (unreadable recording or frame), std::runtime_error (a calibration

@@ -65,6 +65,9 @@ enum class GateReason : std::uint8_t {
   /// limit (irregular breathing, a cough): the window is tested on the measured signal, and a
   /// closed gate gives this reason instead of outside-window / reopening.
   PredictionUnreliable,
+  // The patient's position (issue 34: the motion monitor's deviation against its tolerances).
+  PositionOutOfTolerance,  ///< an axis (named by the channel, dev_long ...) beyond its tolerance
+  SurfaceNotMatched,       ///< the live surface does not match the reference (occluded, out of view, wrong reference)
 };
 /// Short machine name, e.g. "outside-window" (CSV, stream, logs).
 const char* toString(GateReason r);

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "tofgate/gating/gate.h"
+#include "tofgate/gating/tolerance_gate.h"
 
 namespace tofgate {
 
@@ -47,9 +48,14 @@ class GatingStage {
   /// A result for "no frame since last.t_s": every channel closed with SourceStalled or
   /// SourceLost at time t_s.
   std::shared_ptr<EngineResult> noFrame(const EngineResult& last, double t_s, bool lost, bool paused = false);
+  /// The position tolerances on the motion monitor's deviation (issue 34; enabled: they take
+  /// part in the beam beside the ROI gates, as the channel they name: dev_long, ...).
+  void setTolerances(const ToleranceConfig& t);
+  const ToleranceConfig& tolerances() const { return tol_.config(); }
   void reset();
 
  private:
+  ToleranceGate tol_;
   void decideBeam(EngineResult& r) const;
   GatingChannel& channel(const std::string& name, const GateConfig& cfg);
   double horizon_s_ = GatingChannel::kDefaultPredictionHorizonS;

@@ -16,11 +16,17 @@
 // Frame k is identical for the same seed. With config.board enabled the couch carries the room
 // calibration's chessboard instead of the patient.
 #include <Eigen/Geometry>
+#include <chrono>
 #include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
 #include <vector>
 
+#include "tofgate/depth_source.h"
 #include "tofgate/frame.h"
 #include "tofgate/setup/mesh.h"
+#include "tofgate/setup/room_frame.h"
 
 namespace tofgate {
 
@@ -56,29 +62,88 @@ struct SetupSceneConfig {
   /// a 90 x 220 x 45 mm box 70 mm above the body's highest point, over the chest, placed per seed.
   bool hand = false;
   Eigen::Isometry3d camera_from_room_m = Eigen::Isometry3d::Identity();
+  /// Intrafraction motion (issue 34): when set, the patient at time t is motion(t) *
+  /// patient_from_reference (room, mm; the couch follows the translation). The scene is
+  /// rasterised again for every new pose (about 0.1 s at 176x144).
+  std::function<Eigen::Isometry3d(double t_s)> motion;
+};
+
+/// A patient's intrafraction motion for SetupSceneConfig::motion: a linear drift of the six
+/// numbers from 0 at t = 0 to drift at drift_s, then a step (the six numbers of step) made
+/// smoothly (raised cosine) from step_at_s over step_s; pose = fromPose6(sum) about the
+/// isocentre.
+struct SetupMotion {
+  setup::Pose6 drift;
+  double drift_s = 60;
+  setup::Pose6 step;
+  double step_at_s = -1, step_s = 0.2;  ///< step_at_s < 0: no step
+  setup::Pose6 at(double t_s) const;
+  Eigen::Isometry3d transform(double t_s) const { return setup::fromPose6(at(t_s)); }
 };
 
 class SimulatedSetupScene {
  public:
   /// body_room: the reference surface in room coordinates (mm) at the planned position.
   SimulatedSetupScene(const setup::TriangleMesh& body_room, const SetupSceneConfig& cfg);
+  /// Frame k (time k / fps). Thread-safe.
   Frame render(std::int64_t k) const;
+  /// The true patient_from_reference at time t (room, mm).
+  Eigen::Isometry3d truthAt(double t_s) const;
   const Eigen::Isometry3d& cameraFromRoom() const { return camera_from_room_; }
   CameraIntrinsics intrinsics() const { return intr_; }
   const SetupSceneConfig& config() const { return cfg_; }
+  struct Tri {  ///< the scene's triangles (reference frame, mm) with their label
+    Eigen::Vector3d a, b, c;
+    char label;
+  };
 
  private:
   SetupSceneConfig cfg_;
   CameraIntrinsics intr_;
   Eigen::Isometry3d camera_from_room_;  // metres
-  // The static scene per pixel: depth along the optical axis (mm, camera), the surface normal
-  // (camera), the point in the reference body's frame (mm, room at the planned position;
-  // for breathing) and whether it is skin.
-  std::vector<double> z_mm_;
-  std::vector<Eigen::Vector3d> normal_cam_, ref_point_;
-  std::vector<char> skin_;
-  std::vector<double> reflectance_;
+  // The scene per pixel for one pose: depth along the optical axis (mm, camera), the surface
+  // normal (camera), the point in the reference body's frame (mm, room at the planned
+  // position; for breathing), whether it is skin, and its reflectance.
+  struct Raster {
+    std::vector<double> z_mm;
+    std::vector<Eigen::Vector3d> normal_cam, ref_point;
+    std::vector<char> skin;
+    std::vector<double> reflectance;
+  };
+  std::shared_ptr<const Raster> rasterise(const Eigen::Isometry3d& patient_from_reference) const;
+  std::vector<Tri> tris_;  // the body and its continuations
+  double couch_z_ = 0;
+  Eigen::Vector3d hand_lo_ = Eigen::Vector3d::Zero(), hand_hi_ = Eigen::Vector3d::Zero();
+  mutable std::mutex raster_mu_;
+  mutable std::shared_ptr<const Raster> raster_;
+  mutable Eigen::Isometry3d raster_pose_ = Eigen::Isometry3d::Identity();
   double y_caudal_end_ = 0;  // reference frame: where the CT ends caudally (mm)
+};
+
+/// The scene as a live camera (tofgate-cli monitor sim --reference): frame k rendered and
+/// delivered at k / fps in real time, without end.
+class SimulatedSetupCamera : public DepthSource {
+ public:
+  SimulatedSetupCamera(const setup::TriangleMesh& body_room, const SetupSceneConfig& cfg) : scene_(body_room, cfg) {}
+  ~SimulatedSetupCamera() override { stop(); }
+  std::string name() const override { return "simulated setup patient"; }
+  int width() const override { return scene_.config().width; }
+  int height() const override { return scene_.config().height; }
+  double nominalFps() const override { return scene_.config().fps; }
+  const SimulatedSetupScene& scene() const { return scene_; }
+
+ protected:
+  bool doOpen(std::string*) override {
+    k_ = 0;
+    return true;
+  }
+  GrabResult doGrab(Frame& out, std::string* error) override;
+  void doClose() override {}
+
+ private:
+  SimulatedSetupScene scene_;
+  std::int64_t k_ = 0;
+  std::chrono::steady_clock::time_point t0_;
 };
 
 }  // namespace tofgate
