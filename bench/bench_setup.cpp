@@ -21,8 +21,10 @@
 
 #include "tofgate/devices/simulated_setup_scene.h"
 #include "tofgate/planning/dicom_rt.h"
+#include "tofgate/setup/motion_monitor.h"
 #include "tofgate/setup/room_frame.h"
 #include "tofgate/setup/setup_registration.h"
+#include "tofgate/stats.h"
 
 namespace {
 
@@ -49,6 +51,11 @@ struct Input {
   planning::Reference body;
   SetupReference ref;
   std::vector<Case> cases;
+  // Monitoring (issue 34): 20 s at 20 frames/s of a breathing patient drifting 2 mm and rolling
+  // 0.5 degrees, seed 1, with the truth of each frame.
+  std::vector<Frame> stream;
+  std::vector<Eigen::Isometry3d> stream_truth;
+  Eigen::Isometry3d stream_camera;
   pcl::PointCloud<pcl::PointNormal>::Ptr target;
 };
 
@@ -83,6 +90,22 @@ const Input& input() {
       c.camera_from_room = scene.cameraFromRoom();
       c.truth = cfg.patient_from_reference;
       q.cases.push_back(std::move(c));
+    }
+    {
+      SetupSceneConfig cfg;
+      cfg.seed = 1;
+      cfg.fps = 20;
+      cfg.patient_from_reference = fromPose6(Pose6{1.0, -1.5, 0.5, 0.3, -0.2, 0.4});
+      SetupMotion m;
+      m.drift = Pose6{0.8, 1.6, -0.8, 0, 0.5, 0};
+      m.drift_s = 20;
+      cfg.motion = [m](double t) { return m.transform(t); };
+      SimulatedSetupScene scene(scene_body, cfg);
+      for (int k = 0; k < 400; ++k) {
+        q.stream.push_back(scene.render(k));
+        q.stream_truth.push_back(scene.truthAt(q.stream.back().timestamp_s));
+      }
+      q.stream_camera = scene.cameraFromRoom();
     }
     // PCL's target: the usable reference vertices with their normals (the same rule).
     q.target.reset(new pcl::PointCloud<pcl::PointNormal>);
@@ -173,7 +196,50 @@ void runPcl(benchmark::State& st, bool prefilter) {
 void BM_SetupPclPointToPlane(benchmark::State& st) { runPcl(st, false); }
 void BM_SetupPclPointToPlanePrefiltered(benchmark::State& st) { runPcl(st, true); }
 
+// Monitoring: the motion monitor on every frame of the stream (warm-started; the first frame
+// cold) against the setup registration cold-started on each single frame (the baseline: what a
+// per-frame setup would cost). Per-frame times are gathered for the median and p99.
+std::vector<double> g_monitor_ms, g_cold_ms;
+double g_monitor_worst_mm = 0, g_monitor_worst_deg = 0, g_cold_worst_mm = 0;
+size_t g_monitor_valid = 0;
+
+void BM_MonitorPerFrame(benchmark::State& st) {
+  const Input& in = input();
+  for (auto _ : st) {
+    MonitorSetup ms;
+    ms.reference = std::shared_ptr<const SetupReference>(&in.ref, [](const SetupReference*) {});
+    ms.camera_from_room_m = in.stream_camera;
+    MotionMonitor mon(ms);
+    for (size_t k = 0; k < in.stream.size(); ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const DeviationSample d = mon.process(in.stream[k]);
+      g_monitor_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      if (!d.valid) continue;
+      const Eigen::Isometry3d E = d.patient_from_reference.inverse() * in.stream_truth[k];
+      g_monitor_worst_mm = std::max(g_monitor_worst_mm, E.translation().norm());
+      g_monitor_worst_deg = std::max(g_monitor_worst_deg, rotationAngleDeg(E));
+      ++g_monitor_valid;
+    }
+  }
+}
+
+void BM_SetupColdPerFrame(benchmark::State& st) {
+  const Input& in = input();
+  size_t k = 0;
+  for (auto _ : st) {
+    const Frame& f = in.stream[(k * 37) % in.stream.size()];
+    const auto t0 = std::chrono::steady_clock::now();
+    const SetupResult r = registerSetup(liveSurface(f, in.stream_camera), in.ref);
+    g_cold_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    const Eigen::Isometry3d E = r.patient_from_reference.inverse() * in.stream_truth[(k * 37) % in.stream.size()];
+    g_cold_worst_mm = std::max(g_cold_worst_mm, E.translation().norm());
+    ++k;
+  }
+}
+
 BENCHMARK(BM_SetupTofgate)->Unit(benchmark::kMillisecond)->Iterations(12);
+BENCHMARK(BM_MonitorPerFrame)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_SetupColdPerFrame)->Unit(benchmark::kMillisecond)->Iterations(20);
 BENCHMARK(BM_SetupPclPointToPlane)->Unit(benchmark::kMillisecond)->Iterations(6);
 BENCHMARK(BM_SetupPclPointToPlanePrefiltered)->Unit(benchmark::kMillisecond)->Iterations(6);
 
@@ -190,6 +256,16 @@ int main(int argc, char** argv) {
   for (auto& [key, t] : g_tally)
     std::printf("%-42s %10.3f %12.3f %12.3f %12.3f\n", key.c_str(), t.seconds / t.runs, t.sum_mm / t.runs, t.worst_mm,
                 t.worst_deg);
+  std::printf("\nmonitoring per frame, 176x144 at 20 frames/s, the real BODY, breathing, one core (%zu frames)\n",
+              g_monitor_ms.size());
+  std::printf("%-42s %10s %10s %10s %12s\n", "method", "median ms", "p99 ms", "max ms", "worst mm");
+  std::printf("%-42s %10.2f %10.2f %10.2f %12.3f (%.3f deg, %zu valid)\n", "tofgate motion monitor (warm)",
+              percentileOf(g_monitor_ms, 0.5), percentileOf(g_monitor_ms, 0.99),
+              *std::max_element(g_monitor_ms.begin(), g_monitor_ms.end()), g_monitor_worst_mm, g_monitor_worst_deg,
+              g_monitor_valid);
+  std::printf("%-42s %10.2f %10.2f %10.2f %12.3f\n", "setup registration, cold, single frame",
+              percentileOf(g_cold_ms, 0.5), percentileOf(g_cold_ms, 0.99),
+              *std::max_element(g_cold_ms.begin(), g_cold_ms.end()), g_cold_worst_mm);
   benchmark::Shutdown();
   return 0;
 }

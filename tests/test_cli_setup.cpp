@@ -5,9 +5,13 @@
 #include <filesystem>
 #include <fstream>
 
+#include <map>
+#include <sstream>
+
 #include "cli_test_util.h"
 #include "tofgate/setup/room_frame.h"
 #include "tofgate/setup/setup_files.h"
+#include "tofgate/signals_csv.h"
 
 using namespace tofgate;
 using namespace tofgate::clitest;
@@ -125,4 +129,101 @@ TEST(CliSetup, BadInputGetsOneClearError) {
   };
   expectErrors(cases);
   EXPECT_FALSE(fs::exists(dir + "/room.json"));
+}
+
+TEST(CliMonitor, AShiftHoldsTheBeamInTheGateStreamAndSignalsGivesTheLiveValues) {
+  // Issue 34 end to end: a patient who shifts 4 mm towards the head within 0.2 s at 12 s
+  // (simulate --step-mm), monitored against the real structure set: the gate stream of
+  // `monitor` holds the beam with position-out-of-tolerance naming dev_* within one frame of the
+  // true crossing; `signals --reference` gives the deviation channels with the live values.
+  const std::string dir = test::freshDir("monitor_e2e");
+  const std::string rec = dir + "/patient";
+  const double fps = 20;
+  Result s = cli("simulate " + rec + " --structure " + kRtss + " --plan " + kPlan +
+                 " --shift-mm 0.5,-1,0.5 --seconds 13.5 --fps 20 --seed 11 --step-mm 0,4,0 --step-at 12 --step-s 0.2");
+  ASSERT_EQ(s.code, 0) << s.err;
+  const SignalsTable truth = readSignalsCsv(rec + "/motion_truth.csv");
+  double t_cross = NAN;
+  for (size_t k = 0; k < truth.rows() && std::isnan(t_cross); ++k) {
+    const double lat = truth.values[1][k], lon = truth.values[2][k], vert = truth.values[3][k];
+    if (std::fabs(lon) > 3 || std::sqrt(lat * lat + lon * lon + vert * vert) > 3) t_cross = truth.t()[k];
+  }
+  ASSERT_TRUE(std::isfinite(t_cross));
+  const std::string mon = " --reference " + kRtss + " --plan " + kPlan + " --room " + rec + "/room.json";
+  Result m = cli("monitor " + rec + mon);
+  ASSERT_EQ(m.code, 0) << m.err;
+  std::istringstream lines(m.out);
+  std::string line;
+  double t_hold = NAN, t_open = NAN;
+  std::string hold_channel;
+  std::map<long, double> live_mag;  // frame (t * fps) -> dev_mag on the open lines
+  while (std::getline(lines, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == '{') continue;
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) f.push_back(cell);
+    ASSERT_GE(f.size(), 6u) << line;
+    const double t = std::stod(f[0]);
+    if (f[4] == "1" && std::isnan(t_open)) t_open = t;
+    if (f[4] == "1" && f[1] == "dev_mag" && !f[2].empty()) live_mag[std::lround(t * fps)] = std::stod(f[2]);
+    if (std::isnan(t_hold) && t >= 11.9 && f[5] == "position-out-of-tolerance") {
+      t_hold = t;
+      hold_channel = f[1];
+    }
+  }
+  std::printf("monitor: beam on from %.2f s, true crossing %.2f s, held %.2f s (%s)\n", t_open, t_cross, t_hold,
+              hold_channel.c_str());
+  EXPECT_TRUE(std::isfinite(t_open) && t_open < 12.0);  // after learning the breathing (10 s)
+  ASSERT_TRUE(std::isfinite(t_hold));
+  EXPECT_EQ(hold_channel.rfind("dev_", 0), 0u) << hold_channel;
+  EXPECT_LE(t_hold, t_cross + 1.0 / fps + 1e-6);
+  EXPECT_GE(t_hold, 12.0);
+  EXPECT_TRUE(m.last().at("monitor").at("gating").boolean());
+
+  // Offline: the same channels, the same values as live.
+  Result g = cli("signals " + rec + " --out " + dir + "/signals.csv" + mon);
+  ASSERT_EQ(g.code, 0) << g.err;
+  const SignalsTable sig = readSignalsCsv(dir + "/signals.csv");
+  for (const char* c : {"dev_lat_mm", "dev_long_mm", "dev_vert_mm", "dev_pitch_deg", "dev_roll_deg", "dev_yaw_deg",
+                        "dev_mag_mm", "dev_gate"})
+    EXPECT_GE(sig.column(c), 0) << c;
+  const int mag = sig.column("dev_mag_mm"), lon = sig.column("dev_long_mm");
+  size_t compared = 0;
+  double worst = 0, worst_truth = 0;
+  for (size_t k = 0; k < sig.rows(); ++k) {
+    const long frame = std::lround(sig.t()[k] * fps);
+    if (std::isfinite(sig.values[mag][k]) && live_mag.count(frame)) {
+      worst = std::max(worst, std::fabs(sig.values[mag][k] - live_mag[frame]));
+      ++compared;
+    }
+    const bool shifting = sig.t()[k] >= 12.0 && sig.t()[k] <= 12.4;  // the filter follows a frame behind
+    if (std::isfinite(sig.values[lon][k]) && k < truth.rows() && !shifting)
+      worst_truth = std::max(worst_truth, std::fabs(sig.values[lon][k] - truth.values[2][k]));
+  }
+  std::printf(
+      "signals vs live: %zu frames compared, worst dev_mag difference %.4f mm; dev_long worst %.3f mm from "
+      "the truth (outside the shift's 0.2 s)\n",
+      compared, worst, worst_truth);
+  EXPECT_GT(compared, 20u);
+  EXPECT_LE(worst, 0.05);
+  EXPECT_LE(worst_truth, 0.6);
+
+  // A room calibration from another room (the camera 1 m off): surface-not-matched throughout,
+  // no deviation value, the gate never open.
+  setup::RoomCalibration other = setup::readRoomJson(rec + "/room.json");
+  other.camera_from_room_m.translation() += Eigen::Vector3d(0, 1.0, 0);
+  setup::writeRoomJson(dir + "/other_room.json", other);
+  Result bad = cli("signals " + rec + " --out " + dir + "/bad.csv --reference " + kRtss + " --plan " + kPlan +
+                   " --room " + dir + "/other_room.json");
+  ASSERT_EQ(bad.code, 0) << bad.err;
+  const Json bm = bad.last().at("monitor");
+  EXPECT_EQ(bm.at("valid_frames").number(), 0);
+  EXPECT_EQ(bm.at("reasons").find("open"), nullptr);
+  EXPECT_GT(bm.at("reasons").at("surface-not-matched").number(), 200);
+  EXPECT_NE(bm.at("last_message").string().find("not matched"), std::string::npos);
+  // Usage: a reference without a room.
+  Result u = cli("signals " + rec + " --out " + dir + "/u.csv --reference " + kRtss + " --plan " + kPlan);
+  EXPECT_EQ(u.code, 2);
+  EXPECT_NE(u.err.find("--room"), std::string::npos) << u.err;
 }

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <random>
 
 #include "setup_fixtures.h"
@@ -16,8 +17,8 @@
 
 using namespace tofgate;
 using namespace tofgate::setup;
-using tofgate::test::realBody;
 using tofgate::test::movingSceneBody;
+using tofgate::test::realBody;
 
 namespace {
 
@@ -37,7 +38,8 @@ struct MonitorTrial {
 /// The monitor on a simulated patient: frames at fps for seconds, the patient's start
 /// displacement within +-start_mm / +-start_deg of the plan (the monitor starts from the plan).
 MonitorTrial runMonitor(std::uint64_t seed, const SetupMotion& motion, double fps, double seconds,
-                        double start_mm = 2.0, double start_deg = 1.0, bool breathing = true) {
+                        double start_mm = 2.0, double start_deg = 1.0, bool breathing = true,
+                        const std::function<void(SetupSceneConfig&, MonitorSetup&)>& tweak = {}) {
   std::mt19937_64 rng(seed * 131 + 7);
   std::uniform_real_distribution<double> U(-1, 1);
   SetupSceneConfig cfg;
@@ -53,8 +55,9 @@ MonitorTrial runMonitor(std::uint64_t seed, const SetupMotion& motion, double fp
   p0.yaw_deg = start_deg * U(rng);
   cfg.patient_from_reference = fromPose6(p0);
   cfg.motion = [motion](double t) { return motion.transform(t); };
-  SimulatedSetupScene scene(movingSceneBody(), cfg);
   MonitorSetup ms;
+  if (tweak) tweak(cfg, ms);
+  SimulatedSetupScene scene(movingSceneBody(), cfg);
   ms.reference = wholeReference();
   ms.camera_from_room_m = scene.cameraFromRoom();
   MotionMonitor mon(ms);
@@ -172,9 +175,10 @@ TEST(MotionMonitor, AFourMillimetreShiftHoldsTheBeamWithinOneFrameOfTheTolerance
         channel = g.channel;
       }
     }
-    std::printf("shift seed %2llu: (%.1f, %.1f, %.1f) mm, beam on from frame %ld, true crossing frame %ld, held at "
-                "frame %ld (%s)\n",
-                (unsigned long long)seed, d.x(), d.y(), d.z(), opened, crossed, held, channel.c_str());
+    std::printf(
+        "shift seed %2llu: (%.1f, %.1f, %.1f) mm, beam on from frame %ld, true crossing frame %ld, held at "
+        "frame %ld (%s)\n",
+        (unsigned long long)seed, d.x(), d.y(), d.z(), opened, crossed, held, channel.c_str());
     ASSERT_GE(opened, 0) << "seed " << seed << ": the beam never came on";
     ASSERT_GE(crossed, 0);
     ASSERT_GE(held, 0) << "seed " << seed;
@@ -268,4 +272,61 @@ TEST(ToleranceGate, EachAxisTheMagnitudeTheDwellAndTheBreathHoldWindow) {
   EXPECT_FALSE(sag.open);
   EXPECT_EQ(sag.channel, "dev_vert");
   EXPECT_THROW(tolerancePreset("knee"), std::invalid_argument);
+}
+
+TEST(MotionMonitor, ABreathHoldThatSagsOutOfTheWindowHoldsTheBeamWithinOneFrame) {
+  // Issue 34 §4 (DIBH): the reference is the breath-hold surface (the CT in DIBH). The patient
+  // breathes freely 12 mm below it for 12 s, then holds for 30 s while the chest sags by 3 mm
+  // (linearly); the window on the vertical deviation is -2..+2 mm. The beam must come on in the
+  // hold and be held no later than one frame after the sag crosses -2 mm, and within one frame of
+  // the monitored deviation crossing it (no delay of its own); never on while breathing freely.
+  // At 0.1 mm/s of sag the vertical error (0.16-0.33 mm in the hold) moves the hold by seconds:
+  // measured 0.4-1.9 s early (the safe side) - the test prints it. 10 frames/s, the patient's
+  // position drawn per seed (within 0.5 mm / 0.3 degrees).
+  for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+    const double hold_at = 12, sag_mm = 3, hold_s = 30;
+    const MonitorTrial t =
+        runMonitor(seed, SetupMotion{}, 10.0, hold_at + 24, 0.5, 0.3, true, [&](SetupSceneConfig& c, MonitorSetup& ms) {
+          c.breathing_level = [=](double ts) {
+            return ts < hold_at ? std::pow(std::sin(3.14159265358979 * ts / 4.0), 2) : 0.0;
+          };
+          c.surface_offset_mm = [=](double ts) { return ts < hold_at ? -12.0 : -sag_mm * (ts - hold_at) / hold_s; };
+          ms.params.remove_breathing = false;  // the surface's rise is the signal
+        });
+    ToleranceConfig tol = tolerancePreset("breast");
+    tol.dibh = true;
+    tol.dibh_low_mm = -2;
+    tol.dibh_high_mm = 2;
+    tol.dwell_s = 0.3;
+    ToleranceGate gate(tol);
+    long on_free = 0, first_on = -1, crossed = -1, held = -1, seen = -1;
+    double worst_hold_err = 0;
+    for (size_t k = 0; k < t.samples.size(); ++k) {
+      const double ts = t.samples[k].t_s;
+      const Pose6 tr = toPose6(t.truth[k]);
+      const double true_vert = tr.vert_mm + (ts < hold_at ? -12.0 : -sag_mm * (ts - hold_at) / hold_s);
+      if (ts >= hold_at && crossed < 0 && true_vert < tol.dibh_low_mm) crossed = static_cast<long>(k);
+      const ToleranceDecision g = gate.update(ts, &t.samples[k], false, false, false);
+      if (first_on >= 0 && seen < 0 && t.samples[k].valid && t.samples[k].deviation.vert_mm < tol.dibh_low_mm)
+        seen = static_cast<long>(k);
+      if (ts < hold_at && g.open) ++on_free;
+      if (ts >= hold_at && g.open && first_on < 0) first_on = static_cast<long>(k);
+      if (first_on >= 0 && held < 0 && !g.open) held = static_cast<long>(k);
+      if (ts >= hold_at + 1 && t.samples[k].valid)
+        worst_hold_err = std::max(worst_hold_err, std::fabs(t.samples[k].deviation.vert_mm - true_vert));
+    }
+    std::printf(
+        "DIBH seed %2llu: beam on in the hold from %.1f s, sag crosses -2 mm at frame %ld, monitored at %ld, "
+        "held at frame %ld (%.1f s early); vertical error in the hold %.3f mm\n",
+        (unsigned long long)seed, first_on >= 0 ? t.samples[first_on].t_s : NAN, crossed, seen, held,
+        (crossed - held) / 10.0, worst_hold_err);
+    EXPECT_EQ(on_free, 0) << "seed " << seed;
+    ASSERT_GE(first_on, 0) << "seed " << seed;
+    EXPECT_LT(t.samples[first_on].t_s, hold_at + 1.0) << "seed " << seed;
+    ASSERT_GE(crossed, 0);
+    ASSERT_GE(held, 0) << "seed " << seed;
+    EXPECT_LE(held, crossed + 1) << "seed " << seed;
+    EXPECT_LE(std::labs(held - seen), 1) << "seed " << seed;
+    EXPECT_LE(worst_hold_err, 0.5) << "seed " << seed;
+  }
 }

@@ -234,7 +234,10 @@ Frame SimulatedSetupScene::render(std::int64_t k) const {
   std::mt19937_64 rng(cfg_.seed * 1000003ULL + static_cast<std::uint64_t>(k) * 7919ULL + 1);
   std::normal_distribution<double> G(0, 1);
   std::uniform_real_distribution<double> U(0, 1);
-  const double s = cfg_.breathing ? std::pow(std::sin(kPi * f.timestamp_s / cfg_.period_s), 2) : 0.0;
+  const double s = !cfg_.breathing        ? 0.0
+                   : cfg_.breathing_level ? cfg_.breathing_level(f.timestamp_s)
+                                          : std::pow(std::sin(kPi * f.timestamp_s / cfg_.period_s), 2);
+  const double offset = cfg_.surface_offset_mm ? cfg_.surface_offset_mm(f.timestamp_s) : 0.0;
   const Eigen::Isometry3d pose = truthAt(f.timestamp_s);
   std::shared_ptr<const Raster> raster;
   {
@@ -257,14 +260,14 @@ Frame SimulatedSetupScene::render(std::int64_t k) const {
       if (!std::isfinite(ras.z_mm[i])) continue;
       const Vec3 r((u - intr_.cx) / intr_.fx, (v - intr_.cy) / intr_.fy, 1.0);
       double z = ras.z_mm[i];
-      if (ras.skin[i] && s > 0) {
+      if (ras.skin[i] && (s != 0 || offset != 0)) {
         const double y = ras.ref_point[i].y();
         // chest_mm over the CT, abdomen_mm 40 mm beyond its caudal end, linear between.
         const double q = std::clamp((y_caudal_end_ + 40 - y) / 80.0, 0.0, 1.0);
         const double amp = (1 - q) * cfg_.chest_mm + q * cfg_.abdomen_mm;
         const Vec3& n = ras.normal_cam[i];
         const double up = std::max(0.0, n.dot(cam_mm.linear() * Vec3::UnitZ()));  // anterior-facing
-        const Vec3 d = amp * s * up * anterior_cam;
+        const Vec3 d = (amp * s * up + offset) * anterior_cam;
         const Vec3 p = z * r + d;
         z = n.dot(p) / n.dot(r);
       }

@@ -13,8 +13,8 @@ struct Preset {
   const char* name;
   double mm, deg, mag;
 };
-constexpr Preset kPresets[] = {{"default", 3, 2, 3},   {"thorax", 3, 2, 3},         {"cranial-srs", 1, 1, 1},
-                               {"head-neck", 2, 2, 2}, {"breast", 5, 3, 5},         {"abdomen-pelvis", 3, 2, 5},
+constexpr Preset kPresets[] = {{"default", 3, 2, 3},   {"thorax", 3, 2, 3}, {"cranial-srs", 1, 1, 1},
+                               {"head-neck", 2, 2, 2}, {"breast", 5, 3, 5}, {"abdomen-pelvis", 3, 2, 5},
                                {"extremity", 5, 3, 5}};
 
 }  // namespace
@@ -77,7 +77,10 @@ ToleranceDecision ToleranceGate::close(double t_s, GateReason why, const std::st
 }
 
 ToleranceDecision ToleranceGate::noFrame(double t_s, bool lost, bool paused) {
-  return close(t_s, lost ? GateReason::SourceLost : paused ? GateReason::SourcePaused : GateReason::SourceStalled,
+  return close(t_s,
+               lost     ? GateReason::SourceLost
+               : paused ? GateReason::SourcePaused
+                        : GateReason::SourceStalled,
                "dev", NAN, !paused);
 }
 
@@ -100,15 +103,18 @@ ToleranceDecision ToleranceGate::update(double t_s, const setup::DeviationSample
   // this frame's own measurement as well.
   for (int pass = 0; pass < (s->jump ? 2 : 1); ++pass) {
     const setup::Pose6& p = pass == 0 ? s->deviation : s->measured;
-    const double mag = pass == 0 ? s->mag_mm
-                                 : std::sqrt(p.lat_mm * p.lat_mm + p.long_mm * p.long_mm + p.vert_mm * p.vert_mm);
+    const double mag =
+        pass == 0 ? s->mag_mm : std::sqrt(p.lat_mm * p.lat_mm + p.long_mm * p.long_mm + p.vert_mm * p.vert_mm);
     struct Axis {
       const char* name;
       double value, tol;
     };
-    const Axis axes[] = {{"dev_lat", p.lat_mm, cfg_.lat_mm},      {"dev_long", p.long_mm, cfg_.long_mm},
-                         {"dev_vert", p.vert_mm, cfg_.vert_mm},   {"dev_pitch", p.pitch_deg, cfg_.pitch_deg},
-                         {"dev_roll", p.roll_deg, cfg_.roll_deg}, {"dev_yaw", p.yaw_deg, cfg_.yaw_deg},
+    const Axis axes[] = {{"dev_lat", p.lat_mm, cfg_.lat_mm},
+                         {"dev_long", p.long_mm, cfg_.long_mm},
+                         {"dev_vert", p.vert_mm, cfg_.vert_mm},
+                         {"dev_pitch", p.pitch_deg, cfg_.pitch_deg},
+                         {"dev_roll", p.roll_deg, cfg_.roll_deg},
+                         {"dev_yaw", p.yaw_deg, cfg_.yaw_deg},
                          {"dev_mag", mag, cfg_.mag_mm}};
     for (const Axis& a : axes) {
       const bool vert = std::string(a.name) == "dev_vert";

@@ -26,8 +26,9 @@ SetupReference thinned(const SetupReference& ref, double mm) {
   std::map<std::tuple<long, long, long>, char> seen;
   for (size_t i = 0; i < ref.points.size(); ++i) {
     const Vec3& p = ref.points[i];
-    const auto key = std::make_tuple(static_cast<long>(std::floor(p.x() / mm)), static_cast<long>(std::floor(p.y() / mm)),
-                                     static_cast<long>(std::floor(p.z() / mm)));
+    const auto key =
+        std::make_tuple(static_cast<long>(std::floor(p.x() / mm)), static_cast<long>(std::floor(p.y() / mm)),
+                        static_cast<long>(std::floor(p.z() / mm)));
     if (!seen.emplace(key, 1).second) continue;
     out.points.push_back(p);
     out.normals.push_back(ref.normals[i]);
@@ -71,7 +72,7 @@ const char* toString(MonitorState s) {
 }
 
 const std::vector<std::string>& deviationColumns() {
-  static const std::vector<std::string> c = {"dev_lat_mm",   "dev_long_mm",  "dev_vert_mm", "dev_pitch_deg",
+  static const std::vector<std::string> c = {"dev_lat_mm",   "dev_long_mm", "dev_vert_mm", "dev_pitch_deg",
                                              "dev_roll_deg", "dev_yaw_deg", "dev_mag_mm"};
   return c;
 }
@@ -107,7 +108,7 @@ struct MotionMonitor::Impl {
   // Each raw number's breathing coupling: k1 per mm of surrogate (above end-exhale), k2 per mm^2
   // (the robust fit's response is not quite linear: Huber weights, gates).
   double k[6] = {0, 0, 0, 0, 0, 0}, k2[6] = {0, 0, 0, 0, 0, 0};
-  double d_ex = 0;                   // the surrogate at end-exhale
+  double d_ex = 0;                                 // the surrogate at end-exhale
   std::vector<Eigen::Matrix<double, 6, 1>> rdiag;  // the learning frames' predicted variances
   double cov_scale = 1.0;
   bool have_surrogate = false;
@@ -212,7 +213,7 @@ DeviationSample MotionMonitor::process(const Frame& f) {
     out.state = MonitorState::NotMatched;
     out.valid = false;
     out.message = why;
-    if (m.have_good) m.A = m.last_good;  // the pose from before (staff or a hand may have pulled it)
+    if (m.have_good) m.A = m.last_good;            // the pose from before (staff or a hand may have pulled it)
     if (++m.bad_frames > 10) m.have_pose = false;  // 10 frames lost: start cold again
     return finish(out);
   };
@@ -394,7 +395,8 @@ DeviationSample MotionMonitor::process(const Frame& f) {
   out.inliers = inl;
   out.rms_mm = inl ? std::sqrt(ss / inl) : NAN;
   out.raw = toPose6(m.A.inverse());
-  if (static_cast<int>(inl) < prm.min_inliers) return notMatched("surface not matched: " + std::to_string(inl) + " inliers");
+  if (static_cast<int>(inl) < prm.min_inliers)
+    return notMatched("surface not matched: " + std::to_string(inl) + " inliers");
   if (std::isfinite(m.base_inliers)) {
     out.overlap = inl / m.base_inliers;
     char buf[160];
@@ -576,8 +578,7 @@ DeviationSample MotionMonitor::process(const Frame& f) {
       out.state = MonitorState::Learning;
       out.deviation = out.raw;
       char buf[128];
-      std::snprintf(buf, sizeof buf, "learning the breathing: %.1f of %.0f s", f.timestamp_s - m.learn_t0,
-                    prm.learn_s);
+      std::snprintf(buf, sizeof buf, "learning the breathing: %.1f of %.0f s", f.timestamp_s - m.learn_t0, prm.learn_s);
       out.message = buf;
       return finish(out);
     }
@@ -585,7 +586,8 @@ DeviationSample MotionMonitor::process(const Frame& f) {
   // The measurement: the rigid part's six numbers less their breathing coupling.
   Eigen::Matrix<double, 6, 1> z;
   const double breathing = m.have_surrogate && std::isfinite(surrogate) ? surrogate - m.d_ex : 0.0;
-  for (int ch = 0; ch < 6; ++ch) z[ch] = poseValue(out.raw, ch) - m.k[ch] * breathing - m.k2[ch] * breathing * breathing;
+  for (int ch = 0; ch < 6; ++ch)
+    z[ch] = poseValue(out.raw, ch) - m.k[ch] * breathing - m.k2[ch] * breathing * breathing;
   const Eigen::Matrix<double, 6, 6> Rm = m.cov_scale * Rm0;
   // A random walk (process noise q per s) with an innovation test: a measurement beyond the
   // test (chi-square, 6 degrees of freedom) restarts the filter at it, so a shift passes at once;

@@ -44,19 +44,19 @@
 namespace tofgate::setup {
 
 struct MonitorParams {
-  int stride_px = 1;            ///< the pixel grid
-  int max_points = 6000;        ///< grid points used per frame (a regular subsample beyond)
-  int max_iterations = 6;       ///< per frame, warm-started
-  double gate_max_mm = 12.0;    ///< the warm distance gate's ceiling (a 4 mm shift in 0.2 s = 0.8 mm per frame)
-  double gate_min_mm = 4.0;     ///< its floor
-  double converged_mm = 0.01;   ///< the step, at 100 mm from the isocentre, that ends a frame's iterations
-  double thin_mm = 2.0;         ///< the reference thinned to one vertex per cube of this edge
-  double learn_s = 10.0;        ///< breathing learning, s of tracking (>= 2 breaths)
+  int stride_px = 1;           ///< the pixel grid
+  int max_points = 6000;       ///< grid points used per frame (a regular subsample beyond)
+  int max_iterations = 6;      ///< per frame, warm-started
+  double gate_max_mm = 12.0;   ///< the warm distance gate's ceiling (a 4 mm shift in 0.2 s = 0.8 mm per frame)
+  double gate_min_mm = 4.0;    ///< its floor
+  double converged_mm = 0.01;  ///< the step, at 100 mm from the isocentre, that ends a frame's iterations
+  double thin_mm = 2.0;        ///< the reference thinned to one vertex per cube of this edge
+  double learn_s = 10.0;       ///< breathing learning, s of tracking (>= 2 breaths)
   int min_inliers = 150;
   double min_overlap = 0.5;     ///< of the learning frames' median inliers
   double max_rms_factor = 1.6;  ///< RMS above factor x learning RMS + margin: not matched
   double rms_margin_mm = 0.5;
-  double cold_retry_s = 1.0;    ///< while not matched, a cold start at most this often
+  double cold_retry_s = 1.0;  ///< while not matched, a cold start at most this often
   /// The deviation's filter: random-walk process noise (mm^2/s, deg^2/s) and the innovation
   /// test (chi-square of 6 degrees of freedom) beyond which it restarts at the measurement.
   double q_mm2_per_s = 0.05, q_deg2_per_s = 0.01;
@@ -93,9 +93,9 @@ struct DeviationSample {
   std::size_t inliers = 0, points = 0;
   double breathing_score = NAN;  ///< c - c_exhale (mm-like units of the residual mode)
   int iterations = 0;
-  bool cold = false;      ///< this frame started cold (setup registration)
-  double ms = 0;          ///< wall time of this frame's monitoring
-  std::string message;    ///< why not matched / learning progress
+  bool cold = false;    ///< this frame started cold (setup registration)
+  double ms = 0;        ///< wall time of this frame's monitoring
+  std::string message;  ///< why not matched / learning progress
   Eigen::Isometry3d patient_from_reference = Eigen::Isometry3d::Identity();  ///< breathing removed
 };
 

@@ -66,6 +66,12 @@ struct SetupSceneConfig {
   /// patient_from_reference (room, mm; the couch follows the translation). The scene is
   /// rasterised again for every new pose (about 0.1 s at 176x144).
   std::function<Eigen::Isometry3d(double t_s)> motion;
+  /// Breath holds (DIBH, issue 34 §4): when set, the breathing level s(t) instead of sin^2 (0 =
+  /// exhale, 1 = chest_mm / abdomen_mm), and the whole skin offset along the patient's anterior
+  /// axis by surface_offset_mm(t) (0 = the reference, e.g. the CT in breath hold; -12 mm a
+  /// patient breathing freely below it; a slow sag during a hold).
+  std::function<double(double t_s)> breathing_level;
+  std::function<double(double t_s)> surface_offset_mm;
 };
 
 /// A patient's intrafraction motion for SetupSceneConfig::motion: a linear drift of the six
