@@ -196,4 +196,5 @@ class GuiTest : public QObject {
   void aSecondStartRaisesTheFirstWorkstation();
   void helpAndVersionAnswerWithoutADisplay();
   void patientSetupFromThePlanPanel();
+  void monitoringFromThePlanPanel();
 };

@@ -135,3 +135,75 @@ void GuiTest::patientSetupFromThePlanPanel() {
       qPrintable(
           QString("%1 mm, %2 deg against the capture").arg(C.translation().norm()).arg(setup::rotationAngleDeg(C))));
 }
+
+void GuiTest::monitoringFromThePlanPanel() {
+  // Issue 34 §6 by mouse: a patient lying 8 mm / -6 mm / 4 mm and 1 / -1.5 / 2 degrees off the
+  // plan, breathing, 40 s at 20 fps with the room beside it. The Plan panel's Monitor button:
+  // after the breathing is learned (10 s) the seven deviation numbers show the displacement
+  // against the site's tolerances (red beyond), and the beam holds naming the axis.
+  const QString dir = tmpDir("monitor") + "/rec";
+  setup::Pose6 truth{8, -6, 4, 1, -1.5, 2};
+  {
+    const planning::Plan plan = planning::readPlan((kDicom + "/rtplan.dcm").toStdString());
+    planning::ContourMeshOptions mo;
+    mo.spacing_mm = 1.25;
+    mo.origin_shift_mm = 0.37;
+    const planning::Reference body = planning::loadReference((kDicom + "/rtss.dcm").toStdString(), &plan, mo);
+    SetupSceneConfig cfg;
+    cfg.seed = 6;
+    cfg.patient_from_reference = setup::fromPose6(truth);
+    SimulatedSetupScene scene(body.mesh, cfg);
+    RecordingWriterOptions wo;
+    wo.fps = cfg.fps;
+    wo.intrinsics = scene.intrinsics();
+    wo.layout = RecordingLayout::Depth16;
+    RecordingWriter wr(dir.toStdString(), wo);
+    for (int k = 0; k < 800; ++k) wr.append(scene.render(k));
+    wr.close();
+    setup::RoomCalibration room;
+    room.camera_from_room_m = scene.cameraFromRoom();
+    room.method = "simulated (truth)";
+    setup::writeRoomJson((dir + "/room.json").toStdString(), room);
+  }
+  auto* panel = w_->planPanel();
+  QVERIFY(panel);
+  auto* monitor = w_->findChild<QPushButton*>("planMonitor");
+  auto* state = w_->findChild<QLabel*>("planMonitorState");
+  QVERIFY(monitor && state);
+  QVERIFY(!monitor->isEnabled());  // no reference, no room yet
+  QVERIFY(w_->connectRecording(dir));
+  QVERIFY(w_->loadSetupReference(kDicom + "/rtss.dcm", kDicom + "/rtplan.dcm"));
+  QTRY_VERIFY_WITH_TIMEOUT(w_->setupSession().reference() != nullptr && w_->setupSession().room().has_value(), 60000);
+  QTRY_VERIFY_WITH_TIMEOUT(monitor->isEnabled(), 5000);
+  auto* plan_dock = w_->findChild<QDockWidget*>("planDock");
+  QVERIFY(plan_dock);
+  plan_dock->show();
+  plan_dock->raise();
+  QTest::mouseClick(monitor, Qt::LeftButton);
+  QVERIFY(panel->monitoring());
+  QTRY_VERIFY2_WITH_TIMEOUT(state->text().contains("learning"), qPrintable(state->text()), 15000);
+  QTRY_VERIFY2_WITH_TIMEOUT(state->text().startsWith("tracking"), qPrintable(state->text()), 25000);
+  // The numbers: the patient's displacement (within the monitor's accuracy), the magnitude red.
+  QTRY_VERIFY_WITH_TIMEOUT(panel->shownDeviation()[0] != "-", 2000);
+  const QStringList shown = panel->shownDeviation();
+  const double expect[6] = {truth.lat_mm, truth.long_mm, truth.vert_mm, truth.pitch_deg, truth.roll_deg, truth.yaw_deg};
+  for (int k = 0; k < 6; ++k)
+    QVERIFY2(std::fabs(shown[k].toDouble() - expect[k]) <= (k < 3 ? 0.8 : 0.4),
+             qPrintable(QString("deviation %1: shown %2, truth %3").arg(k).arg(shown[k]).arg(expect[k])));
+  auto* lat = w_->findChild<QLabel*>("planDeviation0");
+  QVERIFY2(lat->styleSheet().contains("#c62828"), qPrintable(lat->styleSheet()));  // 8 mm > 3 mm: red
+  // The beam holds, naming the axis and the reason.
+  QTRY_VERIFY_WITH_TIMEOUT(
+      w_->engine().latest() && w_->engine().latest()->beam.reason == GateReason::PositionOutOfTolerance, 5000);
+  QVERIFY(!w_->engine().latest()->beam.on);
+  QVERIFY2(QString::fromStdString(w_->engine().latest()->beam.roi).startsWith("dev_"),
+           qPrintable(QString::fromStdString(w_->engine().latest()->beam.roi)));
+  const QString shots = tmpDir("monitor_shots");
+  QVERIFY(waitRendersShown(3));
+  w_->screenshot().save(shots + "/monitoring.png");  // to look at
+  // Stopped: the deviation goes, the beam no longer held by the position.
+  QTest::mouseClick(monitor, Qt::LeftButton);
+  QVERIFY(!panel->monitoring());
+  QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && !w_->engine().latest()->deviation.has_value(), 5000);
+  QVERIFY(w_->engine().latest()->beam.reason != GateReason::PositionOutOfTolerance);
+}

@@ -6,6 +6,7 @@
 #include <QFileInfo>
 #include <QMenu>
 #include <QMessageBox>
+#include <QSignalBlocker>
 #include <QStatusBar>
 #include <cmath>
 #include <mutex>
@@ -83,6 +84,11 @@ void MainWindow::buildPlanPanel(QMenu* menu) {
     if (!plan_spec_.isEmpty()) loadSetupReference(plan_spec_, plan_plan_, region);
   });
   connect(plan_panel_, &PlanPanel::colourByDistanceToggled, this, [this] { applySetupReference(); });
+  connect(plan_panel_, &PlanPanel::monitorToggled, this, [this](bool on) { setMonitoring(on, plan_panel_->site()); });
+  connect(plan_panel_, &PlanPanel::siteChanged, this, [this](const QString& site) {
+    monitor_tolerances_ = tolerancePreset(site.toStdString());
+    if (plan_panel_->monitoring()) engine_->setTolerances(monitor_tolerances_);
+  });
   connect(plan_panel_, &PlanPanel::saveRequested, this, [this] {
     if (!setup_.result()) return;
     const QString p = QFileDialog::getSaveFileName(this, "Save setup.json", "setup.json", "JSON (*.json)");
@@ -192,6 +198,7 @@ bool MainWindow::loadRoomCalibration(const QString& path, QString* error) {
     return false;
   }
   plan_panel_->setRoomText(roomText(*setup_.room(), QFileInfo(path).fileName()));
+  if (plan_panel_->monitoring()) plan_panel_->setMonitoring(false);  // another room: monitoring stops
   plan_panel_->setResult(nullptr, "no setup computed");
   applySetupReference();
   updateSetupReadiness();
@@ -278,6 +285,7 @@ void MainWindow::onPlanJobFinished(bool ok, const QString& msg) {
       for (auto& s : ref->reference.structures.structures)
         if (!s.contours.empty()) rois << QString::fromStdString(s.name);
       plan_panel_->setRegions(rois, QString::fromStdString(ref->region));
+      if (plan_panel_->monitoring()) plan_panel_->setMonitoring(false);  // another reference: monitoring stops
       plan_panel_->setReferenceText(QString::fromStdString(ref->setup.description));
       plan_panel_->setResult(nullptr, "no setup computed");
       applySetupReference();
@@ -325,8 +333,56 @@ void MainWindow::applySetupReference() {
   shown_index_ = -1;  // redraw with the next display pass
 }
 
+bool MainWindow::setMonitoring(bool on, const QString& site) {
+  if (!on) {
+    engine_->setMonitor(nullptr);
+    engine_->setTolerances(ToleranceConfig{});
+    if (plan_panel_) plan_panel_->setDeviation(nullptr, monitor_tolerances_);
+    statusBar()->showMessage("Monitoring stopped", 5000);
+    return true;
+  }
+  const planning::LoadedReferencePtr ref = setup_.referencePtr();
+  if (!ref || !setup_.room()) {
+    statusBar()->showMessage("Monitoring needs the reference and the room calibration (Plan panel)", 8000);
+    if (plan_panel_) plan_panel_->setMonitoring(false);
+    return false;
+  }
+  auto ms = std::make_shared<setup::MonitorSetup>();
+  ms->reference = std::shared_ptr<const setup::SetupReference>(ref, &ref->setup);  // kept alive with the reference
+  ms->camera_from_room_m = setup_.room()->camera_from_room_m;
+  if (setup_.result()) ms->start = setup_.result()->patient_from_reference;
+  ms->description = ref->setup.description;
+  try {
+    monitor_tolerances_ = tolerancePreset(site.toStdString());
+  } catch (const std::invalid_argument&) {
+    monitor_tolerances_ = tolerancePreset("default");
+  }
+  engine_->setTolerances(monitor_tolerances_);
+  engine_->setMonitor(ms);
+  if (plan_panel_ && !plan_panel_->monitoring()) {
+    QSignalBlocker b(plan_panel_);
+    plan_panel_->setMonitoring(true);
+  }
+  statusBar()->showMessage(QString("Monitoring against %1, site %2: the first 10 s learn the breathing")
+                               .arg(QString::fromStdString(ref->setup.description), site),
+                           8000);
+  return true;
+}
+
+void MainWindow::showDeviation(const ResultPtr& r) {
+  if (!plan_panel_ || !plan_panel_->monitoring()) return;
+  plan_panel_->setDeviation(r && r->deviation ? &*r->deviation : nullptr, monitor_tolerances_);
+}
+
 void MainWindow::updateSetupReadiness() {
   if (!plan_panel_) return;
+  const QString why_mon = !setup_.reference() ? "Monitoring needs a reference (above)"
+                          : !setup_.room()    ? "Monitoring needs the room calibration (above)"
+                                              : QString();
+  if (why_mon != monitor_why_shown_) {
+    monitor_why_shown_ = why_mon;
+    plan_panel_->setCanMonitor(why_mon.isEmpty(), why_mon);
+  }
   const QString why = QString::fromStdString(setup_.blocker(jobs_.running()));
   if (why == setup_blocker_shown_) return;
   setup_blocker_shown_ = why;

@@ -7,6 +7,7 @@
 #include <QGroupBox>
 #include <QHBoxLayout>
 #include <QLabel>
+#include <QProgressBar>
 #include <QPushButton>
 #include <QSignalBlocker>
 #include <QSpinBox>
@@ -153,6 +154,66 @@ PlanPanel::PlanPanel(QWidget* parent) : QWidget(parent) {
   colour_->setChecked(true);
   sl->addWidget(colour_);
   lay->addWidget(setbox);
+
+  auto* monbox = new QGroupBox("Monitoring: deviation from the plan (IEC 61217)", this);
+  auto* nl = new QVBoxLayout(monbox);
+  auto* nrow = new QHBoxLayout;
+  monitor_ = new QPushButton("Monitor the patient", monbox);
+  monitor_->setObjectName("planMonitor");
+  monitor_->setCheckable(true);
+  monitor_->setEnabled(false);
+  monitor_->setToolTip(
+      "Register every frame to the reference: the 6-DoF deviation, and the beam held beyond the site's tolerances");
+  site_ = new QComboBox(monbox);
+  site_->setObjectName("planSite");
+  for (const std::string& name : toleranceSites()) {
+    const ToleranceConfig t = tolerancePreset(name);
+    site_->addItem(QString("%1 (%2 mm, %3°)")
+                       .arg(QString::fromStdString(name))
+                       .arg(t.lat_mm, 0, 'f', 0)
+                       .arg(t.pitch_deg, 0, 'f', 0),
+                   QString::fromStdString(name));
+  }
+  site_->setToolTip("The treatment site's tolerances: per axis and on the magnitude");
+  site_->setFocusPolicy(Qt::StrongFocus);
+  nrow->addWidget(monitor_, 1);
+  nrow->addWidget(new QLabel("Site", monbox));
+  nrow->addWidget(site_);
+  nl->addLayout(nrow);
+  monitor_state_ = new QLabel("not monitoring", monbox);
+  monitor_state_->setObjectName("planMonitorState");
+  monitor_state_->setWordWrap(true);
+  nl->addWidget(monitor_state_);
+  auto* dgrid = new QGridLayout;
+  const char* names[7] = {"LAT", "LONG", "VERT", "PITCH", "ROLL", "YAW", "|d|"};
+  QFont mid = font();
+  mid.setPointSizeF(mid.pointSizeF() * 1.4);
+  mid.setBold(true);
+  for (int k = 0; k < 7; ++k) {
+    auto* name = new QLabel(QString("%1 (%2)").arg(names[k]).arg(k >= 3 && k < 6 ? "°" : "mm"), monbox);
+    dev_value_[k] = new QLabel("-", monbox);
+    dev_value_[k]->setObjectName(QString("planDeviation%1").arg(k));
+    dev_value_[k]->setFont(mid);
+    dev_value_[k]->setAlignment(Qt::AlignRight | Qt::AlignVCenter);
+    dev_value_[k]->setMinimumWidth(70);
+    dev_bar_[k] = new QProgressBar(monbox);
+    dev_bar_[k]->setRange(0, 150);  // % of the tolerance
+    dev_bar_[k]->setValue(0);
+    dev_bar_[k]->setTextVisible(true);
+    dev_bar_[k]->setFormat("");
+    dgrid->addWidget(name, k, 0);
+    dgrid->addWidget(dev_value_[k], k, 1);
+    dgrid->addWidget(dev_bar_[k], k, 2);
+  }
+  dgrid->setColumnStretch(2, 1);
+  nl->addLayout(dgrid);
+  lay->addWidget(monbox);
+  connect(monitor_, &QPushButton::toggled, this, [this](bool on) {
+    monitor_->setText(on ? "Stop monitoring" : "Monitor the patient");
+    emit monitorToggled(on);
+  });
+  connect(site_, QOverload<int>::of(&QComboBox::activated), this,
+          [this] { emit siteChanged(site_->currentData().toString()); });
   lay->addStretch(1);
   connect(compute_, &QPushButton::clicked, this, [this] { emit computeRequested(); });
   connect(save_, &QPushButton::clicked, this, [this] { emit saveRequested(); });
@@ -211,6 +272,61 @@ QStringList PlanPanel::shownNumbers() const {
   for (auto* v : value_) l << v->text();
   return l;
 }
+
+void PlanPanel::setCanMonitor(bool can, const QString& why_not) {
+  monitor_->setEnabled(can || monitor_->isChecked());  // a running monitor can always be stopped
+  if (!monitor_->isChecked()) monitor_state_->setText(can ? "not monitoring" : why_not);
+}
+
+bool PlanPanel::monitoring() const { return monitor_->isChecked(); }
+
+void PlanPanel::setMonitoring(bool on) { monitor_->setChecked(on); }
+
+QString PlanPanel::site() const { return site_->currentData().toString(); }
+
+void PlanPanel::setDeviation(const setup::DeviationSample* d, const ToleranceConfig& tol) {
+  const double tols[7] = {tol.lat_mm, tol.long_mm, tol.vert_mm, tol.pitch_deg, tol.roll_deg, tol.yaw_deg, tol.mag_mm};
+  if (!d) {
+    monitor_state_->setText(monitor_->isChecked() ? "starting: waiting for frames" : "not monitoring");
+  } else if (d->valid) {
+    monitor_state_->setText(QString("tracking: RMS %1 mm, overlap %2, %3 ms per frame")
+                                .arg(d->rms_mm, 0, 'f', 2)
+                                .arg(d->overlap, 0, 'f', 2)
+                                .arg(d->ms, 0, 'f', 1));
+  } else {
+    monitor_state_->setText(QString::fromStdString(d->message.empty() ? toString(d->state) : d->message));
+  }
+  for (int k = 0; k < 7; ++k) {
+    const double v = d ? setup::deviationValue(*d, k) : NAN;
+    if (!std::isfinite(v)) {
+      dev_value_[k]->setText("-");
+      dev_value_[k]->setStyleSheet("");
+      dev_bar_[k]->setValue(0);
+      dev_bar_[k]->setFormat("");
+      continue;
+    }
+    QString t = QString::number(v, 'f', 1);
+    if (t == "-0.0") t = "0.0";
+    if (v > 0.05 && k < 6) t = "+" + t;
+    dev_value_[k]->setText(t);
+    const bool vert_window = k == 2 && tol.dibh;
+    const double lim = vert_window ? (v < 0 ? -tol.dibh_low_mm : tol.dibh_high_mm) : tols[k];
+    const double frac = lim > 0 ? std::fabs(v) / lim : 2.0;
+    const char* colour = frac > 1.0 ? "#c62828" : frac > 2.0 / 3.0 ? "#c77c00" : "#2e7d32";
+    dev_value_[k]->setStyleSheet(QString("color: %1;").arg(colour));
+    dev_bar_[k]->setValue(static_cast<int>(std::min(150.0, 100.0 * frac)));
+    dev_bar_[k]->setFormat(QString("%1 / %2").arg(std::fabs(v), 0, 'f', 1).arg(lim, 0, 'f', 1));
+    dev_bar_[k]->setStyleSheet(QString("QProgressBar::chunk { background: %1; }").arg(colour));
+  }
+}
+
+QStringList PlanPanel::shownDeviation() const {
+  QStringList l;
+  for (auto* v : dev_value_) l << v->text();
+  return l;
+}
+
+QString PlanPanel::monitorStateText() const { return monitor_state_->text(); }
 
 bool PlanPanel::colourByDistance() const { return colour_->isChecked(); }
 

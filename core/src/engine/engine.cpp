@@ -134,6 +134,12 @@ void Engine::setTolerances(const ToleranceConfig& t) {
   pending_tolerances_ = true;
 }
 
+void Engine::setMonitor(std::shared_ptr<const setup::MonitorSetup> monitor) {
+  std::lock_guard<std::mutex> lk(mu_);
+  pending_monitor_ = std::move(monitor);
+  pending_monitor_set_ = true;
+}
+
 std::map<std::string, GateConfig> Engine::gating() const {
   std::lock_guard<std::mutex> lk(mu_);
   return gate_settings_;
@@ -214,6 +220,11 @@ void Engine::run() {
       if (pending_tolerances_) {
         gating_.setTolerances(tolerances_);
         pending_tolerances_ = false;
+      }
+      if (pending_monitor_set_) {
+        pipeline_->setMonitor(std::move(pending_monitor_));
+        pending_monitor_.reset();
+        pending_monitor_set_ = false;
       }
       stats_.stall_timeout_ms = watch.timeoutS() * 1e3;
     }

@@ -30,6 +30,11 @@ SignalPipeline::SignalPipeline(PipelineConfig cfg)
 
 SignalPipeline::~SignalPipeline() = default;
 
+void SignalPipeline::setMonitor(std::shared_ptr<const setup::MonitorSetup> monitor) {
+  cfg_.monitor = std::move(monitor);
+  monitor_ = cfg_.monitor ? std::make_unique<setup::MotionMonitor>(*cfg_.monitor) : nullptr;
+}
+
 void SignalPipeline::reset() {
   table_est_.reset();
   locked_table_ = cfg_.table_calibration;

@@ -4,9 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <map>
 #include <numeric>
-#include <tuple>
+#include <unordered_set>
 
 #include "icp_core.h"
 
@@ -23,13 +22,15 @@ constexpr double kPi = 3.14159265358979323846;
 SetupReference thinned(const SetupReference& ref, double mm) {
   SetupReference out;
   out.description = ref.description;
-  std::map<std::tuple<long, long, long>, char> seen;
+  std::unordered_set<std::uint64_t> seen;
+  seen.reserve(ref.points.size());
+  // The cube's three indices (within +-2^20 cubes of the isocentre) packed into one key.
+  auto idx = [mm](double v) {
+    return static_cast<std::uint64_t>(static_cast<std::int64_t>(std::floor(v / mm)) + (1 << 20)) & 0x1fffffu;
+  };
   for (size_t i = 0; i < ref.points.size(); ++i) {
     const Vec3& p = ref.points[i];
-    const auto key =
-        std::make_tuple(static_cast<long>(std::floor(p.x() / mm)), static_cast<long>(std::floor(p.y() / mm)),
-                        static_cast<long>(std::floor(p.z() / mm)));
-    if (!seen.emplace(key, 1).second) continue;
+    if (!seen.insert((idx(p.x()) << 42) | (idx(p.y()) << 21) | idx(p.z())).second) continue;
     out.points.push_back(p);
     out.normals.push_back(ref.normals[i]);
     out.usable.push_back(ref.usable[i]);

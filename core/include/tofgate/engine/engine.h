@@ -83,6 +83,9 @@ class Engine {
   /// The position tolerances on the motion monitor's deviation (PipelineConfig::monitor); from
   /// the next frame.
   void setTolerances(const ToleranceConfig& t);
+  /// Starts (a reference, the room, the start pose) or stops (nullptr) the motion monitor
+  /// (PipelineConfig::monitor); from the next frame.
+  void setMonitor(std::shared_ptr<const setup::MonitorSetup> monitor);
   std::map<std::string, GateConfig> gating() const;
   /// Every gate decision (each frame, and every stall_check_s while frames are missing) is
   /// published to these on the engine thread.
@@ -145,6 +148,8 @@ class Engine {
   std::map<std::string, GateConfig> gate_settings_;
   ToleranceConfig tolerances_;
   bool pending_tolerances_ = false;
+  std::shared_ptr<const setup::MonitorSetup> pending_monitor_;
+  bool pending_monitor_set_ = false;
   bool pending_gating_ = false;
   std::vector<std::shared_ptr<GateOutput>> gate_outputs_;
   std::atomic<double> stall_override_s_{0};

@@ -118,6 +118,8 @@ class SignalPipeline {
   std::uint64_t roiVersion() const { return roi_version_; }
   void setTableCalibration(std::optional<Plane> table);
   std::optional<Plane> table() const;
+  /// Starts (a reference) or stops (nullptr) the motion monitor; from the next frame.
+  void setMonitor(std::shared_ptr<const setup::MonitorSetup> monitor);
   const PipelineConfig& config() const { return cfg_; }
   void reset();
 

@@ -181,6 +181,10 @@ class MainWindow : public QMainWindow {
   bool calibrateRoomFromBoard(QString* error = nullptr);
   /// "Compute setup" on the background job; false with the reason when it cannot start.
   bool startSetup();
+  /// Intrafraction monitoring (issue 34 §6): the engine's motion monitor against the setup's
+  /// reference and room, from the last setup's pose, the site's tolerances gating the beam
+  /// (the beam indicator names the axis). False with the reason when it cannot start.
+  bool setMonitoring(bool on, const QString& site = "default");
   const planning::SetupSession& setupSession() const { return setup_; }
   class PlanPanel* planPanel() const {
     return plan_panel_;
@@ -322,6 +326,9 @@ class MainWindow : public QMainWindow {
   void updateSetupReadiness();
   void applySetupReference();  ///< the reference and the distance colouring on the 3-D view
   void onPlanJobFinished(bool ok, const QString& msg);
+  void showDeviation(const ResultPtr& r);
+  ToleranceConfig monitor_tolerances_;
+  QString monitor_why_shown_ = "?";
   planning::SetupSession setup_;
   class PlanPanel* plan_panel_ = nullptr;
   QDockWidget* plan_dock_ = nullptr;

@@ -8,9 +8,12 @@
 // (RMS residual, overlap). The session model is planning::SetupSession (Qt-free).
 #include <QWidget>
 
+#include "tofgate/gating/tolerance_gate.h"
+#include "tofgate/setup/motion_monitor.h"
 #include "tofgate/setup/setup_registration.h"
 
 class QCheckBox;
+class QProgressBar;
 class QComboBox;
 class QLabel;
 class QPushButton;
@@ -35,6 +38,18 @@ class PlanPanel : public QWidget {
   QStringList shownNumbers() const;
   bool colourByDistance() const;
   void setColourByDistance(bool on);
+  // Intrafraction monitoring (issue 34 §6): the toggle, the treatment site's tolerances, and the
+  // seven deviation bars (lat long vert mm, pitch roll yaw degrees, magnitude mm) coloured
+  // against the tolerances - green inside two thirds, amber inside, red beyond.
+  void setCanMonitor(bool can, const QString& why_not);
+  bool monitoring() const;
+  void setMonitoring(bool on);
+  QString site() const;
+  /// The last frame's deviation (nullptr: none) against the tolerances in use.
+  void setDeviation(const setup::DeviationSample* d, const ToleranceConfig& tol);
+  /// The seven values as shown ("+1.2"), and the state line; for tests.
+  QStringList shownDeviation() const;
+  QString monitorStateText() const;
 
  signals:
   void openStructureSetRequested();
@@ -46,6 +61,8 @@ class PlanPanel : public QWidget {
   void computeRequested();
   void saveRequested();
   void colourByDistanceToggled(bool on);
+  void monitorToggled(bool on);
+  void siteChanged(const QString& site);
 
  private:
   QLabel* ref_text_ = nullptr;
@@ -59,6 +76,11 @@ class PlanPanel : public QWidget {
   QLabel* direction_[6] = {};
   QLabel* quality_ = nullptr;
   QCheckBox* colour_ = nullptr;
+  QPushButton* monitor_ = nullptr;
+  QComboBox* site_ = nullptr;
+  QLabel* monitor_state_ = nullptr;
+  QLabel* dev_value_[7] = {};
+  QProgressBar* dev_bar_[7] = {};
 };
 
 }  // namespace tofgate::ui
