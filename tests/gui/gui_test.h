@@ -60,6 +60,7 @@
 #include "tofgate/tracker/tracker_calibration.h"
 #include "tofgate/ui/amplitude_view.h"
 #include "tofgate/ui/beam_indicator.h"
+#include "tofgate/ui/coaching_window.h"
 #include "tofgate/ui/registration_panel.h"
 #include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_text.h"
@@ -197,4 +198,5 @@ class GuiTest : public QObject {
   void helpAndVersionAnswerWithoutADisplay();
   void patientSetupFromThePlanPanel();
   void monitoringFromThePlanPanel();
+  void patientDisplayShowsTheGatedSignalAndItsBand();
 };

@@ -346,3 +346,50 @@ void GuiTest::gatingOnThePredictedSignalFromThePanel() {
   QVERIFY(!w_->gateSettings().at("abdomen").predict);
   QTRY_VERIFY_WITH_TIMEOUT(!std::isfinite(plots->predictionLeadS(ab)), 5000);
 }
+
+// Issue 34 §5: the patient-facing display (View > Patient display) on the simulated patient
+// with the default gating: the gated ROI's signal and its window, large, with one word of
+// instruction that follows the value.
+void GuiTest::patientDisplayShowsTheGatedSignalAndItsBand() {
+  startSim();
+  auto* beam = w_->findChild<ui::BeamIndicator*>("beamIndicator");
+  QTRY_VERIFY_WITH_TIMEOUT(beam->beamOn(), 60000);  // the analysis settled: the window is known
+  QAction* open = nullptr;
+  for (QAction* a : w_->findChildren<QAction*>())
+    if (a->text() == "&Patient display") open = a;
+  QVERIFY(open);
+  open->trigger();
+  ui::CoachingWindow* c = w_->coaching();
+  QVERIFY(c && c->isVisible() && c->isWindow());
+  QTRY_VERIFY2_WITH_TIMEOUT(c->state().valid, qPrintable(c->state().note + " " + c->state().title), 5000);
+  QCOMPARE(c->state().title, QString("BREATHING"));
+  const auto r = w_->engine().latest();
+  const RoiGating* g = r->gatingFor("abdomen");
+  QVERIFY(g);
+  // Amplitude 0-30 %: open-ended below (drawn 5 mm deep), the upper bound the gate's.
+  QVERIFY2(std::fabs(c->state().high - g->gate.window_high_mm) < 1.0,
+           qPrintable(QString("%1 vs %2").arg(c->state().high).arg(g->gate.window_high_mm)));
+  QVERIFY(c->state().low < c->state().high);
+  // The instruction follows the value: inside the band "GOOD", outside "WAIT" - both seen
+  // over a few breaths.
+  bool seen_good = false, seen_wait = false;
+  for (int k = 0; k < 200 && !(seen_good && seen_wait); ++k) {
+    QTest::qWait(50);
+    seen_good |= c->state().instruction == "GOOD";
+    seen_wait |= c->state().instruction == "WAIT";
+  }
+  QVERIFY(seen_good && seen_wait);
+  // Drawn large: the band (green) and the marker across the window.
+  c->resize(800, 600);
+  const QImage img = c->grab().toImage();
+  int band = 0;
+  for (int y = 0; y < img.height(); y += 4)
+    for (int x = 0; x < img.width(); x += 4)
+      if (img.pixelColor(x, y) == QColor(30, 120, 50)) ++band;
+  QVERIFY2(band > 500, qPrintable(QString("%1 band samples").arg(band)));
+  img.save(tmpDir("coaching") + "/patient_display.png");  // to look at
+  const ui::CoachingState none = ui::coachingState("BREATHING", NAN, 0, 1, false);
+  QVERIFY(!none.valid && none.note == "no signal");
+  QCOMPARE(ui::coachingState("BREATH HOLD", -3, -2, 2, true).instruction, QString("BREATHE IN"));
+  QCOMPARE(ui::coachingState("BREATH HOLD", 0.5, -2, 2, true).instruction, QString("HOLD"));
+}

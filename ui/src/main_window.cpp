@@ -141,7 +141,10 @@ void MainWindow::poll() {
     }
   }
   updateSetupReadiness();  // frames kept for the setup: the button follows (text set only on a change)
-  if (!batch.empty()) showDeviation(batch.back());
+  if (!batch.empty()) {
+    showDeviation(batch.back());
+    updateCoaching(batch.back());
+  }
 
   // Display: one pass per new frame - 3-D view, amplitude image, curves and status together,
   // so a frame is shown everywhere at once and within one tick of its arrival. A governor

@@ -366,6 +366,8 @@ void MainWindow::buildViewMenu() {
   view->addAction("From the &feet", this, [this] { surface_->setCameraPreset(SurfaceView::Preset::Feet); })
       ->setShortcut(QKeySequence("3"));
   view->addSeparator();
+  view->addAction("&Patient display", this, [this] { showCoaching(); });
+  view->addSeparator();
   view->addAction("Curve &window...", this, [this] {
     bool ok = false;
     const double s =

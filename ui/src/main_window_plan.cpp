@@ -4,8 +4,10 @@
 #include <QDockWidget>
 #include <QFileDialog>
 #include <QFileInfo>
+#include <QGuiApplication>
 #include <QMenu>
 #include <QMessageBox>
+#include <QScreen>
 #include <QSignalBlocker>
 #include <QStatusBar>
 #include <cmath>
@@ -13,6 +15,7 @@
 
 #include "tofgate/setup/room_calibration.h"
 #include "tofgate/stereo/amplitude_board.h"
+#include "tofgate/ui/coaching_window.h"
 #include "tofgate/ui/main_window.h"
 #include "tofgate/ui/plan_panel.h"
 #include "tofgate/ui/status_panel.h"
@@ -372,6 +375,45 @@ bool MainWindow::setMonitoring(bool on, const QString& site) {
 void MainWindow::showDeviation(const ResultPtr& r) {
   if (!plan_panel_ || !plan_panel_->monitoring()) return;
   plan_panel_->setDeviation(r && r->deviation ? &*r->deviation : nullptr, monitor_tolerances_);
+}
+
+CoachingWindow* MainWindow::showCoaching() {
+  if (!coaching_) {
+    coaching_ = new CoachingWindow(this);
+    // A second screen (the patient's monitor), else beside the workstation.
+    const QList<QScreen*> screens = QGuiApplication::screens();
+    if (screens.size() > 1) coaching_->setGeometry(screens[1]->availableGeometry());
+  }
+  coaching_->show();
+  coaching_->raise();
+  updateCoaching(engine_->latest());
+  return coaching_;
+}
+
+// The coaching display's value: with DIBH monitoring the vertical deviation and its window;
+// otherwise the ROI (or marker) that decides the beam, its signal and its gating window.
+void MainWindow::updateCoaching(const ResultPtr& r) {
+  if (!coaching_ || !coaching_->isVisible()) return;
+  if (!r) {
+    coaching_->setState(CoachingState{});
+    return;
+  }
+  if (plan_panel_ && plan_panel_->monitoring() && monitor_tolerances_.dibh) {
+    const double v = r->deviation && r->deviation->valid ? r->deviation->deviation.vert_mm : NAN;
+    coaching_->setState(
+        coachingState("BREATH HOLD", v, monitor_tolerances_.dibh_low_mm, monitor_tolerances_.dibh_high_mm, true));
+    return;
+  }
+  for (const RoiGating& g : r->gating) {
+    if (!g.gated || g.roi.rfind("dev", 0) == 0) continue;
+    const bool hold = gating_.settings().count(g.roi) && gating_.settings().at(g.roi).mode == GateMode::BreathHold;
+    coaching_->setState(coachingState(hold ? "BREATH HOLD" : "BREATHING", g.analysis.value_mm, g.gate.window_low_mm,
+                                      g.gate.window_high_mm, hold));
+    return;
+  }
+  CoachingState none;
+  none.note = "no gating configured";
+  coaching_->setState(none);
 }
 
 void MainWindow::updateSetupReadiness() {

@@ -185,6 +185,12 @@ class MainWindow : public QMainWindow {
   /// reference and room, from the last setup's pose, the site's tolerances gating the beam
   /// (the beam indicator names the axis). False with the reason when it cannot start.
   bool setMonitoring(bool on, const QString& site = "default");
+  /// The patient-facing display (View > Patient display; issue 34 §5): opened on a second screen
+  /// when there is one. nullptr until opened.
+  class CoachingWindow* showCoaching();
+  class CoachingWindow* coaching() const {
+    return coaching_;
+  }
   const planning::SetupSession& setupSession() const { return setup_; }
   class PlanPanel* planPanel() const {
     return plan_panel_;
@@ -327,6 +333,8 @@ class MainWindow : public QMainWindow {
   void applySetupReference();  ///< the reference and the distance colouring on the 3-D view
   void onPlanJobFinished(bool ok, const QString& msg);
   void showDeviation(const ResultPtr& r);
+  void updateCoaching(const ResultPtr& r);
+  class CoachingWindow* coaching_ = nullptr;
   ToleranceConfig monitor_tolerances_;
   QString monitor_why_shown_ = "?";
   planning::SetupSession setup_;
