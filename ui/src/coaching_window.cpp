@@ -70,8 +70,7 @@ void CoachingWindow::paintEvent(QPaintEvent*) {
   };
   p.fillRect(bar, QColor(40, 40, 52));
   const bool inside = state_.value >= state_.low && state_.value <= state_.high;
-  p.fillRect(QRect(bar.left(), y(state_.high), bar.width(), y(state_.low) - y(state_.high)),
-             QColor(30, 120, 50));
+  p.fillRect(QRect(bar.left(), y(state_.high), bar.width(), y(state_.low) - y(state_.high)), QColor(30, 120, 50));
   const QColor marker = inside ? QColor(80, 230, 110) : QColor(255, 170, 0);
   const int my = y(state_.value);
   p.fillRect(QRect(bar.left() - bar.width() / 12, my - r.height() / 60, bar.width() + bar.width() / 6,
@@ -96,8 +95,7 @@ void CoachingWindow::paintEvent(QPaintEvent*) {
   QFont ins = font();
   ins.setBold(true);
   ins.setPixelSize(std::max(20, r.height() / 9));
-  while (ins.pixelSize() > 14 &&
-         QFontMetrics(ins).horizontalAdvance(state_.instruction) > text_box.width() * 95 / 100)
+  while (ins.pixelSize() > 14 && QFontMetrics(ins).horizontalAdvance(state_.instruction) > text_box.width() * 95 / 100)
     ins.setPixelSize(ins.pixelSize() * 9 / 10);
   p.setFont(ins);
   p.drawText(text_box.translated(0, r.height() / 4), Qt::AlignCenter, state_.instruction);

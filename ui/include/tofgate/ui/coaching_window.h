@@ -13,12 +13,12 @@
 namespace tofgate::ui {
 
 struct CoachingState {
-  bool valid = false;       ///< a value and a band to show
-  QString title;            ///< "BREATH HOLD" / "BREATHING"
-  double value = NAN;       ///< mm
+  bool valid = false;            ///< a value and a band to show
+  QString title;                 ///< "BREATH HOLD" / "BREATHING"
+  double value = NAN;            ///< mm
   double low = NAN, high = NAN;  ///< the target band, mm
-  QString instruction;      ///< "HOLD" / "BREATHE IN" / "BREATHE OUT" / "RELAX" ...
-  QString note;             ///< why there is nothing to show
+  QString instruction;           ///< "HOLD" / "BREATHE IN" / "BREATHE OUT" / "RELAX" ...
+  QString note;                  ///< why there is nothing to show
 };
 
 /// The state for a value and its band: the instruction from where the value lies (inside: the
