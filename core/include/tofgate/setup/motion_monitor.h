@@ -102,6 +102,9 @@ struct DeviationSample {
 /// The seven channel names of the signals CSV and the gate stream, in order:
 /// dev_lat_mm, dev_long_mm, dev_vert_mm, dev_pitch_deg, dev_roll_deg, dev_yaw_deg, dev_mag_mm.
 const std::vector<std::string>& deviationColumns();
+/// One of a pose's six numbers by index: lat, long, vert (mm), pitch, roll, yaw (degrees).
+double poseValue(const Pose6& p, int k);
+void setPoseValue(Pose6& p, int k, double v);
 /// Channel k's value (k as in deviationColumns()).
 double deviationValue(const DeviationSample& s, int k);
 
