@@ -71,8 +71,12 @@ add_test(NAME stereo_tests COMMAND stereo_tests --gtest_brief=1)
 set_tests_properties(stereo_tests PROPERTIES TIMEOUT 1200 ENVIRONMENT "TOFGATE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp_stereo")
 
 # CLI end to end (shell driven by the test binary: see test_cli.cpp).
-add_executable(cli_tests test_cli.cpp test_cli_gating.cpp test_cli_register.cpp test_cli_stereo.cpp test_cli_tracker.cpp test_cli_predict.cpp test_cli_setup.cpp test_main.cpp)
-target_link_libraries(cli_tests PRIVATE tofgate_devices GTest::gtest)
+add_executable(cli_tests test_cli.cpp test_cli_gating.cpp test_cli_register.cpp test_cli_stereo.cpp test_cli_tracker.cpp test_cli_predict.cpp test_cli_setup.cpp test_cli_igtl_slicer.cpp test_main.cpp)
+# libOpenIGTLink's client classes are the outside peer of the OpenIGTLink tests (what 3D Slicer
+# uses); Debian's old-style config gives variables only.
+find_package(OpenIGTLink REQUIRED HINTS /usr/lib/openigtlink)
+target_include_directories(cli_tests SYSTEM PRIVATE ${OpenIGTLink_INCLUDE_DIRS})
+target_link_libraries(cli_tests PRIVATE tofgate_planning tofgate_devices ${TOFGATE_IGTL_LIBRARY} GTest::gtest)
 if(TARGET tofgate_openni2)
   # Only for TOFGATE_HAVE_OPENNI2 (the test checks tofgate-cli reports the backend it was built with).
   target_compile_definitions(cli_tests PRIVATE $<TARGET_PROPERTY:tofgate_openni2,INTERFACE_COMPILE_DEFINITIONS>)

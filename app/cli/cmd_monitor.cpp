@@ -20,6 +20,7 @@
 #include "command.h"
 #include "commands.h"
 #include "monitor_options.h"
+#include "tofgate/devices/igtl_monitor_stream.h"
 #include "tofgate/devices/recording_player.h"
 #include "tofgate/devices/simulated_patient_camera.h"
 #include "tofgate/devices/simulated_setup_scene.h"
@@ -218,8 +219,24 @@ int runMonitor(const Command& a) {
     engine.addGateOutput(stream);
     std::fprintf(stderr, "monitor: gate stream on 127.0.0.1:%d (loopback only)\n", stream->port());
   }
-  engine.setResultListener([log](const ResultPtr& r) {
+  // The patient out to 3D Slicer (issue 34 §7): PatientToReference and the live surface.
+  std::shared_ptr<IgtlMonitorStream> igtl;
+  if (a.has("igtl-port")) {
+    const long long igtl_port = a.getInt("igtl-port");
+    if (!mon) throw UsageError("--igtl-port needs --reference (it sends the monitored patient's pose)");
+    if (igtl_port < 0 || igtl_port > 65535) throw UsageError("--igtl-port needs a port number 0..65535");
+    IgtlMonitorConfig ic;
+    ic.port = static_cast<int>(igtl_port);
+    ic.surface_hz = a.getDouble("igtl-surface-hz");
+    if (!(ic.surface_hz >= 0 && ic.surface_hz <= 30)) throw UsageError("--igtl-surface-hz must be within 0..30");
+    ic.camera_from_room_m = mon->setup->camera_from_room_m;
+    igtl = std::make_shared<IgtlMonitorStream>(ic);
+    std::fprintf(stderr, "monitor: OpenIGTLink on 127.0.0.1:%d (loopback only): TRANSFORM %s, POLYDATA %s\n",
+                 igtl->port(), ic.transform_device.c_str(), ic.surface_device.c_str());
+  }
+  engine.setResultListener([log, igtl](const ResultPtr& r) {
     if (!r->frameless) log->noteLatency(r->gate_latency_ms);
+    if (igtl) igtl->publish(r);
   });
   std::signal(SIGINT, onStopSignal);
   std::signal(SIGTERM, onStopSignal);
@@ -279,6 +296,17 @@ int runMonitor(const Command& a) {
     j.set("recording", rj);
   }
   if (stream) j.set("gate_port", stream->port());
+  if (igtl) {
+    const IgtlMonitorCounters c = igtl->counters();
+    Json ij = Json::object();
+    ij.set("port", igtl->port());
+    ij.set("clients", static_cast<unsigned long>(c.clients_accepted));
+    ij.set("transforms", static_cast<unsigned long>(c.transforms));
+    ij.set("surfaces", static_cast<unsigned long>(c.surfaces));
+    ij.set("statuses", static_cast<unsigned long>(c.statuses));
+    ij.set("slow_clients_dropped", static_cast<unsigned long>(c.clients_dropped_slow));
+    j.set("igtl", ij);
+  }
   std::printf("%s\n", j.dump().c_str());
   return rec_err.empty() && not_held == 0 ? 0 : 1;
 }
@@ -298,6 +326,11 @@ void addMonitor(Commands& cli) {
           .option("--rois", "ROIS.json", "the ROI set (default: thorax and abdomen found on the patient)")
           .option("--table", "EMPTY_TABLE_REC", "calibrate the table plane from an empty-table recording")
           .option("--gate-port", "N", "also serve the gate stream on 127.0.0.1:N (0: any free port, named on stderr)")
+          .option(
+              "--igtl-port", "N",
+              "with --reference: serve the patient on OpenIGTLink at 127.0.0.1:N for 3D Slicer - TRANSFORM "
+              "PatientToReference (room frame, mm), STATUS, POLYDATA LiveSurface (0: any free port, named on stderr)")
+          .option("--igtl-surface-hz", "F", "the live surface's rate on OpenIGTLink, Hz (0: none)", "2")
           .option("--record", "DIR", "record the session (depth16 layout for a pinhole camera), finalised on exit")
           .option("--head", "up|down|left|right", "where the patient's head is in the image", "up")
           .option("--beam-latency-ms", "MS",

@@ -16,6 +16,7 @@
 #include <stdexcept>
 
 #include <igtlMessageHeader.h>
+#include <igtlPolyDataMessage.h>
 #include <igtlPositionMessage.h>
 #include <igtlStatusMessage.h>
 #include <igtlTrackingDataMessage.h>
@@ -239,13 +240,38 @@ std::vector<std::uint8_t> igtlPositionMessage(const std::string& device, const T
   return packed(msg);
 }
 
-std::vector<std::uint8_t> igtlStatusMessage(double t_s) {
+std::vector<std::uint8_t> igtlStatusMessage(double t_s) { return igtlStatusMessage(t_s, "", 1, ""); }
+
+std::vector<std::uint8_t> igtlStatusMessage(double t_s, const std::string& device, int code, const std::string& text) {
   igtl::StatusMessage::Pointer msg = igtl::StatusMessage::New();
-  msg->SetDeviceName("");
-  msg->SetCode(igtl::StatusMessage::STATUS_OK);
+  msg->SetDeviceName(device.c_str());
+  msg->SetCode(code);
   msg->SetSubCode(0);
   msg->SetErrorName("");
-  msg->SetStatusString("");
+  msg->SetStatusString(text.c_str());
+  unsigned sec, frac;
+  splitTime(t_s, &sec, &frac);
+  msg->SetTimeStamp(sec, frac);
+  return packed(msg);
+}
+
+std::vector<std::uint8_t> igtlPolyDataMessage(const std::string& device, const setup::TriangleMesh& mesh, double t_s) {
+  igtl::PolyDataMessage::Pointer msg = igtl::PolyDataMessage::New();
+  msg->SetDeviceName(device.c_str());
+  igtl::PolyDataPointArray::Pointer points = igtl::PolyDataPointArray::New();
+  points->SetNumberOfPoints(static_cast<int>(mesh.vertices.size()));
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const Eigen::Vector3d& v = mesh.vertices[i];
+    points->SetPoint(static_cast<unsigned>(i), static_cast<float>(v.x()), static_cast<float>(v.y()),
+                     static_cast<float>(v.z()));
+  }
+  igtl::PolyDataCellArray::Pointer polygons = igtl::PolyDataCellArray::New();
+  for (const auto& t : mesh.triangles) {
+    igtlUint32 cell[3] = {static_cast<igtlUint32>(t[0]), static_cast<igtlUint32>(t[1]), static_cast<igtlUint32>(t[2])};
+    polygons->AddCell(3, cell);
+  }
+  msg->SetPoints(points);
+  msg->SetPolygons(polygons);
   unsigned sec, frac;
   splitTime(t_s, &sec, &frac);
   msg->SetTimeStamp(sec, frac);

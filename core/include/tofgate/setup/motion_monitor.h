@@ -14,16 +14,18 @@
 // last good pose (or the start pose).
 //
 // Breathing is not a rigid motion, but a rigid fit to a breathing surface follows it in part
-// (the chest rises: vert, pitch). It is kept out of the deviation by measurement: during the
-// first learn_s seconds of tracking the monitor keeps each frame's point-to-plane residual map
-// on the pixel grid (the camera is fixed: a pixel sees the same skin) and its raw six numbers;
-// the first principal component of the residual maps is the non-rigid part of the breathing,
-// its score c(t) a breathing signal that no rigid motion changes (a rigid motion leaves no
-// residual). Each of the six raw numbers is regressed on [1, t, c] over the learning frames: the
-// coefficient k is the rigid fit's breathing coupling, and the deviation of every later frame is
-// raw - k (c - c_exhale), with c_exhale the 5th percentile of c while learning (end-exhale; the
-// score is oriented so that inhale lifts the surface: k_vert >= 0). A drift or a shift is rigid:
-// it leaves the score alone and passes into the deviation whole, at once.
+// (the chest rises: vert, pitch). It is kept out of the deviation by measurement: the body
+// surface the reference does not contain (the abdomen beyond a thorax CT: live points above the
+// couch top, facing up, not matched to a usable reference vertex) is a breathing surrogate that
+// no rigid motion changes - each such pixel's point taken back by the frame's rigid pose against
+// its mean over the first baseline_s, e = (A p - q0) . n0, combined by a matched filter (each
+// pixel weighted by its own breathing gain). During the first learn_s seconds each of the six
+// raw numbers is regressed on [1, t, s, s^2] of that surrogate s; every later frame's deviation
+// is raw - k1 (s - s_ex) - k2 (s - s_ex)^2, with s_ex the 5th percentile of s smoothed over
+// +-0.25 s (end-exhale). A drift or a shift is rigid: it leaves the surrogate alone and passes
+// into the deviation whole, at once. A Kalman filter on the six numbers (random walk
+// q_mm2_per_s / q_deg2_per_s) averages the camera noise; two frames running beyond its
+// innovation test restart it at the measurement (docs/setup.md "Intrafraction monitoring").
 //
 // Quality: RMS point-to-plane residual of the inliers (|r| <= 3 robust sigmas), inliers, and the
 // overlap = inliers / the median inliers of the learning frames (1 = the surface matched as at

@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "tofgate/setup/mesh.h"
 #include "tofgate/tracker/marker_source.h"
 
 namespace tofgate {
@@ -125,6 +126,10 @@ class IgtlServer {
 /// Packed messages (the server and the tests).
 std::vector<std::uint8_t> igtlTransformMessage(const std::string& device, const Eigen::Matrix4d& m, double t_s);
 std::vector<std::uint8_t> igtlStatusMessage(double t_s);
+/// A STATUS of a device (code: OpenIGTLink's status codes, 1 = OK, 13 = not ready, ...).
+std::vector<std::uint8_t> igtlStatusMessage(double t_s, const std::string& device, int code, const std::string& text);
+/// POLYDATA: the mesh's vertices (float32, the mesh's unit) and its triangles as polygons.
+std::vector<std::uint8_t> igtlPolyDataMessage(const std::string& device, const setup::TriangleMesh& mesh, double t_s);
 std::vector<std::uint8_t> igtlTdataMessage(const TrackerSample& s);
 std::vector<std::uint8_t> igtlPositionMessage(const std::string& device, const ToolPose& p, double t_s);
 std::vector<std::uint8_t> igtlStartTdataMessage(int resolution_ms);
