@@ -227,3 +227,57 @@ TEST(CliMonitor, AShiftHoldsTheBeamInTheGateStreamAndSignalsGivesTheLiveValues) 
   EXPECT_EQ(u.code, 2);
   EXPECT_NE(u.err.find("--room"), std::string::npos) << u.err;
 }
+
+TEST(CliMonitor, ABreathHoldGatesTheBeamAndTheSummaryCountsIt) {
+  // Issue 34 §4 end to end: simulate a DIBH fraction (free breathing 12 mm below the breath-hold
+  // reference, a 14 s hold from 12 s sagging 3 mm), then `monitor --dibh -2,2`: the beam only in
+  // the hold, held again before it ends (the sag leaves the window at ~21.3 s), and the summary's
+  // breath holds: one, as long as the gate stream's dev_vert stayed in the window.
+  const std::string dir = test::freshDir("monitor_dibh");
+  const std::string rec = dir + "/patient";
+  Result s = cli("simulate " + rec + " --structure " + kRtss + " --plan " + kPlan +
+                 " --seconds 28 --fps 10 --seed 5 --hold-at 12 --hold-s 14 --hold-sag-mm 3 --free-offset-mm -12");
+  ASSERT_EQ(s.code, 0) << s.err;
+  Result m = cli("monitor " + rec + " --reference " + kRtss + " --plan " + kPlan + " --room " + rec +
+                 "/room.json --dibh -2,2 --site breast");
+  ASSERT_EQ(m.code, 0) << m.err;
+  std::istringstream lines(m.out);
+  std::string line;
+  double first_on = NAN, last_on = NAN, in_from = NAN, in_until = NAN;
+  bool was_in = false;
+  while (std::getline(lines, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == '{') continue;
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) f.push_back(cell);
+    ASSERT_GE(f.size(), 6u) << line;
+    const double t = std::stod(f[0]);
+    if (f[4] == "1") {
+      if (std::isnan(first_on)) first_on = t;
+      last_on = t;
+    }
+    // The hold in the window, from the vertical deviation's lines (the deciding channel in DIBH).
+    const bool in = f[1] == "dev_vert" && !f[2].empty() && std::stod(f[2]) >= -2 && std::stod(f[2]) <= 2;
+    if (in && !was_in && std::isnan(in_from)) in_from = t;
+    if (!in && was_in && std::isnan(in_until)) in_until = t;
+    was_in = in;
+  }
+  const Json mon = m.last().at("monitor");
+  ASSERT_TRUE(mon.find("breath_holds") != nullptr) << m.out;
+  const Json h = mon.at("breath_holds");
+  std::printf(
+      "DIBH via the CLI: beam on %.1f-%.1f s, in the window %.1f-%.1f s; summary: %g hold(s), %.2f s, duty %.3f\n",
+      first_on, last_on, in_from, in_until, h.at("count").number(), h.at("total_s").number(),
+      mon.at("duty_cycle").number());
+  ASSERT_TRUE(std::isfinite(first_on));
+  EXPECT_GE(first_on, 12.0);  // never while breathing freely
+  EXPECT_LT(first_on, 13.5);
+  EXPECT_LT(last_on, 12 + 14 * 2.0 / 3.0 + 0.1 + 1e-6);  // held no later than the true sag's crossing
+  EXPECT_EQ(h.at("count").number(), 1);
+  ASSERT_TRUE(std::isfinite(in_from) && std::isfinite(in_until));
+  EXPECT_NEAR(h.at("total_s").number(), in_until - in_from, 0.11);
+  EXPECT_TRUE(mon.at("dibh").boolean());
+  EXPECT_GT(mon.at("duty_cycle").number(), 0.15);
+  EXPECT_LT(mon.at("duty_cycle").number(), 0.45);
+}

@@ -271,6 +271,34 @@ TEST(ToleranceGate, EachAxisTheMagnitudeTheDwellAndTheBreathHoldWindow) {
   const ToleranceDecision sag = step(Pose6{0, 0, -2.1, 0, 0, 0});
   EXPECT_FALSE(sag.open);
   EXPECT_EQ(sag.channel, "dev_vert");
+  // Breath holds (issue 34 §4): 20 frames/s - inside the window 2.0 s, out 1 s, inside 0.5 s (an
+  // inhale passing through: not a hold), out, a lost source in a 1.5 s hold (ends it at the last
+  // frame seen), out, then a hold in progress of 3.0 s.
+  g.setConfig(c);
+  g.reset();
+  BreathHoldStats h;
+  auto run = [&](double seconds, double vert) {
+    for (int k = 0; k < std::lround(seconds * 20); ++k) h = step(Pose6{0, 0, vert, 0, 0, 0}).breath_holds;
+  };
+  run(1.0, -5);
+  run(2.0, 0.5);
+  run(1.0, -5);
+  EXPECT_EQ(h.holds, 1);
+  EXPECT_NEAR(h.total_s, 2.0, 1e-6);
+  EXPECT_TRUE(std::isnan(h.current_s));
+  run(0.5, 1.0);
+  run(1.0, 4.0);
+  EXPECT_EQ(h.holds, 1);
+  run(1.5, 0.0);
+  h = g.update(t += 2.0, &s, true, false, false).breath_holds;  // lost: the hold ends at its last frame, 1.45 s
+  run(1.0, -5);
+  EXPECT_EQ(h.holds, 2);
+  EXPECT_NEAR(h.shortest_s, 1.45, 1e-6);
+  run(3.05, -1.0);
+  EXPECT_EQ(h.holds, 3);
+  EXPECT_NEAR(h.current_s, 3.0, 1e-6);
+  EXPECT_NEAR(h.longest_s, 3.0, 1e-6);
+  EXPECT_NEAR(h.total_s, 2.0 + 1.45 + 3.0, 1e-6);
   EXPECT_THROW(tolerancePreset("knee"), std::invalid_argument);
 }
 
@@ -299,7 +327,8 @@ TEST(MotionMonitor, ABreathHoldThatSagsOutOfTheWindowHoldsTheBeamWithinOneFrame)
     tol.dibh_high_mm = 2;
     tol.dwell_s = 0.3;
     ToleranceGate gate(tol);
-    long on_free = 0, first_on = -1, crossed = -1, held = -1, seen = -1;
+    long on_free = 0, first_on = -1, crossed = -1, held = -1, seen = -1, first_in = -1;
+    BreathHoldStats holds;
     double worst_hold_err = 0;
     for (size_t k = 0; k < t.samples.size(); ++k) {
       const double ts = t.samples[k].t_s;
@@ -307,6 +336,9 @@ TEST(MotionMonitor, ABreathHoldThatSagsOutOfTheWindowHoldsTheBeamWithinOneFrame)
       const double true_vert = tr.vert_mm + (ts < hold_at ? -12.0 : -sag_mm * (ts - hold_at) / hold_s);
       if (ts >= hold_at && crossed < 0 && true_vert < tol.dibh_low_mm) crossed = static_cast<long>(k);
       const ToleranceDecision g = gate.update(ts, &t.samples[k], false, false, false);
+      holds = g.breath_holds;
+      if (ts >= hold_at && first_in < 0 && t.samples[k].valid && t.samples[k].deviation.vert_mm >= tol.dibh_low_mm)
+        first_in = static_cast<long>(k);
       if (first_on >= 0 && seen < 0 && t.samples[k].valid && t.samples[k].deviation.vert_mm < tol.dibh_low_mm)
         seen = static_cast<long>(k);
       if (ts < hold_at && g.open) ++on_free;
@@ -328,5 +360,12 @@ TEST(MotionMonitor, ABreathHoldThatSagsOutOfTheWindowHoldsTheBeamWithinOneFrame)
     EXPECT_LE(held, crossed + 1) << "seed " << seed;
     EXPECT_LE(std::labs(held - seen), 1) << "seed " << seed;
     EXPECT_LE(worst_hold_err, 0.5) << "seed " << seed;
+    // The summary's breath holds: one, from the monitored entry into the window to the first
+    // frame out of it (the inhales of the free breathing before never stayed 1 s inside).
+    ASSERT_GE(first_in, 0);
+    ASSERT_GE(seen, 0);
+    EXPECT_EQ(holds.holds, 1) << "seed " << seed;
+    EXPECT_NEAR(holds.total_s, t.samples[seen].t_s - t.samples[first_in].t_s, 1e-6) << "seed " << seed;
+    EXPECT_TRUE(std::isnan(holds.current_s));
   }
 }

@@ -234,9 +234,14 @@ int runMonitor(const Command& a) {
     std::fprintf(stderr, "monitor: OpenIGTLink on 127.0.0.1:%d (loopback only): TRANSFORM %s, POLYDATA %s\n",
                  igtl->port(), ic.transform_device.c_str(), ic.surface_device.c_str());
   }
-  engine.setResultListener([log, igtl](const ResultPtr& r) {
+  auto last_tolerance = std::make_shared<std::pair<std::mutex, ToleranceDecision>>();
+  engine.setResultListener([log, igtl, last_tolerance](const ResultPtr& r) {
     if (!r->frameless) log->noteLatency(r->gate_latency_ms);
     if (igtl) igtl->publish(r);
+    if (r->tolerance) {
+      std::lock_guard<std::mutex> lk(last_tolerance->first);
+      last_tolerance->second = *r->tolerance;
+    }
   });
   std::signal(SIGINT, onStopSignal);
   std::signal(SIGTERM, onStopSignal);
@@ -280,9 +285,9 @@ int runMonitor(const Command& a) {
   if (mon) {
     Json m = Json::object();
     m.set("reference", mon->setup->description);
-    m.set("site", mon->tolerances.site);
-    m.set("gating", mon->tolerances.enabled);
-    m.set("dibh", mon->tolerances.dibh);
+    std::lock_guard<std::mutex> lk(last_tolerance->first);
+    const ToleranceDecision& g = last_tolerance->second;
+    summariseTolerances(*mon, g.duty_cycle, g.breath_holds, m);
     j.set("monitor", m);
   }
   const int not_held = injector ? summariseFaults(*probe, *injector, faults.size(), j) : 0;

@@ -75,8 +75,7 @@ int runSignals(const Command& a) {
     m.set("max_mag_mm", std::isfinite(r.max_mag_mm) ? Json(r.max_mag_mm) : Json());
     m.set("last_message", r.monitor_last_message);
     if (mon->tolerances.enabled) {
-      m.set("site", mon->tolerances.site);
-      m.set("duty_cycle", std::isfinite(r.tolerance_duty) ? Json(r.tolerance_duty) : Json());
+      summariseTolerances(*mon, r.tolerance_duty, r.breath_holds, m);
       Json rs = Json::object();
       for (auto& [k, n] : r.tolerance_reasons) rs.set(k, n);
       m.set("reasons", rs);

@@ -182,6 +182,12 @@ void addSimulate(Commands& cli) {
       .option("--step-deg", "P,R,Y", "with --structure: the sudden shift's rotation, degrees")
       .option("--step-at", "S", "with --structure: when the sudden shift starts, s", "5")
       .option("--step-s", "S", "with --structure: how long the sudden shift takes, s (raised cosine)", "0.2")
+      .option("--hold-at", "S",
+              "with --structure: deep-inspiration breath hold - the reference is the breath-hold surface; free "
+              "breathing --free-offset-mm below it, a breath hold from S for --hold-s sagging by --hold-sag-mm")
+      .option("--hold-s", "S", "with --hold-at: the breath hold's length, s", "30")
+      .option("--hold-sag-mm", "MM", "with --hold-at: the chest's sag over the hold, mm", "3")
+      .option("--free-offset-mm", "MM", "with --hold-at: the free-breathing surface below the breath hold's, mm", "-12")
       .flag("--board",
             "the room calibration's 8x5 chessboard (50 mm squares, first corner at -175,-100,0 mm) at the isocentre: a "
             "recording and its true room.json");

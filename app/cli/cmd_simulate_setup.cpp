@@ -4,6 +4,7 @@
 // Writes the recording, room.json (the camera's true pose) and setup_truth.json (the truth in
 // setup.json's layout). With --board (no structure set needed): the room calibration's 8x5
 // chessboard (50 mm squares, first corner at -175,-100,0 mm) instead of the patient.
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -90,6 +91,24 @@ int runSimulateSetup(const Command& a) {
         throw UsageError("--step-at must be >= 0 and --step-s within 0..10 s");
     }
     cfg.motion = [motion](double t) { return motion.transform(t); };
+  }
+  // Deep-inspiration breath hold (issue 34 §4): the reference is the breath-hold surface; the
+  // patient breathes freely --free-offset-mm below it, holds from --hold-at for --hold-s while the
+  // chest sags by --hold-sag-mm (linearly), then breathes freely again.
+  const bool dibh = a.has("hold-at");
+  if (dibh) {
+    if (board) throw UsageError("--hold-at needs --structure, not --board");
+    const double at = a.getDouble("hold-at"), len = a.getDouble("hold-s"), sag = a.getDouble("hold-sag-mm");
+    const double free_mm = a.getDouble("free-offset-mm");
+    if (!(at >= 0 && len > 0 && len <= 120 && std::fabs(sag) <= 20 && free_mm <= 0 && free_mm >= -40))
+      throw UsageError(
+          "--hold-at must be >= 0, --hold-s within (0, 120], --hold-sag-mm within +-20, --free-offset-mm within "
+          "-40..0 mm");
+    const double period = cfg.period_s;
+    cfg.breathing_level = [=](double t) {
+      return t >= at && t < at + len ? 0.0 : std::pow(std::sin(3.14159265358979 * t / period), 2);
+    };
+    cfg.surface_offset_mm = [=](double t) { return t >= at && t < at + len ? -sag * (t - at) / len : free_mm; };
   }
   SimulatedSetupScene scene(body.mesh, cfg);
 

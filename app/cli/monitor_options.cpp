@@ -1,5 +1,6 @@
 #include "monitor_options.h"
 
+#include <cmath>
 #include <stdexcept>
 
 #include "tofgate/planning/dicom_rt.h"
@@ -73,6 +74,25 @@ std::optional<MonitorOptions> monitorOptions(const Command& a) {
   ms->description = ref.description + (a.has("region") ? " region " + a.get("region") : "") + ", room " + a.get("room");
   o.setup = ms;
   return o;
+}
+
+void summariseTolerances(const MonitorOptions& mon, double duty_cycle, const BreathHoldStats& holds, Json& m) {
+  auto num = [](double v) { return std::isfinite(v) ? Json(v) : Json(); };
+  m.set("site", mon.tolerances.site);
+  m.set("gating", mon.tolerances.enabled);
+  m.set("dibh", mon.tolerances.dibh);
+  m.set("duty_cycle", num(duty_cycle));
+  if (mon.tolerances.dibh) {
+    Json h = Json::object();
+    h.set("count", holds.holds);
+    h.set("total_s", holds.total_s);
+    h.set("longest_s", num(holds.longest_s));
+    h.set("shortest_s", num(holds.shortest_s));
+    h.set("mean_s", holds.holds > 0 ? Json(holds.total_s / holds.holds) : Json());
+    h.set("in_progress_s", num(holds.current_s));
+    h.set("min_hold_s", mon.tolerances.min_hold_s);
+    m.set("breath_holds", h);
+  }
 }
 
 }  // namespace tofgate::cli

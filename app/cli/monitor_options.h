@@ -7,6 +7,7 @@
 
 #include "command.h"
 #include "tofgate/gating/tolerance_gate.h"
+#include "tofgate/json.h"
 #include "tofgate/setup/motion_monitor.h"
 
 namespace tofgate::cli {
@@ -24,5 +25,10 @@ struct MonitorOptions {
 /// or a mesh in room coordinates) and the room; UsageError for inconsistent options,
 /// std::runtime_error / PlanningError / SetupError for unreadable files.
 std::optional<MonitorOptions> monitorOptions(const Command& a);
+
+/// The summary's "monitor" members of the tolerance gate: site, gating, dibh, duty_cycle and, for
+/// DIBH, breath_holds {count, total_s, longest_s, shortest_s, mean_s, in_progress_s} - one
+/// writer for `monitor` and `signals`.
+void summariseTolerances(const MonitorOptions& mon, double duty_cycle, const BreathHoldStats& holds, Json& m);
 
 }  // namespace tofgate::cli

@@ -121,6 +121,7 @@ RecordingAnalysis analyseRecording(const std::string& dir, const RecordingAnalys
         values[dev_at + 7] = g.open ? 1.0 : 0.0;
         ++out.tolerance_reasons[toString(g.reason)];
         out.tolerance_duty = g.duty_cycle;
+        out.breath_holds = g.breath_holds;
       }
     }
     for (size_t j = 0; j < predictors.size(); ++j) {

@@ -1,5 +1,6 @@
 #include "tofgate/gating/tolerance_gate.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -52,6 +53,41 @@ void ToleranceGate::reset() {
   inside_since_ = NAN;
   last_t_ = NAN;
   open_s_ = span_s_ = 0;
+  hold_start_ = hold_last_ = NAN;
+  holds_ = BreathHoldStats{};
+}
+
+void ToleranceGate::trackHold(double t_s, bool in_window) {
+  if (!cfg_.dibh) return;
+  if (in_window) {
+    if (!std::isfinite(hold_start_)) hold_start_ = t_s;
+    hold_last_ = t_s;
+    return;
+  }
+  if (!std::isfinite(hold_start_)) return;
+  // Until this frame, the first one outside - unless it comes late (a stall, a lost source): then
+  // until the last frame seen inside.
+  const double len = (t_s - hold_last_ <= 0.5 ? t_s : hold_last_) - hold_start_;
+  if (len >= cfg_.min_hold_s - 1e-9) {
+    ++holds_.holds;
+    holds_.total_s += len;
+    holds_.longest_s = std::isfinite(holds_.longest_s) ? std::max(holds_.longest_s, len) : len;
+    holds_.shortest_s = std::isfinite(holds_.shortest_s) ? std::min(holds_.shortest_s, len) : len;
+  }
+  hold_start_ = hold_last_ = NAN;
+}
+
+BreathHoldStats ToleranceGate::holdStats() const {
+  BreathHoldStats h = holds_;
+  if (std::isfinite(hold_start_) && hold_last_ - hold_start_ >= cfg_.min_hold_s - 1e-9) {
+    const double len = hold_last_ - hold_start_;
+    h.current_s = len;
+    ++h.holds;
+    h.total_s += len;
+    h.longest_s = std::isfinite(h.longest_s) ? std::max(h.longest_s, len) : len;
+    h.shortest_s = std::isfinite(h.shortest_s) ? std::min(h.shortest_s, len) : len;
+  }
+  return h;
 }
 
 void ToleranceGate::account(double t_s, bool open, bool counts) {
@@ -73,10 +109,12 @@ ToleranceDecision ToleranceGate::close(double t_s, GateReason why, const std::st
   d.channel = channel;
   d.value = value;
   d.duty_cycle = span_s_ > 0 ? open_s_ / span_s_ : NAN;
+  d.breath_holds = holdStats();
   return d;
 }
 
 ToleranceDecision ToleranceGate::noFrame(double t_s, bool lost, bool paused) {
+  trackHold(t_s, false);
   return close(t_s,
                lost     ? GateReason::SourceLost
                : paused ? GateReason::SourcePaused
@@ -86,6 +124,10 @@ ToleranceDecision ToleranceGate::noFrame(double t_s, bool lost, bool paused) {
 
 ToleranceDecision ToleranceGate::update(double t_s, const setup::DeviationSample* s, bool source_lost,
                                         bool frame_dropped, bool clock_jump) {
+  // DIBH: the breath holds, on the monitored vertical deviation (a frame without a valid one
+  // ends a hold: the patient is not known to hold).
+  trackHold(t_s, !source_lost && !clock_jump && s && s->valid && s->deviation.vert_mm >= cfg_.dibh_low_mm &&
+                     s->deviation.vert_mm <= cfg_.dibh_high_mm);
   if (source_lost) return close(t_s, GateReason::SourceLost, "dev", NAN);
   if (clock_jump) return close(t_s, GateReason::ClockJump, "dev", NAN);
   if (frame_dropped) return close(t_s, GateReason::FrameDropped, "dev", NAN);
@@ -134,6 +176,7 @@ ToleranceDecision ToleranceGate::update(double t_s, const setup::DeviationSample
   d.channel = cfg_.dibh ? "dev_vert" : "dev_mag";
   d.value = cfg_.dibh ? p.vert_mm : s->mag_mm;
   d.duty_cycle = span_s_ > 0 ? open_s_ / span_s_ : NAN;
+  d.breath_holds = holdStats();
   return d;
 }
 

@@ -57,6 +57,7 @@ struct RecordingAnalysis {
   double monitor_median_ms = NAN, monitor_p99_ms = NAN;
   double max_mag_mm = NAN;                                 ///< the largest valid dev_mag_mm
   double tolerance_duty = NAN;                             ///< the tolerance gate's open fraction
+  BreathHoldStats breath_holds;                            ///< DIBH: the tolerance gate's breath holds
   std::map<std::string, unsigned long> tolerance_reasons;  ///< decisions per reason
   std::string monitor_last_message;
   bool cancelled = false;  ///< csv is then incomplete: do not write it

@@ -36,6 +36,17 @@ struct ToleranceConfig {
   bool dibh = false;
   double dibh_low_mm = -3, dibh_high_mm = 3;
   std::string site = "default";  ///< the preset the values came from
+  /// DIBH: a breath hold is a run of frames with the vertical deviation inside the window that
+  /// lasts at least this long (an inhale passing through the window is not one).
+  double min_hold_s = 1.0;
+};
+
+/// DIBH breath holds so far (issue 34 §4): completed ones and the current one once it is
+/// min_hold_s long. Times from the frames' times (s).
+struct BreathHoldStats {
+  int holds = 0;
+  double current_s = NAN;  ///< the hold in progress (NaN: none)
+  double total_s = 0, longest_s = NAN, shortest_s = NAN;
 };
 
 /// The treatment-site presets (name, translations mm, rotations degrees, magnitude mm):
@@ -49,10 +60,11 @@ ToleranceConfig tolerancePreset(const std::string& site);
 struct ToleranceDecision {
   bool open = false;
   GateReason reason = GateReason::Off;
-  std::string channel = "dev";  ///< the deciding channel (dev_long, ...), "dev" for the monitor itself
-  double value = NAN;           ///< that channel's value (mm or degrees)
-  double duty_cycle = NAN;      ///< open fraction since the start (paused time not counted)
-  std::string message;          ///< the monitor's message when not matched or learning
+  std::string channel = "dev";   ///< the deciding channel (dev_long, ...), "dev" for the monitor itself
+  double value = NAN;            ///< that channel's value (mm or degrees)
+  double duty_cycle = NAN;       ///< open fraction since the start (paused time not counted)
+  std::string message;           ///< the monitor's message when not matched or learning
+  BreathHoldStats breath_holds;  ///< DIBH only
 };
 
 class ToleranceGate {
@@ -70,10 +82,15 @@ class ToleranceGate {
  private:
   ToleranceDecision close(double t_s, GateReason why, const std::string& channel, double value, bool counts = true);
   void account(double t_s, bool open, bool counts);
+  /// DIBH: this frame inside the window (a valid deviation) or not; then the statistics.
+  void trackHold(double t_s, bool in_window);
+  BreathHoldStats holdStats() const;
   ToleranceConfig cfg_;
   bool open_ = false;
   double inside_since_ = NAN;
   double last_t_ = NAN, open_s_ = 0, span_s_ = 0;
+  double hold_start_ = NAN, hold_last_ = NAN;  ///< the run inside the DIBH window
+  BreathHoldStats holds_;                      ///< the completed holds
 };
 
 }  // namespace tofgate
