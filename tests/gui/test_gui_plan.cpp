@@ -2,7 +2,10 @@
 // simulated), the room calibration beside the recording, the structure set and plan loaded on
 // the background job, "Compute setup" clicked, the couch correction in six numbers against the
 // truth, the reference and the distance colouring in the 3-D view.
+#include <QCheckBox>
 #include <QDir>
+#include <QDoubleSpinBox>
+#include <QProgressBar>
 
 #include "gui_test.h"
 #include "tofgate/devices/simulated_setup_scene.h"
@@ -201,6 +204,24 @@ void GuiTest::monitoringFromThePlanPanel() {
   const QString shots = tmpDir("monitor_shots");
   QVERIFY(waitRendersShown(3));
   w_->screenshot().save(shots + "/monitoring.png");  // to look at
+  // DIBH from the panel: a window of -20..+20 mm on the vertical deviation replaces the site's
+  // vertical tolerance (the bar's limit reads 20), the monitor restarts without the breathing
+  // taken out, and the state line counts the breath holds.
+  auto* dibh = w_->findChild<QCheckBox*>("planDibh");
+  auto* low = w_->findChild<QDoubleSpinBox*>("planDibhLow");
+  auto* high = w_->findChild<QDoubleSpinBox*>("planDibhHigh");
+  QVERIFY(dibh && low && high);
+  low->setValue(-20);
+  high->setValue(20);
+  QTest::mouseClick(dibh, Qt::LeftButton, {}, QPoint(8, dibh->height() / 2));
+  QVERIFY(dibh->isChecked());
+  QTRY_VERIFY2_WITH_TIMEOUT(state->text().contains("learning"), qPrintable(state->text()), 15000);
+  QTRY_VERIFY2_WITH_TIMEOUT(state->text().contains("breath holds"), qPrintable(state->text()), 25000);
+  bool window_shown = false;
+  for (QProgressBar* b : panel->findChildren<QProgressBar*>()) window_shown |= b->format().endsWith("/ 20.0");
+  QVERIFY(window_shown);
+  QTest::mouseClick(dibh, Qt::LeftButton, {}, QPoint(8, dibh->height() / 2));
+  QVERIFY(!dibh->isChecked());
   // Stopped: the deviation goes, the beam no longer held by the position.
   QTest::mouseClick(monitor, Qt::LeftButton);
   QVERIFY(!panel->monitoring());

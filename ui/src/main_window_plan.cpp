@@ -89,8 +89,13 @@ void MainWindow::buildPlanPanel(QMenu* menu) {
   connect(plan_panel_, &PlanPanel::colourByDistanceToggled, this, [this] { applySetupReference(); });
   connect(plan_panel_, &PlanPanel::monitorToggled, this, [this](bool on) { setMonitoring(on, plan_panel_->site()); });
   connect(plan_panel_, &PlanPanel::siteChanged, this, [this](const QString& site) {
-    monitor_tolerances_ = tolerancePreset(site.toStdString());
+    monitor_tolerances_ = monitorTolerances(site);
     if (plan_panel_->monitoring()) engine_->setTolerances(monitor_tolerances_);
+  });
+  // DIBH on or off changes what the monitor takes out (the breathing): it restarts.
+  connect(plan_panel_, &PlanPanel::dibhChanged, this, [this] {
+    monitor_tolerances_ = monitorTolerances(plan_panel_->site());
+    if (plan_panel_->monitoring()) setMonitoring(true, plan_panel_->site());
   });
   connect(plan_panel_, &PlanPanel::saveRequested, this, [this] {
     if (!setup_.result()) return;
@@ -355,11 +360,8 @@ bool MainWindow::setMonitoring(bool on, const QString& site) {
   ms->camera_from_room_m = setup_.room()->camera_from_room_m;
   if (setup_.result()) ms->start = setup_.result()->patient_from_reference;
   ms->description = ref->setup.description;
-  try {
-    monitor_tolerances_ = tolerancePreset(site.toStdString());
-  } catch (const std::invalid_argument&) {
-    monitor_tolerances_ = tolerancePreset("default");
-  }
+  monitor_tolerances_ = monitorTolerances(site);
+  ms->params.remove_breathing = !monitor_tolerances_.dibh;  // DIBH: the rise is the signal
   engine_->setTolerances(monitor_tolerances_);
   engine_->setMonitor(ms);
   if (plan_panel_ && !plan_panel_->monitoring()) {
@@ -374,7 +376,23 @@ bool MainWindow::setMonitoring(bool on, const QString& site) {
 
 void MainWindow::showDeviation(const ResultPtr& r) {
   if (!plan_panel_ || !plan_panel_->monitoring()) return;
-  plan_panel_->setDeviation(r && r->deviation ? &*r->deviation : nullptr, monitor_tolerances_);
+  plan_panel_->setDeviation(r && r->deviation ? &*r->deviation : nullptr, monitor_tolerances_,
+                            r && r->tolerance ? &r->tolerance->breath_holds : nullptr);
+}
+
+ToleranceConfig MainWindow::monitorTolerances(const QString& site) const {
+  ToleranceConfig t;
+  try {
+    t = tolerancePreset(site.toStdString());
+  } catch (const std::invalid_argument&) {
+    t = tolerancePreset("default");
+  }
+  if (plan_panel_ && plan_panel_->dibh()) {
+    t.dibh = true;
+    t.dibh_low_mm = plan_panel_->dibhLowMm();
+    t.dibh_high_mm = plan_panel_->dibhHighMm();
+  }
+  return t;
 }
 
 CoachingWindow* MainWindow::showCoaching() {

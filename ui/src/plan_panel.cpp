@@ -2,6 +2,7 @@
 
 #include <QCheckBox>
 #include <QComboBox>
+#include <QDoubleSpinBox>
 #include <QFormLayout>
 #include <QGridLayout>
 #include <QGroupBox>
@@ -180,6 +181,35 @@ PlanPanel::PlanPanel(QWidget* parent) : QWidget(parent) {
   nrow->addWidget(new QLabel("Site", monbox));
   nrow->addWidget(site_);
   nl->addLayout(nrow);
+  auto* drow = new QHBoxLayout;
+  dibh_ = new QCheckBox("DIBH window (mm)", monbox);
+  dibh_->setObjectName("planDibh");
+  dibh_->setToolTip(
+      "Deep-inspiration breath hold against a breath-hold reference: the beam only while the vertical deviation is "
+      "within the window (the breathing is then not taken out: the rise is the signal)");
+  dibh_low_ = new QDoubleSpinBox(monbox);
+  dibh_low_->setObjectName("planDibhLow");
+  dibh_high_ = new QDoubleSpinBox(monbox);
+  dibh_high_->setObjectName("planDibhHigh");
+  for (QDoubleSpinBox* b : {dibh_low_, dibh_high_}) {
+    b->setRange(-30, 30);
+    b->setDecimals(1);
+    b->setSingleStep(0.5);
+    b->setFocusPolicy(Qt::StrongFocus);  // the wheel never changes an unfocused control
+  }
+  dibh_low_->setValue(-3);
+  dibh_high_->setValue(3);
+  drow->addWidget(dibh_, 1);
+  drow->addWidget(dibh_low_);
+  drow->addWidget(new QLabel("to", monbox));
+  drow->addWidget(dibh_high_);
+  nl->addLayout(drow);
+  connect(dibh_, &QCheckBox::toggled, this, [this] { emit dibhChanged(); });
+  for (QDoubleSpinBox* b : {dibh_low_, dibh_high_})
+    connect(b, &QDoubleSpinBox::editingFinished, this, [this] {
+      if (dibh_low_->value() >= dibh_high_->value()) dibh_high_->setValue(dibh_low_->value() + 0.5);
+      if (dibh_->isChecked()) emit dibhChanged();
+    });
   monitor_state_ = new QLabel("not monitoring", monbox);
   monitor_state_->setObjectName("planMonitorState");
   monitor_state_->setWordWrap(true);
@@ -284,15 +314,27 @@ void PlanPanel::setMonitoring(bool on) { monitor_->setChecked(on); }
 
 QString PlanPanel::site() const { return site_->currentData().toString(); }
 
-void PlanPanel::setDeviation(const setup::DeviationSample* d, const ToleranceConfig& tol) {
+bool PlanPanel::dibh() const { return dibh_->isChecked(); }
+double PlanPanel::dibhLowMm() const { return dibh_low_->value(); }
+double PlanPanel::dibhHighMm() const { return dibh_high_->value(); }
+
+void PlanPanel::setDeviation(const setup::DeviationSample* d, const ToleranceConfig& tol,
+                             const BreathHoldStats* holds) {
   const double tols[7] = {tol.lat_mm, tol.long_mm, tol.vert_mm, tol.pitch_deg, tol.roll_deg, tol.yaw_deg, tol.mag_mm};
   if (!d) {
     monitor_state_->setText(monitor_->isChecked() ? "starting: waiting for frames" : "not monitoring");
   } else if (d->valid) {
-    monitor_state_->setText(QString("tracking: RMS %1 mm, overlap %2, %3 ms per frame")
-                                .arg(d->rms_mm, 0, 'f', 2)
-                                .arg(d->overlap, 0, 'f', 2)
-                                .arg(d->ms, 0, 'f', 1));
+    monitor_state_->setText(
+        QString("tracking: RMS %1 mm, overlap %2, %3 ms per frame")
+            .arg(d->rms_mm, 0, 'f', 2)
+            .arg(d->overlap, 0, 'f', 2)
+            .arg(d->ms, 0, 'f', 1) +
+        (tol.dibh && holds
+             ? QString("; breath holds %1%2")
+                   .arg(holds->holds)
+                   .arg(std::isfinite(holds->current_s) ? QString(", this one %1 s").arg(holds->current_s, 0, 'f', 1)
+                                                        : QString())
+             : QString()));
   } else {
     monitor_state_->setText(QString::fromStdString(d->message.empty() ? toString(d->state) : d->message));
   }

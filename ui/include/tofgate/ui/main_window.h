@@ -333,6 +333,8 @@ class MainWindow : public QMainWindow {
   void applySetupReference();  ///< the reference and the distance colouring on the 3-D view
   void onPlanJobFinished(bool ok, const QString& msg);
   void showDeviation(const ResultPtr& r);
+  /// The site's tolerances with the Plan panel's DIBH window.
+  ToleranceConfig monitorTolerances(const QString& site) const;
   void updateCoaching(const ResultPtr& r);
   class CoachingWindow* coaching_ = nullptr;
   ToleranceConfig monitor_tolerances_;

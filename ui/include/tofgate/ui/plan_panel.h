@@ -13,6 +13,7 @@
 #include "tofgate/setup/setup_registration.h"
 
 class QCheckBox;
+class QDoubleSpinBox;
 class QProgressBar;
 class QComboBox;
 class QLabel;
@@ -45,8 +46,15 @@ class PlanPanel : public QWidget {
   bool monitoring() const;
   void setMonitoring(bool on);
   QString site() const;
-  /// The last frame's deviation (nullptr: none) against the tolerances in use.
-  void setDeviation(const setup::DeviationSample* d, const ToleranceConfig& tol);
+  /// Deep-inspiration breath hold (issue 34 §4): the vertical deviation within [low, high] mm of
+  /// a breath-hold reference instead of the site's vertical tolerance (breathing not taken out).
+  bool dibh() const;
+  double dibhLowMm() const;
+  double dibhHighMm() const;
+  /// The last frame's deviation (nullptr: none) against the tolerances in use; with DIBH the
+  /// breath holds so far (the tolerance gate's) on the state line.
+  void setDeviation(const setup::DeviationSample* d, const ToleranceConfig& tol,
+                    const BreathHoldStats* holds = nullptr);
   /// The seven values as shown ("+1.2"), and the state line; for tests.
   QStringList shownDeviation() const;
   QString monitorStateText() const;
@@ -63,6 +71,7 @@ class PlanPanel : public QWidget {
   void colourByDistanceToggled(bool on);
   void monitorToggled(bool on);
   void siteChanged(const QString& site);
+  void dibhChanged();
 
  private:
   QLabel* ref_text_ = nullptr;
@@ -78,6 +87,9 @@ class PlanPanel : public QWidget {
   QCheckBox* colour_ = nullptr;
   QPushButton* monitor_ = nullptr;
   QComboBox* site_ = nullptr;
+  QCheckBox* dibh_ = nullptr;
+  QDoubleSpinBox* dibh_low_ = nullptr;
+  QDoubleSpinBox* dibh_high_ = nullptr;
   QLabel* monitor_state_ = nullptr;
   QLabel* dev_value_[7] = {};
   QProgressBar* dev_bar_[7] = {};
