@@ -1,6 +1,6 @@
 // tofgate: the operator workstation. Wires devices/ into the ui/ MainWindow.
 //   tofgate [--source sim|RECORDING_DIR] [--pattern P] [--fps F] [--view3d auto|widget|window]
-//           [--gate-port N] [--screenshot FILE] [--quit-after SECONDS] [--fault-injection] [--version]
+//           [--gate-port N] [--igtl-port N] [--screenshot FILE] [--quit-after SECONDS] [--fault-injection] [--version]
 // --help and --version answer anywhere (over ssh, in a script: no display needed); a start
 // without a display says so in one line and exits 1; a second start on the same login raises
 // the first workstation's window (ui/instance_guard.h).
@@ -18,6 +18,7 @@
 #include <cstring>
 
 #include "source_factory.h"
+#include "tofgate/devices/igtl_monitor_stream.h"
 #include "tofgate/devices/tcp_gate_stream.h"
 #include "tofgate/gating/gate_log.h"
 #include "tofgate/ui/instance_guard.h"
@@ -45,6 +46,11 @@ struct GuiOptions {
                             "child window), auto (window with software GL; default)",
                             "MODE", "auto"};
   QCommandLineOption gate_port{"gate-port", "stream gate decisions on 127.0.0.1:PORT (off by default)", "PORT"};
+  QCommandLineOption igtl_port{
+      "igtl-port",
+      "while the patient is monitored, serve it to 3D Slicer on OpenIGTLink at 127.0.0.1:PORT: "
+      "TRANSFORM PatientToReference (room frame, mm), STATUS, POLYDATA LiveSurface at 2 Hz",
+      "PORT"};
   QCommandLineOption faults{"fault-injection",
                             "commissioning/QA: a Debug menu that injects source faults (stall, NaN frames, drop, "
                             "clock jump, burst, unplug); the beam must hold with each fault's reason"};
@@ -52,7 +58,7 @@ struct GuiOptions {
     cl.setApplicationDescription("tofgate operator workstation");
     cl.addHelpOption();
     cl.addVersionOption();
-    cl.addOptions({source, pattern, fps, view3d, shot, quit_after, gate_port, faults});
+    cl.addOptions({source, pattern, fps, view3d, shot, quit_after, gate_port, igtl_port, faults});
   }
 };
 
@@ -142,6 +148,25 @@ int main(int argc, char** argv) {
       auto stream = std::make_shared<tofgate::TcpGateStream>(port);
       w.engine().addGateOutput(stream);
       std::printf("tofgate: gate stream on %s\n", stream->name().c_str());
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "tofgate: %s\n", e.what());
+      return 1;
+    }
+  }
+  if (cl.isSet(o.igtl_port)) {
+    bool num = false;
+    const int port = cl.value(o.igtl_port).toInt(&num);
+    if (!num || port <= 0 || port > 65535) {
+      std::fprintf(stderr, "tofgate: --igtl-port needs a port number 1..65535\n");
+      return 2;
+    }
+    try {
+      tofgate::IgtlMonitorConfig ic;
+      ic.port = port;
+      auto igtl = std::make_shared<tofgate::IgtlMonitorStream>(ic);
+      w.engine().addResultOutput(igtl);
+      std::printf("tofgate: OpenIGTLink on %s (PatientToReference, LiveSurface while monitoring)\n",
+                  igtl->name().c_str());
     } catch (const std::exception& e) {
       std::fprintf(stderr, "tofgate: %s\n", e.what());
       return 1;

@@ -229,15 +229,14 @@ int runMonitor(const Command& a) {
     ic.port = static_cast<int>(igtl_port);
     ic.surface_hz = a.getDouble("igtl-surface-hz");
     if (!(ic.surface_hz >= 0 && ic.surface_hz <= 30)) throw UsageError("--igtl-surface-hz must be within 0..30");
-    ic.camera_from_room_m = mon->setup->camera_from_room_m;
     igtl = std::make_shared<IgtlMonitorStream>(ic);
     std::fprintf(stderr, "monitor: OpenIGTLink on 127.0.0.1:%d (loopback only): TRANSFORM %s, POLYDATA %s\n",
                  igtl->port(), ic.transform_device.c_str(), ic.surface_device.c_str());
   }
+  if (igtl) engine.addResultOutput(igtl);
   auto last_tolerance = std::make_shared<std::pair<std::mutex, ToleranceDecision>>();
-  engine.setResultListener([log, igtl, last_tolerance](const ResultPtr& r) {
+  engine.setResultListener([log, last_tolerance](const ResultPtr& r) {
     if (!r->frameless) log->noteLatency(r->gate_latency_ms);
-    if (igtl) igtl->publish(r);
     if (r->tolerance) {
       std::lock_guard<std::mutex> lk(last_tolerance->first);
       last_tolerance->second = *r->tolerance;

@@ -71,6 +71,8 @@ IgtlMonitorStream::~IgtlMonitorStream() {
   ::close(listen_fd_);
 }
 
+std::string IgtlMonitorStream::name() const { return "igtl://127.0.0.1:" + std::to_string(port_); }
+
 IgtlMonitorCounters IgtlMonitorStream::counters() const {
   std::lock_guard<std::mutex> lk(mu_);
   return c_;
@@ -198,10 +200,10 @@ void IgtlMonitorStream::loop() {
         if (mask && mask->size() != surface->frame->points.size()) mask = nullptr;
         setup::TriangleMesh mesh;
         try {
-          mesh = setup::surfaceMesh(*surface->frame, cfg_.camera_from_room_m, mask);
+          mesh = setup::surfaceMesh(*surface->frame, surface->deviation->camera_from_room_m, mask);
         } catch (const setup::SetupError&) {
           if (!mask) throw;
-          mesh = setup::surfaceMesh(*surface->frame, cfg_.camera_from_room_m, nullptr);  // no patient found
+          mesh = setup::surfaceMesh(*surface->frame, surface->deviation->camera_from_room_m, nullptr);  // no patient
         }
         broadcast(igtlPolyDataMessage(cfg_.surface_device, mesh, surface->t_s));
         ++n_surfaces;

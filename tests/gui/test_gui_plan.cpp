@@ -2,17 +2,24 @@
 // simulated), the room calibration beside the recording, the structure set and plan loaded on
 // the background job, "Compute setup" clicked, the couch correction in six numbers against the
 // truth, the reference and the distance colouring in the 3-D view.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <QCheckBox>
 #include <QDir>
 #include <QDoubleSpinBox>
 #include <QProgressBar>
 
 #include "gui_test.h"
+#include "tofgate/devices/igtl_monitor_stream.h"
 #include "tofgate/devices/simulated_setup_scene.h"
 #include "tofgate/planning/dicom_rt.h"
 #include "tofgate/setup/setup_files.h"
 #include "tofgate/ui/main_window.h"
 #include "tofgate/ui/plan_panel.h"
+#include "tofgate/ui/status_text.h"
 
 namespace {
 
@@ -182,6 +189,18 @@ void GuiTest::monitoringFromThePlanPanel() {
   QVERIFY(plan_dock);
   plan_dock->show();
   plan_dock->raise();
+  // The workstation's engine serves the monitored patient on OpenIGTLink as `tofgate
+  // --igtl-port` wires it (a ResultOutput); a peer on loopback.
+  IgtlMonitorConfig ic;
+  ic.port = 0;
+  auto igtl = std::make_shared<IgtlMonitorStream>(ic);
+  w_->engine().addResultOutput(igtl);
+  const int peer = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<std::uint16_t>(igtl->port()));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  QCOMPARE(::connect(peer, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
   QTest::mouseClick(monitor, Qt::LeftButton);
   QVERIFY(panel->monitoring());
   QTRY_VERIFY2_WITH_TIMEOUT(state->text().contains("learning"), qPrintable(state->text()), 15000);
@@ -201,6 +220,31 @@ void GuiTest::monitoringFromThePlanPanel() {
   QVERIFY(!w_->engine().latest()->beam.on);
   QVERIFY2(QString::fromStdString(w_->engine().latest()->beam.roi).startsWith("dev_"),
            qPrintable(QString::fromStdString(w_->engine().latest()->beam.roi)));
+  // Tracking: a TRANSFORM per frame and the surface at 2 Hz went to the peer, which read them.
+  QTRY_VERIFY_WITH_TIMEOUT(igtl->counters().transforms > 5 && igtl->counters().surfaces > 0, 5000);
+  {
+    std::vector<char> buf(1 << 20);
+    QVERIFY(::recv(peer, buf.data(), buf.size(), MSG_DONTWAIT) > 58);  // at least one whole header
+    ::close(peer);
+  }
+  // The curves: dev_vert and dev_mag under the ROIs', their tolerance as the band and in the
+  // readout; the magnitude's curve reads what the panel's |d| shows.
+  auto* vert_info = w_->findChild<ui::StatusText*>("curveInfo_dev_vert");
+  auto* mag_info = w_->findChild<ui::StatusText*>("curveInfo_dev_mag");
+  QVERIFY(w_->findChild<QWidget*>("curve_dev_vert") && w_->findChild<QWidget*>("curve_dev_mag"));
+  QVERIFY(vert_info && mag_info);
+  QTRY_VERIFY2_WITH_TIMEOUT(mag_info->text().contains("tolerance 3.0 mm"), qPrintable(mag_info->text()), 3000);
+  QVERIFY2(vert_info->text().contains("tolerance +-3.0 mm"), qPrintable(vert_info->text()));
+  QTRY_VERIFY2_WITH_TIMEOUT(mag_info->text().contains("[hold]"), qPrintable(mag_info->text()), 3000);
+  {
+    const double shown_mag = panel->shownDeviation()[6].toDouble();
+    const QStringList lines = mag_info->text().split('\n');
+    QVERIFY(lines.size() >= 2);
+    const double curve_mag = lines[1].split(' ')[0].toDouble();
+    QVERIFY2(std::fabs(curve_mag - shown_mag) <= 0.25,
+             qPrintable(mag_info->text() + " vs " + QString::number(shown_mag)));
+    QVERIFY(curve_mag > 5);  // 8, -6, 4 mm: 10.8 mm at the isocentre
+  }
   const QString shots = tmpDir("monitor_shots");
   QVERIFY(waitRendersShown(3));
   w_->screenshot().save(shots + "/monitoring.png");  // to look at
@@ -220,6 +264,11 @@ void GuiTest::monitoringFromThePlanPanel() {
   bool window_shown = false;
   for (QProgressBar* b : panel->findChildren<QProgressBar*>()) window_shown |= b->format().endsWith("/ 20.0");
   QVERIFY(window_shown);
+  QTRY_VERIFY2_WITH_TIMEOUT(
+      w_->findChild<ui::StatusText*>("curveInfo_dev_vert") &&
+          w_->findChild<ui::StatusText*>("curveInfo_dev_vert")->text().contains("DIBH window -20.0..20.0 mm"),
+      "the dev_vert curve shows the DIBH window", 5000);
+  w_->screenshot().save(shots + "/monitoring_dibh.png");  // to look at
   QTest::mouseClick(dibh, Qt::LeftButton, {}, QPoint(8, dibh->height() / 2));
   QVERIFY(!dibh->isChecked());
   // Stopped: the deviation goes, the beam no longer held by the position.
@@ -227,4 +276,5 @@ void GuiTest::monitoringFromThePlanPanel() {
   QVERIFY(!panel->monitoring());
   QTRY_VERIFY_WITH_TIMEOUT(w_->engine().latest() && !w_->engine().latest()->deviation.has_value(), 5000);
   QVERIFY(w_->engine().latest()->beam.reason != GateReason::PositionOutOfTolerance);
+  QTRY_VERIFY_WITH_TIMEOUT(!w_->findChild<QWidget*>("curve_dev_mag"), 5000);  // the deviation curves go too
 }

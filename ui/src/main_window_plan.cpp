@@ -18,6 +18,7 @@
 #include "tofgate/ui/coaching_window.h"
 #include "tofgate/ui/main_window.h"
 #include "tofgate/ui/plan_panel.h"
+#include "tofgate/ui/signal_plots.h"
 #include "tofgate/ui/status_panel.h"
 #include "tofgate/ui/surface_view.h"
 
@@ -90,7 +91,10 @@ void MainWindow::buildPlanPanel(QMenu* menu) {
   connect(plan_panel_, &PlanPanel::monitorToggled, this, [this](bool on) { setMonitoring(on, plan_panel_->site()); });
   connect(plan_panel_, &PlanPanel::siteChanged, this, [this](const QString& site) {
     monitor_tolerances_ = monitorTolerances(site);
-    if (plan_panel_->monitoring()) engine_->setTolerances(monitor_tolerances_);
+    if (plan_panel_->monitoring()) {
+      engine_->setTolerances(monitor_tolerances_);
+      plots_->setTolerances(monitor_tolerances_);
+    }
   });
   // DIBH on or off changes what the monitor takes out (the breathing): it restarts.
   connect(plan_panel_, &PlanPanel::dibhChanged, this, [this] {
@@ -345,6 +349,7 @@ bool MainWindow::setMonitoring(bool on, const QString& site) {
   if (!on) {
     engine_->setMonitor(nullptr);
     engine_->setTolerances(ToleranceConfig{});
+    plots_->setTolerances(ToleranceConfig{});
     if (plan_panel_) plan_panel_->setDeviation(nullptr, monitor_tolerances_);
     statusBar()->showMessage("Monitoring stopped", 5000);
     return true;
@@ -363,6 +368,7 @@ bool MainWindow::setMonitoring(bool on, const QString& site) {
   monitor_tolerances_ = monitorTolerances(site);
   ms->params.remove_breathing = !monitor_tolerances_.dibh;  // DIBH: the rise is the signal
   engine_->setTolerances(monitor_tolerances_);
+  plots_->setTolerances(monitor_tolerances_);
   engine_->setMonitor(ms);
   if (plan_panel_ && !plan_panel_->monitoring()) {
     QSignalBlocker b(plan_panel_);

@@ -71,11 +71,39 @@ void SignalPlots::clear() {
   roi_version_ = ~0ull;
 }
 
+namespace {
+
+struct PlotChannel {
+  std::string name;
+  std::uint32_t color_rgb;
+};
+
+// The deviation channels shown as curves while the patient is monitored (issue 34 §2): the
+// vertical deviation (DIBH's signal) and the isocentre's displacement; all seven are the Plan
+// panel's bars and the signals CSV's columns.
+constexpr int kDevCurves[] = {2, 6};  // deviationColumns(): dev_vert_mm, dev_mag_mm
+constexpr std::uint32_t kDevRgb[] = {0x6a1b9a, 0x37474f};
+
+std::string devCurveName(int k) {
+  const std::string& col = setup::deviationColumns()[static_cast<size_t>(k)];
+  return col.substr(0, col.rfind('_'));  // dev_vert, dev_mag: the gate stream's channel names
+}
+
+std::vector<PlotChannel> plotChannels(const EngineResult& r) {
+  std::vector<PlotChannel> v;
+  for (auto& s : r.samples) v.push_back({s.name, s.color_rgb});
+  if (r.deviation)
+    for (size_t i = 0; i < std::size(kDevCurves); ++i) v.push_back({devCurveName(kDevCurves[i]), kDevRgb[i]});
+  return v;
+}
+
+}  // namespace
+
 void SignalPlots::rebuild(const EngineResult& r) {
   // A new ROI set: keep curves whose name survives, add new ones.
   std::vector<Curve> old;
   old.swap(curves_);
-  for (auto& s : r.samples) {
+  for (const PlotChannel& s : plotChannels(r)) {
     auto it = std::find_if(old.begin(), old.end(), [&](const Curve& c) { return c.name == s.name && c.view; });
     if (it != old.end()) {
       it->rgb = s.color_rgb;
@@ -244,7 +272,8 @@ bool SignalPlots::axesReadable(QString* why) const {
 }
 
 void SignalPlots::addResult(const EngineResult& r, double display_t_s) {
-  if (r.roi_version != roi_version_ || curves_.size() != r.samples.size()) rebuild(r);
+  const size_t channels = r.samples.size() + (r.deviation ? std::size(kDevCurves) : 0);
+  if (r.roi_version != roi_version_ || curves_.size() != channels) rebuild(r);
   no_frames_ = r.frameless && std::isfinite(display_t_s);
   const double t = no_frames_ ? std::max(display_t_s, r.t_s) : r.t_s;
   // Frameless results ("no frame since ...") advance their time with the wall clock; a frame
@@ -291,6 +320,26 @@ void SignalPlots::addResult(const EngineResult& r, double display_t_s) {
       curves_[k].gate_open = g->gate.open;
       curves_[k].duty = g->gated ? g->gate.duty_cycle : NAN;
     }
+  }
+  // The deviation curves (after the ROIs'): the tolerance as the band, the DIBH window on dev_vert.
+  for (size_t i = 0; r.deviation && i < std::size(kDevCurves); ++i) {
+    const size_t k = r.samples.size() + i;
+    if (k >= curves_.size()) break;
+    Curve& c = curves_[k];
+    const setup::DeviationSample& d = *r.deviation;
+    c.seg.push_back(c.cur_seg);
+    c.t.push_back(t);
+    c.v.push_back(d.valid && !r.frameless ? setup::deviationValue(d, kDevCurves[i]) : NAN);
+    c.beam.push_back(r.beam.on ? 1 : 0);
+    c.drives_beam = r.beam.roi == c.name || (r.tolerance && r.tolerance->channel == c.name);
+    c.gated = tolerances_.enabled;
+    c.predicting = false;
+    c.pred.push_back(NAN);
+    const bool vert = kDevCurves[i] == 2;
+    c.gate_lo = vert ? (tolerances_.dibh ? tolerances_.dibh_low_mm : -tolerances_.vert_mm) : 0.0;
+    c.gate_hi = vert ? (tolerances_.dibh ? tolerances_.dibh_high_mm : tolerances_.vert_mm) : tolerances_.mag_mm;
+    c.gate_open = r.tolerance && r.tolerance->open;
+    c.duty = r.tolerance ? r.tolerance->duty_cycle : NAN;
   }
   if (!paused_) view_end_s_ = t;
   dirty_ = true;
@@ -398,7 +447,14 @@ void SignalPlots::refresh() {
     auto& wt = w.t;
     auto& wv = w.v;
     auto& wseg = w.seg;
-    const double vmin = w.vmin, vmax = w.vmax;
+    double vmin = w.vmin, vmax = w.vmax;
+    // A deviation curve's axis keeps its tolerance band in view: a patient outside it shows
+    // how far outside.
+    if (c.name.rfind("dev_", 0) == 0 && c.gated && std::isfinite(vmin) && std::isfinite(c.gate_lo) &&
+        std::isfinite(c.gate_hi)) {
+      vmin = std::min(vmin, c.gate_lo);
+      vmax = std::max(vmax, c.gate_hi);
+    }
     // The rate and amplitude since the ROI's last edit only (the edit's step is not a breath;
     // a gap alone does not change the signal's scale).
     if (!wseg.empty() && wseg.front() != wseg.back()) {
@@ -440,8 +496,21 @@ void SignalPlots::refresh() {
     drawGateBand(c, t0, t1, off);
     drawBeamAndMarks(c, w.i0, t0, t1, off);
     drawPrediction(c, t1, off);
-    const BreathingStats st = breathingStats(wt, wv);
     const double cur = c.v.empty() ? NAN : c.v.back();
+    if (c.name.rfind("dev_", 0) == 0) {  // a deviation channel: its tolerance, not a breathing rate
+      c.info->setText(
+          QString("%1%2\n%3 mm\n%4")
+              .arg(QString::fromStdString(c.name) + (shows_paused ? " (live)" : ""))
+              .arg(c.gated ? (c.gate_open ? " [open]" : " [hold]") : "")
+              .arg(std::isfinite(cur) ? QString::number(cur, 'f', 1) : QString("--"))
+              .arg(!c.gated              ? QString("not gating")
+                   : c.name == "dev_mag" ? QString("tolerance %1 mm").arg(c.gate_hi, 0, 'f', 1)
+                   : tolerances_.dibh
+                       ? QString("DIBH window %1..%2 mm").arg(c.gate_lo, 0, 'f', 1).arg(c.gate_hi, 0, 'f', 1)
+                       : QString("tolerance +-%1 mm").arg(c.gate_hi, 0, 'f', 1)));
+      continue;
+    }
+    const BreathingStats st = breathingStats(wt, wv);
     c.info->setText(
         QString("%1%5\n%2 mm\nrate %3 /min\namplitude %4 mm")
             .arg(QString::fromStdString(c.name) + (shows_paused ? " (live)" : ""))

@@ -150,9 +150,15 @@ void Engine::addGateOutput(std::shared_ptr<GateOutput> out) {
   gate_outputs_.push_back(std::move(out));
 }
 
+void Engine::addResultOutput(std::shared_ptr<ResultOutput> out) {
+  std::lock_guard<std::mutex> lk(mu_);
+  result_outputs_.push_back(std::move(out));
+}
+
 void Engine::publish(const ResultPtr& cr) {
   std::function<void(const ResultPtr&)> listener;
   std::vector<std::shared_ptr<GateOutput>> outs;
+  std::vector<std::shared_ptr<ResultOutput>> result_outs;
   {
     std::lock_guard<std::mutex> lk(mu_);
     latest_ = cr;
@@ -165,6 +171,7 @@ void Engine::publish(const ResultPtr& cr) {
     ++stats_.gate_decisions;
     listener = listener_;
     outs = gate_outputs_;
+    result_outs = result_outputs_;
   }
   if (!outs.empty()) {
     GateSample g;
@@ -178,6 +185,7 @@ void Engine::publish(const ResultPtr& cr) {
     g.predicted_mm = cr->beam.predicted_mm;
     for (auto& o : outs) o->publish(g);
   }
+  for (auto& o : result_outs) o->publish(cr);
   if (listener) listener(cr);
 }
 

@@ -163,6 +163,7 @@ DeviationSample MotionMonitor::process(const Frame& f) {
   const MonitorParams& prm = setup_.params;
   DeviationSample out;
   out.t_s = f.timestamp_s;
+  out.camera_from_room_m = setup_.camera_from_room_m;
   auto finish = [&](DeviationSample& o) -> DeviationSample& {
     o.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return o;

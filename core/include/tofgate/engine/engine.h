@@ -16,6 +16,7 @@
 
 #include "tofgate/depth_source.h"
 #include "tofgate/engine/pipeline.h"
+#include "tofgate/engine/result_output.h"
 #include "tofgate/engine/ring_buffer.h"
 #include "tofgate/gating/gate_output.h"
 #include "tofgate/recording.h"
@@ -90,6 +91,8 @@ class Engine {
   /// Every gate decision (each frame, and every stall_check_s while frames are missing) is
   /// published to these on the engine thread.
   void addGateOutput(std::shared_ptr<GateOutput> out);
+  /// Every result, on the engine thread, after the gate outputs (result_output.h).
+  void addResultOutput(std::shared_ptr<ResultOutput> out);
   /// A missing frame closes the gate (source-stalled / source-lost) after the stall timeout:
   /// by default max(2 x the measured frame interval, 50 ms) (StallWatch, issue 16 §2); s > 0
   /// fixes it instead (the bench's baseline: the former fixed 250 ms). 0: measured again.
@@ -152,6 +155,7 @@ class Engine {
   bool pending_monitor_set_ = false;
   bool pending_gating_ = false;
   std::vector<std::shared_ptr<GateOutput>> gate_outputs_;
+  std::vector<std::shared_ptr<ResultOutput>> result_outputs_;
   std::atomic<double> stall_override_s_{0};
   std::atomic<double> beam_latency_ms_{100.0};
   void publish(const ResultPtr& r);

@@ -99,6 +99,9 @@ struct DeviationSample {
   double ms = 0;        ///< wall time of this frame's monitoring
   std::string message;  ///< why not matched / learning progress
   Eigen::Isometry3d patient_from_reference = Eigen::Isometry3d::Identity();  ///< breathing removed
+  /// The room calibration the frame was registered with (a consumer maps the frame's points to
+  /// the room with its inverse: the OpenIGTLink live surface).
+  Eigen::Isometry3d camera_from_room_m = Eigen::Isometry3d::Identity();
 };
 
 /// The seven channel names of the signals CSV and the gate stream, in order:

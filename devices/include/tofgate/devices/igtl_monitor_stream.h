@@ -12,10 +12,11 @@
 //    "surface-not-matched: ..." - a new client gets the current one at once;
 //  - POLYDATA "LiveSurface": the live surface (the patient's pixels when the segmentation found
 //    them, else every valid pixel) as triangles in the room frame, mm, at surface_hz.
-// Message times are the frames' times (s). publish() runs on the engine thread and never
-// waits for a client: it hands the result to the stream's own thread, which builds and packs
-// the messages and writes them without blocking; a client whose unsent backlog exceeds
-// max_backlog_bytes (it stopped reading) is disconnected and counted, the others go on.
+// The surface's room frame is the one the deviation was computed in
+// (DeviationSample::camera_from_room_m). Message times are the frames' times (s). publish() runs on the engine thread
+// and never waits for a client: it hands the result to the stream's own thread, which builds and packs the messages and
+// writes them without blocking; a client whose unsent backlog exceeds max_backlog_bytes (it stopped reading) is
+// disconnected and counted, the others go on.
 #include <Eigen/Geometry>
 #include <atomic>
 #include <condition_variable>
@@ -27,7 +28,7 @@
 #include <thread>
 #include <vector>
 
-#include "tofgate/engine/pipeline.h"
+#include "tofgate/engine/result_output.h"
 
 namespace tofgate {
 
@@ -38,7 +39,6 @@ struct IgtlMonitorConfig {
   std::string surface_device = "LiveSurface";
   std::size_t max_clients = 4;
   std::size_t max_backlog_bytes = 16u << 20;
-  Eigen::Isometry3d camera_from_room_m = Eigen::Isometry3d::Identity();  ///< for the surface
 };
 
 struct IgtlMonitorCounters {
@@ -48,17 +48,18 @@ struct IgtlMonitorCounters {
   std::size_t clients_now = 0;
 };
 
-class IgtlMonitorStream {
+class IgtlMonitorStream : public ResultOutput {
  public:
   /// Throws std::runtime_error when it cannot listen.
   explicit IgtlMonitorStream(IgtlMonitorConfig cfg);
-  ~IgtlMonitorStream();
+  ~IgtlMonitorStream() override;
   IgtlMonitorStream(const IgtlMonitorStream&) = delete;
   IgtlMonitorStream& operator=(const IgtlMonitorStream&) = delete;
 
   int port() const { return port_; }
-  /// From the engine's result listener: results without a deviation are ignored.
-  void publish(const ResultPtr& r);
+  std::string name() const override;
+  /// On the engine thread (Engine::addResultOutput): results without a deviation are ignored.
+  void publish(const ResultPtr& r) override;
   IgtlMonitorCounters counters() const;
 
  private:

@@ -75,6 +75,8 @@ class SignalPlots : public QWidget {
   /// The configured gating per channel: an export's legend says the window as configured
   /// ("amplitude-percent 0-30 %"), then where that puts it now in mm.
   void setGateSettings(const std::map<std::string, GateConfig>& settings) { gate_settings_ = settings; }
+  /// The position tolerances in use (the deviation curves' bands: dev_vert, dev_mag).
+  void setTolerances(const ToleranceConfig& t) { tolerances_ = t; }
   /// The signals CSV contract with the beam decision as the trailing `gate` column; written to
   /// a temporary file and renamed (never half-written).
   bool exportCsv(const QString& path, QString* error) const;
@@ -172,6 +174,7 @@ class SignalPlots : public QWidget {
   bool absolute_axis_ = false;
   bool no_frames_ = false;  ///< the newest result is a frameless one of a live source (drawn at display_t_s)
   QString session_label_;
+  ToleranceConfig tolerances_;
   double marks_[2] = {NAN, NAN};  ///< session time on the axis even when live (exports)
   double view_end_s_ = 0;
   QVBoxLayout* layout_ = nullptr;  ///< the curve rows, inside rows_scroll_
