@@ -2,7 +2,11 @@
 // Test helpers for the tofgate-cli end-to-end tests (test_cli*.cpp): run the real binary
 // (TOFGATE_CLI) with its output captured, read its JSON last line, read a CSV it wrote, and
 // check a list of bad invocations for their exit codes and one-line errors.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <fstream>
@@ -55,6 +59,37 @@ inline std::vector<std::vector<std::string>> readCsv(const std::string& path) {
     rows.push_back(cells);
   }
   return rows;
+}
+
+/// The decision lines of a gate stream (monitor's stdout: t_s,roi,value_mm,phase_rad,gate,reason
+/// [,pred_mm]), split into their fields; the header, blank lines and the JSON summary skipped.
+inline std::vector<std::vector<std::string>> gateStreamLines(const std::string& out) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream is(out);
+  std::string line;
+  while (std::getline(is, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == '{') continue;
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) f.push_back(cell);
+    if (!line.empty() && line.back() == ',') f.push_back("");
+    rows.push_back(std::move(f));
+  }
+  return rows;
+}
+
+/// A TCP port on 127.0.0.1 free a moment ago (for a server process started next).
+inline int freeLoopbackPort() {
+  const int s = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t len = sizeof a;
+  getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
+  close(s);
+  return ntohs(a.sin_port);
 }
 
 struct ErrorCase {

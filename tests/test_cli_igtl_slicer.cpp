@@ -35,18 +35,6 @@ const std::string kDicom = std::string(TOFGATE_TEST_DATA) + "/dicom";
 const std::string kRtss = kDicom + "/rtss.dcm";
 const std::string kPlan = kDicom + "/rtplan.dcm";
 
-int freeLoopbackPort() {
-  const int s = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  socklen_t len = sizeof a;
-  getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
-  close(s);
-  return ntohs(a.sin_port);
-}
-
 struct Received {
   struct Transform {
     double t_s;
@@ -199,14 +187,7 @@ TEST(CliIgtlSlicer, MonitorServesPatientToReferenceAndTheLiveSurfaceToAnOpenIGTL
   ASSERT_GE(got.transforms.size(), 40u);
   // The gate stream names, per frame, the channel that decides (dev_long, dev_mag, ...).
   std::map<long, std::map<std::string, double>> dev;  // frame (t * 20) -> channel -> value
-  std::istringstream lines(out);
-  std::string line;
-  while (std::getline(lines, line)) {
-    if (line.empty() || line[0] == '#' || line[0] == '{') continue;
-    std::vector<std::string> f;
-    std::stringstream ls(line);
-    std::string cell;
-    while (std::getline(ls, cell, ',')) f.push_back(cell);
+  for (const auto& f : gateStreamLines(out)) {
     if (f.size() >= 3 && f[1].rfind("dev_", 0) == 0 && !f[2].empty())
       dev[std::lround(std::stod(f[0]) * 20)][f[1]] = std::stod(f[2]);
   }

@@ -152,18 +152,11 @@ TEST(CliMonitor, AShiftHoldsTheBeamInTheGateStreamAndSignalsGivesTheLiveValues) 
   const std::string mon = " --reference " + kRtss + " --plan " + kPlan + " --room " + rec + "/room.json";
   Result m = cli("monitor " + rec + mon);
   ASSERT_EQ(m.code, 0) << m.err;
-  std::istringstream lines(m.out);
-  std::string line;
   double t_hold = NAN, t_open = NAN;
   std::string hold_channel;
   std::map<long, double> live_mag;  // frame (t * fps) -> dev_mag on the open lines
-  while (std::getline(lines, line)) {
-    if (line.empty() || line[0] == '#' || line[0] == '{') continue;
-    std::vector<std::string> f;
-    std::stringstream ls(line);
-    std::string cell;
-    while (std::getline(ls, cell, ',')) f.push_back(cell);
-    ASSERT_GE(f.size(), 6u) << line;
+  for (const auto& f : gateStreamLines(m.out)) {
+    ASSERT_GE(f.size(), 6u);
     const double t = std::stod(f[0]);
     if (f[4] == "1" && std::isnan(t_open)) t_open = t;
     if (f[4] == "1" && f[1] == "dev_mag" && !f[2].empty()) live_mag[std::lround(t * fps)] = std::stod(f[2]);
@@ -241,17 +234,10 @@ TEST(CliMonitor, ABreathHoldGatesTheBeamAndTheSummaryCountsIt) {
   Result m = cli("monitor " + rec + " --reference " + kRtss + " --plan " + kPlan + " --room " + rec +
                  "/room.json --dibh -2,2 --site breast");
   ASSERT_EQ(m.code, 0) << m.err;
-  std::istringstream lines(m.out);
-  std::string line;
   double first_on = NAN, last_on = NAN, in_from = NAN, in_until = NAN;
   bool was_in = false;
-  while (std::getline(lines, line)) {
-    if (line.empty() || line[0] == '#' || line[0] == '{') continue;
-    std::vector<std::string> f;
-    std::stringstream ls(line);
-    std::string cell;
-    while (std::getline(ls, cell, ',')) f.push_back(cell);
-    ASSERT_GE(f.size(), 6u) << line;
+  for (const auto& f : gateStreamLines(m.out)) {
+    ASSERT_GE(f.size(), 6u);
     const double t = std::stod(f[0]);
     if (f[4] == "1") {
       if (std::isnan(first_on)) first_on = t;

@@ -74,18 +74,6 @@ TEST(CliTracker, TrackerInfoOnTheRealPlusRecording) {
 namespace tofgate {
 namespace {
 
-int freePort() {
-  const int s = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  socklen_t len = sizeof a;
-  getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
-  close(s);
-  return ntohs(a.sin_port);
-}
-
 struct ServeRecord {
   Json serve, record;
   std::string csv;
@@ -95,7 +83,7 @@ struct ServeRecord {
 ServeRecord serveAndRecord(const std::string& file, const std::string& serve_args, const std::string& record_args,
                            const std::string& leaf) {
   const std::string dir = test::freshDir(leaf);
-  const int port = freePort();
+  const int port = freeLoopbackPort();
   const std::string serve_out = dir + "/serve.json";
   const std::string cmd = std::string(TOFGATE_CLI) + " igtl-serve " + file + " --port " + std::to_string(port) +
                           " --wait-s 10 " + serve_args + " >" + serve_out + " 2>" + dir + "/serve.err &";
