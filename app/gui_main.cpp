@@ -137,13 +137,17 @@ int main(int argc, char** argv) {
   });
   // Every beam transition and its reason goes to stderr (the session's audit trail).
   w.engine().addGateOutput(std::make_shared<tofgate::GateTransitionLog>(stderr));
-  if (cl.isSet(o.gate_port)) {
+  // A port option's value, 0 when it is not a port number 1..65535 (said on stderr).
+  auto portOption = [&cl](const QCommandLineOption& opt) {
     bool num = false;
-    const int port = cl.value(o.gate_port).toInt(&num);
-    if (!num || port <= 0 || port > 65535) {
-      std::fprintf(stderr, "tofgate: --gate-port needs a port number 1..65535\n");
-      return 2;
-    }
+    const int port = cl.value(opt).toInt(&num);
+    if (num && port > 0 && port <= 65535) return port;
+    std::fprintf(stderr, "tofgate: --%s needs a port number 1..65535\n", qPrintable(opt.names().first()));
+    return 0;
+  };
+  if (cl.isSet(o.gate_port)) {
+    const int port = portOption(o.gate_port);
+    if (port == 0) return 2;
     try {
       auto stream = std::make_shared<tofgate::TcpGateStream>(port);
       w.engine().addGateOutput(stream);
@@ -154,12 +158,8 @@ int main(int argc, char** argv) {
     }
   }
   if (cl.isSet(o.igtl_port)) {
-    bool num = false;
-    const int port = cl.value(o.igtl_port).toInt(&num);
-    if (!num || port <= 0 || port > 65535) {
-      std::fprintf(stderr, "tofgate: --igtl-port needs a port number 1..65535\n");
-      return 2;
-    }
+    const int port = portOption(o.igtl_port);
+    if (port == 0) return 2;
     try {
       tofgate::IgtlMonitorConfig ic;
       ic.port = port;

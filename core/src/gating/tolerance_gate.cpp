@@ -57,6 +57,18 @@ void ToleranceGate::reset() {
   holds_ = BreathHoldStats{};
 }
 
+namespace {
+
+/// One breath hold of len s into the statistics.
+void addHold(BreathHoldStats& h, double len) {
+  ++h.holds;
+  h.total_s += len;
+  h.longest_s = std::isfinite(h.longest_s) ? std::max(h.longest_s, len) : len;
+  h.shortest_s = std::isfinite(h.shortest_s) ? std::min(h.shortest_s, len) : len;
+}
+
+}  // namespace
+
 void ToleranceGate::trackHold(double t_s, bool in_window) {
   if (!cfg_.dibh) return;
   if (in_window) {
@@ -68,24 +80,15 @@ void ToleranceGate::trackHold(double t_s, bool in_window) {
   // Until this frame, the first one outside - unless it comes late (a stall, a lost source): then
   // until the last frame seen inside.
   const double len = (t_s - hold_last_ <= 0.5 ? t_s : hold_last_) - hold_start_;
-  if (len >= cfg_.min_hold_s - 1e-9) {
-    ++holds_.holds;
-    holds_.total_s += len;
-    holds_.longest_s = std::isfinite(holds_.longest_s) ? std::max(holds_.longest_s, len) : len;
-    holds_.shortest_s = std::isfinite(holds_.shortest_s) ? std::min(holds_.shortest_s, len) : len;
-  }
+  if (len >= cfg_.min_hold_s - 1e-9) addHold(holds_, len);
   hold_start_ = hold_last_ = NAN;
 }
 
 BreathHoldStats ToleranceGate::holdStats() const {
   BreathHoldStats h = holds_;
   if (std::isfinite(hold_start_) && hold_last_ - hold_start_ >= cfg_.min_hold_s - 1e-9) {
-    const double len = hold_last_ - hold_start_;
-    h.current_s = len;
-    ++h.holds;
-    h.total_s += len;
-    h.longest_s = std::isfinite(h.longest_s) ? std::max(h.longest_s, len) : len;
-    h.shortest_s = std::isfinite(h.shortest_s) ? std::min(h.shortest_s, len) : len;
+    h.current_s = hold_last_ - hold_start_;
+    addHold(h, h.current_s);
   }
   return h;
 }
