@@ -367,7 +367,7 @@ double SignalPlots::lastDrawnTime(int k) const {
   };
   consider(c.series);
   for (auto* s : c.extra) consider(s);
-  return std::isnan(last) ? NAN : last + axisOffset();
+  return std::isnan(last) ? NAN : last + drawn_offset_;  // the offset the series were drawn with
 }
 
 size_t SignalPlots::sampleCount(int k) const {
@@ -427,6 +427,7 @@ void SignalPlots::refresh() {
   // 20 % of a core at 30 Hz that way). Paused, and in exports, the axis shows session time.
   const bool relative = liveAxis();
   const double off = axisOffset();
+  drawn_offset_ = off;
   // Paused curves say so (issue 30 §9: they froze while the readouts beside them went on): the
   // charts tinted, the time axis titled PAUSED, the readouts marked live.
   const bool shows_paused = paused_ && !absolute_axis_;

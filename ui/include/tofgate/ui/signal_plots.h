@@ -175,6 +175,9 @@ class SignalPlots : public QWidget {
   bool no_frames_ = false;  ///< the newest result is a frameless one of a live source (drawn at display_t_s)
   QString session_label_;
   ToleranceConfig tolerances_;
+  /// The live axis' offset at the last refresh: the drawn series' x + it = session time (the
+  /// view may have moved on since - frameless results advance it between refreshes).
+  double drawn_offset_ = 0;
   double marks_[2] = {NAN, NAN};  ///< session time on the axis even when live (exports)
   double view_end_s_ = 0;
   QVBoxLayout* layout_ = nullptr;  ///< the curve rows, inside rows_scroll_
